@@ -1,0 +1,45 @@
+"""Typed exceptions raised by refgov.
+
+All derive from :class:`RefgovError`. Errors caused by bad input also derive from
+:class:`ValueError`, so that ``except ValueError`` keeps working for callers who do not know
+refgov's hierarchy. The command line turns every :class:`RefgovError` into one line on stderr
+and exit status 2.
+"""
+
+from __future__ import annotations
+
+
+class RefgovError(Exception):
+    """Base class of every error raised on purpose by refgov."""
+
+
+class ConfigError(RefgovError, ValueError):
+    """A parameter or configuration value is missing, of the wrong type, or out of range."""
+
+
+class NotStableError(RefgovError, ValueError):
+    """The discrete-time system is not Schur stable, so no finitely determined set exists."""
+
+
+class OriginNotInteriorError(RefgovError, ValueError):
+    """The origin is not in the interior of the constraint set (finite determination fails)."""
+
+
+class UnboundedSetError(RefgovError, ValueError):
+    """The admissible set is unbounded (the constraints do not observe the state)."""
+
+
+class IterationLimitError(RefgovError, RuntimeError):
+    """An iterative algorithm reached its iteration limit before it converged."""
+
+
+class SolverError(RefgovError, RuntimeError):
+    """A linear or nonlinear program did not solve; its result is never read as an answer."""
+
+
+class InfeasibleStartError(RefgovError, ValueError):
+    """No admissible reference exists for the initial state."""
+
+
+class CacheError(RefgovError):
+    """A cached set is corrupt or stale (it is recomputed, never used)."""
