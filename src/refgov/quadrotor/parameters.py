@@ -1,0 +1,334 @@
+"""Physical, aerodynamic and controller parameters of the quadrotor (paper Sec. II and IV).
+
+:class:`QuadrotorParameters` is a frozen, validated dataclass: an instance that exists is a
+consistent configuration (positive masses and inertias, Hurwitz gains, a rotor able to hover, ...).
+Every bad value raises :class:`refgov.errors.ConfigError` with one sentence naming the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from refgov.constants import GRAVITY
+from refgov.errors import ConfigError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = ["QuadrotorParameters", "LAYOUTS", "REFERENCE_DECAYS"]
+
+#: Rotor layouts understood by :func:`refgov.quadrotor.thrust.mixing_matrix`.
+LAYOUTS: tuple[str, ...] = ("plus", "x")
+#: Readings of the reference dynamics, Eq. (36).
+REFERENCE_DECAYS: tuple[str, ...] = ("discrete", "continuous")
+
+Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+_ZERO3: Matrix3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+_SCALAR_FIELDS: tuple[str, ...] = (
+    "d_x", "d_y", "k_p", "k1", "k2", "k3", "Ts", "beta", "T_max", "theta_max", "phi_max",
+    "m", "J_xx", "J_yy", "J_zz", "l", "rho", "g",
+)  # fmt: skip
+_MATRIX_FIELDS: tuple[str, ...] = ("A_aero", "B_aero")
+_STRING_FIELDS: dict[str, tuple[str, ...]] = {"layout": LAYOUTS, "reference_decay": REFERENCE_DECAYS}
+
+
+def _as_float(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float or raise a ConfigError naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"Parameter '{name}' must be a number, got {type(value).__name__} {value!r}.")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ConfigError(f"Parameter '{name}' must be finite, got {out!r}.")
+    return out
+
+
+def _as_matrix3(name: str, value: Any) -> Matrix3:
+    """Return ``value`` as a 3x3 tuple of tuples of finite floats or raise a ConfigError."""
+    if isinstance(value, (str, bytes)):
+        raise ConfigError(f"Parameter '{name}' must be a 3x3 array of numbers, got a string.")
+    try:
+        rows = [list(r) for r in value]
+    except TypeError:
+        raise ConfigError(f"Parameter '{name}' must be a 3x3 array of numbers, got {value!r}.") from None
+    if len(rows) != 3 or any(len(r) != 3 for r in rows):
+        raise ConfigError(f"Parameter '{name}' must be a 3x3 array of numbers (3 rows of 3).")
+    return tuple(  # type: ignore[return-value]
+        tuple(_as_float(f"{name}[{i}][{j}]", x) for j, x in enumerate(r)) for i, r in enumerate(rows)
+    )
+
+
+def _is_hurwitz_cubic(a2: float, a1: float, a0: float) -> bool:
+    """Routh-Hurwitz test of ``s^3 + a2 s^2 + a1 s + a0``."""
+    return a2 > 0.0 and a0 > 0.0 and a2 * a1 > a0
+
+
+def _is_hurwitz_quartic(a3: float, a2: float, a1: float, a0: float) -> bool:
+    """Routh-Hurwitz test of ``s^4 + a3 s^3 + a2 s^2 + a1 s + a0``."""
+    return (
+        min(a3, a2, a1, a0) > 0.0
+        and a3 * a2 > a1
+        and a3 * a2 * a1 > a1 * a1 + a3 * a3 * a0
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class QuadrotorParameters:
+    """Parameters of the simplified quadrotor model, its controllers and its envelope.
+
+    Defaults are the table of DESIGN.md section 2 (the paper's Sec. IV values, plus the mass,
+    inertias and arm length that the paper omits).
+
+    Parameters
+    ----------
+    d_x, d_y : float
+        Mass-normalised rotor-drag coefficients, 1/s (Eqs. 4-5). Non-negative.
+    A_aero : 3x3 array_like
+        The paper's aerodynamic matrix ``A = [a_ij]`` (rotor drag and blade flapping on the
+        rotation), N m s/m (torque per unit velocity). Stored as a tuple of tuples; see :attr:`A`.
+    B_aero : 3x3 array_like
+        The paper's matrix ``B = [b_ij]`` (rotational damping), N m s/rad. See :attr:`B`.
+    k_p : float
+        Position-loop gain of Eq. (14), 1/s. Positive.
+    k1, k2, k3 : float
+        Velocity-loop gains of Eq. (18), 1/s^3, 1/s^2, 1/s; ``s^3 + k3 s^2 + k2 s + k1`` must be
+        Hurwitz, and so must the position-error polynomial after Eq. (27).
+    Ts : float
+        Sampling period of the governor (zero-order hold), s.
+    beta : float
+        Reference decay of Eq. (36): a per-sample factor in (0, 1) when ``reference_decay`` is
+        ``"discrete"``, a rate in 1/s (> 0) when it is ``"continuous"``.
+    T_max : float
+        Largest thrust of one rotor, N. Must exceed the hover thrust ``m g / 4``.
+    theta_max, phi_max : float
+        Pitch and roll limits, rad, in (0, pi/2); the envelope is ``|theta| <= theta_max``,
+        ``|phi| <= phi_max``. TOML/mappings may give ``theta_max_deg``/``phi_max_deg`` instead.
+    m : float
+        Mass, kg.
+    J_xx, J_yy, J_zz : float
+        Diagonal inertia, kg m^2.
+    l : float
+        Arm length (rotor to centre), m.
+    rho : float
+        Torque-to-thrust ratio of a rotor (yaw torque per newton of thrust), m (Eq. 33).
+    g : float
+        Gravitational acceleration, m/s^2.
+    layout : {"plus", "x"}
+        Rotor layout of the mixing matrix (see :func:`refgov.quadrotor.thrust.mixing_matrix`).
+    reference_decay : {"discrete", "continuous"}
+        Reading of Eq. (36): ``v+ = beta v`` per sample, or ``v' = -beta v`` discretised exactly.
+    """
+
+    d_x: float = 0.544
+    d_y: float = 0.236
+    A_aero: Matrix3 = _ZERO3
+    B_aero: Matrix3 = _ZERO3
+    k_p: float = 2.0
+    k1: float = 467.0
+    k2: float = 196.0
+    k3: float = 24.0
+    Ts: float = 0.01
+    beta: float = 0.98
+    T_max: float = 4.5
+    theta_max: float = math.radians(25.0)
+    phi_max: float = math.radians(25.0)
+    m: float = 0.61
+    J_xx: float = 2.5e-3
+    J_yy: float = 2.5e-3
+    J_zz: float = 4.5e-3
+    l: float = 0.14
+    rho: float = 0.016
+    g: float = GRAVITY
+    layout: str = "plus"
+    reference_decay: str = "discrete"
+
+    # ------------------------------------------------------------------ validation
+    def __post_init__(self) -> None:
+        for name in _SCALAR_FIELDS:
+            object.__setattr__(self, name, _as_float(name, getattr(self, name)))
+        for name in _MATRIX_FIELDS:
+            object.__setattr__(self, name, _as_matrix3(name, getattr(self, name)))
+        for name, allowed in _STRING_FIELDS.items():
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in allowed:
+                raise ConfigError(f"Parameter '{name}' must be one of {', '.join(allowed)}; got {value!r}.")
+        for name in ("m", "J_xx", "J_yy", "J_zz", "l", "rho", "g", "Ts"):
+            if getattr(self, name) <= 0.0:
+                raise ConfigError(f"Parameter '{name}' must be positive, got {getattr(self, name)!r}.")
+        for name in ("d_x", "d_y"):
+            if getattr(self, name) < 0.0:
+                raise ConfigError(f"Parameter '{name}' (rotor drag) must be non-negative, got {getattr(self, name)!r}.")
+        if self.reference_decay == "discrete" and not 0.0 < self.beta < 1.0:
+            raise ConfigError(f"Parameter 'beta' must lie in (0, 1) for the discrete reference decay, got {self.beta!r}.")
+        if self.reference_decay == "continuous" and self.beta <= 0.0:
+            raise ConfigError(f"Parameter 'beta' must be positive for the continuous reference decay, got {self.beta!r}.")
+        for name in ("theta_max", "phi_max"):
+            value = getattr(self, name)
+            if not 0.0 < value < math.pi / 2:
+                raise ConfigError(
+                    f"Parameter '{name}' must lie in (0, 90) deg, got {math.degrees(value):.6g} deg."
+                )
+        if self.T_max <= self.hover_thrust:
+            raise ConfigError(
+                f"Parameter 'T_max' = {self.T_max:.6g} N must exceed the hover thrust m g / 4 = "
+                f"{self.hover_thrust:.6g} N."
+            )
+        if not _is_hurwitz_cubic(self.k3, self.k2, self.k1):
+            raise ConfigError(
+                "Gains 'k1', 'k2', 'k3' do not make s^3 + k3 s^2 + k2 s + k1 Hurwitz "
+                "(need k1 > 0, k3 > 0 and k2 k3 > k1)."
+            )
+        # Position-error polynomial after Eq. (27); it equals (s + k_p)(s^3 + k3 s^2 + k2 s + k1).
+        kp, k1, k2, k3 = self.k_p, self.k1, self.k2, self.k3
+        if not _is_hurwitz_quartic(k3 + kp, k2 + k3 * kp, k1 + k2 * kp, k1 * kp):
+            raise ConfigError(
+                f"Gain 'k_p' = {kp!r} makes the position-error polynomial after Eq. (27) non-Hurwitz "
+                "(k_p must be positive)."
+            )
+
+    # ------------------------------------------------------------------ derived quantities
+    @property
+    def A(self) -> np.ndarray:
+        """The aerodynamic matrix ``A = [a_ij]`` as a read-only (3, 3) array."""
+        out = np.array(self.A_aero, dtype=float)
+        out.flags.writeable = False
+        return out
+
+    @property
+    def B(self) -> np.ndarray:
+        """The damping matrix ``B = [b_ij]`` as a read-only (3, 3) array."""
+        out = np.array(self.B_aero, dtype=float)
+        out.flags.writeable = False
+        return out
+
+    @property
+    def hover_thrust(self) -> float:
+        """Thrust of one rotor in hover, ``m g / 4``, N."""
+        return self.m * self.g / 4.0
+
+    @property
+    def decay_factor(self) -> float:
+        """Per-sample factor of the fallback reference, ``v(k+1) = decay_factor * v(k)`` (Eq. 36)."""
+        if self.reference_decay == "discrete":
+            return self.beta
+        return math.exp(-self.beta * self.Ts)
+
+    # ------------------------------------------------------------------ construction / export
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]) -> QuadrotorParameters:
+        """Build parameters from a mapping of field names (missing fields take the defaults).
+
+        Parameters
+        ----------
+        data : Mapping[str, Any]
+            Field names of this class; ``theta_max_deg`` and ``phi_max_deg`` (deg) may replace
+            ``theta_max`` and ``phi_max`` (rad).
+
+        Returns
+        -------
+        QuadrotorParameters
+
+        Raises
+        ------
+        ConfigError
+            On unknown keys, on a limit given both in rad and deg, or on any invalid value.
+        """
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"Quadrotor parameters must be a table/mapping, got {type(data).__name__}.")
+        known = {f.name for f in dataclasses.fields(cls)}
+        kwargs = dict(data)
+        for name in ("theta_max", "phi_max"):
+            deg_key = f"{name}_deg"
+            if deg_key in kwargs:
+                if name in kwargs:
+                    raise ConfigError(f"Give either '{name}' (rad) or '{deg_key}' (deg), not both.")
+                kwargs[name] = math.radians(_as_float(deg_key, kwargs.pop(deg_key)))
+        unknown = sorted(str(k) for k in kwargs if k not in known)
+        if unknown:
+            raise ConfigError(f"Unknown quadrotor parameter(s): {', '.join(unknown)}.")
+        return cls(**kwargs)
+
+    @classmethod
+    def from_toml(cls, path: str | Path, *, table: str | None = None) -> QuadrotorParameters:
+        """Read parameters from a TOML file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The TOML file.
+        table : str, optional
+            Read the parameters from this top-level table (e.g. ``"quadrotor"``) instead of the
+            document's top level. A missing table gives the defaults.
+
+        Raises
+        ------
+        ConfigError
+            If the file cannot be read, is not valid TOML (the parser's message is included),
+            or holds unknown keys or invalid values.
+        """
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"Cannot read parameter file {p}: {exc.strerror or exc}.") from None
+        try:
+            doc = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"Malformed TOML in {p}: {exc}.") from None
+        if table is not None:
+            doc = doc.get(table, {})
+        return cls.from_mapping(doc)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the parameters as plain Python floats, lists and strings (JSON/TOML friendly).
+
+        Angles are in rad (keys ``theta_max``, ``phi_max``); ``from_mapping(to_dict())`` is exact.
+        """
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = [list(r) for r in value] if f.name in _MATRIX_FIELDS else value
+        return out
+
+    def to_toml(self) -> str:
+        """Return a TOML document that :meth:`from_toml` reads back to an equal object."""
+        lines = []
+        for key, value in self.to_dict().items():
+            if isinstance(value, str):
+                lines.append(f'{key} = "{value}"')
+            elif isinstance(value, list):
+                rows = ", ".join("[" + ", ".join(repr(float(x)) for x in r) + "]" for r in value)
+                lines.append(f"{key} = [{rows}]")
+            else:
+                lines.append(f"{key} = {float(value)!r}")
+        return "\n".join(lines) + "\n"
+
+    def replace(self, **changes: Any) -> QuadrotorParameters:
+        """Return a copy with ``changes`` applied (validated again).
+
+        Raises
+        ------
+        ConfigError
+            On an unknown field name or an invalid value.
+        """
+        known = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(k for k in changes if k not in known)
+        if unknown:
+            raise ConfigError(f"Unknown quadrotor parameter(s): {', '.join(unknown)}.")
+        return dataclasses.replace(self, **changes)
+
+    def fingerprint(self) -> str:
+        """Return a stable sha256 hex digest of the canonical parameter dict (for cache keys)."""
+        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
