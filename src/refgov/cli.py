@@ -1,0 +1,169 @@
+"""The ``refgov`` command line: a thin layer over :mod:`refgov.runs` (DESIGN.md section 6).
+
+Bad input never ends in a traceback: every :class:`refgov.errors.RefgovError` and every usage
+error becomes one line on stderr and exit status 2, and nothing is written before the input has
+been checked.
+"""
+
+from __future__ import annotations
+
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from refgov.errors import RefgovError
+
+app = typer.Typer(
+    name="refgov",
+    help="Reference governors for quadrotor flight-envelope protection (Schieni et al.).",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+
+
+class KappaMethod(str, Enum):
+    """How the governor finds its kappa each step."""
+
+    exact = "exact"
+    bisection = "bisection"
+
+
+class Lifting(str, Enum):
+    """Which monomials the lifted state holds."""
+
+    full = "full"
+    minimal = "minimal"
+
+
+ConfigOption = Annotated[
+    Optional[Path],
+    typer.Option("--config", help="TOML file of parameters (see README); defaults otherwise."),
+]
+OutOption = Annotated[Optional[Path], typer.Option("--out", help="Folder for the outputs.")]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+LiftingOption = Annotated[
+    Lifting, typer.Option("--lifting", help="full: the paper's 44 coordinates; minimal: 28.")
+]
+
+
+def _load_params(config: Path | None):  # noqa: ANN202 - returns QuadrotorParameters
+    from refgov.quadrotor.parameters import QuadrotorParameters
+
+    if config is None:
+        return QuadrotorParameters()
+    return QuadrotorParameters.from_toml(config)
+
+
+@app.command()
+def simulate(
+    scenario: Annotated[str, typer.Argument(help="paper-a, paper-b, paper-c or ramp.")],
+    config: ConfigOption = None,
+    no_governor: Annotated[
+        bool, typer.Option("--no-governor", help="Fly the nominal controller alone.")
+    ] = False,
+    kappa: Annotated[
+        KappaMethod, typer.Option("--kappa", help="exact (closed form) or bisection (the paper's).")
+    ] = KappaMethod.exact,
+    lifting: LiftingOption = Lifting.full,
+    out: OutOption = None,
+    json_out: JsonOption = False,
+    no_cache: Annotated[bool, typer.Option("--no-cache", help="Recompute the sets.")] = False,
+) -> None:
+    """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
+    from refgov import runs
+
+    params = _load_params(config)
+    spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
+    out_dir = out if out is not None else Path("results") / spec.name
+    run = runs.run_scenario(
+        spec,
+        params,
+        governed=not no_governor,
+        kappa_method=kappa.value,
+        lifting=lifting.value,
+        use_cache=not no_cache,
+        progress=not json_out,
+    )
+    runs.write_run(run, out_dir)
+    if json_out:
+        sys.stdout.write(runs.summary_json(run))
+    else:
+        runs.print_run(run, out_dir)
+
+
+@app.command()
+def design(
+    config: ConfigOption = None,
+    json_out: JsonOption = False,
+    out: OutOption = None,
+    no_cache: Annotated[bool, typer.Option("--no-cache", help="Recompute, ignore the cache.")] = False,
+    lifting: LiftingOption = Lifting.full,
+) -> None:
+    """Compute (or load from cache) the sets O_inf,Z1 and O_inf,Z; print their sizes."""
+    from refgov import runs
+
+    params = _load_params(config)
+    result = runs.design_sets(params, lifting=lifting.value, use_cache=not no_cache,
+                              progress=not json_out)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        result.save(out / "sets.npz")
+    if json_out:
+        sys.stdout.write(runs.design_json(result))
+    else:
+        runs.print_design(result)
+
+
+@app.command()
+def demo(
+    config: ConfigOption = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for everything.")] = Path("results"),
+    lifting: LiftingOption = Lifting.full,
+) -> None:
+    """The main job: design, every scenario with and without the governor, figures, report."""
+    from refgov import report
+
+    params = _load_params(config)
+    path = report.run_demo(params, out, lifting=lifting.value)
+    typer.echo(f"report: {path}")
+
+
+def _error_line(message: str) -> None:
+    first = " ".join(str(message).split())
+    sys.stderr.write(f"refgov: error: {first}\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``refgov`` script; returns the exit status.
+
+    Usage errors and :class:`~refgov.errors.RefgovError` give one line on stderr and status 2.
+    """
+    try:
+        from typer._click.exceptions import ClickException  # typer >= 0.26 vendors click
+    except ImportError:  # pragma: no cover - older typer
+        from click.exceptions import ClickException  # type: ignore[no-redef]
+
+    command = typer.main.get_command(app)
+    try:
+        rv = command.main(args=argv, prog_name="refgov", standalone_mode=False)
+    except ClickException as exc:
+        _error_line(exc.format_message())
+        return 2 if getattr(exc, "exit_code", 2) in (1, 2) else int(exc.exit_code)
+    except RefgovError as exc:
+        _error_line(str(exc))
+        return 2
+    except OSError as exc:  # unreadable config, unwritable output folder
+        _error_line(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
+        return 2
+    except KeyboardInterrupt:
+        _error_line("interrupted")
+        return 130
+    return rv if isinstance(rv, int) else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

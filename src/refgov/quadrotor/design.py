@@ -1,0 +1,379 @@
+"""The quadrotor's two admissible sets (paper Sec. III C, DESIGN.md section 3).
+
+1. ``O_inf,Z1``: the MOAS of the 8-state design system ``z = [X_lon, v_lon, X_lat, v_lat]``
+   (exact ZOH discretisation of Eq. 35 with v held, plus the reference decay of Eq. 36) under
+   linear constraints that every admissible state also meets: pitch and roll bounds and
+   ``|tau_1|, |tau_2| <= l T_max`` (implied by ``T_i in [0, T_max]``).
+2. ``O_inf,Z``: the MOAS of the lifted system ``Z = [z, z^[2]]`` (Eq. 38, exact and linear) under
+   the rotor-thrust rows of Eq. (34) (linear in Z), the angle rows, and box rows that bound every
+   lifted coordinate over ``O_inf,Z1`` (LPs for z_i, interval products for the monomials).
+
+The result is cached on disk, keyed by a hash of every input that shapes it; a cache file is
+written atomically and checked when read (key, layout, checksum), so a corrupt or stale file is
+recomputed, never used. :meth:`EnvelopeDesign.save` writes the ``sets.npz`` layout documented in
+``docs/sets-npz.md``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from refgov import constants
+from refgov.errors import CacheError, ConfigError
+from refgov.lifting import (
+    MonomialBasis,
+    lifted_dynamics,
+    minimal_basis,
+    monomial_basis,
+    polynomial_constraint_rows,
+)
+from refgov.quadrotor.model import design_system
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.thrust import (
+    angle_constraint_rows,
+    rotor_thrust_polynomials,
+    torque_constraint_rows,
+)
+from refgov.results import save_npz
+from refgov.sets.moas import maximal_admissible_set
+
+#: Names of the design state's coordinates, in order (docs/architecture.md).
+STATE_NAMES: tuple[str, ...] = ("v_x", "theta", "q", "v_lon", "v_y", "phi", "p", "v_lat")
+
+#: Positions of the references v_lon, v_lat in the design state.
+REFERENCE_INDEX: tuple[int, int] = (3, 7)
+
+#: Bump when the design algorithm changes what it returns: old cache files then become stale.
+DESIGN_VERSION = 1
+
+#: The paper's reported set sizes (Sec. IV), shown beside ours, never asserted.
+PAPER_SET_SIZES: dict[str, dict[str, int]] = {
+    "Z1": {"t_star": 84, "rows": 252},
+    "Z": {"t_star": 142, "rows": 390},
+}
+
+LIFTINGS = ("full", "minimal")
+
+
+@dataclass(frozen=True)
+class DesignedSet:
+    """One admissible set ``{Z : H Z <= h}`` over coordinates ``Z`` with ``Z(k+1) = A Z(k)``.
+
+    Attributes
+    ----------
+    name
+        ``"Z1"`` or ``"Z"``.
+    H, h
+        The non-redundant rows (unit-norm rows).
+    A
+        The discrete-time matrix of the coordinates.
+    exponents
+        (N, 8) integers: each coordinate's exponents over the design state.
+    t_star
+        Finite-determination index of the Gilbert-Tan algorithm.
+    rows_total
+        Rows held during the iteration, before the final redundancy removal.
+    seconds
+        Wall time of the set computation, s (for a cached set, the time it took when computed).
+    """
+
+    name: str
+    H: np.ndarray
+    h: np.ndarray
+    A: np.ndarray
+    exponents: np.ndarray
+    t_star: int
+    rows_total: int
+    seconds: float
+
+    @property
+    def dim(self) -> int:
+        """Number of coordinates."""
+        return int(self.A.shape[0])
+
+    @property
+    def rows(self) -> int:
+        """Number of non-redundant rows."""
+        return int(self.H.shape[0])
+
+    @property
+    def basis(self) -> MonomialBasis:
+        """The monomial basis of the coordinates."""
+        return MonomialBasis(self.exponents)
+
+    def contains(self, Z: np.ndarray, tol: float = constants.MEMBERSHIP_TOL) -> np.ndarray:
+        """Whether lifted point(s) ``Z`` (shape (..., N)) lie in the set."""
+        return np.all(np.asarray(Z) @ self.H.T <= self.h + tol, axis=-1)
+
+    def summary(self) -> dict[str, Any]:
+        """``dim``, ``t_star``, ``rows``, ``seconds`` (the ``refgov design --json`` fields)."""
+        return {
+            "dim": self.dim,
+            "t_star": self.t_star,
+            "rows": self.rows,
+            "rows_total": self.rows_total,
+            "seconds": round(self.seconds, 4),
+        }
+
+
+@dataclass(frozen=True)
+class EnvelopeDesign:
+    """Both sets of the quadrotor design, and what produced them."""
+
+    params: QuadrotorParameters
+    lifting: str
+    Z1: DesignedSet
+    Z: DesignedSet
+    box_lower: np.ndarray = field(repr=False)
+    box_upper: np.ndarray = field(repr=False)
+    from_cache: bool = False
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the ``sets.npz`` layout (docs/sets-npz.md), atomically."""
+        arrays: dict[str, np.ndarray] = {"state_names": np.array(STATE_NAMES)}
+        for s in (self.Z1, self.Z):
+            arrays[f"{s.name}_H"] = s.H
+            arrays[f"{s.name}_h"] = s.h
+            arrays[f"{s.name}_A"] = s.A
+            arrays[f"{s.name}_exponents"] = s.exponents
+            arrays[f"{s.name}_t_star"] = np.array(s.t_star)
+            arrays[f"{s.name}_rows_total"] = np.array(s.rows_total)
+            arrays[f"{s.name}_seconds"] = np.array(s.seconds)
+        arrays["Z_box_lower"] = self.box_lower
+        arrays["Z_box_upper"] = self.box_upper
+        arrays["reference_index"] = np.array(REFERENCE_INDEX)
+        arrays["decay"] = np.array(self.params.decay_factor)
+        arrays["lifting"] = np.array(self.lifting)
+        return save_npz(path, arrays)
+
+    def summary(self) -> dict[str, Any]:
+        """The ``refgov design --json`` object."""
+        return {
+            "Z1": self.Z1.summary(),
+            "Z": self.Z.summary(),
+            "lifting": self.lifting,
+            "from_cache": self.from_cache,
+            "paper": PAPER_SET_SIZES,
+        }
+
+
+def linear_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+    """Rows ``H z <= h`` of the linear constraints for ``O_inf,Z1`` over the design state.
+
+    Pitch and roll bounds, and ``|tau_1|, |tau_2| <= l T_max`` where those torques are linear in
+    ``z`` (see :func:`refgov.quadrotor.thrust.torque_constraint_rows`).
+    """
+    H_a, h_a = angle_constraint_rows(params)
+    H_t, h_t = torque_constraint_rows(params)
+    return np.vstack([H_a, H_t]), np.concatenate([h_a, h_t])
+
+
+def coordinate_box(
+    basis: MonomialBasis, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Interval bounds of every monomial of ``basis`` when ``lower <= z <= upper``.
+
+    Products of intervals, exact for each monomial separately (not jointly). A side equal to 0
+    (even powers, whose lower bound puts the origin on the boundary of the lifted constraint
+    set, DESIGN.md section 4) is returned as -inf/+inf so the caller drops it: it holds on
+    every real state anyway.
+    """
+    lo_out = np.empty(basis.size)
+    hi_out = np.empty(basis.size)
+    for k, exps in enumerate(basis.exponents):
+        lo_k, hi_k = 1.0, 1.0
+        for var, e in enumerate(exps):
+            for _ in range(int(e)):
+                cands = (lo_k * lower[var], lo_k * upper[var], hi_k * lower[var], hi_k * upper[var])
+                lo_k, hi_k = min(cands), max(cands)
+        lo_out[k] = lo_k if lo_k < 0 else -np.inf
+        hi_out[k] = hi_k if hi_k > 0 else np.inf
+    return lo_out, hi_out
+
+
+def design_cache_key(params: QuadrotorParameters, lifting: str) -> str:
+    """Hash of every input that shapes the sets (parameters, lifting, tolerances, version)."""
+    text = "|".join(
+        [
+            params.fingerprint(),
+            lifting,
+            f"v{DESIGN_VERSION}",
+            repr(constants.REDUNDANCY_TOL),
+            repr(constants.LP_FEASIBILITY_TOL),
+            repr(constants.MAX_MOAS_ITERATIONS),
+        ]
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def default_cache_dir() -> Path:
+    """``$REFGOV_CACHE_DIR``, else ``$XDG_CACHE_HOME/refgov``, else ``~/.cache/refgov``."""
+    env = os.environ.get("REFGOV_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "refgov"
+
+
+def _checksum(arrays: dict[str, np.ndarray]) -> str:
+    digest = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        digest.update(name.encode())
+        digest.update(str(a.dtype).encode() + str(a.shape).encode())
+        digest.update(a.tobytes())
+    return digest.hexdigest()
+
+
+_SET_FIELDS = ("H", "h", "A", "exponents", "t_star", "rows_total", "seconds")
+
+
+def _cache_arrays(design: EnvelopeDesign, key: str) -> dict[str, np.ndarray]:
+    arrays: dict[str, np.ndarray] = {}
+    for s in (design.Z1, design.Z):
+        for f in _SET_FIELDS:
+            arrays[f"{s.name}_{f}"] = np.asarray(getattr(s, f))
+    arrays["box_lower"] = design.box_lower
+    arrays["box_upper"] = design.box_upper
+    arrays["key"] = np.array(key)
+    arrays["checksum"] = np.array(_checksum(arrays))
+    return arrays
+
+
+def _load_cached(
+    path: Path, key: str, params: QuadrotorParameters, lifting: str
+) -> EnvelopeDesign:
+    """Read a cache file; raise :class:`CacheError` if it is corrupt or stale."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+    except Exception as exc:  # zip/format errors of every kind mean a corrupt file
+        raise CacheError(f"cannot read {path}: {exc}") from exc
+    checksum = str(arrays.pop("checksum", ""))
+    if str(arrays.get("key", "")) != key:
+        raise CacheError(f"{path} was computed for other inputs")
+    if _checksum(arrays) != checksum:
+        raise CacheError(f"{path} fails its checksum")
+    try:
+        sets = {}
+        for name in ("Z1", "Z"):
+            v = {f: arrays[f"{name}_{f}"] for f in _SET_FIELDS}
+            H, h, A, E = v["H"], v["h"], v["A"], v["exponents"]
+            if H.ndim != 2 or H.shape != (h.shape[0], A.shape[0]) or E.shape != (A.shape[0], 8):
+                raise CacheError(f"{path}: inconsistent shapes for {name}")
+            sets[name] = DesignedSet(name, H, h, A, E.astype(int), int(v["t_star"]),
+                                     int(v["rows_total"]), float(v["seconds"]))
+        return EnvelopeDesign(params, lifting, sets["Z1"], sets["Z"], arrays["box_lower"],
+                              arrays["box_upper"], from_cache=True)
+    except KeyError as exc:
+        raise CacheError(f"{path}: missing array {exc}") from exc
+
+
+def _designed(name: str, result: Any, A: np.ndarray, exponents: np.ndarray) -> DesignedSet:
+    poly = result.polyhedron
+    return DesignedSet(
+        name=name,
+        H=np.asarray(poly.H, dtype=float),
+        h=np.asarray(poly.h, dtype=float),
+        A=np.asarray(A, dtype=float),
+        exponents=np.asarray(exponents, dtype=int),
+        t_star=int(result.t_star),
+        rows_total=int(result.rows_total),
+        seconds=float(result.seconds),
+    )
+
+
+def compute_envelope_design(
+    params: QuadrotorParameters,
+    lifting: str = "full",
+    progress: Callable[[str], None] | None = None,
+) -> EnvelopeDesign:
+    """Compute both sets from scratch (no cache). See the module docstring for the steps."""
+    if lifting not in LIFTINGS:
+        raise ConfigError(f"lifting must be one of {', '.join(LIFTINGS)}, not {lifting!r}")
+    say = progress or (lambda _msg: None)
+    A_z = design_system(params)
+
+    # 1. O_inf,Z1 under the linear envelope rows.
+    say("O_inf,Z1")
+    H1, h1 = linear_constraint_rows(params)
+    set_z1 = maximal_admissible_set(A_z, H1, h1)
+    lower, upper = set_z1.polyhedron.coordinate_bounds()
+    Z1 = _designed("Z1", set_z1, A_z, np.eye(8, dtype=int))
+
+    # 2. The lifted system (Eq. 38) and its constraints.
+    coeffs, exps = rotor_thrust_polynomials(params)
+    if lifting == "full":
+        basis = monomial_basis(8, 2)
+    else:
+        seeds = np.vstack([np.eye(8, dtype=int), exps[exps.sum(axis=1) > 0]])
+        basis = minimal_basis(A_z, seeds)
+    Phi = lifted_dynamics(A_z, basis)
+    H_T, h_T = polynomial_constraint_rows(coeffs, exps, 0.0, params.T_max, basis)
+    # Angle (and torque) rows of Z1 are linear in z: place them on the degree-1 coordinates.
+    H1_lifted = np.zeros((H1.shape[0], basis.size))
+    for j in range(8):
+        e = np.zeros(8, dtype=int)
+        e[j] = 1
+        H1_lifted[:, basis.index(tuple(e))] = H1[:, j]
+    box_lo, box_hi = coordinate_box(basis, lower, upper)
+    eye = np.eye(basis.size)
+    keep_hi, keep_lo = np.isfinite(box_hi), np.isfinite(box_lo)
+    H = np.vstack([H_T, H1_lifted, eye[keep_hi], -eye[keep_lo]])
+    h = np.concatenate([h_T, h1, box_hi[keep_hi], -box_lo[keep_lo]])
+
+    say("O_inf,Z")
+    set_z = maximal_admissible_set(Phi, H, h)
+    Z = _designed("Z", set_z, Phi, basis.exponents)
+    return EnvelopeDesign(params, lifting, Z1, Z, box_lo, box_hi)
+
+
+def design_envelope(
+    params: QuadrotorParameters,
+    lifting: str = "full",
+    *,
+    use_cache: bool = True,
+    cache_dir: str | os.PathLike[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> EnvelopeDesign:
+    """Both sets, from the cache when a valid entry exists, else computed and cached.
+
+    Parameters
+    ----------
+    params
+        Vehicle, controller and governor parameters.
+    lifting
+        ``"full"`` (the paper's 44 coordinates) or ``"minimal"`` (the 28 monomials reachable from
+        the constraint monomials under the dynamics).
+    use_cache
+        Read and write the cache; ``False`` recomputes and leaves the cache alone.
+    cache_dir
+        Cache folder; :func:`default_cache_dir` when omitted.
+    progress
+        Called with a short label as each set starts.
+    """
+    if lifting not in LIFTINGS:
+        raise ConfigError(f"lifting must be one of {', '.join(LIFTINGS)}, not {lifting!r}")
+    key = design_cache_key(params, lifting)
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = folder / f"envelope-{key}.npz"
+    if use_cache and path.exists():
+        try:
+            return _load_cached(path, key, params, lifting)
+        except CacheError:
+            pass  # corrupt or stale: recompute below and overwrite
+    design = compute_envelope_design(params, lifting, progress)
+    if use_cache:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            save_npz(path, _cache_arrays(design, key))
+        except OSError:
+            pass  # an unwritable cache is not an error: the sets are still correct
+    return design

@@ -1,0 +1,119 @@
+"""The paper's reference governor in the quadrotor's loop (Sec. III C).
+
+:class:`EnvelopeGovernor` is a :class:`refgov.simulation.ReferencePolicy`: at every sample it
+takes the plant state ``s = [x, y, v_x, theta, q, v_y, phi, p]`` and the nominal reference
+``v_nom = (r2, r1) / k1`` (Eqs. 22, 30) and returns the governed reference and its kappa, from
+the generic :class:`refgov.governors.PolynomialReferenceGovernor` on ``O_inf,Z``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from refgov.governors import PolynomialReferenceGovernor
+from refgov.errors import ConfigError
+from refgov.quadrotor.design import REFERENCE_INDEX, EnvelopeDesign
+
+#: Positions in the plant state ``s`` of the design state's non-reference coordinates
+#: ``[v_x, theta, q, v_y, phi, p]`` (the design state minus v_lon, v_lat).
+_PLANT_TO_DESIGN = slice(2, 8)
+
+INITIALISATIONS = ("minimise", "update")
+
+
+class EnvelopeGovernor:
+    """Flight-envelope protection: the paper's governor as a simulation policy.
+
+    Parameters
+    ----------
+    design
+        The sets (only ``O_inf,Z`` is used on-line).
+    kappa_method
+        ``"exact"`` (closed form, default) or ``"bisection"`` (the paper's method).
+    initialisation
+        ``"minimise"`` (default, the paper's start-up: ``min ||v - v_nom(0)||`` over admissible
+        v) or ``"update"`` (the ordinary update law from ``v(-1) = 0``, admissible whenever the
+        drone starts at rest).
+
+    Attributes
+    ----------
+    label : str
+        ``"rg-exact"`` or ``"rg-bisection"``: the ``governor`` field of the summary.
+    initial_kappa : float
+        The kappa recorded at sample 0: the update law's kappa for ``"update"``; for
+        ``"minimise"``, 1 when ``v_nom(0)`` was admissible and 0 otherwise.
+    last_step_seconds : float or None
+        Time of the last :meth:`step`, s, measured around the governor's own work.
+    inadmissible_steps : int
+        Samples at which even kappa = 0 was outside the set (never, on the design model).
+    """
+
+    def __init__(
+        self,
+        design: EnvelopeDesign,
+        kappa_method: str = "exact",
+        initialisation: str = "minimise",
+    ) -> None:
+        if initialisation not in INITIALISATIONS:
+            raise ConfigError(
+                f"initialisation must be one of {', '.join(INITIALISATIONS)}, not {initialisation!r}"
+            )
+        self.design = design
+        self.initialisation = initialisation
+        self._governor = PolynomialReferenceGovernor(
+            design.Z.H,
+            design.Z.h,
+            design.Z.basis,
+            REFERENCE_INDEX,
+            design.params.decay_factor,
+            kappa_method=kappa_method,
+        )
+        self.kappa_method = self._governor.kappa_method
+        self.label = f"rg-{self.kappa_method}"
+        self.initial_kappa = 1.0
+        self.last_step_seconds: float | None = None
+        self.inadmissible_steps = 0
+        self._v = np.zeros(2)
+
+    @property
+    def governor(self) -> PolynomialReferenceGovernor:
+        """The generic governor underneath."""
+        return self._governor
+
+    def reset(self, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> np.ndarray:
+        """Start a run: the reference applied on ``[t0, t0 + Ts)``.
+
+        Raises
+        ------
+        refgov.errors.InfeasibleStartError
+            If no admissible reference exists for the starting state.
+        """
+        del t0
+        x = np.asarray(s0, dtype=float)[_PLANT_TO_DESIGN]
+        v_nom0 = np.asarray(v_nom0, dtype=float)
+        self.inadmissible_steps = 0
+        start = time.perf_counter()
+        if self.initialisation == "update":
+            step = self._governor.step(x, np.zeros(2), v_nom0)
+            if step.admissible:
+                self._v, self.initial_kappa = step.v, step.kappa
+                self.last_step_seconds = time.perf_counter() - start
+                return self._v.copy()
+        v0 = self._governor.initialise(x, v_nom0)
+        self.initial_kappa = 1.0 if np.array_equal(v0, v_nom0) else 0.0
+        self._v = v0
+        self.last_step_seconds = time.perf_counter() - start
+        return v0.copy()
+
+    def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> tuple[np.ndarray, float]:
+        """``v(k) = beta v(k-1) + kappa (v_nom(k) - beta v(k-1))`` with the largest safe kappa."""
+        del t
+        start = time.perf_counter()
+        result = self._governor.step(s[_PLANT_TO_DESIGN], self._v, v_nom)
+        self.last_step_seconds = time.perf_counter() - start
+        if not result.admissible:
+            self.inadmissible_steps += 1
+        self._v = result.v
+        return result.v, result.kappa

@@ -1,0 +1,220 @@
+"""What the command line runs: scenario flights, the set design, their outputs.
+
+The functions here tie the library's layers together (design, governor, simulation, files,
+figures) so that :mod:`refgov.cli` stays a thin layer and the same jobs are callable from Python.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
+from refgov.quadrotor.governor import EnvelopeGovernor
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.results import TIMESERIES_COLUMNS, save_figure, to_json, write_csv, write_json
+from refgov.scenarios import Scenario, get_scenario
+from refgov.simulation import SimulationResult, simulate
+
+__all__ = [
+    "ScenarioRun",
+    "design_json",
+    "design_sets",
+    "get_scenario",
+    "print_design",
+    "print_run",
+    "run_scenario",
+    "summary_json",
+    "timeseries_table",
+    "write_run",
+]
+
+
+@dataclasses.dataclass
+class ScenarioRun:
+    """One scenario flown, with its ungoverned twin for comparison.
+
+    Attributes
+    ----------
+    scenario
+        What was flown.
+    result
+        The run itself (governed unless ``governed`` was False).
+    ungoverned
+        The same scenario without the governor (None when ``result`` is already ungoverned).
+    design
+        The sets used (None without governor).
+    summary
+        The ``summary.json`` mapping.
+    """
+
+    scenario: Scenario
+    result: SimulationResult
+    ungoverned: SimulationResult | None
+    design: EnvelopeDesign | None
+    summary: dict[str, Any]
+
+
+def design_sets(
+    params: QuadrotorParameters,
+    lifting: str = "full",
+    *,
+    use_cache: bool = True,
+    progress: bool = False,
+) -> EnvelopeDesign:
+    """Both sets of the quadrotor design, with a spinner on stderr when ``progress``."""
+    if not progress:
+        return design_envelope(params, lifting, use_cache=use_cache)
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    with console.status("designing the sets") as status:
+        design = design_envelope(
+            params, lifting, use_cache=use_cache,
+            progress=lambda label: status.update(f"computing {label}"),
+        )
+    return design
+
+
+def run_scenario(
+    scenario: Scenario | str,
+    params: QuadrotorParameters,
+    *,
+    governed: bool = True,
+    kappa_method: str = "exact",
+    lifting: str = "full",
+    use_cache: bool = True,
+    design: EnvelopeDesign | None = None,
+    progress: bool = False,
+    with_ungoverned: bool = True,
+) -> ScenarioRun:
+    """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
+
+    Raises
+    ------
+    refgov.errors.ConfigError
+        For an unknown scenario name.
+    refgov.errors.InfeasibleStartError
+        When no admissible reference exists at the start.
+    """
+    spec = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    s0 = spec.initial_state(params)
+
+    def fly(policy: Any) -> SimulationResult:
+        return simulate(params, spec.trajectory(), s0, spec.duration, policy, scenario=spec.name)
+
+    ungoverned = fly(None) if (with_ungoverned or not governed) else None
+    if not governed:
+        result, ungoverned = ungoverned, None
+    else:
+        if design is None:
+            design = design_sets(params, lifting, use_cache=use_cache, progress=progress)
+        policy = EnvelopeGovernor(design, kappa_method=kappa_method)
+        result = fly(policy)
+    summary = result.summary_metrics()
+    summary["plant"] = "design"
+    summary.update(final_motion(result))
+    if design is not None and governed:
+        summary["lifting"] = design.lifting
+        summary["set_rows"] = design.Z.rows
+    return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
+
+
+def final_motion(result: SimulationResult, window_s: float = 5.0) -> dict[str, float]:
+    """Speed and angular rate about the origin over the last ``window_s`` seconds.
+
+    ``final_mean_speed_mps`` is the mean of ``|(v_x, v_y)|``; ``final_angular_rate_rad_s`` the mean
+    of ``(x v_y - y v_x) / (x^2 + y^2)`` (the rate at which the drone goes round the centre).
+    """
+    n = max(1, min(result.samples, int(round(window_s / result.params.Ts))))
+    s = result.s[-n:]
+    center = np.asarray(getattr(result.trajectory, "center", (0.0, 0.0)), dtype=float)
+    x, y = s[:, 0] - center[0], s[:, 1] - center[1]
+    vx, vy = s[:, 2], s[:, 5]
+    r2 = np.maximum(x**2 + y**2, 1e-12)
+    return {
+        "final_mean_speed_mps": float(np.mean(np.hypot(vx, vy))),
+        "final_angular_rate_rad_s": float(np.mean((x * vy - y * vx) / r2)),
+    }
+
+
+def timeseries_table(result: SimulationResult) -> np.ndarray:
+    """The ``timeseries.csv`` columns (:data:`refgov.results.TIMESERIES_COLUMNS`) as one array."""
+    s = result.s
+    columns = [
+        result.t, s[:, 0], s[:, 1], result.ref[:, 0], result.ref[:, 1],
+        s[:, 2], s[:, 5], s[:, 3], s[:, 6], s[:, 4], s[:, 7],
+        result.v[:, 0], result.v[:, 1], result.v_nom[:, 0], result.v_nom[:, 1],
+        result.kappa, result.thrusts[:, 0], result.thrusts[:, 1], result.thrusts[:, 2],
+        result.thrusts[:, 3],
+    ]
+    table = np.column_stack(columns)
+    assert table.shape[1] == len(TIMESERIES_COLUMNS)
+    return table
+
+
+def write_run(run: ScenarioRun, out_dir: str | Path, figures: bool = True) -> Path:
+    """Write ``timeseries.csv``, ``summary.json`` and ``figures/*.png`` into ``out_dir``.
+
+    Every file is written atomically. Returns ``out_dir``.
+    """
+    from refgov.plotting import scenario_figures
+
+    out = Path(out_dir)
+    figure_dir = out / "figures"
+    figure_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "timeseries.csv", TIMESERIES_COLUMNS, timeseries_table(run.result))
+    write_json(out / "summary.json", run.summary)
+    if figures:
+        for stem, fig in scenario_figures(run.result, run.ungoverned).items():
+            save_figure(fig, figure_dir / f"{stem}.png")
+    return out
+
+
+def summary_json(run: ScenarioRun) -> str:
+    """The summary as JSON text."""
+    return to_json(run.summary)
+
+
+def design_json(design: EnvelopeDesign) -> str:
+    """The ``refgov design --json`` object: ``Z1`` and ``Z`` with dim, t_star, rows, seconds."""
+    return to_json(design.summary())
+
+
+def _console() -> Any:
+    from rich.console import Console
+
+    return Console()
+
+
+def print_design(design: EnvelopeDesign, console: Any | None = None) -> None:
+    """A table of both sets beside the paper's values."""
+    from rich.table import Table
+
+    table = Table(title=f"admissible sets ({design.lifting} lifting"
+                  + (", from cache)" if design.from_cache else ")"))
+    for col in ("set", "dim", "t*", "rows", "rows (iteration)", "seconds", "paper t*", "paper rows"):
+        table.add_column(col, justify="right")
+    for s in (design.Z1, design.Z):
+        paper = PAPER_SET_SIZES[s.name]
+        table.add_row(f"O_inf,{s.name}", str(s.dim), str(s.t_star), str(s.rows),
+                      str(s.rows_total), f"{s.seconds:.2f}", str(paper["t_star"]),
+                      str(paper["rows"]))
+    (console or _console()).print(table)
+
+
+def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None = None) -> None:
+    """A short table of the summary, and where the files went."""
+    from rich.table import Table
+
+    console = console or _console()
+    table = Table(title=f"{run.scenario.name} ({run.summary['governor']})", show_header=False)
+    for key, value in run.summary.items():
+        table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
+    console.print(table)
+    if out_dir is not None:
+        console.print(f"written to {out_dir}/")
+
