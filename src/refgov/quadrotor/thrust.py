@@ -1,0 +1,271 @@
+"""Rotor thrusts and the flight envelope as constraints (paper Sec. II.C, Eqs. 10, 32-34).
+
+The envelope is ``0 <= T_i <= T_max`` for the four rotors and ``|theta| <= theta_max``,
+``|phi| <= phi_max``. The rotor thrusts are quadratic in the design state
+``z = [v_x, theta, q, v_lon, v_y, phi, p, v_lat]`` (terms ``theta v_x`` and ``phi v_y``);
+:func:`rotor_thrust_polynomials` gives them as polynomials over ``z`` for the lifted set design,
+:func:`angle_constraint_rows` and :func:`torque_constraint_rows` the linear rows of the first set
+``O_inf,Z1`` (DESIGN.md section 3).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from refgov.quadrotor.control import collective_thrust, torque_commands, velocity_loop_gains
+from refgov.quadrotor.model import Z_LAT, Z_LON
+from refgov.quadrotor.parameters import QuadrotorParameters
+
+__all__ = [
+    "rotor_positions",
+    "mixing_matrix",
+    "wrench",
+    "rotor_thrusts",
+    "wrench_polynomials",
+    "rotor_thrust_polynomials",
+    "evaluate_polynomials",
+    "angle_constraint_rows",
+    "torque_bounds",
+    "torque_constraint_rows",
+    "envelope_violation",
+]
+
+# Index of each monomial of the thrust polynomials, in this order: constant, the 8 linear
+# monomials z_0..z_7, then theta v_x = z_0 z_1 and phi v_y = z_4 z_5 (basis order of lifting.py).
+_EXPONENTS = np.zeros((11, 8), dtype=int)
+for _i in range(8):
+    _EXPONENTS[1 + _i, _i] = 1
+_EXPONENTS[9, [0, 1]] = 1
+_EXPONENTS[10, [4, 5]] = 1
+_EXPONENTS.flags.writeable = False
+_CONST, _THVX, _PHVY = 0, 9, 10
+
+
+def rotor_positions(params: QuadrotorParameters) -> np.ndarray:
+    """Positions of the rotors in the body frame (x forward, y left, z up), m.
+
+    ``"plus"`` (Eq. 33, rotors on the body axes): rotor 1 at ``(0, l)``, 2 at ``(l, 0)``,
+    3 at ``(0, -l)``, 4 at ``(-l, 0)``. ``"x"``: the same rotors turned by -45 deg about z, so rotor
+    1 at ``(l, l)/sqrt(2)``, 2 at ``(l, -l)/sqrt(2)``, 3 at ``(-l, -l)/sqrt(2)``, 4 at
+    ``(-l, l)/sqrt(2)``. In both, rotors 1 and 3 spin one way and 2 and 4 the other (yaw torque
+    ``+rho T`` for 1, 3 and ``-rho T`` for 2, 4).
+
+    Returns
+    -------
+    ndarray, shape (4, 2)
+    """
+    l = params.l
+    if params.layout == "plus":
+        return np.array([[0.0, l], [l, 0.0], [0.0, -l], [-l, 0.0]])
+    h = l / math.sqrt(2.0)
+    return np.array([[h, h], [h, -h], [-h, -h], [-h, h]])
+
+
+def mixing_matrix(params: QuadrotorParameters) -> np.ndarray:
+    """Control-effectiveness matrix ``M_eff``: ``[m c, tau1, tau2, tau3] = M_eff T``, Eq. (32).
+
+    For ``layout="plus"`` it is Eq. (33). Rows: collective thrust, roll torque ``sum y_i T_i``,
+    pitch torque ``-sum x_i T_i`` and yaw torque ``rho (T1 - T2 + T3 - T4)``, with the rotor
+    positions of :func:`rotor_positions`.
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+    """
+    pos = rotor_positions(params)
+    M = np.empty((4, 4))
+    M[0] = 1.0
+    M[1] = pos[:, 1]
+    M[2] = -pos[:, 0]
+    M[3] = params.rho * np.array([1.0, -1.0, 1.0, -1.0])
+    return M
+
+
+def wrench(params: QuadrotorParameters, s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``[m c, tau1, tau2, tau3]`` commanded at state(s) ``s (..., 8)`` with reference ``v (..., 2)``.
+
+    ``c`` from Eq. (10), torques from Eqs. (11), (19), (29), (10). Units N, N m.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+    """
+    tau1, tau2, tau3 = torque_commands(params, s, v)
+    mc = params.m * collective_thrust(params, s)
+    return np.stack(np.broadcast_arrays(mc, tau1, tau2, tau3), axis=-1)
+
+
+def rotor_thrusts(params: QuadrotorParameters, s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotor thrusts ``T = M_eff^{-1} [m c, tau1, tau2, tau3]``, Eqs. (32)-(34), N.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    s : ndarray, shape (..., 8)
+        Plant state.
+    v : ndarray, shape (..., 2)
+        Reference applied from this state on.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+    """
+    W = wrench(params, s, v)
+    return np.linalg.solve(mixing_matrix(params), W[..., None])[..., 0]
+
+
+def wrench_polynomials(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+    """``[m c, tau1, tau2, tau3]`` as polynomials over the design state ``z``.
+
+    Returns
+    -------
+    coefficients : ndarray, shape (4, 11)
+    exponents : ndarray, shape (11, 8)
+        As in :func:`rotor_thrust_polynomials`.
+    """
+    p = params
+    A = p.A
+    B = p.B
+    K_lon, k_lon, K_lat, k_lat = velocity_loop_gains(p)
+    C = np.zeros((4, 11))
+    # m c = m g - m d_x theta v_x + m d_y phi v_y (Eq. 10).
+    C[0, _CONST] = p.m * p.g
+    C[0, _THVX] = -p.m * p.d_x
+    C[0, _PHVY] = p.m * p.d_y
+    # tau1 = -K_lat X_lat + k_lat v_lat + a11 v_x + b12 q + a13 (theta v_x - phi v_y) (Eqs. 11, 29).
+    C[1, [1 + i for i in Z_LAT]] = -K_lat
+    C[1, 1 + 7] = k_lat
+    C[1, 1 + 0] += A[0, 0]
+    C[1, 1 + 2] += B[0, 1]
+    C[1, _THVX] = A[0, 2]
+    C[1, _PHVY] = -A[0, 2]
+    # tau2 = -K_lon X_lon + k_lon v_lon + a22 v_y + b21 p + a23 (theta v_x - phi v_y) (Eqs. 11, 19).
+    C[2, [1 + i for i in Z_LON]] = -K_lon
+    C[2, 1 + 3] = k_lon
+    C[2, 1 + 4] += A[1, 1]
+    C[2, 1 + 6] += B[1, 0]
+    C[2, _THVX] = A[1, 2]
+    C[2, _PHVY] = -A[1, 2]
+    # tau3 = a31 v_x + a32 v_y + a33 (theta v_x - phi v_y) (Eq. 10).
+    C[3, 1 + 0] = A[2, 0]
+    C[3, 1 + 4] = A[2, 1]
+    C[3, _THVX] = A[2, 2]
+    C[3, _PHVY] = -A[2, 2]
+    return C, np.array(_EXPONENTS)
+
+
+def rotor_thrust_polynomials(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+    """Each rotor thrust ``T_i`` as a polynomial over ``z``, from Eq. (34) with general ``A``, ``B``.
+
+    ``T_i(z) = sum_k coefficients[i, k] * prod_j z_j ** exponents[k, j]``, with
+    ``z = [v_x, theta, q, v_lon, v_y, phi, p, v_lat]``. The monomials are, in order: the constant
+    (a zero exponent row; ``m g / 4`` in each ``T_i`` for the '+' layout), ``z_0 .. z_7``, then
+    ``theta v_x`` (``z_0 z_1``) and ``phi v_y`` (``z_4 z_5``). Coefficients may be zero.
+
+    Returns
+    -------
+    coefficients : ndarray, shape (4, 11)
+        N per unit monomial.
+    exponents : ndarray of int, shape (11, 8)
+    """
+    C, E = wrench_polynomials(params)
+    return np.linalg.solve(mixing_matrix(params), C), E
+
+
+def evaluate_polynomials(coefficients: np.ndarray, exponents: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Evaluate polynomials ``(P, K)`` with exponents ``(K, n)`` at points ``z (..., n)``.
+
+    Returns
+    -------
+    ndarray, shape (..., P)
+    """
+    z = np.asarray(z, dtype=float)
+    monomials = np.prod(z[..., None, :] ** np.asarray(exponents), axis=-1)
+    return monomials @ np.asarray(coefficients).T
+
+
+def angle_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+    """Pitch and roll limits as rows ``H z <= h`` over the design state ``z``.
+
+    Rows: ``theta <= theta_max``, ``-theta <= theta_max``, ``phi <= phi_max``, ``-phi <= phi_max``.
+
+    Returns
+    -------
+    H : ndarray, shape (4, 8)
+    h : ndarray, shape (4,), rad
+    """
+    H = np.zeros((4, 8))
+    H[0, 1], H[1, 1], H[2, 5], H[3, 5] = 1.0, -1.0, 1.0, -1.0
+    h = np.array([params.theta_max, params.theta_max, params.phi_max, params.phi_max])
+    return H, h
+
+
+def torque_bounds(params: QuadrotorParameters) -> tuple[float, float]:
+    """Largest ``|tau1|`` and ``|tau2|`` that thrusts in ``[0, T_max]`` can produce, N m.
+
+    ``l T_max`` each for the '+' layout, ``sqrt(2) l T_max`` for the 'x' layout (the row of
+    ``M_eff`` times ``T_max`` summed over its positive entries).
+    """
+    M = mixing_matrix(params)
+    return tuple(float(params.T_max * np.clip(M[i], 0.0, None).sum()) for i in (1, 2))  # type: ignore[return-value]
+
+
+def torque_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+    """The torque limits ``|tau1| <= b1``, ``|tau2| <= b2`` (:func:`torque_bounds`) as rows over ``z``.
+
+    They are implied by ``T_i in [0, T_max]`` and are linear in ``z`` when ``a13 = a23 = 0``
+    (Eq. 34). If ``a13 != 0`` (``a23 != 0``), ``tau1`` (``tau2``) has the quadratic term
+    ``a13 (theta v_x - phi v_y)`` and its two rows are left out: the set ``O_inf,Z1`` built from
+    the remaining rows is then larger (still a sound outer bound of the admissible states, with
+    looser box bounds). Rows are in the order ``+tau1, -tau1, +tau2, -tau2`` (present ones only).
+
+    Returns
+    -------
+    H : ndarray, shape (r, 8)
+    h : ndarray, shape (r,), N m
+    """
+    C, _ = wrench_polynomials(params)
+    bounds = torque_bounds(params)
+    rows, rhs = [], []
+    for axis, bound in zip((1, 2), bounds):
+        if C[axis, _THVX] != 0.0 or C[axis, _PHVY] != 0.0:
+            continue
+        lin = C[axis, 1:9]
+        # The wrench polynomials of tau1, tau2 have no constant term.
+        rows += [lin, -lin]
+        rhs += [bound, bound]
+    return np.array(rows).reshape(-1, 8), np.array(rhs)
+
+
+def envelope_violation(
+    params: QuadrotorParameters, thrusts: np.ndarray, theta: np.ndarray, phi: np.ndarray
+) -> np.ndarray:
+    """Largest violation of the flight envelope per sample (0 when inside).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    thrusts : ndarray, shape (..., 4)
+        Rotor thrusts, N.
+    theta, phi : ndarray, shape (...)
+        Pitch and roll, rad.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``max(0, -T_i, T_i - T_max, |theta| - theta_max, |phi| - phi_max)``, in the unit of each
+        constraint (N for thrusts, rad for angles).
+    """
+    T = np.asarray(thrusts, dtype=float)
+    parts = np.stack(
+        np.broadcast_arrays(
+            np.max(-T, axis=-1),
+            np.max(T - params.T_max, axis=-1),
+            np.abs(np.asarray(theta, dtype=float)) - params.theta_max,
+            np.abs(np.asarray(phi, dtype=float)) - params.phi_max,
+        ),
+        axis=-1,
+    )
+    return np.maximum(np.max(parts, axis=-1), 0.0)
