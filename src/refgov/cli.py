@@ -41,7 +41,7 @@ class Lifting(str, Enum):
 
 ConfigOption = Annotated[
     Optional[Path],
-    typer.Option("--config", help="TOML file of parameters (see README); defaults otherwise."),
+    typer.Option("--config", help="TOML file of parameters and [scenario] overrides (README)."),
 ]
 OutOption = Annotated[Optional[Path], typer.Option("--out", help="Folder for the outputs.")]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
@@ -50,12 +50,10 @@ LiftingOption = Annotated[
 ]
 
 
-def _load_params(config: Path | None):  # noqa: ANN202 - returns QuadrotorParameters
-    from refgov.quadrotor.parameters import QuadrotorParameters
+def _load_config(config: Path | None):  # noqa: ANN202 - (QuadrotorParameters, ScenarioOverrides)
+    from refgov.config import load_config
 
-    if config is None:
-        return QuadrotorParameters()
-    return QuadrotorParameters.from_toml(config)
+    return load_config(config)
 
 
 @app.command()
@@ -76,7 +74,7 @@ def simulate(
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov import runs
 
-    params = _load_params(config)
+    params, overrides = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     out_dir = out if out is not None else Path("results") / spec.name
     run = runs.run_scenario(
@@ -87,6 +85,7 @@ def simulate(
         lifting=lifting.value,
         use_cache=not no_cache,
         progress=not json_out,
+        overrides=overrides,
     )
     runs.write_run(run, out_dir)
     if json_out:
@@ -106,7 +105,7 @@ def design(
     """Compute (or load from cache) the sets O_inf,Z1 and O_inf,Z; print their sizes."""
     from refgov import runs
 
-    params = _load_params(config)
+    params, _ = _load_config(config)
     result = runs.design_sets(params, lifting=lifting.value, use_cache=not no_cache,
                               progress=not json_out)
     if out is not None:
@@ -127,7 +126,7 @@ def demo(
     """The main job: design, every scenario with and without the governor, figures, report."""
     from refgov import report
 
-    params = _load_params(config)
+    params, _ = _load_config(config)
     path = report.run_demo(params, out, lifting=lifting.value)
     typer.echo(f"report: {path}")
 

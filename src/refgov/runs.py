@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from refgov.config import ScenarioOverrides
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
 from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -90,6 +91,7 @@ def run_scenario(
     design: EnvelopeDesign | None = None,
     progress: bool = False,
     with_ungoverned: bool = True,
+    overrides: ScenarioOverrides | None = None,
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
@@ -101,7 +103,14 @@ def run_scenario(
         When no admissible reference exists at the start.
     """
     spec = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    overrides = overrides or ScenarioOverrides()
+    if overrides.start_offset is not None:
+        spec = dataclasses.replace(spec, start_offset=overrides.start_offset)
+    if overrides.duration is not None:
+        spec = dataclasses.replace(spec, duration=overrides.duration)
     s0 = spec.initial_state(params)
+    if overrides.start_velocity is not None:
+        s0[2], s0[5] = overrides.start_velocity
 
     def fly(policy: Any) -> SimulationResult:
         return simulate(params, spec.trajectory(), s0, spec.duration, policy, scenario=spec.name)
@@ -115,6 +124,8 @@ def run_scenario(
         policy = EnvelopeGovernor(design, kappa_method=kappa_method)
         result = fly(policy)
     summary = result.summary_metrics()
+    if not governed:
+        summary["rg_step_us_median"] = None  # no governor ran
     summary["plant"] = "design"
     summary.update(final_motion(result))
     if design is not None and governed:

@@ -1,0 +1,101 @@
+"""The command line's contract (DESIGN.md section 6): outputs, JSON, and bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from refgov.cli import main
+from refgov.results import SUMMARY_KEYS, TIMESERIES_COLUMNS, read_csv
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("REFGOV_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+BAD_CONFIGS = {
+    "malformed": "T_max = = 4.5\n",
+    "mistyped": 'T_max = "lots"\n',
+    "unknown key": "thrust_max = 4.5\n",
+    "below hover": "T_max = 1.0\n",
+    "not hurwitz": "k1 = 467\nk2 = 1\nk3 = 1\n",
+    "angle out of range": "theta_max_deg = 95\n",
+    "beta out of range": "beta = 1.5\n",
+    "bad scenario table": "[scenario]\nstart_offset = [1.0]\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_CONFIGS))
+def test_bad_config_gives_one_line_exit_2_and_no_files(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = _write(tmp_path / "bad.toml", BAD_CONFIGS[name])
+    out = tmp_path / "out"
+    rc = main(["simulate", "paper-a", "--no-governor", "--config", str(config), "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("refgov: error:")
+    assert "Traceback" not in captured.err
+    assert captured.out == ""
+    assert not out.exists()
+
+
+def test_unknown_scenario_and_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    assert main(["simulate", "paper-z", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "paper-a" in err[0]  # the message lists the valid names
+    assert main(["simulate", "paper-a", "--kappa", "newton"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_missing_config_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["simulate", "paper-a", "--config", str(tmp_path / "nope.toml")]) == 2
+    assert "nope.toml" in capsys.readouterr().err
+
+
+def test_simulate_no_governor_writes_the_contract(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "a"
+    rc = main(["simulate", "paper-a", "--no-governor", "--out", str(out), "--json"])
+    captured = capsys.readouterr()
+    assert rc == 0
+    summary = json.loads(captured.out)  # stdout holds the summary and nothing else
+    assert set(SUMMARY_KEYS) <= set(summary)
+    assert summary["scenario"] == "paper-a" and summary["governor"] == "none"
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk == summary
+    table = read_csv(out / "timeseries.csv")
+    assert tuple(table) == TIMESERIES_COLUMNS
+    assert table["t"].shape == (summary["samples"],)
+    np.testing.assert_array_equal(table["kappa"], 1.0)
+    np.testing.assert_allclose(table["v_lon"], table["v_lon_nom"], rtol=0, atol=0)
+    for fig in ("path", "constraints", "references"):
+        assert (out / "figures" / f"{fig}.png").stat().st_size > 10_000
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_console_script_exit_status(tmp_path: Path) -> None:
+    """The installed script itself: status 2 and one line, no traceback."""
+    script = Path(sys.executable).with_name("refgov")
+    env = dict(os.environ, REFGOV_CACHE_DIR=str(tmp_path / "cache"))
+    proc = subprocess.run([str(script), "simulate", "nowhere"], capture_output=True, text=True,
+                          env=env, cwd=tmp_path, check=False)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    proc = subprocess.run([str(script), "--help"], capture_output=True, text=True, env=env,
+                          cwd=tmp_path, check=False)
+    assert proc.returncode == 0 and "simulate" in proc.stdout
