@@ -171,7 +171,7 @@ def test_step_timing_options() -> None:
     sc = get_scenario("paper-a")
     args = (PARAMS, sc.trajectory(), sc.initial_state(PARAMS), 0.2)
     res = simulate(*args, Timed())
-    np.testing.assert_array_equal(res.step_seconds[1:], 2.5e-6)
+    np.testing.assert_array_equal(res.step_seconds, 2.5e-6)  # reset (k = 0) and step alike
     assert res.summary_metrics()["rg_step_us_median"] == pytest.approx(2.5, rel=1e-9)
     res = simulate(*args, record_step_times=False)
     assert np.all(np.isnan(res.step_seconds)) and res.summary_metrics()["rg_step_us_median"] is None

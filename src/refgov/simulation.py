@@ -55,8 +55,8 @@ class ReferencePolicy(Protocol):
         Read after ``reset``: the ``kappa`` recorded at sample 0. When absent, it is 1 if
         ``v0`` equals ``v_nom0`` and 0 otherwise.
     last_step_seconds : float
-        Set by ``step`` to its own measured cost, s; when present (and not None) it is recorded
-        instead of the engine's ``time.perf_counter`` measurement around the call.
+        Set by ``reset`` and ``step`` to their own measured cost, s; when present (and not None)
+        it is recorded instead of the engine's ``time.perf_counter`` measurement around the call.
     """
 
     def reset(self, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> np.ndarray:
@@ -335,6 +335,8 @@ def simulate(
             v = policy.reset(float(t[0]), s.copy(), v_nom.copy())
             c1 = clock()
             v = np.asarray(v, dtype=float)
+            if own_timer and getattr(policy, "last_step_seconds", None) is not None:
+                c0, c1 = 0.0, float(policy.last_step_seconds)  # type: ignore[attr-defined]
             kappa = getattr(policy, "initial_kappa", None)
             if kappa is None:
                 kappa = 1.0 if np.array_equal(v, v_nom) else 0.0
