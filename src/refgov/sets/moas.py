@@ -1,0 +1,446 @@
+"""Maximal output admissible sets (Gilbert & Tan, IEEE TAC 36(9), 1991).
+
+For ``x+ = A x`` with constraints ``H x <= h`` at every step, the maximal output admissible set
+is ``O_inf = {x : H A^k x <= h, k = 0, 1, ...}``. With ``A`` Schur stable, ``0`` in the interior
+of ``{H x <= h}`` and ``O_inf`` bounded, it is finitely determined: with
+``O_t = {x : H A^k x <= h, k = 0..t}``, ``O_inf = O_t*`` for the smallest ``t*`` such that every
+row of ``H A^(t*+1)`` is implied by ``O_t*``.
+
+Two implementations compute the same set and the same ``t*``:
+
+- ``method="reference"``: the textbook loop, one ``scipy.optimize.linprog`` per candidate row per
+  step; rows found implied are not added (they change nothing). Obviously correct, slow.
+- ``method="fast"`` (DESIGN.md section 4): row retirement, one persistent HiGHS model in dual
+  form, a saved basis per output row, and stored points of the current set as certificates of
+  non-redundancy before any LP.
+
+Every redundancy LP bounds the tested row by its own bound + 1, so it is bounded while ``O_t``
+is not (HiGHS presolve may report unbounded LPs as infeasible).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import scipy.optimize
+from numpy.typing import ArrayLike, NDArray
+
+from refgov import constants
+from refgov.errors import (
+    ConfigError,
+    IterationLimitError,
+    NotStableError,
+    OriginNotInteriorError,
+    SolverError,
+    UnboundedSetError,
+)
+from refgov.sets.lp import IncrementalMaximiser
+from refgov.sets.polyhedron import Polyhedron
+from refgov.sets.redundancy import normalise_rows, remove_redundant_rows, unique_rows
+from refgov.systems import as_discrete_matrix, spectral_radius
+
+__all__ = [
+    "MOASMethod",
+    "MOASResult",
+    "ProgressCallback",
+    "constant_reference_admissible_set",
+    "maximal_admissible_set",
+]
+
+MOASMethod = Literal["fast", "reference"]
+
+#: ``progress(t, rows_total, rows_active)`` is called after every step ``t``.
+ProgressCallback = Callable[[int, int, int], None]
+
+
+@dataclass(frozen=True)
+class MOASResult:
+    """A computed maximal output admissible set.
+
+    Attributes
+    ----------
+    polyhedron : Polyhedron
+        The set (its non-redundant rows, unless ``remove_redundant=False``).
+    t_star : int
+        Finite-determination index: the smallest ``t`` with every row of ``H A^(t+1)`` implied
+        by ``O_t``.
+    rows_total : int
+        Rows kept during the iteration (found not implied when added), before the final
+        redundancy removal.
+    rows : int
+        Rows of :attr:`polyhedron`.
+    seconds : float
+        Wall time of the computation (checks included).
+    lp_count : int
+        Redundancy LPs solved during the iteration (the final removal not included).
+    method : str
+        ``"fast"`` or ``"reference"``.
+    """
+
+    polyhedron: Polyhedron
+    t_star: int
+    rows_total: int
+    rows: int
+    seconds: float
+    lp_count: int
+    method: str
+
+
+# ---------------------------------------------------------------------------- public API
+def maximal_admissible_set(
+    A: Any,
+    H: ArrayLike,
+    h: ArrayLike,
+    *,
+    C: ArrayLike | None = None,
+    max_iterations: int = constants.MAX_MOAS_ITERATIONS,
+    method: MOASMethod = "fast",
+    remove_redundant: bool = True,
+    tol: float = constants.REDUNDANCY_TOL,
+    progress: ProgressCallback | None = None,
+) -> MOASResult:
+    """Maximal output admissible set of ``x+ = A x`` under ``H x <= h`` (or ``H C x <= h``).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n), or control.StateSpace
+        Discrete-time state matrix (a ``StateSpace`` must have ``dt > 0``; only its ``A`` is
+        used).
+    H : array_like, shape (m, n) or (m, p)
+        Constraint matrix in the state (or, with ``C``, in the output ``y = C x``).
+    h : array_like, shape (m,)
+        Constraint bounds; all must be positive (origin in the interior).
+    C : array_like, shape (p, n), optional
+        Output matrix; the constraints are then ``H C x <= h``.
+    max_iterations : int
+        Largest number of steps ``t`` tried; reaching it raises.
+    method : {"fast", "reference"}
+        Implementation (same set and ``t*``).
+    remove_redundant : bool
+        Remove redundant rows at the end (``daqp.minrep`` on normalised rows).
+    tol : float
+        A normalised row is implied when its maximum exceeds its bound by at most ``tol``.
+    progress : callable, optional
+        ``progress(t, rows_total, rows_active)``, called after each step.
+
+    Returns
+    -------
+    MOASResult
+
+    Raises
+    ------
+    NotStableError
+        If ``A`` is not Schur stable.
+    OriginNotInteriorError
+        If some ``h_i <= 0`` (after normalisation, ``<= tol``).
+    UnboundedSetError
+        If ``(H, A)`` is unobservable or the resulting set is unbounded.
+    IterationLimitError
+        If ``max_iterations`` steps do not suffice.
+    SolverError
+        If an LP fails.
+    ConfigError
+        If the shapes or the method are wrong.
+    """
+    start = time.perf_counter()
+    A_mat = as_discrete_matrix(A)
+    n = A_mat.shape[0]
+    H_x = _constraint_matrix(H, C, n)
+    rho = spectral_radius(A_mat)
+    if not rho < constants.SCHUR_MARGIN:
+        raise NotStableError(f"A is not Schur stable (spectral radius {rho:.12g})")
+    return _run(A_mat, H_x, h, None, None, max_iterations, method, remove_redundant, tol,
+                progress, start)
+
+
+def constant_reference_admissible_set(
+    A: Any,
+    B: ArrayLike,
+    H_y: ArrayLike,
+    h_y: ArrayLike,
+    C: ArrayLike,
+    D: ArrayLike | None = None,
+    *,
+    epsilon: float = 0.05,
+    max_iterations: int = constants.MAX_MOAS_ITERATIONS,
+    method: MOASMethod = "fast",
+    remove_redundant: bool = True,
+    tol: float = constants.REDUNDANCY_TOL,
+    progress: ProgressCallback | None = None,
+) -> MOASResult:
+    """Admissible set of ``[x; v]`` for constant references (Gilbert, Kolmanovsky & Tan 1995).
+
+    The system ``x+ = A x + B v``, ``y = C x + D v``, ``v+ = v`` under ``H_y y <= h_y`` has no
+    finitely determined maximal set; tightening the steady-state constraint,
+    ``H_y (C (I - A)^-1 B + D) v <= (1 - epsilon) h_y``, makes it finitely determined. The
+    result is ``{[x; v] : H_y y(k) <= h_y for all k >= 0} ∩ {tightened steady state}``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n), or control.StateSpace
+        Schur-stable state matrix (with a ``StateSpace`` pass its ``B, C, D`` explicitly).
+    B : array_like, shape (n, q) or (n,)
+    H_y : array_like, shape (m, p)
+    h_y : array_like, shape (m,), all positive
+    C : array_like, shape (p, n)
+    D : array_like, shape (p, q), optional (default 0)
+    epsilon : float
+        Tightening, in (0, 1).
+    max_iterations, method, remove_redundant, tol, progress
+        As in :func:`maximal_admissible_set`.
+
+    Returns
+    -------
+    MOASResult
+        Over the augmented state ``[x; v]`` of dimension ``n + q``.
+
+    Raises
+    ------
+    ConfigError
+        If ``epsilon`` is not in (0, 1) or shapes disagree.
+    NotStableError, OriginNotInteriorError, UnboundedSetError, IterationLimitError, SolverError
+        As in :func:`maximal_admissible_set`.
+    """
+    start = time.perf_counter()
+    if not 0.0 < float(epsilon) < 1.0:
+        raise ConfigError(f"epsilon must be in (0, 1), got {epsilon!r}")
+    A_mat = as_discrete_matrix(A)
+    n = A_mat.shape[0]
+    rho = spectral_radius(A_mat)
+    if not rho < constants.SCHUR_MARGIN:
+        raise NotStableError(f"A is not Schur stable (spectral radius {rho:.12g})")
+    B_mat = np.asarray(B, dtype=np.float64)
+    if B_mat.ndim == 1:
+        B_mat = B_mat[:, None]
+    C_mat = np.atleast_2d(np.asarray(C, dtype=np.float64))
+    if B_mat.shape[0] != n or C_mat.shape[1] != n:
+        raise ConfigError(f"B must have {n} rows and C {n} columns")
+    q, p = B_mat.shape[1], C_mat.shape[0]
+    D_mat = np.zeros((p, q)) if D is None else np.asarray(D, dtype=np.float64).reshape(p, q)
+    H_y_mat = np.atleast_2d(np.asarray(H_y, dtype=np.float64))
+    if H_y_mat.shape[1] != p:
+        raise ConfigError(f"H_y must have {p} columns (the outputs), got {H_y_mat.shape[1]}")
+    h_y_vec = np.asarray(h_y, dtype=np.float64).ravel()
+    A_aug = np.block([[A_mat, B_mat], [np.zeros((q, n)), np.eye(q)]])
+    H_aug = H_y_mat @ np.hstack([C_mat, D_mat])
+    G_ss = C_mat @ np.linalg.solve(np.eye(n) - A_mat, B_mat) + D_mat
+    # Steady-state rows act on v only; they are invariant (v+ = v) and never propagated.
+    S = np.hstack([np.zeros((H_y_mat.shape[0], n)), H_y_mat @ G_ss])
+    s = (1.0 - float(epsilon)) * h_y_vec
+    return _run(A_aug, H_aug, h_y_vec, S, s, max_iterations, method, remove_redundant, tol,
+                progress, start)
+
+
+# ---------------------------------------------------------------------------- checks
+def _constraint_matrix(H: ArrayLike, C: ArrayLike | None, n: int) -> NDArray[np.float64]:
+    H_mat = np.atleast_2d(np.asarray(H, dtype=np.float64))
+    if C is not None:
+        C_mat = np.atleast_2d(np.asarray(C, dtype=np.float64))
+        if C_mat.shape[1] != n or H_mat.shape[1] != C_mat.shape[0]:
+            raise ConfigError(
+                f"C must be (p, {n}) and H (m, p); got C {C_mat.shape}, H {H_mat.shape}"
+            )
+        H_mat = H_mat @ C_mat
+    if H_mat.shape[1] != n:
+        raise ConfigError(f"H must have {n} columns, got {H_mat.shape[1]}")
+    return H_mat
+
+
+def _prepare_rows(
+    H: NDArray[np.float64], h: ArrayLike, tol: float, what: str
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Normalise, check ``0 in int``, and merge duplicated directions."""
+    h_vec = np.asarray(h, dtype=np.float64).ravel()
+    if h_vec.size != H.shape[0]:
+        raise ConfigError(f"{what}: H has {H.shape[0]} rows but h has {h_vec.size} entries")
+    Hn, hn, _, infeasible = normalise_rows(H, h_vec)
+    if infeasible:
+        raise OriginNotInteriorError(f"{what}: a zero row with negative bound (empty set)")
+    bad = np.flatnonzero(hn <= tol)
+    if bad.size:
+        raise OriginNotInteriorError(
+            f"{what}: the origin is not in the interior of the constraint set "
+            f"({bad.size} rows with h <= 0, e.g. normalised h = {hn[bad[0]]:.3g})"
+        )
+    keep = unique_rows(Hn, hn)
+    return Hn[keep], hn[keep]
+
+
+def _check_observable(A: NDArray[np.float64], H: NDArray[np.float64]) -> None:
+    n = A.shape[0]
+    blocks = [H]
+    for _ in range(n - 1):
+        nxt = blocks[-1] @ A
+        norms = np.linalg.norm(nxt, axis=1, keepdims=True)
+        blocks.append(nxt / np.where(norms > 0, norms, 1.0))
+    rank = np.linalg.matrix_rank(np.vstack(blocks))
+    if rank < n:
+        raise UnboundedSetError(
+            f"(H, A) is not observable (rank {rank} < {n}): the admissible set is unbounded"
+        )
+
+
+def _normalised_candidates(
+    R: NDArray[np.float64], h: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """Normalise rows ``R x <= h``; rows that vanished are flagged (they hold trivially)."""
+    norms = np.linalg.norm(R, axis=1)
+    vanished = norms <= constants.ZERO_ROW_TOL
+    safe = np.where(vanished, 1.0, norms)
+    return R / safe[:, None], h / safe, vanished
+
+
+# ---------------------------------------------------------------------------- driver
+def _run(
+    A: NDArray[np.float64],
+    H: NDArray[np.float64],
+    h: ArrayLike,
+    S: NDArray[np.float64] | None,
+    s: NDArray[np.float64] | None,
+    max_iterations: int,
+    method: str,
+    remove_redundant: bool,
+    tol: float,
+    progress: ProgressCallback | None,
+    start: float,
+) -> MOASResult:
+    if method not in ("fast", "reference"):
+        raise ConfigError(f"unknown MOAS method {method!r} (use 'fast' or 'reference')")
+    if int(max_iterations) < 0:
+        raise ConfigError(f"max_iterations must be >= 0, got {max_iterations!r}")
+    Hn, hn = _prepare_rows(H, h, tol, "output constraints")
+    if S is not None and s is not None:
+        Sn, sn = _prepare_rows(S, s, tol, "steady-state constraints")
+    else:
+        Sn, sn = np.zeros((0, A.shape[0])), np.zeros(0)
+    _check_observable(A, np.vstack([Hn, Sn]))
+    loop = _fast_loop if method == "fast" else _reference_loop
+    G, g, t_star, lp_count = loop(A, Hn, hn, Sn, sn, int(max_iterations), tol, progress)
+    rows_total = G.shape[0]
+    if remove_redundant:
+        keep = remove_redundant_rows(G, g, "daqp")
+        G, g = G[keep], g[keep]
+    poly = Polyhedron(G, g, dim=A.shape[0])
+    if not poly.is_bounded():
+        raise UnboundedSetError("the maximal admissible set is unbounded")
+    return MOASResult(
+        polyhedron=poly,
+        t_star=t_star,
+        rows_total=rows_total,
+        rows=poly.n_rows,
+        seconds=time.perf_counter() - start,
+        lp_count=lp_count,
+        method=method,
+    )
+
+
+_Loop = tuple[NDArray[np.float64], NDArray[np.float64], int, int]
+
+
+def _reference_loop(
+    A: NDArray[np.float64],
+    Hn: NDArray[np.float64],
+    hn: NDArray[np.float64],
+    Sn: NDArray[np.float64],
+    sn: NDArray[np.float64],
+    max_iterations: int,
+    tol: float,
+    progress: ProgressCallback | None,
+) -> _Loop:
+    """Textbook loop: test every row of ``H A^(t+1)`` against ``O_t``, one linprog each."""
+    G = np.vstack([Hn, Sn])
+    g = np.concatenate([hn, sn])
+    power = Hn.copy()
+    lp_count = 0
+    for t in range(max_iterations):
+        power = power @ A
+        rows, bounds, vanished = _normalised_candidates(power, hn)
+        implied = vanished.copy()
+        for i in np.flatnonzero(~vanished):
+            r, b = rows[i], bounds[i]
+            res = scipy.optimize.linprog(
+                -r,
+                A_ub=np.vstack([G, r]),
+                b_ub=np.append(g, b + 1.0),  # the tested row relaxed by 1: bounded LP
+                bounds=(None, None),
+                method="highs",
+            )
+            lp_count += 1
+            if res.status != 0:
+                raise SolverError(f"linprog failed at step {t}: {res.message}")
+            implied[i] = -res.fun <= b + tol
+        if progress is not None:
+            progress(t, G.shape[0], int(np.count_nonzero(~implied)))
+        if np.all(implied):
+            return G, g, t, lp_count
+        G = np.vstack([G, rows[~implied]])
+        g = np.concatenate([g, bounds[~implied]])
+    raise IterationLimitError(
+        f"maximal admissible set not determined after {max_iterations} iterations"
+    )
+
+
+def _fast_loop(
+    A: NDArray[np.float64],
+    Hn: NDArray[np.float64],
+    hn: NDArray[np.float64],
+    Sn: NDArray[np.float64],
+    sn: NDArray[np.float64],
+    max_iterations: int,
+    tol: float,
+    progress: ProgressCallback | None,
+) -> _Loop:
+    """Row retirement + persistent warm-started dual model + point certificates."""
+    n = A.shape[0]
+    G_blocks = [Hn, Sn]
+    g_blocks = [hn, sn]
+    model = IncrementalMaximiser(n, np.vstack(G_blocks), np.concatenate(g_blocks))
+    active = np.arange(Hn.shape[0])  # output rows not yet retired
+    power = Hn.copy()  # rows H_i A^t of the active rows, t = current step
+    bases: dict[int, Any] = {}
+    points = np.zeros((0, n))  # points of the current O_t: certificates of non-redundancy
+    rows_total = Hn.shape[0] + Sn.shape[0]
+    for t in range(max_iterations):
+        power = power @ A
+        rows, bounds, vanished = _normalised_candidates(power, hn[active])
+        implied = vanished.copy()
+        certified = np.zeros(active.size, dtype=bool)
+        if points.shape[0]:
+            excess = rows @ points.T - bounds[:, None]
+            certified = ~vanished & np.any(excess > tol, axis=1)
+        new_points = []
+        for k in np.flatnonzero(~vanished & ~certified):
+            i = int(active[k])
+            value, x, bases[i] = model.maximise(rows[k], bounds[k] + 1.0, bases.get(i))
+            implied[k] = value <= bounds[k] + tol
+            new_points.append(x)
+        keep = ~implied
+        if progress is not None:
+            progress(t, rows_total, int(np.count_nonzero(keep)))
+        if not np.any(keep):
+            G = np.vstack(G_blocks)
+            return G, np.concatenate(g_blocks), t, model.solves
+        new_G, new_g = rows[keep], bounds[keep]
+        model.add_rows(new_G, new_g)
+        G_blocks.append(new_G)
+        g_blocks.append(new_g)
+        rows_total += new_G.shape[0]
+        # Retire implied rows: every later H_i A^(t+j) is implied by O_(t+j-1).
+        for i in active[implied]:
+            bases.pop(int(i), None)
+        active, power = active[keep], power[keep]
+        # Pull the stored points (and the new LP maximisers, all in O_t) into O_(t+1) by
+        # scaling towards the origin, which lies in its interior.
+        if new_points:
+            points = np.vstack([points, np.asarray(new_points)])
+        if points.shape[0]:
+            ratio = (points @ new_G.T) / new_g[None, :]
+            worst = np.max(ratio, axis=1)
+            points = points / np.maximum(worst, 1.0)[:, None]
+    raise IterationLimitError(
+        f"maximal admissible set not determined after {max_iterations} iterations"
+    )

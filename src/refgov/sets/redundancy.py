@@ -1,0 +1,164 @@
+"""Redundancy removal for H-representations ``{x : H x <= h}``.
+
+Two methods, which the tests cross-check:
+
+- ``"daqp"``: ``daqp.minrep`` (a dual active-set minimal-representation algorithm). It gave wrong
+  answers on rows that were not normalised (DESIGN.md section 4), so rows are always normalised
+  to unit 2-norm and exact duplicates merged before it is called (it keeps both copies of a
+  duplicated row).
+- ``"lp"``: one LP per row, ``max a_i x`` over the rows still kept with row ``i`` itself relaxed by
+  1 (so that the LP is bounded); row ``i`` is redundant if the maximum is ``<= h_i + tol``. Rows
+  found redundant are dropped before the next test, so one of two duplicates survives.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from refgov import constants
+from refgov.errors import RefgovError
+from refgov.sets import lp
+
+__all__ = [
+    "EmptySetError",
+    "RedundancyMethod",
+    "normalise_rows",
+    "remove_redundant_rows",
+    "unique_rows",
+]
+
+RedundancyMethod = Literal["daqp", "lp"]
+
+#: Decimals to which normalised rows are rounded when looking for duplicated directions.
+_DUPLICATE_DECIMALS = 10
+
+
+class EmptySetError(RefgovError, ValueError):
+    """The polyhedron is empty where a non-empty one is needed.
+
+    Defined here until ``refgov.errors`` has an equivalent.
+    """
+
+
+def normalise_rows(
+    H: ArrayLike, h: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp], bool]:
+    """Scale each row of ``H x <= h`` to unit 2-norm and drop zero rows.
+
+    Parameters
+    ----------
+    H : array_like, shape (m, n)
+    h : array_like, shape (m,)
+
+    Returns
+    -------
+    Hn, hn : ndarray
+        The normalised non-zero rows.
+    index : ndarray of int
+        Their indices in the input.
+    infeasible : bool
+        True if a zero row has ``h < 0`` (``0 <= h`` fails: the set is empty). Zero rows with
+        ``h >= 0`` always hold and are dropped.
+    """
+    H = np.atleast_2d(np.asarray(H, dtype=np.float64))
+    h = np.asarray(h, dtype=np.float64).ravel()
+    if H.shape[0] != h.size:
+        raise ValueError(f"H has {H.shape[0]} rows but h has {h.size} entries")
+    if not (np.all(np.isfinite(H)) and np.all(np.isfinite(h))):
+        raise ValueError("H and h must be finite")
+    norms = np.linalg.norm(H, axis=1)
+    nonzero = norms > constants.ZERO_ROW_TOL
+    infeasible = bool(np.any(h[~nonzero] < 0.0))
+    index = np.flatnonzero(nonzero)
+    return H[index] / norms[index, None], h[index] / norms[index], index, infeasible
+
+
+def unique_rows(Hn: NDArray[np.float64], hn: NDArray[np.float64]) -> NDArray[np.intp]:
+    """Indices of normalised rows to keep so that no direction appears twice.
+
+    Of rows with the same direction (to ``1e-10``), the one with the smallest bound is kept
+    (the others are implied by it). Returned in increasing order.
+    """
+    if Hn.shape[0] == 0:
+        return np.zeros(0, dtype=np.intp)
+    key = np.round(Hn, _DUPLICATE_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
+    # Sort by direction, then bound, and keep the first row of every direction.
+    order = np.lexsort((hn, *key.T[::-1]))
+    sorted_key = key[order]
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = np.any(sorted_key[1:] != sorted_key[:-1], axis=1)
+    return np.sort(order[first])
+
+
+def remove_redundant_rows(
+    H: ArrayLike,
+    h: ArrayLike,
+    method: RedundancyMethod = "daqp",
+    *,
+    tol: float = constants.REDUNDANCY_TOL,
+) -> NDArray[np.intp]:
+    """Indices of the rows of ``{x : H x <= h}`` that form a minimal representation.
+
+    Parameters
+    ----------
+    H : array_like, shape (m, n)
+    h : array_like, shape (m,)
+    method : {"daqp", "lp"}
+        ``daqp.minrep`` on normalised rows, or one HiGHS LP per row.
+    tol : float
+        A normalised row is redundant if its maximum over the others is ``<= h_i + tol``
+        (LP method; daqp uses its own tolerances).
+
+    Returns
+    -------
+    ndarray of int
+        Increasing indices into the rows of ``H``. Zero rows are never kept.
+
+    Raises
+    ------
+    EmptySetError
+        If the set is empty (an LP is infeasible or a zero row has ``h < 0``).
+    SolverError
+        If an LP fails.
+    """
+    Hn, hn, index, infeasible = normalise_rows(H, h)
+    if infeasible:
+        raise EmptySetError("a zero row with negative bound makes the set empty")
+    keep = unique_rows(Hn, hn)
+    Hn, hn, index = Hn[keep], hn[keep], index[keep]
+    if method not in ("daqp", "lp"):
+        raise ValueError(f"unknown redundancy method {method!r} (use 'daqp' or 'lp')")
+    if Hn.shape[0] == 0:
+        return index
+    feasible = lp.maximise(np.zeros(Hn.shape[1]), Hn, hn, allow_infeasible=True)
+    if feasible.status == "infeasible":
+        raise EmptySetError("the polyhedron is empty")
+    if Hn.shape[0] == 1:
+        return index
+    if method == "daqp":
+        kept = _daqp_keep(Hn, hn)
+    else:
+        kept = _lp_keep(Hn, hn, tol)
+    return index[kept]
+
+
+def _daqp_keep(Hn: NDArray[np.float64], hn: NDArray[np.float64]) -> NDArray[np.intp]:
+    import daqp  # lazy: only this method needs it
+
+    is_redundant = daqp.minrep(np.ascontiguousarray(Hn), np.ascontiguousarray(hn))
+    return np.flatnonzero(np.asarray(is_redundant) == 0)
+
+
+def _lp_keep(Hn: NDArray[np.float64], hn: NDArray[np.float64], tol: float) -> NDArray[np.intp]:
+    m = Hn.shape[0]
+    alive = np.ones(m, dtype=bool)
+    for i in range(m):
+        alive[i] = False
+        G = np.vstack([Hn[alive], Hn[i]])
+        g = np.append(hn[alive], hn[i] + 1.0)  # tested row relaxed by 1: the LP is bounded
+        res = lp.maximise(Hn[i], G, g)  # feasible: the set is non-empty
+        alive[i] = res.value > hn[i] + tol
+    return np.flatnonzero(alive)

@@ -1,0 +1,91 @@
+"""Tests of refgov.sets.lp: the HiGHS interface."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from refgov.errors import SolverError
+from refgov.sets.lp import IncrementalMaximiser, maximise, maximise_each
+
+RTOL, ATOL = 1e-9, 1e-9
+
+
+def test_maximise_on_a_box_returns_the_corner() -> None:
+    H = np.vstack([np.eye(2), -np.eye(2)])
+    h = np.array([1.0, 2.0, 3.0, 4.0])  # -3 <= x1 <= 1, -4 <= x2 <= 2
+    res = maximise([1.0, -1.0], H, h)
+    assert res.status == "optimal"
+    np.testing.assert_allclose(res.value, 1.0 + 4.0, rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(res.x, [1.0, -4.0], rtol=RTOL, atol=ATOL)
+
+
+def test_maximise_with_box_bounds_and_no_rows() -> None:
+    res = maximise([2.0, 1.0], np.zeros((0, 2)), np.zeros(0), bounds=([-1, -1], [0.5, 3]))
+    np.testing.assert_allclose(res.value, 2 * 0.5 + 3, rtol=RTOL, atol=ATOL)
+
+
+def test_unbounded_raises_unless_allowed() -> None:
+    H, h = np.array([[1.0, 0.0]]), np.array([1.0])
+    with pytest.raises(SolverError):
+        maximise([0.0, 1.0], H, h)
+    res = maximise([0.0, 1.0], H, h, allow_unbounded=True)
+    assert res.status == "unbounded" and res.value == np.inf and res.x is None
+
+
+def test_infeasible_raises_unless_allowed() -> None:
+    H, h = np.array([[1.0], [-1.0]]), np.array([-1.0, -1.0])  # x <= -1 and x >= 1
+    with pytest.raises(SolverError):
+        maximise([1.0], H, h)
+    assert maximise([1.0], H, h, allow_infeasible=True).status == "infeasible"
+    # An infeasible LP with an unbounded-looking objective is still reported infeasible.
+    assert maximise([0.0], H, h, allow_infeasible=True, allow_unbounded=True).status == "infeasible"
+
+
+def test_maximise_each_matches_one_off_solves() -> None:
+    rng = np.random.default_rng(3)
+    H = rng.standard_normal((30, 4))
+    h = rng.uniform(0.5, 1.5, 30)
+    C = rng.standard_normal((6, 4))
+    many = maximise_each(C, H, h)
+    for c, r in zip(C, many):
+        np.testing.assert_allclose(r.value, maximise(c, H, h).value, rtol=1e-8, atol=1e-9)
+
+
+def test_incremental_maximiser_agrees_with_linprog_as_rows_are_added() -> None:
+    """Dual-form persistent model: value, maximiser and warm start against one-off LPs."""
+    rng = np.random.default_rng(7)
+    n = 5
+    G = rng.standard_normal((8, n))
+    g = rng.uniform(0.5, 1.5, 8)
+    model = IncrementalMaximiser(n, G, g)
+    bases = {}
+    for step in range(6):
+        for k in range(3):
+            c = rng.standard_normal(n) if step == 0 else objectives[k] + 0.05 * rng.standard_normal(n)
+            b = 1.0 + abs(c).sum()
+            value, x, bases[k] = model.maximise(c, b, bases.get(k))
+            ref = maximise(c, np.vstack([G, c]), np.append(g, b))
+            np.testing.assert_allclose(value, ref.value, rtol=1e-8, atol=1e-9)
+            np.testing.assert_allclose(c @ x, value, rtol=1e-8, atol=1e-9)
+            assert np.all(G @ x <= g + 1e-8)
+            if step == 0:
+                objectives = [c] if k == 0 else [*objectives, c]
+        new = rng.standard_normal((4, n))
+        new_g = rng.uniform(0.5, 1.5, 4)
+        model.add_rows(new, new_g)
+        G, g = np.vstack([G, new]), np.concatenate([g, new_g])
+    assert model.solves == 18 and model.m == G.shape[0]
+
+
+def test_incremental_maximiser_is_bounded_on_an_unbounded_set() -> None:
+    """The tested row's own bound keeps the LP bounded while the set is not."""
+    model = IncrementalMaximiser(2, np.array([[1.0, 0.0]]), np.array([1.0]))
+    value, x, _ = model.maximise(np.array([0.0, 1.0]), 7.0)
+    np.testing.assert_allclose(value, 7.0, rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(x[1], 7.0, rtol=RTOL, atol=ATOL)
+
+
+def test_incremental_maximiser_rejects_negative_bounds() -> None:
+    with pytest.raises(ValueError):
+        IncrementalMaximiser(1, np.array([[1.0]]), np.array([-1.0]))
