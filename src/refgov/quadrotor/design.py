@@ -38,6 +38,7 @@ from refgov.quadrotor.model import design_system
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
     angle_constraint_rows,
+    design_thrust_bounds,
     rotor_thrust_polynomials,
     torque_constraint_rows,
 )
@@ -316,7 +317,8 @@ def compute_envelope_design(
         seeds = np.vstack([np.eye(8, dtype=int), exps[exps.sum(axis=1) > 0]])
         basis = minimal_basis(A_z, seeds)
     Phi = lifted_dynamics(A_z, basis)
-    H_T, h_T = polynomial_constraint_rows(coeffs, exps, 0.0, params.T_max, basis)
+    # Eq. (34) rows, on the band tightened by the design margin (params.thrust_margin).
+    H_T, h_T = polynomial_constraint_rows(coeffs, exps, *design_thrust_bounds(params), basis)
     # Angle (and torque) rows of Z1 are linear in z: place them on the degree-1 coordinates.
     H1_lifted = np.zeros((H1.shape[0], basis.size))
     for j in range(8):

@@ -38,8 +38,11 @@ _ZERO3: Matrix3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 _SCALAR_FIELDS: tuple[str, ...] = (
     "d_x", "d_y", "k_p", "k1", "k2", "k3", "Ts", "beta", "T_max", "theta_max", "phi_max",
-    "m", "J_xx", "J_yy", "J_zz", "l", "rho", "g",
+    "m", "J_xx", "J_yy", "J_zz", "l", "rho", "g", "thrust_margin", "angle_margin_deg",
 )  # fmt: skip
+#: The design-margin fields (left out of :meth:`QuadrotorParameters.fingerprint` while they are 0,
+#: so that every fingerprint and cached set from before they existed stays valid).
+_MARGIN_FIELDS: tuple[str, ...] = ("thrust_margin", "angle_margin_deg")
 _MATRIX_FIELDS: tuple[str, ...] = ("A_aero", "B_aero")
 _STRING_FIELDS: dict[str, tuple[str, ...]] = {"layout": LAYOUTS, "reference_decay": REFERENCE_DECAYS}
 
@@ -128,6 +131,15 @@ class QuadrotorParameters:
         Rotor layout of the mixing matrix (see :func:`refgov.quadrotor.thrust.mixing_matrix`).
     reference_decay : {"discrete", "continuous"}
         Reading of Eq. (36): ``v+ = beta v`` per sample, or ``v' = -beta v`` discretised exactly.
+    thrust_margin : float
+        Design margin on each rotor thrust, N (default 0): the sets are designed for
+        ``thrust_margin <= T_i <= T_max - thrust_margin`` (see
+        :func:`refgov.quadrotor.thrust.design_thrust_bounds`), buying robustness to model
+        mismatch. Must leave the hover thrust strictly inside the tightened band. Reported
+        violations are always measured against the true envelope ``[0, T_max]``.
+    angle_margin_deg : float
+        Design margin on pitch and roll, deg (default 0): the sets use
+        ``|theta| <= theta_max - margin``, ``|phi| <= phi_max - margin``. Must be below both limits.
     """
 
     d_x: float = 0.544
@@ -152,6 +164,8 @@ class QuadrotorParameters:
     g: float = GRAVITY
     layout: str = "plus"
     reference_decay: str = "discrete"
+    thrust_margin: float = 0.0
+    angle_margin_deg: float = 0.0
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self) -> None:
@@ -183,6 +197,20 @@ class QuadrotorParameters:
             raise ConfigError(
                 f"Parameter 'T_max' = {self.T_max:.6g} N must exceed the hover thrust m g / 4 = "
                 f"{self.hover_thrust:.6g} N."
+            )
+        if self.thrust_margin < 0.0 or self.thrust_margin >= min(
+            self.hover_thrust, self.T_max - self.hover_thrust
+        ):
+            raise ConfigError(
+                f"Parameter 'thrust_margin' = {self.thrust_margin:.6g} N must lie in [0, "
+                f"{min(self.hover_thrust, self.T_max - self.hover_thrust):.6g}) N, so that the hover "
+                "thrust stays strictly inside the tightened band [margin, T_max - margin]."
+            )
+        angle_limit = math.degrees(min(self.theta_max, self.phi_max))
+        if self.angle_margin_deg < 0.0 or self.angle_margin_deg >= angle_limit:
+            raise ConfigError(
+                f"Parameter 'angle_margin_deg' = {self.angle_margin_deg:.6g} deg must lie in "
+                f"[0, {angle_limit:.6g}) deg (below both angle limits)."
             )
         if not _is_hurwitz_cubic(self.k3, self.k2, self.k1):
             raise ConfigError(
@@ -329,6 +357,14 @@ class QuadrotorParameters:
         return dataclasses.replace(self, **changes)
 
     def fingerprint(self) -> str:
-        """Return a stable sha256 hex digest of the canonical parameter dict (for cache keys)."""
-        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        """Return a stable sha256 hex digest of the canonical parameter dict (for cache keys).
+
+        The design margins enter only when non-zero, so parameters without margins keep the
+        fingerprint (and cached sets) they had before the margins existed.
+        """
+        data = self.to_dict()
+        for name in _MARGIN_FIELDS:
+            if data[name] == 0.0:
+                del data[name]
+        canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode("utf-8")).hexdigest()

@@ -27,6 +27,8 @@ __all__ = [
     "rotor_thrust_polynomials",
     "evaluate_polynomials",
     "angle_constraint_rows",
+    "design_thrust_bounds",
+    "design_angle_bounds",
     "torque_bounds",
     "torque_constraint_rows",
     "envelope_violation",
@@ -186,10 +188,27 @@ def evaluate_polynomials(coefficients: np.ndarray, exponents: np.ndarray, z: np.
     return monomials @ np.asarray(coefficients).T
 
 
+def design_thrust_bounds(params: QuadrotorParameters) -> tuple[float, float]:
+    """Rotor-thrust band the sets are designed for, ``[thrust_margin, T_max - thrust_margin]``, N.
+
+    The true envelope is ``[0, T_max]``; a positive ``params.thrust_margin`` tightens it on both
+    ends so the governor keeps a reserve against model mismatch (violations are still reported
+    against the true envelope, :func:`envelope_violation`).
+    """
+    return params.thrust_margin, params.T_max - params.thrust_margin
+
+
+def design_angle_bounds(params: QuadrotorParameters) -> tuple[float, float]:
+    """Pitch and roll limits the sets are designed for, ``theta_max - margin``, ``phi_max - margin``, rad."""
+    margin = math.radians(params.angle_margin_deg)
+    return params.theta_max - margin, params.phi_max - margin
+
+
 def angle_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
     """Pitch and roll limits as rows ``H z <= h`` over the design state ``z``.
 
-    Rows: ``theta <= theta_max``, ``-theta <= theta_max``, ``phi <= phi_max``, ``-phi <= phi_max``.
+    Rows: ``theta <= theta_max``, ``-theta <= theta_max``, ``phi <= phi_max``, ``-phi <= phi_max``,
+    with the limits tightened by ``params.angle_margin_deg`` (:func:`design_angle_bounds`).
 
     Returns
     -------
@@ -198,18 +217,24 @@ def angle_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.n
     """
     H = np.zeros((4, 8))
     H[0, 1], H[1, 1], H[2, 5], H[3, 5] = 1.0, -1.0, 1.0, -1.0
-    h = np.array([params.theta_max, params.theta_max, params.phi_max, params.phi_max])
+    theta_lim, phi_lim = design_angle_bounds(params)
+    h = np.array([theta_lim, theta_lim, phi_lim, phi_lim])
     return H, h
 
 
 def torque_bounds(params: QuadrotorParameters) -> tuple[float, float]:
-    """Largest ``|tau1|`` and ``|tau2|`` that thrusts in ``[0, T_max]`` can produce, N m.
+    """Largest ``|tau1|`` and ``|tau2|`` that thrusts in the design band can produce, N m.
 
-    ``l T_max`` each for the '+' layout, ``sqrt(2) l T_max`` for the 'x' layout (the row of
-    ``M_eff`` times ``T_max`` summed over its positive entries).
+    The band is :func:`design_thrust_bounds` (``[0, T_max]`` without margin): ``l T_max`` each for
+    the '+' layout, ``sqrt(2) l T_max`` for the 'x' layout (the row of ``M_eff`` times
+    ``hi`` over its positive entries plus ``lo`` over its negative ones; the rows are
+    antisymmetric, so the bound is the same for ``-tau``).
     """
     M = mixing_matrix(params)
-    return tuple(float(params.T_max * np.clip(M[i], 0.0, None).sum()) for i in (1, 2))  # type: ignore[return-value]
+    lo, hi = design_thrust_bounds(params)
+    return tuple(  # type: ignore[return-value]
+        float(hi * np.clip(M[i], 0.0, None).sum() + lo * np.clip(M[i], None, 0.0).sum()) for i in (1, 2)
+    )
 
 
 def torque_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
