@@ -71,3 +71,19 @@ def max_trajectory_violation(
         worst = max(worst, float(np.max(x @ Hn.T - hn)))
         x = x @ A.T
     return worst
+
+
+def lightly_damped_matrix(rng: np.random.Generator, n: int, radius: float) -> NDArray[np.float64]:
+    """A random n x n (n even) matrix similar to n/2 slow rotations of modulus <= ``radius``.
+
+    Lightly damped oscillators need many steps to be finitely determined (large t*).
+    """
+    import scipy.linalg
+
+    blocks = []
+    for _ in range(n // 2):
+        theta = rng.uniform(0.05, 0.5)
+        r = radius * rng.uniform(0.97, 1.0)
+        blocks.append(r * np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]]))
+    T = rng.standard_normal((n, n))
+    return T @ scipy.linalg.block_diag(*blocks) @ np.linalg.inv(T)

@@ -29,6 +29,7 @@ __all__ = [
     "IncrementalMaximiser",
     "LPResult",
     "LPStatus",
+    "SavedBasis",
     "maximise",
     "maximise_each",
     "new_highs",
@@ -39,6 +40,9 @@ LPStatus = Literal["optimal", "unbounded", "infeasible"]
 _INF = highspy.kHighsInf
 _MS = highspy.HighsModelStatus
 _LOWER = highspy.HighsBasisStatus.kLower
+
+#: A basis saved by :meth:`IncrementalMaximiser.maximise`: the HiGHS basis and its column count.
+SavedBasis = tuple[highspy.HighsBasis, int]
 
 
 @dataclass(frozen=True)
@@ -227,6 +231,8 @@ class IncrementalMaximiser:
         self.n = int(n)
         self._solver = new_highs()
         self._solver.setOptionValue("simplex_strategy", 1)  # dual simplex on the dual form
+        # Rows come normalised; scaling only costs time (it halved the cost of a warm solve).
+        self._solver.setOptionValue("simplex_scale_strategy", 0)
         zeros_i = np.zeros(0, np.int32)
         self._rows = np.arange(self.n, dtype=np.int32)
         self._solver.addRows(self.n, np.zeros(self.n), np.zeros(self.n), 0, zeros_i, zeros_i,
@@ -234,6 +240,7 @@ class IncrementalMaximiser:
         # Column y0 (the tested row), full pattern so that changeCoeff never changes sparsity.
         self._solver.addCols(1, np.array([1.0]), np.zeros(1), np.array([_INF]), self.n,
                              np.zeros(1, np.int32), self._rows, np.ones(self.n))
+        self._with_tested_row = True
         self.m = 0
         self.solves = 0
         self.iterations = 0
@@ -252,19 +259,32 @@ class IncrementalMaximiser:
         self._solver.addCols(k, g, np.zeros(k), np.full(k, _INF), vals.size, starts, idx, vals)
         self.m += k
 
+    def bound_by_tested_row(self, enabled: bool) -> None:
+        """Whether solves include the tested row ``c x <= b`` (column ``y0`` of the dual).
+
+        Once ``{G x <= g}`` is known to be bounded the row is not needed; dropping it spares
+        ``n`` coefficient changes per solve.
+        """
+        self._with_tested_row = bool(enabled)
+        self._solver.changeColBounds(0, 0.0, _INF if enabled else 0.0)
+
     def maximise(
-        self, c: NDArray[np.float64], b: float, basis: highspy.HighsBasis | None = None
-    ) -> tuple[float, NDArray[np.float64], highspy.HighsBasis]:
+        self,
+        c: NDArray[np.float64],
+        b: float | None,
+        basis: SavedBasis | None = None,
+    ) -> tuple[float, NDArray[np.float64], SavedBasis]:
         """Solve ``max c x  s.t.  G x <= g,  c x <= b``.
 
         Parameters
         ----------
         c : ndarray, shape (n,)
             Objective (the tested row).
-        b : float
-            Bound on ``c x`` (choose it above the value that matters, e.g. ``g_i + 1``).
-        basis : HighsBasis, optional
-            A basis saved from an earlier solve (with fewer rows); rows added since start at
+        b : float or None
+            Bound on ``c x`` (choose it above the value that matters, e.g. ``g_i + 1``);
+            ignored after ``bound_by_tested_row(False)``.
+        basis : SavedBasis, optional
+            A basis returned by an earlier solve (with fewer rows); rows added since start at
             ``y = 0`` (nonbasic).
 
         Returns
@@ -273,25 +293,31 @@ class IncrementalMaximiser:
             The optimal value.
         x : ndarray
             A maximiser.
-        basis : HighsBasis
+        basis : SavedBasis
             The optimal basis, to pass back for a later, similar solve.
 
         Raises
         ------
         SolverError
-            If HiGHS does not return optimal.
+            If HiGHS does not return optimal (e.g. infeasible dual: ``{G x <= g}`` unbounded
+            in direction ``c`` after the tested row was dropped).
         """
         s = self._solver
         c = np.ascontiguousarray(c, dtype=np.float64)
         s.changeRowsBounds(self.n, self._rows, c, c)
-        for i in range(self.n):
-            s.changeCoeff(i, 0, c[i])
-        s.changeColCost(0, float(b))
+        if self._with_tested_row:
+            if b is None:
+                raise ValueError("a bound b on the tested row is needed")
+            for i in range(self.n):
+                s.changeCoeff(i, 0, c[i])
+            s.changeColCost(0, float(b))
         if basis is not None:
-            missing = self.m + 1 - len(basis.col_status)
-            if missing > 0:
-                basis.col_status = list(basis.col_status) + [_LOWER] * missing
-            s.setBasis(basis)
+            highs_basis, cols = basis
+            if cols < self.m + 1:  # one pybind list conversion each way, only when needed
+                highs_basis.col_status = list(highs_basis.col_status) + [_LOWER] * (
+                    self.m + 1 - cols
+                )
+            s.setBasis(highs_basis)
         s.run()
         self.solves += 1
         status = s.getModelStatus()
@@ -301,4 +327,4 @@ class IncrementalMaximiser:
         self.iterations += int(info.simplex_iteration_count)
         # The duals of the equality rows ``G'y + c y0 = c`` are the primal maximiser.
         x = np.asarray(s.getSolution().row_dual, dtype=np.float64)
-        return float(info.objective_function_value), x, s.getBasis()
+        return float(info.objective_function_value), x, (s.getBasis(), self.m + 1)

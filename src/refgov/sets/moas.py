@@ -38,7 +38,7 @@ from refgov.errors import (
     SolverError,
     UnboundedSetError,
 )
-from refgov.sets.lp import IncrementalMaximiser
+from refgov.sets.lp import IncrementalMaximiser, SavedBasis
 from refgov.sets.polyhedron import Polyhedron
 from refgov.sets.redundancy import normalise_rows, remove_redundant_rows, unique_rows
 from refgov.systems import as_discrete_matrix, spectral_radius
@@ -79,6 +79,8 @@ class MOASResult:
         Redundancy LPs solved during the iteration (the final removal not included).
     method : str
         ``"fast"`` or ``"reference"``.
+    certificates : int
+        Rows shown not implied by a stored point of the set, without an LP (fast method).
     """
 
     polyhedron: Polyhedron
@@ -88,6 +90,7 @@ class MOASResult:
     seconds: float
     lp_count: int
     method: str
+    certificates: int = 0
 
 
 # ---------------------------------------------------------------------------- public API
@@ -319,7 +322,7 @@ def _run(
         Sn, sn = np.zeros((0, A.shape[0])), np.zeros(0)
     _check_observable(A, np.vstack([Hn, Sn]))
     loop = _fast_loop if method == "fast" else _reference_loop
-    G, g, t_star, lp_count = loop(A, Hn, hn, Sn, sn, int(max_iterations), tol, progress)
+    G, g, t_star, lp_count, certificates = loop(A, Hn, hn, Sn, sn, int(max_iterations), tol, progress)
     rows_total = G.shape[0]
     if remove_redundant:
         keep = remove_redundant_rows(G, g, "daqp")
@@ -335,10 +338,11 @@ def _run(
         seconds=time.perf_counter() - start,
         lp_count=lp_count,
         method=method,
+        certificates=certificates,
     )
 
 
-_Loop = tuple[NDArray[np.float64], NDArray[np.float64], int, int]
+_Loop = tuple[NDArray[np.float64], NDArray[np.float64], int, int, int]
 
 
 def _reference_loop(
@@ -376,7 +380,7 @@ def _reference_loop(
         if progress is not None:
             progress(t, G.shape[0], int(np.count_nonzero(~implied)))
         if np.all(implied):
-            return G, g, t, lp_count
+            return G, g, t, lp_count, 0
         G = np.vstack([G, rows[~implied]])
         g = np.concatenate([g, bounds[~implied]])
     raise IterationLimitError(
@@ -399,11 +403,17 @@ def _fast_loop(
     G_blocks = [Hn, Sn]
     g_blocks = [hn, sn]
     model = IncrementalMaximiser(n, np.vstack(G_blocks), np.concatenate(g_blocks))
+    bounded = False  # once O_t is bounded, the tested row need not bound the LP
     active = np.arange(Hn.shape[0])  # output rows not yet retired
     power = Hn.copy()  # rows H_i A^t of the active rows, t = current step
-    bases: dict[int, Any] = {}
-    points = np.zeros((0, n))  # points of the current O_t: certificates of non-redundancy
+    bases: dict[int, SavedBasis] = {}
+    # Certificates of non-redundancy: the latest LP maximisers, pulled into the current O_t by
+    # scaling towards the origin. (Measured on the 44-dim lifted set: a pool of 2n points halves
+    # the LPs; larger pools and maximisers shifted back in time by A^-1 did not help.)
+    points = np.zeros((0, n))
+    pool_size = 2 * n
     rows_total = Hn.shape[0] + Sn.shape[0]
+    certificates = 0
     for t in range(max_iterations):
         power = power @ A
         rows, bounds, vanished = _normalised_candidates(power, hn[active])
@@ -412,35 +422,55 @@ def _fast_loop(
         if points.shape[0]:
             excess = rows @ points.T - bounds[:, None]
             certified = ~vanished & np.any(excess > tol, axis=1)
+        certificates += int(np.count_nonzero(certified))
         new_points = []
-        for k in np.flatnonzero(~vanished & ~certified):
+        todo = ~vanished & ~certified
+        for k in np.flatnonzero(todo):
+            if not todo[k]:  # certified by a maximiser found earlier in this step
+                continue
             i = int(active[k])
             value, x, bases[i] = model.maximise(rows[k], bounds[k] + 1.0, bases.get(i))
             implied[k] = value <= bounds[k] + tol
             new_points.append(x)
+            # x lies in O_t: it certifies every remaining candidate row it violates.
+            todo[k] = False
+            hits = todo & (rows @ x > bounds + tol)
+            certificates += int(np.count_nonzero(hits))
+            todo &= ~hits
         keep = ~implied
         if progress is not None:
             progress(t, rows_total, int(np.count_nonzero(keep)))
         if not np.any(keep):
             G = np.vstack(G_blocks)
-            return G, np.concatenate(g_blocks), t, model.solves
+            return G, np.concatenate(g_blocks), t, model.solves, certificates
         new_G, new_g = rows[keep], bounds[keep]
         model.add_rows(new_G, new_g)
         G_blocks.append(new_G)
         g_blocks.append(new_g)
         rows_total += new_G.shape[0]
+        if not bounded:
+            bounded = Polyhedron(np.vstack(G_blocks), np.concatenate(g_blocks)).is_bounded()
+            if bounded:
+                model.bound_by_tested_row(False)
         # Retire implied rows: every later H_i A^(t+j) is implied by O_(t+j-1).
         for i in active[implied]:
             bases.pop(int(i), None)
         active, power = active[keep], power[keep]
-        # Pull the stored points (and the new LP maximisers, all in O_t) into O_(t+1) by
-        # scaling towards the origin, which lies in its interior.
+        # Move the certificates into O_(t+1).
         if new_points:
-            points = np.vstack([points, np.asarray(new_points)])
-        if points.shape[0]:
-            ratio = (points @ new_G.T) / new_g[None, :]
-            worst = np.max(ratio, axis=1)
-            points = points / np.maximum(worst, 1.0)[:, None]
+            points = np.vstack([np.asarray(new_points), points])[:pool_size]
+        points = _scale_into(points, new_G, new_g)
     raise IterationLimitError(
         f"maximal admissible set not determined after {max_iterations} iterations"
     )
+
+
+def _scale_into(
+    points: NDArray[np.float64], G: NDArray[np.float64], g: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Scale each point towards the origin just enough to satisfy ``G x <= g`` (``g > 0``)."""
+    if points.shape[0] == 0 or G.shape[0] == 0:
+        return points
+    worst = np.max((points @ G.T) / g[None, :], axis=1)
+    return points / np.maximum(worst, 1.0)[:, None]
+
