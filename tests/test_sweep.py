@@ -273,3 +273,14 @@ def test_a_worker_killed_mid_sweep_loses_no_point(tmp_path: Path) -> None:
     assert outcome.complete and not outcome.failures
     ids = _ids(out / "journal.jsonl")
     assert sorted(ids) == sorted(p.id for p in spec.points(P))
+
+
+def test_cli_bad_grid_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from refgov.cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[grid]\nrate = [0.0]\n")
+    assert main(["sweep", "--grid", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "rate" in err
+    assert not (tmp_path / "o").exists()  # nothing written

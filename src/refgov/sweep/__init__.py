@@ -15,7 +15,14 @@ durable record), :mod:`~refgov.sweep.engine` (the Dask driver), :mod:`~refgov.sw
 
 from __future__ import annotations
 
-from refgov.sweep.engine import SweepOutcome, envelope_summary, read_table, run_sweep, write_table
+from refgov.sweep.engine import (
+    SweepOutcome,
+    envelope_summary,
+    print_summary,
+    read_table,
+    run_sweep,
+    write_table,
+)
 from refgov.sweep.flight import FLIGHT_METRICS, TABLE_COLUMNS, fly_point, sample_violation
 from refgov.sweep.journal import Journal, read_journal
 from refgov.sweep.physics import feasible_rate, required_tilt
@@ -42,6 +49,7 @@ __all__ = [
     "feasible_rate",
     "fly_point",
     "load_spec",
+    "print_summary",
     "read_journal",
     "read_table",
     "required_tilt",

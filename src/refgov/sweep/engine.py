@@ -45,7 +45,10 @@ from refgov.sweep.journal import Journal
 from refgov.sweep.physics import feasible_rate
 from refgov.sweep.spec import SWEEP_VERSION, SweepPoint, SweepSpec
 
-__all__ = ["SweepOutcome", "run_sweep", "read_table", "envelope_summary", "TABLE_NAME"]
+__all__ = [
+    "SweepOutcome", "run_sweep", "read_table", "write_table", "envelope_summary", "print_summary",
+    "TABLE_NAME",
+]
 
 TABLE_NAME = "sweep.csv"
 SUMMARY_NAME = "summary.json"
@@ -526,3 +529,37 @@ def _summary(spec: SweepSpec, params: QuadrotorParameters, points: Sequence[Swee
         "vehicle_fingerprint": params.fingerprint(),
         "columns": list(TABLE_COLUMNS),
     }
+
+
+def print_summary(outcome: SweepOutcome, console: Any | None = None) -> None:
+    """A short table of the sweep and its envelope, and where the files went (rich)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    s = outcome.summary
+    fps = s["flights_per_second"]
+    console.print(
+        f"sweep: {s['completed_points']}/{s['points']} points ({s['new_points']} new, "
+        f"{s['resumed_points']} resumed, {s['failed_points']} failed), {s['flights_this_run']} "
+        f"flights in {s['flight_seconds']:.1f} s"
+        + (f" ({fps:.2f} flights/s on {s['workers']} workers)" if fps else "")
+    )
+    if s["governed"].get("violations_max") is not None:
+        console.print(f"governed: worst violation count {s['governed']['violations_max']}, "
+                      f"{s['governed']['points_tracked']} points tracked; ungoverned breaks the "
+                      f"limits at {s['ungoverned']['points_breaking_limits']} points")
+    if s["envelope"]:
+        table = Table(title="largest rate tracked by the governed drone vs physics")
+        for col in ("R (m)", "mass (kg)", "offset (m)", "tracked w (rad/s)",
+                    "physical w_max (rad/s)", "ratio", "ungoverned breaks from"):
+            table.add_column(col, justify="right")
+        fmt = lambda v: "-" if v is None else f"{v:.3g}"  # noqa: E731
+        for e in s["envelope"]:
+            table.add_row(f"{e['radius_m']:g}", f"{e['mass_kg']:g}",
+                          f"({e['offset_m'][0]:g}, {e['offset_m'][1]:g})",
+                          fmt(e["largest_tracked_rate_rad_s"]), fmt(e["physical_max_rate_rad_s"]),
+                          fmt(e["tracked_over_physical"]),
+                          fmt(e["slowest_rate_breaking_ungoverned_rad_s"]))
+        console.print(table)
+    console.print(f"written to {outcome.out_dir}/")
