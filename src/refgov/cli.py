@@ -131,6 +131,48 @@ def demo(
     typer.echo(f"report: {path}")
 
 
+@app.command()
+def sweep(
+    config: ConfigOption = None,
+    grid: Annotated[
+        Optional[Path],
+        typer.Option("--grid", help="TOML file of the sweep axes (see refgov.sweep.spec); "
+                                    "default: R in {1, 1.8, 2.5} m x w in 0.5..2.5 rad/s."),
+    ] = None,
+    scheduler: Annotated[
+        Optional[str],
+        typer.Option("--scheduler", help="Existing Dask scheduler, tcp://host:port "
+                                         "(default: an embedded LocalCluster)."),
+    ] = None,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Worker processes of the LocalCluster.")
+    ] = 2,
+    out: Annotated[
+        Path, typer.Option("--out", help="Folder for sweep.csv, summary.json, figures; "
+                                         "rerun with the same folder to resume.")
+    ] = Path("results") / "sweep",
+    json_out: JsonOption = False,
+) -> None:
+    """The flight-envelope map: governed and ungoverned flights over a grid, on Dask."""
+    from refgov import sweep as sweep_mod
+
+    params, _ = _load_config(config)  # scenario overrides do not apply to a sweep
+    spec = sweep_mod.load_spec(grid)
+    spec.points(params)  # every input checked before anything is written or started
+    outcome = sweep_mod.run_sweep(spec, params, out, scheduler=scheduler, workers=workers,
+                                  progress=not json_out)
+    if json_out:
+        from refgov.results import to_json
+
+        sys.stdout.write(to_json(outcome.summary))
+    else:
+        sweep_mod.print_summary(outcome)
+    if outcome.summary["failed_points"]:
+        _error_line(f"{outcome.summary['failed_points']} point(s) failed (rerun to retry): "
+                    f"{outcome.summary['errors'][0]}")
+        raise typer.Exit(1)
+
+
 def _error_line(message: str) -> None:
     first = " ".join(str(message).split())
     sys.stderr.write(f"refgov: error: {first}\n")
