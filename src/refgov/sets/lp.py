@@ -40,9 +40,11 @@ LPStatus = Literal["optimal", "unbounded", "infeasible"]
 _INF = highspy.kHighsInf
 _MS = highspy.HighsModelStatus
 _LOWER = highspy.HighsBasisStatus.kLower
+_BASIC = highspy.HighsBasisStatus.kBasic
 
-#: A basis saved by :meth:`IncrementalMaximiser.maximise`: the HiGHS basis and its column count.
-SavedBasis = tuple[highspy.HighsBasis, int]
+#: A basis saved by :meth:`IncrementalMaximiser.maximise`: the indices of its basic variables
+#: (``j >= 0``: column j, ``j < 0``: row ``-1 - j``), as HiGHS's ``getBasicVariables`` gives them.
+SavedBasis = NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -312,12 +314,7 @@ class IncrementalMaximiser:
                 s.changeCoeff(i, 0, c[i])
             s.changeColCost(0, float(b))
         if basis is not None:
-            highs_basis, cols = basis
-            if cols < self.m + 1:  # one pybind list conversion each way, only when needed
-                highs_basis.col_status = list(highs_basis.col_status) + [_LOWER] * (
-                    self.m + 1 - cols
-                )
-            s.setBasis(highs_basis)
+            s.setBasis(self._expand_basis(basis))
         s.run()
         self.solves += 1
         status = s.getModelStatus()
@@ -327,4 +324,29 @@ class IncrementalMaximiser:
         self.iterations += int(info.simplex_iteration_count)
         # The duals of the equality rows ``G'y + c y0 = c`` are the primal maximiser.
         x = np.asarray(s.getSolution().row_dual, dtype=np.float64)
-        return float(info.objective_function_value), x, (s.getBasis(), self.m + 1)
+        return float(info.objective_function_value), x, self._saved_basis()
+
+    def _saved_basis(self) -> SavedBasis:
+        """The current basis as its basic variables (cheap: no per-column list conversion).
+
+        In the dual form every nonbasic column is at its lower bound 0 and every nonbasic row is
+        an equality, so the basic set determines the basis.
+        """
+        _, basic = self._solver.getBasicVariables()
+        return np.array(basic, dtype=np.int64)
+
+    def _expand_basis(self, basic: SavedBasis) -> highspy.HighsBasis:
+        """A full HiGHS basis from saved basic variables; columns added since are nonbasic."""
+        cols = [_LOWER] * (self.m + 1)
+        rows = [_LOWER] * self.n
+        for j in basic.tolist():
+            if j >= 0:
+                cols[j] = _BASIC
+            else:
+                rows[-1 - j] = _BASIC
+        basis = highspy.HighsBasis()
+        basis.col_status = cols
+        basis.row_status = rows
+        basis.valid = True
+        basis.alien = False
+        return basis

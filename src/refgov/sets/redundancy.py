@@ -5,7 +5,8 @@ Two methods, which the tests cross-check:
 - ``"daqp"``: ``daqp.minrep`` (a dual active-set minimal-representation algorithm). It gave wrong
   answers on rows that were not normalised (DESIGN.md section 4), so rows are always normalised
   to unit 2-norm and exact duplicates merged before it is called (it keeps both copies of a
-  duplicated row).
+  duplicated row). One pass may keep a few redundant rows, so it is repeated on the survivors
+  until nothing more drops.
 - ``"lp"``: one LP per row, ``max a_i x`` over the rows still kept with row ``i`` itself relaxed by
   1 (so that the LP is bounded); row ``i`` is redundant if the maximum is ``<= h_i + tol``. Rows
   found redundant are dropped before the next test, so one of two duplicates survives.
@@ -34,6 +35,9 @@ RedundancyMethod = Literal["daqp", "lp"]
 
 #: Decimals to which normalised rows are rounded when looking for duplicated directions.
 _DUPLICATE_DECIMALS = 10
+
+#: Passes of ``daqp.minrep`` at most (each on the previous survivors, order reversed).
+_DAQP_MAX_PASSES = 4
 
 
 class EmptySetError(RefgovError, ValueError):
@@ -146,10 +150,24 @@ def remove_redundant_rows(
 
 
 def _daqp_keep(Hn: NDArray[np.float64], hn: NDArray[np.float64]) -> NDArray[np.intp]:
+    """``daqp.minrep``, repeated on the survivors in reversed order until nothing drops.
+
+    One pass can keep a few redundant rows depending on the row order (measured: 2 of 1,481
+    on the 44-dim lifted set, confirmed redundant by LP); a second pass removes them. Rows
+    are passed newest-first (reversed), which was also the faster order there.
+    """
     import daqp  # lazy: only this method needs it
 
-    is_redundant = daqp.minrep(np.ascontiguousarray(Hn), np.ascontiguousarray(hn))
-    return np.flatnonzero(np.asarray(is_redundant) == 0)
+    kept = np.arange(Hn.shape[0])[::-1]
+    for _ in range(_DAQP_MAX_PASSES):
+        is_redundant = np.asarray(
+            daqp.minrep(np.ascontiguousarray(Hn[kept]), np.ascontiguousarray(hn[kept]))
+        )
+        survivors = kept[is_redundant == 0]
+        if survivors.size == kept.size:
+            break
+        kept = survivors[::-1]
+    return np.sort(kept)
 
 
 def _lp_keep(Hn: NDArray[np.float64], hn: NDArray[np.float64], tol: float) -> NDArray[np.intp]:
