@@ -47,7 +47,8 @@ FLIGHT_METRICS: tuple[str, ...] = (
     "achieved_rate_rad_s",         # mean angular rate about the centre over the final window
     "rate_ratio",                  # achieved / commanded angular rate
     "speed_ratio",                 # achieved / commanded speed (R w)
-    "tracked",                     # 1 when both ratios are within tracked_tolerance of 1
+    "tracked",                     # 1 when both ratios are within tracked_tolerance of 1 and
+                                   # the rms tracking error is within tracked_tolerance * R
     "governor_active_fraction",    # samples with kappa < 1
     "min_rotor_thrust_N",
     "max_rotor_thrust_N",
@@ -155,9 +156,14 @@ def flight_metrics(result: SimulationResult, point: SweepPoint,
     speed_ratio = motion["final_mean_speed_mps"] / (point.radius * abs(point.rate))
     # The rate alone is not enough: a governed drone pushed past the boundary keeps the angular
     # rate on a smaller circle (paper Fig. 7), so the speed must match too.
-    tracked = abs(ratio - 1.0) <= tracked_tolerance and abs(speed_ratio - 1.0) <= tracked_tolerance
+    # The mean rate about the centre is also fooled by a drone on an off-centre, wobbling orbit,
+    # so the drone must also stay near its reference point.
+    rms_err = float(np.sqrt(np.mean(err**2)))
+    tracked = (abs(ratio - 1.0) <= tracked_tolerance
+               and abs(speed_ratio - 1.0) <= tracked_tolerance
+               and rms_err <= tracked_tolerance * point.radius)
     return {
-        "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))),
+        "rms_tracking_error_m": rms_err,
         "final_mean_radius_m": float(np.mean(radius[-n:])),
         "achieved_speed_mps": motion["final_mean_speed_mps"],
         "achieved_rate_rad_s": motion["final_angular_rate_rad_s"],

@@ -10,7 +10,7 @@ The ``--grid FILE`` of ``refgov sweep`` is TOML::
 
     duration_s = 20.0            # every flight, s
     window_s = 5.0               # final window of the tracking metrics, s
-    tracked_tolerance = 0.05     # "tracked": achieved rate and speed within 5 % of commanded
+    tracked_tolerance = 0.05     # "tracked": rate, speed within 5 %, rms error within 5 % of R
     kappa_method = "exact"       # or "bisection"
     lifting = "full"             # or "minimal"
 
@@ -68,7 +68,7 @@ __all__ = [
 
 #: Bump when what a point's row means changes (new metrics, other definitions): old journal
 #: entries then no longer match any point and are flown again.
-SWEEP_VERSION = 1
+SWEEP_VERSION = 2
 
 #: Default circle radii, m (the paper's 1.8 m between a tighter and a wider circle).
 DEFAULT_RADII: tuple[float, ...] = (1.0, 1.8, 2.5)
@@ -267,8 +267,9 @@ class SweepSpec:
         Final window of the tracking and achieved-motion metrics, s (default 5, <= duration).
     tracked_tolerance : float
         A flight "tracks" its circle when its final angular rate and its final speed are both
-        within this fraction of the commanded ones (default 0.05). The rate alone would not do:
-        pushed past the boundary, the governed drone keeps the rate on a smaller circle.
+        within this fraction of the commanded ones and its rms distance to the reference point
+        is within this fraction of R (default 0.05). The rate alone would not do: pushed past
+        the boundary, the governed drone keeps the rate on a smaller circle.
     kappa_method, lifting : str
         Governor settings (see :class:`refgov.quadrotor.governor.EnvelopeGovernor` and
         :func:`refgov.quadrotor.design.design_envelope`).
