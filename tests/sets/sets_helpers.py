@@ -84,6 +84,7 @@ def lightly_damped_matrix(rng: np.random.Generator, n: int, radius: float) -> ND
     for _ in range(n // 2):
         theta = rng.uniform(0.05, 0.5)
         r = radius * rng.uniform(0.97, 1.0)
-        blocks.append(r * np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]]))
+        c, s = np.cos(theta), np.sin(theta)
+        blocks.append(r * np.array([[c, -s], [s, c]]))
     T = rng.standard_normal((n, n))
     return T @ scipy.linalg.block_diag(*blocks) @ np.linalg.inv(T)

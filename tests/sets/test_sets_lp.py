@@ -60,17 +60,17 @@ def test_incremental_maximiser_agrees_with_linprog_as_rows_are_added() -> None:
     g = rng.uniform(0.5, 1.5, 8)
     model = IncrementalMaximiser(n, G, g)
     bases = {}
+    objectives = rng.standard_normal((3, n))
     for step in range(6):
         for k in range(3):
-            c = rng.standard_normal(n) if step == 0 else objectives[k] + 0.05 * rng.standard_normal(n)
+            # Objectives drift a little between steps, as in the MOAS loop.
+            c = objectives[k] + 0.05 * step * rng.standard_normal(n)
             b = 1.0 + abs(c).sum()
             value, x, bases[k] = model.maximise(c, b, bases.get(k))
             ref = maximise(c, np.vstack([G, c]), np.append(g, b))
             np.testing.assert_allclose(value, ref.value, rtol=1e-8, atol=1e-9)
             np.testing.assert_allclose(c @ x, value, rtol=1e-8, atol=1e-9)
             assert np.all(G @ x <= g + 1e-8)
-            if step == 0:
-                objectives = [c] if k == 0 else [*objectives, c]
         new = rng.standard_normal((4, n))
         new_g = rng.uniform(0.5, 1.5, 4)
         model.add_rows(new, new_g)
@@ -89,3 +89,18 @@ def test_incremental_maximiser_is_bounded_on_an_unbounded_set() -> None:
 def test_incremental_maximiser_rejects_negative_bounds() -> None:
     with pytest.raises(ValueError):
         IncrementalMaximiser(1, np.array([[1.0]]), np.array([-1.0]))
+
+
+def test_incremental_maximiser_without_the_tested_row() -> None:
+    """On a bounded set the tested row can be dropped; on an unbounded one that fails loudly."""
+    H = np.vstack([np.eye(2), -np.eye(2)])
+    h = np.array([1.0, 2.0, 3.0, 4.0])
+    model = IncrementalMaximiser(2, H, h)
+    model.bound_by_tested_row(False)
+    value, x, _ = model.maximise(np.array([1.0, 1.0]), None)
+    np.testing.assert_allclose(value, 3.0, rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(x, [1.0, 2.0], rtol=RTOL, atol=ATOL)
+    open_model = IncrementalMaximiser(2, H[:1], h[:1])
+    open_model.bound_by_tested_row(False)
+    with pytest.raises(SolverError):
+        open_model.maximise(np.array([0.0, 1.0]), None)

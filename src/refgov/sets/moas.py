@@ -322,7 +322,9 @@ def _run(
         Sn, sn = np.zeros((0, A.shape[0])), np.zeros(0)
     _check_observable(A, np.vstack([Hn, Sn]))
     loop = _fast_loop if method == "fast" else _reference_loop
-    G, g, t_star, lp_count, certificates = loop(A, Hn, hn, Sn, sn, int(max_iterations), tol, progress)
+    G, g, t_star, lp_count, certificates = loop(
+        A, Hn, hn, Sn, sn, int(max_iterations), tol, progress
+    )
     rows_total = G.shape[0]
     if remove_redundant:
         keep = remove_redundant_rows(G, g, "daqp")

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
@@ -83,11 +81,6 @@ class Polyhedron:
 
     def __repr__(self) -> str:
         return f"Polyhedron(dim={self.dim}, n_rows={self.n_rows})"
-
-    def __eq__(self, other: Any) -> bool:  # identity semantics; use same_set_as / same_representation
-        return self is other
-
-    __hash__ = object.__hash__
 
     # ------------------------------------------------------------------ membership, LPs
     def contains(
