@@ -20,6 +20,7 @@ SUMMARY_KEYS = {
     "scenario", "governor", "duration_s", "samples", "governor_active_fraction", "min_rotor_thrust_N",
     "max_rotor_thrust_N", "max_abs_pitch_deg", "max_abs_roll_deg", "violations", "max_violation",
     "rms_tracking_error_m", "final_mean_radius_m", "wall_seconds", "rg_step_us_median",
+    "plant", "max_intersample_violation",
 }  # fmt: skip
 
 PARAMS = QuadrotorParameters()

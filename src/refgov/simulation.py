@@ -5,6 +5,11 @@ At each sample ``t_k = k Ts`` the engine computes the nominal reference ``v_nom 
 :class:`NominalPolicy`) for the reference ``v_k`` to apply, holds it until ``t_{k+1}`` and advances
 the linear closed loop ``s' = F s + G v`` (:func:`refgov.quadrotor.model.plant_closed_loop`) by
 its exact discretisation (one matrix exponential of the augmented ``[s; v]`` generator).
+
+With ``plant=`` another :class:`refgov.plants.base.Plant` (the full nonlinear rigid body, RotorPy)
+replaces that step: the governor still runs every ``Ts`` on the state the plant measures, and the
+plant flies its own dynamics and inner loop over the interval. The design plant (``plant=None``)
+keeps its fast path, with no per-sample overhead.
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ from scipy.linalg import expm
 
 from refgov.constants import VIOLATION_TOL
 from refgov.errors import ConfigError, RefgovError
+from refgov.plants.base import Plant, PlantInterval
+from refgov.plants.design import DesignPlant
 from refgov.quadrotor.control import reference_feedforward, reference_state_gains
 from refgov.quadrotor.model import augmented_generator
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -31,6 +38,8 @@ __all__ = ["ReferencePolicy", "NominalPolicy", "SimulationResult", "simulate", "
 ACTIVE_KAPPA_TOL: float = 1e-9
 #: Length of the final window of the tracking metrics, s.
 FINAL_WINDOW_S: float = 5.0
+#: Points per hold interval used for ``max_intersample_violation`` in the summary.
+INTERSAMPLE_POINTS: int = 10
 
 
 @runtime_checkable
@@ -121,6 +130,16 @@ class SimulationResult:
         Label of the policy.
     scenario : str or None
         Scenario name, when the run came from one.
+    plant : str
+        Name of the plant flown (``"design"``, ``"nonlinear"``, ``"rotorpy"``).
+    applied_thrusts : ndarray, shape (N, 4), or None
+        Rotor thrusts actually applied at ``t_k`` (after saturation), N; None on the design plant,
+        where they equal :attr:`thrusts`. On the other plants :attr:`thrusts` holds what the
+        inner loop *commanded* at ``t_k`` (before saturation) -- the quantity judged against the
+        envelope -- and :attr:`model_thrusts` what Eq. (34) predicts from ``(s_k, v_k)``.
+    native_states : ndarray, shape (N, n), or None
+        The plant's own full state at ``t_k`` (layout documented by the plant); None on the design
+        plant.
     """
 
     params: QuadrotorParameters
@@ -137,9 +156,14 @@ class SimulationResult:
     s_end: np.ndarray
     governor: str = "none"
     scenario: str | None = None
+    plant: str = "design"
+    applied_thrusts: np.ndarray | None = None
+    native_states: np.ndarray | None = None
     _dense: dict[int, tuple[np.ndarray, np.ndarray]] = dataclasses.field(
         default_factory=dict, repr=False, compare=False
     )
+    _intervals: list[PlantInterval] | None = dataclasses.field(default=None, repr=False, compare=False)
+    _dense_thrusts: dict[int, np.ndarray] = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     @property
     def samples(self) -> int:
@@ -152,8 +176,24 @@ class SimulationResult:
         return self.samples * self.params.Ts
 
     # ------------------------------------------------------------------ inter-sample
+    @property
+    def model_thrusts(self) -> np.ndarray:
+        """Rotor thrusts Eq. (34) predicts from ``(s_k, v_k)`` (what the governor checked), (N, 4), N.
+
+        Equal to :attr:`thrusts` on the design plant.
+        """
+        return rotor_thrusts(self.params, self.s, self.v)
+
+    @property
+    def has_intersample(self) -> bool:
+        """Whether :meth:`intersample` is available (always on the design plant; on another
+        plant when it gave dense output for every interval)."""
+        if self._intervals is None:
+            return self.plant == "design"
+        return all(iv.dense is not None for iv in self._intervals)
+
     def intersample(self, n_sub: int) -> tuple[np.ndarray, np.ndarray]:
-        """Exact states strictly inside each hold interval.
+        """States strictly inside each hold interval.
 
         Parameters
         ----------
@@ -166,7 +206,13 @@ class SimulationResult:
         t : ndarray, shape (N, n_sub)
             s.
         s : ndarray, shape (N, n_sub, 8)
-            State from the exact solution with ``v_k`` held.
+            On the design plant the exact solution with ``v_k`` held; on another plant its
+            dense output.
+
+        Raises
+        ------
+        ConfigError
+            On a bad ``n_sub``, or when the plant gave no dense output.
         """
         if isinstance(n_sub, bool) or not isinstance(n_sub, (int, np.integer)) or n_sub < 1:
             raise ConfigError(f"'n_sub' must be a positive integer, got {n_sub!r}.")
@@ -174,24 +220,52 @@ class SimulationResult:
         if n_sub not in self._dense:
             Ts = self.params.Ts
             frac = np.arange(1, n_sub + 1) / (n_sub + 1)
-            Phis, Gams = zip(*(_transition(self.params, f * Ts) for f in frac))
-            Phi = np.stack(Phis)  # (n_sub, 8, 8)
-            Gam = np.stack(Gams)  # (n_sub, 8, 2)
-            states = np.einsum("jab,kb->kja", Phi, self.s) + np.einsum("jab,kb->kja", Gam, self.v)
+            if self._intervals is None:
+                Phis, Gams = zip(*(_transition(self.params, f * Ts) for f in frac))
+                Phi = np.stack(Phis)  # (n_sub, 8, 8)
+                Gam = np.stack(Gams)  # (n_sub, 8, 2)
+                states = np.einsum("jab,kb->kja", Phi, self.s) + np.einsum("jab,kb->kja", Gam, self.v)
+            else:
+                if not self.has_intersample:
+                    raise ConfigError(f"The {self.plant!r} plant gave no dense output between samples.")
+                pairs = [iv.dense(frac * Ts) for iv in self._intervals]  # type: ignore[misc]
+                states = np.stack([p[0] for p in pairs])
+                self._dense_thrusts[n_sub] = np.stack([p[1] for p in pairs])
             self._dense[n_sub] = (self.t[:, None] + frac[None, :] * Ts, states)
         t, s = self._dense[n_sub]
         return t.copy(), s.copy()
 
     def intersample_thrusts(self, n_sub: int) -> np.ndarray:
-        """Rotor thrusts at the points of :meth:`intersample` (``v_k`` held), shape (N, n_sub, 4), N."""
+        """Rotor thrusts at the points of :meth:`intersample` (``v_k`` held), shape (N, n_sub, 4), N.
+
+        On the design plant from Eq. (34); on another plant what its inner loop commands there
+        (before saturation).
+        """
         _, s = self.intersample(n_sub)
+        if self._intervals is not None:
+            return self._dense_thrusts[int(n_sub)].copy()
         return rotor_thrusts(self.params, s, self.v[:, None, :])
 
     def intersample_violation(self, n_sub: int) -> np.ndarray:
         """Envelope violation at the points of :meth:`intersample`, shape (N, n_sub)."""
         _, s = self.intersample(n_sub)
-        T = rotor_thrusts(self.params, s, self.v[:, None, :])
+        T = self.intersample_thrusts(n_sub)
         return envelope_violation(self.params, T, s[..., 3], s[..., 6])
+
+    def max_intersample_violation(self, n_sub: int = INTERSAMPLE_POINTS) -> float | None:
+        """Largest envelope excursion strictly between samples (N for thrusts, rad for angles).
+
+        From :meth:`intersample_violation` with ``n_sub`` points per interval; on a plant with no
+        dense output, from its inner steps when it reported them (RotorPy); else None.
+        """
+        if self.has_intersample:
+            return float(np.max(self.intersample_violation(n_sub)))
+        subs = [iv.substeps for iv in (self._intervals or []) if iv.substeps is not None]
+        if not subs:
+            return None
+        s = np.concatenate([x[1] for x in subs])
+        T = np.concatenate([x[2] for x in subs])
+        return float(np.max(envelope_violation(self.params, T, s[:, 3], s[:, 6]), initial=0.0))
 
     # ------------------------------------------------------------------ metrics
     def tracking_error(self) -> np.ndarray:
@@ -212,10 +286,14 @@ class SimulationResult:
         Keys: ``scenario, governor, duration_s, samples, governor_active_fraction,
         min_rotor_thrust_N, max_rotor_thrust_N, max_abs_pitch_deg, max_abs_roll_deg, violations,
         max_violation, rms_tracking_error_m, final_mean_radius_m, wall_seconds,
-        rg_step_us_median``. The tracking metrics use the last 5 s (or the whole run if shorter);
+        rg_step_us_median, plant, max_intersample_violation``. The tracking metrics use the last 5 s (or the whole run if shorter);
         the mean radius is about ``trajectory.center`` (the origin if the trajectory has none).
         ``rg_step_us_median`` is the median of the ``step`` calls (sample 0, the reset, excluded),
-        in microseconds, or None when no time was recorded. Values are plain Python types.
+        in microseconds, or None when no time was recorded. ``max_intersample_violation`` is
+        :meth:`max_intersample_violation` (10 points per interval; None when the plant gives no
+        output between samples). Thrust metrics use :attr:`thrusts` (on a non-design plant: what
+        the inner loop commanded), violations are against the true envelope. Values are plain
+        Python types.
         """
         viol = self.constraint_violation()
         win = self._final_window()
@@ -240,6 +318,8 @@ class SimulationResult:
             "final_mean_radius_m": float(np.mean(radius)),
             "wall_seconds": float(self.wall_seconds),
             "rg_step_us_median": float(np.median(steps) * 1e6) if steps.size else None,
+            "plant": self.plant,
+            "max_intersample_violation": self.max_intersample_violation(),
         }
 
 
@@ -255,6 +335,15 @@ def _check_vector(name: str, value: Any, n: int) -> np.ndarray:
     return arr
 
 
+def _measured(s: Any, plant: Any, t: float) -> np.ndarray:
+    """The plant's measured state as a finite (8,) array, or a RefgovError naming the plant."""
+    arr = np.asarray(s, dtype=float)
+    if arr.shape != (8,) or not np.all(np.isfinite(arr)):
+        name = getattr(plant, "name", type(plant).__name__)
+        raise RefgovError(f"The {name!r} plant returned {arr!r} at t = {t:.6g} s; expected 8 finite numbers.")
+    return arr.copy()
+
+
 def simulate(
     params: QuadrotorParameters,
     trajectory: Trajectory,
@@ -265,6 +354,7 @@ def simulate(
     dense: bool | int = False,
     record_step_times: bool = True,
     scenario: str | None = None,
+    plant: Plant | None = None,
 ) -> SimulationResult:
     """Fly the sample-and-hold closed loop.
 
@@ -286,6 +376,11 @@ def simulate(
         Time each policy call with ``time.perf_counter`` (default True); otherwise NaN.
     scenario : str, optional
         Recorded in the result.
+    plant : Plant, optional
+        What is flown between samples (:class:`refgov.plants.base.Plant`, e.g. from
+        :func:`refgov.plants.make_plant`). None (default) or a :class:`DesignPlant` of the same
+        parameters: the exact linear closed loop on the fast path. Another plant is reset to
+        ``s0`` and advanced by ``plant.advance(v_k, Ts)``; the governor sees the states it returns.
 
     Returns
     -------
@@ -296,7 +391,7 @@ def simulate(
     ConfigError
         On a malformed ``s0`` or a duration shorter than one sample.
     RefgovError
-        If the policy returns a reference that is not two finite numbers.
+        If the policy returns a reference that is not two finite numbers, or the plant fails.
     """
     s0 = _check_vector("s0", s0, 8)
     if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)):
@@ -308,6 +403,10 @@ def simulate(
     if N < 1:
         raise ConfigError(f"'duration' = {duration!r} s is shorter than one sample (Ts = {Ts} s).")
     policy = NominalPolicy() if policy is None else policy
+    if isinstance(plant, DesignPlant) and plant.params == params:
+        plant = None  # the design plant's fast path
+    if plant is not None and not (hasattr(plant, "reset") and hasattr(plant, "advance")):
+        raise ConfigError(f"'plant' must have reset(s0) and advance(v, Ts) methods, got {plant!r}.")
 
     # Everything that does not depend on the state is computed before the loop.
     t = np.arange(N) * Ts
@@ -324,8 +423,14 @@ def simulate(
     clock = time.perf_counter
     own_timer = hasattr(policy, "last_step_seconds")
 
+    intervals: list[PlantInterval] | None = None
+    native: list[np.ndarray] = []
     wall0 = clock()
-    s = s0.copy()
+    if plant is None:
+        s = s0.copy()
+    else:
+        s = _measured(plant.reset(s0.copy()), plant, 0.0)
+        intervals = []
     for k in range(N):
         S[k] = s
         v_nom = Gs @ s + ff[k]  # Eqs. (22), (30) divided by k1
@@ -353,8 +458,24 @@ def simulate(
             raise RefgovError(f"The reference policy returned {v!r} at t = {t[k]:.6g} s; expected 2 finite numbers.")
         V[k] = v
         K[k] = kappa
-        s = Phi @ s + Gam @ v  # exact ZOH step of s' = F s + G v
+        if plant is None:
+            s = Phi @ s + Gam @ v  # exact ZOH step of s' = F s + G v
+        else:
+            s = _measured(plant.advance(v.copy(), Ts), plant, float(t[k]) + Ts)
+            rec = getattr(plant, "last_interval", None)
+            if rec is not None:
+                intervals.append(rec)  # type: ignore[union-attr]
     wall = clock() - wall0
+
+    thrusts = rotor_thrusts(params, S, V)
+    applied = native_states = None
+    if intervals is not None and len(intervals) == N:
+        thrusts = np.array([iv.thrusts for iv in intervals], dtype=float)
+        if all(iv.applied is not None for iv in intervals):
+            applied = np.array([iv.applied for iv in intervals], dtype=float)
+        native_states = np.array([iv.native_state for iv in intervals], dtype=float)
+    elif intervals is not None:
+        intervals = None  # a plant without interval records: model thrusts, no dense output
 
     result = SimulationResult(
         params=params,
@@ -365,12 +486,16 @@ def simulate(
         v_nom=Vn,
         kappa=K,
         ref=np.asarray(flat.pos, dtype=float),
-        thrusts=rotor_thrusts(params, S, V),
+        thrusts=thrusts,
         step_seconds=dt,
         wall_seconds=wall,
         s_end=s,
         governor=str(getattr(policy, "label", type(policy).__name__)),
         scenario=scenario,
+        plant="design" if plant is None else str(getattr(plant, "name", type(plant).__name__)),
+        applied_thrusts=applied,
+        native_states=native_states,
+        _intervals=intervals,
     )
     if dense:
         result.intersample(10 if dense is True else int(dense))

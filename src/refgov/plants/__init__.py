@@ -1,0 +1,59 @@
+"""Plants the governed quadrotor can fly on (issue 6: independent validation).
+
+- ``"design"``: the paper's linear closed loop, advanced exactly (:class:`DesignPlant`);
+- ``"nonlinear"``: the full nonlinear rigid body with rotor saturation (:class:`NonlinearPlant`);
+- ``"rotorpy"``: RotorPy's multirotor (optional extra ``refgov[rotorpy]``), imported lazily.
+
+:func:`make_plant` builds one by name; pass it to :func:`refgov.simulation.simulate` as
+``plant=``. :mod:`refgov.plants.validation` compares the plants and searches the design margin.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from refgov.errors import ConfigError
+from refgov.plants.base import Plant, PlantInterval
+from refgov.plants.design import DesignPlant
+from refgov.plants.nonlinear import InnerLoop, NonlinearPlant
+from refgov.quadrotor.parameters import QuadrotorParameters
+
+__all__ = ["PLANTS", "Plant", "PlantInterval", "DesignPlant", "NonlinearPlant", "InnerLoop", "make_plant"]
+
+#: Names understood by :func:`make_plant`.
+PLANTS: tuple[str, ...] = ("design", "nonlinear", "rotorpy")
+
+
+def make_plant(name: str, params: QuadrotorParameters, **options: Any) -> Plant:
+    """Build the plant called ``name`` for ``params``.
+
+    Parameters
+    ----------
+    name : {"design", "nonlinear", "rotorpy"}
+    params : QuadrotorParameters
+    **options
+        Passed to the plant's constructor: :class:`NonlinearPlant` (``thrust_law``,
+        ``inner_rate_hz``, ``z_ref``, gains, tolerances) or
+        :class:`refgov.plants.rotorpy_plant.RotorPyPlant` (``inner_dt``, ``k_eta``, ``tau_m``, ...).
+        The design plant takes none.
+
+    Raises
+    ------
+    ConfigError
+        On an unknown name or option, or when RotorPy is not installed (the message names
+        ``pip install refgov[rotorpy]``).
+    """
+    try:
+        if name == "design":
+            if options:
+                raise ConfigError(f"The design plant takes no options, got {', '.join(sorted(options))}.")
+            return DesignPlant(params)
+        if name == "nonlinear":
+            return NonlinearPlant(params, **options)
+        if name == "rotorpy":
+            from refgov.plants.rotorpy_plant import RotorPyPlant
+
+            return RotorPyPlant(params, **options)
+    except TypeError as exc:
+        raise ConfigError(f"Bad option for the {name!r} plant: {exc}.") from None
+    raise ConfigError(f"Unknown plant {name!r}; valid names: {', '.join(PLANTS)}.")

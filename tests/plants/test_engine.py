@@ -1,0 +1,125 @@
+"""The plant hook of the engine: protocol, factory, the design plant's fast path, the summary."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from refgov.constants import VIOLATION_TOL
+from refgov.errors import ConfigError, RefgovError
+from refgov.plants import PLANTS, DesignPlant, NonlinearPlant, Plant, make_plant
+from refgov.quadrotor.thrust import envelope_violation, rotor_thrusts
+from refgov.scenarios import get_scenario
+from refgov.simulation import simulate
+
+from plants_helpers import PARAMS
+
+
+class _Delegating:
+    """The design plant behind the protocol only (so the engine takes its generic path)."""
+
+    name = "design-via-protocol"
+
+    def __init__(self) -> None:
+        self._inner = DesignPlant(PARAMS)
+
+    def reset(self, s0: np.ndarray) -> np.ndarray:
+        return self._inner.reset(s0)
+
+    def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
+        out = self._inner.advance(v, Ts)
+        self.last_interval = self._inner.last_interval
+        return out
+
+
+def _paper_b(**kw):  # noqa: ANN202
+    sc = get_scenario("paper-b")
+    return simulate(PARAMS, sc.trajectory(), sc.initial_state(PARAMS), 2.0, scenario="paper-b", **kw)
+
+
+def test_make_plant_names_and_errors() -> None:
+    assert PLANTS == ("design", "nonlinear", "rotorpy")
+    assert isinstance(make_plant("design", PARAMS), DesignPlant)
+    assert isinstance(make_plant("nonlinear", PARAMS, inner_rate_hz=1000), NonlinearPlant)
+    for plant in (make_plant("design", PARAMS), make_plant("nonlinear", PARAMS), _Delegating()):
+        assert isinstance(plant, Plant)
+    with pytest.raises(ConfigError, match="Unknown plant"):
+        make_plant("gazebo", PARAMS)
+    with pytest.raises(ConfigError, match="no options"):
+        make_plant("design", PARAMS, inner_rate_hz=1000)
+    with pytest.raises(ConfigError, match="Bad option"):
+        make_plant("nonlinear", PARAMS, no_such_option=1)
+    with pytest.raises(ConfigError, match="inner_rate_hz"):
+        make_plant("nonlinear", PARAMS, inner_rate_hz=250)  # 2.5 inner samples per 10 ms
+    with pytest.raises(ConfigError, match="thrust_law"):
+        make_plant("nonlinear", PARAMS, thrust_law="magic")
+
+
+def test_design_plant_object_takes_the_fast_path_and_the_protocol_path_agrees() -> None:
+    fast = _paper_b()
+    same = _paper_b(plant=make_plant("design", PARAMS))
+    generic = _paper_b(plant=_Delegating())
+    assert fast.plant == same.plant == "design" and generic.plant == "design-via-protocol"
+    np.testing.assert_array_equal(same.s, fast.s)  # the very same loop
+    assert same.applied_thrusts is None and same.native_states is None
+    # The generic path through the protocol: same states to round-off, thrusts from the plant.
+    np.testing.assert_allclose(generic.s, fast.s, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(generic.thrusts, fast.thrusts, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(generic.native_states, fast.s, rtol=0, atol=1e-12)
+    # Dense output of the plant equals the engine's exact inter-sample states.
+    np.testing.assert_allclose(generic.intersample(4)[1], fast.intersample(4)[1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(generic.intersample_thrusts(4), fast.intersample_thrusts(4), rtol=0, atol=1e-12)
+    assert generic.summary_metrics()["max_intersample_violation"] == pytest.approx(
+        fast.summary_metrics()["max_intersample_violation"], abs=1e-12
+    )
+
+
+def test_summary_has_plant_and_the_intersample_excursion() -> None:
+    r = _paper_b()
+    m = r.summary_metrics()
+    assert m["plant"] == "design"
+    inter = r.intersample_violation(10)
+    assert m["max_intersample_violation"] == pytest.approx(float(inter.max()), rel=0, abs=0)
+    # Ungoverned paper-b leaves the envelope between samples too (negative thrust at start-up).
+    assert m["max_intersample_violation"] > 0.1
+    # The inter-sample thrusts are Eq. (34) at the exact inter-sample states.
+    _, s = r.intersample(10)
+    np.testing.assert_allclose(
+        inter, envelope_violation(PARAMS, rotor_thrusts(PARAMS, s, r.v[:, None, :]), s[..., 3], s[..., 6]),
+        rtol=0, atol=1e-15,
+    )
+
+
+def test_bad_plants_raise_clear_errors() -> None:
+    class Broken:
+        name = "broken"
+
+        def reset(self, s0):  # noqa: ANN001, ANN202
+            return s0
+
+        def advance(self, v, Ts):  # noqa: ANN001, ANN202
+            return np.full(8, np.nan)
+
+    with pytest.raises(RefgovError, match="'broken' plant returned"):
+        _paper_b(plant=Broken())
+    with pytest.raises(ConfigError, match="reset"):
+        _paper_b(plant=object())
+
+
+def test_a_plant_without_interval_records_logs_the_model_thrusts() -> None:
+    class Bare:
+        name = "bare"
+
+        def __init__(self) -> None:
+            self._p = DesignPlant(PARAMS)
+
+        def reset(self, s0):  # noqa: ANN001, ANN202
+            return self._p.reset(s0)
+
+        def advance(self, v, Ts):  # noqa: ANN001, ANN202
+            return self._p.advance(v, Ts)
+
+    r = _paper_b(plant=Bare())
+    np.testing.assert_allclose(r.thrusts, rotor_thrusts(PARAMS, r.s, r.v), rtol=0, atol=0)
+    assert r.summary_metrics()["max_intersample_violation"] is None
+    assert r.summary_metrics()["violations"] == int(np.count_nonzero(r.constraint_violation() > VIOLATION_TOL))
