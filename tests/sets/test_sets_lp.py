@@ -104,3 +104,13 @@ def test_incremental_maximiser_without_the_tested_row() -> None:
     open_model.bound_by_tested_row(False)
     with pytest.raises(SolverError):
         open_model.maximise(np.array([0.0, 1.0]), None)
+
+
+def test_no_solver_banner_on_stdout() -> None:
+    """Command-line --json output must stay pure: HiGHS's start-up banner is muted."""
+    import subprocess
+    import sys
+
+    code = "from refgov.sets.lp import maximise; maximise([1.0], [[1.0]], [1.0])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout == ""

@@ -15,6 +15,8 @@ changed, warm started from a saved basis).
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 from typing import Literal
 
@@ -66,9 +68,34 @@ class LPResult:
     status: LPStatus
 
 
+_banner_shown = False
+
+
+def _construct_quietly() -> highspy.Highs:
+    """``highspy.Highs()``; the first one in a process is built with stdout muted.
+
+    HiGHS prints its banner on C-level stdout when the first instance is created, before any
+    option can be set; that would break command-line output that must be pure JSON.
+    """
+    global _banner_shown
+    if _banner_shown:
+        return highspy.Highs()
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            solver = highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _banner_shown = True
+    return solver
+
+
 def new_highs() -> highspy.Highs:
     """Return a silent HiGHS instance with refgov's options (presolve off, tight tolerances)."""
-    solver = highspy.Highs()
+    solver = _construct_quietly()
     solver.setOptionValue("output_flag", False)
     solver.setOptionValue("presolve", "off")
     solver.setOptionValue("primal_feasibility_tolerance", constants.LP_FEASIBILITY_TOL)
