@@ -53,6 +53,8 @@ def test_make_plant_names_and_errors() -> None:
         make_plant("nonlinear", PARAMS, inner_rate_hz=250)  # 2.5 inner samples per 10 ms
     with pytest.raises(ConfigError, match="thrust_law"):
         make_plant("nonlinear", PARAMS, thrust_law="magic")
+    with pytest.raises(ConfigError, match="rate_feedback"):
+        make_plant("nonlinear", PARAMS, rate_feedback="optical")
 
 
 def test_design_plant_object_takes_the_fast_path_and_the_protocol_path_agrees() -> None:

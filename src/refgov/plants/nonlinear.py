@@ -28,6 +28,9 @@ Altitude loop (``thrust_law``):
 
 Yaw loop: ``tau_3 = (Eq. 10's tau_3) + J_zz (-k_psi psi - k_r r)``.
 
+Rates (``rate_feedback``): the paper's ``p, q`` are body rates (default, a gyro) or the Euler
+rates ``phi' , theta'``; they differ by ``q sin(phi) tan(theta)`` at combined roll and pitch.
+
 Default gains: ``k_z = 9 1/s^2``, ``k_vz = 6 1/s`` (double pole at -3 rad/s),
 ``k_psi = 16 1/s^2``, ``k_r = 8 1/s`` (double pole at -4 rad/s).
 
@@ -51,6 +54,8 @@ from refgov.quadrotor.thrust import mixing_matrix
 __all__ = ["NonlinearPlant", "THRUST_LAWS", "euler_rotation", "native_to_engine", "engine_to_native"]
 
 THRUST_LAWS: tuple[str, ...] = ("tilt-compensated", "eq10")
+#: What the inner loop feeds back as ``p, q``: the body rates (a gyro, default) or the Euler rates.
+RATE_FEEDBACKS: tuple[str, ...] = ("body", "euler")
 
 
 def euler_rotation(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -111,6 +116,7 @@ class InnerLoop:
         k_vz: float = 6.0,
         k_psi: float = 16.0,
         k_r: float = 8.0,
+        rate_feedback: str = "body",
     ) -> None:
         if thrust_law not in THRUST_LAWS:
             raise ConfigError(f"'thrust_law' must be one of {', '.join(THRUST_LAWS)}, got {thrust_law!r}.")
@@ -119,6 +125,9 @@ class InnerLoop:
         self.z_ref = float(z_ref)
         self.k_z, self.k_vz = _positive("k_z", k_z), _positive("k_vz", k_vz)
         self.k_psi, self.k_r = _positive("k_psi", k_psi), _positive("k_r", k_r)
+        if rate_feedback not in RATE_FEEDBACKS:
+            raise ConfigError(f"'rate_feedback' must be one of {', '.join(RATE_FEEDBACKS)}, got {rate_feedback!r}.")
+        self.rate_feedback = rate_feedback
         K_lon, k_lon, K_lat, k_lat = velocity_loop_gains(params)
         self._K_lon = tuple(float(x) for x in K_lon)
         self._K_lat = tuple(float(x) for x in K_lat)
@@ -134,6 +143,10 @@ class InnerLoop:
         """
         p = self.params
         x, y, z, vx, vy, vz, phi, theta, psi, pr, q, r = (float(a) for a in X)
+        if self.rate_feedback == "euler":
+            # Feed back the Euler rates phi', theta' (exact kinematics) instead of the gyro's p, q.
+            sf_, cf_ = math.sin(phi), math.cos(phi)
+            pr, q = pr + (q * sf_ + r * cf_) * math.tan(theta), q * cf_ - r * sf_
         v_lon, v_lat = float(v[0]), float(v[1])
         A, B = self._Af, self._Bf
         Kl, Kt = self._K_lon, self._K_lat
@@ -182,6 +195,9 @@ class NonlinearPlant:
         Altitude-loop gains, 1/s^2 and 1/s.
     k_psi, k_r : float
         Yaw-loop gains, 1/s^2 and 1/s.
+    rate_feedback : {"body", "euler"}
+        What the paper's torques see as ``p, q``: the body rates (default, what a gyro measures)
+        or the exact Euler rates ``phi', theta'`` (Eq. 6-7 read literally).
     rtol, atol : float
         Tolerances of :func:`scipy.integrate.solve_ivp`.
     method : str
@@ -209,12 +225,16 @@ class NonlinearPlant:
         k_vz: float = 6.0,
         k_psi: float = 16.0,
         k_r: float = 8.0,
+        rate_feedback: str = "body",
         rtol: float = 1e-8,
         atol: float = 1e-10,
         method: str = "RK45",
     ) -> None:
         self.params = params
-        self.inner = InnerLoop(params, thrust_law=thrust_law, z_ref=z_ref, k_z=k_z, k_vz=k_vz, k_psi=k_psi, k_r=k_r)
+        self.inner = InnerLoop(
+            params, thrust_law=thrust_law, z_ref=z_ref, k_z=k_z, k_vz=k_vz, k_psi=k_psi, k_r=k_r,
+            rate_feedback=rate_feedback,
+        )
         self.thrust_law = thrust_law
         self.z_ref = float(z_ref)
         self.inner_rate_hz = None if inner_rate_hz is None else _positive("inner_rate_hz", inner_rate_hz)
