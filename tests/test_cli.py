@@ -15,11 +15,6 @@ from refgov.cli import main
 from refgov.results import SUMMARY_KEYS, TIMESERIES_COLUMNS, read_csv
 
 
-@pytest.fixture(autouse=True)
-def _private_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("REFGOV_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
-
-
 def _write(path: Path, text: str) -> Path:
     path.write_text(text, encoding="utf-8")
     return path
@@ -91,7 +86,7 @@ def test_simulate_no_governor_writes_the_contract(tmp_path: Path, capsys: pytest
 def test_console_script_exit_status(tmp_path: Path) -> None:
     """The installed script itself: status 2 and one line, no traceback."""
     script = Path(sys.executable).with_name("refgov")
-    env = dict(os.environ, REFGOV_CACHE_DIR=str(tmp_path / "cache"))
+    env = dict(os.environ)
     proc = subprocess.run([str(script), "simulate", "nowhere"], capture_output=True, text=True,
                           env=env, cwd=tmp_path, check=False)
     assert proc.returncode == 2

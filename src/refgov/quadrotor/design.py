@@ -52,7 +52,7 @@ STATE_NAMES: tuple[str, ...] = ("v_x", "theta", "q", "v_lon", "v_y", "phi", "p",
 REFERENCE_INDEX: tuple[int, int] = (3, 7)
 
 #: Bump when the design algorithm changes what it returns: old cache files then become stale.
-DESIGN_VERSION = 1
+DESIGN_VERSION = 2
 
 #: The paper's reported set sizes (Sec. IV), shown beside ours, never asserted.
 PAPER_SET_SIZES: dict[str, dict[str, int]] = {
@@ -191,12 +191,25 @@ def coordinate_box(
     for k, exps in enumerate(basis.exponents):
         lo_k, hi_k = 1.0, 1.0
         for var, e in enumerate(exps):
-            for _ in range(int(e)):
-                cands = (lo_k * lower[var], lo_k * upper[var], hi_k * lower[var], hi_k * upper[var])
-                lo_k, hi_k = min(cands), max(cands)
+            if e == 0:
+                continue
+            p_lo, p_hi = _power_interval(float(lower[var]), float(upper[var]), int(e))
+            # Distinct variables range independently over the box: the product is exact.
+            cands = (lo_k * p_lo, lo_k * p_hi, hi_k * p_lo, hi_k * p_hi)
+            lo_k, hi_k = min(cands), max(cands)
         lo_out[k] = lo_k if lo_k < 0 else -np.inf
         hi_out[k] = hi_k if hi_k > 0 else np.inf
     return lo_out, hi_out
+
+
+def _power_interval(lo: float, hi: float, e: int) -> tuple[float, float]:
+    """Exact range of ``x**e`` for ``x`` in ``[lo, hi]``."""
+    a, b = lo**e, hi**e
+    if e % 2 == 1:
+        return a, b
+    if lo <= 0.0 <= hi:
+        return 0.0, max(a, b)
+    return min(a, b), max(a, b)
 
 
 def design_cache_key(params: QuadrotorParameters, lifting: str) -> str:

@@ -1,0 +1,165 @@
+"""The quadrotor's two sets: invariance by LP, the constraint rows, the box, and the cache."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import refgov.quadrotor.design as design_module
+from refgov.lifting import monomial_basis
+from refgov.quadrotor.design import (
+    coordinate_box,
+    design_envelope,
+    linear_constraint_rows,
+)
+from refgov.quadrotor.model import design_system, plant_state
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.thrust import rotor_thrusts
+from refgov.sets.lp import maximise_each
+
+PARAMS = QuadrotorParameters()
+#: Invariance slack on unit-norm rows: the MOAS drops rows implied to within REDUNDANCY_TOL.
+INVARIANCE_ATOL = 1e-7
+
+
+def _invariance_excess(H: np.ndarray, h: np.ndarray, A: np.ndarray) -> float:
+    """max_i (max over the set of H_i A x) - h_i, by one LP per row."""
+    results = maximise_each(H @ A, H, h)
+    return float(max(r.value - b for r, b in zip(results, h)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("which", ["Z1", "Z"])
+def test_sets_are_invariant_by_lp(default_design, which: str) -> None:  # noqa: ANN001
+    s = getattr(default_design, which)
+    assert _invariance_excess(s.H, s.h, s.A) <= INVARIANCE_ATOL
+    assert np.all(s.h > 0)  # the origin (hover, v = 0) is in the interior
+
+
+def test_Z1_points_meet_the_linear_constraints(default_design) -> None:  # noqa: ANN001
+    """Random points of O_inf,Z1 (by rejection in its box) stay inside the rows for 300 steps."""
+    Z1 = default_design.Z1
+    H_c, h_c = linear_constraint_rows(PARAMS)
+    lo, hi = default_design.box_lower[:8], default_design.box_upper[:8]
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(lo, hi, size=(200_000, 8))
+    inside = pts[np.all(pts @ Z1.H.T <= Z1.h, axis=1)][:200]
+    assert len(inside) >= 20
+    A = design_system(PARAMS)
+    z = inside
+    for _ in range(300):
+        assert np.all(z @ H_c.T <= h_c + 1e-9)
+        z = z @ A.T
+
+
+def test_Z_rows_are_the_rotor_thrust_limits(default_design) -> None:  # noqa: ANN001
+    """On lifted real states, the thrust rows hold exactly when 0 <= T_i <= T_max (Eq. 34)."""
+    from refgov.lifting import polynomial_constraint_rows
+    from refgov.quadrotor.thrust import rotor_thrust_polynomials
+
+    basis = monomial_basis(8, 2)
+    C, E = rotor_thrust_polynomials(PARAMS)
+    H_T, h_T = polynomial_constraint_rows(C, E, 0.0, PARAMS.T_max, basis)
+    rng = np.random.default_rng(2)
+    z = rng.normal(scale=[3, 0.4, 5, 3, 3, 0.4, 5, 3], size=(5000, 8))
+    s, v = plant_state(z)
+    T = rotor_thrusts(PARAMS, s, v)
+    slack = basis.lift(z) @ H_T.T - h_T  # rows: T_i <= T_max, then -T_i <= 0, per rotor
+    np.testing.assert_allclose(slack[:, 0::2], T - PARAMS.T_max, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(slack[:, 1::2], -T, rtol=1e-10, atol=1e-10)
+
+
+def test_coordinate_box_is_the_interval_product() -> None:
+    basis = monomial_basis(2, 2)  # x0, x1, x0^2, x0 x1, x1^2
+    lo, hi = coordinate_box(basis, np.array([-1.0, -3.0]), np.array([2.0, 0.5]))
+    np.testing.assert_allclose(hi, [2.0, 0.5, 4.0, 3.0, 9.0], rtol=0, atol=1e-15)
+    # Squares have lower bound 0 (origin on the boundary): dropped as -inf.
+    np.testing.assert_allclose(lo, [-1.0, -3.0, -np.inf, -6.0, -np.inf], rtol=0, atol=1e-15)
+
+
+def test_box_contains_Z1_and_lifted_points(default_design) -> None:  # noqa: ANN001
+    """Every lifted point of O_inf,Z1 lies in the box rows added to O_inf,Z."""
+    from refgov.sets.polyhedron import Polyhedron
+
+    lo, hi = Polyhedron(default_design.Z1.H, default_design.Z1.h).coordinate_bounds()
+    np.testing.assert_allclose(default_design.box_lower[:8], lo, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(default_design.box_upper[:8], hi, rtol=1e-9, atol=1e-12)
+
+
+def test_minimal_lifting_has_28_coordinates(cache_dir: Path) -> None:
+    d = design_envelope(PARAMS, "minimal", cache_dir=cache_dir)
+    assert d.Z.dim == 28
+    assert _invariance_excess(d.Z.H, d.Z.h, d.Z.A) <= INVARIANCE_ATOL
+
+
+# ----------------------------------------------------------------------------------- cache
+
+
+@pytest.fixture()
+def counted_compute(default_design, monkeypatch: pytest.MonkeyPatch) -> list[int]:  # noqa: ANN001
+    """Replace the computation by the known design, counting the calls."""
+    calls: list[int] = []
+
+    def fake(params, lifting="full", progress=None):  # noqa: ANN001, ANN202
+        calls.append(1)
+        return default_design
+
+    monkeypatch.setattr(design_module, "compute_envelope_design", fake)
+    return calls
+
+
+def _only_file(folder: Path) -> Path:
+    (path,) = list(folder.glob("envelope-*.npz"))
+    return path
+
+
+def test_cache_round_trip(tmp_path: Path, counted_compute: list[int], default_design) -> None:  # noqa: ANN001
+    first = design_envelope(PARAMS, cache_dir=tmp_path)
+    second = design_envelope(PARAMS, cache_dir=tmp_path)
+    assert len(counted_compute) == 1 and second.from_cache and not first.from_cache
+    np.testing.assert_array_equal(second.Z.H, default_design.Z.H)
+    assert second.Z.t_star == default_design.Z.t_star
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_corrupt_cache_is_recomputed(tmp_path: Path, counted_compute: list[int]) -> None:
+    design_envelope(PARAMS, cache_dir=tmp_path)
+    path = _only_file(tmp_path)
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])  # truncated file
+    again = design_envelope(PARAMS, cache_dir=tmp_path)
+    assert len(counted_compute) == 2 and not again.from_cache
+    assert design_envelope(PARAMS, cache_dir=tmp_path).from_cache  # rewritten whole
+
+
+def test_tampered_or_stale_cache_is_recomputed(tmp_path: Path, counted_compute: list[int]) -> None:
+    design_envelope(PARAMS, cache_dir=tmp_path)
+    path = _only_file(tmp_path)
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    tampered = dict(arrays)
+    tampered["Z_h"] = tampered["Z_h"] * 1.01  # checksum no longer matches
+    np.savez(path, **tampered)
+    assert not design_envelope(PARAMS, cache_dir=tmp_path).from_cache
+    stale = dict(arrays)
+    stale["key"] = np.array("0" * 32)  # computed for other inputs
+    np.savez(path, **stale)
+    assert not design_envelope(PARAMS, cache_dir=tmp_path).from_cache
+    assert len(counted_compute) == 3
+
+
+def test_cache_key_follows_every_input(tmp_path: Path, counted_compute: list[int]) -> None:
+    design_envelope(PARAMS, cache_dir=tmp_path)
+    design_envelope(PARAMS.replace(T_max=4.0), cache_dir=tmp_path)
+    design_envelope(PARAMS, "minimal", cache_dir=tmp_path)
+    design_envelope(PARAMS.replace(reference_decay="continuous"), cache_dir=tmp_path)
+    assert len(counted_compute) == 4
+    assert len(list(tmp_path.glob("envelope-*.npz"))) == 4
+
+
+def test_unwritable_cache_still_gives_the_sets(tmp_path: Path, counted_compute: list[int]) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    d = design_envelope(PARAMS, cache_dir=blocker / "cache")
+    assert d.Z.rows > 0 and len(counted_compute) == 1
