@@ -73,7 +73,8 @@ def flight_row(result: SimulationResult, **extra: Any) -> dict[str, Any]:
     ``max_tilt_deg`` (thrust-axis tilt ``acos(cos theta cos phi)``), ``violations``,
     ``max_violation``, ``max_thrust_violation_N``, ``max_angle_violation_deg``,
     ``max_intersample_violation``, ``saturated_samples`` (samples at which a commanded rotor
-    thrust was outside ``[0, T_max]`` so the plant applied a clipped one; 0 on the design plant),
+    thrust was outside ``[0, T_max]`` so the plant clipped it; 0 on the design plant, which has no
+    saturation),
     ``rms_tracking_error_m``, ``final_mean_radius_m``, ``governor_active_fraction``,
     ``envelope_kept`` (no sample violation), ``wall_seconds``. All against the true envelope.
     """
@@ -83,8 +84,9 @@ def flight_row(result: SimulationResult, **extra: Any) -> dict[str, Any]:
     th, ph = result.s[:, 3], result.s[:, 6]
     thrust_excess = float(max(0.0, np.max(-T), np.max(T - p.T_max)))
     angle_excess = float(max(0.0, np.max(np.abs(th) - p.theta_max), np.max(np.abs(ph) - p.phi_max)))
-    if result.applied_thrusts is not None:
-        saturated = int(np.count_nonzero(np.any(np.abs(result.applied_thrusts - T) > VIOLATION_TOL, axis=1)))
+    if result.plant != "design":
+        # The plants clip each rotor to [0, T_max]: a command outside it is saturated.
+        saturated = int(np.count_nonzero(np.any((T < -VIOLATION_TOL) | (T > p.T_max + VIOLATION_TOL), axis=1)))
     else:
         saturated = 0
     row = {
