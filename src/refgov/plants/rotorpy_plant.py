@@ -32,7 +32,7 @@ import numpy as np
 
 from refgov.errors import ConfigError, RefgovError
 from refgov.plants.base import PlantInterval
-from refgov.plants.nonlinear import InnerLoop, euler_rotation
+from refgov.plants.nonlinear import InnerLoop
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 __all__ = [
@@ -298,7 +298,3 @@ class RotorPyPlant:
             thrusts=np.asarray(T_cmd0, dtype=float), applied=applied0, native_state=native0, substeps=sub
         )
         return _engine(X12)
-
-
-# The rotation helper is re-exported for tests that check the quaternion convention.
-rotation_from_euler = euler_rotation
