@@ -166,3 +166,23 @@ def test_design_cli_json_and_npz(tmp_path: Path, capsys: pytest.CaptureFixture[s
             assert data[f"{s}_H"].shape == (summary[s]["rows"], summary[s]["dim"])
             assert data[f"{s}_exponents"].shape == (summary[s]["dim"], 8)
             assert data[f"{s}_A"].shape == (summary[s]["dim"],) * 2
+
+
+@pytest.mark.parametrize("plant", ["nonlinear", "rotorpy"])
+def test_simulate_on_another_plant(tmp_path: Path, capsys: pytest.CaptureFixture[str], plant: str,
+                                   default_design) -> None:  # noqa: ANN001
+    """Same outputs on every plant; the summary and the figures say which plant flew."""
+    config = tmp_path / "short.toml"
+    config.write_text("[scenario]\nduration = 2.0\n")
+    out = tmp_path / plant
+    assert main(["simulate", "paper-b", "--plant", plant, "--config", str(config), "--out", str(out),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["plant"] == plant and summary["samples"] == 200
+    assert "max_intersample_violation" in summary
+    assert (out / "figures" / "constraints.png").exists()
+
+
+def test_unknown_plant_is_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["simulate", "paper-a", "--plant", "wind-tunnel"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

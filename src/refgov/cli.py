@@ -32,6 +32,14 @@ class KappaMethod(str, Enum):
     bisection = "bisection"
 
 
+class PlantName(str, Enum):
+    """Which plant flies: the design model, the full nonlinear rigid body, or RotorPy."""
+
+    design = "design"
+    nonlinear = "nonlinear"
+    rotorpy = "rotorpy"
+
+
 class Lifting(str, Enum):
     """Which monomials the lifted state holds."""
 
@@ -66,6 +74,9 @@ def simulate(
     kappa: Annotated[
         KappaMethod, typer.Option("--kappa", help="exact (closed form) or bisection (the paper's).")
     ] = KappaMethod.exact,
+    plant: Annotated[
+        PlantName, typer.Option("--plant", help="design (the paper's model), nonlinear, rotorpy.")
+    ] = PlantName.design,
     lifting: LiftingOption = Lifting.full,
     out: OutOption = None,
     json_out: JsonOption = False,
@@ -76,7 +87,10 @@ def simulate(
 
     params, overrides = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
-    out_dir = out if out is not None else Path("results") / spec.name
+    default_name = spec.name + ("" if plant is PlantName.design else f"-{plant.value}") + (
+        "-no-governor" if no_governor else ""
+    )
+    out_dir = out if out is not None else Path("results") / default_name
     run = runs.run_scenario(
         spec,
         params,
@@ -86,6 +100,7 @@ def simulate(
         use_cache=not no_cache,
         progress=not json_out,
         overrides=overrides,
+        plant=plant.value,
     )
     runs.write_run(run, out_dir)
     if json_out:
@@ -122,12 +137,27 @@ def demo(
     config: ConfigOption = None,
     out: Annotated[Path, typer.Option("--out", help="Folder for everything.")] = Path("results"),
     lifting: LiftingOption = Lifting.full,
+    plants: Annotated[
+        str, typer.Option("--plants", help="Comma-separated plants besides the design model "
+                                           "for the validation table ('' for none).")
+    ] = "nonlinear,rotorpy",
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Processes for the plants.")] = 2,
 ) -> None:
     """The main job: design, every scenario with and without the governor, figures, report."""
     from refgov import report
+    from refgov.errors import ConfigError
+    from refgov.plants import PLANTS
 
     params, _ = _load_config(config)
-    path = report.run_demo(params, out, lifting=lifting.value)
+    chosen = tuple(p for p in (x.strip() for x in plants.split(",")) if p)
+    unknown = [p for p in chosen if p not in PLANTS or p == "design"]
+    if unknown:
+        raise ConfigError(f"--plants takes nonlinear and/or rotorpy, not {', '.join(unknown)}")
+    if "rotorpy" in chosen:
+        from refgov.plants import make_plant
+
+        make_plant("rotorpy", params)  # a missing RotorPy is reported before anything runs
+    path = report.run_demo(params, out, lifting=lifting.value, plants=chosen, workers=workers)
     typer.echo(f"report: {path}")
 
 

@@ -30,6 +30,7 @@ from refgov.errors import ConfigError
 __all__ = [
     "MonomialBasis",
     "Polynomial",
+    "box_constraint_rows",
     "duplication_matrix",
     "elimination_matrix",
     "evaluate_polynomial",
@@ -37,6 +38,7 @@ __all__ = [
     "lifted_generator",
     "minimal_basis",
     "monomial",
+    "monomial_bounds",
     "monomial_basis",
     "polynomial_constraint_rows",
     "polynomial_from_terms",
@@ -823,3 +825,82 @@ def polynomial_constraint_rows(
         np.array(rows, dtype=float).reshape(len(rows), basis.size),
         np.array(bounds, dtype=float),
     )
+
+
+# --------------------------------------------------------------------------------------------
+# Bounds of the lifted coordinates from a box on the base variables
+# --------------------------------------------------------------------------------------------
+
+
+def _power_interval(lo: float, hi: float, power: int) -> tuple[float, float]:
+    """Exact range of ``x**power`` for ``x`` in ``[lo, hi]``."""
+    a, b = lo**power, hi**power
+    if power % 2 == 1:
+        return a, b
+    if lo <= 0.0 <= hi:
+        return 0.0, max(a, b)
+    return min(a, b), max(a, b)
+
+
+def monomial_bounds(basis: MonomialBasis, lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Range of every monomial of ``basis`` when ``lower <= z <= upper`` (interval arithmetic).
+
+    Each power is bounded exactly, and powers of distinct variables multiply as independent
+    intervals, so the bound of each monomial is tight over the box (one monomial at a time, not
+    jointly).
+
+    Parameters
+    ----------
+    basis : MonomialBasis
+    lower, upper : array_like, shape (n,)
+        The box on the base variables.
+
+    Returns
+    -------
+    lo, hi : numpy.ndarray, shape (N,)
+    """
+    lower_array = np.asarray(lower, dtype=float).reshape(-1)
+    upper_array = np.asarray(upper, dtype=float).reshape(-1)
+    if lower_array.shape != (basis.n_vars,) or upper_array.shape != (basis.n_vars,):
+        raise ConfigError(f"the box must have {basis.n_vars} lower and upper bounds")
+    if np.any(lower_array > upper_array):
+        raise ConfigError("box lower bound above upper bound")
+    lo_out = np.empty(basis.size)
+    hi_out = np.empty(basis.size)
+    for k, exponent in enumerate(basis.exponents):
+        lo_k, hi_k = 1.0, 1.0
+        for var, power in enumerate(exponent):
+            if power == 0:
+                continue
+            p_lo, p_hi = _power_interval(lower_array[var], upper_array[var], int(power))
+            candidates = (lo_k * p_lo, lo_k * p_hi, hi_k * p_lo, hi_k * p_hi)
+            lo_k, hi_k = min(candidates), max(candidates)
+        lo_out[k], hi_out[k] = lo_k, hi_k
+    return lo_out, hi_out
+
+
+def box_constraint_rows(
+    basis: MonomialBasis, lower: Any, upper: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Rows ``+-Z_k <= bound`` bounding every lifted coordinate by :func:`monomial_bounds`.
+
+    A side whose bound is 0 (the lower bound of an even power when the box holds 0) is left out:
+    it puts the origin on the boundary of the lifted constraint set, which breaks finite
+    determination (DESIGN.md section 4), and it holds on every real state anyway.
+
+    Returns
+    -------
+    H : numpy.ndarray, shape (r, N)
+    h : numpy.ndarray, shape (r,)
+        Upper rows first (one per coordinate kept), then lower rows.
+    lo, hi : numpy.ndarray, shape (N,)
+        The bounds, with a left-out side as ``-inf`` / ``+inf``.
+    """
+    lo, hi = monomial_bounds(basis, lower, upper)
+    lo = np.where(lo < 0.0, lo, -np.inf)
+    hi = np.where(hi > 0.0, hi, np.inf)
+    eye = np.eye(basis.size)
+    keep_hi, keep_lo = np.isfinite(hi), np.isfinite(lo)
+    H = np.vstack([eye[keep_hi], -eye[keep_lo]])
+    h = np.concatenate([hi[keep_hi], -lo[keep_lo]])
+    return H, h, lo, hi

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from refgov.plants.validation import flight_row, plant_comparison, smallest_restoring_margin
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.results import write_text_atomic
@@ -122,6 +123,59 @@ def measured_sentence(name: str, governed: ScenarioRun, ungoverned: ScenarioRun)
     return "; ".join(parts) + "."
 
 
+def _plant_flight(params: QuadrotorParameters, scenario: str, plant: str,
+                  design: EnvelopeDesign | None) -> dict[str, Any]:
+    """One flight of the plant comparison (runs in a worker process)."""
+    return plant_comparison(params, [scenario], [plant], governed=(design is not None,),
+                            design=design)[0]
+
+
+def _restoring_margin(params: QuadrotorParameters, plant: str) -> dict[str, Any]:
+    """The margin search of issue 6 (runs in a worker process); rows dropped, they are large."""
+    result = smallest_restoring_margin(params, plant=plant)
+    result.pop("rows", None)
+    return result
+
+
+_PLANT_COLUMNS = (
+    ("min_rotor_thrust_N", "T min [N]", "{:.3f}"),
+    ("max_rotor_thrust_N", "T max [N]", "{:.3f}"),
+    ("max_angle_deg", "max pitch/roll [deg]", "{:.2f}"),
+    ("violations", "violating samples", "{}"),
+    ("max_thrust_violation_N", "worst thrust miss [N]", "{:.3g}"),
+    ("max_angle_violation_deg", "worst angle miss [deg]", "{:.3g}"),
+    ("max_intersample_violation", "between samples [N or rad]", "{:.2g}"),
+    ("rms_tracking_error_m", "rms error, last 5 s [m]", "{:.3f}"),
+    ("inadmissible_steps", "steps outside the set", "{}"),
+)
+
+
+def plant_table(rows: list[dict[str, Any]]) -> str:
+    """Markdown table: each scenario on each plant, without and with the governor."""
+    head = "| scenario | plant | governor | " + " | ".join(c[1] for c in _PLANT_COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (3 + len(_PLANT_COLUMNS))]
+    for r in rows:
+        cells = [_fmt(fmt, r.get(key)) for key, _, fmt in _PLANT_COLUMNS]
+        lines.append(f"| {r['scenario']} | {r['plant']} | {r['governor']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def margin_sentence(margin: dict[str, Any], plant: str) -> str:
+    """What the margin search found, in one paragraph."""
+    steps = ", ".join(
+        f"{t['thrust_margin_N']:g} N / {t['angle_margin_deg']:g} deg: {t['violations']} violations"
+        for t in margin["tried"]
+    )
+    if margin["restored"]:
+        head = (f"The smallest design margin that keeps governed paper-b and paper-c inside the "
+                f"true envelope at every sample on the {plant} plant is "
+                f"**{margin['thrust_margin_N']:g} N of thrust and {margin['angle_margin_deg']:g} deg "
+                f"of tilt**.")
+    else:
+        head = f"No margin on the grid restored the envelope on the {plant} plant."
+    return f"{head} Steps tried: {steps}."
+
+
 def run_demo(
     params: QuadrotorParameters,
     out: str | Path = "results",
@@ -129,31 +183,66 @@ def run_demo(
     lifting: str = "full",
     use_cache: bool = True,
     progress: bool = True,
+    plants: tuple[str, ...] = ("nonlinear", "rotorpy"),
+    workers: int = 2,
 ) -> Path:
-    """Run the main job and return the path of ``report.md``."""
+    """Run the main job and return the path of ``report.md``.
+
+    The design-plant flights run here; the flights on the other ``plants`` and the margin search
+    run in ``workers`` processes meanwhile.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
     from rich.progress import Progress
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     names = list(SCENARIOS)
+    paper = [n for n in names if n.startswith("paper-")]
     sections = []
+    design_rows: list[dict[str, Any]] = []
     started = time.perf_counter()
     with Progress(disable=not progress, transient=False) as bar:
-        task = bar.add_task("designing the sets", total=1 + 2 * len(names))
+        extra = len(paper) * 2 * len(plants) + (1 if "nonlinear" in plants else 0)
+        task = bar.add_task("designing the sets", total=1 + 2 * len(names) + extra)
         design = design_sets(params, lifting, use_cache=use_cache)
         design.save(out / "sets.npz")
         bar.advance(task)
-        for name in names:
-            bar.update(task, description=f"{name}: no governor")
-            ungoverned = run_scenario(name, params, governed=False)
-            write_run(ungoverned, out / f"{name}-no-governor")
-            bar.advance(task)
-            bar.update(task, description=f"{name}: governed")
-            governed = run_scenario(name, params, design=design)
-            write_run(governed, out / name)
-            bar.advance(task)
-            sections.append(scenario_section(name, governed, ungoverned))
+        with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+            futures = {
+                (n, p, g): pool.submit(_plant_flight, params, n, p, design if g else None)
+                for n in paper for p in plants for g in (False, True)
+            }
+            margin_future = (pool.submit(_restoring_margin, params, "nonlinear")
+                             if "nonlinear" in plants else None)
+            for name in names:
+                bar.update(task, description=f"{name}: no governor")
+                ungoverned = run_scenario(name, params, governed=False)
+                write_run(ungoverned, out / f"{name}-no-governor")
+                bar.advance(task)
+                bar.update(task, description=f"{name}: governed")
+                governed = run_scenario(name, params, design=design)
+                write_run(governed, out / name)
+                bar.advance(task)
+                sections.append(scenario_section(name, governed, ungoverned))
+                if name in paper:
+                    design_rows += [flight_row(ungoverned.result, inadmissible_steps=None),
+                                    flight_row(governed.result, inadmissible_steps=governed.summary["inadmissible_steps"])]
+            bar.update(task, description="plants: nonlinear and RotorPy flights")
+            plant_rows = {}
+            for key, future in futures.items():
+                plant_rows[key] = future.result()
+                bar.advance(task)
+            margin = None
+            if margin_future is not None:
+                bar.update(task, description="smallest restoring margin")
+                margin = margin_future.result()
+                bar.advance(task)
         bar.update(task, description="done")
+    rows = []
+    for n in paper:
+        rows += [r for r in design_rows if r["scenario"] == n]
+        rows += [plant_rows[(n, p, g)] for p in plants for g in (False, True)]
     elapsed = time.perf_counter() - started
     text = "\n".join(
         [
@@ -174,6 +263,20 @@ def run_demo(
                if design.from_cache else ""),
             "",
             *sections,
+            "## Beyond the design model: the nonlinear plant and RotorPy",
+            "",
+            "The sets are computed for the paper's simplified model (small angles, constant "
+            "altitude, Eq. 10). The same controller and governor fly the full nonlinear rigid "
+            "body (rotation matrix, rotor thrusts saturated at [0, T_max], altitude and yaw "
+            "loops) and RotorPy's multirotor (with the paper's anisotropic drag and a 5 ms motor "
+            "lag). Violations are always against the true envelope. \"steps outside the set\" "
+            "counts samples where the measured state had left O_inf,Z, so that even kappa = 0 "
+            "was not admissible: the model mismatch that the guarantee does not cover.",
+            "",
+            plant_table(rows),
+            "",
+            margin_sentence(margin, "nonlinear") if margin is not None else "",
+            "",
         ]
     )
     return write_text_atomic(out / "report.md", text + "\n")

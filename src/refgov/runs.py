@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from refgov.config import ScenarioOverrides
+from refgov.plants import make_plant
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
 from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -92,13 +93,14 @@ def run_scenario(
     progress: bool = False,
     with_ungoverned: bool = True,
     overrides: ScenarioOverrides | None = None,
+    plant: str = "design",
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
     Raises
     ------
     refgov.errors.ConfigError
-        For an unknown scenario name.
+        For an unknown scenario or plant name (or RotorPy missing for ``plant="rotorpy"``).
     refgov.errors.InfeasibleStartError
         When no admissible reference exists at the start.
     """
@@ -112,8 +114,11 @@ def run_scenario(
     if overrides.start_velocity is not None:
         s0[2], s0[5] = overrides.start_velocity
 
+    make_plant(plant, params)  # checks the name (and that RotorPy is there) before flying
+
     def fly(policy: Any) -> SimulationResult:
-        return simulate(params, spec.trajectory(), s0, spec.duration, policy, scenario=spec.name)
+        return simulate(params, spec.trajectory(), s0, spec.duration, policy, scenario=spec.name,
+                        plant=None if plant == "design" else make_plant(plant, params))
 
     ungoverned = fly(None) if (with_ungoverned or not governed) else None
     if not governed:
@@ -124,9 +129,11 @@ def run_scenario(
         policy = EnvelopeGovernor(design, kappa_method=kappa_method)
         result = fly(policy)
     summary = result.summary_metrics()
+    if governed:
+        # Samples at which even kappa = 0 was outside the set (model mismatch; 0 on the design plant).
+        summary["inadmissible_steps"] = policy.inadmissible_steps
     if not governed:
         summary["rg_step_us_median"] = None  # no governor ran
-    summary["plant"] = "design"
     summary.update(final_motion(result))
     if design is not None and governed:
         summary["lifting"] = design.lifting

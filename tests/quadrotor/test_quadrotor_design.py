@@ -10,7 +10,6 @@ import pytest
 import refgov.quadrotor.design as design_module
 from refgov.lifting import monomial_basis
 from refgov.quadrotor.design import (
-    coordinate_box,
     design_envelope,
     linear_constraint_rows,
 )
@@ -69,14 +68,6 @@ def test_Z_rows_are_the_rotor_thrust_limits(default_design) -> None:  # noqa: AN
     slack = basis.lift(z) @ H_T.T - h_T  # rows: T_i <= T_max, then -T_i <= 0, per rotor
     np.testing.assert_allclose(slack[:, 0::2], T - PARAMS.T_max, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(slack[:, 1::2], -T, rtol=1e-10, atol=1e-10)
-
-
-def test_coordinate_box_is_the_interval_product() -> None:
-    basis = monomial_basis(2, 2)  # x0, x1, x0^2, x0 x1, x1^2
-    lo, hi = coordinate_box(basis, np.array([-1.0, -3.0]), np.array([2.0, 0.5]))
-    np.testing.assert_allclose(hi, [2.0, 0.5, 4.0, 3.0, 9.0], rtol=0, atol=1e-15)
-    # Squares have lower bound 0 (origin on the boundary): dropped as -inf.
-    np.testing.assert_allclose(lo, [-1.0, -3.0, -np.inf, -6.0, -np.inf], rtol=0, atol=1e-15)
 
 
 def test_box_contains_Z1_and_lifted_points(default_design) -> None:  # noqa: ANN001

@@ -29,6 +29,7 @@ from refgov import constants
 from refgov.errors import CacheError, ConfigError
 from refgov.lifting import (
     MonomialBasis,
+    box_constraint_rows,
     lifted_dynamics,
     minimal_basis,
     monomial_basis,
@@ -176,42 +177,6 @@ def linear_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.
     return np.vstack([H_a, H_t]), np.concatenate([h_a, h_t])
 
 
-def coordinate_box(
-    basis: MonomialBasis, lower: np.ndarray, upper: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Interval bounds of every monomial of ``basis`` when ``lower <= z <= upper``.
-
-    Products of intervals, exact for each monomial separately (not jointly). A side equal to 0
-    (even powers, whose lower bound puts the origin on the boundary of the lifted constraint
-    set, DESIGN.md section 4) is returned as -inf/+inf so the caller drops it: it holds on
-    every real state anyway.
-    """
-    lo_out = np.empty(basis.size)
-    hi_out = np.empty(basis.size)
-    for k, exps in enumerate(basis.exponents):
-        lo_k, hi_k = 1.0, 1.0
-        for var, e in enumerate(exps):
-            if e == 0:
-                continue
-            p_lo, p_hi = _power_interval(float(lower[var]), float(upper[var]), int(e))
-            # Distinct variables range independently over the box: the product is exact.
-            cands = (lo_k * p_lo, lo_k * p_hi, hi_k * p_lo, hi_k * p_hi)
-            lo_k, hi_k = min(cands), max(cands)
-        lo_out[k] = lo_k if lo_k < 0 else -np.inf
-        hi_out[k] = hi_k if hi_k > 0 else np.inf
-    return lo_out, hi_out
-
-
-def _power_interval(lo: float, hi: float, e: int) -> tuple[float, float]:
-    """Exact range of ``x**e`` for ``x`` in ``[lo, hi]``."""
-    a, b = lo**e, hi**e
-    if e % 2 == 1:
-        return a, b
-    if lo <= 0.0 <= hi:
-        return 0.0, max(a, b)
-    return min(a, b), max(a, b)
-
-
 def design_cache_key(params: QuadrotorParameters, lifting: str) -> str:
     """Hash of every input that shapes the sets (parameters, lifting, tolerances, version)."""
     text = "|".join(
@@ -338,11 +303,9 @@ def compute_envelope_design(
         e = np.zeros(8, dtype=int)
         e[j] = 1
         H1_lifted[:, basis.index(tuple(e))] = H1[:, j]
-    box_lo, box_hi = coordinate_box(basis, lower, upper)
-    eye = np.eye(basis.size)
-    keep_hi, keep_lo = np.isfinite(box_hi), np.isfinite(box_lo)
-    H = np.vstack([H_T, H1_lifted, eye[keep_hi], -eye[keep_lo]])
-    h = np.concatenate([h_T, h1, box_hi[keep_hi], -box_lo[keep_lo]])
+    H_box, h_box, box_lo, box_hi = box_constraint_rows(basis, lower, upper)
+    H = np.vstack([H_T, H1_lifted, H_box])
+    h = np.concatenate([h_T, h1, h_box])
 
     say("O_inf,Z")
     set_z = maximal_admissible_set(Phi, H, h)
