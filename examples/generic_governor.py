@@ -1,0 +1,52 @@
+"""The generic core on a system that is not a drone: a polynomial constraint made linear by lifting.
+
+A stable two-state plant follows a reference v; the constraint x0 * x1 <= 1 is quadratic. Lift
+z = [x0, x1, v] to its monomials of degree <= 2, compute the maximal output admissible set of the
+lifted system (with v decaying by beta as the governor's fallback), and let the reference
+governor keep the constraint while the nominal reference asks for too much.
+
+Run: python examples/generic_governor.py
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from refgov.governors import PolynomialReferenceGovernor
+from refgov.lifting import (
+    box_constraint_rows,
+    lifted_dynamics,
+    monomial,
+    monomial_basis,
+    polynomial_constraint_rows,
+)
+from refgov.sets.moas import maximal_admissible_set
+
+A = np.array([[0.9, 0.2], [-0.1, 0.8]])
+B = np.array([0.1, 0.2])
+BETA = 0.95
+
+# Augmented state z = [x0, x1, v] with the fallback v+ = beta v.
+A_z = np.zeros((3, 3))
+A_z[:2, :2], A_z[:2, 2], A_z[2, 2] = A, B, BETA
+
+basis = monomial_basis(3, 2)  # 9 coordinates: z and its 6 degree-2 monomials
+Phi = lifted_dynamics(A_z, basis)  # lift(A_z z) == Phi @ lift(z)
+H_c, h_c = polynomial_constraint_rows([1.0], [monomial(3, {0: 1, 1: 1})], -np.inf, 1.0, basis)
+H_b, h_b, _, _ = box_constraint_rows(basis, [-3.0] * 3, [3.0] * 3)  # keeps the set bounded
+result = maximal_admissible_set(Phi, np.vstack([H_c, H_b]), np.concatenate([h_c, h_b]))
+print(f"O_inf: {result.polyhedron.dim} coordinates, t* = {result.t_star}, "
+      f"{result.rows} rows, {result.seconds:.2f} s")
+
+governor = PolynomialReferenceGovernor(result.polyhedron.H, result.polyhedron.h, basis,
+                                       reference_index=[2], decay=BETA)
+x, v = np.zeros(2), np.zeros(1)
+worst = -np.inf
+for k in range(300):
+    v_nom = np.array([2.5 if k < 200 else 0.5])  # asks for x0*x1 well above 1 at steady state
+    step = governor.step(x, v, v_nom)
+    v = step.v
+    worst = max(worst, x[0] * x[1])
+    x = A @ x + B * v[0]
+print(f"largest x0*x1 over the run: {worst:.4f} (limit 1); final reference {v[0]:.3f}")
+assert worst <= 1.0 + 1e-9
