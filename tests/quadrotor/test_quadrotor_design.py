@@ -154,3 +154,32 @@ def test_unwritable_cache_still_gives_the_sets(tmp_path: Path, counted_compute: 
     blocker.write_text("not a folder")
     d = design_envelope(PARAMS, cache_dir=blocker / "cache")
     assert d.Z.rows > 0 and len(counted_compute) == 1
+
+
+def test_full_set_is_the_minimal_set_times_the_cross_block(default_design, cache_dir: Path) -> None:  # noqa: ANN001
+    """The lifted system and its constraints separate into the 28 monomials of the minimal
+    lifting and the 16 lon x lat cross monomials, so O_inf,Z (full) is the product of the two
+    blocks' sets: its rows that touch no cross monomial are exactly the minimal set's rows."""
+    from refgov.sets.polyhedron import Polyhedron
+
+    full = default_design.Z
+    minimal = design_envelope(PARAMS, "minimal", cache_dir=cache_dir).Z
+    E = full.exponents
+    cross = (E[:, :4].sum(axis=1) == 1) & (E[:, 4:].sum(axis=1) == 1)
+    assert cross.sum() == 16
+    touches_cross = np.any(np.abs(full.H[:, cross]) > 0.0, axis=1)
+    assert np.all(np.abs(full.H[touches_cross][:, ~cross]) == 0.0)  # no row mixes the blocks
+    # Reorder the minimal set's columns to the full basis order of the non-cross coordinates.
+    index = [full.basis.index(tuple(e)) for e in minimal.exponents]
+    keep = np.flatnonzero(~cross)
+    columns = [int(np.flatnonzero(keep == i)[0]) for i in index]
+    H_min = np.zeros((minimal.rows, keep.size))
+    H_min[:, columns] = minimal.H
+    ours = Polyhedron(full.H[~touches_cross][:, keep], full.h[~touches_cross])
+    assert ours.same_representation(Polyhedron(H_min, minimal.h))
+    # The cross rows are implied on real lifted states: sample states of the minimal set.
+    rng = np.random.default_rng(3)
+    z = rng.uniform(default_design.box_lower[:8], default_design.box_upper[:8], size=(100_000, 8))
+    inside = minimal.contains(minimal.basis.lift(z))
+    assert inside.sum() > 100
+    assert np.all(full.contains(full.basis.lift(z[inside])))
