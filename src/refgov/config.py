@@ -17,18 +17,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from refgov.errors import ConfigError
+from refgov.tomlfiles import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,14 +85,6 @@ def load_config(path: str | Path | None) -> tuple[QuadrotorParameters, ScenarioO
     """
     if path is None:
         return QuadrotorParameters(), ScenarioOverrides()
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"Cannot read config file {p}: {exc.strerror or exc}.") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"Malformed TOML in {p}: {exc}.") from None
+    doc = read_toml(path, "config file")
     overrides = ScenarioOverrides.from_mapping(doc.pop("scenario", {}))
     return QuadrotorParameters.from_mapping(doc), overrides

@@ -424,7 +424,6 @@ def simulate(
     own_timer = hasattr(policy, "last_step_seconds")
 
     intervals: list[PlantInterval] | None = None
-    native: list[np.ndarray] = []
     wall0 = clock()
     if plant is None:
         s = s0.copy()

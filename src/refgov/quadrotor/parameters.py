@@ -11,7 +11,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,11 +19,7 @@ import numpy as np
 
 from refgov.constants import GRAVITY
 from refgov.errors import ConfigError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
+from refgov.tomlfiles import read_toml
 
 __all__ = ["QuadrotorParameters", "LAYOUTS", "REFERENCE_DECAYS"]
 
@@ -305,15 +300,7 @@ class QuadrotorParameters:
             If the file cannot be read, is not valid TOML (the parser's message is included),
             or holds unknown keys or invalid values.
         """
-        p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"Cannot read parameter file {p}: {exc.strerror or exc}.") from None
-        try:
-            doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"Malformed TOML in {p}: {exc}.") from None
+        doc = read_toml(path, "parameter file")
         if table is not None:
             doc = doc.get(table, {})
         return cls.from_mapping(doc)

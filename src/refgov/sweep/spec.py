@@ -41,7 +41,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -49,12 +48,9 @@ from typing import Any
 import numpy as np
 
 from refgov.errors import ConfigError
+from refgov.tomlfiles import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10 only
-    import tomli as tomllib
 
 __all__ = [
     "DEFAULT_RADII",
@@ -388,16 +384,7 @@ class SweepSpec:
         ConfigError
             If the file cannot be read, is not TOML, or holds a bad value.
         """
-        p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"Cannot read sweep grid file {p}: {exc.strerror or exc}.") from None
-        try:
-            doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"Malformed TOML in sweep grid file {p}: {exc}.") from None
-        return cls.from_mapping(doc)
+        return cls.from_mapping(read_toml(path, "sweep grid file"))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values (for ``summary.json``)."""

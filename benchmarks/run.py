@@ -1,0 +1,284 @@
+"""refgov's benchmark suite: every figure beside a naive baseline measured in the same run.
+
+Run with ``make bench`` (or ``python benchmarks/run.py [--quick]``). It prints:
+
+1. **Offline**: O_inf,Z for the paper's 44-dim lifting from scratch (no cache), median/min/max
+   over repeats, against the textbook reference method (one ``scipy.optimize.linprog`` per
+   candidate row per iteration, no retirement, no warm start), which would run for minutes: it
+   is timed on a truncated horizon and extrapolated per iteration (a lower bound, since later
+   iterations hold more rows and cost more).
+2. **Online**: one governor step (lift, membership, exact kappa) and the bisection step, on the
+   states of a governed paper-c flight, against a plain bisection that rebuilds the lifted state
+   with ``basis.lift`` and tests ``H Z <= h`` at each of its 20 iterations.
+3. **Simulation**: a governed 20 s paper-c flight (2,000 samples) against real time and against
+   a naive loop (``solve_ivp`` per sample, plain bisection governor).
+4. **Memory**: peak resident memory of ``refgov design --no-cache`` (a subprocess per lifting).
+5. **Scaling**: t*, rows and seconds for the minimal and the full lifting, discrete and
+   continuous reference decay, and a degree-3 example of the generic core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from moas_baseline import naive_moas_step_seconds  # noqa: E402
+
+from refgov.governors import PolynomialReferenceGovernor  # noqa: E402
+from refgov.lifting import lifted_dynamics, monomial_basis, polynomial_constraint_rows  # noqa: E402
+from refgov.quadrotor.design import REFERENCE_INDEX, compute_envelope_design  # noqa: E402
+from refgov.quadrotor.model import augmented_generator  # noqa: E402
+from refgov.quadrotor.parameters import QuadrotorParameters  # noqa: E402
+from refgov.runs import run_scenario  # noqa: E402
+from refgov.sets.moas import maximal_admissible_set  # noqa: E402
+
+
+def stats(samples: list[float]) -> tuple[float, float, float]:
+    """Median, min, max."""
+    return statistics.median(samples), min(samples), max(samples)
+
+
+def fmt_s(samples: list[float], unit: str = "s", scale: float = 1.0) -> str:
+    med, lo, hi = stats([x * scale for x in samples])
+    return f"{med:10.4g} {unit} (min {lo:.4g}, max {hi:.4g}, n={len(samples)})"
+
+
+def repeat(fn: Callable[[], object], n: int) -> list[float]:
+    out = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def lifted_problem(params: QuadrotorParameters):  # noqa: ANN201
+    """The lifted system and its rows exactly as the design builds them (for the baselines)."""
+    captured: dict[str, np.ndarray] = {}
+    import refgov.quadrotor.design as design_module
+
+    real = design_module.maximal_admissible_set
+
+    def capture(A, H, h, **kw):  # noqa: ANN001, ANN202
+        captured.update(A=np.asarray(A), H=np.asarray(H), h=np.asarray(h))
+        return real(A, H, h, **kw)
+
+    design_module.maximal_admissible_set = capture
+    try:
+        design = compute_envelope_design(params, "full")
+    finally:
+        design_module.maximal_admissible_set = real
+    return design, captured
+
+
+def offline(params: QuadrotorParameters, repeats: int, naive_iterations: int) -> dict:
+    print("\n== 1. offline: O_inf,Z, full 44-dim lifting, from scratch")
+    design, problem = lifted_problem(params)
+    A, H, h = problem["A"], problem["H"], problem["h"]
+    fast = repeat(lambda: maximal_admissible_set(A, H, h), repeats)
+    result = maximal_admissible_set(A, H, h)
+    whole = repeat(lambda: compute_envelope_design(params, "full"), max(1, repeats // 2))
+    steps = naive_moas_step_seconds(A, H, h, naive_iterations)
+    per_iter = float(np.mean(steps))
+    naive_est = per_iter * (result.t_star + 1)
+    ratio = naive_est / statistics.median(fast)
+    print(f"fast O_inf,Z               {fmt_s(fast)}   t*={result.t_star} rows={result.rows} "
+          f"(iteration rows {result.rows_total}, {result.lp_count} LPs)")
+    print(f"whole design (Z1 + Z)      {fmt_s(whole)}")
+    print(f"naive, first {len(steps)} iterations: {sum(steps):.2f} s, {per_iter:.3f} s/iteration "
+          f"(last {steps[-1]:.3f} s)")
+    print(f"naive extrapolated to t*+1 = {result.t_star + 1} iterations: >= {naive_est:.1f} s "
+          f"(lower bound: iterations grow with the rows)")
+    print(f"ratio naive / fast         >= {ratio:.0f}x")
+    return {"fast_s": stats(fast), "design_s": stats(whole), "naive_per_iteration_s": per_iter,
+            "naive_estimate_s": naive_est, "ratio": ratio, "t_star": result.t_star,
+            "rows": result.rows, "design": design}
+
+
+def naive_bisection(H: np.ndarray, h: np.ndarray, basis, iterations: int = 20):  # noqa: ANN001, ANN201
+    """The paper's bisection written plainly: lift and test every candidate from scratch."""
+    idx = np.array(REFERENCE_INDEX)
+    state_idx = np.array([i for i in range(8) if i not in REFERENCE_INDEX])
+
+    def step(x: np.ndarray, v_prev: np.ndarray, v_nom: np.ndarray, decay: float):  # noqa: ANN202
+        base = decay * v_prev
+
+        def ok(k: float) -> bool:
+            z = np.empty(8)
+            z[state_idx] = x
+            z[idx] = base + k * (v_nom - base)
+            return bool(np.all(H @ basis.lift(z) <= h + 1e-9))
+
+        if ok(1.0):
+            return v_nom, 1.0
+        lo, hi = 0.0, 1.0
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        return base + lo * (v_nom - base), lo
+
+    return step
+
+
+def online(params: QuadrotorParameters, design, repeats: int) -> dict:  # noqa: ANN001
+    print("\n== 2. online: one governor step on the states of a governed paper-c flight")
+    run = run_scenario("paper-c", params, design=design, with_ungoverned=False).result
+    x = run.s[1:, 2:8]
+    v_prev = run.v[:-1]
+    v_nom = run.v_nom[1:]
+    out = {}
+    for method in ("exact", "bisection"):
+        gov = PolynomialReferenceGovernor(design.Z.H, design.Z.h, design.Z.basis, REFERENCE_INDEX,
+                                          params.decay_factor, kappa_method=method)
+        times = []
+        for _ in range(repeats):
+            for k in range(len(x)):
+                t0 = time.perf_counter()
+                gov.step(x[k], v_prev[k], v_nom[k])
+                times.append(time.perf_counter() - t0)
+        out[method] = times
+        print(f"{method:10s} step {fmt_s(times, 'us', 1e6)}")
+    plain = naive_bisection(design.Z.H, design.Z.h, design.Z.basis)
+    times = []
+    for k in range(len(x)):
+        t0 = time.perf_counter()
+        plain(x[k], v_prev[k], v_nom[k], params.decay_factor)
+        times.append(time.perf_counter() - t0)
+    out["naive"] = times
+    print(f"naive bisection (lift + H Z <= h per candidate) {fmt_s(times, 'us', 1e6)}")
+    for method in ("exact", "bisection"):
+        ratio = statistics.median(times) / statistics.median(out[method])
+        print(f"ratio naive / {method:9s} {ratio:8.1f}x")
+    return {m: stats(t) for m, t in out.items()}
+
+
+def naive_simulation(params: QuadrotorParameters, design, duration: float) -> float:  # noqa: ANN001
+    """A textbook loop: solve_ivp per sample, plain bisection governor, r1/r2 per sample."""
+    from scipy.integrate import solve_ivp
+
+    from refgov.quadrotor.control import nominal_reference
+    from refgov.scenarios import get_scenario
+
+    spec = get_scenario("paper-c")
+    traj = spec.trajectory()
+    s = spec.initial_state(params)
+    F = augmented_generator(params)
+    plain = naive_bisection(design.Z.H, design.Z.h, design.Z.basis)
+    v = np.zeros(2)
+    t0 = time.perf_counter()
+    for k in range(int(round(duration / params.Ts))):
+        t = k * params.Ts
+        v_nom = np.asarray(nominal_reference(params, s, traj.flat(t)), dtype=float).reshape(2)
+        v, _ = plain(s[2:8], v, v_nom, params.decay_factor)
+        sol = solve_ivp(lambda _t, y: F[:8, :8] @ y + F[:8, 8:] @ v, (t, t + params.Ts), s,
+                        rtol=1e-9, atol=1e-12)
+        s = sol.y[:, -1]
+    return time.perf_counter() - t0
+
+
+def simulation(params: QuadrotorParameters, design, repeats: int) -> dict:  # noqa: ANN001
+    print("\n== 3. simulation: governed paper-c, 20 s, 2,000 samples (set already designed)")
+    walls = []
+    for _ in range(repeats):
+        run = run_scenario("paper-c", params, design=design, with_ungoverned=False)
+        walls.append(run.result.wall_seconds)
+    naive = naive_simulation(params, design, 20.0)
+    print(f"refgov flight loop  {fmt_s(walls)}  = {20.0 / statistics.median(walls):.0f}x real time")
+    print(f"naive loop          {naive:10.4g} s          ratio naive / refgov "
+          f"{naive / statistics.median(walls):.0f}x")
+    return {"wall_s": stats(walls), "naive_s": naive}
+
+
+def memory() -> dict:
+    print("\n== 4. memory: peak resident memory of `refgov design --no-cache`")
+    out = {}
+    for lifting in ("minimal", "full"):
+        with tempfile.TemporaryDirectory() as tmp:
+            env = dict(os.environ, REFGOV_CACHE_DIR=tmp)
+            code = (
+                "import resource, sys, json; from refgov.cli import main; "
+                f"rc = main(['design', '--no-cache', '--json', '--lifting', '{lifting}']); "
+                "sys.stderr.write(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))"
+            )
+            proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                  env=env, check=True)
+        rss_mb = int(proc.stderr.strip().splitlines()[-1]) / 1024.0
+        summary = json.loads(proc.stdout)
+        rows = summary["Z"]["rows_total"]
+        out[lifting] = {"peak_rss_mb": rss_mb, "rows_total": rows}
+        print(f"{lifting:8s} peak RSS {rss_mb:7.1f} MB  (iteration rows {rows}, "
+              f"dim {summary['Z']['dim']})")
+    baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"(this benchmark process, for scale: {baseline:.0f} MB)")
+    return out
+
+
+def degree_three_example() -> tuple[int, int, int, float]:
+    """A 3-state system, a cubic constraint, lifted at degree 3 (19 coordinates)."""
+    A = np.array([[0.95, 0.10, 0.0], [0.0, 0.90, 0.05], [0.0, 0.0, 0.85]])
+    basis = monomial_basis(3, 3)
+    Phi = lifted_dynamics(A, basis)
+    # |x0 x1 x2 + 0.5 x0^3| <= 0.05, plus a box on every lifted coordinate.
+    exps = np.array([[1, 1, 1], [3, 0, 0]])
+    coeffs = np.array([[1.0, 0.5]])
+    H_p, h_p = polynomial_constraint_rows(coeffs, exps, -0.05, 0.05, basis)
+    box = np.ones(basis.size)
+    H = np.vstack([H_p, np.eye(basis.size), -np.eye(basis.size)])
+    h = np.concatenate([h_p, box, box])
+    r = maximal_admissible_set(Phi, H, h)
+    return basis.size, r.t_star, r.rows, r.seconds
+
+
+def scaling(params: QuadrotorParameters) -> list[dict]:
+    print("\n== 5. scaling: t*, rows and seconds of both sets")
+    print(f"{'lifting':8s} {'decay':10s} {'Z1 t*':>6s} {'Z1 rows':>8s} {'Z dim':>6s} {'Z t*':>6s} "
+          f"{'Z rows':>7s} {'iter rows':>9s} {'seconds':>8s}")
+    rows = []
+    for decay in ("discrete", "continuous"):
+        for lifting in ("minimal", "full"):
+            p = params.replace(reference_decay=decay)
+            t0 = time.perf_counter()
+            d = compute_envelope_design(p, lifting)
+            secs = time.perf_counter() - t0
+            rows.append({"lifting": lifting, "decay": decay, "Z1": d.Z1.summary(), "Z": d.Z.summary(),
+                         "seconds": secs})
+            print(f"{lifting:8s} {decay:10s} {d.Z1.t_star:6d} {d.Z1.rows:8d} {d.Z.dim:6d} "
+                  f"{d.Z.t_star:6d} {d.Z.rows:7d} {d.Z.rows_total:9d} {secs:8.2f}")
+    n, t_star, nrows, secs = degree_three_example()
+    print(f"degree-3 generic example: dim {n}, t* {t_star}, rows {nrows}, {secs:.2f} s")
+    print("paper (Sec. IV): Z1 t* 84, 252 rows; Z t* 142, 390 rows")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="refgov benchmarks")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    args = parser.parse_args()
+    repeats = 2 if args.quick else 5
+    print(f"refgov benchmarks on {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, Python {platform.python_version()}")
+    params = QuadrotorParameters()
+    off = offline(params, repeats=max(3, repeats), naive_iterations=8 if args.quick else 15)
+    design = off.pop("design")
+    online(params, design, repeats=2 if args.quick else 3)
+    simulation(params, design, repeats=repeats)
+    memory()
+    scaling(params)
+
+
+if __name__ == "__main__":
+    main()
