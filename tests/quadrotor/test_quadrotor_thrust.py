@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from refgov.lifting import evaluate_polynomial
 from refgov.quadrotor.control import collective_thrust, torque_commands
 from refgov.quadrotor.model import design_state, plant_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
     angle_constraint_rows,
     envelope_violation,
-    evaluate_polynomials,
     mixing_matrix,
     rotor_positions,
     rotor_thrust_polynomials,
@@ -79,7 +79,7 @@ def test_thrust_polynomials_match_rotor_thrusts(layout: str, rng: np.random.Gene
         s, v = _random_sv(rng, 60)
         s[:, :2] = 0.0
         z = design_state(s, v)
-        np.testing.assert_allclose(evaluate_polynomials(coef, expo, z), rotor_thrusts(p, s, v), rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(evaluate_polynomial(coef, expo, z), rotor_thrusts(p, s, v), rtol=1e-10, atol=1e-10)
         # Thrusts do not depend on position.
         s_moved, _ = plant_state(z, rng.normal(size=(60, 2)) * 10)
         np.testing.assert_allclose(rotor_thrusts(p, s_moved, v), rotor_thrusts(p, s, v), rtol=0, atol=1e-12)

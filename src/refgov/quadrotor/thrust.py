@@ -25,7 +25,6 @@ __all__ = [
     "rotor_thrusts",
     "wrench_polynomials",
     "rotor_thrust_polynomials",
-    "evaluate_polynomials",
     "angle_constraint_rows",
     "design_thrust_bounds",
     "design_angle_bounds",
@@ -174,18 +173,6 @@ def rotor_thrust_polynomials(params: QuadrotorParameters) -> tuple[np.ndarray, n
     """
     C, E = wrench_polynomials(params)
     return np.linalg.solve(mixing_matrix(params), C), E
-
-
-def evaluate_polynomials(coefficients: np.ndarray, exponents: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Evaluate polynomials ``(P, K)`` with exponents ``(K, n)`` at points ``z (..., n)``.
-
-    Returns
-    -------
-    ndarray, shape (..., P)
-    """
-    z = np.asarray(z, dtype=float)
-    monomials = np.prod(z[..., None, :] ** np.asarray(exponents), axis=-1)
-    return monomials @ np.asarray(coefficients).T
 
 
 def design_thrust_bounds(params: QuadrotorParameters) -> tuple[float, float]:
