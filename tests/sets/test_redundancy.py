@@ -99,3 +99,21 @@ def test_normalise_and_unique_rows() -> None:
     np.testing.assert_allclose(hn, [1.0, 0.6], rtol=1e-15, atol=0)
     assert list(index) == [0, 2] and not infeasible
     assert list(unique_rows(Hn, hn)) == [1]  # the tighter copy
+
+
+def test_one_daqp_pass_on_a_maximal_admissible_set_agrees_with_lp() -> None:
+    """MOAS rows ``H A^k`` are nearly parallel from one k to the next, which is where one
+    ``daqp.minrep`` pass was seen to keep a redundant row in some orders; the order used must
+    give exactly the LP method's rows, and a confirming pass must change nothing."""
+    from refgov.sets import maximal_admissible_set
+    from sets_helpers import lightly_damped_matrix, symmetric_constraints
+
+    rng = np.random.default_rng(2)
+    A = lightly_damped_matrix(rng, 8, 0.99)
+    H, h = symmetric_constraints(rng, 8, 4)
+    rows = maximal_admissible_set(A, H, h, remove_redundant=False).polyhedron
+    assert rows.n_rows > 200
+    by_lp = remove_redundant_rows(rows.H, rows.h, "lp")
+    one_pass = remove_redundant_rows(rows.H, rows.h, "daqp")
+    confirmed = remove_redundant_rows(rows.H, rows.h, "daqp", confirm=True)
+    assert list(one_pass) == list(by_lp) == list(confirmed)

@@ -5,8 +5,9 @@ Two methods, which the tests cross-check:
 - ``"daqp"``: ``daqp.minrep`` (a dual active-set minimal-representation algorithm). It gave wrong
   answers on rows that were not normalised (DESIGN.md section 4), so rows are always normalised
   to unit 2-norm and exact duplicates merged before it is called (it keeps both copies of a
-  duplicated row). One pass may keep a few redundant rows, so it is repeated on the survivors
-  until nothing more drops.
+  duplicated row). One pass, rows newest-first (reversed). Its known failure is keeping a
+  redundant row, depending on the order (never dropping a facet, in every order measured);
+  ``confirm=True`` repeats it on the survivors until nothing more drops.
 - ``"lp"``: one LP per row, ``max a_i x`` over the rows still kept with row ``i`` itself relaxed by
   1 (so that the LP is bounded); row ``i`` is redundant if the maximum is ``<= h_i + tol``. Rows
   found redundant are dropped before the next test, so one of two duplicates survives.
@@ -36,7 +37,8 @@ RedundancyMethod = Literal["daqp", "lp"]
 #: Decimals to which normalised rows are rounded when looking for duplicated directions.
 _DUPLICATE_DECIMALS = 10
 
-#: Passes of ``daqp.minrep`` at most (each on the previous survivors, order reversed).
+#: Passes of ``daqp.minrep`` at most with ``confirm=True`` (each on the previous survivors,
+#: order reversed).
 _DAQP_MAX_PASSES = 4
 
 
@@ -103,6 +105,7 @@ def remove_redundant_rows(
     method: RedundancyMethod = "daqp",
     *,
     tol: float = constants.REDUNDANCY_TOL,
+    confirm: bool = False,
 ) -> NDArray[np.intp]:
     """Indices of the rows of ``{x : H x <= h}`` that form a minimal representation.
 
@@ -114,7 +117,11 @@ def remove_redundant_rows(
         ``daqp.minrep`` on normalised rows, or one HiGHS LP per row.
     tol : float
         A normalised row is redundant if its maximum over the others is ``<= h_i + tol``
-        (LP method; daqp uses its own tolerances).
+        (LP method; daqp uses its own tolerances, which its Python interface does not expose).
+    confirm : bool
+        daqp method: repeat ``daqp.minrep`` on the survivors (order reversed) until nothing more
+        drops. Each confirming pass costs about as much as the first; on the 44-dim lifted set
+        (1,929 rows) it never dropped anything after the first, reversed pass.
 
     Returns
     -------
@@ -143,23 +150,28 @@ def remove_redundant_rows(
     if Hn.shape[0] == 1:
         return index
     if method == "daqp":
-        kept = _daqp_keep(Hn, hn)
+        kept = _daqp_keep(Hn, hn, _DAQP_MAX_PASSES if confirm else 1)
     else:
         kept = _lp_keep(Hn, hn, tol)
     return index[kept]
 
 
-def _daqp_keep(Hn: NDArray[np.float64], hn: NDArray[np.float64]) -> NDArray[np.intp]:
-    """``daqp.minrep``, repeated on the survivors in reversed order until nothing drops.
+def _daqp_keep(
+    Hn: NDArray[np.float64], hn: NDArray[np.float64], passes: int
+) -> NDArray[np.intp]:
+    """``daqp.minrep``, rows newest-first; up to ``passes`` passes, each on the survivors in
+    reversed order, stopping when nothing drops.
 
-    One pass can keep a few redundant rows depending on the row order (measured: 2 of 1,481
-    on the 44-dim lifted set, confirmed redundant by LP); a second pass removes them. Rows
-    are passed newest-first (reversed), which was also the faster order there.
+    Measured on the 44-dim lifted set (1,929 rows, 1,479 facets by one LP per row): the reversed
+    order gave exactly the facets in 0.29 s; the forward order kept 2 redundant rows (normalised
+    margin 0.022, not a tolerance effect: each is almost parallel, cosine 0.997, to a facet) in
+    0.41-0.88 s; of 6 random orders and 4 orders by slack, one more kept 1 redundant row. No
+    order dropped a facet. A second pass after the reversed one found nothing and cost 0.3 s.
     """
     import daqp  # lazy: only this method needs it
 
     kept = np.arange(Hn.shape[0])[::-1]
-    for _ in range(_DAQP_MAX_PASSES):
+    for _ in range(max(1, int(passes))):
         is_redundant = np.asarray(
             daqp.minrep(np.ascontiguousarray(Hn[kept]), np.ascontiguousarray(hn[kept]))
         )
