@@ -11,8 +11,9 @@ Two implementations compute the same set and the same ``t*``:
 - ``method="reference"``: the textbook loop, one ``scipy.optimize.linprog`` per candidate row per
   step; rows found implied are not added (they change nothing). Obviously correct, slow.
 - ``method="fast"`` (DESIGN.md section 4): row retirement, one persistent HiGHS model in dual
-  form, a saved basis per output row, and stored points of the current set as certificates of
-  non-redundancy before any LP.
+  form, a saved basis per output row, and points of the current set as certificates of
+  non-redundancy before any LP: stored LP maximisers, and a short active-set ascent from the
+  best of them along the tested row.
 
 Every redundancy LP bounds the tested row by its own bound + 1, so it is bounded while ``O_t``
 is not (HiGHS presolve may report unbounded LPs as infeasible).
@@ -416,6 +417,7 @@ def _fast_loop(
     pool_size = 2 * n
     rows_total = Hn.shape[0] + Sn.shape[0]
     certificates = 0
+    G_all, g_all = np.vstack(G_blocks), np.concatenate(g_blocks)  # O_t, for the ascent
     for t in range(max_iterations):
         power = power @ A
         rows, bounds, vanished = _normalised_candidates(power, hn[active])
@@ -430,9 +432,16 @@ def _fast_loop(
         for k in np.flatnonzero(todo):
             if not todo[k]:  # certified by a maximiser found earlier in this step
                 continue
-            i = int(active[k])
-            value, x, bases[i] = model.maximise(rows[k], bounds[k] + 1.0, bases.get(i))
-            implied[k] = value <= bounds[k] + tol
+            x = None
+            if points.shape[0]:
+                start = points[int(np.argmax(points @ rows[k]))]
+                x = _ascend(start, rows[k], G_all, g_all, bounds[k] + tol, _ASCENT_STEPS)
+            if x is not None:  # a point of O_t beyond the row: not implied, no LP
+                certificates += 1
+            else:
+                i = int(active[k])
+                value, x, bases[i] = model.maximise(rows[k], bounds[k] + 1.0, bases.get(i))
+                implied[k] = value <= bounds[k] + tol
             new_points.append(x)
             # x lies in O_t: it certifies every remaining candidate row it violates.
             todo[k] = False
@@ -449,6 +458,7 @@ def _fast_loop(
         model.add_rows(new_G, new_g)
         G_blocks.append(new_G)
         g_blocks.append(new_g)
+        G_all, g_all = np.vstack([G_all, new_G]), np.concatenate([g_all, new_g])
         rows_total += new_G.shape[0]
         if not bounded:
             bounded = Polyhedron(np.vstack(G_blocks), np.concatenate(g_blocks)).is_bounded()
@@ -465,6 +475,61 @@ def _fast_loop(
     raise IterationLimitError(
         f"maximal admissible set not determined after {max_iterations} iterations"
     )
+
+
+#: Steps of the active-set ascent tried before an LP (measured on the 44-dim lifted set: 8 steps
+#: certify 568 of the 1,833 kept rows and cut the LPs from 686 to 302, the loop by about 20 %;
+#: 4 steps cut fewer LPs, 16 cost more in numpy than they saved in HiGHS).
+_ASCENT_STEPS = 8
+
+
+def _ascend(
+    start: NDArray[np.float64],
+    r: NDArray[np.float64],
+    G: NDArray[np.float64],
+    g: NDArray[np.float64],
+    target: float,
+    steps: int,
+) -> NDArray[np.float64] | None:
+    """A point of ``{G x <= g}`` with ``r x > target``, by a short ascent from ``start``.
+
+    From a point of the set (``g > 0``), move along ``r`` projected onto the hyperplanes of the
+    rows met so far, up to the next row, ``steps`` times at most. A heuristic: ``None`` proves
+    nothing, but a returned point is checked to lie in the set (scaled towards the origin if
+    rounding pushed it out) and to exceed ``target``, so it certifies that ``r x <= target`` is
+    not implied by the set.
+    """
+    x = start.copy()
+    slack = g - G @ x
+    d = r.copy()
+    blocked = np.zeros(g.size, dtype=bool)
+    Q = np.zeros((0, r.size))  # orthonormal basis of the normals of the rows met
+    for _ in range(steps):
+        slope = G @ d
+        moving = (slope > constants.ZERO_ROW_TOL) & ~blocked
+        if not np.any(moving):
+            return None
+        idx = np.flatnonzero(moving)
+        ratios = np.maximum(slack[idx], 0.0) / slope[idx]
+        a = int(np.argmin(ratios))
+        x = x + ratios[a] * d
+        slack = slack - ratios[a] * slope
+        if r @ x > target:
+            worst = float(np.max((G @ x) / g))
+            if worst > 1.0:
+                x = x / worst
+            return x if r @ x > target else None
+        j = int(idx[a])
+        blocked[j] = True
+        q = G[j] - Q.T @ (Q @ G[j])
+        norm_q = float(np.linalg.norm(q))
+        if norm_q <= constants.ZERO_ROW_TOL:
+            return None
+        Q = np.vstack([Q, q / norm_q])
+        d = d - (Q[-1] @ d) * Q[-1]
+        if np.linalg.norm(d) <= constants.ZERO_ROW_TOL:
+            return None
+    return None
 
 
 def _scale_into(
