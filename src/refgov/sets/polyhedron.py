@@ -19,6 +19,9 @@ from refgov.sets.redundancy import (
 __all__ = ["Polyhedron", "box"]
 
 
+#: Elements of the largest temporary array built by :meth:`Polyhedron.same_representation`.
+_COMPARE_BLOCK_ELEMENTS = 1 << 20
+
 class Polyhedron:
     """The polyhedron ``{x in R^n : H x <= h}``, stored with rows of unit 2-norm.
 
@@ -243,7 +246,15 @@ class Polyhedron:
             return False
         if self.n_rows == 0:
             return True
-        da = np.max(np.abs(self._H[:, None, :] - other._H[None, :, :]), axis=2) / atol
+        # Entry-wise distances, a block of rows at a time: the (m, m, n) difference in one go
+        # took 770 MB for the 1,479 rows of the 44-dim lifted set.
+        m = self.n_rows
+        da = np.empty((m, m))
+        block = max(1, _COMPARE_BLOCK_ELEMENTS // max(1, m * self.dim))
+        for lo in range(0, m, block):
+            diff = self._H[lo : lo + block, None, :] - other._H[None, :, :]
+            da[lo : lo + block] = np.max(np.abs(diff), axis=2)
+        da /= atol
         scale = atol + rtol * np.maximum(np.abs(self._h)[:, None], np.abs(other._h)[None, :])
         db = np.abs(self._h[:, None] - other._h[None, :]) / scale
         cost = np.maximum(da, db)
