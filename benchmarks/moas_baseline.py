@@ -84,6 +84,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("problem", help=".npz with arrays A, H, h")
     parser.add_argument("--naive-iterations", type=int, default=10)
+    parser.add_argument("--repeats", type=int, default=5, help="timed runs of the fast method")
     parser.add_argument("--full-reference", action="store_true",
                         help="also run the reference method to the end (minutes)")
     args = parser.parse_args()
@@ -91,11 +92,16 @@ def main() -> None:
     A, H, h = data["A"], data["H"], data["h"]
     print(f"problem: n = {A.shape[0]}, {H.shape[0]} constraint rows")
 
-    # Best of 3 (the first run also pays for imports and HiGHS start-up).
-    fast = min((maximal_admissible_set(A, H, h, method="fast") for _ in range(3)),
-               key=lambda r: r.seconds)
-    print(f"fast:      {fast.seconds:8.3f} s  t* = {fast.t_star}  rows kept = {fast.rows_total}"
-          f"  non-redundant = {fast.rows}  LPs = {fast.lp_count}")
+    # One warm-up run (imports, HiGHS start-up), then median, min and max over --repeats runs.
+    maximal_admissible_set(A, H, h, method="fast")
+    runs = [maximal_admissible_set(A, H, h, method="fast") for _ in range(args.repeats)]
+    fast = runs[0]
+    seconds = [r.seconds for r in runs]
+    fast_median = float(np.median(seconds))
+    print(f"fast:      {fast_median:8.3f} s median (min {min(seconds):.3f}, max {max(seconds):.3f},"
+          f" n={len(seconds)})  t* = {fast.t_star}  rows kept = {fast.rows_total}"
+          f"  non-redundant = {fast.rows}  LPs = {fast.lp_count}"
+          f"  certificates = {fast.certificates}")
 
     steps = naive_moas_step_seconds(A, H, h, args.naive_iterations)
     per_step = float(np.mean(steps))
@@ -103,14 +109,14 @@ def main() -> None:
     print(f"reference: {per_step:8.3f} s/step over {len(steps)} steps "
           f"(first {steps[0]:.3f} s, last {steps[-1]:.3f} s)")
     print(f"reference, extrapolated (lower estimate, {fast.t_star + 1} steps): {estimate:8.1f} s"
-          f"  ratio >= {estimate / fast.seconds:6.0f}x")
+          f"  ratio >= {estimate / fast_median:6.0f}x")
 
     if args.full_reference:
         ref = maximal_admissible_set(A, H, h, method="reference")
         same = ref.polyhedron.same_representation(fast.polyhedron)
         print(f"reference: {ref.seconds:8.3f} s  t* = {ref.t_star}  rows kept = {ref.rows_total}"
               f"  non-redundant = {ref.rows}  LPs = {ref.lp_count}  same set: {same}")
-        print(f"measured ratio: {ref.seconds / fast.seconds:6.0f}x")
+        print(f"measured ratio: {ref.seconds / fast_median:6.0f}x (to the median fast run)")
 
 
 if __name__ == "__main__":
