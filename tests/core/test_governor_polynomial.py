@@ -10,6 +10,7 @@ import pytest
 from refgov import constants
 from refgov.errors import ConfigError, InfeasibleStartError
 from refgov.governors import GovernorStep, PolynomialReferenceGovernor
+from refgov.governors.polynomial import numba_available
 from refgov.lifting import monomial_basis
 
 from core_governed_systems import BOX, DECAY, GovernedSystem
@@ -17,9 +18,16 @@ from core_governed_systems import BOX, DECAY, GovernedSystem
 REFERENCE_INDEX = [2]
 
 
-def _governor(system: GovernedSystem, method: str) -> PolynomialReferenceGovernor:
+BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
+    not numba_available(), reason="numba (refgov[fast]) not installed"))]
+
+
+def _governor(
+    system: GovernedSystem, method: str, backend: str = "auto"
+) -> PolynomialReferenceGovernor:
     return PolynomialReferenceGovernor(
-        system.H, system.h, system.basis, REFERENCE_INDEX, DECAY, kappa_method=method
+        system.H, system.h, system.basis, REFERENCE_INDEX, DECAY, kappa_method=method,
+        backend=backend,
     )
 
 
@@ -38,12 +46,13 @@ def _admissible_at(governor: PolynomialReferenceGovernor, x: np.ndarray, v: np.n
     return bool(governor.is_admissible(governor.compose(x, v)))
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("system_name", ["quadratic_system", "linear_system"])
 def test_exact_kappa_agrees_with_bisection_and_is_admissible(
-    system_name: str, request: pytest.FixtureRequest
+    system_name: str, backend: str, request: pytest.FixtureRequest
 ) -> None:
     system = request.getfixturevalue(system_name)
-    exact, bisection = _governor(system, "exact"), _governor(system, "bisection")
+    exact, bisection = _governor(system, "exact", backend), _governor(system, "bisection", backend)
     tol = bisection.bisection_tol
     rng = np.random.default_rng(1)
     active = 0
@@ -76,13 +85,14 @@ def test_exact_kappa_agrees_with_bisection_and_is_admissible(
     assert active > 30, "too few cases where the governor acts"
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("method", ["exact", "bisection"])
 @pytest.mark.parametrize("system_name", ["quadratic_system", "linear_system"])
 def test_recursive_feasibility_and_update_law_over_long_runs(
-    system_name: str, method: str, request: pytest.FixtureRequest
+    system_name: str, method: str, backend: str, request: pytest.FixtureRequest
 ) -> None:
     system = request.getfixturevalue(system_name)
-    governor = _governor(system, method)
+    governor = _governor(system, method, backend)
     rng = np.random.default_rng(7)
     x, v = np.zeros(2), np.zeros(1)
     v_nom = np.zeros(1)
@@ -156,21 +166,26 @@ def test_bad_configuration_is_rejected(quadratic_system: GovernedSystem) -> None
         PolynomialReferenceGovernor(system.H[:, :-1], system.h, system.basis, [2], DECAY)
 
 
-def _large_synthetic_governor(method: str) -> tuple[PolynomialReferenceGovernor, np.ndarray]:
+def _large_synthetic_governor(
+    method: str, backend: str = "numpy"
+) -> tuple[PolynomialReferenceGovernor, np.ndarray]:
     """About 400 rows over the full 44-monomial lift of n = 8 (the quadrotor's size)."""
     rng = np.random.default_rng(0)
     basis = monomial_basis(8, 2)
     rows = rng.normal(size=(400, basis.size))
     z0 = 0.1 * rng.normal(size=8)
     bounds = rows @ basis.lift(z0) + rng.uniform(0.05, 1.0, size=400)
-    governor = PolynomialReferenceGovernor(rows, bounds, basis, [3, 7], 0.98, kappa_method=method)
+    governor = PolynomialReferenceGovernor(
+        rows, bounds, basis, [3, 7], 0.98, kappa_method=method, backend=backend
+    )
     return governor, z0
 
 
-def test_exact_step_is_cheap_and_faster_than_bisection() -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_exact_step_is_cheap_and_faster_than_bisection(backend: str) -> None:
     medians = {}
     for method in ("exact", "bisection"):
-        governor, z0 = _large_synthetic_governor(method)
+        governor, z0 = _large_synthetic_governor(method, backend)
         x, v_prev = z0[governor.state_index], z0[governor.reference_index] / 0.98
         v_nom = v_prev + 5.0
         step = governor.step(x, v_prev, v_nom)
@@ -181,5 +196,6 @@ def test_exact_step_is_cheap_and_faster_than_bisection() -> None:
             governor.step(x, v_prev, v_nom)
             durations.append(time.perf_counter() - start)
         medians[method] = float(np.median(durations))
-    assert medians["exact"] < medians["bisection"]
+    if backend == "numpy":  # compiled, both take a few microseconds: too close to order
+        assert medians["exact"] < medians["bisection"]
     assert medians["exact"] < 1e-3  # generous for CI; measured tens of microseconds

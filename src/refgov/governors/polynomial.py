@@ -19,26 +19,30 @@ kappa is closed form (``kappa_method="exact"``); the paper's bisection is also a
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.optimize
+import scipy.sparse
 
 from refgov import constants
 from refgov.errors import ConfigError, InfeasibleStartError
+from refgov.governors import _quadratic
+from refgov.governors._quadratic import QuadraticRows, segment_point
 from refgov.lifting import MonomialBasis
 
-__all__ = ["GovernorStep", "PolynomialReferenceGovernor", "normalise_rows"]
+__all__ = ["BACKENDS", "GovernorStep", "PolynomialReferenceGovernor", "normalise_rows", "numba_available"]
 
-#: Relative shrink of kappa tried first when round-off leaves the closed-form root just outside;
-#: doubled on each retry (local: not a library-wide tolerance).
-_ROOT_SHRINK_START: float = 4.0 * np.finfo(float).eps
+#: Choices of ``backend``: "auto" takes numba when it is installed (``refgov[fast]``).
+BACKENDS = ("auto", "numpy", "numba")
 
-#: How far beyond its target level round-off may leave a row at the closed-form kappa before
-#: kappa is shrunk (always capped at ``constants.MEMBERSHIP_TOL``). Local, see the report.
-_ROUNDOFF_SLACK: float = 1e-12
+
+def numba_available() -> bool:
+    """Whether numba can be imported (checked without importing it)."""
+    return importlib.util.find_spec("numba") is not None
 
 
 class GovernorStep(NamedTuple):
@@ -99,12 +103,7 @@ def normalise_rows(
     return matrix[keep] / norms[keep, None], vector[keep] / norms[keep]
 
 
-def _segment_point(v_base: np.ndarray, direction: np.ndarray, kappa: float) -> np.ndarray:
-    """``v_base + kappa * direction``, with ``kappa = 1`` giving exactly ``v_base + direction``.
-
-    The governor checks and returns the very same floating-point vector.
-    """
-    return v_base + direction if kappa == 1.0 else v_base + kappa * direction
+_segment_point = segment_point
 
 
 def _as_vector(value: Any, size: int, name: str) -> np.ndarray:
@@ -159,6 +158,7 @@ class PolynomialReferenceGovernor:
         kappa_method: str = "exact",
         bisection_tol: float = constants.BISECTION_TOL,
         max_bisection_iterations: int | None = None,
+        backend: str = "auto",
     ) -> None:
         if not isinstance(basis, MonomialBasis):
             raise ConfigError("basis must be a MonomialBasis")
@@ -192,45 +192,82 @@ class PolynomialReferenceGovernor:
         if self.max_bisection_iterations < 1:
             raise ConfigError("max_bisection_iterations must be at least 1")
 
+        if backend not in BACKENDS:
+            raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        if backend == "numba" and not numba_available():
+            raise ConfigError("backend 'numba' needs numba: pip install 'refgov[fast]'")
+        if basis.degree > 2:
+            backend = "numpy"  # the compiled kernel covers quadratic rows only (documented)
+        elif backend == "auto":
+            backend = "numba" if numba_available() else "numpy"
+        self.backend = backend
+
         # Lift as a product of gathered factors of zext = [z, 1] (fast path of basis.lift).
         self._gather = np.ascontiguousarray(basis._gather)
         self._n = n
         self._h_shifted = self.h + constants.MEMBERSHIP_TOL  # admissible: H Z <= h + tol
+        self._rows: QuadraticRows | None = None
+        self._kernel: Any = None
         if basis.degree <= 2:
-            self._precompute_quadratic()
+            self._rows = QuadraticRows(self.H, self.h, self._gather, n)
+            if backend == "numba":
+                self._setup_kernel()
 
-    # -- precomputation (degree <= 2) --------------------------------------------------------
+    def _setup_kernel(self) -> None:
+        """Arrays of the compiled step (imported lazily: numba is optional)."""
+        from refgov.governors import _numba_kernels
 
-    def _precompute_quadratic(self) -> None:
-        """Row coefficients of ``H Z(kappa) - h = a + b kappa + c kappa^2``.
-
-        With ``z(kappa) = z0 + kappa w``, ``w`` nonzero only on the reference coordinates
-        (``w[ref] = d = v_nom - v_base``): a degree-1 monomial ``z_j`` gives ``w_j`` to ``b``; a
-        degree-2 monomial ``z_j z_l`` gives ``z0_j w_l + w_j z0_l`` to ``b`` and ``w_j w_l`` to
-        ``c``. So ``b = Tb (zext (x) d)`` and ``c = Tc (d (x) d)`` with constant ``Tb, Tc``
-        (``zext = [z0, 1]``), evaluated per step as a few small mat-vecs.
-        """
-        n, r, m = self._n, self.reference_index.size, self.H.shape[0]
-        slot = {int(j): s for s, j in enumerate(self.reference_index)}
-        linear_in_kappa = np.zeros((m, n + 1, r))  # index n of zext is the constant 1
-        quadratic_in_kappa = np.zeros((m, r, r))
-        for column, indices in enumerate(self.basis.index_tuples):
-            weight = self.H[:, column]
-            if len(indices) == 1 and indices[0] in slot:
-                linear_in_kappa[:, n, slot[indices[0]]] += weight
-            elif len(indices) == 2:
-                j, l = indices
-                if l in slot:
-                    linear_in_kappa[:, j, slot[l]] += weight
-                if j in slot:
-                    linear_in_kappa[:, l, slot[j]] += weight
-                if j in slot and l in slot:
-                    quadratic_in_kappa[:, slot[j], slot[l]] += weight
-        # b = d . (Tb_s zext)_s and c = d . (Tc d): two small mat-vecs each, no Kronecker vector.
-        self._b_by_reference = np.ascontiguousarray(
-            linear_in_kappa.transpose(2, 0, 1).reshape(r * m, n + 1)
+        rows = self._rows
+        assert rows is not None
+        references = set(self.reference_index.tolist())
+        columns1 = [j for j, t in enumerate(self.basis.index_tuples) if references & set(t)]
+        columns2 = [
+            j
+            for j, t in enumerate(self.basis.index_tuples)
+            if len(t) == 2 and t[0] in references and t[1] in references
+        ]
+        m, size = self.H.shape
+        self._kernel = _numba_kernels.governor_step
+        sparse = scipy.sparse.csr_matrix(self.H)  # ~21 % nonzero on the quadrotor's set
+        self._kernel_arrays = (
+            sparse.indptr.astype(np.int64),
+            sparse.indices.astype(np.int64),
+            np.ascontiguousarray(sparse.data, dtype=float),
+            self.h,
+            rows.left.astype(np.int64),
+            rows.right.astype(np.int64),
+            np.array(columns1, dtype=np.int64),
+            np.array(columns2, dtype=np.int64),
+            self.state_index.astype(np.int64),
+            self.reference_index.astype(np.int64),
+            self.decay,
         )
-        self._c_by_pair = np.ascontiguousarray(quadratic_in_kappa.reshape(m * r, r))
+        # slack cache of the kernel: zref, order, sorted slack, valid flag
+        self._kernel_cache = (
+            np.zeros(size),
+            np.zeros(m, dtype=np.int64),
+            np.zeros(m),
+            np.zeros(1, dtype=np.int64),
+        )
+        self._kernel_settings = (
+            self.kappa_method == "bisection",
+            self.bisection_tol,
+            self.max_bisection_iterations,
+            _quadratic.KERNEL_REFRESH_ROWS,
+            _quadratic.REFRESH_FACTOR,
+            constants.MEMBERSHIP_TOL,  # the cache's round-off margin
+            constants.MEMBERSHIP_TOL,
+            _quadratic.ROUNDOFF_SLACK,
+            _quadratic.ROOT_SHRINK_START,
+        )
+        self._kernel_stats = np.zeros(2, dtype=np.int64)
+
+    def reset_cache(self) -> None:
+        """Forget the slack cache (a pure speed-up: the answers do not depend on it)."""
+        if self._rows is not None:
+            self._rows.invalidate()
+        if self._kernel is not None:
+            self._kernel_cache[3][0] = 0
 
     # -- helpers -----------------------------------------------------------------------------
 
@@ -310,65 +347,10 @@ class PolynomialReferenceGovernor:
         """``max_i (H_i lift(z(x, v)) - threshold_i)``: the segment test, ``threshold = h + level``."""
         return float((self.H @ self._lift_extended(self._extended(x, v)) - threshold).max())
 
-    def _kappa_exact(
-        self,
-        x: np.ndarray,
-        v_base: np.ndarray,
-        direction: np.ndarray,
-        extended: np.ndarray,
-        offset: np.ndarray,
-        level: np.ndarray,
-    ) -> float:
-        """Closed-form largest kappa keeping every row at or below its level on ``[0, kappa]``.
-
-        Per row ``g(k) = a + b k + c k^2 <= 0`` with ``a = g(0) = offset - level <= 0``: the
-        first crossing in ``(0, 1]`` is the smallest nonnegative root. For ``b > 0`` it is
-        ``-2a / (b + sqrt(D))`` (both for ``c > 0`` and for ``c < 0`` with ``D >= 0``; this form
-        has no cancellation); for ``b <= 0`` only ``c > 0`` crosses, at
-        ``(-b + sqrt(D)) / (2c)``; ``D = b^2 - 4ac``. A linear row (``c = 0``) gives ``-a / b``.
-        ``b = Tb (zext (x) d)`` and ``c = Tc (d (x) d)`` come from ``_precompute_quadratic``.
-        """
-        m = offset.shape[0]
-        a = offset - level
-        r = direction.shape[0]
-        b = direction @ (self._b_by_reference @ extended).reshape(r, m)
-        c = (self._c_by_pair @ direction).reshape(m, r) @ direction
-        # Only rows that can reach their level on [0, 1] matter: max g <= a + b+ + c+ there.
-        crossing = np.flatnonzero(a + np.maximum(b, 0.0) + np.maximum(c, 0.0) > 0.0)
-        if crossing.size == 0:
-            kappa = 1.0
-        else:
-            a, b, c = a[crossing], b[crossing], c[crossing]
-            discriminant = b * b - 4.0 * a * c
-            root_of_discriminant = np.sqrt(np.maximum(discriminant, 0.0))
-            increasing = b > 0.0
-            # divide only where the branch applies (no 0/0, no warnings): inf elsewhere
-            roots = np.divide(
-                -2.0 * a,
-                b + root_of_discriminant,
-                out=np.full(crossing.size, np.inf),
-                where=increasing & (discriminant >= 0.0),
-            )
-            np.divide(
-                root_of_discriminant - b, 2.0 * c, out=roots, where=~increasing & (c > 0.0)
-            )
-            kappa = min(1.0, max(0.0, float(roots.min())))
-        # Round-off can leave the root a few ulps beyond its level: check the real lifted point
-        # (allowing _ROUNDOFF_SLACK, never beyond MEMBERSHIP_TOL) and shrink geometrically;
-        # kappa = 0 is the base point, which passes, so this ends admissible.
-        threshold = self.h + np.minimum(level + _ROUNDOFF_SLACK, constants.MEMBERSHIP_TOL)
-        shrink = _ROOT_SHRINK_START
-        while kappa > 0.0 and self._row_excess(
-            x, _segment_point(v_base, direction, kappa), threshold
-        ) > 0.0:
-            kappa = kappa * (1.0 - shrink) if shrink < 0.5 else 0.0
-            shrink *= 2.0
-        return kappa
-
-    def _kappa_bisection(
+    def _kappa_bisection_generic(
         self, x: np.ndarray, v_base: np.ndarray, direction: np.ndarray, level: np.ndarray
     ) -> float:
-        """The paper's bisection: lower end of the final bracket (it passed the test)."""
+        """The paper's bisection on the lifted point, any degree: lower end of the final bracket."""
         threshold = self.h + level
         if self._row_excess(x, _segment_point(v_base, direction, 1.0), threshold) <= 0.0:
             return 1.0
@@ -395,18 +377,61 @@ class PolynomialReferenceGovernor:
         ``tol`` lies in ``(1 + tol / min h) O``, invariant, whose rows reach ``tol max h / min h``.
         With per-row levels the reached set ``{H Z <= h + level}`` is inside the invariant
         ``(1 + s) O`` and stays there, so violations never grow beyond round-off.
+
+        For degree <= 2 the rows are quadratics in kappa, evaluated with the slack cache of
+        :mod:`refgov.governors._quadratic` (closed form, or the bisection's trials as
+        polynomial evaluations); otherwise the bisection lifts the point at every trial.
         """
+        direction = v_target - v_base
         extended = self._extended(x, v_base)
+        if self._rows is not None:
+            direction_extended = np.zeros(self._n + 1)
+            direction_extended[self.reference_index] = direction
+            return self._rows.largest_kappa(
+                extended,
+                direction_extended,
+                self.reference_index,
+                v_base,
+                direction,
+                bool(direction.any()),
+                self.kappa_method == "bisection",
+                self.bisection_tol,
+                self.max_bisection_iterations,
+            )
         offset = self.H @ self._lift_extended(extended) - self.h
         if offset.max() > constants.MEMBERSHIP_TOL:
             return 0.0, False
-        direction = v_target - v_base
         if not direction.any():
             return 1.0, True
         level = np.maximum(offset, 0.0)
-        if self.kappa_method == "exact":
-            return self._kappa_exact(x, v_base, direction, extended, offset, level), True
-        return self._kappa_bisection(x, v_base, direction, level), True
+        return self._kappa_bisection_generic(x, v_base, direction, level), True
+
+    def step_trusted(
+        self, x: np.ndarray, v_prev: np.ndarray, v_nom: np.ndarray
+    ) -> tuple[np.ndarray, float, bool]:
+        """:meth:`step` without input checks, for callers that own their arrays (the simulation).
+
+        Parameters
+        ----------
+        x, v_prev, v_nom : numpy.ndarray
+            Float64 vectors of shapes (n - r,), (r,), (r,); not validated.
+
+        Returns
+        -------
+        v : numpy.ndarray
+        kappa : float
+        admissible : bool
+        """
+        if self._kernel is not None:
+            v = np.empty(self.reference_index.size)
+            kappa, admissible = self._kernel(
+                *self._kernel_arrays, x, v_prev, v_nom, *self._kernel_cache,
+                *self._kernel_settings, v, self._kernel_stats,
+            )
+            return v, kappa, admissible
+        v_base = self.decay * v_prev
+        kappa, admissible = self._largest_kappa(x, v_base, v_nom)
+        return _segment_point(v_base, v_nom - v_base, kappa), kappa, admissible
 
     def step(self, x: Any, v_prev: Any, v_nom: Any) -> GovernorStep:
         """One governor update: ``v = beta v_prev + kappa (v_nom - beta v_prev)``.
@@ -428,11 +453,11 @@ class PolynomialReferenceGovernor:
             is not admissible, returns ``kappa = 0`` with ``admissible=False`` (no exception).
         """
         r = self.reference_index.size
-        x_array = _as_vector(x, self.state_index.size, "x")
-        v_base = self.decay * _as_vector(v_prev, r, "v_prev")
-        v_target = _as_vector(v_nom, r, "v_nom")
-        kappa, admissible = self._largest_kappa(x_array, v_base, v_target)
-        v = _segment_point(v_base, v_target - v_base, kappa)
+        v, kappa, admissible = self.step_trusted(
+            _as_vector(x, self.state_index.size, "x"),
+            _as_vector(v_prev, r, "v_prev"),
+            _as_vector(v_nom, r, "v_nom"),
+        )
         return GovernorStep(v=v, kappa=kappa, admissible=admissible)
 
     # -- initialisation ----------------------------------------------------------------------

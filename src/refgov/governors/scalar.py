@@ -14,9 +14,9 @@ import numpy as np
 
 from refgov import constants
 from refgov.errors import ConfigError
+from refgov.governors._quadratic import ROOT_SHRINK_START as _ROOT_SHRINK_START
+from refgov.governors._quadratic import ROUNDOFF_SLACK as _ROUNDOFF_SLACK
 from refgov.governors.polynomial import (
-    _ROOT_SHRINK_START,
-    _ROUNDOFF_SLACK,
     GovernorStep,
     _as_vector,
     _segment_point,
