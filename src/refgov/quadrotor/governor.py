@@ -12,8 +12,8 @@ import time
 
 import numpy as np
 
-from refgov.governors import PolynomialReferenceGovernor
 from refgov.errors import ConfigError
+from refgov.governors import PolynomialReferenceGovernor
 from refgov.quadrotor.design import REFERENCE_INDEX, EnvelopeDesign
 
 #: Positions in the plant state ``s`` of the design state's non-reference coordinates
@@ -111,9 +111,10 @@ class EnvelopeGovernor:
         """``v(k) = beta v(k-1) + kappa (v_nom(k) - beta v(k-1))`` with the largest safe kappa."""
         del t
         start = time.perf_counter()
-        result = self._governor.step(s[_PLANT_TO_DESIGN], self._v, v_nom)
+        # the engine hands over float64 arrays of the right shapes: skip the input checks
+        v, kappa, admissible = self._governor.step_trusted(s[_PLANT_TO_DESIGN], self._v, v_nom)
         self.last_step_seconds = time.perf_counter() - start
-        if not result.admissible:
+        if not admissible:
             self.inadmissible_steps += 1
-        self._v = result.v
-        return result.v, result.kappa
+        self._v = v
+        return v, kappa
