@@ -81,7 +81,8 @@ class MOASResult:
     method : str
         ``"fast"`` or ``"reference"``.
     certificates : int
-        Rows shown not implied by a stored point of the set, without an LP (fast method).
+        Rows shown not implied by a point of the set (a stored LP maximiser or the end of a
+        short ascent from one), without an LP (fast method).
     """
 
     polyhedron: Polyhedron
