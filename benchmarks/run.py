@@ -7,9 +7,10 @@ Run with ``make bench`` (or ``python benchmarks/run.py [--quick]``). It prints:
    candidate row per iteration, no retirement, no warm start), which would run for minutes: it
    is timed on a truncated horizon and extrapolated per iteration (a lower bound, since later
    iterations hold more rows and cost more).
-2. **Online**: one governor step (lift, membership, exact kappa) and the bisection step, on the
-   states of a governed paper-c flight, against a plain bisection that rebuilds the lifted state
-   with ``basis.lift`` and tests ``H Z <= h`` at each of its 20 iterations.
+2. **Online**: one governor step (lift, membership, exact kappa) and the bisection step, each
+   backend, on states replayed from governed paper-c, paper-b and ramp flights, against a plain
+   bisection that rebuilds the lifted state with ``basis.lift`` and tests ``H Z <= h`` at each of
+   its 20 trials (``benchmarks/governor_step.py``).
 3. **Simulation**: a governed 20 s paper-c flight (2,000 samples) against real time and against
    a naive loop (``solve_ivp`` per sample, plain bisection governor).
 4. **Memory**: peak resident memory of ``refgov design --no-cache`` (a subprocess per lifting).
@@ -36,11 +37,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from governor_step import NaiveBisection, governor_step_timings  # noqa: E402
 from moas_baseline import naive_moas_step_seconds  # noqa: E402
 
-from refgov.governors import PolynomialReferenceGovernor  # noqa: E402
 from refgov.lifting import lifted_dynamics, monomial_basis, polynomial_constraint_rows  # noqa: E402
-from refgov.quadrotor.design import REFERENCE_INDEX, compute_envelope_design  # noqa: E402
+from refgov.quadrotor.design import compute_envelope_design  # noqa: E402
 from refgov.quadrotor.model import augmented_generator  # noqa: E402
 from refgov.quadrotor.parameters import QuadrotorParameters  # noqa: E402
 from refgov.runs import run_scenario  # noqa: E402
@@ -109,61 +110,22 @@ def offline(params: QuadrotorParameters, repeats: int, naive_iterations: int) ->
             "rows": result.rows, "design": design}
 
 
-def naive_bisection(H: np.ndarray, h: np.ndarray, basis, iterations: int = 20):  # noqa: ANN001, ANN201
-    """The paper's bisection written plainly: lift and test every candidate from scratch."""
-    idx = np.array(REFERENCE_INDEX)
-    state_idx = np.array([i for i in range(8) if i not in REFERENCE_INDEX])
-
-    def step(x: np.ndarray, v_prev: np.ndarray, v_nom: np.ndarray, decay: float):  # noqa: ANN202
-        base = decay * v_prev
-
-        def ok(k: float) -> bool:
-            z = np.empty(8)
-            z[state_idx] = x
-            z[idx] = base + k * (v_nom - base)
-            return bool(np.all(H @ basis.lift(z) <= h + 1e-9))
-
-        if ok(1.0):
-            return v_nom, 1.0
-        lo, hi = 0.0, 1.0
-        for _ in range(iterations):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-        return base + lo * (v_nom - base), lo
-
-    return step
-
-
 def online(params: QuadrotorParameters, design, repeats: int) -> dict:  # noqa: ANN001
-    print("\n== 2. online: one governor step on the states of a governed paper-c flight")
-    run = run_scenario("paper-c", params, design=design, with_ungoverned=False).result
-    x = run.s[1:, 2:8]
-    v_prev = run.v[:-1]
-    v_nom = run.v_nom[1:]
-    out = {}
-    for method in ("exact", "bisection"):
-        gov = PolynomialReferenceGovernor(design.Z.H, design.Z.h, design.Z.basis, REFERENCE_INDEX,
-                                          params.decay_factor, kappa_method=method)
-        times = []
-        for _ in range(repeats):
-            for k in range(len(x)):
-                t0 = time.perf_counter()
-                gov.step(x[k], v_prev[k], v_nom[k])
-                times.append(time.perf_counter() - t0)
-        out[method] = times
-        print(f"{method:10s} step {fmt_s(times, 'us', 1e6)}")
-    plain = naive_bisection(design.Z.H, design.Z.h, design.Z.basis)
-    times = []
-    for k in range(len(x)):
-        t0 = time.perf_counter()
-        plain(x[k], v_prev[k], v_nom[k], params.decay_factor)
-        times.append(time.perf_counter() - t0)
-    out["naive"] = times
-    print(f"naive bisection (lift + H Z <= h per candidate) {fmt_s(times, 'us', 1e6)}")
-    for method in ("exact", "bisection"):
-        ratio = statistics.median(times) / statistics.median(out[method])
-        print(f"ratio naive / {method:9s} {ratio:8.1f}x")
-    return {m: stats(t) for m, t in out.items()}
+    print("\n== 2. online: one governor step on states replayed from governed runs")
+    runs = [run_scenario(name, params, design=design, with_ungoverned=False).result
+            for name in ("paper-c", "paper-b", "ramp")]
+    timings = governor_step_timings(design, runs)
+    for _ in range(repeats - 1):  # repeat; keep each variant's least disturbed median
+        for key, row in governor_step_timings(design, runs).items():
+            if row["median"] < timings[key]["median"]:
+                timings[key] = row
+    baseline = timings["naive-bisection"]["median"]
+    print(f"set: {design.Z.rows} rows over {design.Z.dim} coordinates; paper-c, paper-b, ramp")
+    print(f"{'variant':28s} {'median us':>10s} {'min':>8s} {'max':>9s} {'x naive':>8s}")
+    for key, row in timings.items():
+        print(f"{key:28s} {row['median'] * 1e6:10.2f} {row['min'] * 1e6:8.2f} "
+              f"{row['max'] * 1e6:9.1f} {baseline / row['median']:8.1f}")
+    return timings
 
 
 def naive_simulation(params: QuadrotorParameters, design, duration: float) -> float:  # noqa: ANN001
@@ -177,13 +139,15 @@ def naive_simulation(params: QuadrotorParameters, design, duration: float) -> fl
     traj = spec.trajectory()
     s = spec.initial_state(params)
     F = augmented_generator(params)
-    plain = naive_bisection(design.Z.H, design.Z.h, design.Z.basis)
+    plain = NaiveBisection(design)
     v = np.zeros(2)
     t0 = time.perf_counter()
     for k in range(int(round(duration / params.Ts))):
         t = k * params.Ts
         v_nom = np.asarray(nominal_reference(params, s, traj.flat(t)), dtype=float).reshape(2)
-        v, _ = plain(s[2:8], v, v_nom, params.decay_factor)
+        kappa = plain.step(s[2:8], v, v_nom)
+        base = params.decay_factor * v
+        v = base + kappa * (v_nom - base)
         sol = solve_ivp(lambda _t, y: F[:8, :8] @ y + F[:8, 8:] @ v, (t, t + params.Ts), s,
                         rtol=1e-9, atol=1e-12)
         s = sol.y[:, -1]

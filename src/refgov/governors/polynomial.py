@@ -261,6 +261,11 @@ class PolynomialReferenceGovernor:
             _quadratic.ROOT_SHRINK_START,
         )
         self._kernel_stats = np.zeros(2, dtype=np.int64)
+        # Compile the kernel (or load it from numba's on-disk cache) now, at construction, not
+        # inside the first control step; the warm-up's cache entry is then forgotten.
+        r = self.reference_index.size
+        self.step_trusted(np.zeros(self.state_index.size), np.zeros(r), np.zeros(r))
+        self.reset_cache()
 
     def reset_cache(self) -> None:
         """Forget the slack cache (a pure speed-up: the answers do not depend on it)."""
