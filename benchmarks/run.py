@@ -4,16 +4,17 @@ Run with ``make bench`` (or ``python benchmarks/run.py [--quick]``). It prints:
 
 1. **Offline**: O_inf,Z for the paper's 44-dim lifting from scratch (no cache), median/min/max
    over repeats, against the textbook reference method (one ``scipy.optimize.linprog`` per
-   candidate row per iteration, no retirement, no warm start), which would run for minutes: it
-   is timed on a truncated horizon and extrapolated per iteration (a lower bound, since later
-   iterations hold more rows and cost more).
+   candidate row per iteration, no retirement, no warm start) run once to the end (about 1.5
+   minutes here). ``--quick`` times it on a truncated horizon instead and extrapolates per
+   iteration, which gives a lower bound (later iterations hold more rows and cost more).
 2. **Online**: one governor step (lift, membership, exact kappa) and the bisection step, each
    backend, on states replayed from governed paper-c, paper-b and ramp flights, against a plain
    bisection that rebuilds the lifted state with ``basis.lift`` and tests ``H Z <= h`` at each of
    its 20 trials (``benchmarks/governor_step.py``).
 3. **Simulation**: a governed 20 s paper-c flight (2,000 samples) against real time and against
    a naive loop (``solve_ivp`` per sample, plain bisection governor).
-4. **Memory**: peak resident memory of ``refgov design --no-cache`` (a subprocess per lifting).
+4. **Memory**: peak resident memory (VmHWM) of ``refgov design --no-cache``, a subprocess per
+   lifting, beside the same imports computing nothing.
 5. **Scaling**: t*, rows and seconds for the minimal and the full lifting, discrete and
    continuous reference decay, and a degree-3 example of the generic core.
 """
@@ -24,7 +25,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -86,28 +86,41 @@ def lifted_problem(params: QuadrotorParameters):  # noqa: ANN201
     return design, captured
 
 
-def offline(params: QuadrotorParameters, repeats: int, naive_iterations: int) -> dict:
+def offline(params: QuadrotorParameters, repeats: int, naive_iterations: int,
+            full_naive: bool) -> dict:
     print("\n== 1. offline: O_inf,Z, full 44-dim lifting, from scratch")
     design, problem = lifted_problem(params)
     A, H, h = problem["A"], problem["H"], problem["h"]
     fast = repeat(lambda: maximal_admissible_set(A, H, h), repeats)
     result = maximal_admissible_set(A, H, h)
     whole = repeat(lambda: compute_envelope_design(params, "full"), max(1, repeats // 2))
-    steps = naive_moas_step_seconds(A, H, h, naive_iterations)
-    per_iter = float(np.mean(steps))
-    naive_est = per_iter * (result.t_star + 1)
-    ratio = naive_est / statistics.median(fast)
     print(f"fast O_inf,Z               {fmt_s(fast)}   t*={result.t_star} rows={result.rows} "
           f"(iteration rows {result.rows_total}, {result.lp_count} LPs)")
     print(f"whole design (Z1 + Z)      {fmt_s(whole)}")
-    print(f"naive, first {len(steps)} iterations: {sum(steps):.2f} s, {per_iter:.3f} s/iteration "
-          f"(last {steps[-1]:.3f} s)")
-    print(f"naive extrapolated to t*+1 = {result.t_star + 1} iterations: >= {naive_est:.1f} s "
-          f"(lower bound: iterations grow with the rows)")
-    print(f"ratio naive / fast         >= {ratio:.0f}x")
-    return {"fast_s": stats(fast), "design_s": stats(whole), "naive_per_iteration_s": per_iter,
-            "naive_estimate_s": naive_est, "ratio": ratio, "t_star": result.t_star,
-            "rows": result.rows, "design": design}
+    out = {"fast_s": stats(fast), "design_s": stats(whole), "t_star": result.t_star,
+           "rows": result.rows, "design": design}
+    if full_naive:
+        t0 = time.perf_counter()
+        naive = maximal_admissible_set(A, H, h, method="reference")
+        naive_s = time.perf_counter() - t0
+        same = naive.polyhedron.same_representation(result.polyhedron)
+        ratio = naive_s / statistics.median(fast)
+        print(f"naive (reference method), whole run: {naive_s:.1f} s, t*={naive.t_star}, "
+              f"rows={naive.rows}, same rows as fast: {same}")
+        print(f"ratio naive / fast (median): {ratio:.0f}x "
+              f"(range {naive_s / max(fast):.0f}x-{naive_s / min(fast):.0f}x over the fast runs)")
+        out.update(naive_s=naive_s, ratio=ratio)
+    else:
+        steps = naive_moas_step_seconds(A, H, h, naive_iterations)
+        per_iter = float(np.mean(steps))
+        naive_est = per_iter * (result.t_star + 1)
+        print(f"naive, first {len(steps)} iterations: {sum(steps):.2f} s, {per_iter:.3f} "
+              f"s/iteration (last {steps[-1]:.3f} s)")
+        print(f"naive extrapolated to t*+1 = {result.t_star + 1} iterations: >= {naive_est:.1f} s "
+              f"(a lower bound: later iterations hold more rows and cost more)")
+        print(f"ratio naive / fast         >= {naive_est / statistics.median(fast):.0f}x")
+        out.update(naive_estimate_s=naive_est)
+    return out
 
 
 def online(params: QuadrotorParameters, design, repeats: int) -> dict:  # noqa: ANN001
@@ -173,10 +186,13 @@ def memory() -> dict:
     for lifting in ("minimal", "full"):
         with tempfile.TemporaryDirectory() as tmp:
             env = dict(os.environ, REFGOV_CACHE_DIR=tmp)
+            # VmHWM is this process's own high-water mark (getrusage's ru_maxrss would carry the
+            # parent's peak across fork and exec on Linux).
             code = (
-                "import resource, sys, json; from refgov.cli import main; "
+                "import sys; from refgov.cli import main; "
                 f"rc = main(['design', '--no-cache', '--json', '--lifting', '{lifting}']); "
-                "sys.stderr.write(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))"
+                "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]; "
+                "sys.stderr.write(hwm.split()[1])"
             )
             proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                                   env=env, check=True)
@@ -186,8 +202,11 @@ def memory() -> dict:
         out[lifting] = {"peak_rss_mb": rss_mb, "rows_total": rows}
         print(f"{lifting:8s} peak RSS {rss_mb:7.1f} MB  (iteration rows {rows}, "
               f"dim {summary['Z']['dim']})")
-    baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(f"(this benchmark process, for scale: {baseline:.0f} MB)")
+    baseline_code = "import refgov.cli, refgov.quadrotor.design; hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]; print(hwm.split()[1])"
+    idle = int(subprocess.run([sys.executable, "-c", baseline_code], capture_output=True,
+                              text=True, check=True).stdout.strip()) / 1024.0
+    print(f"(the same imports without computing anything: {idle:.1f} MB; the rows of the "
+          f"full design take {out['full']['rows_total'] * 44 * 8 / 2**20:.2f} MB)")
     return out
 
 
@@ -230,13 +249,15 @@ def scaling(params: QuadrotorParameters) -> list[dict]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description="refgov benchmarks")
-    parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer repeats; the naive MOAS on a truncated horizon, extrapolated")
     args = parser.parse_args()
     repeats = 2 if args.quick else 5
     print(f"refgov benchmarks on {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}")
     params = QuadrotorParameters()
-    off = offline(params, repeats=max(3, repeats), naive_iterations=8 if args.quick else 15)
+    off = offline(params, repeats=3 if args.quick else 9, naive_iterations=10,
+                  full_naive=not args.quick)
     design = off.pop("design")
     online(params, design, repeats=2 if args.quick else 3)
     simulation(params, design, repeats=repeats)
