@@ -4,10 +4,11 @@
 ``scipy.optimize.linprog`` per candidate row per step) on a truncated horizon, so that a
 benchmark can extrapolate the full run without waiting minutes for it.
 
-Run as a script on an ``.npz`` file holding ``A``, ``H``, ``h``::
+Run as a script on an ``.npz`` file holding ``A``, ``H``, ``h`` (without one: the quadrotor's
+lifted O_inf,Z problem, built as ``refgov.quadrotor.design`` builds it)::
 
-    python benchmarks/moas_baseline.py /tmp/refgov_lifted_problem.npz [--naive-iterations 10]
-    python benchmarks/moas_baseline.py PROBLEM.npz --full-reference   # the real thing, slow
+    python benchmarks/moas_baseline.py [PROBLEM.npz] [--naive-iterations 10]
+    python benchmarks/moas_baseline.py [PROBLEM.npz] --full-reference   # the real thing, slow
 """
 
 from __future__ import annotations
@@ -82,14 +83,23 @@ def naive_moas_seconds_per_iteration(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("problem", help=".npz with arrays A, H, h")
+    parser.add_argument("problem", nargs="?", default=None,
+                        help=".npz with arrays A, H, h (default: the quadrotor's lifted problem)")
     parser.add_argument("--naive-iterations", type=int, default=10)
     parser.add_argument("--repeats", type=int, default=5, help="timed runs of the fast method")
     parser.add_argument("--full-reference", action="store_true",
                         help="also run the reference method to the end (minutes)")
     args = parser.parse_args()
-    data = np.load(args.problem)
-    A, H, h = data["A"], data["H"], data["h"]
+    if args.problem is None:
+        from run import lifted_problem
+
+        from refgov.quadrotor.parameters import QuadrotorParameters
+
+        problem = lifted_problem(QuadrotorParameters())[1]
+        A, H, h = problem["A"], problem["H"], problem["h"]
+    else:
+        data = np.load(args.problem)
+        A, H, h = data["A"], data["H"], data["h"]
     print(f"problem: n = {A.shape[0]}, {H.shape[0]} constraint rows")
 
     # One warm-up run (imports, HiGHS start-up), then median, min and max over --repeats runs.
