@@ -58,21 +58,22 @@ THRUST_LAWS: tuple[str, ...] = ("tilt-compensated", "eq10")
 RATE_FEEDBACKS: tuple[str, ...] = ("body", "euler")
 
 
+def _rotation_zyx(phi: float, theta: float, psi: float) -> tuple[tuple[float, float, float], ...]:
+    """Body-to-inertial rotation ``R = Rz(psi) Ry(theta) Rx(phi)`` as nested tuples (hot path)."""
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    return ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
+            (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
+            (-st, ct * sf, ct * cf))
+
+
 def euler_rotation(phi: float, theta: float, psi: float) -> np.ndarray:
     """``R = Rz(psi) Ry(theta) Rx(phi)`` (body to world, ZYX Euler angles in rad), shape (3, 3).
 
     Its small-angle form with ``psi = 0`` is Eq. (1).
     """
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    sp, cp = math.sin(psi), math.cos(psi)
-    return np.array(
-        [
-            [cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
-            [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
-            [-st, ct * sf, ct * cf],
-        ]
-    )
+    return np.array(_rotation_zyx(phi, theta, psi))
 
 
 def native_to_engine(X: np.ndarray) -> np.ndarray:
@@ -162,13 +163,8 @@ class InnerLoop:
         if self.thrust_law == "eq10":
             c = p.g - p.d_x * theta * vx + p.d_y * phi * vy + a_z  # Eq. (10) + altitude loop
         else:
-            sf, cf = math.sin(phi), math.cos(phi)
-            st, ct = math.sin(theta), math.cos(theta)
-            sp, cp = math.sin(psi), math.cos(psi)
             # Body-frame velocity R^T v, then the vertical component of R D R^T v.
-            R = ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
-                 (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
-                 (-st, ct * sf, ct * cf))
+            R = _rotation_zyx(phi, theta, psi)
             vb0 = R[0][0] * vx + R[1][0] * vy + R[2][0] * vz
             vb1 = R[0][1] * vx + R[1][1] * vy + R[2][1] * vz
             drag_z = R[2][0] * p.d_x * vb0 + R[2][1] * p.d_y * vb1
@@ -271,12 +267,9 @@ class NonlinearPlant:
         p = self.params
         W = self._M @ T_applied  # Eq. (32): applied [m c, tau1, tau2, tau3]
         x, y, z, vx, vy, vz, phi, theta, psi, pr, q, r = (float(a) for a in X)
+        R = _rotation_zyx(phi, theta, psi)
         sf, cf = math.sin(phi), math.cos(phi)
         st, ct = math.sin(theta), math.cos(theta)
-        sp, cp = math.sin(psi), math.cos(psi)
-        R = ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
-             (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
-             (-st, ct * sf, ct * cf))
         # Body velocity R^T v and the drag R D R^T v, D = diag(d_x, d_y, 0).
         vb0 = R[0][0] * vx + R[1][0] * vy + R[2][0] * vz
         vb1 = R[0][1] * vx + R[1][1] * vy + R[2][1] * vz
