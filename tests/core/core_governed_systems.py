@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from refgov.governors import PolynomialReferenceGovernor
 from refgov.lifting import (
     MonomialBasis,
     lifted_dynamics,
@@ -81,3 +82,19 @@ def linear_system_data() -> GovernedSystem:
     bounds = np.array([1.0, 0.5, BOX, 1.0, 0.5, BOX])
     result = maximal_admissible_set(augmented, rows, bounds)
     return GovernedSystem(augmented, basis, result.polyhedron.H, result.polyhedron.h)
+
+
+def synthetic_governor(
+    method: str, backend: str = "numpy"
+) -> tuple[PolynomialReferenceGovernor, np.ndarray]:
+    """About 400 random rows over the full 44-monomial lift of n = 8 (the quadrotor's size),
+    with the point ``z0`` strictly inside; references at 3 and 7, decay 0.98."""
+    rng = np.random.default_rng(0)
+    basis = monomial_basis(8, 2)
+    rows = rng.normal(size=(400, basis.size))
+    z0 = 0.1 * rng.normal(size=8)
+    bounds = rows @ basis.lift(z0) + rng.uniform(0.05, 1.0, size=400)
+    governor = PolynomialReferenceGovernor(
+        rows, bounds, basis, [3, 7], 0.98, kappa_method=method, backend=backend
+    )
+    return governor, z0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from core_governed_systems import DECAY, GovernedSystem
+from core_governed_systems import DECAY, GovernedSystem, synthetic_governor
 
 from refgov.errors import ConfigError
 from refgov.governors import PolynomialReferenceGovernor
@@ -14,21 +14,6 @@ from refgov.lifting import monomial_basis
 needs_numba = pytest.mark.skipif(
     not numba_available(), reason="numba (refgov[fast]) not installed"
 )
-
-
-def _synthetic(
-    method: str, backend: str
-) -> tuple[PolynomialReferenceGovernor, np.ndarray]:
-    """About 400 random rows over the full 44-monomial lift of n = 8 (the quadrotor's size)."""
-    rng = np.random.default_rng(0)
-    basis = monomial_basis(8, 2)
-    rows = rng.normal(size=(400, basis.size))
-    z0 = 0.1 * rng.normal(size=8)
-    bounds = rows @ basis.lift(z0) + rng.uniform(0.05, 1.0, size=400)
-    governor = PolynomialReferenceGovernor(
-        rows, bounds, basis, [3, 7], 0.98, kappa_method=method, backend=backend
-    )
-    return governor, z0
 
 
 def _walk(governor: PolynomialReferenceGovernor, z0: np.ndarray, steps: int, seed: int):
@@ -55,8 +40,8 @@ def _cold(
 
 @pytest.mark.parametrize("method", ["exact", "bisection"])
 def test_slack_cache_does_not_change_answers(method: str) -> None:
-    warm, z0 = _synthetic(method, "numpy")
-    cold, _ = _synthetic(method, "numpy")
+    warm, z0 = synthetic_governor(method, "numpy")
+    cold, _ = synthetic_governor(method, "numpy")
     acting = 0
     for case in _walk(warm, z0, 300, seed=3):
         v, kappa, admissible = warm.step_trusted(*case)
@@ -73,8 +58,8 @@ def test_slack_cache_does_not_change_answers(method: str) -> None:
 @needs_numba
 @pytest.mark.parametrize("method", ["exact", "bisection"])
 def test_numba_backend_matches_numpy_on_random_cases(method: str) -> None:
-    compiled, z0 = _synthetic(method, "numba")
-    plain, _ = _synthetic(method, "numpy")
+    compiled, z0 = synthetic_governor(method, "numba")
+    plain, _ = synthetic_governor(method, "numpy")
     assert compiled.backend == "numba" and plain.backend == "numpy"
     for case in _walk(plain, z0, 300, seed=5):
         v, kappa, admissible = compiled.step_trusted(*case)

@@ -7,13 +7,12 @@ import time
 import numpy as np
 import pytest
 
-from refgov import constants
 from refgov.errors import ConfigError, InfeasibleStartError
 from refgov.governors import GovernorStep, PolynomialReferenceGovernor
 from refgov.governors.polynomial import numba_available
 from refgov.lifting import monomial_basis
 
-from core_governed_systems import BOX, DECAY, GovernedSystem
+from core_governed_systems import BOX, DECAY, GovernedSystem, synthetic_governor
 
 REFERENCE_INDEX = [2]
 
@@ -166,26 +165,11 @@ def test_bad_configuration_is_rejected(quadratic_system: GovernedSystem) -> None
         PolynomialReferenceGovernor(system.H[:, :-1], system.h, system.basis, [2], DECAY)
 
 
-def _large_synthetic_governor(
-    method: str, backend: str = "numpy"
-) -> tuple[PolynomialReferenceGovernor, np.ndarray]:
-    """About 400 rows over the full 44-monomial lift of n = 8 (the quadrotor's size)."""
-    rng = np.random.default_rng(0)
-    basis = monomial_basis(8, 2)
-    rows = rng.normal(size=(400, basis.size))
-    z0 = 0.1 * rng.normal(size=8)
-    bounds = rows @ basis.lift(z0) + rng.uniform(0.05, 1.0, size=400)
-    governor = PolynomialReferenceGovernor(
-        rows, bounds, basis, [3, 7], 0.98, kappa_method=method, backend=backend
-    )
-    return governor, z0
-
-
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_exact_step_is_cheap_and_faster_than_bisection(backend: str) -> None:
     medians = {}
     for method in ("exact", "bisection"):
-        governor, z0 = _large_synthetic_governor(method, backend)
+        governor, z0 = synthetic_governor(method, backend)
         x, v_prev = z0[governor.state_index], z0[governor.reference_index] / 0.98
         v_nom = v_prev + 5.0
         step = governor.step(x, v_prev, v_nom)
