@@ -284,3 +284,14 @@ def test_cli_bad_grid_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.Capt
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "rate" in err
     assert not (tmp_path / "o").exists()  # nothing written
+
+
+def test_unreachable_scheduler_leaves_nothing_behind(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import refgov.sweep.engine as engine
+
+    monkeypatch.setattr(engine, "SCHEDULER_TIMEOUT_S", 1.0)
+    out = tmp_path / "sweep"
+    spec = SweepSpec(radius=(1.8,), rate=(1.0,), duration_s=1.0, window_s=0.5)
+    with pytest.raises(ConfigError, match="Cannot reach"):
+        run_sweep(spec, QuadrotorParameters(), out, scheduler="tcp://127.0.0.1:9", progress=False)
+    assert not out.exists()

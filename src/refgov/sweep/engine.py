@@ -41,7 +41,7 @@ from refgov.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.results import save_figure, write_json, write_text_atomic
 from refgov.sweep.flight import TABLE_COLUMNS, design_task, fly_points
-from refgov.sweep.journal import Journal
+from refgov.sweep.journal import JOURNAL_NAME, Journal
 from refgov.sweep.physics import feasible_rate
 from refgov.sweep.spec import SWEEP_VERSION, SweepPoint, SweepSpec
 
@@ -130,6 +130,10 @@ def _row_from_journal(row: dict[str, Any]) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- cluster
+#: How long to wait for an existing scheduler (``--scheduler``) before giving up, s.
+SCHEDULER_TIMEOUT_S: float = 20.0
+
+
 @contextlib.contextmanager
 def _connect(scheduler: str | None, workers: int, client: Any) -> Iterator[tuple[Any, str]]:
     """A Dask client: the given one, one for ``scheduler``, or one on a new LocalCluster."""
@@ -140,7 +144,7 @@ def _connect(scheduler: str | None, workers: int, client: Any) -> Iterator[tuple
 
     if scheduler:
         try:
-            c = Client(scheduler, timeout="20s")
+            c = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S}s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"Cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         try:
@@ -283,7 +287,13 @@ def run_sweep(
     flight_seconds = 0.0
     address = None
     n_workers = 0
-    with Journal(out) as journal:
+    created = not out.exists()
+    try:
+        journal = Journal(out).__enter__()
+    except BaseException:
+        _remove_if_unused(out, created)
+        raise
+    try:
         ids = {p.id for p in points}
         stale = sum(1 for pid in journal.rows if pid not in ids)
         todo = [p for p in points if p.id not in journal]
@@ -299,6 +309,11 @@ def run_sweep(
                 )
         rows = [_row_from_journal(journal.rows[p.id]) for p in points if p.id in journal]
         bad_lines = journal.bad_lines
+    except BaseException:
+        journal.close()
+        _remove_if_unused(out, created)  # e.g. an unreachable scheduler: leave nothing behind
+        raise
+    journal.close()
 
     out.mkdir(parents=True, exist_ok=True)
     write_table(out / TABLE_NAME, rows)
@@ -319,6 +334,17 @@ def run_sweep(
     summary["wall_seconds"] = round(time.perf_counter() - t_start, 3)
     write_json(out / SUMMARY_NAME, summary)
     return SweepOutcome(spec, out, rows, summary, failures, new_ids)
+
+
+def _remove_if_unused(out: Path, created: bool) -> None:
+    """Remove ``out`` if this run created it and it holds only an empty journal."""
+    if not created or not out.is_dir():
+        return
+    entries = list(out.iterdir())
+    if all(e.name == JOURNAL_NAME and e.stat().st_size == 0 for e in entries):
+        for e in entries:
+            e.unlink()
+        out.rmdir()
 
 
 def _fly(
