@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from refgov.quadrotor.design import (
 from refgov.quadrotor.model import design_system, plant_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import rotor_thrusts
-from refgov.sets.lp import maximise_each
+from refgov.sets.lp import maximise, maximise_each
 
 PARAMS = QuadrotorParameters()
 #: Invariance slack on unit-norm rows: the MOAS drops rows implied to within REDUNDANCY_TOL.
@@ -24,9 +25,17 @@ INVARIANCE_ATOL = 1e-7
 
 
 def _invariance_excess(H: np.ndarray, h: np.ndarray, A: np.ndarray) -> float:
-    """max_i (max over the set of H_i A x) - h_i, by one LP per row."""
-    results = maximise_each(H @ A, H, h)
-    return float(max(r.value - b for r, b in zip(results, h)))
+    """max_i (max over the set of H_i A x) - h_i, by one LP per row.
+
+    The rows are solved in sequence on one warm-started model; a row whose excess there passes
+    the tolerance is solved again from a cold start, so that the answer is the set's, not the
+    warm start's round-off (seen at 1.6e-7 on one row, 9e-16 when solved afresh).
+    """
+    C = H @ A
+    excess = np.array([r.value for r in maximise_each(C, H, h)]) - h
+    for i in np.flatnonzero(excess > INVARIANCE_ATOL):
+        excess[i] = maximise(C[i], H, h).value - h[i]
+    return float(excess.max())
 
 
 @pytest.mark.slow
@@ -95,7 +104,8 @@ def counted_compute(default_design, monkeypatch: pytest.MonkeyPatch) -> list[int
 
     def fake(params, lifting="full", progress=None):  # noqa: ANN001, ANN202
         calls.append(1)
-        return default_design
+        # The session's design may itself have come from the shared cache: a computation isn't.
+        return dataclasses.replace(default_design, from_cache=False)
 
     monkeypatch.setattr(design_module, "compute_envelope_design", fake)
     return calls
