@@ -20,6 +20,7 @@ from refgov.sets import (
     constant_reference_admissible_set,
     maximal_admissible_set,
 )
+from refgov.sets.moas import independent_blocks
 from sets_helpers import (
     CHECK_ATOL,
     hit_and_run,
@@ -310,3 +311,51 @@ def test_constant_reference_bad_epsilon() -> None:
     with pytest.raises(ConfigError):
         constant_reference_admissible_set(np.array([[0.5]]), [[1.0]], [[1.0], [-1.0]],
                                           [1.0, 1.0], [[1.0]], epsilon=0.0)
+
+
+def random_block_problem(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray]]:
+    """2-3 independent random subsystems, coordinates shuffled so the blocks interleave."""
+    rng = np.random.default_rng(seed)
+    sizes = [int(k) for k in rng.integers(1, 4, size=int(rng.integers(2, 4)))]
+    n = sum(sizes)
+    perm = rng.permutation(n)
+    A = np.zeros((n, n))
+    rows, bounds, blocks = [], [], []
+    start = 0
+    for k in sizes:
+        idx = np.sort(perm[start:start + k])
+        start += k
+        blocks.append(idx)
+        A[np.ix_(idx, idx)] = random_stable_matrix(rng, k, float(rng.uniform(0.6, 0.95)))
+        H_k, h_k = symmetric_constraints(rng, k, int(rng.integers(1, k + 1)))
+        H_full = np.zeros((H_k.shape[0], n))
+        H_full[:, idx] = H_k
+        rows.append(H_full)
+        bounds.append(h_k)
+    return A, np.vstack(rows), np.concatenate(bounds), sorted(blocks, key=lambda b: b[0])
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_independent_blocks_are_solved_separately_with_the_same_answer(seed: int) -> None:
+    """A product of subsystems: the fast method splits it and still returns exactly the
+    reference method's set (same t*, same rows up to order and scaling)."""
+    A, H, h, blocks = random_block_problem(seed)
+    found = independent_blocks(A, H)
+    # The generator's blocks, or finer ones where a random block itself separates.
+    for b in found:
+        assert any(set(b) <= set(g) for g in blocks)
+    fast = maximal_admissible_set(A, H, h, method="fast")
+    ref = maximal_admissible_set(A, H, h, method="reference")
+    assert fast.blocks == len(found) >= len(blocks) and ref.blocks == 1
+    assert fast.t_star == ref.t_star
+    assert fast.rows_total == ref.rows_total
+    assert fast.polyhedron.same_representation(ref.polyhedron, rtol=1e-6, atol=1e-7)
+    assert_admissible_and_invariant(fast.polyhedron, A, H, h, seed)
+
+
+def test_independent_blocks_by_hand() -> None:
+    A = np.array([[0.5, 0.0, 0.1], [0.0, 0.5, 0.0], [0.0, 0.0, 0.5]])
+    # x0 and x2 are coupled by A; x1 only by its own row; a row on x1 and x2 joins everything.
+    assert [b.tolist() for b in independent_blocks(A, np.eye(3))] == [[0, 2], [1]]
+    assert [b.tolist() for b in independent_blocks(A, [[0.0, 1.0, 1.0]])] == [[0, 1, 2]]

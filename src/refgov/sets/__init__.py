@@ -9,6 +9,7 @@ from refgov.sets.lp import LPResult, maximise
 from refgov.sets.moas import (
     MOASResult,
     constant_reference_admissible_set,
+    independent_blocks,
     maximal_admissible_set,
 )
 from refgov.sets.polyhedron import Polyhedron, box
@@ -21,6 +22,7 @@ __all__ = [
     "Polyhedron",
     "box",
     "constant_reference_admissible_set",
+    "independent_blocks",
     "maximal_admissible_set",
     "maximise",
     "remove_redundant_rows",

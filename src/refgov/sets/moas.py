@@ -13,7 +13,10 @@ Two implementations compute the same set and the same ``t*``:
 - ``method="fast"`` (DESIGN.md section 4): row retirement, one persistent HiGHS model in dual
   form, a saved basis per output row, and points of the current set as certificates of
   non-redundancy before any LP: stored LP maximisers, and a short active-set ascent from the
-  best of them along the tested row.
+  best of them along the tested row. A system that separates into independent blocks (no entry
+  of ``A`` and no constraint row couples them) is solved block by block: its admissible set is
+  the product of the blocks' sets, ``t*`` the largest of theirs, and a row is redundant exactly
+  when it is redundant in its own block.
 
 Every redundancy LP bounds the tested row by its own bound + 1, so it is bounded while ``O_t``
 is not (HiGHS presolve may report unbounded LPs as infeasible).
@@ -49,6 +52,7 @@ __all__ = [
     "MOASResult",
     "ProgressCallback",
     "constant_reference_admissible_set",
+    "independent_blocks",
     "maximal_admissible_set",
 ]
 
@@ -83,6 +87,8 @@ class MOASResult:
     certificates : int
         Rows shown not implied by a point of the set (a stored LP maximiser or the end of a
         short ascent from one), without an LP (fast method).
+    blocks : int
+        Independent blocks the fast method solved separately (1 when nothing separates).
     """
 
     polyhedron: Polyhedron
@@ -93,6 +99,7 @@ class MOASResult:
     lp_count: int
     method: str
     certificates: int = 0
+    blocks: int = 1
 
 
 # ---------------------------------------------------------------------------- public API
@@ -289,6 +296,44 @@ def _check_observable(A: NDArray[np.float64], H: NDArray[np.float64]) -> None:
         )
 
 
+def independent_blocks(A: ArrayLike, H: ArrayLike) -> list[NDArray[np.intp]]:
+    """Groups of coordinates that neither ``A`` nor any constraint row couples.
+
+    Coordinates ``i`` and ``j`` are joined when ``A[i, j] != 0`` or a row of ``H`` has nonzero
+    entries at both (exact zeros: structural, e.g. decoupled axes). The system ``x+ = A x`` under
+    ``H x <= h`` is then a product of independent subsystems, one per group.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Sorted index arrays, ordered by their smallest index.
+    """
+    A_mat = np.asarray(A, dtype=np.float64)
+    H_mat = np.atleast_2d(np.asarray(H, dtype=np.float64))
+    n = A_mat.shape[0]
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    def union(i: int, j: int) -> None:
+        ri, rj = find(i), find(j)
+        if ri != rj:
+            parent[max(ri, rj)] = min(ri, rj)
+
+    for i, j in zip(*np.nonzero(A_mat)):
+        union(int(i), int(j))
+    for row in H_mat:
+        support = np.flatnonzero(row)
+        for j in support[1:]:
+            union(int(support[0]), int(j))
+    roots = np.array([find(i) for i in range(n)])
+    return [np.flatnonzero(roots == r) for r in sorted(set(roots.tolist()))]
+
+
 def _normalised_candidates(
     R: NDArray[np.float64], h: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
@@ -323,15 +368,30 @@ def _run(
     else:
         Sn, sn = np.zeros((0, A.shape[0])), np.zeros(0)
     _check_observable(A, np.vstack([Hn, Sn]))
+    n = A.shape[0]
+    blocks = independent_blocks(A, np.vstack([Hn, Sn])) if method == "fast" else [np.arange(n)]
     loop = _fast_loop if method == "fast" else _reference_loop
-    G, g, t_star, lp_count, certificates = loop(
-        A, Hn, hn, Sn, sn, int(max_iterations), tol, progress
-    )
-    rows_total = G.shape[0]
-    if remove_redundant:
-        keep = remove_redundant_rows(G, g, "daqp")
-        G, g = G[keep], g[keep]
-    poly = Polyhedron(G, g, dim=A.shape[0])
+    G_parts, g_parts = [], []
+    t_star, lp_count, certificates, rows_total = 0, 0, 0, 0
+    for block in blocks:
+        # A row belongs to the block that holds its support (the blocks are independent).
+        in_h = np.all(Hn[:, np.setdiff1d(np.arange(n), block)] == 0.0, axis=1)
+        in_s = np.all(Sn[:, np.setdiff1d(np.arange(n), block)] == 0.0, axis=1)
+        G_b, g_b, t_b, lps_b, certs_b = loop(
+            A[np.ix_(block, block)], Hn[in_h][:, block], hn[in_h], Sn[in_s][:, block], sn[in_s],
+            int(max_iterations), tol, progress,
+        )
+        rows_total += G_b.shape[0]
+        if remove_redundant:
+            keep = remove_redundant_rows(G_b, g_b, "daqp")
+            G_b, g_b = G_b[keep], g_b[keep]
+        G_full = np.zeros((G_b.shape[0], n))
+        G_full[:, block] = G_b
+        G_parts.append(G_full)
+        g_parts.append(g_b)
+        t_star, lp_count, certificates = max(t_star, t_b), lp_count + lps_b, certificates + certs_b
+    G, g = np.vstack(G_parts), np.concatenate(g_parts)
+    poly = Polyhedron(G, g, dim=n)
     if not poly.is_bounded():
         raise UnboundedSetError("the maximal admissible set is unbounded")
     return MOASResult(
@@ -343,6 +403,7 @@ def _run(
         lp_count=lp_count,
         method=method,
         certificates=certificates,
+        blocks=len(blocks),
     )
 
 
