@@ -129,15 +129,14 @@ def run_scenario(
         policy = EnvelopeGovernor(design, kappa_method=kappa_method)
         result = fly(policy)
     summary = result.summary_metrics()
+    summary.update(final_motion(result))
     if governed:
         # Samples at which even kappa = 0 was outside the set (model mismatch; 0 on the design plant).
         summary["inadmissible_steps"] = policy.inadmissible_steps
-    if not governed:
-        summary["rg_step_us_median"] = None  # no governor ran
-    summary.update(final_motion(result))
-    if design is not None and governed:
         summary["lifting"] = design.lifting
         summary["set_rows"] = design.Z.rows
+    else:
+        summary["rg_step_us_median"] = None  # no governor ran
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
 
 
