@@ -221,7 +221,8 @@ def run_demo(
                 write_run(ungoverned, out / f"{name}-no-governor")
                 bar.advance(task)
                 bar.update(task, description=f"{name}: governed")
-                governed = run_scenario(name, params, design=design)
+                governed = run_scenario(name, params, design=design, with_ungoverned=False)
+                governed.ungoverned = ungoverned.result  # flown once, drawn on both figures
                 write_run(governed, out / name)
                 bar.advance(task)
                 sections.append(scenario_section(name, governed, ungoverned))
