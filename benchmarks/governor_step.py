@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from refgov.governors import PolynomialReferenceGovernor
 from refgov.governors.polynomial import numba_available
 from refgov.quadrotor.design import REFERENCE_INDEX
 
@@ -99,18 +98,9 @@ def governor_step_timings(
     replay = _cases(runs)
     backends = ["numpy"] + (["numba"] if numba_available() else [])
     timings: dict[str, dict[str, float]] = {}
-    params = design.params
     for method in ("exact", "bisection"):
         for backend in backends:
-            governor = PolynomialReferenceGovernor(
-                design.Z.H,
-                design.Z.h,
-                design.Z.basis,
-                REFERENCE_INDEX,
-                params.decay_factor,
-                kappa_method=method,
-                backend=backend,
-            )
+            governor = design.reference_governor(method, backend)
             governor.step_trusted(*replay[0][0])  # compile / warm up
             lean, checked = [], []
             for cases in replay:

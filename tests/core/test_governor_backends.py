@@ -101,7 +101,7 @@ def test_numba_backend_matches_numpy_on_a_small_set(
 
 @needs_numba
 def test_numba_backend_matches_numpy_on_the_quadrotor_set() -> None:
-    from refgov.quadrotor.design import REFERENCE_INDEX, design_envelope
+    from refgov.quadrotor.design import design_envelope
     from refgov.quadrotor.parameters import QuadrotorParameters
     from refgov.runs import run_scenario
 
@@ -112,15 +112,7 @@ def test_numba_backend_matches_numpy_on_the_quadrotor_set() -> None:
     ).result
     for method in ("exact", "bisection"):
         governors = [
-            PolynomialReferenceGovernor(
-                design.Z.H,
-                design.Z.h,
-                design.Z.basis,
-                REFERENCE_INDEX,
-                params.decay_factor,
-                kappa_method=method,
-                backend=backend,
-            )
+            design.reference_governor(method, backend)
             for backend in ("numba", "numpy")
         ]
         for k in range(1, result.s.shape[0], 3):

@@ -73,6 +73,17 @@ def _row_coefficients(indptr, indices, data, h, i, lifted0, linear, quadratic):
 
 
 @njit(cache=True)
+def _cache_row(indptr, indices, data, h, i, slot, lifted0, linear, quadratic,
+               level, coefficient_a, coefficient_b, coefficient_c):
+    """Store row ``i``'s quadratic in kappa at ``slot``, relative to its level at kappa = 0."""
+    offset, b, c = _row_coefficients(indptr, indices, data, h, i, lifted0, linear, quadratic)
+    level[slot] = max(offset, 0.0)
+    coefficient_a[slot] = offset - level[slot]
+    coefficient_b[slot] = b
+    coefficient_c[slot] = c
+
+
+@njit(cache=True)
 def _lift_into(extended, left, right, out):
     for j in range(left.size):
         out[j] = extended[left[j]] * extended[right[j]]
@@ -202,14 +213,8 @@ def governor_step(
         while evaluated < m and sorted_slack[evaluated] <= base + kappa * (
             reach1 + kappa * reach2
         ):
-            i = order[evaluated]
-            offset, b, c = _row_coefficients(
-                indptr, indices, data, h, i, lifted0, linear, quadratic
-            )
-            level[evaluated] = max(offset, 0.0)
-            coefficient_a[evaluated] = offset - level[evaluated]
-            coefficient_b[evaluated] = b
-            coefficient_c[evaluated] = c
+            _cache_row(indptr, indices, data, h, order[evaluated], evaluated, lifted0, linear,
+                       quadratic, level, coefficient_a, coefficient_b, coefficient_c)
             root = first_crossing_row(
                 coefficient_a[evaluated],
                 coefficient_b[evaluated],
@@ -230,14 +235,8 @@ def governor_step(
             p = 0
             while p < m and sorted_slack[p] <= bound:
                 if p == evaluated:
-                    i = order[p]
-                    offset, b, c = _row_coefficients(
-                        indptr, indices, data, h, i, lifted0, linear, quadratic
-                    )
-                    level[p] = max(offset, 0.0)
-                    coefficient_a[p] = offset - level[p]
-                    coefficient_b[p] = b
-                    coefficient_c[p] = c
+                    _cache_row(indptr, indices, data, h, order[p], p, lifted0, linear,
+                               quadratic, level, coefficient_a, coefficient_b, coefficient_c)
                     evaluated += 1
                 if (
                     coefficient_a[p] + k * (coefficient_b[p] + k * coefficient_c[p])

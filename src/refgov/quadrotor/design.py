@@ -27,6 +27,7 @@ import numpy as np
 
 from refgov import constants
 from refgov.errors import CacheError, ConfigError
+from refgov.governors import PolynomialReferenceGovernor
 from refgov.lifting import (
     MonomialBasis,
     box_constraint_rows,
@@ -154,6 +155,16 @@ class EnvelopeDesign:
         arrays["decay"] = np.array(self.params.decay_factor)
         arrays["lifting"] = np.array(self.lifting)
         return save_npz(path, arrays)
+
+    def reference_governor(
+        self, kappa_method: str = "exact", backend: str = "auto"
+    ) -> PolynomialReferenceGovernor:
+        """The generic governor on ``O_inf,Z``: references at :data:`REFERENCE_INDEX`, decaying
+        by ``params.decay_factor`` (the dynamics the set was computed for)."""
+        return PolynomialReferenceGovernor(
+            self.Z.H, self.Z.h, self.Z.basis, REFERENCE_INDEX, self.params.decay_factor,
+            kappa_method=kappa_method, backend=backend,
+        )
 
     def summary(self) -> dict[str, Any]:
         """The ``refgov design --json`` object."""

@@ -14,7 +14,7 @@ import numpy as np
 
 from refgov.errors import ConfigError
 from refgov.governors import PolynomialReferenceGovernor
-from refgov.quadrotor.design import REFERENCE_INDEX, EnvelopeDesign
+from refgov.quadrotor.design import EnvelopeDesign
 
 #: Positions in the plant state ``s`` of the design state's non-reference coordinates
 #: ``[v_x, theta, q, v_y, phi, p]`` (the design state minus v_lon, v_lat).
@@ -62,14 +62,7 @@ class EnvelopeGovernor:
             )
         self.design = design
         self.initialisation = initialisation
-        self._governor = PolynomialReferenceGovernor(
-            design.Z.H,
-            design.Z.h,
-            design.Z.basis,
-            REFERENCE_INDEX,
-            design.params.decay_factor,
-            kappa_method=kappa_method,
-        )
+        self._governor = design.reference_governor(kappa_method)
         self.kappa_method = self._governor.kappa_method
         self.label = f"rg-{self.kappa_method}"
         self.initial_kappa = 1.0

@@ -244,6 +244,17 @@ class SweepPoint:
         }
 
 
+def _check_table(table: Any, name: str, what: str, known: Sequence[str]) -> None:
+    """A ``[name]`` section must be a table of known keys."""
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"Sweep section [{name}] must be a table.")
+    unknown = sorted(str(k) for k in table if k not in known)
+    if unknown:
+        raise ConfigError(
+            f"Unknown [{name}] {what}: {', '.join(unknown)} (known: {', '.join(known)})."
+        )
+
+
 @dataclasses.dataclass(frozen=True)
 class SweepSpec:
     """The sweep: axes of a grid (or a random sample), flight length and governor settings.
@@ -353,22 +364,10 @@ class SweepSpec:
         if grid is not None and rnd is not None:
             raise ConfigError("A sweep grid file must hold either [grid] or [random], not both.")
         if grid is not None:
-            if not isinstance(grid, Mapping):
-                raise ConfigError("Sweep section [grid] must be a table.")
-            unknown = sorted(str(k) for k in grid if k not in _GRID_KEYS)
-            if unknown:
-                raise ConfigError(
-                    f"Unknown [grid] axis/axes: {', '.join(unknown)} (known: {', '.join(_GRID_KEYS)})."
-                )
+            _check_table(grid, "grid", "axis/axes", _GRID_KEYS)
             kwargs.update(grid)
         if rnd is not None:
-            if not isinstance(rnd, Mapping):
-                raise ConfigError("Sweep section [random] must be a table.")
-            unknown = sorted(str(k) for k in rnd if k not in _RANDOM_KEYS)
-            if unknown:
-                raise ConfigError(
-                    f"Unknown [random] setting(s): {', '.join(unknown)} (known: {', '.join(_RANDOM_KEYS)})."
-                )
+            _check_table(rnd, "random", "setting(s)", _RANDOM_KEYS)
             if "count" not in rnd:
                 raise ConfigError("Sweep section [random] needs 'count'.")
             kwargs.update({k: rnd[k] for k in ("mass", "d_x", "d_y") if k in rnd})
