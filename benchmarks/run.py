@@ -42,7 +42,7 @@ from moas_baseline import naive_moas_step_seconds  # noqa: E402
 
 from refgov.lifting import lifted_dynamics, monomial_basis, polynomial_constraint_rows  # noqa: E402
 from refgov.quadrotor.design import compute_envelope_design  # noqa: E402
-from refgov.quadrotor.model import augmented_generator  # noqa: E402
+from refgov.quadrotor.closed_loop import augmented_generator  # noqa: E402
 from refgov.quadrotor.parameters import QuadrotorParameters  # noqa: E402
 from refgov.runs import run_scenario  # noqa: E402
 from refgov.sets.moas import maximal_admissible_set  # noqa: E402

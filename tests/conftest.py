@@ -30,4 +30,4 @@ def default_design(cache_dir: Path):  # noqa: ANN201 - EnvelopeDesign
     from refgov.quadrotor.design import design_envelope
     from refgov.quadrotor.parameters import QuadrotorParameters
 
-    return design_envelope(QuadrotorParameters(), "full", cache_dir=cache_dir)
+    return design_envelope(QuadrotorParameters(), "full", cache=cache_dir)

@@ -15,7 +15,8 @@ import pytest
 from refgov.cli import main
 from refgov.lifting import MonomialBasis
 from refgov.quadrotor.design import STATE_NAMES
-from refgov.quadrotor.model import design_state, design_system
+from refgov.quadrotor.closed_loop import design_system
+from refgov.quadrotor.model import design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import rotor_thrusts
 from refgov.runs import run_scenario

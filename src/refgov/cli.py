@@ -8,13 +8,13 @@ been checked.
 from __future__ import annotations
 
 import sys
-from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
 from refgov.errors import RefgovError
+from refgov.options import KappaMethod, Lifting, PlantName
 
 app = typer.Typer(
     name="refgov",
@@ -23,28 +23,6 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
-
-
-class KappaMethod(str, Enum):
-    """How the governor finds its kappa each step."""
-
-    exact = "exact"
-    bisection = "bisection"
-
-
-class PlantName(str, Enum):
-    """Which plant flies: the design model, the full nonlinear rigid body, or RotorPy."""
-
-    design = "design"
-    nonlinear = "nonlinear"
-    rotorpy = "rotorpy"
-
-
-class Lifting(str, Enum):
-    """Which monomials the lifted state holds."""
-
-    full = "full"
-    minimal = "minimal"
 
 
 ConfigOption = Annotated[
@@ -95,12 +73,12 @@ def simulate(
         spec,
         params,
         governed=not no_governor,
-        kappa_method=kappa.value,
-        lifting=lifting.value,
-        use_cache=not no_cache,
+        kappa_method=kappa,
+        lifting=lifting,
+        cache=not no_cache,
         progress=not json_out,
         overrides=overrides,
-        plant=plant.value,
+        plant=plant,
     )
     runs.write_run(run, out_dir)
     if json_out:
@@ -121,7 +99,7 @@ def design(
     from refgov import runs
 
     params, _ = _load_config(config)
-    result = runs.design_sets(params, lifting=lifting.value, use_cache=not no_cache,
+    result = runs.design_sets(params, lifting=lifting, cache=not no_cache,
                               progress=not json_out)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -157,7 +135,8 @@ def demo(
         from refgov.plants import make_plant
 
         make_plant("rotorpy", params)  # a missing RotorPy is reported before anything runs
-    path = report.run_demo(params, out, lifting=lifting.value, plants=chosen, workers=workers)
+    path = report.run_demo(params, out, lifting=lifting.value, plants=chosen, workers=workers,
+                           cache=True)
     typer.echo(f"report: {path}")
 
 

@@ -41,5 +41,9 @@ class InfeasibleStartError(RefgovError, ValueError):
     """No admissible reference exists for the initial state."""
 
 
+class EmptySetError(RefgovError, ValueError):
+    """A set is empty where a non-empty one is needed (e.g. a zero row ``0 x <= h`` with ``h < 0``)."""
+
+
 class CacheError(RefgovError):
     """A cached set is corrupt or stale (it is recomputed, never used)."""

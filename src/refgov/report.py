@@ -12,12 +12,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from refgov.plants.validation import flight_row, plant_comparison, smallest_restoring_margin
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.results import write_text_atomic
+from refgov.cache import CacheSetting
 from refgov.runs import ScenarioRun, design_sets, run_scenario, write_run
 from refgov.scenarios import SCENARIOS
+from refgov.validation import flight_row, plant_comparison, smallest_restoring_margin
 
 #: What the paper reports for each scenario (Sec. IV), quoted beside our measurements.
 PAPER_CLAIMS: dict[str, str] = {
@@ -130,9 +131,9 @@ def _plant_flight(params: QuadrotorParameters, scenario: str, plant: str,
                             design=design)[0]
 
 
-def _restoring_margin(params: QuadrotorParameters, plant: str) -> dict[str, Any]:
-    """The margin search of issue 6 (runs in a worker process); rows dropped, they are large."""
-    result = smallest_restoring_margin(params, plant=plant)
+def _restoring_margin(params: QuadrotorParameters, plant: str, cache: CacheSetting) -> dict[str, Any]:
+    """The design-margin search (runs in a worker process); rows dropped, they are large."""
+    result = smallest_restoring_margin(params, plant=plant, cache=cache)
     result.pop("rows", None)
     return result
 
@@ -181,7 +182,7 @@ def run_demo(
     out: str | Path = "results",
     *,
     lifting: str = "full",
-    use_cache: bool = True,
+    cache: CacheSetting = None,
     progress: bool = True,
     plants: tuple[str, ...] = ("nonlinear", "rotorpy"),
     workers: int = 2,
@@ -205,7 +206,7 @@ def run_demo(
     with Progress(disable=not progress, transient=False) as bar:
         extra = len(paper) * 2 * len(plants) + (1 if "nonlinear" in plants else 0)
         task = bar.add_task("designing the sets", total=1 + 2 * len(names) + extra)
-        design = design_sets(params, lifting, use_cache=use_cache)
+        design = design_sets(params, lifting, cache=cache)
         design.save(out / "sets.npz")
         bar.advance(task)
         with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
@@ -213,7 +214,7 @@ def run_demo(
                 (n, p, g): pool.submit(_plant_flight, params, n, p, design if g else None)
                 for n in paper for p in plants for g in (False, True)
             }
-            margin_future = (pool.submit(_restoring_margin, params, "nonlinear")
+            margin_future = (pool.submit(_restoring_margin, params, "nonlinear", cache)
                              if "nonlinear" in plants else None)
             for name in names:
                 bar.update(task, description=f"{name}: no governor")

@@ -12,7 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from refgov.cache import CacheSetting
 from refgov.config import ScenarioOverrides
+from refgov.options import KappaMethod, Lifting, PlantName, choose
 from refgov.plants import make_plant
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
 from refgov.quadrotor.governor import EnvelopeGovernor
@@ -62,20 +64,21 @@ class ScenarioRun:
 
 def design_sets(
     params: QuadrotorParameters,
-    lifting: str = "full",
+    lifting: str | Lifting = "full",
     *,
-    use_cache: bool = True,
+    cache: CacheSetting = None,
     progress: bool = False,
 ) -> EnvelopeDesign:
-    """Both sets of the quadrotor design, with a spinner on stderr when ``progress``."""
+    """Both sets of the quadrotor design (``cache`` as for
+    :func:`~refgov.quadrotor.design.design_envelope`), with a spinner on stderr when ``progress``."""
     if not progress:
-        return design_envelope(params, lifting, use_cache=use_cache)
+        return design_envelope(params, lifting, cache=cache)
     from rich.console import Console
 
     console = Console(stderr=True)
     with console.status("designing the sets") as status:
         design = design_envelope(
-            params, lifting, use_cache=use_cache,
+            params, lifting, cache=cache,
             progress=lambda label: status.update(f"computing {label}"),
         )
     return design
@@ -86,14 +89,14 @@ def run_scenario(
     params: QuadrotorParameters,
     *,
     governed: bool = True,
-    kappa_method: str = "exact",
-    lifting: str = "full",
-    use_cache: bool = True,
+    kappa_method: str | KappaMethod = "exact",
+    lifting: str | Lifting = "full",
+    cache: CacheSetting = None,
     design: EnvelopeDesign | None = None,
     progress: bool = False,
     with_ungoverned: bool = True,
     overrides: ScenarioOverrides | None = None,
-    plant: str = "design",
+    plant: str | PlantName = "design",
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
@@ -114,22 +117,23 @@ def run_scenario(
     if overrides.start_velocity is not None:
         s0[2], s0[5] = overrides.start_velocity
 
-    make_plant(plant, params)  # checks the name (and that RotorPy is there) before flying
+    plant = choose(PlantName, plant, "plant").value
+    kappa_method = choose(KappaMethod, kappa_method, "kappa_method").value
+    make_plant(plant, params)  # checks that the plant can be built (RotorPy there) before flying
 
     def fly(policy: Any) -> SimulationResult:
         return simulate(params, spec.trajectory(), s0, spec.duration, policy, scenario=spec.name,
-                        plant=None if plant == "design" else make_plant(plant, params))
+                        plant=make_plant(plant, params))
 
     ungoverned = fly(None) if (with_ungoverned or not governed) else None
     if not governed:
         result, ungoverned = ungoverned, None
     else:
         if design is None:
-            design = design_sets(params, lifting, use_cache=use_cache, progress=progress)
+            design = design_sets(params, lifting, cache=cache, progress=progress)
         policy = EnvelopeGovernor(design, kappa_method=kappa_method)
         result = fly(policy)
     summary = result.summary_metrics()
-    summary.update(final_motion(result))
     if governed:
         # Samples at which even kappa = 0 was outside the set (model mismatch; 0 on the design plant).
         summary["inadmissible_steps"] = policy.inadmissible_steps
@@ -138,24 +142,6 @@ def run_scenario(
     else:
         summary["rg_step_us_median"] = None  # no governor ran
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
-
-
-def final_motion(result: SimulationResult, window_s: float = 5.0) -> dict[str, float]:
-    """Speed and angular rate about the origin over the last ``window_s`` seconds.
-
-    ``final_mean_speed_mps`` is the mean of ``|(v_x, v_y)|``; ``final_angular_rate_rad_s`` the mean
-    of ``(x v_y - y v_x) / (x^2 + y^2)`` (the rate at which the drone goes round the centre).
-    """
-    n = max(1, min(result.samples, int(round(window_s / result.params.Ts))))
-    s = result.s[-n:]
-    center = np.asarray(getattr(result.trajectory, "center", (0.0, 0.0)), dtype=float)
-    x, y = s[:, 0] - center[0], s[:, 1] - center[1]
-    vx, vy = s[:, 2], s[:, 5]
-    r2 = np.maximum(x**2 + y**2, 1e-12)
-    return {
-        "final_mean_speed_mps": float(np.mean(np.hypot(vx, vy))),
-        "final_angular_rate_rad_s": float(np.mean((x * vy - y * vx) / r2)),
-    }
 
 
 def timeseries_table(result: SimulationResult) -> np.ndarray:

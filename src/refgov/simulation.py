@@ -6,10 +6,11 @@ At each sample ``t_k = k Ts`` the engine computes the nominal reference ``v_nom 
 the linear closed loop ``s' = F s + G v`` (:func:`refgov.quadrotor.model.plant_closed_loop`) by
 its exact discretisation (one matrix exponential of the augmented ``[s; v]`` generator).
 
-With ``plant=`` another :class:`refgov.plants.base.Plant` (the full nonlinear rigid body, RotorPy)
-replaces that step: the governor still runs every ``Ts`` on the state the plant measures, and the
-plant flies its own dynamics and inner loop over the interval. The design plant (``plant=None``)
-keeps its fast path, with no per-sample overhead.
+The plant is any :class:`refgov.plants.base.Plant`: by default the design model itself
+(:class:`refgov.plants.design.DesignPlant`, one matrix-vector product per step), or the full
+nonlinear rigid body, or RotorPy. The governor runs every ``Ts`` on the state the plant measures,
+and the plant flies its own dynamics and inner loop over each interval; after the flight it
+reports what it commanded and what happened between samples (:class:`~refgov.plants.base.FlightRecord`).
 """
 
 from __future__ import annotations
@@ -20,26 +21,19 @@ import time
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from scipy.linalg import expm
 
-from refgov.constants import VIOLATION_TOL
+from refgov import metrics
 from refgov.errors import ConfigError, RefgovError
-from refgov.plants.base import Plant, PlantInterval
+from refgov.governors.polynomial import GovernorStep
+from refgov.metrics import ACTIVE_KAPPA_TOL, INTERSAMPLE_POINTS
+from refgov.plants.base import FlightRecord, Plant
 from refgov.plants.design import DesignPlant
 from refgov.quadrotor.control import reference_feedforward, reference_state_gains
-from refgov.quadrotor.model import augmented_generator
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import envelope_violation, rotor_thrusts
 from refgov.trajectories import Trajectory
 
 __all__ = ["ReferencePolicy", "NominalPolicy", "SimulationResult", "simulate", "ACTIVE_KAPPA_TOL"]
-
-#: A sample counts as governed when ``kappa < 1 - ACTIVE_KAPPA_TOL``.
-ACTIVE_KAPPA_TOL: float = 1e-9
-#: Length of the final window of the tracking metrics, s.
-FINAL_WINDOW_S: float = 5.0
-#: Points per hold interval used for ``max_intersample_violation`` in the summary.
-INTERSAMPLE_POINTS: int = 10
 
 
 @runtime_checkable
@@ -52,9 +46,11 @@ class ReferencePolicy(Protocol):
         Start a run at time ``t0`` (s) from plant state ``s0`` (8,) with nominal reference
         ``v_nom0`` (2,); return the reference ``v0`` (2,) applied on ``[t0, t0 + Ts)`` (the paper's
         initialisation step).
-    step(t, s, v_nom) -> (v, kappa)
-        At a later sample: return the reference ``v`` (2,) to hold until the next sample and the
-        governor's ``kappa`` in [0, 1] (1 = nominal passed unchanged).
+    step(t, s, v_nom) -> GovernorStep or (v, kappa)
+        At a later sample: the reference ``v`` (2,) to hold until the next sample and the
+        governor's ``kappa`` in [0, 1] (1 = nominal passed unchanged), as a
+        :class:`refgov.governors.GovernorStep` (``v, kappa, admissible``, the convention of every
+        governor in refgov) or a plain ``(v, kappa)`` pair.
 
     Optional attributes
     -------------------
@@ -72,7 +68,7 @@ class ReferencePolicy(Protocol):
         """Initialise the policy and return the first reference (2,)."""
         ...
 
-    def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> tuple[np.ndarray, float]:
+    def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> GovernorStep | tuple[np.ndarray, float]:
         """Return the reference to apply from ``t`` on and its ``kappa``."""
         ...
 
@@ -87,15 +83,9 @@ class NominalPolicy:
         """Return ``v_nom0``."""
         return v_nom0
 
-    def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> tuple[np.ndarray, float]:
-        """Return ``(v_nom, 1.0)``."""
-        return v_nom, 1.0
-
-
-def _transition(params: QuadrotorParameters, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact transition over ``h`` s with ``v`` held: ``s(t+h) = Phi s(t) + Gamma v``."""
-    E = expm(augmented_generator(params) * h)
-    return E[:8, :8], E[:8, 8:]
+    def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> GovernorStep:
+        """Return ``v_nom`` with ``kappa = 1``."""
+        return GovernorStep(v_nom, 1.0, True)
 
 
 @dataclasses.dataclass
@@ -118,8 +108,9 @@ class SimulationResult:
         Governor's kappa (1 where inactive).
     ref : ndarray, shape (N, 2)
         ``[x_c, y_c]`` at ``t_k``, m.
-    thrusts : ndarray, shape (N, 4)
-        Rotor thrusts from ``(s_k, v_k)``, the pair the governor checked (Eq. 34), N.
+    record : FlightRecord
+        What the plant reported: commanded (and applied) rotor thrusts, its own states, and its
+        output between samples.
     step_seconds : ndarray, shape (N,)
         Time of each policy call (``reset`` at k = 0, ``step`` after), s; NaN when not recorded.
     wall_seconds : float
@@ -132,14 +123,6 @@ class SimulationResult:
         Scenario name, when the run came from one.
     plant : str
         Name of the plant flown (``"design"``, ``"nonlinear"``, ``"rotorpy"``).
-    applied_thrusts : ndarray, shape (N, 4), or None
-        Rotor thrusts actually applied at ``t_k`` (after saturation), N; None on the design plant,
-        where they equal :attr:`thrusts`. On the other plants :attr:`thrusts` holds what the
-        inner loop *commanded* at ``t_k`` (before saturation) -- the quantity judged against the
-        envelope -- and :attr:`model_thrusts` what Eq. (34) predicts from ``(s_k, v_k)``.
-    native_states : ndarray, shape (N, n), or None
-        The plant's own full state at ``t_k`` (layout documented by the plant); None on the design
-        plant.
     """
 
     params: QuadrotorParameters
@@ -150,20 +133,16 @@ class SimulationResult:
     v_nom: np.ndarray
     kappa: np.ndarray
     ref: np.ndarray
-    thrusts: np.ndarray
+    record: FlightRecord
     step_seconds: np.ndarray
     wall_seconds: float
     s_end: np.ndarray
     governor: str = "none"
     scenario: str | None = None
     plant: str = "design"
-    applied_thrusts: np.ndarray | None = None
-    native_states: np.ndarray | None = None
-    _dense: dict[int, tuple[np.ndarray, np.ndarray]] = dataclasses.field(
+    _dense: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = dataclasses.field(
         default_factory=dict, repr=False, compare=False
     )
-    _intervals: list[PlantInterval] | None = dataclasses.field(default=None, repr=False, compare=False)
-    _dense_thrusts: dict[int, np.ndarray] = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     @property
     def samples(self) -> int:
@@ -175,7 +154,23 @@ class SimulationResult:
         """Simulated time ``N Ts``, s."""
         return self.samples * self.params.Ts
 
-    # ------------------------------------------------------------------ inter-sample
+    @property
+    def thrusts(self) -> np.ndarray:
+        """Rotor thrusts commanded at ``t_k`` from ``(s_k, v_k)``, (N, 4), N: the quantity judged
+        against the envelope (on the design plant, Eq. 34 itself)."""
+        return self.record.thrusts
+
+    @property
+    def applied_thrusts(self) -> np.ndarray | None:
+        """Rotor thrusts actually applied at ``t_k`` (after saturation), (N, 4), N; None where they
+        equal :attr:`thrusts` (the design plant)."""
+        return self.record.applied
+
+    @property
+    def native_states(self) -> np.ndarray | None:
+        """The plant's own full state at ``t_k`` (layout documented by the plant), or None."""
+        return self.record.native_states
+
     @property
     def model_thrusts(self) -> np.ndarray:
         """Rotor thrusts Eq. (34) predicts from ``(s_k, v_k)`` (what the governor checked), (N, 4), N.
@@ -184,13 +179,23 @@ class SimulationResult:
         """
         return rotor_thrusts(self.params, self.s, self.v)
 
+    # ------------------------------------------------------------------ inter-sample
     @property
     def has_intersample(self) -> bool:
-        """Whether :meth:`intersample` is available (always on the design plant; on another
-        plant when it gave dense output for every interval)."""
-        if self._intervals is None:
-            return self.plant == "design"
-        return all(iv.dense is not None for iv in self._intervals)
+        """Whether :meth:`intersample` is available (the plant reported output between samples)."""
+        return self.record.intersample is not None
+
+    def _intersample(self, n_sub: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if isinstance(n_sub, bool) or not isinstance(n_sub, (int, np.integer)) or n_sub < 1:
+            raise ConfigError(f"'n_sub' must be a positive integer, got {n_sub!r}.")
+        n_sub = int(n_sub)
+        if n_sub not in self._dense:
+            if self.record.intersample is None:
+                raise ConfigError(f"The {self.plant!r} plant gave no dense output between samples.")
+            frac = np.arange(1, n_sub + 1) / (n_sub + 1)
+            states, thrusts = self.record.intersample(frac)
+            self._dense[n_sub] = (self.t[:, None] + frac[None, :] * self.params.Ts, states, thrusts)
+        return self._dense[n_sub]
 
     def intersample(self, n_sub: int) -> tuple[np.ndarray, np.ndarray]:
         """States strictly inside each hold interval.
@@ -206,66 +211,32 @@ class SimulationResult:
         t : ndarray, shape (N, n_sub)
             s.
         s : ndarray, shape (N, n_sub, 8)
-            On the design plant the exact solution with ``v_k`` held; on another plant its
-            dense output.
+            The plant's dense output (on the design plant, the exact solution with ``v_k`` held).
 
         Raises
         ------
         ConfigError
             On a bad ``n_sub``, or when the plant gave no dense output.
         """
-        if isinstance(n_sub, bool) or not isinstance(n_sub, (int, np.integer)) or n_sub < 1:
-            raise ConfigError(f"'n_sub' must be a positive integer, got {n_sub!r}.")
-        n_sub = int(n_sub)
-        if n_sub not in self._dense:
-            Ts = self.params.Ts
-            frac = np.arange(1, n_sub + 1) / (n_sub + 1)
-            if self._intervals is None:
-                Phis, Gams = zip(*(_transition(self.params, f * Ts) for f in frac))
-                Phi = np.stack(Phis)  # (n_sub, 8, 8)
-                Gam = np.stack(Gams)  # (n_sub, 8, 2)
-                states = np.einsum("jab,kb->kja", Phi, self.s) + np.einsum("jab,kb->kja", Gam, self.v)
-            else:
-                if not self.has_intersample:
-                    raise ConfigError(f"The {self.plant!r} plant gave no dense output between samples.")
-                pairs = [iv.dense(frac * Ts) for iv in self._intervals]  # type: ignore[misc]
-                states = np.stack([p[0] for p in pairs])
-                self._dense_thrusts[n_sub] = np.stack([p[1] for p in pairs])
-            self._dense[n_sub] = (self.t[:, None] + frac[None, :] * Ts, states)
-        t, s = self._dense[n_sub]
+        t, s, _ = self._intersample(n_sub)
         return t.copy(), s.copy()
 
     def intersample_thrusts(self, n_sub: int) -> np.ndarray:
-        """Rotor thrusts at the points of :meth:`intersample` (``v_k`` held), shape (N, n_sub, 4), N.
-
-        On the design plant from Eq. (34); on another plant what its inner loop commands there
-        (before saturation).
-        """
-        _, s = self.intersample(n_sub)
-        if self._intervals is not None:
-            return self._dense_thrusts[int(n_sub)].copy()
-        return rotor_thrusts(self.params, s, self.v[:, None, :])
+        """Rotor thrusts commanded at the points of :meth:`intersample` (``v_k`` held), (N, n_sub, 4), N."""
+        return self._intersample(n_sub)[2].copy()
 
     def intersample_violation(self, n_sub: int) -> np.ndarray:
         """Envelope violation at the points of :meth:`intersample`, shape (N, n_sub)."""
-        _, s = self.intersample(n_sub)
-        T = self.intersample_thrusts(n_sub)
+        _, s, T = self._intersample(n_sub)
         return envelope_violation(self.params, T, s[..., 3], s[..., 6])
 
     def max_intersample_violation(self, n_sub: int = INTERSAMPLE_POINTS) -> float | None:
         """Largest envelope excursion strictly between samples (N for thrusts, rad for angles).
 
-        From :meth:`intersample_violation` with ``n_sub`` points per interval; on a plant with no
-        dense output, from its inner steps when it reported them (RotorPy); else None.
+        From ``n_sub`` points per interval of the dense output; on a plant without one, from its
+        inner steps when it reported them (RotorPy); else None.
         """
-        if self.has_intersample:
-            return float(np.max(self.intersample_violation(n_sub)))
-        subs = [iv.substeps for iv in (self._intervals or []) if iv.substeps is not None]
-        if not subs:
-            return None
-        s = np.concatenate([x[1] for x in subs])
-        T = np.concatenate([x[2] for x in subs])
-        return float(np.max(envelope_violation(self.params, T, s[:, 3], s[:, 6]), initial=0.0))
+        return metrics.flight_metrics(self, intersample_points=n_sub)["max_intersample_violation"]
 
     # ------------------------------------------------------------------ metrics
     def tracking_error(self) -> np.ndarray:
@@ -276,51 +247,9 @@ class SimulationResult:
         """Largest envelope violation per sample (0 inside), shape (N,); N for thrusts, rad for angles."""
         return envelope_violation(self.params, self.thrusts, self.s[:, 3], self.s[:, 6])
 
-    def _final_window(self) -> slice:
-        n = max(1, min(self.samples, int(round(FINAL_WINDOW_S / self.params.Ts))))
-        return slice(self.samples - n, self.samples)
-
     def summary_metrics(self) -> dict[str, Any]:
-        """The DESIGN.md section 6 summary values that the simulation determines.
-
-        Keys: ``scenario, governor, duration_s, samples, governor_active_fraction,
-        min_rotor_thrust_N, max_rotor_thrust_N, max_abs_pitch_deg, max_abs_roll_deg, violations,
-        max_violation, rms_tracking_error_m, final_mean_radius_m, wall_seconds,
-        rg_step_us_median, plant, max_intersample_violation``. The tracking metrics use the last 5 s (or the whole run if shorter);
-        the mean radius is about ``trajectory.center`` (the origin if the trajectory has none).
-        ``rg_step_us_median`` is the median of the ``step`` calls (sample 0, the reset, excluded),
-        in microseconds, or None when no time was recorded. ``max_intersample_violation`` is
-        :meth:`max_intersample_violation` (10 points per interval; None when the plant gives no
-        output between samples). Thrust metrics use :attr:`thrusts` (on a non-design plant: what
-        the inner loop commanded), violations are against the true envelope. Values are plain
-        Python types.
-        """
-        viol = self.constraint_violation()
-        win = self._final_window()
-        err = self.tracking_error()[win]
-        center = np.asarray(getattr(self.trajectory, "center", (0.0, 0.0)), dtype=float)
-        radius = np.hypot(self.s[win, 0] - center[0], self.s[win, 1] - center[1])
-        steps = self.step_seconds[1:] if self.samples > 1 else self.step_seconds
-        steps = steps[np.isfinite(steps)]
-        return {
-            "scenario": self.scenario,
-            "governor": self.governor,
-            "duration_s": float(self.duration),
-            "samples": self.samples,
-            "governor_active_fraction": float(np.mean(self.kappa < 1.0 - ACTIVE_KAPPA_TOL)),
-            "min_rotor_thrust_N": float(np.min(self.thrusts)),
-            "max_rotor_thrust_N": float(np.max(self.thrusts)),
-            "max_abs_pitch_deg": float(np.degrees(np.max(np.abs(self.s[:, 3])))),
-            "max_abs_roll_deg": float(np.degrees(np.max(np.abs(self.s[:, 6])))),
-            "violations": int(np.count_nonzero(viol > VIOLATION_TOL)),
-            "max_violation": float(np.max(viol)),
-            "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))),
-            "final_mean_radius_m": float(np.mean(radius)),
-            "wall_seconds": float(self.wall_seconds),
-            "rg_step_us_median": float(np.median(steps) * 1e6) if steps.size else None,
-            "plant": self.plant,
-            "max_intersample_violation": self.max_intersample_violation(),
-        }
+        """The summary values this flight determines: :func:`refgov.metrics.summary_metrics`."""
+        return metrics.summary_metrics(self)
 
 
 def _check_vector(name: str, value: Any, n: int) -> np.ndarray:
@@ -378,9 +307,10 @@ def simulate(
         Recorded in the result.
     plant : Plant, optional
         What is flown between samples (:class:`refgov.plants.base.Plant`, e.g. from
-        :func:`refgov.plants.make_plant`). None (default) or a :class:`DesignPlant` of the same
-        parameters: the exact linear closed loop on the fast path. Another plant is reset to
-        ``s0`` and advanced by ``plant.advance(v_k, Ts)``; the governor sees the states it returns.
+        :func:`refgov.plants.make_plant`); default a :class:`~refgov.plants.design.DesignPlant`
+        of ``params``. It is reset to ``s0`` and advanced by ``plant.advance(v_k, Ts)``; the
+        governor sees the states it returns, and its ``record`` gives the thrusts and the output
+        between samples (a plant without ``record`` is judged by the model thrusts of Eq. 34).
 
     Returns
     -------
@@ -403,17 +333,16 @@ def simulate(
     if N < 1:
         raise ConfigError(f"'duration' = {duration!r} s is shorter than one sample (Ts = {Ts} s).")
     policy = NominalPolicy() if policy is None else policy
-    if isinstance(plant, DesignPlant) and plant.params == params:
-        plant = None  # the design plant's fast path
-    if plant is not None and not (hasattr(plant, "reset") and hasattr(plant, "advance")):
+    plant = DesignPlant(params) if plant is None else plant
+    if not (hasattr(plant, "reset") and hasattr(plant, "advance")):
         raise ConfigError(f"'plant' must have reset(s0) and advance(v, Ts) methods, got {plant!r}.")
+    trusted = bool(getattr(plant, "validated_output", False))
 
     # Everything that does not depend on the state is computed before the loop.
     t = np.arange(N) * Ts
     flat = trajectory.flat(t)
     ff = reference_feedforward(params, flat) / params.k1  # (N, 2)
     Gs = reference_state_gains(params) / params.k1  # (2, 8)
-    Phi, Gam = _transition(params, Ts)
 
     S = np.empty((N, 8))
     V = np.empty((N, 2))
@@ -423,13 +352,8 @@ def simulate(
     clock = time.perf_counter
     own_timer = hasattr(policy, "last_step_seconds")
 
-    intervals: list[PlantInterval] | None = None
     wall0 = clock()
-    if plant is None:
-        s = s0.copy()
-    else:
-        s = _measured(plant.reset(s0.copy()), plant, 0.0)
-        intervals = []
+    s = _measured(plant.reset(s0.copy()), plant, 0.0)
     for k in range(N):
         S[k] = s
         v_nom = Gs @ s + ff[k]  # Eqs. (22), (30) divided by k1
@@ -446,9 +370,9 @@ def simulate(
                 kappa = 1.0 if np.array_equal(v, v_nom) else 0.0
         else:
             c0 = clock()
-            v, kappa = policy.step(float(t[k]), s.copy(), v_nom.copy())
+            out = policy.step(float(t[k]), s.copy(), v_nom.copy())
             c1 = clock()
-            v = np.asarray(v, dtype=float)
+            v, kappa = np.asarray(out[0], dtype=float), out[1]
             if own_timer and getattr(policy, "last_step_seconds", None) is not None:
                 c0, c1 = 0.0, float(policy.last_step_seconds)  # type: ignore[attr-defined]
         if record_step_times:
@@ -457,24 +381,15 @@ def simulate(
             raise RefgovError(f"The reference policy returned {v!r} at t = {t[k]:.6g} s; expected 2 finite numbers.")
         V[k] = v
         K[k] = kappa
-        if plant is None:
-            s = Phi @ s + Gam @ v  # exact ZOH step of s' = F s + G v
-        else:
-            s = _measured(plant.advance(v.copy(), Ts), plant, float(t[k]) + Ts)
-            rec = getattr(plant, "last_interval", None)
-            if rec is not None:
-                intervals.append(rec)  # type: ignore[union-attr]
+        s = plant.advance(v.copy(), Ts)
+        if not trusted:
+            s = _measured(s, plant, float(t[k]) + Ts)
     wall = clock() - wall0
 
-    thrusts = rotor_thrusts(params, S, V)
-    applied = native_states = None
-    if intervals is not None and len(intervals) == N:
-        thrusts = np.array([iv.thrusts for iv in intervals], dtype=float)
-        if all(iv.applied is not None for iv in intervals):
-            applied = np.array([iv.applied for iv in intervals], dtype=float)
-        native_states = np.array([iv.native_state for iv in intervals], dtype=float)
-    elif intervals is not None:
-        intervals = None  # a plant without interval records: model thrusts, no dense output
+    if hasattr(plant, "record"):
+        record = plant.record(S, V)
+    else:  # a plant without a flight record is judged by the model thrusts of Eq. (34)
+        record = FlightRecord(thrusts=rotor_thrusts(params, S, V))
 
     result = SimulationResult(
         params=params,
@@ -485,16 +400,13 @@ def simulate(
         v_nom=Vn,
         kappa=K,
         ref=np.asarray(flat.pos, dtype=float),
-        thrusts=thrusts,
+        record=record,
         step_seconds=dt,
         wall_seconds=wall,
-        s_end=s,
+        s_end=np.array(s, dtype=float),
         governor=str(getattr(policy, "label", type(policy).__name__)),
         scenario=scenario,
-        plant="design" if plant is None else str(getattr(plant, "name", type(plant).__name__)),
-        applied_thrusts=applied,
-        native_states=native_states,
-        _intervals=intervals,
+        plant=str(getattr(plant, "name", type(plant).__name__)),
     )
     if dense:
         result.intersample(10 if dense is True else int(dense))

@@ -16,7 +16,8 @@ from plants_helpers import PARAMS
 
 
 class _Delegating:
-    """The design plant behind the protocol only (so the engine takes its generic path)."""
+    """The design plant behind the protocol only: no ``validated_output``, so the engine checks
+    every state it returns, as it does for any plant."""
 
     name = "design-via-protocol"
 
@@ -27,9 +28,10 @@ class _Delegating:
         return self._inner.reset(s0)
 
     def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
-        out = self._inner.advance(v, Ts)
-        self.last_interval = self._inner.last_interval
-        return out
+        return self._inner.advance(v, Ts)
+
+    def record(self, S: np.ndarray, V: np.ndarray):  # noqa: ANN201
+        return self._inner.record(S, V)
 
 
 def _paper_b(**kw):  # noqa: ANN202
@@ -43,7 +45,7 @@ def test_make_plant_names_and_errors() -> None:
     assert isinstance(make_plant("nonlinear", PARAMS, inner_rate_hz=1000), NonlinearPlant)
     for plant in (make_plant("design", PARAMS), make_plant("nonlinear", PARAMS), _Delegating()):
         assert isinstance(plant, Plant)
-    with pytest.raises(ConfigError, match="Unknown plant"):
+    with pytest.raises(ConfigError, match="'plant' must be one of design, nonlinear, rotorpy"):
         make_plant("gazebo", PARAMS)
     with pytest.raises(ConfigError, match="no options"):
         make_plant("design", PARAMS, inner_rate_hz=1000)
@@ -57,23 +59,25 @@ def test_make_plant_names_and_errors() -> None:
         make_plant("nonlinear", PARAMS, rate_feedback="optical")
 
 
-def test_design_plant_object_takes_the_fast_path_and_the_protocol_path_agrees() -> None:
-    fast = _paper_b()
+def test_the_design_plant_is_the_default_and_any_plant_goes_through_the_protocol() -> None:
+    default = _paper_b()
     same = _paper_b(plant=make_plant("design", PARAMS))
     generic = _paper_b(plant=_Delegating())
-    assert fast.plant == same.plant == "design" and generic.plant == "design-via-protocol"
-    np.testing.assert_array_equal(same.s, fast.s)  # the very same loop
-    assert same.applied_thrusts is None and same.native_states is None
-    # The generic path through the protocol: same states to round-off, thrusts from the plant.
-    np.testing.assert_allclose(generic.s, fast.s, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(generic.thrusts, fast.thrusts, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(generic.native_states, fast.s, rtol=0, atol=1e-12)
-    # Dense output of the plant equals the engine's exact inter-sample states.
-    np.testing.assert_allclose(generic.intersample(4)[1], fast.intersample(4)[1], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(generic.intersample_thrusts(4), fast.intersample_thrusts(4), rtol=0, atol=1e-12)
-    assert generic.summary_metrics()["max_intersample_violation"] == pytest.approx(
-        fast.summary_metrics()["max_intersample_violation"], abs=1e-12
-    )
+    assert default.plant == same.plant == "design" and generic.plant == "design-via-protocol"
+    # One loop for every plant: the same states and thrusts, bit for bit.
+    for r in (same, generic):
+        np.testing.assert_array_equal(r.s, default.s)
+        np.testing.assert_array_equal(r.thrusts, default.thrusts)
+        np.testing.assert_array_equal(r.intersample(4)[1], default.intersample(4)[1])
+    assert default.applied_thrusts is None and default.native_states is None
+    # The design plant's record: Eq. (34) at the samples and at the exact inter-sample states.
+    np.testing.assert_allclose(default.thrusts, rotor_thrusts(PARAMS, default.s, default.v), rtol=0, atol=0)
+    Phi, Gam = DesignPlant(PARAMS).transition(PARAMS.Ts / 5)
+    np.testing.assert_allclose(default.intersample(4)[1][:, 0], default.s @ Phi.T + default.v @ Gam.T,
+                               rtol=0, atol=1e-12)
+    assert generic.summary_metrics()["max_intersample_violation"] == default.summary_metrics()[
+        "max_intersample_violation"
+    ]
 
 
 def test_summary_has_plant_and_the_intersample_excursion() -> None:
@@ -108,7 +112,7 @@ def test_bad_plants_raise_clear_errors() -> None:
         _paper_b(plant=object())
 
 
-def test_a_plant_without_interval_records_logs_the_model_thrusts() -> None:
+def test_a_plant_without_a_flight_record_logs_the_model_thrusts() -> None:
     class Bare:
         name = "bare"
 

@@ -9,7 +9,7 @@ import pytest
 from plants_helpers import PARAMS
 
 from refgov.errors import ConfigError
-from refgov.plants.validation import tightened
+from refgov.validation import tightened
 from refgov.quadrotor.design import design_cache_key, design_envelope, linear_constraint_rows
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
@@ -25,7 +25,7 @@ MARGIN_N, MARGIN_DEG = 0.2, 1.0
 
 @pytest.fixture(scope="module")
 def tight_design(cache_dir):  # noqa: ANN001, ANN201
-    return design_envelope(tightened(PARAMS, MARGIN_N, MARGIN_DEG), "full", cache_dir=cache_dir)
+    return design_envelope(tightened(PARAMS, MARGIN_N, MARGIN_DEG), "full", cache=cache_dir)
 
 
 def test_fields_validation_and_fingerprint() -> None:
@@ -59,11 +59,11 @@ def test_constraint_inputs_are_tightened() -> None:
 def _largest_scale(design, direction: np.ndarray) -> float:  # noqa: ANN001
     """Largest a with lift(a * direction) in O_inf,Z (bisection; the set is star-shaped about 0 here)."""
     lo, hi = 0.0, 1.0
-    while design.Z.contains(design.Z.basis.lift(hi * direction)):
+    while design.Z.contains_lifted(design.Z.basis.lift(hi * direction)):
         hi *= 2.0
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if design.Z.contains(design.Z.basis.lift(mid * direction)) else (lo, mid)
+        lo, hi = (mid, hi) if design.Z.contains_lifted(design.Z.basis.lift(mid * direction)) else (lo, mid)
     return lo
 
 
@@ -73,8 +73,8 @@ def test_the_margin_removes_admissible_states(default_design, tight_design) -> N
     a0, a1 = _largest_scale(default_design, e_theta), _largest_scale(tight_design, e_theta)
     assert a1 < a0 - math.radians(0.5)
     z = 0.5 * (a0 + a1) * e_theta  # admissible without margin, not with
-    assert default_design.Z.contains(default_design.Z.basis.lift(z))
-    assert not tight_design.Z.contains(tight_design.Z.basis.lift(z))
+    assert default_design.Z.contains_lifted(default_design.Z.basis.lift(z))
+    assert not tight_design.Z.contains_lifted(tight_design.Z.basis.lift(z))
     # A reference step at rest (v_lon): the torque it commands is limited by the thrust band.
     e_vlon = np.eye(8)[3]
     assert _largest_scale(tight_design, e_vlon) < _largest_scale(default_design, e_vlon)
@@ -83,4 +83,4 @@ def test_the_margin_removes_admissible_states(default_design, tight_design) -> N
     for d in rng.normal(size=(40, 8)):
         d /= np.linalg.norm(d)
         zt = 0.999 * _largest_scale(tight_design, d) * d
-        assert default_design.Z.contains(default_design.Z.basis.lift(zt))
+        assert default_design.Z.contains_lifted(default_design.Z.basis.lift(zt))

@@ -6,7 +6,7 @@ import pytest
 from plants_helpers import PARAMS
 
 from refgov.errors import ConfigError
-from refgov.plants.validation import plant_comparison, smallest_restoring_margin
+from refgov.validation import plant_comparison, smallest_restoring_margin
 
 ROW_KEYS = {
     "scenario", "plant", "governor", "min_rotor_thrust_N", "max_rotor_thrust_N", "max_abs_pitch_deg",
@@ -32,7 +32,7 @@ def test_plant_comparison_rows(default_design) -> None:  # noqa: ANN001
     assert ungov_nl["min_rotor_thrust_N"] < 0 and ungov_nl["saturated_samples"] > 0
     assert ungov_nl["max_thrust_violation_N"] == pytest.approx(-ungov_nl["min_rotor_thrust_N"])
     assert gov_nl["saturated_samples"] == 0 and gov_nl["inadmissible_steps"] >= 0
-    with pytest.raises(ConfigError, match="Unknown plant"):
+    with pytest.raises(ConfigError, match="'plant' must be one of"):
         plant_comparison(PARAMS, ["paper-b"], ["xplane"], governed=(False,))
 
 

@@ -14,7 +14,8 @@ from refgov.quadrotor.design import (
     design_envelope,
     linear_constraint_rows,
 )
-from refgov.quadrotor.model import design_system, plant_state
+from refgov.quadrotor.closed_loop import design_system
+from refgov.quadrotor.model import plant_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import rotor_thrusts
 from refgov.sets.lp import maximise, maximise_each
@@ -42,7 +43,7 @@ def _invariance_excess(H: np.ndarray, h: np.ndarray, A: np.ndarray) -> float:
 @pytest.mark.parametrize("which", ["Z1", "Z"])
 def test_sets_are_invariant_by_lp(default_design, which: str) -> None:  # noqa: ANN001
     s = getattr(default_design, which)
-    assert _invariance_excess(s.H, s.h, s.A) <= INVARIANCE_ATOL
+    assert _invariance_excess(s.H, s.h, s.dynamics) <= INVARIANCE_ATOL
     assert np.all(s.h > 0)  # the origin (hover, v = 0) is in the interior
 
 
@@ -89,9 +90,9 @@ def test_box_contains_Z1_and_lifted_points(default_design) -> None:  # noqa: ANN
 
 
 def test_minimal_lifting_has_28_coordinates(cache_dir: Path) -> None:
-    d = design_envelope(PARAMS, "minimal", cache_dir=cache_dir)
+    d = design_envelope(PARAMS, "minimal", cache=cache_dir)
     assert d.Z.dim == 28
-    assert _invariance_excess(d.Z.H, d.Z.h, d.Z.A) <= INVARIANCE_ATOL
+    assert _invariance_excess(d.Z.H, d.Z.h, d.Z.dynamics) <= INVARIANCE_ATOL
 
 
 # ----------------------------------------------------------------------------------- cache
@@ -117,8 +118,8 @@ def _only_file(folder: Path) -> Path:
 
 
 def test_cache_round_trip(tmp_path: Path, counted_compute: list[int], default_design) -> None:  # noqa: ANN001
-    first = design_envelope(PARAMS, cache_dir=tmp_path)
-    second = design_envelope(PARAMS, cache_dir=tmp_path)
+    first = design_envelope(PARAMS, cache=tmp_path)
+    second = design_envelope(PARAMS, cache=tmp_path)
     assert len(counted_compute) == 1 and second.from_cache and not first.from_cache
     np.testing.assert_array_equal(second.Z.H, default_design.Z.H)
     assert second.Z.t_star == default_design.Z.t_star
@@ -126,35 +127,35 @@ def test_cache_round_trip(tmp_path: Path, counted_compute: list[int], default_de
 
 
 def test_corrupt_cache_is_recomputed(tmp_path: Path, counted_compute: list[int]) -> None:
-    design_envelope(PARAMS, cache_dir=tmp_path)
+    design_envelope(PARAMS, cache=tmp_path)
     path = _only_file(tmp_path)
     path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])  # truncated file
-    again = design_envelope(PARAMS, cache_dir=tmp_path)
+    again = design_envelope(PARAMS, cache=tmp_path)
     assert len(counted_compute) == 2 and not again.from_cache
-    assert design_envelope(PARAMS, cache_dir=tmp_path).from_cache  # rewritten whole
+    assert design_envelope(PARAMS, cache=tmp_path).from_cache  # rewritten whole
 
 
 def test_tampered_or_stale_cache_is_recomputed(tmp_path: Path, counted_compute: list[int]) -> None:
-    design_envelope(PARAMS, cache_dir=tmp_path)
+    design_envelope(PARAMS, cache=tmp_path)
     path = _only_file(tmp_path)
     with np.load(path) as data:
         arrays = {k: data[k] for k in data.files}
     tampered = dict(arrays)
     tampered["Z_h"] = tampered["Z_h"] * 1.01  # checksum no longer matches
     np.savez(path, **tampered)
-    assert not design_envelope(PARAMS, cache_dir=tmp_path).from_cache
+    assert not design_envelope(PARAMS, cache=tmp_path).from_cache
     stale = dict(arrays)
     stale["key"] = np.array("0" * 32)  # computed for other inputs
     np.savez(path, **stale)
-    assert not design_envelope(PARAMS, cache_dir=tmp_path).from_cache
+    assert not design_envelope(PARAMS, cache=tmp_path).from_cache
     assert len(counted_compute) == 3
 
 
 def test_cache_key_follows_every_input(tmp_path: Path, counted_compute: list[int]) -> None:
-    design_envelope(PARAMS, cache_dir=tmp_path)
-    design_envelope(PARAMS.replace(T_max=4.0), cache_dir=tmp_path)
-    design_envelope(PARAMS, "minimal", cache_dir=tmp_path)
-    design_envelope(PARAMS.replace(reference_decay="continuous"), cache_dir=tmp_path)
+    design_envelope(PARAMS, cache=tmp_path)
+    design_envelope(PARAMS.replace(T_max=4.0), cache=tmp_path)
+    design_envelope(PARAMS, "minimal", cache=tmp_path)
+    design_envelope(PARAMS.replace(reference_decay="continuous"), cache=tmp_path)
     assert len(counted_compute) == 4
     assert len(list(tmp_path.glob("envelope-*.npz"))) == 4
 
@@ -162,7 +163,7 @@ def test_cache_key_follows_every_input(tmp_path: Path, counted_compute: list[int
 def test_unwritable_cache_still_gives_the_sets(tmp_path: Path, counted_compute: list[int]) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    d = design_envelope(PARAMS, cache_dir=blocker / "cache")
+    d = design_envelope(PARAMS, cache=blocker / "cache")
     assert d.Z.rows > 0 and len(counted_compute) == 1
 
 
@@ -173,7 +174,7 @@ def test_full_set_is_the_minimal_set_times_the_cross_block(default_design, cache
     from refgov.sets.polyhedron import Polyhedron
 
     full = default_design.Z
-    minimal = design_envelope(PARAMS, "minimal", cache_dir=cache_dir).Z
+    minimal = design_envelope(PARAMS, "minimal", cache=cache_dir).Z
     E = full.exponents
     cross = (E[:, :4].sum(axis=1) == 1) & (E[:, 4:].sum(axis=1) == 1)
     assert cross.sum() == 16
@@ -190,6 +191,6 @@ def test_full_set_is_the_minimal_set_times_the_cross_block(default_design, cache
     # The cross rows are implied on real lifted states: sample states of the minimal set.
     rng = np.random.default_rng(3)
     z = rng.uniform(default_design.box_lower[:8], default_design.box_upper[:8], size=(100_000, 8))
-    inside = minimal.contains(minimal.basis.lift(z))
+    inside = minimal.contains_lifted(minimal.basis.lift(z))
     assert inside.sum() > 100
-    assert np.all(full.contains(full.basis.lift(z[inside])))
+    assert np.all(full.contains_lifted(full.basis.lift(z[inside])))

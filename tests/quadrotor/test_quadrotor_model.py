@@ -7,15 +7,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from refgov.quadrotor.control import torque_commands
-from refgov.quadrotor.model import (
+from refgov.quadrotor.closed_loop import (
     augmented_generator,
     closed_loop_matrices,
-    design_state,
     design_system,
     plant_closed_loop,
-    plant_state,
-    simplified_model_rhs,
 )
+from refgov.quadrotor.model import design_state, plant_state, simplified_model_rhs
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 

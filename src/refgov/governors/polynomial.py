@@ -22,22 +22,27 @@ from __future__ import annotations
 import importlib.util
 import math
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import scipy.optimize
 import scipy.sparse
 
 from refgov import constants
-from refgov.errors import ConfigError, InfeasibleStartError
+from refgov.errors import ConfigError, EmptySetError, InfeasibleStartError
 from refgov.governors import _quadratic
 from refgov.governors._quadratic import QuadraticRows, segment_point
 from refgov.lifting import MonomialBasis
+from refgov.options import Backend, KappaMethod, choose, values
+from refgov.sets.rows import normalise_rows
 
-__all__ = ["BACKENDS", "GovernorStep", "PolynomialReferenceGovernor", "normalise_rows", "numba_available"]
+if TYPE_CHECKING:
+    from refgov.sets.admissible import AdmissibleSet
+
+__all__ = ["BACKENDS", "GovernorStep", "PolynomialReferenceGovernor", "numba_available"]
 
 #: Choices of ``backend``: "auto" takes numba when it is installed (``refgov[fast]``).
-BACKENDS = ("auto", "numpy", "numba")
+BACKENDS = values(Backend)
 
 
 def numba_available() -> bool:
@@ -64,43 +69,20 @@ class GovernorStep(NamedTuple):
     admissible: bool
 
 
-def normalise_rows(
-    h_matrix: Any, h_vector: Any, width: int | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Scale ``H x <= h`` to unit row norms and drop zero rows that always hold.
-
-    Parameters
-    ----------
-    h_matrix : array_like, shape (m, N)
-    h_vector : array_like, shape (m,)
-    width : int, optional
-        Expected number of columns ``N``.
-
-    Returns
-    -------
-    H, h : numpy.ndarray
-        Normalised rows (``||H_i|| = 1``).
+def unit_rows(h_matrix: Any, h_vector: Any, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """``H x <= h`` with unit-norm rows (:func:`refgov.sets.rows.normalise_rows`), never empty.
 
     Raises
     ------
     ConfigError
-        On bad shapes, non-finite entries, or a zero row ``0 <= h_i`` with ``h_i < 0``
-        (an empty set).
+        On bad shapes or non-finite entries.
+    EmptySetError
+        On a zero row ``0 <= h_i`` with ``h_i < 0``.
     """
-    matrix = np.array(h_matrix, dtype=float)
-    vector = np.array(h_vector, dtype=float).reshape(-1)
-    if matrix.ndim != 2 or matrix.shape[0] != vector.shape[0]:
-        raise ConfigError(f"H must be (m, N) and h (m,), got {matrix.shape} and {vector.shape}")
-    if width is not None and matrix.shape[1] != width:
-        raise ConfigError(f"H must have {width} columns, got {matrix.shape[1]}")
-    if not (np.all(np.isfinite(matrix)) and np.all(np.isfinite(vector))):
-        raise ConfigError("H and h must be finite")
-    norms = np.linalg.norm(matrix, axis=1)
-    zero = norms <= constants.ZERO_ROW_TOL
-    if np.any(vector[zero] < -constants.MEMBERSHIP_TOL):
-        raise ConfigError("the admissible set is empty: a zero row has a negative bound")
-    keep = ~zero
-    return matrix[keep] / norms[keep, None], vector[keep] / norms[keep]
+    rows = normalise_rows(h_matrix, h_vector, width=width)
+    if rows.empty:
+        raise EmptySetError("the admissible set is empty: a zero row has a negative bound")
+    return rows.H, rows.h
 
 
 _segment_point = segment_point
@@ -155,16 +137,88 @@ class PolynomialReferenceGovernor:
         basis: MonomialBasis,
         reference_index: Sequence[int],
         decay: float | Sequence[float] | np.ndarray,
-        kappa_method: str = "exact",
+        kappa_method: str | KappaMethod = "exact",
         bisection_tol: float = constants.BISECTION_TOL,
         max_bisection_iterations: int | None = None,
-        backend: str = "auto",
+        backend: str | Backend = "auto",
     ) -> None:
         if not isinstance(basis, MonomialBasis):
             raise ConfigError("basis must be a MonomialBasis")
+        H_unit, h_unit = unit_rows(H, h, basis.size)
+        self._setup(H_unit, h_unit, basis, reference_index, decay, kappa_method, bisection_tol,
+                    max_bisection_iterations, backend)
+        self.admissible_set: AdmissibleSet | None = None
+
+    @classmethod
+    def from_set(
+        cls,
+        admissible_set: AdmissibleSet,
+        *,
+        decay: float | Sequence[float] | None = None,
+        kappa_method: str | KappaMethod = "exact",
+        bisection_tol: float = constants.BISECTION_TOL,
+        max_bisection_iterations: int | None = None,
+        backend: str | Backend = "auto",
+    ) -> PolynomialReferenceGovernor:
+        """The governor of an :class:`~refgov.sets.admissible.AdmissibleSet`.
+
+        The rows, basis, reference positions and decay all come from the set, so they match by
+        construction (the set's rows are already unit-norm and are used as they are).
+
+        Parameters
+        ----------
+        admissible_set : AdmissibleSet
+            Must have reference coordinates.
+        decay : float or sequence of float, optional
+            The fallback the caller intends; refused unless it is the set's own (rtol 1e-12):
+            a set computed for another decay is not invariant under this one.
+        kappa_method, bisection_tol, max_bisection_iterations, backend
+            As for the constructor.
+
+        Raises
+        ------
+        ConfigError
+            If the set has no reference coordinates, or ``decay`` is not the set's.
+        """
+        from refgov.sets.admissible import AdmissibleSet
+
+        if not isinstance(admissible_set, AdmissibleSet):
+            raise ConfigError(f"from_set needs an AdmissibleSet, got {type(admissible_set).__name__}")
+        if not admissible_set.reference_index:
+            raise ConfigError("the admissible set has no reference coordinates to govern")
+        own = np.asarray(admissible_set.decay, dtype=float)
+        if decay is not None:
+            asked = np.broadcast_to(np.asarray(decay, dtype=float), own.shape)
+            if not np.allclose(asked, own, rtol=1e-12, atol=0.0):
+                raise ConfigError(
+                    f"the set {admissible_set.name or ''} was computed for the decay "
+                    f"{own.tolist()}, not {asked.tolist()}: it is not invariant under another fallback"
+                )
+        governor = cls.__new__(cls)
+        governor._setup(
+            np.array(admissible_set.H), np.array(admissible_set.h), admissible_set.basis,
+            admissible_set.reference_index, own, kappa_method, bisection_tol,
+            max_bisection_iterations, backend,
+        )
+        governor.admissible_set = admissible_set
+        return governor
+
+    def _setup(
+        self,
+        H: np.ndarray,
+        h: np.ndarray,
+        basis: MonomialBasis,
+        reference_index: Sequence[int],
+        decay: float | Sequence[float] | np.ndarray,
+        kappa_method: str | KappaMethod,
+        bisection_tol: float,
+        max_bisection_iterations: int | None,
+        backend: str | Backend,
+    ) -> None:
+        """Everything the constructor does once the rows are unit-norm."""
         self.basis = basis
         n = basis.n_vars
-        self.H, self.h = normalise_rows(H, h, basis.size)
+        self.H, self.h = H, h
         references = [int(i) for i in reference_index]
         if not references or len(set(references)) != len(references) or any(
             not 0 <= i < n for i in references
@@ -177,8 +231,7 @@ class PolynomialReferenceGovernor:
         if not np.all(np.isfinite(decay_array)):
             raise ConfigError("decay must be finite")
         self.decay = decay_array
-        if kappa_method not in ("exact", "bisection"):
-            raise ConfigError(f"kappa_method must be 'exact' or 'bisection', got {kappa_method!r}")
+        kappa_method = choose(KappaMethod, kappa_method, "kappa_method").value
         if basis.degree > 2 and kappa_method == "exact":
             kappa_method = "bisection"  # closed form only up to quadratic rows (documented)
         self.kappa_method = kappa_method
@@ -192,8 +245,7 @@ class PolynomialReferenceGovernor:
         if self.max_bisection_iterations < 1:
             raise ConfigError("max_bisection_iterations must be at least 1")
 
-        if backend not in BACKENDS:
-            raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        backend = choose(Backend, backend, "backend").value
         if backend == "numba" and not numba_available():
             raise ConfigError("backend 'numba' needs numba: pip install 'refgov[fast]'")
         if basis.degree > 2:

@@ -16,12 +16,7 @@ from refgov import constants
 from refgov.errors import ConfigError
 from refgov.governors._quadratic import ROOT_SHRINK_START as _ROOT_SHRINK_START
 from refgov.governors._quadratic import ROUNDOFF_SLACK as _ROUNDOFF_SLACK
-from refgov.governors.polynomial import (
-    GovernorStep,
-    _as_vector,
-    _segment_point,
-    normalise_rows,
-)
+from refgov.governors.polynomial import GovernorStep, _as_vector, _segment_point, unit_rows
 
 __all__ = ["ScalarReferenceGovernor"]
 
@@ -42,7 +37,7 @@ class ScalarReferenceGovernor:
         matrix = np.asarray(H, dtype=float)
         if matrix.ndim != 2 or not 0 <= n_state < matrix.shape[1]:
             raise ConfigError(f"need 0 <= n_state < columns of H, got {n_state} and {matrix.shape}")
-        self.H, self.h = normalise_rows(matrix, h)
+        self.H, self.h = unit_rows(matrix, h, matrix.shape[1])
         self.n_state = int(n_state)
         self.n_reference = self.H.shape[1] - self.n_state
         self._state_part = np.ascontiguousarray(self.H[:, : self.n_state])
@@ -57,11 +52,12 @@ class ScalarReferenceGovernor:
         v_array = _as_vector(v, self.n_reference, "v")
         return self._excess(x_array, v_array, constants.MEMBERSHIP_TOL) <= 0.0
 
-    def step(self, x: Any, v_prev: Any, r: Any) -> GovernorStep:
-        """One update ``v = v_prev + kappa (r - v_prev)``, kappa maximal in ``[0, 1]``.
+    def step(self, x: Any, v_prev: Any, v_nom: Any) -> GovernorStep:
+        """One update ``v = v_prev + kappa (v_nom - v_prev)``, kappa maximal in ``[0, 1]``.
 
-        Per row, ``a + kappa b <= 0`` with ``a = H_i [x; v_prev] - h_i - level_i`` and
-        ``b = H_v,i (r - v_prev)``; rows with ``b > 0`` bound kappa by ``-a / b``. As in the
+        The same convention as :meth:`PolynomialReferenceGovernor.step` (whose fallback decays;
+        here the reference is held, decay 1). Per row, ``a + kappa b <= 0`` with
+        ``a = H_i [x; v_prev] - h_i - level_i`` and ``b = H_v,i (v_nom - v_prev)``; rows with ``b > 0`` bound kappa by ``-a / b``. As in the
         polynomial governor, ``level_i = max(H_i [x; v_prev] - h_i, 0)``: rows are held in the
         true set, or no worse than now if round-off left them marginally outside.
 
@@ -72,7 +68,7 @@ class ScalarReferenceGovernor:
         """
         x_array = _as_vector(x, self.n_state, "x")
         v_base = _as_vector(v_prev, self.n_reference, "v_prev")
-        target = _as_vector(r, self.n_reference, "r")
+        target = _as_vector(v_nom, self.n_reference, "v_nom")
         offset = self._state_part @ x_array + self._reference_part @ v_base - self.h
         if float(np.max(offset)) > constants.MEMBERSHIP_TOL:
             return GovernorStep(v=v_base.copy(), kappa=0.0, admissible=False)

@@ -5,7 +5,7 @@
 - ``"rotorpy"``: RotorPy's multirotor (optional extra ``refgov[rotorpy]``), imported lazily.
 
 :func:`make_plant` builds one by name; pass it to :func:`refgov.simulation.simulate` as
-``plant=``. :mod:`refgov.plants.validation` compares the plants and searches the design margin.
+``plant=``. :mod:`refgov.validation` compares the plants and searches the design margin.
 """
 
 from __future__ import annotations
@@ -13,18 +13,22 @@ from __future__ import annotations
 from typing import Any
 
 from refgov.errors import ConfigError
-from refgov.plants.base import Plant, PlantInterval
+from refgov.options import PlantName, choose, values
+from refgov.plants.base import FlightRecord, Plant, PlantInterval
 from refgov.plants.design import DesignPlant
 from refgov.plants.nonlinear import InnerLoop, NonlinearPlant
 from refgov.quadrotor.parameters import QuadrotorParameters
 
-__all__ = ["PLANTS", "Plant", "PlantInterval", "DesignPlant", "NonlinearPlant", "InnerLoop", "make_plant"]
+__all__ = [
+    "PLANTS", "FlightRecord", "Plant", "PlantInterval", "DesignPlant", "NonlinearPlant",
+    "InnerLoop", "make_plant",
+]  # fmt: skip
 
 #: Names understood by :func:`make_plant`.
-PLANTS: tuple[str, ...] = ("design", "nonlinear", "rotorpy")
+PLANTS: tuple[str, ...] = values(PlantName)
 
 
-def make_plant(name: str, params: QuadrotorParameters, **options: Any) -> Plant:
+def make_plant(name: str | PlantName, params: QuadrotorParameters, **options: Any) -> Plant:
     """Build the plant called ``name`` for ``params``.
 
     Parameters
@@ -43,6 +47,7 @@ def make_plant(name: str, params: QuadrotorParameters, **options: Any) -> Plant:
         On an unknown name or option, or when RotorPy is not installed (the message names
         ``pip install refgov[rotorpy]``).
     """
+    name = choose(PlantName, name, "plant").value
     try:
         if name == "design":
             if options:
@@ -56,4 +61,4 @@ def make_plant(name: str, params: QuadrotorParameters, **options: Any) -> Plant:
             return RotorPyPlant(params, **options)
     except TypeError as exc:
         raise ConfigError(f"Bad option for the {name!r} plant: {exc}.") from None
-    raise ConfigError(f"Unknown plant {name!r}; valid names: {', '.join(PLANTS)}.")
+    raise AssertionError(f"unhandled plant {name!r}")  # choose() admits only PLANTS

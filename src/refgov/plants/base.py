@@ -1,4 +1,4 @@
-"""The plant protocol of the sample-and-hold engine, and what a plant reports per interval.
+"""The plant protocol of the sample-and-hold engine, and what a plant reports about a flight.
 
 A *plant* is what :func:`refgov.simulation.simulate` flies: the governor and the nominal
 reference run every ``Ts`` on the state the plant returns, and the plant advances its own
@@ -13,34 +13,62 @@ position and horizontal velocity, ZYX Euler pitch ``theta`` and roll ``phi``, bo
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Plant", "PlantInterval"]
+__all__ = ["FlightRecord", "Plant", "PlantInterval", "record_from_intervals"]
+
+
+@dataclasses.dataclass
+class FlightRecord:
+    """What a plant reports after a flight of ``N`` samples, one row per sample ``t_k``.
+
+    Attributes
+    ----------
+    thrusts : ndarray, shape (N, 4)
+        Rotor thrusts *commanded* at ``t_k`` (from the state at ``t_k`` and ``v_k``), before any
+        saturation, N: the quantity judged against the envelope.
+    applied : ndarray, shape (N, 4), or None
+        Rotor thrusts actually applied at ``t_k`` (after saturation; for RotorPy those of its
+        motor states), N; None where they equal :attr:`thrusts` (the design plant).
+    native_states : ndarray, shape (N, n), or None
+        The plant's own full state at ``t_k`` (layout documented by the plant); None when it is
+        the engine state itself.
+    intersample : callable or None
+        ``intersample(frac) -> (s, T)`` for fractions ``frac`` (n_sub,) of ``Ts`` in (0, 1):
+        engine states (N, n_sub, 8) and commanded rotor thrusts (N, n_sub, 4) inside every hold
+        interval; None when the plant has no output between samples.
+    substeps : tuple of ndarray or None
+        ``(s (M, 8), T (M, 4))`` at the plant's own inner steps strictly inside the intervals,
+        when it has no dense output but steps finer than ``Ts`` (RotorPy).
+    """
+
+    thrusts: np.ndarray
+    applied: np.ndarray | None = None
+    native_states: np.ndarray | None = None
+    intersample: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+    substeps: tuple[np.ndarray, np.ndarray] | None = None
 
 
 @dataclasses.dataclass
 class PlantInterval:
-    """What a plant reports about the hold interval ``[t_k, t_k + Ts)`` it has just advanced over.
+    """What a plant that integrates interval by interval keeps about ``[t_k, t_k + Ts)``.
 
     Attributes
     ----------
     thrusts : ndarray, shape (4,)
-        Rotor thrusts *commanded* by the plant's inner loop at ``t_k`` (from the state at ``t_k``
-        and ``v_k``), before saturation, N. This is the quantity judged against the envelope.
+        Commanded rotor thrusts at ``t_k``, before saturation, N.
     applied : ndarray, shape (4,) or None
-        Rotor thrusts actually applied at ``t_k`` (after saturation; for RotorPy the rotor
-        thrusts of its motor states), N.
+        Applied rotor thrusts at ``t_k``, N.
     native_state : ndarray
-        The plant's own full state at ``t_k`` (layout documented by the plant).
+        The plant's own full state at ``t_k``.
     dense : callable or None
         ``dense(tau) -> (s, T)`` for offsets ``tau`` (n,) in ``[0, Ts]`` s after ``t_k``: engine
-        states (n, 8) and commanded rotor thrusts (n, 4), N, from the plant's dense output.
+        states (n, 8) and commanded rotor thrusts (n, 4).
     substeps : tuple of ndarray or None
-        ``(tau (n,), s (n, 8), T (n, 4))`` at the plant's own inner steps strictly inside the
-        interval, when it has no dense output but steps finer than ``Ts`` (RotorPy).
+        ``(tau (n,), s (n, 8), T (n, 4))`` at the plant's inner steps strictly inside the interval.
     """
 
     thrusts: np.ndarray
@@ -48,6 +76,36 @@ class PlantInterval:
     native_state: np.ndarray
     dense: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
     substeps: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+
+def record_from_intervals(intervals: Sequence[PlantInterval], Ts: float) -> FlightRecord:
+    """A :class:`FlightRecord` from per-interval records (one per sample, in order)."""
+    intervals = list(intervals)
+    applied = (
+        np.array([iv.applied for iv in intervals], dtype=float)
+        if intervals and all(iv.applied is not None for iv in intervals)
+        else None
+    )
+    intersample = None
+    if intervals and all(iv.dense is not None for iv in intervals):
+
+        def intersample(frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            pairs = [iv.dense(np.asarray(frac) * Ts) for iv in intervals]  # type: ignore[misc]
+            return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+
+    subs = [iv.substeps for iv in intervals if iv.substeps is not None]
+    substeps = (
+        (np.concatenate([x[1] for x in subs]), np.concatenate([x[2] for x in subs]))
+        if subs
+        else None
+    )
+    return FlightRecord(
+        thrusts=np.array([iv.thrusts for iv in intervals], dtype=float).reshape(-1, 4),
+        applied=applied,
+        native_states=np.array([iv.native_state for iv in intervals], dtype=float),
+        intersample=intersample,
+        substeps=substeps,
+    )
 
 
 @runtime_checkable
@@ -59,9 +117,6 @@ class Plant(Protocol):
     name : str
         Recorded as :attr:`SimulationResult.plant` and the summary's ``plant`` (``"design"``,
         ``"nonlinear"``, ``"rotorpy"``).
-    last_interval : PlantInterval or None, optional
-        Set by :meth:`advance` to what happened over the interval just flown. When a plant has
-        no such attribute the engine logs the model thrusts of Eq. (34) instead.
 
     Methods
     -------
@@ -71,6 +126,9 @@ class Plant(Protocol):
     advance(v, Ts) -> s
         Hold the reference ``v = [v_lon, v_lat]`` (m/s) for ``Ts`` s and return the measured state
         (8,) at the end of the interval.
+    record(S, V) -> FlightRecord
+        After the flight: what happened, given the sample states ``S`` (N, 8) and references
+        ``V`` (N, 2) the engine logged since the last ``reset``.
     """
 
     name: str
@@ -81,4 +139,8 @@ class Plant(Protocol):
 
     def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
         """Advance over one hold interval with ``v`` held; return the measured state."""
+        ...
+
+    def record(self, S: np.ndarray, V: np.ndarray) -> FlightRecord:
+        """What the plant reports about the flight since the last reset."""
         ...

@@ -46,16 +46,17 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from refgov.errors import ConfigError, RefgovError
-from refgov.plants.base import PlantInterval
-from refgov.quadrotor.control import velocity_loop_gains
+from refgov.options import RateFeedback, ThrustLaw, choose, values
+from refgov.plants.base import FlightRecord, PlantInterval, record_from_intervals
+from refgov.quadrotor.control import wrench_polynomial
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
 
 __all__ = ["NonlinearPlant", "THRUST_LAWS", "euler_rotation", "native_to_engine", "engine_to_native"]
 
-THRUST_LAWS: tuple[str, ...] = ("tilt-compensated", "eq10")
+THRUST_LAWS: tuple[str, ...] = values(ThrustLaw)
 #: What the inner loop feeds back as ``p, q``: the body rates (a gyro, default) or the Euler rates.
-RATE_FEEDBACKS: tuple[str, ...] = ("body", "euler")
+RATE_FEEDBACKS: tuple[str, ...] = values(RateFeedback)
 
 
 def _rotation_zyx(phi: float, theta: float, psi: float) -> tuple[tuple[float, float, float], ...]:
@@ -119,22 +120,14 @@ class InnerLoop:
         k_r: float = 8.0,
         rate_feedback: str = "body",
     ) -> None:
-        if thrust_law not in THRUST_LAWS:
-            raise ConfigError(f"'thrust_law' must be one of {', '.join(THRUST_LAWS)}, got {thrust_law!r}.")
         self.params = params
-        self.thrust_law = thrust_law
+        self.thrust_law = choose(ThrustLaw, thrust_law, "thrust_law").value
         self.z_ref = float(z_ref)
         self.k_z, self.k_vz = _positive("k_z", k_z), _positive("k_vz", k_vz)
         self.k_psi, self.k_r = _positive("k_psi", k_psi), _positive("k_r", k_r)
-        if rate_feedback not in RATE_FEEDBACKS:
-            raise ConfigError(f"'rate_feedback' must be one of {', '.join(RATE_FEEDBACKS)}, got {rate_feedback!r}.")
-        self.rate_feedback = rate_feedback
-        K_lon, k_lon, K_lat, k_lat = velocity_loop_gains(params)
-        self._K_lon = tuple(float(x) for x in K_lon)
-        self._K_lat = tuple(float(x) for x in K_lat)
-        self._k_lon, self._k_lat = float(k_lon), float(k_lat)
-        self._Af = tuple(tuple(float(x) for x in row) for row in params.A)
-        self._Bf = tuple(tuple(float(x) for x in row) for row in params.B)
+        self.rate_feedback = choose(RateFeedback, rate_feedback, "rate_feedback").value
+        # The commanded wrench, Eqs. (10), (11), (19), (29): the controller's one polynomial.
+        self._wrench = np.ascontiguousarray(wrench_polynomial(params).coefficients)
 
     def wrench(self, X: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``[m c, tau1, tau2, tau3]`` the inner loop commands at native state ``X`` (12,), N and N m.
@@ -149,19 +142,16 @@ class InnerLoop:
             sf_, cf_ = math.sin(phi), math.cos(phi)
             pr, q = pr + (q * sf_ + r * cf_) * math.tan(theta), q * cf_ - r * sf_
         v_lon, v_lat = float(v[0]), float(v[1])
-        A, B = self._Af, self._Bf
-        Kl, Kt = self._K_lon, self._K_lat
-        cross = theta * vx - phi * vy
-        # Eqs. (29), (19) mapped back through the decoupling (11).
-        tau1 = (-(Kt[0] * vy + Kt[1] * phi + Kt[2] * pr) + self._k_lat * v_lat
-                + A[0][0] * vx + B[0][1] * q + A[0][2] * cross)
-        tau2 = (-(Kl[0] * vx + Kl[1] * theta + Kl[2] * q) + self._k_lon * v_lon
-                + A[1][1] * vy + B[1][0] * pr + A[1][2] * cross)
+        # The monomials of refgov.quadrotor.model.MONOMIALS at the measured design state.
+        W = self._wrench @ np.array(
+            (1.0, vx, theta, q, v_lon, vy, phi, pr, v_lat, theta * vx, phi * vy)
+        )
+        tau1, tau2 = W[1], W[2]
         # Eq. (10)'s tau_3 plus the yaw loop.
-        tau3 = A[2][0] * vx + A[2][1] * vy + A[2][2] * cross + p.J_zz * (-self.k_psi * psi - self.k_r * r)
+        tau3 = W[3] + p.J_zz * (-self.k_psi * psi - self.k_r * r)
         a_z = self.k_z * (self.z_ref - z) - self.k_vz * vz
         if self.thrust_law == "eq10":
-            c = p.g - p.d_x * theta * vx + p.d_y * phi * vy + a_z  # Eq. (10) + altitude loop
+            c = W[0] / p.m + a_z  # Eq. (10) + altitude loop
         else:
             # Body-frame velocity R^T v, then the vertical component of R D R^T v.
             R = _rotation_zyx(phi, theta, psi)
@@ -231,7 +221,7 @@ class NonlinearPlant:
             params, thrust_law=thrust_law, z_ref=z_ref, k_z=k_z, k_vz=k_vz, k_psi=k_psi, k_r=k_r,
             rate_feedback=rate_feedback,
         )
-        self.thrust_law = thrust_law
+        self.thrust_law = self.inner.thrust_law
         self.z_ref = float(z_ref)
         self.inner_rate_hz = None if inner_rate_hz is None else _positive("inner_rate_hz", inner_rate_hz)
         if self.inner_rate_hz is not None:
@@ -250,6 +240,7 @@ class NonlinearPlant:
         self._Minv = np.linalg.inv(self._M)
         self._X = np.zeros(12)
         self.last_interval: PlantInterval | None = None
+        self._intervals: list[PlantInterval] = []
 
     # ------------------------------------------------------------------ the inner loop
     def commanded_wrench(self, X: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -309,7 +300,13 @@ class NonlinearPlant:
             raise ConfigError(f"'s0' must have shape (8,), got {s0.shape}.")
         self._X = engine_to_native(s0, self.z_ref)
         self.last_interval = None
+        self._intervals = []
         return native_to_engine(self._X)
+
+    def record(self, S: np.ndarray, V: np.ndarray) -> FlightRecord:
+        """Commanded and applied rotor thrusts, native states and dense output since the reset."""
+        del S, V
+        return record_from_intervals(self._intervals, self.params.Ts)
 
     def _integrate(self, fun, X0: np.ndarray, h: float):
         sol = solve_ivp(fun, (0.0, h), X0, method=self.method, rtol=self.rtol, atol=self.atol, dense_output=True)
@@ -359,6 +356,7 @@ class NonlinearPlant:
 
             X1 = X
         self.last_interval = PlantInterval(thrusts=T_cmd0, applied=T_app0, native_state=X0, dense=dense)
+        self._intervals.append(self.last_interval)
         self._X = np.array(X1, dtype=float)
         if abs(self._X[7]) >= math.pi / 2 - 1e-3 or abs(self._X[6]) >= math.pi / 2 - 1e-3:
             raise RefgovError(

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from refgov.errors import ConfigError, RefgovError
-from refgov.plants.base import PlantInterval
+from refgov.plants.base import FlightRecord, PlantInterval, record_from_intervals
 from refgov.plants.nonlinear import InnerLoop
 from refgov.quadrotor.parameters import QuadrotorParameters
 
@@ -240,6 +240,7 @@ class RotorPyPlant:
         self.state: dict[str, np.ndarray] = {}
         self.time = 0.0
         self.last_interval: PlantInterval | None = None
+        self._intervals: list[PlantInterval] = []
 
     def commanded_thrusts(self, control: dict[str, Any]) -> np.ndarray:
         """Rotor thrusts RotorPy's allocation gives the commanded wrench, before saturation, N."""
@@ -268,7 +269,14 @@ class RotorPyPlant:
         }
         self.time = 0.0
         self.last_interval = None
+        self._intervals = []
         return _engine(_native12(self.state))
+
+    def record(self, S: np.ndarray, V: np.ndarray) -> FlightRecord:
+        """Commanded rotor thrusts (RotorPy's allocation, before saturation), the motors' thrusts,
+        native states and the inner steps since the reset."""
+        del S, V
+        return record_from_intervals(self._intervals, self.params.Ts)
 
     def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
         """Step RotorPy ``n_inner`` times over ``Ts`` s with ``v`` held; return the measured state (8,)."""
@@ -297,4 +305,5 @@ class RotorPyPlant:
         self.last_interval = PlantInterval(
             thrusts=np.asarray(T_cmd0, dtype=float), applied=applied0, native_state=native0, substeps=sub
         )
+        self._intervals.append(self.last_interval)
         return _engine(X12)

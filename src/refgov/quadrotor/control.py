@@ -1,4 +1,4 @@
-"""Nominal controllers of the quadrotor (paper Sec. II.B).
+"""Nominal controllers of the quadrotor (paper Sec. II-B), written once as polynomials.
 
 The plant state is ``s = [x, y, v_x, theta, q, v_y, phi, p]`` (m, m/s, rad, rad/s) and the
 reference ``v = [v_lon, v_lat]`` (m/s). Every function accepts stacked samples: ``s`` of shape
@@ -6,8 +6,12 @@ reference ``v = [v_lon, v_lat]`` (m/s). Every function accepts stacked samples: 
 
 - :func:`velocity_loop_gains`: ``u2 = -K_lon X_lon + k_lon v_lon`` (Eqs. 17, 19) and
   ``u1 = -K_lat X_lat + k_lat v_lat`` (Eqs. 28, 29).
-- :func:`torque_commands`: the torques ``tau1, tau2`` undoing the decoupling (11), ``tau3`` from (10).
-- :func:`collective_thrust`: ``c`` from Eq. (10).
+- :func:`wrench_polynomial`: the commanded ``[m c, tau1, tau2, tau3]`` as polynomials over the
+  design state -- ``c`` from Eq. (10), the torques from Eqs. (11), (19), (29) and (10). This is the
+  only place these equations are written: the torque commands, the rotor-thrust constraints of
+  Eq. (34), the closed loop of the design model and the inner loop of the nonlinear plants all
+  evaluate it.
+- :func:`torque_commands`, :func:`collective_thrust`: the polynomial evaluated at ``(s, v)``.
 - :func:`r2`, :func:`r1`, :func:`nominal_reference`: the tracking references (22), (30).
 """
 
@@ -17,6 +21,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from refgov.lifting import Polynomial
+from refgov.quadrotor.model import (
+    CONSTANT,
+    MONOMIALS,
+    PHI_VY,
+    THETA_VX,
+    Z_LAT,
+    Z_LON,
+    aerodynamic_torque_polynomial,
+    design_state,
+    term,
+)
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 if TYPE_CHECKING:
@@ -24,7 +40,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "velocity_loop_gains",
-    "decoupling_terms",
+    "wrench_polynomial",
+    "own_axis_damping",
     "torque_commands",
     "collective_thrust",
     "reference_state_gains",
@@ -72,28 +89,58 @@ def velocity_loop_gains(params: QuadrotorParameters) -> tuple[np.ndarray, float,
     return K_lon, k_lon, K_lat, k_lat
 
 
-def decoupling_terms(params: QuadrotorParameters, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The terms that Eq. (11) moves between ``tau`` and ``u``: ``tau_i = u_i + w_i``.
+def own_axis_damping(params: QuadrotorParameters) -> np.ndarray:
+    """The aerodynamic terms that stay in each axis's loop: ``a12 v_y + b11 p`` (roll) and
+    ``a21 v_x + b22 q`` (pitch), as coefficient rows over :data:`MONOMIALS` (shape (2, 11)).
+
+    The decoupling (11) cancels every other aerodynamic term of Eqs. (8)-(9); these two are the
+    ``a`` and ``b`` that enter the gains of Eqs. (17) and (28).
+    """
+    A, B = params.A, params.B
+    own = np.zeros((2, MONOMIALS.shape[0]))
+    own[0, term(Z_LAT[0])] = A[0, 1]
+    own[0, term(Z_LAT[2])] = B[0, 0]
+    own[1, term(Z_LON[0])] = A[1, 0]
+    own[1, term(Z_LON[2])] = B[1, 1]
+    return own
+
+
+def wrench_polynomial(params: QuadrotorParameters) -> Polynomial:
+    """The commanded wrench ``[m c, tau1, tau2, tau3]`` as polynomials over the design state.
+
+    - ``m c = m g - m d_x theta v_x + m d_y phi v_y`` (Eq. 10, altitude held);
+    - ``tau1 = u1 + a11 v_x + b12 q + a13 (theta v_x - phi v_y)``, ``u1`` from Eq. (29), and
+      ``tau2 = u2 + a22 v_y + b21 p + a23 (theta v_x - phi v_y)``, ``u2`` from Eq. (19): the
+      decoupling (11), i.e. ``u + aerodynamic torque - own-axis terms``;
+    - ``tau3 = a31 v_x + a32 v_y + a33 (theta v_x - phi v_y)`` (Eq. 10, yaw held).
 
     Returns
     -------
-    w1, w2 : ndarray, shape (...)
-        ``w1 = a11 v_x + b12 q + a13 (theta v_x - phi v_y)``,
-        ``w2 = a22 v_y + b21 p + a23 (theta v_x - phi v_y)``, N m.
+    Polynomial
+        Four outputs over :data:`MONOMIALS` (N, N m), with ``z = [v_x, theta, q, v_lon, v_y,
+        phi, p, v_lat]``.
     """
-    s = np.asarray(s, dtype=float)
-    A, B = params.A, params.B
-    vx, th, q, vy, ph, pr = s[..., IVX], s[..., ITHETA], s[..., IQ], s[..., IVY], s[..., IPHI], s[..., IP]
-    cross = th * vx - ph * vy
-    w1 = A[0, 0] * vx + B[0, 1] * q + A[0, 2] * cross
-    w2 = A[1, 1] * vy + B[1, 0] * pr + A[1, 2] * cross
-    return w1, w2
+    p = params
+    K_lon, k_lon, K_lat, k_lat = velocity_loop_gains(p)
+    aero = aerodynamic_torque_polynomial(p).coefficients
+    decoupling = aero[:2] - own_axis_damping(p)  # Eq. (11): what tau adds to u
+    C = np.zeros((4, MONOMIALS.shape[0]))
+    C[0, CONSTANT] = p.m * p.g
+    C[0, THETA_VX] = -p.m * p.d_x
+    C[0, PHI_VY] = p.m * p.d_y
+    C[1, [term(i) for i in Z_LAT]] = -K_lat  # u1, Eq. (29)
+    C[1, term(7)] = k_lat
+    C[2, [term(i) for i in Z_LON]] = -K_lon  # u2, Eq. (19)
+    C[2, term(3)] = k_lon
+    C[1:3] += decoupling
+    C[3] = aero[2]
+    return Polynomial(C, MONOMIALS)
 
 
 def torque_commands(
     params: QuadrotorParameters, s: np.ndarray, v: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Body torques commanded by the nominal controllers.
+    """Body torques commanded by the nominal controllers, :func:`wrench_polynomial` at ``(s, v)``.
 
     Parameters
     ----------
@@ -106,28 +153,20 @@ def torque_commands(
     Returns
     -------
     tau1, tau2, tau3 : ndarray, shape (...)
-        Roll, pitch and yaw torques, N m: ``u1`` from (29), ``u2`` from (19), mapped back by (11);
-        ``tau3`` holds the yaw at 0, Eq. (10).
+        Roll, pitch and yaw torques, N m.
     """
-    s = np.asarray(s, dtype=float)
-    v = np.asarray(v, dtype=float)
-    K_lon, k_lon, K_lat, k_lat = velocity_loop_gains(params)
-    u2 = -(s[..., [IVX, ITHETA, IQ]] @ K_lon) + k_lon * v[..., 0]  # Eq. (19)
-    u1 = -(s[..., [IVY, IPHI, IP]] @ K_lat) + k_lat * v[..., 1]  # Eq. (29)
-    w1, w2 = decoupling_terms(params, s)  # Eq. (11)
-    A = params.A
-    vx, th, vy, ph = s[..., IVX], s[..., ITHETA], s[..., IVY], s[..., IPHI]
-    tau3 = A[2, 0] * vx + A[2, 1] * vy + A[2, 2] * (th * vx - ph * vy)  # Eq. (10)
-    return u1 + w1, u2 + w2, tau3
+    W = wrench_polynomial(params)(design_state(s, v))
+    return W[..., 1], W[..., 2], W[..., 3]
 
 
 def collective_thrust(params: QuadrotorParameters, s: np.ndarray) -> np.ndarray:
     """Mass-normalised collective thrust holding the altitude, Eq. (10), m/s^2.
 
-    ``c = g - d_x theta v_x + d_y phi v_y``.
+    ``c = g - d_x theta v_x + d_y phi v_y`` (:func:`wrench_polynomial`'s first output over m).
     """
     s = np.asarray(s, dtype=float)
-    return params.g - params.d_x * s[..., ITHETA] * s[..., IVX] + params.d_y * s[..., IPHI] * s[..., IVY]
+    W = wrench_polynomial(params)(design_state(s, np.zeros(s.shape[:-1] + (2,))))
+    return W[..., 0] / params.m
 
 
 def reference_state_gains(params: QuadrotorParameters) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The quadrotor's two admissible sets (paper Sec. III C, DESIGN.md section 3).
+"""The quadrotor's two admissible sets (paper Sec. III C, docs/design.md section 3).
 
 1. ``O_inf,Z1``: the MOAS of the 8-state design system ``z = [X_lon, v_lon, X_lat, v_lat]``
    (exact ZOH discretisation of Eq. 35 with v held, plus the reference decay of Eq. 36) under
@@ -8,10 +8,12 @@
    the rotor-thrust rows of Eq. (34) (linear in Z), the angle rows, and box rows that bound every
    lifted coordinate over ``O_inf,Z1`` (LPs for z_i, interval products for the monomials).
 
-The result is cached on disk, keyed by a hash of every input that shapes it; a cache file is
-written atomically and checked when read (key, layout, checksum), so a corrupt or stale file is
-recomputed, never used. :meth:`EnvelopeDesign.save` writes the ``sets.npz`` layout documented in
-``docs/sets-npz.md``.
+Both are :class:`refgov.sets.AdmissibleSet` objects (rows, basis, dynamics, reference index and
+decay together). A design is cached (:mod:`refgov.cache`): on disk when asked (``cache=``), keyed
+by the inputs, refgov's version and the design modules' source, written atomically and checked
+when read (key, layout, checksum), so a corrupt or stale file is recomputed, never used; and in
+memory for the life of the process. :meth:`EnvelopeDesign.save` writes the ``sets.npz`` layout
+documented in ``docs/sets-npz.md``.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from refgov import constants
-from refgov.errors import CacheError, ConfigError
+from refgov.cache import CacheSetting, cache_key, default_cache_dir, resolve_cache_dir
+from refgov.errors import CacheError
 from refgov.governors import PolynomialReferenceGovernor
 from refgov.lifting import (
     MonomialBasis,
@@ -36,7 +39,8 @@ from refgov.lifting import (
     monomial_basis,
     polynomial_constraint_rows,
 )
-from refgov.quadrotor.model import design_system
+from refgov.options import Backend, KappaMethod, Lifting, choose
+from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
     angle_constraint_rows,
@@ -45,7 +49,21 @@ from refgov.quadrotor.thrust import (
     torque_constraint_rows,
 )
 from refgov.results import save_npz
+from refgov.sets.admissible import AdmissibleSet
 from refgov.sets.moas import maximal_admissible_set
+
+__all__ = [
+    "EnvelopeDesign",
+    "LIFTINGS",
+    "PAPER_SET_SIZES",
+    "REFERENCE_INDEX",
+    "STATE_NAMES",
+    "compute_envelope_design",
+    "default_cache_dir",
+    "design_cache_key",
+    "design_envelope",
+    "linear_constraint_rows",
+]
 
 #: Names of the design state's coordinates, in order (docs/architecture.md).
 STATE_NAMES: tuple[str, ...] = ("v_x", "theta", "q", "v_lon", "v_y", "phi", "p", "v_lat")
@@ -53,87 +71,37 @@ STATE_NAMES: tuple[str, ...] = ("v_x", "theta", "q", "v_lon", "v_y", "phi", "p",
 #: Positions of the references v_lon, v_lat in the design state.
 REFERENCE_INDEX: tuple[int, int] = (3, 7)
 
-#: Bump when the design algorithm changes what it returns: old cache files then become stale.
-DESIGN_VERSION = 2
-
 #: The paper's reported set sizes (Sec. IV), shown beside ours, never asserted.
 PAPER_SET_SIZES: dict[str, dict[str, int]] = {
     "Z1": {"t_star": 84, "rows": 252},
     "Z": {"t_star": 142, "rows": 390},
 }
 
-LIFTINGS = ("full", "minimal")
-
-
-@dataclass(frozen=True)
-class DesignedSet:
-    """One admissible set ``{Z : H Z <= h}`` over coordinates ``Z`` with ``Z(k+1) = A Z(k)``.
-
-    Attributes
-    ----------
-    name
-        ``"Z1"`` or ``"Z"``.
-    H, h
-        The non-redundant rows (unit-norm rows).
-    A
-        The discrete-time matrix of the coordinates.
-    exponents
-        (N, 8) integers: each coordinate's exponents over the design state.
-    t_star
-        Finite-determination index of the Gilbert-Tan algorithm.
-    rows_total
-        Rows held during the iteration, before the final redundancy removal.
-    seconds
-        Wall time of the set computation, s (for a cached set, the time it took when computed).
-    """
-
-    name: str
-    H: np.ndarray
-    h: np.ndarray
-    A: np.ndarray
-    exponents: np.ndarray
-    t_star: int
-    rows_total: int
-    seconds: float
-
-    @property
-    def dim(self) -> int:
-        """Number of coordinates."""
-        return int(self.A.shape[0])
-
-    @property
-    def rows(self) -> int:
-        """Number of non-redundant rows."""
-        return int(self.H.shape[0])
-
-    @property
-    def basis(self) -> MonomialBasis:
-        """The monomial basis of the coordinates."""
-        return MonomialBasis(self.exponents)
-
-    def contains(self, Z: np.ndarray, tol: float = constants.MEMBERSHIP_TOL) -> np.ndarray:
-        """Whether lifted point(s) ``Z`` (shape (..., N)) lie in the set."""
-        return np.all(np.asarray(Z) @ self.H.T <= self.h + tol, axis=-1)
-
-    def summary(self) -> dict[str, Any]:
-        """``dim``, ``t_star``, ``rows``, ``seconds`` (the ``refgov design --json`` fields)."""
-        return {
-            "dim": self.dim,
-            "t_star": self.t_star,
-            "rows": self.rows,
-            "rows_total": self.rows_total,
-            "seconds": round(self.seconds, 4),
-        }
-
+LIFTINGS: tuple[str, ...] = tuple(m.value for m in Lifting)
 
 @dataclass(frozen=True)
 class EnvelopeDesign:
-    """Both sets of the quadrotor design, and what produced them."""
+    """Both sets of the quadrotor design, and what produced them.
+
+    Attributes
+    ----------
+    params : QuadrotorParameters
+    lifting : str
+        ``"full"`` or ``"minimal"``.
+    Z1, Z : AdmissibleSet
+        ``O_inf,Z1`` over ``z`` and ``O_inf,Z`` over the lift; both with
+        ``reference_index = REFERENCE_INDEX`` and ``decay = params.decay_factor``.
+    box_lower, box_upper : ndarray
+        The box of every lifted coordinate over ``O_inf,Z1`` (the box rows of ``O_inf,Z``).
+    from_cache : bool
+        Whether the sets came from the disk cache (their ``seconds`` are then those of the
+        original computation).
+    """
 
     params: QuadrotorParameters
     lifting: str
-    Z1: DesignedSet
-    Z: DesignedSet
+    Z1: AdmissibleSet
+    Z: AdmissibleSet
     box_lower: np.ndarray = field(repr=False)
     box_upper: np.ndarray = field(repr=False)
     from_cache: bool = False
@@ -144,7 +112,7 @@ class EnvelopeDesign:
         for s in (self.Z1, self.Z):
             arrays[f"{s.name}_H"] = s.H
             arrays[f"{s.name}_h"] = s.h
-            arrays[f"{s.name}_A"] = s.A
+            arrays[f"{s.name}_A"] = s.dynamics
             arrays[f"{s.name}_exponents"] = s.exponents
             arrays[f"{s.name}_t_star"] = np.array(s.t_star)
             arrays[f"{s.name}_rows_total"] = np.array(s.rows_total)
@@ -157,14 +125,10 @@ class EnvelopeDesign:
         return save_npz(path, arrays)
 
     def reference_governor(
-        self, kappa_method: str = "exact", backend: str = "auto"
+        self, kappa_method: str | KappaMethod = "exact", backend: str | Backend = "auto"
     ) -> PolynomialReferenceGovernor:
-        """The generic governor on ``O_inf,Z``: references at :data:`REFERENCE_INDEX`, decaying
-        by ``params.decay_factor`` (the dynamics the set was computed for)."""
-        return PolynomialReferenceGovernor(
-            self.Z.H, self.Z.h, self.Z.basis, REFERENCE_INDEX, self.params.decay_factor,
-            kappa_method=kappa_method, backend=backend,
-        )
+        """The generic governor on ``O_inf,Z`` (:meth:`PolynomialReferenceGovernor.from_set`)."""
+        return PolynomialReferenceGovernor.from_set(self.Z, kappa_method=kappa_method, backend=backend)
 
     def summary(self) -> dict[str, Any]:
         """The ``refgov design --json`` object."""
@@ -189,27 +153,17 @@ def linear_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.
 
 
 def design_cache_key(params: QuadrotorParameters, lifting: str) -> str:
-    """Hash of every input that shapes the sets (parameters, lifting, tolerances, version)."""
-    text = "|".join(
+    """Key of a design: the parameters, lifting and tolerances, refgov's version and the source
+    code of the design modules (:func:`refgov.cache.cache_key`)."""
+    return cache_key(
         [
             params.fingerprint(),
-            lifting,
-            f"v{DESIGN_VERSION}",
+            str(lifting),
             repr(constants.REDUNDANCY_TOL),
             repr(constants.LP_FEASIBILITY_TOL),
             repr(constants.MAX_MOAS_ITERATIONS),
         ]
     )
-    return hashlib.sha256(text.encode()).hexdigest()[:32]
-
-
-def default_cache_dir() -> Path:
-    """``$REFGOV_CACHE_DIR``, else ``$XDG_CACHE_HOME/refgov``, else ``~/.cache/refgov``."""
-    env = os.environ.get("REFGOV_CACHE_DIR")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "refgov"
 
 
 def _checksum(arrays: dict[str, np.ndarray]) -> str:
@@ -225,16 +179,32 @@ def _checksum(arrays: dict[str, np.ndarray]) -> str:
 _SET_FIELDS = ("H", "h", "A", "exponents", "t_star", "rows_total", "seconds")
 
 
+def _set_arrays(s: AdmissibleSet) -> dict[str, np.ndarray]:
+    values = {"H": s.H, "h": s.h, "A": s.dynamics, "exponents": s.exponents,
+              "t_star": s.t_star, "rows_total": s.rows_total, "seconds": s.seconds}
+    return {f"{s.name}_{f}": np.asarray(values[f]) for f in _SET_FIELDS}
+
+
 def _cache_arrays(design: EnvelopeDesign, key: str) -> dict[str, np.ndarray]:
     arrays: dict[str, np.ndarray] = {}
     for s in (design.Z1, design.Z):
-        for f in _SET_FIELDS:
-            arrays[f"{s.name}_{f}"] = np.asarray(getattr(s, f))
+        arrays.update(_set_arrays(s))
     arrays["box_lower"] = design.box_lower
     arrays["box_upper"] = design.box_upper
     arrays["key"] = np.array(key)
     arrays["checksum"] = np.array(_checksum(arrays))
     return arrays
+
+
+def _admissible(name: str, params: QuadrotorParameters, H: np.ndarray, h: np.ndarray,
+                dynamics: np.ndarray, exponents: np.ndarray, t_star: int, rows_total: int,
+                seconds: float) -> AdmissibleSet:
+    return AdmissibleSet(
+        H=np.asarray(H, dtype=float), h=np.asarray(h, dtype=float),
+        basis=MonomialBasis(np.asarray(exponents, dtype=int)), dynamics=dynamics,
+        reference_index=REFERENCE_INDEX, decay=(params.decay_factor,) * len(REFERENCE_INDEX),
+        name=name, t_star=t_star, rows_total=rows_total, seconds=seconds,
+    )
 
 
 def _load_cached(
@@ -258,36 +228,30 @@ def _load_cached(
             H, h, A, E = v["H"], v["h"], v["A"], v["exponents"]
             if H.ndim != 2 or H.shape != (h.shape[0], A.shape[0]) or E.shape != (A.shape[0], 8):
                 raise CacheError(f"{path}: inconsistent shapes for {name}")
-            sets[name] = DesignedSet(name, H, h, A, E.astype(int), int(v["t_star"]),
+            sets[name] = _admissible(name, params, H, h, A, E.astype(int), int(v["t_star"]),
                                      int(v["rows_total"]), float(v["seconds"]))
         return EnvelopeDesign(params, lifting, sets["Z1"], sets["Z"], arrays["box_lower"],
                               arrays["box_upper"], from_cache=True)
     except KeyError as exc:
         raise CacheError(f"{path}: missing array {exc}") from exc
+    except ValueError as exc:  # ConfigError from an AdmissibleSet that does not fit together
+        raise CacheError(f"{path}: {exc}") from exc
 
 
-def _designed(name: str, result: Any, A: np.ndarray, exponents: np.ndarray) -> DesignedSet:
+def _from_moas(name: str, params: QuadrotorParameters, result: Any, dynamics: np.ndarray,
+               exponents: np.ndarray) -> AdmissibleSet:
     poly = result.polyhedron
-    return DesignedSet(
-        name=name,
-        H=np.asarray(poly.H, dtype=float),
-        h=np.asarray(poly.h, dtype=float),
-        A=np.asarray(A, dtype=float),
-        exponents=np.asarray(exponents, dtype=int),
-        t_star=int(result.t_star),
-        rows_total=int(result.rows_total),
-        seconds=float(result.seconds),
-    )
+    return _admissible(name, params, poly.H, poly.h, np.asarray(dynamics, dtype=float),
+                       exponents, int(result.t_star), int(result.rows_total), float(result.seconds))
 
 
 def compute_envelope_design(
     params: QuadrotorParameters,
-    lifting: str = "full",
+    lifting: str | Lifting = "full",
     progress: Callable[[str], None] | None = None,
 ) -> EnvelopeDesign:
     """Compute both sets from scratch (no cache). See the module docstring for the steps."""
-    if lifting not in LIFTINGS:
-        raise ConfigError(f"lifting must be one of {', '.join(LIFTINGS)}, not {lifting!r}")
+    lifting = choose(Lifting, lifting, "lifting").value
     say = progress or (lambda _msg: None)
     A_z = design_system(params)
 
@@ -296,7 +260,7 @@ def compute_envelope_design(
     H1, h1 = linear_constraint_rows(params)
     set_z1 = maximal_admissible_set(A_z, H1, h1)
     lower, upper = set_z1.polyhedron.coordinate_bounds()
-    Z1 = _designed("Z1", set_z1, A_z, np.eye(8, dtype=int))
+    Z1 = _from_moas("Z1", params, set_z1, A_z, np.eye(8, dtype=int))
 
     # 2. The lifted system (Eq. 38) and its constraints.
     coeffs, exps = rotor_thrust_polynomials(params)
@@ -320,19 +284,18 @@ def compute_envelope_design(
 
     say("O_inf,Z")
     set_z = maximal_admissible_set(Phi, H, h)
-    Z = _designed("Z", set_z, Phi, basis.exponents)
+    Z = _from_moas("Z", params, set_z, Phi, basis.exponents)
     return EnvelopeDesign(params, lifting, Z1, Z, box_lo, box_hi)
 
 
 def design_envelope(
     params: QuadrotorParameters,
-    lifting: str = "full",
+    lifting: str | Lifting = "full",
     *,
-    use_cache: bool = True,
-    cache_dir: str | os.PathLike[str] | None = None,
+    cache: CacheSetting = None,
     progress: Callable[[str], None] | None = None,
 ) -> EnvelopeDesign:
-    """Both sets, from the cache when a valid entry exists, else computed and cached.
+    """Both sets, from the disk cache when a valid entry exists, else computed (and cached).
 
     Parameters
     ----------
@@ -341,28 +304,35 @@ def design_envelope(
     lifting
         ``"full"`` (the paper's 44 coordinates) or ``"minimal"`` (the 28 monomials reachable from
         the constraint monomials under the dynamics).
-    use_cache
-        Read and write the cache; ``False`` recomputes and leaves the cache alone.
-    cache_dir
-        Cache folder; :func:`default_cache_dir` when omitted.
+    cache
+        Where to read and write the disk cache (:func:`refgov.cache.resolve_cache_dir`):
+        ``None`` (default) uses ``$REFGOV_CACHE_DIR`` when it is set and no disk cache
+        otherwise; ``True`` the per-user folder (:func:`refgov.cache.default_cache_dir`, what the
+        command line uses); a path that folder; ``False`` recomputes, reading and writing
+        nothing.
     progress
         Called with a short label as each set starts.
+
+    Notes
+    -----
+    A disk cache that cannot be written is not an error: the sets are returned all the same.
     """
-    if lifting not in LIFTINGS:
-        raise ConfigError(f"lifting must be one of {', '.join(LIFTINGS)}, not {lifting!r}")
+    lifting = choose(Lifting, lifting, "lifting").value
     key = design_cache_key(params, lifting)
-    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = folder / f"envelope-{key}.npz"
-    if use_cache and path.exists():
+    folder = resolve_cache_dir(cache)
+    path = None if folder is None else folder / f"envelope-{key}.npz"
+    design = None
+    if path is not None and path.exists():
         try:
-            return _load_cached(path, key, params, lifting)
+            design = _load_cached(path, key, params, lifting)
         except CacheError:
-            pass  # corrupt or stale: recompute below and overwrite
-    design = compute_envelope_design(params, lifting, progress)
-    if use_cache:
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            save_npz(path, _cache_arrays(design, key))
-        except OSError:
-            pass  # an unwritable cache is not an error: the sets are still correct
+            design = None  # corrupt or stale: recompute below and overwrite
+    if design is None:
+        design = compute_envelope_design(params, lifting, progress)
+        if path is not None:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                save_npz(path, _cache_arrays(design, key))
+            except OSError:
+                pass  # an unwritable cache is not an error: the sets are still correct
     return design

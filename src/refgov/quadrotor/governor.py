@@ -12,15 +12,15 @@ import time
 
 import numpy as np
 
-from refgov.errors import ConfigError
-from refgov.governors import PolynomialReferenceGovernor
+from refgov.governors import GovernorStep, PolynomialReferenceGovernor
+from refgov.options import Backend, Initialisation, KappaMethod, choose, values
 from refgov.quadrotor.design import EnvelopeDesign
 
 #: Positions in the plant state ``s`` of the design state's non-reference coordinates
 #: ``[v_x, theta, q, v_y, phi, p]`` (the design state minus v_lon, v_lat).
 _PLANT_TO_DESIGN = slice(2, 8)
 
-INITIALISATIONS = ("minimise", "update")
+INITIALISATIONS = values(Initialisation)
 
 
 class EnvelopeGovernor:
@@ -36,6 +36,8 @@ class EnvelopeGovernor:
         ``"minimise"`` (default, the paper's start-up: ``min ||v - v_nom(0)||`` over admissible
         v) or ``"update"`` (the ordinary update law from ``v(-1) = 0``, admissible whenever the
         drone starts at rest).
+    backend
+        ``"auto"`` (numba when installed), ``"numpy"`` or ``"numba"``.
 
     Attributes
     ----------
@@ -53,16 +55,13 @@ class EnvelopeGovernor:
     def __init__(
         self,
         design: EnvelopeDesign,
-        kappa_method: str = "exact",
-        initialisation: str = "minimise",
+        kappa_method: str | KappaMethod = "exact",
+        initialisation: str | Initialisation = "minimise",
+        backend: str | Backend = "auto",
     ) -> None:
-        if initialisation not in INITIALISATIONS:
-            raise ConfigError(
-                f"initialisation must be one of {', '.join(INITIALISATIONS)}, not {initialisation!r}"
-            )
         self.design = design
-        self.initialisation = initialisation
-        self._governor = design.reference_governor(kappa_method)
+        self.initialisation = choose(Initialisation, initialisation, "initialisation").value
+        self._governor = design.reference_governor(kappa_method, backend)
         self.kappa_method = self._governor.kappa_method
         self.label = f"rg-{self.kappa_method}"
         self.initial_kappa = 1.0
@@ -100,8 +99,12 @@ class EnvelopeGovernor:
         self.last_step_seconds = time.perf_counter() - start
         return v0.copy()
 
-    def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> tuple[np.ndarray, float]:
-        """``v(k) = beta v(k-1) + kappa (v_nom(k) - beta v(k-1))`` with the largest safe kappa."""
+    def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> GovernorStep:
+        """``v(k) = beta v(k-1) + kappa (v_nom(k) - beta v(k-1))`` with the largest safe kappa.
+
+        Returns the :class:`~refgov.governors.GovernorStep` of the generic governor (``v``,
+        ``kappa``, ``admissible``), the convention of every governor in refgov.
+        """
         del t
         start = time.perf_counter()
         # the engine hands over float64 arrays of the right shapes: skip the input checks
@@ -110,4 +113,4 @@ class EnvelopeGovernor:
         if not admissible:
             self.inadmissible_steps += 1
         self._v = v
-        return v, kappa
+        return GovernorStep(v, kappa, admissible)

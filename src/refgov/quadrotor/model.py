@@ -1,4 +1,4 @@
-"""The simplified quadrotor model (Eqs. 2-9), its closed loops (20), (31) and the design model.
+"""The simplified quadrotor model of the paper (Sec. II-A, Eqs. 2-9), open loop.
 
 State conventions (docs/architecture.md):
 
@@ -6,32 +6,31 @@ State conventions (docs/architecture.md):
 - reference ``v = [v_lon, v_lat]`` (m/s);
 - design state ``z = [v_x, theta, q, v_lon, v_y, phi, p, v_lat]`` (``[X_lon, v_lon, X_lat, v_lat]``).
 
-With the controllers of :mod:`refgov.quadrotor.control` the quadratic terms of Eqs. (8)-(9) cancel
-through the decoupling (11), so the closed loop is linear: ``s' = F s + G v``.
+Every quadratic expression of the model and its controllers is a polynomial over the design state
+in one fixed set of monomials, :data:`MONOMIALS`: the constant, the eight coordinates, and the two
+products ``theta v_x`` and ``phi v_y`` (Eq. 34). This module writes the aerodynamic torques of
+Eqs. (8)-(10) once, as :func:`aerodynamic_torque_polynomial`; :mod:`refgov.quadrotor.control`
+writes the commanded wrench once; :mod:`refgov.quadrotor.closed_loop` combines the two into the
+linear closed loop the sets are computed for.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
-from refgov.quadrotor.control import velocity_loop_gains
+from refgov.lifting import Polynomial
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 __all__ = [
-    "closed_loop_matrices",
-    "simplified_model_rhs",
-    "open_loop_axis_matrices",
-    "discretise_closed_loop",
-    "design_system",
-    "plant_closed_loop",
-    "augmented_generator",
-    "design_state",
-    "plant_state",
     "LON",
     "LAT",
     "Z_LON",
     "Z_LAT",
+    "MONOMIALS",
+    "aerodynamic_torque_polynomial",
+    "design_state",
+    "plant_state",
+    "simplified_model_rhs",
 ]
 
 #: Indices of X_lon = [v_x, theta, q] and X_lat = [v_y, phi, p] in the plant state s.
@@ -41,48 +40,54 @@ LAT: tuple[int, int, int] = (5, 6, 7)
 Z_LON: tuple[int, int, int] = (0, 1, 2)
 Z_LAT: tuple[int, int, int] = (4, 5, 6)
 
+#: Exponents (11, 8) over z of the monomials every polynomial of the model uses, in this order:
+#: the constant, z_0 .. z_7, then ``theta v_x = z_0 z_1`` and ``phi v_y = z_4 z_5``.
+MONOMIALS = np.zeros((11, 8), dtype=np.int64)
+for _i in range(8):
+    MONOMIALS[1 + _i, _i] = 1
+MONOMIALS[9, [0, 1]] = 1
+MONOMIALS[10, [4, 5]] = 1
+MONOMIALS.flags.writeable = False
 
-def open_loop_axis_matrices(
-    params: QuadrotorParameters,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The decoupled open-loop systems (12), (13) in the inputs ``u2``, ``u1`` of Eq. (11).
+#: Positions in :data:`MONOMIALS`: the constant, a coordinate ``z_j`` at ``1 + j``, the products.
+CONSTANT, THETA_VX, PHI_VY = 0, 9, 10
+
+
+def term(j: int) -> int:
+    """Position of the linear monomial ``z_j`` in :data:`MONOMIALS`."""
+    return 1 + j
+
+
+# Design-state positions used below (docs/architecture.md).
+_VX, _THETA, _Q, _VY, _PHI, _P = 0, 1, 2, 4, 5, 6
+
+
+def aerodynamic_torque_polynomial(params: QuadrotorParameters) -> Polynomial:
+    """The aerodynamic torques of the simplified model as polynomials over ``z``.
+
+    Rotor drag and blade flapping on the rotation (matrices ``A = [a_ij]``, ``B = [b_ij]``),
+    with the small-angle body velocity ``[v_x, v_y, theta v_x - phi v_y]``:
+
+    - roll, Eq. (8): ``a11 v_x + a12 v_y + a13 (theta v_x - phi v_y) + b11 p + b12 q``;
+    - pitch, Eq. (9): ``a21 v_x + a22 v_y + a23 (theta v_x - phi v_y) + b21 p + b22 q``;
+    - yaw, Eq. (10): ``a31 v_x + a32 v_y + a33 (theta v_x - phi v_y)``.
 
     Returns
     -------
-    A_lon, b_lon, A_lat, b_lat : ndarray
-        ``X_lon' = A_lon X_lon + b_lon u2`` and ``X_lat' = A_lat X_lat + b_lat u1``
-        (shapes (3, 3) and (3,)).
+    Polynomial
+        Three outputs (roll, pitch, yaw), N m, over :data:`MONOMIALS`.
     """
-    p = params
-    A, B = p.A, p.B
-    A_lon = np.array([[-p.d_x, p.g, 0.0], [0.0, 0.0, 1.0], [-A[1, 0] / p.J_yy, 0.0, -B[1, 1] / p.J_yy]])
-    b_lon = np.array([0.0, 0.0, 1.0 / p.J_yy])
-    A_lat = np.array([[-p.d_y, -p.g, 0.0], [0.0, 0.0, 1.0], [-A[0, 1] / p.J_xx, 0.0, -B[0, 0] / p.J_xx]])
-    b_lat = np.array([0.0, 0.0, 1.0 / p.J_xx])
-    return A_lon, b_lon, A_lat, b_lat
-
-
-def closed_loop_matrices(
-    params: QuadrotorParameters,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Pre-stabilised velocity loops, Eqs. (20) and (31).
-
-    The controllers (19) and (29) applied to the decoupled systems (12) and (13).
-
-    Returns
-    -------
-    A_lon : ndarray, shape (3, 3)
-    B_lon : ndarray, shape (3, 1)
-        ``X_lon' = A_lon X_lon + B_lon v_lon``, ``X_lon = [v_x, theta, q]``.
-    A_lat : ndarray, shape (3, 3)
-    B_lat : ndarray, shape (3, 1)
-        ``X_lat' = A_lat X_lat + B_lat v_lat``, ``X_lat = [v_y, phi, p]``.
-    """
-    Aol_lon, b_lon, Aol_lat, b_lat = open_loop_axis_matrices(params)
-    K_lon, k_lon, K_lat, k_lat = velocity_loop_gains(params)
-    A_lon = Aol_lon - np.outer(b_lon, K_lon)
-    A_lat = Aol_lat - np.outer(b_lat, K_lat)
-    return A_lon, (b_lon * k_lon)[:, None], A_lat, (b_lat * k_lat)[:, None]
+    A, B = params.A, params.B
+    C = np.zeros((3, MONOMIALS.shape[0]))
+    for axis in range(3):
+        C[axis, term(_VX)] = A[axis, 0]
+        C[axis, term(_VY)] = A[axis, 1]
+        C[axis, THETA_VX] = A[axis, 2]
+        C[axis, PHI_VY] = -A[axis, 2]
+    for axis in range(2):  # the paper's yaw equation (10) has no damping terms
+        C[axis, term(_P)] = B[axis, 0]
+        C[axis, term(_Q)] = B[axis, 1]
+    return Polynomial(C, MONOMIALS)
 
 
 def simplified_model_rhs(params: QuadrotorParameters, s: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -104,99 +109,18 @@ def simplified_model_rhs(params: QuadrotorParameters, s: np.ndarray, tau: np.nda
     p = params
     s = np.asarray(s, dtype=float)
     tau = np.asarray(tau, dtype=float)
-    A, B = p.A, p.B
+    aero = aerodynamic_torque_polynomial(p)(design_state(s, np.zeros(s.shape[:-1] + (2,))))
     vx, th, q, vy, ph, pr = (s[..., i] for i in (2, 3, 4, 5, 6, 7))
-    cross = th * vx - ph * vy
     out = np.empty(np.broadcast_shapes(s.shape, tau.shape[:-1] + (8,)))
     out[..., 0] = vx  # (2)
     out[..., 1] = vy  # (3)
     out[..., 2] = p.g * th - p.d_x * vx  # (4)
     out[..., 3] = q  # (7)
-    out[..., 4] = (  # (9)
-        tau[..., 1] - A[1, 0] * vx - A[1, 1] * vy - B[1, 0] * pr - A[1, 2] * cross - B[1, 1] * q
-    ) / p.J_yy
+    out[..., 4] = (tau[..., 1] - aero[..., 1]) / p.J_yy  # (9)
     out[..., 5] = -p.g * ph - p.d_y * vy  # (5)
     out[..., 6] = pr  # (6)
-    out[..., 7] = (  # (8)
-        tau[..., 0] - A[0, 0] * vx - A[0, 1] * vy - A[0, 2] * cross - B[0, 0] * pr - B[0, 1] * q
-    ) / p.J_xx
+    out[..., 7] = (tau[..., 0] - aero[..., 0]) / p.J_xx  # (8)
     return out
-
-
-def plant_closed_loop(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous closed loop of the full plant state: ``s' = F s + G v``.
-
-    Eqs. (20), (31) with the position integrators (2), (3), (37).
-
-    Returns
-    -------
-    F : ndarray, shape (8, 8)
-    G : ndarray, shape (8, 2)
-    """
-    A_lon, B_lon, A_lat, B_lat = closed_loop_matrices(params)
-    F = np.zeros((8, 8))
-    G = np.zeros((8, 2))
-    F[0, LON[0]] = 1.0
-    F[1, LAT[0]] = 1.0
-    F[np.ix_(LON, LON)] = A_lon
-    F[np.ix_(LAT, LAT)] = A_lat
-    G[list(LON), 0] = B_lon[:, 0]
-    G[list(LAT), 1] = B_lat[:, 0]
-    return F, G
-
-
-def augmented_generator(params: QuadrotorParameters) -> np.ndarray:
-    """Generator of ``[s; v]`` with ``v`` held: ``[[F, G], [0, 0]]``, shape (10, 10).
-
-    ``expm(augmented_generator(p) * t)`` maps ``[s(0); v]`` to ``[s(t); v]`` exactly.
-    """
-    F, G = plant_closed_loop(params)
-    M = np.zeros((10, 10))
-    M[:8, :8] = F
-    M[:8, 8:] = G
-    return M
-
-
-def discretise_closed_loop(
-    params: QuadrotorParameters, dt: float | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of (20) and (31) over ``dt`` (default ``Ts``).
-
-    Returns
-    -------
-    Ad_lon, Bd_lon, Ad_lat, Bd_lat : ndarray
-        Shapes (3, 3), (3, 1), (3, 3), (3, 1): ``X(k+1) = Ad X(k) + Bd v(k)``.
-    """
-    h = params.Ts if dt is None else float(dt)
-    out = []
-    for A, B in (closed_loop_matrices(params)[:2], closed_loop_matrices(params)[2:]):
-        M = np.zeros((4, 4))
-        M[:3, :3] = A
-        M[:3, 3:] = B
-        E = expm(M * h)
-        out += [E[:3, :3], E[:3, 3:]]
-    return out[0], out[1], out[2], out[3]
-
-
-def design_system(params: QuadrotorParameters) -> np.ndarray:
-    """The discrete 8-state design model ``z(k+1) = A_z z(k)`` of the governor.
-
-    ``z = [v_x, theta, q, v_lon, v_y, phi, p, v_lat]``: each closed loop discretised exactly over
-    ``Ts`` with ``v`` held (ZOH), and the fallback reference ``v(k+1) = decay_factor * v(k)``
-    (Eq. 36, see :attr:`QuadrotorParameters.decay_factor`).
-
-    Returns
-    -------
-    ndarray, shape (8, 8)
-    """
-    Ad_lon, Bd_lon, Ad_lat, Bd_lat = discretise_closed_loop(params)
-    Az = np.zeros((8, 8))
-    for (i0, i1, i2), Ad, Bd, iv in ((Z_LON, Ad_lon, Bd_lon, 3), (Z_LAT, Ad_lat, Bd_lat, 7)):
-        idx = [i0, i1, i2]
-        Az[np.ix_(idx, idx)] = Ad
-        Az[idx, iv] = Bd[:, 0]
-        Az[iv, iv] = params.decay_factor
-    return Az
 
 
 def design_state(s: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -19,14 +19,15 @@ import numpy as np
 
 from refgov.constants import GRAVITY
 from refgov.errors import ConfigError
+from refgov.options import Layout, ReferenceDecay, values
 from refgov.tomlfiles import read_toml
 
 __all__ = ["QuadrotorParameters", "LAYOUTS", "REFERENCE_DECAYS"]
 
 #: Rotor layouts understood by :func:`refgov.quadrotor.thrust.mixing_matrix`.
-LAYOUTS: tuple[str, ...] = ("plus", "x")
+LAYOUTS: tuple[str, ...] = values(Layout)
 #: Readings of the reference dynamics, Eq. (36).
-REFERENCE_DECAYS: tuple[str, ...] = ("discrete", "continuous")
+REFERENCE_DECAYS: tuple[str, ...] = values(ReferenceDecay)
 
 Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 _ZERO3: Matrix3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
@@ -170,6 +171,9 @@ class QuadrotorParameters:
             object.__setattr__(self, name, _as_matrix3(name, getattr(self, name)))
         for name, allowed in _STRING_FIELDS.items():
             value = getattr(self, name)
+            if isinstance(value, (Layout, ReferenceDecay)):
+                value = value.value  # stored as the plain string (fingerprints stay the same)
+                object.__setattr__(self, name, value)
             if not isinstance(value, str) or value not in allowed:
                 raise ConfigError(f"Parameter '{name}' must be one of {', '.join(allowed)}; got {value!r}.")
         for name in ("m", "J_xx", "J_yy", "J_zz", "l", "rho", "g", "Ts"):

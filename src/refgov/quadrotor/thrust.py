@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from refgov.quadrotor.control import collective_thrust, torque_commands, velocity_loop_gains
-from refgov.quadrotor.model import Z_LAT, Z_LON
+from refgov.quadrotor.control import wrench_polynomial
+from refgov.quadrotor.model import MONOMIALS, PHI_VY, THETA_VX, design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 __all__ = [
@@ -23,26 +23,15 @@ __all__ = [
     "mixing_matrix",
     "wrench",
     "rotor_thrusts",
-    "wrench_polynomials",
     "rotor_thrust_polynomials",
     "angle_constraint_rows",
     "design_thrust_bounds",
     "design_angle_bounds",
     "torque_bounds",
     "torque_constraint_rows",
+    "envelope_excess",
     "envelope_violation",
 ]
-
-# Index of each monomial of the thrust polynomials, in this order: constant, the 8 linear
-# monomials z_0..z_7, then theta v_x = z_0 z_1 and phi v_y = z_4 z_5 (basis order of lifting.py).
-_EXPONENTS = np.zeros((11, 8), dtype=int)
-for _i in range(8):
-    _EXPONENTS[1 + _i, _i] = 1
-_EXPONENTS[9, [0, 1]] = 1
-_EXPONENTS[10, [4, 5]] = 1
-_EXPONENTS.flags.writeable = False
-_CONST, _THVX, _PHVY = 0, 9, 10
-
 
 def rotor_positions(params: QuadrotorParameters) -> np.ndarray:
     """Positions of the rotors in the body frame (x forward, y left, z up), m.
@@ -87,15 +76,14 @@ def mixing_matrix(params: QuadrotorParameters) -> np.ndarray:
 def wrench(params: QuadrotorParameters, s: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``[m c, tau1, tau2, tau3]`` commanded at state(s) ``s (..., 8)`` with reference ``v (..., 2)``.
 
-    ``c`` from Eq. (10), torques from Eqs. (11), (19), (29), (10). Units N, N m.
+    :func:`refgov.quadrotor.control.wrench_polynomial` evaluated at the design state: ``c`` from
+    Eq. (10), torques from Eqs. (11), (19), (29), (10). Units N, N m.
 
     Returns
     -------
     ndarray, shape (..., 4)
     """
-    tau1, tau2, tau3 = torque_commands(params, s, v)
-    mc = params.m * collective_thrust(params, s)
-    return np.stack(np.broadcast_arrays(mc, tau1, tau2, tau3), axis=-1)
+    return wrench_polynomial(params)(design_state(s, v))
 
 
 def rotor_thrusts(params: QuadrotorParameters, s: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -117,46 +105,6 @@ def rotor_thrusts(params: QuadrotorParameters, s: np.ndarray, v: np.ndarray) -> 
     return np.linalg.solve(mixing_matrix(params), W[..., None])[..., 0]
 
 
-def wrench_polynomials(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
-    """``[m c, tau1, tau2, tau3]`` as polynomials over the design state ``z``.
-
-    Returns
-    -------
-    coefficients : ndarray, shape (4, 11)
-    exponents : ndarray, shape (11, 8)
-        As in :func:`rotor_thrust_polynomials`.
-    """
-    p = params
-    A = p.A
-    B = p.B
-    K_lon, k_lon, K_lat, k_lat = velocity_loop_gains(p)
-    C = np.zeros((4, 11))
-    # m c = m g - m d_x theta v_x + m d_y phi v_y (Eq. 10).
-    C[0, _CONST] = p.m * p.g
-    C[0, _THVX] = -p.m * p.d_x
-    C[0, _PHVY] = p.m * p.d_y
-    # tau1 = -K_lat X_lat + k_lat v_lat + a11 v_x + b12 q + a13 (theta v_x - phi v_y) (Eqs. 11, 29).
-    C[1, [1 + i for i in Z_LAT]] = -K_lat
-    C[1, 1 + 7] = k_lat
-    C[1, 1 + 0] += A[0, 0]
-    C[1, 1 + 2] += B[0, 1]
-    C[1, _THVX] = A[0, 2]
-    C[1, _PHVY] = -A[0, 2]
-    # tau2 = -K_lon X_lon + k_lon v_lon + a22 v_y + b21 p + a23 (theta v_x - phi v_y) (Eqs. 11, 19).
-    C[2, [1 + i for i in Z_LON]] = -K_lon
-    C[2, 1 + 3] = k_lon
-    C[2, 1 + 4] += A[1, 1]
-    C[2, 1 + 6] += B[1, 0]
-    C[2, _THVX] = A[1, 2]
-    C[2, _PHVY] = -A[1, 2]
-    # tau3 = a31 v_x + a32 v_y + a33 (theta v_x - phi v_y) (Eq. 10).
-    C[3, 1 + 0] = A[2, 0]
-    C[3, 1 + 4] = A[2, 1]
-    C[3, _THVX] = A[2, 2]
-    C[3, _PHVY] = -A[2, 2]
-    return C, np.array(_EXPONENTS)
-
-
 def rotor_thrust_polynomials(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
     """Each rotor thrust ``T_i`` as a polynomial over ``z``, from Eq. (34) with general ``A``, ``B``.
 
@@ -171,8 +119,8 @@ def rotor_thrust_polynomials(params: QuadrotorParameters) -> tuple[np.ndarray, n
         N per unit monomial.
     exponents : ndarray of int, shape (11, 8)
     """
-    C, E = wrench_polynomials(params)
-    return np.linalg.solve(mixing_matrix(params), C), E
+    W = wrench_polynomial(params)
+    return np.linalg.solve(mixing_matrix(params), W.coefficients), np.array(W.exponents)
 
 
 def design_thrust_bounds(params: QuadrotorParameters) -> tuple[float, float]:
@@ -238,11 +186,11 @@ def torque_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.
     H : ndarray, shape (r, 8)
     h : ndarray, shape (r,), N m
     """
-    C, _ = wrench_polynomials(params)
+    C = wrench_polynomial(params).coefficients
     bounds = torque_bounds(params)
     rows, rhs = [], []
     for axis, bound in zip((1, 2), bounds):
-        if C[axis, _THVX] != 0.0 or C[axis, _PHVY] != 0.0:
+        if C[axis, THETA_VX] != 0.0 or C[axis, PHI_VY] != 0.0:
             continue
         lin = C[axis, 1:9]
         # The wrench polynomials of tau1, tau2 have no constant term.
@@ -251,10 +199,10 @@ def torque_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.
     return np.array(rows).reshape(-1, 8), np.array(rhs)
 
 
-def envelope_violation(
+def envelope_excess(
     params: QuadrotorParameters, thrusts: np.ndarray, theta: np.ndarray, phi: np.ndarray
 ) -> np.ndarray:
-    """Largest violation of the flight envelope per sample (0 when inside).
+    """Largest excess over the flight envelope per sample: negative inside, the margin left.
 
     Parameters
     ----------
@@ -267,8 +215,9 @@ def envelope_violation(
     Returns
     -------
     ndarray, shape (...)
-        ``max(0, -T_i, T_i - T_max, |theta| - theta_max, |phi| - phi_max)``, in the unit of each
-        constraint (N for thrusts, rad for angles).
+        ``max(-T_i, T_i - T_max, |theta| - theta_max, |phi| - phi_max)``, in the unit of each
+        constraint (N for thrusts, rad for angles). The envelope is the true one, without the
+        design margins.
     """
     T = np.asarray(thrusts, dtype=float)
     parts = np.stack(
@@ -280,4 +229,14 @@ def envelope_violation(
         ),
         axis=-1,
     )
-    return np.maximum(np.max(parts, axis=-1), 0.0)
+    return np.max(parts, axis=-1)
+
+
+def envelope_violation(
+    params: QuadrotorParameters, thrusts: np.ndarray, theta: np.ndarray, phi: np.ndarray
+) -> np.ndarray:
+    """Largest violation of the flight envelope per sample, ``max(envelope_excess, 0)``.
+
+    Shapes and units as :func:`envelope_excess`; 0 inside the envelope.
+    """
+    return np.maximum(envelope_excess(params, thrusts, theta, phi), 0.0)

@@ -13,17 +13,21 @@ from refgov.sets.moas import (
     maximal_admissible_set,
 )
 from refgov.sets.polyhedron import Polyhedron, box
-from refgov.sets.redundancy import EmptySetError, remove_redundant_rows
+from refgov.errors import EmptySetError
+from refgov.sets.redundancy import remove_redundant_rows
+from refgov.sets.rows import NormalisedRows, normalise_rows
 
 __all__ = [
     "EmptySetError",
     "LPResult",
     "MOASResult",
+    "NormalisedRows",
     "Polyhedron",
     "box",
     "constant_reference_admissible_set",
     "independent_blocks",
     "maximal_admissible_set",
     "maximise",
+    "normalise_rows",
     "remove_redundant_rows",
 ]

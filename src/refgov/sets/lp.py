@@ -15,8 +15,6 @@ changed, warm started from a saved basis).
 
 from __future__ import annotations
 
-import os
-import sys
 from dataclasses import dataclass
 from typing import Literal
 
@@ -25,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from refgov import constants
-from refgov.errors import SolverError
+from refgov.errors import ConfigError, SolverError
 
 __all__ = [
     "IncrementalMaximiser",
@@ -68,35 +66,24 @@ class LPResult:
     status: LPStatus
 
 
-_banner_shown = False
+class _QuietHighs(highspy.Highs):
+    """``highspy.Highs`` that is silent from its construction on.
 
-
-def _construct_quietly() -> highspy.Highs:
-    """``highspy.Highs()``; the first one in a process is built with stdout muted.
-
-    HiGHS prints its banner on C-level stdout when the first instance is created, before any
-    option can be set; that would break command-line output that must be pure JSON.
+    HiGHS prints its banner at the first method call made while ``output_flag`` is true, and
+    ``highspy.Highs.__init__`` makes one (it installs its callbacks through
+    :meth:`enableCallbacks`) before a caller could set any option. Turning the flag off in that
+    hook is HiGHS's own way of silencing it: no file descriptor of the process is touched, so
+    this is safe in threads and never disturbs a caller's stdout (``--json`` output).
     """
-    global _banner_shown
-    if _banner_shown:
-        return highspy.Highs()
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            solver = highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-    _banner_shown = True
-    return solver
+
+    def enableCallbacks(self) -> None:  # noqa: N802 - HiGHS's name
+        self.setOptionValue("output_flag", False)
+        super().enableCallbacks()
 
 
 def new_highs() -> highspy.Highs:
     """Return a silent HiGHS instance with refgov's options (presolve off, tight tolerances)."""
-    solver = _construct_quietly()
-    solver.setOptionValue("output_flag", False)
+    solver = _QuietHighs()
     solver.setOptionValue("presolve", "off")
     solver.setOptionValue("primal_feasibility_tolerance", constants.LP_FEASIBILITY_TOL)
     solver.setOptionValue("dual_feasibility_tolerance", constants.LP_FEASIBILITY_TOL)
@@ -128,7 +115,7 @@ def _build(
     H = np.asarray(H, dtype=np.float64).reshape(-1, n)
     h = np.asarray(h, dtype=np.float64).ravel()
     if H.shape[0] != h.size:
-        raise ValueError(f"H has {H.shape[0]} rows but h has {h.size} entries")
+        raise ConfigError(f"H has {H.shape[0]} rows but h has {h.size} entries")
     if bounds is None:
         lo = np.full(n, -_INF)
         hi = np.full(n, _INF)
@@ -283,7 +270,7 @@ class IncrementalMaximiser:
         if k == 0:
             return
         if np.any(g < 0):
-            raise ValueError("IncrementalMaximiser needs g >= 0 (origin feasible)")
+            raise ConfigError("IncrementalMaximiser needs g >= 0 (origin feasible)")
         starts, idx, vals = _dense_rows(G)  # row k of G = column k of the dual
         self._solver.addCols(k, g, np.zeros(k), np.full(k, _INF), vals.size, starts, idx, vals)
         self.m += k
@@ -336,7 +323,7 @@ class IncrementalMaximiser:
         s.changeRowsBounds(self.n, self._rows, c, c)
         if self._with_tested_row:
             if b is None:
-                raise ValueError("a bound b on the tested row is needed")
+                raise ConfigError("a bound b on the tested row is needed")
             for i in range(self.n):
                 s.changeCoeff(i, 0, c[i])
             s.changeColCost(0, float(b))

@@ -44,7 +44,8 @@ from refgov.errors import (
 )
 from refgov.sets.lp import IncrementalMaximiser, SavedBasis
 from refgov.sets.polyhedron import Polyhedron
-from refgov.sets.redundancy import normalise_rows, remove_redundant_rows, unique_rows
+from refgov.sets.redundancy import remove_redundant_rows, unique_rows
+from refgov.sets.rows import normalise_rows
 from refgov.systems import as_discrete_matrix, spectral_radius
 
 __all__ = [
@@ -337,11 +338,16 @@ def independent_blocks(A: ArrayLike, H: ArrayLike) -> list[NDArray[np.intp]]:
 def _normalised_candidates(
     R: NDArray[np.float64], h: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """Normalise rows ``R x <= h``; rows that vanished are flagged (they hold trivially)."""
-    norms = np.linalg.norm(R, axis=1)
-    vanished = norms <= constants.ZERO_ROW_TOL
-    safe = np.where(vanished, 1.0, norms)
-    return R / safe[:, None], h / safe, vanished
+    """Normalise rows ``R x <= h`` in place of the input; rows that vanished are flagged (they
+    hold trivially while ``h >= 0``) and left as zero rows."""
+    normalised = normalise_rows(R, h)
+    rows = np.zeros_like(R)
+    bounds = np.array(h, dtype=np.float64)
+    rows[normalised.index] = normalised.H
+    bounds[normalised.index] = normalised.h
+    vanished = np.ones(R.shape[0], dtype=bool)
+    vanished[normalised.index] = False
+    return rows, bounds, vanished
 
 
 # ---------------------------------------------------------------------------- driver

@@ -7,14 +7,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
 from refgov import constants
-from refgov.errors import UnboundedSetError
+from refgov.errors import ConfigError, EmptySetError, UnboundedSetError
 from refgov.sets import lp
-from refgov.sets.redundancy import (
-    EmptySetError,
-    RedundancyMethod,
-    normalise_rows,
-    remove_redundant_rows,
-)
+from refgov.sets.redundancy import RedundancyMethod, remove_redundant_rows
+from refgov.sets.rows import normalise_rows
 
 __all__ = ["Polyhedron", "box"]
 
@@ -47,10 +43,10 @@ class Polyhedron:
             if dim is None:
                 dim = H_arr.shape[1] if H_arr.ndim == 2 else None
             if dim is None:
-                raise ValueError("a polyhedron without rows needs dim")
+                raise ConfigError("a polyhedron without rows needs dim")
             H_arr = np.zeros((0, dim))
         if H_arr.ndim != 2:
-            raise ValueError(f"H must be a matrix, got shape {H_arr.shape}")
+            raise ConfigError(f"H must be a matrix, got shape {H_arr.shape}")
         Hn, hn, _, infeasible = normalise_rows(H_arr, h)
         self._dim = int(H_arr.shape[1])
         self._trivially_empty = infeasible
@@ -95,7 +91,7 @@ class Polyhedron:
         """
         pts = np.asarray(x, dtype=np.float64)
         if pts.shape[-1] != self.dim or pts.ndim > 2:
-            raise ValueError(f"expected points of dimension {self.dim}, got shape {pts.shape}")
+            raise ConfigError(f"expected points of dimension {self.dim}, got shape {pts.shape}")
         slack = pts @ self._H.T - self._h
         inside = np.all(slack <= tol, axis=-1)
         return bool(inside) if pts.ndim == 1 else inside
@@ -227,7 +223,7 @@ class Polyhedron:
     def intersect(self, other: Polyhedron) -> Polyhedron:
         """The intersection (rows stacked, not reduced)."""
         if other.dim != self.dim:
-            raise ValueError(f"dimensions differ: {self.dim} and {other.dim}")
+            raise ConfigError(f"dimensions differ: {self.dim} and {other.dim}")
         return Polyhedron(
             np.vstack([self._H, other._H]), np.concatenate([self._h, other._h]), dim=self.dim
         )
@@ -264,7 +260,7 @@ class Polyhedron:
     def contains_set(self, other: Polyhedron, tol: float = constants.REDUNDANCY_TOL) -> bool:
         """Whether ``other`` is a subset of this set (one support LP per row of this set)."""
         if other.dim != self.dim:
-            raise ValueError(f"dimensions differ: {self.dim} and {other.dim}")
+            raise ConfigError(f"dimensions differ: {self.dim} and {other.dim}")
         if other.is_empty():
             return True
         if self.n_rows == 0:
@@ -284,7 +280,7 @@ def box(lo: ArrayLike, hi: ArrayLike) -> Polyhedron:
     lo_arr = np.asarray(lo, dtype=np.float64).ravel()
     hi_arr = np.asarray(hi, dtype=np.float64).ravel()
     if lo_arr.shape != hi_arr.shape:
-        raise ValueError("lo and hi must have the same shape")
+        raise ConfigError("lo and hi must have the same shape")
     n = lo_arr.size
     eye = np.eye(n)
     H = np.vstack([eye, -eye])

@@ -21,13 +21,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from refgov import constants
-from refgov.errors import RefgovError
+from refgov.errors import ConfigError, EmptySetError
 from refgov.sets import lp
+from refgov.sets.rows import normalise_rows
 
 __all__ = [
-    "EmptySetError",
     "RedundancyMethod",
-    "normalise_rows",
     "remove_redundant_rows",
     "unique_rows",
 ]
@@ -40,46 +39,6 @@ _DUPLICATE_DECIMALS = 10
 #: Passes of ``daqp.minrep`` at most with ``confirm=True`` (each on the previous survivors,
 #: order reversed).
 _DAQP_MAX_PASSES = 4
-
-
-class EmptySetError(RefgovError, ValueError):
-    """The polyhedron is empty where a non-empty one is needed.
-
-    Defined here until ``refgov.errors`` has an equivalent.
-    """
-
-
-def normalise_rows(
-    H: ArrayLike, h: ArrayLike
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp], bool]:
-    """Scale each row of ``H x <= h`` to unit 2-norm and drop zero rows.
-
-    Parameters
-    ----------
-    H : array_like, shape (m, n)
-    h : array_like, shape (m,)
-
-    Returns
-    -------
-    Hn, hn : ndarray
-        The normalised non-zero rows.
-    index : ndarray of int
-        Their indices in the input.
-    infeasible : bool
-        True if a zero row has ``h < 0`` (``0 <= h`` fails: the set is empty). Zero rows with
-        ``h >= 0`` always hold and are dropped.
-    """
-    H = np.atleast_2d(np.asarray(H, dtype=np.float64))
-    h = np.asarray(h, dtype=np.float64).ravel()
-    if H.shape[0] != h.size:
-        raise ValueError(f"H has {H.shape[0]} rows but h has {h.size} entries")
-    if not (np.all(np.isfinite(H)) and np.all(np.isfinite(h))):
-        raise ValueError("H and h must be finite")
-    norms = np.linalg.norm(H, axis=1)
-    nonzero = norms > constants.ZERO_ROW_TOL
-    infeasible = bool(np.any(h[~nonzero] < 0.0))
-    index = np.flatnonzero(nonzero)
-    return H[index] / norms[index, None], h[index] / norms[index], index, infeasible
 
 
 def unique_rows(Hn: NDArray[np.float64], hn: NDArray[np.float64]) -> NDArray[np.intp]:
@@ -141,7 +100,7 @@ def remove_redundant_rows(
     keep = unique_rows(Hn, hn)
     Hn, hn, index = Hn[keep], hn[keep], index[keep]
     if method not in ("daqp", "lp"):
-        raise ValueError(f"unknown redundancy method {method!r} (use 'daqp' or 'lp')")
+        raise ConfigError(f"unknown redundancy method {method!r} (use 'daqp' or 'lp')")
     if Hn.shape[0] == 0:
         return index
     feasible = lp.maximise(np.zeros(Hn.shape[1]), Hn, hn, allow_infeasible=True)

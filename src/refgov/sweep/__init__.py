@@ -23,7 +23,7 @@ from refgov.sweep.engine import (
     run_sweep,
     write_table,
 )
-from refgov.sweep.flight import FLIGHT_METRICS, TABLE_COLUMNS, fly_point, sample_violation
+from refgov.sweep.flight import FLIGHT_METRICS, TABLE_COLUMNS, fly_point
 from refgov.sweep.journal import Journal, read_journal
 from refgov.sweep.physics import feasible_rate, required_tilt
 from refgov.sweep.spec import (
@@ -54,6 +54,5 @@ __all__ = [
     "read_table",
     "required_tilt",
     "run_sweep",
-    "sample_violation",
     "write_table",
 ]

@@ -514,11 +514,13 @@ def _summary(spec: SweepSpec, params: QuadrotorParameters, points: Sequence[Swee
                 "violations_total": int(np.nansum(gv)),
                 "points_with_violations": int(np.count_nonzero(gv > 0)),
                 "max_violation": float(np.nanmax(col("gov_max_violation"))),
-                "intersample_max_violation": float(np.nanmax(col("gov_intersample_max_violation"))),
+                "max_excess": float(np.nanmax(col("gov_max_excess"))),
+                "max_intersample_violation": float(np.nanmax(col("gov_max_intersample_violation"))),
                 "inadmissible_steps_total": int(np.nansum(col("gov_inadmissible_steps"))),
                 "points_tracked": int(np.nansum(col("gov_tracked"))),
                 "min_rotor_thrust_N": float(np.nanmin(col("gov_min_rotor_thrust_N"))),
                 "max_rotor_thrust_N": float(np.nanmax(col("gov_max_rotor_thrust_N"))),
+                "max_angle_deg": float(np.degrees(np.nanmax(col("gov_max_angle_rad")))),
                 "max_tilt_deg": float(np.degrees(np.nanmax(col("gov_max_tilt_rad")))),
             }
         uv = col("ungov_violations")
@@ -526,6 +528,7 @@ def _summary(spec: SweepSpec, params: QuadrotorParameters, points: Sequence[Swee
             "points_breaking_limits": int(np.count_nonzero(uv > 0)),
             "violations_max": int(np.max(uv)),
             "max_violation": float(np.max(col("ungov_max_violation"))),
+            "max_excess": float(np.max(col("ungov_max_excess"))),
             "points_tracked": int(np.sum(col("ungov_tracked"))),
         }
     return {

@@ -7,17 +7,14 @@ scheduler), never recomputed here; the governor built from it is kept per worker
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
+from refgov.metrics import INTERSAMPLE_POINTS, flight_metrics as _flight_metrics
 from refgov.quadrotor.design import EnvelopeDesign, design_envelope
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.runs import final_motion
 from refgov.simulation import SimulationResult, simulate
 from refgov.sweep.physics import feasible_rate, required_tilt
 from refgov.sweep.spec import SweepPoint
@@ -30,7 +27,6 @@ __all__ = [
     "design_task",
     "fly_point",
     "fly_points",
-    "sample_violation",
 ]
 
 #: Columns describing the point itself (SI units).
@@ -54,10 +50,13 @@ FLIGHT_METRICS: tuple[str, ...] = (
     "max_rotor_thrust_N",
     "max_abs_pitch_rad",
     "max_abs_roll_rad",
-    "max_tilt_rad",                # max(|theta|, |phi|) over the flight
-    "violations",                  # samples where any envelope constraint is broken (> 1e-9)
-    "max_violation",               # largest violation at the samples (N or rad; <= 0 inside)
-    "intersample_max_violation",   # same, at 4 exact points inside every hold interval
+    "max_angle_rad",               # max(|theta|, |phi|) over the flight
+    "max_tilt_rad",                # true tilt of the thrust axis, acos(cos theta cos phi)
+    "violations",                  # samples where an envelope constraint is broken (refgov.metrics)
+    "max_violation",               # largest violation at the samples (N or rad; 0 inside)
+    "max_excess",                  # largest excess over the envelope (N or rad; < 0 inside)
+    "max_intersample_violation",   # largest violation between samples (refgov.metrics points)
+    "max_intersample_excess",      # largest excess between samples (< 0 inside)
     "wall_seconds",                # the flight loop alone
 )
 #: Extra columns of the governed flight only.
@@ -70,58 +69,19 @@ TABLE_COLUMNS: tuple[str, ...] = (
     + tuple(f"ungov_{m}" for m in FLIGHT_METRICS)
 )
 
-#: Points inside each hold interval at which the inter-sample violation is checked.
-INTERSAMPLE_POINTS = 4
-
 # Governors built on this worker, by design key (their precomputation is reused across flights).
 _GOVERNOR_CACHE: dict[tuple[str, str, str], Any] = {}
-
-
-@contextlib.contextmanager
-def _stdout_to_stderr() -> Iterator[None]:
-    """Send file descriptor 1 to 2 for a while (the LP solver prints a banner on stdout).
-
-    Worker processes of a LocalCluster share the terminal's stdout, where ``--json`` must print
-    nothing but the summary.
-    """
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError):  # no real stdout: nothing to protect
-        yield
-        return
-    try:
-        os.dup2(2, 1)
-        yield
-    finally:
-        with contextlib.suppress(OSError, ValueError):
-            sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 def design_task(
     params: QuadrotorParameters, lifting: str, cache_dir: str | None = None
 ) -> EnvelopeDesign:
-    """Design (or load from the disk cache) the sets of one vehicle; a Dask task."""
-    with _stdout_to_stderr():
-        return design_envelope(params, lifting, use_cache=True, cache_dir=cache_dir)
+    """Design (or load from the disk cache) the sets of one vehicle; a Dask task.
 
-
-def sample_violation(params: QuadrotorParameters, thrusts: np.ndarray, theta: np.ndarray,
-                     phi: np.ndarray) -> np.ndarray:
-    """Largest envelope violation per sample, recomputed from thrusts and angles (0 or less inside).
-
-    ``max(-T_i, T_i - T_max, |theta| - theta_max, |phi| - phi_max)`` in N or rad.
+    The cache is ``cache_dir`` when given, else the per-user folder (a sweep is a command-line
+    job, which caches by default).
     """
-    T = np.asarray(thrusts, dtype=float)
-    parts = [
-        -T,
-        T - params.T_max,
-        (np.abs(np.asarray(theta, dtype=float)) - params.theta_max)[..., None],
-        (np.abs(np.asarray(phi, dtype=float)) - params.phi_max)[..., None],
-    ]
-    return np.max(np.concatenate(parts, axis=-1), axis=-1)
+    return design_envelope(params, lifting, cache=cache_dir if cache_dir is not None else True)
 
 
 def _governor(design: EnvelopeDesign, kappa_method: str) -> Any:
@@ -139,47 +99,40 @@ def _governor(design: EnvelopeDesign, kappa_method: str) -> Any:
 
 def flight_metrics(result: SimulationResult, point: SweepPoint,
                    tracked_tolerance: float) -> dict[str, float]:
-    """The :data:`FLIGHT_METRICS` of one flight (without prefix)."""
-    p = result.params
-    summary = result.summary_metrics()
-    motion = final_motion(result, window_s=point.window_s)
-    theta, phi = result.s[:, 3], result.s[:, 6]
-    viol = sample_violation(p, result.thrusts, theta, phi)
-    inter = result.intersample(INTERSAMPLE_POINTS)[1]
-    inter_T = result.intersample_thrusts(INTERSAMPLE_POINTS)
-    inter_viol = sample_violation(p, inter_T, inter[..., 3], inter[..., 6])
-    err = result.tracking_error()[-max(1, int(round(point.window_s / p.Ts))):]
-    center = np.asarray(result.trajectory.center)
-    radius = np.hypot(result.s[:, 0] - center[0], result.s[:, 1] - center[1])
-    n = max(1, int(round(point.window_s / p.Ts)))
-    ratio = motion["final_angular_rate_rad_s"] / point.rate
-    speed_ratio = motion["final_mean_speed_mps"] / (point.radius * abs(point.rate))
+    """The :data:`FLIGHT_METRICS` of one flight (without prefix), from :func:`refgov.metrics.flight_metrics`."""
+    m = _flight_metrics(result, window_s=point.window_s, intersample_points=INTERSAMPLE_POINTS)
+    ratio = m["final_angular_rate_rad_s"] / point.rate
+    speed_ratio = m["final_mean_speed_mps"] / (point.radius * abs(point.rate))
     # The rate alone is not enough: a governed drone pushed past the boundary keeps the angular
     # rate on a smaller circle (paper Fig. 7), so the speed must match too.
     # The mean rate about the centre is also fooled by a drone on an off-centre, wobbling orbit,
     # so the drone must also stay near its reference point.
-    rms_err = float(np.sqrt(np.mean(err**2)))
+    rms_err = m["rms_tracking_error_m"]
     tracked = (abs(ratio - 1.0) <= tracked_tolerance
                and abs(speed_ratio - 1.0) <= tracked_tolerance
                and rms_err <= tracked_tolerance * point.radius)
+    inter = m["max_intersample_excess"]
     return {
         "rms_tracking_error_m": rms_err,
-        "final_mean_radius_m": float(np.mean(radius[-n:])),
-        "achieved_speed_mps": motion["final_mean_speed_mps"],
-        "achieved_rate_rad_s": motion["final_angular_rate_rad_s"],
+        "final_mean_radius_m": m["final_mean_radius_m"],
+        "achieved_speed_mps": m["final_mean_speed_mps"],
+        "achieved_rate_rad_s": m["final_angular_rate_rad_s"],
         "rate_ratio": float(ratio),
         "speed_ratio": float(speed_ratio),
         "tracked": float(tracked),
-        "governor_active_fraction": summary["governor_active_fraction"],
-        "min_rotor_thrust_N": float(np.min(result.thrusts)),
-        "max_rotor_thrust_N": float(np.max(result.thrusts)),
-        "max_abs_pitch_rad": float(np.max(np.abs(theta))),
-        "max_abs_roll_rad": float(np.max(np.abs(phi))),
-        "max_tilt_rad": float(max(np.max(np.abs(theta)), np.max(np.abs(phi)))),
-        "violations": float(np.count_nonzero(viol > 1e-9)),
-        "max_violation": float(np.max(viol)),
-        "intersample_max_violation": float(np.max(inter_viol)),
-        "wall_seconds": float(result.wall_seconds),
+        "governor_active_fraction": m["governor_active_fraction"],
+        "min_rotor_thrust_N": m["min_rotor_thrust_N"],
+        "max_rotor_thrust_N": m["max_rotor_thrust_N"],
+        "max_abs_pitch_rad": m["max_abs_pitch_rad"],
+        "max_abs_roll_rad": m["max_abs_roll_rad"],
+        "max_angle_rad": m["max_angle_rad"],
+        "max_tilt_rad": m["max_tilt_rad"],
+        "violations": float(m["violations"]),
+        "max_violation": m["max_violation"],
+        "max_excess": m["max_excess"],
+        "max_intersample_violation": float("nan") if inter is None else max(inter, 0.0),
+        "max_intersample_excess": float("nan") if inter is None else inter,
+        "wall_seconds": m["wall_seconds"],
     }
 
 

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from refgov.errors import ConfigError
+from refgov.options import KappaMethod, Lifting, values
 from refgov.tomlfiles import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
 
@@ -64,15 +65,15 @@ __all__ = [
 
 #: Bump when what a point's row means changes (new metrics, other definitions): old journal
 #: entries then no longer match any point and are flown again.
-SWEEP_VERSION = 2
+SWEEP_VERSION = 3  # 3: one meaning per name (refgov.metrics): max_angle/max_tilt, violation/excess
 
 #: Default circle radii, m (the paper's 1.8 m between a tighter and a wider circle).
 DEFAULT_RADII: tuple[float, ...] = (1.0, 1.8, 2.5)
 #: Default angular rates, rad/s: 0.5 to 2.5 in steps of 0.1 (the paper's 1 and 2 included).
 DEFAULT_RATES: tuple[float, ...] = tuple(round(0.5 + 0.1 * i, 10) for i in range(21))
 
-_KAPPA_METHODS = ("exact", "bisection")
-_LIFTINGS = ("full", "minimal")
+_KAPPA_METHODS = values(KappaMethod)
+_LIFTINGS = values(Lifting)
 _TOP_KEYS = ("duration_s", "window_s", "tracked_tolerance", "kappa_method", "lifting", "grid", "random")
 _GRID_KEYS = ("radius", "rate", "mass", "d_x", "d_y", "offset")
 _RANDOM_KEYS = ("count", "seed", "radius_range", "rate_range", "offset_range", "mass", "d_x", "d_y")

@@ -13,11 +13,12 @@ import time
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
 from refgov.constants import VIOLATION_TOL
 from refgov.errors import ConfigError
-from refgov.plants import PLANTS, make_plant
+from refgov.metrics import flight_metrics
+from refgov.options import PlantName, choose
+from refgov.cache import CacheSetting
+from refgov.plants import make_plant
 from refgov.quadrotor.design import EnvelopeDesign, design_envelope
 from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -66,45 +67,33 @@ def tightened(
 
 
 def flight_row(result: SimulationResult, **extra: Any) -> dict[str, Any]:
-    """One table row for a flight: the summary values plus the split of the violations.
+    """One table row for a flight: its :func:`refgov.metrics.flight_metrics`, angles in degrees.
 
     Keys (besides ``extra``): ``scenario, plant, governor, min_rotor_thrust_N,
-    max_rotor_thrust_N, max_abs_pitch_deg, max_abs_roll_deg, max_angle_deg`` (``max |theta|, |phi|``),
-    ``max_tilt_deg`` (thrust-axis tilt ``acos(cos theta cos phi)``), ``violations``,
+    max_rotor_thrust_N, max_abs_pitch_deg, max_abs_roll_deg, max_angle_deg`` (``max |theta|,
+    |phi|``), ``max_tilt_deg`` (thrust-axis tilt ``acos(cos theta cos phi)``), ``violations``,
     ``max_violation``, ``max_thrust_violation_N``, ``max_angle_violation_deg``,
-    ``max_intersample_violation``, ``saturated_samples`` (samples at which a commanded rotor
-    thrust was outside ``[0, T_max]`` so the plant clipped it; 0 on the design plant, which has no
-    saturation),
-    ``rms_tracking_error_m``, ``final_mean_radius_m``, ``governor_active_fraction``,
-    ``envelope_kept`` (no sample violation), ``wall_seconds``. All against the true envelope.
+    ``max_intersample_violation``, ``saturated_samples``, ``rms_tracking_error_m``,
+    ``final_mean_radius_m``, ``governor_active_fraction``, ``envelope_kept`` (no sample
+    violation), ``wall_seconds``. All against the true envelope.
     """
-    p = result.params
-    m = result.summary_metrics()
-    T = result.thrusts
-    th, ph = result.s[:, 3], result.s[:, 6]
-    thrust_excess = float(max(0.0, np.max(-T), np.max(T - p.T_max)))
-    angle_excess = float(max(0.0, np.max(np.abs(th) - p.theta_max), np.max(np.abs(ph) - p.phi_max)))
-    if result.plant != "design":
-        # The plants clip each rotor to [0, T_max]: a command outside it is saturated.
-        saturated = int(np.count_nonzero(np.any((T < -VIOLATION_TOL) | (T > p.T_max + VIOLATION_TOL), axis=1)))
-    else:
-        saturated = 0
+    m = flight_metrics(result)
     row = {
-        "scenario": m["scenario"],
-        "plant": m["plant"],
-        "governor": m["governor"],
+        "scenario": result.scenario,
+        "plant": result.plant,
+        "governor": result.governor,
         "min_rotor_thrust_N": m["min_rotor_thrust_N"],
         "max_rotor_thrust_N": m["max_rotor_thrust_N"],
-        "max_abs_pitch_deg": m["max_abs_pitch_deg"],
-        "max_abs_roll_deg": m["max_abs_roll_deg"],
-        "max_angle_deg": max(m["max_abs_pitch_deg"], m["max_abs_roll_deg"]),
-        "max_tilt_deg": float(np.degrees(np.max(np.arccos(np.clip(np.cos(th) * np.cos(ph), -1.0, 1.0))))),
+        "max_abs_pitch_deg": math.degrees(m["max_abs_pitch_rad"]),
+        "max_abs_roll_deg": math.degrees(m["max_abs_roll_rad"]),
+        "max_angle_deg": math.degrees(m["max_angle_rad"]),
+        "max_tilt_deg": math.degrees(m["max_tilt_rad"]),
         "violations": m["violations"],
         "max_violation": m["max_violation"],
-        "max_thrust_violation_N": thrust_excess,
-        "max_angle_violation_deg": math.degrees(angle_excess),
+        "max_thrust_violation_N": m["max_thrust_violation_N"],
+        "max_angle_violation_deg": math.degrees(m["max_angle_violation_rad"]),
         "max_intersample_violation": m["max_intersample_violation"],
-        "saturated_samples": saturated,
+        "saturated_samples": m["saturated_samples"],
         "rms_tracking_error_m": m["rms_tracking_error_m"],
         "final_mean_radius_m": m["final_mean_radius_m"],
         "governor_active_fraction": m["governor_active_fraction"],
@@ -155,7 +144,7 @@ def fly(
 def plant_comparison(
     params: QuadrotorParameters,
     scenarios: Iterable[Scenario | str] = PAPER_SCENARIOS,
-    plants: Iterable[str] = PLANTS,
+    plants: Iterable[str] = tuple(PlantName),
     *,
     governed: Sequence[bool] = (False, True),
     design: EnvelopeDesign | None = None,
@@ -163,7 +152,7 @@ def plant_comparison(
     kappa_method: str = "exact",
     duration: float | None = None,
     plant_options: Mapping[str, Mapping[str, Any]] | None = None,
-    use_cache: bool = True,
+    cache: CacheSetting = None,
 ) -> list[dict[str, Any]]:
     """Fly every scenario on every plant, with and/or without the governor; one row per flight.
 
@@ -185,8 +174,8 @@ def plant_comparison(
         Override every scenario's duration, s.
     plant_options : mapping of plant name to options, optional
         Extra constructor options per plant, e.g. ``{"nonlinear": {"inner_rate_hz": 1000}}``.
-    use_cache : bool
-        Use the set cache.
+    cache : bool, path or None
+        The set cache, as for :func:`refgov.quadrotor.design.design_envelope`.
 
     Returns
     -------
@@ -194,13 +183,10 @@ def plant_comparison(
         :func:`flight_row` rows, plus ``inadmissible_steps`` (governed flights; None otherwise),
         ``thrust_margin_N`` and ``angle_margin_deg``.
     """
-    plants = list(plants)
-    for name in plants:
-        if name not in PLANTS:
-            raise ConfigError(f"Unknown plant {name!r}; valid names: {', '.join(PLANTS)}.")
+    plants = [choose(PlantName, name, "plant").value for name in plants]
     options = {k: dict(v) for k, v in (plant_options or {}).items()}
     if any(governed) and design is None:
-        design = design_envelope(params, lifting, use_cache=use_cache)
+        design = design_envelope(params, lifting, cache=cache)
     rows = []
     for spec in (_scenario(s) for s in scenarios):
         for plant in plants:
@@ -243,7 +229,7 @@ def smallest_restoring_margin(
     kappa_method: str = "exact",
     duration: float | None = None,
     plant_options: Mapping[str, Any] | None = None,
-    use_cache: bool = True,
+    cache: CacheSetting = None,
 ) -> dict[str, Any]:
     """Smallest design margin on a grid that keeps the governed flights inside the true envelope.
 
@@ -265,7 +251,7 @@ def smallest_restoring_margin(
     criterion : {"samples", "intersample"}
         ``"samples"``: no sample violation (the summary's ``violations == 0``); ``"intersample"``:
         additionally no excursion between samples beyond ``VIOLATION_TOL``.
-    lifting, kappa_method, duration, plant_options, use_cache
+    lifting, kappa_method, duration, plant_options, cache
         As for :func:`plant_comparison`.
 
     Returns
@@ -289,7 +275,7 @@ def smallest_restoring_margin(
     while True:
         p = tightened(params, tm[i], am[j])
         t0 = time.perf_counter()
-        design = design_envelope(p, lifting, use_cache=use_cache)
+        design = design_envelope(p, lifting, cache=cache)
         design_s = time.perf_counter() - t0
         rows = plant_comparison(
             p, specs, [plant], governed=(True,), design=design, kappa_method=kappa_method,
