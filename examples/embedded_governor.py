@@ -15,12 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from refgov.quadrotor.design import design_envelope
-from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.runs import run_scenario
+import refgov
 
-params = QuadrotorParameters()
-design = design_envelope(params)
+params = refgov.QuadrotorParameters()
+design = refgov.design_envelope(params)
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(tempfile.mkdtemp())
 out.mkdir(parents=True, exist_ok=True)
 path = design.save(out / "sets.npz")
@@ -52,7 +50,7 @@ def step(x: np.ndarray, v_prev: np.ndarray, v_nom: np.ndarray, iterations: int =
 
 
 # --- compare with refgov's governor on the states of a governed flight -----------------------
-run = run_scenario("paper-b", params, design=design, with_ungoverned=False).result
+run = refgov.run_scenario("paper-b", params, design=design, with_ungoverned=False).result
 gaps = []
 for k in range(1, 150):
     v = step(run.s[k, 2:8], run.v[k - 1], run.v_nom[k])

@@ -12,15 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from refgov.governors import PolynomialReferenceGovernor
-from refgov.lifting import (
-    box_constraint_rows,
-    lifted_dynamics,
-    monomial,
-    monomial_basis,
-    polynomial_constraint_rows,
-)
-from refgov.sets.moas import maximal_admissible_set
+import refgov
 
 A = np.array([[0.9, 0.2], [-0.1, 0.8]])
 B = np.array([0.1, 0.2])
@@ -30,16 +22,18 @@ BETA = 0.95
 A_z = np.zeros((3, 3))
 A_z[:2, :2], A_z[:2, 2], A_z[2, 2] = A, B, BETA
 
-basis = monomial_basis(3, 2)  # 9 coordinates: z and its 6 degree-2 monomials
-Phi = lifted_dynamics(A_z, basis)  # lift(A_z z) == Phi @ lift(z)
-H_c, h_c = polynomial_constraint_rows([1.0], [monomial(3, {0: 1, 1: 1})], -np.inf, 1.0, basis)
-H_b, h_b, _, _ = box_constraint_rows(basis, [-3.0] * 3, [3.0] * 3)  # keeps the set bounded
-result = maximal_admissible_set(Phi, np.vstack([H_c, H_b]), np.concatenate([h_c, h_b]))
-print(f"O_inf: {result.polyhedron.dim} coordinates, t* = {result.t_star}, "
-      f"{result.rows} rows, {result.seconds:.2f} s")
+basis = refgov.monomial_basis(3, 2)  # 9 coordinates: z and its 6 degree-2 monomials
+Phi = refgov.lifted_dynamics(A_z, basis)  # lift(A_z z) == Phi @ lift(z)
+H_c, h_c = refgov.polynomial_constraint_rows([1.0], [refgov.monomial(3, {0: 1, 1: 1})], -np.inf, 1.0, basis)
+H_b, h_b, _, _ = refgov.box_constraint_rows(basis, [-3.0] * 3, [3.0] * 3)  # keeps the set bounded
+result = refgov.maximal_admissible_set(Phi, np.vstack([H_c, H_b]), np.concatenate([h_c, h_b]))
+# The set together with what it was computed for: the lift, the dynamics, the reference and its
+# fallback decay. The governor takes all of it from the set, so the pieces cannot mismatch.
+O = refgov.AdmissibleSet(result.polyhedron.H, result.polyhedron.h, basis, Phi,
+                         reference_index=(2,), decay=BETA, t_star=result.t_star)
+print(O)
 
-governor = PolynomialReferenceGovernor(result.polyhedron.H, result.polyhedron.h, basis,
-                                       reference_index=[2], decay=BETA)
+governor = refgov.PolynomialReferenceGovernor.from_set(O)
 x, v = np.zeros(2), np.zeros(1)
 worst = -np.inf
 for k in range(300):

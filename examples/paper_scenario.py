@@ -9,15 +9,13 @@ import sys
 import tempfile
 from pathlib import Path
 
+import refgov
 from refgov.plotting import plot_path
-from refgov.quadrotor.design import design_envelope
-from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.results import save_figure
-from refgov.runs import run_scenario
 
-params = QuadrotorParameters(T_max=4.5, theta_max=0.436, phi_max=0.436)
-design = design_envelope(params)  # cached on disk after the first call
-run = run_scenario("paper-c", params, design=design)
+params = refgov.QuadrotorParameters(T_max=4.5, theta_max=0.436, phi_max=0.436)
+design = refgov.design_envelope(params, cache=True)  # cached on disk (~/.cache/refgov) after the first call
+run = refgov.run_scenario("paper-c", params, design=design)
 s = run.summary
 print(f"paper-c governed: {s['violations']} violations, governor active "
       f"{100 * s['governor_active_fraction']:.0f}% of the time, final radius "

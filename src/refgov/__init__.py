@@ -4,13 +4,25 @@ The generic core (:mod:`refgov.lifting`, :mod:`refgov.sets`, :mod:`refgov.govern
 nothing of drones; :mod:`refgov.quadrotor` applies it to the flight envelope of a quadrotor
 following a high-speed trajectory (Schieni et al., *Quadrotor Flight Envelope Protection while
 Following High-Speed Trajectories: a Reference Governor Approach*).
+
+The names a user needs are available from the top level, imported on first use::
+
+    import refgov
+
+    params = refgov.QuadrotorParameters()
+    design = refgov.design_envelope(params)              # O_inf,Z1 and O_inf,Z
+    governor = refgov.PolynomialReferenceGovernor.from_set(design.Z)
 """
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from refgov.errors import (
     CacheError,
     ConfigError,
+    EmptySetError,
     InfeasibleStartError,
     IterationLimitError,
     NotStableError,
@@ -20,11 +32,44 @@ from refgov.errors import (
     UnboundedSetError,
 )
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
+
+#: Top-level name -> module that defines it (imported lazily, so ``import refgov`` stays light).
+_LAZY: dict[str, str] = {
+    # the generic core
+    "MonomialBasis": "refgov.lifting",
+    "monomial_basis": "refgov.lifting",
+    "monomial": "refgov.lifting",
+    "lifted_dynamics": "refgov.lifting",
+    "minimal_basis": "refgov.lifting",
+    "polynomial_constraint_rows": "refgov.lifting",
+    "box_constraint_rows": "refgov.lifting",
+    "Polyhedron": "refgov.sets",
+    "AdmissibleSet": "refgov.sets",
+    "maximal_admissible_set": "refgov.sets",
+    "constant_reference_admissible_set": "refgov.sets",
+    "PolynomialReferenceGovernor": "refgov.governors",
+    "ScalarReferenceGovernor": "refgov.governors",
+    "GovernorStep": "refgov.governors",
+    # the quadrotor
+    "QuadrotorParameters": "refgov.quadrotor.parameters",
+    "design_envelope": "refgov.quadrotor.design",
+    "EnvelopeDesign": "refgov.quadrotor.design",
+    "EnvelopeGovernor": "refgov.quadrotor.governor",
+    "rotor_thrusts": "refgov.quadrotor.thrust",
+    # flights
+    "simulate": "refgov.simulation",
+    "SimulationResult": "refgov.simulation",
+    "make_plant": "refgov.plants",
+    "get_scenario": "refgov.scenarios",
+    "run_scenario": "refgov.runs",
+    "flight_metrics": "refgov.metrics",
+}
 
 __all__ = [
     "CacheError",
     "ConfigError",
+    "EmptySetError",
     "InfeasibleStartError",
     "IterationLimitError",
     "NotStableError",
@@ -33,4 +78,46 @@ __all__ = [
     "SolverError",
     "UnboundedSetError",
     "__version__",
+    *sorted(_LAZY),
 ]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'refgov' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
+    from refgov.governors import GovernorStep, PolynomialReferenceGovernor, ScalarReferenceGovernor
+    from refgov.lifting import (
+        MonomialBasis,
+        box_constraint_rows,
+        lifted_dynamics,
+        minimal_basis,
+        monomial,
+        monomial_basis,
+        polynomial_constraint_rows,
+    )
+    from refgov.metrics import flight_metrics
+    from refgov.plants import make_plant
+    from refgov.quadrotor.design import EnvelopeDesign, design_envelope
+    from refgov.quadrotor.governor import EnvelopeGovernor
+    from refgov.quadrotor.parameters import QuadrotorParameters
+    from refgov.quadrotor.thrust import rotor_thrusts
+    from refgov.runs import run_scenario
+    from refgov.scenarios import get_scenario
+    from refgov.sets import (
+        AdmissibleSet,
+        Polyhedron,
+        constant_reference_admissible_set,
+        maximal_admissible_set,
+    )
+    from refgov.simulation import SimulationResult, simulate

@@ -24,6 +24,9 @@ _LIMIT = "tab:red"
 
 
 def _figure(nrows: int, ncols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+    from refgov.extras import require
+
+    require("matplotlib", "plots", "Drawing figures")
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, layout="constrained")

@@ -83,3 +83,30 @@ def test_paper_c_governed_nonlinear_misses_the_angle_limit_by_under_a_degree(sho
     assert 0.1 < excess < 1.2
     d = short_flights[("design", "paper-c")]
     assert d.summary_metrics()["violations"] == 0  # the design plant keeps it at every sample
+
+
+@pytest.mark.parametrize("thrust_law", ["eq10", "tilt-compensated"])
+def test_inner_loop_evaluates_the_controllers_polynomial(thrust_law: str) -> None:
+    """The inner loop's torques are ``wrench_polynomial`` (the one source of Eqs. 10, 11, 19, 29) at
+    the measured design state, plus the yaw loop; with ``eq10`` its thrust is the polynomial's too."""
+    from refgov.lifting import evaluate_polynomial
+    from refgov.plants.nonlinear import InnerLoop
+    from refgov.quadrotor.control import wrench_polynomial
+
+    aero = PARAMS.replace(A_aero=((0.01, 0.004, 0.02), (0.005, 0.012, -0.015), (0.003, -0.002, 0.001)),
+                          B_aero=((0.005, 0.001, 0.0), (0.0008, 0.004, 0.0), (0.0, 0.0, 0.0)))
+    loop = InnerLoop(aero, thrust_law=thrust_law)
+    poly = wrench_polynomial(aero)
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        X = rng.normal(0.0, 0.3, 12)
+        v = rng.normal(0.0, 1.0, 2)
+        z = np.array([X[3], X[7], X[10], v[0], X[4], X[6], X[9], v[1]])
+        expected = evaluate_polynomial(poly.coefficients, poly.exponents, z)
+        W = loop.wrench(X, v)
+        np.testing.assert_allclose(W[1:3], expected[1:3], rtol=1e-12, atol=1e-14)
+        yaw = aero.J_zz * (-loop.k_psi * X[8] - loop.k_r * X[11])
+        np.testing.assert_allclose(W[3], expected[3] + yaw, rtol=1e-12, atol=1e-14)
+        if thrust_law == "eq10":
+            a_z = loop.k_z * (loop.z_ref - X[2]) - loop.k_vz * X[5]
+            np.testing.assert_allclose(W[0], expected[0] + aero.m * a_z, rtol=1e-12, atol=1e-12)

@@ -19,7 +19,6 @@ kappa is closed form (``kappa_method="exact"``); the paper's bisection is also a
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -47,7 +46,9 @@ BACKENDS = values(Backend)
 
 def numba_available() -> bool:
     """Whether numba can be imported (checked without importing it)."""
-    return importlib.util.find_spec("numba") is not None
+    from refgov.extras import available
+
+    return available("numba")
 
 
 class GovernorStep(NamedTuple):

@@ -14,10 +14,12 @@ from refgov.sets.moas import (
 )
 from refgov.sets.polyhedron import Polyhedron, box
 from refgov.errors import EmptySetError
+from refgov.sets.admissible import AdmissibleSet
 from refgov.sets.redundancy import remove_redundant_rows
 from refgov.sets.rows import NormalisedRows, normalise_rows
 
 __all__ = [
+    "AdmissibleSet",
     "EmptySetError",
     "LPResult",
     "MOASResult",

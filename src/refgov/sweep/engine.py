@@ -140,6 +140,9 @@ def _connect(scheduler: str | None, workers: int, client: Any) -> Iterator[tuple
     if client is not None:
         yield client, str(getattr(client, "scheduler", None) and client.scheduler.address)
         return
+    from refgov.extras import require
+
+    require("distributed", "sweep", "A sweep")
     from dask.distributed import Client, LocalCluster
 
     if scheduler:

@@ -35,6 +35,9 @@ _BOUNDARY = "tab:red"
 
 
 def _figure(ncols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+    from refgov.extras import require
+
+    require("matplotlib", "plots", "Drawing the sweep's figures")
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, layout="constrained")

@@ -1,0 +1,57 @@
+"""refgov alone (no extras) designs sets, governs and flies; a missing extra is one clear line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from refgov.errors import ConfigError
+from refgov.extras import EXTRAS, available, require
+
+OPTIONAL = sorted({m for modules in EXTRAS.values() for m in modules} | {"dask", "control"})
+
+
+def _run_without_extras(code: str) -> subprocess.CompletedProcess[str]:
+    """Run ``code`` in a fresh interpreter in which every optional module fails to import."""
+    prelude = "import sys\n" + "".join(f"sys.modules[{m!r}] = None\n" for m in OPTIONAL)
+    return subprocess.run([sys.executable, "-c", prelude + textwrap.dedent(code)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_the_core_needs_no_extra() -> None:
+    proc = _run_without_extras(
+        """
+        import numpy as np
+        import refgov
+        params = refgov.QuadrotorParameters()
+        design = refgov.design_envelope(params, "minimal", cache=False)
+        governor = refgov.PolynomialReferenceGovernor.from_set(design.Z)
+        assert governor.backend == "numpy"
+        scenario = refgov.get_scenario("paper-b")
+        result = refgov.simulate(params, scenario.trajectory(), scenario.initial_state(params), 2.0,
+                                 refgov.EnvelopeGovernor(design))
+        assert result.summary_metrics()["violations"] == 0
+        loaded = [m for m in sys.modules if m.split(".")[0] in ("matplotlib", "typer", "rich", "dask")
+                  and sys.modules[m] is not None]
+        assert not loaded, loaded
+        print("ok")
+        """
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "ok"
+
+
+def test_the_command_without_its_extra_says_so_in_one_line() -> None:
+    proc = _run_without_extras("from refgov.__main__ import main; raise SystemExit(main(['--help']))")
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "refgov[cli]" in proc.stderr
+
+
+def test_require_names_the_extra() -> None:
+    assert require("numpy", "core", "x").__name__ == "numpy"
+    assert not available("refgov_no_such_module")
+    with pytest.raises(ConfigError, match=r"pip install 'refgov\[plots\]'"):
+        require("refgov_no_such_module", "plots", "Drawing figures")
