@@ -32,3 +32,14 @@ VIOLATION_TOL: float = 1e-9
 
 #: Spectral radius above which a discrete-time system is not treated as Schur stable.
 SCHUR_MARGIN: float = 1.0 - 1e-12
+
+#: A time within this fraction of a sample of a grid instant ``k dt`` counts as that instant when
+#: a piecewise-constant wind (``steps``) is looked up, so that ``k * Ts`` or a sum of ``Ts``
+#: rounded in floating point still reads the value held from sample k (10 ns at 10 ms).
+WIND_GRID_SNAP: float = 1e-6
+
+#: One international foot, m (exact by definition).
+FOOT_M: float = 0.3048
+
+#: One knot, m/s (exact by definition: one nautical mile, 1852 m, per hour).
+KNOT_MPS: float = 1852.0 / 3600.0
