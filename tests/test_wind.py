@@ -101,6 +101,7 @@ def test_a_spec_that_is_not_a_string_is_a_config_error(value: object) -> None:
 def test_direct_construction_validates_and_rejects_a_wrong_text() -> None:
     assert WindSpec("sine", (1, 2)).text == "sine:1,2"
     assert WindSpec("sine", (1.0, 2.0), "sine:1,2").values == (1.0, 2.0)
+    assert WindSpec("dryden", (0.8,)) == WindSpec.parse("dryden:0.8")  # the mean defaults to 0
     for kind, values in [("gust", (1.0,)), ("sine", (1.0,)), ("sine", (-1.0, 2.0)), ("steps", (math.inf,))]:
         with pytest.raises(ConfigError):
             WindSpec(kind, values)
@@ -135,6 +136,17 @@ def test_velocity_accepts_scalars_and_arrays_of_any_shape(spec: str) -> None:
     assert w.shape == (2, 3, 4, 2)
     np.testing.assert_array_equal(w[1, 2, 3], wind.velocity(t[1, 2, 3]))
     np.testing.assert_array_equal(w.reshape(-1, 2), wind.velocity(t.reshape(-1)))
+
+
+@pytest.mark.parametrize("spec", ALL_SPECS)
+def test_scalar_calls_give_the_same_bits_as_array_calls(spec: str) -> None:
+    for clip in (None, (0.4, 0.2)):
+        wind = make_wind(spec, seed=8, duration=10.0, clip=clip)
+        random_t = np.random.default_rng(3).uniform(0.0, wind.horizon, 300)
+        t = np.concatenate([random_t, np.arange(1001) * 0.01, [wind.horizon]])
+        scalars = np.array([wind.velocity(float(x)) for x in t])
+        np.testing.assert_array_equal(scalars, wind.velocity(t))
+        np.testing.assert_array_equal(wind.velocity(3), wind.velocity(np.array([3.0]))[0])
 
 
 @pytest.mark.parametrize("spec", ALL_SPECS)
@@ -268,7 +280,8 @@ def test_importing_wind_imports_no_rotorpy() -> None:
 
 def test_constant_and_none() -> None:
     t = np.linspace(0.0, 3.0, 7)
-    np.testing.assert_array_equal(make_wind("constant:1.5,-0.5", duration=3.0).velocity(t), np.tile([1.5, -0.5], (7, 1)))
+    constant = make_wind("constant:1.5,-0.5", duration=3.0)
+    np.testing.assert_array_equal(constant.velocity(t), np.tile([1.5, -0.5], (7, 1)))
     np.testing.assert_array_equal(make_wind("none", duration=3.0).velocity(t), np.zeros((7, 2)))
 
 

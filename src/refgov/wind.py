@@ -27,6 +27,7 @@ from __future__ import annotations
 import abc
 import copy
 import dataclasses
+import functools
 import math
 import re
 from collections.abc import Mapping
@@ -380,6 +381,10 @@ class Wind(abc.ABC):
         """Unclipped wind at valid times ``t``, a new array of shape ``t.shape + (2,)``."""
 
     @abc.abstractmethod
+    def _scalar(self, t: float) -> tuple[float, float]:
+        """Unclipped wind at one valid time ``t``, with the same arithmetic as ``_velocity``."""
+
+    @abc.abstractmethod
     def _max_abs_axes(self, t0: float, t1: float) -> np.ndarray:
         """``[max |w_x|, max |w_y|]`` of the unclipped wind on ``[t0, t1]``."""
 
@@ -400,7 +405,21 @@ class Wind(abc.ABC):
         ------
         ConfigError
             If a time is not finite or lies outside ``[0, horizon]``.
+
+        Notes
+        -----
+        A scalar ``t`` takes a fast path (a few microseconds, for ODE right-hand sides) that
+        does the same floating-point operations as the array path, so both give the same bits.
         """
+        if isinstance(t, (float, int, np.floating, np.integer)):
+            time = float(t)
+            if not 0.0 <= time <= self._horizon:  # also catches NaN
+                self._times(time)  # raises the error
+            wx, wy = self._scalar(time)
+            if self._clip is not None:
+                bx, by = self._clip
+                wx, wy = min(max(wx, -bx), bx), min(max(wy, -by), by)
+            return np.array([wx, wy])
         w = self._velocity(self._times(t))
         if self._clip is not None:
             np.clip(w, -np.asarray(self._clip), np.asarray(self._clip), out=w)
@@ -474,9 +493,13 @@ class ConstantWind(Wind):
                  options: Mapping[str, Any]) -> None:
         super().__init__(spec, seed, duration, sample_time, options)
         self._value = np.array(spec.values if spec.kind == "constant" else (0.0, 0.0), dtype=float)
+        self._pair = (float(self._value[0]), float(self._value[1]))
 
     def _velocity(self, t: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self._value, t.shape + (2,)).copy()
+
+    def _scalar(self, t: float) -> tuple[float, float]:
+        return self._pair
 
     def _max_abs_axes(self, t0: float, t1: float) -> np.ndarray:
         return np.abs(self._value)
@@ -493,6 +516,10 @@ class SineWind(Wind):
     def _velocity(self, t: np.ndarray) -> np.ndarray:
         phase = (2.0 * math.pi / self.period) * t
         return self.amplitude * np.stack([np.sin(phase), np.cos(phase)], axis=-1)
+
+    def _scalar(self, t: float) -> tuple[float, float]:
+        phase = (2.0 * math.pi / self.period) * t
+        return self.amplitude * float(np.sin(phase)), self.amplitude * float(np.cos(phase))
 
     def _max_abs_axes(self, t0: float, t1: float) -> np.ndarray:
         """Exact maximum of each axis on ``[t0, t1]``.
@@ -578,6 +605,10 @@ class StepWind(_GridWind):
 
     def _velocity(self, t: np.ndarray) -> np.ndarray:
         return self._grid[self._index(t)]
+
+    def _scalar(self, t: float) -> tuple[float, float]:
+        k = min(max(math.floor(t / self._sample_time + WIND_GRID_SNAP), 0), self._n_points - 1)
+        return float(self._grid[k, 0]), float(self._grid[k, 1])
 
     def _max_abs_axes(self, t0: float, t1: float) -> np.ndarray:
         i0, i1 = int(self._index(t0)), int(self._index(t1))
@@ -720,22 +751,36 @@ def _psd_factor(S: np.ndarray) -> np.ndarray:
     return eigvec * np.sqrt(np.clip(eigval, 0.0, None))
 
 
-def _sample_filter(A: np.ndarray, B: np.ndarray, C: np.ndarray, dt: float, n_points: int,
-                   rng: np.random.Generator) -> np.ndarray:
-    """Filter output at ``k dt``, ``k = 0 .. n_points - 1``, started in its stationary law."""
-    Ad, Qd = exact_discretisation(A, B, dt)
-    P = scipy.linalg.solve_discrete_lyapunov(Ad, Qd)  # Ad P Ad^T - P + Qd = 0
-    n = Ad.shape[0]
-    x = _psd_factor(P) @ rng.standard_normal(n)
-    noise = (rng.standard_normal((n_points - 1, n)) @ _psd_factor(Qd).T).tolist()
-    rows = Ad.tolist()
+@functools.lru_cache(maxsize=64)
+def _discrete_filters(sigma: float, scale_length: float, airspeed: float, dt: float) -> tuple[
+    tuple[tuple[tuple[float, ...], ...], np.ndarray, np.ndarray, tuple[float, ...]], ...
+]:
+    """Per Dryden filter (u, then v): ``Ad`` (rows, as floats), the factors ``G_P`` and ``G_Q``
+    (``G G^T`` = the stationary covariance P, the step covariance Qd) and ``C``. Cached: every
+    seed of the same model and step shares them (the matrix exponential dominates a short run)."""
+    out = []
+    for A, B, C in dryden_state_space(sigma, scale_length, airspeed):
+        Ad, Qd = exact_discretisation(A, B, dt)
+        P = scipy.linalg.solve_discrete_lyapunov(Ad, Qd)  # Ad P Ad^T - P + Qd = 0
+        factors = [_psd_factor(P), _psd_factor(Qd)]
+        for factor in factors:
+            factor.setflags(write=False)
+        rows = tuple(tuple(float(v) for v in row) for row in Ad)
+        out.append((rows, factors[0], factors[1], tuple(float(v) for v in C)))
+    return tuple(out)
+
+
+def _sample_filter(rows: tuple[tuple[float, ...], ...], factor_P: np.ndarray, factor_Q: np.ndarray,
+                   c: tuple[float, ...], n_points: int, rng: np.random.Generator) -> np.ndarray:
+    """Filter output at ``k dt``, ``k = 0 .. n_points - 1``, started in its stationary law:
+    ``x[0] ~ N(0, P)``, ``x[k+1] = Ad x[k] + w[k]``, ``w[k] ~ N(0, Qd)``, output ``C x[k]``."""
+    n = len(rows)
+    state = (factor_P @ rng.standard_normal(n)).tolist()
+    noise = (rng.standard_normal((n_points - 1, n)) @ factor_Q.T).tolist()
     out = np.empty(n_points)
-    state = x.tolist()
-    c = [float(v) for v in C]
     out[0] = sum(ci * si for ci, si in zip(c, state))
-    for k in range(n_points - 1):  # x[k+1] = Ad x[k] + w[k]; a scalar loop (n <= 2)
-        w = noise[k]
-        state = [sum(r * s for r, s in zip(row, state)) + wi for row, wi in zip(rows, w)]
+    for k in range(n_points - 1):  # a scalar loop (n <= 2 states)
+        state = [sum(r * s for r, s in zip(row, state)) + wi for row, wi in zip(rows, noise[k])]
         out[k + 1] = sum(ci * si for ci, si in zip(c, state))
     return out
 
@@ -788,10 +833,10 @@ class DrydenWind(_GridWind):
         self.time_constant = self.scale_length / self.airspeed
         self.longitudinal = (mean_x / speed, mean_y / speed) if speed > 0.0 else (1.0, 0.0)
         super().__init__(spec, seed, duration, sample_time, options)
-        lon, lat = dryden_state_space(sigma, self.scale_length, self.airspeed)
+        lon, lat = _discrete_filters(sigma, self.scale_length, self.airspeed, sample_time)
         gusts = np.stack(
-            [_sample_filter(*lon, sample_time, self._n_points, _rng(seed, 0)),
-             _sample_filter(*lat, sample_time, self._n_points, _rng(seed, 1))],
+            [_sample_filter(*lon, self._n_points, _rng(seed, 0)),
+             _sample_filter(*lat, self._n_points, _rng(seed, 1))],
             axis=-1,
         )
         gusts.setflags(write=False)
@@ -799,6 +844,8 @@ class DrydenWind(_GridWind):
         e_lon = np.array(self.longitudinal)
         e_lat = np.array([-e_lon[1], e_lon[0]])
         self._set_grid(np.array(self.mean) + gusts[:, :1] * e_lon + gusts[:, 1:] * e_lat)
+        self._padded = np.vstack([self._grid, self._grid[-1:]])
+        self._padded.setflags(write=False)
 
     @property
     def gust_components(self) -> np.ndarray:
@@ -806,10 +853,26 @@ class DrydenWind(_GridWind):
         return self._gusts.copy()
 
     def _velocity(self, t: np.ndarray) -> np.ndarray:
-        times = self.grid_times
-        flat = t.reshape(-1)
-        out = np.stack([np.interp(flat, times, self._grid[:, axis]) for axis in range(2)], axis=-1)
-        return out.reshape(t.shape + (2,))
+        # w = (1 - theta) g_k + theta g_{k+1}, theta = (t - k dt) / dt, with k dt <= t < (k + 1) dt
+        # for the products k dt as rounded, so w = g_k exactly at the grid times (theta = 0);
+        # ``_padded`` repeats the last row for k = n - 1 at the horizon. No snapping: w is
+        # continuous in t.
+        dt = self._sample_time
+        k = np.floor(t / dt).astype(np.int64)
+        k = k - (k * dt > t) + ((k + 1) * dt <= t)  # t / dt may round across an integer
+        k = np.clip(k, 0, self._n_points - 1)
+        theta = ((t - k * dt) / dt)[..., None]
+        return (1.0 - theta) * self._padded[k] + theta * self._padded[k + 1]
+
+    def _scalar(self, t: float) -> tuple[float, float]:
+        dt = self._sample_time
+        k = math.floor(t / dt)
+        k = k - (k * dt > t) + ((k + 1) * dt <= t)
+        k = min(max(k, 0), self._n_points - 1)
+        theta = (t - k * dt) / dt
+        g0x, g0y = float(self._padded[k, 0]), float(self._padded[k, 1])
+        g1x, g1y = float(self._padded[k + 1, 0]), float(self._padded[k + 1, 1])
+        return (1.0 - theta) * g0x + theta * g1x, (1.0 - theta) * g0y + theta * g1y
 
     def _max_abs_axes(self, t0: float, t1: float) -> np.ndarray:
         ends = np.abs(self._velocity(np.array([t0, t1]))).max(axis=0)
@@ -839,7 +902,9 @@ def _resolve_options(kind: str, options: Mapping[str, Any]) -> dict[str, Any]:
     unknown = sorted(set(options) - set(allowed))
     if unknown:
         names = ", ".join(repr(k) for k in allowed) or "none"
-        raise ConfigError(f"Wind option(s) {', '.join(map(repr, unknown))} do not apply to {kind!r} wind (it takes: {names}).")
+        raise ConfigError(
+            f"Wind option(s) {', '.join(map(repr, unknown))} do not apply to {kind!r} wind (it takes: {names})."
+        )
     out = {**allowed, **options}
     if kind == "steps":
         if not isinstance(out["vertices"], (bool, np.bool_)):
