@@ -457,6 +457,25 @@ def test_van_loan_discretisation_is_exact() -> None:
         np.testing.assert_allclose(sampled, SIGMA**2 * rho(lags * dt, tau), rtol=1e-9, atol=1e-13)
 
 
+@pytest.mark.parametrize("steps_per_tau", [1e-4, 0.3, 1.0, 50.0, 300.0])
+def test_discretisation_keeps_the_stationary_law_for_any_step(steps_per_tau: float) -> None:
+    # dt = tau * steps_per_tau: short steps (near-singular Qd) and long ones (where a single
+    # Van Loan exponential would overflow its e^{-A dt} block).
+    tau = L_TEST / V_TEST
+    dt = steps_per_tau * tau
+    a = math.exp(-dt / tau)
+    for A, B, C in dryden_state_space(SIGMA, L_TEST, V_TEST):
+        Ad, Qd = exact_discretisation(A, B, dt)
+        np.testing.assert_allclose(Ad, scipy.linalg.expm(A * dt), rtol=1e-12, atol=1e-300)
+        P = scipy.linalg.solve_discrete_lyapunov(Ad, Qd)
+        np.testing.assert_allclose(P, scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T), rtol=1e-9, atol=1e-13)
+        np.testing.assert_allclose(C @ P @ C, SIGMA**2, rtol=1e-9)
+        assert np.linalg.eigvalsh(Qd).min() >= 0.0
+    # The lateral cascade has the closed form Ad = e^{-dt/tau} [[1, 0], [dt/tau, 1]].
+    Ad, _ = exact_discretisation(*dryden_state_space(SIGMA, L_TEST, V_TEST)[1][:2], dt)
+    np.testing.assert_allclose(Ad, a * np.array([[1.0, 0.0], [dt / tau, 1.0]]), rtol=1e-12, atol=1e-300)
+
+
 def test_dryden_wind_geometry_airspeed_and_interpolation() -> None:
     wind = make_wind("dryden:0.5,6,-8", seed=3, duration=60.0, sample_time=0.05)
     assert isinstance(wind, DrydenWind)

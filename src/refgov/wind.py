@@ -622,15 +622,14 @@ class StepWind(_GridWind):
 
 def _altitude_ft(altitude_m: object) -> float:
     h_m = _real("altitude", altitude_m)
-    low, high = _DRYDEN_MIN_ALTITUDE_FT * FOOT_M, _DRYDEN_MAX_ALTITUDE_FT * FOOT_M
-    # Compared in metres with a relative slack of 1e-12, so that 10 ft and 1000 ft written in
-    # metres (3.048, 304.8) are inside despite rounding.
-    if not (low * (1.0 - 1e-12) <= h_m <= high * (1.0 + 1e-12)):
+    h_ft = h_m / FOOT_M
+    if not (_DRYDEN_MIN_ALTITUDE_FT <= h_ft <= _DRYDEN_MAX_ALTITUDE_FT):
+        low, high = _DRYDEN_MIN_ALTITUDE_FT * FOOT_M, _DRYDEN_MAX_ALTITUDE_FT * FOOT_M
         raise ConfigError(
             f"Wind 'altitude' must lie in the Dryden low-altitude range [{low!r}, {high!r}] m "
             f"(10 to 1000 ft), got {h_m!r}."
         )
-    return h_m / FOOT_M
+    return h_ft
 
 
 def dryden_scale_length(altitude_m: float) -> float:
@@ -723,8 +722,12 @@ def exact_discretisation(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.nd
 
     ``x[k+1] = Ad x[k] + w[k]`` with ``Ad = e^{A dt}`` and ``w[k] ~ N(0, Qd)`` independent,
     ``Qd = int_0^dt e^{A s} B B^T e^{A^T s} ds``, both from one matrix exponential (Van Loan,
-    1978): ``F = expm([[-A, B B^T], [0, A^T]] dt)``, ``Ad = F22^T``, ``Qd = Ad F12``. The sampled
-    sequence has exactly the joint distribution of the continuous process at the grid instants.
+    1978): ``F = expm([[-A, B B^T], [0, A^T]] h)``, ``Ad = F22^T``, ``Qd = Ad F12``. The block
+    ``e^{-A h}`` grows like ``e^{h |A|}``, so for a long step the exponential is taken over
+    ``h = dt / 2^j`` with ``h |A|_1 <= 1`` and doubled ``j`` times, exactly:
+    ``Ad(2h) = Ad(h)^2``, ``Qd(2h) = Ad(h) Qd(h) Ad(h)^T + Qd(h)`` (the noise of the first half
+    propagated through the second, plus the second's own). The sampled sequence has exactly the
+    joint distribution of the continuous process at the grid instants.
 
     Returns
     -------
@@ -734,13 +737,19 @@ def exact_discretisation(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.nd
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
     n = A.shape[0]
+    norm = float(np.abs(A).sum(axis=0).max()) * dt
+    doublings = max(0, math.ceil(math.log2(norm))) if norm > 1.0 else 0
+    h = dt / 2.0**doublings
     M = np.zeros((2 * n, 2 * n))
     M[:n, :n] = -A
     M[:n, n:] = B @ B.T
     M[n:, n:] = A.T
-    F = scipy.linalg.expm(M * dt)
+    F = scipy.linalg.expm(M * h)
     Ad = F[n:, n:].T
     Qd = Ad @ F[:n, n:]
+    for _ in range(doublings):
+        Qd = Ad @ Qd @ Ad.T + Qd
+        Ad = Ad @ Ad
     return Ad, 0.5 * (Qd + Qd.T)
 
 
