@@ -951,7 +951,7 @@ def make_wind(spec: str | WindSpec, *, seed: int = 0, duration: float, sample_ti
     clip : (float, float), optional
         Per-axis bound, m/s: the result is ``make_wind(...).clipped(clip)``.
     **options
-        steps: ``vertices`` (bool, default False: draw only ``+-MAX``), ``hold_min``,
+        steps: ``vertices`` (bool, default False; True draws only ``+-MAX``), ``hold_min``,
         ``hold_max`` (s, default 0.5 and 3.0). dryden: ``altitude`` (m, default 10, within
         3.048-304.8), ``airspeed`` (m/s, default 5; the mean wind speed is used if larger).
 
