@@ -32,3 +32,14 @@ VIOLATION_TOL: float = 1e-9
 
 #: Spectral radius above which a discrete-time system is not treated as Schur stable.
 SCHUR_MARGIN: float = 1.0 - 1e-12
+
+#: Consecutive waypoints closer than this (m) count as a repeated point.
+WAYPOINT_SEPARATION_TOL: float = 1e-9
+
+#: A minimum-snap system (free end derivatives, Jacobi-scaled) whose reciprocal condition number
+#: is below this is refused: the segment durations are too uneven for the optimum to be accurate.
+MIN_SNAP_RCOND: float = 1e-12
+
+#: Largest miss of the minimum-snap path's waypoint, continuity and rest conditions accepted after
+#: the solve, relative to the path's size (derivative k compared as T_min^k times it, in m).
+MIN_SNAP_RESIDUAL_TOL: float = 1e-6
