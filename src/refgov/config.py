@@ -11,6 +11,9 @@ chosen scenario starts and how long it flies::
     start_offset = [2.0, 2.0]     # m, from the reference's position at t = 0
     start_velocity = [0.0, 0.0]   # m/s, (v_x, v_y) at t = 0
     duration = 20.0               # s
+
+An optional ``[trajectory]`` table replaces the scenario's path (the scenario ``custom`` has
+none of its own); its kinds and keys are those of :mod:`refgov.trajectory_config`.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ from typing import Any
 from refgov.errors import ConfigError
 from refgov.tomlfiles import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.trajectories import Trajectory
+from refgov.trajectory_config import trajectory_from_mapping
 
 
 
@@ -39,18 +44,21 @@ class ScenarioOverrides:
         ``(v_x, v_y)`` at t = 0, m/s (the scenarios start at rest).
     duration : float or None
         Flight time, s.
+    trajectory : Trajectory or None
+        Flown in place of the scenario's own path (the config's ``[trajectory]`` table).
     """
 
     start_offset: tuple[float, float] | None = None
     start_velocity: tuple[float, float] | None = None
     duration: float | None = None
+    trajectory: Trajectory | None = None
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> ScenarioOverrides:
         """Validate a ``[scenario]`` table."""
         if not isinstance(data, Mapping):
             raise ConfigError("[scenario] must be a table")
-        known = {f.name for f in dataclasses.fields(cls)}
+        known = {f.name for f in dataclasses.fields(cls)} - {"trajectory"}  # its own table
         unknown = sorted(str(k) for k in data if k not in known)
         if unknown:
             raise ConfigError(f"Unknown [scenario] key(s): {', '.join(unknown)}.")
@@ -87,4 +95,7 @@ def load_config(path: str | Path | None) -> tuple[QuadrotorParameters, ScenarioO
         return QuadrotorParameters(), ScenarioOverrides()
     doc = read_toml(path, "config file")
     overrides = ScenarioOverrides.from_mapping(doc.pop("scenario", {}))
+    if "trajectory" in doc:  # relative file names are relative to the config file's folder
+        trajectory = trajectory_from_mapping(doc.pop("trajectory"), Path(path).parent)
+        overrides = dataclasses.replace(overrides, trajectory=trajectory)
     return QuadrotorParameters.from_mapping(doc), overrides

@@ -110,6 +110,9 @@ def run_scenario(
         spec = dataclasses.replace(spec, start_offset=overrides.start_offset)
     if overrides.duration is not None:
         spec = dataclasses.replace(spec, duration=overrides.duration)
+    if overrides.trajectory is not None:  # the config's [trajectory] replaces the scenario's path
+        path = overrides.trajectory
+        spec = dataclasses.replace(spec, trajectory_factory=lambda: path)
     s0 = spec.initial_state(params)
     if overrides.start_velocity is not None:
         s0[2], s0[5] = overrides.start_velocity

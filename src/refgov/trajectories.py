@@ -339,12 +339,12 @@ def as_waypoint_times(value: object, n: int, name: str = "times") -> np.ndarray:
     if times.shape != (n,):
         raise ConfigError(f"'{name}' must hold one time per waypoint ({n}), got {times.size}.")
     if times[0] < 0.0:
-        raise ConfigError(f"'{name}[0]' must be >= 0 s (the flight starts at t = 0), got {times[0]!r}.")
+        raise ConfigError(f"'{name}[0]' must be >= 0 s (the flight starts at t = 0), got {times[0]:.6g}.")
     bad = np.flatnonzero(np.diff(times) <= 0.0)
     if bad.size:
         i = int(bad[0]) + 1
-        raise ConfigError(f"'{name}' must increase strictly, but {name}[{i}] = {times[i]!r} s "
-                          f"follows {times[i - 1]!r} s.")
+        raise ConfigError(f"'{name}' must increase strictly, but {name}[{i}] = {times[i]:.6g} s "
+                          f"follows {times[i - 1]:.6g} s.")
     times.setflags(write=False)
     return times
 
