@@ -198,7 +198,7 @@ def test_bad_inputs() -> None:
 
 
 def test_scenarios() -> None:
-    assert set(SCENARIOS) == {"paper-a", "paper-b", "paper-c", "ramp"}
+    assert set(SCENARIOS) == {"paper-a", "paper-b", "paper-c", "ramp", "lemniscate", "square"}
     with pytest.raises(ConfigError, match="paper-a.*ramp"):
         get_scenario("paper-d")
     for sc in SCENARIOS.values():

@@ -1,7 +1,9 @@
-"""The paper's scenarios A-C (Sec. IV) and the circle with increasing speed, as data.
+"""The paper's scenarios A-C (Sec. IV), the circle with increasing speed, and two other paths.
 
-All fly the R = 1.8 m circle centred at the origin (paper Sec. IV). A scenario starts at rest
-(every velocity, angle and rate 0) at the reference's position at t = 0 plus ``start_offset``.
+The paper's scenarios and ``ramp`` fly the R = 1.8 m circle centred at the origin (paper
+Sec. IV); ``lemniscate`` flies a figure eight and ``square`` a minimum-snap path round a square. ``custom`` has no path of its own: it flies the config file's
+``[trajectory]`` table (:mod:`refgov.trajectory_config`). A scenario starts at rest (every
+velocity, angle and rate 0) at the reference's position at t = 0 plus ``start_offset``.
 """
 
 from __future__ import annotations
@@ -13,12 +15,43 @@ import numpy as np
 
 from refgov.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.trajectories import Circle, RampedCircle, Trajectory
+from refgov.trajectories import Circle, Lemniscate, MinimumSnapPath, RampedCircle, Trajectory
 
-__all__ = ["Scenario", "SCENARIOS", "get_scenario", "PAPER_RADIUS"]
+__all__ = [
+    "Scenario",
+    "SCENARIOS",
+    "CUSTOM",
+    "all_scenarios",
+    "get_scenario",
+    "PAPER_RADIUS",
+    "SQUARE_CORNERS",
+    "SQUARE_WAYPOINTS",
+]
 
 #: Radius of the paper's circle, m (Sec. IV).
 PAPER_RADIUS: float = 1.8
+
+#: Corners of the ``square`` scenario's 4 m square, in flight order and back to the start, m.
+SQUARE_CORNERS: tuple[tuple[float, float], ...] = ((0.0, 0.0), (4.0, 0.0), (4.0, 4.0), (0.0, 4.0), (0.0, 0.0))
+#: Distance from each corner of a point added on both of its edges, m. Through the corners alone
+#: the minimum-snap path rounds the square into a loop up to 0.87 m outside it (and breaks the
+#: tilt limit all along the loop, not at the corners); with these points it keeps to the edges
+#: (within 0.30 m) and turns at the corners.
+SQUARE_EDGE_POINT_M: float = 1.0
+
+
+def _square_waypoints() -> tuple[tuple[float, float], ...]:
+    """The corners, with a point :data:`SQUARE_EDGE_POINT_M` from each end of every edge."""
+    pts = [SQUARE_CORNERS[0]]
+    for a, b in zip(SQUARE_CORNERS[:-1], SQUARE_CORNERS[1:]):
+        d = np.subtract(b, a) / np.hypot(*np.subtract(b, a))
+        near_a, near_b = np.add(a, SQUARE_EDGE_POINT_M * d), np.subtract(b, SQUARE_EDGE_POINT_M * d)
+        pts += [tuple(map(float, near_a)), tuple(map(float, near_b)), b]
+    return tuple(pts)
+
+
+#: The ``square`` scenario's waypoints, m.
+SQUARE_WAYPOINTS: tuple[tuple[float, float], ...] = _square_waypoints()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,8 +128,44 @@ SCENARIOS: dict[str, Scenario] = {
             (0.0, 0.0),
             40.0,
         ),
+        Scenario(
+            "lemniscate",
+            "Figure eight 5 m x 2.5 m (Gerono, a = 2.5 m) at 1 rad/s from rest on its start, 20 s; "
+            "ungoverned, the lobes need 29.6 deg of tilt.",
+            lambda: Lemniscate(2.5, 1.0),
+            (0.0, 0.0),
+            20.0,
+        ),
+        Scenario(
+            "square",
+            "Minimum-snap path round a 4 m square (corners, and points 1 m from them) at 2 m/s "
+            "cruise, from rest to rest, 12 s; ungoverned, the corners need 33.6 deg of tilt.",
+            lambda: MinimumSnapPath.from_speed(SQUARE_WAYPOINTS, 2.0),
+            (0.0, 0.0),
+            12.0,
+        ),
     )
 }
+
+
+def _no_path() -> Trajectory:
+    raise ConfigError("Scenario 'custom' flies the [trajectory] table of a --config file, "
+                      "and none was given.")
+
+
+#: The scenario that flies the config's ``[trajectory]`` table alone (an error without one).
+CUSTOM: Scenario = Scenario(
+    "custom",
+    "The path of the --config file's [trajectory] table, from rest on its point at t = 0, 20 s.",
+    _no_path,
+    (0.0, 0.0),
+    20.0,
+)
+
+
+def all_scenarios() -> dict[str, Scenario]:
+    """Every scenario name, the built-in flights of :data:`SCENARIOS` then :data:`CUSTOM`."""
+    return {**SCENARIOS, CUSTOM.name: CUSTOM}
 
 
 def get_scenario(name: str) -> Scenario:
@@ -107,7 +176,8 @@ def get_scenario(name: str) -> Scenario:
     ConfigError
         If there is none; the message lists the valid names.
     """
+    scenarios = all_scenarios()
     try:
-        return SCENARIOS[name]
+        return scenarios[name]
     except (KeyError, TypeError):
-        raise ConfigError(f"Unknown scenario {name!r}; valid names: {', '.join(SCENARIOS)}.") from None
+        raise ConfigError(f"Unknown scenario {name!r}; valid names: {', '.join(scenarios)}.") from None
