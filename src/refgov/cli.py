@@ -58,6 +58,33 @@ LiftingOption = Annotated[
 ]
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from refgov import __version__
+
+        typer.echo(f"refgov {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", help="Print the version and exit.", callback=_print_version,
+                           is_eager=True)
+    ] = False,
+) -> None:
+    del version  # handled eagerly by _print_version
+
+
+def _print_scenarios() -> None:
+    from refgov.scenarios import all_scenarios
+
+    scenarios = all_scenarios()
+    width = max(len(name) for name in scenarios)
+    for name, spec in scenarios.items():
+        typer.echo(f"{name:<{width}}  {spec.description}")
+
+
 def _load_config(config: Path | None):  # noqa: ANN202 - (QuadrotorParameters, ScenarioOverrides)
     from refgov.config import load_config
 
@@ -66,7 +93,10 @@ def _load_config(config: Path | None):  # noqa: ANN202 - (QuadrotorParameters, S
 
 @app.command()
 def simulate(
-    scenario: Annotated[str, typer.Argument(help="paper-a, paper-b, paper-c or ramp.")],
+    scenario: Annotated[
+        Optional[str],
+        typer.Argument(help="A scenario name (see --list); custom flies --config's \\[trajectory]."),
+    ] = None,
     config: ConfigOption = None,
     no_governor: Annotated[
         bool, typer.Option("--no-governor", help="Fly the nominal controller alone.")
@@ -81,10 +111,20 @@ def simulate(
     out: OutOption = None,
     json_out: JsonOption = False,
     no_cache: Annotated[bool, typer.Option("--no-cache", help="Recompute the sets.")] = False,
+    list_scenarios: Annotated[
+        bool, typer.Option("--list", help="Print every scenario with its description and exit.")
+    ] = False,
 ) -> None:
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov import runs
 
+    if list_scenarios:
+        _print_scenarios()
+        return
+    if scenario is None:
+        from refgov.errors import ConfigError
+
+        raise ConfigError("Missing the scenario to fly; 'refgov simulate --list' prints them.")
     params, overrides = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     default_name = spec.name + ("" if plant is PlantName.design else f"-{plant.value}") + (
