@@ -216,3 +216,17 @@ def test_trajectory_table_replaces_a_scenarios_path() -> None:
     # the scenario's own start offset stays: (0.5, 0.5) from the path's point at t = 0
     np.testing.assert_allclose(run.result.s[0, :2], lem.flat(0.0).pos + 0.5, rtol=0, atol=1e-12)
     assert not run.result.s[0, 2:].any()
+
+
+def test_the_readme_config_example_loads(tmp_path: Path) -> None:
+    import re
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```toml\n(.*?)```", readme, re.S)
+    assert blocks
+    for i, block in enumerate(blocks):
+        config = tmp_path / f"example{i}.toml"
+        config.write_text(block, encoding="utf-8")
+        load_config(config)  # raises on any key the code does not accept
+    _, overrides = load_config(tmp_path / "example0.toml")
+    assert isinstance(overrides.trajectory, MinimumSnapPath)
