@@ -1,4 +1,4 @@
-"""The command line's contract (DESIGN.md section 6): outputs, JSON, and bad input."""
+"""The command line's contract (docs/design.md section 9): outputs, JSON, and bad input."""
 
 from __future__ import annotations
 

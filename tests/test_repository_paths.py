@@ -92,12 +92,6 @@ def offenders() -> list[tuple[str, str]]:
     return found
 
 
-#: The design notes' old name, spelled in two parts so that this file does not mention it.
-LEGACY_NOTES = "DESIGN" + ".md"
-#: The one file on record with an absolute path (a data generator's output file).
-LEGACY_ABSOLUTE_FILE = "tests/data/make_pinned_before_consolidation.py"
-
-
 def test_the_checker_sees_each_kind_of_mention(tmp_path: Path) -> None:
     assert _MARKDOWN.findall("see docs/design.md section 3, README.md and (x/y.md)") == [
         "docs/design.md", "README.md", "x/y.md"]
@@ -109,16 +103,5 @@ def test_the_checker_sees_each_kind_of_mention(tmp_path: Path) -> None:
     assert _ABSOLUTE.findall("f'{name}/figures/path.png'") == []
 
 
-def test_no_new_mentions_of_paths_outside_the_repository() -> None:
-    new = [(f, m) for f, m in offenders()
-           if m != LEGACY_NOTES and not (f == LEGACY_ABSOLUTE_FILE and m.startswith("/"))]
-    assert new == []
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="the old design-notes name is still cited in code, README and report, and one data "
-    "generator writes to an absolute path; remove this mark once they point inside the repository",
-)
 def test_no_tracked_file_mentions_a_path_outside_the_repository() -> None:
     assert offenders() == []

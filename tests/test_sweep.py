@@ -40,7 +40,7 @@ def test_feasible_rate_solves_the_tilt_equation() -> None:
     w = feasible_rate(1.8, P)
     d = max(P.d_x, P.d_y)
     assert 1.8 * w * math.sqrt(w**2 + d**2) == pytest.approx(P.g * P.theta_max, rel=1e-12)
-    assert w == pytest.approx(1.49, abs=0.01)  # DESIGN.md section 2
+    assert w == pytest.approx(1.49, abs=0.01)  # docs/design.md section 2
     # Larger circles allow smaller rates; the boundary is where the pitch amplitude hits 25 deg.
     assert feasible_rate(2.5, P) < w < feasible_rate(1.0, P)
     pitch, roll = required_tilt(1.8, w, P)

@@ -1,4 +1,4 @@
-"""The ``refgov`` command line: a thin layer over :mod:`refgov.runs` (DESIGN.md section 6).
+"""The ``refgov`` command line: a thin layer over :mod:`refgov.runs` (docs/design.md section 9).
 
 Bad input never ends in a traceback: every :class:`refgov.errors.RefgovError` and every usage
 error becomes one line on stderr and exit status 2, and nothing is written before the input has

@@ -2,7 +2,7 @@
 
 For ``z+ = A z`` every monomial of ``z`` of total degree ``d`` evolves as a linear combination of
 degree-``d`` monomials, so the vector of monomials ``Z = lift(z)`` obeys an exact linear
-recursion ``Z+ = Phi Z`` (paper Sec. III-A, Eq. (38); DESIGN.md section 3). A polynomial
+recursion ``Z+ = Phi Z`` (paper Sec. III-A, Eq. (38); docs/design.md section 3). A polynomial
 constraint ``lower <= p(z) <= upper`` is then linear in ``Z``.
 
 Conventions
@@ -521,7 +521,7 @@ def lifted_dynamics(a_matrix: Any, basis: MonomialBasis) -> np.ndarray:
     """Matrix ``Phi`` with ``basis.lift(A z) = Phi @ basis.lift(z)`` for every ``z`` (Eq. (38)).
 
     Built by multinomial expansion of each monomial of ``A z``; for the full basis the
-    degree-``p`` block is ``L_p (A^{(x)p}) D_p`` (DESIGN.md section 3).
+    degree-``p`` block is ``L_p (A^{(x)p}) D_p`` (docs/design.md section 3).
 
     Parameters
     ----------
@@ -886,7 +886,7 @@ def box_constraint_rows(
 
     A side whose bound is 0 (the lower bound of an even power when the box holds 0) is left out:
     it puts the origin on the boundary of the lifted constraint set, which breaks finite
-    determination (DESIGN.md section 4), and it holds on every real state anyway.
+    determination (docs/design.md section 7), and it holds on every real state anyway.
 
     Returns
     -------

@@ -28,7 +28,7 @@ PAPER_CLAIMS: dict[str, str] = {
     "paper-c": "The governor is frequently active; constraints hold at the cost of tracking; the "
     "drone ends up on smaller, almost circular paths (Figs. 7-9).",
     "ramp": "Not in the paper: the commanded rate grows from 0.5 to 2.5 rad/s over 30 s, past "
-    "the about 1.49 rad/s that 25 deg of tilt allows on this circle (DESIGN.md section 2).",
+    "the about 1.49 rad/s that 25 deg of tilt allows on this circle (docs/design.md section 2).",
 }
 
 _ROWS = (
@@ -250,7 +250,7 @@ def run_demo(
         [
             "# refgov demo report",
             "",
-            f"Parameters: defaults of DESIGN.md section 2 unless a config was given "
+            f"Parameters: defaults of docs/design.md section 2 unless a config was given "
             f"(fingerprint `{params.fingerprint()[:12]}`); {lifting} lifting; "
             f"reference decay {params.reference_decay}; kappa exact. Whole demo: {elapsed:.1f} s.",
             "",
@@ -259,7 +259,7 @@ def run_demo(
             set_table(design),
             "",
             "The paper's set sizes come from parameters it does not give (mass, inertia, arm "
-            "length, the exact bounds used for O_inf,Z1); ours are computed with DESIGN.md's "
+            "length, the exact bounds used for O_inf,Z1); ours are computed with docs/design.md's "
             "values and are reported beside the paper's, not fitted to them."
             + (" Sets loaded from the cache; seconds are those of the original computation."
                if design.from_cache else ""),

@@ -2,7 +2,7 @@
 
 Every file is written atomically: to a temporary file in the same folder, then renamed over the
 target, so that an interrupted run never leaves a half-written file behind. The column and key
-names are the command-line contract of DESIGN.md section 6; extend them, never rename them.
+names are the command-line contract of docs/design.md section 9; extend them, never rename them.
 """
 
 from __future__ import annotations
@@ -19,13 +19,13 @@ from typing import Any
 
 import numpy as np
 
-#: Columns of ``timeseries.csv``, one row per sample, SI units, angles in rad (DESIGN.md sec. 6).
+#: Columns of ``timeseries.csv``, one row per sample, SI units, angles in rad (docs/design.md section 9).
 TIMESERIES_COLUMNS: tuple[str, ...] = (
     "t", "x", "y", "x_c", "y_c", "v_x", "v_y", "theta", "phi", "q", "p",
     "v_lon", "v_lat", "v_lon_nom", "v_lat_nom", "kappa", "T1", "T2", "T3", "T4",
 )
 
-#: Keys of ``summary.json`` that every run fills (DESIGN.md sec. 6); later issues add keys.
+#: Keys of ``summary.json`` that every run fills (docs/design.md section 9); later issues add keys.
 SUMMARY_KEYS: tuple[str, ...] = (
     "scenario", "governor", "duration_s", "samples", "governor_active_fraction",
     "min_rotor_thrust_N", "max_rotor_thrust_N", "max_abs_pitch_deg", "max_abs_roll_deg",

@@ -1,5 +1,9 @@
-"""Summaries of fixed flights, computed on main before the consolidation (issue 10)."""
-import json, hashlib
+"""Summaries of fixed flights, computed on main before the consolidation (issue 10).
+
+Run on that commit (6aca3cb, the API of the time): python tests/data/make_pinned_before_consolidation.py
+"""
+import json
+from pathlib import Path
 import numpy as np
 from refgov.quadrotor.design import design_envelope
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -31,5 +35,6 @@ for sc, plant, dur in (("paper-b", "nonlinear", 3.0), ("paper-c", "nonlinear", 2
 spec = SweepSpec(radius=(1.8,), rate=(1.0, 2.0), duration_s=6.0)
 for pt in spec.points(p):
     out["sweep"][pt.id] = {k: v for k, v in fly_point(pt, design).items() if "wall" not in k and "step_us" not in k}
-json.dump(out, open("/work/main/tests/data/pinned_before_consolidation.json", "w"), indent=1, sort_keys=True, default=float)
+with open(Path(__file__).with_name("pinned_before_consolidation.json"), "w") as handle:
+    json.dump(out, handle, indent=1, sort_keys=True, default=float)
 print("ok", len(out["summaries"]), len(out["rows"]), len(out["sweep"]))

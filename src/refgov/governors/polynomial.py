@@ -3,8 +3,8 @@
 The augmented state ``z`` (``n`` coordinates) holds the plant state and, at ``reference_index``,
 the reference ``v``. Offline, a forward-invariant polyhedron ``{Z : H Z <= h}`` of the lifted
 state ``Z = basis.lift(z)`` is computed (the MOAS ``O_inf,Z`` of the lifted system, where the
-reference obeys the fallback ``v+ = beta v``, Eq. (36)). Online, each sample (DESIGN.md
-section 3, "Online update")::
+reference obeys the fallback ``v+ = beta v``, Eq. (36)). Online, each sample (docs/design.md
+section 4)::
 
     v_base = beta v(k-1)
     v(k)   = v_base + kappa (v_nom(k) - v_base),   kappa in [0, 1] as large as possible,

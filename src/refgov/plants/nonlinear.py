@@ -1,4 +1,4 @@
-"""Full nonlinear rigid-body quadrotor with the paper's controller in the loop (DESIGN.md section 5).
+"""Full nonlinear rigid-body quadrotor with the paper's controller in the loop (docs/design.md section 8).
 
 The design model (Eqs. 2-9) linearises the rotation, holds altitude and yaw by assumption and
 takes the collective thrust from Eq. (10). This plant drops those assumptions:

@@ -1,4 +1,4 @@
-"""RotorPy as an independent plant (DESIGN.md section 5; optional extra ``refgov[rotorpy]``).
+"""RotorPy as an independent plant (docs/design.md section 8; optional extra ``refgov[rotorpy]``).
 
 RotorPy (PyPI ``rotorpy``) integrates its own multirotor model: quaternion attitude, first-order
 motor dynamics (time constant ``tau_m``), rotor speeds clipped to ``[0, omega_max]``. We build a

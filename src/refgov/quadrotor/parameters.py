@@ -86,7 +86,7 @@ def _is_hurwitz_quartic(a3: float, a2: float, a1: float, a0: float) -> bool:
 class QuadrotorParameters:
     """Parameters of the simplified quadrotor model, its controllers and its envelope.
 
-    Defaults are the table of DESIGN.md section 2 (the paper's Sec. IV values, plus the mass,
+    Defaults are the table of docs/design.md section 2 (the paper's Sec. IV values, plus the mass,
     inertias and arm length that the paper omits).
 
     Parameters

@@ -5,7 +5,7 @@ The envelope is ``0 <= T_i <= T_max`` for the four rotors and ``|theta| <= theta
 ``z = [v_x, theta, q, v_lon, v_y, phi, p, v_lat]`` (terms ``theta v_x`` and ``phi v_y``);
 :func:`rotor_thrust_polynomials` gives them as polynomials over ``z`` for the lifted set design,
 :func:`angle_constraint_rows` and :func:`torque_constraint_rows` the linear rows of the first set
-``O_inf,Z1`` (DESIGN.md section 3).
+``O_inf,Z1`` (docs/design.md section 3).
 """
 
 from __future__ import annotations

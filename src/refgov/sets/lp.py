@@ -1,7 +1,7 @@
 """The one interface to the LP solver (HiGHS through ``highspy``).
 
 Every linear program of :mod:`refgov.sets` goes through this module, so that solver options,
-status handling and the HiGHS pitfalls (DESIGN.md section 4) are dealt with in one place:
+status handling and the HiGHS pitfalls (docs/design.md section 7) are dealt with in one place:
 
 - presolve is off: HiGHS presolve may report an unbounded LP as *infeasible*, and the LPs here
   are small enough not to need it;

@@ -10,7 +10,7 @@ Two implementations compute the same set and the same ``t*``:
 
 - ``method="reference"``: the textbook loop, one ``scipy.optimize.linprog`` per candidate row per
   step; rows found implied are not added (they change nothing). Obviously correct, slow.
-- ``method="fast"`` (DESIGN.md section 4): row retirement, one persistent HiGHS model in dual
+- ``method="fast"`` (docs/design.md section 7): row retirement, one persistent HiGHS model in dual
   form, a saved basis per output row, and points of the current set as certificates of
   non-redundancy before any LP: stored LP maximisers, and a short active-set ascent from the
   best of them along the tested row. A system that separates into independent blocks (no entry

@@ -3,7 +3,7 @@
 Two methods, which the tests cross-check:
 
 - ``"daqp"``: ``daqp.minrep`` (a dual active-set minimal-representation algorithm). It gave wrong
-  answers on rows that were not normalised (DESIGN.md section 4), so rows are always normalised
+  answers on rows that were not normalised (docs/design.md section 7), so rows are always normalised
   to unit 2-norm and exact duplicates merged before it is called (it keeps both copies of a
   duplicated row). One pass, rows newest-first (reversed). Its known failure is keeping a
   redundant row, depending on the order (never dropping a facet, in every order measured);

@@ -59,7 +59,7 @@ def _rate_for_tilt(radius: float, d: float, tilt: float, g: float) -> float:
 def feasible_rate(radius: float, params: QuadrotorParameters) -> float:
     """The largest angular rate at which the circle of radius R stays within the tilt limits.
 
-    The physical 25-deg feasibility boundary (DESIGN.md section 2): the ``w`` at which
+    The physical 25-deg feasibility boundary (docs/design.md section 2): the ``w`` at which
     ``R w sqrt(w^2 + d^2) = g theta_max``, solved in closed form for both axes (pitch with
     ``d_x, theta_max``; roll with ``d_y, phi_max``) and the smaller kept. With equal limits this
     is the root with ``d = max(d_x, d_y)``. About 1.49 rad/s at R = 1.8 m with the default
