@@ -32,3 +32,25 @@ VIOLATION_TOL: float = 1e-9
 
 #: Spectral radius above which a discrete-time system is not treated as Schur stable.
 SCHUR_MARGIN: float = 1.0 - 1e-12
+
+#: Tail rule of the disturbance reach sums: the horizon ``K`` is the first with
+#: ``q/(1 - q) <= REACH_TAIL_RTOL``, ``q = ||A^K||_2``, so the rigorous tail bound of the infinite
+#: sum is at most this fraction of the sum of the first ``K`` increments (per unit row norm).
+REACH_TAIL_RTOL: float = 1e-6
+
+#: Largest horizon the reach sums look at for the tail rule (then the bound is kept, looser).
+REACH_MAX_HORIZON: int = 100_000
+
+#: A caller's region R counts as robustly invariant when every normalised row of
+#: ``A R + E W`` exceeds R's bound by at most this (LP tolerance of the set that produced R).
+REGION_INVARIANCE_TOL: float = 1e-7
+
+#: Relative asymmetry allowed in the matrix ``Q`` of a quadratic constraint (it is symmetrised).
+SYMMETRY_RTOL: float = 1e-12
+
+#: Pieces of the sampled-disturbance zonotope: the remainder box is at most this fraction of the
+#: main term's half-width, coordinate by coordinate.
+SAMPLED_REMAINDER_RTOL: float = 0.01
+
+#: Most pieces the automatic rule of the sampled-disturbance zonotope may choose.
+SAMPLED_MAX_PIECES: int = 4096

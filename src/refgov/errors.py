@@ -43,3 +43,23 @@ class InfeasibleStartError(RefgovError, ValueError):
 
 class CacheError(RefgovError):
     """A cached set is corrupt or stale (it is recomputed, never used)."""
+
+
+class DisturbanceTooLargeError(RefgovError, ValueError):
+    """No robust admissible set exists: the disturbance uses up a constraint's whole margin.
+
+    Attributes
+    ----------
+    largest_scale : float
+        The largest factor ``s`` such that the disturbance set scaled by ``s`` about the origin
+        still passes the existence test (``inf`` if the scale does not matter, ``0.0`` if even
+        ``s = 0`` fails).
+    """
+
+    def __init__(self, message: str, largest_scale: float) -> None:
+        super().__init__(message)
+        self.largest_scale = float(largest_scale)
+
+    def __reduce__(self) -> tuple[type, tuple[str, float]]:
+        # Keep the error picklable (e.g. across dask workers) with its extra attribute.
+        return (type(self), (str(self.args[0]), self.largest_scale))

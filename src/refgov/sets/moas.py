@@ -61,6 +61,15 @@ MOASMethod = Literal["fast", "reference"]
 #: ``progress(t, rows_total, rows_active)`` is called after every step ``t``.
 ProgressCallback = Callable[[int, int, int], None]
 
+#: ``step_bounds(k, rows)``: the bounds of the candidate rows ``H_i A^k`` for the indices ``rows``
+#: of the prepared (normalised) output rows, in their scale (robust sets tighten them with ``k``).
+#: ``None`` everywhere below means the nominal constant bounds ``h_i``.
+StepBounds = Callable[[int, NDArray[np.intp]], NDArray[np.float64]]
+
+#: ``tightening(Hn, hn, index)`` builds the :data:`StepBounds` of the prepared rows ``Hn x <= hn``
+#: (``index``: their rows in the caller's ``H``); it may raise before any LP is solved.
+Tightening = Callable[[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]], StepBounds]
+
 
 @dataclass(frozen=True)
 class MOASResult:
@@ -220,6 +229,22 @@ def constant_reference_admissible_set(
     start = time.perf_counter()
     if not 0.0 < float(epsilon) < 1.0:
         raise ConfigError(f"epsilon must be in (0, 1), got {epsilon!r}")
+    A_aug, H_aug, h_y_vec, H_ss = _constant_reference_rows(A, B, H_y, h_y, C, D)
+    n = A_aug.shape[0] - H_ss.shape[1]
+    # Steady-state rows act on v only; they are invariant (v+ = v) and never propagated.
+    S = np.hstack([np.zeros((H_ss.shape[0], n)), H_ss])
+    s = (1.0 - float(epsilon)) * h_y_vec
+    return _run(A_aug, H_aug, h_y_vec, S, s, max_iterations, method, remove_redundant, tol,
+                progress, start)
+
+
+def _constant_reference_rows(
+    A: Any, B: ArrayLike, H_y: ArrayLike, h_y: ArrayLike, C: ArrayLike, D: ArrayLike | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """``A_aug``, output rows ``H_y [C D]``, ``h_y`` and steady-state rows ``H_y G_ss`` (on v).
+
+    ``G_ss = C (I - A)^-1 B + D`` is the steady-state gain; ``A`` must be Schur stable.
+    """
     A_mat = as_discrete_matrix(A)
     n = A_mat.shape[0]
     rho = spectral_radius(A_mat)
@@ -240,11 +265,7 @@ def constant_reference_admissible_set(
     A_aug = np.block([[A_mat, B_mat], [np.zeros((q, n)), np.eye(q)]])
     H_aug = H_y_mat @ np.hstack([C_mat, D_mat])
     G_ss = C_mat @ np.linalg.solve(np.eye(n) - A_mat, B_mat) + D_mat
-    # Steady-state rows act on v only; they are invariant (v+ = v) and never propagated.
-    S = np.hstack([np.zeros((H_y_mat.shape[0], n)), H_y_mat @ G_ss])
-    s = (1.0 - float(epsilon)) * h_y_vec
-    return _run(A_aug, H_aug, h_y_vec, S, s, max_iterations, method, remove_redundant, tol,
-                progress, start)
+    return A_aug, H_aug, h_y_vec, H_y_mat @ G_ss
 
 
 # ---------------------------------------------------------------------------- checks
@@ -266,10 +287,22 @@ def _prepare_rows(
     H: NDArray[np.float64], h: ArrayLike, tol: float, what: str
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Normalise, check ``0 in int``, and merge duplicated directions."""
+    Hn, hn, _ = _prepare_rows_indexed(H, h, tol, what)
+    return Hn, hn
+
+
+def _prepare_rows_indexed(
+    H: NDArray[np.float64], h: ArrayLike, tol: float, what: str, merge: bool = True
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
+    """:func:`_prepare_rows`, plus the input row of each prepared row.
+
+    ``merge=False`` keeps duplicated directions: needed when rows of one direction have bounds
+    that tighten differently with the step (one of them is not implied by the other at every k).
+    """
     h_vec = np.asarray(h, dtype=np.float64).ravel()
     if h_vec.size != H.shape[0]:
         raise ConfigError(f"{what}: H has {H.shape[0]} rows but h has {h_vec.size} entries")
-    Hn, hn, _, infeasible = normalise_rows(H, h_vec)
+    Hn, hn, index, infeasible = normalise_rows(H, h_vec)
     if infeasible:
         raise OriginNotInteriorError(f"{what}: a zero row with negative bound (empty set)")
     bad = np.flatnonzero(hn <= tol)
@@ -278,8 +311,8 @@ def _prepare_rows(
             f"{what}: the origin is not in the interior of the constraint set "
             f"({bad.size} rows with h <= 0, e.g. normalised h = {hn[bad[0]]:.3g})"
         )
-    keep = unique_rows(Hn, hn)
-    return Hn[keep], hn[keep]
+    keep = unique_rows(Hn, hn) if merge else np.arange(hn.size)
+    return Hn[keep], hn[keep], index[keep]
 
 
 def _check_observable(A: NDArray[np.float64], H: NDArray[np.float64]) -> None:
@@ -357,12 +390,21 @@ def _run(
     tol: float,
     progress: ProgressCallback | None,
     start: float,
+    *,
+    tightening: Tightening | None = None,
+    merge_duplicates: bool = True,
 ) -> MOASResult:
+    """The MOAS loop on ``H x <= h`` (propagated) and ``S x <= s`` (invariant, never propagated).
+
+    ``tightening`` makes the bound of the candidate row ``H_i A^k`` depend on ``k`` (robust
+    sets); without it the bounds are ``h`` and every result is that of the nominal code.
+    """
     if method not in ("fast", "reference"):
         raise ConfigError(f"unknown MOAS method {method!r} (use 'fast' or 'reference')")
     if int(max_iterations) < 0:
         raise ConfigError(f"max_iterations must be >= 0, got {max_iterations!r}")
-    Hn, hn = _prepare_rows(H, h, tol, "output constraints")
+    Hn, hn, row_index = _prepare_rows_indexed(H, h, tol, "output constraints", merge_duplicates)
+    step_bounds = None if tightening is None else tightening(Hn, hn, row_index)
     if S is not None and s is not None:
         Sn, sn = _prepare_rows(S, s, tol, "steady-state constraints")
     else:
@@ -379,7 +421,7 @@ def _run(
         in_s = np.all(Sn[:, np.setdiff1d(np.arange(n), block)] == 0.0, axis=1)
         G_b, g_b, t_b, lps_b, certs_b = loop(
             A[np.ix_(block, block)], Hn[in_h][:, block], hn[in_h], Sn[in_s][:, block], sn[in_s],
-            int(max_iterations), tol, progress,
+            int(max_iterations), tol, progress, _block_bounds(step_bounds, np.flatnonzero(in_h)),
         )
         rows_total += G_b.shape[0]
         if remove_redundant:
@@ -410,6 +452,13 @@ def _run(
 _Loop = tuple[NDArray[np.float64], NDArray[np.float64], int, int, int]
 
 
+def _block_bounds(step_bounds: StepBounds | None, rows: NDArray[np.intp]) -> StepBounds | None:
+    """``step_bounds`` seen from a block whose output rows are ``rows`` of the prepared rows."""
+    if step_bounds is None:
+        return None
+    return lambda k, local: step_bounds(k, rows[local])
+
+
 def _reference_loop(
     A: NDArray[np.float64],
     Hn: NDArray[np.float64],
@@ -419,6 +468,7 @@ def _reference_loop(
     max_iterations: int,
     tol: float,
     progress: ProgressCallback | None,
+    step_bounds: StepBounds | None = None,
 ) -> _Loop:
     """Textbook loop: test every row of ``H A^(t+1)`` against ``O_t``, one linprog each."""
     G = np.vstack([Hn, Sn])
@@ -427,7 +477,8 @@ def _reference_loop(
     lp_count = 0
     for t in range(max_iterations):
         power = power @ A
-        rows, bounds, vanished = _normalised_candidates(power, hn)
+        bound = hn if step_bounds is None else step_bounds(t + 1, np.arange(hn.size))
+        rows, bounds, vanished = _normalised_candidates(power, bound)
         implied = vanished.copy()
         for i in np.flatnonzero(~vanished):
             r, b = rows[i], bounds[i]
@@ -462,8 +513,14 @@ def _fast_loop(
     max_iterations: int,
     tol: float,
     progress: ProgressCallback | None,
+    step_bounds: StepBounds | None = None,
 ) -> _Loop:
-    """Row retirement + persistent warm-started dual model + point certificates."""
+    """Row retirement + persistent warm-started dual model + point certificates.
+
+    With ``step_bounds`` the candidate ``H_i A^(t+1)`` has the bound ``step_bounds(t + 1, i)``;
+    retiring its later rows once it is implied is then the caller's claim to prove (it holds
+    when the bounds tighten exactly as a robust set's do, see :mod:`refgov.sets.robust`).
+    """
     n = A.shape[0]
     G_blocks = [Hn, Sn]
     g_blocks = [hn, sn]
@@ -482,7 +539,8 @@ def _fast_loop(
     G_all, g_all = np.vstack(G_blocks), np.concatenate(g_blocks)  # O_t, for the ascent
     for t in range(max_iterations):
         power = power @ A
-        rows, bounds, vanished = _normalised_candidates(power, hn[active])
+        bound = hn[active] if step_bounds is None else step_bounds(t + 1, active)
+        rows, bounds, vanished = _normalised_candidates(power, bound)
         implied = vanished.copy()
         certified = np.zeros(active.size, dtype=bool)
         if points.shape[0]:
