@@ -1,4 +1,4 @@
-"""Polyhedra, redundancy removal, and maximal output admissible sets.
+"""Polyhedra, redundancy removal, maximal output admissible sets and their robust versions.
 
 ``lp`` is the one module that talks to the LP solver (HiGHS via ``highspy``).
 """
@@ -14,16 +14,42 @@ from refgov.sets.moas import (
 )
 from refgov.sets.polyhedron import Polyhedron, box
 from refgov.sets.redundancy import EmptySetError, remove_redundant_rows
+from refgov.sets.robust import (
+    ReachSums,
+    RobustMOASResult,
+    robust_constant_reference_admissible_set,
+    robust_maximal_admissible_set,
+    sampled_disturbance,
+)
+from refgov.sets.robust_lifted import (
+    QuadraticConstraint,
+    RobustLiftedResult,
+    quadratic_constraints,
+    region_box_constraints,
+    robust_lifted_admissible_set,
+)
+from refgov.sets.zonotope import Zonotope
 
 __all__ = [
     "EmptySetError",
     "LPResult",
     "MOASResult",
     "Polyhedron",
+    "QuadraticConstraint",
+    "ReachSums",
+    "RobustLiftedResult",
+    "RobustMOASResult",
+    "Zonotope",
     "box",
     "constant_reference_admissible_set",
     "independent_blocks",
     "maximal_admissible_set",
     "maximise",
+    "quadratic_constraints",
+    "region_box_constraints",
     "remove_redundant_rows",
+    "robust_constant_reference_admissible_set",
+    "robust_lifted_admissible_set",
+    "robust_maximal_admissible_set",
+    "sampled_disturbance",
 ]

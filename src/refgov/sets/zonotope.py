@@ -67,10 +67,9 @@ class Zonotope:
         center = _finite_array(self.center, "zonotope center", 1)
         if center.size == 0:
             raise ConfigError("zonotope center must have at least one entry")
-        generators = np.array(self.generators, dtype=np.float64)
-        if generators.ndim == 2 and generators.size == 0:
+        generators = _finite_array(self.generators, "zonotope generators", 2)
+        if generators.size == 0:
             generators = generators.reshape(center.size, 0)
-        generators = _finite_array(generators, "zonotope generators", 2)
         if generators.shape[0] != center.size:
             raise ConfigError(
                 f"zonotope generators must have {center.size} rows (the dimension of the "
