@@ -493,3 +493,30 @@ def test_sampled_disturbance_bad_input(args) -> None:  # noqa: ANN001
         sampled_disturbance(*args)
     with pytest.raises(ConfigError):
         sampled_disturbance(np.eye(2), np.ones((2, 1)), 1.0, 0.1, pieces=0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_independent_blocks_with_a_disturbance_that_couples_them(seed: int) -> None:
+    """Block-diagonal A, rows per block, one disturbance entering both blocks: the fast method
+    splits the blocks (each with its own tightening, mapped to its rows) and must return the
+    reference method's set, which does not split."""
+    rng = np.random.default_rng(70 + seed)
+    A1, A2 = random_stable_matrix(rng, 2, 0.8), random_stable_matrix(rng, 3, 0.7)
+    A = scipy.linalg.block_diag(A1, A2)
+    perm = rng.permutation(5)
+    A = A[np.ix_(perm, perm)]
+    H1, h1 = symmetric_constraints(rng, 2, 2)
+    H2, h2 = symmetric_constraints(rng, 3, 2)
+    H = scipy.linalg.block_diag(H1, H2)[:, perm]
+    h = np.concatenate([h1, h2])
+    E = rng.standard_normal((5, 1))
+    W0 = Zonotope.from_box([-1.0], [1.0])
+    W = W0.scaled(0.5 * largest_scale(A, H, h, E, W0))
+    fast = robust_maximal_admissible_set(A, H, h, E, W)
+    ref = robust_maximal_admissible_set(A, H, h, E, W, method="reference")
+    assert fast.blocks == 2 and ref.blocks == 1
+    assert fast.t_star == ref.t_star and fast.rows_total == ref.rows_total
+    assert fast.polyhedron.same_representation(ref.polyhedron, rtol=1e-6, atol=1e-7)
+    rng2 = np.random.default_rng(seed)
+    X0 = np.vstack([lp_vertices(fast.polyhedron, rng2, 10), hit_and_run(fast.polyhedron, rng2, 10)])
+    simulate_and_check(fast.polyhedron, A, E, W, H, h, X0, rng2)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from refgov.errors import (
     ConfigError,
@@ -377,3 +378,24 @@ def test_quadratic_constructor_and_output_map_errors() -> None:
         mapped.output_matrix(3)
     with pytest.raises(ConfigError):
         con.evaluate(np.zeros(3))
+
+
+def test_block_diagonal_system_splits_and_stays_sound() -> None:
+    """Two decoupled 2-state axes (as the quadrotor's): the cross monomials z_i z_j of different
+    axes appear only in box rows and form their own block; the fast method solves the blocks
+    separately (the tube's bounds mapped to each block's rows) and stays sound."""
+    rng = np.random.default_rng(8)
+    A = scipy.linalg.block_diag(random_stable_matrix(rng, 2, 0.8),
+                                random_stable_matrix(rng, 2, 0.75))
+    E = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    W = Zonotope.from_box(-0.03 * np.ones(2), 0.03 * np.ones(2))
+    region = robust_maximal_admissible_set(A, np.vstack([np.eye(4), -np.eye(4)]), np.ones(8),
+                                           E, W).polyhedron
+    basis = monomial_basis(4, 2)
+    cons = [quadratic_constraints([1.0], [monomial(4, {0: 1, 1: 1})], -np.inf, 0.3)[0],
+            quadratic_constraints([1.0], [monomial(4, {2: 1, 3: 1})], -np.inf, 0.25)[0]]
+    cons += region_box_constraints(region)
+    res = robust_lifted_admissible_set(A, basis, cons, E, W, region)
+    assert res.blocks >= 3
+    rng2 = np.random.default_rng(1)
+    simulate_lifted(res, A, E, W, real_points(res, rng2, 15), rng2)

@@ -560,27 +560,35 @@ def sampled_disturbance(
                                        + int_piece (e^(A u) - e^(A u_j)) E_l d_l(s) ds
 
     with ``theta = (mean of d_l over the piece)/dbar_l`` in ``[-1, 1]``: the first term is a
-    generator ``h dbar_l e^(A u_j) E_l`` of the main zonotope. For the remainder, coordinate
-    ``i``: ``e_i^T (e^(A u) - e^(A u_j)) E_l = int_(u_j)^u e_i^T A e^(A v) E_l dv``. Let ``R_l``
-    be the coordinates reachable from ``E_l`` through the nonzeros of ``A``; ``e^(A v) E_l`` is
-    supported on ``R_l`` and equals ``e^(A_RR v) E_l``, with ``A_RR`` the block of ``A`` on
-    ``R_l``. Hence
+    generator ``h dbar_l x_j``, ``x_j = e^(A u_j) E_l``, of the main zonotope. For the remainder,
+    let ``R_l`` be the coordinates reachable from ``E_l`` through the nonzeros of ``A``:
+    ``e^(A t) E_l`` is supported on ``R_l`` and equals ``e^(A_RR t) E_l`` (``A_RR``: the block
+    of ``A`` on ``R_l``), so ``||e^(A t) x_j|| <= e^(||A_RR|| |t|) ||x_j||`` for any sign of
+    ``t``. For ``u, v`` in the piece (``|u - u_j|, |v - u_j| <= h/2``):
 
-        |e_i^T A e^(A v) E_l| <= ||A[i, R_l]|| e^(||A_RR|| v) ||E_l|| <= L_il,
-        L_il = ||A[i, R_l]|| e^(||A_RR|| tau) ||E_l||     (2-norms, 0 <= v <= tau),
+        e^(A u) E_l - x_j  = int_(u_j)^u A e^(A v) E_l dv,
+        A e^(A v) E_l      = A x_j + int_(u_j)^v A^2 e^(A (w - u_j)) x_j dw,
 
-    and, with ``|d_l| <= dbar_l`` and ``int_piece |s - s_j| ds = h^2/4``, the remainder of one
-    piece is at most ``dbar_l L_il h^2/4`` in coordinate ``i``; over the ``N`` pieces,
-    ``dbar_l L_il tau h/4``. The zonotope is the main one plus the box of half-widths
-    ``sum_l dbar_l L_il tau h/4`` (coordinates outside every ``R_l`` are exactly 0, and their
-    entries are set to 0). It contains ``X``: each piece's exact contribution is a main
-    generator times ``theta`` in ``[-1, 1]`` plus a point of the box's share.
+    hence, coordinate ``i`` (2-norms),
 
-    **Pieces.** Unless ``pieces`` is given, ``N`` is the smallest (from 8 up) with every
-    coordinate's box half-width at most ``SAMPLED_REMAINDER_RTOL`` (1 %) of the main term's
-    half-width there (coordinates whose main term is 0 are not counted), capped at
-    ``SAMPLED_MAX_PIECES``. Then the box is a 1 % correction and the midpoint generators, a
-    midpoint rule of the true support integral, are within about ``(h ||A||)^2`` of it.
+        |e_i^T A e^(A v) E_l| <= L_ijl = |(A x_j)_i| + (h/2) ||A^2[i, R_l]|| e^(||A_RR|| h/2) ||x_j||,
+        |e_i^T (e^(A u) - e^(A u_j)) E_l| <= |u - u_j| L_ijl,
+
+    and with ``|d_l| <= dbar_l`` and ``int_piece |s - s_j| ds = h^2/4`` the piece's remainder
+    is at most ``dbar_l L_ijl h^2/4`` in coordinate ``i``. The zonotope is the main one plus the
+    box of half-widths ``sum_(j,l) dbar_l L_ijl h^2/4``, which contains ``X``: each piece's
+    exact contribution is a main generator times ``theta`` in ``[-1, 1]`` plus a point of the
+    box's share. (The cruder global form ``L_il = ||A|| e^(||A|| tau) ||E_l||`` gives the box
+    ``dbar_l L_il tau h/4``; the local one does not grow with ``e^(||A|| tau)`` and sees that a
+    coordinate reached only through others, such as an angle driven by its rate, moves little.)
+    Coordinates outside every ``R_l`` are exactly 0 and their entries are set to 0.
+
+    **Pieces.** Unless ``pieces`` is given, ``N`` starts at 8 and grows (the box shrinks about
+    like ``1/N``) until every coordinate's box half-width is at most ``SAMPLED_REMAINDER_RTOL``
+    (1 %) of the main term's half-width there (coordinates whose main term is 0 are not
+    counted), or ``N`` reaches ``SAMPLED_MAX_PIECES``. Then the box is a 1 % correction and the
+    midpoint generators, a midpoint rule of the true support integral, are within about
+    ``(h ||A||)^2`` of it.
 
     Parameters
     ----------
@@ -636,44 +644,41 @@ def sampled_disturbance(
         return Zonotope.origin(n)
     E, bound = E[:, active], bound[active]
     reach = [_reachable(A, E[:, l] != 0.0) for l in range(E.shape[1])]
-    # Remainder of one piece-length unit: box half-width = rem_unit * tau * h / 4.
-    rem_unit = np.zeros(n)
-    for l, R in enumerate(reach):
-        A_RR = A[np.ix_(R, R)]
-        growth = np.exp(np.linalg.norm(A_RR, 2) * tau) if A_RR.size else 1.0
-        row_norms = np.linalg.norm(A[:, R], axis=1)
-        rem_unit += np.where(R, bound[l] * row_norms * growth * np.linalg.norm(E[:, l]), 0.0)
     mask = np.array(reach).T  # (n, m): coordinate i reachable from channel l
+    A2 = A @ A
+    growth_norms = [np.linalg.norm(A[np.ix_(R, R)], 2) for R in reach]
+    second_rows = np.array([np.linalg.norm(A2[:, R], axis=1) for R in reach]).T  # (n, m)
 
-    def main(N: int) -> NDArray[np.float64]:
+    def pieces_of(N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Main generators (n, N m) and the remainder box half-widths (n,) for N pieces."""
         h = tau / N
         step = scipy.linalg.expm(A * h)
-        X = scipy.linalg.expm(A * (h / 2.0)) @ E  # e^(A u) E at u = h/2, then + h each piece
+        X = np.where(mask, scipy.linalg.expm(A * (h / 2.0)) @ E, 0.0)  # x_j at u = h/2
         gens = np.empty((N, n, E.shape[1]))
+        box = np.zeros(n)
+        local = np.exp(np.array(growth_norms) * (h / 2.0))  # e^(||A_RR|| h/2), per channel
         for j in range(N):
             gens[j] = X
-            X = step @ X
-        gens = np.where(mask[None], gens, 0.0) * (h * bound)[None, None, :]
-        return gens.transpose(1, 0, 2).reshape(n, N * E.shape[1])
-
-    def remainder(N: int) -> NDArray[np.float64]:
-        return rem_unit * tau * (tau / N) / 4.0
+            L = np.abs(A @ X) + (h / 2.0) * second_rows * local * np.linalg.norm(X, axis=0)
+            box += np.where(mask, L, 0.0) @ bound * (h * h / 4.0)
+            X = np.where(mask, step @ X, 0.0)
+        gens *= (h * bound)[None, None, :]
+        return gens.transpose(1, 0, 2).reshape(n, N * E.shape[1]), box
 
     if pieces is not None:
         N = int(pieces)
-        G = main(N)
+        G, box = pieces_of(N)
     else:
         N = 8
         while True:
-            G = main(N)
+            G, box = pieces_of(N)
             half = np.abs(G).sum(axis=1)
             counted = half > 0.0
-            ratio = np.max(remainder(1)[counted] / half[counted]) if np.any(counted) else 0.0
-            needed = int(np.ceil(ratio / constants.SAMPLED_REMAINDER_RTOL))
-            if needed <= N or N >= constants.SAMPLED_MAX_PIECES:
+            ratio = float(np.max(box[counted] / half[counted])) if np.any(counted) else 0.0
+            if ratio <= constants.SAMPLED_REMAINDER_RTOL or N >= constants.SAMPLED_MAX_PIECES:
                 break
-            N = min(constants.SAMPLED_MAX_PIECES, needed)
-    box = remainder(N)
+            grown = int(np.ceil(1.05 * N * ratio / constants.SAMPLED_REMAINDER_RTOL))
+            N = min(constants.SAMPLED_MAX_PIECES, max(grown, N + 1))
     keep = box > 0.0
     box_generators = np.diag(box)[:, keep]
     return Zonotope(np.zeros(n), np.hstack([G, box_generators]))

@@ -354,7 +354,12 @@ class _Tube:
             rows.append(con.linear @ M)
             self._radius.append(np.arange(len(rows), len(rows) + M.shape[0]))
             rows.extend(M)
-        self.reach = ReachSums(A, E, W, np.array(rows))
+        # Constraints on the state share the rows of M = I: sum each distinct row once.
+        unique, inverse = np.unique(np.array(rows), axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        self._direction = [int(inverse[j]) for j in self._direction]
+        self._radius = [inverse[j] for j in self._radius]
+        self.reach = ReachSums(A, E, W, unique)
         self._constraints = constraints
         self._ybar = ybar
         self._abs_q = [np.abs(con.quadratic) for con in constraints]
@@ -625,10 +630,11 @@ def _output_bounds(region: Polyhedron, maps: list[NDArray[np.float64]]
                    ) -> list[NDArray[np.float64]]:
     """``Ybar = max_(z in R) |M z|`` per constraint (2 q LPs on one model)."""
     rows = np.vstack([np.vstack([M, -M]) for M in maps])
-    results = lp.maximise_each(rows, region.H, region.h, allow_unbounded=True)
+    unique, inverse = np.unique(rows, axis=0, return_inverse=True)
+    results = lp.maximise_each(unique, region.H, region.h, allow_unbounded=True)
     if any(r.status != "optimal" for r in results):
         raise ConfigError("the region must be bounded in every output of the constraints")
-    values = np.array([r.value for r in results])
+    values = np.array([r.value for r in results])[inverse.ravel()]
     out, at = [], 0
     for M in maps:
         q = M.shape[0]
