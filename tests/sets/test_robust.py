@@ -39,7 +39,12 @@ from robust_helpers import (
     random_zonotope,
     worst_row,
 )
-from sets_helpers import hit_and_run, lightly_damped_matrix, random_stable_matrix, symmetric_constraints
+from sets_helpers import (
+    hit_and_run,
+    lightly_damped_matrix,
+    random_stable_matrix,
+    symmetric_constraints,
+)
 
 STEPS = 300
 
@@ -343,7 +348,8 @@ def test_robust_linear_bad_input() -> None:
     with pytest.raises(ConfigError):
         robust_maximal_admissible_set(A, H, h, [[0.0], [np.nan]], W)
     with pytest.raises(ConfigError):
-        robust_maximal_admissible_set(A, H, h, [[0.0], [1.0]], W, method="textbook")  # type: ignore[arg-type]
+        robust_maximal_admissible_set(A, H, h, [[0.0], [1.0]], W,
+                                      method="textbook")  # type: ignore[arg-type]
     with pytest.raises(ConfigError):
         robust_maximal_admissible_set(A, np.ones((2, 3)), h[:2], [[0.0], [1.0]], W)
 

@@ -571,7 +571,8 @@ def sampled_disturbance(
 
     hence, coordinate ``i`` (2-norms),
 
-        |e_i^T A e^(A v) E_l| <= L_ijl = |(A x_j)_i| + (h/2) ||A^2[i, R_l]|| e^(||A_RR|| h/2) ||x_j||,
+        |e_i^T A e^(A v) E_l| <= L_ijl
+                              = |(A x_j)_i| + (h/2) ||A^2[i, R_l]|| e^(||A_RR|| h/2) ||x_j||,
         |e_i^T (e^(A u) - e^(A u_j)) E_l| <= |u - u_j| L_ijl,
 
     and with ``|d_l| <= dbar_l`` and ``int_piece |s - s_j| ds = h^2/4`` the piece's remainder

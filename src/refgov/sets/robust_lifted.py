@@ -324,8 +324,9 @@ class RobustLiftedResult(MOASResult):
     tau_inf : numpy.ndarray, shape (len(constraints),)
         Rigorous upper bound of each constraint's total tightening ``tau_inf``.
     worst_margin : float
-        ``min_i (-(r_i + tau_inf_i)) / (-r_i)``: the smallest fraction of a constraint's margin
-        at the origin, ``-p_i(0)``, that the tightening leaves.
+        ``min_i (r_i + tau_inf_i) / (r_i + tau_inf_i(W = 0))``: the smallest fraction of a
+        constraint's margin at the origin (``-p_i(0)`` less what ``F`` and ``eta`` take) that the
+        disturbance ``W`` leaves (1 without disturbance).
     tail_horizon : int
         Horizon ``K`` of the tail bound (see :class:`~refgov.sets.robust.ReachSums`).
     """
@@ -386,9 +387,10 @@ class _Tube:
             self._history.append(self._tau(self.reach.support(j), self.reach.absolute(j)))
         return self._history[k]
 
-    def tau_inf_bound(self) -> NDArray[np.float64]:
-        """Upper bound of ``tau_inf`` (``tau`` increases in both sums, which are bounded)."""
-        return self._tau(self.reach.support_bound(), self.reach.absolute_bound())
+    def tau_inf_bound(self, scale: float = 1.0) -> NDArray[np.float64]:
+        """Upper bound of ``tau_inf`` for ``W`` scaled by ``scale`` (``tau`` increases in both
+        sums, whose bounds scale with ``W``)."""
+        return self._tau(self.reach.support_bound(), self.reach.absolute_bound(), scale)
 
     def largest_scale(self, offsets: NDArray[np.float64],
                       slack: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -583,7 +585,7 @@ def robust_lifted_admissible_set(
         disturbance=W,
         output_bounds=tuple(ybar),
         tau_inf=tau_inf,
-        worst_margin=float(np.min((offsets + tau_inf) / offsets)),
+        worst_margin=float(np.min((offsets + tau_inf) / (offsets + tube.tau_inf_bound(0.0)))),
         tail_horizon=tube.reach.tail_horizon,
     )
 
