@@ -148,10 +148,14 @@ def test_reach_sums_bad_input() -> None:
 
 # ------------------------------------------------------------------------ robust linear MOAS
 def robust_problem(seed: int, fraction: float):  # noqa: ANN201
-    """A random stable system (dims 2-5), box or zonotope W at ``fraction`` of the largest."""
+    """A random stable system (dims 2-5; seeds >= 6: lightly damped, 4 states, larger t*), box
+    or zonotope W at ``fraction`` of the largest."""
     rng = np.random.default_rng(1000 + seed)
     n = int(rng.integers(2, 6))
     A = random_stable_matrix(rng, n, float(rng.uniform(0.5, 0.9)))
+    if seed >= 6:
+        A = lightly_damped_matrix(rng, 4, 0.95)
+        n = 4
     H, h = symmetric_constraints(rng, n, int(rng.integers(1, n + 1)))
     d = int(rng.integers(1, 3))
     E = rng.standard_normal((n, d))
@@ -215,7 +219,7 @@ def test_scalar_system_by_hand() -> None:
     assert copy.largest_scale == info.value.largest_scale and str(copy) == str(info.value)
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(8))
 def test_points_of_the_set_stay_in_it_under_every_disturbance(seed: int) -> None:
     """Vertices (boundary), hit-and-run points; random, vertex and greedy sequences, 300 steps."""
     A, H, h, E, W = robust_problem(seed, 0.6)
@@ -244,7 +248,7 @@ def definition_excess(A, H, h, E, W, X, horizon):  # noqa: ANN001, ANN201
     return excess, arg
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 7])
 def test_the_set_is_maximal_by_definition_and_by_adversarial_sequences(seed: int) -> None:
     A, H, h, E, W = robust_problem(seed, 0.5)
     poly = robust_maximal_admissible_set(A, H, h, E, W).polyhedron
@@ -292,7 +296,7 @@ def test_no_disturbance_gives_the_nominal_set_exactly(method: str) -> None:
             assert robust.worst_margin == 1.0 and robust.tail_horizon == 0
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 6])
 def test_fast_equals_reference_and_the_set_shrinks_as_w_grows(seed: int) -> None:
     A, H, h, E, W = robust_problem(seed, 1.0)
     sets = []
