@@ -1,4 +1,4 @@
-"""Polyhedra, redundancy removal, and maximal output admissible sets.
+"""Polyhedra, redundancy removal, maximal output admissible sets and their robust versions.
 
 ``lp`` is the one module that talks to the LP solver (HiGHS via ``highspy``).
 """
@@ -17,6 +17,21 @@ from refgov.errors import EmptySetError
 from refgov.sets.admissible import AdmissibleSet
 from refgov.sets.redundancy import remove_redundant_rows
 from refgov.sets.rows import NormalisedRows, normalise_rows
+from refgov.sets.robust import (
+    ReachSums,
+    RobustMOASResult,
+    robust_constant_reference_admissible_set,
+    robust_maximal_admissible_set,
+    sampled_disturbance,
+)
+from refgov.sets.robust_lifted import (
+    QuadraticConstraint,
+    RobustLiftedResult,
+    quadratic_constraints,
+    region_box_constraints,
+    robust_lifted_admissible_set,
+)
+from refgov.sets.zonotope import Zonotope
 
 __all__ = [
     "AdmissibleSet",
@@ -25,11 +40,22 @@ __all__ = [
     "MOASResult",
     "NormalisedRows",
     "Polyhedron",
+    "QuadraticConstraint",
+    "ReachSums",
+    "RobustLiftedResult",
+    "RobustMOASResult",
+    "Zonotope",
     "box",
     "constant_reference_admissible_set",
     "independent_blocks",
     "maximal_admissible_set",
     "maximise",
     "normalise_rows",
+    "quadratic_constraints",
+    "region_box_constraints",
     "remove_redundant_rows",
+    "robust_constant_reference_admissible_set",
+    "robust_lifted_admissible_set",
+    "robust_maximal_admissible_set",
+    "sampled_disturbance",
 ]
