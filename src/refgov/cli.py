@@ -92,6 +92,11 @@ def simulate(
     list_scenarios: Annotated[
         bool, typer.Option("--list", help="Print every scenario with its description and exit.")
     ] = False,
+    wind: Annotated[
+        str, typer.Option("--wind", help="none, constant:WX,WY, sine:AMP,PERIOD, steps:MAX or "
+                                        "dryden:SIGMA[,MEANX,MEANY] (m/s, s); see docs/wind.md.")
+    ] = "none",
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random winds.")] = 0,
 ) -> None:
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov import runs
@@ -105,8 +110,14 @@ def simulate(
         raise ConfigError("Missing the scenario to fly; 'refgov simulate --list' prints them.")
     params, overrides = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
-    default_name = spec.name + ("" if plant is PlantName.design else f"-{plant.value}") + (
-        "-no-governor" if no_governor else ""
+    from refgov.wind import WindSpec
+
+    wind_spec = WindSpec.parse(wind)  # a malformed spec is one line, before anything runs
+    default_name = (
+        spec.name
+        + ("" if plant is PlantName.design else f"-{plant.value}")
+        + ("" if wind_spec.kind == "none" else f"-wind-{wind_spec.kind}")
+        + ("-no-governor" if no_governor else "")
     )
     out_dir = out if out is not None else Path("results") / default_name
     run = runs.run_scenario(
@@ -119,6 +130,8 @@ def simulate(
         progress=not json_out,
         overrides=overrides,
         plant=plant,
+        wind=wind_spec,
+        seed=seed,
     )
     runs.write_run(run, out_dir)
     if json_out:

@@ -51,7 +51,7 @@ FLIGHT_SUMMARY_KEYS: tuple[str, ...] = (
     "min_rotor_thrust_N", "max_rotor_thrust_N", "max_abs_pitch_deg", "max_abs_roll_deg",
     "violations", "max_violation", "rms_tracking_error_m", "final_mean_radius_m",
     "wall_seconds", "rg_step_us_median", "plant", "max_intersample_violation",
-    "final_mean_speed_mps", "final_angular_rate_rad_s", "max_tilt_deg",
+    "final_mean_speed_mps", "final_angular_rate_rad_s", "max_tilt_deg", "wind", "max_wind_mps",
 )  # fmt: skip
 
 
@@ -189,5 +189,7 @@ def summary_metrics(result: SimulationResult) -> dict[str, Any]:
         "final_mean_speed_mps": m["final_mean_speed_mps"],
         "final_angular_rate_rad_s": m["final_angular_rate_rad_s"],
         "max_tilt_deg": math.degrees(m["max_tilt_rad"]),
+        "wind": result.record.wind_spec,
+        "max_wind_mps": float(result.record.max_wind_mps),
     }
     return out

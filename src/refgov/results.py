@@ -22,7 +22,7 @@ import numpy as np
 #: Columns of ``timeseries.csv``, one row per sample, SI units, angles in rad (docs/design.md section 9).
 TIMESERIES_COLUMNS: tuple[str, ...] = (
     "t", "x", "y", "x_c", "y_c", "v_x", "v_y", "theta", "phi", "q", "p",
-    "v_lon", "v_lat", "v_lon_nom", "v_lat_nom", "kappa", "T1", "T2", "T3", "T4",
+    "v_lon", "v_lat", "v_lon_nom", "v_lat_nom", "kappa", "T1", "T2", "T3", "T4", "w_x", "w_y",
 )
 
 #: Keys of ``summary.json`` that every run fills (docs/design.md section 9); later issues add keys.

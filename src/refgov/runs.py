@@ -97,8 +97,13 @@ def run_scenario(
     with_ungoverned: bool = True,
     overrides: ScenarioOverrides | None = None,
     plant: str | PlantName = "design",
+    wind: str | Any = None,
+    seed: int = 0,
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
+
+    Both fly the same ``wind``: a spec string (``refgov.wind.WindSpec``, e.g. ``"steps:2"``),
+    drawn from ``seed`` for the scenario's duration, or a ready :class:`refgov.wind.Wind`.
 
     Raises
     ------
@@ -122,11 +127,12 @@ def run_scenario(
 
     plant = choose(PlantName, plant, "plant").value
     kappa_method = choose(KappaMethod, kappa_method, "kappa_method").value
+    flown_wind = scenario_wind(wind, seed, spec.duration, params)
     make_plant(plant, params)  # checks that the plant can be built (RotorPy there) before flying
 
     def fly(policy: Any) -> SimulationResult:
         return simulate(params, spec.trajectory(), s0, spec.duration, policy, scenario=spec.name,
-                        plant=make_plant(plant, params))
+                        plant=make_plant(plant, params, wind=flown_wind))
 
     ungoverned = fly(None) if (with_ungoverned or not governed) else None
     if not governed:
@@ -147,6 +153,26 @@ def run_scenario(
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
 
 
+def scenario_wind(wind: str | Any, seed: int, duration: float, params: QuadrotorParameters) -> Any:
+    """The :class:`refgov.wind.Wind` a run flies in: None (still air) for ``None`` or ``"none"``,
+    a given Wind as it is, else the spec string's wind drawn from ``seed`` over ``duration``
+    (with the governor's sample time, so a ``steps`` wind changes only at samples).
+
+    Raises
+    ------
+    refgov.errors.ConfigError
+        On a malformed spec or seed.
+    """
+    from refgov.wind import Wind, WindSpec, make_wind
+
+    if wind is None or isinstance(wind, Wind):
+        return wind
+    spec = wind if isinstance(wind, WindSpec) else WindSpec.parse(wind)
+    if spec.kind == "none":
+        return None
+    return make_wind(spec, seed=seed, duration=duration, sample_time=params.Ts)
+
+
 def timeseries_table(result: SimulationResult) -> np.ndarray:
     """The ``timeseries.csv`` columns (:data:`refgov.results.TIMESERIES_COLUMNS`) as one array."""
     s = result.s
@@ -155,7 +181,7 @@ def timeseries_table(result: SimulationResult) -> np.ndarray:
         s[:, 2], s[:, 5], s[:, 3], s[:, 6], s[:, 4], s[:, 7],
         result.v[:, 0], result.v[:, 1], result.v_nom[:, 0], result.v_nom[:, 1],
         result.kappa, result.thrusts[:, 0], result.thrusts[:, 1], result.thrusts[:, 2],
-        result.thrusts[:, 3],
+        result.thrusts[:, 3], result.wind[:, 0], result.wind[:, 1],
     ]
     table = np.column_stack(columns)
     assert table.shape[1] == len(TIMESERIES_COLUMNS)

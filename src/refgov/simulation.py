@@ -167,6 +167,14 @@ class SimulationResult:
         return self.record.applied
 
     @property
+    def wind(self) -> np.ndarray:
+        """The horizontal wind ``(w_x, w_y)`` the plant flew in at ``t_k``, (N, 2), m/s (zeros in
+        still air)."""
+        if self.record.wind is None:
+            return np.zeros((self.samples, 2))
+        return self.record.wind
+
+    @property
     def native_states(self) -> np.ndarray | None:
         """The plant's own full state at ``t_k`` (layout documented by the plant), or None."""
         return self.record.native_states

@@ -28,13 +28,17 @@ __all__ = [
 PLANTS: tuple[str, ...] = values(PlantName)
 
 
-def make_plant(name: str | PlantName, params: QuadrotorParameters, **options: Any) -> Plant:
+def make_plant(
+    name: str | PlantName, params: QuadrotorParameters, *, wind: Any = None, **options: Any
+) -> Plant:
     """Build the plant called ``name`` for ``params``.
 
     Parameters
     ----------
     name : {"design", "nonlinear", "rotorpy"}
     params : QuadrotorParameters
+    wind : refgov.wind.Wind, optional
+        The horizontal wind the plant flies in (RotorPy also takes its own wind profiles).
     **options
         Passed to the plant's constructor: :class:`NonlinearPlant` (``thrust_law``,
         ``inner_rate_hz``, ``z_ref``, gains, tolerances) or
@@ -52,13 +56,13 @@ def make_plant(name: str | PlantName, params: QuadrotorParameters, **options: An
         if name == "design":
             if options:
                 raise ConfigError(f"The design plant takes no options, got {', '.join(sorted(options))}.")
-            return DesignPlant(params)
+            return DesignPlant(params, wind=wind)
         if name == "nonlinear":
-            return NonlinearPlant(params, **options)
+            return NonlinearPlant(params, wind=wind, **options)
         if name == "rotorpy":
             from refgov.plants.rotorpy_plant import RotorPyPlant
 
-            return RotorPyPlant(params, **options)
+            return RotorPyPlant(params, wind=wind, **options)
     except TypeError as exc:
         raise ConfigError(f"Bad option for the {name!r} plant: {exc}.") from None
     raise AssertionError(f"unhandled plant {name!r}")  # choose() admits only PLANTS

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["FlightRecord", "Plant", "PlantInterval", "record_from_intervals"]
+__all__ = ["FlightRecord", "Plant", "PlantInterval", "record_from_intervals", "wind_fields"]
 
 
 @dataclasses.dataclass
@@ -43,6 +43,12 @@ class FlightRecord:
     substeps : tuple of ndarray or None
         ``(s (M, 8), T (M, 4))`` at the plant's own inner steps strictly inside the intervals,
         when it has no dense output but steps finer than ``Ts`` (RotorPy).
+    wind : ndarray, shape (N, 2), or None
+        The horizontal wind ``(w_x, w_y)`` at ``t_k``, m/s (None: still air).
+    wind_spec : str
+        What the wind was (:attr:`refgov.wind.WindSpec.text`; ``"none"`` in still air).
+    max_wind_mps : float
+        Largest ``|w_x|`` or ``|w_y|`` the plant flew in, m/s.
     """
 
     thrusts: np.ndarray
@@ -50,6 +56,9 @@ class FlightRecord:
     native_states: np.ndarray | None = None
     intersample: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
     substeps: tuple[np.ndarray, np.ndarray] | None = None
+    wind: np.ndarray | None = None
+    wind_spec: str = "none"
+    max_wind_mps: float = 0.0
 
 
 @dataclasses.dataclass
@@ -78,8 +87,14 @@ class PlantInterval:
     substeps: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
-def record_from_intervals(intervals: Sequence[PlantInterval], Ts: float) -> FlightRecord:
-    """A :class:`FlightRecord` from per-interval records (one per sample, in order)."""
+def record_from_intervals(
+    intervals: Sequence[PlantInterval], Ts: float, wind: Any = None
+) -> FlightRecord:
+    """A :class:`FlightRecord` from per-interval records (one per sample, in order).
+
+    ``wind`` is the plant's :class:`refgov.wind.Wind` (or None), sampled at ``t_k`` and searched
+    for its largest value over the flight.
+    """
     intervals = list(intervals)
     applied = (
         np.array([iv.applied for iv in intervals], dtype=float)
@@ -105,7 +120,24 @@ def record_from_intervals(intervals: Sequence[PlantInterval], Ts: float) -> Flig
         native_states=np.array([iv.native_state for iv in intervals], dtype=float),
         intersample=intersample,
         substeps=substeps,
+        **wind_fields(wind, len(intervals), Ts),
     )
+
+
+def wind_fields(wind: Any, samples: int, Ts: float) -> dict[str, Any]:
+    """The wind entries of a :class:`FlightRecord` for a flight of ``samples`` samples of ``Ts``.
+
+    ``wind`` is a :class:`refgov.wind.Wind`, or None for still air. The largest value is the
+    wind's own over ``[0, samples Ts]`` (exact for the analytic kinds).
+    """
+    if wind is None or samples == 0:
+        return {}
+    t = np.arange(samples) * Ts
+    return {
+        "wind": np.asarray(wind.velocity(t), dtype=float),
+        "wind_spec": str(wind.spec.text),
+        "max_wind_mps": float(wind.max_abs(0.0, samples * Ts)),
+    }
 
 
 @runtime_checkable

@@ -41,6 +41,7 @@ velocity, ZYX Euler angles, body rates).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -188,6 +189,11 @@ class NonlinearPlant:
         Tolerances of :func:`scipy.integrate.solve_ivp`.
     method : str
         Integrator of :func:`scipy.integrate.solve_ivp` (with dense output).
+    wind : refgov.wind.Wind, optional
+        Horizontal wind ``w(t)``: the drag and the aerodynamic torques act on the air-relative
+        velocity ``v - w`` (evaluated continuously, at every step of the integrator). The inner
+        loop does not know the wind: it flies on what it measures (ground velocity, attitude,
+        rates), and its altitude loop rejects the vertical drag the wind causes.
 
     Attributes
     ----------
@@ -215,8 +221,11 @@ class NonlinearPlant:
         rtol: float = 1e-8,
         atol: float = 1e-10,
         method: str = "RK45",
+        wind: Any = None,
     ) -> None:
         self.params = params
+        self.wind = wind
+        self._t = 0.0
         self.inner = InnerLoop(
             params, thrust_law=thrust_law, z_ref=z_ref, k_z=k_z, k_vz=k_vz, k_psi=k_psi, k_r=k_r,
             rate_feedback=rate_feedback,
@@ -253,24 +262,26 @@ class NonlinearPlant:
         return T_cmd, np.clip(T_cmd, 0.0, self.params.T_max)
 
     # ------------------------------------------------------------------ dynamics
-    def rhs(self, X: np.ndarray, T_applied: np.ndarray) -> np.ndarray:
-        """``dX/dt`` of the rigid body under applied rotor thrusts ``T_applied`` (4,), N."""
+    def rhs(self, X: np.ndarray, T_applied: np.ndarray, wind: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """``dX/dt`` of the rigid body under applied rotor thrusts ``T_applied`` (4,), N, in a
+        horizontal wind ``(w_x, w_y)``, m/s (drag and aerodynamic torques on ``v - w``)."""
         p = self.params
         W = self._M @ T_applied  # Eq. (32): applied [m c, tau1, tau2, tau3]
         x, y, z, vx, vy, vz, phi, theta, psi, pr, q, r = (float(a) for a in X)
         R = _rotation_zyx(phi, theta, psi)
         sf, cf = math.sin(phi), math.cos(phi)
         st, ct = math.sin(theta), math.cos(theta)
-        # Body velocity R^T v and the drag R D R^T v, D = diag(d_x, d_y, 0).
-        vb0 = R[0][0] * vx + R[1][0] * vy + R[2][0] * vz
-        vb1 = R[0][1] * vx + R[1][1] * vy + R[2][1] * vz
-        vb2 = R[0][2] * vx + R[1][2] * vy + R[2][2] * vz
+        # Body air velocity R^T (v - w) and the drag R D R^T (v - w), D = diag(d_x, d_y, 0).
+        ax_, ay_ = vx - wind[0], vy - wind[1]
+        vb0 = R[0][0] * ax_ + R[1][0] * ay_ + R[2][0] * vz
+        vb1 = R[0][1] * ax_ + R[1][1] * ay_ + R[2][1] * vz
+        vb2 = R[0][2] * ax_ + R[1][2] * ay_ + R[2][2] * vz
         db0, db1 = p.d_x * vb0, p.d_y * vb1
         cm = W[0] / p.m
         ax = cm * R[0][2] - (R[0][0] * db0 + R[0][1] * db1)
         ay = cm * R[1][2] - (R[1][0] * db0 + R[1][1] * db1)
         az = -p.g + cm * R[2][2] - (R[2][0] * db0 + R[2][1] * db1)
-        # J Omega' = -Omega x J Omega + tau - A R^T v - B Omega (J diagonal).
+        # J Omega' = -Omega x J Omega + tau - A R^T (v - w) - B Omega (J diagonal).
         A, B = self._Af, self._Bf
         Jx, Jy, Jz = p.J_xx, p.J_yy, p.J_zz
         vb = (vb0, vb1, vb2)
@@ -301,12 +312,19 @@ class NonlinearPlant:
         self._X = engine_to_native(s0, self.z_ref)
         self.last_interval = None
         self._intervals = []
+        self._t = 0.0
         return native_to_engine(self._X)
 
     def record(self, S: np.ndarray, V: np.ndarray) -> FlightRecord:
         """Commanded and applied rotor thrusts, native states and dense output since the reset."""
         del S, V
-        return record_from_intervals(self._intervals, self.params.Ts)
+        return record_from_intervals(self._intervals, self.params.Ts, self.wind)
+
+    def _wind_at(self, t: float) -> tuple[float, float]:
+        if self.wind is None:
+            return (0.0, 0.0)
+        w = self.wind.velocity(t)
+        return (float(w[0]), float(w[1]))
 
     def _integrate(self, fun, X0: np.ndarray, h: float):
         sol = solve_ivp(fun, (0.0, h), X0, method=self.method, rtol=self.rtol, atol=self.atol, dense_output=True)
@@ -321,10 +339,11 @@ class NonlinearPlant:
         T_cmd0, T_app0 = self.rotor_commands(X0, v)
         T_max = self.params.T_max
         Minv = self._Minv
+        t0 = self._t
         if self._n_inner == 0:
             def fun(t: float, X: np.ndarray) -> np.ndarray:
                 T = np.clip(Minv @ self.commanded_wrench(X, v), 0.0, T_max)
-                return self.rhs(X, T)
+                return self.rhs(X, T, self._wind_at(t0 + t))
 
             sol = self._integrate(fun, X0, Ts)
             ode = sol.sol
@@ -342,7 +361,10 @@ class NonlinearPlant:
             pieces, held = [], []
             for j in range(self._n_inner):
                 T_cmd, T_app = (T_cmd0, T_app0) if j == 0 else self.rotor_commands(X, v)
-                sol = self._integrate(lambda t, Y, T_app=T_app: self.rhs(Y, T_app), X, h)
+                start = t0 + j * h
+                sol = self._integrate(
+                    lambda t, Y, T_app=T_app, start=start: self.rhs(Y, T_app, self._wind_at(start + t)), X, h
+                )
                 pieces.append(sol.sol)
                 held.append(T_cmd)
                 X = sol.y[:, -1]
@@ -358,6 +380,7 @@ class NonlinearPlant:
         self.last_interval = PlantInterval(thrusts=T_cmd0, applied=T_app0, native_state=X0, dense=dense)
         self._intervals.append(self.last_interval)
         self._X = np.array(X1, dtype=float)
+        self._t = t0 + Ts
         if abs(self._X[7]) >= math.pi / 2 - 1e-3 or abs(self._X[6]) >= math.pi / 2 - 1e-3:
             raise RefgovError(
                 f"The nonlinear plant tipped over (pitch {math.degrees(self._X[7]):.1f} deg, roll "

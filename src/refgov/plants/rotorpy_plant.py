@@ -196,6 +196,12 @@ class RotorPyPlant:
         Thrust coefficient (N/(rad/s)^2) and motor time constant (s); RotorPy's defaults.
     rtol, atol : float
         Tolerances of RotorPy's ``solve_ivp`` call in each step.
+    wind : refgov.wind.Wind or RotorPy wind profile, optional
+        Horizontal wind: a :class:`refgov.wind.Wind`, or any of RotorPy's own profiles
+        (``NoWind``, ``ConstantWind``, ``SinusoidWind``, ``LadderWind``: an object with
+        ``update(t, position)`` returning the world-frame wind). It is held for each inner
+        step, as RotorPy's own simulator does, and RotorPy's body airspeed ``R^T (v - wind)``
+        carries it into the drag.
     **inner_options
         ``thrust_law``, ``z_ref``, ``k_z``, ``k_vz``, ``k_psi``, ``k_r`` of
         :class:`refgov.plants.nonlinear.InnerLoop`.
@@ -223,6 +229,7 @@ class RotorPyPlant:
         tau_m: float = DEFAULT_TAU_M,
         rtol: float = 1e-8,
         atol: float = 1e-10,
+        wind: Any = None,
         **inner_options: Any,
     ) -> None:
         if isinstance(inner_dt, bool) or not isinstance(inner_dt, (int, float)) or not inner_dt > 0:
@@ -237,6 +244,10 @@ class RotorPyPlant:
         self.controller = RefgovCtbmController(self.inner)
         self.vehicle = make_rotorpy_vehicle(params, k_eta=k_eta, tau_m=tau_m, rtol=rtol, atol=atol)
         self.k_eta = float(k_eta)
+        if wind is not None and not (hasattr(wind, "velocity") or hasattr(wind, "update")):
+            raise ConfigError(f"'wind' must be a refgov Wind or a RotorPy wind profile, got {wind!r}.")
+        self.wind = wind
+        self._max_wind = 0.0
         self.state: dict[str, np.ndarray] = {}
         self.time = 0.0
         self.last_interval: PlantInterval | None = None
@@ -270,13 +281,31 @@ class RotorPyPlant:
         self.time = 0.0
         self.last_interval = None
         self._intervals = []
+        self._max_wind = 0.0
+        self._winds: list[np.ndarray] = []
         return _engine(_native12(self.state))
+
+    def _wind_at(self, t: float) -> np.ndarray:
+        """World-frame wind (3,) at time ``t``, m/s."""
+        if self.wind is None:
+            return np.zeros(3)
+        if hasattr(self.wind, "velocity"):  # a refgov Wind
+            w = self.wind.velocity(t)
+            return np.array([w[0], w[1], 0.0])
+        return np.asarray(self.wind.update(t, self.state["x"]), dtype=float).reshape(3)
 
     def record(self, S: np.ndarray, V: np.ndarray) -> FlightRecord:
         """Commanded rotor thrusts (RotorPy's allocation, before saturation), the motors' thrusts,
-        native states and the inner steps since the reset."""
+        native states, the inner steps since the reset, and the wind it was given at each inner
+        step."""
         del S, V
-        return record_from_intervals(self._intervals, self.params.Ts)
+        record = record_from_intervals(self._intervals, self.params.Ts)
+        if self.wind is not None and self._winds:
+            record.wind = np.array(self._winds)[:, :2]
+            spec = getattr(self.wind, "spec", None)
+            record.wind_spec = str(spec.text) if spec is not None else type(self.wind).__name__
+            record.max_wind_mps = self._max_wind
+        return record
 
     def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
         """Step RotorPy ``n_inner`` times over ``Ts`` s with ``v`` held; return the measured state (8,)."""
@@ -288,6 +317,11 @@ class RotorPyPlant:
         taus, ss, Ts_cmd = [], [], []
         T_cmd0 = None
         for j in range(self.n_inner):
+            wind = self._wind_at(self.time)
+            self.state["wind"] = wind
+            if j == 0:
+                self._winds.append(wind)
+            self._max_wind = max(self._max_wind, float(np.max(np.abs(wind[:2]))))
             control = self.controller.update(self.time, self.state, None)
             T_cmd = self.commanded_thrusts(control)
             if j == 0:

@@ -44,6 +44,7 @@ __all__ = [
     "own_axis_damping",
     "torque_commands",
     "collective_thrust",
+    "wind_collective_term",
     "reference_state_gains",
     "reference_feedforward",
     "r2",
@@ -159,14 +160,29 @@ def torque_commands(
     return W[..., 1], W[..., 2], W[..., 3]
 
 
-def collective_thrust(params: QuadrotorParameters, s: np.ndarray) -> np.ndarray:
+def collective_thrust(params: QuadrotorParameters, s: np.ndarray, wind: np.ndarray | None = None) -> np.ndarray:
     """Mass-normalised collective thrust holding the altitude, Eq. (10), m/s^2.
 
-    ``c = g - d_x theta v_x + d_y phi v_y`` (:func:`wrench_polynomial`'s first output over m).
+    ``c = g - d_x theta v_x + d_y phi v_y`` (:func:`wrench_polynomial`'s first output over m);
+    in a wind ``(w_x, w_y)`` (..., 2) the drag of Eq. (10) acts on the air-relative velocity, and
+    :func:`wind_collective_term` is added.
     """
     s = np.asarray(s, dtype=float)
     W = wrench_polynomial(params)(design_state(s, np.zeros(s.shape[:-1] + (2,))))
-    return W[..., 0] / params.m
+    c = W[..., 0] / params.m
+    return c if wind is None else c + wind_collective_term(params, s, wind) / params.m
+
+
+def wind_collective_term(params: QuadrotorParameters, s: np.ndarray, wind: np.ndarray) -> np.ndarray:
+    """What a wind adds to ``m c`` when the altitude is held, N: ``m (d_x theta w_x - d_y phi w_y)``.
+
+    Eq. (10) with the air-relative velocity, ``c = g - d_x theta (v_x - w_x) + d_y phi (v_y -
+    w_y)``, minus its still-air value. Shapes: ``s`` (..., 8), ``wind`` (..., 2).
+    """
+    s = np.asarray(s, dtype=float)
+    w = np.asarray(wind, dtype=float)
+    p = params
+    return p.m * (p.d_x * s[..., ITHETA] * w[..., 0] - p.d_y * s[..., IPHI] * w[..., 1])
 
 
 def reference_state_gains(params: QuadrotorParameters) -> np.ndarray:

@@ -29,6 +29,7 @@ __all__ = [
     "MONOMIALS",
     "aerodynamic_torque_polynomial",
     "design_state",
+    "wind_input_matrix",
     "plant_state",
     "simplified_model_rhs",
 ]
@@ -88,6 +89,19 @@ def aerodynamic_torque_polynomial(params: QuadrotorParameters) -> Polynomial:
         C[axis, term(_P)] = B[axis, 0]
         C[axis, term(_Q)] = B[axis, 1]
     return Polynomial(C, MONOMIALS)
+
+
+def wind_input_matrix(params: QuadrotorParameters) -> np.ndarray:
+    """Where a horizontal wind ``w = (w_x, w_y)`` enters the plant state's equations, shape (8, 2).
+
+    The rotor drag of Eqs. (4)-(5) acts on the air-relative velocity: ``v_x' = g theta - d_x
+    (v_x - w_x)`` and ``v_y' = -g phi - d_y (v_y - w_y)``, so on the linear model wind is the
+    additive input ``E w`` with ``E[v_x, w_x] = d_x`` and ``E[v_y, w_y] = d_y``.
+    """
+    E = np.zeros((8, 2))
+    E[LON[0], 0] = params.d_x
+    E[LAT[0], 1] = params.d_y
+    return E
 
 
 def simplified_model_rhs(params: QuadrotorParameters, s: np.ndarray, tau: np.ndarray) -> np.ndarray:

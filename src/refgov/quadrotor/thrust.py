@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from refgov.quadrotor.control import wrench_polynomial
+from refgov.quadrotor.control import wind_collective_term, wrench_polynomial
 from refgov.quadrotor.model import MONOMIALS, PHI_VY, THETA_VX, design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 
@@ -86,7 +86,9 @@ def wrench(params: QuadrotorParameters, s: np.ndarray, v: np.ndarray) -> np.ndar
     return wrench_polynomial(params)(design_state(s, v))
 
 
-def rotor_thrusts(params: QuadrotorParameters, s: np.ndarray, v: np.ndarray) -> np.ndarray:
+def rotor_thrusts(
+    params: QuadrotorParameters, s: np.ndarray, v: np.ndarray, wind: np.ndarray | None = None
+) -> np.ndarray:
     """Rotor thrusts ``T = M_eff^{-1} [m c, tau1, tau2, tau3]``, Eqs. (32)-(34), N.
 
     Parameters
@@ -96,12 +98,18 @@ def rotor_thrusts(params: QuadrotorParameters, s: np.ndarray, v: np.ndarray) -> 
         Plant state.
     v : ndarray, shape (..., 2)
         Reference applied from this state on.
+    wind : ndarray, shape (..., 2), optional
+        Horizontal wind ``(w_x, w_y)``, m/s: the altitude-holding thrust of Eq. (10) then acts
+        on the air-relative velocity (:func:`refgov.quadrotor.control.wind_collective_term`).
 
     Returns
     -------
     ndarray, shape (..., 4)
     """
     W = wrench(params, s, v)
+    if wind is not None:
+        W = W.copy()
+        W[..., 0] += wind_collective_term(params, s, wind)
     return np.linalg.solve(mixing_matrix(params), W[..., None])[..., 0]
 
 
