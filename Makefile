@@ -3,8 +3,12 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The Cortex-M7 cross tools and emulator of the C export's tests (docs/embedded.md), installed
+# once from Debian when missing; the stamp is per checkout (override: make CROSS_STAMP=...).
+CROSS_STAMP ?= $(VENV)/.cross-tools
+CROSS_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench clean cross-tools
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -14,13 +18,31 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[test,rotorpy,fast]"
 	touch $(STAMP)
 
+# Present already: stamp. Else apt-get as root: install, stamp. Else one line, no stamp (the
+# emulator tests then skip with that reason, and fail instead when CI=true).
+$(CROSS_STAMP):
+	@if command -v arm-none-eabi-gcc >/dev/null 2>&1 && command -v qemu-system-arm >/dev/null 2>&1 \
+	    && [ -d /usr/lib/arm-none-eabi/newlib ]; then \
+	  mkdir -p $(dir $@) && touch $@; \
+	elif ! command -v apt-get >/dev/null 2>&1 || [ "$$(id -u)" != 0 ]; then \
+	  echo "refgov: no apt-get or not root: $(CROSS_PACKAGES) not installed, the Cortex-M7 tests will skip"; \
+	elif { apt-get install -y -qq --no-install-recommends $(CROSS_PACKAGES) >/dev/null 2>&1 \
+	       || { apt-get update -qq >/dev/null 2>&1 \
+	            && apt-get install -y -qq --no-install-recommends $(CROSS_PACKAGES) >/dev/null 2>&1; }; }; then \
+	  mkdir -p $(dir $@) && touch $@; \
+	else \
+	  echo "refgov: apt-get could not install $(CROSS_PACKAGES), the Cortex-M7 tests will skip"; \
+	fi
+
+cross-tools: $(CROSS_STAMP)
+
 demo: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/refgov demo
 
-test: $(STAMP)
+test: $(STAMP) $(CROSS_STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2
 
-bench: $(STAMP)
+bench: $(STAMP) $(CROSS_STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py
 
 clean:

@@ -32,3 +32,12 @@ VIOLATION_TOL: float = 1e-9
 
 #: Spectral radius above which a discrete-time system is not treated as Schur stable.
 SCHUR_MARGIN: float = 1.0 - 1e-12
+
+#: Relative widening ``w (1 + |b|)`` of a bounding box found by LPs before the C export checks
+#: points against it (absorbs the LP tolerance; the exported code tests the box itself, so the
+#: value only makes the float32 governor more or less cautious, never unsound).
+EXPORT_BOX_WIDENING: float = 1e-6
+
+#: The float32 export looks for kappa against bounds tightened beyond the sound ones by this
+#: fraction of each row's rounding bound, so that its final (sound) check rarely shrinks kappa.
+EXPORT_FLOAT32_SEARCH_MARGIN: float = 0.25

@@ -94,6 +94,7 @@ def run_scenario(
     with_ungoverned: bool = True,
     overrides: ScenarioOverrides | None = None,
     plant: str = "design",
+    backend: str = "python",
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
@@ -126,7 +127,7 @@ def run_scenario(
     else:
         if design is None:
             design = design_sets(params, lifting, use_cache=use_cache, progress=progress)
-        policy = EnvelopeGovernor(design, kappa_method=kappa_method)
+        policy = EnvelopeGovernor(design, kappa_method=kappa_method, backend=backend)
         result = fly(policy)
     summary = result.summary_metrics()
     summary.update(final_motion(result))

@@ -36,6 +36,10 @@ class EnvelopeGovernor:
         ``"minimise"`` (default, the paper's start-up: ``min ||v - v_nom(0)||`` over admissible
         v) or ``"update"`` (the ordinary update law from ``v(-1) = 0``, admissible whenever the
         drone starts at rest).
+    backend
+        ``"python"`` (default) or a C export compiled with the host compiler: ``"c"`` (float64,
+        the same answers) or ``"c-float32"`` (sound float32); see :mod:`refgov.export.build`.
+        The C code replaces the step; the start-up step stays in Python.
 
     Attributes
     ----------
@@ -55,6 +59,7 @@ class EnvelopeGovernor:
         design: EnvelopeDesign,
         kappa_method: str = "exact",
         initialisation: str = "minimise",
+        backend: str = "python",
     ) -> None:
         if initialisation not in INITIALISATIONS:
             raise ConfigError(
@@ -65,6 +70,12 @@ class EnvelopeGovernor:
         self._governor = design.reference_governor(kappa_method)
         self.kappa_method = self._governor.kappa_method
         self.label = f"rg-{self.kappa_method}"
+        if backend != "python":  # the compiled export takes over the step (cached by hash)
+            from refgov.export.build import c_governor
+
+            self._c_governor = c_governor(design, backend, self.kappa_method)
+            self._c_governor.attach(self._governor)  # its step_trusted and initialise
+            self.label += f"-{backend}"
         self.initial_kappa = 1.0
         self.last_step_seconds: float | None = None
         self.inadmissible_steps = 0

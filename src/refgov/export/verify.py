@@ -1,0 +1,496 @@
+"""Check an export where it will run: Cortex-M7 builds on QEMU, host builds under valgrind.
+
+- :func:`build_cortex_m7` cross-compiles the export with ``replay.c`` (semihosting file I/O),
+  the startup code and the linker script of ``refgov/export/c/`` into a bare-metal ELF for
+  QEMU's ``mps2-an500`` board; :func:`run_cortex_m7` replays recorded inputs on it and, with
+  the instruction-counting plugin (``c/insn_count.c``, built by :func:`build_plugin`), returns
+  the exact number of instructions of every ``refgov_step`` call.
+- :func:`build_host_replay` / :func:`run_host_replay` build and run the same replay on the host;
+  :func:`callgrind_instructions` counts the host instructions inside ``refgov_step``.
+- :func:`exactly_admissible` decides ``H lift(z) <= h`` in exact arithmetic (float64 with a
+  rigorous error bound, rationals where that cannot decide), to test the float32 claim.
+
+Records: inputs ``[x, v_prev, v_nom]`` and outputs ``[v, kappa, admissible]`` in the export's
+precision, native byte order (see ``c/replay.c``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from dataclasses import dataclass
+from fractions import Fraction
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from refgov.errors import RefgovError
+from refgov.export.build import HOST_FLAGS, compile_host, host_compiler
+from refgov.export.c import HEADER_NAME, SOURCE_NAME, CExport
+
+__all__ = [
+    "CROSS_FLAGS",
+    "CROSS_TOOLS",
+    "CortexM7Build",
+    "ToolError",
+    "build_cortex_m7",
+    "build_host_replay",
+    "build_plugin",
+    "callgrind_instructions",
+    "exactly_admissible",
+    "missing_cross_tools",
+    "run_cortex_m7",
+    "run_host_replay",
+]
+
+#: The Cortex-M7 flags (STM32F7/H7 class: double-precision FPv5, hard-float ABI).
+CROSS_FLAGS: tuple[str, ...] = (
+    "-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb", "-O2", "-std=c99",
+    "-ffreestanding", "-ffp-contract=off", "-fno-math-errno",
+)
+
+#: Warnings for the generated code (the support files get -Wall -Wextra -Werror).
+STRICT_FLAGS: tuple[str, ...] = ("-Wall", "-Wextra", "-Werror", "-pedantic")
+
+#: Programs the Cortex-M7 checks need (Debian: gcc-arm-none-eabi, qemu-system-arm).
+CROSS_TOOLS: tuple[str, ...] = (
+    "arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm",
+)
+
+QEMU_MACHINE = ("-M", "mps2-an500", "-nographic", "-monitor", "none", "-serial", "none",
+                "-semihosting-config", "enable=on,target=native")
+
+
+class ToolError(RefgovError):
+    """A build or emulator step failed (the message holds the tool's output)."""
+
+
+def _support_file(name: str) -> Path:
+    return Path(str(resources.files("refgov.export") / "c" / name))
+
+
+def missing_cross_tools() -> list[str]:
+    """The programs of :data:`CROSS_TOOLS` that are not on the PATH."""
+    return [tool for tool in CROSS_TOOLS if shutil.which(tool) is None]
+
+
+def _run(command: list[str], cwd: Path | None = None, timeout: float = 600.0) -> str:
+    try:
+        result = subprocess.run(command, cwd=cwd, capture_output=True, text=True,
+                                timeout=timeout, check=False, stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise ToolError(f"{command[0]}: {exc}") from exc
+    if result.returncode != 0:
+        raise ToolError(f"{' '.join(command)} exited with {result.returncode}: "
+                        f"{(result.stdout + result.stderr).strip()[:4000]}")
+    return result.stdout
+
+
+def _write_sources(export: CExport, folder: Path) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / HEADER_NAME).write_text(export.header, encoding="utf-8")
+    (folder / SOURCE_NAME).write_text(export.source, encoding="utf-8")
+
+
+@dataclass(frozen=True)
+class CortexM7Build:
+    """A bare-metal replay ELF and what its symbols say.
+
+    Attributes
+    ----------
+    elf
+        The program.
+    code_range
+        ``[start, end)`` of the governor's code (``refgov_governor.o``'s ``.text``).
+    entry
+        Address of ``refgov_step``.
+    sections
+        Section name -> size in bytes (``arm-none-eabi-size -A``).
+    symbols
+        Name -> (nm type letter, size in bytes) of the governor's tables and functions.
+    stack_bytes
+        Upper bound of ``refgov_step``'s stack (``-fstack-usage`` over its call chains).
+    """
+
+    elf: Path
+    code_range: tuple[int, int]
+    entry: int
+    sections: dict[str, int]
+    symbols: dict[str, tuple[str, int]]
+    stack_bytes: int
+
+    @property
+    def code_bytes(self) -> int:
+        """Size of the governor's code."""
+        return self.code_range[1] - self.code_range[0]
+
+
+def _stack_bound(su_file: Path) -> int:
+    """``refgov_step``'s stack over its deepest call chain, from ``-fstack-usage`` output.
+
+    refgov_step calls refgov_point (which calls refgov_check_*), refgov_scan_* (which call
+    refgov_root) and refgov_fallback; functions the compiler inlined are absent and cost 0.
+    """
+    usage: dict[str, int] = {}
+    for line in su_file.read_text().splitlines():
+        parts = line.split("\t")
+        if len(parts) >= 3:
+            name = parts[0].rsplit(":", 1)[-1]
+            if parts[2].strip() not in ("static", "bounded"):
+                raise ToolError(f"{name} has {parts[2].strip()} stack usage")
+            usage[name] = int(parts[1])
+
+    def worst(prefix: str) -> int:
+        return max((b for n, b in usage.items() if n.startswith(prefix)), default=0)
+
+    chains = [
+        usage.get("refgov_point", 0) + worst("refgov_check_"),
+        worst("refgov_scan_") + usage.get("refgov_root", 0),
+        usage.get("refgov_fallback", 0),
+    ]
+    return usage.get("refgov_step", 0) + max(chains)
+
+
+def build_cortex_m7(export: CExport, folder: str | os.PathLike[str]) -> CortexM7Build:
+    """Cross-compile the replay program for QEMU's mps2-an500 (Cortex-M7).
+
+    Raises
+    ------
+    ToolError
+        If a tool is missing or fails.
+    """
+    missing = missing_cross_tools()
+    if missing:
+        raise ToolError(f"missing {', '.join(missing)} (make test installs them on Debian)")
+    work = Path(folder)
+    _write_sources(export, work)
+    support = {name: _support_file(name) for name in
+               ("startup.c", "semihost.c", "semihost.h", "replay.c", "cortex_m7.ld")}
+    include = [f"-I{work}", f"-I{support['semihost.h'].parent}"]
+    gcc = "arm-none-eabi-gcc"
+    _run([gcc, *CROSS_FLAGS, *STRICT_FLAGS, "-fstack-usage", *include, "-c",
+          str(work / SOURCE_NAME), "-o", str(work / "refgov_governor.o")], cwd=work)
+    objects = [work / "refgov_governor.o"]
+    for name in ("startup.c", "semihost.c", "replay.c"):
+        target = work / (Path(name).stem + ".o")
+        _run([gcc, *CROSS_FLAGS, "-Wall", "-Wextra", "-Werror", "-DREFGOV_SEMIHOSTING", *include,
+              "-c", str(support[name]), "-o", str(target)], cwd=work)
+        objects.append(target)
+    elf = work / "replay.elf"
+    _run([gcc, *CROSS_FLAGS, "-nostdlib", "-T", str(support["cortex_m7.ld"]),
+          *map(str, objects), "-lgcc", "-o", str(elf)], cwd=work)
+
+    symbols: dict[str, tuple[str, int]] = {}
+    addresses: dict[str, int] = {}
+    for line in _run(["arm-none-eabi-nm", "-S", "--defined-only", str(elf)]).splitlines():
+        parts = line.split()
+        if len(parts) == 4:
+            address, size, kind, name = parts
+            symbols[name] = (kind, int(size, 16))
+            addresses[name] = int(address, 16)
+        elif len(parts) == 3:
+            addresses[parts[2]] = int(parts[0], 16)
+    sections: dict[str, int] = {}
+    for line in _run(["arm-none-eabi-size", "-A", str(elf)]).splitlines():
+        match = re.match(r"^(\.\S+)\s+(\d+)\s+\d+", line)
+        if match:
+            sections[match.group(1)] = int(match.group(2))
+    try:
+        code_range = (addresses["__refgov_text_start"], addresses["__refgov_text_end"])
+        entry = addresses["refgov_step"] & ~1
+    except KeyError as exc:
+        raise ToolError(f"{elf} lacks the symbol {exc}") from exc
+    stack = _stack_bound(work / "refgov_governor.su")
+    governor_symbols = {n: v for n, v in symbols.items() if n.startswith("refgov_")}
+    return CortexM7Build(elf, code_range, entry, sections, governor_symbols, stack)
+
+
+def build_plugin(folder: str | os.PathLike[str]) -> Path:
+    """The QEMU instruction-counting plugin, built with the host compiler.
+
+    Raises
+    ------
+    refgov.export.build.CompileError
+        If it does not compile.
+    """
+    work = Path(folder)
+    work.mkdir(parents=True, exist_ok=True)
+    library = work / "libinsn_count.so"
+    compile_host([_support_file("insn_count.c")], library,
+                 ("-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror"))
+    return library
+
+
+def _record_width(export: CExport) -> tuple[int, int, type]:
+    n = export.fields.exponents.shape[1]
+    r = len(export.fields.reference_index)
+    dtype = np.float32 if export.precision == "float32" else np.float64
+    return n + r, r + 2, dtype
+
+
+def _inputs_bytes(export: CExport, inputs: np.ndarray) -> bytes:
+    width, _, dtype = _record_width(export)
+    array = np.ascontiguousarray(np.asarray(inputs, dtype=float).astype(dtype))
+    if array.ndim != 2 or array.shape[1] != width:
+        raise ValueError(f"inputs must be (k, {width}): [x, v_prev, v_nom] per record")
+    return array.tobytes()
+
+
+def _outputs(export: CExport, path: Path, records: int) -> np.ndarray:
+    _, width, dtype = _record_width(export)
+    data = np.frombuffer(path.read_bytes(), dtype=dtype)
+    if data.size != records * width:
+        raise ToolError(f"{path}: {data.size // width} records written, {records} expected")
+    return data.reshape(records, width).copy()
+
+
+def run_cortex_m7(
+    build: CortexM7Build, export: CExport, inputs: np.ndarray, folder: str | os.PathLike[str],
+    plugin: Path | None = None, timeout: float = 600.0,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Replay ``inputs`` (k, n + r) on QEMU; outputs (k, r + 2) and, with ``plugin``, counts.
+
+    Returns
+    -------
+    outputs : numpy.ndarray
+        ``[v, kappa, admissible]`` per record, in the export's precision.
+    counts : numpy.ndarray of int or None
+        Instructions executed in the governor's code per ``refgov_step`` call.
+    """
+    work = Path(folder)
+    work.mkdir(parents=True, exist_ok=True)
+    (work / "in.bin").write_bytes(_inputs_bytes(export, inputs))
+    (work / "out.bin").unlink(missing_ok=True)
+    command = ["qemu-system-arm", *QEMU_MACHINE, "-kernel", str(build.elf)]
+    counts_file = work / "counts.txt"
+    if plugin is not None:
+        counts_file.unlink(missing_ok=True)
+        lo, hi = build.code_range
+        command += ["-plugin", f"{plugin},lo={lo:#x},hi={hi:#x},entry={build.entry:#x},"
+                               f"out={counts_file}", "-d", "plugin"]
+    _run(command, cwd=work, timeout=timeout)
+    outputs = _outputs(export, work / "out.bin", len(inputs))
+    counts = None
+    if plugin is not None:
+        counts = np.array([int(v) for v in counts_file.read_text().split()], dtype=np.int64)
+        if counts.size != len(inputs):
+            raise ToolError(f"the plugin saw {counts.size} calls of refgov_step, not {len(inputs)}")
+    return outputs, counts
+
+
+def build_host_replay(export: CExport, folder: str | os.PathLike[str],
+                      extra_flags: tuple[str, ...] = ()) -> Path:
+    """The replay program built with the host compiler (the flags of the host backend).
+
+    Raises
+    ------
+    refgov.export.build.CompileError
+        If it does not compile.
+    """
+    work = Path(folder)
+    _write_sources(export, work)
+    program = work / "replay"
+    flags = HOST_FLAGS + ("-g",) + extra_flags
+    if export.precision == "float32":
+        flags += ("-Wdouble-promotion",)
+    compile_host([work / SOURCE_NAME, _support_file("replay.c")], program, flags,
+                 include=[work], compiler=host_compiler())
+    return program
+
+
+def run_host_replay(program: Path, export: CExport, inputs: np.ndarray,
+                    folder: str | os.PathLike[str], wrapper: tuple[str, ...] = ()) -> np.ndarray:
+    """Run the host replay on ``inputs``; returns its outputs (as :func:`run_cortex_m7`)."""
+    work = Path(folder)
+    work.mkdir(parents=True, exist_ok=True)
+    (work / "in.bin").write_bytes(_inputs_bytes(export, inputs))
+    (work / "out.bin").unlink(missing_ok=True)
+    _run([*wrapper, str(program)], cwd=work)
+    return _outputs(export, work / "out.bin", len(inputs))
+
+
+def callgrind_instructions(program: Path, export: CExport, inputs: np.ndarray,
+                           folder: str | os.PathLike[str]) -> int:
+    """Host instructions executed inside ``refgov_step`` (and its callees) over ``inputs``.
+
+    ``valgrind --tool=callgrind --toggle-collect=refgov_step`` counts only while the step runs;
+    the count is deterministic.
+
+    Raises
+    ------
+    ToolError
+        Without valgrind, or if its output has no total.
+    """
+    if shutil.which("valgrind") is None:
+        raise ToolError("valgrind is not on the PATH")
+    work = Path(folder)
+    out = work / "callgrind.out"
+    run_host_replay(program, export, inputs, work, wrapper=(
+        "valgrind", "--tool=callgrind", "--toggle-collect=refgov_step",
+        f"--callgrind-out-file={out}", "--quiet"))
+    for line in out.read_text().splitlines():
+        if line.startswith(("totals:", "summary:")):
+            return int(line.split()[1])
+    raise ToolError(f"{out} has no totals line")
+
+
+def exactly_admissible(H: np.ndarray, h: np.ndarray, exponents: np.ndarray,
+                       z: np.ndarray) -> np.ndarray:
+    """Whether ``H lift(z) <= h`` holds in exact arithmetic, for each row of ``z`` (k, n).
+
+    Every row value is computed in float64 with the standard bound on its error (the lift's
+    products and the dot product: ``gamma_{N+1} sum |H_ij| |Z_j|`` in double); entries the bound
+    cannot decide are recomputed with :class:`fractions.Fraction`.
+    """
+    points = np.atleast_2d(np.asarray(z, dtype=float))
+    H = np.asarray(H, dtype=float)
+    h = np.asarray(h, dtype=float)
+    lifted = np.prod(points[:, None, :] ** exponents[None, :, :], axis=2)
+    values = lifted @ H.T
+    unit = 2.0**-53
+    terms = H.shape[1] + 2
+    gamma = terms * unit / (1 - terms * unit)
+    bound = gamma * (np.abs(lifted) @ np.abs(H).T) * 2.0 + 1e-300
+    result = values + bound <= h
+    undecided = np.argwhere(~result & (values - bound <= h))
+    for k, i in undecided:
+        zf = [Fraction(float(c)) for c in points[k]]
+        total = Fraction(0)
+        for j in np.flatnonzero(H[i]):
+            monomial = Fraction(1)
+            for variable, power in enumerate(exponents[j]):
+                monomial *= zf[variable] ** int(power)
+            total += Fraction(float(H[i, j])) * monomial
+        result[k, i] = total <= Fraction(float(h[i]))
+    return np.all(result, axis=1)
+
+
+@dataclass
+class ModelStep:
+    """The exported algorithm run in float64 on the export's own tables (:func:`model_step`)."""
+
+    v: np.ndarray
+    kappa: float
+    admissible: bool
+    rows: dict[str, int]
+
+
+def model_step(export: CExport, x: np.ndarray, v_prev: np.ndarray, v_nom: np.ndarray) -> ModelStep:
+    """``refgov_step`` transcribed to NumPy float64, on the export's tables and row groups.
+
+    The reference the C code is compared with: the same bounds (``h_check``, and the search
+    bounds of float32), box, groups and thresholds, in float64 arithmetic. ``rows`` counts the
+    rows evaluated at kappa = 0, in the crossing search and in the final checks.
+    """
+    fields = export.fields
+    n = fields.exponents.shape[1]
+    refs = list(fields.reference_index)
+    state = [i for i in range(n) if i not in refs]
+    tables = _model_tables(export)
+    H, h_check, h_search, t = tables["H"], tables["h_check"], tables["h_search"], tables["t"]
+    F, margin, tol = tables["F"], tables["margin"], tables["tol"]
+    rows = {"zero": 0, "search": 0, "check": 0}
+    v_base = fields.decay * np.asarray(v_prev, float)
+    direction = np.asarray(v_nom, float) - v_base
+    z = np.empty(n)
+    z[state], z[refs] = x, v_base
+    d = np.zeros(n)
+    d[refs] = direction
+    E = fields.exponents
+
+    def lift(point: np.ndarray) -> np.ndarray:
+        return np.prod(point[None, :] ** E, axis=1)
+
+    def in_box(point: np.ndarray) -> bool:
+        if export.box_lower is None:
+            return True
+        return bool(np.all(point >= export.box_lower) and np.all(point <= export.box_upper))
+
+    def fallback() -> ModelStep:
+        return ModelStep(v_base.copy(), 0.0, False, rows)
+
+    Z0 = lift(z)
+    Z1 = lift(z + d)  # B1 = (Z(1) - Z(-1)) / 2, B2 = (Z(1) + Z(-1)) / 2 - Z0 (exact for degree 2)
+    Zm = lift(z - d)
+    B1, B2 = (Z1 - Zm) / 2.0, (Z1 + Zm) / 2.0 - Z0
+    if not in_box(z):
+        return fallback()
+    kappa = 1.0
+    next_row = {}
+    for k, g in enumerate(export.groups):
+        cols = list(g.columns)
+        bound = F * np.linalg.norm(Z0[cols]) + margin
+        p = g.start
+        while p < g.stop and not t[p] > bound:
+            s = H[p, cols] @ Z0[cols]
+            if not s - h_check[p] <= tol:
+                rows["zero"] += 1
+                return fallback()
+            kappa = min(kappa, _model_root(min(s - h_search[p], 0.0), H[p] @ B1, H[p] @ B2))
+            p += 1
+        rows["zero"] += p - g.start
+        next_row[k] = p
+    if not direction.any():
+        return ModelStep(v_base + direction, 1.0, True, rows)
+    for k, g in enumerate(export.groups):
+        cols = list(g.columns)
+        r0, r1, r2 = (np.linalg.norm(B[cols]) for B in (Z0, B1, B2))
+        p = next_row[k]
+        while p < g.stop and not t[p] > F * (r0 + kappa * (r1 + kappa * r2)) + margin:
+            s = H[p] @ Z0
+            kappa = min(kappa, _model_root(min(s - h_search[p], 0.0), H[p] @ B1, H[p] @ B2))
+            p += 1
+            rows["search"] += 1
+    shrink = tables["shrink"]
+    v = v_base.copy()
+    while kappa > 0.0:
+        v = v_base + direction if kappa == 1.0 else v_base + kappa * direction
+        point = z.copy()
+        point[refs] = v
+        Zf = lift(point)
+        inside = in_box(point)
+        for g in export.groups if inside else ():
+            cols = list(g.columns)
+            bound = F * np.linalg.norm(Zf[cols]) + margin
+            for p in range(g.start, g.stop):
+                if t[p] > bound:
+                    break
+                rows["check"] += 1
+                value = H[p] @ Zf - h_check[p]
+                level = max(H[p] @ Z0 - h_check[p], 0.0)
+                if not value - min(level + tables["slack"], tol) <= 0.0:
+                    inside = False
+                    break
+            if not inside:
+                break
+        if inside:
+            break
+        kappa = kappa * (1.0 - shrink) if shrink < 0.5 else 0.0
+        shrink *= 2.0
+    if kappa <= 0.0:
+        kappa, v = 0.0, v_base.copy()
+    return ModelStep(v, kappa, True, rows)
+
+
+def _model_root(a: float, b: float, c: float) -> float:
+    if a + max(b, 0.0) + max(c, 0.0) <= 0.0:
+        return 1.0
+    discriminant = b * b - 4.0 * a * c
+    root = np.sqrt(max(discriminant, 0.0))
+    if b > 0.0:
+        return max(-2.0 * a / (b + root), 0.0) if discriminant >= 0.0 else 1.0
+    if c > 0.0:
+        return max((root - b) / (2.0 * c), 0.0)
+    return 1.0
+
+
+def _model_tables(export: CExport) -> dict[str, object]:
+    settings = export.settings
+    H = export.H.astype(np.float32).astype(float) if export.precision == "float32" else export.H
+    return {"H": H, "h_check": export.h_check, "h_search": export.h_search,
+            "t": export.thresholds, "F": settings["radius_factor"],
+            "margin": settings["skip_margin"], "tol": settings["tolerance"],
+            "slack": settings["slack"], "shrink": settings["shrink_start"]}
