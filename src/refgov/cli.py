@@ -14,7 +14,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from refgov.errors import RefgovError
+from refgov.errors import ConfigError, RefgovError
 
 app = typer.Typer(
     name="refgov",
@@ -81,12 +81,23 @@ def simulate(
     out: OutOption = None,
     json_out: JsonOption = False,
     no_cache: Annotated[bool, typer.Option("--no-cache", help="Recompute the sets.")] = False,
+    backend: Annotated[
+        str, typer.Option("--backend", help="python; c (the C export in float64, built with cc, "
+                                            "same answers) or c-float32 (sound float32).")
+    ] = "python",
 ) -> None:
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov import runs
 
     params, overrides = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
+    if backend != "python":  # checked before anything flies
+        from refgov.export.build import backend_precision, host_compiler
+
+        backend_precision(backend)
+        host_compiler()
+        if kappa is not KappaMethod.exact:
+            raise ConfigError("--backend c implements the exact kappa only (use --kappa exact)")
     default_name = spec.name + ("" if plant is PlantName.design else f"-{plant.value}") + (
         "-no-governor" if no_governor else ""
     )
@@ -101,6 +112,7 @@ def simulate(
         progress=not json_out,
         overrides=overrides,
         plant=plant.value,
+        backend=backend,
     )
     runs.write_run(run, out_dir)
     if json_out:
@@ -145,7 +157,6 @@ def demo(
 ) -> None:
     """The main job: design, every scenario with and without the governor, figures, report."""
     from refgov import report
-    from refgov.errors import ConfigError
     from refgov.plants import PLANTS
 
     params, _ = _load_config(config)
@@ -201,6 +212,57 @@ def sweep(
         _error_line(f"{outcome.summary['failed_points']} point(s) failed (rerun to retry): "
                     f"{outcome.summary['errors'][0]}")
         raise typer.Exit(1)
+
+# -- refgov export c: the online governor as C for a flight controller (docs/embedded.md) -------
+
+export_app = typer.Typer(help="Export the online governor for other targets.",
+                         no_args_is_help=True, add_completion=False)
+app.add_typer(export_app, name="export")
+
+
+class Precision(str, Enum):
+    """``refgov_real`` of the exported C."""
+
+    float32 = "float32"
+    float64 = "float64"
+
+
+@export_app.command("c")
+def export_c(
+    out: Annotated[Path, typer.Option("--out", help="Folder for refgov_governor.h, "
+                                                    "refgov_governor.c and manifest.json.")],
+    config: ConfigOption = None,
+    lifting: LiftingOption = Lifting.full,
+    precision: Annotated[
+        Precision, typer.Option("--precision", help="float32: sound in exact arithmetic; "
+                                                    "float64: the Python governor's answers.")
+    ] = Precision.float32,
+    sets: Annotated[
+        Optional[Path], typer.Option("--sets", help="Export this sets.npz (refgov design --out) "
+                                                    "instead of designing; it must match the config.")
+    ] = None,
+    json_out: JsonOption = False,
+) -> None:
+    """Write the governor as dependency-free C99: refgov_governor.h/.c and manifest.json."""
+    from refgov import runs
+    from refgov.export import generate_c, write_c_export
+    from refgov.export.fields import load_sets_npz
+    from refgov.results import to_json
+
+    params, _ = _load_config(config)
+    if sets is None:
+        source = runs.design_sets(params, lifting=lifting.value, progress=not json_out)
+    else:
+        source = load_sets_npz(sets, params.fingerprint(), lifting.value, params.decay_factor)
+    export = generate_c(source, precision.value)  # everything generated before anything is written
+    write_c_export(export, out)
+    manifest = export.manifest
+    if json_out:
+        sys.stdout.write(to_json({k: manifest[k] for k in ("rows", "dim", "precision", "lifting",
+                                                           "table_bytes", "fingerprint")}))
+    else:
+        typer.echo(f"{out}: {manifest['rows']} rows x {manifest['dim']} coordinates, "
+                   f"{manifest['precision']}, {manifest['table_bytes']} bytes of tables")
 
 
 def _error_line(message: str) -> None:

@@ -369,21 +369,29 @@ def generate_c(design_or_set: Any, precision: str = "float32") -> CExport:
 
 
 def write_c_export(export: CExport, out_dir: str | Path) -> dict[str, Path]:
-    """Write the three files into ``out_dir`` (created if missing), each atomically.
+    """Write the three files into ``out_dir`` (created if missing), all or none.
 
-    Everything is generated before this is called, so an error leaves no partial export; each
-    file goes to a temporary name in ``out_dir`` and is renamed over the target.
+    Each file is first written to a temporary name in ``out_dir``
+    (:func:`refgov.results.atomic_path`); only when all three are written are they renamed
+    over their targets, so a failure leaves no partial export.
 
     Raises
     ------
     OSError
         If ``out_dir`` cannot be created or written.
     """
-    from refgov.results import write_text_atomic
+    import contextlib
+
+    from refgov.results import atomic_path
 
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
-    return {name: write_text_atomic(folder / name, text) for name, text in export.files().items()}
+    targets = {name: folder / name for name in export.files()}
+    # every temporary file is written inside the stack; the renames happen only on its clean exit
+    with contextlib.ExitStack() as stack:
+        for name, text in export.files().items():
+            stack.enter_context(atomic_path(targets[name])).write_text(text, encoding="utf-8")
+    return targets
 
 
 # -- C text -------------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ them as :class:`ExportSet`. A robust set is just other ``H, h``: nothing is spec
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,7 +20,7 @@ import numpy as np
 from refgov import constants
 from refgov.errors import ConfigError
 
-__all__ = ["ExportSet", "box_from_rows"]
+__all__ = ["ExportSet", "box_from_rows", "load_sets_npz"]
 
 
 @dataclass(frozen=True)
@@ -185,4 +186,60 @@ def _set_fields(design_or_set: Any) -> ExportSet:
         decay=np.asarray(s.decay, dtype=float), lifting=str(s.lifting),
         fingerprint=str(fingerprint), box_lower=lo, box_upper=hi, state_names=tuple(names),
         sample_time=getattr(s, "sample_time", None),
+    )
+
+
+def load_sets_npz(path: str | Path, fingerprint: str, lifting: str, decay: float) -> ExportSet:
+    """``O_inf,Z`` of a ``sets.npz`` (``refgov design --out``), checked against the config.
+
+    Parameters
+    ----------
+    path
+        The file (docs/sets-npz.md).
+    fingerprint, lifting, decay
+        What the config gives: the parameters' fingerprint, the lifting and the fallback decay.
+        The file must carry the same (files without a fingerprint cannot be matched and are
+        refused).
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read, lacks an array, or was made for other parameters.
+    """
+    import zipfile
+
+    from refgov.quadrotor.design import STATE_NAMES
+
+    required = ("Z_H", "Z_h", "Z_exponents", "Z_box_lower", "Z_box_upper", "reference_index",
+                "decay", "lifting")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise ConfigError(f"--sets {path}: cannot read it as a sets.npz ({exc})") from exc
+    missing = [name for name in required if name not in arrays]
+    if missing:
+        raise ConfigError(f"--sets {path}: no {', '.join(missing)} (not a refgov sets.npz)")
+    if "fingerprint" not in arrays:
+        raise ConfigError(f"--sets {path} has no parameter fingerprint: write it again with "
+                          "refgov design --out to export it")
+    if str(arrays["fingerprint"]) != fingerprint:
+        raise ConfigError(f"--sets {path} was computed for other parameters than the config's "
+                          f"(fingerprint {str(arrays['fingerprint'])[:12]}, config "
+                          f"{fingerprint[:12]})")
+    if str(arrays["lifting"]) != lifting:
+        raise ConfigError(f"--sets {path} holds the {str(arrays['lifting'])} lifting, not "
+                          f"--lifting {lifting}")
+    if not np.allclose(np.asarray(arrays["decay"], dtype=float), decay, rtol=0.0, atol=1e-15):
+        raise ConfigError(f"--sets {path}: decay {float(arrays['decay'])} does not match the "
+                          f"config's decay factor {decay}")
+    exponents = np.asarray(arrays["Z_exponents"])
+    lo, hi = _degree1_box(exponents, np.asarray(arrays["Z_box_lower"], float),
+                          np.asarray(arrays["Z_box_upper"], float))
+    names = tuple(str(s) for s in arrays.get("state_names", np.array(STATE_NAMES)))
+    return ExportSet(
+        H=arrays["Z_H"], h=arrays["Z_h"], exponents=exponents,
+        reference_index=tuple(int(i) for i in arrays["reference_index"]),
+        decay=np.asarray(arrays["decay"], dtype=float), lifting=lifting,
+        fingerprint=fingerprint, box_lower=lo, box_upper=hi, state_names=names,
     )

@@ -370,127 +370,82 @@ def exactly_admissible(H: np.ndarray, h: np.ndarray, exponents: np.ndarray,
 
 @dataclass
 class ModelStep:
-    """The exported algorithm run in float64 on the export's own tables (:func:`model_step`)."""
+    """The exported algorithm run in float64 on the export's own tables (:func:`model_step`).
+
+    Attributes
+    ----------
+    v, kappa, admissible
+        What ``refgov_step`` should return (up to its own rounding).
+    margin
+        ``min_i (h_check_i - H_i Z0)`` over every row at ``kappa = 0`` (``-inf`` outside the
+        box): how far the decision on ``admissible`` is from flipping.
+    """
 
     v: np.ndarray
     kappa: float
     admissible: bool
-    rows: dict[str, int]
+    margin: float
 
 
 def model_step(export: CExport, x: np.ndarray, v_prev: np.ndarray, v_nom: np.ndarray) -> ModelStep:
-    """``refgov_step`` transcribed to NumPy float64, on the export's tables and row groups.
+    """``refgov_step`` as plain NumPy float64 on the export's tables, every row evaluated.
 
-    The reference the C code is compared with: the same bounds (``h_check``, and the search
-    bounds of float32), box, groups and thresholds, in float64 arithmetic. ``rows`` counts the
-    rows evaluated at kappa = 0, in the crossing search and in the final checks.
+    The same bounds (``h_check``; the search bounds of float32), box, level rule, roots and
+    shrinking final check as the C code, without its slack cache (which only skips rows that
+    cannot matter): the reference the C code is compared with.
     """
+    from refgov.governors._quadratic import first_crossing
+
     fields = export.fields
     n = fields.exponents.shape[1]
     refs = list(fields.reference_index)
     state = [i for i in range(n) if i not in refs]
-    tables = _model_tables(export)
-    H, h_check, h_search, t = tables["H"], tables["h_check"], tables["h_search"], tables["t"]
-    F, margin, tol = tables["F"], tables["margin"], tables["tol"]
-    rows = {"zero": 0, "search": 0, "check": 0}
-    v_base = fields.decay * np.asarray(v_prev, float)
-    direction = np.asarray(v_nom, float) - v_base
-    z = np.empty(n)
-    z[state], z[refs] = x, v_base
-    d = np.zeros(n)
-    d[refs] = direction
+    settings = export.settings
+    tol, slack = settings["tolerance"], settings["slack"]
+    H = export.H.astype(np.float32).astype(float) if export.precision == "float32" else export.H
     E = fields.exponents
+    v_base = fields.decay * np.asarray(v_prev, dtype=float)
+    direction = np.asarray(v_nom, dtype=float) - v_base
 
-    def lift(point: np.ndarray) -> np.ndarray:
-        return np.prod(point[None, :] ** E, axis=1)
+    def compose(v: np.ndarray) -> np.ndarray:
+        z = np.empty(n)
+        z[state], z[refs] = x, v
+        return z
 
-    def in_box(point: np.ndarray) -> bool:
-        if export.box_lower is None:
+    def lift(z: np.ndarray) -> np.ndarray:
+        return np.prod(z[None, :] ** E, axis=1)
+
+    def in_box(z: np.ndarray) -> bool:
+        if export.box_lower is None or export.box_upper is None:
             return True
-        return bool(np.all(point >= export.box_lower) and np.all(point <= export.box_upper))
+        return bool(np.all(z >= export.box_lower) and np.all(z <= export.box_upper))
 
-    def fallback() -> ModelStep:
-        return ModelStep(v_base.copy(), 0.0, False, rows)
-
-    Z0 = lift(z)
-    Z1 = lift(z + d)  # B1 = (Z(1) - Z(-1)) / 2, B2 = (Z(1) + Z(-1)) / 2 - Z0 (exact for degree 2)
-    Zm = lift(z - d)
-    B1, B2 = (Z1 - Zm) / 2.0, (Z1 + Zm) / 2.0 - Z0
-    if not in_box(z):
-        return fallback()
-    kappa = 1.0
-    next_row = {}
-    for k, g in enumerate(export.groups):
-        cols = list(g.columns)
-        bound = F * np.linalg.norm(Z0[cols]) + margin
-        p = g.start
-        while p < g.stop and not t[p] > bound:
-            s = H[p, cols] @ Z0[cols]
-            if not s - h_check[p] <= tol:
-                rows["zero"] += 1
-                return fallback()
-            kappa = min(kappa, _model_root(min(s - h_search[p], 0.0), H[p] @ B1, H[p] @ B2))
-            p += 1
-        rows["zero"] += p - g.start
-        next_row[k] = p
+    z0 = compose(v_base)
+    if not in_box(z0):
+        return ModelStep(v_base.copy(), 0.0, False, -np.inf)
+    Z0 = lift(z0)
+    values0 = H @ Z0
+    offset = values0 - export.h_check
+    margin = float(-offset.max())
+    if offset.max() > tol:
+        return ModelStep(v_base.copy(), 0.0, False, margin)
     if not direction.any():
-        return ModelStep(v_base + direction, 1.0, True, rows)
-    for k, g in enumerate(export.groups):
-        cols = list(g.columns)
-        r0, r1, r2 = (np.linalg.norm(B[cols]) for B in (Z0, B1, B2))
-        p = next_row[k]
-        while p < g.stop and not t[p] > F * (r0 + kappa * (r1 + kappa * r2)) + margin:
-            s = H[p] @ Z0
-            kappa = min(kappa, _model_root(min(s - h_search[p], 0.0), H[p] @ B1, H[p] @ B2))
-            p += 1
-            rows["search"] += 1
-    shrink = tables["shrink"]
+        return ModelStep(v_base + direction, 1.0, True, margin)
+    # Z(k) = Z0 + k B1 + k^2 B2: exact from three lifts for a degree-2 basis
+    Zp, Zm = lift(compose(v_base + direction)), lift(compose(v_base - direction))
+    B1, B2 = (Zp - Zm) / 2.0, (Zp + Zm) / 2.0 - Z0
+    a = np.minimum(values0 - export.h_search, 0.0)
+    kappa = first_crossing(a, H @ B1, H @ B2)
+    allowance = np.minimum(np.maximum(offset, 0.0) + slack, tol)
+    shrink = settings["shrink_start"]
     v = v_base.copy()
     while kappa > 0.0:
         v = v_base + direction if kappa == 1.0 else v_base + kappa * direction
-        point = z.copy()
-        point[refs] = v
-        Zf = lift(point)
-        inside = in_box(point)
-        for g in export.groups if inside else ():
-            cols = list(g.columns)
-            bound = F * np.linalg.norm(Zf[cols]) + margin
-            for p in range(g.start, g.stop):
-                if t[p] > bound:
-                    break
-                rows["check"] += 1
-                value = H[p] @ Zf - h_check[p]
-                level = max(H[p] @ Z0 - h_check[p], 0.0)
-                if not value - min(level + tables["slack"], tol) <= 0.0:
-                    inside = False
-                    break
-            if not inside:
-                break
-        if inside:
+        point = compose(v)
+        if in_box(point) and np.all(H @ lift(point) - export.h_check - allowance <= 0.0):
             break
         kappa = kappa * (1.0 - shrink) if shrink < 0.5 else 0.0
         shrink *= 2.0
     if kappa <= 0.0:
         kappa, v = 0.0, v_base.copy()
-    return ModelStep(v, kappa, True, rows)
-
-
-def _model_root(a: float, b: float, c: float) -> float:
-    if a + max(b, 0.0) + max(c, 0.0) <= 0.0:
-        return 1.0
-    discriminant = b * b - 4.0 * a * c
-    root = np.sqrt(max(discriminant, 0.0))
-    if b > 0.0:
-        return max(-2.0 * a / (b + root), 0.0) if discriminant >= 0.0 else 1.0
-    if c > 0.0:
-        return max((root - b) / (2.0 * c), 0.0)
-    return 1.0
-
-
-def _model_tables(export: CExport) -> dict[str, object]:
-    settings = export.settings
-    H = export.H.astype(np.float32).astype(float) if export.precision == "float32" else export.H
-    return {"H": H, "h_check": export.h_check, "h_search": export.h_search,
-            "t": export.thresholds, "F": settings["radius_factor"],
-            "margin": settings["skip_margin"], "tol": settings["tolerance"],
-            "slack": settings["slack"], "shrink": settings["shrink_start"]}
+    return ModelStep(v, float(kappa), True, margin)

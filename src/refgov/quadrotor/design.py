@@ -154,6 +154,7 @@ class EnvelopeDesign:
         arrays["reference_index"] = np.array(REFERENCE_INDEX)
         arrays["decay"] = np.array(self.params.decay_factor)
         arrays["lifting"] = np.array(self.lifting)
+        arrays["fingerprint"] = np.array(self.params.fingerprint())  # matched by `export --sets`
         return save_npz(path, arrays)
 
     def reference_governor(

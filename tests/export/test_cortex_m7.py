@@ -1,0 +1,69 @@
+"""The export on an emulated Cortex-M7 (QEMU mps2-an500): same bits as the host, flash, cost.
+
+Needs arm-none-eabi-gcc and qemu-system-arm (``make test`` installs them on Debian); they skip
+with that reason where they are missing, and fail instead when ``CI=true``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from refgov.export.verify import (
+    build_cortex_m7,
+    build_host_replay,
+    build_plugin,
+    run_cortex_m7,
+    run_host_replay,
+)
+
+#: The issue's budgets for the minimal float32 export (instructions per refgov_step on a
+#: replayed paper-c flight; flash and RAM of the governor).
+MEDIAN_INSTRUCTIONS = 40_000
+WORST_INSTRUCTIONS = 150_000
+MINIMAL_FLASH_BYTES = 128 * 1024
+FULL_FLASH_BYTES = 300 * 1024
+RAM_BYTES = 4 * 1024
+
+
+@pytest.fixture(scope="module")
+def plugin(tmp_path_factory: pytest.TempPathFactory, cross_tools, host_cc) -> Path:  # noqa: ANN001
+    return build_plugin(tmp_path_factory.mktemp("plugin"))
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_cortex_m7_replay_is_bit_identical_to_the_host_and_counted(
+    precision: str, exports, minimal_paper_c, plugin: Path, tmp_path: Path  # noqa: ANN001
+) -> None:
+    export = exports("minimal", precision)
+    inputs = minimal_paper_c
+    build = build_cortex_m7(export, tmp_path / "m7")
+    target, counts = run_cortex_m7(build, export, inputs, tmp_path / "m7", plugin=plugin)
+    host = run_host_replay(build_host_replay(export, tmp_path / "host"), export, inputs,
+                           tmp_path / "host")
+    assert target.tobytes() == host.tobytes()  # v, kappa and the flag, bit for bit
+    assert counts is not None and len(counts) == len(inputs)
+    assert np.all(counts > 0)
+    if precision == "float32":
+        assert np.median(counts) <= MEDIAN_INSTRUCTIONS
+        assert counts.max() <= WORST_INSTRUCTIONS
+        # exact and repeatable: the same inputs count the same again
+        _, again = run_cortex_m7(build, export, inputs[:200], tmp_path / "again", plugin=plugin)
+        np.testing.assert_array_equal(again, counts[:200])
+
+
+@pytest.mark.parametrize("lifting, flash", [("minimal", MINIMAL_FLASH_BYTES), ("full", FULL_FLASH_BYTES)])
+def test_tables_sit_in_flash_and_the_step_fits_in_ram(lifting: str, flash: int, exports,
+                                                      tmp_path: Path, cross_tools) -> None:  # noqa: ANN001
+    export = exports(lifting, "float32")
+    build = build_cortex_m7(export, tmp_path)
+    for name, size in export.manifest["tables"].items():
+        kind, symbol_size = build.symbols[name]
+        assert kind in "rR", f"{name} is in section type {kind}, not .rodata"
+        assert symbol_size == size
+    assert build.sections[".rodata"] >= export.manifest["table_bytes"]
+    assert build.sections.get(".data", 0) == 0 and build.sections.get(".bss", 0) == 0
+    assert build.code_bytes + export.manifest["table_bytes"] <= flash
+    assert build.stack_bytes <= RAM_BYTES
