@@ -17,6 +17,9 @@ Run with ``make bench`` (or ``python benchmarks/run.py [--quick]``). It prints:
    lifting, beside the same imports computing nothing.
 5. **Scaling**: t*, rows and seconds for the minimal and the full lifting, discrete and
    continuous reference decay, and a degree-3 example of the generic core.
+6. **The C export** (``benchmarks/c_export.py``): table and code bytes, stack, QEMU Cortex-M7
+   instruction counts per step (median, worst) over a replayed paper-c flight, callgrind's
+   host count, and the host step of the C export against the numba kernel, as a ratio.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from c_export import main as c_export_section  # noqa: E402
 from governor_step import NaiveBisection, governor_step_timings  # noqa: E402
 from moas_baseline import naive_moas_step_seconds  # noqa: E402
 
@@ -263,6 +267,7 @@ def main() -> None:
     simulation(params, design, repeats=repeats)
     memory()
     scaling(params)
+    c_export_section()
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
  *
  * Built with -fsanitize=address,undefined by tests/export/test_c_backend.py; argv[1] is the
  * export's decay factor. Every input slot in turn holds NaN, +inf, -inf or a huge finite value;
- * the step must return 0 with kappa = 0 and v = beta v_prev (0 where v_prev is not finite)
+ * the step must return 0 with kappa = 0 and v = beta v_prev (0 in a non-finite component)
  * for the non-finite ones, and must not call a huge state admissible. Prints "checked N".
  */
 #include <math.h>
@@ -39,11 +39,10 @@ int main(int argc, char **argv)
             ok = refgov_step(in, in + REFGOV_NX, in + REFGOV_NX + REFGOV_NV, v, &kappa);
             ++checked;
             if (!finite_value) {
-                int prev = slot >= REFGOV_NX && slot < REFGOV_NX + REFGOV_NV;
                 if (ok != 0 || kappa != 0)
                     fail("non-finite input accepted", slot, special[k]);
                 for (s = 0; s < REFGOV_NV; ++s) {
-                    refgov_real expected = prev ? 0 : (refgov_real)decay * in[REFGOV_NX + s];
+                    refgov_real expected = slot == REFGOV_NX + s ? 0 : (refgov_real)decay * in[REFGOV_NX + s];
                     if (!(fabs((double)(v[s] - expected)) <= 1e-6 * (1.0 + fabs((double)expected))))
                         fail("fallback reference", slot, special[k]);
                 }

@@ -432,9 +432,11 @@ def _header(fields: ExportSet, s: _Settings, real: str) -> str:
     refs = ", ".join(fields.state_names[i] for i in s.reference_index)
     period = (f"{fields.sample_time * 1e3:g} ms" if fields.sample_time else "the design's sample period")
     sound = (
-        "float32: a reference called admissible is admissible in exact arithmetic (the rows are\n"
-        " * tightened by a rigorous bound of the rounding error, and the state is first checked\n"
-        " * against the set's box: outside it nothing is called admissible)."
+        "float32: a reference called admissible is admissible in exact arithmetic (the\n"
+        " * rows are tightened by a rigorous bound of the rounding error, and the state is first\n"
+        " * checked against the set's box: outside it nothing is called admissible). Compile\n"
+        " * with -ffp-contract=off and without -ffast-math: the bound assumes no fused or\n"
+        " * reordered arithmetic (docs/embedded.md)."
         if s.float32 else
         "float64: the same answers as refgov's Python governor (rows admissible within\n"
         f" * {constants.MEMBERSHIP_TOL:g} on unit-norm rows)."
@@ -442,8 +444,10 @@ def _header(fields: ExportSet, s: _Settings, real: str) -> str:
     return f"""\
 /* {HEADER_NAME}: refgov's reference governor, exported as C99 (generated; do not edit).
  *
- * Set: lifting "{fields.lifting}", {s.rows} rows over {s.size} lifted coordinates, parameter
- * fingerprint {fields.fingerprint}. Precision: {sound}
+ * Set: lifting "{fields.lifting}", {s.rows} rows over {s.size} lifted coordinates, parameters
+ * with fingerprint {fields.fingerprint}.
+ *
+ * Precision {sound}
  *
  * The code allocates nothing, uses no library beyond sqrt from <math.h>, and has no state
  * that changes between calls: every table is static const (flash), the work arrays are on the
@@ -493,7 +497,7 @@ typedef {real} refgov_real;   /* {fields.lifting} lifting, --precision {s.precis
  * as the set allows on the whole segment. Returns
  *   1: v is admissible (kappa in [0, 1]);
  *   0: not even kappa = 0 was (v is then the fallback beta * v_prev and kappa = 0). Non-finite
- *      inputs also return 0 with kappa = 0 (and v = 0 where v_prev is not finite).
+ *      inputs also return 0 with kappa = 0 (v = 0 in a component where v_prev is not finite).
  * x, v_prev, v_nom are read only; v and kappa are written; v may not alias the inputs. */
 int refgov_step(const refgov_real x[{nx}], const refgov_real v_prev[{nv}],
                 const refgov_real v_nom[{nv}], refgov_real v[{nv}], refgov_real *kappa);
@@ -870,7 +874,7 @@ int refgov_step(const refgov_real x[{nx}], const refgov_real v_prev[{nv}],
     }}
     if (!finite || !previous_finite) {{
         for (s = 0; s < {nv}; ++s)
-            v_base[s] = previous_finite ? refgov_decay[s] * v_prev[s] : {lit(0.0)};
+            v_base[s] = refgov_finite(v_prev[s]) ? refgov_decay[s] * v_prev[s] : {lit(0.0)};
         return refgov_fallback(v_base, v, kappa);
     }}
     for (s = 0; s < {nv}; ++s) {{

@@ -379,12 +379,15 @@ class ModelStep:
     margin
         ``min_i (h_check_i - H_i Z0)`` over every row at ``kappa = 0`` (``-inf`` outside the
         box): how far the decision on ``admissible`` is from flipping.
+    checks
+        How many times the final check ran (1 when kappa needed no shrinking).
     """
 
     v: np.ndarray
     kappa: float
     admissible: bool
     margin: float
+    checks: int = 0
 
 
 def model_step(export: CExport, x: np.ndarray, v_prev: np.ndarray, v_nom: np.ndarray) -> ModelStep:
@@ -439,7 +442,9 @@ def model_step(export: CExport, x: np.ndarray, v_prev: np.ndarray, v_nom: np.nda
     allowance = np.minimum(np.maximum(offset, 0.0) + slack, tol)
     shrink = settings["shrink_start"]
     v = v_base.copy()
+    checks = 0
     while kappa > 0.0:
+        checks += 1
         v = v_base + direction if kappa == 1.0 else v_base + kappa * direction
         point = compose(v)
         if in_box(point) and np.all(H @ lift(point) - export.h_check - allowance <= 0.0):
@@ -448,4 +453,4 @@ def model_step(export: CExport, x: np.ndarray, v_prev: np.ndarray, v_nom: np.nda
         shrink *= 2.0
     if kappa <= 0.0:
         kappa, v = 0.0, v_base.copy()
-    return ModelStep(v, float(kappa), True, margin)
+    return ModelStep(v, float(kappa), True, margin, checks)
