@@ -14,7 +14,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from refgov.errors import ConfigError, RefgovError
+from refgov.errors import RefgovError
 
 app = typer.Typer(
     name="refgov",
@@ -92,6 +92,7 @@ def simulate(
     params, overrides = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     if backend != "python":  # checked before anything flies
+        from refgov.errors import ConfigError
         from refgov.export.build import backend_precision, host_compiler
 
         backend_precision(backend)
@@ -157,6 +158,7 @@ def demo(
 ) -> None:
     """The main job: design, every scenario with and without the governor, figures, report."""
     from refgov import report
+    from refgov.errors import ConfigError
     from refgov.plants import PLANTS
 
     params, _ = _load_config(config)
@@ -212,6 +214,7 @@ def sweep(
         _error_line(f"{outcome.summary['failed_points']} point(s) failed (rerun to retry): "
                     f"{outcome.summary['errors'][0]}")
         raise typer.Exit(1)
+
 
 # -- refgov export c: the online governor as C for a flight controller (docs/embedded.md) -------
 

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from export_tool_checks import require_tools
+
 from refgov.export import CExport, generate_c
 from refgov.export.build import CGovernor, build_library
 from refgov.export.verify import missing_cross_tools
@@ -28,16 +30,6 @@ def _session_cache_env(cache_dir):  # noqa: ANN001, ANN202
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("REFGOV_CACHE_DIR", str(cache_dir))
         yield
-
-
-def require_tools(tools: list[str], what: str) -> None:
-    """Skip (or, with ``CI=true``, fail) when a tool the test needs is missing."""
-    if tools:
-        message = (f"{what} needs {', '.join(tools)} (make test installs the Cortex-M7 tools with "
-                   "apt-get on Debian as root)")
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"CI=true: {message}")
-        pytest.skip(message)
 
 
 @pytest.fixture(scope="session")

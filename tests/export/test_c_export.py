@@ -214,7 +214,7 @@ def test_export_c_refuses_sets_that_do_not_match_the_config(
 
 
 def test_missing_tools_skip_with_the_reason_and_fail_under_ci(monkeypatch: pytest.MonkeyPatch) -> None:
-    from conftest import require_tools  # tests/export/conftest.py
+    from export_tool_checks import require_tools
 
     monkeypatch.delenv("CI", raising=False)
     with pytest.raises(pytest.skip.Exception, match="qemu-system-arm.*apt-get"):

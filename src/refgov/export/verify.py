@@ -129,29 +129,37 @@ class CortexM7Build:
 
 
 def _stack_bound(su_file: Path) -> int:
-    """``refgov_step``'s stack over its deepest call chain, from ``-fstack-usage`` output.
+    """An upper bound of ``refgov_step``'s stack from ``-fstack-usage`` output.
 
-    refgov_step calls refgov_point (which calls refgov_check_*), refgov_scan_* (which call
-    refgov_root) and refgov_fallback; functions the compiler inlined are absent and cost 0.
+    The generated code calls at most four deep: refgov_step -> refgov_point / refgov_final /
+    refgov_scan_* / refgov_fallback -> refgov_check_* / refgov_recheck_* / refgov_root /
+    refgov_quantize / refgov_in_box -> refgov_max / refgov_min. The bound adds the largest
+    frame of each level (functions the compiler inlined are absent and cost nothing).
     """
     usage: dict[str, int] = {}
     for line in su_file.read_text().splitlines():
         parts = line.split("\t")
         if len(parts) >= 3:
-            name = parts[0].rsplit(":", 1)[-1]
+            name = parts[0].rsplit(":", 1)[-1].split(".")[0]
             if parts[2].strip() not in ("static", "bounded"):
                 raise ToolError(f"{name} has {parts[2].strip()} stack usage")
-            usage[name] = int(parts[1])
+            usage[name] = max(usage.get(name, 0), int(parts[1]))
 
-    def worst(prefix: str) -> int:
-        return max((b for n, b in usage.items() if n.startswith(prefix)), default=0)
+    def largest(*prefixes: str) -> int:
+        return max((b for n, b in usage.items() if n.startswith(prefixes)), default=0)
 
-    chains = [
-        usage.get("refgov_point", 0) + worst("refgov_check_"),
-        worst("refgov_scan_") + usage.get("refgov_root", 0),
-        usage.get("refgov_fallback", 0),
+    levels = [
+        ("refgov_point", "refgov_final", "refgov_scan_", "refgov_fallback", "refgov_finite",
+         "refgov_max", "refgov_min"),
+        ("refgov_check_", "refgov_recheck_", "refgov_root", "refgov_quantize", "refgov_in_box",
+         "refgov_max", "refgov_min"),
+        ("refgov_max", "refgov_min"),
     ]
-    return usage.get("refgov_step", 0) + max(chains)
+    unknown = [n for n in usage if not n.startswith(("refgov_step", "refgov_is_admissible",
+                                                     *levels[0], *levels[1]))]
+    if unknown:
+        raise ToolError(f"the stack bound does not know the functions {unknown}")
+    return usage.get("refgov_step", 0) + sum(largest(*level) for level in levels)
 
 
 def build_cortex_m7(export: CExport, folder: str | os.PathLike[str]) -> CortexM7Build:
