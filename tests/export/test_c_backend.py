@@ -218,3 +218,19 @@ def test_callgrind_counts_the_step_deterministically(exports, replay, tmp_path: 
     first = callgrind_instructions(program, export, inputs, tmp_path)
     second = callgrind_instructions(program, export, inputs, tmp_path)
     assert first == second > 400 * 1000  # at least the lift and one pass over some rows
+
+
+def test_float32_never_calls_a_point_outside_the_box_admissible(exports, compiled) -> None:  # noqa: ANN001
+    """Just beyond the box on one coordinate (the others at 0) is refused; just inside, at the
+    origin's other coordinates, the same test accepts (the box itself is what refuses)."""
+    export, c = exports("minimal", "float32"), compiled("minimal", "float32")
+    assert export.box_lower is not None and export.box_upper is not None
+    for i in range(8):
+        for bound, outward in ((export.box_upper[i], np.inf), (export.box_lower[i], -np.inf)):
+            z = np.zeros(8, dtype=np.float32)
+            z[i] = np.nextafter(bound, np.float32(outward), dtype=np.float32)
+            assert not c.is_admissible(np.delete(z, [3, 7]), z[[3, 7]])
+            if i not in (3, 7):  # a state outside the box: the step falls back
+                _, kappa, ok = c.step_trusted(np.delete(z, [3, 7]), np.zeros(2), np.zeros(2))
+                assert not ok and kappa == 0.0
+    assert c.is_admissible(np.zeros(6), np.zeros(2))
