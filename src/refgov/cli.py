@@ -14,7 +14,7 @@ from typing import Annotated, Optional
 import typer
 
 from refgov.errors import RefgovError
-from refgov.options import KappaMethod, Lifting, PlantName
+from refgov.options import Backend, KappaMethod, Lifting, PlantName, Precision
 
 app = typer.Typer(
     name="refgov",
@@ -97,6 +97,11 @@ def simulate(
                                         "dryden:SIGMA[,MEANX,MEANY] (m/s, s); see docs/wind.md.")
     ] = "none",
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random winds.")] = 0,
+    backend: Annotated[
+        Backend, typer.Option("--backend", help="auto/numpy/numba (the Python governor), or c "
+                                                "(the C export in float64, built with cc, the "
+                                                "same answers) or c-float32 (sound float32).")
+    ] = Backend.auto,
 ) -> None:
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov import runs
@@ -110,6 +115,14 @@ def simulate(
         raise ConfigError("Missing the scenario to fly; 'refgov simulate --list' prints them.")
     params, overrides = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
+    if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
+        from refgov.errors import ConfigError
+        from refgov.export.build import backend_precision, host_compiler
+
+        backend_precision(backend.value)
+        host_compiler()
+        if kappa is not KappaMethod.exact:
+            raise ConfigError("--backend c implements the exact kappa only (use --kappa exact)")
     from refgov.wind import WindSpec
 
     wind_spec = WindSpec.parse(wind)  # a malformed spec is one line, before anything runs
@@ -132,6 +145,7 @@ def simulate(
         plant=plant,
         wind=wind_spec,
         seed=seed,
+        backend=backend,
     )
     runs.write_run(run, out_dir)
     if json_out:
@@ -233,6 +247,51 @@ def sweep(
         _error_line(f"{outcome.summary['failed_points']} point(s) failed (rerun to retry): "
                     f"{outcome.summary['errors'][0]}")
         raise typer.Exit(1)
+
+
+# -- refgov export c: the online governor as C for a flight controller (docs/embedded.md) -------
+
+export_app = typer.Typer(help="Export the online governor for other targets.",
+                         no_args_is_help=True, add_completion=False)
+app.add_typer(export_app, name="export")
+
+
+@export_app.command("c")
+def export_c(
+    out: Annotated[Path, typer.Option("--out", help="Folder for refgov_governor.h, "
+                                                    "refgov_governor.c and manifest.json.")],
+    config: ConfigOption = None,
+    lifting: LiftingOption = Lifting.full,
+    precision: Annotated[
+        Precision, typer.Option("--precision", help="float32: sound in exact arithmetic; "
+                                                    "float64: the Python governor's answers.")
+    ] = Precision.float32,
+    sets: Annotated[
+        Optional[Path], typer.Option("--sets", help="Export this sets.npz (refgov design --out) "
+                                                    "instead of designing; it must match the config.")
+    ] = None,
+    json_out: JsonOption = False,
+) -> None:
+    """Write the governor as dependency-free C99: refgov_governor.h/.c and manifest.json."""
+    from refgov import runs
+    from refgov.export import generate_c, write_c_export
+    from refgov.export.fields import load_sets_npz
+    from refgov.results import to_json
+
+    params, _ = _load_config(config)
+    if sets is None:
+        source = runs.design_sets(params, lifting=lifting.value, progress=not json_out)
+    else:
+        source = load_sets_npz(sets, params.fingerprint(), lifting.value, params.decay_factor)
+    export = generate_c(source, precision.value)  # everything generated before anything is written
+    write_c_export(export, out)
+    manifest = export.manifest
+    if json_out:
+        sys.stdout.write(to_json({k: manifest[k] for k in ("rows", "dim", "precision", "lifting",
+                                                           "table_bytes", "fingerprint")}))
+    else:
+        typer.echo(f"{out}: {manifest['rows']} rows x {manifest['dim']} coordinates, "
+                   f"{manifest['precision']}, {manifest['table_bytes']} bytes of tables")
 
 
 def _error_line(message: str) -> None:

@@ -19,6 +19,7 @@ __all__ = [
     "Layout",
     "Lifting",
     "PlantName",
+    "Precision",
     "RateFeedback",
     "ReferenceDecay",
     "ThrustLaw",
@@ -35,11 +36,21 @@ class KappaMethod(str, Enum):
 
 
 class Backend(str, Enum):
-    """Which implementation runs the governor's step ("auto": numba when installed)."""
+    """Which implementation runs the governor's step: the Python governor ("auto": numba when
+    installed, else NumPy) or its C export built with the host compiler (float64 or float32)."""
 
     auto = "auto"
     numpy = "numpy"
     numba = "numba"
+    c = "c"
+    c_float32 = "c-float32"
+
+
+class Precision(str, Enum):
+    """Floating-point type of the exported C governor (``refgov_real``)."""
+
+    float32 = "float32"
+    float64 = "float64"
 
 
 class Lifting(str, Enum):

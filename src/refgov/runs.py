@@ -14,7 +14,7 @@ import numpy as np
 
 from refgov.cache import CacheSetting
 from refgov.config import ScenarioOverrides
-from refgov.options import KappaMethod, Lifting, PlantName, choose
+from refgov.options import Backend, KappaMethod, Lifting, PlantName, choose
 from refgov.plants import make_plant
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
 from refgov.quadrotor.governor import EnvelopeGovernor
@@ -99,6 +99,7 @@ def run_scenario(
     plant: str | PlantName = "design",
     wind: str | Any = None,
     seed: int = 0,
+    backend: str | Backend = "auto",
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
@@ -140,7 +141,7 @@ def run_scenario(
     else:
         if design is None:
             design = design_sets(params, lifting, cache=cache, progress=progress)
-        policy = EnvelopeGovernor(design, kappa_method=kappa_method)
+        policy = EnvelopeGovernor(design, kappa_method=kappa_method, backend=backend)
         result = fly(policy)
     summary = result.summary_metrics()
     if governed:

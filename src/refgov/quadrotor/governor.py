@@ -37,7 +37,10 @@ class EnvelopeGovernor:
         v) or ``"update"`` (the ordinary update law from ``v(-1) = 0``, admissible whenever the
         drone starts at rest).
     backend
-        ``"auto"`` (numba when installed), ``"numpy"`` or ``"numba"``.
+        ``"auto"`` (numba when installed), ``"numpy"`` or ``"numba"`` for the Python governor;
+        or a C export compiled with the host compiler: ``"c"`` (float64, the same answers) or
+        ``"c-float32"`` (sound float32); see :mod:`refgov.export.build`. The C code replaces the
+        step; the start-up step stays in Python.
 
     Attributes
     ----------
@@ -61,9 +64,17 @@ class EnvelopeGovernor:
     ) -> None:
         self.design = design
         self.initialisation = choose(Initialisation, initialisation, "initialisation").value
-        self._governor = design.reference_governor(kappa_method, backend)
+        backend = choose(Backend, backend, "backend")
+        compiled = backend in (Backend.c, Backend.c_float32)
+        self._governor = design.reference_governor(kappa_method, "auto" if compiled else backend)
         self.kappa_method = self._governor.kappa_method
         self.label = f"rg-{self.kappa_method}"
+        if compiled:  # the compiled export takes over the step (cached by hash)
+            from refgov.export.build import c_governor
+
+            self._c_governor = c_governor(design, backend.value, self.kappa_method)
+            self._c_governor.attach(self._governor)  # its step_trusted and initialise
+            self.label += f"-{backend.value}"
         self.initial_kappa = 1.0
         self.last_step_seconds: float | None = None
         self.inadmissible_steps = 0
