@@ -21,7 +21,7 @@ SUMMARY_KEYS = {
     "max_rotor_thrust_N", "max_abs_pitch_deg", "max_abs_roll_deg", "violations", "max_violation",
     "rms_tracking_error_m", "final_mean_radius_m", "wall_seconds", "rg_step_us_median",
     "plant", "max_intersample_violation", "final_mean_speed_mps", "final_angular_rate_rad_s",
-    "max_tilt_deg", "wind", "max_wind_mps",
+    "max_tilt_deg", "wind", "max_wind_mps", "stop_time_s", "stop_distance_m",
 }  # fmt: skip
 
 PARAMS = QuadrotorParameters()
@@ -61,6 +61,7 @@ def test_result_layout(runs: dict[str, SimulationResult]) -> None:
     assert set(m) == SUMMARY_KEYS
     assert m["samples"] == N and m["duration_s"] == pytest.approx(20.0, rel=1e-12)
     assert m["governor_active_fraction"] == 0.0
+    assert m["stop_time_s"] is None and m["stop_distance_m"] is None  # the reference never fails
 
 
 def test_paper_a_converges_and_stays_in_the_envelope(runs: dict[str, SimulationResult]) -> None:
@@ -199,7 +200,7 @@ def test_bad_inputs() -> None:
 
 
 def test_scenarios() -> None:
-    assert set(SCENARIOS) == {"paper-a", "paper-b", "paper-c", "ramp", "lemniscate", "square"}
+    assert set(SCENARIOS) == {"paper-a", "paper-b", "paper-c", "ramp", "lemniscate", "square", "stop"}
     with pytest.raises(ConfigError, match="paper-a.*ramp"):
         get_scenario("paper-d")
     for sc in SCENARIOS.values():

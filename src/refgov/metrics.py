@@ -8,7 +8,10 @@ takes its numbers from :func:`flight_metrics`, so a name means the same thing ev
 - *excess*: the largest amount by which a sample exceeds the true envelope (negative inside:
   minus the margin left); *violation*: ``max(excess, 0)``; a sample *violates* when its
   violation exceeds :data:`refgov.constants.VIOLATION_TOL`;
-- the tracking metrics are means over the final :data:`FINAL_WINDOW_S` seconds.
+- the tracking metrics are means over the final :data:`FINAL_WINDOW_S` seconds;
+- *stop*: after the reference stream fails (a trajectory's ``failure_time``), the time and
+  distance until the drone is at rest, ``|(v_x, v_y)| <`` :data:`STOP_SPEED_MPS` for the rest of
+  the flight (:func:`stop_metrics`).
 
 Violations are always measured against the true envelope ``0 <= T_i <= T_max``, ``|theta| <=
 theta_max``, ``|phi| <= phi_max``, never against the design margins.
@@ -32,8 +35,10 @@ __all__ = [
     "FINAL_WINDOW_S",
     "INTERSAMPLE_POINTS",
     "FLIGHT_SUMMARY_KEYS",
+    "STOP_SPEED_MPS",
     "final_window_metrics",
     "flight_metrics",
+    "stop_metrics",
     "summary_metrics",
 ]
 
@@ -43,6 +48,8 @@ ACTIVE_KAPPA_TOL: float = 1e-9
 FINAL_WINDOW_S: float = 5.0
 #: Points per hold interval at which the envelope is checked between samples.
 INTERSAMPLE_POINTS: int = 10
+#: The drone is at rest when its horizontal speed is below this, m/s (:func:`stop_metrics`).
+STOP_SPEED_MPS: float = 0.05
 
 #: The keys of ``summary.json`` that a flight determines (:func:`summary_metrics`), in order; the
 #: contract's required subset is :data:`refgov.results.SUMMARY_KEYS`.
@@ -52,6 +59,7 @@ FLIGHT_SUMMARY_KEYS: tuple[str, ...] = (
     "violations", "max_violation", "rms_tracking_error_m", "final_mean_radius_m",
     "wall_seconds", "rg_step_us_median", "plant", "max_intersample_violation",
     "final_mean_speed_mps", "final_angular_rate_rad_s", "max_tilt_deg", "wind", "max_wind_mps",
+    "stop_time_s", "stop_distance_m",
 )  # fmt: skip
 
 
@@ -65,10 +73,11 @@ def final_window_metrics(result: SimulationResult, window_s: float = FINAL_WINDO
     Returns
     -------
     dict
-        ``rms_tracking_error_m`` (rms distance to the reference point), ``final_mean_radius_m``
-        (mean distance to the trajectory's centre, the origin if it has none),
-        ``final_mean_speed_mps`` (mean ``|(v_x, v_y)|``) and ``final_angular_rate_rad_s`` (mean
-        of ``(x v_y - y v_x) / (x^2 + y^2)`` about the centre).
+        ``rms_tracking_error_m`` (rms distance to the reference point, over the samples of the
+        window where the reference is finite; None when it failed before the window),
+        ``final_mean_radius_m`` (mean distance to the trajectory's centre, the origin if it has
+        none), ``final_mean_speed_mps`` (mean ``|(v_x, v_y)|``) and ``final_angular_rate_rad_s``
+        (mean of ``(x v_y - y v_x) / (x^2 + y^2)`` about the centre).
     """
     n = max(1, min(result.samples, int(round(window_s / result.params.Ts))))
     s = result.s[-n:]
@@ -77,9 +86,10 @@ def final_window_metrics(result: SimulationResult, window_s: float = FINAL_WINDO
     x, y = s[:, 0] - center[0], s[:, 1] - center[1]
     vx, vy = s[:, 2], s[:, 5]
     err = np.hypot(s[:, 0] - ref[:, 0], s[:, 1] - ref[:, 1])
+    err = err[np.isfinite(err)]  # a failed reference stream (NaN) has no tracking error
     r2 = np.maximum(x**2 + y**2, 1e-12)
     return {
-        "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))),
+        "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))) if err.size else None,
         "final_mean_radius_m": float(np.mean(np.hypot(x, y))),
         "final_mean_speed_mps": float(np.mean(np.hypot(vx, vy))),
         "final_angular_rate_rad_s": float(np.mean((x * vy - y * vx) / r2)),
@@ -99,6 +109,42 @@ def _intersample_excess(result: SimulationResult, points: int) -> float | None:
     return float(np.max(envelope_excess(result.params, thrusts, states[:, 3], states[:, 6])))
 
 
+def stop_metrics(result: SimulationResult) -> dict[str, float | None]:
+    """How the drone stops after its reference stream fails.
+
+    The failure is the trajectory's ``failure_time`` (s; :class:`refgov.trajectories.FailingReference`),
+    first seen by the governor at the first sample ``t_f >= failure_time``. The drone is *at rest*
+    from the first sample ``t_r >= t_f`` after which its speed ``|(v_x, v_y)|`` stays below
+    :data:`STOP_SPEED_MPS` until the end of the flight (a speed that only passes through zero,
+    turning round, is not rest).
+
+    Returns
+    -------
+    dict
+        ``stop_time_s = t_r - failure_time`` (s) and ``stop_distance_m``, the length of the
+        sampled path flown from ``t_f`` to ``t_r`` (m). Both None when the trajectory has no
+        ``failure_time`` or it is not within the flight; both None when the drone is still moving
+        at the last sample (it never came to rest).
+    """
+    none: dict[str, float | None] = {"stop_time_s": None, "stop_distance_m": None}
+    failure_time = getattr(result.trajectory, "failure_time", None)
+    if failure_time is None:
+        return none
+    first = int(np.searchsorted(result.t, float(failure_time), side="left"))
+    if first >= result.samples:
+        return none
+    speed = np.hypot(result.s[first:, 2], result.s[first:, 5])
+    moving = np.flatnonzero(~(speed < STOP_SPEED_MPS))
+    rest = 0 if moving.size == 0 else int(moving[-1]) + 1
+    if rest >= speed.size:
+        return none
+    path = result.s[first : first + rest + 1, :2]
+    return {
+        "stop_time_s": float(result.t[first + rest] - float(failure_time)),
+        "stop_distance_m": float(np.sum(np.hypot(*np.diff(path, axis=0).T))),
+    }
+
+
 def flight_metrics(
     result: SimulationResult,
     *,
@@ -112,7 +158,8 @@ def flight_metrics(
     violations, max_violation, max_excess, max_thrust_violation_N, max_angle_violation_rad,
     max_intersample_violation, max_intersample_excess, saturated_samples,
     rms_tracking_error_m, final_mean_radius_m, final_mean_speed_mps, final_angular_rate_rad_s,
-    wall_seconds, rg_step_us_median`` (module docstring for the meanings).
+    wall_seconds, rg_step_us_median, stop_time_s, stop_distance_m`` (module docstring for the
+    meanings; :func:`stop_metrics` for the last two).
 
     - Thrust metrics use :attr:`SimulationResult.thrusts` (what the inner loop commanded).
     - ``max_intersample_*`` come from ``intersample_points`` points per interval (dense output),
@@ -158,6 +205,7 @@ def flight_metrics(
         "rg_step_us_median": float(np.median(steps) * 1e6) if steps.size else None,
     }
     out.update(final_window_metrics(result, window_s))
+    out.update(stop_metrics(result))
     return out
 
 
@@ -191,5 +239,7 @@ def summary_metrics(result: SimulationResult) -> dict[str, Any]:
         "max_tilt_deg": math.degrees(m["max_tilt_rad"]),
         "wind": result.record.wind_spec,
         "max_wind_mps": float(result.record.max_wind_mps),
+        "stop_time_s": m["stop_time_s"],
+        "stop_distance_m": m["stop_distance_m"],
     }
     return out

@@ -1,7 +1,9 @@
 """The paper's scenarios A-C (Sec. IV), the circle with increasing speed, and two other paths.
 
 The paper's scenarios and ``ramp`` fly the R = 1.8 m circle centred at the origin (paper
-Sec. IV); ``lemniscate`` flies a figure eight and ``square`` a minimum-snap path round a square. ``custom`` has no path of its own: it flies the config file's
+Sec. IV); ``lemniscate`` flies a figure eight and ``square`` a minimum-snap path round a square;
+``stop`` flies a fast circle whose reference stream fails mid-flight. ``custom`` has no path of
+its own: it flies the config file's
 ``[trajectory]`` table (:mod:`refgov.trajectory_config`). A scenario starts at rest (every
 velocity, angle and rate 0) at the reference's position at t = 0 plus ``start_offset``.
 """
@@ -15,7 +17,14 @@ import numpy as np
 
 from refgov.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.trajectories import Circle, Lemniscate, MinimumSnapPath, RampedCircle, Trajectory
+from refgov.trajectories import (
+    Circle,
+    FailingReference,
+    Lemniscate,
+    MinimumSnapPath,
+    RampedCircle,
+    Trajectory,
+)
 
 __all__ = [
     "Scenario",
@@ -26,6 +35,8 @@ __all__ = [
     "PAPER_RADIUS",
     "SQUARE_CORNERS",
     "SQUARE_WAYPOINTS",
+    "STOP_RATE",
+    "STOP_FAILURE_TIME",
 ]
 
 #: Radius of the paper's circle, m (Sec. IV).
@@ -52,6 +63,13 @@ def _square_waypoints() -> tuple[tuple[float, float], ...]:
 
 #: The ``square`` scenario's waypoints, m.
 SQUARE_WAYPOINTS: tuple[tuple[float, float], ...] = _square_waypoints()
+
+#: Angular rate of the ``stop`` scenario's circle (R = :data:`PAPER_RADIUS`), rad/s: past the
+#: 1.49 rad/s that 25 deg of tilt allow on that circle, so that the governor is holding the drone
+#: at the tilt limit (kappa < 1 at every sample) when the stream fails.
+STOP_RATE: float = 1.7
+#: When the ``stop`` scenario's reference stream fails, s.
+STOP_FAILURE_TIME: float = 8.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,6 +161,15 @@ SCENARIOS: dict[str, Scenario] = {
             lambda: MinimumSnapPath.from_speed(SQUARE_WAYPOINTS, 2.0),
             (0.0, 0.0),
             12.0,
+        ),
+        Scenario(
+            "stop",
+            "The 1.8 m circle at 1.7 rad/s, past the 1.49 rad/s that 25 deg allow, so the governor "
+            "holds the tilt limit when the reference stream fails (NaN, a lost link) at t = 8 s; "
+            "the drone must come to rest inside the envelope, 16 s.",
+            lambda: FailingReference(Circle(PAPER_RADIUS, STOP_RATE), STOP_FAILURE_TIME),
+            (0.0, 0.0),
+            16.0,
         ),
     )
 }

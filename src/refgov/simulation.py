@@ -74,18 +74,33 @@ class ReferencePolicy(Protocol):
 
 
 class NominalPolicy:
-    """No governor: the nominal reference is applied unchanged (``kappa = 1``)."""
+    """No governor: the nominal reference is applied unchanged (``kappa = 1``).
+
+    A missing nominal reference (non-finite ``v_nom``, as a
+    :class:`refgov.trajectories.FailingReference` gives after its failure) is no command the
+    inner loop can fly. The nominal controller then holds the last finite reference it applied:
+    a sample-and-hold link that receives no new sample keeps the value it holds, so the drone
+    settles to the velocity it was last commanded and keeps flying. ``kappa`` stays 1 (no
+    governor acted).
+    """
 
     label: str = "none"
     initial_kappa: float = 1.0
 
+    def __init__(self) -> None:
+        self._held: np.ndarray | None = None
+
     def reset(self, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> np.ndarray:
         """Return ``v_nom0``."""
+        self._held = np.array(v_nom0, dtype=float)
         return v_nom0
 
     def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> GovernorStep:
-        """Return ``v_nom`` with ``kappa = 1``."""
-        return GovernorStep(v_nom, 1.0, True)
+        """Return ``v_nom`` with ``kappa = 1``; the last finite reference when ``v_nom`` is missing."""
+        if np.all(np.isfinite(v_nom)) or self._held is None:
+            self._held = np.array(v_nom, dtype=float)
+            return GovernorStep(v_nom, 1.0, True)
+        return GovernorStep(self._held.copy(), 1.0, True)
 
 
 @dataclasses.dataclass
@@ -103,11 +118,12 @@ class SimulationResult:
     v : ndarray, shape (N, 2)
         Reference ``[v_lon, v_lat]`` applied (held) on ``[t_k, t_k + Ts)``, m/s.
     v_nom : ndarray, shape (N, 2)
-        Nominal reference ``[r2, r1] / k1`` at ``t_k`` (Eqs. 22, 30), m/s.
+        Nominal reference ``[r2, r1] / k1`` at ``t_k`` (Eqs. 22, 30), m/s; NaN where the
+        reference stream had failed (:class:`refgov.trajectories.FailingReference`).
     kappa : ndarray, shape (N,)
         Governor's kappa (1 where inactive).
     ref : ndarray, shape (N, 2)
-        ``[x_c, y_c]`` at ``t_k``, m.
+        ``[x_c, y_c]`` at ``t_k``, m (NaN where the reference stream had failed).
     record : FlightRecord
         What the plant reported: commanded (and applied) rotor thrusts, its own states, and its
         output between samples.
@@ -330,6 +346,13 @@ def simulate(
         On a malformed ``s0`` or a duration shorter than one sample.
     RefgovError
         If the policy returns a reference that is not two finite numbers, or the plant fails.
+
+    Notes
+    -----
+    A trajectory may fail after t = 0 (NaN flat outputs, :class:`refgov.trajectories.FailingReference`):
+    the nominal reference is then NaN, recorded as such and passed to the policy, which decides
+    what to apply (a governor falls back, ``kappa = 0``; :class:`NominalPolicy` holds). Only the
+    policy's output must be finite. At t = 0 the reference must be finite (the start needs it).
     """
     s0 = _check_vector("s0", s0, 8)
     if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)):
@@ -349,7 +372,9 @@ def simulate(
     # Everything that does not depend on the state is computed before the loop.
     t = np.arange(N) * Ts
     flat = trajectory.flat(t)
-    ff = reference_feedforward(params, flat) / params.k1  # (N, 2)
+    ff = reference_feedforward(params, flat) / params.k1  # (N, 2); NaN where the stream failed
+    if not np.all(np.isfinite(ff[0])):
+        raise ConfigError("The reference trajectory is not finite at t = 0; the flight starts from it.")
     Gs = reference_state_gains(params) / params.k1  # (2, 8)
 
     S = np.empty((N, 8))

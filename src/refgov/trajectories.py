@@ -6,6 +6,7 @@ derivatives; every trajectory here gives them in closed form (no finite differen
 A trajectory is any object with ``flat(t) -> FlatOutput`` (:class:`Trajectory`). Closed curves
 (:class:`Circle`, :class:`RampedCircle`, :class:`Lemniscate`) and open paths that start and end at
 rest: :class:`MinimumSnapPath` through waypoints and :class:`SplinePath` through samples.
+:class:`FailingReference` wraps any of them in a stream that fails (NaN) from a given time.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ __all__ = [
     "Lemniscate",
     "MinimumSnapPath",
     "SplinePath",
+    "FailingReference",
     "as_waypoints",
     "as_waypoint_times",
     "speed_durations",
@@ -746,3 +748,61 @@ class SplinePath:
         first = np.array([spl(self.t[0]) for spl in self._splines], dtype=float)
         last = np.array([spl(self.t[-1]) for spl in self._splines], dtype=float)
         return _hold_outside(t, float(self.t[0]), self.end_time, first, last, values)
+
+
+# ---------------------------------------------------------------------- a failing reference stream
+@dataclasses.dataclass(frozen=True, eq=False)
+class FailingReference:
+    """A reference stream that fails at ``fail_at``: every flat output is NaN from then on.
+
+    Models a lost link or a failed planner: up to ``fail_at`` the flat outputs are those of
+    ``trajectory``; at and after ``fail_at`` the position and all four derivatives are NaN, so the
+    nominal reference ``v_nom = [r2, r1] / k1`` (Eqs. 22, 30) the engine computes from them is NaN
+    too. A reference governor treats that as a missing reference (``kappa = 0``, the fallback
+    ``v+ = beta v``); the nominal policy holds its last finite reference
+    (:class:`refgov.simulation.NominalPolicy`).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The path flown until the failure.
+    fail_at : float
+        Time of the failure, s; positive (the flight starts from a finite reference).
+
+    Attributes
+    ----------
+    failure_time : float
+        ``fail_at``, s: what :func:`refgov.metrics.stop_metrics` measures the stop from.
+    """
+
+    trajectory: Trajectory
+    fail_at: float
+
+    def __post_init__(self) -> None:
+        if not callable(getattr(self.trajectory, "flat", None)):
+            raise ConfigError(f"FailingReference needs a trajectory with flat(t), got {self.trajectory!r}.")
+        fail_at = _finite("fail_at", self.fail_at)
+        if fail_at <= 0.0:
+            raise ConfigError(f"Trajectory parameter 'fail_at' must be positive (s), got {fail_at!r}.")
+        object.__setattr__(self, "fail_at", fail_at)
+
+    @property
+    def failure_time(self) -> float:
+        """When the stream fails, s."""
+        return self.fail_at
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """The wrapped trajectory's ``center`` (the origin if it has none), m."""
+        return tuple(getattr(self.trajectory, "center", (0.0, 0.0)))  # type: ignore[return-value]
+
+    def flat(self, t: float | np.ndarray) -> FlatOutput:
+        """Sample at ``t`` (s); NaN at and after :attr:`failure_time`. See :class:`Trajectory`."""
+        t = np.asarray(t, dtype=float)
+        failed = t >= self.fail_at
+        out = []
+        for arr in self.trajectory.flat(t).as_array():
+            arr = np.array(arr, dtype=float)
+            arr[failed] = np.nan
+            out.append(arr)
+        return FlatOutput(*out)

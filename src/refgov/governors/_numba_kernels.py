@@ -121,7 +121,11 @@ def governor_step(
     v_out,
     stats,
 ):
-    """One governor update on a degree <= 2 lift; returns ``(kappa, admissible)``, v in v_out."""
+    """One governor update on a degree <= 2 lift; returns ``(kappa, admissible)``, v in v_out.
+
+    A non-finite ``v_nom`` is a missing reference: ``kappa = 0`` and ``v_out = decay * v_prev``,
+    ``admissible`` whether that fallback is in the set.
+    """
     m = h.size
     size = left.size
     n = state_index.size + reference_index.size
@@ -132,10 +136,15 @@ def governor_step(
     direction = np.empty(r)
     for s in range(state_index.size):
         extended[state_index[s]] = x[s]
+    # a missing (non-finite) nominal reference: kappa = 0, the fallback (docs/design.md section 4)
+    missing = False
+    for s in range(r):
+        if not math.isfinite(v_nom[s]):
+            missing = True
     moving = False
     for s in range(r):
         v_base[s] = decay[s] * v_prev[s]
-        direction[s] = v_nom[s] - v_base[s]
+        direction[s] = 0.0 if missing else v_nom[s] - v_base[s]
         extended[reference_index[s]] = v_base[s]
         direction_extended[reference_index[s]] = direction[s]
         if direction[s] != 0.0:
@@ -199,7 +208,7 @@ def governor_step(
             v_out[s] = v_base[s] + direction[s]
         stats[0] = evaluated
         stats[1] = refreshed
-        return 1.0, True
+        return (0.0 if missing else 1.0), True
 
     if not bisection:
         kappa = 1.0

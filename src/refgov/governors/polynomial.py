@@ -62,7 +62,9 @@ class GovernorStep(NamedTuple):
         The step fraction in ``[0, 1]`` towards the nominal reference (1: passed unchanged).
     admissible : bool
         False when even ``kappa = 0`` was outside the set (the state left it, e.g. through model
-        mismatch); ``v`` is then the fallback (``kappa = 0``) and nothing is guaranteed.
+        mismatch); ``v`` is then the fallback (``kappa = 0``) and nothing is guaranteed. When the
+        nominal reference is missing (non-finite) the step is the fallback and ``admissible``
+        keeps this meaning: whether the fallback pair is in the set.
     """
 
     v: np.ndarray
@@ -440,6 +442,10 @@ class PolynomialReferenceGovernor:
         :mod:`refgov.governors._quadratic` (closed form, or the bisection's trials as
         polynomial evaluations); otherwise the bisection lifts the point at every trial.
         """
+        if not np.all(np.isfinite(v_target)):
+            # A missing nominal reference (docs/design.md section 4): kappa = 0, the fallback,
+            # admissible when (x, v_base) is in the set (the test of a step that does not move).
+            return 0.0, self._largest_kappa(x, v_base, v_base)[1]
         direction = v_target - v_base
         extended = self._extended(x, v_base)
         if self._rows is not None:
@@ -489,6 +495,8 @@ class PolynomialReferenceGovernor:
             return v, kappa, admissible
         v_base = self.decay * v_prev
         kappa, admissible = self._largest_kappa(x, v_base, v_nom)
+        if kappa == 0.0:  # the fallback itself (no NaN of a missing v_nom reaches v)
+            return v_base, 0.0, admissible
         return _segment_point(v_base, v_nom - v_base, kappa), kappa, admissible
 
     def step(self, x: Any, v_prev: Any, v_nom: Any) -> GovernorStep:
@@ -500,8 +508,10 @@ class PolynomialReferenceGovernor:
             Plant part of the augmented state now (``z`` without the reference coordinates).
         v_prev : array_like, shape (r,)
             Reference applied at the previous sample.
-        v_nom : array_like, shape (r,)
-            Nominal reference now.
+        v_nom : array_like, shape (r,), or None
+            Nominal reference now. None, or any non-finite entry, means the reference is
+            missing (a lost link, a failed planner): the step is the fallback, ``kappa = 0``,
+            ``v = beta v_prev``.
 
         Returns
         -------
@@ -509,12 +519,15 @@ class PolynomialReferenceGovernor:
             ``kappa`` is the largest value in ``[0, 1]`` with the segment ``[0, kappa]``
             admissible (exact), or the bisection's admissible lower end. If ``kappa = 0`` itself
             is not admissible, returns ``kappa = 0`` with ``admissible=False`` (no exception).
+            With a missing reference ``admissible`` says whether the fallback pair
+            ``(x, beta v_prev)`` is in the set: if it is (and the model is exact), invariance
+            keeps every later fallback step in it, so the reference decays to 0 inside the set.
         """
         r = self.reference_index.size
         v, kappa, admissible = self.step_trusted(
             _as_vector(x, self.state_index.size, "x"),
             _as_vector(v_prev, r, "v_prev"),
-            _as_vector(v_nom, r, "v_nom"),
+            np.full(r, np.nan) if v_nom is None else _as_vector(v_nom, r, "v_nom"),
         )
         return GovernorStep(v=v, kappa=kappa, admissible=admissible)
 

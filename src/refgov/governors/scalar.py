@@ -61,17 +61,24 @@ class ScalarReferenceGovernor:
         polynomial governor, ``level_i = max(H_i [x; v_prev] - h_i, 0)``: rows are held in the
         true set, or no worse than now if round-off left them marginally outside.
 
+        A missing nominal reference (``v_nom`` None or not finite: a lost link, a failed
+        planner) is ``kappa = 0``: the reference is held, ``v = v_prev``.
+
         Returns
         -------
         GovernorStep
-            ``admissible=False`` (and ``kappa = 0``) when ``(x, v_prev)`` is outside the set.
+            ``admissible=False`` (and ``kappa = 0``) when ``(x, v_prev)`` is outside the set;
+            with a missing reference ``admissible`` is that same test of the held pair.
         """
         x_array = _as_vector(x, self.n_state, "x")
         v_base = _as_vector(v_prev, self.n_reference, "v_prev")
-        target = _as_vector(v_nom, self.n_reference, "v_nom")
+        target = (np.full(self.n_reference, np.nan) if v_nom is None
+                  else _as_vector(v_nom, self.n_reference, "v_nom"))
         offset = self._state_part @ x_array + self._reference_part @ v_base - self.h
         if float(np.max(offset)) > constants.MEMBERSHIP_TOL:
             return GovernorStep(v=v_base.copy(), kappa=0.0, admissible=False)
+        if not np.all(np.isfinite(target)):
+            return GovernorStep(v=v_base.copy(), kappa=0.0, admissible=True)
         level = np.maximum(offset, 0.0)
         direction = target - v_base
         slope = self._reference_part @ direction
