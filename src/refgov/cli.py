@@ -22,12 +22,13 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    epilog="Example: refgov simulate paper-b --out results/paper-b",
 )
 
 
 ConfigOption = Annotated[
     Optional[Path],
-    typer.Option("--config", help="TOML file of parameters and [scenario] overrides (README)."),
+    typer.Option("--config", help="TOML file of parameters and \\[scenario] overrides (README)."),
 ]
 OutOption = Annotated[Optional[Path], typer.Option("--out", help="Folder for the outputs.")]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
@@ -69,7 +70,7 @@ def _load_config(config: Path | None):  # noqa: ANN202 - (QuadrotorParameters, S
     return load_config(config)
 
 
-@app.command()
+@app.command(epilog="Example: refgov simulate paper-c --no-governor --out results/paper-c-free")
 def simulate(
     scenario: Annotated[
         Optional[str],
@@ -140,7 +141,7 @@ def simulate(
         runs.print_run(run, out_dir)
 
 
-@app.command()
+@app.command(epilog="Example: refgov design --lifting minimal --json --out sets/")
 def design(
     config: ConfigOption = None,
     json_out: JsonOption = False,
@@ -163,7 +164,7 @@ def design(
         runs.print_design(result)
 
 
-@app.command()
+@app.command(epilog="Example: refgov demo --plants nonlinear --out results")
 def demo(
     config: ConfigOption = None,
     out: Annotated[Path, typer.Option("--out", help="Folder for everything.")] = Path("results"),
@@ -193,7 +194,7 @@ def demo(
     typer.echo(f"report: {path}")
 
 
-@app.command()
+@app.command(epilog="Example: refgov sweep --workers 2 --out results/sweep")
 def sweep(
     config: ConfigOption = None,
     grid: Annotated[
