@@ -16,6 +16,7 @@ from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.results import write_text_atomic
 from refgov.cache import CacheSetting
+from refgov.metrics import ACTIVE_KAPPA_TOL, STOP_SPEED_MPS
 from refgov.runs import ScenarioRun, design_sets, run_scenario, write_run
 from refgov.scenarios import SCENARIOS
 from refgov.validation import flight_row, plant_comparison, smallest_restoring_margin
@@ -80,7 +81,7 @@ def scenario_section(name: str, governed: ScenarioRun, ungoverned: ScenarioRun) 
         "",
         f"**Paper:** {PAPER_CLAIMS.get(name, '-')}",
         "",
-        f"**Measured:** {measured_sentence(name, governed, ungoverned)}",
+        f"**Measured:** {scenario_sentence(name, governed, ungoverned)}",
         "",
         "| | no governor | governed |",
         "|---|---|---|",
@@ -98,11 +99,27 @@ def scenario_section(name: str, governed: ScenarioRun, ungoverned: ScenarioRun) 
     return "\n".join(lines)
 
 
-def measured_sentence(name: str, governed: ScenarioRun, ungoverned: ScenarioRun) -> str:
-    """A sentence of what the runs show, computed from them (never copied from the paper)."""
+def scenario_sentence(name: str, governed: ScenarioRun, ungoverned: ScenarioRun) -> str:
+    """What the two runs of one scenario show, in one paragraph computed from them.
+
+    Every scenario gets the governor's activity and both flights' violations (with the
+    ungoverned extremes). Then what the path asks for: a circle (``Circle``, ``RampedCircle``)
+    the mean radius and angular rate over the last 5 s; a path whose reference stream fails
+    (a trajectory with ``failure_time``) the stop time and distance of both flights; any other
+    path the rms tracking error over the last 5 s. Nothing is copied from the paper.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name (as in the report's heading).
+    governed, ungoverned : ScenarioRun
+        The flight with the governor and its twin without.
+    """
+    from refgov.trajectories import Circle, RampedCircle
+
     g, u = governed.summary, ungoverned.summary
     result = governed.result
-    active = result.kappa < 1.0 - 1e-9
+    active = result.kappa < 1.0 - ACTIVE_KAPPA_TOL
     parts = []
     if active.any():
         first, last = result.t[active][0], result.t[active][-1]
@@ -114,13 +131,32 @@ def measured_sentence(name: str, governed: ScenarioRun, ungoverned: ScenarioRun)
         parts.append("the governor never activates")
     parts.append(
         f"governed: {g['violations']} violating samples; without governor: {u['violations']} "
-        f"(min thrust {u['min_rotor_thrust_N']:.2f} N, max pitch {u['max_abs_pitch_deg']:.1f} deg)"
+        f"(min thrust {u['min_rotor_thrust_N']:.2f} N, max pitch {u['max_abs_pitch_deg']:.1f} deg, "
+        f"max roll {u['max_abs_roll_deg']:.1f} deg)"
     )
-    parts.append(
-        f"over the last 5 s the governed drone flies a mean radius of "
-        f"{g['final_mean_radius_m']:.3f} m at {g['final_angular_rate_rad_s']:.3f} rad/s "
-        f"(rms tracking error {g['rms_tracking_error_m']:.3f} m)"
-    )
+    trajectory = result.trajectory
+    failure_time = getattr(trajectory, "failure_time", None)
+    if failure_time is not None:
+        parts.append(f"the reference stream fails at t = {failure_time:.2f} s")
+        for label, summary in (("the governed drone", g), ("without governor the drone", u)):
+            if summary["stop_time_s"] is None:
+                parts.append(f"{label} does not come to rest (mean speed "
+                             f"{summary['final_mean_speed_mps']:.2f} m/s over the last 5 s)")
+            else:
+                parts.append(f"{label} comes to rest (below {STOP_SPEED_MPS:g} m/s) "
+                             f"{summary['stop_time_s']:.2f} s later, after "
+                             f"{summary['stop_distance_m']:.2f} m")
+    elif isinstance(trajectory, (Circle, RampedCircle)):
+        parts.append(
+            f"over the last 5 s the governed drone flies a mean radius of "
+            f"{g['final_mean_radius_m']:.3f} m at {g['final_angular_rate_rad_s']:.3f} rad/s "
+            f"(rms tracking error {g['rms_tracking_error_m']:.3f} m)"
+        )
+    elif g["rms_tracking_error_m"] is not None:
+        parts.append(
+            f"rms tracking error over the last 5 s: {g['rms_tracking_error_m']:.3f} m governed, "
+            f"{u['rms_tracking_error_m']:.3f} m without governor"
+        )
     return "; ".join(parts) + "."
 
 
