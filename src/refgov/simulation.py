@@ -97,7 +97,7 @@ class NominalPolicy:
 
     def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> GovernorStep:
         """Return ``v_nom`` with ``kappa = 1``; the last finite reference when ``v_nom`` is missing."""
-        if np.all(np.isfinite(v_nom)) or self._held is None:
+        if np.all(np.isfinite(v_nom)) or getattr(self, "_held", None) is None:
             self._held = np.array(v_nom, dtype=float)
             return GovernorStep(v_nom, 1.0, True)
         return GovernorStep(self._held.copy(), 1.0, True)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from core_governed_systems import DECAY, GovernedSystem, synthetic_governor
 
+from refgov.errors import ConfigError
 from refgov.governors import PolynomialReferenceGovernor, ScalarReferenceGovernor
 from refgov.governors.polynomial import numba_available
 from refgov.lifting import monomial_basis
@@ -41,6 +42,12 @@ def test_missing_reference_is_the_fallback_step(backend: str, method: str, missi
     step = governor.step(far, v_prev, missing(r))
     assert step.kappa == 0.0 and not step.admissible
     np.testing.assert_array_equal(step.v, 0.98 * v_prev)
+
+
+def test_the_initialisation_refuses_a_missing_reference() -> None:
+    governor, z0 = synthetic_governor("exact", "numpy")
+    with pytest.raises(ConfigError, match="v_nom must be finite"):
+        governor.initialise(z0[governor.state_index], [np.nan, 0.0])
 
 
 def test_missing_reference_on_a_degree_3_lift_uses_the_generic_path() -> None:

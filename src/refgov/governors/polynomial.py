@@ -554,12 +554,16 @@ class PolynomialReferenceGovernor:
 
         Raises
         ------
+        ConfigError
+            If ``v_nom`` is not finite (a reference that is missing from the start).
         InfeasibleStartError
             If no admissible reference was found for ``x``.
         """
         r = self.reference_index.size
         x_array = _as_vector(x, self.state_index.size, "x")
         target = _as_vector(v_nom, r, "v_nom")
+        if not np.all(np.isfinite(target)):
+            raise ConfigError("v_nom must be finite at the start: the initialisation moves towards it")
         if self._violation(self.compose(x_array, target)) <= 0.0:
             return target.copy()
         starts = [target, np.zeros(r)]
