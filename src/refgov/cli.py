@@ -64,10 +64,10 @@ def _print_scenarios() -> None:
         typer.echo(f"{name:<{width}}  {spec.description}")
 
 
-def _load_config(config: Path | None):  # noqa: ANN202 - (QuadrotorParameters, ScenarioOverrides)
-    from refgov.config import load_config
+def _load_config(config: Path | None):  # noqa: ANN202 - refgov.config.Config
+    from refgov.config import read_config
 
-    return load_config(config)
+    return read_config(config)
 
 
 @app.command(epilog="Example: refgov simulate paper-c --no-governor --out results/paper-c-free")
@@ -114,7 +114,7 @@ def simulate(
         from refgov.errors import ConfigError
 
         raise ConfigError("Missing the scenario to fly; 'refgov simulate --list' prints them.")
-    params, overrides = _load_config(config)
+    params, overrides, disturbance = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
         from refgov.errors import ConfigError
@@ -146,6 +146,7 @@ def simulate(
         plant=plant,
         wind=wind_spec,
         seed=seed,
+        disturbance=disturbance,
         backend=backend,
     )
     runs.write_run(run, out_dir)
@@ -166,9 +167,9 @@ def design(
     """Compute (or load from cache) the sets O_inf,Z1 and O_inf,Z; print their sizes."""
     from refgov import runs
 
-    params, _ = _load_config(config)
+    params, _, disturbance = _load_config(config)
     result = runs.design_sets(params, lifting=lifting, cache=not no_cache,
-                              progress=not json_out)
+                              progress=not json_out, disturbance=disturbance)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         result.save(out / "sets.npz")
@@ -194,7 +195,7 @@ def demo(
     from refgov.errors import ConfigError
     from refgov.plants import PLANTS
 
-    params, _ = _load_config(config)
+    params = _load_config(config).params
     chosen = tuple(p for p in (x.strip() for x in plants.split(",")) if p)
     unknown = [p for p in chosen if p not in PLANTS or p == "design"]
     if unknown:
@@ -233,7 +234,7 @@ def sweep(
     """The flight-envelope map: governed and ungoverned flights over a grid, on Dask."""
     from refgov import sweep as sweep_mod
 
-    params, _ = _load_config(config)  # scenario overrides do not apply to a sweep
+    params = _load_config(config).params  # scenario overrides do not apply to a sweep
     spec = sweep_mod.load_spec(grid)
     spec.points(params)  # every input checked before anything is written or started
     outcome = sweep_mod.run_sweep(spec, params, out, scheduler=scheduler, workers=workers,
@@ -253,11 +254,12 @@ def sweep(
 # -- refgov export c: the online governor as C for a flight controller (docs/embedded.md) -------
 
 export_app = typer.Typer(help="Export the online governor for other targets.",
-                         no_args_is_help=True, add_completion=False)
+                         no_args_is_help=True, add_completion=False,
+                         epilog="Example: refgov export c --out export/ --precision float32")
 app.add_typer(export_app, name="export")
 
 
-@export_app.command("c")
+@export_app.command("c", epilog="Example: refgov export c --out export/ --lifting minimal --precision float32")
 def export_c(
     out: Annotated[Path, typer.Option("--out", help="Folder for refgov_governor.h, "
                                                     "refgov_governor.c and manifest.json.")],
@@ -279,11 +281,15 @@ def export_c(
     from refgov.export.fields import load_sets_npz
     from refgov.results import to_json
 
-    params, _ = _load_config(config)
+    from refgov.quadrotor.design import design_fingerprint
+
+    params, _, disturbance = _load_config(config)
     if sets is None:
-        source = runs.design_sets(params, lifting=lifting.value, progress=not json_out)
+        source = runs.design_sets(params, lifting=lifting.value, progress=not json_out,
+                                  cache=True, disturbance=disturbance)
     else:
-        source = load_sets_npz(sets, params.fingerprint(), lifting.value, params.decay_factor)
+        source = load_sets_npz(sets, design_fingerprint(params, disturbance), lifting.value,
+                               params.decay_factor)
     export = generate_c(source, precision.value)  # everything generated before anything is written
     write_c_export(export, out)
     manifest = export.manifest

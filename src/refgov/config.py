@@ -22,13 +22,16 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from refgov.errors import ConfigError
 from refgov.tomlfiles import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.trajectories import Trajectory
 from refgov.trajectory_config import trajectory_from_mapping
+
+if TYPE_CHECKING:
+    from refgov.quadrotor.robust import DisturbanceSpec
 
 
 
@@ -83,7 +86,26 @@ def _pair(name: str, value: Any) -> tuple[float, float]:
     return float(value[0]), float(value[1])
 
 
-def load_config(path: str | Path | None) -> tuple[QuadrotorParameters, ScenarioOverrides]:
+class Config(NamedTuple):
+    """Everything a config file says.
+
+    Attributes
+    ----------
+    params : QuadrotorParameters
+        The top-level keys.
+    overrides : ScenarioOverrides
+        The ``[scenario]`` and ``[trajectory]`` tables.
+    disturbance : DisturbanceSpec or None
+        The ``[disturbance]`` table (None: the nominal design), see
+        :class:`refgov.quadrotor.robust.DisturbanceSpec`.
+    """
+
+    params: QuadrotorParameters
+    overrides: ScenarioOverrides
+    disturbance: DisturbanceSpec | None
+
+
+def read_config(path: str | Path | None) -> Config:
     """Read a config file; ``None`` gives the defaults.
 
     Raises
@@ -92,10 +114,21 @@ def load_config(path: str | Path | None) -> tuple[QuadrotorParameters, ScenarioO
         If the file cannot be read, is not TOML, or holds unknown keys or invalid values.
     """
     if path is None:
-        return QuadrotorParameters(), ScenarioOverrides()
+        return Config(QuadrotorParameters(), ScenarioOverrides(), None)
     doc = read_toml(path, "config file")
     overrides = ScenarioOverrides.from_mapping(doc.pop("scenario", {}))
     if "trajectory" in doc:  # relative file names are relative to the config file's folder
         trajectory = trajectory_from_mapping(doc.pop("trajectory"), Path(path).parent)
         overrides = dataclasses.replace(overrides, trajectory=trajectory)
-    return QuadrotorParameters.from_mapping(doc), overrides
+    disturbance = None
+    if "disturbance" in doc:
+        from refgov.quadrotor.robust import DisturbanceSpec
+
+        disturbance = DisturbanceSpec.from_mapping(doc.pop("disturbance"))
+    return Config(QuadrotorParameters.from_mapping(doc), overrides, disturbance)
+
+
+def load_config(path: str | Path | None) -> tuple[QuadrotorParameters, ScenarioOverrides]:
+    """The parameters and scenario overrides of a config file (:func:`read_config`)."""
+    config = read_config(path)
+    return config.params, config.overrides

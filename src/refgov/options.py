@@ -18,6 +18,7 @@ __all__ = [
     "KappaMethod",
     "Layout",
     "Lifting",
+    "MismatchModel",
     "PlantName",
     "Precision",
     "RateFeedback",
@@ -95,6 +96,14 @@ class ThrustLaw(str, Enum):
 
     tilt_compensated = "tilt-compensated"
     eq10 = "eq10"
+
+
+class MismatchModel(str, Enum):
+    """What a robust design bounds besides the wind: nothing, or the full rigid body's difference
+    from the design model."""
+
+    none = "none"
+    nonlinear = "nonlinear"
 
 
 class RateFeedback(str, Enum):

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from refgov.cache import CacheSetting
+from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.config import ScenarioOverrides
 from refgov.options import Backend, KappaMethod, Lifting, PlantName, choose
 from refgov.plants import make_plant
@@ -68,17 +69,18 @@ def design_sets(
     *,
     cache: CacheSetting = None,
     progress: bool = False,
+    disturbance: DisturbanceSpec | None = None,
 ) -> EnvelopeDesign:
-    """Both sets of the quadrotor design (``cache`` as for
+    """Both sets of the quadrotor design (``cache`` and ``disturbance`` as for
     :func:`~refgov.quadrotor.design.design_envelope`), with a spinner on stderr when ``progress``."""
     if not progress:
-        return design_envelope(params, lifting, cache=cache)
+        return design_envelope(params, lifting, cache=cache, disturbance=disturbance)
     from rich.console import Console
 
     console = Console(stderr=True)
     with console.status("designing the sets") as status:
         design = design_envelope(
-            params, lifting, cache=cache,
+            params, lifting, cache=cache, disturbance=disturbance,
             progress=lambda label: status.update(f"computing {label}"),
         )
     return design
@@ -100,11 +102,13 @@ def run_scenario(
     wind: str | Any = None,
     seed: int = 0,
     backend: str | Backend = "auto",
+    disturbance: DisturbanceSpec | None = None,
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
     Both fly the same ``wind``: a spec string (``refgov.wind.WindSpec``, e.g. ``"steps:2"``),
     drawn from ``seed`` for the scenario's duration, or a ready :class:`refgov.wind.Wind`.
+    Without a ``design``, the governor's sets are designed for ``disturbance`` (None: nominal).
 
     Raises
     ------
@@ -140,7 +144,8 @@ def run_scenario(
         result, ungoverned = ungoverned, None
     else:
         if design is None:
-            design = design_sets(params, lifting, cache=cache, progress=progress)
+            design = design_sets(params, lifting, cache=cache, progress=progress,
+                                 disturbance=disturbance)
         policy = EnvelopeGovernor(design, kappa_method=kappa_method, backend=backend)
         result = fly(policy)
     summary = result.summary_metrics()
@@ -149,6 +154,8 @@ def run_scenario(
         summary["inadmissible_steps"] = policy.inadmissible_steps
         summary["lifting"] = design.lifting
         summary["set_rows"] = design.Z.rows
+        summary["design"] = "nominal" if design.robust is None else "robust"
+        summary["design_disturbance"] = None if design.robust is None else design.robust.spec.to_dict()
     else:
         summary["rg_step_us_median"] = None  # no governor ran
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)

@@ -103,7 +103,7 @@ def counted_compute(default_design, monkeypatch: pytest.MonkeyPatch) -> list[int
     """Replace the computation by the known design, counting the calls."""
     calls: list[int] = []
 
-    def fake(params, lifting="full", progress=None):  # noqa: ANN001, ANN202
+    def fake(params, lifting="full", progress=None, disturbance=None):  # noqa: ANN001, ANN202
         calls.append(1)
         # The session's design may itself have come from the shared cache: a computation isn't.
         return dataclasses.replace(default_design, from_cache=False)

@@ -19,11 +19,12 @@ documented in ``docs/sets-npz.md``.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -51,6 +52,9 @@ from refgov.quadrotor.thrust import (
 from refgov.results import save_npz
 from refgov.sets.admissible import AdmissibleSet
 from refgov.sets.moas import maximal_admissible_set
+
+if TYPE_CHECKING:
+    from refgov.quadrotor.robust import DisturbanceSpec, RobustInfo
 
 __all__ = [
     "EnvelopeDesign",
@@ -96,6 +100,9 @@ class EnvelopeDesign:
     from_cache : bool
         Whether the sets came from the disk cache (their ``seconds`` are then those of the
         original computation).
+    robust : RobustInfo or None
+        For a robust design (:mod:`refgov.quadrotor.robust`): what it protects against and
+        what it cost; None for the nominal design.
     """
 
     params: QuadrotorParameters
@@ -105,6 +112,16 @@ class EnvelopeDesign:
     box_lower: np.ndarray = field(repr=False)
     box_upper: np.ndarray = field(repr=False)
     from_cache: bool = False
+    robust: RobustInfo | None = None
+
+    @property
+    def disturbance(self) -> DisturbanceSpec | None:
+        """What the design protects against (None: nominal)."""
+        return None if self.robust is None else self.robust.spec
+
+    def fingerprint(self) -> str:
+        """:func:`design_fingerprint` of this design's parameters and disturbance."""
+        return design_fingerprint(self.params, self.disturbance)
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the ``sets.npz`` layout (docs/sets-npz.md), atomically."""
@@ -122,7 +139,9 @@ class EnvelopeDesign:
         arrays["reference_index"] = np.array(REFERENCE_INDEX)
         arrays["decay"] = np.array(self.params.decay_factor)
         arrays["lifting"] = np.array(self.lifting)
-        arrays["fingerprint"] = np.array(self.params.fingerprint())  # matched by `export --sets`
+        arrays["fingerprint"] = np.array(self.fingerprint())  # matched by `export --sets`
+        if self.robust is not None:
+            arrays["disturbance"] = np.array(json.dumps(self.robust.to_dict(), sort_keys=True))
         return save_npz(path, arrays)
 
     def reference_governor(
@@ -133,13 +152,25 @@ class EnvelopeDesign:
 
     def summary(self) -> dict[str, Any]:
         """The ``refgov design --json`` object."""
-        return {
+        out = {
             "Z1": self.Z1.summary(),
             "Z": self.Z.summary(),
             "lifting": self.lifting,
             "from_cache": self.from_cache,
             "paper": PAPER_SET_SIZES,
         }
+        if self.robust is not None:
+            out["disturbance"] = self.robust.to_dict()
+        return out
+
+
+def design_fingerprint(params: QuadrotorParameters, disturbance: DisturbanceSpec | None = None) -> str:
+    """The parameters' fingerprint, combined with the disturbance's for a robust design (what
+    ``sets.npz`` records, so a file can be matched with the config it came from)."""
+    base = params.fingerprint()
+    if disturbance is None or disturbance.is_none:
+        return base
+    return hashlib.sha256(f"{base}|{disturbance.fingerprint()}".encode()).hexdigest()
 
 
 def linear_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
@@ -153,18 +184,21 @@ def linear_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.
     return np.vstack([H_a, H_t]), np.concatenate([h_a, h_t])
 
 
-def design_cache_key(params: QuadrotorParameters, lifting: str) -> str:
-    """Key of a design: the parameters, lifting and tolerances, refgov's version and the source
-    code of the design modules (:func:`refgov.cache.cache_key`)."""
-    return cache_key(
-        [
-            params.fingerprint(),
-            str(lifting),
-            repr(constants.REDUNDANCY_TOL),
-            repr(constants.LP_FEASIBILITY_TOL),
-            repr(constants.MAX_MOAS_ITERATIONS),
-        ]
-    )
+def design_cache_key(
+    params: QuadrotorParameters, lifting: str, disturbance: DisturbanceSpec | None = None
+) -> str:
+    """Key of a design: the parameters, lifting, disturbance and tolerances, refgov's version and
+    the source code of the design modules (:func:`refgov.cache.cache_key`)."""
+    parts = [
+        params.fingerprint(),
+        str(lifting),
+        repr(constants.REDUNDANCY_TOL),
+        repr(constants.LP_FEASIBILITY_TOL),
+        repr(constants.MAX_MOAS_ITERATIONS),
+    ]
+    if disturbance is not None and not disturbance.is_none:
+        parts.append(disturbance.fingerprint())
+    return cache_key(parts)
 
 
 def _checksum(arrays: dict[str, np.ndarray]) -> str:
@@ -192,6 +226,8 @@ def _cache_arrays(design: EnvelopeDesign, key: str) -> dict[str, np.ndarray]:
         arrays.update(_set_arrays(s))
     arrays["box_lower"] = design.box_lower
     arrays["box_upper"] = design.box_upper
+    if design.robust is not None:
+        arrays["robust"] = np.array(json.dumps(design.robust.to_dict(), sort_keys=True))
     arrays["key"] = np.array(key)
     arrays["checksum"] = np.array(_checksum(arrays))
     return arrays
@@ -231,8 +267,13 @@ def _load_cached(
                 raise CacheError(f"{path}: inconsistent shapes for {name}")
             sets[name] = _admissible(name, params, H, h, A, E.astype(int), int(v["t_star"]),
                                      int(v["rows_total"]), float(v["seconds"]))
+        robust = None
+        if "robust" in arrays:
+            from refgov.quadrotor.robust import RobustInfo
+
+            robust = RobustInfo.from_dict(json.loads(str(arrays["robust"])))
         return EnvelopeDesign(params, lifting, sets["Z1"], sets["Z"], arrays["box_lower"],
-                              arrays["box_upper"], from_cache=True)
+                              arrays["box_upper"], from_cache=True, robust=robust)
     except KeyError as exc:
         raise CacheError(f"{path}: missing array {exc}") from exc
     except ValueError as exc:  # ConfigError from an AdmissibleSet that does not fit together
@@ -250,9 +291,13 @@ def compute_envelope_design(
     params: QuadrotorParameters,
     lifting: str | Lifting = "full",
     progress: Callable[[str], None] | None = None,
+    disturbance: DisturbanceSpec | None = None,
 ) -> EnvelopeDesign:
-    """Compute both sets from scratch (no cache). See the module docstring for the steps."""
+    """Compute both sets from scratch (no cache). See the module docstring for the steps; with a
+    ``disturbance``, the robust sets of :mod:`refgov.quadrotor.robust`."""
     lifting = choose(Lifting, lifting, "lifting").value
+    if disturbance is not None and not disturbance.is_none:
+        return _robust_design(params, lifting, progress, disturbance)
     say = progress or (lambda _msg: None)
     A_z = design_system(params)
 
@@ -289,12 +334,25 @@ def compute_envelope_design(
     return EnvelopeDesign(params, lifting, Z1, Z, box_lo, box_hi)
 
 
+def _robust_design(params: QuadrotorParameters, lifting: str,
+                   progress: Callable[[str], None] | None,
+                   disturbance: DisturbanceSpec) -> EnvelopeDesign:
+    from refgov.quadrotor.closed_loop import design_system
+    from refgov.quadrotor.robust import compute_robust_design
+
+    set_z1, set_z, box_lo, box_hi, info = compute_robust_design(params, disturbance, lifting, progress)
+    Z1 = _from_moas("Z1", params, set_z1, design_system(params), np.eye(8, dtype=int))
+    Z = _from_moas("Z", params, set_z, set_z.lifted_matrix, set_z.basis.exponents)
+    return EnvelopeDesign(params, lifting, Z1, Z, box_lo, box_hi, robust=info)
+
+
 def design_envelope(
     params: QuadrotorParameters,
     lifting: str | Lifting = "full",
     *,
     cache: CacheSetting = None,
     progress: Callable[[str], None] | None = None,
+    disturbance: DisturbanceSpec | None = None,
 ) -> EnvelopeDesign:
     """Both sets, from the disk cache when a valid entry exists, else computed (and cached).
 
@@ -313,23 +371,30 @@ def design_envelope(
         nothing.
     progress
         Called with a short label as each set starts.
+    disturbance
+        What the sets must hold against (:class:`refgov.quadrotor.robust.DisturbanceSpec`:
+        bounded wind, the rigid body's mismatch); None or an empty one for the nominal design.
 
     Notes
     -----
     A disk cache that cannot be written is not an error: the sets are returned all the same.
     """
     lifting = choose(Lifting, lifting, "lifting").value
-    key = design_cache_key(params, lifting)
+    if disturbance is not None and disturbance.is_none:
+        disturbance = None
+    key = design_cache_key(params, lifting, disturbance)
     folder = resolve_cache_dir(cache)
     path = None if folder is None else folder / f"envelope-{key}.npz"
     design = None
     if path is not None and path.exists():
         try:
             design = _load_cached(path, key, params, lifting)
+            if (design.disturbance is None) != (disturbance is None):
+                raise CacheError(f"{path} holds another kind of design")
         except CacheError:
             design = None  # corrupt or stale: recompute below and overwrite
     if design is None:
-        design = compute_envelope_design(params, lifting, progress)
+        design = compute_envelope_design(params, lifting, progress, disturbance)
         if path is not None:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)

@@ -333,12 +333,37 @@ class IncrementalMaximiser:
         self.solves += 1
         status = s.getModelStatus()
         if status != _MS.kOptimal:
+            status = self._cold_retry()
+        if status != _MS.kOptimal:
             raise SolverError(f"redundancy LP did not solve to optimality: {_status_name(s)}")
         info = s.getInfo()
         self.iterations += int(info.simplex_iteration_count)
         # The duals of the equality rows ``G'y + c y0 = c`` are the primal maximiser.
         x = np.asarray(s.getSolution().row_dual, dtype=np.float64)
         return float(info.objective_function_value), x, self._saved_basis()
+
+    def _cold_retry(self) -> highspy.HighsModelStatus:
+        """Solve again from scratch when a warm start ended without an answer.
+
+        Nearly parallel rows (a constraint imposed at close instants) can leave the dual simplex
+        stuck from a saved basis ("unknown" status); a cold start, then the primal simplex, are
+        tried before giving up. Any optimal answer is the LP's answer, so this costs speed only.
+        """
+        s = self._solver
+        self.retries = getattr(self, "retries", 0) + 1
+        s.clearSolver()
+        s.run()
+        status = s.getModelStatus()
+        if status == _MS.kOptimal:
+            return status
+        strategy = s.getOptionValue("simplex_strategy")
+        s.setOptionValue("simplex_strategy", 4)  # primal simplex
+        try:
+            s.clearSolver()
+            s.run()
+            return s.getModelStatus()
+        finally:
+            s.setOptionValue("simplex_strategy", strategy[1] if isinstance(strategy, tuple) else strategy)
 
     def _saved_basis(self) -> SavedBasis:
         """The current basis as its basic variables (cheap: no per-column list conversion).
