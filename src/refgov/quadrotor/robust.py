@@ -99,6 +99,8 @@ __all__ = [
 
 _DEFAULT_RATE_MAX_DEG_S = 220.0
 _DEFAULT_INTERSAMPLE_POINTS = 2
+#: The monomial ``q phi`` (design-state indices 2 and 5) of the coning row.
+_CONING_EXPONENT = np.array([0, 0, 1, 0, 0, 1, 0, 0])
 
 
 def _finite(name: str, value: Any) -> float:
@@ -129,6 +131,13 @@ class DisturbanceSpec:
     intersample_points : int
         Instants per sample period at which every constraint is imposed (at least 1: the sample
         itself); the margin between them shrinks like ``1 / intersample_points``.
+    coning_max : float or None
+        Only with ``model_mismatch = "nonlinear"``: a limit ``|q phi| <= coning_max`` (rad^2/s)
+        the sets keep as extra quadratic rows. The product of pitch rate and roll drives the
+        yaw of the rigid body (its Euler kinematics), which the design model does not have;
+        bounding it bounds the yaw the plant's yaw loop lets through, and with it the mismatch.
+        Default None: no rows, the bound is ``rate_max sin(phi_max)``. A circle of tilt
+        amplitude ``a`` flown at ``Omega`` has ``|q phi|`` up to about ``a^2 Omega``.
 
     Raises
     ------
@@ -140,6 +149,7 @@ class DisturbanceSpec:
     model_mismatch: str = "none"
     rate_max_deg_s: float = _DEFAULT_RATE_MAX_DEG_S
     intersample_points: int = _DEFAULT_INTERSAMPLE_POINTS
+    coning_max: float | None = None
 
     def __post_init__(self) -> None:
         wind = self.wind_max
@@ -159,6 +169,11 @@ class DisturbanceSpec:
         if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or not 1 <= points <= 64:
             raise ConfigError(f"'disturbance.intersample_points' must be an integer in [1, 64], got {points!r}.")
         object.__setattr__(self, "intersample_points", int(points))
+        if self.coning_max is not None:
+            coning = _finite("coning_max", self.coning_max)
+            if not coning > 0.0:
+                raise ConfigError(f"'disturbance.coning_max' must be positive, got {coning!r}.")
+            object.__setattr__(self, "coning_max", coning)
 
     @property
     def is_none(self) -> bool:
@@ -180,8 +195,11 @@ class DisturbanceSpec:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values (JSON/TOML friendly); ``from_mapping(to_dict())`` is exact."""
-        return {"wind_max": list(self.wind_max), "model_mismatch": self.model_mismatch,
-                "rate_max_deg_s": self.rate_max_deg_s, "intersample_points": self.intersample_points}
+        out = {"wind_max": list(self.wind_max), "model_mismatch": self.model_mismatch,
+               "rate_max_deg_s": self.rate_max_deg_s, "intersample_points": self.intersample_points}
+        if self.coning_max is not None:  # TOML has no null: the key is left out
+            out["coning_max"] = self.coning_max
+        return out
 
     def fingerprint(self) -> str:
         """sha256 of the canonical table (for cache keys)."""
@@ -243,18 +261,102 @@ def _wind_bounds(params: QuadrotorParameters, wind_max: tuple[float, float]) -> 
                                                                    "lat": lat.tolist(), "eta_N": eta}})
 
 
-def disturbance_bounds(params: QuadrotorParameters, spec: DisturbanceSpec) -> DisturbanceBounds:
-    """The channel and thrust bounds of ``spec`` (wind, plus the rigid body's mismatch)."""
+def disturbance_bounds(params: QuadrotorParameters, spec: DisturbanceSpec,
+                       region: Any = None) -> DisturbanceBounds:
+    """The channel and thrust bounds of ``spec``: the wind's, plus the rigid body's mismatch over
+    ``region`` (a :class:`refgov.quadrotor.mismatch.MismatchRegion`; required when
+    ``spec.model_mismatch`` is ``"nonlinear"``, ignored otherwise)."""
     bounds = _wind_bounds(params, spec.wind_max)
     if spec.model_mismatch == "none":
         return bounds
+    if region is None:
+        raise ConfigError("the mismatch bounds need the region the robust sets keep (see design_bounds)")
     from refgov.quadrotor.mismatch import mismatch_bounds
 
-    extra = mismatch_bounds(params, spec)
+    extra = mismatch_bounds(params, region)
     return DisturbanceBounds(
         bounds.lon + extra.lon, bounds.lat + extra.lat, bounds.eta_up + extra.eta_up,
         bounds.eta_down + extra.eta_down, bounds.lon_rate + extra.lon_rate,
         bounds.lat_rate + extra.lat_rate, {**bounds.sources, **extra.sources},
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignBounds:
+    """The disturbance bounds, the derivative bounds between samples and, with model mismatch,
+    the region the mismatch bounds hold in and the coning row's margin (:func:`design_bounds`)."""
+
+    bounds: DisturbanceBounds
+    derivatives: Any
+    region: Any = None
+    coning_margin: float = 0.0
+
+
+#: The relative widening of the mismatch region beyond the limits the sets keep (the exit
+#: argument needs the bounds on a neighbourhood of the kept region).
+REGION_WIDENING = 1e-6
+
+
+def design_bounds(
+    params: QuadrotorParameters, spec: DisturbanceSpec, polyhedron: Any, step: float,
+    attempts: int = 8,
+) -> DesignBounds:
+    """The bounds a robust design uses, consistent with the region they hold in.
+
+    ``polyhedron`` must contain the robust set ``O`` at the samples (the nominal ``O_inf,Z1``
+    with the rate rows does: the disturbance set holds 0, so the robust set is a subset).
+    Without model mismatch these are the wind's bounds and :func:`derivative_bounds`. With it,
+    the mismatch bounds hold on the region of pitch and roll within the true limits, body rates
+    within ``rate_max``, ``|q sin phi| <= min(coning_max, rate_max sin phi_max)`` (all kept at
+    every instant by the rows) and
+    speeds within ``V``; but ``V`` (the largest speed between samples) depends on the bounds.
+    The function assumes a ``V``, computes the bounds on the region it defines and the largest
+    speeds ``V'`` they allow (:func:`derivative_bounds`), and returns once ``V' <= V``, raising
+    ``V`` otherwise. The channels' derivative bounds (for the curvature) come from
+    :func:`refgov.quadrotor.mismatch.channel_rate_bounds` on the resulting rates.
+
+    Raises
+    ------
+    ConfigError
+        If no consistent ``V`` is found in ``attempts`` rounds.
+    """
+    from refgov.quadrotor.mismatch import InnerLoopGains, MismatchRegion, channel_rate_bounds
+
+    extremes = tube_extremes(params, polyhedron)
+    wind = _wind_bounds(params, spec.wind_max)
+    deriv = derivative_bounds(params, spec, wind, extremes, step)
+    if spec.model_mismatch == "none":
+        return DesignBounds(wind, deriv)
+    gains = InnerLoopGains()
+    widen = 1.0 + REGION_WIDENING
+    speeds = (1.1 * deriv.values[0] + 0.1, 1.1 * deriv.values[4] + 0.1)
+    coning = spec.rate_max * math.sin(params.phi_max)  # |q sin(phi)| in the box
+    if spec.coning_max is not None:
+        coning = min(coning, spec.coning_max)
+    for _ in range(attempts):
+        region = MismatchRegion(
+            theta=params.theta_max * widen, phi=params.phi_max * widen, rate=spec.rate_max * widen,
+            coning=coning * widen, vx=speeds[0], vy=speeds[1], wind=tuple(spec.wind_max),
+        )
+        bounds = disturbance_bounds(params, spec, region)
+        full = dict(bounds.sources["mismatch"]["region"])
+        full_region = MismatchRegion(**{**full, "wind": tuple(full["wind"])})
+        deriv = derivative_bounds(params, spec, bounds, extremes, step)
+        lon_rate, lat_rate = channel_rate_bounds(params, full_region, gains, deriv.rates)
+        bounds = dataclasses.replace(bounds, lon_rate=bounds.lon_rate + lon_rate,
+                                     lat_rate=bounds.lat_rate + lat_rate)
+        deriv = derivative_bounds(params, spec, bounds, extremes, step)
+        implied = (float(deriv.values[0]), float(deriv.values[4]))
+        if implied[0] <= speeds[0] and implied[1] <= speeds[1]:
+            # g = q phi: |g''| <= |q''| |phi| + 2 |q'| |phi'| + |q| |phi''|.
+            r, c = deriv.rates, deriv.curvature
+            cone_curv = c[2] * region.phi + 2.0 * r[2] * r[5] + region.rate * c[5]
+            margin = cone_curv * step * step / 8.0 if spec.coning_max is not None else 0.0
+            return DesignBounds(bounds, deriv, full_region, margin)
+        speeds = (max(implied[0], 1.2 * speeds[0]), max(implied[1], 1.2 * speeds[1]))
+    raise ConfigError(
+        "the robust design found no consistent speed bound for the model mismatch "
+        f"(still growing after {attempts} rounds: {implied!r} m/s); lower the limits or the wind"
     )
 
 
@@ -296,31 +398,77 @@ def _reach(params: QuadrotorParameters, bounds: DisturbanceBounds, tau: float) -
 
 
 # ---------------------------------------------------------------------------- derivative bounds
+#: Points of the time grid over one sample period on which the tube's linear bounds are solved
+#: (the spacing enters only the slack between grid points).
+TUBE_GRID_POINTS = 11
+
+
+def _design_flow(params: QuadrotorParameters) -> np.ndarray:
+    """``F`` (8, 8): ``z' = F z`` of the design model with ``v`` held (Eqs. 20, 31)."""
+    F = np.zeros((8, 8))
+    for idx, A, B, iv in _axis_generators(params):
+        rows = list(idx)
+        F[np.ix_(rows, rows)] = A
+        F[np.ix_(rows, [iv])] = B
+    return F
+
+
+@dataclasses.dataclass(frozen=True)
+class TubeExtremes:
+    """The design model's undisturbed flow from a polyhedron, over one sample period.
+
+    ``value[j]``, ``rate[j]``, ``curvature[j]`` bound ``|z_j(tau)|``, ``|(F z(tau))_j|`` and
+    ``|(F^2 z(tau))_j|`` for ``z(tau) = e^(F tau) z0``, ``z0`` in the polyhedron, at the grid
+    points ``tau`` of ``[0, Ts]`` (one LP per entry, sign and point; the maximum over the grid).
+    """
+
+    value: np.ndarray
+    rate: np.ndarray
+    curvature: np.ndarray
+    spacing: float
+
+
+def tube_extremes(params: QuadrotorParameters, polyhedron: Any, points: int = TUBE_GRID_POINTS) -> TubeExtremes:
+    """Solve the LPs of :class:`TubeExtremes` on ``points`` instants of ``[0, Ts]``."""
+    from refgov.sets.lp import maximise_each
+
+    F = _design_flow(params)
+    rows = []
+    taus = np.linspace(0.0, params.Ts, points)
+    for tau in taus:
+        Mt = intra_sample_map(params, float(tau))
+        for order in (Mt, F @ Mt, F @ F @ Mt):
+            rows += [order, -order]
+    C = np.vstack(rows)
+    values = np.array([r.value for r in maximise_each(C, polyhedron.H, polyhedron.h)])
+    per = values.reshape(points, 3, 2, 8).max(axis=2).max(axis=0)  # (order, coordinate)
+    return TubeExtremes(value=np.maximum(per[0], 0.0), rate=np.maximum(per[1], 0.0),
+                        curvature=np.maximum(per[2], 0.0), spacing=float(taus[1] - taus[0]))
+
+
 @dataclasses.dataclass(frozen=True)
 class DerivativeBounds:
-    """Bounds of how fast the constraint functions move between samples (all absolute values).
+    """How large the state and the constraint functions get, and how fast they move, between
+    samples (all absolute values; :func:`derivative_bounds`).
 
     Attributes
     ----------
     step : float
-        The spacing ``h`` of the instants, s.
-    rates : ndarray, shape (8,)
-        ``|z_j'|`` on ``Omega'`` (0 for the held references).
-    curvature : ndarray, shape (8,)
-        ``|z_j''|`` for the smooth coordinates (pitch, roll and the body rates; 0 elsewhere).
+        The spacing ``h`` of the constraint instants, s.
+    values, rates, curvature : ndarray, shape (8,)
+        ``|z_j|``, ``|z_j'|`` and ``|z_j''|`` at every instant of a period (``curvature`` only
+        for the smooth coordinates: pitch, roll, the body rates; 0 elsewhere).
     thrust_rate, thrust_rough, thrust_curvature : ndarray, shape (4,)
         Per rotor: ``|T'|``; the rough part's ``|T_r'|``; the smooth part's ``|T_s''|``.
-    looseness : dict
-        ``delta`` of ``Omega'`` per kind (``angle_rad``, ``rate_rad_s``, ``thrust_N``).
     """
 
     step: float
+    values: np.ndarray
     rates: np.ndarray
     curvature: np.ndarray
     thrust_rate: np.ndarray
     thrust_rough: np.ndarray
     thrust_curvature: np.ndarray
-    looseness: dict[str, float]
 
     def margins(self) -> dict[str, Any]:
         """``mu = kappa h^2/8 + L_r h/2`` per constraint kind (module docstring)."""
@@ -350,89 +498,64 @@ def _thrust_terms(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray, 
 
 def derivative_bounds(
     params: QuadrotorParameters, spec: DisturbanceSpec, bounds: DisturbanceBounds,
-    velocity_box: tuple[float, float], step: float, rounds: int = 6,
+    extremes: TubeExtremes, step: float,
 ) -> DerivativeBounds:
-    """Bounds of the constraint functions' derivatives on the loosened envelope ``Omega'``.
+    """Bounds of the state, its derivatives and the thrusts' derivatives inside a period.
 
-    ``Omega'``: pitch and roll within the true limits plus ``delta_angle``, body rates within
-    ``omega + delta_rate``, rotor thrusts within the design band widened by ``delta_thrust``
-    (so the torques within what such thrusts give, :func:`refgov.quadrotor.thrust.torque_bounds`
-    on the wider band), velocities within ``velocity_box`` plus what one period can add. On it,
-    for the design model plus the disturbance channels:
+    **What they bound.** Take a sample state ``z0`` in ``O`` (so in the polyhedron of
+    ``extremes``) and any disturbance ``d`` within ``bounds`` on the period. The state is
+    ``z(tau) = e^(F tau) z0 + f(tau)`` with ``f(tau)`` in the reach ``F_tau``, which lies in
+    ``F_Ts`` (the reach sets grow with ``tau``: a disturbance that is 0 first reaches every point
+    of a shorter reach), and ``z' = F z + d``, ``z'' = F z' + d'``. So with ``G_k`` the grid
+    maxima of ``extremes`` and ``s_k`` the support of ``F^k F_Ts`` per coordinate:
 
-    - ``|theta'| <= |q| + dbar_theta``, ``|theta''| <= |q'| + rate bound of the theta channel``
-      (Eq. 7); likewise roll (Eq. 6);
-    - ``|q'| <= min(torque route, state route) + dbar_q``: ``(tau2 + aerodynamic pitch torque) /
-      J_yy`` (Eq. 9), or ``sum_j |F_qj| |z_j|`` with ``F_q`` the closed loop's q row (Eq. 20);
-      ``|q''| <= sum_j |F_qj| |z_j'| + rate bound of the q channel`` (the references are held);
-    - ``|v_x'| <= g |theta| + d_x |v_x| + dbar_vx`` (Eq. 4 and the channel);
+    - ``|z'| <= G_1 + s_1 + dbar + (Delta/2) |F| |z'|`` (the slack between grid points ``Delta``
+      apart), solved as ``(I - (Delta/2)|F|)^-1 (G_1 + s_1 + dbar)``;
+    - ``|z| <= G_0 + s_0 + (Delta/2) |z'|``;
+    - ``|z''| <= G_2 + s_2 + |F| dbar + d' + (Delta/2) |F^2| |z'|`` for the smooth coordinates
+      (``d'`` the channels' derivative bounds; the velocity channels may jump, so the velocities
+      get no curvature);
     - a rotor thrust ``T = r + c.z + alpha theta v_x + beta phi v_y`` (Eq. 34, plus the wind's
-      altitude-holding term ``s m (d_x theta w_x - d_y phi w_y)`` with ``w`` held, ``s =
-      |M^-1[i, 0]|``): the rough part (every term with a velocity) moves at most
-      ``|c_vx| |v_x'| + |c_vy| |v_y'| + |alpha| (|theta'| |v_x| + |theta| |v_x'|) + |beta| (...)
-      + s m (d_x |theta'| wbar_x + d_y |phi'| wbar_y)``; the smooth part's curvature is at most
-      ``sum_(j in theta, q, phi, p) |c_j| |z_j''|``.
+      altitude-holding term ``s m (d_x theta w_x - d_y phi w_y)``, ``s = |M^-1[i, 0]|``): the
+      rough part (every term with a velocity) moves at most ``|c_vx| |v_x'| + |c_vy| |v_y'| +
+      |alpha| (|theta'| |v_x| + |theta| |v_x'|) + |beta| (...) + s m (d_x |theta'| wbar_x + d_y
+      |phi'| wbar_y)``; the smooth part's curvature is at most ``sum_(j in theta, q, phi, p)
+      |c_j| |z_j''|``.
 
-    ``delta_g = h sup|g'|`` (the exit argument of the module docstring), and the bounds depend on
-    the deltas: both are iterated ``rounds`` times from zero looseness (the map is monotone, so
-    the iterates increase to its fixed point; the last round's bounds are used with the last
-    deltas, which are at least the fixed point's: checked).
+    These hold for every disturbance within the bounds, whatever the state does: they need no
+    assumption about where the state is between samples (the robust design's exit argument,
+    module docstring, rests on that).
     """
     p = params
-    omega = spec.rate_max
-    from refgov.quadrotor.closed_loop import plant_closed_loop
-
-    Fs, Gs = plant_closed_loop(p)
-    Fq_lon = np.abs(np.concatenate([Fs[4, [2, 3, 4]], Gs[4, :1]]))  # q' over [v_x, theta, q, v_lon]
-    Fq_lat = np.abs(np.concatenate([Fs[7, [5, 6, 7]], Gs[7, 1:]]))  # p' over [v_y, phi, p, v_lat]
+    F = _design_flow(p)
+    absF = np.abs(F)
+    dbar = np.zeros(8)
+    dbar[list(Z_LON)], dbar[list(Z_LAT)] = bounds.lon, bounds.lat
+    drate = np.zeros(8)
+    drate[list(Z_LON)], drate[list(Z_LAT)] = bounds.lon_rate, bounds.lat_rate
+    W = _reach(p, bounds, p.Ts)
+    G = W.generators if W is not None else np.zeros((8, 0))
+    supp = [np.abs(G).sum(axis=1), np.abs(F @ G).sum(axis=1), np.abs(F @ F @ G).sum(axis=1)]
+    half = 0.5 * extremes.spacing
+    if float(np.max(np.abs(np.linalg.eigvals(half * absF)))) >= 1.0:
+        raise ConfigError("the tube's time grid is too coarse for the design model's speed")
+    rates = np.linalg.solve(np.eye(8) - half * absF, extremes.rate + supp[1] + dbar)  # >= 0: Neumann
+    values = extremes.value + supp[0] + half * rates
+    curv = extremes.curvature + supp[2] + absF @ dbar + drate + half * (np.abs(F @ F) @ rates)
+    smooth = [1, 2, 5, 6]
+    curv = np.where(np.isin(np.arange(8), smooth), curv, 0.0)
     linear, alpha, beta = _thrust_terms(p)
     share = np.abs(np.linalg.inv(mixing_matrix(p))[:, 0])
     wx, wy = spec.wind_max
-    A, B = np.abs(p.A), np.abs(p.B)
-    M_eff = mixing_matrix(p)
-    T_lo, T_hi = design_thrust_bounds(p)
-    d_angle = d_rate = d_thrust = 0.0
-    d_vx = d_vy = 0.0
-    for _ in range(rounds):
-        th, ph = p.theta_max + d_angle, p.phi_max + d_angle
-        w_rate = omega + d_rate
-        vx, vy = velocity_box[0] + d_vx, velocity_box[1] + d_vy
-        lo, hi = T_lo - d_thrust, T_hi + d_thrust
-        tau = [hi * np.clip(M_eff[i], 0.0, None).sum() + lo * np.clip(M_eff[i], None, 0.0).sum()
-               for i in (1, 2)]
-        cross = th * vx + ph * vy
-        aero_roll = A[0, 0] * vx + A[0, 1] * vy + A[0, 2] * cross + (B[0, 0] + B[0, 1]) * w_rate
-        aero_pitch = A[1, 0] * vx + A[1, 1] * vy + A[1, 2] * cross + (B[1, 0] + B[1, 1]) * w_rate
-        # vref bounds: a held reference is at most what the region allows; use the state route's
-        # reference column only through the torque route when it is larger (see below).
-        rates = np.zeros(8)
-        rates[0] = p.g * th + p.d_x * vx + bounds.lon[0]
-        rates[4] = p.g * ph + p.d_y * vy + bounds.lat[0]
-        rates[1] = w_rate + bounds.lon[1]
-        rates[5] = w_rate + bounds.lat[1]
-        rates[2] = (tau[1] + aero_pitch) / p.J_yy + bounds.lon[2]
-        rates[6] = (tau[0] + aero_roll) / p.J_xx + bounds.lat[2]
-        curv = np.zeros(8)
-        curv[1] = rates[2] + bounds.lon_rate[1]
-        curv[5] = rates[6] + bounds.lat_rate[1]
-        curv[2] = Fq_lon[:3] @ rates[[0, 1, 2]] + bounds.lon_rate[2]
-        curv[6] = Fq_lat[:3] @ rates[[4, 5, 6]] + bounds.lat_rate[2]
-        rough = (np.abs(linear[:, 0]) * rates[0] + np.abs(linear[:, 4]) * rates[4]
-                 + np.abs(alpha) * (rates[1] * vx + th * rates[0])
-                 + np.abs(beta) * (rates[5] * vy + ph * rates[4])
-                 + share * p.m * (p.d_x * rates[1] * wx + p.d_y * rates[5] * wy))
-        smooth_rate = np.abs(linear[:, [1, 2, 5, 6]]) @ rates[[1, 2, 5, 6]]
-        thrust_rate = rough + smooth_rate
-        smooth_curv = np.abs(linear[:, [1, 2, 5, 6]]) @ curv[[1, 2, 5, 6]]
-        new = (step * max(rates[1], rates[5]), step * max(rates[2], rates[6]),
-               step * float(np.max(thrust_rate)), params.Ts * rates[0], params.Ts * rates[4])
-        d_angle, d_rate, d_thrust, d_vx, d_vy = new
-    return DerivativeBounds(
-        step=step, rates=rates, curvature=curv, thrust_rate=thrust_rate, thrust_rough=rough,
-        thrust_curvature=smooth_curv,
-        looseness={"angle_rad": d_angle, "rate_rad_s": d_rate, "thrust_N": d_thrust,
-                   "v_x_mps": d_vx, "v_y_mps": d_vy},
-    )
+    rough = (np.abs(linear[:, 0]) * rates[0] + np.abs(linear[:, 4]) * rates[4]
+             + np.abs(alpha) * (rates[1] * values[0] + values[1] * rates[0])
+             + np.abs(beta) * (rates[5] * values[4] + values[5] * rates[4])
+             + share * p.m * (p.d_x * rates[1] * wx + p.d_y * rates[5] * wy))
+    smooth_rate = np.abs(linear[:, smooth]) @ rates[smooth]
+    smooth_curv = np.abs(linear[:, smooth]) @ curv[smooth]
+    return DerivativeBounds(step=step, values=values, rates=rates, curvature=curv,
+                            thrust_rate=rough + smooth_rate, thrust_rough=rough,
+                            thrust_curvature=smooth_curv)
 
 
 # ---------------------------------------------------------------------------- the design
@@ -522,24 +645,32 @@ def compute_robust_design(
     lifting = choose(Lifting, lifting, "lifting").value
     say = progress or (lambda _msg: None)
     start = time.perf_counter()
-    bounds = disturbance_bounds(params, spec)
     Ts, M = params.Ts, spec.intersample_points
+    h_step = Ts / M
     A_z = design_system(params)
     E = np.eye(8)
+    H1, h1 = _linear_rows(params, spec.rate_max)
+    if spec.model_mismatch == "none":
+        bounds = _wind_bounds(params, spec.wind_max)
+        chosen = None
+    else:
+        # The mismatch bounds need the speeds first; the nominal R holds the robust one.
+        say("nominal O_inf,Z1 (the region of the mismatch bounds)")
+        nominal = robust_maximal_admissible_set(A_z, H1, h1, E, Zonotope(np.zeros(8), np.zeros((8, 0))))
+        say("mismatch bounds")
+        chosen = design_bounds(params, spec, nominal.polyhedron, h_step)
+        bounds = chosen.bounds
     W = _reach(params, bounds, Ts)
     if W is None:
         W = Zonotope(np.zeros(8), np.zeros((8, 0)))
 
     say("robust O_inf,Z1")
-    H1, h1 = _linear_rows(params, spec.rate_max)
     set_z1 = robust_maximal_admissible_set(A_z, H1, h1, E, W)
     region = set_z1.polyhedron
     lo, hi = region.coordinate_bounds()
 
-    # Between samples: derivative bounds on the loosened envelope (module docstring).
-    h_step = Ts / M
-    deriv = derivative_bounds(params, spec, bounds, (max(abs(lo[0]), hi[0]), max(abs(lo[4]), hi[4])),
-                              h_step)
+    # Between samples: the tube's derivative bounds (module docstring).
+    deriv = (design_bounds(params, spec, region, h_step) if chosen is None else chosen).derivatives
     mu = deriv.margins()
     mu_thrust, mu_angle, mu_rate = mu["thrust_N"], mu["angle_rad"], mu["rate_rad_s"]
 
@@ -547,7 +678,10 @@ def compute_robust_design(
     if lifting == "full":
         basis = monomial_basis(8, 2)
     else:
-        basis = minimal_basis(A_z, np.vstack([np.eye(8, dtype=int), exps[exps.sum(axis=1) > 0]]))
+        seeds = [np.eye(8, dtype=int), exps[exps.sum(axis=1) > 0]]
+        if chosen is not None and spec.coning_max is not None:
+            seeds.append(_CONING_EXPONENT[None, :])
+        basis = minimal_basis(A_z, np.vstack(seeds))
     T_lo, T_hi = design_thrust_bounds(params)
     theta_lim, phi_lim = design_angle_bounds(params)
     omega = spec.rate_max
@@ -574,16 +708,25 @@ def compute_robust_design(
                 constraints.append(QuadraticConstraint(
                     -limit, row, np.zeros((8, 8)), output_map=Mt, extra=F, margin=margin,
                     name=f"{'+' if sign > 0 else '-'}{name} @ {label}"))
-    constraints += region_box_constraints(region, basis)
+        if chosen is not None and spec.coning_max is not None:  # the mismatch bounds rely on it
+            for sign in (1.0, -1.0):
+                Q = np.zeros((8, 8))
+                Q[2, 5] = Q[5, 2] = 0.5 * sign
+                constraints.append(QuadraticConstraint(
+                    -spec.coning_max, np.zeros(8), Q, output_map=Mt, extra=F,
+                    margin=chosen.coning_margin, name=f"{'+' if sign > 0 else '-'}q*phi @ {label}"))
 
     say("robust O_inf,Z")
-    set_z = robust_lifted_admissible_set(A_z, basis, constraints, E, W, region)
+    set_z = robust_lifted_admissible_set(A_z, basis, constraints, E, W, region,
+                                         region_rows=region_box_constraints(region, basis))
     box_lo, box_hi = monomial_bounds(basis, lo, hi)
     info = RobustInfo(
         spec=spec,
         bounds=bounds,
         margins={"thrust_N": float(np.max(mu_thrust)), "angle_rad": float(mu_angle),
-                 "rate_rad_s": float(mu_rate), "looseness": deriv.looseness,
+                 "rate_rad_s": float(mu_rate),
+                 "coning_rad2_s": float(chosen.coning_margin) if chosen is not None else 0.0,
+                 "speeds_mps": [float(deriv.values[0]), float(deriv.values[4])],
                  "seconds": time.perf_counter() - start},
         worst_margin_Z1=float(set_z1.worst_margin),
         worst_margin_Z=float(set_z.worst_margin),

@@ -425,6 +425,7 @@ def robust_lifted_admissible_set(
     W: Zonotope,
     region: Polyhedron,
     *,
+    region_rows: Sequence[QuadraticConstraint] = (),
     max_iterations: int = constants.MAX_MOAS_ITERATIONS,
     method: MOASMethod = "fast",
     remove_redundant: bool = True,
@@ -444,7 +445,10 @@ def robust_lifted_admissible_set(
     degree <= 2 in ``z``; written as ``r + G Z`` on the basis (which must hold its monomials),
     the row is ``G Phi^k Z <= -(r + tau_k)`` (``p(M A^k z) = r + G lift(A^k z) = r + G Phi^k Z``).
     The rows of ``R`` are added on the degree-1 coordinates as invariant rows (never
-    propagated), so the set lies in ``R``.
+    propagated), so the set lies in ``R``; so are ``region_rows``, quadratic rows that every
+    point of ``R`` satisfies (:func:`region_box_constraints`: they bound the degree-2
+    coordinates, which makes the set bounded, and need no tightening because ``R`` is robustly
+    invariant).
 
     **Soundness.** Write ``row(i, k)(z)`` for ``p(M A^k z) + tau_k``.
 
@@ -466,12 +470,13 @@ def robust_lifted_admissible_set(
     ``e_(k+1),j e_(k+1),l - e_k,j e_k,l = e_k,j ahat_l + ahat_j e_k,l + ahat_j ahat_l >= ahat_j
     ahat_l``.
 
-    (iii) Invariance: let ``O = R ∩ {kept rows}``. For every kept row ``(i, k)`` the algorithm
-    tested row ``(i, k+1)``: either it was kept, or it was implied by the set of that step, a
-    superset of ``O``. (Retirement only skips the rows of an index ``i`` after an implied one,
-    and no later row of that ``i`` is kept; termination means the successors of the last rows
-    were all implied.) So for ``z`` in ``O`` and ``w`` in ``W``: ``A z + E w`` is in ``R``
-    (given), and by (ii) every kept row at ``A z + E w`` is at most ``row(i, k+1)(z) <= 0``. So
+    (iii) Invariance: let ``O = R ∩ {region rows} ∩ {kept rows}``. For every kept row ``(i, k)``
+    the algorithm tested row ``(i, k+1)``: either it was kept, or it was implied by the set of
+    that step, a superset of ``O``. (Retirement only skips the rows of an index ``i`` after an
+    implied one, and no later row of that ``i`` is kept; termination means the successors of the
+    last rows were all implied.) So for ``z`` in ``O`` and ``w`` in ``W``: ``A z + E w`` is in
+    ``R`` (given), so it meets the region rows (which hold on all of ``R``), and by (ii) every
+    kept row at ``A z + E w`` is at most ``row(i, k+1)(z) <= 0``. So
     ``O`` is robustly invariant, and by (i) every trajectory from ``O`` meets every constraint
     at every step. All of this on real lifted points ``Z = lift(z)``, and up to the LP tolerance
     ``tol``, as in the nominal code.
@@ -502,7 +507,11 @@ def robust_lifted_admissible_set(
         closed under ``A`` (:func:`~refgov.lifting.minimal_basis`), holding the monomials of
         every ``p(M z)``.
     constraints : sequence of QuadraticConstraint
-        Constraints (see also :func:`region_box_constraints`, needed for a bounded set).
+        Constraints, tightened by the tube.
+    region_rows : sequence of QuadraticConstraint
+        Rows that hold at every point of ``region`` (the caller's promise; no output map, no
+        extra set, no margin), added untightened: :func:`region_box_constraints`, needed for a
+        bounded set unless ``constraints`` bound the degree-2 coordinates themselves.
     E : array_like, shape (n, d) or (n,)
         Disturbance input matrix.
     W : Zonotope
@@ -566,13 +575,24 @@ def robust_lifted_admissible_set(
         )
     S = np.zeros((region.n_rows, basis.size))
     S[:, deg1] = region.H
+    s_bounds = region.h
+    region_rows = tuple(region_rows)
+    if region_rows:
+        if not all(isinstance(c, QuadraticConstraint) and c.output_map is None and c.extra is None
+                   and c.margin == 0.0 for c in region_rows):
+            raise ConfigError("region_rows must be QuadraticConstraints on the state itself "
+                              "(no output map, extra set or margin)")
+        eye = [np.eye(n)] * len(region_rows)
+        G_box, off_box = _lifted_rows(region_rows, eye, basis)
+        S = np.vstack([S, G_box])
+        s_bounds = np.concatenate([s_bounds, -off_box])
     safe = np.where(norms > 0.0, norms, 1.0)
 
     def tightening(_Hn: NDArray[np.float64], _hn: NDArray[np.float64],
                    index: NDArray[np.intp]) -> StepBounds:
         return lambda k, rows: (-(offsets + tube.tau(k)) / safe)[index[rows]]
 
-    base = moas._run(Phi, G, -(offsets + tube.tau(0)), S, region.h, max_iterations, method,
+    base = moas._run(Phi, G, -(offsets + tube.tau(0)), S, s_bounds, max_iterations, method,
                      remove_redundant, tol, progress, start, tightening=tightening,
                      merge_duplicates=False)
     return RobustLiftedResult(
