@@ -24,7 +24,8 @@ may differ from Eq. (34)'s by an output disturbance bounded by ``eta_up`` and ``
    roll, the torques thrusts in the band can give, and the body-rate limit ``|q|, |p| <=
    omega_max``) -- :func:`refgov.sets.robust_maximal_admissible_set`;
 2. ``O``: the robust lifted set of :func:`refgov.sets.robust_lifted_admissible_set` in ``R`` under
-   the thrust rows (Eq. 34), the angle and rate rows and the box rows of ``R``.
+   the thrust rows (Eq. 34), the angle and rate rows and, with ``coning_max``, the coning rows
+   ``|q phi| <= coning_max``; the box rows of ``R`` hold on all of ``R`` and enter untightened.
 
 **Between samples.** Each row is imposed at the instants ``tau_j = j h``, ``h = Ts / M``,
 ``j = 0 .. M-1`` of every sample period (``M = intersample_points``), on the state
@@ -40,31 +41,45 @@ may make jump); then on ``[a, a + h]``
 
 (the parabola bound for ``g_s``; for ``g_r``, ``|r(t) - interpolation| <= 2 L h lambda (1 -
 lambda) <= L h / 2``). So every row carries the margin ``mu_g = kappa_g h^2/8 + L_r,g h/2``.
-The derivative bounds hold while the state is in a region ``Omega'`` slightly larger than the
-envelope (every limit loosened by ``delta_g = h sup|g'|``, :func:`derivative_bounds`). The state
-cannot leave ``Omega'`` inside a period: at a first exit time ``t*`` after an instant ``a``,
-``g(t*) <= g(a) + (t* - a) sup|g'| < delta_g``, a contradiction. So the envelope holds at every
-instant, not only at the samples.
+
+The derivative bounds (:func:`derivative_bounds`) hold for the design model driven by *any*
+disturbance within the bounds from a sample state in ``O``: they come from LPs over the flow of
+``O``'s superset ``R`` inside a period plus the disturbance's reach, not from an assumption on
+where the state is. That matters because the disturbance bounds themselves (the mismatch's)
+hold only while the state stays in the region the sets keep (angles, rates, coning, speeds).
+The exit argument: let ``t*`` be the first time after a sample ``a`` at which the state leaves
+that region (widened by ``REGION_WIDENING``), and suppose ``t* < a + Ts``. On ``[a, t*]`` the
+true disturbance is within its bounds; continue it past ``t*`` by any disturbance within them.
+The resulting *virtual* trajectory has a bounded disturbance on the whole period, so the rows
+at the instants hold for it, its derivatives obey the bounds, and the Taylor argument above
+keeps it inside the region at every instant of the period; it equals the true trajectory up to
+``t*``, which therefore is still strictly inside at ``t*``: a contradiction. So the envelope
+holds at every instant, not only at the samples.
 
 **The guarantee.** For a state in ``O`` and any disturbance within the bounds, the state at the
 next sample is in ``O`` again (robust invariance, with the governor's fallback ``v+ = beta v``,
-so kappa = 0 stays admissible), and the envelope holds at every instant in between.
+so kappa = 0 stays admissible), and the envelope holds at every instant in between. With
+``model_mismatch = "nonlinear"`` this covers the rigid body of
+:class:`refgov.plants.nonlinear.NonlinearPlant` with its continuous inner loop (the default),
+started at rest with yaw 0 at its altitude reference, with ``A = B = 0`` (the paper's runs); a
+sampled inner loop, motor lag or other aerodynamics are outside the bounds.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-from refgov.errors import ConfigError
+from refgov.errors import ConfigError, DisturbanceTooLargeError
 from refgov.lifting import minimal_basis, monomial_basis, monomial_bounds
 from refgov.options import Lifting, MismatchModel, choose
 from refgov.quadrotor.closed_loop import closed_loop_matrices, design_system
@@ -205,6 +220,14 @@ class DisturbanceSpec:
         """sha256 of the canonical table (for cache keys)."""
         text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
+
+    def describe(self) -> str:
+        """One phrase for messages, e.g. ``wind_max = [2, 2] m/s, model_mismatch = nonlinear``."""
+        text = f"wind_max = [{self.wind_max[0]:g}, {self.wind_max[1]:g}] m/s"
+        if self.model_mismatch != "none":
+            text += (f", model_mismatch = {self.model_mismatch}, rate_max_deg_s = "
+                     f"{self.rate_max_deg_s:g}")
+        return text
 
     @property
     def rate_max(self) -> float:
@@ -610,6 +633,23 @@ def _plain(value: Any) -> Any:
     return value
 
 
+@contextlib.contextmanager
+def _in_terms_of(spec: DisturbanceSpec) -> Iterator[None]:
+    """Re-raise a :class:`DisturbanceTooLargeError` with what the user can change."""
+    try:
+        yield
+    except DisturbanceTooLargeError as exc:
+        scale = exc.largest_scale
+        if spec.model_mismatch == "none":
+            hint = ("a wind bound of about [" + ", ".join(f"{scale * w:.2g}" for w in spec.wind_max)
+                    + "] m/s or less would pass this test")
+        else:
+            hint = ("the mismatch bounds grow with the envelope: lower theta_max/phi_max, "
+                    "rate_max_deg_s or the wind")
+        raise DisturbanceTooLargeError(
+            f"no robust design exists for {spec.describe()}: {exc}; {hint}", scale) from None
+
+
 def _linear_rows(params: QuadrotorParameters, omega: float) -> tuple[np.ndarray, np.ndarray]:
     """``R``'s rows over ``z``: pitch/roll (design limits), the torque rows, ``|q|, |p| <= omega``."""
     from refgov.quadrotor.design import linear_constraint_rows
@@ -665,7 +705,8 @@ def compute_robust_design(
         W = Zonotope(np.zeros(8), np.zeros((8, 0)))
 
     say("robust O_inf,Z1")
-    set_z1 = robust_maximal_admissible_set(A_z, H1, h1, E, W)
+    with _in_terms_of(spec):
+        set_z1 = robust_maximal_admissible_set(A_z, H1, h1, E, W)
     region = set_z1.polyhedron
     lo, hi = region.coordinate_bounds()
 
@@ -717,8 +758,9 @@ def compute_robust_design(
                     margin=chosen.coning_margin, name=f"{'+' if sign > 0 else '-'}q*phi @ {label}"))
 
     say("robust O_inf,Z")
-    set_z = robust_lifted_admissible_set(A_z, basis, constraints, E, W, region,
-                                         region_rows=region_box_constraints(region, basis))
+    with _in_terms_of(spec):
+        set_z = robust_lifted_admissible_set(A_z, basis, constraints, E, W, region,
+                                             region_rows=region_box_constraints(region, basis))
     box_lo, box_hi = monomial_bounds(basis, lo, hi)
     info = RobustInfo(
         spec=spec,
