@@ -8,6 +8,8 @@ constraint (with its extra set F and margin).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -208,6 +210,34 @@ def test_real_points_stay_admissible_under_every_disturbance(seed: int) -> None:
     assert res.polyhedron.dim == basis.size and 0 < res.worst_margin < 1
     rng = np.random.default_rng(seed)
     simulate_lifted(res, A, E, W, real_points(res, rng, 20), rng)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_box_rows_as_region_rows_are_sound_and_give_a_larger_set(seed: int) -> None:
+    """R's box rows hold on all of R, which is robustly invariant, so they may enter untightened
+    (``region_rows``): the set is still robustly invariant (brute force as above), contains the
+    one with the box rows tightened as constraints, and keeps at least its worst margin."""
+    A, E, W, region, basis, cons = lifted_case(seed)
+    box = region_box_constraints(region)
+    own = cons[: len(cons) - len(box)]  # lifted_case appends the box rows last
+    assert [c.name for c in cons[len(own):]] == [c.name for c in box]
+    tightened = robust_lifted_admissible_set(A, basis, cons, E, W, region)
+    untightened = robust_lifted_admissible_set(A, basis, own, E, W, region, region_rows=box)
+    rng = np.random.default_rng(100 + seed)
+    simulate_lifted(untightened, A, E, W, real_points(untightened, rng, 20), rng)
+    lo, hi = region.coordinate_bounds()
+    Z = rng.uniform(lo, hi, size=(4000, lo.size))
+    in_tight = worst_row(tightened.polyhedron, basis.lift(Z)) <= 0.0
+    in_loose = worst_row(untightened.polyhedron, basis.lift(Z)) <= 0.0
+    assert np.all(in_loose[in_tight])
+    assert untightened.worst_margin >= tightened.worst_margin - 1e-12
+
+
+def test_region_rows_must_be_plain_state_rows() -> None:
+    A, E, W, region, basis, cons = lifted_case(0)
+    bad = [dataclasses.replace(region_box_constraints(region)[0], margin=0.1)]
+    with pytest.raises(ConfigError, match="region_rows"):
+        robust_lifted_admissible_set(A, basis, cons, E, W, region, region_rows=bad)
 
 
 def test_reference_method_is_sound_too() -> None:

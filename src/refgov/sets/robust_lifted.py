@@ -448,7 +448,8 @@ def robust_lifted_admissible_set(
     propagated), so the set lies in ``R``; so are ``region_rows``, quadratic rows that every
     point of ``R`` satisfies (:func:`region_box_constraints`: they bound the degree-2
     coordinates, which makes the set bounded, and need no tightening because ``R`` is robustly
-    invariant).
+    invariant), with two tangents ``z_j^2 >= 2 a z_j - a^2`` per square in the basis (true for
+    every real point: they bound the squares from below).
 
     **Soundness.** Write ``row(i, k)(z)`` for ``p(M A^k z) + tau_k``.
 
@@ -582,6 +583,7 @@ def robust_lifted_admissible_set(
                    and c.margin == 0.0 for c in region_rows):
             raise ConfigError("region_rows must be QuadraticConstraints on the state itself "
                               "(no output map, extra set or margin)")
+        region_rows = region_rows + _square_tangents(region, basis)
         eye = [np.eye(n)] * len(region_rows)
         G_box, off_box = _lifted_rows(region_rows, eye, basis)
         S = np.vstack([S, G_box])
@@ -608,6 +610,32 @@ def robust_lifted_admissible_set(
         worst_margin=float(np.min((offsets + tau_inf) / (offsets + tube.tau_inf_bound(0.0)))),
         tail_horizon=tube.reach.tail_horizon,
     )
+
+
+def _square_tangents(region: Polyhedron, basis: MonomialBasis) -> tuple[QuadraticConstraint, ...]:
+    """``z_j^2 >= 2 a z_j - a^2`` (a tangent of the parabola, true for every real ``z_j``) at
+    ``a = +-m_j / 2``, ``m_j = max |z_j|`` over ``region``, for each square in the basis.
+
+    Box rows leave out the lower side ``z_j^2 >= 0`` (it would put the origin on the boundary);
+    as propagated rows their images bound the squares from below, as untightened region rows
+    nothing does. These rows do, with the origin strictly inside (right-hand side ``a^2 > 0``).
+    """
+    lo, hi = region.coordinate_bounds()
+    n = region.dim
+    out = []
+    for j in range(n):
+        if _pair_exponent(j, j, n) not in basis:
+            continue
+        m = float(max(-lo[j], hi[j]))
+        if not m > 0.0:
+            continue
+        for a in (0.5 * m, -0.5 * m):
+            c = np.zeros(n)
+            c[j] = 2.0 * a
+            Q = np.zeros((n, n))
+            Q[j, j] = -1.0
+            out.append(QuadraticConstraint(-a * a, c, Q, name=f"z{j}^2 >= tangent at {a:.3g}"))
+    return tuple(out)
 
 
 def _check_basis(basis: MonomialBasis, n: int) -> NDArray[np.intp]:
