@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from refgov.errors import ConfigError
+from refgov.inputs import read_text
 from refgov.trajectories import (
     Circle,
     Lemniscate,
@@ -191,14 +192,7 @@ def read_samples(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         that do not increase strictly, fewer than ``SplinePath.degree + 1`` samples.
     """
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"Cannot read samples file {p}: {exc.strerror or exc}.") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"Samples file {p} is not UTF-8 text (byte {exc.start}).") from None
+    text = read_text(p, "samples file")  # the one input boundary: size, binary, UTF-8
     lines = [(i + 1, line) for i, line in enumerate(text.splitlines()) if line.strip()]
     if not lines:
         raise ConfigError(f"Samples file {p} is empty.")

@@ -206,17 +206,12 @@ def load_sets_npz(path: str | Path, fingerprint: str, lifting: str, decay: float
     ConfigError
         If the file cannot be read, lacks an array, or was made for other parameters.
     """
-    import zipfile
-
+    from refgov.inputs import read_npz
     from refgov.quadrotor.design import STATE_NAMES
 
     required = ("Z_H", "Z_h", "Z_exponents", "Z_box_lower", "Z_box_upper", "reference_index",
                 "decay", "lifting")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise ConfigError(f"--sets {path}: cannot read it as a sets.npz ({exc})") from exc
+    arrays = read_npz(path, "--sets file")  # the one input boundary: size, zip, no pickles
     missing = [name for name in required if name not in arrays]
     if missing:
         raise ConfigError(f"--sets {path}: no {', '.join(missing)} (not a refgov sets.npz)")

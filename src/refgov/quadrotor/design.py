@@ -30,7 +30,7 @@ import numpy as np
 
 from refgov import constants
 from refgov.cache import CacheSetting, cache_key, default_cache_dir, resolve_cache_dir
-from refgov.errors import CacheError
+from refgov.errors import CacheError, ConfigError
 from refgov.governors import PolynomialReferenceGovernor
 from refgov.lifting import (
     MonomialBasis,
@@ -248,11 +248,12 @@ def _load_cached(
     path: Path, key: str, params: QuadrotorParameters, lifting: str
 ) -> EnvelopeDesign:
     """Read a cache file; raise :class:`CacheError` if it is corrupt or stale."""
+    from refgov.inputs import read_npz
+
     try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in data.files}
-    except Exception as exc:  # zip/format errors of every kind mean a corrupt file
-        raise CacheError(f"cannot read {path}: {exc}") from exc
+        arrays = read_npz(path, "cached set file")
+    except ConfigError as exc:  # unreadable or not an .npz of plain arrays: a corrupt entry
+        raise CacheError(str(exc)) from exc
     checksum = str(arrays.pop("checksum", ""))
     if str(arrays.get("key", "")) != key:
         raise CacheError(f"{path} was computed for other inputs")

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from refgov.errors import ConfigError
+from refgov.inputs import read_text
 
 try:  # POSIX; without it the journal is still correct for one writer at a time
     import fcntl
@@ -49,20 +50,25 @@ def read_journal(path: str | os.PathLike[str]) -> tuple[dict[str, dict[str, Any]
     p = Path(path)
     if not p.exists():
         return rows, 0
-    with open(p, encoding="utf-8", errors="replace") as f:
-        for line in f:
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                rec = json.loads(line)
-                pid, row = rec["id"], rec["row"]
-                if not isinstance(pid, str) or not isinstance(row, dict):
-                    raise TypeError
-            except (ValueError, KeyError, TypeError):
-                bad += 1
-                continue
-            rows.setdefault(pid, row)
+    # The one input boundary: a journal is ASCII JSON lines (json.dumps escapes the rest), so a
+    # file that is not UTF-8 text is no refgov journal and is refused, not read as torn lines.
+    text = read_text(p, "sweep journal")
+    for line in text.splitlines():
+        line = line.strip()
+        if not line:
+            continue
+        try:
+            rec = json.loads(line)
+            pid, row = rec["id"], rec["row"]
+            if not isinstance(pid, str) or not isinstance(row, dict) or not all(
+                k == "id" or v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+                for k, v in row.items()
+            ):  # a record refgov wrote holds numbers (NaN as null) and its id
+                raise TypeError
+        except (ValueError, KeyError, TypeError, RecursionError):
+            bad += 1
+            continue
+        rows.setdefault(pid, row)
     return rows, bad
 
 
