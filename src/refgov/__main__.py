@@ -16,8 +16,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     from refgov.cli import main as cli_main
+    from refgov.interrupts import finish_on_late_signal
 
-    return cli_main(argv)
+    status = cli_main(argv)
+    finish_on_late_signal(status)  # the job is done: a signal during shutdown changes nothing
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -23,6 +23,7 @@ from typing import Union
 
 __all__ = [
     "CacheSetting",
+    "cache_problem",
     "DESIGN_SOURCES",
     "cache_key",
     "default_cache_dir",
@@ -58,6 +59,23 @@ def default_cache_dir() -> Path:
         return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "refgov"
+
+
+def cache_problem(folder: str | os.PathLike[str]) -> str | None:
+    """Why the cache ``folder`` cannot be used (one phrase), or None when it can be written.
+
+    Creates the folder if missing and writes (and removes) one empty file in it.
+    """
+    import tempfile
+
+    path = Path(folder)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".probe-"):
+            pass
+    except OSError as exc:
+        return f"the set cache folder {path} cannot be written ({exc.strerror or type(exc).__name__})"
+    return None
 
 
 def resolve_cache_dir(cache: CacheSetting) -> Path | None:

@@ -2,7 +2,10 @@
 
 Bad input never ends in a traceback: every :class:`refgov.errors.RefgovError` and every usage
 error becomes one line on stderr and exit status 2, and nothing is written before the input has
-been checked.
+been checked. Every command writes its outputs all or nothing
+(:func:`refgov.results.staged_outputs`), and Ctrl-C or SIGTERM ends it with one line and status
+130 or 143 (:mod:`refgov.interrupts`). NumPy's floating-point warnings in refgov's code are
+errors (one line, status 2); any other warning is one ``refgov: warning:`` line.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import typer
 
 from refgov.errors import RefgovError
 from refgov.options import Backend, KappaMethod, Lifting, PlantName, Precision
+from refgov.resources import DEFAULT_MAX_SAMPLES
 
 app = typer.Typer(
     name="refgov",
@@ -34,6 +38,10 @@ OutOption = Annotated[Optional[Path], typer.Option("--out", help="Folder for the
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 LiftingOption = Annotated[
     Lifting, typer.Option("--lifting", help="full: the paper's 44 coordinates; minimal: 28.")
+]
+MaxSamplesOption = Annotated[
+    int, typer.Option("--max-samples", min=1, help="Refuse a flight of more samples than this "
+                                                   "(memory and time grow with them).")
 ]
 
 
@@ -103,6 +111,7 @@ def simulate(
                                                 "(the C export in float64, built with cc, the "
                                                 "same answers) or c-float32 (sound float32).")
     ] = Backend.auto,
+    max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
 ) -> None:
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov import runs
@@ -140,7 +149,7 @@ def simulate(
         governed=not no_governor,
         kappa_method=kappa,
         lifting=lifting,
-        cache=not no_cache,
+        cache=_cache_setting(not no_cache),
         progress=not json_out,
         overrides=overrides,
         plant=plant,
@@ -148,8 +157,10 @@ def simulate(
         seed=seed,
         disturbance=disturbance,
         backend=backend,
+        max_samples=max_samples,
     )
-    runs.write_run(run, out_dir)
+    with staged_outputs(out_dir):  # all files or none
+        runs.write_run(run, out_dir)
     if json_out:
         sys.stdout.write(runs.summary_json(run))
     else:
@@ -168,11 +179,12 @@ def design(
     from refgov import runs
 
     params, _, disturbance = _load_config(config)
-    result = runs.design_sets(params, lifting=lifting, cache=not no_cache,
+    result = runs.design_sets(params, lifting=lifting, cache=_cache_setting(not no_cache),
                               progress=not json_out, disturbance=disturbance)
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        result.save(out / "sets.npz")
+        with staged_outputs(out):
+            out.mkdir(parents=True, exist_ok=True)
+            result.save(out / "sets.npz")
     if json_out:
         sys.stdout.write(runs.design_json(result))
     else:
@@ -204,8 +216,9 @@ def demo(
         from refgov.plants import make_plant
 
         make_plant("rotorpy", params)  # a missing RotorPy is reported before anything runs
-    path = report.run_demo(params, out, lifting=lifting.value, plants=chosen, workers=workers,
-                           cache=True)
+    with staged_outputs(out):  # the whole report or nothing
+        path = report.run_demo(params, out, lifting=lifting.value, plants=chosen, workers=workers,
+                               cache=_cache_setting(True), progress=sys.stdout.isatty())
     typer.echo(f"report: {path}")
 
 
@@ -230,15 +243,24 @@ def sweep(
                                          "rerun with the same folder to resume.")
     ] = Path("results") / "sweep",
     json_out: JsonOption = False,
+    max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
 ) -> None:
     """The flight-envelope map: governed and ungoverned flights over a grid, on Dask."""
     from refgov import sweep as sweep_mod
 
     params = _load_config(config).params  # scenario overrides do not apply to a sweep
     spec = sweep_mod.load_spec(grid)
-    spec.points(params)  # every input checked before anything is written or started
-    outcome = sweep_mod.run_sweep(spec, params, out, scheduler=scheduler, workers=workers,
-                                  progress=not json_out)
+    from refgov.interrupts import resumable
+    from refgov.sweep.journal import journaled_points
+
+    points = spec.points(params)  # every input checked before anything is written or started
+    _cache_setting(True)  # the workers cache their designs; say once if they cannot
+    ids = [p.id for p in points]
+    # The table, summary and figures all or none; the journal keeps each point as it finishes.
+    with staged_outputs(out), resumable(len(ids), lambda: journaled_points(out, ids)):
+        outcome = sweep_mod.run_sweep(spec, params, out, scheduler=scheduler, workers=workers,
+                                      progress=not json_out and sys.stderr.isatty(),
+                                      max_samples=max_samples)
     if json_out:
         from refgov.results import to_json
 
@@ -286,12 +308,13 @@ def export_c(
     params, _, disturbance = _load_config(config)
     if sets is None:
         source = runs.design_sets(params, lifting=lifting.value, progress=not json_out,
-                                  cache=True, disturbance=disturbance)
+                                  cache=_cache_setting(True), disturbance=disturbance)
     else:
         source = load_sets_npz(sets, design_fingerprint(params, disturbance), lifting.value,
                                params.decay_factor)
     export = generate_c(source, precision.value)  # everything generated before anything is written
-    write_c_export(export, out)
+    with staged_outputs(out):
+        write_c_export(export, out)
     manifest = export.manifest
     if json_out:
         sys.stdout.write(to_json({k: manifest[k] for k in ("rows", "dim", "precision", "lifting",
@@ -301,9 +324,66 @@ def export_c(
                    f"{manifest['precision']}, {manifest['table_bytes']} bytes of tables")
 
 
+def staged_outputs(*folders: Path):  # noqa: ANN201 - a context manager
+    """:func:`refgov.results.staged_outputs`, imported when a command writes."""
+    from refgov.results import staged_outputs as staged
+
+    return staged(*folders)
+
+
+_CACHE_WARNED: list[str] = []
+
+
+def _cache_setting(use_cache: bool) -> bool:
+    """``use_cache``, unless the cache folder cannot be written: then False, said once."""
+    if not use_cache:
+        return False
+    from refgov.cache import cache_problem, default_cache_dir
+
+    problem = cache_problem(default_cache_dir())
+    if problem is None:
+        return True
+    if not _CACHE_WARNED:
+        _CACHE_WARNED.append(problem)
+        _warning_line(f"{problem}; computing the sets without it")
+    return False
+
+
+def _one_line(message: object) -> str:
+    return " ".join(str(message).split())
+
+
 def _error_line(message: str) -> None:
-    first = " ".join(str(message).split())
-    sys.stderr.write(f"refgov: error: {first}\n")
+    sys.stderr.write(f"refgov: error: {_one_line(message)}\n")
+
+
+def _warning_line(message: str) -> None:
+    sys.stderr.write(f"refgov: warning: {_one_line(message)}\n")
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    """``warnings.showwarning`` of the command line: one line, each text once."""
+    text = f"{_one_line(message)} ({category.__name__})"
+    if text not in _SHOWN_WARNINGS:
+        _SHOWN_WARNINGS.add(text)
+        _warning_line(text)
+
+
+_SHOWN_WARNINGS: set[str] = set()
+
+
+def _run(command, argv: list[str] | None):  # noqa: ANN001, ANN202
+    """The command under the command line's warning policy and signal handling."""
+    import warnings
+
+    from refgov.interrupts import handle_interrupts
+
+    with warnings.catch_warnings(), handle_interrupts():
+        warnings.showwarning = _show_warning
+        # A floating-point warning in refgov's own code means a number went out of range: an
+        # error of the input's making, reported as one line (the test suite does the same).
+        warnings.filterwarnings("error", category=RuntimeWarning, module=r"refgov(\.|$)")
+        return command.main(args=argv, prog_name="refgov", standalone_mode=False)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -316,9 +396,16 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:  # pragma: no cover - older typer
         from click.exceptions import ClickException  # type: ignore[no-redef]
 
+    from refgov.interrupts import Interrupted
+
+    _CACHE_WARNED.clear()  # "said once" means once per command
+    _SHOWN_WARNINGS.clear()
     command = typer.main.get_command(app)
     try:
-        rv = command.main(args=argv, prog_name="refgov", standalone_mode=False)
+        rv = _run(command, argv)
+    except Interrupted as exc:
+        sys.stderr.write(f"refgov: {exc.message()}\n")
+        return exc.exit_status
     except ClickException as exc:
         _error_line(exc.format_message())
         return 2 if getattr(exc, "exit_code", 2) in (1, 2) else int(exc.exit_code)
@@ -328,11 +415,19 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:  # unreadable config, unwritable output folder
         _error_line(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
         return 2
-    except KeyboardInterrupt:
-        _error_line("interrupted")
+    except (RuntimeWarning, FloatingPointError) as exc:  # see _run
+        _error_line(f"A number went out of range ({exc}); an input is too large or too small "
+                    "to compute with.")
+        return 2
+    except KeyboardInterrupt:  # SIGINT outside the handled block
+        sys.stderr.write("refgov: interrupted; nothing written\n")
         return 130
     return rv if isinstance(rv, int) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    from refgov.interrupts import finish_on_late_signal
+
+    _status = main()
+    finish_on_late_signal(_status)  # the job is done: a signal during shutdown changes nothing
+    sys.exit(_status)

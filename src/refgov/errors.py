@@ -45,6 +45,15 @@ class EmptySetError(RefgovError, ValueError):
     """A set is empty where a non-empty one is needed (e.g. a zero row ``0 x <= h`` with ``h < 0``)."""
 
 
+class OutputError(RefgovError):
+    """An output file could not be written (a full disk, a read-only folder); nothing was left
+    half-written (:func:`refgov.results.staged_outputs`)."""
+
+
+class ResourceLimitError(RefgovError, ValueError):
+    """A job would need more samples (memory, time) than the cap allows (:mod:`refgov.resources`)."""
+
+
 class CacheError(RefgovError):
     """A cached set is corrupt or stale (it is recomputed, never used)."""
 

@@ -228,9 +228,9 @@ def run_demo(
     The design-plant flights run here; the flights on the other ``plants`` and the margin search
     run in ``workers`` processes meanwhile.
     """
-    from concurrent.futures import ProcessPoolExecutor
-
     from rich.progress import Progress
+
+    from refgov.interrupts import process_pool
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -245,7 +245,7 @@ def run_demo(
         design = design_sets(params, lifting, cache=cache)
         design.save(out / "sets.npz")
         bar.advance(task)
-        with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+        with process_pool(max(1, workers)) as pool:  # stopped at once on Ctrl-C or an error
             futures = {
                 (n, p, g): pool.submit(_plant_flight, params, n, p, design if g else None)
                 for n in paper for p in plants for g in (False, True)

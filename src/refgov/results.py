@@ -1,23 +1,30 @@
 """Files that users load elsewhere: ``timeseries.csv``, ``summary.json``, figures, ``sets.npz``.
 
 Every file is written atomically: to a temporary file in the same folder, then renamed over the
-target, so that an interrupted run never leaves a half-written file behind. The column and key
-names are the command-line contract of docs/design.md section 9; extend them, never rename them.
+target, so that an interrupted run never leaves a half-written file behind. Inside
+:func:`staged_outputs` the renames wait for the end of the block and happen together (or, if the
+block fails or is interrupted, not at all), so a job leaves all of its files or none. The column
+and key names are the command-line contract of docs/design.md section 9; extend them, never
+rename them.
 """
 
 from __future__ import annotations
 
 import contextlib
-import io
+import contextvars
+import errno
 import json
 import math
 import os
 import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from refgov.errors import OutputError
+from refgov.interrupts import deferred
 
 #: Columns of ``timeseries.csv``, one row per sample, SI units, angles in rad (docs/design.md section 9).
 TIMESERIES_COLUMNS: tuple[str, ...] = (
@@ -34,9 +41,118 @@ SUMMARY_KEYS: tuple[str, ...] = (
 )
 
 
+class _Stage:
+    """The files written under some folders during a :func:`staged_outputs` block."""
+
+    def __init__(self, folders: Sequence[Path]) -> None:
+        self.roots = [Path(os.path.abspath(f)) for f in folders]
+        self.pending: dict[Path, Path] = {}  # target -> its complete temporary file
+        # Folders that existed at the start (the rest are removed again if the block fails):
+        # each root's nearest existing ancestor, and everything below the roots that exist.
+        self.existing: set[Path] = set()
+        for root in self.roots:
+            for ancestor in (root, *root.parents):
+                if ancestor.is_dir():
+                    self.existing.add(ancestor)
+                    break
+            if root.is_dir():
+                for dirpath, _, _ in os.walk(root):
+                    self.existing.add(Path(dirpath))
+
+    def covers(self, target: Path) -> bool:
+        target = Path(os.path.abspath(target))
+        return any(target == r or r in target.parents for r in self.roots)
+
+    def add(self, target: Path, tmp: Path) -> None:
+        key = Path(os.path.abspath(target))
+        old = self.pending.pop(key, None)
+        if old is not None:  # the same file written twice: the last version wins
+            with contextlib.suppress(FileNotFoundError):
+                old.unlink()
+        self.pending[key] = tmp
+
+    def commit(self) -> None:
+        with deferred():  # every rename happens, or the signal waits for them
+            for target, tmp in self.pending.items():
+                os.replace(tmp, target)
+            self.pending.clear()
+
+    def discard(self) -> None:
+        for tmp in self.pending.values():
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+        self.pending.clear()
+        created: set[Path] = set()
+        for root in self.roots:
+            if root.is_dir():
+                created.update(Path(d) for d, _, _ in os.walk(root) if Path(d) not in self.existing)
+            for ancestor in (root, *root.parents):
+                if ancestor in self.existing:
+                    break
+                created.add(ancestor)
+        for folder in sorted(created, key=lambda p: len(p.parts), reverse=True):
+            with contextlib.suppress(OSError):  # not empty: something else wrote there; keep it
+                folder.rmdir()
+
+
+_STAGE: contextvars.ContextVar[_Stage | None] = contextvars.ContextVar("refgov_stage", default=None)
+
+#: ``errno`` values that mean "this output cannot be written here" (full disk, file too large for
+#: the process's limit, read-only file system, no permission, quota).
+_WRITE_ERRNOS: frozenset[int] = frozenset(
+    e for e in (errno.ENOSPC, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM,
+                getattr(errno, "EDQUOT", None)) if e is not None
+)
+
+
+@contextlib.contextmanager
+def staged_outputs(*folders: str | os.PathLike[str]) -> Iterator[None]:
+    """All or nothing: the files written atomically under ``folders`` during the block appear
+    together at its end; if the block raises (an error, a full disk, an interruption) none does,
+    and the folders the block created are removed again (when nothing else was put in them).
+
+    Files written elsewhere (the set cache) are published as usual, at once. A block may be
+    nested in another; the inner one publishes into the outer one's stage, which publishes.
+
+    Raises
+    ------
+    refgov.errors.OutputError
+        When a file cannot be written (no space, over the file-size limit, a read-only folder, no
+        permission): one sentence naming the folder; nothing was written.
+    """
+    outer = _STAGE.get()
+    stage = _Stage([Path(f) for f in folders])
+    token = _STAGE.set(stage)
+    try:
+        yield
+    except BaseException as exc:
+        _STAGE.reset(token)
+        stage.discard()
+        if isinstance(exc, OSError) and exc.errno in _WRITE_ERRNOS:
+            where = ", ".join(str(f) for f in folders) or "the output folder"
+            raise OutputError(f"Cannot write the outputs to {where}: {exc.strerror}"
+                              f"{f' ({exc.filename})' if exc.filename else ''}; nothing was "
+                              "written.") from None
+        raise
+    _STAGE.reset(token)
+    if outer is not None:  # published by the enclosing stage, with its own files
+        for target, tmp in stage.pending.items():
+            outer.add(target, tmp)
+        stage.pending.clear()
+        return
+    try:
+        stage.commit()
+    except BaseException:
+        stage.discard()
+        raise
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it over ``path`` only on success.
+
+    Inside :func:`staged_outputs` (for a ``path`` under its folders) the rename waits for the
+    end of that block.
 
     Parameters
     ----------
@@ -49,12 +165,17 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         Where to write. Removed if the block raises.
     """
     target = Path(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
+    with deferred():  # a signal between creating the file and knowing its name would leak it
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        os.close(fd)
     tmp = Path(tmp_name)
     try:
         yield tmp
-        os.replace(tmp, target)
+        stage = _STAGE.get()
+        if stage is not None and stage.covers(target):
+            stage.add(target, tmp)
+        else:
+            os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
@@ -93,8 +214,15 @@ def write_json(path: str | os.PathLike[str], obj: Mapping[str, Any]) -> Path:
     return write_text_atomic(path, to_json(obj))
 
 
-def write_csv(path: str | os.PathLike[str], columns: Sequence[str], data: np.ndarray) -> Path:
-    """Write a 2-D array with a header row as CSV, atomically.
+#: Rows formatted at a time when a CSV is written (:func:`write_csv`): a long timeseries is never
+#: held whole as text.
+CSV_CHUNK_ROWS: int = 10_000
+
+
+def write_csv(
+    path: str | os.PathLike[str], columns: Sequence[str], data: np.ndarray | Iterator[np.ndarray]
+) -> Path:
+    """Write a 2-D array with a header row as CSV, atomically, :data:`CSV_CHUNK_ROWS` rows at a time.
 
     Parameters
     ----------
@@ -103,14 +231,19 @@ def write_csv(path: str | os.PathLike[str], columns: Sequence[str], data: np.nda
     columns
         Header names, one per column of ``data``.
     data
-        Array of shape (rows, len(columns)).
+        Array of shape (rows, len(columns)), or an iterator of such blocks (written in order,
+        so that the whole table need never exist at once).
     """
-    data = np.asarray(data, dtype=float)
-    if data.ndim != 2 or data.shape[1] != len(columns):
-        raise ValueError(f"data has shape {data.shape}, expected (rows, {len(columns)})")
-    buffer = io.StringIO()
-    np.savetxt(buffer, data, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
-    return write_text_atomic(path, buffer.getvalue())
+    blocks: Iterable[Any] = data if isinstance(data, Iterator) else [data]
+    with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as f:
+        f.write(",".join(columns) + "\n")
+        for block in blocks:
+            block = np.asarray(block, dtype=float)
+            if block.ndim != 2 or block.shape[1] != len(columns):
+                raise ValueError(f"data has shape {block.shape}, expected (rows, {len(columns)})")
+            for start in range(0, block.shape[0], CSV_CHUNK_ROWS):
+                np.savetxt(f, block[start:start + CSV_CHUNK_ROWS], delimiter=",", fmt="%.10g")
+    return Path(path)
 
 
 def read_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:

@@ -7,6 +7,7 @@ figures) so that :mod:`refgov.cli` stays a thin layer and the same jobs are call
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -16,11 +17,16 @@ from refgov.cache import CacheSetting
 from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.config import ScenarioOverrides
 from refgov.options import Backend, KappaMethod, Lifting, PlantName, choose
+from refgov.limits import check_start
 from refgov.plants import make_plant
+from refgov.progress import flight_progress
+from refgov.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
 from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.results import TIMESERIES_COLUMNS, save_figure, to_json, write_csv, write_json
+from refgov.results import (
+    CSV_CHUNK_ROWS, TIMESERIES_COLUMNS, save_figure, to_json, write_csv, write_json,
+)
 from refgov.scenarios import Scenario, get_scenario
 from refgov.simulation import SimulationResult, simulate
 
@@ -33,6 +39,7 @@ __all__ = [
     "print_run",
     "run_scenario",
     "summary_json",
+    "timeseries_blocks",
     "timeseries_table",
     "write_run",
 ]
@@ -103,17 +110,25 @@ def run_scenario(
     seed: int = 0,
     backend: str | Backend = "auto",
     disturbance: DisturbanceSpec | None = None,
+    max_samples: int | None = DEFAULT_MAX_SAMPLES,
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
     Both fly the same ``wind``: a spec string (``refgov.wind.WindSpec``, e.g. ``"steps:2"``),
     drawn from ``seed`` for the scenario's duration, or a ready :class:`refgov.wind.Wind`.
     Without a ``design``, the governor's sets are designed for ``disturbance`` (None: nominal).
+    Before anything flies, the start is checked against the vehicle's physical limits
+    (:func:`refgov.limits.check_start`) and the run's samples against ``max_samples``
+    (:func:`refgov.resources.check_samples`). With ``progress``, a flight that runs for more than
+    a few seconds shows a bar on a terminal (:class:`refgov.progress.FlightProgress`).
 
     Raises
     ------
     refgov.errors.ConfigError
-        For an unknown scenario or plant name (or RotorPy missing for ``plant="rotorpy"``).
+        For an unknown scenario or plant name (or RotorPy missing for ``plant="rotorpy"``), a start
+        beyond the physical limits, or a reference that is not finite.
+    refgov.errors.ResourceLimitError
+        For more than ``max_samples`` samples.
     refgov.errors.InfeasibleStartError
         When no admissible reference exists at the start.
     """
@@ -132,12 +147,20 @@ def run_scenario(
 
     plant = choose(PlantName, plant, "plant").value
     kappa_method = choose(KappaMethod, kappa_method, "kappa_method").value
+    # Before anything is allocated or flown: the cost, then the physical sense of the start.
+    check_samples(flight_samples(spec.duration, params.Ts), max_samples=max_samples, plant=plant,
+                  governed=governed)
     flown_wind = scenario_wind(wind, seed, spec.duration, params)
+    wind_max = 0.0 if flown_wind is None else float(flown_wind.max_abs(0.0, spec.duration))
+    check_start(params, spec.trajectory(), s0, spec.duration, wind_max=wind_max)
     make_plant(plant, params)  # checks that the plant can be built (RotorPy there) before flying
 
     def fly(policy: Any) -> SimulationResult:
-        return simulate(params, spec.trajectory(), s0, spec.duration, policy, scenario=spec.name,
-                        plant=make_plant(plant, params, wind=flown_wind))
+        label = f"{spec.name}, {'no governor' if policy is None else 'governed'}"
+        with flight_progress(label, enabled=progress) as bar:
+            return simulate(params, spec.trajectory(), s0, spec.duration, policy,
+                            scenario=spec.name, plant=make_plant(plant, params, wind=flown_wind),
+                            max_samples=None, progress=bar)  # max_samples: checked above
 
     ungoverned = fly(None) if (with_ungoverned or not governed) else None
     if not governed:
@@ -181,19 +204,29 @@ def scenario_wind(wind: str | Any, seed: int, duration: float, params: Quadrotor
     return make_wind(spec, seed=seed, duration=duration, sample_time=params.Ts)
 
 
-def timeseries_table(result: SimulationResult) -> np.ndarray:
-    """The ``timeseries.csv`` columns (:data:`refgov.results.TIMESERIES_COLUMNS`) as one array."""
-    s = result.s
+def timeseries_table(result: SimulationResult, rows: slice = slice(None)) -> np.ndarray:
+    """The ``timeseries.csv`` columns (:data:`refgov.results.TIMESERIES_COLUMNS`) as one array
+    (of the samples ``rows``, default all)."""
+    s, thrusts, wind = result.s[rows], result.thrusts[rows], result.wind[rows]
+    ref, v, v_nom = result.ref[rows], result.v[rows], result.v_nom[rows]
     columns = [
-        result.t, s[:, 0], s[:, 1], result.ref[:, 0], result.ref[:, 1],
+        result.t[rows], s[:, 0], s[:, 1], ref[:, 0], ref[:, 1],
         s[:, 2], s[:, 5], s[:, 3], s[:, 6], s[:, 4], s[:, 7],
-        result.v[:, 0], result.v[:, 1], result.v_nom[:, 0], result.v_nom[:, 1],
-        result.kappa, result.thrusts[:, 0], result.thrusts[:, 1], result.thrusts[:, 2],
-        result.thrusts[:, 3], result.wind[:, 0], result.wind[:, 1],
+        v[:, 0], v[:, 1], v_nom[:, 0], v_nom[:, 1],
+        result.kappa[rows], thrusts[:, 0], thrusts[:, 1], thrusts[:, 2],
+        thrusts[:, 3], wind[:, 0], wind[:, 1],
     ]
     table = np.column_stack(columns)
     assert table.shape[1] == len(TIMESERIES_COLUMNS)
     return table
+
+
+def timeseries_blocks(result: SimulationResult, rows: int | None = None) -> Iterator[np.ndarray]:
+    """:func:`timeseries_table` in blocks of ``rows`` samples (default
+    :data:`refgov.results.CSV_CHUNK_ROWS`), for writing a long flight."""
+    rows = CSV_CHUNK_ROWS if rows is None else rows
+    for start in range(0, result.samples, rows):
+        yield timeseries_table(result, slice(start, start + rows))
 
 
 def write_run(run: ScenarioRun, out_dir: str | Path, figures: bool = True) -> Path:
@@ -206,7 +239,7 @@ def write_run(run: ScenarioRun, out_dir: str | Path, figures: bool = True) -> Pa
     out = Path(out_dir)
     figure_dir = out / "figures"
     figure_dir.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "timeseries.csv", TIMESERIES_COLUMNS, timeseries_table(run.result))
+    write_csv(out / "timeseries.csv", TIMESERIES_COLUMNS, timeseries_blocks(run.result))
     write_json(out / "summary.json", run.summary)
     if figures:
         for stem, fig in scenario_figures(run.result, run.ungoverned).items():

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -28,9 +29,11 @@ from refgov.governors.polynomial import GovernorStep
 from refgov.metrics import ACTIVE_KAPPA_TOL, INTERSAMPLE_POINTS
 from refgov.plants.base import FlightRecord, Plant
 from refgov.plants.design import DesignPlant
+from refgov.progress import PROGRESS_EVERY_SAMPLES
 from refgov.quadrotor.control import reference_feedforward, reference_state_gains
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import envelope_violation, rotor_thrusts
+from refgov.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
 from refgov.trajectories import Trajectory
 
 __all__ = ["ReferencePolicy", "NominalPolicy", "SimulationResult", "simulate", "ACTIVE_KAPPA_TOL"]
@@ -308,6 +311,8 @@ def simulate(
     record_step_times: bool = True,
     scenario: str | None = None,
     plant: Plant | None = None,
+    max_samples: int | None = DEFAULT_MAX_SAMPLES,
+    progress: Callable[[int, int], None] | None = None,
 ) -> SimulationResult:
     """Fly the sample-and-hold closed loop.
 
@@ -335,6 +340,12 @@ def simulate(
         of ``params``. It is reset to ``s0`` and advanced by ``plant.advance(v_k, Ts)``; the
         governor sees the states it returns, and its ``record`` gives the thrusts and the output
         between samples (a plant without ``record`` is judged by the model thrusts of Eq. 34).
+    max_samples : int or None
+        Refuse a flight of more samples (:func:`refgov.resources.check_samples`), before anything
+        is allocated; None for no cap.
+    progress : callable, optional
+        ``progress(done, total)`` every :data:`refgov.progress.PROGRESS_EVERY_SAMPLES` samples
+        (e.g. a :class:`refgov.progress.FlightProgress`).
 
     Returns
     -------
@@ -343,7 +354,10 @@ def simulate(
     Raises
     ------
     ConfigError
-        On a malformed ``s0`` or a duration shorter than one sample.
+        On a malformed ``s0``, a duration shorter than one sample, or a nominal reference that is
+        not finite at t = 0.
+    refgov.errors.ResourceLimitError
+        On more than ``max_samples`` samples.
     RefgovError
         If the policy returns a reference that is not two finite numbers, or the plant fails.
 
@@ -360,22 +374,35 @@ def simulate(
     if not math.isfinite(float(duration)):
         raise ConfigError(f"'duration' must be finite, got {duration!r}.")
     Ts = params.Ts
-    N = int(round(float(duration) / Ts))
+    N = flight_samples(duration, Ts)
     if N < 1:
         raise ConfigError(f"'duration' = {duration!r} s is shorter than one sample (Ts = {Ts} s).")
     policy = NominalPolicy() if policy is None else policy
     plant = DesignPlant(params) if plant is None else plant
     if not (hasattr(plant, "reset") and hasattr(plant, "advance")):
         raise ConfigError(f"'plant' must have reset(s0) and advance(v, Ts) methods, got {plant!r}.")
+    check_samples(N, max_samples=max_samples, plant=str(getattr(plant, "name", "")),
+                  governed=not isinstance(policy, NominalPolicy))
+    if not math.isfinite(N):
+        raise ConfigError(f"'duration' = {duration!r} s is too many samples of Ts = {Ts} s to count.")
+    N = int(N)
     trusted = bool(getattr(plant, "validated_output", False))
 
     # Everything that does not depend on the state is computed before the loop.
     t = np.arange(N) * Ts
-    flat = trajectory.flat(t)
-    ff = reference_feedforward(params, flat) / params.k1  # (N, 2); NaN where the stream failed
+    # A failed stream is NaN on purpose and a huge path may overflow: neither is worth a raw
+    # NumPy warning; the start is checked just below and later samples go to the policy as NaN.
+    with np.errstate(over="ignore", invalid="ignore"):
+        flat = trajectory.flat(t)
+        ff = reference_feedforward(params, flat) / params.k1  # (N, 2); NaN where the stream failed
     if not np.all(np.isfinite(ff[0])):
         raise ConfigError("The reference trajectory is not finite at t = 0; the flight starts from it.")
     Gs = reference_state_gains(params) / params.k1  # (2, 8)
+    with np.errstate(over="ignore", invalid="ignore"):  # checked at once
+        v_nom0 = Gs @ s0 + ff[0]
+    if not np.all(np.isfinite(v_nom0)):
+        raise ConfigError(f"The nominal reference at t = 0 is not finite ({v_nom0}): the start "
+                          "state is too far from the reference to compute with.")
 
     S = np.empty((N, 8))
     V = np.empty((N, 2))
@@ -388,6 +415,8 @@ def simulate(
     wall0 = clock()
     s = _measured(plant.reset(s0.copy()), plant, 0.0)
     for k in range(N):
+        if progress is not None and k % PROGRESS_EVERY_SAMPLES == 0:
+            progress(k, N)
         S[k] = s
         v_nom = Gs @ s + ff[k]  # Eqs. (22), (30) divided by k1
         Vn[k] = v_nom
@@ -418,6 +447,8 @@ def simulate(
         if not trusted:
             s = _measured(s, plant, float(t[k]) + Ts)
     wall = clock() - wall0
+    if progress is not None:
+        progress(N, N)
 
     if hasattr(plant, "record"):
         record = plant.record(S, V)

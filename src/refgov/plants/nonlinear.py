@@ -329,7 +329,9 @@ class NonlinearPlant:
     def _integrate(self, fun, X0: np.ndarray, h: float):
         sol = solve_ivp(fun, (0.0, h), X0, method=self.method, rtol=self.rtol, atol=self.atol, dense_output=True)
         if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
-            raise RefgovError(f"The nonlinear plant's integration failed: {sol.message}")
+            reason = sol.message if not sol.success else "the state is not finite"
+            raise RefgovError(f"The nonlinear plant's integration failed at t = {self._t:.6g} s "
+                              f"({reason}).")
         return sol
 
     def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:

@@ -39,6 +39,7 @@ import numpy as np
 
 from refgov.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
 from refgov.results import save_figure, write_json, write_text_atomic
 from refgov.sweep.flight import TABLE_COLUMNS, design_task, fly_points
 from refgov.sweep.journal import JOURNAL_NAME, Journal
@@ -226,6 +227,7 @@ def run_sweep(
     governed: bool = True,
     cache_dir: str | os.PathLike[str] | None = None,
     figures: bool = True,
+    max_samples: int | None = DEFAULT_MAX_SAMPLES,
 ) -> SweepOutcome:
     """Fly every point of ``spec`` (governed and ungoverned) on a Dask cluster; resumable.
 
@@ -262,6 +264,9 @@ def run_sweep(
         with a remote cluster the workers' own default).
     figures
         Draw the figures.
+    max_samples
+        Refuse a sweep whose flights have more samples (:func:`refgov.resources.check_samples`);
+        None for no cap.
 
     Returns
     -------
@@ -271,6 +276,8 @@ def run_sweep(
     ------
     ConfigError
         On bad options, a folder another sweep is writing to, or an unreachable scheduler.
+    refgov.errors.ResourceLimitError
+        When a flight of the spec has more than ``max_samples`` samples.
     """
     t_start = time.perf_counter()
     spec = SweepSpec() if spec is None else spec
@@ -281,6 +288,8 @@ def run_sweep(
     if stop_after is not None:
         stop_after = _check_int("stop_after", stop_after, 1)
     points = spec.points(params)  # validates the vehicles before anything is written
+    check_samples(flight_samples(spec.duration_s, params.Ts), max_samples=max_samples,
+                  plant="design", governed=governed, what="Each sweep flight")
     out = Path(out_dir)
     cache = None if cache_dir is None else str(cache_dir)
 

@@ -184,11 +184,13 @@ def fly_point(
         required_roll_rad=float(roll),
         physically_feasible=float(point.rate <= w_max),
     )
-    ungoverned = simulate(p, traj, s0, point.duration_s, None, record_step_times=False)
+    # max_samples=None: run_sweep checked the spec's flights against its cap before submitting.
+    ungoverned = simulate(p, traj, s0, point.duration_s, None, record_step_times=False,
+                          max_samples=None)
     governed = None
     if design is not None:
         policy = _governor(design, point.kappa_method)
-        governed = simulate(p, traj, s0, point.duration_s, policy)
+        governed = simulate(p, traj, s0, point.duration_s, policy, max_samples=None)
         row.update({f"gov_{k}": v for k, v in flight_metrics(governed, point, tracked_tolerance).items()})
         steps = governed.summary_metrics()["rg_step_us_median"]
         row["gov_rg_step_us_median"] = float("nan") if steps is None else float(steps)

@@ -14,7 +14,7 @@ import contextlib
 import json
 import math
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -26,7 +26,7 @@ try:  # POSIX; without it the journal is still correct for one writer at a time
 except ImportError:  # pragma: no cover - Windows
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["Journal", "read_journal"]
+__all__ = ["Journal", "journaled_points", "read_journal"]
 
 JOURNAL_NAME = "journal.jsonl"
 
@@ -70,6 +70,16 @@ def read_journal(path: str | os.PathLike[str]) -> tuple[dict[str, dict[str, Any]
             continue
         rows.setdefault(pid, row)
     return rows, bad
+
+
+def journaled_points(folder: str | os.PathLike[str], point_ids: Iterable[str]) -> int:
+    """How many of ``point_ids`` the journal in ``folder`` holds (0 if it is missing or unreadable):
+    what an interrupted sweep keeps (:func:`refgov.interrupts.resumable`)."""
+    try:
+        rows, _ = read_journal(Path(folder) / JOURNAL_NAME)
+    except (ConfigError, OSError):
+        return 0
+    return sum(1 for pid in point_ids if pid in rows)
 
 
 class Journal:

@@ -56,6 +56,7 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 __all__ = [
     "DEFAULT_RADII",
     "DEFAULT_RATES",
+    "MAX_SWEEP_POINTS",
     "RandomSample",
     "SweepPoint",
     "SweepSpec",
@@ -71,6 +72,10 @@ SWEEP_VERSION = 3  # 3: one meaning per name (refgov.metrics): max_angle/max_til
 DEFAULT_RADII: tuple[float, ...] = (1.0, 1.8, 2.5)
 #: Default angular rates, rad/s: 0.5 to 2.5 in steps of 0.1 (the paper's 1 and 2 included).
 DEFAULT_RATES: tuple[float, ...] = tuple(round(0.5 + 0.1 * i, 10) for i in range(21))
+
+#: Most points one sweep flies (each is two flights; a sweep is resumable, but its points are
+#: listed in memory and its table written whole): split a larger map into several grids.
+MAX_SWEEP_POINTS: int = 100_000
 
 _KAPPA_METHODS = values(KappaMethod)
 _LIFTINGS = values(Lifting)
@@ -106,8 +111,8 @@ def _values(name: str, value: Any, *, positive: bool = False, nonneg: bool = Fal
                 f"Sweep axis '{name}' as a table needs exactly the keys start, stop and num."
             )
         num = _integer(f"{name}.num", value["num"])
-        if num < 1:
-            raise ConfigError(f"Sweep axis '{name}' needs num >= 1, got {num}.")
+        if not 1 <= num <= MAX_SWEEP_POINTS:
+            raise ConfigError(f"Sweep axis '{name}' needs num in [1, {MAX_SWEEP_POINTS:,}], got {num}.")
         start, stop = _number(f"{name}.start", value["start"]), _number(f"{name}.stop", value["stop"])
         value = [round(float(x), 10) for x in np.linspace(start, stop, num)]
     if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
@@ -164,8 +169,9 @@ class RandomSample:
 
     def __post_init__(self) -> None:
         count = _integer("random.count", self.count)
-        if count < 1:
-            raise ConfigError(f"Sweep setting 'random.count' must be at least 1, got {count}.")
+        if not 1 <= count <= MAX_SWEEP_POINTS:
+            raise ConfigError(f"Sweep setting 'random.count' must lie in [1, {MAX_SWEEP_POINTS:,}], "
+                              f"got {count}.")
         object.__setattr__(self, "count", count)
         object.__setattr__(self, "seed", _integer("random.seed", self.seed))
         object.__setattr__(self, "radius_range", _range("random.radius_range", self.radius_range, positive=True))
@@ -342,6 +348,13 @@ class SweepSpec:
             )
         if self.random is not None and not isinstance(self.random, RandomSample):
             raise ConfigError("Sweep setting 'random' must be a RandomSample.")
+        vehicles = max(len(self.mass), 1) * max(len(self.d_x), 1) * max(len(self.d_y), 1)
+        total = (len(self.radius) * len(self.rate) * len(self.offset) * vehicles
+                 if self.random is None else self.random.count)
+        for count, what in ((total, "points"), (vehicles, "vehicles")):
+            if count > MAX_SWEEP_POINTS:  # counted before a single point is made
+                raise ConfigError(f"The sweep has {count:,} {what}, more than the "
+                                  f"{MAX_SWEEP_POINTS:,} one sweep flies; split it into several grids.")
 
     # ------------------------------------------------------------------ construction
     @classmethod
