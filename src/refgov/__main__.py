@@ -3,10 +3,34 @@
 from __future__ import annotations
 
 import sys
+from typing import NoReturn
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; without the ``cli`` extra, say so in one line (exit status 2)."""
+    """Run the command line; without the ``cli`` extra, say so in one line (exit status 2).
+
+    SIGINT and SIGTERM are handled from here on, before the command line's (slow) imports, so an
+    interruption at any moment gives one line and status 130 or 143 (:mod:`refgov.interrupts`).
+    """
+    from refgov.interrupts import Interrupted, handle_interrupts
+
+    try:
+        with handle_interrupts():
+            return _run(argv)
+    except Interrupted as exc:  # during the imports; the command line handles its own
+        sys.stderr.write(f"refgov: {exc.message()}\n")
+        return exc.exit_status
+
+
+def script() -> NoReturn:
+    """The ``refgov`` command: :func:`main`, then :func:`refgov.interrupts.exit_process` (the job
+    is done: a signal while the interpreter shuts down changes nothing)."""
+    from refgov.interrupts import exit_process
+
+    exit_process(main())
+
+
+def _run(argv: list[str] | None) -> int:
     from refgov.extras import EXTRAS, available
 
     missing = [m for m in EXTRAS["cli"] if not available(m)]
@@ -16,12 +40,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     from refgov.cli import main as cli_main
-    from refgov.interrupts import finish_on_late_signal
 
-    status = cli_main(argv)
-    finish_on_late_signal(status)  # the job is done: a signal during shutdown changes nothing
-    return status
+    return cli_main(argv)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    script()

@@ -149,7 +149,7 @@ def simulate(
         governed=not no_governor,
         kappa_method=kappa,
         lifting=lifting,
-        cache=_cache_setting(not no_cache),
+        cache=_cache_setting(not no_cache and not no_governor),
         progress=not json_out,
         overrides=overrides,
         plant=plant,
@@ -407,6 +407,8 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"refgov: {exc.message()}\n")
         return exc.exit_status
     except ClickException as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":  # `refgov` alone: its help is printed
+            return 0
         _error_line(exc.format_message())
         return 2 if getattr(exc, "exit_code", 2) in (1, 2) else int(exc.exit_code)
     except RefgovError as exc:
@@ -426,8 +428,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    from refgov.interrupts import finish_on_late_signal
+    from refgov.interrupts import exit_process
 
-    _status = main()
-    finish_on_late_signal(_status)  # the job is done: a signal during shutdown changes nothing
-    sys.exit(_status)
+    exit_process(main())  # the job is done: a signal during shutdown changes nothing

@@ -26,15 +26,17 @@ import contextlib
 import signal
 import threading
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import Any, NoReturn
 
 __all__ = [
     "INTERRUPT_SIGNALS",
     "Interrupted",
     "deferred",
+    "exit_process",
     "finish_on_late_signal",
     "handle_interrupts",
     "ignore_interrupts",
+    "note_published",
     "process_pool",
     "resumable",
     "stop_process_pool",
@@ -67,11 +69,15 @@ class Interrupted(BaseException):
         return 128 + self.signum
 
     def message(self) -> str:
-        """The one line the command line prints."""
-        if self.kept is None:
-            return "interrupted; nothing written"
-        done, total = self.kept
-        return f"interrupted; {done} of {total} points kept, run again to resume"
+        """The one line the command line prints: nothing written; or, for a resumable job, the
+        points kept; or, after the job's outputs were published (:func:`note_published`), that
+        they are complete."""
+        if self.kept is not None:
+            done, total = self.kept
+            return f"interrupted; {done} of {total} points kept, run again to resume"
+        if _published:
+            return f"interrupted; the outputs in {', '.join(_published)} were already complete"
+        return "interrupted; nothing written"
 
     def __reduce__(self) -> tuple[type, tuple[int]]:
         return (type(self), (self.signum,))
@@ -82,6 +88,14 @@ _installed = False          # handle_interrupts() is active
 _defer_depth = 0            # nesting of deferred()
 _pending: list[int] = []    # signals held by deferred()
 _saved: dict[int, Any] = {}  # handlers deferred() replaced outside handle_interrupts()
+_published: list[str] = []  # folders whose outputs were published during handle_interrupts()
+
+
+def note_published(folders: Any) -> None:
+    """Record that the outputs in ``folders`` are complete (called by
+    :func:`refgov.results.staged_outputs` when it publishes), for :meth:`Interrupted.message`."""
+    if _installed:
+        _published.extend(str(f) for f in folders if str(f) not in _published)
 
 
 def _in_main_thread() -> bool:
@@ -113,6 +127,7 @@ def handle_interrupts() -> Iterator[None]:
         yield
         return
     previous = {s: signal.getsignal(s) for s in INTERRUPT_SIGNALS}
+    _published.clear()
     for s in INTERRUPT_SIGNALS:
         signal.signal(s, _raise_interrupted)
     _installed = True
@@ -198,6 +213,27 @@ def finish_on_late_signal(status: int) -> None:
 
     for s in INTERRUPT_SIGNALS:
         signal.signal(s, _finish)
+
+
+def exit_process(status: int) -> NoReturn:
+    """End a command-line process with ``status``, immune to a signal that arrives on the way out.
+
+    Runs the ``atexit`` handlers (pools, clusters and logging are closed as usual) under
+    :func:`finish_on_late_signal`, flushes stdout and stderr, and leaves with ``os._exit``: the
+    interpreter's own finalization, after which a SIGTERM would kill the process (its handlers
+    are reset to the defaults there) and which only frees memory, is skipped.
+    """
+    import atexit
+    import os
+    import sys
+
+    finish_on_late_signal(status)
+    with contextlib.suppress(BaseException):
+        atexit._run_exitfuncs()  # (private, but what multiprocessing's children use too)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(status)
 
 
 def ignore_interrupts() -> None:

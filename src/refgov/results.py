@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from refgov.errors import OutputError
-from refgov.interrupts import deferred
+from refgov.interrupts import deferred, note_published
 
 #: Columns of ``timeseries.csv``, one row per sample, SI units, angles in rad (docs/design.md section 9).
 TIMESERIES_COLUMNS: tuple[str, ...] = (
@@ -145,6 +145,7 @@ def staged_outputs(*folders: str | os.PathLike[str]) -> Iterator[None]:
     except BaseException:
         stage.discard()
         raise
+    note_published(folders)
 
 
 @contextlib.contextmanager

@@ -113,7 +113,7 @@ def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajector
     if not isinstance(table, Mapping):
         raise ConfigError(f"[trajectory] must be a table, got {table!r}.")
     kind = table.get("kind")
-    if kind not in TRAJECTORY_KINDS:
+    if not isinstance(kind, str) or kind not in TRAJECTORY_KINDS:  # a list or table is no kind
         shown = "missing" if kind is None else repr(kind)
         raise ConfigError(f"{_key('kind')} must be one of {', '.join(TRAJECTORY_KINDS)}; got {shown}.")
     required, optional = TRAJECTORY_KINDS[kind]

@@ -1,0 +1,222 @@
+"""Interruption (refgov.interrupts, docs/input-limits.md section 5): SIGINT and SIGTERM give one
+line and status 130 or 143, and leave no partial file and no temporary file behind. The unit
+tests signal this process; the slow tests signal a `refgov` child at random moments of its job."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from refgov import interrupts
+from refgov.interrupts import Interrupted, deferred, handle_interrupts, resumable
+from refgov.results import staged_outputs, write_json, write_text_atomic
+
+
+# ------------------------------------------------------------------ in this process
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_becomes_interrupted_with_the_shell_s_status(signum: int, status: int) -> None:
+    with pytest.raises(Interrupted) as info, handle_interrupts():
+        os.kill(os.getpid(), signum)
+        time.sleep(1.0)  # the handler runs at the next bytecode
+    assert info.value.exit_status == status and info.value.message() == "interrupted; nothing written"
+
+
+def test_the_previous_handlers_come_back() -> None:
+    before = {s: signal.getsignal(s) for s in interrupts.INTERRUPT_SIGNALS}
+    with handle_interrupts():
+        assert signal.getsignal(signal.SIGINT) is not before[signal.SIGINT]
+    assert {s: signal.getsignal(s) for s in interrupts.INTERRUPT_SIGNALS} == before
+
+
+def test_a_critical_section_holds_the_signal_to_its_end() -> None:
+    done = []
+    with pytest.raises(Interrupted), handle_interrupts():
+        with deferred():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)
+            done.append("the section ran to its end")
+        done.append("never")
+    assert done == ["the section ran to its end"]
+
+
+def test_outside_the_handled_block_the_held_signal_goes_to_the_caller_s_handler() -> None:
+    done = []
+    with pytest.raises(KeyboardInterrupt):  # Python's own SIGINT handler, after the section
+        with deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+            done.append("whole")
+    assert done == ["whole"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_after_publishing_an_interruption_says_the_outputs_are_complete(tmp_path: Path) -> None:
+    with pytest.raises(Interrupted) as info, handle_interrupts():
+        with staged_outputs(tmp_path / "out"):
+            (tmp_path / "out").mkdir()
+            write_text_atomic(tmp_path / "out" / "f", "1")
+        raise Interrupted(signal.SIGINT)  # e.g. while the summary is printed
+    assert info.value.message() == f"interrupted; the outputs in {tmp_path / 'out'} were already complete"
+
+
+def test_a_resumable_job_says_how_many_points_it_keeps() -> None:
+    with pytest.raises(Interrupted) as info, resumable(24, lambda: 19):
+        raise Interrupted(signal.SIGINT)
+    assert info.value.message() == "interrupted; 19 of 24 points kept, run again to resume"
+    with pytest.raises(ValueError), resumable(24, lambda: 19):  # other errors pass unchanged
+        raise ValueError("x")
+
+
+# ------------------------------------------------------------------ staged outputs
+def _files(root: Path) -> list[str]:
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
+
+
+def test_staged_outputs_appear_together_at_the_end(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with staged_outputs(out):
+        (out / "figures").mkdir(parents=True)
+        write_json(out / "summary.json", {"a": 1})
+        write_text_atomic(out / "figures" / "x.txt", "x")
+        assert _files(out) != [] and not (out / "summary.json").exists()  # temporaries only
+    assert _files(out) == ["figures", "figures/x.txt", "summary.json"]
+
+
+@pytest.mark.parametrize("failure", [ValueError("boom"), Interrupted(signal.SIGINT)])
+def test_a_failed_or_interrupted_block_leaves_nothing(tmp_path: Path, failure: BaseException) -> None:
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "summary.json").write_text("old", encoding="utf-8")
+    new = tmp_path / "new" / "deeper"
+    with pytest.raises(type(failure)), staged_outputs(kept, new):
+        (kept / "figures").mkdir()
+        new.mkdir(parents=True)
+        write_text_atomic(kept / "summary.json", "new")
+        write_text_atomic(new / "timeseries.csv", "t\n0\n")
+        raise failure
+    assert _files(kept) == ["summary.json"] and (kept / "summary.json").read_text() == "old"
+    assert not (tmp_path / "new").exists()  # the folders it created went with it
+
+
+def test_nested_stages_publish_with_the_outermost(tmp_path: Path) -> None:
+    with staged_outputs(tmp_path):
+        with staged_outputs(tmp_path / "a"):
+            (tmp_path / "a").mkdir()
+            write_text_atomic(tmp_path / "a" / "f", "1")
+        assert not (tmp_path / "a" / "f").exists()
+    assert (tmp_path / "a" / "f").read_text() == "1"
+
+
+def test_files_outside_the_stage_are_published_at_once(tmp_path: Path) -> None:
+    elsewhere = tmp_path / "cache.txt"
+    with pytest.raises(RuntimeError), staged_outputs(tmp_path / "out"):
+        write_text_atomic(elsewhere, "cached")
+        assert elsewhere.read_text() == "cached"
+        raise RuntimeError
+    assert elsewhere.read_text() == "cached"
+
+
+def test_a_process_pool_is_stopped_at_once() -> None:
+    started = time.perf_counter()
+    with pytest.raises(Interrupted), interrupts.process_pool(1) as pool:
+        pool.submit(time.sleep, 30.0)
+        time.sleep(0.5)
+        processes = list(pool._processes.values())
+        raise Interrupted(signal.SIGINT)
+    assert time.perf_counter() - started < 10.0  # not the 30 s of the running task
+    assert processes and all(not p.is_alive() for p in processes)
+
+
+# ------------------------------------------------------------------ a refgov child, signalled
+def _started(proc: subprocess.Popen[str]) -> None:
+    """Wait until the child runs refgov's code (NumPy mapped in: its handlers are installed)."""
+    maps = Path(f"/proc/{proc.pid}/maps")
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if "_multiarray_umath" in maps.read_text():
+                return
+        except OSError:
+            break
+        time.sleep(0.02)
+    time.sleep(0.5)  # no /proc: the interpreter's start-up is over by then
+
+
+def _signal_child(argv: list[str], cwd: Path, signum: int, delay: float) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, "-m", "refgov", *argv], cwd=cwd, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _started(proc)
+    time.sleep(delay)
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=120)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def _no_temporaries(root: Path) -> None:
+    assert [p for p in root.rglob("*") if p.name.endswith(".tmp") or p.name.startswith(".probe-")] == []
+
+
+JOBS = {
+    # name: (argv, what a finished run leaves, the longest useful delay in s)
+    "simulate": (["simulate", "paper-c", "--plant", "nonlinear", "--out", "out"], "out/summary.json", 6.0),
+    "design": (["design", "--no-cache", "--out", "out"], "out/sets.npz", 2.0),
+    "export": (["export", "c", "--out", "out", "--lifting", "minimal"], "out/manifest.json", 3.0),
+    "demo": (["demo", "--out", "out", "--plants", "nonlinear"], "out/report.md", 8.0),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("job", sorted(JOBS))
+def test_a_job_signalled_at_a_random_moment_leaves_nothing(job: str, tmp_path: Path) -> None:
+    argv, finished, longest = JOBS[job]
+    rng = np.random.default_rng(sorted(JOBS).index(job))  # seeded: the same moments in CI
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        work = tmp_path / signal.Signals(signum).name
+        work.mkdir()
+        done = _signal_child(argv, work, signum, float(rng.uniform(0.0, longest)))
+        if done.returncode == 0:  # finished before the signal: then everything is there
+            assert (work / finished).is_file(), done.stderr
+        elif done.stderr == "refgov: interrupted; the outputs in out were already complete\n":
+            assert done.returncode == 128 + signum and (work / finished).is_file()  # while printing
+        else:
+            assert done.returncode == 128 + signum, done.stderr
+            assert done.stderr == "refgov: interrupted; nothing written\n"
+            assert not (work / "out").exists() and not (work / "results").exists()
+        _no_temporaries(work)
+
+
+@pytest.mark.slow
+def test_an_interrupted_sweep_keeps_its_points_and_resumes(tmp_path: Path) -> None:
+    grid = tmp_path / "grid.toml"
+    grid.write_text("duration_s = 6.0\nwindow_s = 2.0\n[grid]\nradius = [1.0, 1.8, 2.5]\n"
+                    "rate = [0.5, 0.9, 1.3, 1.7, 2.1, 2.5]\n", encoding="utf-8")
+    argv = ["sweep", "--grid", str(grid), "--out", "out", "--workers", "1"]
+    rng = np.random.default_rng(7)
+    done = _signal_child(argv, tmp_path, signal.SIGTERM, float(rng.uniform(2.0, 8.0)))
+    out = tmp_path / "out"
+    _no_temporaries(tmp_path)
+    if done.returncode != 0:
+        assert done.returncode == 143, done.stderr
+        lines = done.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("refgov: interrupted; ")
+        assert lines[0].endswith(" of 18 points kept, run again to resume")
+        kept = int(lines[0].split("; ")[1].split(" of ")[0])
+        files = sorted(p.name for p in out.iterdir()) if out.exists() else []
+        assert files == (["journal.jsonl"] if kept else [])  # no table, summary or figures
+    again = subprocess.run([sys.executable, "-m", "refgov", *argv, "--json"], cwd=tmp_path,
+                           capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert again.returncode == 0, again.stderr
+    import json
+
+    summary = json.loads(again.stdout)
+    assert summary["completed_points"] == 18 and summary["remaining_points"] == 0
+    if done.returncode != 0:
+        assert summary["resumed_points"] == kept
