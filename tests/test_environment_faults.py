@@ -191,3 +191,14 @@ def test_a_plant_integrator_that_fails_mid_flight(
                                               "failed at t = 0.37 s (")
     assert ("not finite" in line) is nan and ("step size" in line) is not nan
     assert not out.exists()
+
+
+def test_an_output_path_through_a_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x", encoding="utf-8")
+    for out in (blocker, blocker / "inside"):
+        assert main(["simulate", "paper-a", "--no-governor", "--config", str(_short(tmp_path)),
+                     "--out", str(out)]) == 2
+        line = _one_line(capsys.readouterr().err, f"refgov: error: Cannot write the outputs to {out}: ")
+        assert "Not a directory" in line or "File exists" in line
+    assert blocker.read_text(encoding="utf-8") == "x"

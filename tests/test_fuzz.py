@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import datetime
+import functools
 import io
 import json
 import math
@@ -339,10 +340,13 @@ def _csv_rows() -> list[list[str]]:
 def mutated_csv(draw: st.DrawFn) -> bytes:
     rows = _csv_rows()
     for _ in range(draw(st.integers(1, 3))):
-        kind = draw(st.sampled_from(["field", "field", "drop_field", "add_field", "swap", "drop_row",
-                                     "dup_row", "blank", "header"]))
+        kind = draw(st.sampled_from(["nudge"] * 4 + ["field", "field", "drop_field", "add_field",
+                                     "swap", "drop_row", "dup_row", "blank", "header"]))
         i = draw(st.integers(1, len(rows) - 1)) if len(rows) > 1 else 0
-        if kind == "field" and rows[i]:
+        if kind == "nudge" and len(rows[i]) == 3:  # a plausible change of x or y: still a path
+            with contextlib.suppress(ValueError):
+                rows[i][draw(st.sampled_from([1, 2]))] = f"{float(rows[i][1]) * draw(st.sampled_from([0.5, 2.0, -1.0, 1e3])):g}"
+        elif kind == "field" and rows[i]:
             rows[i][draw(st.integers(0, len(rows[i]) - 1))] = draw(st.sampled_from(
                 ["nan", "inf", "-inf", "1e308", "-1e308", "1e-320", "", " ", "x", "0x10", "1_0",
                  "١", "1e999", "--1", "0"]) | st.text(max_size=6).filter(lambda s: "\n" not in s and "\r" not in s))
@@ -415,6 +419,65 @@ def test_random_bytes_as_every_file(kind: str, data: bytes) -> None:
         _outcome(argv, work, inputs)
 
 
+@functools.lru_cache(maxsize=1)
+def _sets_npz() -> dict[str, np.ndarray]:
+    """The arrays of a valid minimal-lifting sets.npz (refgov design --out)."""
+    from refgov.quadrotor.design import design_envelope
+    from refgov.quadrotor.parameters import QuadrotorParameters
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "sets.npz"
+        design_envelope(QuadrotorParameters(), "minimal", cache=True).save(path)
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+
+
+NPZ_FIELDS = ["Z_H", "Z_h", "Z_exponents", "Z_box_lower", "Z_box_upper", "reference_index", "decay",
+              "lifting", "fingerprint", "state_names"]
+
+
+@examples(20)
+@given(field=st.sampled_from(NPZ_FIELDS),
+       change=st.sampled_from(["drop", "nan", "inf", "strings", "ravel", "transpose", "head", "empty",
+                               "negate", "scale", "float", "3d", "bool"]),
+       precision=st.sampled_from(["float32", "float64"]))
+def test_mutated_sets_files(field: str, change: str, precision: str) -> None:
+    """One array of a valid --sets file changed: export c refuses it in one line or exports."""
+    arrays = dict(_sets_npz())
+    a = np.asarray(arrays[field])
+    numeric = np.issubdtype(a.dtype, np.number)
+    if change == "drop":
+        del arrays[field]
+    elif change in ("nan", "inf") and numeric and a.size:
+        b = a.astype(float).copy()
+        b.flat[0] = math.nan if change == "nan" else math.inf
+        arrays[field] = b
+    elif change == "strings":
+        arrays[field] = np.array(["a", "b"])
+    elif change == "ravel":
+        arrays[field] = a.ravel()
+    elif change == "transpose":
+        arrays[field] = a.T
+    elif change == "head":
+        arrays[field] = a.ravel()[:2]
+    elif change == "empty":
+        arrays[field] = np.zeros((0,) + a.shape[1:], dtype=a.dtype)
+    elif change == "negate" and numeric:
+        arrays[field] = -a
+    elif change == "scale" and numeric:
+        arrays[field] = a * 1e300
+    elif change == "float" and numeric:
+        arrays[field] = a.astype(float) + 0.5
+    elif change == "3d":
+        arrays[field] = a[None, ...]
+    elif change == "bool":
+        arrays[field] = np.ones(a.shape, dtype=bool)
+    with _workdir() as work:
+        np.savez(work / "s.npz", **arrays)
+        _outcome(["export", "c", "--sets", "s.npz", "--lifting", "minimal", "--precision", precision,
+                  "--out", "out"], work, {"s.npz"})
+
+
 VOCABULARY = [
     "simulate", "design", "demo", "sweep", "export", "c", "--help", "--version", "--list",
     "paper-a", "paper-c", "stop", "custom", "square", "--config", "short.toml", "bin.toml",
@@ -441,9 +504,12 @@ def test_random_argument_lists(command: list[str], tokens: list[str]) -> None:
         (work / "grid.toml").write_text("duration_s = 0.5\nwindow_s = 0.2\n[grid]\nradius = [1.0]\n"
                                         "rate = [1.0]\n", encoding="utf-8")
         inputs = {"short.toml", "bin.toml", "grid.toml"}
-        if argv[:1] == ["simulate"] and "--backend" in argv:  # the C backends compile: not here
-            argv = [a for a in argv if a != "c"]
-        _outcome([*argv, *MAX_SAMPLES] if argv[:1] == ["simulate"] else argv, work, inputs)
+        if argv[:1] == ["simulate"]:
+            if "--backend" in argv:  # the C backends compile: not here
+                argv = [a for a in argv if a != "c"]
+            # short flights, so that the options after the cap (winds, plants) are reached too
+            argv += ([] if "--config" in argv else ["--config", "short.toml"]) + MAX_SAMPLES
+        _outcome(argv, work, inputs)
 
 
 # ------------------------------------------------------------------ regressions found by the fuzz suite
@@ -454,6 +520,11 @@ REGRESSIONS: dict[str, tuple[dict[str, str], list[str]]] = {
     # TypeError: unhashable type: 'list' (the kind looked up in a dict)
     "a list as the trajectory's kind": (
         {"c.toml": '[trajectory]\nkind = []\n'}, ["simulate", "custom", "--config", "c.toml"]),
+    # ValueError from numpy's seed sequence: a negative random.seed
+    "a negative sweep seed": (
+        {"g.toml": "[random]\ncount = 3\nseed = -1\n"}, ["sweep", "--grid", "g.toml", "--out", "out"]),
+    # a NumPy overflow warning line, then the error (or a traceback from SciPy for dryden)
+    "a wind of 1e300 m/s": ({}, ["simulate", "paper-a", "--wind", "dryden:1e300", "--out", "out"]),
 }
 
 
@@ -464,3 +535,25 @@ def test_regressions_found_by_fuzzing(name: str) -> None:
         for file, text in files.items():
             (work / file).write_text(text, encoding="utf-8")
         _outcome(argv, work, set(files))
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("Z_box_lower", lambda a: a[:2]),                    # IndexError in the box lookup
+        ("Z_H", lambda a: np.array(["a", "b"])),             # ValueError: string to float
+        ("reference_index", lambda a: np.array([np.nan, 7.0])),  # ValueError: int(nan)
+        ("decay", lambda a: np.array([0.98, 0.5, 1.0])),     # TypeError: float() of three numbers
+        ("Z_box_lower", lambda a: a * 1e300),                # ValueError: below every float32
+        ("reference_index", lambda a: a[None]),              # TypeError: int() of a row
+    ],
+    ids=["short box", "strings", "nan index", "three decays", "huge box", "2-D index"],
+)
+def test_regressions_of_sets_files(field: str, value: Any) -> None:
+    """Found by test_mutated_sets_files (and by hand before it): each was a traceback."""
+    arrays = dict(_sets_npz())
+    arrays[field] = value(arrays[field])
+    with _workdir() as work:
+        np.savez(work / "s.npz", **arrays)
+        assert _outcome(["export", "c", "--sets", "s.npz", "--lifting", "minimal", "--out", "out"],
+                        work, {"s.npz"}) == 2

@@ -153,3 +153,35 @@ def test_the_cli_refuses_senseless_starts_in_one_line(
     captured = capsys.readouterr()
     assert captured.err.count("\n") == 1 and match in captured.err, captured.err
     assert "Warning" not in captured.err and not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("spec", "shown"),
+    [
+        # each printed a NumPy warning line before its error (or a traceback, for dryden)
+        ("constant:1e300,0", "reaches 1e+300 m/s"),
+        ("sine:1e300,1", "reaches 1e+300 m/s"),
+        ("steps:1e10", "reaches 1e+10 m/s"),
+        ("dryden:1e300", "reaches 1e+300 m/s"),
+        ("dryden:5,1e308,0", "reaches 1e+308 m/s"),
+        ("dryden:100", "beyond the 113 m/s"),  # sigma 100: its gusts pass the record
+    ],
+)
+def test_a_wind_beyond_the_strongest_gust_is_refused(
+    spec: str, shown: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    assert main(["simulate", "paper-a", "--no-governor", "--wind", spec, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and shown in err and "strongest gust" in err, err
+    assert not out.exists()
+
+
+def test_a_strong_but_possible_wind_flies(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from refgov.limits import WIND_CEILING_MPS
+
+    config = tmp_path / "c.toml"
+    config.write_text("[scenario]\nduration = 0.5\n", encoding="utf-8")
+    assert main(["simulate", "paper-a", "--no-governor", "--wind", f"constant:{WIND_CEILING_MPS:g},0",
+                 "--config", str(config), "--out", str(tmp_path / "out"), "--json"]) == 0
+    assert capsys.readouterr().err == ""

@@ -247,12 +247,11 @@ def sweep(
 ) -> None:
     """The flight-envelope map: governed and ungoverned flights over a grid, on Dask."""
     from refgov import sweep as sweep_mod
-
-    params = _load_config(config).params  # scenario overrides do not apply to a sweep
-    spec = sweep_mod.load_spec(grid)
     from refgov.interrupts import resumable
     from refgov.sweep.journal import journaled_points
 
+    params = _load_config(config).params  # scenario overrides do not apply to a sweep
+    spec = sweep_mod.load_spec(grid)
     points = spec.points(params)  # every input checked before anything is written or started
     _cache_setting(True)  # the workers cache their designs; say once if they cannot
     ids = [p.id for p in points]
@@ -389,7 +388,8 @@ def _run(command, argv: list[str] | None):  # noqa: ANN001, ANN202
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``refgov`` script; returns the exit status.
 
-    Usage errors and :class:`~refgov.errors.RefgovError` give one line on stderr and status 2.
+    Usage errors and :class:`~refgov.errors.RefgovError` give one line on stderr and status 2;
+    SIGINT and SIGTERM one line and status 130 or 143 (:class:`refgov.interrupts.Interrupted`).
     """
     try:
         from typer._click.exceptions import ClickException  # typer >= 0.26 vendors click

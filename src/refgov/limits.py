@@ -25,6 +25,9 @@ A start offset ``|e_i| > V_i T + E_i`` is one from which the drone cannot reach 
 before the flight ends, even flat out: :func:`start_offset_limits` refuses it (the flight would
 be a dash at full tilt, and far enough out the controller's numbers overflow).
 
+**The wind** may reach at most :data:`WIND_CEILING_MPS` along an axis (:func:`check_wind`): the
+strongest gust measured at the Earth's surface.
+
 **The reference.** It must be finite wherever it has not failed on purpose (a
 :class:`~refgov.trajectories.FailingReference`), no faster than :data:`SPEED_CEILING_MPS` (no
 rotorcraft follows it), and within :data:`MAX_POSITION_M` of the origin, where a double still
@@ -50,6 +53,8 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 __all__ = [
     "MAX_POSITION_M",
     "SPEED_CEILING_MPS",
+    "WIND_CEILING_MPS",
+    "check_wind",
     "check_start",
     "level_flight_acceleration",
     "reference_excursion",
@@ -62,6 +67,9 @@ __all__ = [
 SPEED_CEILING_MPS: float = 343.0
 #: Farthest a reference may be from the origin, m (10,000 km: a quarter of the way round the Earth).
 MAX_POSITION_M: float = 1e7
+#: Strongest wind a flight may meet along an axis, m/s: the strongest gust measured at the Earth's
+#: surface (113 m/s, Barrow Island, 1996, the WMO record).
+WIND_CEILING_MPS: float = 113.0
 
 _AXES = ("x", "y")
 
@@ -108,6 +116,22 @@ def start_offset_limits(
 
 def _fmt(value: float) -> str:
     return f"{value:.4g}"
+
+
+def check_wind(wind_max: float, spec: str) -> float:
+    """Refuse a wind whose largest speed along an axis (m/s) is not finite or exceeds
+    :data:`WIND_CEILING_MPS`; return it.
+
+    Raises
+    ------
+    ConfigError
+        Naming the spec and the limit.
+    """
+    if not wind_max <= WIND_CEILING_MPS:  # also NaN
+        raise ConfigError(f"The wind {spec!r} reaches {_fmt(wind_max)} m/s, beyond the "
+                          f"{WIND_CEILING_MPS:g} m/s of the strongest gust ever measured "
+                          "(docs/input-limits.md).")
+    return wind_max
 
 
 def check_start(

@@ -98,10 +98,12 @@ class _Stage:
 _STAGE: contextvars.ContextVar[_Stage | None] = contextvars.ContextVar("refgov_stage", default=None)
 
 #: ``errno`` values that mean "this output cannot be written here" (full disk, file too large for
-#: the process's limit, read-only file system, no permission, quota).
+#: the process's limit, read-only file system, no permission, a file where a folder must be, a
+#: name too long, quota).
 _WRITE_ERRNOS: frozenset[int] = frozenset(
-    e for e in (errno.ENOSPC, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM,
-                getattr(errno, "EDQUOT", None)) if e is not None
+    e for e in (errno.ENOSPC, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOTDIR,
+                errno.EEXIST, errno.EISDIR, errno.ENAMETOOLONG, getattr(errno, "EDQUOT", None))
+    if e is not None
 )
 
 

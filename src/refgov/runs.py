@@ -17,7 +17,7 @@ from refgov.cache import CacheSetting
 from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.config import ScenarioOverrides
 from refgov.options import Backend, KappaMethod, Lifting, PlantName, choose
-from refgov.limits import check_start
+from refgov.limits import check_start, check_wind
 from refgov.plants import make_plant
 from refgov.progress import flight_progress
 from refgov.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
@@ -192,7 +192,7 @@ def scenario_wind(wind: str | Any, seed: int, duration: float, params: Quadrotor
     Raises
     ------
     refgov.errors.ConfigError
-        On a malformed spec or seed.
+        On a malformed spec or seed, or a wind beyond :data:`refgov.limits.WIND_CEILING_MPS`.
     """
     from refgov.wind import Wind, WindSpec, make_wind
 
@@ -201,7 +201,15 @@ def scenario_wind(wind: str | Any, seed: int, duration: float, params: Quadrotor
     spec = wind if isinstance(wind, WindSpec) else WindSpec.parse(wind)
     if spec.kind == "none":
         return None
-    return make_wind(spec, seed=seed, duration=duration, sample_time=params.Ts)
+    # The spec's speeds first (a huge one would overflow while the wind is drawn), then the
+    # drawn wind's largest speed (refgov.limits.check_wind).
+    speeds = {"constant": spec.values, "sine": spec.values[:1], "steps": spec.values[:1],
+              "dryden": spec.values}.get(spec.kind, ())
+    check_wind(max((abs(v) for v in speeds), default=0.0), spec.text)
+    with np.errstate(over="ignore", invalid="ignore"):
+        flown = make_wind(spec, seed=seed, duration=duration, sample_time=params.Ts)
+        check_wind(float(flown.max_abs(0.0, duration)), spec.text)
+    return flown
 
 
 def timeseries_table(result: SimulationResult, rows: slice = slice(None)) -> np.ndarray:

@@ -270,7 +270,10 @@ def generate_c(design_or_set: Any, precision: str = "float32") -> CExport:
     box_lower = box_upper = None
     errors = np.zeros(m)
     if float32:
-        box_lower, box_upper = rounding.outward_box_f32(fields.box_lower, fields.box_upper)
+        try:
+            box_lower, box_upper = rounding.outward_box_f32(fields.box_lower, fields.box_upper)
+        except ValueError as exc:  # a box beyond float32's range (a hostile --sets file)
+            raise ConfigError(f"set: its box holds {exc}; export it with --precision float64") from None
         magnitudes = rounding.monomial_magnitudes(exponents, box_lower, box_upper)
         H32 = H_stored.astype(np.float32)
         exact_errors = rounding.row_error_bounds(H_stored, H32, coded, list(degrees), magnitudes)

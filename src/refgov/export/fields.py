@@ -215,6 +215,17 @@ def load_sets_npz(path: str | Path, fingerprint: str, lifting: str, decay: float
     missing = [name for name in required if name not in arrays]
     if missing:
         raise ConfigError(f"--sets {path}: no {', '.join(missing)} (not a refgov sets.npz)")
+    for name in ("Z_H", "Z_h", "Z_exponents", "Z_box_lower", "Z_box_upper", "reference_index", "decay"):
+        if not (np.issubdtype(arrays[name].dtype, np.number) or arrays[name].dtype == bool):
+            raise ConfigError(f"--sets {path}: '{name}' holds {arrays[name].dtype} values, not numbers "
+                              "(not a refgov sets.npz)")
+    if not np.issubdtype(arrays["reference_index"].dtype, np.integer) or arrays["reference_index"].ndim != 1:
+        raise ConfigError(f"--sets {path}: 'reference_index' must be a list of integers, got "
+                          f"{arrays['reference_index'].dtype} of shape {arrays['reference_index'].shape} "
+                          "(not a refgov sets.npz)")
+    if np.size(arrays["decay"]) != 1:
+        raise ConfigError(f"--sets {path}: 'decay' must be one number, got shape "
+                          f"{np.shape(arrays['decay'])} (not a refgov sets.npz)")
     if "fingerprint" not in arrays:
         raise ConfigError(f"--sets {path} has no parameter fingerprint: write it again with "
                           "refgov design --out to export it")
@@ -229,6 +240,11 @@ def load_sets_npz(path: str | Path, fingerprint: str, lifting: str, decay: float
         raise ConfigError(f"--sets {path}: decay {float(arrays['decay'])} does not match the "
                           f"config's decay factor {decay}")
     exponents = np.asarray(arrays["Z_exponents"])
+    if exponents.ndim != 2 or any(np.shape(arrays[f"Z_box_{side}"]) != (exponents.shape[0],)
+                                  for side in ("lower", "upper")):
+        raise ConfigError(f"--sets {path}: 'Z_exponents' {exponents.shape} and the box "
+                          f"{np.shape(arrays['Z_box_lower'])}, {np.shape(arrays['Z_box_upper'])} do "
+                          "not fit together (not a refgov sets.npz)")
     lo, hi = _degree1_box(exponents, np.asarray(arrays["Z_box_lower"], float),
                           np.asarray(arrays["Z_box_upper"], float))
     names = tuple(str(s) for s in arrays.get("state_names", np.array(STATE_NAMES)))

@@ -173,7 +173,10 @@ class RandomSample:
             raise ConfigError(f"Sweep setting 'random.count' must lie in [1, {MAX_SWEEP_POINTS:,}], "
                               f"got {count}.")
         object.__setattr__(self, "count", count)
-        object.__setattr__(self, "seed", _integer("random.seed", self.seed))
+        seed = _integer("random.seed", self.seed)
+        if seed < 0:  # numpy's generators take non-negative seeds only
+            raise ConfigError(f"Sweep setting 'random.seed' must be >= 0, got {seed}.")
+        object.__setattr__(self, "seed", seed)
         object.__setattr__(self, "radius_range", _range("random.radius_range", self.radius_range, positive=True))
         object.__setattr__(self, "rate_range", _range("random.rate_range", self.rate_range, positive=True))
         object.__setattr__(self, "offset_range", _range("random.offset_range", self.offset_range))
