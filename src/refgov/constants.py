@@ -24,6 +24,10 @@ MEMBERSHIP_TOL: float = 1e-9
 #: Tolerance of the governor's bisection on kappa (the paper's on-line method).
 BISECTION_TOL: float = 1e-6
 
+#: Distance tolerance of the command governor (refgov.governors.command), in the reference's
+#: units (m/s for the quadrotor): its answer is within this of the closest admissible reference.
+COMMAND_GOVERNOR_TOL: float = 1e-6
+
 #: Default iteration limit of the maximal-output-admissible-set algorithms.
 MAX_MOAS_ITERATIONS: int = 2000
 

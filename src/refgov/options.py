@@ -14,6 +14,7 @@ from refgov.errors import ConfigError
 
 __all__ = [
     "Backend",
+    "GovernorName",
     "Initialisation",
     "KappaMethod",
     "Layout",
@@ -32,6 +33,17 @@ class KappaMethod(str, Enum):
 
     exact = "exact"
     bisection = "bisection"
+
+
+class GovernorName(str, Enum):
+    """What sets the reference each sample: the paper's governor, a command governor on the same
+    set, the classic governor without lifting, an autopilot's acceleration clamp, or nothing."""
+
+    rg = "rg"
+    cg = "cg"
+    linear_rg = "linear-rg"
+    clamp = "clamp"
+    none = "none"
 
 
 class Backend(str, Enum):

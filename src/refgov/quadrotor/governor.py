@@ -9,6 +9,7 @@ the generic :class:`refgov.governors.PolynomialReferenceGovernor` on ``O_inf,Z``
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -38,11 +39,18 @@ class EnvelopeGovernor:
         drone starts at rest).
     backend
         ``"auto"`` (numba when installed), ``"numpy"`` or ``"numba"``.
+    governor
+        The generic governor to run instead of ``design.reference_governor(...)`` (anything with
+        ``step``, ``step_trusted``, ``initialise`` and ``kappa_method``, e.g. a
+        :class:`refgov.governors.command.CommandGovernor`); ``kappa_method`` and ``backend`` are
+        then not used.
+    label
+        The ``governor`` field of the summary (default ``"rg-<kappa method>"``).
 
     Attributes
     ----------
     label : str
-        ``"rg-exact"`` or ``"rg-bisection"``: the ``governor`` field of the summary.
+        ``"rg-exact"`` or ``"rg-bisection"`` unless given: the ``governor`` field of the summary.
     initial_kappa : float
         The kappa recorded at sample 0: the update law's kappa for ``"update"``; for
         ``"minimise"``, 1 when ``v_nom(0)`` was admissible and 0 otherwise.
@@ -58,19 +66,22 @@ class EnvelopeGovernor:
         kappa_method: str | KappaMethod = "exact",
         initialisation: str | Initialisation = "minimise",
         backend: str | Backend = "auto",
+        *,
+        governor: Any = None,
+        label: str | None = None,
     ) -> None:
         self.design = design
         self.initialisation = choose(Initialisation, initialisation, "initialisation").value
-        self._governor = design.reference_governor(kappa_method, backend)
+        self._governor = design.reference_governor(kappa_method, backend) if governor is None else governor
         self.kappa_method = self._governor.kappa_method
-        self.label = f"rg-{self.kappa_method}"
+        self.label = f"rg-{self.kappa_method}" if label is None else str(label)
         self.initial_kappa = 1.0
         self.last_step_seconds: float | None = None
         self.inadmissible_steps = 0
         self._v = np.zeros(2)
 
     @property
-    def governor(self) -> PolynomialReferenceGovernor:
+    def governor(self) -> PolynomialReferenceGovernor | Any:
         """The generic governor underneath."""
         return self._governor
 
