@@ -14,7 +14,7 @@ from typing import Annotated, Optional
 import typer
 
 from refgov.errors import RefgovError
-from refgov.options import KappaMethod, Lifting, PlantName
+from refgov.options import GovernorName, KappaMethod, Lifting, PlantName
 
 app = typer.Typer(
     name="refgov",
@@ -33,6 +33,11 @@ OutOption = Annotated[Optional[Path], typer.Option("--out", help="Folder for the
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 LiftingOption = Annotated[
     Lifting, typer.Option("--lifting", help="full: the paper's 44 coordinates; minimal: 28.")
+]
+GovernorOption = Annotated[
+    Optional[GovernorName],
+    typer.Option("--governor", help="rg (the paper's), cg (command governor on the same set), "
+                                    "linear-rg (no lifting), clamp (autopilot's cap), none."),
 ]
 
 
@@ -97,6 +102,7 @@ def simulate(
                                         "dryden:SIGMA[,MEANX,MEANY] (m/s, s); see docs/wind.md.")
     ] = "none",
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random winds.")] = 0,
+    governor: GovernorOption = None,
 ) -> None:
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov import runs
@@ -108,6 +114,11 @@ def simulate(
         from refgov.errors import ConfigError
 
         raise ConfigError("Missing the scenario to fly; 'refgov simulate --list' prints them.")
+    if no_governor and governor not in (None, GovernorName.none):
+        from refgov.errors import ConfigError
+
+        raise ConfigError(f"--no-governor contradicts --governor {governor.value}; give one of them.")
+    policy = GovernorName.none if no_governor else (governor or GovernorName.rg)
     params, overrides = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     from refgov.wind import WindSpec
@@ -117,13 +128,14 @@ def simulate(
         spec.name
         + ("" if plant is PlantName.design else f"-{plant.value}")
         + ("" if wind_spec.kind == "none" else f"-wind-{wind_spec.kind}")
-        + ("-no-governor" if no_governor else "")
+        + ("-no-governor" if policy is GovernorName.none else "")
+        + ("" if policy in (GovernorName.rg, GovernorName.none) else f"-{policy.value}")
     )
     out_dir = out if out is not None else Path("results") / default_name
     run = runs.run_scenario(
         spec,
         params,
-        governed=not no_governor,
+        governor=policy,
         kappa_method=kappa,
         lifting=lifting,
         cache=not no_cache,
@@ -214,12 +226,17 @@ def sweep(
                                          "rerun with the same folder to resume.")
     ] = Path("results") / "sweep",
     json_out: JsonOption = False,
+    governor: GovernorOption = None,
 ) -> None:
     """The flight-envelope map: governed and ungoverned flights over a grid, on Dask."""
     from refgov import sweep as sweep_mod
 
     params, _ = _load_config(config)  # scenario overrides do not apply to a sweep
     spec = sweep_mod.load_spec(grid)
+    if governor is not None:  # the command line's choice overrides the grid file's
+        import dataclasses
+
+        spec = dataclasses.replace(spec, governor=governor.value)
     spec.points(params)  # every input checked before anything is written or started
     outcome = sweep_mod.run_sweep(spec, params, out, scheduler=scheduler, workers=workers,
                                   progress=not json_out)

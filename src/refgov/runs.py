@@ -14,11 +14,11 @@ import numpy as np
 
 from refgov.cache import CacheSetting
 from refgov.config import ScenarioOverrides
-from refgov.options import KappaMethod, Lifting, PlantName, choose
+from refgov.options import GovernorName, KappaMethod, Lifting, PlantName, choose
 from refgov.plants import make_plant
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
-from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.policies import SET_GOVERNORS, make_policy
 from refgov.results import TIMESERIES_COLUMNS, save_figure, to_json, write_csv, write_json
 from refgov.scenarios import Scenario, get_scenario
 from refgov.simulation import SimulationResult, simulate
@@ -99,11 +99,15 @@ def run_scenario(
     plant: str | PlantName = "design",
     wind: str | Any = None,
     seed: int = 0,
+    governor: str | GovernorName | None = None,
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
     Both fly the same ``wind``: a spec string (``refgov.wind.WindSpec``, e.g. ``"steps:2"``),
     drawn from ``seed`` for the scenario's duration, or a ready :class:`refgov.wind.Wind`.
+    ``governor`` names the policy (:func:`refgov.quadrotor.policies.make_policy`: ``rg``,
+    ``cg``, ``linear-rg``, ``clamp``, ``none``); by default ``rg``, or ``none`` when
+    ``governed`` is False.
 
     Raises
     ------
@@ -127,28 +131,33 @@ def run_scenario(
 
     plant = choose(PlantName, plant, "plant").value
     kappa_method = choose(KappaMethod, kappa_method, "kappa_method").value
+    name = choose(GovernorName, governor, "governor").value if governor is not None else (
+        "rg" if governed else "none")
+    governed = name != "none"
     flown_wind = scenario_wind(wind, seed, spec.duration, params)
     make_plant(plant, params)  # checks that the plant can be built (RotorPy there) before flying
+    trajectory = spec.trajectory()
 
     def fly(policy: Any) -> SimulationResult:
-        return simulate(params, spec.trajectory(), s0, spec.duration, policy, scenario=spec.name,
+        return simulate(params, trajectory, s0, spec.duration, policy, scenario=spec.name,
                         plant=make_plant(plant, params, wind=flown_wind))
 
     ungoverned = fly(None) if (with_ungoverned or not governed) else None
     if not governed:
         result, ungoverned = ungoverned, None
     else:
-        if design is None:
+        if design is None and name in SET_GOVERNORS:
             design = design_sets(params, lifting, cache=cache, progress=progress)
-        policy = EnvelopeGovernor(design, kappa_method=kappa_method)
+        policy = make_policy(name, design, params, trajectory=trajectory,
+                             kappa_method=kappa_method, cache=cache)
         result = fly(policy)
     summary = result.summary_metrics()
-    if governed:
+    if name in SET_GOVERNORS:
         # Samples at which even kappa = 0 was outside the set (model mismatch; 0 on the design plant).
         summary["inadmissible_steps"] = policy.inadmissible_steps
-        summary["lifting"] = design.lifting
-        summary["set_rows"] = design.Z.rows
-    else:
+        summary["lifting"] = policy.design.lifting
+        summary["set_rows"] = int(policy.governor.H.shape[0])
+    elif not governed:
         summary["rg_step_us_median"] = None  # no governor ran
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
 

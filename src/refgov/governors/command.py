@@ -238,6 +238,16 @@ class CommandGovernor:
         self.uncertified_steps = 0
         self.certification_failures = 0
 
+    @property
+    def H(self) -> np.ndarray:
+        """The set's unit-norm rows (those of the paper's governor underneath)."""
+        return self._H
+
+    @property
+    def h(self) -> np.ndarray:
+        """The set's bounds."""
+        return self._h
+
     # -- the quadratics ------------------------------------------------------------------------
 
     def coefficients(self, x: Any, v_centre: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

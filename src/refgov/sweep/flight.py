@@ -84,13 +84,19 @@ def design_task(
     return design_envelope(params, lifting, cache=cache_dir if cache_dir is not None else True)
 
 
-def _governor(design: EnvelopeDesign, kappa_method: str) -> Any:
-    from refgov.quadrotor.governor import EnvelopeGovernor
+def _governor(design: EnvelopeDesign, kappa_method: str, name: str = "rg",
+              trajectory: Any = None) -> Any:
+    """The policy ``name`` (:func:`refgov.quadrotor.policies.make_policy`); the set-based ones
+    are kept per worker (their precomputation, e.g. the linear design, is reused)."""
+    from refgov.quadrotor.policies import SET_GOVERNORS, make_policy
 
-    key = (design.params.fingerprint(), design.lifting, kappa_method)
+    if name not in SET_GOVERNORS:
+        return make_policy(name, design, design.params, trajectory=trajectory)
+    key = (design.params.fingerprint(), design.lifting, kappa_method, name)
     gov = _GOVERNOR_CACHE.get(key)
-    if gov is None or gov.design is not design:
-        gov = EnvelopeGovernor(design, kappa_method=kappa_method)
+    if gov is None or getattr(gov, "source_design", gov.design) is not design:
+        gov = make_policy(name, design, design.params, kappa_method=kappa_method)
+        gov.source_design = design
         if len(_GOVERNOR_CACHE) > 16:
             _GOVERNOR_CACHE.clear()
         _GOVERNOR_CACHE[key] = gov
@@ -187,12 +193,12 @@ def fly_point(
     ungoverned = simulate(p, traj, s0, point.duration_s, None, record_step_times=False)
     governed = None
     if design is not None:
-        policy = _governor(design, point.kappa_method)
+        policy = _governor(design, point.kappa_method, point.governor, traj)
         governed = simulate(p, traj, s0, point.duration_s, policy)
         row.update({f"gov_{k}": v for k, v in flight_metrics(governed, point, tracked_tolerance).items()})
         steps = governed.summary_metrics()["rg_step_us_median"]
         row["gov_rg_step_us_median"] = float("nan") if steps is None else float(steps)
-        row["gov_inadmissible_steps"] = float(policy.inadmissible_steps)
+        row["gov_inadmissible_steps"] = float(getattr(policy, "inadmissible_steps", float("nan")))
     else:
         row.update({f"gov_{k}": float("nan") for k in FLIGHT_METRICS})
         row.update({k: float("nan") for k in GOVERNED_EXTRA})

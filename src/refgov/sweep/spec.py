@@ -13,6 +13,7 @@ The ``--grid FILE`` of ``refgov sweep`` is TOML::
     tracked_tolerance = 0.05     # "tracked": rate, speed within 5 %, rms error within 5 % of R
     kappa_method = "exact"       # or "bisection"
     lifting = "full"             # or "minimal"
+    governor = "rg"              # or cg, linear-rg, clamp, none (refgov.quadrotor.policies)
 
     [grid]
     radius = [1.0, 1.8, 2.5]                   # m
@@ -48,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from refgov.errors import ConfigError
-from refgov.options import KappaMethod, Lifting, values
+from refgov.options import GovernorName, KappaMethod, Lifting, values
 from refgov.tomlfiles import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
 
@@ -74,7 +75,9 @@ DEFAULT_RATES: tuple[float, ...] = tuple(round(0.5 + 0.1 * i, 10) for i in range
 
 _KAPPA_METHODS = values(KappaMethod)
 _LIFTINGS = values(Lifting)
-_TOP_KEYS = ("duration_s", "window_s", "tracked_tolerance", "kappa_method", "lifting", "grid", "random")
+_GOVERNORS = values(GovernorName)
+_TOP_KEYS = ("duration_s", "window_s", "tracked_tolerance", "kappa_method", "lifting", "governor",
+             "grid", "random")
 _GRID_KEYS = ("radius", "rate", "mass", "d_x", "d_y", "offset")
 _RANDOM_KEYS = ("count", "seed", "radius_range", "rate_range", "offset_range", "mass", "d_x", "d_y")
 
@@ -202,27 +205,27 @@ class SweepPoint:
     kappa_method: str
     lifting: str
     id: str = ""
+    governor: str = "rg"
 
     def __post_init__(self) -> None:
         if not self.id:
             object.__setattr__(self, "id", self._compute_id())
 
     def _compute_id(self) -> str:
-        canonical = json.dumps(
-            {
-                "version": SWEEP_VERSION,
-                "vehicle": self.params.fingerprint(),
-                "radius": repr(float(self.radius)),
-                "rate": repr(float(self.rate)),
-                "offset": [repr(float(o)) for o in self.offset],
-                "duration_s": repr(float(self.duration_s)),
-                "window_s": repr(float(self.window_s)),
-                "kappa_method": self.kappa_method,
-                "lifting": self.lifting,
-            },
-            sort_keys=True,
-            separators=(",", ":"),
-        )
+        fields = {
+            "version": SWEEP_VERSION,
+            "vehicle": self.params.fingerprint(),
+            "radius": repr(float(self.radius)),
+            "rate": repr(float(self.rate)),
+            "offset": [repr(float(o)) for o in self.offset],
+            "duration_s": repr(float(self.duration_s)),
+            "window_s": repr(float(self.window_s)),
+            "kappa_method": self.kappa_method,
+            "lifting": self.lifting,
+        }
+        if self.governor != "rg":  # the paper's governor keeps the ids it always had
+            fields["governor"] = self.governor
+        canonical = json.dumps(fields, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:20]
 
     @property
@@ -281,6 +284,9 @@ class SweepSpec:
     kappa_method, lifting : str
         Governor settings (see :class:`refgov.quadrotor.governor.EnvelopeGovernor` and
         :func:`refgov.quadrotor.design.design_envelope`).
+    governor : str
+        The policy of the governed flight (:func:`refgov.quadrotor.policies.make_policy`):
+        ``rg`` (default), ``cg``, ``linear-rg``, ``clamp`` or ``none``.
     random : RandomSample, optional
         Fly a random sample instead of the grid of ``radius x rate x offset``.
 
@@ -302,6 +308,7 @@ class SweepSpec:
     kappa_method: str = "exact"
     lifting: str = "full"
     random: RandomSample | None = None
+    governor: str = "rg"
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -340,6 +347,10 @@ class SweepSpec:
             raise ConfigError(
                 f"Sweep setting 'lifting' must be one of {', '.join(_LIFTINGS)}, got {self.lifting!r}."
             )
+        if self.governor not in _GOVERNORS:
+            raise ConfigError(
+                f"Sweep setting 'governor' must be one of {', '.join(_GOVERNORS)}, got {self.governor!r}."
+            )
         if self.random is not None and not isinstance(self.random, RandomSample):
             raise ConfigError("Sweep setting 'random' must be a RandomSample.")
 
@@ -360,7 +371,7 @@ class SweepSpec:
             raise ConfigError(
                 f"Unknown sweep setting(s): {', '.join(unknown)} (known: {', '.join(_TOP_KEYS)})."
             )
-        kwargs: dict[str, Any] = {k: data[k] for k in _TOP_KEYS[:5] if k in data}
+        kwargs: dict[str, Any] = {k: data[k] for k in _TOP_KEYS[:6] if k in data}
         grid, rnd = data.get("grid"), data.get("random")
         if grid is not None and rnd is not None:
             raise ConfigError("A sweep grid file must hold either [grid] or [random], not both.")
@@ -425,7 +436,7 @@ class SweepSpec:
         base = QuadrotorParameters() if base is None else base
         vehicles = self.vehicles(base)
         common = dict(duration_s=self.duration_s, window_s=self.window_s,
-                      kappa_method=self.kappa_method, lifting=self.lifting)
+                      kappa_method=self.kappa_method, lifting=self.lifting, governor=self.governor)
         if self.random is None:
             return [
                 SweepPoint(r, w, off, veh, **common)
