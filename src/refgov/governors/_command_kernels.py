@@ -470,4 +470,4 @@ def branch_and_bound(a, b, C, start, rho, tol, max_boxes, max_levels):  # noqa: 
                 d2 += p * p
             remaining = min(remaining, math.sqrt(d2))
     gap = max(best - max(dual, min(remaining, discarded, best - tol)), 0.0)
-    return best_offset, gap, gap <= tol
+    return best_offset, gap, gap <= tol + 8.0 * 2.220446049250313e-16 * max(best, 1.0)

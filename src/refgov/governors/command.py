@@ -94,6 +94,10 @@ MAX_REFERENCES: int = 3
 #: Most halvings of the search (far more than ``r log2(rho / tol)`` for any sensible rho, tol).
 _MAX_LEVELS: int = 400
 
+#: Round-off allowed when the gap is compared with tol (``best - (best - tol)`` is tol only to
+#: a few ulps of ``best``).
+_ROUNDING: float = 8.0 * float(np.finfo(float).eps)
+
 #: Largest boxes x rows evaluated in one array operation (memory bound of the search).
 _CHUNK_ENTRIES: int = 1 << 18
 
@@ -133,6 +137,8 @@ class CommandGovernor:
         After a step that searched: ``||v - v_nom||`` minus a certified lower bound of the
         distance of any admissible reference (``<= tol`` unless the search was truncated);
         0 when the paper's governor's answer was returned unsearched.
+    worst_gap : float
+        The largest ``last_gap`` so far.
     searched_steps, uncertified_steps, certification_failures : int
         Steps that ran the search; of those, the ones truncated at ``max_boxes``; and the ones
         whose answer failed the final membership test (``v_rg`` returned instead).
@@ -234,6 +240,7 @@ class CommandGovernor:
         self._lambda_max = np.linalg.eigvalsh(self._C)[:, -1] if r else np.zeros(H.shape[0])
         self._H, self._h = H, h
         self.last_gap = 0.0
+        self.worst_gap = 0.0
         self.searched_steps = 0
         self.uncertified_steps = 0
         self.certification_failures = 0
@@ -309,6 +316,7 @@ class CommandGovernor:
             _MAX_LEVELS,
         )
         self.last_gap = gap
+        self.worst_gap = max(self.worst_gap, gap)
         if not certified:
             self.uncertified_steps += 1
         if np.array_equal(best_offset, start_offset):
@@ -568,7 +576,7 @@ def branch_and_bound_numpy(
         closest = np.clip(0.0, centres - half, centres + half)
         remaining = float(np.sqrt(np.einsum("kj,kj->k", closest, closest)).min())
     gap = max(best - max(dual, min(remaining, discarded, best - tol)), 0.0)
-    return best_offset, gap, gap <= tol
+    return best_offset, gap, gap <= tol + _ROUNDING * max(best, 1.0)
 
 
 def _check_basis(basis: MonomialBasis, name: str = "") -> None:
