@@ -112,7 +112,8 @@ def flight_metrics(
     violations, max_violation, max_excess, max_thrust_violation_N, max_angle_violation_rad,
     max_intersample_violation, max_intersample_excess, saturated_samples,
     rms_tracking_error_m, final_mean_radius_m, final_mean_speed_mps, final_angular_rate_rad_s,
-    wall_seconds, rg_step_us_median`` (module docstring for the meanings).
+    wall_seconds, rg_step_us_median, rg_step_us_p99, rg_step_us_max`` (module docstring for the
+    meanings).
 
     - Thrust metrics use :attr:`SimulationResult.thrusts` (what the inner loop commanded).
     - ``max_intersample_*`` come from ``intersample_points`` points per interval (dense output),
@@ -120,7 +121,8 @@ def flight_metrics(
     - ``saturated_samples``: samples at which a commanded rotor thrust was outside ``[0, T_max]``
       on a plant that clips (one that reports applied thrusts); 0 on the design plant.
     - ``rg_step_us_median``: median time of the policy's ``step`` calls (sample 0, the reset,
-      excluded), microseconds; None when no time was recorded.
+      excluded), microseconds; None when no time was recorded. ``rg_step_us_p99``, ``rg_step_us_max``:
+      the 99th percentile and the worst (wall clock: they include the machine's preemptions).
     """
     p = result.params
     T = result.thrusts
@@ -156,6 +158,8 @@ def flight_metrics(
         "saturated_samples": saturated,
         "wall_seconds": float(result.wall_seconds),
         "rg_step_us_median": float(np.median(steps) * 1e6) if steps.size else None,
+        "rg_step_us_p99": float(np.percentile(steps, 99.0) * 1e6) if steps.size else None,
+        "rg_step_us_max": float(np.max(steps) * 1e6) if steps.size else None,
     }
     out.update(final_window_metrics(result, window_s))
     return out
