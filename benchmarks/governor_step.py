@@ -3,6 +3,10 @@
 States are replayed from governed runs (``result.s[k, 2:8]`` is x, ``result.v[k-1]`` is v_prev,
 ``result.v_nom[k]`` is v_nom), so the slack cache sees realistic consecutive steps. Every variant
 is timed in the same process on the same states; run with ``python benchmarks/governor_step.py``.
+
+:func:`policy_step_timings` then sets every policy's step beside the others (rg, cg, linear-rg,
+clamp, none), each measured in its own flights of the same scenarios in the same run (a policy's
+states depend on its own answers, so these are not replays).
 """
 
 from __future__ import annotations
@@ -117,6 +121,43 @@ def governor_step_timings(
     return timings
 
 
+def policy_step_timings(
+    params: Any, design: Any, scenarios: Sequence[str] = ("paper-c", "paper-b", "ramp"),
+    policies: Sequence[str] = ("rg", "cg", "linear-rg", "clamp", "none"),
+) -> dict[str, dict[str, float]]:
+    """Per-step seconds of every policy in its own flights (design plant), in this process.
+
+    Returns
+    -------
+    dict
+        ``policy -> {"median", "p99", "max", "n", "active"}``: step times over every sample but
+        the first of each flight, and the share of samples at which the policy changed the
+        reference (kappa < 1).
+    """
+    from refgov.quadrotor.linear_design import linear_envelope_design
+    from refgov.quadrotor.policies import make_policy
+    from refgov.scenarios import get_scenario
+    from refgov.simulation import simulate
+
+    linear = linear_envelope_design(params, design=design)
+    timings: dict[str, dict[str, float]] = {}
+    for name in policies:
+        samples: list[float] = []
+        active: list[float] = []
+        for scenario in scenarios:
+            spec = get_scenario(scenario)
+            trajectory = spec.trajectory()
+            policy = make_policy(name, design, params, trajectory=trajectory, linear_design=linear)
+            result = simulate(params, trajectory, spec.initial_state(params), spec.duration, policy)
+            samples += list(result.step_seconds[1:])
+            active += list(result.kappa[1:] < 1.0)
+        row = _summary(samples)
+        row["p99"] = float(np.percentile(samples, 99.0))
+        row["active"] = float(np.mean(active))
+        timings[name] = row
+    return timings
+
+
 def main() -> None:
     from refgov.quadrotor.design import design_envelope
     from refgov.quadrotor.parameters import QuadrotorParameters
@@ -150,6 +191,15 @@ def main() -> None:
     print(
         f"governed 20 s paper-c flight: median {statistics.median(flights):.3f} s (min {min(flights):.3f}, max {max(flights):.3f})"
     )
+    policies = policy_step_timings(params, design)
+    reference = policies["rg"]["median"]
+    print("every policy in its own paper-c, paper-b and ramp flights (design plant):")
+    print(f"{'policy':12s} {'median us':>10s} {'p99 us':>9s} {'max us':>9s} {'x rg':>7s} {'active':>7s}")
+    for key, row in policies.items():
+        print(
+            f"{key:12s} {row['median'] * 1e6:10.2f} {row['p99'] * 1e6:9.1f} {row['max'] * 1e6:9.0f}"
+            f" {row['median'] / reference:7.2f} {row['active']:7.2f}"
+        )
 
 
 if __name__ == "__main__":
