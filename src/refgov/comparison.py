@@ -246,8 +246,9 @@ def envelope_rates(
     return table
 
 
-_STYLES = {"rg": "tab:blue", "cg": "tab:green", "linear-rg": "tab:purple", "clamp": "tab:red",
-           "none": "tab:orange"}
+#: Colour and line style per policy (linear-rg dashed: on this vehicle it often flies rg's path).
+_STYLES = {"rg": ("tab:blue", "-"), "cg": ("tab:green", "-"), "linear-rg": ("tab:purple", "--"),
+           "clamp": ("tab:red", "-"), "none": ("tab:orange", "-")}
 
 
 def paths_figure(paths: Mapping[tuple[str, str], Mapping[str, np.ndarray]], plants: Sequence[str]) -> Any:
@@ -266,8 +267,9 @@ def paths_figure(paths: Mapping[tuple[str, str], Mapping[str, np.ndarray]], plan
             ax.plot(ref[:, 0], ref[:, 1], "--", color="0.35", lw=1.2, label="reference")
         for name, p in drawn:
             base = name.split(" ")[0]
-            ax.plot(p["xy"][:, 0], p["xy"][:, 1], lw=1.1, color=_STYLES.get(base),
-                    ls="-" if name == base else ":", label=name)
+            color, style = _STYLES.get(base, (None, "-"))
+            ax.plot(p["xy"][:, 0], p["xy"][:, 1], lw=1.1, color=color,
+                    ls=style if name == base else ":", label=name)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_aspect("equal", adjustable="datalim")
