@@ -9,6 +9,7 @@ the generic :class:`refgov.governors.PolynomialReferenceGovernor` on ``O_inf,Z``
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -41,11 +42,18 @@ class EnvelopeGovernor:
         or a C export compiled with the host compiler: ``"c"`` (float64, the same answers) or
         ``"c-float32"`` (sound float32); see :mod:`refgov.export.build`. The C code replaces the
         step; the start-up step stays in Python.
+    governor
+        The generic governor to run instead of ``design.reference_governor(...)`` (anything with
+        ``step``, ``step_trusted``, ``initialise`` and ``kappa_method``, e.g. a
+        :class:`refgov.governors.command.CommandGovernor`); ``kappa_method`` and ``backend`` are
+        then not used.
+    label
+        The ``governor`` field of the summary (default ``"rg-<kappa method>"``).
 
     Attributes
     ----------
     label : str
-        ``"rg-exact"`` or ``"rg-bisection"``: the ``governor`` field of the summary.
+        ``"rg-exact"`` or ``"rg-bisection"`` unless given: the ``governor`` field of the summary.
     initial_kappa : float
         The kappa recorded at sample 0: the update law's kappa for ``"update"``; for
         ``"minimise"``, 1 when ``v_nom(0)`` was admissible and 0 otherwise.
@@ -61,27 +69,34 @@ class EnvelopeGovernor:
         kappa_method: str | KappaMethod = "exact",
         initialisation: str | Initialisation = "minimise",
         backend: str | Backend = "auto",
+        *,
+        governor: Any = None,
+        label: str | None = None,
     ) -> None:
         self.design = design
         self.initialisation = choose(Initialisation, initialisation, "initialisation").value
         backend = choose(Backend, backend, "backend")
-        compiled = backend in (Backend.c, Backend.c_float32)
-        self._governor = design.reference_governor(kappa_method, "auto" if compiled else backend)
+        compiled = governor is None and backend in (Backend.c, Backend.c_float32)
+        if governor is None:
+            self._governor = design.reference_governor(kappa_method, "auto" if compiled else backend)
+        else:
+            self._governor = governor
         self.kappa_method = self._governor.kappa_method
-        self.label = f"rg-{self.kappa_method}"
+        self.label = f"rg-{self.kappa_method}" if label is None else str(label)
         if compiled:  # the compiled export takes over the step (cached by hash)
             from refgov.export.build import c_governor
 
             self._c_governor = c_governor(design, backend.value, self.kappa_method)
             self._c_governor.attach(self._governor)  # its step_trusted and initialise
-            self.label += f"-{backend.value}"
+            if label is None:
+                self.label += f"-{backend.value}"
         self.initial_kappa = 1.0
         self.last_step_seconds: float | None = None
         self.inadmissible_steps = 0
         self._v = np.zeros(2)
 
     @property
-    def governor(self) -> PolynomialReferenceGovernor:
+    def governor(self) -> PolynomialReferenceGovernor | Any:
         """The generic governor underneath."""
         return self._governor
 
