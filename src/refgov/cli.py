@@ -270,6 +270,45 @@ def sweep(
 
 # -- refgov export c: the online governor as C for a flight controller (docs/embedded.md) -------
 
+@app.command(epilog="Example: refgov robust --flights 50 --plants design --out results/robust")
+def robust(
+    config: ConfigOption = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for the tables, figure and robust.md.")]
+    = Path("results") / "robust",
+    plants: Annotated[
+        str, typer.Option("--plants", help="Comma-separated plants: design (25 deg, wind-robust "
+                                           "design), nonlinear and/or rotorpy (15 deg, "
+                                           "mismatch-robust design).")
+    ] = "design,nonlinear",
+    flights: Annotated[int, typer.Option("--flights", min=0, help="Random flights per robust design.")] = 200,
+    price: Annotated[bool, typer.Option("--price/--no-price", help="Measure the tracking price.")] = True,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random flights and winds.")] = 0,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Processes.")] = 2,
+    json_out: JsonOption = False,
+) -> None:
+    """Nominal against robust designs under wind and model mismatch, with random flights."""
+    from refgov import robustness
+    from refgov.errors import ConfigError
+    from refgov.plants import PLANTS
+    from refgov.results import to_json
+
+    params = _load_config(config).params
+    chosen = tuple(p for p in (x.strip() for x in plants.split(",")) if p)
+    unknown = [p for p in chosen if p not in PLANTS]
+    if unknown or not chosen:
+        raise ConfigError(f"--plants takes design, nonlinear and/or rotorpy, not {plants!r}")
+    if "rotorpy" in chosen:
+        from refgov.plants import make_plant
+
+        make_plant("rotorpy", params)  # a missing RotorPy is reported before anything runs
+    summary = robustness.run_study(params, out, plants=chosen, flights=flights, price=price,
+                                   seed=seed, workers=workers, cache=True, progress=not json_out)
+    if json_out:
+        sys.stdout.write(to_json(summary))
+    else:
+        typer.echo(f"report: {out / 'robust.md'}")
+
+
 export_app = typer.Typer(help="Export the online governor for other targets.",
                          no_args_is_help=True, add_completion=False,
                          epilog="Example: refgov export c --out export/ --precision float32")
