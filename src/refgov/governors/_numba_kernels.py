@@ -35,16 +35,56 @@ def first_crossing_row(a: float, b: float, c: float) -> float:
     return np.inf
 
 
+#: Rows a refresh puts in exact order of their slack; the others follow, labelled with a lower
+#: bound of their slacks (a full sort of the quadrotor's 1479 rows cost more than the rest of a
+#: refresh, and a step rarely looks past the first hundred or so).
+SORTED_ROWS_AT_REFRESH = 256
+
+
 @njit(cache=True)
 def _refresh(indptr, indices, data, h, lifted, zref, order, sorted_slack, valid):
-    """Make ``lifted`` the reference point: every row's slack, the rows sorted by it."""
+    """Make ``lifted`` the reference point: every row's slack, the rows ordered by it.
+
+    The :data:`SORTED_ROWS_AT_REFRESH` - 1 rows of smallest slack come first in exact order;
+    every other row follows, in index order, with ``sorted_slack`` set to ``tau``, the
+    :data:`SORTED_ROWS_AT_REFRESH`-th smallest slack. Why this is as good as a full sort for the
+    step: every use of the cache scans a prefix ``sorted_slack[p] <= bound`` and relies on two
+    properties only, (i) ``sorted_slack`` is non-decreasing, so the scan may stop at the first
+    entry above ``bound``, and (ii) ``sorted_slack[p]`` is at most the true slack of row
+    ``order[p]``, so every row whose true slack is at most ``bound`` lies in the prefix (the rows
+    left out are exactly those the slack bound proves inactive). Both hold: the head slacks are
+    exact, sorted and below ``tau``, and the tail rows have slacks ``>= tau``. A prefix that
+    reaches ``tau`` evaluates the whole tail, which is only more work.
+    """
     m = h.size
     slack = np.empty(m)
     for i in range(m):
         slack[i] = h[i] - _row_dot(indptr, indices, data, i, lifted)
-    order[:] = np.argsort(slack)
-    for p in range(m):
-        sorted_slack[p] = slack[order[p]]
+    if m <= SORTED_ROWS_AT_REFRESH:
+        order[:] = np.argsort(slack)
+        for p in range(m):
+            sorted_slack[p] = slack[order[p]]
+    else:
+        tau = np.partition(slack, SORTED_ROWS_AT_REFRESH - 1)[SORTED_ROWS_AT_REFRESH - 1]
+        head = np.empty(SORTED_ROWS_AT_REFRESH, dtype=np.int64)
+        count = 0
+        for i in range(m):
+            if slack[i] < tau:
+                head[count] = i
+                count += 1
+        head_slack = np.empty(count)
+        for p in range(count):
+            head_slack[p] = slack[head[p]]
+        head_order = np.argsort(head_slack)
+        for p in range(count):
+            order[p] = head[head_order[p]]
+            sorted_slack[p] = head_slack[head_order[p]]
+        p = count
+        for i in range(m):
+            if slack[i] >= tau:
+                order[p] = i
+                sorted_slack[p] = tau
+                p += 1
     zref[:] = lifted
     valid[0] = 1
 
