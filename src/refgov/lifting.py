@@ -722,7 +722,11 @@ def polynomial_from_terms(
 
 
 def evaluate_polynomial(coefficients: Any, exponents: Any, z: Any) -> np.ndarray:
-    """Evaluate ``p(z) = C @ [z^e_k]_k`` directly (for checks, not a hot path).
+    """Evaluate ``p(z) = C @ [z^e_k]_k`` directly (no lift).
+
+    Each monomial is the product of its nonzero powers only (a factor ``z_j^0 = 1`` changes no
+    bit of a product), so evaluating many points costs a few array products per monomial; this
+    is what judges every flight's thrusts between samples.
 
     Parameters
     ----------
@@ -738,7 +742,10 @@ def evaluate_polynomial(coefficients: Any, exponents: Any, z: Any) -> np.ndarray
     values = np.asarray(z, dtype=float)
     if values.shape[-1:] != (exponent_array.shape[1],):
         raise ConfigError(f"z must have a last axis of {exponent_array.shape[1]}")
-    terms = np.prod(values[..., None, :] ** exponent_array, axis=-1)
+    terms = np.ones(values.shape[:-1] + (exponent_array.shape[0],))
+    for k, powers in enumerate(exponent_array):
+        for j in np.flatnonzero(powers):
+            terms[..., k] *= values[..., j] ** powers[j]
     return terms @ coefficient_array.T
 
 
