@@ -23,7 +23,6 @@ the same output folder: only the missing points are flown.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
 import io
@@ -31,13 +30,14 @@ import logging
 import math
 import os
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from refgov.errors import ConfigError
+from refgov import batches
+from refgov.batches import Batch, check_int, remove_if_unused, run_batches
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.results import save_figure, write_json, write_text_atomic
 from refgov.sweep.flight import TABLE_COLUMNS, design_task, fly_points
@@ -131,66 +131,12 @@ def _row_from_journal(row: dict[str, Any]) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------- cluster
 #: How long to wait for an existing scheduler (``--scheduler``) before giving up, s.
-SCHEDULER_TIMEOUT_S: float = 20.0
+SCHEDULER_TIMEOUT_S: float = batches.SCHEDULER_TIMEOUT_S
 
 
-@contextlib.contextmanager
-def _connect(scheduler: str | None, workers: int, client: Any) -> Iterator[tuple[Any, str]]:
-    """A Dask client: the given one, one for ``scheduler``, or one on a new LocalCluster."""
-    if client is not None:
-        yield client, str(getattr(client, "scheduler", None) and client.scheduler.address)
-        return
-    from refgov.extras import require
-
-    require("distributed", "sweep", "A sweep")
-    from dask.distributed import Client, LocalCluster
-
-    if scheduler:
-        try:
-            c = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S}s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f"Cannot reach the Dask scheduler at {scheduler}: {exc}") from None
-        try:
-            yield c, scheduler
-        finally:
-            c.close()
-        return
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
-    try:
-        c = Client(cluster)
-        try:
-            yield c, "local"
-        finally:
-            c.close()
-    finally:
-        cluster.close()
-
-
-def _progress(enabled: bool, total: int, done: int) -> Any:
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    progress = Progress(
-        TextColumn("[bold]sweep[/bold] {task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=Console(stderr=True),
-        disable=not enabled,
-        transient=False,
-    )
-    task = progress.add_task("points", total=total, completed=done)
-    return progress, task
+def _connect(scheduler: str | None, workers: int, client: Any) -> Any:
+    """A Dask client (:func:`refgov.batches.connect`, with this module's scheduler timeout)."""
+    return batches.connect(scheduler, workers, client, timeout=SCHEDULER_TIMEOUT_S, what="A sweep")
 
 
 def _chunks(points: Sequence[SweepPoint], size: int) -> list[list[SweepPoint]]:
@@ -201,12 +147,6 @@ def _chunks(points: Sequence[SweepPoint], size: int) -> list[list[SweepPoint]]:
     for pts in groups.values():
         out.extend(pts[i:i + size] for i in range(0, len(pts), size))
     return out
-
-
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ConfigError(f"Sweep option '{name}' must be an integer >= {minimum}, got {value!r}.")
-    return int(value)
 
 
 # ---------------------------------------------------------------------------- the sweep
@@ -275,11 +215,11 @@ def run_sweep(
     t_start = time.perf_counter()
     spec = SweepSpec() if spec is None else spec
     params = QuadrotorParameters() if params is None else params
-    workers = _check_int("workers", workers, 1)
-    chunk_size = _check_int("chunk_size", chunk_size, 1)
-    retries = _check_int("retries", retries, 0)
+    workers = check_int("workers", workers, 1)
+    chunk_size = check_int("chunk_size", chunk_size, 1)
+    retries = check_int("retries", retries, 0)
     if stop_after is not None:
-        stop_after = _check_int("stop_after", stop_after, 1)
+        stop_after = check_int("stop_after", stop_after, 1)
     points = spec.points(params)  # validates the vehicles before anything is written
     out = Path(out_dir)
     cache = None if cache_dir is None else str(cache_dir)
@@ -294,7 +234,7 @@ def run_sweep(
     try:
         journal = Journal(out).__enter__()
     except BaseException:
-        _remove_if_unused(out, created)
+        remove_if_unused(out, created, JOURNAL_NAME)
         raise
     try:
         ids = {p.id for p in points}
@@ -314,7 +254,7 @@ def run_sweep(
         bad_lines = journal.bad_lines
     except BaseException:
         journal.close()
-        _remove_if_unused(out, created)  # e.g. an unreachable scheduler: leave nothing behind
+        remove_if_unused(out, created, JOURNAL_NAME)  # e.g. an unreachable scheduler: leave nothing behind
         raise
     journal.close()
 
@@ -339,17 +279,6 @@ def run_sweep(
     return SweepOutcome(spec, out, rows, summary, failures, new_ids)
 
 
-def _remove_if_unused(out: Path, created: bool) -> None:
-    """Remove ``out`` if this run created it and it holds only an empty journal."""
-    if not created or not out.is_dir():
-        return
-    entries = list(out.iterdir())
-    if all(e.name == JOURNAL_NAME and e.stat().st_size == 0 for e in entries):
-        for e in entries:
-            e.unlink()
-        out.rmdir()
-
-
 def _fly(
     client: Any,
     spec: SweepSpec,
@@ -369,79 +298,36 @@ def _fly(
     cache_dir: str | None,
 ) -> tuple[float, dict[str, dict[str, Any]]]:
     """Submit designs and flights, journal each finished point; return (seconds, design info)."""
-    from dask.distributed import as_completed
-
-    t0 = time.perf_counter()
     chunks = _chunks(todo, chunk_size)
-    design_futures: dict[str, Any] = {}
+    designs: dict[str, tuple[Any, tuple[Any, ...]]] = {}
     if governed:
         for chunk in chunks:
-            key = chunk[0].vehicle_key
-            if key not in design_futures:
-                design_futures[key] = client.submit(
-                    design_task, chunk[0].params, spec.lifting, cache_dir,
-                    retries=retries, pure=False,
-                )
-    queue = iter(chunks)
-    pending: dict[str, tuple[Any, list[SweepPoint]]] = {}
-    ac = as_completed()
-
-    def submit_next() -> bool:
-        chunk = next(queue, None)
-        if chunk is None:
-            return False
-        design = design_futures.get(chunk[0].vehicle_key) if governed else None
-        fut = client.submit(fly_points, chunk, design, spec.tracked_tolerance,
-                            retries=retries, pure=False)
-        pending[fut.key] = (fut, chunk)
-        ac.add(fut)
-        return True
-
-    bar, task = _progress(progress, total, done)
-    stopped = False
-    with bar:
-        for _ in range(max_in_flight):
-            if not submit_next():
-                break
-        for fut in ac:
-            _, chunk = pending.pop(fut.key)
-            try:
-                rows = fut.result()
-            except Exception as exc:  # a failed design or flight: report, do not journal
-                message = f"{type(exc).__name__}: {exc}".strip()
-                failures.extend((p.id, message) for p in chunk)
-                log.warning("sweep: %d point(s) failed: %s", len(chunk), message)
-            else:
-                for p, row in zip(chunk, rows):
-                    if journal.append(p.id, row):
-                        new_ids.append(p.id)
-            fut.release()
-            bar.advance(task, len(chunk))
-            if stop_after is not None and len(new_ids) >= stop_after:
-                stopped = True
-                break
-            submit_next()
-        if stopped:
-            for f, _ in pending.values():
-                f.cancel()
-            pending.clear()
-    seconds = time.perf_counter() - t0
+            designs.setdefault(chunk[0].vehicle_key,
+                               (design_task, (chunk[0].params, spec.lifting, cache_dir)))
+    outcome = run_batches(
+        client,
+        [Batch([p.id for p in c], c, c[0].vehicle_key if governed else None) for c in chunks],
+        journal, task=fly_points, task_args=(spec.tracked_tolerance,), dependencies=designs,
+        progress=progress, label="sweep", unit="points", total=total, done=done,
+        max_in_flight=max_in_flight, retries=retries, stop_after=stop_after, logger=log,
+    )
+    failures.extend(outcome.failures)
+    new_ids.extend(outcome.new_ids)
     info: dict[str, dict[str, Any]] = {}
-    for key, fut in design_futures.items():
+    for key, (status, value) in outcome.dependencies.items():
         entry: dict[str, Any] = {"vehicle": key[:16]}
-        if fut.status == "finished":
-            d = fut.result()
+        if status == "finished":
+            d = value
             entry.update(
                 mass_kg=d.params.m, d_x_per_s=d.params.d_x, d_y_per_s=d.params.d_y,
                 lifting=d.lifting, from_cache=d.from_cache, Z1=d.Z1.summary(), Z=d.Z.summary(),
             )
-        elif fut.status == "error":
-            entry["error"] = f"{type(fut.exception()).__name__}: {fut.exception()}"
+        elif status == "error":
+            entry["error"] = value
         else:
-            entry["status"] = fut.status
+            entry["status"] = status
         info[key] = entry
-        fut.release()
-    return seconds, info
+    return outcome.seconds, info
 
 
 # ---------------------------------------------------------------------------- summary

@@ -73,6 +73,8 @@ class Journal:
     ----------
     folder
         The sweep's output folder (created if missing).
+    job
+        What writes it, for the error message (``"sweep"``, ``"campaign"``).
 
     Raises
     ------
@@ -80,8 +82,9 @@ class Journal:
         If another process is writing to the same journal.
     """
 
-    def __init__(self, folder: str | os.PathLike[str]) -> None:
+    def __init__(self, folder: str | os.PathLike[str], job: str = "sweep") -> None:
         self.folder = Path(folder)
+        self.job = job
         self.path = self.folder / JOURNAL_NAME
         self._file: TextIO | None = None
         self.rows: dict[str, dict[str, Any]] = {}
@@ -104,7 +107,7 @@ class Journal:
             except OSError:
                 f.close()
                 raise ConfigError(
-                    f"Another sweep is writing to {self.folder}; wait for it or choose another --out."
+                    f"Another {self.job} is writing to {self.folder}; wait for it or choose another --out."
                 ) from None
         self._file = f
         self.rows, self.bad_lines = read_journal(self.path)
