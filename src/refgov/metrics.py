@@ -161,13 +161,14 @@ def flight_metrics(
     return out
 
 
-def summary_metrics(result: SimulationResult) -> dict[str, Any]:
+def summary_metrics(result: SimulationResult, flight: dict[str, Any] | None = None) -> dict[str, Any]:
     """The ``summary.json`` values a flight determines (keys :data:`FLIGHT_SUMMARY_KEYS`, in order).
 
     Angles in degrees there (``max_abs_pitch_deg``, ``max_abs_roll_deg``, ``max_tilt_deg``);
-    everything else as in :func:`flight_metrics`.
+    everything else as in :func:`flight_metrics`. ``flight`` is ``flight_metrics(result)`` when
+    the caller already has it (with the default window and points), so it is not computed twice.
     """
-    m = flight_metrics(result)
+    m = flight_metrics(result) if flight is None else flight
     out = {
         "scenario": result.scenario,
         "governor": result.governor,
