@@ -97,10 +97,25 @@ def simulate(
                                         "dryden:SIGMA[,MEANX,MEANY] (m/s, s); see docs/wind.md.")
     ] = "none",
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random winds.")] = 0,
+    campaign: Annotated[
+        Optional[Path], typer.Option("--campaign", help="A campaign folder: fly its --flight again.")
+    ] = None,
+    flight: Annotated[
+        Optional[str], typer.Option("--flight", help="The flight_id to fly again (with --campaign).")
+    ] = None,
 ) -> None:
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov import runs
 
+    if campaign is not None or flight is not None:  # re-fly one campaign flight exactly
+        from refgov.campaign.replay import replay_command
+
+        if campaign is None:
+            from refgov.errors import ConfigError
+
+            raise ConfigError("--flight needs --campaign DIR (the campaign's output folder).")
+        replay_command(campaign, flight, out, json_out)
+        return
     if list_scenarios:
         _print_scenarios()
         return
@@ -231,6 +246,41 @@ def sweep(
         sweep_mod.print_summary(outcome)
     if outcome.summary["failed_points"]:
         _error_line(f"{outcome.summary['failed_points']} point(s) failed (rerun to retry): "
+                    f"{outcome.summary['errors'][0]}")
+        raise typer.Exit(1)
+
+
+@app.command()
+def campaign(
+    file: Annotated[Path, typer.Argument(help="TOML file of the campaign (see refgov.campaign.spec).")],
+    scheduler: Annotated[
+        Optional[str],
+        typer.Option("--scheduler", help="Existing Dask scheduler, tcp://host:port "
+                                         "(default: an embedded LocalCluster)."),
+    ] = None,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Worker processes of the LocalCluster.")
+    ] = 2,
+    out: Annotated[
+        Path, typer.Option("--out", help="Folder for flights.csv, summary.json, figures; "
+                                         "rerun with the same folder to resume.")
+    ] = Path("results") / "campaign",
+    json_out: JsonOption = False,
+) -> None:
+    """A verification campaign: randomised flights on every plant, on Dask."""
+    from refgov import campaign as campaign_mod
+
+    spec = campaign_mod.load_campaign(file)  # every key checked before anything is written
+    outcome = campaign_mod.run_campaign(spec, out, scheduler=scheduler, workers=workers,
+                                        progress=not json_out)
+    if json_out:
+        from refgov.results import to_json
+
+        sys.stdout.write(to_json(outcome.summary))
+    else:
+        campaign_mod.print_summary(outcome)
+    if outcome.summary["failed_flights"]:
+        _error_line(f"{outcome.summary['failed_flights']} flight(s) failed (rerun to retry): "
                     f"{outcome.summary['errors'][0]}")
         raise typer.Exit(1)
 

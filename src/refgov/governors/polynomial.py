@@ -320,6 +320,21 @@ class PolynomialReferenceGovernor:
         self.step_trusted(np.zeros(self.state_index.size), np.zeros(r), np.zeros(r))
         self.reset_cache()
 
+    def kernel_arguments(self) -> tuple[tuple[Any, ...], tuple[Any, ...], tuple[Any, ...], np.ndarray] | None:
+        """The compiled step's own arguments, for callers that run it inside a compiled loop.
+
+        Returns
+        -------
+        tuple or None
+            ``(arrays, cache, settings, stats)``: the calling convention of
+            :func:`refgov.governors._numba_kernels.governor_step` is ``governor_step(*arrays, x,
+            v_prev, v_nom, *cache, *settings, v_out, stats)``. ``cache`` is this governor's own
+            slack cache, updated in place (so both paths share it). None without the numba backend.
+        """
+        if self._kernel is None:
+            return None
+        return self._kernel_arrays, self._kernel_cache, self._kernel_settings, self._kernel_stats
+
     def reset_cache(self) -> None:
         """Forget the slack cache (a pure speed-up: the answers do not depend on it)."""
         if self._rows is not None:

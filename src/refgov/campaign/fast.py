@@ -1,0 +1,323 @@
+"""Compiled flights: the whole closed loop in one numba function, on the design and nonlinear plants.
+
+:func:`refgov.simulation.simulate` is the readable reference: a Python loop that asks a policy
+for each reference and a plant for each interval. The two functions here fly the same flights
+with the loop compiled (``refgov[fast]``, numba):
+
+- :func:`fly_design`: the design plant. The feedforward comes from the trajectory's flat outputs
+  sampled before the loop (as ``simulate`` does), each step is the exact zero-order-hold
+  transition of :class:`refgov.plants.design.DesignPlant` (wind held per sample), and the
+  governor's step is its own compiled kernel (:func:`refgov.governors._numba_kernels.governor_step`,
+  called, not copied) with its own slack cache. Same flight as ``simulate`` to round-off (the
+  tests compare states, references, kappa and thrusts to 1e-12).
+- :func:`fly_nonlinear`: the rigid body of :class:`refgov.plants.nonlinear.NonlinearPlant`
+  (``rhs``, saturation, wind on ``v - w``) with the inner loop sampled at ``inner_rate_hz`` (its
+  wrench polynomial and mixing matrix passed in as arrays), integrated by classic Runge-Kutta at
+  a fixed step (:data:`RK4_STEP_S`) instead of ``solve_ivp``; the wind is evaluated once, on the
+  grid of the stage times, from the :class:`refgov.wind.Wind` object. It agrees with the
+  ``solve_ivp`` path (``make_plant("nonlinear", params, inner_rate_hz=1000)``) to 1e-6 in state
+  over a governed paper-c flight (test).
+
+In both the policy's start-up (the paper's initialisation, SLSQP: :meth:`EnvelopeGovernor.reset`)
+runs in Python, exactly as in ``simulate``; every later step runs compiled. Both return a
+:class:`~refgov.simulation.SimulationResult`, judged by :mod:`refgov.metrics` like any other
+flight. Per-step times are not measured inside the compiled loop (``step_seconds`` is NaN, so
+``rg_step_us_median`` is None); ``wall_seconds`` is the whole loop, start-up included.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from refgov.errors import ConfigError, RefgovError
+from refgov.extras import require
+from refgov.metrics import INTERSAMPLE_POINTS
+from refgov.plants.base import FlightRecord, wind_fields
+from refgov.plants.design import DesignPlant
+from refgov.plants.nonlinear import InnerLoop, engine_to_native, native_to_engine
+from refgov.quadrotor.control import reference_feedforward, reference_state_gains
+from refgov.quadrotor.model import MONOMIALS
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.thrust import mixing_matrix
+from refgov.simulation import SimulationResult, _check_vector
+from refgov.trajectories import Trajectory
+
+__all__ = ["RK4_STEP_S", "NONLINEAR_INNER_RATE_HZ", "fly_design", "fly_nonlinear", "kernels"]
+
+#: Step of the fixed-step Runge-Kutta integration of the nonlinear plant, s (4 per 1 ms inner
+#: sample; the test against ``solve_ivp`` measures the agreement it gives).
+RK4_STEP_S: float = 0.25e-3
+
+#: Rate of the nonlinear plant's sampled inner loop in compiled flights (and in campaigns), Hz.
+NONLINEAR_INNER_RATE_HZ: float = 1000.0
+
+
+def kernels() -> Any:
+    """The compiled kernels module (imports numba; a ConfigError naming ``refgov[fast]`` without it)."""
+    require("numba", "fast", "A compiled flight loop")
+    from refgov.campaign import _kernels
+
+    return _kernels
+
+
+def _whole(name: str, value: float) -> int:
+    n = round(value)
+    if n < 1 or abs(value - n) > 1e-9 * max(1.0, abs(value)):
+        raise ConfigError(f"'{name}' must divide the sample time into a whole number of steps, got {value!r} steps.")
+    return int(n)
+
+
+def _samples(params: QuadrotorParameters, duration: float) -> int:
+    if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"'duration' must be a number of seconds, got {duration!r}.")
+    N = int(round(float(duration) / params.Ts)) if math.isfinite(float(duration)) else 0
+    if N < 1:
+        raise ConfigError(f"'duration' = {duration!r} s is shorter than one sample (Ts = {params.Ts} s).")
+    return N
+
+
+def _start(policy: Any, params: QuadrotorParameters, trajectory: Trajectory, s0: np.ndarray,
+           N: int) -> tuple[np.ndarray, Any, np.ndarray, np.ndarray, np.ndarray, Any]:
+    """What ``simulate`` computes before its loop: sample times, flat outputs, feedforward,
+    gains and ``v_nom(0)``; and the governor's kernel arguments (None without a policy)."""
+    Ts = params.Ts
+    t = np.arange(N) * Ts
+    flat = trajectory.flat(t)
+    ff = np.ascontiguousarray(reference_feedforward(params, flat) / params.k1)  # (N, 2)
+    Gs = np.ascontiguousarray(reference_state_gains(params) / params.k1)  # (2, 8)
+    v_nom0 = Gs @ s0 + ff[0]  # Eqs. (22), (30) divided by k1, as simulate computes it
+    if policy is None:
+        return t, flat, ff, Gs, v_nom0, None
+    governor = getattr(policy, "governor", None)
+    args = governor.kernel_arguments() if governor is not None else None
+    if args is None:
+        raise ConfigError("A compiled flight needs an EnvelopeGovernor with the numba backend (refgov[fast]).")
+    return t, flat, ff, Gs, v_nom0, args
+
+
+def _reset(policy: Any, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> tuple[np.ndarray, float]:
+    if policy is None:
+        return v_nom0.copy(), 1.0
+    v0 = np.asarray(policy.reset(t0, s0.copy(), v_nom0.copy()), dtype=float)
+    return v0, float(policy.initial_kappa)
+
+
+def _placeholders() -> tuple[tuple[Any, ...], tuple[Any, ...], tuple[Any, ...], np.ndarray]:
+    """Typed stand-ins for the kernel arguments of an ungoverned flight (never read)."""
+    i, f = np.zeros(1, dtype=np.int64), np.zeros(1)
+    arrays = (i, i, f, f, i, i, i, i, i, i, f)
+    cache = (f, i, f, i)
+    settings = (False, 1e-6, 1, 1, 2.0, 1e-9, 1e-9, 1e-12, 1e-15)
+    return arrays, cache, settings, np.zeros(2, dtype=np.int64)
+
+
+def fly_design(
+    params: QuadrotorParameters,
+    trajectory: Trajectory,
+    s0: Any,
+    duration: float,
+    policy: Any = None,
+    *,
+    wind: Any = None,
+    scenario: str | None = None,
+) -> SimulationResult:
+    """The flight ``simulate(params, trajectory, s0, duration, policy, plant=DesignPlant(params,
+    wind=wind))`` gives, with the loop compiled.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    trajectory : Trajectory
+    s0 : array_like, shape (8,)
+        Engine state at t = 0.
+    duration : float
+        s (``round(duration / Ts)`` samples).
+    policy : EnvelopeGovernor, optional
+        The governor (its numba backend); None flies the nominal reference (``kappa = 1``).
+    wind : refgov.wind.Wind, optional
+        Held at its value at each sample's start, as the design plant does.
+    scenario : str, optional
+        Recorded in the result.
+
+    Returns
+    -------
+    SimulationResult
+        Its record is the design plant's own (:meth:`DesignPlant.record`: Eq. (34) thrusts and
+        the exact states between samples).
+
+    Raises
+    ------
+    ConfigError
+        On bad input, or a policy that is not a governor with the numba backend.
+    refgov.errors.InfeasibleStartError
+        From the governor's start-up, as in ``simulate``.
+    """
+    k = kernels()
+    s0 = _check_vector("s0", s0, 8)
+    N = _samples(params, duration)
+    plant = DesignPlant(params, wind=wind)
+    Phi, Gamma = plant.transition(params.Ts)
+    t, flat, ff, Gs, v_nom0, args = _start(policy, params, trajectory, s0, N)
+    wall0 = time.perf_counter()  # as simulate: the loop, the reset and the wind included
+    W = np.asarray(plant.wind.velocity(t), dtype=float) if wind is not None else np.zeros((N, 2))
+    v0, kappa0 = _reset(policy, float(t[0]), s0, v_nom0)
+    arrays, cache, settings, stats = args if args is not None else _placeholders()
+    S, V, Vn, K = np.empty((N, 8)), np.empty((N, 2)), np.empty((N, 2)), np.empty(N)
+    Vn[0], K[0] = v_nom0, kappa0
+    s_end, inadmissible = k.design_loop(
+        np.ascontiguousarray(Phi), np.ascontiguousarray(Gamma), np.ascontiguousarray(W), Gs, ff,
+        s0, v0, policy is not None, arrays, cache, settings, stats, S, V, Vn, K,
+    )
+    wall = time.perf_counter() - wall0
+    if policy is not None:
+        policy.inadmissible_steps = int(inadmissible)
+    return SimulationResult(
+        params=params, trajectory=trajectory, t=t, s=S, v=V, v_nom=Vn, kappa=K,
+        ref=np.asarray(flat.pos, dtype=float), record=plant.record(S, V),
+        step_seconds=np.full(N, np.nan), wall_seconds=wall, s_end=np.array(s_end),
+        governor=str(getattr(policy, "label", "none")), scenario=scenario, plant="design",
+    )
+
+
+def _dense_layout(Ts: float, n_inner: int, n_rk: int, points: int) -> tuple[np.ndarray, ...]:
+    """Where the dense points ``t_k + j Ts / (points + 1)`` fall: RK step, fraction, inner piece."""
+    frac = np.arange(1, points + 1) / (points + 1)
+    tau = frac * Ts
+    h_rk, h_inner = Ts / (n_inner * n_rk), Ts / n_inner
+    step = np.minimum(np.floor(tau / h_rk).astype(np.int64), n_inner * n_rk - 1)
+    theta = tau / h_rk - step
+    # the thrust held on the inner piece containing tau (as NonlinearPlant's dense output)
+    piece = np.minimum((tau / h_inner).astype(np.int64), n_inner - 1)
+    return frac, step, theta, piece
+
+
+def fly_nonlinear(
+    params: QuadrotorParameters,
+    trajectory: Trajectory,
+    s0: Any,
+    duration: float,
+    policy: Any = None,
+    *,
+    wind: Any = None,
+    inner_rate_hz: float = NONLINEAR_INNER_RATE_HZ,
+    step_s: float = RK4_STEP_S,
+    intersample_points: int = INTERSAMPLE_POINTS,
+    scenario: str | None = None,
+    **inner: Any,
+) -> SimulationResult:
+    """The flight on ``make_plant("nonlinear", params, inner_rate_hz=..., wind=...)``, compiled,
+    with fixed-step RK4 in place of ``solve_ivp``.
+
+    Parameters
+    ----------
+    params, trajectory, s0, duration, policy, wind, scenario
+        As for :func:`fly_design`; the wind acts on ``v - w`` at every stage time.
+    inner_rate_hz : float
+        Rate of the sampled inner loop, Hz (``Ts * rate`` a whole number).
+    step_s : float
+        Runge-Kutta step, s; must divide the inner loop's period.
+    intersample_points : int
+        Dense points per interval kept for :meth:`SimulationResult.intersample` (cubic Hermite
+        on the RK step that holds them, with the thrust commanded on that inner piece, as the
+        ``solve_ivp`` path reports); other counts are refused there.
+    **inner
+        Options of :class:`refgov.plants.nonlinear.InnerLoop`: ``thrust_law``, ``rate_feedback``,
+        ``z_ref``, ``k_z``, ``k_vz``, ``k_psi``, ``k_r``.
+
+    Returns
+    -------
+    SimulationResult
+        Record: commanded and applied rotor thrusts, native states, the dense output, the wind.
+
+    Raises
+    ------
+    ConfigError
+        On bad input or options.
+    refgov.errors.RefgovError
+        When the vehicle tips over (the Euler angles reach their singularity) or the state stops
+        being finite, with the message of the ``solve_ivp`` plant.
+    """
+    kern = kernels()
+    s0 = _check_vector("s0", s0, 8)
+    N = _samples(params, duration)
+    Ts = params.Ts
+    try:
+        loop = InnerLoop(params, **inner)
+    except TypeError as exc:
+        raise ConfigError(f"Bad option for the nonlinear inner loop: {exc}.") from None
+    if isinstance(inner_rate_hz, bool) or not isinstance(inner_rate_hz, (int, float)) or inner_rate_hz <= 0:
+        raise ConfigError(f"'inner_rate_hz' must be a positive number, got {inner_rate_hz!r}.")
+    if isinstance(step_s, bool) or not isinstance(step_s, (int, float)) or not step_s > 0:
+        raise ConfigError(f"'step_s' must be a positive number of seconds, got {step_s!r}.")
+    n_inner = _whole("inner_rate_hz", Ts * float(inner_rate_hz))
+    n_rk = _whole("step_s", Ts / n_inner / float(step_s))
+    if isinstance(intersample_points, bool) or not isinstance(intersample_points, (int, np.integer)) \
+            or intersample_points < 1:
+        raise ConfigError(f"'intersample_points' must be a positive integer, got {intersample_points!r}.")
+    frac, d_step, d_theta, d_piece = _dense_layout(Ts, n_inner, n_rk, int(intersample_points))
+    p = params
+    body = np.array([p.m, p.g, p.d_x, p.d_y, p.J_xx, p.J_yy, p.J_zz])
+    loop_settings = np.array([
+        1.0 if loop.thrust_law == "eq10" else 0.0, 1.0 if loop.rate_feedback == "euler" else 0.0,
+        loop.z_ref, loop.k_z, loop.k_vz, loop.k_psi, loop.k_r,
+    ])
+    M = mixing_matrix(p)
+    Minv = np.linalg.inv(M)
+    C = np.ascontiguousarray(loop._wrench)  # wrench_polynomial(params).coefficients
+    exponents = np.ascontiguousarray(MONOMIALS, dtype=np.int64)
+
+    t, flat, ff, Gs, v_nom0, args = _start(policy, params, trajectory, s0, N)
+    wall0 = time.perf_counter()  # as simulate: the loop, the reset and the wind included
+    n_total = N * n_inner * n_rk
+    if wind is not None:
+        stage_t = np.arange(2 * n_total + 1) * (0.5 * Ts / (n_inner * n_rk))
+        W = np.ascontiguousarray(wind.velocity(stage_t), dtype=float)
+    else:
+        W = np.zeros((1, 2))
+    X0 = engine_to_native(s0, loop.z_ref)
+    s_start = native_to_engine(X0)
+    v0, kappa0 = _reset(policy, float(t[0]), s_start, v_nom0)
+    arrays, cache, settings, stats = args if args is not None else _placeholders()
+    S, V, Vn, K = np.empty((N, 8)), np.empty((N, 2)), np.empty((N, 2)), np.empty(N)
+    Xn, T_cmd, T_app = np.empty((N, 12)), np.empty((N, 4)), np.empty((N, 4))
+    n_sub = int(intersample_points)
+    dense_S, dense_T = np.empty((N, n_sub, 8)), np.empty((N, n_sub, 4))
+    Vn[0], K[0] = v_nom0, kappa0
+    X_end, inadmissible, flown, status = kern.nonlinear_loop(
+        Gs, ff, X0, v0, policy is not None, arrays, cache, settings, stats,
+        C, exponents, loop_settings, body, np.ascontiguousarray(p.A), np.ascontiguousarray(p.B),
+        M, Minv, float(p.T_max), float(Ts), n_inner, n_rk, W, wind is not None,
+        d_step, d_theta, d_piece, S, V, Vn, K, Xn, T_cmd, T_app, dense_S, dense_T,
+    )
+    wall = time.perf_counter() - wall0
+    if status == kern.STATUS_TIPPED_OVER:
+        raise RefgovError(
+            f"The nonlinear plant tipped over (pitch {math.degrees(X_end[7]):.1f} deg, roll "
+            f"{math.degrees(X_end[6]):.1f} deg): the Euler angles are singular."
+        )
+    if status != kern.STATUS_OK:
+        raise RefgovError(f"The 'nonlinear' plant returned a non-finite state at t = {flown * Ts:.6g} s.")
+    if policy is not None:
+        policy.inadmissible_steps = int(inadmissible)
+
+    def intersample(asked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        asked = np.asarray(asked, dtype=float)
+        if asked.shape != frac.shape or not np.allclose(asked, frac, rtol=0.0, atol=1e-12):
+            raise ConfigError(
+                f"This compiled flight kept its dense output at {frac.size} points per interval; "
+                f"fly it with intersample_points={asked.size} (or with simulate) for others."
+            )
+        return dense_S, dense_T
+
+    record = FlightRecord(thrusts=T_cmd, applied=T_app, native_states=Xn, intersample=intersample,
+                          **wind_fields(wind, N, Ts))
+    return SimulationResult(
+        params=params, trajectory=trajectory, t=t, s=S, v=V, v_nom=Vn, kappa=K,
+        ref=np.asarray(flat.pos, dtype=float), record=record,
+        step_seconds=np.full(N, np.nan), wall_seconds=wall, s_end=native_to_engine(X_end),
+        governor=str(getattr(policy, "label", "none")), scenario=scenario, plant="nonlinear",
+    )
