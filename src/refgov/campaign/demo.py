@@ -51,6 +51,7 @@ def demo_campaign(
     relative_to: str | os.PathLike[str] | None = None,
     progress: bool = False,
     cache_dir: str | os.PathLike[str] | None = None,
+    client: Any = None,
 ) -> tuple[str, list[Path]]:
     """Run the demo's campaign into ``out`` and return ``(markdown, figure paths)``.
 
@@ -71,11 +72,14 @@ def demo_campaign(
         Show the progress bar.
     cache_dir
         Cache of the set designs (default: the per-user cache).
+    client
+        An existing :class:`distributed.Client` to run on (left open) instead of a new cluster.
     """
     out = Path(out)
     base = Path(relative_to) if relative_to is not None else out.parent
     spec = demo_spec(params, count, duration_s)
-    outcome = run_campaign(spec, out, workers=workers, progress=progress, cache_dir=cache_dir)
+    outcome = run_campaign(spec, out, workers=workers, progress=progress, cache_dir=cache_dir,
+                           client=client)
     s = outcome.summary
     rows = outcome.rows
     lines = [

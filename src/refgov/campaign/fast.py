@@ -48,9 +48,11 @@ from refgov.trajectories import Trajectory
 
 __all__ = ["RK4_STEP_S", "NONLINEAR_INNER_RATE_HZ", "fly_design", "fly_nonlinear", "kernels"]
 
-#: Step of the fixed-step Runge-Kutta integration of the nonlinear plant, s (4 per 1 ms inner
-#: sample; the test against ``solve_ivp`` measures the agreement it gives).
-RK4_STEP_S: float = 0.25e-3
+#: Step of the fixed-step Runge-Kutta integration of the nonlinear plant, s: two per 1 ms inner
+#: sample. Measured on governed paper-c (20 s) against ``solve_ivp`` (rtol 1e-8, atol 1e-10):
+#: 1.4e-11 in state still air, 5.6e-11 in Dryden wind (0.25 ms: 2.2e-11; 1 ms: 5.0e-11), i.e. the
+#: reference's own error; the test holds it to 1e-6.
+RK4_STEP_S: float = 0.5e-3
 
 #: Rate of the nonlinear plant's sampled inner loop in compiled flights (and in campaigns), Hz.
 NONLINEAR_INNER_RATE_HZ: float = 1000.0

@@ -14,6 +14,7 @@ row holds the flight's ``summary.json`` keys under the same names (what ``refgov
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -74,22 +75,27 @@ _TRAJECTORY_COLUMNS = {
     "phase_rad": "phase", "waypoint_count": "points", "extent_m": "extent", "speed_mps": "speed",
 }
 
-# Governors built on this worker, by (design key, kappa method, initialisation).
-_GOVERNORS: dict[tuple[str, str, str], Any] = {}
+# Governors built on this worker, by (design key, kappa method, initialisation), one set per
+# thread: a governor's slack cache is state, so two threads of one worker must not share it.
+_GOVERNORS = threading.local()
 
 
 def governor_for(flight: Flight, design: EnvelopeDesign) -> Any:
-    """The :class:`EnvelopeGovernor` of ``design`` for this flight (kept per worker), cache reset."""
+    """The :class:`EnvelopeGovernor` of ``design`` for this flight (kept per worker thread), with
+    its slack cache reset."""
     from refgov.quadrotor.governor import EnvelopeGovernor
 
+    cache = getattr(_GOVERNORS, "by_key", None)
+    if cache is None:
+        cache = _GOVERNORS.by_key = {}
     key = (str(flight.design_key), flight.case.kappa_method, flight.initialisation)
-    gov = _GOVERNORS.get(key)
+    gov = cache.get(key)
     if gov is None or gov.design is not design:
         gov = EnvelopeGovernor(design, kappa_method=flight.case.kappa_method,
                                initialisation=flight.initialisation)
-        if len(_GOVERNORS) > 16:
-            _GOVERNORS.clear()
-        _GOVERNORS[key] = gov
+        if len(cache) > 16:
+            cache.clear()
+        cache[key] = gov
     gov.governor.reset_cache()
     return gov
 
