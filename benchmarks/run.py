@@ -17,6 +17,10 @@ Run with ``make bench`` (or ``python benchmarks/run.py [--quick]``). It prints:
    lifting, beside the same imports computing nothing.
 5. **Scaling**: t*, rows and seconds for the minimal and the full lifting, discrete and
    continuous reference decay, and a degree-3 example of the generic core.
+6. **Campaigns** (``benchmarks/campaign.py``, in its own process: one BLAS thread, as on the Dask
+   workers): the compiled design and nonlinear flights beside ``simulate``, RotorPy's single
+   flight, campaigns of 10,000 design and 2,000 nonlinear flights beside today's loops, and the
+   throughput on 1 and 2 workers.
 """
 
 from __future__ import annotations
@@ -263,6 +267,14 @@ def main() -> None:
     simulation(params, design, repeats=repeats)
     memory()
     scaling(params)
+    campaigns(args.quick)
+
+
+def campaigns(quick: bool) -> None:
+    """Section 6: ``benchmarks/campaign.py`` in a subprocess (its own BLAS thread setting)."""
+    print("\n== 6. campaigns: compiled flight loops and randomised campaigns (benchmarks/campaign.py)")
+    script = Path(__file__).resolve().parent / "campaign.py"
+    subprocess.run([sys.executable, str(script)] + (["--quick"] if quick else []), check=True)
 
 
 if __name__ == "__main__":
