@@ -112,8 +112,7 @@ def demo_campaign(
             )
     worst = [w for w in s["worst_flights"] if w["violations"] > 0][:3]
     if worst:
-        lines += ["", "Worst flights (replay one with `refgov simulate --campaign "
-                  f"{os.path.relpath(out, base)} --flight ID`):", ""]
+        lines += ["", f"Worst flights (replay one with `refgov simulate --campaign {out} --flight ID`):", ""]
         for w in worst:
             lines.append(f"- `{w['flight_id']}`: {w['plant']} plant, {w['trajectory']}, wind "
                          f"`{w['wind']}`, {int(w['violations'])} violating samples, worst angle "
