@@ -104,6 +104,7 @@ def test_integer_uniform_draws_every_whole_number() -> None:
         ("kappa_method = 'newton'\n", "kappa_method"),
         ("[vehicles]\nmass = [5.0]\n", "vehicles"),
         ("[vehicles]\nwingspan = [1.0]\n", "vehicles.wingspan"),
+        ("[vehicles]\nmass = [0.6]\nm = [0.7]\n", "vehicles.mass"),
         ("[parameters]\nT_max = -1.0\n", "parameters"),
         ("[trajectory.waypoints]\npoints = [1, 3]\n", "trajectory.waypoints.points"),
         ("[trajectory.waypoints]\npoints = [2.5, 3]\n", "trajectory.waypoints.points"),

@@ -744,6 +744,9 @@ def _vehicle_lists(table: Any) -> tuple[tuple[str, tuple[float, ...]], ...]:
     numeric = sorted(n for n, f in fields.items() if f.type in ("float", float))
     known = tuple(sorted(_VEHICLE_ALIASES)) + tuple(numeric)
     table = _check_keys("vehicles", table, known)
+    for alias, name in _VEHICLE_ALIASES.items():
+        if alias in table and name in table:
+            raise _error(f"vehicles.{alias}", f"and 'vehicles.{name}' name the same field; give one.")
     out = []
     for name, raw in table.items():
         key = f"vehicles.{name}"
