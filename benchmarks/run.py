@@ -20,6 +20,10 @@ Run with ``make bench`` (or ``python benchmarks/run.py [--quick]``). It prints:
 6. **The C export** (``benchmarks/c_export.py``): table and code bytes, stack, QEMU Cortex-M7
    instruction counts per step (median, worst) over a replayed paper-c flight, callgrind's
    host count, and the host step of the C export against the numba kernel, as a ratio.
+7. **Campaigns** (``benchmarks/campaign.py``, in its own process: one BLAS thread, as on the Dask
+   workers): the compiled design and nonlinear flights beside ``simulate``, RotorPy's single
+   flight, campaigns of 10,000 design and 2,000 nonlinear flights beside today's loops, and the
+   throughput on 1 and 2 workers.
 """
 
 from __future__ import annotations
@@ -268,6 +272,14 @@ def main() -> None:
     memory()
     scaling(params)
     c_export_section()
+    campaigns(args.quick)
+
+
+def campaigns(quick: bool) -> None:
+    """Section 7: ``benchmarks/campaign.py`` in a subprocess (its own BLAS thread setting)."""
+    print("\n== 7. campaigns: compiled flight loops and randomised campaigns (benchmarks/campaign.py)")
+    script = Path(__file__).resolve().parent / "campaign.py"
+    subprocess.run([sys.executable, str(script)] + (["--quick"] if quick else []), check=True)
 
 
 if __name__ == "__main__":
