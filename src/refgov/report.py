@@ -21,6 +21,32 @@ from refgov.runs import ScenarioRun, design_sets, run_scenario, write_run
 from refgov.scenarios import SCENARIOS
 from refgov.validation import flight_row, plant_comparison, smallest_restoring_margin
 
+#: Random cases of the demo's campaign (each flown on the design and the nonlinear plant);
+#: ``refgov campaign`` flies as many as its file asks for.
+DEMO_CAMPAIGN_CASES = 100
+
+
+def robust_section(params: QuadrotorParameters, out: Path, *, plants: tuple[str, ...], workers: int,
+                   cache: CacheSetting) -> str:
+    """The "Wind and model mismatch" section (:func:`refgov.robustness.demo_section`)."""
+    from refgov.robustness import demo_section
+
+    return demo_section(params, out, plants=plants, workers=workers, cache=cache)
+
+
+def comparison_section(params: QuadrotorParameters, out: Path, **kwargs: Any) -> str:
+    """The alternatives side by side (:func:`refgov.comparison.comparison_section`)."""
+    from refgov.comparison import comparison_section as section
+
+    return section(params, out, **kwargs)
+
+
+def demo_campaign(params: QuadrotorParameters, out: Path, **kwargs: Any) -> tuple[str, list[Path]]:
+    """The demo's campaign (:func:`refgov.campaign.demo.demo_campaign`)."""
+    from refgov.campaign.demo import demo_campaign as campaign
+
+    return campaign(params, out, **kwargs)
+
 #: What the paper reports for each scenario (Sec. IV), quoted beside our measurements.
 PAPER_CLAIMS: dict[str, str] = {
     "paper-a": "The governor is never activated; the circle is quickly followed (Figs. 1-3).",
@@ -240,7 +266,7 @@ def run_demo(
     design_rows: list[dict[str, Any]] = []
     started = time.perf_counter()
     with Progress(disable=not progress, transient=False) as bar:
-        extra = len(paper) * 2 * len(plants) + (1 if "nonlinear" in plants else 0)
+        extra = len(paper) * 2 * len(plants) + (1 if "nonlinear" in plants else 0) + 3
         task = bar.add_task("designing the sets", total=1 + 2 * len(names) + extra)
         design = design_sets(params, lifting, cache=cache)
         design.save(out / "sets.npz")
@@ -276,6 +302,20 @@ def run_demo(
                 bar.update(task, description="smallest restoring margin")
                 margin = margin_future.result()
                 bar.advance(task)
+        later = []
+        for label, job in (
+            ("wind and model mismatch", lambda: robust_section(params, out, plants=plants,
+                                                               workers=workers, cache=cache)),
+            ("alternatives side by side", lambda: comparison_section(
+                params, out, designs={"nominal": design}, sweep=False, heavier_masses=(),
+                workers=workers, cache=cache)),
+            ("verification campaign", lambda: demo_campaign(
+                params, out / "campaign", count=DEMO_CAMPAIGN_CASES, workers=workers,
+                relative_to=out)[0]),
+        ):
+            bar.update(task, description=label)
+            later.append(job())
+            bar.advance(task)
         bar.update(task, description="done")
     rows = []
     for n in paper:
@@ -315,6 +355,7 @@ def run_demo(
             "",
             margin_sentence(margin, "nonlinear") if margin is not None else "",
             "",
+            *later,
         ]
     )
     return write_text_atomic(out / "report.md", text + "\n")

@@ -200,15 +200,17 @@ def _run_all(tasks: list[tuple[Any, ...]], workers: int,
 
 def wind_table(
     cases: Sequence[Case], scenarios: Sequence[str], kinds: Sequence[str], strengths: Sequence[float],
-    *, seed: int = 0, workers: int = 2, cache: CacheSetting = None,
+    *, seed: int = 0, workers: int = 2, cache: CacheSetting = None, duration: float | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Every case on every scenario under every wind kind and strength (governed flights).
 
-    Strength 0 is flown once per case and scenario (still air, whatever the kind).
+    Strength 0 is flown once per case and scenario (still air, whatever the kind). ``duration``
+    (s) shortens every flight (None: the scenarios' own).
     """
     designs = {id(c): c.design(cache) for c in cases}
-    tasks = [(c, designs[id(c)], sc, study_wind(kind, s, seed), seed)
+    overrides = None if duration is None else ScenarioOverrides(duration=duration)
+    tasks = [(c, designs[id(c)], sc, study_wind(kind, s, seed), seed, overrides)
              for c in cases for sc in scenarios for s in strengths
              for kind in (kinds[:1] if s == 0.0 else kinds)]
     return _run_all(tasks, workers, progress)
@@ -433,20 +435,31 @@ def wind_markdown(rows: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+#: Length of the demo's RotorPy flights, s (RotorPy flies about 2 to 4 s per simulated second).
+DEMO_ROTORPY_DURATION_S = 8.0
+
+
 def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str] = ("nonlinear",),
                  workers: int = 2, cache: CacheSetting = None,
                  progress: Callable[[int, int], None] | None = None) -> str:
-    """The demo's "Wind and model mismatch" section (short: paper-c, two strengths per plant)."""
+    """The demo's "Wind and model mismatch" section (short: paper-c; on the design plant every
+    wind kind at 1 and 2 m/s, on the nonlinear plant still air and 1 m/s steps, on RotorPy 1 m/s
+    steps over :data:`DEMO_ROTORPY_DURATION_S`)."""
     started = time.perf_counter()
     cases = study_cases(params, ("design", *plants))
     rows = []
     design_cases = [c for c in cases if c.plant == "design"]
-    other = [c for c in cases if c.plant != "design"]
     rows += wind_table(design_cases, ["paper-c"], WIND_KINDS, (0.0, 1.0, 2.0), workers=workers,
                        cache=cache, progress=progress)
-    if other:
-        rows += wind_table(other, ["paper-c"], ("steps",), (0.0, 1.0), workers=workers, cache=cache,
-                           progress=progress)
+    nonlinear = [c for c in cases if c.plant == "nonlinear"]
+    if nonlinear:
+        rows += wind_table(nonlinear, ["paper-c"], ("steps",), (0.0, 1.0), workers=workers,
+                           cache=cache, progress=progress)
+    rotorpy = [c for c in cases if c.plant == "rotorpy"]
+    if rotorpy:
+        rows += wind_table(rotorpy, ["paper-c"], ("steps",), (1.0,), workers=workers, cache=cache,
+                           duration=DEMO_ROTORPY_DURATION_S, progress=progress)
+    other = nonlinear + rotorpy
     figure = violation_figure(rows, Path(out) / "figures" / "robust_violations.png")
     robust_design = next(c for c in design_cases if c.label == "robust").design(cache)
     info = robust_design.robust
@@ -477,6 +490,13 @@ def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str
             f"{MISMATCH_ROBUST.wind_max[0]:g} m/s: at the paper's 25 deg the mismatch the design "
             "derives (chiefly the yaw that the Euler kinematics let through) is too large for any "
             "robust set. The nominal row flies the nominal sets of the same 15 deg envelope.",
+        ]
+    if rotorpy:
+        text += [
+            "",
+            f"RotorPy ({DEMO_ROTORPY_DURATION_S:g} s of paper-c) is outside the guarantee: its "
+            "5 ms motor lag and its own aerodynamics are not in the bounds. \"steps outside the "
+            "set\" counts the samples where that shows.",
         ]
     text += ["", f"({time.perf_counter() - started:.0f} s.)", ""]
     return "\n".join(text)
