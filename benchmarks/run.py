@@ -24,6 +24,9 @@ Run with ``make bench`` (or ``python benchmarks/run.py [--quick]``). It prints:
    workers): the compiled design and nonlinear flights beside ``simulate``, RotorPy's single
    flight, campaigns of 10,000 design and 2,000 nonlinear flights beside today's loops, and the
    throughput on 1 and 2 workers.
+8. **Robust designs** (``benchmarks/robust_design.py``): the wind and the rigid-body designs
+   beside the nominal design of the same vehicle, and the tube with its region rows untightened
+   beside the plain tube.
 """
 
 from __future__ import annotations
@@ -273,6 +276,13 @@ def main() -> None:
     scaling(params)
     c_export_section()
     campaigns(args.quick)
+    robust_designs()
+
+
+def robust_designs() -> None:
+    """Section 8: ``benchmarks/robust_design.py`` (the robust designs beside the nominal one)."""
+    script = Path(__file__).resolve().parent / "robust_design.py"
+    subprocess.run([sys.executable, str(script)], check=True)
 
 
 def campaigns(quick: bool) -> None:
