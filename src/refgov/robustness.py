@@ -525,8 +525,9 @@ def run_study(
     cache: CacheSetting = None, progress: bool = True,
 ) -> dict[str, Any]:
     """The whole study: the wind table (paper-a, b, c and ramp, every kind, three strengths within
-    the bound and one beyond it), ``flights`` random flights per plant with the robust design
-    (and as many with the nominal one on the design plant, for contrast), and the price.
+    the bound and one beyond it; on RotorPy paper-c in still air, constant and stepped wind at the
+    bound), ``flights`` random flights per plant with the robust design (and as many with the
+    nominal one on the design plant, for contrast), and the price.
 
     Writes ``wind_table.csv``, ``random_flights.csv``, ``price.json``, ``summary.json``,
     ``robust.md`` and ``figures/robust_violations.png`` into ``out``; returns the summary.
@@ -548,10 +549,13 @@ def run_study(
         for plant in plants:
             mine = [c for c in cases if c.plant == plant]
             bound = mine[0].wind_max
-            strengths = (0.0, bound / 2, bound, 1.5 * bound)
-            scenarios = ["paper-a", "paper-b", "paper-c", "ramp"] if plant == "design" else ["paper-c", "ramp"]
+            if plant == "rotorpy":  # 2 to 4 s of computing per simulated second: paper-c only
+                scenarios, kinds, strengths = ["paper-c"], ("constant", "steps"), (0.0, bound)
+            else:
+                scenarios, kinds = ["paper-a", "paper-b", "paper-c", "ramp"], WIND_KINDS
+                strengths = (0.0, bound / 2, bound, 1.5 * bound)
             task = bar.add_task(f"wind table, {plant} plant")
-            rows += wind_table(mine, scenarios, WIND_KINDS, strengths, seed=seed, workers=workers,
+            rows += wind_table(mine, scenarios, kinds, strengths, seed=seed, workers=workers,
                                cache=cache, progress=tick(task))
         _rows_csv(out / "wind_table.csv", rows)
         violation_figure([r for r in rows if r["scenario"] == "paper-c"],
@@ -567,7 +571,7 @@ def run_study(
         }
         random_rows: list[dict[str, Any]] = []
         for c in cases:
-            if flights <= 0 or (c.label == "nominal" and c.plant != "design"):
+            if flights <= 0 or (c.label == "nominal" and c.plant != "design") or c.plant == "rotorpy":
                 continue
             task = bar.add_task(f"random flights, {c.label}, {c.plant} plant")
             random_rows += random_flights(c, flights, seed=seed, workers=workers, cache=cache,
