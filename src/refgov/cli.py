@@ -283,6 +283,35 @@ def sweep(
         raise typer.Exit(1)
 
 
+@app.command(epilog="Example: refgov compare --no-sweep --out results/compare")
+def compare(
+    config: ConfigOption = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for compare.md and its figures.")]
+    = Path("results") / "compare",
+    sweep: Annotated[bool, typer.Option("--sweep/--no-sweep", help="Also the envelope maps of "
+                                                                   "rg, cg and linear-rg.")] = True,
+    robust: Annotated[bool, typer.Option("--robust/--no-robust", help="Also fly the sets robust to "
+                                                                     "wind_max = [2, 2].")] = True,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Processes.")] = 2,
+) -> None:
+    """The policies side by side (rg, cg, linear-rg, clamp, none), nominal and robust sets."""
+    from refgov.comparison import comparison_section
+    from refgov.quadrotor.design import design_envelope
+    from refgov.results import write_text_atomic
+
+    params = _load_config(config).params
+    designs = {"nominal": design_envelope(params, cache=True)}
+    if robust:
+        from refgov.robustness import WIND_ROBUST
+
+        designs["robust"] = design_envelope(params, cache=True, disturbance=WIND_ROBUST)
+    out.mkdir(parents=True, exist_ok=True)
+    text = comparison_section(params, out, designs=designs, sweep=sweep, workers=workers, cache=True,
+                              progress=True)
+    path = write_text_atomic(out / "compare.md", "# Policies side by side\n\n" + text + "\n")
+    typer.echo(f"report: {path}")
+
+
 @app.command(epilog="Example: refgov robust --flights 50 --plants design --out results/robust")
 def robust(
     config: ConfigOption = None,
