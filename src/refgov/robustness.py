@@ -62,6 +62,8 @@ WIND_ROBUST = DisturbanceSpec(wind_max=(2.0, 2.0))
 MISMATCH_ENVELOPE_DEG = 15.0
 #: The rigid-body design: wind ``<= 1 m/s`` plus the mismatch, body rates kept within 90 deg/s.
 MISMATCH_ROBUST = DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="nonlinear", rate_max_deg_s=90.0)
+#: Relative tolerance of "tracked" in the price (the sweep's).
+TRACKED_TOLERANCE = 0.05
 #: Wind kinds of the tables, in order.
 WIND_KINDS: tuple[str, ...] = ("constant", "sine", "steps", "dryden")
 
@@ -319,22 +321,32 @@ def feasible_rate_in_wind(radius: float, params: QuadrotorParameters, wind: floa
 
 def _tracked(case: Case, design: EnvelopeDesign, radius: float, rate: float,
              wind: float = 0.0) -> dict[str, Any]:
-    """Fly the circle from rest on it in the steady wind ``(wind, -wind)``; whether it was
-    tracked (the sweep's test: rate, speed and rms error within 5 %)."""
+    """Fly the circle from rest on it in the steady wind ``(wind, -wind)``, governed and not;
+    whether the governed flight tracked it.
+
+    Tracked: final rate and speed within :data:`TRACKED_TOLERANCE` of the commanded ones, and an
+    rms error at most ``TRACKED_TOLERANCE * radius`` above the ungoverned flight's in the same
+    wind (in a steady wind the controller, which has no integral action, flies the circle off its
+    centre; in still air the ungoverned error is about 0 and this is the sweep's test).
+    """
+    from refgov.runs import run_scenario
     from refgov.sweep.flight import flight_metrics as sweep_metrics
     from refgov.sweep.spec import SweepPoint
 
-    from refgov.runs import run_scenario
-
     overrides = ScenarioOverrides(start_offset=(0.0, 0.0), duration=30.0,
                                   trajectory=Circle(radius, rate))
-    run = run_scenario(CUSTOM, case.params, design=design, plant=case.plant, with_ungoverned=False,
-                       overrides=overrides, wind=study_wind("constant", wind).spec)
+    run = run_scenario(CUSTOM, case.params, design=design, plant=case.plant, overrides=overrides,
+                       wind=study_wind("constant", wind).spec)
     point = SweepPoint(radius=radius, rate=rate, offset=(0.0, 0.0), params=case.params,
                        duration_s=30.0, window_s=FINAL_WINDOW_S, kappa_method="exact", lifting="full")
-    m = sweep_metrics(run.result, point, 0.05)
-    return {"rate_rad_s": rate, "tracked": bool(m["tracked"]), "violations": int(m["violations"]),
-            "final_mean_radius_m": m["final_mean_radius_m"]}
+    m = sweep_metrics(run.result, point, TRACKED_TOLERANCE)
+    free = sweep_metrics(run.ungoverned, point, TRACKED_TOLERANCE)
+    tracked = (abs(m["rate_ratio"] - 1.0) <= TRACKED_TOLERANCE
+               and abs(m["speed_ratio"] - 1.0) <= TRACKED_TOLERANCE
+               and m["rms_tracking_error_m"] <= free["rms_tracking_error_m"] + TRACKED_TOLERANCE * radius)
+    return {"rate_rad_s": rate, "tracked": bool(tracked), "violations": int(m["violations"]),
+            "final_mean_radius_m": m["final_mean_radius_m"], "rms_tracking_error_m": m["rms_tracking_error_m"],
+            "ungoverned_rms_tracking_error_m": free["rms_tracking_error_m"]}
 
 
 def price_table(
@@ -641,8 +653,10 @@ def study_markdown(rows: Sequence[dict[str, Any]], summary: dict[str, Any]) -> s
     if "price" in summary:
         text += ["## The price", "", "Largest rate tracked on R = 1.8 m by the design robust to each "
                  "wind bound, flown in a steady wind of that strength on both axes, beside the "
-                 "physical boundary of the tilt limit in that wind (tracked: final rate, speed and "
-                 "rms error within 5 %, so slightly past the boundary can count):", "",
+                 "physical boundary of the tilt limit in that wind (tracked: final rate and speed "
+                 "within 5 % and an rms error at most 5 % of R above the ungoverned flight's in the "
+                 "same wind, which the controller, without integral action, flies off centre; so "
+                 "slightly past the boundary can count):", "",
                  "| wind_max [m/s] | design | flown in | largest tracked [rad/s] | physical in that "
                  "wind [rad/s] | violating samples |", "|---|---|---|---|---|---|"]
         for r in summary["price"]["rate"]:
