@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SELF = Path(__file__).resolve().relative_to(ROOT).as_posix()
 
 #: Markdown files refgov writes at run time (not tracked).
-WRITTEN_FILES = frozenset({"report.md"})
+WRITTEN_FILES = frozenset({"report.md", "robust.md", "compare.md"})
 #: Absolute paths that name the operating system, not a project's files.
 SYSTEM_PREFIXES = ("/usr/", "/bin/", "/proc/", "/dev/", "/etc/", "/sys/", "/tmp/")
 

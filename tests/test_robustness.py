@@ -80,8 +80,8 @@ def test_robust_command_refuses_unknown_plants(capsys: pytest.CaptureFixture[str
 @pytest.mark.slow
 def test_robust_command_writes_the_study(tmp_path: Path, cache_dir: Path) -> None:  # noqa: ARG001
     out = tmp_path / "robust"
-    assert main(["robust", "--plants", "design", "--flights", "2", "--no-price", "--out", str(out),
-                 "--json"]) == 0
+    assert main(["robust", "--plants", "design", "--flights", "2", "--no-price", "--quick",
+                 "--out", str(out), "--json"]) == 0
     for name in ("robust.md", "wind_table.csv", "random_flights.csv", "summary.json",
                  "figures/robust_violations.png"):
         assert (out / name).is_file(), name

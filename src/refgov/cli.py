@@ -326,6 +326,8 @@ def robust(
     price: Annotated[bool, typer.Option("--price/--no-price", help="Measure the tracking price.")] = True,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random flights and winds.")] = 0,
     workers: Annotated[int, typer.Option("--workers", min=1, help="Processes.")] = 2,
+    quick: Annotated[bool, typer.Option("--quick", help="The wind table on paper-c only, still "
+                                                        "air and two winds at the bound.")] = False,
     json_out: JsonOption = False,
 ) -> None:
     """Nominal against robust designs under wind and model mismatch, with random flights."""
@@ -344,14 +346,15 @@ def robust(
 
         make_plant("rotorpy", params)  # a missing RotorPy is reported before anything runs
     summary = robustness.run_study(params, out, plants=chosen, flights=flights, price=price,
-                                   seed=seed, workers=workers, cache=True, progress=not json_out)
+                                   seed=seed, workers=workers, cache=True, progress=not json_out,
+                                   quick=quick)
     if json_out:
         sys.stdout.write(to_json(summary))
     else:
         typer.echo(f"report: {out / 'robust.md'}")
 
 
-@app.command()
+@app.command(epilog="Example: refgov campaign campaign.toml --workers 2 --out results/campaign")
 def campaign(
     file: Annotated[Path, typer.Argument(help="TOML file of the campaign (see refgov.campaign.spec).")],
     scheduler: Annotated[

@@ -534,7 +534,7 @@ def _rows_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
 def run_study(
     params: QuadrotorParameters, out: str | Path, *, plants: Sequence[str] = ("design", "nonlinear"),
     flights: int = 200, price: bool = True, seed: int = 0, workers: int = 2,
-    cache: CacheSetting = None, progress: bool = True,
+    cache: CacheSetting = None, progress: bool = True, quick: bool = False,
 ) -> dict[str, Any]:
     """The whole study: the wind table (paper-a, b, c and ramp, every kind, three strengths within
     the bound and one beyond it; on RotorPy paper-c in still air, constant and stepped wind at the
@@ -543,6 +543,8 @@ def run_study(
 
     Writes ``wind_table.csv``, ``random_flights.csv``, ``price.json``, ``summary.json``,
     ``robust.md`` and ``figures/robust_violations.png`` into ``out``; returns the summary.
+    ``quick``: the wind table on paper-c only, in still air and under constant and stepped wind
+    at the bound (a few minutes less).
     """
     from rich.progress import Progress
 
@@ -552,7 +554,7 @@ def run_study(
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     cases = study_cases(params, plants)
-    summary: dict[str, Any] = {"plants": list(plants), "seed": seed}
+    summary: dict[str, Any] = {"plants": list(plants), "seed": seed, "quick": quick}
     with Progress(disable=not progress, transient=False) as bar:
         def tick(task: Any) -> Callable[[int, int], None]:
             return lambda i, n: bar.update(task, completed=i, total=n)
@@ -561,7 +563,7 @@ def run_study(
         for plant in plants:
             mine = [c for c in cases if c.plant == plant]
             bound = mine[0].wind_max
-            if plant == "rotorpy":  # 2 to 4 s of computing per simulated second: paper-c only
+            if plant == "rotorpy" or quick:  # RotorPy: 2 to 4 s of computing per simulated second
                 scenarios, kinds, strengths = ["paper-c"], ("constant", "steps"), (0.0, bound)
             else:
                 scenarios, kinds = ["paper-a", "paper-b", "paper-c", "ramp"], WIND_KINDS

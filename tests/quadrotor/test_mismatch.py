@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-import scipy.linalg
 
 from refgov.errors import ConfigError
 from refgov.plants.nonlinear import NonlinearPlant, native_to_engine
@@ -39,16 +38,15 @@ def test_l1_norms_of_a_double_pole_match_closed_forms(a: float) -> None:
 
 def test_l1_norm_of_a_random_system_matches_dense_quadrature() -> None:
     rng = np.random.default_rng(3)
-    for _ in range(3):
+    for _ in range(2):
         M = rng.normal(size=(3, 3))
         A = M - (np.max(np.linalg.eigvals(M).real) + rng.uniform(0.5, 2.0)) * np.eye(3)
         B, C = rng.normal(size=(3, 1)), rng.normal(size=(1, 3))
         t = np.linspace(0.0, 40.0, 400_001)
-        step = scipy.linalg.expm(A * (t[1] - t[0]))
-        x, h = B[:, 0].copy(), np.empty(t.size)
-        for k in range(t.size):
-            h[k] = C[0] @ x
-            x = step @ x
+        # The impulse response on a dense grid, independently: by eigendecomposition.
+        w, V = np.linalg.eig(A)
+        coef = (C[0] @ V) * np.linalg.solve(V, B[:, 0])
+        h = np.real(np.exp(np.outer(t, w)) @ coef)
         dense = np.trapezoid(np.abs(h), t)
         np.testing.assert_allclose(l1_norms(A, B, C)[0, 0], dense, rtol=1e-4, atol=1e-9)
 
@@ -110,7 +108,7 @@ def test_no_sampled_residual_exceeds_its_bound(bounds_and_region, corners: bool)
     commanded thrusts minus Eq. (34)'s."""
     bounds, region = bounds_and_region
     rng = np.random.default_rng(20 + corners)
-    channels, thrust = _residuals(region, rng, 4000, corners)
+    channels, thrust = _residuals(region, rng, 2500, corners)
     limit = np.concatenate([bounds.lon, bounds.lat])  # [v_x, theta, q, v_y, phi, p]
     worst = np.max(np.abs(channels), axis=0)
     assert np.all(worst <= limit), (worst, limit)

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from refgov.config import ScenarioOverrides
 from refgov.errors import ConfigError, DisturbanceTooLargeError
 from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.design import design_envelope, linear_constraint_rows
@@ -241,8 +242,11 @@ def mismatch_design(cache_dir):
     return design_envelope(MISMATCH_PARAMS, disturbance=MISMATCH_SPEC, cache=cache_dir)
 
 
+SHORT = ScenarioOverrides(duration=10.0)  # the governor is active from the start on these
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(("scenario", "wind"), [("paper-c", "steps:1"), ("ramp", "sine:1,4")])
+@pytest.mark.parametrize(("scenario", "wind"), [("paper-c", "steps:1"), ("lemniscate", "sine:1,4")])
 def test_the_mismatch_design_keeps_the_envelope_on_the_nonlinear_plant(
     mismatch_design, scenario: str, wind: str
 ) -> None:
@@ -250,7 +254,8 @@ def test_the_mismatch_design_keeps_the_envelope_on_the_nonlinear_plant(
     samples outside the 15 deg envelope, no inadmissible step, and the yaw the plant flew stays
     within the bound the design derived for it."""
     run = run_scenario(scenario, MISMATCH_PARAMS, design=mismatch_design, plant="nonlinear",
-                       wind=wind, seed=2, with_ungoverned=False)
+                       wind=wind, seed=2, with_ungoverned=False, overrides=SHORT)
+    assert run.summary["governor_active_fraction"] > 0.3
     s = run.summary
     assert s["violations"] == 0 and s["max_intersample_violation"] == 0.0
     assert s["inadmissible_steps"] == 0
@@ -264,5 +269,5 @@ def test_the_mismatch_design_keeps_the_envelope_on_the_nonlinear_plant(
 def test_the_nominal_design_breaks_on_the_nonlinear_plant(cache_dir) -> None:
     nominal = design_envelope(MISMATCH_PARAMS, cache=cache_dir)
     s = run_scenario("paper-c", MISMATCH_PARAMS, design=nominal, plant="nonlinear", wind="steps:1",
-                     seed=2, with_ungoverned=False).summary
+                     seed=2, with_ungoverned=False, overrides=SHORT).summary
     assert s["violations"] > 0

@@ -153,7 +153,7 @@ def l1_norms(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
             def h(t: float, i: int = i, j: int = j) -> float:
                 return float(C[i] @ scipy.linalg.expm(A * t) @ B[:, j])
 
-            values = np.array([C[i] @ X @ B[:, j] for X in states])
+            values = np.einsum("k,tkl,l->t", C[i], states, B[:, j])
             floor = 1e-13 * max(float(np.max(np.abs(values))), 1e-300)
             signs = np.sign(values)
             nonzero = np.flatnonzero(signs != 0.0)
@@ -193,13 +193,19 @@ def _lobe_integral(A: np.ndarray, c: np.ndarray, b: np.ndarray, a0: float, a1: f
     return integral(a1) - integral(a0)
 
 
-def _expm_series(A: np.ndarray, grid: np.ndarray) -> list[np.ndarray]:
-    """``e^(A t)`` on a uniform grid (one exponential, then products)."""
-    step = scipy.linalg.expm(A * (grid[1] - grid[0])) if grid.size > 1 else np.eye(A.shape[0])
-    out, X = [], np.eye(A.shape[0])
-    for _ in grid:
-        out.append(X)
-        X = X @ step
+def _expm_series(A: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """``e^(A t)`` on a uniform grid, shape (len(grid), n, n): one exponential, then products
+    (by doubling: the first ``2^k`` powers times the ``2^k``-th give the next ``2^k``)."""
+    n = A.shape[0]
+    step = scipy.linalg.expm(A * (grid[1] - grid[0])) if grid.size > 1 else np.eye(n)
+    out = np.empty((grid.size, n, n))
+    out[0] = np.eye(n)
+    filled, power = 1, step
+    while filled < grid.size:
+        take = min(filled, grid.size - filled)
+        out[filled:filled + take] = out[:take] @ power
+        filled += take
+        power = power @ power if filled < grid.size else power
     return out
 
 
