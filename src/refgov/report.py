@@ -19,8 +19,10 @@ from refgov.cache import CacheSetting
 from refgov.metrics import ACTIVE_KAPPA_TOL, STOP_SPEED_MPS
 from refgov.runs import ScenarioRun, design_sets, run_scenario, write_run
 from refgov.scenarios import SCENARIOS
-from refgov.validation import flight_row, plant_comparison, smallest_restoring_margin
+from refgov.validation import flight_row, plant_comparison
 
+#: The paper scenarios the demo flies on RotorPy (``validation.plant_comparison`` flies any).
+DEMO_ROTORPY_SCENARIOS = ("paper-c",)
 #: Random cases of the demo's campaign (each flown on the design and the nonlinear plant);
 #: ``refgov campaign`` flies as many as its file asks for.
 DEMO_CAMPAIGN_CASES = 100
@@ -193,13 +195,6 @@ def _plant_flight(params: QuadrotorParameters, scenario: str, plant: str,
                             design=design)[0]
 
 
-def _restoring_margin(params: QuadrotorParameters, plant: str, cache: CacheSetting) -> dict[str, Any]:
-    """The design-margin search (runs in a worker process); rows dropped, they are large."""
-    result = smallest_restoring_margin(params, plant=plant, cache=cache)
-    result.pop("rows", None)
-    return result
-
-
 _PLANT_COLUMNS = (
     ("min_rotor_thrust_N", "T min [N]", "{:.3f}"),
     ("max_rotor_thrust_N", "T max [N]", "{:.3f}"),
@@ -223,22 +218,6 @@ def plant_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def margin_sentence(margin: dict[str, Any], plant: str) -> str:
-    """What the margin search found, in one paragraph."""
-    steps = ", ".join(
-        f"{t['thrust_margin_N']:g} N / {t['angle_margin_deg']:g} deg: {t['violations']} violations"
-        for t in margin["tried"]
-    )
-    if margin["restored"]:
-        head = (f"The smallest design margin that keeps governed paper-b and paper-c inside the "
-                f"true envelope at every sample on the {plant} plant is "
-                f"**{margin['thrust_margin_N']:g} N of thrust and {margin['angle_margin_deg']:g} deg "
-                f"of tilt**.")
-    else:
-        head = f"No margin on the grid restored the envelope on the {plant} plant."
-    return f"{head} Steps tried: {steps}."
-
-
 def run_demo(
     params: QuadrotorParameters,
     out: str | Path = "results",
@@ -251,8 +230,9 @@ def run_demo(
 ) -> Path:
     """Run the main job and return the path of ``report.md``.
 
-    The design-plant flights run here; the flights on the other ``plants`` and the margin search
-    run in ``workers`` processes meanwhile.
+    The design-plant flights run here; the flights on the other ``plants`` run in ``workers``
+    processes meanwhile. Then the robust designs' section, the alternatives side by side and a
+    short campaign.
     """
     from concurrent.futures import ProcessPoolExecutor
 
@@ -266,7 +246,9 @@ def run_demo(
     design_rows: list[dict[str, Any]] = []
     started = time.perf_counter()
     with Progress(disable=not progress, transient=False) as bar:
-        extra = len(paper) * 2 * len(plants) + (1 if "nonlinear" in plants else 0) + 3
+        # RotorPy flies 2 to 4 s per simulated second: the demo takes it on paper-c only.
+        flown = [(n, p) for n in paper for p in plants if p != "rotorpy" or n in DEMO_ROTORPY_SCENARIOS]
+        extra = 2 * len(flown) + 3
         task = bar.add_task("designing the sets", total=1 + 2 * len(names) + extra)
         design = design_sets(params, lifting, cache=cache)
         design.save(out / "sets.npz")
@@ -274,10 +256,8 @@ def run_demo(
         with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
             futures = {
                 (n, p, g): pool.submit(_plant_flight, params, n, p, design if g else None)
-                for n in paper for p in plants for g in (False, True)
+                for n, p in flown for g in (False, True)
             }
-            margin_future = (pool.submit(_restoring_margin, params, "nonlinear", cache)
-                             if "nonlinear" in plants else None)
             for name in names:
                 bar.update(task, description=f"{name}: no governor")
                 ungoverned = run_scenario(name, params, governed=False)
@@ -297,11 +277,6 @@ def run_demo(
             for key, future in futures.items():
                 plant_rows[key] = future.result()
                 bar.advance(task)
-            margin = None
-            if margin_future is not None:
-                bar.update(task, description="smallest restoring margin")
-                margin = margin_future.result()
-                bar.advance(task)
         later = []
         for label, job in (
             ("wind and model mismatch", lambda: robust_section(params, out, plants=plants,
@@ -320,7 +295,7 @@ def run_demo(
     rows = []
     for n in paper:
         rows += [r for r in design_rows if r["scenario"] == n]
-        rows += [plant_rows[(n, p, g)] for p in plants for g in (False, True)]
+        rows += [plant_rows[(n, p, g)] for p in plants for g in (False, True) if (n, p, g) in plant_rows]
     elapsed = time.perf_counter() - started
     text = "\n".join(
         [
@@ -353,7 +328,9 @@ def run_demo(
             "",
             plant_table(rows),
             "",
-            margin_sentence(margin, "nonlinear") if margin is not None else "",
+            "A design margin on the angles fitted to these flights (`angle_margin_deg`, "
+            "`refgov.validation.smallest_restoring_margin`) can remove these misses, but proves "
+            "nothing about other flights; the robust design of the next section is the guarantee.",
             "",
             *later,
         ]

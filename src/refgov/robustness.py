@@ -396,6 +396,11 @@ def _count(rows: Sequence[dict[str, Any]], **match: Any) -> int:
     return int(sum(r["violations"] for r in rows if all(r.get(k) == v for k, v in match.items())))
 
 
+def strengths_all(rows: Sequence[dict[str, Any]], plant: str) -> list[float]:
+    """The wind strengths flown on ``plant``."""
+    return sorted({r["strength_mps"] for r in rows if r["plant"] == plant})
+
+
 def violation_figure(rows: Sequence[dict[str, Any]], path: Path) -> Path:
     """Violating samples against wind strength, nominal and robust, one panel per plant."""
     import matplotlib
@@ -416,6 +421,7 @@ def violation_figure(rows: Sequence[dict[str, Any]], path: Path) -> Path:
         limit = next(r["limit_deg"] for r in rows if r["plant"] == plant)
         ax.set_title(f"{plant} plant ({limit:.0f} deg envelope)")
         ax.set_xlabel("wind strength [m/s]")
+        ax.set_xlim(left=-0.05 * max(max(strengths_all(rows, plant)), 1.0))
         ax.set_ylabel("violating samples (all kinds)")
         ax.grid(alpha=0.3)
         ax.legend()
@@ -430,7 +436,7 @@ def wind_markdown(rows: Sequence[dict[str, Any]]) -> str:
     """One line per plant, design and strength: violating samples per wind kind."""
     kinds = ["none", *WIND_KINDS]
     head = ("| plant | design | wind [m/s] | " + " | ".join(kinds) + " | steps outside the set | "
-            "worst margin to the envelope |")
+            "worst margin left [rad or N] |")
     lines = [head, "|" + "---|" * (len(kinds) + 5)]
     keys = sorted({(r["plant"], r["design"], r["strength_mps"]) for r in rows},
                   key=lambda k: (k[0] != "design", k[0], k[1], k[2]))
@@ -448,15 +454,15 @@ def wind_markdown(rows: Sequence[dict[str, Any]]) -> str:
 
 
 #: Length of the demo's RotorPy flights, s (RotorPy flies about 2 to 4 s per simulated second).
-DEMO_ROTORPY_DURATION_S = 8.0
+DEMO_ROTORPY_DURATION_S = 6.0
 
 
 def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str] = ("nonlinear",),
                  workers: int = 2, cache: CacheSetting = None,
                  progress: Callable[[int, int], None] | None = None) -> str:
     """The demo's "Wind and model mismatch" section (short: paper-c; on the design plant every
-    wind kind at 1 and 2 m/s, on the nonlinear plant still air and 1 m/s steps, on RotorPy 1 m/s
-    steps over :data:`DEMO_ROTORPY_DURATION_S`)."""
+    wind kind at 1 and 2 m/s, on the nonlinear plant still air and 1 m/s steps, on RotorPy the
+    same over :data:`DEMO_ROTORPY_DURATION_S`)."""
     started = time.perf_counter()
     cases = study_cases(params, ("design", *plants))
     rows = []
@@ -469,7 +475,7 @@ def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str
                            cache=cache, progress=progress)
     rotorpy = [c for c in cases if c.plant == "rotorpy"]
     if rotorpy:
-        rows += wind_table(rotorpy, ["paper-c"], ("steps",), (1.0,), workers=workers, cache=cache,
+        rows += wind_table(rotorpy, ["paper-c"], ("steps",), (0.0, 1.0), workers=workers, cache=cache,
                            duration=DEMO_ROTORPY_DURATION_S, progress=progress)
     other = nonlinear + rotorpy
     figure = violation_figure(rows, Path(out) / "figures" / "robust_violations.png")
@@ -482,7 +488,10 @@ def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str
         "every wind within a bound (any time course: steady, gusts, steps), between samples "
         "too, and, with `model_mismatch = \"nonlinear\"`, for what the rigid body adds to the "
         "design model (docs/robust-design.md). Governed paper-c, violating samples per wind "
-        "kind (constant, sine of period 3 s, random steps, Dryden gusts clipped to the strength):",
+        "kind (constant, sine of period 3 s, random steps, Dryden gusts clipped to the strength); "
+        "the margin is the least distance to the true envelope over the flights, at the samples "
+        "and between them (negative: exceeded; the nominal sets in still air only between "
+        "samples, by 1e-4):",
         "",
         wind_markdown(rows),
         "",
