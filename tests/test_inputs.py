@@ -174,7 +174,7 @@ def test_every_other_file_the_cli_reads_goes_through_the_boundary(
     out.mkdir()
     (out / "journal.jsonl").write_bytes(GARBAGE)
     assert main(["sweep", "--out", str(out)]) == 2
-    assert "sweep journal" in _one_error_line(capsys)
+    assert "journal" in _one_error_line(capsys)
     assert sorted(p.name for p in out.iterdir()) == ["journal.jsonl"]
 
 

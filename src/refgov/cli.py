@@ -17,7 +17,7 @@ from typing import Annotated, Optional
 import typer
 
 from refgov.errors import RefgovError
-from refgov.options import Backend, KappaMethod, Lifting, PlantName, Precision
+from refgov.options import Backend, GovernorName, KappaMethod, Lifting, PlantName, Precision
 from refgov.resources import DEFAULT_MAX_SAMPLES
 
 app = typer.Typer(
@@ -42,6 +42,11 @@ LiftingOption = Annotated[
 MaxSamplesOption = Annotated[
     int, typer.Option("--max-samples", min=1, help="Refuse a flight of more samples than this "
                                                    "(memory and time grow with them).")
+]
+GovernorOption = Annotated[
+    Optional[GovernorName],
+    typer.Option("--governor", help="rg (the paper's), cg (command governor on the same set), "
+                                    "linear-rg (no lifting), clamp (autopilot's cap), none."),
 ]
 
 
@@ -112,10 +117,26 @@ def simulate(
                                                 "same answers) or c-float32 (sound float32).")
     ] = Backend.auto,
     max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
+    governor: GovernorOption = None,
+    campaign: Annotated[
+        Optional[Path], typer.Option("--campaign", help="A campaign folder: fly its --flight again.")
+    ] = None,
+    flight: Annotated[
+        Optional[str], typer.Option("--flight", help="The flight_id to fly again (with --campaign).")
+    ] = None,
 ) -> None:
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov import runs
 
+    if campaign is not None or flight is not None:  # re-fly one campaign flight exactly
+        from refgov.campaign.replay import replay_command
+
+        if campaign is None:
+            from refgov.errors import ConfigError
+
+            raise ConfigError("--flight needs --campaign DIR (the campaign's output folder).")
+        replay_command(campaign, flight, out, json_out)
+        return
     if list_scenarios:
         _print_scenarios()
         return
@@ -123,6 +144,11 @@ def simulate(
         from refgov.errors import ConfigError
 
         raise ConfigError("Missing the scenario to fly; 'refgov simulate --list' prints them.")
+    if no_governor and governor not in (None, GovernorName.none):
+        from refgov.errors import ConfigError
+
+        raise ConfigError(f"--no-governor contradicts --governor {governor.value}; give one of them.")
+    policy = GovernorName.none if no_governor else (governor or GovernorName.rg)
     params, overrides, disturbance = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
@@ -140,13 +166,14 @@ def simulate(
         spec.name
         + ("" if plant is PlantName.design else f"-{plant.value}")
         + ("" if wind_spec.kind == "none" else f"-wind-{wind_spec.kind}")
-        + ("-no-governor" if no_governor else "")
+        + ("-no-governor" if policy is GovernorName.none else "")
+        + ("" if policy in (GovernorName.rg, GovernorName.none) else f"-{policy.value}")
     )
     out_dir = out if out is not None else Path("results") / default_name
     run = runs.run_scenario(
         spec,
         params,
-        governed=not no_governor,
+        governor=policy,
         kappa_method=kappa,
         lifting=lifting,
         cache=_cache_setting(not no_cache and not no_governor),
@@ -244,6 +271,7 @@ def sweep(
     ] = Path("results") / "sweep",
     json_out: JsonOption = False,
     max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
+    governor: GovernorOption = None,
 ) -> None:
     """The flight-envelope map: governed and ungoverned flights over a grid, on Dask."""
     from refgov import sweep as sweep_mod
@@ -252,6 +280,10 @@ def sweep(
 
     params = _load_config(config).params  # scenario overrides do not apply to a sweep
     spec = sweep_mod.load_spec(grid)
+    if governor is not None:  # the command line's choice overrides the grid file's
+        import dataclasses
+
+        spec = dataclasses.replace(spec, governor=governor.value)
     points = spec.points(params)  # every input checked before anything is written or started
     _cache_setting(True)  # the workers cache their designs; say once if they cannot
     ids = [p.id for p in points]
@@ -268,6 +300,123 @@ def sweep(
         sweep_mod.print_summary(outcome)
     if outcome.summary["failed_points"]:
         _error_line(f"{outcome.summary['failed_points']} point(s) failed (rerun to retry): "
+                    f"{outcome.summary['errors'][0]}")
+        raise typer.Exit(1)
+
+
+@app.command(epilog="Example: refgov compare --no-sweep --out results/compare")
+def compare(
+    config: ConfigOption = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for compare.md and its figures.")]
+    = Path("results") / "compare",
+    sweep: Annotated[bool, typer.Option("--sweep/--no-sweep", help="Also the envelope maps of "
+                                                                   "rg, cg and linear-rg.")] = True,
+    robust: Annotated[bool, typer.Option("--robust/--no-robust", help="Also fly the sets robust to "
+                                                                     "wind_max = [2, 2].")] = True,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Processes.")] = 2,
+) -> None:
+    """The policies side by side (rg, cg, linear-rg, clamp, none), nominal and robust sets."""
+    from refgov.comparison import comparison_section
+    from refgov.quadrotor.design import design_envelope
+    from refgov.results import write_text_atomic
+
+    params = _load_config(config).params
+    cache = _cache_setting(True)
+    designs = {"nominal": design_envelope(params, cache=cache)}
+    if robust:
+        from refgov.robustness import WIND_ROBUST
+
+        designs["robust"] = design_envelope(params, cache=cache, disturbance=WIND_ROBUST)
+    with staged_outputs(out):  # the report and its figures all or none
+        out.mkdir(parents=True, exist_ok=True)
+        text = comparison_section(params, out, designs=designs, sweep=sweep, workers=workers,
+                                  cache=cache, progress=sys.stderr.isatty())
+        path = write_text_atomic(out / "compare.md", "# Policies side by side\n\n" + text + "\n")
+    typer.echo(f"report: {path}")
+
+
+@app.command(epilog="Example: refgov robust --flights 50 --plants design --out results/robust")
+def robust(
+    config: ConfigOption = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for the tables, figure and robust.md.")]
+    = Path("results") / "robust",
+    plants: Annotated[
+        str, typer.Option("--plants", help="Comma-separated plants: design (25 deg, wind-robust "
+                                           "design), nonlinear and/or rotorpy (15 deg, "
+                                           "mismatch-robust design).")
+    ] = "design,nonlinear",
+    flights: Annotated[int, typer.Option("--flights", min=0, help="Random flights per robust design.")] = 200,
+    price: Annotated[bool, typer.Option("--price/--no-price", help="Measure the tracking price.")] = True,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random flights and winds.")] = 0,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Processes.")] = 2,
+    quick: Annotated[bool, typer.Option("--quick", help="The wind table on paper-c only, still "
+                                                        "air and two winds at the bound.")] = False,
+    json_out: JsonOption = False,
+) -> None:
+    """Nominal against robust designs under wind and model mismatch, with random flights."""
+    from refgov import robustness
+    from refgov.errors import ConfigError
+    from refgov.plants import PLANTS
+    from refgov.results import to_json
+
+    params = _load_config(config).params
+    chosen = tuple(p for p in (x.strip() for x in plants.split(",")) if p)
+    unknown = [p for p in chosen if p not in PLANTS]
+    if unknown or not chosen:
+        raise ConfigError(f"--plants takes design, nonlinear and/or rotorpy, not {plants!r}")
+    if "rotorpy" in chosen:
+        from refgov.plants import make_plant
+
+        make_plant("rotorpy", params)  # a missing RotorPy is reported before anything runs
+    with staged_outputs(out):  # the tables, figure and robust.md all or none
+        summary = robustness.run_study(params, out, plants=chosen, flights=flights, price=price,
+                                       seed=seed, workers=workers, cache=_cache_setting(True),
+                                       progress=not json_out and sys.stderr.isatty(), quick=quick)
+    if json_out:
+        sys.stdout.write(to_json(summary))
+    else:
+        typer.echo(f"report: {out / 'robust.md'}")
+
+
+@app.command(epilog="Example: refgov campaign campaign.toml --workers 2 --out results/campaign")
+def campaign(
+    file: Annotated[Path, typer.Argument(help="TOML file of the campaign (see refgov.campaign.spec).")],
+    scheduler: Annotated[
+        Optional[str],
+        typer.Option("--scheduler", help="Existing Dask scheduler, tcp://host:port "
+                                         "(default: an embedded LocalCluster)."),
+    ] = None,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Worker processes of the LocalCluster.")
+    ] = 2,
+    out: Annotated[
+        Path, typer.Option("--out", help="Folder for flights.csv, summary.json, figures; "
+                                         "rerun with the same folder to resume.")
+    ] = Path("results") / "campaign",
+    json_out: JsonOption = False,
+    max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
+) -> None:
+    """A verification campaign: randomised flights on every plant, on Dask."""
+    from refgov import campaign as campaign_mod
+    from refgov.interrupts import resumable
+    from refgov.sweep.journal import journaled_points
+
+    spec = campaign_mod.load_campaign(file)  # every key checked before anything is written
+    ids = [f.id for f in spec.flights()]
+    _cache_setting(True)  # the workers cache their designs; say once if they cannot
+    # The table, summary and figures all or none; the journal keeps each flight as it lands.
+    with staged_outputs(out), resumable(len(ids), lambda: journaled_points(out, ids)):
+        outcome = campaign_mod.run_campaign(spec, out, scheduler=scheduler, workers=workers,
+                                            progress=not json_out and sys.stderr.isatty(),
+                                            max_samples=max_samples)
+    if json_out:
+        from refgov.results import to_json
+
+        sys.stdout.write(to_json(outcome.summary))
+    else:
+        campaign_mod.print_summary(outcome)
+    if outcome.summary["failed_flights"]:
+        _error_line(f"{outcome.summary['failed_flights']} flight(s) failed (rerun to retry): "
                     f"{outcome.summary['errors'][0]}")
         raise typer.Exit(1)
 

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from refgov.errors import ConfigError
-from refgov.tomlfiles import read_toml
+from refgov.inputs import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.trajectories import Trajectory
 from refgov.trajectory_config import trajectory_from_mapping

@@ -16,14 +16,14 @@ import numpy as np
 from refgov.cache import CacheSetting
 from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.config import ScenarioOverrides
-from refgov.options import Backend, KappaMethod, Lifting, PlantName, choose
 from refgov.limits import check_start, check_wind
+from refgov.options import Backend, GovernorName, KappaMethod, Lifting, PlantName, choose
 from refgov.plants import make_plant
 from refgov.progress import flight_progress
 from refgov.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
-from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.policies import SET_GOVERNORS, make_policy
 from refgov.results import (
     CSV_CHUNK_ROWS, TIMESERIES_COLUMNS, save_figure, to_json, write_csv, write_json,
 )
@@ -111,12 +111,16 @@ def run_scenario(
     backend: str | Backend = "auto",
     disturbance: DisturbanceSpec | None = None,
     max_samples: int | None = DEFAULT_MAX_SAMPLES,
+    governor: str | GovernorName | None = None,
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
     Both fly the same ``wind``: a spec string (``refgov.wind.WindSpec``, e.g. ``"steps:2"``),
     drawn from ``seed`` for the scenario's duration, or a ready :class:`refgov.wind.Wind`.
     Without a ``design``, the governor's sets are designed for ``disturbance`` (None: nominal).
+    ``governor`` names the policy (:func:`refgov.quadrotor.policies.make_policy`: ``rg``,
+    ``cg``, ``linear-rg``, ``clamp``, ``none``); by default ``rg``, or ``none`` when
+    ``governed`` is False.
     Before anything flies, the start is checked against the vehicle's physical limits
     (:func:`refgov.limits.check_start`) and the run's samples against ``max_samples``
     (:func:`refgov.resources.check_samples`). With ``progress``, a flight that runs for more than
@@ -147,39 +151,44 @@ def run_scenario(
 
     plant = choose(PlantName, plant, "plant").value
     kappa_method = choose(KappaMethod, kappa_method, "kappa_method").value
+    name = choose(GovernorName, governor, "governor").value if governor is not None else (
+        "rg" if governed else "none")
+    governed = name != "none"
     # Before anything is allocated or flown: the cost, then the physical sense of the start.
     check_samples(flight_samples(spec.duration, params.Ts), max_samples=max_samples, plant=plant,
                   governed=governed)
     flown_wind = scenario_wind(wind, seed, spec.duration, params)
     wind_max = 0.0 if flown_wind is None else float(flown_wind.max_abs(0.0, spec.duration))
-    check_start(params, spec.trajectory(), s0, spec.duration, wind_max=wind_max)
+    trajectory = spec.trajectory()
+    check_start(params, trajectory, s0, spec.duration, wind_max=wind_max)
     make_plant(plant, params)  # checks that the plant can be built (RotorPy there) before flying
 
     def fly(policy: Any) -> SimulationResult:
-        label = f"{spec.name}, {'no governor' if policy is None else 'governed'}"
+        label = f"{spec.name}, {'no governor' if policy is None else name}"
         with flight_progress(label, enabled=progress) as bar:
-            return simulate(params, spec.trajectory(), s0, spec.duration, policy,
-                            scenario=spec.name, plant=make_plant(plant, params, wind=flown_wind),
+            return simulate(params, trajectory, s0, spec.duration, policy, scenario=spec.name,
+                            plant=make_plant(plant, params, wind=flown_wind),
                             max_samples=None, progress=bar)  # max_samples: checked above
 
     ungoverned = fly(None) if (with_ungoverned or not governed) else None
     if not governed:
         result, ungoverned = ungoverned, None
     else:
-        if design is None:
+        if design is None and name in SET_GOVERNORS:
             design = design_sets(params, lifting, cache=cache, progress=progress,
                                  disturbance=disturbance)
-        policy = EnvelopeGovernor(design, kappa_method=kappa_method, backend=backend)
+        policy = make_policy(name, design, params, trajectory=trajectory,
+                             kappa_method=kappa_method, backend=backend, cache=cache)
         result = fly(policy)
     summary = result.summary_metrics()
-    if governed:
+    if name in SET_GOVERNORS:
         # Samples at which even kappa = 0 was outside the set (model mismatch; 0 on the design plant).
         summary["inadmissible_steps"] = policy.inadmissible_steps
-        summary["lifting"] = design.lifting
-        summary["set_rows"] = design.Z.rows
+        summary["lifting"] = policy.design.lifting
+        summary["set_rows"] = int(policy.governor.H.shape[0])
         summary["design"] = "nominal" if design.robust is None else "robust"
         summary["design_disturbance"] = None if design.robust is None else design.robust.spec.to_dict()
-    else:
+    elif not governed:
         summary["rg_step_us_median"] = None  # no governor ran
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
 

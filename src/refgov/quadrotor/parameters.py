@@ -20,7 +20,7 @@ import numpy as np
 from refgov.constants import GRAVITY
 from refgov.errors import ConfigError
 from refgov.options import Layout, ReferenceDecay, values
-from refgov.tomlfiles import read_toml
+from refgov.inputs import read_toml
 
 __all__ = ["QuadrotorParameters", "LAYOUTS", "REFERENCE_DECAYS"]
 

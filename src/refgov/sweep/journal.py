@@ -52,7 +52,7 @@ def read_journal(path: str | os.PathLike[str]) -> tuple[dict[str, dict[str, Any]
         return rows, 0
     # The one input boundary: a journal is ASCII JSON lines (json.dumps escapes the rest), so a
     # file that is not UTF-8 text is no refgov journal and is refused, not read as torn lines.
-    text = read_text(p, "sweep journal")
+    text = read_text(p, "journal")
     for line in text.splitlines():
         line = line.strip()
         if not line:
@@ -89,6 +89,8 @@ class Journal:
     ----------
     folder
         The sweep's output folder (created if missing).
+    job
+        What writes it, for the error message (``"sweep"``, ``"campaign"``).
 
     Raises
     ------
@@ -96,8 +98,9 @@ class Journal:
         If another process is writing to the same journal.
     """
 
-    def __init__(self, folder: str | os.PathLike[str]) -> None:
+    def __init__(self, folder: str | os.PathLike[str], job: str = "sweep") -> None:
         self.folder = Path(folder)
+        self.job = job
         self.path = self.folder / JOURNAL_NAME
         self._file: TextIO | None = None
         self.rows: dict[str, dict[str, Any]] = {}
@@ -120,7 +123,7 @@ class Journal:
             except OSError:
                 f.close()
                 raise ConfigError(
-                    f"Another sweep is writing to {self.folder}; wait for it or choose another --out."
+                    f"Another {self.job} is writing to {self.folder}; wait for it or choose another --out."
                 ) from None
         self._file = f
         self.rows, self.bad_lines = read_journal(self.path)
