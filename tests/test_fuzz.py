@@ -137,7 +137,10 @@ def _outcome(argv: list[str], work: Path, inputs: set[str], *, flies: bool = Fal
 @pytest.fixture(autouse=True)
 def _no_clusters(monkeypatch: pytest.MonkeyPatch) -> None:
     """A sweep stops where it would connect to Dask; the demo where it would run."""
+    import refgov.batches
+    import refgov.comparison
     import refgov.report
+    import refgov.robustness
     import refgov.sweep.engine
 
     @contextlib.contextmanager
@@ -149,7 +152,10 @@ def _no_clusters(monkeypatch: pytest.MonkeyPatch) -> None:
         raise _Reached
 
     monkeypatch.setattr(refgov.sweep.engine, "_connect", reached)
+    monkeypatch.setattr(refgov.batches, "connect", reached)  # a campaign's cluster
     monkeypatch.setattr(refgov.report, "run_demo", demo)
+    monkeypatch.setattr(refgov.robustness, "run_study", demo)
+    monkeypatch.setattr(refgov.comparison, "comparison_section", demo)
 
 
 # ------------------------------------------------------------------ TOML documents
@@ -331,6 +337,31 @@ def test_mutated_grids(text: str) -> None:
         _outcome(["sweep", "--grid", "g.toml", "--out", "out"], work, {"g.toml"})
 
 
+BASE_CAMPAIGN: dict[str, Any] = {
+    "count": 3, "seed": 1, "duration_s": 0.5, "plants": ["design", "nonlinear"],
+    "designs": ["nominal", "none", {"wind_max": [1.0, 1.0]}], "kappa_method": ["exact", "bisection"],
+    "vehicles": {"mass": [0.61, 0.7]},
+    "trajectory": {"kinds": ["circle", "waypoints"], "circle": {"radius": [1.0, 2.5], "rate": 1.0},
+                   "waypoints": {"points": [3, 4], "extent": [1.0, 2.0], "speed": [0.5, 2.0]}},
+    "start": {"offset": [0.0, 0.5], "velocity": 0.2},
+    "wind": {"kinds": ["none", "constant", "sine"], "constant": [0.0, 2.0],
+             "sine": {"amplitude": [0.0, 2.0], "period": [2.0, 10.0]}},
+}
+CAMPAIGN_KEYS = ["count", "seed", "duration_s", "plants", "designs", "radius", "rate", "offset",
+                 "velocity", "kinds", "constant", "steps", "dryden", "distribution", "low", "high",
+                 "values", "mass", "wind_max", "implementation", "lifting"]
+
+
+@examples(40)
+@given(text=mutated(BASE_CAMPAIGN, CAMPAIGN_KEYS))
+def test_mutated_campaigns(text: str) -> None:
+    """A campaign stops where its cluster would start: every check of the file is before it."""
+    with _workdir() as work:
+        (work / "camp.toml").write_text(text, encoding="utf-8")
+        _outcome(["campaign", "camp.toml", "--out", "out", "--max-samples", "1000"], work,
+                 {"camp.toml"})
+
+
 def _csv_rows() -> list[list[str]]:
     t = np.arange(0.0, 1.01, 0.1)
     return [["t", "x", "y"]] + [[f"{a:g}", f"{math.cos(a):.6f}", f"{math.sin(a):.6f}"] for a in t]
@@ -387,6 +418,7 @@ def test_mutated_trajectory_csvs(data: bytes, smoothing: float) -> None:
 FILE_ARGS = {
     "config": (["simulate", "paper-a", "--no-governor", *MAX_SAMPLES, "--config"], "c.toml"),
     "grid": (["sweep", "--out", "out", "--grid"], "g.toml"),
+    "campaign": (["campaign", "--out", "out"], "camp.toml"),
     "sets": (["export", "c", "--out", "out", "--sets"], "s.npz"),
     "samples": (["simulate", "custom", "--no-governor", "--config", "t.toml", "--out", "out",
                  *MAX_SAMPLES, "--json", "--seed"], "path.csv"),
@@ -487,13 +519,16 @@ VOCABULARY = [
     "constant:nan,0", "gusty:", "--seed", "-1", "3", "99999999999999999999", "--max-samples", "0",
     "10", "1e3", "--grid", "grid.toml", "--workers", "0", "2", "--scheduler", "tcp://x:1", "--sets",
     "--precision", "float32", "float64", "--backend", "numpy", "auto", "c", "--plants", "",
-    "nonlinear,moon", "--", "-", "-x", "--out=", "é",
+    "nonlinear,moon", "--", "-", "-x", "--out=", "é", "campaign", "robust", "compare", "camp.toml",
+    "--flights", "-3", "--quick", "--no-price", "--no-sweep", "--no-robust", "--governor", "cg",
+    "linear-rg", "clamp", "none", "--campaign", "--flight", "paper-c-design-nominal-0",
 ]
 
 
 @examples(60)
 @given(command=st.sampled_from([[], ["simulate"], ["simulate"], ["design"], ["export"],
-                                 ["export", "c"], ["sweep"], ["demo"]]),
+                                 ["export", "c"], ["sweep"], ["demo"], ["campaign"], ["robust"],
+                                 ["compare"]]),
        tokens=st.lists(st.sampled_from(VOCABULARY) | st.text(max_size=8).filter(lambda s: "\x00" not in s),
                        max_size=8))
 def test_random_argument_lists(command: list[str], tokens: list[str]) -> None:
@@ -503,7 +538,8 @@ def test_random_argument_lists(command: list[str], tokens: list[str]) -> None:
         (work / "bin.toml").write_bytes(bytes(range(256)))
         (work / "grid.toml").write_text("duration_s = 0.5\nwindow_s = 0.2\n[grid]\nradius = [1.0]\n"
                                         "rate = [1.0]\n", encoding="utf-8")
-        inputs = {"short.toml", "bin.toml", "grid.toml"}
+        (work / "camp.toml").write_text("count = 2\nduration_s = 0.5\n", encoding="utf-8")
+        inputs = {"short.toml", "bin.toml", "grid.toml", "camp.toml"}
         if argv[:1] == ["simulate"]:
             if "--backend" in argv:  # the C backends compile: not here
                 argv = [a for a in argv if a != "c"]

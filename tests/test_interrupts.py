@@ -220,3 +220,32 @@ def test_an_interrupted_sweep_keeps_its_points_and_resumes(tmp_path: Path) -> No
     assert summary["completed_points"] == 18 and summary["remaining_points"] == 0
     if done.returncode != 0:
         assert summary["resumed_points"] == kept
+
+
+@pytest.mark.slow
+def test_an_interrupted_campaign_keeps_its_flights_and_resumes(tmp_path: Path) -> None:
+    campaign = tmp_path / "campaign.toml"
+    campaign.write_text("count = 12\nseed = 5\nduration_s = 4.0\nplants = [\"design\", \"nonlinear\"]\n",
+                        encoding="utf-8")
+    argv = ["campaign", str(campaign), "--out", "out", "--workers", "1"]
+    rng = np.random.default_rng(11)
+    done = _signal_child(argv, tmp_path, signal.SIGINT, float(rng.uniform(3.0, 9.0)))
+    out = tmp_path / "out"
+    _no_temporaries(tmp_path)
+    if done.returncode != 0:
+        assert done.returncode == 130, done.stderr
+        lines = done.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("refgov: interrupted; "), done.stderr
+        assert lines[0].endswith(" of 24 points kept, run again to resume")
+        kept = int(lines[0].split("; ")[1].split(" of ")[0])
+        files = sorted(p.name for p in out.iterdir()) if out.exists() else []
+        assert files == (["journal.jsonl"] if kept else [])  # no table, summary or figures
+    again = subprocess.run([sys.executable, "-m", "refgov", *argv, "--json"], cwd=tmp_path,
+                           capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert again.returncode == 0, again.stderr
+    import json
+
+    summary = json.loads(again.stdout)
+    assert summary["completed_flights"] == 24 and summary["remaining_flights"] == 0
+    if done.returncode != 0:
+        assert summary["resumed_flights"] == kept

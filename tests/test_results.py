@@ -36,3 +36,21 @@ def test_csv_round_trip(tmp_path: Path) -> None:
 def test_json_of_numpy_and_non_finite_values() -> None:
     text = to_json({"n": np.int64(3), "x": np.float64(0.5), "bad": float("nan"), "v": np.arange(2)})
     assert json.loads(text) == {"n": 3, "x": 0.5, "bad": None, "v": [0, 1]}
+
+
+def test_outputs_get_the_mode_of_an_ordinary_file(tmp_path: Path) -> None:
+    """The temporary file of an atomic write is private (mkstemp's 0600); the published output
+    must be readable as any file the user writes (0666 less the umask), staged or not."""
+    import stat
+
+    from refgov import results
+    from refgov.results import staged_outputs, write_text_atomic
+
+    plain = write_text_atomic(tmp_path / "plain.txt", "x")
+    with staged_outputs(tmp_path / "out"):
+        (tmp_path / "out").mkdir()
+        staged = write_text_atomic(tmp_path / "out" / "staged.txt", "y")
+    expected = 0o666 & ~results._UMASK
+    assert expected != 0o600  # the test means something only under a usual umask
+    assert stat.S_IMODE(plain.stat().st_mode) == expected
+    assert stat.S_IMODE(staged.stat().st_mode) == expected

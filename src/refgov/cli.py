@@ -398,14 +398,16 @@ def campaign(
 ) -> None:
     """A verification campaign: randomised flights on every plant, on Dask."""
     from refgov import campaign as campaign_mod
+    from refgov.campaign.outputs import is_campaign_row
     from refgov.interrupts import resumable
     from refgov.sweep.journal import journaled_points
 
     spec = campaign_mod.load_campaign(file)  # every key checked before anything is written
-    ids = [f.id for f in spec.flights()]
+    total = spec.count * len(spec.plants) * len(spec.designs)
     _cache_setting(True)  # the workers cache their designs; say once if they cannot
     # The table, summary and figures all or none; the journal keeps each flight as it lands.
-    with staged_outputs(out), resumable(len(ids), lambda: journaled_points(out, ids)):
+    with staged_outputs(out), resumable(
+            total, lambda: journaled_points(out, [f.id for f in spec.flights()], is_campaign_row)):
         outcome = campaign_mod.run_campaign(spec, out, scheduler=scheduler, workers=workers,
                                             progress=not json_out and sys.stderr.isatty(),
                                             max_samples=max_samples)

@@ -95,6 +95,10 @@ class _Stage:
                 folder.rmdir()
 
 
+#: The process's umask, read once at import (reading it means setting it, so not per file).
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
 _STAGE: contextvars.ContextVar[_Stage | None] = contextvars.ContextVar("refgov_stage", default=None)
 
 #: ``errno`` values that mean "this output cannot be written here" (full disk, file too large for
@@ -170,7 +174,10 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     target = Path(path)
     with deferred():  # a signal between creating the file and knowing its name would leak it
         fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-        os.close(fd)
+        try:  # mkstemp makes it private (0600); an output gets the mode open() would give it
+            os.fchmod(fd, 0o666 & ~_UMASK)
+        finally:
+            os.close(fd)
     tmp = Path(tmp_name)
     try:
         yield tmp

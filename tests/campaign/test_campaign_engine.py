@@ -150,7 +150,7 @@ def test_a_replayed_flight_has_the_campaigns_row(small_campaign, cache_dir: Path
 def test_replay_of_a_missing_flight_or_campaign_is_one_clear_error(small_campaign, tmp_path: Path) -> None:  # noqa: ANN001
     with pytest.raises(ConfigError, match="no flight 'nope'"):
         replay_flight(small_campaign.out_dir, "nope")
-    with pytest.raises(ConfigError, match="Cannot read the campaign record"):
+    with pytest.raises(ConfigError, match=r"Cannot read campaign record .*campaign.json: No such file"):
         replay_flight(tmp_path, "abc")
 
 

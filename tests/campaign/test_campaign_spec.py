@@ -12,6 +12,7 @@ from refgov.campaign import CampaignSpec, Distribution, load_campaign
 from refgov.campaign import designs as designs_mod
 from refgov.campaign.spec import TRAJECTORY_KINDS, DesignChoice
 from refgov.errors import ConfigError
+from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.wind import WindSpec
 
 MINIMAL = 'count = 300\nseed = 7\nduration_s = 10.0\nplants = ["design", "nonlinear"]\n'
@@ -114,6 +115,15 @@ def test_integer_uniform_draws_every_whole_number() -> None:
         ("duration_s = 0.001\n", "duration_s"),
         ("implementation = 'fortran'\n", "implementation"),
         ("[wind]\nkinds = ['hurricane']\n", "wind.kinds"),
+        # physical sense, judged on the upper ends (refgov.limits)
+        ("[wind]\nkinds = ['constant']\nconstant = [0.0, 1e300]\n", "wind.constant"),
+        ("[wind]\nkinds = ['sine']\nsine = { amplitude = 200.0 }\n", "wind.sine.amplitude"),
+        ("[start]\nvelocity = 1e10\n", "start.velocity"),
+        ("duration_s = 1.0\n[start]\noffset = [0.0, 1e308]\n", "start.offset"),
+        ("[trajectory]\nkinds = ['circle']\ncircle = { radius = 1e300 }\n", "trajectory.circle"),
+        ("[trajectory]\nkinds = ['ramp']\nramp = { radius = 2.0, rate_end = 1e3 }\n", "trajectory.ramp"),
+        ("[trajectory]\nkinds = ['waypoints']\nwaypoints = { speed = 400.0 }\n", "trajectory.waypoints"),
+        ("count = 600000\nplants = ['design', 'nonlinear']\n", "count"),
     ],
 )
 def test_bad_campaign_files_name_the_key_in_one_line(tmp_path: Path, text: str, key: str) -> None:
@@ -124,6 +134,23 @@ def test_bad_campaign_files_name_the_key_in_one_line(tmp_path: Path, text: str, 
     message = str(info.value)
     assert "\n" not in message and message.endswith(".")
     assert f"'{key}" in message, message
+
+
+def test_the_start_limits_are_the_slowest_vehicle_s() -> None:
+    """The upper ends are judged against refgov.limits' top speed of the slowest vehicle (the one
+    with the most drag), plus the wind's top speed; just inside is accepted."""
+    from refgov.limits import start_speed_limits
+
+    heavy = QuadrotorParameters(m=1.2)
+    speed = min(min(start_speed_limits(QuadrotorParameters(m=m), 2.0)) for m in (0.61, 1.2))
+    assert speed == pytest.approx(min(start_speed_limits(heavy, 2.0)), rel=1e-12)
+    base = {"duration_s": 2.0, "vehicles": {"mass": [0.61, 1.2]},
+            "wind": {"kinds": ["none", "constant"], "constant": [0.0, 2.0]}}
+    CampaignSpec.from_mapping({**base, "start": {"velocity": 0.999 * speed, "offset": 1.99 * speed}})
+    with pytest.raises(ConfigError, match="start.velocity"):
+        CampaignSpec.from_mapping({**base, "start": {"velocity": 1.001 * speed}})
+    with pytest.raises(ConfigError, match="start.offset"):
+        CampaignSpec.from_mapping({**base, "start": {"offset": 2.01 * speed}})
 
 
 def test_a_plant_that_is_not_installed_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:

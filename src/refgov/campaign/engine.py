@@ -27,7 +27,7 @@ from refgov import batches
 from refgov.batches import Batch, check_int, remove_if_unused, run_batches
 from refgov.campaign.designs import build_design
 from refgov.campaign.flight import TABLE_COLUMNS, fly_flights
-from refgov.campaign.outputs import row_from_journal, summarise, write_flights
+from refgov.campaign.outputs import is_campaign_row, row_from_journal, summarise, write_flights
 from refgov.campaign.spec import CAMPAIGN_VERSION, CampaignSpec, Flight
 from refgov.errors import ConfigError
 from refgov.inputs import read_text
@@ -205,7 +205,7 @@ def run_campaign(
     n_workers = 0
     created = not out.exists()
     try:
-        journal = Journal(out, job="campaign").__enter__()
+        journal = Journal(out, job="campaign", check=is_campaign_row).__enter__()
     except BaseException:
         remove_if_unused(out, created, JOURNAL_NAME)
         raise
@@ -216,7 +216,6 @@ def run_campaign(
         resumed = len(flights) - len(todo)
         if todo:
             with batches.connect(scheduler, workers, client, what="A campaign") as (c, address):
-                _record_spec(out, spec)
                 n_workers = len(c.scheduler_info().get("workers", {})) or workers
                 chunks = _chunks(todo, chunk_size)
                 designs = {}
@@ -232,8 +231,6 @@ def run_campaign(
                     max_in_flight=max_in_flight or max(8, 4 * n_workers), retries=retries,
                     stop_after=stop_after, logger=log,
                 )
-        else:
-            _record_spec(out, spec)
         rows = [row_from_journal(journal.rows[f.id]) for f in flights if f.id in journal]
         bad_lines = journal.bad_lines
     except BaseException:
@@ -242,6 +239,9 @@ def run_campaign(
         raise
     journal.close()
 
+    # The record, table, summary and figures come together at the end (all of them, or none when
+    # the run is interrupted: only the journal keeps what was flown).
+    _record_spec(out, spec)
     write_flights(out / FLIGHTS_NAME, rows)
     failures = outcome.failures if outcome is not None else []
     new_ids = outcome.new_ids if outcome is not None else []

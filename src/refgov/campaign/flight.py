@@ -113,14 +113,20 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     with ``make_plant(plant, params, inner_rate_hz=1000)`` on the nonlinear plant (the compiled
     loop's inner rate). The policy is returned too, for its counters.
 
+    Before it flies, the drawn start and reference are checked for physical sense
+    (:func:`refgov.limits.check_start`, the check ``refgov simulate`` makes): a case beyond the
+    vehicle's limits is an error row, never a flight whose numbers overflowed.
+
     Raises
     ------
     refgov.errors.InfeasibleStartError
         When the governor finds no admissible reference at the start.
     refgov.errors.RefgovError
-        When the flight fails (e.g. the nonlinear plant tips over).
+        When the flight fails (e.g. the nonlinear plant tips over), its start breaks the physical
+        limits, or its state stops being finite.
     """
     from refgov.campaign import fast
+    from refgov.limits import check_start
     from refgov.plants import make_plant
     from refgov.runs import scenario_wind
     from refgov.simulation import simulate
@@ -135,6 +141,8 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     trajectory = case.build_trajectory()
     s0 = case.initial_state(trajectory)
     wind = scenario_wind(case.wind_spec, case.seed, flight.duration_s, params)
+    check_start(params, trajectory, s0, flight.duration_s,
+                wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)))
     policy = governor_for(flight, design) if flight.design.governed else None
     name = scenario_name(flight)
     if flight.implementation == "compiled" and flight.plant == "design":
@@ -148,6 +156,9 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
         plant = make_plant(flight.plant, params, wind=wind, **options)
         result = simulate(params, trajectory, s0, flight.duration_s, policy, scenario=name,
                           plant=plant)
+    bad = np.flatnonzero(~np.all(np.isfinite(result.s), axis=1))
+    if bad.size:  # judged, a NaN state would compare as no violation at all
+        raise RefgovError(f"The flight's state stopped being finite at t = {result.t[bad[0]]:.6g} s.")
     return result, policy
 
 

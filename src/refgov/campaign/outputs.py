@@ -10,7 +10,7 @@ import csv
 import io
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -66,6 +66,23 @@ def read_flights(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
                 for row in csv.DictReader(io.StringIO(text, newline=""))]
     except (ValueError, TypeError, AttributeError) as exc:
         raise ConfigError(f"{path} is not a campaign's flights.csv: {exc}.") from None
+
+
+def is_campaign_row(row: Mapping[str, Any]) -> bool:
+    """A row a campaign journaled: every column, text (or null) in the text columns and numbers
+    (NaN as null) in the rest (:class:`refgov.sweep.journal.Journal`'s ``check``)."""
+    for c in TABLE_COLUMNS:
+        if c not in row:
+            return False
+        v = row[c]
+        if v is None:
+            continue
+        if c in STRING_COLUMNS:
+            if not isinstance(v, str):
+                return False
+        elif isinstance(v, bool) or not isinstance(v, (int, float)):
+            return False
+    return True
 
 
 def row_from_journal(row: dict[str, Any]) -> dict[str, Any]:

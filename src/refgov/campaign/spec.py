@@ -562,7 +562,56 @@ class CampaignSpec:
                 from refgov.campaign.designs import check_disturbance
 
                 check_disturbance(d.disturbance_mapping() or {}, "designs")
-        self.vehicle_list()  # every combination must be a valid vehicle
+        self._check_limits(self.vehicle_list())  # every combination must be a valid vehicle
+
+    def _check_limits(self, vehicles: Sequence[QuadrotorParameters]) -> None:
+        """Refuse draws beyond the physical limits of :mod:`refgov.limits`, judged on the
+        distributions' upper ends: a wind beyond the strongest gust measured, a start speed beyond
+        the slowest vehicle's top speed (plus that wind), a start offset beyond what it covers in
+        the flight at that speed, and trajectories farther out or faster than refgov flies. Each
+        flight is checked again, exactly, before it flies (:func:`refgov.limits.check_start`)."""
+        from refgov.limits import (
+            MAX_POSITION_M, SPEED_CEILING_MPS, WIND_CEILING_MPS, start_speed_limits,
+        )
+
+        tables = dict(self.wind)
+        wind_top = 0.0
+        for kind in self.wind_kinds:
+            if kind == "none":
+                continue
+            key, top = (f"wind.{kind}", tables[kind].upper) if kind != "sine" else (
+                "wind.sine.amplitude", dict(tables[kind])["amplitude"].upper)
+            if top > WIND_CEILING_MPS:
+                raise _error(key, f"draws up to {top:.4g} m/s, beyond the {WIND_CEILING_MPS:g} m/s of "
+                                  "the strongest gust ever measured (docs/input-limits.md).")
+            wind_top = max(wind_top, top * (3.0 if kind == "dryden" else 1.0))  # sigma: 3-sigma gusts
+        speed = min(min(start_speed_limits(v, wind_top)) for v in vehicles)
+        if self.start_velocity.upper > speed:
+            raise _error("start.velocity", f"draws up to {self.start_velocity.upper:.4g} m/s, faster than "
+                                           f"the {speed:.4g} m/s the slowest vehicle can fly (its top "
+                                           "speed from 4 T_max, m and d; docs/input-limits.md).")
+        if self.start_offset.upper > speed * self.duration_s:
+            raise _error("start.offset", f"draws up to {self.start_offset.upper:.4g} m, farther than the "
+                                         f"{speed * self.duration_s:.4g} m the slowest vehicle covers in "
+                                         f"the {self.duration_s:g} s flight at its top speed "
+                                         "(docs/input-limits.md).")
+        trajectories = dict(self.trajectory)
+        for kind in self.trajectory_kinds:
+            d = {name: dist.upper for name, dist in trajectories[kind]}
+            size = max(d.get("radius", 0.0), d.get("scale", 0.0), d.get("extent", 0.0))
+            fastest = {"circle": d.get("radius", 0.0) * abs(d.get("rate", 0.0)),
+                       "ramp": d.get("radius", 0.0) * max(abs(d.get("rate_start", 0.0)),
+                                                          abs(d.get("rate_end", 0.0))),
+                       "lemniscate": d.get("scale", 0.0) * abs(d.get("rate", 0.0)),
+                       "waypoints": d.get("speed", 0.0)}[kind]
+            if not size <= MAX_POSITION_M:
+                raise _error(f"trajectory.{kind}", f"reaches {size:.4g} m from its centre, beyond the "
+                                                   f"{MAX_POSITION_M:.0e} m within which refgov computes "
+                                                   "positions (docs/input-limits.md).")
+            if not fastest <= SPEED_CEILING_MPS:
+                raise _error(f"trajectory.{kind}", f"moves at up to {fastest:.4g} m/s, faster than sound "
+                                                   f"({SPEED_CEILING_MPS:g} m/s): no rotorcraft can follow "
+                                                   "it (docs/input-limits.md).")
 
     # ------------------------------------------------------------------ construction
     @classmethod

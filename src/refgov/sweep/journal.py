@@ -14,7 +14,7 @@ import contextlib
 import json
 import math
 import os
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -26,7 +26,7 @@ try:  # POSIX; without it the journal is still correct for one writer at a time
 except ImportError:  # pragma: no cover - Windows
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["Journal", "journaled_points", "read_journal"]
+__all__ = ["Journal", "journaled_points", "numbers_only", "read_journal"]
 
 JOURNAL_NAME = "journal.jsonl"
 
@@ -39,11 +39,23 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def read_journal(path: str | os.PathLike[str]) -> tuple[dict[str, dict[str, Any]], int]:
+#: What a journal's row may hold: ``check(row)`` is True for a row its job wrote.
+RowCheck = Callable[[Mapping[str, Any]], bool]
+
+
+def numbers_only(row: Mapping[str, Any]) -> bool:
+    """A sweep's row: numbers (NaN as null) besides its ``id``."""
+    return all(k == "id" or v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+               for k, v in row.items())
+
+
+def read_journal(path: str | os.PathLike[str], check: RowCheck = numbers_only
+                 ) -> tuple[dict[str, dict[str, Any]], int]:
     """Rows of a journal file by id (first record of each id wins) and the count of bad lines.
 
     A missing file is an empty journal. Lines that are not a complete JSON record with an
-    ``id`` and a ``row`` (a torn last line) are counted and skipped.
+    ``id`` and a ``row`` that passes ``check`` (a torn last line, an edited one) are counted and
+    skipped: their points are flown again.
     """
     rows: dict[str, dict[str, Any]] = {}
     bad = 0
@@ -60,11 +72,8 @@ def read_journal(path: str | os.PathLike[str]) -> tuple[dict[str, dict[str, Any]
         try:
             rec = json.loads(line)
             pid, row = rec["id"], rec["row"]
-            if not isinstance(pid, str) or not isinstance(row, dict) or not all(
-                k == "id" or v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
-                for k, v in row.items()
-            ):  # a record refgov wrote holds numbers (NaN as null) and its id
-                raise TypeError
+            if not isinstance(pid, str) or not isinstance(row, dict) or not check(row):
+                raise TypeError  # not a record this job wrote
         except (ValueError, KeyError, TypeError, RecursionError):
             bad += 1
             continue
@@ -72,11 +81,12 @@ def read_journal(path: str | os.PathLike[str]) -> tuple[dict[str, dict[str, Any]
     return rows, bad
 
 
-def journaled_points(folder: str | os.PathLike[str], point_ids: Iterable[str]) -> int:
+def journaled_points(folder: str | os.PathLike[str], point_ids: Iterable[str],
+                     check: RowCheck = numbers_only) -> int:
     """How many of ``point_ids`` the journal in ``folder`` holds (0 if it is missing or unreadable):
-    what an interrupted sweep keeps (:func:`refgov.interrupts.resumable`)."""
+    what an interrupted sweep or campaign keeps (:func:`refgov.interrupts.resumable`)."""
     try:
-        rows, _ = read_journal(Path(folder) / JOURNAL_NAME)
+        rows, _ = read_journal(Path(folder) / JOURNAL_NAME, check)
     except (ConfigError, OSError):
         return 0
     return sum(1 for pid in point_ids if pid in rows)
@@ -91,6 +101,8 @@ class Journal:
         The sweep's output folder (created if missing).
     job
         What writes it, for the error message (``"sweep"``, ``"campaign"``).
+    check
+        What a row of this job may hold (:func:`numbers_only` for a sweep); other lines are bad.
 
     Raises
     ------
@@ -98,9 +110,11 @@ class Journal:
         If another process is writing to the same journal.
     """
 
-    def __init__(self, folder: str | os.PathLike[str], job: str = "sweep") -> None:
+    def __init__(self, folder: str | os.PathLike[str], job: str = "sweep",
+                 check: RowCheck = numbers_only) -> None:
         self.folder = Path(folder)
         self.job = job
+        self.check = check
         self.path = self.folder / JOURNAL_NAME
         self._file: TextIO | None = None
         self.rows: dict[str, dict[str, Any]] = {}
@@ -126,7 +140,7 @@ class Journal:
                     f"Another {self.job} is writing to {self.folder}; wait for it or choose another --out."
                 ) from None
         self._file = f
-        self.rows, self.bad_lines = read_journal(self.path)
+        self.rows, self.bad_lines = read_journal(self.path, self.check)
         # A torn last line must not swallow the next record: end the file with a newline.
         f.seek(0, os.SEEK_END)
         if f.tell() > 0:
