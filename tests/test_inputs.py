@@ -215,6 +215,9 @@ def test_the_boundary_is_the_only_reader(tmp_path: Path) -> None:
         if path.name in allowed or "export" in path.parts:  # export: files it generated itself
             continue
         text = path.read_text(encoding="utf-8")
+        # a module may hash its own source (the compiled kernels' cache keys)
+        text = text.replace("Path(__file__).read_bytes()", "").replace(
+            "Path(_numba_kernels.__file__).read_bytes()", "")
         for needle in ("np.load(", "tomllib.load", ".read_bytes()", "open(p, encoding"):
             if needle in text:
                 offenders.append(f"{path.relative_to(package)}: {needle}")

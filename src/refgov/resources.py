@@ -29,7 +29,7 @@ __all__ = [
 ]
 
 #: Samples a flight may have unless the caller raises the cap (``--max-samples``): 1,000 s of
-#: flight at the default Ts = 10 ms, about 1.2 GB on the design plant.
+#: flight at the default Ts = 10 ms, about 0.4 GB on the design plant.
 DEFAULT_MAX_SAMPLES: int = 100_000
 
 
@@ -54,14 +54,17 @@ class RunCost:
 #: other jobs), from ``refgov simulate paper-c`` at two durations (20 s and 200 s; RotorPy 20 s
 #: and 100 s), as the slope between them: time from the wall clock, memory from the peak that
 #: ``tracemalloc`` saw in the run (the larger of it and the resident-set slope), rounded up.
-#: The test suite checks the design plant's memory slope against a fresh measurement.
+#: Memory re-measured after the metrics settled on one inter-sample density (tracemalloc slopes
+#: between 3 s and 12 s flights, RotorPy 1 s and 4 s: design 3.1 / 2.9 kB, nonlinear 11.4 / 6.9 kB,
+#: RotorPy 3.3 / 3.5 kB per sample, governed / not). The test suite checks the design plant's
+#: memory slope against a fresh measurement.
 RUN_COSTS: dict[tuple[str, bool], RunCost] = {
-    ("design", True): RunCost(12_000.0, 1.5e-4),
-    ("design", False): RunCost(12_000.0, 1.4e-4),
+    ("design", True): RunCost(4_000.0, 1.5e-4),
+    ("design", False): RunCost(4_000.0, 1.4e-4),
     ("nonlinear", True): RunCost(14_000.0, 3.0e-3),
     ("nonlinear", False): RunCost(8_000.0, 1.5e-3),
     ("rotorpy", True): RunCost(6_000.0, 3.0e-2),
-    ("rotorpy", False): RunCost(3_000.0, 1.0e-2),
+    ("rotorpy", False): RunCost(4_000.0, 1.0e-2),
 }
 
 

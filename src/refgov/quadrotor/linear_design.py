@@ -303,11 +303,12 @@ def _checksum(arrays: dict[str, np.ndarray]) -> str:
 
 def _load(path: Path, key: str, params: QuadrotorParameters) -> LinearEnvelopeDesign:
     """Read a cache file; :class:`CacheError` if it is corrupt, stale or inconsistent."""
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in data.files}
-    except Exception as exc:  # zip/format errors of every kind mean a corrupt file
-        raise CacheError(f"cannot read {path}: {exc}") from exc
+    from refgov.inputs import read_npz
+
+    try:  # the one input boundary: size, no pickles, every zip and .npy failure one error
+        arrays = read_npz(path, "cached set file")
+    except ConfigError as exc:
+        raise CacheError(str(exc)) from exc
     checksum = str(arrays.pop("checksum", ""))
     if str(arrays.pop("key", "")) != key:
         raise CacheError(f"{path} was computed for other inputs")
