@@ -60,15 +60,18 @@ def single_flights(repeats: int, rotorpy: bool) -> dict[str, Any]:
     params = QuadrotorParameters()
     design = design_envelope(params, "full", cache=True)
     governor = EnvelopeGovernor(design)
+    c_governor = EnvelopeGovernor(design, backend="c")  # the float64 C export, built by cc
     sc = get_scenario("paper-c")
     traj, s0 = sc.trajectory(), sc.initial_state(params)
-    fast.fly_design(params, traj, s0, 20.0, governor)  # compile or load the loops
-    fast.fly_nonlinear(params, traj, s0, 1.0, governor)
+    for g in (governor, c_governor):  # compile or load the loops
+        fast.fly_design(params, traj, s0, 20.0, g)
+        fast.fly_nonlinear(params, traj, s0, 1.0, g)
 
     def timed(fly: Any) -> tuple[list[float], list[float]]:
         walls, starts = [], []
         for _ in range(repeats):
             governor.governor.reset_cache()
+            c_governor.governor.reset_cache()
             t0 = time.perf_counter()
             governor.reset(0.0, s0, np.zeros(2))  # warm the policy; the flight's own reset is timed
             starts.append(time.perf_counter() - t0)
@@ -79,6 +82,7 @@ def single_flights(repeats: int, rotorpy: bool) -> dict[str, Any]:
     print("\n== campaign 1. a governed 20 s paper-c flight on the design plant")
     py, _ = timed(lambda: simulate(params, traj, s0, 20.0, governor))
     co, _ = timed(lambda: fast.fly_design(params, traj, s0, 20.0, governor))
+    cc, _ = timed(lambda: fast.fly_design(params, traj, s0, 20.0, c_governor))
     v_nom0 = simulate(params, traj, s0, 0.01, None).v_nom[0]
     starts = []
     for _ in range(repeats):
@@ -88,11 +92,14 @@ def single_flights(repeats: int, rotorpy: bool) -> dict[str, Any]:
     start = statistics.median(starts)
     print(f"simulate (today)        {_stats(py)}")
     print(f"compiled loop           {_stats(co)}   ratio {statistics.median(py) / statistics.median(co):.1f}x")
+    print(f"compiled loop, C step   {_stats(cc)}   ratio {statistics.median(py) / statistics.median(cc):.1f}x")
     print(f"  of which the start-up (SLSQP, Python in both): {start * 1e3:.1f} ms; the compiled "
-          f"steps 1..1999: {(statistics.median(co) - start) * 1e3:.1f} ms")
-    print(f"goal <= {GOAL_DESIGN_FLIGHT_S * 1e3:.0f} ms: "
-          f"{'met' if statistics.median(co) <= GOAL_DESIGN_FLIGHT_S else 'not met'}")
-    out: dict[str, Any] = {"design_python_s": py, "design_compiled_s": co, "start_s": start}
+          f"steps 1..1999: {(statistics.median(co) - start) * 1e3:.1f} ms (numba kernel), "
+          f"{(statistics.median(cc) - start) * 1e3:.1f} ms (C export)")
+    best = min(statistics.median(co), statistics.median(cc))
+    print(f"goal <= {GOAL_DESIGN_FLIGHT_S * 1e3:.0f} ms: {'met' if best <= GOAL_DESIGN_FLIGHT_S else 'not met'}")
+    out: dict[str, Any] = {"design_python_s": py, "design_compiled_s": co, "design_compiled_c_s": cc,
+                           "start_s": start}
 
     print("\n== campaign 2. the same flight on the nonlinear plant")
     continuous, _ = timed(lambda: simulate(params, traj, s0, 20.0, governor,
@@ -100,14 +107,19 @@ def single_flights(repeats: int, rotorpy: bool) -> dict[str, Any]:
     sampled, _ = timed(lambda: simulate(params, traj, s0, 20.0, governor,
                                         plant=make_plant("nonlinear", params, inner_rate_hz=1000)))
     rk4, _ = timed(lambda: fast.fly_nonlinear(params, traj, s0, 20.0, governor))
+    rk4c, _ = timed(lambda: fast.fly_nonlinear(params, traj, s0, 20.0, c_governor))
     print(f"solve_ivp, continuous inner loop (today)  {_stats(continuous)}")
     print(f"solve_ivp, 1 kHz inner loop (reference)   {_stats(sampled)}")
     print(f"compiled RK4, 1 kHz inner loop            {_stats(rk4)}   ratio "
           f"{statistics.median(continuous) / statistics.median(rk4):.0f}x / "
           f"{statistics.median(sampled) / statistics.median(rk4):.0f}x")
-    print(f"goal <= {GOAL_NONLINEAR_FLIGHT_S * 1e3:.0f} ms: "
-          f"{'met' if statistics.median(rk4) <= GOAL_NONLINEAR_FLIGHT_S else 'not met'}")
-    out.update(nonlinear_continuous_s=continuous, nonlinear_sampled_s=sampled, nonlinear_rk4_s=rk4)
+    print(f"compiled RK4, C step                      {_stats(rk4c)}   ratio "
+          f"{statistics.median(continuous) / statistics.median(rk4c):.0f}x / "
+          f"{statistics.median(sampled) / statistics.median(rk4c):.0f}x")
+    best = min(statistics.median(rk4), statistics.median(rk4c))
+    print(f"goal <= {GOAL_NONLINEAR_FLIGHT_S * 1e3:.0f} ms: {'met' if best <= GOAL_NONLINEAR_FLIGHT_S else 'not met'}")
+    out.update(nonlinear_continuous_s=continuous, nonlinear_sampled_s=sampled, nonlinear_rk4_s=rk4,
+               nonlinear_rk4_c_s=rk4c)
     if rotorpy:
         from refgov.extras import available
 
@@ -146,12 +158,18 @@ def campaigns(scale: float) -> dict[str, Any]:
         n = max(20, int(goal_n * scale))
         print(f"\n== campaign {number}. {n} governed 20 s flights on the {plant} plant, 2 workers")
         compiled = _campaign(plant, n, "compiled", 2)
+        with_c = _campaign(plant, n, "compiled-c", 2)
         reference = _campaign(plant, max(10, int(reference_n * max(scale, 0.1))), "reference", 2)
         projected = compiled["per_flight_s"] * goal_n
         print(f"compiled: {compiled['flights']} flights in {compiled['flight_seconds']:.1f} s of "
               f"flying ({compiled['wall_seconds']:.1f} s with the cluster's start and the files), "
               f"{compiled['flights'] / compiled['flight_seconds']:.1f} flights/s; "
               f"{compiled['refused']} refused starts, {compiled['violations']} flights with violations")
+        print(f"compiled-c: {with_c['flights']} flights in {with_c['flight_seconds']:.1f} s of flying "
+              f"({with_c['wall_seconds']:.1f} s), {with_c['flights'] / with_c['flight_seconds']:.1f} "
+              f"flights/s ({compiled['flight_seconds'] / with_c['flight_seconds']:.2f}x compiled); "
+              f"{with_c['violations']} flights with violations")
+        projected = min(projected, with_c["per_flight_s"] * goal_n)
         print(f"today's loops ({'simulate' if plant == 'design' else 'simulate + solve_ivp, 1 kHz'}): "
               f"{reference['flights']} flights in {reference['flight_seconds']:.1f} s, "
               f"{reference['flights'] / reference['flight_seconds']:.2f} flights/s; ratio "
@@ -159,7 +177,8 @@ def campaigns(scale: float) -> dict[str, Any]:
         print(f"{goal_n} flights: {projected:.0f} s of flying at this rate "
               f"({'measured' if n == goal_n else 'projected'}); goal <= {goal_s:.0f} s: "
               f"{'met' if projected <= goal_s else 'not met'}")
-        out[plant] = {"compiled": compiled, "reference": reference, "projected_s": projected}
+        out[plant] = {"compiled": compiled, "compiled-c": with_c, "reference": reference,
+                      "projected_s": projected}
 
     n = max(20, int(2000 * scale))
     print(f"\n== campaign 4. throughput against workers: {n} compiled design flights")

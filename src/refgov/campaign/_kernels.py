@@ -10,7 +10,9 @@ the inner loop's altitude and yaw laws around the wrench polynomial
 (:meth:`refgov.plants.nonlinear.InnerLoop.wrench`, also checked).
 
 The governor's step is :func:`refgov.governors._numba_kernels.governor_step` itself, called from
-the loops (numba compiles the call; nothing is copied).
+the loops (numba compiles the call; nothing is copied), or, when the loops are handed ``c_step``
+(the ``refgov_step`` of a float64 C export, a ctypes function), that C function, called through
+its pointer with no Python in between.
 
 Layouts: engine state ``s = [x, y, v_x, theta, q, v_y, phi, p]``; native state ``X = [x, y, z,
 v_x, v_y, v_z, phi, theta, psi, p, q, r]``; design state ``z = [v_x, theta, q, v_lon, v_y, phi,
@@ -39,10 +41,15 @@ _ENGINE_FROM_NATIVE = (0, 1, 3, 7, 10, 4, 6, 9)
 
 
 @njit(cache=True)
-def _governed_reference(arrays, cache, settings, stats, s, v_prev, v_nom, x, v_out):
-    """One governor step at engine state ``s``: the kernel on ``x = s[2:8]``."""
+def _governed_reference(c_step, arrays, cache, settings, stats, s, v_prev, v_nom, x, v_out,
+                        kappa_out):
+    """One governor step at engine state ``s``: the kernel on ``x = s[2:8]``, or the C export's
+    ``refgov_step(x, v_prev, v_nom, v, &kappa)`` when ``c_step`` is given (None: numba's)."""
     for i in range(6):
         x[i] = s[2 + i]
+    if c_step is not None:
+        admissible = c_step(x.ctypes, v_prev.ctypes, v_nom.ctypes, v_out.ctypes, kappa_out.ctypes)
+        return kappa_out[0], admissible != 0
     return governor_step(
         arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5], arrays[6], arrays[7],
         arrays[8], arrays[9], arrays[10], x, v_prev, v_nom, cache[0], cache[1], cache[2],
@@ -62,13 +69,14 @@ def _nominal(Gs, ff_k, s, out):
 
 
 @njit(cache=True)
-def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, arrays, cache, settings, stats,
+def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cache, settings, stats,
                 S, V, Vn, K):
     """Fly the design plant ``s+ = Phi s + Gamma [v, w_k]`` for ``N = S.shape[0]`` samples.
 
     ``v0`` is the reference applied at sample 0 (the policy's reset, done by the caller) and
     ``Vn[0]`` its nominal reference (also the caller's); ``K[0]`` is set by the caller. With
-    ``governed`` the governor's compiled step gives ``v_k`` for ``k >= 1``, else ``v_k = v_nom``.
+    ``governed`` the governor's compiled step (``c_step``, else the numba kernel on ``arrays``,
+    ``cache``, ``settings``) gives ``v_k`` for ``k >= 1``, else ``v_k = v_nom``.
     ``wind`` (N, 2) is the wind held over each sample (ignored when ``Gamma`` has 2 columns).
     Returns ``(s_end, inadmissible steps)``.
     """
@@ -78,6 +86,7 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, arrays, cache, setti
     v = v0.copy()
     v_nom = np.empty(2)
     v_out = np.empty(2)
+    kappa_out = np.empty(1)
     x = np.empty(6)
     u = np.zeros(n_inputs)
     inadmissible = 0
@@ -89,8 +98,8 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, arrays, cache, setti
             Vn[k, 0] = v_nom[0]
             Vn[k, 1] = v_nom[1]
             if governed:
-                kappa, admissible = _governed_reference(arrays, cache, settings, stats, s, v,
-                                                        v_nom, x, v_out)
+                kappa, admissible = _governed_reference(c_step, arrays, cache, settings, stats, s,
+                                                        v, v_nom, x, v_out, kappa_out)
                 v[0] = v_out[0]
                 v[1] = v_out[1]
                 if not admissible:
@@ -232,7 +241,7 @@ def _matvec4(M, x, out):
 
 
 @njit(cache=True)
-def nonlinear_loop(Gs, ff, X0, v0, governed, arrays, cache, settings, stats,
+def nonlinear_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, stats,
                    C, exponents, loop, body, A, B, M, Minv, T_max,
                    Ts, n_inner, n_rk, wind, with_wind, dense_step, dense_theta, dense_piece,
                    S, V, Vn, K, Xn, T_cmd, T_app, dense_S, dense_T):
@@ -268,6 +277,7 @@ def nonlinear_loop(Gs, ff, X0, v0, governed, arrays, cache, settings, stats,
     v = v0.copy()
     v_nom = np.empty(2)
     v_out = np.empty(2)
+    kappa_out = np.empty(1)
     x = np.empty(6)
     n_sub = dense_step.shape[0]
     inadmissible = 0
@@ -284,8 +294,8 @@ def nonlinear_loop(Gs, ff, X0, v0, governed, arrays, cache, settings, stats,
             Vn[k, 0] = v_nom[0]
             Vn[k, 1] = v_nom[1]
             if governed:
-                kappa, admissible = _governed_reference(arrays, cache, settings, stats, s, v,
-                                                        v_nom, x, v_out)
+                kappa, admissible = _governed_reference(c_step, arrays, cache, settings, stats, s,
+                                                        v, v_nom, x, v_out, kappa_out)
                 v[0] = v_out[0]
                 v[1] = v_out[1]
                 if not admissible:

@@ -8,8 +8,10 @@ with the loop compiled (``refgov[fast]``, numba):
   sampled before the loop (as ``simulate`` does), each step is the exact zero-order-hold
   transition of :class:`refgov.plants.design.DesignPlant` (wind held per sample), and the
   governor's step is its own compiled kernel (:func:`refgov.governors._numba_kernels.governor_step`,
-  called, not copied) with its own slack cache. Same flight as ``simulate`` to round-off (the
-  tests compare states, references, kappa and thrusts to 1e-12).
+  called, not copied) with its own slack cache, or, for a governor with ``backend="c"``, the
+  float64 C export's ``refgov_step`` called through its pointer. Same flight as ``simulate`` with
+  the same governor to round-off (the tests compare states, references, kappa and thrusts to
+  1e-12).
 - :func:`fly_nonlinear`: the rigid body of :class:`refgov.plants.nonlinear.NonlinearPlant`
   (``rhs``, saturation, wind on ``v - w``) with the inner loop sampled at ``inner_rate_hz`` (its
   wrench polynomial and mixing matrix passed in as arrays), integrated by classic Runge-Kutta at
@@ -83,9 +85,10 @@ def _samples(params: QuadrotorParameters, duration: float) -> int:
 
 
 def _start(policy: Any, params: QuadrotorParameters, trajectory: Trajectory, s0: np.ndarray,
-           N: int) -> tuple[np.ndarray, Any, np.ndarray, np.ndarray, np.ndarray, Any]:
+           N: int) -> tuple[np.ndarray, Any, np.ndarray, np.ndarray, np.ndarray, Any, Any]:
     """What ``simulate`` computes before its loop: sample times, flat outputs, feedforward,
-    gains and ``v_nom(0)``; and the governor's kernel arguments (None without a policy)."""
+    gains and ``v_nom(0)``; the governor's kernel arguments (None without a policy, placeholders
+    when it steps in C) and its C step (the ctypes ``refgov_step`` of a float64 export, or None)."""
     Ts = params.Ts
     t = np.arange(N) * Ts
     flat = trajectory.flat(t)
@@ -93,12 +96,19 @@ def _start(policy: Any, params: QuadrotorParameters, trajectory: Trajectory, s0:
     Gs = np.ascontiguousarray(reference_state_gains(params) / params.k1)  # (2, 8)
     v_nom0 = Gs @ s0 + ff[0]  # Eqs. (22), (30) divided by k1, as simulate computes it
     if policy is None:
-        return t, flat, ff, Gs, v_nom0, None
+        return t, flat, ff, Gs, v_nom0, None, None
+    compiled = getattr(policy, "c_governor", None)
+    if compiled is not None:
+        if compiled.precision != "float64":
+            raise ConfigError("A compiled flight steps a C export in float64 only (backend 'c', "
+                              "not 'c-float32').")
+        return t, flat, ff, Gs, v_nom0, _placeholders(), compiled.step_function
     governor = getattr(policy, "governor", None)
     args = governor.kernel_arguments() if governor is not None else None
     if args is None:
-        raise ConfigError("A compiled flight needs an EnvelopeGovernor with the numba backend (refgov[fast]).")
-    return t, flat, ff, Gs, v_nom0, args
+        raise ConfigError("A compiled flight needs an EnvelopeGovernor with the numba backend "
+                          "(refgov[fast]) or the C backend.")
+    return t, flat, ff, Gs, v_nom0, args, None
 
 
 def _reset(policy: Any, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> tuple[np.ndarray, float]:
@@ -163,7 +173,7 @@ def fly_design(
     N = _samples(params, duration)
     plant = DesignPlant(params, wind=wind)
     Phi, Gamma = plant.transition(params.Ts)
-    t, flat, ff, Gs, v_nom0, args = _start(policy, params, trajectory, s0, N)
+    t, flat, ff, Gs, v_nom0, args, c_step = _start(policy, params, trajectory, s0, N)
     wall0 = time.perf_counter()  # as simulate: the loop, the reset and the wind included
     W = np.asarray(plant.wind.velocity(t), dtype=float) if wind is not None else np.zeros((N, 2))
     v0, kappa0 = _reset(policy, float(t[0]), s0, v_nom0)
@@ -172,7 +182,7 @@ def fly_design(
     Vn[0], K[0] = v_nom0, kappa0
     s_end, inadmissible = k.design_loop(
         np.ascontiguousarray(Phi), np.ascontiguousarray(Gamma), np.ascontiguousarray(W), Gs, ff,
-        s0, v0, policy is not None, arrays, cache, settings, stats, S, V, Vn, K,
+        s0, v0, policy is not None, c_step, arrays, cache, settings, stats, S, V, Vn, K,
     )
     wall = time.perf_counter() - wall0
     if policy is not None:
@@ -272,7 +282,7 @@ def fly_nonlinear(
     C = np.ascontiguousarray(loop._wrench)  # wrench_polynomial(params).coefficients
     exponents = np.ascontiguousarray(MONOMIALS, dtype=np.int64)
 
-    t, flat, ff, Gs, v_nom0, args = _start(policy, params, trajectory, s0, N)
+    t, flat, ff, Gs, v_nom0, args, c_step = _start(policy, params, trajectory, s0, N)
     wall0 = time.perf_counter()  # as simulate: the loop, the reset and the wind included
     n_total = N * n_inner * n_rk
     if wind is not None:
@@ -290,7 +300,7 @@ def fly_nonlinear(
     dense_S, dense_T = np.empty((N, n_sub, 8)), np.empty((N, n_sub, 4))
     Vn[0], K[0] = v_nom0, kappa0
     X_end, inadmissible, flown, status = kern.nonlinear_loop(
-        Gs, ff, X0, v0, policy is not None, arrays, cache, settings, stats,
+        Gs, ff, X0, v0, policy is not None, c_step, arrays, cache, settings, stats,
         C, exponents, loop_settings, body, np.ascontiguousarray(p.A), np.ascontiguousarray(p.B),
         M, Minv, float(p.T_max), float(Ts), n_inner, n_rk, W, wind is not None,
         d_step, d_theta, d_piece, S, V, Vn, K, Xn, T_cmd, T_app, dense_S, dense_T,

@@ -88,11 +88,12 @@ def governor_for(flight: Flight, design: EnvelopeDesign) -> Any:
     cache = getattr(_GOVERNORS, "by_key", None)
     if cache is None:
         cache = _GOVERNORS.by_key = {}
-    key = (str(flight.design_key), flight.case.kappa_method, flight.initialisation)
+    backend = "c" if flight.implementation == "compiled-c" else "auto"
+    key = (str(flight.design_key), flight.case.kappa_method, flight.initialisation, backend)
     gov = cache.get(key)
     if gov is None or gov.design is not design:
         gov = EnvelopeGovernor(design, kappa_method=flight.case.kappa_method,
-                               initialisation=flight.initialisation)
+                               initialisation=flight.initialisation, backend=backend)
         if len(cache) > 16:
             cache.clear()
         cache[key] = gov
@@ -109,7 +110,8 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     """Fly ``flight`` (with ``design`` when governed) and return its SimulationResult.
 
     The compiled loops (:mod:`refgov.campaign.fast`) fly the design and nonlinear plants when the
-    flight's implementation is ``"compiled"``; otherwise :func:`refgov.simulation.simulate` does,
+    flight's implementation is ``"compiled"`` (``"compiled-c"``: with the governor's C export
+    stepping inside them); otherwise :func:`refgov.simulation.simulate` does,
     with ``make_plant(plant, params, inner_rate_hz=1000)`` on the nonlinear plant (the compiled
     loop's inner rate). The policy is returned too, for its counters.
 
@@ -145,10 +147,11 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
                 wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)))
     policy = governor_for(flight, design) if flight.design.governed else None
     name = scenario_name(flight)
-    if flight.implementation == "compiled" and flight.plant == "design":
+    compiled = flight.implementation in ("compiled", "compiled-c")
+    if compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                  scenario=name)
-    elif flight.implementation == "compiled" and flight.plant == "nonlinear":
+    elif compiled and flight.plant == "nonlinear":
         result = fast.fly_nonlinear(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                     scenario=name)
     else:

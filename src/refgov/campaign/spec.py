@@ -24,7 +24,9 @@ All keys, with their defaults (SI units; angles in rad)::
     kappa_method = "exact"        # or "bisection", or a list to draw from
     lifting = "full"              # or "minimal"
     initialisation = "minimise"   # the governor's first sample: the paper's, or "update"
-    implementation = "compiled"   # compiled loops (refgov[fast]); "reference": simulate + solve_ivp
+    implementation = "compiled"   # compiled loops (refgov[fast]); "compiled-c": the same loops
+                                  # stepping the governor's C export (host cc, exact kappa only);
+                                  # "reference": simulate + solve_ivp
 
     [parameters]                  # the base vehicle: QuadrotorParameters fields
     [vehicles]                    # lists of values; every combination is a vehicle, each case
@@ -104,8 +106,10 @@ CAMPAIGN_VERSION = 1
 #: Names of the distributions a drawn quantity may name.
 DISTRIBUTIONS: tuple[str, ...] = ("fixed", "uniform", "loguniform", "choice")
 
-#: How the design and nonlinear plants are flown: the compiled loops, or ``simulate``.
-IMPLEMENTATIONS: tuple[str, ...] = ("compiled", "reference")
+#: How the design and nonlinear plants are flown: the compiled loops (with the governor's numba
+#: kernel, or with its float64 C export built by the host compiler: the same answers, 2.5 to 3
+#: times faster), or ``simulate``.
+IMPLEMENTATIONS: tuple[str, ...] = ("compiled", "compiled-c", "reference")
 
 _TWO_PI = 2.0 * math.pi
 
@@ -554,9 +558,20 @@ class CampaignSpec:
         for plant in self.plants:
             if plant == "rotorpy" and not available("rotorpy"):
                 raise _error("plants", "names 'rotorpy', which is not installed: pip install 'refgov[rotorpy]'.")
-        if self.implementation == "compiled" and not available("numba"):
-            raise _error("implementation", "'compiled' needs numba, which is not installed: "
+        if self.implementation in ("compiled", "compiled-c") and not available("numba"):
+            raise _error("implementation", f"'{self.implementation}' needs numba, which is not installed: "
                                            "pip install 'refgov[fast]' (or implementation = \"reference\").")
+        if self.implementation == "compiled-c":
+            if set(self.kappa_methods) != {"exact"}:
+                raise _error("implementation", "'compiled-c' steps the C export, which implements the "
+                                               "exact kappa only (kappa_method = \"exact\").")
+            from refgov.export.build import host_compiler
+
+            try:
+                host_compiler()
+            except ConfigError:
+                raise _error("implementation", "'compiled-c' needs a C compiler ($CC, or cc on the "
+                                               "PATH); implementation = \"compiled\" needs none.") from None
         for d in self.designs:
             if d.name == "robust":
                 from refgov.campaign.designs import check_disturbance

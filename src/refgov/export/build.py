@@ -242,6 +242,13 @@ class CGovernor:
         return bool(self._lib.refgov_is_admissible(xs.ctypes.data_as(pointer),
                                                    vs.ctypes.data_as(pointer)))
 
+    @property
+    def step_function(self) -> Any:
+        """``refgov_step`` itself, a ctypes function of five pointers (``x``, ``v_prev``,
+        ``v_nom``, ``v``, ``kappa``, in the export's precision) returning ``admissible``: what
+        compiled code calls directly (:mod:`refgov.campaign.fast` passes it to its numba loops)."""
+        return self._lib.refgov_step
+
     def reset_cache(self) -> None:
         """Nothing to forget: the C code keeps no state between calls."""
 

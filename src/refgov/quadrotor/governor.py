@@ -100,6 +100,12 @@ class EnvelopeGovernor:
         """The generic governor underneath."""
         return self._governor
 
+    @property
+    def c_governor(self) -> Any:
+        """The compiled C export that steps this governor (``backend="c"`` or ``"c-float32"``,
+        :class:`refgov.export.build.CGovernor`), or None."""
+        return getattr(self, "_c_governor", None)
+
     def reset(self, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> np.ndarray:
         """Start a run: the reference applied on ``[t0, t0 + Ts)``.
 
