@@ -26,6 +26,11 @@ from refgov.systems import zoh_discretise
 
 __all__ = ["DesignPlant"]
 
+#: ``zoh_discretise`` results shared by every plant of the same matrices (a campaign builds a
+#: plant per flight, and each flight's dense output asks for the same fractions of Ts again).
+_TRANSITIONS: dict[tuple[bytes, bytes, float], tuple[np.ndarray, np.ndarray]] = {}
+_TRANSITIONS_MAX = 256
+
 
 class DesignPlant:
     """Exact zero-order-hold flight of the linear closed loop (the governor's own model).
@@ -67,7 +72,16 @@ class DesignPlant:
         """
         key = float(h)
         if key not in self._cache:
-            self._cache[key] = zoh_discretise(self._F, self._inputs, key)
+            shared = (self._F.tobytes(), self._inputs.tobytes(), key)  # same matrices, same answer
+            pair = _TRANSITIONS.get(shared)
+            if pair is None:
+                pair = zoh_discretise(self._F, self._inputs, key)
+                for a in pair:
+                    a.setflags(write=False)  # shared between plants: nobody may change them
+                if len(_TRANSITIONS) >= _TRANSITIONS_MAX:
+                    _TRANSITIONS.clear()
+                _TRANSITIONS[shared] = pair
+            self._cache[key] = pair
         return self._cache[key]
 
     def reset(self, s0: np.ndarray) -> np.ndarray:

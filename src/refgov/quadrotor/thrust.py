@@ -110,7 +110,10 @@ def rotor_thrusts(
     if wind is not None:
         W = W.copy()
         W[..., 0] += wind_collective_term(params, s, wind)
-    return np.linalg.solve(mixing_matrix(params), W[..., None])[..., 0]
+    # One factorisation for every point (W as the right-hand sides): a stacked solve would
+    # factorise M_eff again for each of the N points (2 ms for a 20 s flight's dense output).
+    flat = W.reshape(-1, 4)
+    return np.linalg.solve(mixing_matrix(params), flat.T).T.reshape(W.shape)
 
 
 def rotor_thrust_polynomials(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
