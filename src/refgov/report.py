@@ -25,7 +25,7 @@ from refgov.validation import flight_row, plant_comparison
 DEMO_ROTORPY_SCENARIOS = ("paper-c",)
 #: Random cases of the demo's campaign (each flown on the design and the nonlinear plant);
 #: ``refgov campaign`` flies as many as its file asks for.
-DEMO_CAMPAIGN_CASES = 100
+DEMO_CAMPAIGN_CASES = 1000
 
 
 def robust_section(params: QuadrotorParameters, out: Path, *, plants: tuple[str, ...], workers: int,

@@ -54,7 +54,7 @@ class RunCost:
 #: other jobs), from ``refgov simulate paper-c`` at two durations (20 s and 200 s; RotorPy 20 s
 #: and 100 s), as the slope between them: time from the wall clock, memory from the peak that
 #: ``tracemalloc`` saw in the run (the larger of it and the resident-set slope), rounded up.
-#: Memory re-measured after the metrics settled on one inter-sample density (tracemalloc slopes
+#: Memory re-measured once the campaign and robust work had landed (tracemalloc slopes
 #: between 3 s and 12 s flights, RotorPy 1 s and 4 s: design 3.1 / 2.9 kB, nonlinear 11.4 / 6.9 kB,
 #: RotorPy 3.3 / 3.5 kB per sample, governed / not). The test suite checks the design plant's
 #: memory slope against a fresh measurement.

@@ -13,7 +13,7 @@ from typing import Any
 
 from refgov.campaign.engine import run_campaign
 from refgov.campaign.outputs import group_stats
-from refgov.campaign.spec import CampaignSpec
+from refgov.campaign.spec import CampaignSpec, fastest_implementation
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 __all__ = ["DEMO_CASES", "DEMO_DURATION_S", "demo_campaign", "demo_spec"]
@@ -34,6 +34,7 @@ def demo_spec(params: QuadrotorParameters, count: int = DEMO_CASES,
         "count": count, "seed": seed, "duration_s": duration_s,
         "plants": ["design", "nonlinear"], "designs": ["nominal"],
         "parameters": params.to_dict(), "wind": DEMO_WIND,
+        "implementation": fastest_implementation(),
     })
 
 

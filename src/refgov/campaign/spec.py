@@ -93,6 +93,7 @@ __all__ = [
     "DesignChoice",
     "Distribution",
     "Flight",
+    "fastest_implementation",
     "load_campaign",
 ]
 
@@ -112,6 +113,20 @@ DISTRIBUTIONS: tuple[str, ...] = ("fixed", "uniform", "loguniform", "choice")
 IMPLEMENTATIONS: tuple[str, ...] = ("compiled", "compiled-c", "reference")
 
 _TWO_PI = 2.0 * math.pi
+
+
+def fastest_implementation() -> str:
+    """The fastest implementation this machine can fly: ``"compiled-c"`` with numba and a C
+    compiler, ``"compiled"`` with numba alone, else ``"reference"``."""
+    if not available("numba"):
+        return "reference"
+    from refgov.export.build import host_compiler
+
+    try:
+        host_compiler()
+    except ConfigError:
+        return "compiled"
+    return "compiled-c"
 
 #: Trajectory kinds and the defaults of their drawn keys (m, rad/s, rad, s, m/s).
 TRAJECTORY_KINDS: dict[str, dict[str, Any]] = {
