@@ -94,7 +94,8 @@ def demo_campaign(
         "only the still-air flights on the design plant are covered by the guarantee; every "
         "flight is judged against the true envelope at the samples and between them "
         f"({s['flight_seconds']:.1f} s of flying on {s['workers']} workers, "
-        f"{_fmt(s['flights_per_second'], '{:.0f}')} flights/s).",
+        f"{_fmt(s['flights_per_second'], '{:.0f}')} flights/s, implementation "
+        f"`{spec.implementation}`).",
         "",
         "| plant | wind | flights | refused starts | with violations | worst thrust margin [N] | "
         "worst angle margin [deg] | largest violation between samples |",
