@@ -193,59 +193,50 @@ def test_a_job_signalled_at_a_random_moment_leaves_nothing(job: str, tmp_path: P
         _no_temporaries(work)
 
 
+def _interrupted_then_resumed(argv: list[str], cwd: Path, signum: int, delay: float, total: int,
+                              unit: str) -> None:
+    """Signal a journaled job after ``delay`` s; it says how many of ``total`` it kept and leaves
+    only its journal; run again, it completes and resumes exactly those (``unit``: the summary's
+    ``completed_<unit>``, ``remaining_<unit>``, ``resumed_<unit>`` keys)."""
+    import json
+
+    done = _signal_child(argv, cwd, signum, delay)
+    out = cwd / "out"
+    _no_temporaries(cwd)
+    if done.returncode != 0:
+        assert done.returncode == 128 + signum, done.stderr
+        lines = done.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("refgov: interrupted; "), done.stderr
+        assert lines[0].endswith(f" of {total} points kept, run again to resume")
+        kept = int(lines[0].split("; ")[1].split(" of ")[0])
+        files = sorted(p.name for p in out.iterdir()) if out.exists() else []
+        assert files == (["journal.jsonl"] if kept else [])  # no table, summary or figures
+    again = subprocess.run([sys.executable, "-m", "refgov", *argv, "--json"], cwd=cwd,
+                           capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert again.returncode == 0, again.stderr
+    summary = json.loads(again.stdout)
+    assert summary[f"completed_{unit}"] == total and summary[f"remaining_{unit}"] == 0
+    if done.returncode != 0:
+        assert summary[f"resumed_{unit}"] == kept
+
+
 @pytest.mark.slow
 def test_an_interrupted_sweep_keeps_its_points_and_resumes(tmp_path: Path) -> None:
     grid = tmp_path / "grid.toml"
     grid.write_text("duration_s = 6.0\nwindow_s = 2.0\n[grid]\nradius = [1.0, 1.8, 2.5]\n"
                     "rate = [0.5, 0.9, 1.3, 1.7, 2.1, 2.5]\n", encoding="utf-8")
     argv = ["sweep", "--grid", str(grid), "--out", "out", "--workers", "1"]
-    rng = np.random.default_rng(7)
-    done = _signal_child(argv, tmp_path, signal.SIGTERM, float(rng.uniform(2.0, 8.0)))
-    out = tmp_path / "out"
-    _no_temporaries(tmp_path)
-    if done.returncode != 0:
-        assert done.returncode == 143, done.stderr
-        lines = done.stderr.splitlines()
-        assert len(lines) == 1 and lines[0].startswith("refgov: interrupted; ")
-        assert lines[0].endswith(" of 18 points kept, run again to resume")
-        kept = int(lines[0].split("; ")[1].split(" of ")[0])
-        files = sorted(p.name for p in out.iterdir()) if out.exists() else []
-        assert files == (["journal.jsonl"] if kept else [])  # no table, summary or figures
-    again = subprocess.run([sys.executable, "-m", "refgov", *argv, "--json"], cwd=tmp_path,
-                           capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
-    assert again.returncode == 0, again.stderr
-    import json
-
-    summary = json.loads(again.stdout)
-    assert summary["completed_points"] == 18 and summary["remaining_points"] == 0
-    if done.returncode != 0:
-        assert summary["resumed_points"] == kept
+    delay = float(np.random.default_rng(7).uniform(2.0, 8.0))
+    _interrupted_then_resumed(argv, tmp_path, signal.SIGTERM, delay, 18, "points")
 
 
 @pytest.mark.slow
 def test_an_interrupted_campaign_keeps_its_flights_and_resumes(tmp_path: Path) -> None:
     campaign = tmp_path / "campaign.toml"
-    campaign.write_text("count = 12\nseed = 5\nduration_s = 4.0\nplants = [\"design\", \"nonlinear\"]\n",
+    # 200 flights on one worker: several seconds of flying after the cluster's start (about 2 s),
+    # so that the signal lands in the middle of the run
+    campaign.write_text("count = 100\nseed = 5\nduration_s = 6.0\nplants = [\"design\", \"nonlinear\"]\n",
                         encoding="utf-8")
     argv = ["campaign", str(campaign), "--out", "out", "--workers", "1"]
-    rng = np.random.default_rng(11)
-    done = _signal_child(argv, tmp_path, signal.SIGINT, float(rng.uniform(3.0, 9.0)))
-    out = tmp_path / "out"
-    _no_temporaries(tmp_path)
-    if done.returncode != 0:
-        assert done.returncode == 130, done.stderr
-        lines = done.stderr.splitlines()
-        assert len(lines) == 1 and lines[0].startswith("refgov: interrupted; "), done.stderr
-        assert lines[0].endswith(" of 24 points kept, run again to resume")
-        kept = int(lines[0].split("; ")[1].split(" of ")[0])
-        files = sorted(p.name for p in out.iterdir()) if out.exists() else []
-        assert files == (["journal.jsonl"] if kept else [])  # no table, summary or figures
-    again = subprocess.run([sys.executable, "-m", "refgov", *argv, "--json"], cwd=tmp_path,
-                           capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
-    assert again.returncode == 0, again.stderr
-    import json
-
-    summary = json.loads(again.stdout)
-    assert summary["completed_flights"] == 24 and summary["remaining_flights"] == 0
-    if done.returncode != 0:
-        assert summary["resumed_flights"] == kept
+    delay = float(np.random.default_rng(11).uniform(5.0, 8.0))
+    _interrupted_then_resumed(argv, tmp_path, signal.SIGINT, delay, 200, "flights")

@@ -69,7 +69,13 @@ def connect(scheduler: str | None, workers: int, client: Any, *,
         threads_per_worker=1,
         processes=True,
         dashboard_address=None,
-        silence_logs=logging.ERROR,
+        # no dashboard; the scheduler's small HTTP server (health checks) on a free port, not on
+        # 8787, where another cluster on the machine gives a "Port 8787 is already in use" warning
+        scheduler_kwargs={"dashboard_address": ":0"},
+        # A task's failure comes back as its future's exception (reported in one line), a dead
+        # worker's tasks are retried: the workers' own log lines only ever add noise on stderr,
+        # e.g. "Failed to communicate with scheduler" tracebacks when the job is interrupted.
+        silence_logs=logging.CRITICAL,
     )
     try:
         c = Client(cluster)
