@@ -250,7 +250,8 @@ def test_a_worker_killed_mid_sweep_loses_no_point(tmp_path: Path) -> None:
                      duration_s=60.0)
     out = tmp_path / "lost"
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+                      dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": ":0"}) as cluster, Client(cluster) as client:
         victim = next(iter(client.run(os.getpid).values()))
         killed = threading.Event()
 

@@ -31,7 +31,8 @@ def client(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
     from dask.distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as c:
+                      dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": ":0"}) as cluster, Client(cluster) as c:
         yield c
 
 
