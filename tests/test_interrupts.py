@@ -170,6 +170,9 @@ JOBS = {
     "design": (["design", "--no-cache", "--out", "out"], "out/sets.npz", 2.0),
     "export": (["export", "c", "--out", "out", "--lifting", "minimal"], "out/manifest.json", 3.0),
     "demo": (["demo", "--out", "out", "--plants", "nonlinear"], "out/report.md", 8.0),
+    "robust": (["robust", "--quick", "--plants", "design", "--flights", "2", "--no-price",
+                "--out", "out"], "out/robust.md", 6.0),
+    "compare": (["compare", "--no-sweep", "--no-robust", "--out", "out"], "out/compare.md", 8.0),
 }
 
 

@@ -191,9 +191,9 @@ def comparison_flights(
     if workers <= 1:
         outputs = [_fly(*job) for job in jobs]
     else:
-        from concurrent.futures import ProcessPoolExecutor
+        from refgov.interrupts import process_pool
 
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with process_pool(workers) as pool:  # stopped at once on Ctrl-C or an error
             outputs = list(pool.map(_fly, *zip(*jobs)))
     rows, paths = [], {}
     for (row, path), job in zip(outputs, jobs):

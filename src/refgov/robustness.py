@@ -23,7 +23,6 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +30,7 @@ import numpy as np
 
 from refgov.cache import CacheSetting
 from refgov.config import ScenarioOverrides
+from refgov.interrupts import process_pool
 from refgov.metrics import FINAL_WINDOW_S, flight_metrics
 from refgov.quadrotor.design import EnvelopeDesign, design_envelope
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -191,7 +191,7 @@ def _run_all(tasks: list[tuple[Any, ...]], workers: int,
             if progress:
                 progress(i + 1, len(tasks))
         return [r for r in out if r is not None]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with process_pool(workers) as pool:  # stopped at once on Ctrl-C or an error
         futures = [pool.submit(_row, *t) for t in tasks]
         for i, f in enumerate(futures):
             out[i] = f.result()
@@ -289,7 +289,7 @@ def _run_all_safe(tasks: list[tuple[Any, ...]], workers: int,
             if progress:
                 progress(i + 1, len(tasks))
         return out
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with process_pool(workers) as pool:  # stopped at once on Ctrl-C or an error
         futures = [pool.submit(_row_safe, *t) for t in tasks]
         out = []
         for i, f in enumerate(futures):
@@ -371,7 +371,7 @@ def price_table(
             if progress:
                 progress(i + 1, len(tasks))
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with process_pool(workers) as pool:  # stopped at once on Ctrl-C or an error
             futures = [pool.submit(_tracked, *t) for t in tasks]
             for i, f in enumerate(futures):
                 results.append(f.result())
