@@ -108,8 +108,8 @@ CAMPAIGN_VERSION = 1
 DISTRIBUTIONS: tuple[str, ...] = ("fixed", "uniform", "loguniform", "choice")
 
 #: How the design and nonlinear plants are flown: the compiled loops (with the governor's numba
-#: kernel, or with its float64 C export built by the host compiler: the same answers, 2.5 to 3
-#: times faster), or ``simulate``.
+#: kernel, or with its float64 C export built by the host compiler: the same answers, a flight
+#: 1.8 to 3 times faster), or ``simulate``.
 IMPLEMENTATIONS: tuple[str, ...] = ("compiled", "compiled-c", "reference")
 
 _TWO_PI = 2.0 * math.pi
