@@ -80,6 +80,25 @@ def test_a_cache_folder_that_cannot_be_written_is_said_once_and_skipped(
     assert capsys.readouterr().err == ""
 
 
+def test_the_c_backend_builds_elsewhere_when_the_cache_cannot_be_written(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The C governor is compiled into the cache; without one it is compiled in a private
+    temporary folder (the one warning line is the cache's), not an error."""
+    from refgov.export import build
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder", encoding="utf-8")
+    monkeypatch.setenv("REFGOV_CACHE_DIR", str(blocker / "cache"))
+    monkeypatch.setattr(build, "_SCRATCH", [])
+    assert main(["simulate", "paper-a", "--lifting", "minimal", "--backend", "c", "--config",
+                 str(_short(tmp_path)), "--out", str(tmp_path / "out"), "--json"]) == 0
+    captured = capsys.readouterr()
+    _one_line(captured.err, "refgov: warning: the set cache folder ")
+    assert json.loads(captured.out)["governor"].endswith("-c")
+    assert build._SCRATCH and any(build._SCRATCH[0].rglob("librefgov_governor.so"))
+
+
 def _short(folder: Path, duration: float = 1.0) -> Path:
     config = folder / "short.toml"
     config.write_text(f"[scenario]\nduration = {duration}\n", encoding="utf-8")

@@ -117,6 +117,21 @@ def _flags_for(precision: str) -> tuple[str, ...]:
     return HOST_FLAGS + (FLOAT32_FLAGS if precision == "float32" else ())
 
 
+_SCRATCH: list[Path] = []
+
+
+def _scratch_root() -> Path:
+    """A private folder for this process's builds when the cache cannot be written, removed at
+    exit (a loaded library stays mapped after its file is gone)."""
+    if not _SCRATCH:
+        import atexit
+
+        folder = Path(tempfile.mkdtemp(prefix="refgov-c-"))
+        atexit.register(shutil.rmtree, folder, True)
+        _SCRATCH.append(folder)
+    return _SCRATCH[0]
+
+
 def build_library(export: CExport, cache_dir: str | os.PathLike[str] | None = None) -> Path:
     """The export compiled as a shared library (cached by source, flags and compiler).
 
@@ -125,7 +140,8 @@ def build_library(export: CExport, cache_dir: str | os.PathLike[str] | None = No
     export
         The generated code.
     cache_dir
-        Cache root; ``refgov.quadrotor.design.default_cache_dir()`` when omitted.
+        Cache root; ``refgov.quadrotor.design.default_cache_dir()`` when omitted. When it cannot
+        be written, the library is built in a private temporary folder instead (uncached).
 
     Returns
     -------
@@ -152,8 +168,17 @@ def build_library(export: CExport, cache_dir: str | os.PathLike[str] | None = No
     library = folder / "librefgov_governor.so"
     if library.exists():
         return library
-    (root / "c-backend").mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".build-", dir=root / "c-backend"))
+    try:
+        (root / "c-backend").mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=".build-", dir=root / "c-backend"))
+    except OSError:  # a cache that cannot be written (the command line says so once): build
+        root = _scratch_root()  # where this process can, uncached
+        folder = root / "c-backend" / digest.hexdigest()[:32]
+        library = folder / "librefgov_governor.so"
+        if library.exists():
+            return library
+        (root / "c-backend").mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=".build-", dir=root / "c-backend"))
     try:
         for name, text in ((HEADER_NAME, export.header), (SOURCE_NAME, export.source)):
             (staging / name).write_text(text, encoding="utf-8")
