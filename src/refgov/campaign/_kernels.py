@@ -69,6 +69,34 @@ def _nominal(Gs, ff_k, s, out):
 
 
 @njit(cache=True)
+def _reference_at(k, governed, c_step, arrays, cache, settings, stats, Gs, ff, s, v, v_nom, x,
+                  v_out, kappa_out, V, Vn, K):
+    """Sample ``k`` of either loop: the nominal reference at state ``s``, then ``v`` from the
+    governor (``governed``) or ``v = v_nom``; logs ``V[k]``, ``Vn[k]``, ``K[k]`` (sample 0 keeps the
+    caller's reset). Returns 1 when the governor found even kappa = 0 inadmissible, else 0."""
+    inadmissible = 0
+    if k > 0:
+        _nominal(Gs, ff[k], s, v_nom)
+        Vn[k, 0] = v_nom[0]
+        Vn[k, 1] = v_nom[1]
+        if governed:
+            kappa, admissible = _governed_reference(c_step, arrays, cache, settings, stats, s, v,
+                                                    v_nom, x, v_out, kappa_out)
+            v[0] = v_out[0]
+            v[1] = v_out[1]
+            if not admissible:
+                inadmissible = 1
+            K[k] = kappa
+        else:
+            v[0] = v_nom[0]
+            v[1] = v_nom[1]
+            K[k] = 1.0
+    V[k, 0] = v[0]
+    V[k, 1] = v[1]
+    return inadmissible
+
+
+@njit(cache=True)
 def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cache, settings, stats,
                 S, V, Vn, K):
     """Fly the design plant ``s+ = Phi s + Gamma [v, w_k]`` for ``N = S.shape[0]`` samples.
@@ -93,24 +121,8 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cach
     for k in range(N):
         for i in range(8):
             S[k, i] = s[i]
-        if k > 0:
-            _nominal(Gs, ff[k], s, v_nom)
-            Vn[k, 0] = v_nom[0]
-            Vn[k, 1] = v_nom[1]
-            if governed:
-                kappa, admissible = _governed_reference(c_step, arrays, cache, settings, stats, s,
-                                                        v, v_nom, x, v_out, kappa_out)
-                v[0] = v_out[0]
-                v[1] = v_out[1]
-                if not admissible:
-                    inadmissible += 1
-                K[k] = kappa
-            else:
-                v[0] = v_nom[0]
-                v[1] = v_nom[1]
-                K[k] = 1.0
-        V[k, 0] = v[0]
-        V[k, 1] = v[1]
+        inadmissible += _reference_at(k, governed, c_step, arrays, cache, settings, stats, Gs, ff,
+                                      s, v, v_nom, x, v_out, kappa_out, V, Vn, K)
         u[0] = v[0]
         u[1] = v[1]
         if n_inputs == 4:
@@ -289,24 +301,8 @@ def nonlinear_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, st
             S[k, i] = s[i]
         for i in range(12):
             Xn[k, i] = X[i]
-        if k > 0:
-            _nominal(Gs, ff[k], s, v_nom)
-            Vn[k, 0] = v_nom[0]
-            Vn[k, 1] = v_nom[1]
-            if governed:
-                kappa, admissible = _governed_reference(c_step, arrays, cache, settings, stats, s,
-                                                        v, v_nom, x, v_out, kappa_out)
-                v[0] = v_out[0]
-                v[1] = v_out[1]
-                if not admissible:
-                    inadmissible += 1
-                K[k] = kappa
-            else:
-                v[0] = v_nom[0]
-                v[1] = v_nom[1]
-                K[k] = 1.0
-        V[k, 0] = v[0]
-        V[k, 1] = v[1]
+        inadmissible += _reference_at(k, governed, c_step, arrays, cache, settings, stats, Gs, ff,
+                                      s, v, v_nom, x, v_out, kappa_out, V, Vn, K)
         j_dense = 0
         for piece in range(n_inner):
             inner_wrench(X, v, C, exponents, loop, body, R, z, Wc)
