@@ -43,6 +43,14 @@ MaxSamplesOption = Annotated[
     int, typer.Option("--max-samples", min=1, help="Refuse a flight of more samples than this "
                                                    "(memory and time grow with them).")
 ]
+SchedulerOption = Annotated[
+    Optional[str],
+    typer.Option("--scheduler", help="Existing Dask scheduler, tcp://host:port "
+                                     "(default: an embedded LocalCluster)."),
+]
+ClusterWorkersOption = Annotated[
+    int, typer.Option("--workers", min=1, help="Worker processes of the LocalCluster.")
+]
 GovernorOption = Annotated[
     Optional[GovernorName],
     typer.Option("--governor", help="rg (the paper's), cg (command governor on the same set), "
@@ -257,14 +265,8 @@ def sweep(
         typer.Option("--grid", help="TOML file of the sweep axes (see refgov.sweep.spec); "
                                     "default: R in {1, 1.8, 2.5} m x w in 0.5..2.5 rad/s."),
     ] = None,
-    scheduler: Annotated[
-        Optional[str],
-        typer.Option("--scheduler", help="Existing Dask scheduler, tcp://host:port "
-                                         "(default: an embedded LocalCluster)."),
-    ] = None,
-    workers: Annotated[
-        int, typer.Option("--workers", min=1, help="Worker processes of the LocalCluster.")
-    ] = 2,
+    scheduler: SchedulerOption = None,
+    workers: ClusterWorkersOption = 2,
     out: Annotated[
         Path, typer.Option("--out", help="Folder for sweep.csv, summary.json, figures; "
                                          "rerun with the same folder to resume.")
@@ -381,14 +383,8 @@ def robust(
 @app.command(epilog="Example: refgov campaign campaign.toml --workers 2 --out results/campaign")
 def campaign(
     file: Annotated[Path, typer.Argument(help="TOML file of the campaign (see refgov.campaign.spec).")],
-    scheduler: Annotated[
-        Optional[str],
-        typer.Option("--scheduler", help="Existing Dask scheduler, tcp://host:port "
-                                         "(default: an embedded LocalCluster)."),
-    ] = None,
-    workers: Annotated[
-        int, typer.Option("--workers", min=1, help="Worker processes of the LocalCluster.")
-    ] = 2,
+    scheduler: SchedulerOption = None,
+    workers: ClusterWorkersOption = 2,
     out: Annotated[
         Path, typer.Option("--out", help="Folder for flights.csv, summary.json, figures; "
                                          "rerun with the same folder to resume.")
@@ -403,7 +399,7 @@ def campaign(
     from refgov.sweep.journal import journaled_points
 
     spec = campaign_mod.load_campaign(file)  # every key checked before anything is written
-    total = spec.count * len(spec.plants) * len(spec.designs)
+    total = spec.flight_count
     _cache_setting(True)  # the workers cache their designs; say once if they cannot
     # The table, summary and figures all or none; the journal keeps each flight as it lands.
     with staged_outputs(out), resumable(

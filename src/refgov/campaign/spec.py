@@ -561,7 +561,7 @@ class CampaignSpec:
             object.__setattr__(self, "wind", _wind_tables(None))
         _integer("count", self.count, 1)
         _integer("seed", self.seed, 0)
-        total = self.count * len(self.plants) * len(self.designs)
+        total = self.flight_count
         if total > MAX_CAMPAIGN_FLIGHTS:
             raise _error("count", f"gives {total:,} flights ({self.count:,} cases x {len(self.plants)} "
                                   f"plant(s) x {len(self.designs)} design(s)), beyond the "
@@ -732,6 +732,11 @@ class CampaignSpec:
         }
 
     # ------------------------------------------------------------------ expansion
+    @property
+    def flight_count(self) -> int:
+        """Flights of the campaign, ``count x len(plants) x len(designs)`` (without listing them)."""
+        return self.count * len(self.plants) * len(self.designs)
+
     def vehicle_list(self) -> list[QuadrotorParameters]:
         """The distinct vehicles: the base parameters with every combination of the lists.
 
