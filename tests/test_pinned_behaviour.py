@@ -29,6 +29,11 @@ PINNED = json.loads((Path(__file__).parent / "data" / "pinned_before_consolidati
 TIMING = {"wall_seconds", "rg_step_us_median"}
 #: Design plant: the exact linear loop.
 DESIGN_RTOL = 1e-12
+#: ... and, for governed flights, an absolute allowance: their first reference is an SLSQP answer
+#: (the start-up), the same optimum to ~1e-11 whichever path the solver takes (the screened,
+#: certified start-up of ``refgov.governors._start`` moved it by 4e-11), which moves values
+#: near zero (a violation of 1e-15, an inter-sample excess of 1e-5) by ~1e-14.
+GOVERNED_ATOL = 1e-12
 #: Plants integrated by an adaptive solver (solve_ivp rtol 1e-8): a last-bit change of the
 #: right-hand side can move its accepted steps (measured: 2e-12 relative on one summary value).
 ODE_RTOL, ODE_ATOL = 1e-9, 1e-12
@@ -69,7 +74,7 @@ def test_design_plant_summaries_unchanged(key: str, design) -> None:
     governed = gov == "rg"
     run = run_scenario(scenario, QuadrotorParameters(), governed=governed, kappa_method=kappa,
                        design=design if governed else None, with_ungoverned=False)
-    _compare(run.summary, PINNED["summaries"][key], DESIGN_RTOL, 0.0, key)
+    _compare(run.summary, PINNED["summaries"][key], DESIGN_RTOL, GOVERNED_ATOL if governed else 0.0, key)
 
 
 @pytest.mark.parametrize("key", sorted(PINNED["rows"]))

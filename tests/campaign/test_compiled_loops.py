@@ -73,21 +73,25 @@ def test_compiled_design_loop_is_the_python_loop(default_design, governed: bool,
 @pytest.mark.parametrize("plant", ["design", "nonlinear"])
 def test_compiled_loops_step_the_c_export(default_design, plant: str) -> None:  # noqa: ANN001
     """With a ``backend="c"`` governor the loops call the float64 export's ``refgov_step``
-    through its pointer: the flight is the Python loop's with the same C governor, and the numba
-    kernel's flight (the export reproduces the Python governor), to 1e-12."""
+    through its pointer: the flight is the Python loop's with the same C governor (in Dryden
+    wind, 1e-12), and, in still air, the numba kernel's flight (the export reproduces the Python
+    governor to round-off), to 1e-12. In the windy flight the nominal set is left (inadmissible
+    steps, the fallback's discontinuity), so two implementations that differ by 1e-16 in one
+    step may part by 1e-5 later: only the same C step is compared there."""
     c_governor = EnvelopeGovernor(default_design, backend="c")
     assert c_governor.c_governor is not None and c_governor.c_governor.precision == "float64"
-    reference, flown = _python_and_compiled("paper-c", 6.0, c_governor, "dryden:0.5", plant,
-                                            **({"inner_rate_hz": 1000.0} if plant == "nonlinear" else {}))
+    options = {"inner_rate_hz": 1000.0} if plant == "nonlinear" else {}
+    reference, flown = _python_and_compiled("paper-c", 6.0, c_governor, "dryden:0.5", plant, **options)
     tol = SAME_FLIGHT_ATOL if plant == "design" else 1e-6  # RK4 against solve_ivp
     for name, expected in _fields(reference).items():
         np.testing.assert_allclose(_fields(flown)[name], expected, rtol=0.0, atol=tol, err_msg=name)
+    assert c_governor.inadmissible_steps > 0  # the windy flight did leave the set
     sc = get_scenario("paper-c")
-    numba_flight = (fast.fly_design if plant == "design" else fast.fly_nonlinear)(
-        P, sc.trajectory(), sc.initial_state(P), 6.0, EnvelopeGovernor(default_design),
-        wind=scenario_wind("dryden:0.5", 3, 6.0, P))
+    fly = fast.fly_design if plant == "design" else fast.fly_nonlinear
+    still_c = fly(P, sc.trajectory(), sc.initial_state(P), 6.0, c_governor)
+    numba_flight = fly(P, sc.trajectory(), sc.initial_state(P), 6.0, EnvelopeGovernor(default_design))
     for name, expected in _fields(numba_flight).items():
-        np.testing.assert_allclose(_fields(flown)[name], expected, rtol=0.0, atol=SAME_FLIGHT_ATOL,
+        np.testing.assert_allclose(_fields(still_c)[name], expected, rtol=0.0, atol=SAME_FLIGHT_ATOL,
                                    err_msg=name)
     assert np.any(flown.kappa < 1.0)  # the governor did work
     with pytest.raises(ConfigError, match="float64 only"):

@@ -31,6 +31,7 @@ from refgov import constants
 from refgov.errors import ConfigError, EmptySetError, InfeasibleStartError
 from refgov.governors import _quadratic
 from refgov.governors._quadratic import QuadraticRows, segment_point
+from refgov.governors._start import START_OPTIMALITY_GAP, StartRows
 from refgov.lifting import MonomialBasis
 from refgov.options import Backend, KappaMethod, choose, values
 from refgov.sets.rows import normalise_rows
@@ -262,9 +263,11 @@ class PolynomialReferenceGovernor:
         self._n = n
         self._h_shifted = self.h + constants.MEMBERSHIP_TOL  # admissible: H Z <= h + tol
         self._rows: QuadraticRows | None = None
+        self._start_rows: StartRows | None = None
         self._kernel: Any = None
         if basis.degree <= 2:
             self._rows = QuadraticRows(self.H, self.h, self._gather, n)
+            self._start_rows = StartRows(self.H, self.h, self._gather, n, self.reference_index)
             if backend == "numba":
                 self._setup_kernel()
 
@@ -557,6 +560,12 @@ class PolynomialReferenceGovernor:
         round-off leaves slightly outside is pulled back along the segment from an admissible
         start. The closest admissible candidate is returned.
 
+        For a lift of degree <= 2 (:mod:`refgov.governors._start`) the solver sees the rows as
+        exact quadratics in ``v``, only those that can be active in the disc where the answer
+        must lie, and the multi-start stops at the first candidate proved globally optimal
+        (``optimality gap <= START_OPTIMALITY_GAP``); every candidate is still checked on all
+        rows by the governor's own admissibility test.
+
         Parameters
         ----------
         x : array_like, shape (n - r,)
@@ -592,14 +601,22 @@ class PolynomialReferenceGovernor:
             starts.extend(anchor + s * (target - anchor) for s in (0.5, 0.9))
         starts.extend(candidates)
 
-        reference_index = self.reference_index
+        start_rows = self._start_rows
+        if start_rows is not None:
+            # the answer is no farther from v_nom than an admissible candidate (_start: screening)
+            known = [float(np.linalg.norm(c - target)) for c in candidates
+                     if self._violation(self.compose(x_array, c)) <= 0.0]
+            constraint, constraint_jacobian, _ = start_rows.problem(
+                self._extended(x_array, target), min(known, default=np.inf))
+        else:
+            reference_index = self.reference_index
 
-        def constraint(v: np.ndarray) -> np.ndarray:
-            return self.h - self.H @ self._lift(self.compose(x_array, v))
+            def constraint(v: np.ndarray) -> np.ndarray:
+                return self.h - self.H @ self._lift(self.compose(x_array, v))
 
-        def constraint_jacobian(v: np.ndarray) -> np.ndarray:
-            jacobian = self.basis.jacobian(self.compose(x_array, v))[:, reference_index]
-            return -self.H @ jacobian
+            def constraint_jacobian(v: np.ndarray) -> np.ndarray:
+                jacobian = self.basis.jacobian(self.compose(x_array, v))[:, reference_index]
+                return -self.H @ jacobian
 
         for start in starts:
             result = scipy.optimize.minimize(
@@ -615,6 +632,9 @@ class PolynomialReferenceGovernor:
                 continue
             if self._violation(self.compose(x_array, v)) <= 0.0:
                 candidates.append(v)
+                if start_rows is not None and start_rows.optimality_gap(
+                        self._extended(x_array, v), target) <= START_OPTIMALITY_GAP:
+                    break  # no admissible point is closer (_start: certificate)
             else:
                 for anchor in anchors:
                     kappa, _ = self._largest_kappa(x_array, anchor, v)
