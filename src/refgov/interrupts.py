@@ -275,4 +275,9 @@ def stop_process_pool(pool: Any) -> None:
             process.terminate()
     for process in processes:
         with contextlib.suppress(Exception):
-            process.join(timeout=5)
+            process.join(timeout=2)
+    for process in processes:  # one still starting up (or stuck) on a loaded machine: SIGKILL
+        with contextlib.suppress(Exception):
+            if process.is_alive():
+                process.kill()
+                process.join(timeout=2)

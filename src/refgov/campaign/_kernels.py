@@ -63,9 +63,11 @@ def _nominal(Gs, ff_k, s, out):
     """``v_nom = Gs s + ff_k``: Eqs. (22), (30) divided by k1 (``Gs`` already divided).
 
     ``np.dot`` is the BLAS product NumPy's ``@`` uses, so the Python loop's numbers come out
-    bit for bit.
+    bit for bit; the product is written into ``out`` (no array allocated per sample).
     """
-    out[:] = np.dot(Gs, s) + ff_k
+    np.dot(Gs, s, out)
+    for i in range(out.size):
+        out[i] += ff_k[i]
 
 
 @njit(cache=True)
@@ -117,6 +119,8 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cach
     kappa_out = np.empty(1)
     x = np.empty(6)
     u = np.zeros(n_inputs)
+    free = np.empty(8)
+    forced = np.empty(8)
     inadmissible = 0
     for k in range(N):
         for i in range(8):
@@ -128,8 +132,11 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cach
         if n_inputs == 4:
             u[2] = wind[k, 0]
             u[3] = wind[k, 1]
-        # DesignPlant.advance: Phi @ s + Gamma @ u, with the same BLAS products
-        s = np.dot(Phi, s) + np.dot(Gamma, u)
+        # DesignPlant.advance: Phi @ s + Gamma @ u, with the same BLAS products (into buffers)
+        np.dot(Phi, s, free)
+        np.dot(Gamma, u, forced)
+        for i in range(8):
+            s[i] = free[i] + forced[i]
     return s, inadmissible
 
 
