@@ -1,8 +1,10 @@
 """Campaign benchmarks: each goal of issue 13 beside today's path, as ratios measured in one run.
 
 1. One governed 20 s paper-c flight on the design plant: ``simulate`` (today) against the compiled
-   loop (``refgov.campaign.fast.fly_design``); the start-up (the paper's SLSQP initialisation,
-   Python in both) reported apart. Goal <= 10 ms.
+   loop (``refgov.campaign.fast.fly_design``); the start-up (the paper's initialisation, SLSQP,
+   Python in both) reported apart, beside the full-row multi-start it replaced (every row given
+   to SLSQP, every start solved: ``refgov.governors._start`` for the screening and the
+   certificate). Goal <= 10 ms.
 2. The same flight on the nonlinear plant: ``simulate`` with ``solve_ivp`` (today: the continuous
    inner loop, and the 1 kHz sampled one the compiled loop flies) against the compiled RK4 loop.
    Goal <= 50 ms. RotorPy's single flight is measured beside them.
@@ -84,22 +86,33 @@ def single_flights(repeats: int, rotorpy: bool) -> dict[str, Any]:
     co, _ = timed(lambda: fast.fly_design(params, traj, s0, 20.0, governor))
     cc, _ = timed(lambda: fast.fly_design(params, traj, s0, 20.0, c_governor))
     v_nom0 = simulate(params, traj, s0, 0.01, None).v_nom[0]
-    starts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        governor.reset(0.0, s0, v_nom0)
-        starts.append(time.perf_counter() - t0)
+
+    def start_ups(policy: Any) -> list[float]:
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            policy.reset(0.0, s0, v_nom0)
+            times.append(time.perf_counter() - t0)
+        return times
+
+    starts = start_ups(governor)
+    full = EnvelopeGovernor(design)
+    full.governor._start_rows = None  # the generic path: every row, every start
+    full_starts = start_ups(full)
+    np.testing.assert_allclose(full.reset(0.0, s0, v_nom0), governor.reset(0.0, s0, v_nom0),
+                               rtol=0.0, atol=1e-9)
     start = statistics.median(starts)
     print(f"simulate (today)        {_stats(py)}")
     print(f"compiled loop           {_stats(co)}   ratio {statistics.median(py) / statistics.median(co):.1f}x")
     print(f"compiled loop, C step   {_stats(cc)}   ratio {statistics.median(py) / statistics.median(cc):.1f}x")
-    print(f"  of which the start-up (SLSQP, Python in both): {start * 1e3:.1f} ms; the compiled "
-          f"steps 1..1999: {(statistics.median(co) - start) * 1e3:.1f} ms (numba kernel), "
-          f"{(statistics.median(cc) - start) * 1e3:.1f} ms (C export)")
+    print(f"  of which the start-up (SLSQP, Python in both): {_stats(starts)}; the full-row "
+          f"multi-start {_stats(full_starts)}, ratio {statistics.median(full_starts) / start:.1f}x")
+    print(f"  the compiled steps 1..1999: {(statistics.median(co) - start) * 1e3:.1f} ms (numba "
+          f"kernel), {(statistics.median(cc) - start) * 1e3:.1f} ms (C export)")
     best = min(statistics.median(co), statistics.median(cc))
     print(f"goal <= {GOAL_DESIGN_FLIGHT_S * 1e3:.0f} ms: {'met' if best <= GOAL_DESIGN_FLIGHT_S else 'not met'}")
     out: dict[str, Any] = {"design_python_s": py, "design_compiled_s": co, "design_compiled_c_s": cc,
-                           "start_s": start}
+                           "start_s": start, "full_start_s": statistics.median(full_starts)}
 
     print("\n== campaign 2. the same flight on the nonlinear plant")
     continuous, _ = timed(lambda: simulate(params, traj, s0, 20.0, governor,
