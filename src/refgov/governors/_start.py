@@ -193,7 +193,10 @@ class StartRows:
         if active.size == 0:
             residual, weights = step, np.zeros(0)
         else:
-            weights, _ = scipy.optimize.nnls(B[active].T, -step)
+            try:
+                weights, _ = scipy.optimize.nnls(B[active].T, -step)
+            except RuntimeError:  # its iteration limit: no multipliers, no bound
+                return float("inf")
             residual = step + B[active].T @ weights
         strength = 1.0 - float(weights @ self.curvature_deficit[active]) if active.size else 1.0
         if not (strength > 0.0) or not np.all(np.isfinite(residual)):
