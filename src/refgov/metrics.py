@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from refgov.constants import VIOLATION_TOL
+from refgov.errors import ConfigError
 from refgov.quadrotor.thrust import envelope_excess
 
 if TYPE_CHECKING:
@@ -38,6 +39,7 @@ __all__ = [
     "STOP_SPEED_MPS",
     "final_window_metrics",
     "flight_metrics",
+    "intersample_fractions",
     "stop_metrics",
     "summary_metrics",
 ]
@@ -94,6 +96,20 @@ def final_window_metrics(result: SimulationResult, window_s: float = FINAL_WINDO
         "final_mean_speed_mps": float(np.mean(np.hypot(vx, vy))),
         "final_angular_rate_rad_s": float(np.mean((x * vy - y * vx) / r2)),
     }
+
+
+def intersample_fractions(n_sub: int) -> np.ndarray:
+    """The fractions ``j / (n_sub + 1)``, ``j = 1 .. n_sub``, of ``Ts`` at which a flight is
+    checked between samples (with the samples, a uniform grid of step ``Ts / (n_sub + 1)``).
+
+    Raises
+    ------
+    ConfigError
+        When ``n_sub`` is not a positive integer.
+    """
+    if isinstance(n_sub, bool) or not isinstance(n_sub, (int, np.integer)) or n_sub < 1:
+        raise ConfigError(f"'n_sub' must be a positive integer, got {n_sub!r}.")
+    return np.arange(1, int(n_sub) + 1) / (int(n_sub) + 1)
 
 
 def _intersample_excess(result: SimulationResult, points: int) -> float | None:

@@ -26,7 +26,7 @@ import numpy as np
 from refgov import metrics
 from refgov.errors import ConfigError, RefgovError
 from refgov.governors.polynomial import GovernorStep
-from refgov.metrics import ACTIVE_KAPPA_TOL, INTERSAMPLE_POINTS
+from refgov.metrics import ACTIVE_KAPPA_TOL, INTERSAMPLE_POINTS, intersample_fractions
 from refgov.plants.base import FlightRecord, Plant
 from refgov.plants.design import DesignPlant
 from refgov.progress import PROGRESS_EVERY_SAMPLES
@@ -213,13 +213,11 @@ class SimulationResult:
         return self.record.intersample is not None
 
     def _intersample(self, n_sub: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if isinstance(n_sub, bool) or not isinstance(n_sub, (int, np.integer)) or n_sub < 1:
-            raise ConfigError(f"'n_sub' must be a positive integer, got {n_sub!r}.")
+        frac = intersample_fractions(n_sub)
         n_sub = int(n_sub)
         if n_sub not in self._dense:
             if self.record.intersample is None:
                 raise ConfigError(f"The {self.plant!r} plant gave no dense output between samples.")
-            frac = np.arange(1, n_sub + 1) / (n_sub + 1)
             states, thrusts = self.record.intersample(frac)
             self._dense[n_sub] = (self.t[:, None] + frac[None, :] * self.params.Ts, states, thrusts)
         return self._dense[n_sub]

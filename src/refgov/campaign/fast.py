@@ -37,7 +37,7 @@ import numpy as np
 
 from refgov.errors import ConfigError, RefgovError
 from refgov.extras import require
-from refgov.metrics import INTERSAMPLE_POINTS
+from refgov.metrics import INTERSAMPLE_POINTS, intersample_fractions
 from refgov.plants.base import FlightRecord, wind_fields
 from refgov.plants.design import DesignPlant
 from refgov.plants.nonlinear import InnerLoop, engine_to_native, native_to_engine
@@ -197,7 +197,7 @@ def fly_design(
 
 def _dense_layout(Ts: float, n_inner: int, n_rk: int, points: int) -> tuple[np.ndarray, ...]:
     """Where the dense points ``t_k + j Ts / (points + 1)`` fall: RK step, fraction, inner piece."""
-    frac = np.arange(1, points + 1) / (points + 1)
+    frac = intersample_fractions(points)
     tau = frac * Ts
     h_rk, h_inner = Ts / (n_inner * n_rk), Ts / n_inner
     step = np.minimum(np.floor(tau / h_rk).astype(np.int64), n_inner * n_rk - 1)
