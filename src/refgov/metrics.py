@@ -113,7 +113,17 @@ def intersample_fractions(n_sub: int) -> np.ndarray:
 
 
 def _intersample_excess(result: SimulationResult, points: int) -> float | None:
-    """Largest envelope excess strictly between samples, or None without output there."""
+    """Largest envelope excess strictly between samples, or None without output there.
+
+    When the plant's record brings its own ``intersample_excess`` (the compiled campaign flights,
+    :mod:`refgov.campaign.fast`), that gives the maximum: the same number to round-off, in one
+    pass, without the dense states and thrusts (N, points, ...) that judging them here would
+    build, which took most of a compiled design flight's row. Otherwise the dense output (or the
+    plant's inner steps) is judged with :func:`envelope_excess`, the readable reference.
+    """
+    fused = result.record.intersample_excess
+    if fused is not None:
+        return float(fused(intersample_fractions(points)))
     if result.has_intersample:
         _, states = result.intersample(points)
         thrusts = result.intersample_thrusts(points)

@@ -43,6 +43,11 @@ class FlightRecord:
     substeps : tuple of ndarray or None
         ``(s (M, 8), T (M, 4))`` at the plant's own inner steps strictly inside the intervals,
         when it has no dense output but steps finer than ``Ts`` (RotorPy).
+    intersample_excess : callable or None
+        ``intersample_excess(frac) -> float``: the largest envelope excess
+        (:func:`refgov.quadrotor.thrust.envelope_excess`) over the points of ``intersample(frac)``,
+        computed without building them (the compiled flights of :mod:`refgov.campaign.fast`);
+        None: :mod:`refgov.metrics` judges the dense output itself.
     wind : ndarray, shape (N, 2), or None
         The horizontal wind ``(w_x, w_y)`` at ``t_k``, m/s (None: still air).
     wind_spec : str
@@ -56,6 +61,7 @@ class FlightRecord:
     native_states: np.ndarray | None = None
     intersample: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
     substeps: tuple[np.ndarray, np.ndarray] | None = None
+    intersample_excess: Callable[[np.ndarray], float] | None = None
     wind: np.ndarray | None = None
     wind_spec: str = "none"
     max_wind_mps: float = 0.0
