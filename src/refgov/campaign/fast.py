@@ -23,15 +23,20 @@ with the loop compiled (``refgov[fast]``, numba):
 In both the policy's start-up (the paper's initialisation, SLSQP: :meth:`EnvelopeGovernor.reset`)
 runs in Python, exactly as in ``simulate``; every later step runs compiled. Both return a
 :class:`~refgov.simulation.SimulationResult`, judged by :mod:`refgov.metrics` like any other
-flight. Per-step times are not measured inside the compiled loop (``step_seconds`` is NaN, so
-``rg_step_us_median`` is None); ``wall_seconds`` is the whole loop, start-up included.
+flight, except that the largest envelope excess between samples comes compiled too (the record's
+``intersample_excess``, :mod:`refgov.campaign._judging`: one pass without the dense arrays, the
+same number as NumPy on ``intersample`` to round-off). Per-step times are not measured inside
+the compiled loop (``step_seconds`` is NaN, so ``rg_step_us_median`` is None); ``wall_seconds``
+is the whole loop, start-up included.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -41,8 +46,15 @@ from refgov.metrics import INTERSAMPLE_POINTS, intersample_fractions
 from refgov.plants.base import FlightRecord, wind_fields
 from refgov.plants.design import DesignPlant
 from refgov.plants.nonlinear import InnerLoop, engine_to_native, native_to_engine
-from refgov.quadrotor.control import reference_feedforward, reference_state_gains
-from refgov.quadrotor.model import MONOMIALS
+from refgov.quadrotor.control import (
+    IPHI,
+    ITHETA,
+    reference_feedforward,
+    reference_state_gains,
+    wind_collective_term,
+    wrench_polynomial,
+)
+from refgov.quadrotor.model import MONOMIALS, design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
 from refgov.simulation import SimulationResult, _check_vector
@@ -66,6 +78,103 @@ def kernels() -> Any:
     from refgov.campaign import _kernels
 
     return _kernels
+
+
+def judging() -> Any:
+    """The compiled judging module (imports numba; a ConfigError naming ``refgov[fast]`` without it)."""
+    require("numba", "fast", "The compiled judging of a flight")
+    from refgov.campaign import _judging
+
+    return _judging
+
+
+class _JudgingSources(NamedTuple):
+    """What judging a design flight between samples reads from the library, per vehicle.
+
+    At each point the kernel computes the outputs ``[s, v][sources]``: the design state of
+    :func:`design_state` first (``z_i = [s, v][sources[i]]``, ``i < 8``), then pitch, roll and
+    the states the wind's collective term reads, when not already among them.
+    """
+
+    sources: np.ndarray  # (n_out,) indices into [s (8), v (2)]
+    o_theta: int  # the outputs that are pitch and roll
+    o_phi: int
+    wind_out: np.ndarray  # (n_w,) the outputs y the wind term is linear in, and its
+    wind_Q: np.ndarray  # (n_w, 2) coefficients: the term is sum_n,b wind_Q[n, b] y_n w_b, N
+    C: np.ndarray  # (4, K) the wrench polynomial's coefficients, rows [m c, tau1, tau2, tau3]
+    factor_start: np.ndarray  # its monomials over z as factor lists (_judging.design_intersample_excess)
+    factor_var: np.ndarray
+    factor_power: np.ndarray
+    Minv: np.ndarray  # (4, 4) M_eff^{-1}, Eq. (32)
+
+
+@functools.lru_cache(maxsize=16)
+def _judging_sources(params: QuadrotorParameters) -> _JudgingSources:
+    """The :class:`_JudgingSources` of a vehicle: :func:`wrench_polynomial` (the polynomial
+    ``thrust.wrench`` evaluates), :func:`design_state`, :func:`wind_collective_term` (bilinear in
+    ``(s, w)``, so its coefficients are its values at unit vectors) and :func:`mixing_matrix`."""
+    z_from = design_state(np.arange(8.0), np.array([8.0, 9.0])).astype(np.int64)  # z_i = [s, v][z_from[i]]
+    wind_Q = wind_collective_term(params, np.eye(8)[:, None, :], np.eye(2)[None, :, :])  # (8, 2)
+    wind_states = [int(a) for a in np.flatnonzero(np.any(wind_Q != 0.0, axis=1))]
+    sources = [int(i) for i in z_from]
+    for a in [ITHETA, IPHI, *wind_states]:
+        if a not in sources:
+            sources.append(a)
+    wrench = wrench_polynomial(params)
+    powers = np.asarray(wrench.exponents, dtype=np.int64)
+    nonzero = powers != 0  # each monomial's factors, in the order evaluate_polynomial multiplies them
+    found = _JudgingSources(
+        sources=np.array(sources, dtype=np.int64),
+        o_theta=sources.index(ITHETA),
+        o_phi=sources.index(IPHI),
+        wind_out=np.array([sources.index(a) for a in wind_states], dtype=np.int64),
+        wind_Q=np.ascontiguousarray(wind_Q[wind_states]),
+        C=np.ascontiguousarray(wrench.coefficients, dtype=float),
+        factor_start=np.concatenate([[0], np.cumsum(np.count_nonzero(nonzero, axis=1))]).astype(np.int64),
+        factor_var=np.ascontiguousarray(np.nonzero(nonzero)[1], dtype=np.int64),
+        factor_power=np.ascontiguousarray(powers[nonzero]),
+        Minv=np.linalg.inv(mixing_matrix(params)),
+    )
+    for a in found:
+        if isinstance(a, np.ndarray):
+            a.setflags(write=False)  # shared between flights
+    return found
+
+
+def _design_intersample_excess(plant: DesignPlant, S: np.ndarray, V: np.ndarray,
+                               W: np.ndarray | None) -> Callable[[np.ndarray], float]:
+    """``intersample_excess(frac)`` of a design flight: the maximum of ``envelope_excess`` over
+    what ``plant.record(S, V).intersample(frac)`` gives (states, Eq. (34) thrusts), compiled and
+    without those arrays.
+
+    The states at ``t_k + f Ts`` are ``Phi_f s_k + Gamma_f u_k`` with the plant's own exact
+    transitions (:meth:`DesignPlant.transition`), ``u_k = [v_k, w_k]`` with ``W`` (N, 2) the wind
+    held per sample (None: still air); the rest is :func:`_judging_sources`.
+    """
+    params, Ts = plant.params, plant.params.Ts
+    S = np.ascontiguousarray(S, dtype=float)
+    U = np.ascontiguousarray(V if W is None else np.hstack([V, W]), dtype=float)
+
+    def intersample_excess(frac: np.ndarray) -> float:
+        src = _judging_sources(params)
+        pairs = [plant.transition(f * Ts) for f in np.asarray(frac, dtype=float)]
+        # [s, v] at each fraction as a linear map of [s_k, u_k]: (n_sub, 10, 8 + n_u)
+        full = np.zeros((len(pairs), 10, 8 + U.shape[1]))
+        for j, (Phi, Gamma) in enumerate(pairs):
+            full[j, :8, :8], full[j, :8, 8:] = Phi, Gamma
+        full[:, 8, 8], full[:, 9, 9] = 1.0, 1.0
+        L = np.ascontiguousarray(full[:, src.sources, :].transpose(2, 1, 0))  # (8 + n_u, n_out, n_sub)
+        if W is None:  # still air: no wind term
+            wind_out, wind_q = src.wind_out[:0], np.zeros((0, S.shape[0]))
+        else:
+            wind_out, wind_q = src.wind_out, np.ascontiguousarray(src.wind_Q @ W.T)
+        return float(judging().design_intersample_excess(
+            L, S, U, src.C, src.factor_start, src.factor_var, src.factor_power, src.Minv,
+            wind_out, wind_q, src.o_theta, src.o_phi,
+            float(params.T_max), float(params.theta_max), float(params.phi_max),
+        ))
+
+    return intersample_excess
 
 
 def _whole(name: str, value: float) -> int:
@@ -159,7 +268,7 @@ def fly_design(
     -------
     SimulationResult
         Its record is the design plant's own (:meth:`DesignPlant.record`: Eq. (34) thrusts and
-        the exact states between samples).
+        the exact states between samples), with ``intersample_excess`` compiled.
 
     Raises
     ------
@@ -187,9 +296,11 @@ def fly_design(
     wall = time.perf_counter() - wall0
     if policy is not None:
         policy.inadmissible_steps = int(inadmissible)
+    record = plant.record(S, V)
+    record.intersample_excess = _design_intersample_excess(plant, S, V, record.wind)
     return SimulationResult(
         params=params, trajectory=trajectory, t=t, s=S, v=V, v_nom=Vn, kappa=K,
-        ref=np.asarray(flat.pos, dtype=float), record=plant.record(S, V),
+        ref=np.asarray(flat.pos, dtype=float), record=record,
         step_seconds=np.full(N, np.nan), wall_seconds=wall, s_end=np.array(s_end),
         governor=str(getattr(policy, "label", "none")), scenario=scenario, plant="design",
     )
@@ -243,7 +354,8 @@ def fly_nonlinear(
     Returns
     -------
     SimulationResult
-        Record: commanded and applied rotor thrusts, native states, the dense output, the wind.
+        Record: commanded and applied rotor thrusts, native states, the dense output (and its
+        largest envelope excess, ``intersample_excess``, compiled), the wind.
 
     Raises
     ------
@@ -325,8 +437,13 @@ def fly_nonlinear(
             )
         return dense_S, dense_T
 
+    def intersample_excess(asked: np.ndarray) -> float:
+        states, thrusts = intersample(asked)  # the kept dense output, not a copy
+        return float(judging().max_envelope_excess(states, thrusts, ITHETA, IPHI, float(p.T_max),
+                                                   float(p.theta_max), float(p.phi_max)))
+
     record = FlightRecord(thrusts=T_cmd, applied=T_app, native_states=Xn, intersample=intersample,
-                          **wind_fields(wind, N, Ts))
+                          intersample_excess=intersample_excess, **wind_fields(wind, N, Ts))
     return SimulationResult(
         params=params, trajectory=trajectory, t=t, s=S, v=V, v_nom=Vn, kappa=K,
         ref=np.asarray(flat.pos, dtype=float), record=record,
