@@ -236,10 +236,10 @@ def test_an_interrupted_sweep_keeps_its_points_and_resumes(tmp_path: Path) -> No
 @pytest.mark.slow
 def test_an_interrupted_campaign_keeps_its_flights_and_resumes(tmp_path: Path) -> None:
     campaign = tmp_path / "campaign.toml"
-    # 200 flights on one worker: several seconds of flying after the cluster's start (about 2 s),
-    # so that the signal lands in the middle of the run
-    campaign.write_text("count = 100\nseed = 5\nduration_s = 6.0\nplants = [\"design\", \"nonlinear\"]\n",
+    # 1,000 flights on one worker: about 10 s of flying (5 and 10 ms per 6 s flight on the two
+    # plants) after the cluster's start (about 2 s), so that the signal lands in the middle of it
+    campaign.write_text("count = 500\nseed = 5\nduration_s = 6.0\nplants = [\"design\", \"nonlinear\"]\n",
                         encoding="utf-8")
     argv = ["campaign", str(campaign), "--out", "out", "--workers", "1"]
     delay = float(np.random.default_rng(11).uniform(5.0, 8.0))
-    _interrupted_then_resumed(argv, tmp_path, signal.SIGINT, delay, 200, "flights")
+    _interrupted_then_resumed(argv, tmp_path, signal.SIGINT, delay, 1000, "flights")
