@@ -68,8 +68,8 @@ from refgov import constants
 from refgov.governors._quadratic import padded_gather
 
 #: A candidate whose squared distance to the nominal reference is provably within this of the
-#: global minimum ends the start-up's multi-start (reference units squared; the squared
-#: distances are O(1) on the quadrotor's sets, and SLSQP's answers reach 1e-20 there).
+#: global minimum ends the start-up's multi-start (reference units squared; on the quadrotor's
+#: set the squared distances are 0.1-50 and the gaps of SLSQP's answers at most 4e-13).
 START_OPTIMALITY_GAP: float = 1e-10
 
 #: Rows with ``f_i(v*) >= -START_ACTIVE_TOL`` take part in the certificate's multiplier fit

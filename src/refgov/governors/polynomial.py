@@ -634,7 +634,7 @@ class PolynomialReferenceGovernor:
                 candidates.append(v)
                 if start_rows is not None and start_rows.optimality_gap(
                         self._extended(x_array, v), target) <= START_OPTIMALITY_GAP:
-                    break  # no admissible point is closer (_start: certificate)
+                    break  # nothing in the set is closer by more than the gap (_start: certificate)
             else:
                 for anchor in anchors:
                     kappa, _ = self._largest_kappa(x_array, anchor, v)
