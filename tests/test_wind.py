@@ -436,7 +436,7 @@ def test_van_loan_discretisation_is_exact() -> None:
     dt = 0.37
     tau = L_TEST / V_TEST
     lon, lat = dryden_state_space(SIGMA, L_TEST, V_TEST)
-    Ad, Qd = exact_discretisation(lon[0], lon[1], dt)  # the AR(1) of the brief's first-order filter
+    Ad, Qd = exact_discretisation(lon[0], lon[1], dt)  # the AR(1) of the first-order longitudinal filter
     a = math.exp(-dt / tau)
     np.testing.assert_allclose(Ad, [[a]], rtol=1e-13)
     np.testing.assert_allclose(Qd, [[SIGMA**2 * (1 - a**2)]], rtol=1e-12)

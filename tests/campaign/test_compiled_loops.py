@@ -22,7 +22,7 @@ from refgov.simulation import simulate  # noqa: E402
 
 P = QuadrotorParameters()
 #: The compiled design loop repeats the Python loop's arithmetic (the same BLAS products, the same
-#: governor kernel): the brief's bound, well above what is measured (bit for bit here).
+#: governor kernel): issue 13's bound, well above what is measured (bit for bit here).
 SAME_FLIGHT_ATOL = 1e-12
 
 
@@ -134,7 +134,7 @@ def test_inner_wrench_is_the_inner_loop(thrust_law: str, rate_feedback: str) -> 
         np.testing.assert_allclose(out, loop.wrench(X, v), rtol=1e-12, atol=1e-12)
 
 
-#: Agreement of the fixed-step RK4 flight with the solve_ivp flight, in state (the brief's bound).
+#: Agreement of the fixed-step RK4 flight with the solve_ivp flight, in state (issue 13's bound).
 RK4_STATE_ATOL = 1e-6
 
 

@@ -30,7 +30,7 @@ from refgov.simulation import simulate  # noqa: E402
 from refgov.wind import WindSpec, make_wind  # noqa: E402
 
 P = QuadrotorParameters()
-#: The brief's bound on the compiled maximum against NumPy's (measured: 2e-16 at most).
+#: Bound on the compiled maximum against NumPy's (measured: 2e-16 at most).
 EXCESS_RTOL = 1e-12
 EXCESS_ATOL = 1e-12
 POINTS = metrics.INTERSAMPLE_POINTS

@@ -223,4 +223,4 @@ def test_lifted_dynamics_is_fast_for_the_quadrotor_size() -> None:
         start = time.perf_counter()
         lifted_dynamics(a_matrix, basis)
         durations.append(time.perf_counter() - start)
-    assert float(np.median(durations)) < 10e-3  # the brief's budget; measured ~0.1 ms
+    assert float(np.median(durations)) < 10e-3  # a budget 100x above the ~0.1 ms measured
