@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -166,20 +165,17 @@ def test_bad_configuration_is_rejected(quadratic_system: GovernedSystem) -> None
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_exact_step_is_cheap_and_faster_than_bisection(backend: str) -> None:
-    medians = {}
+def test_exact_and_bisection_steps_agree_on_the_synthetic_set(backend: str) -> None:
+    """A step that the set limits (kappa < 1): both methods give admissible references, bisection's
+    kappa within its tolerance below the exact one. Their speeds are measured by
+    ``benchmarks/governor_step.py`` (ratios in one run), not by timed tests."""
+    steps = {}
     for method in ("exact", "bisection"):
         governor, z0 = synthetic_governor(method, backend)
         x, v_prev = z0[governor.state_index], z0[governor.reference_index] / 0.98
-        v_nom = v_prev + 5.0
-        step = governor.step(x, v_prev, v_nom)
+        step = governor.step(x, v_prev, v_prev + 5.0)
         assert step.admissible and step.kappa < 1.0
-        durations = []
-        for _ in range(200):
-            start = time.perf_counter()
-            governor.step(x, v_prev, v_nom)
-            durations.append(time.perf_counter() - start)
-        medians[method] = float(np.median(durations))
-    if backend == "numpy":  # compiled, both take a few microseconds: too close to order
-        assert medians["exact"] < medians["bisection"]
-    assert medians["exact"] < 1e-3  # generous for CI; measured tens of microseconds
+        assert governor.is_admissible(governor.compose(x, step.v))
+        steps[method] = (step.kappa, governor.bisection_tol)
+    exact, (bisection, tol) = steps["exact"][0], steps["bisection"]
+    assert exact - tol - 1e-12 <= bisection <= exact + 1e-12

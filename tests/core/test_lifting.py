@@ -212,15 +212,16 @@ def test_subset_and_jacobian() -> None:
     np.testing.assert_allclose(basis.jacobian(z), numeric, rtol=1e-7, atol=1e-8)
 
 
-def test_lifted_dynamics_is_fast_for_the_quadrotor_size() -> None:
-    import time
+def test_lifted_dynamics_at_the_quadrotor_size_commutes_with_the_dynamics() -> None:
+    """8 variables, degree 2 (the quadrotor's 44 monomials): ``Phi lift(z) = lift(A z)``.
 
-    a_matrix = np.random.default_rng(2).normal(size=(8, 8))
+    Its speed is measured by ``benchmarks/run.py`` (the set computation that calls it), not here.
+    """
+    rng = np.random.default_rng(2)
+    a_matrix = rng.normal(size=(8, 8))
     basis = monomial_basis(8, 2)
-    lifted_dynamics(a_matrix, basis)
-    durations = []
-    for _ in range(20):
-        start = time.perf_counter()
-        lifted_dynamics(a_matrix, basis)
-        durations.append(time.perf_counter() - start)
-    assert float(np.median(durations)) < 10e-3  # a budget 100x above the ~0.1 ms measured
+    lifted = lifted_dynamics(a_matrix, basis)
+    assert lifted.shape == (44, 44)
+    for z in rng.normal(size=(3, 8)):
+        np.testing.assert_allclose(lifted @ basis.lift(z), basis.lift(a_matrix @ z), rtol=1e-11,
+                                   atol=1e-11)
