@@ -74,6 +74,80 @@ def test_a_resumable_job_says_how_many_points_it_keeps() -> None:
         raise ValueError("x")
 
 
+def _raised(exc: BaseException, cause: BaseException | None = None, *, context: BaseException | None = None,
+            suppress: bool = False) -> BaseException:
+    """``exc`` as Python leaves it after ``raise exc from cause`` inside ``except context``."""
+    try:
+        try:
+            if context is not None:
+                raise context
+        except BaseException:
+            if suppress:
+                raise exc from None
+            if cause is not None:
+                raise exc from cause
+            raise exc
+        raise exc from cause
+    except BaseException as caught:
+        return caught
+
+
+def test_an_error_raised_from_an_interruption_is_that_interruption() -> None:
+    # What a pybind11 extension (scipy's HiGHS wrapper) raises when the signal arrives while it
+    # initialises: ImportError("initialization failed") from the handler's Interrupted.
+    signal_ = Interrupted(signal.SIGTERM)
+    assert interrupts.interruption_behind(_raised(ImportError("initialization failed"), signal_)) is signal_
+    assert interrupts.interruption_behind(_raised(ValueError("x"), context=signal_)) is signal_
+    deeper = _raised(RuntimeError("outer"), _raised(ImportError("inner"), signal_))
+    assert interrupts.interruption_behind(deeper) is signal_
+    assert interrupts.interruption_behind(signal_) is signal_
+    # not an interruption: no signal in the chain, or a context its raiser declared irrelevant
+    assert interrupts.interruption_behind(_raised(ImportError("x"), ValueError("y"))) is None
+    assert interrupts.interruption_behind(_raised(OSError("x"), context=signal_, suppress=True)) is None
+    assert interrupts.interruption_behind(KeyboardInterrupt()) is None
+    assert interrupts.interruption_behind(None) is None
+    looped = ValueError("a")
+    looped.__context__ = ValueError("b")
+    looped.__context__.__context__ = looped  # a cycle ends the walk
+    assert interrupts.interruption_behind(looped) is None
+
+
+def test_a_resumable_job_counts_an_error_raised_from_an_interruption() -> None:
+    signal_ = Interrupted(signal.SIGINT)
+    with pytest.raises(ImportError) as info, resumable(24, lambda: 5):
+        raise ImportError("initialization failed") from signal_
+    assert info.value.__cause__ is signal_ and signal_.kept == (5, 24)
+
+
+@pytest.mark.parametrize("entry", ["refgov.cli", "refgov.__main__"])
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_the_command_line_reports_an_interrupted_import_as_the_interruption(
+        entry: str, signum: int, status: int, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib
+
+    module = importlib.import_module(entry)
+
+    def interrupted_import(*args: object) -> int:
+        raise ImportError("initialization failed") from Interrupted(signum)
+
+    monkeypatch.setattr(module, "_run", interrupted_import)
+    monkeypatch.setattr(interrupts, "_published", [])  # (a job's handle_interrupts() clears it)
+    assert module.main(["simulate", "paper-c"]) == status
+    assert capsys.readouterr().err == "refgov: interrupted; nothing written\n"
+
+
+def test_the_command_line_still_shows_a_bug_s_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
+    import refgov.cli
+
+    def broken(*args: object) -> int:
+        raise ImportError("a real one") from ValueError("no signal here")
+
+    monkeypatch.setattr(refgov.cli, "_run", broken)
+    with pytest.raises(ImportError, match="a real one"):
+        refgov.cli.main(["simulate", "paper-c"])
+
+
 # ------------------------------------------------------------------ staged outputs
 def _files(root: Path) -> list[str]:
     return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
@@ -130,6 +204,11 @@ def test_a_process_pool_is_stopped_at_once() -> None:
         time.sleep(0.5)
         processes = list(pool._processes.values())
         raise Interrupted(signal.SIGINT)
+    # The pool's own management thread may reap a worker at the moment is_alive() polls it,
+    # which then reads as alive once (multiprocessing's poll() takes ECHILD for "not yet"): ask
+    # again until the shared returncode is set.
+    while any(p.is_alive() for p in processes) and time.perf_counter() - started < 10.0:
+        time.sleep(0.05)
     assert time.perf_counter() - started < 10.0  # not the 30 s of the running task
     assert processes and all(not p.is_alive() for p in processes)
 

@@ -12,14 +12,17 @@ def main(argv: list[str] | None = None) -> int:
     SIGINT and SIGTERM are handled from here on, before the command line's (slow) imports, so an
     interruption at any moment gives one line and status 130 or 143 (:mod:`refgov.interrupts`).
     """
-    from refgov.interrupts import Interrupted, handle_interrupts
+    from refgov.interrupts import handle_interrupts, interruption_behind
 
     try:
         with handle_interrupts():
             return _run(argv)
-    except Interrupted as exc:  # during the imports; the command line handles its own
-        sys.stderr.write(f"refgov: {exc.message()}\n")
-        return exc.exit_status
+    except BaseException as exc:  # during the imports; the command line handles its own
+        interrupted = interruption_behind(exc)
+        if interrupted is None:
+            raise
+        sys.stderr.write(f"refgov: {interrupted.message()}\n")
+        return interrupted.exit_status
 
 
 def script() -> NoReturn:

@@ -532,6 +532,36 @@ def _run(command, argv: list[str] | None):  # noqa: ANN001, ANN202
         return command.main(args=argv, prog_name="refgov", standalone_mode=False)
 
 
+def _failure_status(exc: BaseException, click_exception: type[Exception]) -> int:
+    """The exit status of a command that raised ``exc``, after its one line on stderr; ``exc``
+    itself when it is none of the errors the command line reports (a bug: its traceback)."""
+    from refgov.interrupts import interruption_behind
+
+    interrupted = interruption_behind(exc)  # also an extension's ImportError from the signal
+    if interrupted is not None:
+        sys.stderr.write(f"refgov: {interrupted.message()}\n")
+        return interrupted.exit_status
+    if isinstance(exc, click_exception):
+        if type(exc).__name__ == "NoArgsIsHelpError":  # `refgov` alone: its help is printed
+            return 0
+        _error_line(exc.format_message())
+        return 2 if getattr(exc, "exit_code", 2) in (1, 2) else int(exc.exit_code)
+    if isinstance(exc, RefgovError):
+        _error_line(str(exc))
+        return 2
+    if isinstance(exc, OSError):  # unreadable config, unwritable output folder
+        _error_line(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
+        return 2
+    if isinstance(exc, (RuntimeWarning, FloatingPointError)):  # see _run
+        _error_line(f"A number went out of range ({exc}); an input is too large or too small "
+                    "to compute with.")
+        return 2
+    if isinstance(exc, KeyboardInterrupt):  # SIGINT outside the handled block
+        sys.stderr.write("refgov: interrupted; nothing written\n")
+        return 130
+    raise exc
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``refgov`` script; returns the exit status.
 
@@ -543,34 +573,13 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:  # pragma: no cover - older typer
         from click.exceptions import ClickException  # type: ignore[no-redef]
 
-    from refgov.interrupts import Interrupted
-
     _CACHE_WARNED.clear()  # "said once" means once per command
     _SHOWN_WARNINGS.clear()
     command = typer.main.get_command(app)
     try:
         rv = _run(command, argv)
-    except Interrupted as exc:
-        sys.stderr.write(f"refgov: {exc.message()}\n")
-        return exc.exit_status
-    except ClickException as exc:
-        if type(exc).__name__ == "NoArgsIsHelpError":  # `refgov` alone: its help is printed
-            return 0
-        _error_line(exc.format_message())
-        return 2 if getattr(exc, "exit_code", 2) in (1, 2) else int(exc.exit_code)
-    except RefgovError as exc:
-        _error_line(str(exc))
-        return 2
-    except OSError as exc:  # unreadable config, unwritable output folder
-        _error_line(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
-        return 2
-    except (RuntimeWarning, FloatingPointError) as exc:  # see _run
-        _error_line(f"A number went out of range ({exc}); an input is too large or too small "
-                    "to compute with.")
-        return 2
-    except KeyboardInterrupt:  # SIGINT outside the handled block
-        sys.stderr.write("refgov: interrupted; nothing written\n")
-        return 130
+    except BaseException as exc:
+        return _failure_status(exc, ClickException)
     return rv if isinstance(rv, int) else 0
 
 

@@ -36,6 +36,7 @@ __all__ = [
     "finish_on_late_signal",
     "handle_interrupts",
     "ignore_interrupts",
+    "interruption_behind",
     "note_published",
     "process_pool",
     "resumable",
@@ -81,6 +82,31 @@ class Interrupted(BaseException):
 
     def __reduce__(self) -> tuple[type, tuple[int]]:
         return (type(self), (self.signum,))
+
+
+def interruption_behind(exc: BaseException | None) -> Interrupted | None:
+    """The :class:`Interrupted` that ``exc`` is, or that it was raised from or while handling.
+
+    A signal can arrive while an extension module initialises (its Python-level imports run
+    the handler), and the extension reports the failure as its own error *from* the
+    interruption: pybind11 raises ``ImportError("initialization failed")`` whose ``__cause__``
+    is the :class:`Interrupted`. Such an error is the interruption, and the command line
+    reports it as one (its line and 128 + signum). The chain is followed the way a traceback
+    shows it: ``__cause__``, else ``__context__`` unless it was suppressed (``raise ... from
+    None``). None when no interruption is in it.
+    """
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, Interrupted):
+            return exc
+        seen.add(id(exc))
+        if exc.__cause__ is not None:
+            exc = exc.__cause__
+        elif not exc.__suppress_context__:
+            exc = exc.__context__
+        else:
+            exc = None
+    return None
 
 
 # Signal handlers run in the main thread only, so module state needs no lock.
@@ -177,7 +203,8 @@ def deferred() -> Iterator[None]:
 @contextlib.contextmanager
 def resumable(total: int, kept: Callable[[], int]) -> Iterator[None]:
     """Mark a job that keeps its finished points: an :class:`Interrupted` raised inside the block
-    leaves with ``kept = (kept(), total)``, so its message says how many remain for a rerun.
+    (or an error raised from one, :func:`interruption_behind`) leaves with
+    ``kept = (kept(), total)``, so its message says how many remain for a rerun.
 
     Parameters
     ----------
@@ -188,8 +215,10 @@ def resumable(total: int, kept: Callable[[], int]) -> Iterator[None]:
     """
     try:
         yield
-    except Interrupted as exc:
-        exc.kept = (int(kept()), int(total))
+    except BaseException as exc:
+        interrupted = interruption_behind(exc)
+        if interrupted is not None:
+            interrupted.kept = (int(kept()), int(total))
         raise
 
 
