@@ -94,3 +94,25 @@ def test_console_script_exit_status(tmp_path: Path) -> None:
     proc = subprocess.run([str(script), "--help"], capture_output=True, text=True, env=env,
                           cwd=tmp_path, check=False)
     assert proc.returncode == 0 and "simulate" in proc.stdout
+
+
+@pytest.mark.parametrize("unit", ["point", "flight"])
+def test_a_journaled_run_with_failed_tasks_says_so_in_one_line_and_exits_1(
+        unit: str, capsys: pytest.CaptureFixture[str]) -> None:
+    import types
+
+    import typer
+
+    from refgov.cli import _report_journaled_run
+
+    shown = []
+    ok = types.SimpleNamespace(summary={f"failed_{unit}s": 0, "errors": []})
+    _report_journaled_run(ok, False, shown.append, unit)  # nothing failed: the table, status 0
+    assert shown == [ok] and capsys.readouterr().err == ""
+    bad = types.SimpleNamespace(summary={f"failed_{unit}s": 2, "errors": ["c7: tipped over"]})
+    with pytest.raises(typer.Exit) as info:
+        _report_journaled_run(bad, True, shown.append, unit)
+    captured = capsys.readouterr()
+    assert info.value.exit_code == 1 and shown == [ok]  # --json: the summary, not the table
+    assert json.loads(captured.out) == bad.summary
+    assert captured.err == f"refgov: error: 2 {unit}(s) failed (rerun to retry): c7: tipped over\n"

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 
@@ -294,15 +294,21 @@ def sweep(
         outcome = sweep_mod.run_sweep(spec, params, out, scheduler=scheduler, workers=workers,
                                       progress=not json_out and sys.stderr.isatty(),
                                       max_samples=max_samples)
+    _report_journaled_run(outcome, json_out, sweep_mod.print_summary, "point")
+
+
+def _report_journaled_run(outcome: Any, json_out: bool, print_summary: Any, unit: str) -> None:
+    """A sweep's or campaign's summary on stdout (JSON, or its table); status 1 with one line
+    when some of its ``unit``s failed (they are not journaled: a rerun tries them again)."""
     if json_out:
         from refgov.results import to_json
 
         sys.stdout.write(to_json(outcome.summary))
     else:
-        sweep_mod.print_summary(outcome)
-    if outcome.summary["failed_points"]:
-        _error_line(f"{outcome.summary['failed_points']} point(s) failed (rerun to retry): "
-                    f"{outcome.summary['errors'][0]}")
+        print_summary(outcome)
+    failed = outcome.summary[f"failed_{unit}s"]
+    if failed:
+        _error_line(f"{failed} {unit}(s) failed (rerun to retry): {outcome.summary['errors'][0]}")
         raise typer.Exit(1)
 
 
@@ -407,16 +413,7 @@ def campaign(
         outcome = campaign_mod.run_campaign(spec, out, scheduler=scheduler, workers=workers,
                                             progress=not json_out and sys.stderr.isatty(),
                                             max_samples=max_samples)
-    if json_out:
-        from refgov.results import to_json
-
-        sys.stdout.write(to_json(outcome.summary))
-    else:
-        campaign_mod.print_summary(outcome)
-    if outcome.summary["failed_flights"]:
-        _error_line(f"{outcome.summary['failed_flights']} flight(s) failed (rerun to retry): "
-                    f"{outcome.summary['errors'][0]}")
-        raise typer.Exit(1)
+    _report_journaled_run(outcome, json_out, campaign_mod.print_summary, "flight")
 
 
 # -- refgov export c: the online governor as C for a flight controller (docs/embedded.md) -------
