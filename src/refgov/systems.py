@@ -10,10 +10,10 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from refgov import constants
 from refgov.errors import ConfigError
+from refgov.reproducible import expm
 
 __all__ = [
     "as_discrete_matrix",
@@ -81,7 +81,9 @@ def zoh_discretise(
     """Exact zero-order-hold discretisation of ``x' = Ac x + Bc u``.
 
     Uses one matrix exponential of the augmented matrix: ``expm([[Ac, Bc], [0, 0]] Ts) =
-    [[Ad, Bd], [0, I]]``, so ``Ad = e^{Ac Ts}`` and ``Bd = int_0^Ts e^{Ac s} ds Bc``.
+    [[Ad, Bd], [0, I]]``, so ``Ad = e^{Ac Ts}`` and ``Bd = int_0^Ts e^{Ac s} ds Bc``. The
+    exponential is :func:`refgov.reproducible.expm`: the same bits on every machine, so the
+    sets designed from ``Ad`` are too.
 
     Parameters
     ----------
@@ -117,7 +119,7 @@ def zoh_discretise(
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a_matrix
     augmented[:n, n:] = b_matrix
-    exponential = scipy.linalg.expm(augmented * sample_time)
+    exponential = expm(augmented * sample_time)
     discrete_a = exponential[:n, :n].copy()
     discrete_b = exponential[:n, n:].copy()
     return discrete_a, (discrete_b[:, 0] if one_dimensional else discrete_b)

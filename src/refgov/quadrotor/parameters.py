@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from refgov import reproducible
 from refgov.constants import GRAVITY
 from refgov.errors import ConfigError
 from refgov.options import Layout, ReferenceDecay, values
@@ -249,7 +250,7 @@ class QuadrotorParameters:
         """Per-sample factor of the fallback reference, ``v(k+1) = decay_factor * v(k)`` (Eq. 36)."""
         if self.reference_decay == "discrete":
             return self.beta
-        return math.exp(-self.beta * self.Ts)
+        return reproducible.exp(-self.beta * self.Ts)  # the same bits on every machine
 
     # ------------------------------------------------------------------ construction / export
     @classmethod

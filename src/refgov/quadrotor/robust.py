@@ -77,7 +77,6 @@ from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from refgov.errors import ConfigError, DisturbanceTooLargeError
 from refgov.lifting import minimal_basis, monomial_basis, monomial_bounds
@@ -85,6 +84,7 @@ from refgov.options import Lifting, MismatchModel, choose
 from refgov.quadrotor.closed_loop import closed_loop_matrices, design_system
 from refgov.quadrotor.model import Z_LAT, Z_LON
 from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.reproducible import bound_up, expm, matmul, solve
 from refgov.quadrotor.thrust import (
     design_angle_bounds,
     design_thrust_bounds,
@@ -269,6 +269,11 @@ class DisturbanceBounds:
                 "lat_rate": self.lat_rate.tolist(), "sources": self.sources}
 
 
+def _collective_share(params: QuadrotorParameters) -> np.ndarray:
+    """``M_eff^-1[:, 0]``: each rotor's share of a change of the collective thrust."""
+    return solve(mixing_matrix(params), np.array([1.0, 0.0, 0.0, 0.0]))
+
+
 def _wind_bounds(params: QuadrotorParameters, wind_max: tuple[float, float]) -> DisturbanceBounds:
     """A wind ``|w| <= wbar`` per axis: ``d_x w_x`` on ``v_x'`` and ``d_y w_y`` on ``v_y'`` (drag
     on ``v - w``, Eqs. 4-5); and on the thrust, the altitude-holding term ``m (d_x theta w_x -
@@ -278,7 +283,7 @@ def _wind_bounds(params: QuadrotorParameters, wind_max: tuple[float, float]) -> 
     lon = np.array([params.d_x * wx, 0.0, 0.0])
     lat = np.array([params.d_y * wy, 0.0, 0.0])
     collective = params.m * (params.d_x * params.theta_max * wx + params.d_y * params.phi_max * wy)
-    share = float(np.max(np.abs(np.linalg.inv(mixing_matrix(params))[:, 0])))
+    share = float(np.max(np.abs(_collective_share(params))))
     eta = share * collective
     return DisturbanceBounds(lon, lat, eta, eta, sources={"wind": {"lon": lon.tolist(),
                                                                    "lat": lat.tolist(), "eta_N": eta}})
@@ -296,7 +301,13 @@ def disturbance_bounds(params: QuadrotorParameters, spec: DisturbanceSpec,
         raise ConfigError("the mismatch bounds need the region the robust sets keep (see design_bounds)")
     from refgov.quadrotor.mismatch import mismatch_bounds
 
+    # The mismatch's bounds come from interval arithmetic, LAPACK and libm, whose last bits the
+    # machine decides: rounded up onto a coarse grid, they are the same bounds everywhere.
     extra = mismatch_bounds(params, region)
+    extra = dataclasses.replace(
+        extra, lon=bound_up(extra.lon), lat=bound_up(extra.lat), eta_up=bound_up(extra.eta_up),
+        eta_down=bound_up(extra.eta_down), lon_rate=bound_up(extra.lon_rate),
+        lat_rate=bound_up(extra.lat_rate))
     return DisturbanceBounds(
         bounds.lon + extra.lon, bounds.lat + extra.lat, bounds.eta_up + extra.eta_up,
         bounds.eta_down + extra.eta_down, bounds.lon_rate + extra.lon_rate,
@@ -353,7 +364,7 @@ def design_bounds(
     gains = InnerLoopGains()
     widen = 1.0 + REGION_WIDENING
     speeds = (1.1 * deriv.values[0] + 0.1, 1.1 * deriv.values[4] + 0.1)
-    coning = spec.rate_max * math.sin(params.phi_max)  # |q sin(phi)| in the box
+    coning = bound_up(spec.rate_max * math.sin(params.phi_max))  # |q sin(phi)| in the box
     if spec.coning_max is not None:
         coning = min(coning, spec.coning_max)
     for _ in range(attempts):
@@ -365,7 +376,8 @@ def design_bounds(
         full = dict(bounds.sources["mismatch"]["region"])
         full_region = MismatchRegion(**{**full, "wind": tuple(full["wind"])})
         deriv = derivative_bounds(params, spec, bounds, extremes, step)
-        lon_rate, lat_rate = channel_rate_bounds(params, full_region, gains, deriv.rates)
+        lon_rate, lat_rate = (bound_up(r) for r in channel_rate_bounds(params, full_region, gains,
+                                                                        deriv.rates))
         bounds = dataclasses.replace(bounds, lon_rate=bounds.lon_rate + lon_rate,
                                      lat_rate=bounds.lat_rate + lat_rate)
         deriv = derivative_bounds(params, spec, bounds, extremes, step)
@@ -400,7 +412,7 @@ def intra_sample_map(params: QuadrotorParameters, tau: float) -> np.ndarray:
     for idx, A, B, iv in _axis_generators(params):
         block = np.zeros((4, 4))
         block[:3, :3], block[:3, 3:] = A, B
-        E = scipy.linalg.expm(block * float(tau))
+        E = expm(block * float(tau))
         rows = list(idx) + [iv]
         M[np.ix_(rows, rows)] = E
     return M
@@ -460,7 +472,7 @@ def tube_extremes(params: QuadrotorParameters, polyhedron: Any, points: int = TU
     taus = np.linspace(0.0, params.Ts, points)
     for tau in taus:
         Mt = intra_sample_map(params, float(tau))
-        for order in (Mt, F @ Mt, F @ F @ Mt):
+        for order in (Mt, matmul(F, Mt), matmul(F, matmul(F, Mt))):
             rows += [order, -order]
     C = np.vstack(rows)
     values = np.array([r.value for r in maximise_each(C, polyhedron.H, polyhedron.h)])
@@ -558,24 +570,26 @@ def derivative_bounds(
     drate[list(Z_LON)], drate[list(Z_LAT)] = bounds.lon_rate, bounds.lat_rate
     W = _reach(p, bounds, p.Ts)
     G = W.generators if W is not None else np.zeros((8, 0))
-    supp = [np.abs(G).sum(axis=1), np.abs(F @ G).sum(axis=1), np.abs(F @ F @ G).sum(axis=1)]
+    FG = matmul(F, G)
+    supp = [np.abs(G).sum(axis=1), np.abs(FG).sum(axis=1), np.abs(matmul(F, FG)).sum(axis=1)]
     half = 0.5 * extremes.spacing
     if float(np.max(np.abs(np.linalg.eigvals(half * absF)))) >= 1.0:
         raise ConfigError("the tube's time grid is too coarse for the design model's speed")
-    rates = np.linalg.solve(np.eye(8) - half * absF, extremes.rate + supp[1] + dbar)  # >= 0: Neumann
+    rates = solve(np.eye(8) - half * absF, extremes.rate + supp[1] + dbar)  # >= 0: Neumann
     values = extremes.value + supp[0] + half * rates
-    curv = extremes.curvature + supp[2] + absF @ dbar + drate + half * (np.abs(F @ F) @ rates)
+    curv = (extremes.curvature + supp[2] + matmul(absF, dbar) + drate
+            + half * matmul(np.abs(matmul(F, F)), rates))
     smooth = [1, 2, 5, 6]
     curv = np.where(np.isin(np.arange(8), smooth), curv, 0.0)
     linear, alpha, beta = _thrust_terms(p)
-    share = np.abs(np.linalg.inv(mixing_matrix(p))[:, 0])
+    share = np.abs(_collective_share(p))
     wx, wy = spec.wind_max
     rough = (np.abs(linear[:, 0]) * rates[0] + np.abs(linear[:, 4]) * rates[4]
              + np.abs(alpha) * (rates[1] * values[0] + values[1] * rates[0])
              + np.abs(beta) * (rates[5] * values[4] + values[5] * rates[4])
              + share * p.m * (p.d_x * rates[1] * wx + p.d_y * rates[5] * wy))
-    smooth_rate = np.abs(linear[:, smooth]) @ rates[smooth]
-    smooth_curv = np.abs(linear[:, smooth]) @ curv[smooth]
+    smooth_rate = matmul(np.abs(linear[:, smooth]), rates[smooth])
+    smooth_curv = matmul(np.abs(linear[:, smooth]), curv[smooth])
     return DerivativeBounds(step=step, values=values, rates=rates, curvature=curv,
                             thrust_rate=rough + smooth_rate, thrust_rough=rough,
                             thrust_curvature=smooth_curv)

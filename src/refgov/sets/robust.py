@@ -33,7 +33,6 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from refgov import constants
@@ -43,6 +42,7 @@ from refgov.errors import (
     IterationLimitError,
     NotStableError,
 )
+from refgov.reproducible import bound_up, expm, matmul, row_norms, vector_norm
 from refgov.sets import moas
 from refgov.sets.moas import MOASMethod, MOASResult, ProgressCallback, StepBounds
 from refgov.sets.zonotope import Zonotope
@@ -151,8 +151,8 @@ class ReachSums:
         if not np.all(np.isfinite(C_mat)):
             raise ConfigError("the rows C have non-finite entries")
         self._C = C_mat
-        self._center = self._E @ W.center
-        self._generators = self._E @ W.generators
+        self._center = matmul(self._E, W.center)
+        self._generators = matmul(self._E, W.generators)
         # History of the cumulative sums, extended on demand (index k: sums over j < k).
         m = C_mat.shape[0]
         self._support_history = [np.zeros(m)]
@@ -166,8 +166,8 @@ class ReachSums:
         self, center: NDArray[np.float64], generators: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``h_(D_j)(C_i)`` and ``max_(D_j) |C_i x|`` for ``D_j = {center + generators xi}``."""
-        shift = self._C @ center
-        spread = np.abs(self._C @ generators).sum(axis=1)
+        shift = matmul(self._C, center)
+        spread = np.add.reduce(np.abs(matmul(self._C, generators)), axis=1)
         return shift + spread, np.abs(shift) + spread
 
     def _tail(self) -> None:
@@ -196,15 +196,15 @@ class ReachSums:
             support = support + inc_support
             absolute = absolute + inc_absolute
             support_max = np.maximum(support_max, support)
-            r_head += float(np.linalg.norm(center)
-                            + np.linalg.norm(generators, axis=0).sum())
-            center, generators, power = A @ center, A @ generators, A @ power
-            if np.linalg.norm(power) <= screen:  # Frobenius >= 2-norm
-                q = float(np.linalg.norm(power, 2))
+            r_head += float(vector_norm(center)
+                            + np.add.reduce(row_norms(generators.T)))
+            center, generators, power = matmul(A, center), matmul(A, generators), matmul(A, power)
+            if vector_norm(power.ravel()) <= screen:  # Frobenius >= 2-norm
+                q = _spectral_norm_bound(power)
                 if q / (1.0 - q) <= constants.REACH_TAIL_RTOL:
                     break
         else:
-            q = float(np.linalg.norm(power, 2))
+            q = _spectral_norm_bound(power)
             if not q < 1.0:
                 raise IterationLimitError(
                     f"the disturbance tail needs ||A^K|| < 1, still {q:.6g} at "
@@ -230,7 +230,7 @@ class ReachSums:
 
     def tail(self) -> NDArray[np.float64]:
         """Per row, the bound ``||C_i|| q/(1-q) sum_(j<K) r_j`` of the terms ``j >= K``."""
-        return np.linalg.norm(self._C, axis=1) * (self.tail_ratio * self._r_head)
+        return row_norms(self._C) * (self.tail_ratio * self._r_head)
 
     def _extend(self, k: int) -> None:
         while len(self._support_history) <= k:
@@ -238,8 +238,8 @@ class ReachSums:
                                                         self._next_generators)
             self._support_history.append(self._support_history[-1] + inc_support)
             self._absolute_history.append(self._absolute_history[-1] + inc_absolute)
-            self._next_center = self._A @ self._next_center
-            self._next_generators = self._A @ self._next_generators
+            self._next_center = matmul(self._A, self._next_center)
+            self._next_generators = matmul(self._A, self._next_generators)
 
     def support(self, k: int) -> NDArray[np.float64]:
         """``sigma_k(C_i) = h_(E_k)(C_i)``, shape (m,) (``sigma_0 = 0``)."""
@@ -266,6 +266,12 @@ class ReachSums:
     def absolute_bound(self) -> NDArray[np.float64]:
         """Rigorous upper bound of ``max_(x in E_inf) |C_i x|``: ``absolute(K) + tail``."""
         return self._absolute_K + self.tail()
+
+
+def _spectral_norm_bound(matrix: NDArray[np.float64]) -> float:
+    """``||matrix||_2`` (LAPACK's SVD), rounded up by :func:`refgov.reproducible.bound_up`: a
+    bound whose bits do not depend on the machine (it decides the tail horizon)."""
+    return float(bound_up(np.linalg.norm(matrix, 2)))
 
 
 # ---------------------------------------------------------------------------- results
@@ -646,23 +652,23 @@ def sampled_disturbance(
     E, bound = E[:, active], bound[active]
     reach = [_reachable(A, E[:, l] != 0.0) for l in range(E.shape[1])]
     mask = np.array(reach).T  # (n, m): coordinate i reachable from channel l
-    A2 = A @ A
-    growth_norms = [np.linalg.norm(A[np.ix_(R, R)], 2) for R in reach]
-    second_rows = np.array([np.linalg.norm(A2[:, R], axis=1) for R in reach]).T  # (n, m)
+    A2 = matmul(A, A)
+    growth_norms = [_spectral_norm_bound(A[np.ix_(R, R)]) for R in reach]
+    second_rows = np.array([row_norms(A2[:, R]) for R in reach]).T  # (n, m)
 
     def pieces_of(N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Main generators (n, N m) and the remainder box half-widths (n,) for N pieces."""
         h = tau / N
-        step = scipy.linalg.expm(A * h)
-        X = np.where(mask, scipy.linalg.expm(A * (h / 2.0)) @ E, 0.0)  # x_j at u = h/2
+        step = expm(A * h)
+        X = np.where(mask, matmul(expm(A * (h / 2.0)), E), 0.0)  # x_j at u = h/2
         gens = np.empty((N, n, E.shape[1]))
         box = np.zeros(n)
-        local = np.exp(np.array(growth_norms) * (h / 2.0))  # e^(||A_RR|| h/2), per channel
+        local = bound_up(np.exp(np.array(growth_norms) * (h / 2.0)))  # e^(||A_RR|| h/2) per channel
         for j in range(N):
             gens[j] = X
-            L = np.abs(A @ X) + (h / 2.0) * second_rows * local * np.linalg.norm(X, axis=0)
-            box += np.where(mask, L, 0.0) @ bound * (h * h / 4.0)
-            X = np.where(mask, step @ X, 0.0)
+            L = np.abs(matmul(A, X)) + (h / 2.0) * second_rows * local * row_norms(X.T)
+            box += matmul(np.where(mask, L, 0.0), bound) * (h * h / 4.0)
+            X = np.where(mask, matmul(step, X), 0.0)
         gens *= (h * bound)[None, None, :]
         return gens.transpose(1, 0, 2).reshape(n, N * E.shape[1]), box
 
@@ -673,7 +679,7 @@ def sampled_disturbance(
         N = 8
         while True:
             G, box = pieces_of(N)
-            half = np.abs(G).sum(axis=1)
+            half = np.add.reduce(np.abs(G), axis=1)
             counted = half > 0.0
             ratio = float(np.max(box[counted] / half[counted])) if np.any(counted) else 0.0
             if ratio <= constants.SAMPLED_REMAINDER_RTOL or N >= constants.SAMPLED_MAX_PIECES:

@@ -30,6 +30,7 @@ from refgov.lifting import (
     monomial_bounds,
     polynomial_to_lifted,
 )
+from refgov.reproducible import matmul, row_norms
 from refgov.sets import lp, moas
 from refgov.sets.moas import MOASMethod, MOASResult, ProgressCallback, StepBounds
 from refgov.sets.polyhedron import Polyhedron
@@ -352,7 +353,7 @@ class _Tube:
         rows, self._direction, self._radius = [], [], []
         for M, con in zip(maps, constraints):
             self._direction.append(len(rows))
-            rows.append(con.linear @ M)
+            rows.append(matmul(con.linear, M))
             self._radius.append(np.arange(len(rows), len(rows) + M.shape[0]))
             rows.extend(M)
         # Constraints on the state share the rows of M = I: sum each distinct row once.
@@ -377,7 +378,8 @@ class _Tube:
         for i, con in enumerate(self._constraints):
             e = scale * absolute[self._radius[i]] + self._r_extra[i]
             out[i] = (con.margin + self._h_extra[i] + scale * support[self._direction[i]]
-                      + 2.0 * self._ybar[i] @ self._abs_q[i] @ e + e @ self._abs_q[i] @ e)
+                      + 2.0 * matmul(matmul(self._ybar[i], self._abs_q[i]), e)
+                      + matmul(matmul(e, self._abs_q[i]), e))
         return out
 
     def tau(self, k: int) -> NDArray[np.float64]:
@@ -561,7 +563,7 @@ def robust_lifted_admissible_set(
     ybar = _output_bounds(region, maps)
     G, offsets = _lifted_rows(constraints, maps, basis)
     tube = _Tube(A_mat, E_mat, W, maps, constraints, ybar)
-    norms = np.linalg.norm(G, axis=1)
+    norms = row_norms(G)
     tau_inf = tube.tau_inf_bound()
     slack = tol * norms
     bad = np.flatnonzero(offsets + tau_inf + slack >= 0.0)
@@ -662,7 +664,7 @@ def _check_region(region: Polyhedron, A: NDArray[np.float64], E: NDArray[np.floa
     """``A R + E W`` inside ``R``, row by row (one LP each), to ``REGION_INVARIANCE_TOL``."""
     if region.n_rows == 0:
         raise ConfigError("the region must be bounded (it has no rows)")
-    results = lp.maximise_each(region.H @ A, region.H, region.h, allow_unbounded=True,
+    results = lp.maximise_each(matmul(region.H, A), region.H, region.h, allow_unbounded=True,
                                allow_infeasible=True)
     if any(r.status != "optimal" for r in results):
         raise ConfigError("the region must be a non-empty polyhedron on which every row of "
@@ -703,8 +705,8 @@ def _lifted_rows(constraints: Sequence[QuadraticConstraint], maps: list[NDArray[
     exponents += [_pair_exponent(j, l, n) for j, l in pairs]
     rows, offsets = [], []
     for M, con in zip(maps, constraints):
-        linear = con.linear @ M
-        P = M.T @ con.quadratic @ M
+        linear = matmul(con.linear, M)
+        P = matmul(matmul(M.T, con.quadratic), M)
         quad = [P[j, j] if j == l else P[j, l] + P[l, j] for j, l in pairs]
         try:
             G, _ = polynomial_to_lifted(np.concatenate([linear, quad]), np.array(exponents),

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from refgov import constants
 from refgov.errors import ConfigError
+from refgov.reproducible import row_norms
 
 __all__ = ["NormalisedRows", "normalise_rows"]
 
@@ -69,7 +70,7 @@ def normalise_rows(H: Any, h: Any, *, width: int | None = None) -> NormalisedRow
         raise ConfigError(f"H must have {width} columns, got {matrix.shape[1]}")
     if not (np.all(np.isfinite(matrix)) and np.all(np.isfinite(vector))):
         raise ConfigError("H and h must be finite")
-    norms = np.linalg.norm(matrix, axis=1)
+    norms = row_norms(matrix)
     nonzero = norms > constants.ZERO_ROW_TOL
     index = np.flatnonzero(nonzero)
     empty = bool(np.any(vector[~nonzero] < 0.0))

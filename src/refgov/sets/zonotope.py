@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from refgov.errors import ConfigError
+from refgov.reproducible import matmul
 
 __all__ = ["Zonotope"]
 
@@ -136,7 +137,7 @@ class Zonotope:
         if D.shape[-1:] != (self.dim,) or D.ndim > 2:
             raise ConfigError(f"directions must have shape ({self.dim},) or (m, {self.dim}), "
                               f"got {D.shape}")
-        values = D @ self.center + np.abs(D @ self.generators).sum(axis=-1)
+        values = matmul(D, self.center) + np.abs(matmul(D, self.generators)).sum(axis=-1)
         return float(values) if D.ndim == 1 else values
 
     def radius(self) -> NDArray[np.float64]:
@@ -159,7 +160,7 @@ class Zonotope:
         M = np.atleast_2d(np.asarray(matrix, dtype=np.float64))
         if M.ndim != 2 or M.shape[1] != self.dim:
             raise ConfigError(f"the map must have {self.dim} columns, got shape {M.shape}")
-        return Zonotope(M @ self.center, M @ self.generators)
+        return Zonotope(matmul(M, self.center), matmul(M, self.generators))
 
     def __add__(self, other: object) -> Zonotope:
         """Minkowski sum: centres added, generators concatenated (exact)."""

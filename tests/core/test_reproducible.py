@@ -1,0 +1,115 @@
+"""refgov.reproducible: the fixed-order arithmetic of the set design computes what NumPy does."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from refgov.errors import ConfigError
+from refgov.reproducible import bound_up, exp, expm, matmul, row_norms, solve, vector_norm
+
+
+@pytest.mark.parametrize("shape", [((7, 5), (5, 3)), ((3, 5), (5, 9)), ((5,), (5, 4)),
+                                   ((4, 5), (5,)), ((6,), (6,))])
+def test_matmul_is_the_product(shape: tuple) -> None:
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=shape[0]), rng.normal(size=shape[1])
+    got = matmul(a, b)
+    assert got.shape == np.shape(a @ b)
+    np.testing.assert_allclose(got, a @ b, rtol=1e-13, atol=1e-14)
+
+
+def test_an_entry_does_not_depend_on_the_other_rows_or_on_the_vector_form() -> None:
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(size=(40, 17)), rng.normal(size=(17, 9))
+    full = matmul(a, b)
+    np.testing.assert_array_equal(matmul(a[5:6], b), full[5:6])         # one row
+    np.testing.assert_array_equal(matmul(a, b[:, 2]), full[:, 2])       # one column, as a vector
+    np.testing.assert_array_equal(matmul(a[::-1], b)[::-1], full)       # rows reordered
+    np.testing.assert_array_equal(matmul(a[3], b[:, 4]), full[3, 4])    # one entry
+
+
+def test_matmul_refuses_shapes_that_do_not_align() -> None:
+    with pytest.raises(ConfigError, match="do not align"):
+        matmul(np.ones((2, 3)), np.ones((2, 3)))
+    with pytest.raises(ConfigError, match="1-D or 2-D"):
+        matmul(np.ones((2, 2, 2)), np.ones(2))
+
+
+def test_row_norms() -> None:
+    rng = np.random.default_rng(2)
+    a = rng.normal(size=(11, 13))
+    np.testing.assert_allclose(row_norms(a), np.linalg.norm(a, axis=1), rtol=1e-15, atol=0.0)
+    assert vector_norm([3.0, 4.0]) == 5.0
+
+
+@pytest.mark.parametrize("scale", [1e-3, 0.4, 3.0, 40.0])
+def test_expm_matches_scipy(scale: float) -> None:
+    rng = np.random.default_rng(3)
+    for n in (1, 3, 8):
+        a = rng.normal(size=(n, n)) * scale / math.sqrt(n)
+        expected = scipy.linalg.expm(a)
+        np.testing.assert_allclose(expm(a), expected, rtol=1e-11,
+                                   atol=1e-13 * float(np.max(np.abs(expected))))
+
+
+def test_expm_closed_forms() -> None:
+    d = np.array([-3.0, 0.5, 2.0])
+    np.testing.assert_allclose(expm(np.diag(d)), np.diag(np.exp(d)), rtol=1e-14, atol=0.0)
+    # A nilpotent matrix: e^N = I + N + N^2 / 2 exactly.
+    N = np.array([[0.0, 2.0, 1.0], [0.0, 0.0, 3.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(expm(N), np.eye(3) + N + N @ N / 2.0, rtol=1e-15, atol=1e-15)
+    # A rotation generator: e^(t J) = [[cos t, -sin t], [sin t, cos t]].
+    t = 2.5
+    rotation = expm(np.array([[0.0, -t], [t, 0.0]]))
+    np.testing.assert_allclose(rotation, [[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]],
+                               rtol=0.0, atol=1e-14)
+    assert exp(-0.0098) == pytest.approx(math.exp(-0.0098), rel=1e-15)
+
+
+def test_expm_refuses_bad_matrices() -> None:
+    with pytest.raises(ConfigError, match="square"):
+        expm(np.ones((2, 3)))
+    with pytest.raises(ConfigError, match="non-finite"):
+        expm(np.array([[np.nan]]))
+
+
+def test_solve() -> None:
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(6, 6))
+    b = rng.normal(size=(6, 2))
+    np.testing.assert_allclose(solve(a, b), np.linalg.solve(a, b), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(solve(a, b[:, 0]), np.linalg.solve(a, b[:, 0]), rtol=1e-12,
+                               atol=1e-12)
+    # A zero leading entry needs the pivot search.
+    swap = np.array([[0.0, 1.0], [1.0, 0.0]])
+    np.testing.assert_array_equal(solve(swap, [2.0, 3.0]), [3.0, 2.0])
+    with pytest.raises(ConfigError, match="singular"):
+        solve(np.ones((2, 2)), [1.0, 1.0])
+
+
+def test_bound_up_is_a_bound_on_a_coarse_grid() -> None:
+    rng = np.random.default_rng(5)
+    values = np.concatenate([10.0 ** rng.uniform(-20, 6, 500), -(10.0 ** rng.uniform(-6, 3, 100))])
+    up = bound_up(values)
+    assert np.all(up >= values)
+    assert np.all(up - values <= 1e-8 * np.abs(values))
+    # A result is on the grid: rounding it again moves it by one grid step at most.
+    again = bound_up(up)
+    assert np.all((again - up) <= 8e-9 * np.abs(up))
+    assert bound_up(0.0) == 0.0
+    with pytest.raises(ConfigError, match="finite"):
+        bound_up(np.inf)
+
+
+def test_bound_up_gives_one_value_to_round_off_neighbours() -> None:
+    """Two machines' values a few units of the last place apart round to one bound unless a grid
+    point lies between them: over 10,000 random bounds, nearly always."""
+    rng = np.random.default_rng(6)
+    x = 10.0 ** rng.uniform(-6, 4, 10_000)
+    neighbour = x * (1.0 + 4.0 * np.finfo(float).eps * rng.uniform(-1, 1, x.size))
+    same = bound_up(x) == bound_up(neighbour)
+    assert np.mean(same) >= 0.9999
