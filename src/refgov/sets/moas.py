@@ -44,8 +44,9 @@ from refgov.errors import (
 )
 from refgov.sets.lp import IncrementalMaximiser, SavedBasis
 from refgov.sets.polyhedron import Polyhedron
-from refgov.sets.redundancy import remove_redundant_rows, unique_rows
+from refgov.sets.redundancy import merged_bounds, remove_redundant_rows
 from refgov.sets.rows import normalise_rows
+from refgov.reproducible import matmul, row_norms, solve, vector_norm
 from refgov.systems import as_discrete_matrix, spectral_radius
 
 __all__ = [
@@ -99,6 +100,11 @@ class MOASResult:
         short ascent from one), without an LP (fast method).
     blocks : int
         Independent blocks the fast method solved separately (1 when nothing separates).
+    provenance : numpy.ndarray of int, shape (rows, 2)
+        For each row of :attr:`polyhedron`, ``(k, i)``: it is row ``i`` of the constraints
+        (the stacked ``[H; S]`` of the caller, steady-state rows ``S`` with ``k = 0``) moved
+        ``k`` steps ahead, ``H_i A^k``. The rows are sorted by it: the set's canonical order
+        (:func:`maximal_admissible_set`).
     """
 
     polyhedron: Polyhedron
@@ -110,6 +116,7 @@ class MOASResult:
     method: str
     certificates: int = 0
     blocks: int = 1
+    provenance: NDArray[np.intp] | None = None
 
 
 # ---------------------------------------------------------------------------- public API
@@ -152,6 +159,13 @@ def maximal_admissible_set(
     Returns
     -------
     MOASResult
+        Its rows in the canonical order: by the step ``k`` at which each was added, then by the
+        constraint row ``i`` it moves ahead (:attr:`MOASResult.provenance`). The order and the
+        rows kept depend on combinatorial facts and on decisions taken at ``tol``, never on the
+        last bits of a tie: of duplicated directions the first row stands for all, at their
+        smallest bound (:func:`refgov.sets.redundancy.unique_rows`), and every product is taken
+        in a fixed order (:mod:`refgov.reproducible`), so the same inputs give the same rows, bit
+        for bit, whatever the BLAS kernel, its threads or the CPU.
 
     Raises
     ------
@@ -264,9 +278,9 @@ def _constant_reference_rows(
         raise ConfigError(f"H_y must have {p} columns (the outputs), got {H_y_mat.shape[1]}")
     h_y_vec = np.asarray(h_y, dtype=np.float64).ravel()
     A_aug = np.block([[A_mat, B_mat], [np.zeros((q, n)), np.eye(q)]])
-    H_aug = H_y_mat @ np.hstack([C_mat, D_mat])
-    G_ss = C_mat @ np.linalg.solve(np.eye(n) - A_mat, B_mat) + D_mat
-    return A_aug, H_aug, h_y_vec, H_y_mat @ G_ss
+    H_aug = matmul(H_y_mat, np.hstack([C_mat, D_mat]))
+    G_ss = matmul(C_mat, solve(np.eye(n) - A_mat, B_mat)) + D_mat
+    return A_aug, H_aug, h_y_vec, matmul(H_y_mat, G_ss)
 
 
 # ---------------------------------------------------------------------------- checks
@@ -278,24 +292,17 @@ def _constraint_matrix(H: ArrayLike, C: ArrayLike | None, n: int) -> NDArray[np.
             raise ConfigError(
                 f"C must be (p, {n}) and H (m, p); got C {C_mat.shape}, H {H_mat.shape}"
             )
-        H_mat = H_mat @ C_mat
+        H_mat = matmul(H_mat, C_mat)
     if H_mat.shape[1] != n:
         raise ConfigError(f"H must have {n} columns, got {H_mat.shape[1]}")
     return H_mat
 
 
-def _prepare_rows(
-    H: NDArray[np.float64], h: ArrayLike, tol: float, what: str
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Normalise, check ``0 in int``, and merge duplicated directions."""
-    Hn, hn, _ = _prepare_rows_indexed(H, h, tol, what)
-    return Hn, hn
-
-
 def _prepare_rows_indexed(
     H: NDArray[np.float64], h: ArrayLike, tol: float, what: str, merge: bool = True
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
-    """:func:`_prepare_rows`, plus the input row of each prepared row.
+    """Normalise, check ``0 in int`` and merge duplicated directions; with the input row of each
+    prepared row.
 
     ``merge=False`` keeps duplicated directions: needed when rows of one direction have bounds
     that tighten differently with the step (one of them is not implied by the other at every k).
@@ -312,16 +319,18 @@ def _prepare_rows_indexed(
             f"{what}: the origin is not in the interior of the constraint set "
             f"({bad.size} rows with h <= 0, e.g. normalised h = {hn[bad[0]]:.3g})"
         )
-    keep = unique_rows(Hn, hn) if merge else np.arange(hn.size)
-    return Hn[keep], hn[keep], index[keep]
+    if not merge:
+        return Hn, hn, index
+    keep, bounds = merged_bounds(Hn, hn, tol)
+    return Hn[keep], bounds, index[keep]
 
 
 def _check_observable(A: NDArray[np.float64], H: NDArray[np.float64]) -> None:
     n = A.shape[0]
     blocks = [H]
     for _ in range(n - 1):
-        nxt = blocks[-1] @ A
-        norms = np.linalg.norm(nxt, axis=1, keepdims=True)
+        nxt = matmul(blocks[-1], A)
+        norms = row_norms(nxt)[:, None]
         blocks.append(nxt / np.where(norms > 0, norms, 1.0))
     rank = np.linalg.matrix_rank(np.vstack(blocks))
     if rank < n:
@@ -412,34 +421,45 @@ def _run(
     Hn, hn, row_index = _prepare_rows_indexed(H, h, tol, "output constraints", merge_duplicates)
     step_bounds = None if tightening is None else tightening(Hn, hn, row_index)
     if S is not None and s is not None:
-        Sn, sn = _prepare_rows(S, s, tol, "steady-state constraints")
+        Sn, sn, s_index = _prepare_rows_indexed(S, s, tol, "steady-state constraints")
+        s_index = s_index + H.shape[0]  # labels in the stacked [H; S]
     else:
-        Sn, sn = np.zeros((0, A.shape[0])), np.zeros(0)
+        Sn, sn, s_index = np.zeros((0, A.shape[0])), np.zeros(0), np.zeros(0, dtype=np.intp)
     _check_observable(A, np.vstack([Hn, Sn]))
     n = A.shape[0]
     blocks = independent_blocks(A, np.vstack([Hn, Sn])) if method == "fast" else [np.arange(n)]
     loop = _fast_loop if method == "fast" else _reference_loop
-    G_parts, g_parts = [], []
+    G_parts, g_parts, provenance_parts = [], [], []
     t_star, lp_count, certificates, rows_total = 0, 0, 0, 0
     for block in blocks:
         # A row belongs to the block that holds its support (the blocks are independent).
         in_h = np.all(Hn[:, np.setdiff1d(np.arange(n), block)] == 0.0, axis=1)
         in_s = np.all(Sn[:, np.setdiff1d(np.arange(n), block)] == 0.0, axis=1)
-        G_b, g_b, t_b, lps_b, certs_b = loop(
+        G_b, g_b, t_b, lps_b, certs_b, steps_b, labels_b = loop(
             A[np.ix_(block, block)], Hn[in_h][:, block], hn[in_h], Sn[in_s][:, block], sn[in_s],
             int(max_iterations), tol, progress, _block_bounds(step_bounds, np.flatnonzero(in_h)),
         )
+        # Loop-local labels (rows of [Hn[in_h]; Sn[in_s]]) -> rows of the caller's [H; S].
+        labels_b = np.concatenate([row_index[in_h], s_index[in_s]])[labels_b]
         rows_total += G_b.shape[0]
         if remove_redundant:
             keep = remove_redundant_rows(G_b, g_b, "daqp")
-            G_b, g_b = G_b[keep], g_b[keep]
+            G_b, g_b, steps_b, labels_b = G_b[keep], g_b[keep], steps_b[keep], labels_b[keep]
         G_full = np.zeros((G_b.shape[0], n))
         G_full[:, block] = G_b
         G_parts.append(G_full)
         g_parts.append(g_b)
+        provenance_parts.append(np.column_stack([steps_b, labels_b]))
         t_star, lp_count, certificates = max(t_star, t_b), lp_count + lps_b, certificates + certs_b
     G, g = np.vstack(G_parts), np.concatenate(g_parts)
+    provenance = np.vstack(provenance_parts).astype(np.intp)
+    # The canonical order: by step, then by constraint row (combinatorial, so no tie is decided
+    # by round-off; every (step, row) pair is one row of H A^k, hence unique).
+    order = np.lexsort((provenance[:, 1], provenance[:, 0]))
+    G, g, provenance = G[order], g[order], provenance[order]
     poly = Polyhedron(G, g, dim=n)
+    if poly.n_rows != provenance.shape[0]:  # no kept row vanishes (they are unit rows)
+        raise SolverError("the MOAS rows and their provenance no longer match")
     if not poly.is_bounded():
         raise UnboundedSetError("the maximal admissible set is unbounded")
     return MOASResult(
@@ -452,10 +472,14 @@ def _run(
         method=method,
         certificates=certificates,
         blocks=len(blocks),
+        provenance=provenance,
     )
 
 
-_Loop = tuple[NDArray[np.float64], NDArray[np.float64], int, int, int]
+#: A loop's answer: rows, bounds, t*, LPs, certificates, and each row's step and label (its row
+#: in the loop's stacked ``[Hn; Sn]``).
+_Loop = tuple[NDArray[np.float64], NDArray[np.float64], int, int, int, NDArray[np.intp],
+              NDArray[np.intp]]
 
 
 def _block_bounds(step_bounds: StepBounds | None, rows: NDArray[np.intp]) -> StepBounds | None:
@@ -479,10 +503,12 @@ def _reference_loop(
     """Textbook loop: test every row of ``H A^(t+1)`` against ``O_t``, one linprog each."""
     G = np.vstack([Hn, Sn])
     g = np.concatenate([hn, sn])
+    steps = np.zeros(G.shape[0], dtype=np.intp)
+    labels = np.arange(G.shape[0], dtype=np.intp)
     power = Hn.copy()
     lp_count = 0
     for t in range(max_iterations):
-        power = power @ A
+        power = matmul(power, A)
         bound = hn if step_bounds is None else step_bounds(t + 1, np.arange(hn.size))
         rows, bounds, vanished = _normalised_candidates(power, bound)
         implied = vanished.copy()
@@ -502,9 +528,11 @@ def _reference_loop(
         if progress is not None:
             progress(t, G.shape[0], int(np.count_nonzero(~implied)))
         if np.all(implied):
-            return G, g, t, lp_count, 0
+            return G, g, t, lp_count, 0, steps, labels
         G = np.vstack([G, rows[~implied]])
         g = np.concatenate([g, bounds[~implied]])
+        steps = np.concatenate([steps, np.full(int(np.count_nonzero(~implied)), t + 1)])
+        labels = np.concatenate([labels, np.flatnonzero(~implied)])
     raise IterationLimitError(
         f"maximal admissible set not determined after {max_iterations} iterations"
     )
@@ -530,6 +558,8 @@ def _fast_loop(
     n = A.shape[0]
     G_blocks = [Hn, Sn]
     g_blocks = [hn, sn]
+    step_blocks = [np.zeros(Hn.shape[0] + Sn.shape[0], dtype=np.intp)]
+    label_blocks = [np.arange(Hn.shape[0] + Sn.shape[0], dtype=np.intp)]
     model = IncrementalMaximiser(n, np.vstack(G_blocks), np.concatenate(g_blocks))
     bounded = False  # once O_t is bounded, the tested row need not bound the LP
     active = np.arange(Hn.shape[0])  # output rows not yet retired
@@ -544,13 +574,13 @@ def _fast_loop(
     certificates = 0
     G_all, g_all = np.vstack(G_blocks), np.concatenate(g_blocks)  # O_t, for the ascent
     for t in range(max_iterations):
-        power = power @ A
+        power = matmul(power, A)
         bound = hn[active] if step_bounds is None else step_bounds(t + 1, active)
         rows, bounds, vanished = _normalised_candidates(power, bound)
         implied = vanished.copy()
         certified = np.zeros(active.size, dtype=bool)
         if points.shape[0]:
-            excess = rows @ points.T - bounds[:, None]
+            excess = matmul(rows, points.T) - bounds[:, None]
             certified = ~vanished & np.any(excess > tol, axis=1)
         certificates += int(np.count_nonzero(certified))
         new_points = []
@@ -560,7 +590,7 @@ def _fast_loop(
                 continue
             x = None
             if points.shape[0]:
-                start = points[int(np.argmax(points @ rows[k]))]
+                start = points[int(np.argmax(matmul(points, rows[k])))]
                 x = _ascend(start, rows[k], G_all, g_all, bounds[k] + tol, _ASCENT_STEPS)
             if x is not None:  # a point of O_t beyond the row: not implied, no LP
                 certificates += 1
@@ -571,7 +601,7 @@ def _fast_loop(
             new_points.append(x)
             # x lies in O_t: it certifies every remaining candidate row it violates.
             todo[k] = False
-            hits = todo & (rows @ x > bounds + tol)
+            hits = todo & (matmul(rows, x) > bounds + tol)
             certificates += int(np.count_nonzero(hits))
             todo &= ~hits
         keep = ~implied
@@ -579,11 +609,14 @@ def _fast_loop(
             progress(t, rows_total, int(np.count_nonzero(keep)))
         if not np.any(keep):
             G = np.vstack(G_blocks)
-            return G, np.concatenate(g_blocks), t, model.solves, certificates
+            return (G, np.concatenate(g_blocks), t, model.solves, certificates,
+                    np.concatenate(step_blocks), np.concatenate(label_blocks))
         new_G, new_g = rows[keep], bounds[keep]
         model.add_rows(new_G, new_g)
         G_blocks.append(new_G)
         g_blocks.append(new_g)
+        step_blocks.append(np.full(new_G.shape[0], t + 1, dtype=np.intp))
+        label_blocks.append(active[keep])
         G_all, g_all = np.vstack([G_all, new_G]), np.concatenate([g_all, new_g])
         rows_total += new_G.shape[0]
         if not bounded:
@@ -626,12 +659,12 @@ def _ascend(
     not implied by the set.
     """
     x = start.copy()
-    slack = g - G @ x
+    slack = g - matmul(G, x)
     d = r.copy()
     blocked = np.zeros(g.size, dtype=bool)
     Q = np.zeros((0, r.size))  # orthonormal basis of the normals of the rows met
     for _ in range(steps):
-        slope = G @ d
+        slope = matmul(G, d)
         moving = (slope > constants.ZERO_ROW_TOL) & ~blocked
         if not np.any(moving):
             return None
@@ -640,20 +673,20 @@ def _ascend(
         a = int(np.argmin(ratios))
         x = x + ratios[a] * d
         slack = slack - ratios[a] * slope
-        if r @ x > target:
-            worst = float(np.max((G @ x) / g))
+        if matmul(r, x) > target:
+            worst = float(np.max(matmul(G, x) / g))
             if worst > 1.0:
                 x = x / worst
-            return x if r @ x > target else None
+            return x if matmul(r, x) > target else None
         j = int(idx[a])
         blocked[j] = True
-        q = G[j] - Q.T @ (Q @ G[j])
-        norm_q = float(np.linalg.norm(q))
+        q = G[j] - matmul(Q.T, matmul(Q, G[j]))
+        norm_q = vector_norm(q)
         if norm_q <= constants.ZERO_ROW_TOL:
             return None
         Q = np.vstack([Q, q / norm_q])
-        d = d - (Q[-1] @ d) * Q[-1]
-        if np.linalg.norm(d) <= constants.ZERO_ROW_TOL:
+        d = d - matmul(Q[-1], d) * Q[-1]
+        if vector_norm(d) <= constants.ZERO_ROW_TOL:
             return None
     return None
 
@@ -664,6 +697,6 @@ def _scale_into(
     """Scale each point towards the origin just enough to satisfy ``G x <= g`` (``g > 0``)."""
     if points.shape[0] == 0 or G.shape[0] == 0:
         return points
-    worst = np.max((points @ G.T) / g[None, :], axis=1)
+    worst = np.max(matmul(points, G.T) / g[None, :], axis=1)
     return points / np.maximum(worst, 1.0)[:, None]
 

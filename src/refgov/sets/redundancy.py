@@ -27,6 +27,7 @@ from refgov.sets.rows import normalise_rows
 
 __all__ = [
     "RedundancyMethod",
+    "merged_bounds",
     "remove_redundant_rows",
     "unique_rows",
 ]
@@ -41,21 +42,53 @@ _DUPLICATE_DECIMALS = 10
 _DAQP_MAX_PASSES = 4
 
 
-def unique_rows(Hn: NDArray[np.float64], hn: NDArray[np.float64]) -> NDArray[np.intp]:
+def unique_rows(
+    Hn: NDArray[np.float64], hn: NDArray[np.float64], tol: float = constants.REDUNDANCY_TOL
+) -> NDArray[np.intp]:
     """Indices of normalised rows to keep so that no direction appears twice.
 
-    Of rows with the same direction (to ``1e-10``), the one with the smallest bound is kept
-    (the others are implied by it). Returned in increasing order.
+    Rows with the same direction (to ``1e-10``) are one constraint, the smallest of their bounds.
+    Which of them stands for it is not decided by that bound's last bits: of the rows whose bound
+    is within ``tol`` of the smallest, the first in the input is kept. (The angle rows of the
+    quadrotor and the box rows of the same coordinates have bounds that agree to 1e-16; deciding
+    between them by round-off moved 320 rows of ``O_inf,Z`` between two BLAS kernels.) Use
+    :func:`merged_bounds` for the bound each kept row stands for. Returned in increasing order.
     """
     if Hn.shape[0] == 0:
         return np.zeros(0, dtype=np.intp)
+    first, _ = _direction_groups(Hn, hn, tol)
+    return first
+
+
+def merged_bounds(
+    Hn: NDArray[np.float64], hn: NDArray[np.float64], tol: float = constants.REDUNDANCY_TOL
+) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """:func:`unique_rows` and, for each kept row, the smallest bound of its direction."""
+    if Hn.shape[0] == 0:
+        return np.zeros(0, dtype=np.intp), np.zeros(0)
+    return _direction_groups(Hn, hn, tol)
+
+
+def _direction_groups(
+    Hn: NDArray[np.float64], hn: NDArray[np.float64], tol: float
+) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
     key = np.round(Hn, _DUPLICATE_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
-    # Sort by direction, then bound, and keep the first row of every direction.
-    order = np.lexsort((hn, *key.T[::-1]))
+    # Sort by direction, then position, so that each direction is one run of its rows in input
+    # order.
+    order = np.lexsort((np.arange(hn.size), *key.T[::-1]))
     sorted_key = key[order]
-    first = np.ones(order.size, dtype=bool)
-    first[1:] = np.any(sorted_key[1:] != sorted_key[:-1], axis=1)
-    return np.sort(order[first])
+    starts = np.ones(order.size, dtype=bool)
+    starts[1:] = np.any(sorted_key[1:] != sorted_key[:-1], axis=1)
+    group = np.cumsum(starts) - 1
+    smallest = np.full(int(group[-1]) + 1, np.inf)
+    np.minimum.at(smallest, group, hn[order])
+    # The first row (input order) of each direction whose bound is within tol of the smallest.
+    # Within a run the rows are in input order, so a run's first candidate is the one.
+    candidates = np.flatnonzero(hn[order] <= smallest[group] + tol)
+    _, first = np.unique(group[candidates], return_index=True)
+    chosen = order[candidates[first]]
+    by_position = np.argsort(chosen)
+    return chosen[by_position], smallest[by_position]
 
 
 def remove_redundant_rows(
