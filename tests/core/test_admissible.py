@@ -10,6 +10,7 @@ from refgov.governors import GovernorStep, PolynomialReferenceGovernor, ScalarRe
 from refgov.lifting import lifted_dynamics, monomial, monomial_basis, polynomial_constraint_rows
 from refgov.lifting import box_constraint_rows
 from refgov.sets import AdmissibleSet, maximal_admissible_set
+from refgov.sets.admissible import content_digest
 
 A_Z = np.array([[0.9, 0.2, 0.1], [-0.1, 0.8, 0.2], [0.0, 0.0, 0.95]])  # [x0, x1, v], v+ = 0.95 v
 BASIS = monomial_basis(3, 2)
@@ -33,7 +34,9 @@ def test_the_set_carries_what_it_was_computed_for(aset: AdmissibleSet) -> None:
     assert not aset.H.flags.writeable
     z = np.array([0.1, -0.2, 0.3])
     assert aset.contains(z) == aset.contains_lifted(BASIS.lift(z))
-    assert set(aset.summary()) == {"dim", "t_star", "rows", "rows_total", "seconds"}
+    assert set(aset.summary()) == {"dim", "t_star", "rows", "rows_total", "seconds", "digest"}
+    assert aset.summary()["digest"] == aset.digest() == content_digest(
+        aset.H, aset.h, aset.exponents, aset.reference_index, aset.decay)
     # Rows that are unit already are kept bit for bit (a stored and reloaded set is unchanged).
     again = AdmissibleSet(aset.H, aset.h, BASIS, PHI, (2,), 0.95)
     np.testing.assert_array_equal(again.H, aset.H)

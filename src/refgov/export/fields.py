@@ -104,6 +104,13 @@ class ExportSet:
         object.__setattr__(self, "box_upper", upper)
         object.__setattr__(self, "state_names", names)
 
+    def digest(self) -> str:
+        """:func:`refgov.sets.admissible.content_digest` of the exported set (the same as the
+        ``Z_digest`` of the ``sets.npz`` it came from)."""
+        from refgov.sets.admissible import content_digest
+
+        return content_digest(self.H, self.h, self.exponents, self.reference_index, self.decay)
+
 
 def box_from_rows(H: np.ndarray, h: np.ndarray, exponents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Bounds of the degree-1 coordinates over ``{Z : H Z <= h}`` (LPs), widened slightly.

@@ -134,6 +134,7 @@ class EnvelopeDesign:
             arrays[f"{s.name}_t_star"] = np.array(s.t_star)
             arrays[f"{s.name}_rows_total"] = np.array(s.rows_total)
             arrays[f"{s.name}_seconds"] = np.array(s.seconds)
+            arrays[f"{s.name}_digest"] = np.array(s.digest())  # the content, beside the inputs
         arrays["Z_box_lower"] = self.box_lower
         arrays["Z_box_upper"] = self.box_upper
         arrays["reference_index"] = np.array(REFERENCE_INDEX)

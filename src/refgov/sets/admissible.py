@@ -9,6 +9,7 @@ from_set``) cannot be handed mismatched pieces.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,10 +24,52 @@ from refgov.lifting import MonomialBasis
 from refgov.sets.polyhedron import Polyhedron
 from refgov.sets.rows import normalise_rows
 
-__all__ = ["AdmissibleSet"]
+__all__ = ["AdmissibleSet", "content_digest"]
 
 #: Rows whose 2-norm is 1 to this (a few rounding errors) count as unit already.
 _UNIT_TOL = 8.0 * np.finfo(float).eps
+
+#: Decimals to which :func:`content_digest` rounds the unit rows and their bounds.
+DIGEST_DECIMALS = 12
+
+
+def content_digest(H: Any, h: Any, exponents: Any, reference_index: Sequence[int],
+                   decay: Any) -> str:
+    """SHA-256 of a set's content: its rows, in their order, rounded canonically.
+
+    The rows are scaled to unit 2-norm and, with their bounds, rounded to
+    :data:`DIGEST_DECIMALS` decimals (``-0`` read as ``0``); the digest covers them, the lifted
+    coordinates' exponents, the reference positions and the decay. Two sets with the same digest
+    have the same rows in the same order to ``1e-12``; the same design computed on any machine
+    has the same digest (its rows are the same bits, :mod:`refgov.reproducible`). Beside the
+    fingerprint of a design's inputs, it says what the design produced: a changed digest under
+    an unchanged fingerprint is a changed program.
+
+    Parameters
+    ----------
+    H, h : array_like, shapes (m, N) and (m,)
+    exponents : array_like of int, shape (N, n)
+    reference_index : sequence of int
+    decay : float or array_like
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    rows = normalise_rows(H, h)
+    parts = [
+        np.round(rows.H, DIGEST_DECIMALS) + 0.0,
+        np.round(rows.h, DIGEST_DECIMALS) + 0.0,
+        np.asarray(decay, dtype=np.float64).reshape(-1),
+    ]
+    digest = hashlib.sha256()
+    digest.update(f"refgov set {rows.H.shape[0]}x{rows.H.shape[1]} ".encode())
+    digest.update(np.ascontiguousarray(exponents, dtype="<i8").tobytes())
+    digest.update(np.asarray(reference_index, dtype="<i8").tobytes())
+    for part in parts:
+        digest.update(np.ascontiguousarray(part, dtype="<f8").tobytes())
+    return digest.hexdigest()
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,14 +216,19 @@ class AdmissibleSet:
         inside = np.all(np.asarray(Z) @ self.H.T <= self.h + tol, axis=-1)
         return bool(inside) if np.ndim(inside) == 0 else inside
 
+    def digest(self) -> str:
+        """:func:`content_digest` of the rows, the lifting, the references and their decay."""
+        return content_digest(self.H, self.h, self.exponents, self.reference_index, self.decay)
+
     def summary(self) -> dict[str, Any]:
-        """``dim``, ``t_star``, ``rows``, ``rows_total``, ``seconds``."""
+        """``dim``, ``t_star``, ``rows``, ``rows_total``, ``seconds`` and ``digest``."""
         return {
             "dim": self.dim,
             "t_star": self.t_star,
             "rows": self.rows,
             "rows_total": self.rows_total,
             "seconds": round(self.seconds, 4),
+            "digest": self.digest(),
         }
 
     def __repr__(self) -> str:
