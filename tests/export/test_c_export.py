@@ -51,6 +51,9 @@ def test_manifest_describes_the_export(exports, designs) -> None:  # noqa: ANN00
         assert manifest["rows"] == design.Z.rows and manifest["dim"] == design.Z.dim
         assert (manifest["precision"], manifest["lifting"]) == ("float32", lifting)
         assert manifest["fingerprint"] == design.params.fingerprint()
+        # the content digest is the design's, in the manifest and in the header
+        assert manifest["set_digest"] == design.Z.digest()
+        assert f'#define REFGOV_SET_DIGEST "{design.Z.digest()}"' in export.header
         assert manifest["table_bytes"] == sum(manifest["tables"].values())
         # the weights hold exactly the nonzeros of H, 4 bytes each
         assert manifest["tables"]["refgov_w"] == 4 * int(np.count_nonzero(design.Z.H))

@@ -26,6 +26,9 @@ WORST_INSTRUCTIONS = 150_000
 MINIMAL_FLASH_BYTES = 128 * 1024
 FULL_FLASH_BYTES = 300 * 1024
 RAM_BYTES = 4 * 1024
+#: The float32 step's stack bound keeps at least 10 % of the RAM budget free, so that another
+#: compiler's frames (or another row order) do not take it over.
+STACK_BUDGET_BYTES = int(0.9 * RAM_BYTES)
 
 
 @pytest.fixture(scope="module")
@@ -66,4 +69,23 @@ def test_tables_sit_in_flash_and_the_step_fits_in_ram(lifting: str, flash: int, 
     assert build.sections[".rodata"] >= export.manifest["table_bytes"]
     assert build.sections.get(".data", 0) == 0 and build.sections.get(".bss", 0) == 0
     assert build.code_bytes + export.manifest["table_bytes"] <= flash
-    assert build.stack_bytes <= RAM_BYTES
+    assert build.stack_bytes <= STACK_BUDGET_BYTES
+
+
+def test_the_stack_bound_does_not_hang_on_the_row_order(designs, tmp_path: Path,
+                                                        cross_tools) -> None:  # noqa: ANN001
+    """The headroom is the slack store's (one byte per row), not a lucky grouping: the full set
+    with its rows shuffled (another grouping and other frames) still fits the budget."""
+    import dataclasses
+
+    from refgov.export.c import generate_c
+
+    design = designs["full"]
+    Z = design.Z
+    order = np.random.default_rng(3).permutation(Z.rows)
+    shuffled = dataclasses.replace(design, Z=dataclasses.replace(Z, H=Z.H[order], h=Z.h[order]))
+    canonical = build_cortex_m7(generate_c(design, "float32"), tmp_path / "canonical")
+    build = build_cortex_m7(generate_c(shuffled, "float32"), tmp_path / "shuffled")
+    assert build.stack_bytes <= STACK_BUDGET_BYTES
+    # the slack store is a byte per row and the rest are frames: a change of order moves them
+    assert abs(build.stack_bytes - canonical.stack_bytes) <= 512

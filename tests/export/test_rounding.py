@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from fractions import Fraction
 
 import numpy as np
@@ -149,24 +150,88 @@ def test_distance_constants_satisfy_step_6() -> None:
     assert Fraction(float(E)) >= (N * e0 + 3 * rounding.TINY) / (1 - U)
 
 
-def _quantize(y: np.float32) -> int:
-    """The C code's refgov_quantize in float32: trunc(4096 min(y, 16)) - 1, clamped at 0."""
-    units = int(np.float32(min(y, np.float32(16.0)) * np.float32(4096.0))) - 1
-    return max(units, 0)
+def _slack_samples(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Float32 pairs (hc, s) whose differences span every code, the edges and negatives."""
+    rng = np.random.default_rng(seed)
+    hc = np.float32(rng.uniform(0.1, 320.0, count))
+    gaps = rng.choice([-1e-3, 0.0, 1e-7, 2.0**-12, 2.3e-4, 1e-2, 1.0, 15.4, 15.5, 16.0, 40.0],
+                      count) * rng.uniform(0.5, 1.5, count)
+    gaps[: count // 4] = 2.0 ** rng.uniform(-14, 5, count // 4)  # every binade of the codes
+    return hc, np.float32(hc - np.float32(gaps))
 
 
-def test_stored_slacks_are_lower_bounds_of_the_exact_slack() -> None:
-    """Step 6: S 2^-12 <= hc - s (exact) for the float32 difference y = fl(hc - s)."""
-    rng = np.random.default_rng(13)
-    hc = np.float32(rng.uniform(0.1, 320.0, 20_000))
-    s = np.float32(hc - np.float32(rng.choice([1e-7, 1e-4, 2.4e-4, 1e-2, 1.0, 15.999, 16.0, 40.0],
-                                              20_000)) * np.float32(rng.uniform(0.5, 1.5, 20_000)))
-    worst = 0.0
+def test_slack_codes_stand_for_lower_bounds_of_the_exact_slack() -> None:
+    """Step 6: L(S) < hc - s (exact) for y = fl(hc - s), and at least 8/9 of it in range."""
+    hc, s = _slack_samples(20_000, 13)
+    codes = set()
     for a, b in zip(hc, s):
         exact = Fraction(float(a)) - Fraction(float(b))
-        y = np.float32(a - b)
-        stored = _quantize(y) * rounding.SLACK_UNIT
-        assert stored <= exact
-        if 0 < exact < 15.99:  # not saturated: within two units of the slack
-            worst = max(worst, float(exact - stored))
-    assert worst <= 2 * float(rounding.SLACK_UNIT)
+        code = rounding.slack_code(np.float32(a - b))
+        codes.add(code)
+        value = rounding.slack_code_value(code)
+        assert value < exact or code == 0
+        # one code below the truncated bits: W(c - 1) / W(c + 1) >= (31/32) / (17/16) = 31/34
+        low, high = rounding.slack_code_value(2), rounding.slack_code_value(rounding.SLACK_CODE_MAX)
+        if low <= exact <= high:
+            assert value >= Fraction(8, 9) * exact * (1 - 2 * U)
+    assert len(codes) > 200  # the samples reached most codes, the edges included
+    assert {0, rounding.SLACK_CODE_MAX} <= codes
+
+
+def test_a_slack_code_above_the_reach_code_stands_for_more_than_the_reach() -> None:
+    """Step 6's skip: S > R(D) implies L(S) > D, for every code and for D across the range."""
+    rng = np.random.default_rng(5)
+    reaches = np.float32(np.concatenate([
+        2.0 ** rng.uniform(-20, 6, 3000), [0.0, -0.0, -1.0, np.inf, np.nan, 2.0**-12, 15.5, 16.0],
+        [float(rounding.slack_code_value(c)) for c in range(1, rounding.SLACK_CODE_MAX + 1)]]))
+    values = [rounding.slack_code_value(c) for c in range(rounding.SLACK_CODE_MAX + 1)]
+    for d in reaches:
+        r = rounding.reach_code(d)
+        for code in range(r + 1, rounding.SLACK_CODE_MAX + 1):
+            assert values[code] > Fraction(float(d)), (code, float(d))
+        if not np.isfinite(d) or d < 0:
+            assert r == rounding.SLACK_CODE_MAX  # nothing is skipped
+
+
+def test_slack_code_values_are_the_documented_range() -> None:
+    assert rounding.slack_code_value(0) == 0
+    assert rounding.slack_code_value(1) == Fraction(17, 16) * Fraction(1, 2**12)
+    assert rounding.slack_code_value(16) == Fraction(1, 2**11)
+    assert rounding.slack_code_value(rounding.SLACK_CODE_MAX) == Fraction(31, 2)
+    steps = [rounding.slack_code_value(c + 1) / rounding.slack_code_value(c) for c in range(1, 255)]
+    assert min(steps) > 1 and max(steps) <= Fraction(17, 16)
+    with pytest.raises(ValueError):
+        rounding.slack_code_value(256)
+
+
+def test_the_c_codes_are_the_python_codes_bit_for_bit(exports, host_cc, tmp_path) -> None:  # noqa: ANN001
+    """refgov_slack_code / refgov_reach_code of the generated source against slack_code / reach_code."""
+    import re
+    import subprocess
+
+    source = exports("minimal", "float32").source
+    start = source.index("#define REFGOV_SLACK_CODE_OFFSET")
+    end = source.index("/* Smallest root", start)
+    hc, s = _slack_samples(3000, 29)
+    ys = np.concatenate([np.float32(hc - s), np.float32([0.0, -0.0, np.inf, -np.inf, 1e-45])])
+    body = "\n".join(
+        f"    printf(\"%d %d\\n\", refgov_slack_code({_c_float(y)}), refgov_reach_code({_c_float(abs(y))}));"
+        for y in ys)
+    program = (f"#include <stdio.h>\n#include <math.h>\ntypedef float refgov_real;\n"
+               f"{source[start:end]}\nint main(void)\n{{\n{body}\n    return 0;\n}}\n")
+    (tmp_path / "codes.c").write_text(program)
+    cc = os.environ.get("CC") or "cc"
+    subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Werror", "-Wno-unused-function",
+                    "-o", str(tmp_path / "codes"), str(tmp_path / "codes.c")], check=True)
+    out = subprocess.run([str(tmp_path / "codes")], check=True, capture_output=True, text=True)
+    got = [tuple(map(int, line.split())) for line in out.stdout.splitlines()]
+    want = [(rounding.slack_code(y), rounding.reach_code(abs(y))) for y in ys]
+    assert got == want
+    assert re.search(r"unsigned char slack\[REFGOV_ROWS\]", source)
+
+
+def _c_float(value: np.float32) -> str:
+    """A C float32 expression equal to value (hexadecimal, so exact; inf as 1/0.)."""
+    if np.isinf(value):
+        return "(-INFINITY)" if value < 0 else "INFINITY"
+    return f"{float(value).hex()}f"

@@ -341,6 +341,7 @@ def generate_c(design_or_set: Any, precision: str = "float32") -> CExport:
         "lifting": fields.lifting,
         "table_bytes": table_bytes,
         "fingerprint": fields.fingerprint,
+        "set_digest": fields.digest(),
         "coefficients": nnz,
         "groups": len(groups),
         "state": [fields.state_names[i] for i in settings.state_index],
@@ -448,7 +449,8 @@ def _header(fields: ExportSet, s: _Settings, real: str) -> str:
 /* {HEADER_NAME}: refgov's reference governor, exported as C99 (generated; do not edit).
  *
  * Set: lifting "{fields.lifting}", {s.rows} rows over {s.size} lifted coordinates, parameters
- * with fingerprint {fields.fingerprint}.
+ * with fingerprint {fields.fingerprint},
+ * content digest {fields.digest()}.
  *
  * Precision {sound}
  *
@@ -490,7 +492,8 @@ typedef {real} refgov_real;   /* {fields.lifting} lifting, --precision {s.precis
 
 #define REFGOV_PRECISION "{s.precision}"
 #define REFGOV_LIFTING "{fields.lifting}"
-#define REFGOV_FINGERPRINT "{fields.fingerprint}"
+#define REFGOV_FINGERPRINT "{fields.fingerprint}"  /* the inputs */
+#define REFGOV_SET_DIGEST "{fields.digest()}"  /* the set's rows */
 #define REFGOV_NX {nx}     /* entries of x */
 #define REFGOV_NV {nv}     /* entries of v */
 #define REFGOV_ROWS {s.rows}
@@ -612,7 +615,7 @@ static int refgov_check_{k}(const refgov_real *Z{z0_param}, refgov_real bound)
     r0 = _norm(z_names)
     if not _moving(g):
         out.append(f"""\
-static int refgov_scan_{k}(const refgov_real *Z, unsigned short *slack)
+static int refgov_scan_{k}(const refgov_real *Z, unsigned char *slack)
 {{
     {_loads('z', 'Z', g.columns)}
     const refgov_real bound = REFGOV_F * {r0} + REFGOV_SKIP_MARGIN;
@@ -622,7 +625,7 @@ static int refgov_scan_{k}(const refgov_real *Z, unsigned short *slack)
         const refgov_real s = {_dot('w', z_names)};
         if (!(s - refgov_h_check[p] <= REFGOV_TOL))
             return -1;
-        slack[p] = refgov_quantize(refgov_h_check[p] - s);
+        slack[p] = refgov_slack_code(refgov_h_check[p] - s);
     }}
     return p;
 }}
@@ -640,7 +643,7 @@ static int refgov_scan_{k}(const refgov_real *Z, unsigned short *slack)
     search_bound = "REFGOV_F * (r0 + k * (r1 + k * r2)) + REFGOV_SKIP_MARGIN"
     out.append(f"""\
 static int refgov_scan_{k}(int p, const refgov_real *Z, const refgov_real *B1, const refgov_real *B2,
-                          unsigned short *slack, int check, refgov_real *kappa)
+                          unsigned char *slack, int check, refgov_real *kappa)
 {{
     {_loads('z', 'Z', g.columns)}
     {l_loads}
@@ -658,7 +661,7 @@ static int refgov_scan_{k}(int p, const refgov_real *Z, const refgov_real *B1, c
         refgov_real a, root;
         if (check && !(offset <= REFGOV_TOL))
             return -1;
-        slack[p] = refgov_quantize(refgov_h_check[p] - s);
+        slack[p] = refgov_slack_code(refgov_h_check[p] - s);
         a = refgov_min({a_expr}, {lit(0.0)});
         /* |b| <= r1, |c| <= r2 (unit rows): a row with -a > k (r1 + k r2) cannot cross before k */
         if (a + reach < {lit(0.0)})
@@ -684,16 +687,16 @@ static int refgov_scan_{k}(int p, const refgov_real *Z, const refgov_real *B1, c
     out.append(f"""\
 /* The final point: rows evaluated at kappa = 0 only when their stored slack is within reach. */
 static int refgov_recheck_{k}(const refgov_real *Z, const refgov_real *Z0,
-                             const unsigned short *slack, int next)
+                             const unsigned char *slack, int next)
 {{
     {_loads('z', 'Z', g.columns)}{y_loads_recheck}
     {delta_loads}
     const refgov_real bound = REFGOV_F * {r0} + REFGOV_SKIP_MARGIN;
-    const refgov_real reach = REFGOV_F2 * {distance} + {offset_literal} + REFGOV_SKIP_MARGIN;
+    const int reach = refgov_reach_code(REFGOV_F2 * {distance} + {offset_literal} + REFGOV_SKIP_MARGIN);
     const refgov_real *w = refgov_w + {g.offset};
     int p;
     for (p = {g.start}; p < next; ++p, w += {width}) {{
-        if ((refgov_real)slack[p] * REFGOV_SLACK_UNIT > reach)
+        if (slack[p] > reach) /* the slack's code above the distance's: it holds */
             continue;
 {_row_test(s, width, 'z', '        ')}    }}
     for (; p < {g.stop} && !(refgov_t[p] > bound); ++p, w += {width})
@@ -771,10 +774,14 @@ static int refgov_in_box(const refgov_real z[{s.n}])
      *   4. the real lifted point at kappa is checked; round-off shrinks kappa geometrically.
      * Rows are grouped by the lifted coordinates P they use and sorted by their threshold t;
      * a row with t > ||Z_P|| (+ margin) holds by Cauchy-Schwarz and is not evaluated. Step 4
-     * re-evaluates a row only if its slack at kappa = 0 (stored as a 16-bit lower bound) is
-     * within the distance the point moved. Bounds: refgov.export.rounding.
+     * re-evaluates a row only if its slack at kappa = 0 (stored as an 8-bit code of a lower
+     * bound) is within the distance the point moved. Bounds: refgov.export.rounding.
      */
     """)
+    e0 = rounding.SLACK_CODE_LOWEST_EXPONENT
+    low = float(rounding.slack_code_value(1))
+    high = float(rounding.slack_code_value(rounding.SLACK_CODE_MAX))
+    offset, code_max = rounding.SLACK_CODE_OFFSET, rounding.SLACK_CODE_MAX
     return f"""\
 {doc}#include "{HEADER_NAME}"
 
@@ -792,8 +799,6 @@ static int refgov_in_box(const refgov_real z[{s.n}])
 #define REFGOV_SKIP_MARGIN {lit(s.skip_margin)}        /* a skipped row: t > F ||Z_P|| + margin */
 #define REFGOV_F {lit(s.radius_factor)}                  /* radius factor (rounding, float32) */
 #define REFGOV_F2 {lit(s.distance_factor)}                 /* distance factor (rounding, float32) */
-#define REFGOV_SLACK_UNIT {lit(float(2.0 ** -12))}     /* stored slacks: multiples of 2^-12 */
-#define REFGOV_SLACK_SATURATION {lit(16.0)}
 #define REFGOV_SHRINK_START {lit(s.shrink_start)}
 #define REFGOV_REACH_FACTOR {lit(1.0 + 2.0 ** -10)}   /* covers the rounding of |b|, |c| <= r1, r2 */
 #define REFGOV_NO_ROOT {lit(2.0)}              /* no crossing in [0, 1] */
@@ -805,12 +810,35 @@ static refgov_real refgov_max(refgov_real a, refgov_real b) {{ return b > a ? b 
 static refgov_real refgov_min(refgov_real a, refgov_real b) {{ return b < a ? b : a; }}
 static int refgov_finite(refgov_real a) {{ return a - a == {lit(0.0)}; }} /* false for inf, NaN */
 
-/* A lower bound of a slack y in units of 2^-12, 0 for y <= 2^-12, saturated at 65535 (y >= 16):
- * trunc(4096 min(y, 16)) - 1, see refgov.export.rounding (step 6). y is finite here. */
-static unsigned short refgov_quantize(refgov_real y)
+/* Slack codes (refgov.export.rounding, step 6): a float32's bits >> 19 (sign, exponent and 4
+ * fraction bits) less REFGOV_SLACK_CODE_OFFSET, in 8 bits; code c >= 1 stands for the slack
+ * 2^({e0} + c / 16) (1 + (c % 16) / 16), from {low:g} to {high:g}; code 0 for nothing known.
+ * IEEE-754 binary32 float and a 32-bit unsigned int are assumed (the typedef fails otherwise). */
+#define REFGOV_SLACK_CODE_OFFSET {offset}
+typedef char refgov_float_has_32_bits[sizeof(float) == sizeof(unsigned int) ? 1 : -1];
+
+/* A lower bound of the slack y: one code below y's truncated bits; 0 for y <= 0 and for y too
+ * small to code. The sign bit is flipped first, so that every y <= 0 comes out below 0. */
+static unsigned char refgov_slack_code(refgov_real y)
 {{
-    const int units = (int)(refgov_min(y, REFGOV_SLACK_SATURATION) * {lit(4096.0)}) - 1;
-    return (unsigned short)(units > 0 ? units : 0);
+    union {{ float f; unsigned int u; }} bits;
+    int code;
+    bits.f = (float)y;
+    code = (int)((bits.u ^ 0x80000000u) >> 19) - (0x1000 + REFGOV_SLACK_CODE_OFFSET + 1);
+    code = code > 0 ? code : 0; /* two clamps in this order: one usat on the Cortex-M */
+    code = code < {code_max} ? code : {code_max};
+    return (unsigned char)code;
+}}
+
+/* The code of a distance d >= 0: a row whose slack code exceeds it has a slack above d. */
+static int refgov_reach_code(refgov_real d)
+{{
+    union {{ float f; unsigned int u; }} bits;
+    int code;
+    bits.f = (float)d;
+    code = (int)(bits.u >> 19) - REFGOV_SLACK_CODE_OFFSET;
+    code = code > 0 ? code : 0;
+    return code < {code_max} ? code : {code_max};
 }}
 
 /* Smallest root in [0, 1] of a + b k + c k^2 (a <= 0), else REFGOV_NO_ROOT (numba kernel). */
@@ -843,7 +871,7 @@ static int refgov_point(const refgov_real z[{s.n}]{', const refgov_real *Z0' if 
 
 /* The point test at the final point, reusing the slacks stored at kappa = 0. */
 static int refgov_final(const refgov_real z[{s.n}], const refgov_real *Z0,
-                        const unsigned short *slack, const int *next)
+                        const unsigned char *slack, const int *next)
 {{
     refgov_real Z[{s.size}];
 {box_test}{_indent(_lift_lines(s, "z", "Z"))}
@@ -866,7 +894,7 @@ int refgov_step(const refgov_real x[{nx}], const refgov_real v_prev[{nv}],
     refgov_real z[{s.n}], d[{s.n}], v_base[{nv}], direction[{nv}];
     refgov_real Z0[{s.size}], B1[{c1}], B2[{c2}];
     refgov_real k, shrink;
-    unsigned short slack[REFGOV_ROWS];
+    unsigned char slack[REFGOV_ROWS];
     int next[REFGOV_GROUPS], i, s, moving = 0, finite = 1, previous_finite = 1;
 
     for (i = 0; i < {nx}; ++i)

@@ -51,18 +51,33 @@ float literals only (no promotion to double).
    ``H_i Z <= ||H_i|| ||Z_P|| < ||H_i|| (t_i + 2 tiny) <= h_i``.
 
 6. **The final check reuses the slacks at kappa = 0.** Each row evaluated at ``z0 = (x, v_base)``
-   stores ``S_i``, a 16-bit lower bound of its slack in units of ``2^-12``: with
-   ``y = fl(hc_i - s_i)``, ``S_i = 0`` if ``y <= 0``, ``65535`` if ``y >= 16``, else
-   ``trunc(4096 y) - 1`` (:data:`SLACK_UNIT`, :data:`SLACK_SATURATION`). Since
-   ``|y - (hc_i - s_i)| <= u |hc_i - s_i| < 2^-12`` there, ``S_i 2^-12 <= hc_i - s_i``, and by
-   step 4 ``h_i - H_i Z0 >= hc_i - s_i``. At the final point ``zf = (x, v)`` only the moving
+   stores ``S_i``, an 8-bit code of a lower bound of its slack (:func:`slack_code`): the float32
+   ``y = fl(hc_i - s_i)`` with the low 19 of its 23 fraction bits dropped, minus one. Write
+   ``W(c)`` for the float32 whose bit pattern is ``c 2^19`` (``c`` an integer: a sign bit, the
+   8 exponent bits and the 4 leading fraction bits), ``K`` for :data:`SLACK_CODE_OFFSET` and
+   ``raw(y) = bits(y) >> 19``. Then ``S_i = min(raw(y) - 1 - K, 255)`` when ``y > 0`` and
+   ``raw(y) - 1 - K >= 1``, else ``S_i = 0``; a code ``S >= 1`` stands for
+   ``L(S) = W(K + S) = 2^(e0 + S // 16) (1 + (S mod 16) / 16)``, ``e0`` =
+   :data:`SLACK_CODE_LOWEST_EXPONENT` (:func:`slack_code_value`: from ``17/16 2^e0`` to
+   ``31/16 2^(e0 + 15)``), and ``S = 0`` stands for nothing known (the row is never skipped).
+   ``W`` is increasing, ``W(raw(y)) <= y < W(raw(y) + 1)`` for every finite ``y > 0``
+   (truncating the bits rounds towards zero; ``W(0xFF0)`` is infinity), and one code below a
+   normal ``W(c)`` is at least a factor ``1 - 2^-5`` below it (the 4 fraction bits). So
+   ``S_i >= 1`` gives ``L(S_i) <= W(raw(y) - 1) <= (1 - 2^-5) y`` and ``y >= W(K + 2) > 2^e0``.
+   With ``x_i = hc_i - s_i`` the model gives ``y <= (1 + u) x_i + 2^-126``, so
+   ``x_i > 2^(e0 - 1)`` and ``L(S_i) <= (1 - 2^-5)((1 + u) x_i + 2^-126) < x_i``. By step 4
+   ``h_i - H_i Z0 >= hc_i - s_i``. At the final point ``zf = (x, v)`` only the moving
    coordinates ``Q`` (monomials with a reference factor) of a group differ. With
    ``d_j = fl(Zh_f,j - Zh_0,j)`` and ``r = fl(sqrt(sum_Q d_j^2))``, step 2 and the argument of step
    5 give ``||Zf - Z0||_Q <= r / ((1 - u)^2 sqrt(1 - gamma_k)) + E0``,
    ``E0 = 2 sum_Q (u M_j + tiny) + (2k + 2) tiny``. The code computes ``D = fl(fl(F2 r) + E)``
    with ``F2 >= N / ((1 - u)^4 (1 - gamma_k))`` and ``E >= (N E0 + 3 tiny) / (1 - u)``
-   (:func:`distance_constants`; ``N >= max_i ||H_i||``), so ``D >= ||H_i|| ||Zf - Z0||_Q``. A row
-   with ``S_i 2^-12 > D`` is not evaluated again: ``h_i - H_i Zf >= (hc_i - s_i) - D > 0``. Rows
+   (:func:`distance_constants`; ``N >= max_i ||H_i||``), so ``D >= ||H_i|| ||Zf - Z0||_Q``. It
+   codes ``D`` as ``R = min(max(raw(D) - K, 0), 255)`` (:func:`reach_code`; a negative or NaN
+   ``D`` would give 255) and skips a row with ``S_i > R``, an integer comparison. That implies
+   ``L(S_i) > D``: ``K + S_i >= raw(D) + 1`` (when ``R = raw(D) - K`` or ``R = 0 > raw(D) - K``;
+   no code exceeds ``R = 255``), so ``L(S_i) >= W(raw(D) + 1) > D``. A skipped row therefore
+   has ``h_i - H_i Zf >= (hc_i - s_i) - D > L(S_i) - D > 0``. Rows
    that were not evaluated at ``z0`` get the test of step 5 at ``zf`` (and step 4 if needed).
 
 So every row is either skipped, and holds by step 5 or 6, or evaluated, and holds by step 4: a
@@ -82,8 +97,9 @@ import numpy as np
 
 __all__ = [
     "TINY",
-    "SLACK_SATURATION",
-    "SLACK_UNIT",
+    "SLACK_CODE_LOWEST_EXPONENT",
+    "SLACK_CODE_MAX",
+    "SLACK_CODE_OFFSET",
     "UNIT_ROUNDOFF",
     "distance_constants",
     "gamma",
@@ -92,9 +108,12 @@ __all__ = [
     "outward_box_f32",
     "radius_factor",
     "round_down_f32",
+    "reach_code",
     "round_up_f32",
     "row_error_bounds",
     "skip_thresholds",
+    "slack_code",
+    "slack_code_value",
 ]
 
 #: Unit roundoff of float32 (round to nearest), exact.
@@ -103,11 +122,18 @@ UNIT_ROUNDOFF = Fraction(1, 2**24)
 #: Dominates every sum of absolute underflow terms ``2^-126`` in the argument above.
 TINY = Fraction(1, 2**120)
 
-#: Unit of the stored 16-bit slack lower bounds (step 6), exact power of two.
-SLACK_UNIT = Fraction(1, 2**12)
+#: Slack codes (step 6): code 1 stands for ``17/16 2^e0``, code 16 for ``2^(e0 + 1)``.
+SLACK_CODE_LOWEST_EXPONENT = -12
 
-#: Slacks at or above this are stored as 65535 (step 6).
-SLACK_SATURATION = 16
+#: The largest slack code (8 bits): it stands for ``31/16 2^(e0 + 15)`` = 15.5.
+SLACK_CODE_MAX = 255
+
+#: ``K`` of step 6: a code is the float32's bits ``>> 19`` minus ``K`` (127 is float32's bias,
+#: 16 codes per binade from its 4 leading fraction bits).
+SLACK_CODE_OFFSET = (127 + SLACK_CODE_LOWEST_EXPONENT) * 16
+
+#: Bits of a float32 below the 4 leading fraction bits that the codes keep.
+_SLACK_CODE_SHIFT = 19
 
 _F32_MAX = float(np.finfo(np.float32).max)
 
@@ -294,6 +320,42 @@ def row_norm_bound(H: np.ndarray) -> Fraction:
     while Fraction(candidate) ** 2 < worst:
         candidate = math.nextafter(candidate, math.inf)
     return Fraction(candidate)
+
+
+def _float32_bits(value: float | np.float32) -> int:
+    return int(np.array(value, dtype=np.float32).view(np.uint32))
+
+
+def slack_code(y: float | np.float32) -> int:
+    """``S`` of step 6: the C code's ``refgov_slack_code`` of a float32 slack ``y``, bit for bit.
+
+    ``0`` for ``y <= 0`` and for slacks below two codes' worth of ``2^e0``; otherwise the
+    float32's bits ``>> 19`` minus ``K + 1``, at most :data:`SLACK_CODE_MAX`. Like the C code,
+    it flips the sign bit first (a negative ``y`` comes out below 0); a NaN, which the code never
+    codes, gives 0 or 255 by its sign bit.
+    """
+    flipped = _float32_bits(np.float32(y)) ^ 0x80000000
+    code = (flipped >> _SLACK_CODE_SHIFT) - (0x1000 + SLACK_CODE_OFFSET + 1)
+    return min(max(code, 0), SLACK_CODE_MAX)
+
+
+def slack_code_value(code: int) -> Fraction:
+    """``L(S)`` of step 6, exact: the slack a code ``S >= 1`` stands for (0 for ``S = 0``)."""
+    if not 0 <= code <= SLACK_CODE_MAX:
+        raise ValueError(f"a slack code is in [0, {SLACK_CODE_MAX}], not {code}")
+    if code == 0:
+        return Fraction(0)
+    exponent = SLACK_CODE_LOWEST_EXPONENT + code // 16
+    return Fraction(16 + code % 16, 16) * Fraction(2) ** exponent
+
+
+def reach_code(reach: float | np.float32) -> int:
+    """``R`` of step 6: the C code's ``refgov_reach_code`` of a float32 reach, bit for bit.
+
+    A row with ``slack_code > reach_code`` is skipped, and then ``slack_code_value > reach``.
+    """
+    raw = _float32_bits(np.float32(reach)) >> _SLACK_CODE_SHIFT
+    return min(max(raw - SLACK_CODE_OFFSET, 0), SLACK_CODE_MAX)
 
 
 def distance_constants(

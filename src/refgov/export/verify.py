@@ -133,8 +133,9 @@ def _stack_bound(su_file: Path) -> int:
 
     The generated code calls at most four deep: refgov_step -> refgov_point / refgov_final /
     refgov_scan_* / refgov_fallback -> refgov_check_* / refgov_recheck_* / refgov_root /
-    refgov_quantize / refgov_in_box -> refgov_max / refgov_min. The bound adds the largest
-    frame of each level (functions the compiler inlined are absent and cost nothing).
+    refgov_slack_code / refgov_in_box -> refgov_max / refgov_min / refgov_reach_code (from a
+    recheck). The bound adds the largest frame of each level (functions the compiler inlined
+    are absent and cost nothing).
     """
     usage: dict[str, int] = {}
     for line in su_file.read_text().splitlines():
@@ -151,12 +152,12 @@ def _stack_bound(su_file: Path) -> int:
     levels = [
         ("refgov_point", "refgov_final", "refgov_scan_", "refgov_fallback", "refgov_finite",
          "refgov_max", "refgov_min"),
-        ("refgov_check_", "refgov_recheck_", "refgov_root", "refgov_quantize", "refgov_in_box",
+        ("refgov_check_", "refgov_recheck_", "refgov_root", "refgov_slack_code", "refgov_in_box",
          "refgov_max", "refgov_min"),
-        ("refgov_max", "refgov_min"),
+        ("refgov_max", "refgov_min", "refgov_reach_code"),
     ]
     unknown = [n for n in usage if not n.startswith(("refgov_step", "refgov_is_admissible",
-                                                     *levels[0], *levels[1]))]
+                                                     *levels[0], *levels[1], *levels[2]))]
     if unknown:
         raise ToolError(f"the stack bound does not know the functions {unknown}")
     return usage.get("refgov_step", 0) + sum(largest(*level) for level in levels)
