@@ -35,6 +35,33 @@ def test_the_previous_handlers_come_back() -> None:
     assert {s: signal.getsignal(s) for s in interrupts.INTERRUPT_SIGNALS} == before
 
 
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_that_lands_in_a_weakref_callback_is_not_lost(signum: int) -> None:
+    """Python prints and drops an exception raised in a weakref callback (matplotlib's run at
+    random moments); the interruption must still come, once the callback has returned."""
+    import weakref
+
+    class Thing:
+        pass
+
+    def callback(ref: object) -> None:
+        del ref
+        os.kill(os.getpid(), signum)
+        time.sleep(0.2)  # the handler raises Interrupted here, inside the callback
+
+    caught = []
+    before = sys.unraisablehook
+    with pytest.raises(Interrupted) as info, handle_interrupts():
+        thing = Thing()
+        ref = weakref.ref(thing, callback)
+        del thing  # the callback runs now; Python cannot raise from it
+        caught.append(ref() is None)
+        time.sleep(1.0)  # the re-delivered signal is raised at the next bytecode
+        caught.append("never")
+    assert caught == [True] and info.value.signum == signum
+    assert sys.unraisablehook is before
+
+
 def test_a_critical_section_holds_the_signal_to_its_end() -> None:
     done = []
     with pytest.raises(Interrupted), handle_interrupts():

@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 from typing import Any, NoReturn
 
@@ -45,6 +47,9 @@ __all__ = [
 
 #: The signals that interrupt a job.
 INTERRUPT_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)
+
+#: Seconds before a signal swallowed in a callback is sent again (see _redeliver_unraisable).
+_REDELIVERY_DELAY = 0.01
 
 
 class Interrupted(BaseException):
@@ -141,6 +146,34 @@ def _hold(signum: int, frame: Any) -> None:
     _pending.append(signum)
 
 
+def _signal_main_thread_later(signum: int) -> None:
+    time.sleep(_REDELIVERY_DELAY)
+    signal.pthread_kill(threading.main_thread().ident, signum)
+
+
+def _redeliver_unraisable(previous: Callable[[Any], None]) -> Callable[[Any], None]:
+    """An unraisable hook that re-delivers an :class:`Interrupted` Python could not raise.
+
+    A signal handler's exception raised inside a finaliser or a weakref callback (matplotlib's
+    run at random moments) is "ignored" by Python: printed, and the interruption lost. The hook
+    sends the signal to the main thread again instead, from a thread that waits
+    ``_REDELIVERY_DELAY`` first: the hook itself would swallow an exception raised in it, and it
+    returns within microseconds. A real signal (not ``_thread.interrupt_main``) also wakes a
+    blocking call. A re-delivery that lands in another callback comes back here and is sent
+    again. Anything else goes to the previous hook.
+    """
+
+    def hook(unraisable: Any) -> None:
+        exc = unraisable.exc_value
+        if isinstance(exc, Interrupted):
+            threading.Thread(target=_signal_main_thread_later, args=(exc.signum,),
+                             name="refgov-redeliver-signal", daemon=True).start()
+            return
+        previous(unraisable)
+
+    return hook
+
+
 @contextlib.contextmanager
 def handle_interrupts() -> Iterator[None]:
     """Turn SIGINT and SIGTERM into :class:`Interrupted` for the duration of the block.
@@ -156,11 +189,14 @@ def handle_interrupts() -> Iterator[None]:
     _published.clear()
     for s in INTERRUPT_SIGNALS:
         signal.signal(s, _raise_interrupted)
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = _redeliver_unraisable(previous_hook)
     _installed = True
     try:
         yield
     finally:
         _installed = False
+        sys.unraisablehook = previous_hook
         for s, handler in previous.items():
             signal.signal(s, handler if handler is not None else signal.SIG_DFL)
 
