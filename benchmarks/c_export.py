@@ -32,7 +32,7 @@ from refgov.export.verify import (
 )
 from refgov.quadrotor.design import design_envelope
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.runs import run_scenario
+from refgov.jobs.runs import run_scenario
 
 
 def flight_inputs(design, backend: str) -> np.ndarray:  # noqa: ANN001

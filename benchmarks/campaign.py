@@ -1,9 +1,9 @@
 """Campaign benchmarks: each goal of issue 13 beside today's path, as ratios measured in one run.
 
 1. One governed 20 s paper-c flight on the design plant: ``simulate`` (today) against the compiled
-   loop (``refgov.campaign.fast.fly_design``); the start-up (the paper's initialisation, SLSQP,
+   loop (``refgov.flight.compiled.fly_design``); the start-up (the paper's initialisation, SLSQP,
    Python in both) reported apart, beside the full-row multi-start it replaced (every row given
-   to SLSQP, every start solved: ``refgov.governors._start`` for the screening and the
+   to SLSQP, every start solved: ``refgov.core.governors._start`` for the screening and the
    certificate). Goal <= 10 ms.
 2. The same flight on the nonlinear plant: ``simulate`` with ``solve_ivp`` (today: the continuous
    inner loop, and the 1 kHz sampled one the compiled loop flies) against the compiled RK4 loop.
@@ -51,18 +51,19 @@ def single_flights(repeats: int, rotorpy: bool) -> dict[str, Any]:
     """Section 1-2: one governed 20 s paper-c flight on each path."""
     import numpy as np
 
-    from refgov.campaign import fast
-    from refgov.plants import make_plant
+    from refgov.flight import compiled as fast
+    from refgov.flight.plants import make_plant
     from refgov.quadrotor.design import design_envelope
     from refgov.quadrotor.governor import EnvelopeGovernor
+    from refgov.flight.policies import envelope_governor
     from refgov.quadrotor.parameters import QuadrotorParameters
-    from refgov.scenarios import get_scenario
-    from refgov.simulation import simulate
+    from refgov.quadrotor.scenarios import get_scenario
+    from refgov.flight.simulation import simulate
 
     params = QuadrotorParameters()
     design = design_envelope(params, "full", cache=True)
     governor = EnvelopeGovernor(design)
-    c_governor = EnvelopeGovernor(design, backend="c")  # the float64 C export, built by cc
+    c_governor = envelope_governor(design, backend="c")  # the float64 C export, built by cc
     sc = get_scenario("paper-c")
     traj, s0 = sc.trajectory(), sc.initial_state(params)
     for g in (governor, c_governor):  # compile or load the loops
@@ -134,7 +135,7 @@ def single_flights(repeats: int, rotorpy: bool) -> dict[str, Any]:
     out.update(nonlinear_continuous_s=continuous, nonlinear_sampled_s=sampled, nonlinear_rk4_s=rk4,
                nonlinear_rk4_c_s=rk4c)
     if rotorpy:
-        from refgov.extras import available
+        from refgov.base.extras import available
 
         if available("rotorpy"):
             governor.governor.reset_cache()
@@ -146,7 +147,7 @@ def single_flights(repeats: int, rotorpy: bool) -> dict[str, Any]:
 
 
 def _campaign(plant: str, count: int, implementation: str, workers: int) -> dict[str, Any]:
-    from refgov.campaign import CampaignSpec, run_campaign
+    from refgov.jobs.campaign import CampaignSpec, run_campaign
 
     spec = CampaignSpec.from_mapping({"count": count, "seed": 2026, "duration_s": 20.0,
                                       "plants": [plant], "implementation": implementation})

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from refgov.governors.polynomial import numba_available
+from refgov.core.governors.polynomial import numba_available
 from refgov.quadrotor.design import REFERENCE_INDEX
 
 
@@ -135,9 +135,9 @@ def policy_step_timings(
         reference (kappa < 1).
     """
     from refgov.quadrotor.linear_design import linear_envelope_design
-    from refgov.quadrotor.policies import make_policy
-    from refgov.scenarios import get_scenario
-    from refgov.simulation import simulate
+    from refgov.flight.policies import make_policy
+    from refgov.quadrotor.scenarios import get_scenario
+    from refgov.flight.simulation import simulate
 
     linear = linear_envelope_design(params, design=design)
     timings: dict[str, dict[str, float]] = {}
@@ -161,7 +161,7 @@ def policy_step_timings(
 def main() -> None:
     from refgov.quadrotor.design import design_envelope
     from refgov.quadrotor.parameters import QuadrotorParameters
-    from refgov.runs import run_scenario
+    from refgov.jobs.runs import run_scenario
 
     params = QuadrotorParameters()
     design = design_envelope(params)

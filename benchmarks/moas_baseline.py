@@ -19,8 +19,8 @@ import time
 import numpy as np
 from numpy.typing import ArrayLike
 
-from refgov.errors import IterationLimitError
-from refgov.sets.moas import maximal_admissible_set
+from refgov.base.errors import IterationLimitError
+from refgov.core.sets.moas import maximal_admissible_set
 
 __all__ = ["naive_moas_seconds_per_iteration", "naive_moas_step_seconds"]
 

@@ -51,12 +51,12 @@ from c_export import main as c_export_section  # noqa: E402
 from governor_step import NaiveBisection, governor_step_timings  # noqa: E402
 from moas_baseline import naive_moas_step_seconds  # noqa: E402
 
-from refgov.lifting import lifted_dynamics, monomial_basis, polynomial_constraint_rows  # noqa: E402
+from refgov.core.lifting import lifted_dynamics, monomial_basis, polynomial_constraint_rows  # noqa: E402
 from refgov.quadrotor.design import compute_envelope_design  # noqa: E402
 from refgov.quadrotor.closed_loop import augmented_generator  # noqa: E402
 from refgov.quadrotor.parameters import QuadrotorParameters  # noqa: E402
-from refgov.runs import run_scenario  # noqa: E402
-from refgov.sets.moas import maximal_admissible_set  # noqa: E402
+from refgov.jobs.runs import run_scenario  # noqa: E402
+from refgov.core.sets.moas import maximal_admissible_set  # noqa: E402
 
 
 def stats(samples: list[float]) -> tuple[float, float, float]:
@@ -157,7 +157,7 @@ def naive_simulation(params: QuadrotorParameters, design, duration: float) -> fl
     from scipy.integrate import solve_ivp
 
     from refgov.quadrotor.control import nominal_reference
-    from refgov.scenarios import get_scenario
+    from refgov.quadrotor.scenarios import get_scenario
 
     spec = get_scenario("paper-c")
     traj = spec.trajectory()

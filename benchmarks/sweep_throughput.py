@@ -26,7 +26,7 @@ def main() -> None:
 
     from refgov.quadrotor.design import design_envelope
     from refgov.quadrotor.parameters import QuadrotorParameters
-    from refgov.sweep import SweepSpec, run_sweep
+    from refgov.jobs.sweep import SweepSpec, run_sweep
 
     params = QuadrotorParameters()
     t0 = time.perf_counter()

@@ -10,8 +10,8 @@ import tempfile
 from pathlib import Path
 
 import refgov
-from refgov.plotting import plot_path
-from refgov.results import save_figure
+from refgov.jobs.plotting import plot_path
+from refgov.io.results import save_figure
 
 params = refgov.QuadrotorParameters(T_max=4.5, theta_max=0.436, phi_max=0.436)
 design = refgov.design_envelope(params, cache=True)  # cached on disk (~/.cache/refgov) after the first call

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import refgov
-from refgov import cache
+from refgov.io import cache
 from refgov.quadrotor.design import design_cache_key, design_envelope
 from refgov.quadrotor.parameters import QuadrotorParameters
 
@@ -21,8 +21,8 @@ def _copy_package(tmp_path: Path) -> Path:
     return root
 
 
-@pytest.mark.parametrize("module", ["quadrotor/thrust.py", "quadrotor/control.py", "sets/moas.py",
-                                    "lifting.py", "constants.py"])
+@pytest.mark.parametrize("module", ["quadrotor/thrust.py", "quadrotor/control.py", "core/sets/moas.py",
+                                    "core/lifting.py", "base/constants.py", "core/reproducible.py", "quadrotor/robust.py"])
 def test_editing_a_design_module_changes_the_key(tmp_path: Path, module: str) -> None:
     root = _copy_package(tmp_path)
     before = cache.cache_key(["same inputs"], root=root)
@@ -35,7 +35,7 @@ def test_editing_a_design_module_changes_the_key(tmp_path: Path, module: str) ->
 def test_a_module_outside_the_design_does_not_change_the_key(tmp_path: Path) -> None:
     root = _copy_package(tmp_path)
     before = cache.cache_key(["x"], root=root)
-    with open(root / "plotting.py", "a", encoding="utf-8") as handle:
+    with open(root / "jobs" / "plotting.py", "a", encoding="utf-8") as handle:
         handle.write("\n# figures do not shape the sets\n")
     assert cache.cache_key(["x"], root=root) == before
 
@@ -43,7 +43,9 @@ def test_a_module_outside_the_design_does_not_change_the_key(tmp_path: Path) -> 
 def test_the_installed_sources_and_the_version_enter_the_key(monkeypatch: pytest.MonkeyPatch) -> None:
     assert cache.design_source_digest() == cache.design_source_digest(PACKAGE)
     key = design_cache_key(QuadrotorParameters(), "full")
-    monkeypatch.setattr(refgov, "__version__", refgov.__version__ + ".post1")
+    from refgov.base import version
+
+    monkeypatch.setattr(version, "__version__", refgov.__version__ + ".post1")
     assert design_cache_key(QuadrotorParameters(), "full") != key
 
 

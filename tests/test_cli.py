@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from refgov.cli import main
-from refgov.results import SUMMARY_KEYS, TIMESERIES_COLUMNS, read_csv
+from refgov.io.results import SUMMARY_KEYS, TIMESERIES_COLUMNS, read_csv
 
 
 def _write(path: Path, text: str) -> Path:

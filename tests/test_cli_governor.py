@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from refgov.cli import main
-from refgov.lifting import lifted_dynamics, monomial_basis
+from refgov.core.lifting import lifted_dynamics, monomial_basis
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.sets.admissible import AdmissibleSet
-from refgov.sweep.flight import fly_point
-from refgov.sweep.spec import SWEEP_VERSION, SweepSpec
+from refgov.core.sets.admissible import AdmissibleSet
+from refgov.jobs.sweep.flight import fly_point
+from refgov.jobs.sweep.spec import SWEEP_VERSION, SweepSpec
 
 P = QuadrotorParameters()
 
@@ -59,7 +59,7 @@ def test_cg_on_a_set_it_cannot_use_is_one_line_and_exit_2(
     default_design, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,  # noqa: ANN001
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    from refgov import runs
+    from refgov.jobs import runs
 
     cubic = monomial_basis(8, 3)
     Z = AdmissibleSet(np.vstack([np.eye(cubic.size), -np.eye(cubic.size)]), np.ones(2 * cubic.size),
@@ -93,7 +93,7 @@ def test_sweep_points_carry_the_governor_and_rg_keeps_its_ids() -> None:
     assert {p.governor for p in cg} == {"cg"}
     assert not {p.id for p in cg} & {p.id for p in rg}
     assert SweepSpec.from_mapping({"governor": "linear-rg"}).governor == "linear-rg"
-    from refgov.errors import ConfigError
+    from refgov.base.errors import ConfigError
 
     with pytest.raises(ConfigError, match="'governor'"):
         SweepSpec(governor="lqr")

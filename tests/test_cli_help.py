@@ -8,7 +8,7 @@ import pytest
 import typer
 
 from refgov.cli import app, main
-from refgov.scenarios import all_scenarios
+from refgov.quadrotor.scenarios import all_scenarios
 
 GROUP = typer.main.get_command(app)
 COMMANDS = sorted(GROUP.commands)  # type: ignore[attr-defined]

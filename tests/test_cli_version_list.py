@@ -11,7 +11,7 @@ import pytest
 
 import refgov
 from refgov.cli import main
-from refgov.scenarios import all_scenarios
+from refgov.quadrotor.scenarios import all_scenarios
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -25,10 +25,14 @@ def test_version_is_the_projects(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--version"]) == 0
     captured = capsys.readouterr()
     assert captured.out == f"refgov {refgov.__version__}\n" and captured.err == ""
-    # The package's version is the distribution's: pyproject reads it from refgov.__version__.
+    # The package's version is the distribution's: pyproject reads it from the base layer's
+    # refgov.base.version, which refgov.__version__ is.
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     assert "version" in pyproject["project"]["dynamic"]
-    assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "refgov.__version__"}
+    assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "refgov.base.version.__version__"}
+    from refgov.base import version
+
+    assert refgov.__version__ is version.__version__
     assert importlib.metadata.version("refgov") == refgov.__version__
 
 

@@ -6,11 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from refgov.comparison import comparison_flights, comparison_section, largest_linear_mass
-from refgov.errors import ConfigError
+from refgov.jobs.comparison import comparison_flights, comparison_section, largest_linear_mass
+from refgov.base.errors import ConfigError
 from refgov.quadrotor.linear_design import compute_linear_design
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.runs import run_scenario
+from refgov.jobs.runs import run_scenario
 
 P = QuadrotorParameters()
 

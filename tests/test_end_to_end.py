@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from refgov.cli import main
-from refgov.lifting import MonomialBasis
+from refgov.core.lifting import MonomialBasis
 from refgov.quadrotor.design import STATE_NAMES
 from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.model import design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import rotor_thrusts
-from refgov.runs import run_scenario
+from refgov.jobs.runs import run_scenario
 
 PARAMS = QuadrotorParameters()
 #: Slack on "inside the envelope": round-off of the thrust equations, far below any physical unit.

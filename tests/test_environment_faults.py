@@ -199,7 +199,7 @@ def test_a_plant_integrator_that_fails_mid_flight(
     nan: bool, governed: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str], default_design: Any,
 ) -> None:
-    import refgov.plants.nonlinear as nonlinear
+    import refgov.flight.plants.nonlinear as nonlinear
 
     monkeypatch.setattr(nonlinear, "solve_ivp", _FailingOde(calls=37, nan=nan))
     out = tmp_path / "out"

@@ -8,8 +8,8 @@ import textwrap
 
 import pytest
 
-from refgov.errors import ConfigError
-from refgov.extras import EXTRAS, available, require
+from refgov.base.errors import ConfigError
+from refgov.base.extras import EXTRAS, available, require
 
 OPTIONAL = sorted({m for modules in EXTRAS.values() for m in modules} | {"dask", "control"})
 

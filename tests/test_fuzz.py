@@ -41,7 +41,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from refgov.cli import main
-from refgov.results import SUMMARY_KEYS, TIMESERIES_COLUMNS
+from refgov.io.results import SUMMARY_KEYS, TIMESERIES_COLUMNS
 
 FUZZ = settings(deadline=None, derandomize=True, database=None, print_blob=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
@@ -137,11 +137,11 @@ def _outcome(argv: list[str], work: Path, inputs: set[str], *, flies: bool = Fal
 @pytest.fixture(autouse=True)
 def _no_clusters(monkeypatch: pytest.MonkeyPatch) -> None:
     """A sweep stops where it would connect to Dask; the demo where it would run."""
-    import refgov.batches
-    import refgov.comparison
-    import refgov.report
-    import refgov.robustness
-    import refgov.sweep.engine
+    import refgov.jobs.batches
+    import refgov.jobs.comparison
+    import refgov.jobs.report
+    import refgov.jobs.robustness
+    import refgov.jobs.sweep.engine
 
     @contextlib.contextmanager
     def reached(*args: Any, **kwargs: Any) -> Iterator[Any]:
@@ -151,11 +151,11 @@ def _no_clusters(monkeypatch: pytest.MonkeyPatch) -> None:
     def demo(*args: Any, **kwargs: Any) -> Path:
         raise _Reached
 
-    monkeypatch.setattr(refgov.sweep.engine, "_connect", reached)
-    monkeypatch.setattr(refgov.batches, "connect", reached)  # a campaign's cluster
-    monkeypatch.setattr(refgov.report, "run_demo", demo)
-    monkeypatch.setattr(refgov.robustness, "run_study", demo)
-    monkeypatch.setattr(refgov.comparison, "comparison_section", demo)
+    monkeypatch.setattr(refgov.jobs.sweep.engine, "_connect", reached)
+    monkeypatch.setattr(refgov.jobs.batches, "connect", reached)  # a campaign's cluster
+    monkeypatch.setattr(refgov.jobs.report, "run_demo", demo)
+    monkeypatch.setattr(refgov.jobs.robustness, "run_study", demo)
+    monkeypatch.setattr(refgov.jobs.comparison, "comparison_section", demo)
 
 
 # ------------------------------------------------------------------ TOML documents

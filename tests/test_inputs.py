@@ -1,4 +1,4 @@
-"""The one input boundary (refgov.inputs, docs/input-limits.md section 1): every kind of file the
+"""The one input boundary (refgov.io.inputs, docs/input-limits.md section 1): every kind of file the
 command line reads, broken every way a user can break it, gives one ConfigError naming the file."""
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from refgov import inputs
+from refgov.io import inputs
 from refgov.cli import main
-from refgov.errors import ConfigError
-from refgov.inputs import read_bytes, read_npz, read_text, read_toml
+from refgov.base.errors import ConfigError
+from refgov.io.inputs import read_bytes, read_npz, read_text, read_toml
 
 
 def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
@@ -192,7 +192,7 @@ def test_a_corrupt_cached_set_is_recomputed(tmp_path: Path, monkeypatch: pytest.
 
 
 def test_the_journal_reader_counts_records_of_the_wrong_shape_as_torn(tmp_path: Path) -> None:
-    from refgov.sweep.journal import read_journal
+    from refgov.jobs.sweep.journal import read_journal
 
     path = tmp_path / "journal.jsonl"
     path.write_text(
@@ -208,7 +208,7 @@ def test_the_journal_reader_counts_records_of_the_wrong_shape_as_torn(tmp_path: 
 
 def test_the_boundary_is_the_only_reader(tmp_path: Path) -> None:
     """No module of the package opens a user's file by itself: the readers are inputs.py's."""
-    package = Path(inputs.__file__).parent
+    package = Path(inputs.__file__).parents[1]
     allowed = {"inputs.py", "cache.py", "results.py"}  # cache: its own sources; results: read_csv
     offenders = []
     for path in package.rglob("*.py"):

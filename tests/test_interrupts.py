@@ -1,4 +1,4 @@
-"""Interruption (refgov.interrupts, docs/input-limits.md section 5): SIGINT and SIGTERM give one
+"""Interruption (refgov.base.interrupts, docs/input-limits.md section 5): SIGINT and SIGTERM give one
 line and status 130 or 143, and leave no partial file and no temporary file behind. The unit
 tests signal this process; the slow tests signal a `refgov` child at random moments of its job."""
 
@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from refgov import interrupts
-from refgov.interrupts import Interrupted, deferred, handle_interrupts, resumable
-from refgov.results import staged_outputs, write_json, write_text_atomic
+from refgov.base import interrupts
+from refgov.base.interrupts import Interrupted, deferred, handle_interrupts, resumable
+from refgov.io.results import staged_outputs, write_json, write_text_atomic
 
 
 # ------------------------------------------------------------------ in this process

@@ -1,4 +1,4 @@
-"""Physical limits on a flight's start (refgov.limits, docs/input-limits.md section 2)."""
+"""Physical limits on a flight's start (refgov.quadrotor.limits, docs/input-limits.md section 2)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from refgov.cli import main
-from refgov.errors import ConfigError
-from refgov.limits import (
+from refgov.base.errors import ConfigError
+from refgov.quadrotor.limits import (
     MAX_POSITION_M,
     SPEED_CEILING_MPS,
     check_start,
@@ -20,7 +20,7 @@ from refgov.limits import (
     start_speed_limits,
 )
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.trajectories import Circle, FailingReference
+from refgov.quadrotor.trajectories import Circle, FailingReference
 
 
 def test_level_flight_acceleration_closed_form() -> None:
@@ -178,7 +178,7 @@ def test_a_wind_beyond_the_strongest_gust_is_refused(
 
 
 def test_a_strong_but_possible_wind_flies(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from refgov.limits import WIND_CEILING_MPS
+    from refgov.quadrotor.limits import WIND_CEILING_MPS
 
     config = tmp_path / "c.toml"
     config.write_text("[scenario]\nduration = 0.5\n", encoding="utf-8")

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from refgov.errors import ConfigError
-from refgov.options import KappaMethod, Lifting, PlantName, choose, values
+from refgov.base.errors import ConfigError
+from refgov.base.options import KappaMethod, Lifting, PlantName, choose, values
 
 
 def test_members_are_their_strings() -> None:
@@ -17,7 +17,7 @@ def test_members_are_their_strings() -> None:
 @pytest.mark.parametrize(
     "call",
     [
-        lambda: __import__("refgov.plants", fromlist=["make_plant"]).make_plant(
+        lambda: __import__("refgov.flight.plants", fromlist=["make_plant"]).make_plant(
             "gazebo", __import__("refgov.quadrotor", fromlist=["QuadrotorParameters"]).QuadrotorParameters()),
         lambda: __import__("refgov.quadrotor.design", fromlist=["design_envelope"]).design_envelope(
             __import__("refgov.quadrotor", fromlist=["QuadrotorParameters"]).QuadrotorParameters(), "maximal"),

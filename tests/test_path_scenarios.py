@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.constants import VIOLATION_TOL
+from refgov.base.constants import VIOLATION_TOL
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import envelope_violation, rotor_thrusts
-from refgov.runs import run_scenario
-from refgov.scenarios import SQUARE_CORNERS, get_scenario
-from refgov.trajectories import Lemniscate, MinimumSnapPath
+from refgov.jobs.runs import run_scenario
+from refgov.quadrotor.scenarios import SQUARE_CORNERS, get_scenario
+from refgov.quadrotor.trajectories import Lemniscate, MinimumSnapPath
 
 PARAMS = QuadrotorParameters()
 #: The lemniscate's start-up transient is over by then (k_p = 2 1/s), s.

@@ -7,7 +7,7 @@ code as it is now, must give the same summaries: to 1e-12 on the design plant (t
 loop), and to what an adaptive ODE solver can promise on the nonlinear plant and RotorPy, whose
 step-size control makes their results depend on rounding at the level of their tolerances.
 Timings are left out, and so are the sweep fields whose meaning the consolidation changed on
-purpose (one name, one meaning: ``refgov.metrics``).
+purpose (one name, one meaning: ``refgov.flight.metrics``).
 """
 
 from __future__ import annotations
@@ -20,10 +20,10 @@ import pytest
 
 from refgov.quadrotor.design import design_envelope
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.runs import run_scenario
-from refgov.sweep.flight import fly_point
-from refgov.sweep.spec import SweepSpec
-from refgov.validation import flight_row, fly
+from refgov.jobs.runs import run_scenario
+from refgov.jobs.sweep.flight import fly_point
+from refgov.jobs.sweep.spec import SweepSpec
+from refgov.jobs.validation import flight_row, fly
 
 PINNED = json.loads((Path(__file__).parent / "data" / "pinned_before_consolidation.json").read_text())
 TIMING = {"wall_seconds", "rg_step_us_median"}
@@ -31,13 +31,13 @@ TIMING = {"wall_seconds", "rg_step_us_median"}
 DESIGN_RTOL = 1e-12
 #: ... and, for governed flights, an absolute allowance: their first reference is an SLSQP answer
 #: (the start-up), the same optimum to ~1e-11 whichever path the solver takes (the screened,
-#: certified start-up of ``refgov.governors._start`` moved it by 4e-11), which moves values
+#: certified start-up of ``refgov.core.governors._start`` moved it by 4e-11), which moves values
 #: near zero (a violation of 1e-15, an inter-sample excess of 1e-5) by ~1e-14.
 GOVERNED_ATOL = 1e-12
 #: Plants integrated by an adaptive solver (solve_ivp rtol 1e-8): a last-bit change of the
 #: right-hand side can move its accepted steps (measured: 2e-12 relative on one summary value).
 ODE_RTOL, ODE_ATOL = 1e-9, 1e-12
-#: Sweep columns renamed or redefined by the consolidation (refgov.metrics): not compared.
+#: Sweep columns renamed or redefined by the consolidation (refgov.flight.metrics): not compared.
 SWEEP_CHANGED = {"max_tilt_rad", "max_violation", "intersample_max_violation"}
 
 

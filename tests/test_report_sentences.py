@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.report import scenario_section, scenario_sentence
-from refgov.runs import ScenarioRun, run_scenario
+from refgov.jobs.report import scenario_section, scenario_sentence
+from refgov.jobs.runs import ScenarioRun, run_scenario
 
 PARAMS = QuadrotorParameters()
 

@@ -1,4 +1,4 @@
-"""Resource limits (refgov.resources, refgov.progress, docs/input-limits.md section 4): the cap
+"""Resource limits (refgov.base.resources, refgov.base.progress, docs/input-limits.md section 4): the cap
 refuses a runaway before anything is allocated, the estimate is a measured upper bound, long
 timeseries are written in chunks, and the progress bar shows only on a terminal."""
 
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from refgov.cli import main
-from refgov.errors import ResourceLimitError
-from refgov.results import TIMESERIES_COLUMNS, read_csv, write_csv
-from refgov.resources import (
+from refgov.base.errors import ResourceLimitError
+from refgov.io.results import TIMESERIES_COLUMNS, read_csv, write_csv
+from refgov.base.resources import (
     DEFAULT_MAX_SAMPLES,
     RUN_COSTS,
     check_samples,
@@ -98,8 +98,8 @@ def test_a_sweep_checks_its_flights_and_its_size_before_starting(
 
 
 def _peak_bytes(samples: int, design) -> int:  # noqa: ANN001
-    from refgov import runs
-    from refgov.config import ScenarioOverrides
+    from refgov.jobs import runs
+    from refgov.quadrotor.config import ScenarioOverrides
     from refgov.quadrotor.parameters import QuadrotorParameters
 
     params = QuadrotorParameters()
@@ -125,7 +125,7 @@ def test_the_memory_estimate_bounds_a_measured_flight(default_design) -> None:  
 
 # ------------------------------------------------------------------ chunked CSV
 def test_chunked_csv_is_the_same_file_as_one_block(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import refgov.results as results
+    import refgov.io.results as results
 
     monkeypatch.setattr(results, "CSV_CHUNK_ROWS", 7)
     rng = np.random.default_rng(0)
@@ -138,8 +138,8 @@ def test_chunked_csv_is_the_same_file_as_one_block(tmp_path: Path, monkeypatch: 
 
 
 def test_a_long_timeseries_is_written_in_blocks_of_the_flight(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from refgov import runs
-    from refgov.config import ScenarioOverrides
+    from refgov.jobs import runs
+    from refgov.quadrotor.config import ScenarioOverrides
     from refgov.quadrotor.parameters import QuadrotorParameters
 
     run = runs.run_scenario("paper-a", QuadrotorParameters(), governed=False,
@@ -151,7 +151,7 @@ def test_a_long_timeseries_is_written_in_blocks_of_the_flight(tmp_path: Path, mo
     original = np.savetxt
     monkeypatch.setattr(np, "savetxt", lambda f, block, **kw: (seen.append(len(block)), original(f, block, **kw)))
     monkeypatch.setattr(runs, "CSV_CHUNK_ROWS", 64)  # the blocks of the flight...
-    monkeypatch.setattr("refgov.results.CSV_CHUNK_ROWS", 30)  # ...and the rows formatted at once
+    monkeypatch.setattr("refgov.io.results.CSV_CHUNK_ROWS", 30)  # ...and the rows formatted at once
     runs.write_run(run, tmp_path, figures=False)
     assert seen == [30, 30, 4] * 3 + [30, 28]  # 64 + 64 + 64 + 58 rows = 250
     assert read_csv(tmp_path / "timeseries.csv")["t"].shape == (250,)
@@ -173,7 +173,7 @@ def _console(terminal: bool):  # noqa: ANN202
 
 
 def test_the_bar_waits_for_a_slow_flight_and_draws_only_on_a_terminal() -> None:
-    from refgov.progress import PROGRESS_AFTER_S, FlightProgress
+    from refgov.base.progress import PROGRESS_AFTER_S, FlightProgress
 
     for terminal in (True, False):
         console, clock = _console(terminal), _Clock()
@@ -192,10 +192,10 @@ def test_the_bar_waits_for_a_slow_flight_and_draws_only_on_a_terminal() -> None:
 
 
 def test_simulate_reports_its_progress_to_the_end() -> None:
-    from refgov.progress import PROGRESS_EVERY_SAMPLES
+    from refgov.base.progress import PROGRESS_EVERY_SAMPLES
     from refgov.quadrotor.parameters import QuadrotorParameters
-    from refgov.scenarios import get_scenario
-    from refgov.simulation import simulate
+    from refgov.quadrotor.scenarios import get_scenario
+    from refgov.flight.simulation import simulate
 
     p, sc = QuadrotorParameters(), get_scenario("paper-a")
     calls: list[tuple[int, int]] = []
@@ -206,7 +206,7 @@ def test_simulate_reports_its_progress_to_the_end() -> None:
 def test_no_bar_in_json_mode_or_when_piped(tmp_path: Path, capfd: pytest.CaptureFixture[str],
                                            monkeypatch: pytest.MonkeyPatch) -> None:
     """A run slower than the threshold (a threshold of 0 here) draws nothing on a pipe."""
-    import refgov.progress as progress
+    import refgov.base.progress as progress
 
     monkeypatch.setattr(progress, "PROGRESS_AFTER_S", 0.0)
     config = tmp_path / "c.toml"

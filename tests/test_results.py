@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from refgov.results import atomic_path, read_csv, to_json, write_csv, write_json
+from refgov.io.results import atomic_path, read_csv, to_json, write_csv, write_json
 
 
 def test_failed_write_leaves_old_file_and_no_temporary(tmp_path: Path) -> None:
@@ -43,8 +43,8 @@ def test_outputs_get_the_mode_of_an_ordinary_file(tmp_path: Path) -> None:
     must be readable as any file the user writes (0666 less the umask), staged or not."""
     import stat
 
-    from refgov import results
-    from refgov.results import staged_outputs, write_text_atomic
+    from refgov.io import results
+    from refgov.io.results import staged_outputs, write_text_atomic
 
     plain = write_text_atomic(tmp_path / "plain.txt", "x")
     with staged_outputs(tmp_path / "out"):

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from refgov import robustness as rb
+from refgov.jobs import robustness as rb
 from refgov.cli import main
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.sweep.physics import feasible_rate, required_tilt
+from refgov.jobs.sweep.physics import feasible_rate, required_tilt
 
 PARAMS = QuadrotorParameters()
 

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from refgov.constants import VIOLATION_TOL
-from refgov.errors import ConfigError, RefgovError
+from refgov.base.constants import VIOLATION_TOL
+from refgov.base.errors import ConfigError, RefgovError
 from refgov.quadrotor.control import collective_thrust, torque_commands
 from refgov.quadrotor.model import simplified_model_rhs
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix, rotor_thrusts
-from refgov.scenarios import SCENARIOS, get_scenario
-from refgov.simulation import NominalPolicy, ReferencePolicy, SimulationResult, simulate
-from refgov.trajectories import Circle
+from refgov.quadrotor.scenarios import SCENARIOS, get_scenario
+from refgov.flight.simulation import NominalPolicy, ReferencePolicy, SimulationResult, simulate
+from refgov.quadrotor.trajectories import Circle
 
 SUMMARY_KEYS = {
     "scenario", "governor", "duration_s", "samples", "governor_active_fraction", "min_rotor_thrust_N",

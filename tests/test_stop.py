@@ -17,21 +17,22 @@ import numpy as np
 import pytest
 
 from refgov.cli import main
-from refgov.config import ScenarioOverrides
-from refgov.constants import VIOLATION_TOL
-from refgov.errors import ConfigError
-from refgov.governors import PolynomialReferenceGovernor
-from refgov.governors.polynomial import numba_available
-from refgov.metrics import ACTIVE_KAPPA_TOL, STOP_SPEED_MPS, stop_metrics
+from refgov.quadrotor.config import ScenarioOverrides
+from refgov.base.constants import VIOLATION_TOL
+from refgov.base.errors import ConfigError
+from refgov.core.governors import PolynomialReferenceGovernor
+from refgov.core.governors.polynomial import numba_available
+from refgov.flight.metrics import ACTIVE_KAPPA_TOL, STOP_SPEED_MPS, stop_metrics
 from refgov.quadrotor.governor import EnvelopeGovernor
+from refgov.flight.policies import envelope_governor
 from refgov.quadrotor.model import design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import envelope_violation, rotor_thrusts
-from refgov.results import TIMESERIES_COLUMNS, read_csv, write_csv
-from refgov.runs import run_scenario, timeseries_table, write_run
-from refgov.scenarios import PAPER_RADIUS, STOP_FAILURE_TIME, STOP_RATE, get_scenario
-from refgov.simulation import simulate
-from refgov.trajectories import Circle, FailingReference
+from refgov.io.results import TIMESERIES_COLUMNS, read_csv, write_csv
+from refgov.jobs.runs import run_scenario, timeseries_table, write_run
+from refgov.quadrotor.scenarios import PAPER_RADIUS, STOP_FAILURE_TIME, STOP_RATE, get_scenario
+from refgov.flight.simulation import simulate
+from refgov.quadrotor.trajectories import Circle, FailingReference
 
 PARAMS = QuadrotorParameters()
 #: From here to the failure the governor must be acting at every sample (the start-up is over), s.
@@ -223,12 +224,16 @@ def test_numpy_and_numba_governors_fly_the_same_stop(default_design, method: str
     spec = get_scenario("stop")
     flights = {
         backend: simulate(PARAMS, spec.trajectory(), spec.initial_state(PARAMS), spec.duration,
-                          EnvelopeGovernor(default_design, kappa_method=method, backend=backend))
+                          envelope_governor(default_design, kappa_method=method, backend=backend))
         for backend in ("numpy", "numba")
     }
     a, b = flights["numpy"], flights["numba"]
+    # The NumPy step's products go through BLAS, whose kernel (OPENBLAS_CORETYPE) moves their
+    # last bits; kappa, a root of a quadratic, magnifies them by 1 / |q'(kappa)| near a tangency
+    # (measured: 1.3e-12 between the Haswell kernel's flight and the numba loops'; 0 under the
+    # default kernel of an AVX-512 machine). The flights agree far below any physical scale.
     for name in ("s", "v", "kappa"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-10, err_msg=name)
     k_f = _failure_index(a)
     assert np.all(a.kappa[k_f:] == 0.0) and np.all(b.kappa[k_f:] == 0.0)
     sa, sb = stop_metrics(a), stop_metrics(b)

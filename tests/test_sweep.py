@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError
+from refgov.base.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import rotor_thrusts
-from refgov.simulation import simulate
-from refgov.sweep import (
+from refgov.flight.simulation import simulate
+from refgov.jobs.sweep import (
     TABLE_COLUMNS,
     Journal,
     RandomSample,
@@ -29,8 +29,8 @@ from refgov.sweep import (
     required_tilt,
     run_sweep,
 )
-from refgov.sweep.flight import initial_state
-from refgov.trajectories import Circle
+from refgov.jobs.sweep.flight import initial_state
+from refgov.quadrotor.trajectories import Circle
 
 P = QuadrotorParameters()
 
@@ -288,7 +288,7 @@ def test_cli_bad_grid_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.Capt
 
 
 def test_unreachable_scheduler_leaves_nothing_behind(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import refgov.sweep.engine as engine
+    import refgov.jobs.sweep.engine as engine
 
     monkeypatch.setattr(engine, "SCHEDULER_TIMEOUT_S", 1.0)
     out = tmp_path / "sweep"

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError
-from refgov.trajectories import Circle, FlatOutput, Lemniscate, RampedCircle, Trajectory
+from refgov.base.errors import ConfigError
+from refgov.quadrotor.trajectories import Circle, FlatOutput, Lemniscate, RampedCircle, Trajectory
 
 # 8th-order central difference of the first derivative (test-only).
 _STENCIL = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0.0, 4 / 5, -1 / 5, 4 / 105, -1 / 280])

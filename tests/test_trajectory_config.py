@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from refgov.cli import main
-from refgov.config import ScenarioOverrides, load_config
-from refgov.errors import ConfigError
+from refgov.quadrotor.config import ScenarioOverrides, load_config
+from refgov.base.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.runs import run_scenario
-from refgov.trajectories import Circle, Lemniscate, MinimumSnapPath, RampedCircle, SplinePath
-from refgov.trajectory_config import read_samples, trajectory_from_mapping
+from refgov.jobs.runs import run_scenario
+from refgov.quadrotor.trajectories import Circle, Lemniscate, MinimumSnapPath, RampedCircle, SplinePath
+from refgov.quadrotor.trajectory_config import read_samples, trajectory_from_mapping
 
 T = np.linspace(-1.0, 30.0, 311)
 

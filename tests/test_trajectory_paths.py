@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from refgov.errors import ConfigError
-from refgov.trajectories import (
+from refgov.base.errors import ConfigError
+from refgov.quadrotor.trajectories import (
     FlatOutput,
     MinimumSnapPath,
     SplinePath,

@@ -15,9 +15,9 @@ import scipy.linalg
 import scipy.optimize
 import scipy.stats
 
-from refgov.constants import FOOT_M, KNOT_MPS
-from refgov.errors import ConfigError
-from refgov.wind import (
+from refgov.base.constants import FOOT_M, KNOT_MPS
+from refgov.base.errors import ConfigError
+from refgov.flight.wind import (
     DRYDEN_W20_MPS,
     VALID_WIND_FORMS,
     WIND_KINDS,
@@ -269,7 +269,7 @@ def test_bad_make_wind_arguments_are_config_errors(spec: str, kwargs: dict, matc
 
 
 def test_importing_wind_imports_no_rotorpy() -> None:
-    code = "import sys, refgov.wind; assert not any(m.startswith('rotorpy') for m in sys.modules)"
+    code = "import sys, refgov.flight.wind; assert not any(m.startswith('rotorpy') for m in sys.modules)"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

@@ -1,6 +1,6 @@
 """refgov: reference governors for linear systems with polynomial constraints.
 
-The generic core (:mod:`refgov.lifting`, :mod:`refgov.sets`, :mod:`refgov.governors`) knows
+The generic core (:mod:`refgov.core.lifting`, :mod:`refgov.core.sets`, :mod:`refgov.core.governors`) knows
 nothing of drones; :mod:`refgov.quadrotor` applies it to the flight envelope of a quadrotor
 following a high-speed trajectory (Schieni et al., *Quadrotor Flight Envelope Protection while
 Following High-Speed Trajectories: a Reference Governor Approach*).
@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from refgov.errors import (
+from refgov.base.errors import (
     CacheError,
     ConfigError,
     EmptySetError,
@@ -32,25 +32,25 @@ from refgov.errors import (
     UnboundedSetError,
 )
 
-__version__ = "0.2.0"
+from refgov.base.version import __version__
 
 #: Top-level name -> module that defines it (imported lazily, so ``import refgov`` stays light).
 _LAZY: dict[str, str] = {
     # the generic core
-    "MonomialBasis": "refgov.lifting",
-    "monomial_basis": "refgov.lifting",
-    "monomial": "refgov.lifting",
-    "lifted_dynamics": "refgov.lifting",
-    "minimal_basis": "refgov.lifting",
-    "polynomial_constraint_rows": "refgov.lifting",
-    "box_constraint_rows": "refgov.lifting",
-    "Polyhedron": "refgov.sets",
-    "AdmissibleSet": "refgov.sets",
-    "maximal_admissible_set": "refgov.sets",
-    "constant_reference_admissible_set": "refgov.sets",
-    "PolynomialReferenceGovernor": "refgov.governors",
-    "ScalarReferenceGovernor": "refgov.governors",
-    "GovernorStep": "refgov.governors",
+    "MonomialBasis": "refgov.core.lifting",
+    "monomial_basis": "refgov.core.lifting",
+    "monomial": "refgov.core.lifting",
+    "lifted_dynamics": "refgov.core.lifting",
+    "minimal_basis": "refgov.core.lifting",
+    "polynomial_constraint_rows": "refgov.core.lifting",
+    "box_constraint_rows": "refgov.core.lifting",
+    "Polyhedron": "refgov.core.sets",
+    "AdmissibleSet": "refgov.core.sets",
+    "maximal_admissible_set": "refgov.core.sets",
+    "constant_reference_admissible_set": "refgov.core.sets",
+    "PolynomialReferenceGovernor": "refgov.core.governors",
+    "ScalarReferenceGovernor": "refgov.core.governors",
+    "GovernorStep": "refgov.core.governors",
     # the quadrotor
     "QuadrotorParameters": "refgov.quadrotor.parameters",
     "design_envelope": "refgov.quadrotor.design",
@@ -58,12 +58,12 @@ _LAZY: dict[str, str] = {
     "EnvelopeGovernor": "refgov.quadrotor.governor",
     "rotor_thrusts": "refgov.quadrotor.thrust",
     # flights
-    "simulate": "refgov.simulation",
-    "SimulationResult": "refgov.simulation",
-    "make_plant": "refgov.plants",
-    "get_scenario": "refgov.scenarios",
-    "run_scenario": "refgov.runs",
-    "flight_metrics": "refgov.metrics",
+    "simulate": "refgov.flight.simulation",
+    "SimulationResult": "refgov.flight.simulation",
+    "make_plant": "refgov.flight.plants",
+    "get_scenario": "refgov.quadrotor.scenarios",
+    "run_scenario": "refgov.jobs.runs",
+    "flight_metrics": "refgov.flight.metrics",
 }
 
 __all__ = [
@@ -96,8 +96,8 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
-    from refgov.governors import GovernorStep, PolynomialReferenceGovernor, ScalarReferenceGovernor
-    from refgov.lifting import (
+    from refgov.core.governors import GovernorStep, PolynomialReferenceGovernor, ScalarReferenceGovernor
+    from refgov.core.lifting import (
         MonomialBasis,
         box_constraint_rows,
         lifted_dynamics,
@@ -106,18 +106,18 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
         monomial_basis,
         polynomial_constraint_rows,
     )
-    from refgov.metrics import flight_metrics
-    from refgov.plants import make_plant
+    from refgov.flight.metrics import flight_metrics
+    from refgov.flight.plants import make_plant
     from refgov.quadrotor.design import EnvelopeDesign, design_envelope
     from refgov.quadrotor.governor import EnvelopeGovernor
     from refgov.quadrotor.parameters import QuadrotorParameters
     from refgov.quadrotor.thrust import rotor_thrusts
-    from refgov.runs import run_scenario
-    from refgov.scenarios import get_scenario
-    from refgov.sets import (
+    from refgov.jobs.runs import run_scenario
+    from refgov.quadrotor.scenarios import get_scenario
+    from refgov.core.sets import (
         AdmissibleSet,
         Polyhedron,
         constant_reference_admissible_set,
         maximal_admissible_set,
     )
-    from refgov.simulation import SimulationResult, simulate
+    from refgov.flight.simulation import SimulationResult, simulate

@@ -10,9 +10,9 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; without the ``cli`` extra, say so in one line (exit status 2).
 
     SIGINT and SIGTERM are handled from here on, before the command line's (slow) imports, so an
-    interruption at any moment gives one line and status 130 or 143 (:mod:`refgov.interrupts`).
+    interruption at any moment gives one line and status 130 or 143 (:mod:`refgov.base.interrupts`).
     """
-    from refgov.interrupts import handle_interrupts, interruption_behind
+    from refgov.base.interrupts import handle_interrupts, interruption_behind
 
     try:
         with handle_interrupts():
@@ -26,15 +26,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def script() -> NoReturn:
-    """The ``refgov`` command: :func:`main`, then :func:`refgov.interrupts.exit_process` (the job
+    """The ``refgov`` command: :func:`main`, then :func:`refgov.base.interrupts.exit_process` (the job
     is done: a signal while the interpreter shuts down changes nothing)."""
-    from refgov.interrupts import exit_process
+    from refgov.base.interrupts import exit_process
 
     exit_process(main())
 
 
 def _run(argv: list[str] | None) -> int:
-    from refgov.extras import EXTRAS, available
+    from refgov.base.extras import EXTRAS, available
 
     missing = [m for m in EXTRAS["cli"] if not available(m)]
     if missing:

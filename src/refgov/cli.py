@@ -1,10 +1,10 @@
-"""The ``refgov`` command line: a thin layer over :mod:`refgov.runs` (docs/design.md section 9).
+"""The ``refgov`` command line: a thin layer over :mod:`refgov.jobs.runs` (docs/design.md section 9).
 
-Bad input never ends in a traceback: every :class:`refgov.errors.RefgovError` and every usage
+Bad input never ends in a traceback: every :class:`refgov.base.errors.RefgovError` and every usage
 error becomes one line on stderr and exit status 2, and nothing is written before the input has
 been checked. Every command writes its outputs all or nothing
-(:func:`refgov.results.staged_outputs`), and Ctrl-C or SIGTERM ends it with one line and status
-130 or 143 (:mod:`refgov.interrupts`). NumPy's floating-point warnings in refgov's code are
+(:func:`refgov.io.results.staged_outputs`), and Ctrl-C or SIGTERM ends it with one line and status
+130 or 143 (:mod:`refgov.base.interrupts`). NumPy's floating-point warnings in refgov's code are
 errors (one line, status 2); any other warning is one ``refgov: warning:`` line.
 """
 
@@ -16,9 +16,9 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from refgov.errors import RefgovError
-from refgov.options import Backend, GovernorName, KappaMethod, Lifting, PlantName, Precision
-from refgov.resources import DEFAULT_MAX_SAMPLES
+from refgov.base.errors import RefgovError
+from refgov.base.options import Backend, GovernorName, KappaMethod, Lifting, PlantName, Precision
+from refgov.base.resources import DEFAULT_MAX_SAMPLES
 
 app = typer.Typer(
     name="refgov",
@@ -60,7 +60,7 @@ GovernorOption = Annotated[
 
 def _print_version(value: bool) -> None:
     if value:
-        from refgov import __version__
+        from refgov.base.version import __version__
 
         typer.echo(f"refgov {__version__}")
         raise typer.Exit()
@@ -77,7 +77,7 @@ def _root(
 
 
 def _print_scenarios() -> None:
-    from refgov.scenarios import all_scenarios
+    from refgov.quadrotor.scenarios import all_scenarios
 
     scenarios = all_scenarios()
     width = max(len(name) for name in scenarios)
@@ -85,8 +85,8 @@ def _print_scenarios() -> None:
         typer.echo(f"{name:<{width}}  {spec.description}")
 
 
-def _load_config(config: Path | None):  # noqa: ANN202 - refgov.config.Config
-    from refgov.config import read_config
+def _load_config(config: Path | None):  # noqa: ANN202 - refgov.quadrotor.config.Config
+    from refgov.quadrotor.config import read_config
 
     return read_config(config)
 
@@ -134,13 +134,13 @@ def simulate(
     ] = None,
 ) -> None:
     """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
-    from refgov import runs
+    from refgov.jobs import runs
 
     if campaign is not None or flight is not None:  # re-fly one campaign flight exactly
-        from refgov.campaign.replay import replay_command
+        from refgov.jobs.campaign.replay import replay_command
 
         if campaign is None:
-            from refgov.errors import ConfigError
+            from refgov.base.errors import ConfigError
 
             raise ConfigError("--flight needs --campaign DIR (the campaign's output folder).")
         replay_command(campaign, flight, out, json_out)
@@ -149,25 +149,25 @@ def simulate(
         _print_scenarios()
         return
     if scenario is None:
-        from refgov.errors import ConfigError
+        from refgov.base.errors import ConfigError
 
         raise ConfigError("Missing the scenario to fly; 'refgov simulate --list' prints them.")
     if no_governor and governor not in (None, GovernorName.none):
-        from refgov.errors import ConfigError
+        from refgov.base.errors import ConfigError
 
         raise ConfigError(f"--no-governor contradicts --governor {governor.value}; give one of them.")
     policy = GovernorName.none if no_governor else (governor or GovernorName.rg)
     params, overrides, disturbance = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
-        from refgov.errors import ConfigError
+        from refgov.base.errors import ConfigError
         from refgov.export.build import backend_precision, host_compiler
 
         backend_precision(backend.value)
         host_compiler()
         if kappa is not KappaMethod.exact:
             raise ConfigError("--backend c implements the exact kappa only (use --kappa exact)")
-    from refgov.wind import WindSpec
+    from refgov.flight.wind import WindSpec
 
     wind_spec = WindSpec.parse(wind)  # a malformed spec is one line, before anything runs
     default_name = (
@@ -211,7 +211,7 @@ def design(
     lifting: LiftingOption = Lifting.full,
 ) -> None:
     """Compute (or load from cache) the sets O_inf,Z1 and O_inf,Z; print their sizes."""
-    from refgov import runs
+    from refgov.jobs import runs
 
     params, _, disturbance = _load_config(config)
     result = runs.design_sets(params, lifting=lifting, cache=_cache_setting(not no_cache),
@@ -238,9 +238,9 @@ def demo(
     workers: Annotated[int, typer.Option("--workers", min=1, help="Processes for the plants.")] = 2,
 ) -> None:
     """The main job: design, every scenario with and without the governor, figures, report."""
-    from refgov import report
-    from refgov.errors import ConfigError
-    from refgov.plants import PLANTS
+    from refgov.jobs import report
+    from refgov.base.errors import ConfigError
+    from refgov.flight.plants import PLANTS
 
     params = _load_config(config).params
     chosen = tuple(p for p in (x.strip() for x in plants.split(",")) if p)
@@ -248,7 +248,7 @@ def demo(
     if unknown:
         raise ConfigError(f"--plants takes nonlinear and/or rotorpy, not {', '.join(unknown)}")
     if "rotorpy" in chosen:
-        from refgov.plants import make_plant
+        from refgov.flight.plants import make_plant
 
         make_plant("rotorpy", params)  # a missing RotorPy is reported before anything runs
     with staged_outputs(out):  # the whole report or nothing
@@ -262,7 +262,7 @@ def sweep(
     config: ConfigOption = None,
     grid: Annotated[
         Optional[Path],
-        typer.Option("--grid", help="TOML file of the sweep axes (see refgov.sweep.spec); "
+        typer.Option("--grid", help="TOML file of the sweep axes (see refgov.jobs.sweep.spec); "
                                     "default: R in {1, 1.8, 2.5} m x w in 0.5..2.5 rad/s."),
     ] = None,
     scheduler: SchedulerOption = None,
@@ -276,9 +276,9 @@ def sweep(
     governor: GovernorOption = None,
 ) -> None:
     """The flight-envelope map: governed and ungoverned flights over a grid, on Dask."""
-    from refgov import sweep as sweep_mod
-    from refgov.interrupts import resumable
-    from refgov.sweep.journal import journaled_points
+    from refgov.jobs import sweep as sweep_mod
+    from refgov.base.interrupts import resumable
+    from refgov.jobs.sweep.journal import journaled_points
 
     params = _load_config(config).params  # scenario overrides do not apply to a sweep
     spec = sweep_mod.load_spec(grid)
@@ -301,7 +301,7 @@ def _report_journaled_run(outcome: Any, json_out: bool, print_summary: Any, unit
     """A sweep's or campaign's summary on stdout (JSON, or its table); status 1 with one line
     when some of its ``unit``s failed (they are not journaled: a rerun tries them again)."""
     if json_out:
-        from refgov.results import to_json
+        from refgov.io.results import to_json
 
         sys.stdout.write(to_json(outcome.summary))
     else:
@@ -324,15 +324,15 @@ def compare(
     workers: Annotated[int, typer.Option("--workers", min=1, help="Processes.")] = 2,
 ) -> None:
     """The policies side by side (rg, cg, linear-rg, clamp, none), nominal and robust sets."""
-    from refgov.comparison import comparison_section
+    from refgov.jobs.comparison import comparison_section
     from refgov.quadrotor.design import design_envelope
-    from refgov.results import write_text_atomic
+    from refgov.io.results import write_text_atomic
 
     params = _load_config(config).params
     cache = _cache_setting(True)
     designs = {"nominal": design_envelope(params, cache=cache)}
     if robust:
-        from refgov.robustness import WIND_ROBUST
+        from refgov.jobs.robustness import WIND_ROBUST
 
         designs["robust"] = design_envelope(params, cache=cache, disturbance=WIND_ROBUST)
     with staged_outputs(out):  # the report and its figures all or none
@@ -362,10 +362,10 @@ def robust(
     json_out: JsonOption = False,
 ) -> None:
     """Nominal against robust designs under wind and model mismatch, with random flights."""
-    from refgov import robustness
-    from refgov.errors import ConfigError
-    from refgov.plants import PLANTS
-    from refgov.results import to_json
+    from refgov.jobs import robustness
+    from refgov.base.errors import ConfigError
+    from refgov.flight.plants import PLANTS
+    from refgov.io.results import to_json
 
     params = _load_config(config).params
     chosen = tuple(p for p in (x.strip() for x in plants.split(",")) if p)
@@ -373,7 +373,7 @@ def robust(
     if unknown or not chosen:
         raise ConfigError(f"--plants takes design, nonlinear and/or rotorpy, not {plants!r}")
     if "rotorpy" in chosen:
-        from refgov.plants import make_plant
+        from refgov.flight.plants import make_plant
 
         make_plant("rotorpy", params)  # a missing RotorPy is reported before anything runs
     with staged_outputs(out):  # the tables, figure and robust.md all or none
@@ -388,7 +388,7 @@ def robust(
 
 @app.command(epilog="Example: refgov campaign campaign.toml --workers 2 --out results/campaign")
 def campaign(
-    file: Annotated[Path, typer.Argument(help="TOML file of the campaign (see refgov.campaign.spec).")],
+    file: Annotated[Path, typer.Argument(help="TOML file of the campaign (see refgov.jobs.campaign.spec).")],
     scheduler: SchedulerOption = None,
     workers: ClusterWorkersOption = 2,
     out: Annotated[
@@ -399,10 +399,10 @@ def campaign(
     max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
 ) -> None:
     """A verification campaign: randomised flights on every plant, on Dask."""
-    from refgov import campaign as campaign_mod
-    from refgov.campaign.outputs import is_campaign_row
-    from refgov.interrupts import resumable
-    from refgov.sweep.journal import journaled_points
+    from refgov.jobs import campaign as campaign_mod
+    from refgov.jobs.campaign.outputs import is_campaign_row
+    from refgov.base.interrupts import resumable
+    from refgov.jobs.sweep.journal import journaled_points
 
     spec = campaign_mod.load_campaign(file)  # every key checked before anything is written
     total = spec.flight_count
@@ -441,10 +441,10 @@ def export_c(
     json_out: JsonOption = False,
 ) -> None:
     """Write the governor as dependency-free C99: refgov_governor.h/.c and manifest.json."""
-    from refgov import runs
+    from refgov.jobs import runs
     from refgov.export import generate_c, write_c_export
     from refgov.export.fields import load_sets_npz
-    from refgov.results import to_json
+    from refgov.io.results import to_json
 
     from refgov.quadrotor.design import design_fingerprint
 
@@ -468,8 +468,8 @@ def export_c(
 
 
 def staged_outputs(*folders: Path):  # noqa: ANN201 - a context manager
-    """:func:`refgov.results.staged_outputs`, imported when a command writes."""
-    from refgov.results import staged_outputs as staged
+    """:func:`refgov.io.results.staged_outputs`, imported when a command writes."""
+    from refgov.io.results import staged_outputs as staged
 
     return staged(*folders)
 
@@ -481,7 +481,7 @@ def _cache_setting(use_cache: bool) -> bool:
     """``use_cache``, unless the cache folder cannot be written: then False, said once."""
     if not use_cache:
         return False
-    from refgov.cache import cache_problem, default_cache_dir
+    from refgov.io.cache import cache_problem, default_cache_dir
 
     problem = cache_problem(default_cache_dir())
     if problem is None:
@@ -519,7 +519,7 @@ def _run(command, argv: list[str] | None):  # noqa: ANN001, ANN202
     """The command under the command line's warning policy and signal handling."""
     import warnings
 
-    from refgov.interrupts import handle_interrupts
+    from refgov.base.interrupts import handle_interrupts
 
     with warnings.catch_warnings(), handle_interrupts():
         warnings.showwarning = _show_warning
@@ -532,7 +532,7 @@ def _run(command, argv: list[str] | None):  # noqa: ANN001, ANN202
 def _failure_status(exc: BaseException, click_exception: type[Exception]) -> int:
     """The exit status of a command that raised ``exc``, after its one line on stderr; ``exc``
     itself when it is none of the errors the command line reports (a bug: its traceback)."""
-    from refgov.interrupts import interruption_behind
+    from refgov.base.interrupts import interruption_behind
 
     interrupted = interruption_behind(exc)  # also an extension's ImportError from the signal
     if interrupted is not None:
@@ -562,8 +562,8 @@ def _failure_status(exc: BaseException, click_exception: type[Exception]) -> int
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``refgov`` script; returns the exit status.
 
-    Usage errors and :class:`~refgov.errors.RefgovError` give one line on stderr and status 2;
-    SIGINT and SIGTERM one line and status 130 or 143 (:class:`refgov.interrupts.Interrupted`).
+    Usage errors and :class:`~refgov.base.errors.RefgovError` give one line on stderr and status 2;
+    SIGINT and SIGTERM one line and status 130 or 143 (:class:`refgov.base.interrupts.Interrupted`).
     """
     try:
         from typer._click.exceptions import ClickException  # typer >= 0.26 vendors click
@@ -581,6 +581,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    from refgov.interrupts import exit_process
+    from refgov.base.interrupts import exit_process
 
     exit_process(main())  # the job is done: a signal during shutdown changes nothing

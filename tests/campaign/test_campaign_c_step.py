@@ -7,9 +7,9 @@ import math
 
 import pytest
 
-from refgov.campaign import CampaignSpec
-from refgov.campaign.flight import flight_row
-from refgov.errors import ConfigError
+from refgov.jobs.campaign import CampaignSpec
+from refgov.jobs.campaign.flight import flight_row
+from refgov.base.errors import ConfigError
 
 pytest.importorskip("numba")
 

@@ -12,12 +12,12 @@ import pytest
 pytest.importorskip("distributed")
 pytest.importorskip("numba")
 
-from refgov.campaign import (  # noqa: E402
+from refgov.jobs.campaign import (  # noqa: E402
     TABLE_COLUMNS, CampaignSpec, demo_campaign, read_flights, read_recorded_spec, replay_flight,
     run_campaign,
 )
-from refgov.errors import ConfigError  # noqa: E402
-from refgov.metrics import FLIGHT_SUMMARY_KEYS  # noqa: E402
+from refgov.base.errors import ConfigError  # noqa: E402
+from refgov.flight.metrics import FLIGHT_SUMMARY_KEYS  # noqa: E402
 from refgov.quadrotor.parameters import QuadrotorParameters  # noqa: E402
 
 #: A small campaign: 4 cases x 2 plants x 2 designs, still air and Dryden gusts.

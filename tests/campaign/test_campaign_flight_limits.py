@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from refgov.campaign import CampaignSpec
-from refgov.campaign.flight import flight_row
+from refgov.jobs.campaign import CampaignSpec
+from refgov.jobs.campaign.flight import flight_row
 
 
 def _flight(**case_changes: object):  # noqa: ANN202
@@ -31,7 +31,7 @@ def test_a_start_just_inside_flies() -> None:
 
 
 def test_a_state_that_stops_being_finite_is_an_error_row(monkeypatch: pytest.MonkeyPatch) -> None:
-    from refgov.campaign import fast
+    from refgov.flight import compiled as fast
 
     real = fast.fly_design
 

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from refgov.campaign import CampaignSpec, Distribution, load_campaign
-from refgov.campaign import designs as designs_mod
-from refgov.campaign.spec import TRAJECTORY_KINDS, DesignChoice
-from refgov.errors import ConfigError
+from refgov.jobs.campaign import CampaignSpec, Distribution, load_campaign
+from refgov.jobs.campaign import designs as designs_mod
+from refgov.jobs.campaign.spec import TRAJECTORY_KINDS, DesignChoice
+from refgov.base.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.wind import WindSpec
+from refgov.flight.wind import WindSpec
 
 MINIMAL = 'count = 300\nseed = 7\nduration_s = 10.0\nplants = ["design", "nonlinear"]\n'
 
@@ -115,7 +115,7 @@ def test_integer_uniform_draws_every_whole_number() -> None:
         ("duration_s = 0.001\n", "duration_s"),
         ("implementation = 'fortran'\n", "implementation"),
         ("[wind]\nkinds = ['hurricane']\n", "wind.kinds"),
-        # physical sense, judged on the upper ends (refgov.limits)
+        # physical sense, judged on the upper ends (refgov.quadrotor.limits)
         ("[wind]\nkinds = ['constant']\nconstant = [0.0, 1e300]\n", "wind.constant"),
         ("[wind]\nkinds = ['sine']\nsine = { amplitude = 200.0 }\n", "wind.sine.amplitude"),
         ("[start]\nvelocity = 1e10\n", "start.velocity"),
@@ -137,9 +137,9 @@ def test_bad_campaign_files_name_the_key_in_one_line(tmp_path: Path, text: str, 
 
 
 def test_the_start_limits_are_the_slowest_vehicle_s() -> None:
-    """The upper ends are judged against refgov.limits' top speed of the slowest vehicle (the one
+    """The upper ends are judged against refgov.quadrotor.limits' top speed of the slowest vehicle (the one
     with the most drag), plus the wind's top speed; just inside is accepted."""
-    from refgov.limits import start_speed_limits
+    from refgov.quadrotor.limits import start_speed_limits
 
     heavy = QuadrotorParameters(m=1.2)
     speed = min(min(start_speed_limits(QuadrotorParameters(m=m), 2.0)) for m in (0.61, 1.2))
@@ -154,7 +154,7 @@ def test_the_start_limits_are_the_slowest_vehicle_s() -> None:
 
 
 def test_a_plant_that_is_not_installed_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
-    import refgov.campaign.spec as spec_mod
+    import refgov.jobs.campaign.spec as spec_mod
 
     monkeypatch.setattr(spec_mod, "available", lambda module: module != "rotorpy")
     with pytest.raises(ConfigError, match="'plants'.*rotorpy.*not installed"):

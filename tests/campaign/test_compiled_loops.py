@@ -9,16 +9,18 @@ import pytest
 
 pytest.importorskip("numba")
 
-from refgov.campaign import _kernels, fast  # noqa: E402
-from refgov.errors import ConfigError  # noqa: E402
-from refgov.plants import make_plant  # noqa: E402
-from refgov.plants.nonlinear import InnerLoop, NonlinearPlant  # noqa: E402
+from refgov.flight import _compiled_kernels as _kernels
+from refgov.flight import compiled as fast  # noqa: E402
+from refgov.base.errors import ConfigError  # noqa: E402
+from refgov.flight.plants import make_plant  # noqa: E402
+from refgov.flight.plants.nonlinear import InnerLoop, NonlinearPlant  # noqa: E402
 from refgov.quadrotor.governor import EnvelopeGovernor  # noqa: E402
+from refgov.flight.policies import envelope_governor
 from refgov.quadrotor.model import MONOMIALS  # noqa: E402
 from refgov.quadrotor.parameters import QuadrotorParameters  # noqa: E402
-from refgov.runs import scenario_wind  # noqa: E402
-from refgov.scenarios import get_scenario  # noqa: E402
-from refgov.simulation import simulate  # noqa: E402
+from refgov.jobs.runs import scenario_wind  # noqa: E402
+from refgov.quadrotor.scenarios import get_scenario  # noqa: E402
+from refgov.flight.simulation import simulate  # noqa: E402
 
 P = QuadrotorParameters()
 #: The compiled design loop repeats the Python loop's arithmetic (the same BLAS products, the same
@@ -78,7 +80,7 @@ def test_compiled_loops_step_the_c_export(default_design, plant: str) -> None:  
     governor to round-off), to 1e-12. In the windy flight the nominal set is left (inadmissible
     steps, the fallback's discontinuity), so two implementations that differ by 1e-16 in one
     step may part by 1e-5 later: only the same C step is compared there."""
-    c_governor = EnvelopeGovernor(default_design, backend="c")
+    c_governor = envelope_governor(default_design, backend="c")
     assert c_governor.c_governor is not None and c_governor.c_governor.precision == "float64"
     options = {"inner_rate_hz": 1000.0} if plant == "nonlinear" else {}
     reference, flown = _python_and_compiled("paper-c", 6.0, c_governor, "dryden:0.5", plant, **options)
@@ -96,7 +98,7 @@ def test_compiled_loops_step_the_c_export(default_design, plant: str) -> None:  
     assert np.any(flown.kappa < 1.0)  # the governor did work
     with pytest.raises(ConfigError, match="float64 only"):
         fast.fly_design(P, sc.trajectory(), sc.initial_state(P), 1.0,
-                        EnvelopeGovernor(default_design, backend="c-float32"))
+                        envelope_governor(default_design, backend="c-float32"))
 
 
 def test_rigid_body_rhs_is_the_plant_rhs() -> None:
@@ -189,7 +191,7 @@ def test_compiled_loops_refuse_bad_input(default_design) -> None:  # noqa: ANN00
     with pytest.raises(ConfigError, match="step_s"):
         fast.fly_nonlinear(P, traj, np.zeros(8), 1.0, step_s=0.3e-3)
     with pytest.raises(ConfigError, match="numba"):
-        fast.fly_design(P, traj, np.zeros(8), 1.0, EnvelopeGovernor(default_design, backend="numpy"))
+        fast.fly_design(P, traj, np.zeros(8), 1.0, envelope_governor(default_design, backend="numpy"))
     flown = fast.fly_nonlinear(P, traj, np.zeros(8), 0.1)
     with pytest.raises(ConfigError, match="dense output"):
         flown.intersample(5)

@@ -1,4 +1,4 @@
-"""The compiled judging between samples (refgov.campaign._judging) gives NumPy's numbers.
+"""The compiled judging between samples (refgov.flight._compiled_judging) gives NumPy's numbers.
 
 The reference is :func:`refgov.quadrotor.thrust.envelope_excess` on the dense output of
 :meth:`SimulationResult.intersample` (what ``metrics`` judges without the compiled path); the
@@ -15,19 +15,21 @@ import pytest
 
 pytest.importorskip("numba")
 
-from refgov import metrics  # noqa: E402
-from refgov.campaign import CampaignSpec, _judging, fast  # noqa: E402
-from refgov.campaign import flight as campaign_flight  # noqa: E402
-from refgov.errors import ConfigError  # noqa: E402
-from refgov.lifting import evaluate_polynomial  # noqa: E402
-from refgov.plants.design import DesignPlant  # noqa: E402
+from refgov.flight import metrics  # noqa: E402
+from refgov.flight import _compiled_judging as _judging  # noqa: E402
+from refgov.flight import compiled as fast  # noqa: E402
+from refgov.jobs.campaign import CampaignSpec  # noqa: E402
+from refgov.jobs.campaign import flight as campaign_flight  # noqa: E402
+from refgov.base.errors import ConfigError  # noqa: E402
+from refgov.core.lifting import evaluate_polynomial  # noqa: E402
+from refgov.flight.plants.design import DesignPlant  # noqa: E402
 from refgov.quadrotor.governor import EnvelopeGovernor  # noqa: E402
 from refgov.quadrotor.parameters import QuadrotorParameters  # noqa: E402
 from refgov.quadrotor.thrust import envelope_excess  # noqa: E402
-from refgov.runs import scenario_wind  # noqa: E402
-from refgov.scenarios import get_scenario  # noqa: E402
-from refgov.simulation import simulate  # noqa: E402
-from refgov.wind import WindSpec, make_wind  # noqa: E402
+from refgov.jobs.runs import scenario_wind  # noqa: E402
+from refgov.quadrotor.scenarios import get_scenario  # noqa: E402
+from refgov.flight.simulation import simulate  # noqa: E402
+from refgov.flight.wind import WindSpec, make_wind  # noqa: E402
 
 P = QuadrotorParameters()
 #: Bound on the compiled maximum against NumPy's (measured: 2e-16 at most).

@@ -5,15 +5,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from refgov.governors import PolynomialReferenceGovernor
-from refgov.lifting import (
+from refgov.core.governors import PolynomialReferenceGovernor
+from refgov.core.lifting import (
     MonomialBasis,
     lifted_dynamics,
     monomial,
     monomial_basis,
     polynomial_constraint_rows,
 )
-from refgov.sets.moas import maximal_admissible_set
+from refgov.core.sets.moas import maximal_admissible_set
 
 #: Stable 2-state plant x+ = A x + B v; DC gain (1.5, 0.25), so x0*x1 <= 1 binds near v = 1.63.
 PLANT_A = np.array([[0.9, 0.2], [-0.1, 0.8]])

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError, EmptySetError
-from refgov.governors import GovernorStep, PolynomialReferenceGovernor, ScalarReferenceGovernor
-from refgov.lifting import lifted_dynamics, monomial, monomial_basis, polynomial_constraint_rows
-from refgov.lifting import box_constraint_rows
-from refgov.sets import AdmissibleSet, maximal_admissible_set
-from refgov.sets.admissible import content_digest
+from refgov.base.errors import ConfigError, EmptySetError
+from refgov.core.governors import GovernorStep, PolynomialReferenceGovernor, ScalarReferenceGovernor
+from refgov.core.lifting import lifted_dynamics, monomial, monomial_basis, polynomial_constraint_rows
+from refgov.core.lifting import box_constraint_rows
+from refgov.core.sets import AdmissibleSet, maximal_admissible_set
+from refgov.core.sets.admissible import content_digest
 
 A_Z = np.array([[0.9, 0.2, 0.1], [-0.1, 0.8, 0.2], [0.0, 0.0, 0.95]])  # [x0, x1, v], v+ = 0.95 v
 BASIS = monomial_basis(3, 2)

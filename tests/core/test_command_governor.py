@@ -8,24 +8,24 @@ import itertools
 import numpy as np
 import pytest
 
-from refgov import constants
-from refgov.errors import ConfigError
-from refgov.governors import PolynomialReferenceGovernor
-from refgov.governors.command import (
+from refgov.base import constants
+from refgov.base.errors import ConfigError
+from refgov.core.governors import PolynomialReferenceGovernor
+from refgov.core.governors.command import (
     MAX_BOXES,
     CommandGovernor,
     branch_and_bound_numpy,
     squared_distance_bound,
 )
-from refgov.governors.polynomial import numba_available
-from refgov.lifting import (
+from refgov.core.governors.polynomial import numba_available
+from refgov.core.lifting import (
     lifted_dynamics,
     monomial,
     monomial_basis,
     polynomial_constraint_rows,
 )
-from refgov.sets.admissible import AdmissibleSet
-from refgov.sets.moas import maximal_admissible_set
+from refgov.core.sets.admissible import AdmissibleSet
+from refgov.core.sets.moas import maximal_admissible_set
 
 needs_numba = pytest.mark.skipif(not numba_available(), reason="numba (refgov[fast]) not installed")
 BACKENDS = ["numpy"] + (["numba"] if numba_available() else [])
@@ -120,7 +120,7 @@ def test_one_row_dual_bound_is_a_lower_bound_and_tight_when_convex() -> None:
 
 @needs_numba
 def test_dual_bound_of_many_rows_is_a_lower_bound() -> None:
-    from refgov.governors import _command_kernels
+    from refgov.core.governors import _command_kernels
 
     rng = np.random.default_rng(2)
     grid, _ = _grid(4.0, 201)
@@ -138,7 +138,7 @@ def test_dual_bound_of_many_rows_is_a_lower_bound() -> None:
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_search_answer_is_feasible_and_within_tol_of_brute_force(backend: str) -> None:
     if backend == "numba":
-        from refgov.governors._command_kernels import branch_and_bound as search
+        from refgov.core.governors._command_kernels import branch_and_bound as search
     else:
         search = branch_and_bound_numpy
     rng = np.random.default_rng(3)
@@ -162,7 +162,7 @@ def test_search_answer_is_feasible_and_within_tol_of_brute_force(backend: str) -
 
 @needs_numba
 def test_both_searches_agree_within_the_tolerance() -> None:
-    from refgov.governors._command_kernels import branch_and_bound
+    from refgov.core.governors._command_kernels import branch_and_bound
 
     rng = np.random.default_rng(4)
     tol = 1e-6

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from core_governed_systems import DECAY, GovernedSystem, synthetic_governor
 
-from refgov.errors import ConfigError
-from refgov.governors import PolynomialReferenceGovernor
-from refgov.governors.polynomial import numba_available
-from refgov.lifting import monomial_basis
+from refgov.base.errors import ConfigError
+from refgov.core.governors import PolynomialReferenceGovernor
+from refgov.core.governors.polynomial import numba_available
+from refgov.core.lifting import monomial_basis
 
 needs_numba = pytest.mark.skipif(
     not numba_available(), reason="numba (refgov[fast]) not installed"
@@ -103,7 +103,7 @@ def test_numba_backend_matches_numpy_on_a_small_set(
 def test_numba_backend_matches_numpy_on_the_quadrotor_set() -> None:
     from refgov.quadrotor.design import design_envelope
     from refgov.quadrotor.parameters import QuadrotorParameters
-    from refgov.runs import run_scenario
+    from refgov.jobs.runs import run_scenario
 
     params = QuadrotorParameters()
     design = design_envelope(params)

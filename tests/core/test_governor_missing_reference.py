@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from core_governed_systems import DECAY, GovernedSystem, synthetic_governor
 
-from refgov.errors import ConfigError
-from refgov.governors import PolynomialReferenceGovernor, ScalarReferenceGovernor
-from refgov.governors.polynomial import numba_available
-from refgov.lifting import monomial_basis
-from refgov.sets.moas import constant_reference_admissible_set
+from refgov.base.errors import ConfigError
+from refgov.core.governors import PolynomialReferenceGovernor, ScalarReferenceGovernor
+from refgov.core.governors.polynomial import numba_available
+from refgov.core.lifting import monomial_basis
+from refgov.core.sets.moas import constant_reference_admissible_set
 
 BACKENDS = ["numpy"] + (["numba"] if numba_available() else [])
 MISSING = [

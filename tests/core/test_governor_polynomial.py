@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError, InfeasibleStartError
-from refgov.governors import GovernorStep, PolynomialReferenceGovernor
-from refgov.governors.polynomial import numba_available
-from refgov.lifting import monomial_basis
+from refgov.base.errors import ConfigError, InfeasibleStartError
+from refgov.core.governors import GovernorStep, PolynomialReferenceGovernor
+from refgov.core.governors.polynomial import numba_available
+from refgov.core.lifting import monomial_basis
 
 from core_governed_systems import BOX, DECAY, GovernedSystem, synthetic_governor
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.governors import ScalarReferenceGovernor
-from refgov.sets.moas import constant_reference_admissible_set
+from refgov.core.governors import ScalarReferenceGovernor
+from refgov.core.sets.moas import constant_reference_admissible_set
 
 PLANT_A = np.array([[0.9, 0.2], [-0.1, 0.8]])
 PLANT_B = np.array([0.1, 0.2])

@@ -1,4 +1,4 @@
-"""The start-up problem of a degree <= 2 lift (refgov.governors._start): rows as quadratics in the
+"""The start-up problem of a degree <= 2 lift (refgov.core.governors._start): rows as quadratics in the
 reference, the screening of rows by the disc, and the certificate of global optimality, each
 checked against brute force."""
 
@@ -7,12 +7,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.governors import PolynomialReferenceGovernor
-from refgov.governors._start import START_OPTIMALITY_GAP, StartRows
-from refgov.lifting import monomial_basis
+from refgov.core.governors import PolynomialReferenceGovernor
+from refgov.core.governors._start import START_OPTIMALITY_GAP, StartRows
+from refgov.core.lifting import monomial_basis
 from refgov.quadrotor.governor import _PLANT_TO_DESIGN, EnvelopeGovernor
-from refgov.scenarios import get_scenario
-from refgov.simulation import simulate
+from refgov.quadrotor.scenarios import get_scenario
+from refgov.flight.simulation import simulate
 
 #: Round-off of a row value or gradient assembled from the quadratic coefficients, against the
 #: lifted row (|H| <= 1, |Z| <= ~30 on these points).

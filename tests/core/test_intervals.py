@@ -8,8 +8,8 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError
-from refgov.intervals import Interval, as_interval, subdivide
+from refgov.base.errors import ConfigError
+from refgov.core.intervals import Interval, as_interval, subdivide
 
 
 def _random_interval(rng: np.random.Generator, size: int, scale: float = 3.0) -> Interval:

@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("numba")
 
-from refgov.governors import _numba_kernels as kernels  # noqa: E402
+from refgov.core.governors import _numba_kernels as kernels  # noqa: E402
 
 
 def _refreshed(governor, lifted: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: ANN001
@@ -47,7 +47,7 @@ def test_refresh_orders_the_smallest_slacks_and_bounds_the_rest(default_design) 
 def test_steps_with_a_fresh_cache_and_a_warm_one_agree(default_design) -> None:  # noqa: ANN001
     """The cache is a speed-up only: a governor stepping with its cache warm gives the kappa of a
     governor whose cache is refreshed before every step (to round-off, 1e-12)."""
-    from refgov.runs import run_scenario
+    from refgov.jobs.runs import run_scenario
 
     params = default_design.params
     result = run_scenario("paper-c", params, design=default_design, with_ungoverned=False).result

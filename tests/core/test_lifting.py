@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from refgov.errors import ConfigError
-from refgov.lifting import (
+from refgov.base.errors import ConfigError
+from refgov.core.lifting import (
     MonomialBasis,
     Polynomial,
     duplication_matrix,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError
-from refgov.lifting import box_constraint_rows, monomial_basis, monomial_bounds
+from refgov.base.errors import ConfigError
+from refgov.core.lifting import box_constraint_rows, monomial_basis, monomial_bounds
 
 
 def test_interval_product_by_hand() -> None:

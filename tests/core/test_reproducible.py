@@ -1,4 +1,4 @@
-"""refgov.reproducible: the fixed-order arithmetic of the set design computes what NumPy does."""
+"""refgov.core.reproducible: the fixed-order arithmetic of the set design computes what NumPy does."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from refgov.errors import ConfigError
-from refgov.reproducible import bound_up, exp, expm, matmul, row_norms, solve, vector_norm
+from refgov.base.errors import ConfigError
+from refgov.core.reproducible import bound_up, exp, expm, matmul, row_norms, solve, vector_norm
 
 
 @pytest.mark.parametrize("shape", [((7, 5), (5, 3)), ((3, 5), (5, 9)), ((5,), (5, 4)),

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError
-from refgov.systems import as_discrete_matrix, is_schur_stable, spectral_radius, zoh_discretise
+from refgov.base.errors import ConfigError
+from refgov.core.systems import as_discrete_matrix, is_schur_stable, spectral_radius, zoh_discretise
 
 control = pytest.importorskip("control")
 

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 from refgov.quadrotor.design import design_envelope
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.runs import run_scenario
-from refgov.plants.validation import fly, flight_row
-from refgov.sweep.spec import SweepSpec
-from refgov.sweep.flight import fly_point
+from refgov.jobs.runs import run_scenario
+from refgov.flight.plants.validation import fly, flight_row
+from refgov.jobs.sweep.spec import SweepSpec
+from refgov.jobs.sweep.flight import fly_point
 
 TIMING = {"wall_seconds", "rg_step_us_median"}
 def clean(d):

@@ -107,7 +107,7 @@ class Replay:
 
 def flight_inputs(design: EnvelopeDesign, scenario: str, backend: str = "auto") -> np.ndarray:
     """``[x, v_prev, v_nom]`` of every step of a governed flight on the design plant."""
-    from refgov.runs import run_scenario
+    from refgov.jobs.runs import run_scenario
 
     run = run_scenario(scenario, design.params, design=design, with_ungoverned=False,
                        backend=backend).result

@@ -16,8 +16,9 @@ from refgov.export.verify import (
     model_step,
 )
 from refgov.quadrotor.governor import EnvelopeGovernor
-from refgov.scenarios import get_scenario
-from refgov.simulation import simulate
+from refgov.flight.policies import envelope_governor
+from refgov.quadrotor.scenarios import get_scenario
+from refgov.flight.simulation import simulate
 
 #: float32 references may differ from the float64 model of the same tables by this (m/s): the
 #: rows' float32 rounding (~1e-6 of their terms) moved through a crossing's slope.
@@ -128,7 +129,7 @@ def test_float32_admissibility_is_sound_near_the_boundary(lifting: str, designs,
 
 def _fly(design, scenario: str, backend: str, python_backend: str | None = None):  # noqa: ANN001, ANN202
     spec = get_scenario(scenario)
-    policy = EnvelopeGovernor(design, backend=backend)
+    policy = envelope_governor(design, backend=backend)
     if python_backend is not None:
         policy._governor = design.reference_governor(backend=python_backend)
     flight = simulate(design.params, spec.trajectory(), spec.initial_state(design.params),
@@ -163,7 +164,7 @@ def test_float32_c_flight_stays_in_the_envelope_near_the_float64_flight(
 
 
 def test_c_backend_refuses_bisection(designs) -> None:  # noqa: ANN001
-    from refgov.errors import ConfigError
+    from refgov.base.errors import ConfigError
 
     with pytest.raises(ConfigError, match="exact"):
         c_governor(designs["minimal"], "c", kappa_method="bisection")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from refgov.cli import main
-from refgov.errors import ConfigError
+from refgov.base.errors import ConfigError
 from refgov.export import HEADER_NAME, MANIFEST_NAME, SOURCE_NAME, ExportSet, generate_c
 from refgov.export.fields import _set_fields
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from plants_helpers import fly_short
 
-from refgov.simulation import SimulationResult
+from refgov.flight.simulation import SimulationResult
 
 
 @pytest.fixture(scope="session")

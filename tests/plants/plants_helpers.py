@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from refgov.plants import make_plant
+from refgov.flight.plants import make_plant
 from refgov.quadrotor.control import torque_commands
 from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
-from refgov.scenarios import get_scenario
-from refgov.simulation import SimulationResult, simulate
+from refgov.quadrotor.scenarios import get_scenario
+from refgov.flight.simulation import SimulationResult, simulate
 
 PARAMS = QuadrotorParameters()
 #: Length of the short governed flights, s (the largest excursions happen in the first 0.5 s).

@@ -14,13 +14,13 @@ import pytest
 
 import refgov.quadrotor.closed_loop as closed_loop_module
 import refgov.quadrotor.control as control_module
-from refgov.errors import RefgovError
-from refgov.lifting import Polynomial
-from refgov.plants import make_plant
+from refgov.base.errors import RefgovError
+from refgov.core.lifting import Polynomial
+from refgov.flight.plants import make_plant
 from refgov.quadrotor.model import aerodynamic_torque_polynomial, term
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.simulation import simulate
-from refgov.trajectories import Circle
+from refgov.flight.simulation import simulate
+from refgov.quadrotor.trajectories import Circle
 
 #: Rotor drag and blade flapping of a few per cent of the rotational inertia's scale (N m s/m,
 #: N m s/rad); yaw damping and the yaw-rate column left at 0, as in the paper's model (Eq. 10).

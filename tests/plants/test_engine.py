@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.constants import VIOLATION_TOL
-from refgov.errors import ConfigError, RefgovError
-from refgov.plants import PLANTS, DesignPlant, NonlinearPlant, Plant, make_plant
+from refgov.base.constants import VIOLATION_TOL
+from refgov.base.errors import ConfigError, RefgovError
+from refgov.flight.plants import PLANTS, DesignPlant, NonlinearPlant, Plant, make_plant
 from refgov.quadrotor.thrust import envelope_violation, rotor_thrusts
-from refgov.scenarios import get_scenario
-from refgov.simulation import simulate
+from refgov.quadrotor.scenarios import get_scenario
+from refgov.flight.simulation import simulate
 
 from plants_helpers import PARAMS
 

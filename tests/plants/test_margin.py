@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from plants_helpers import PARAMS
 
-from refgov.errors import ConfigError
-from refgov.validation import tightened
+from refgov.base.errors import ConfigError
+from refgov.jobs.validation import tightened
 from refgov.quadrotor.design import design_cache_key, design_envelope, linear_constraint_rows
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (

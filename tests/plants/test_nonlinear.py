@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from plants_helpers import PARAMS, expected_thrusts
 
-from refgov.constants import VIOLATION_TOL
-from refgov.plants import make_plant
-from refgov.plants.nonlinear import euler_rotation
+from refgov.base.constants import VIOLATION_TOL
+from refgov.flight.plants import make_plant
+from refgov.flight.plants.nonlinear import euler_rotation
 from refgov.quadrotor.thrust import envelope_violation
-from refgov.simulation import simulate
-from refgov.trajectories import Circle
+from refgov.flight.simulation import simulate
+from refgov.quadrotor.trajectories import Circle
 
 
 def test_rotation_matrix_is_eq_1_at_small_angles() -> None:
@@ -89,8 +89,8 @@ def test_paper_c_governed_nonlinear_misses_the_angle_limit_by_under_a_degree(sho
 def test_inner_loop_evaluates_the_controllers_polynomial(thrust_law: str) -> None:
     """The inner loop's torques are ``wrench_polynomial`` (the one source of Eqs. 10, 11, 19, 29) at
     the measured design state, plus the yaw loop; with ``eq10`` its thrust is the polynomial's too."""
-    from refgov.lifting import evaluate_polynomial
-    from refgov.plants.nonlinear import InnerLoop
+    from refgov.core.lifting import evaluate_polynomial
+    from refgov.flight.plants.nonlinear import InnerLoop
     from refgov.quadrotor.control import wrench_polynomial
 
     aero = PARAMS.replace(A_aero=((0.01, 0.004, 0.02), (0.005, 0.012, -0.015), (0.003, -0.002, 0.001)),

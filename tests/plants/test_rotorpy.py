@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 from plants_helpers import PARAMS, expected_thrusts, fly_short, rotorpy_native12
 
-from refgov.constants import VIOLATION_TOL
-from refgov.errors import ConfigError
+from refgov.base.constants import VIOLATION_TOL
+from refgov.base.errors import ConfigError
 from refgov.quadrotor.thrust import envelope_violation, mixing_matrix
 
 pytest.importorskip("rotorpy")
 
-from refgov.plants import rotorpy_plant  # noqa: E402
-from refgov.plants.rotorpy_plant import DEFAULT_K_ETA, make_rotorpy_vehicle  # noqa: E402
+from refgov.flight.plants import rotorpy_plant  # noqa: E402
+from refgov.flight.plants.rotorpy_plant import DEFAULT_K_ETA, make_rotorpy_vehicle  # noqa: E402
 
 
 def test_plus_vehicle_reproduces_eq_33() -> None:

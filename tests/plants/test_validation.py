@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from plants_helpers import PARAMS
 
-from refgov.errors import ConfigError
-from refgov.validation import plant_comparison, smallest_restoring_margin
+from refgov.base.errors import ConfigError
+from refgov.jobs.validation import plant_comparison, smallest_restoring_margin
 
 ROW_KEYS = {
     "scenario", "plant", "governor", "min_rotor_thrust_N", "max_rotor_thrust_N", "max_abs_pitch_deg",

@@ -10,12 +10,12 @@ from plants_helpers import PARAMS
 from scipy.integrate import solve_ivp
 
 from refgov.cli import main
-from refgov.plants import make_plant
+from refgov.flight.plants import make_plant
 from refgov.quadrotor.closed_loop import plant_closed_loop
 from refgov.quadrotor.model import wind_input_matrix
-from refgov.simulation import simulate
-from refgov.trajectories import Circle
-from refgov.wind import make_wind
+from refgov.flight.simulation import simulate
+from refgov.quadrotor.trajectories import Circle
+from refgov.flight.wind import make_wind
 
 HOVER = Circle(1e-9, 1e-9)  # a reference that stays at (1e-9, 0): hold position
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from refgov import constants
-from refgov.errors import ConfigError
-from refgov.lifting import evaluate_polynomial
+from refgov.base import constants
+from refgov.base.errors import ConfigError
+from refgov.core.lifting import evaluate_polynomial
 from refgov.quadrotor.design import REFERENCE_INDEX
 from refgov.quadrotor.linear_design import (
     compute_linear_design,
@@ -19,7 +19,7 @@ from refgov.quadrotor.linear_design import (
 )
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import design_thrust_bounds, rotor_thrust_polynomials
-from refgov.sets.lp import maximise
+from refgov.core.sets.lp import maximise
 
 #: Positions of theta, v_x, phi, v_y in the design state (the bilinear terms' variables).
 BILINEAR_VARIABLES = (1, 0, 5, 4)

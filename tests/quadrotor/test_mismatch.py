@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError
-from refgov.plants.nonlinear import NonlinearPlant, native_to_engine
+from refgov.base.errors import ConfigError
+from refgov.flight.plants.nonlinear import NonlinearPlant, native_to_engine
 from refgov.quadrotor.mismatch import (
     InnerLoopGains,
     MismatchRegion,

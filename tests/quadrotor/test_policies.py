@@ -5,18 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError
-from refgov.options import GovernorName, values
+from refgov.base.errors import ConfigError
+from refgov.base.options import GovernorName, values
 from refgov.quadrotor.clamp import ClampPolicy, acceleration_caps, clamp_correction
 from refgov.quadrotor.control import reference_feedforward
 from refgov.quadrotor.design import REFERENCE_INDEX
 from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.policies import GOVERNOR_NAMES, make_policy
-from refgov.runs import run_scenario
-from refgov.scenarios import get_scenario
-from refgov.simulation import NominalPolicy, simulate
-from refgov.trajectories import Circle, FlatOutput
+from refgov.flight.policies import GOVERNOR_NAMES, make_policy
+from refgov.jobs.runs import run_scenario
+from refgov.quadrotor.scenarios import get_scenario
+from refgov.flight.simulation import NominalPolicy, simulate
+from refgov.quadrotor.trajectories import Circle, FlatOutput
 
 P = QuadrotorParameters()
 
@@ -141,7 +141,7 @@ def test_run_scenario_names_the_policy_and_its_set(default_design) -> None:  # n
 
 
 def test_envelope_governor_takes_a_given_governor(default_design) -> None:  # noqa: ANN001
-    from refgov.governors.command import CommandGovernor
+    from refgov.core.governors.command import CommandGovernor
 
     command = CommandGovernor.from_set(default_design.Z)
     policy = EnvelopeGovernor(default_design, governor=command, label="mine")

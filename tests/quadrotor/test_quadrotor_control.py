@@ -9,8 +9,8 @@ from scipy.integrate import solve_ivp
 from refgov.quadrotor.control import nominal_reference, r1, r2, torque_commands
 from refgov.quadrotor.model import simplified_model_rhs
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.simulation import simulate
-from refgov.trajectories import Circle, Lemniscate
+from refgov.flight.simulation import simulate
+from refgov.quadrotor.trajectories import Circle, Lemniscate
 
 
 def _independent_r(p: QuadrotorParameters, s: np.ndarray, v: np.ndarray, flat, axis: int) -> np.ndarray:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import refgov.quadrotor.design as design_module
-from refgov.lifting import monomial_basis
+from refgov.core.lifting import monomial_basis
 from refgov.quadrotor.design import (
     design_envelope,
     linear_constraint_rows,
@@ -18,7 +18,7 @@ from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.model import plant_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import rotor_thrusts
-from refgov.sets.lp import maximise, maximise_each
+from refgov.core.sets.lp import maximise, maximise_each
 
 PARAMS = QuadrotorParameters()
 #: Invariance slack on unit-norm rows: the MOAS drops rows implied to within REDUNDANCY_TOL.
@@ -65,7 +65,7 @@ def test_Z1_points_meet_the_linear_constraints(default_design) -> None:  # noqa:
 
 def test_Z_rows_are_the_rotor_thrust_limits(default_design) -> None:  # noqa: ANN001
     """On lifted real states, the thrust rows hold exactly when 0 <= T_i <= T_max (Eq. 34)."""
-    from refgov.lifting import polynomial_constraint_rows
+    from refgov.core.lifting import polynomial_constraint_rows
     from refgov.quadrotor.thrust import rotor_thrust_polynomials
 
     basis = monomial_basis(8, 2)
@@ -82,7 +82,7 @@ def test_Z_rows_are_the_rotor_thrust_limits(default_design) -> None:  # noqa: AN
 
 def test_box_contains_Z1_and_lifted_points(default_design) -> None:  # noqa: ANN001
     """Every lifted point of O_inf,Z1 lies in the box rows added to O_inf,Z."""
-    from refgov.sets.polyhedron import Polyhedron
+    from refgov.core.sets.polyhedron import Polyhedron
 
     lo, hi = Polyhedron(default_design.Z1.H, default_design.Z1.h).coordinate_bounds()
     np.testing.assert_allclose(default_design.box_lower[:8], lo, rtol=1e-9, atol=1e-12)
@@ -171,7 +171,7 @@ def test_full_set_is_the_minimal_set_times_the_cross_block(default_design, cache
     """The lifted system and its constraints separate into the 28 monomials of the minimal
     lifting and the 16 lon x lat cross monomials, so O_inf,Z (full) is the product of the two
     blocks' sets: its rows that touch no cross monomial are exactly the minimal set's rows."""
-    from refgov.sets.polyhedron import Polyhedron
+    from refgov.core.sets.polyhedron import Polyhedron
 
     full = default_design.Z
     minimal = design_envelope(PARAMS, "minimal", cache=cache_dir).Z

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from refgov.constants import GRAVITY
-from refgov.errors import ConfigError
+from refgov.base.constants import GRAVITY
+from refgov.base.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 

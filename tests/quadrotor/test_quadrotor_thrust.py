@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from refgov.lifting import evaluate_polynomial
+from refgov.core.lifting import evaluate_polynomial
 from refgov.quadrotor.control import collective_thrust, torque_commands
 from refgov.quadrotor.model import design_state, plant_state
 from refgov.quadrotor.parameters import QuadrotorParameters

@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from refgov.config import ScenarioOverrides
-from refgov.errors import ConfigError, DisturbanceTooLargeError
+from refgov.quadrotor.config import ScenarioOverrides
+from refgov.base.errors import ConfigError, DisturbanceTooLargeError
 from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.design import design_envelope, linear_constraint_rows
 from refgov.quadrotor.model import design_state
@@ -26,9 +26,9 @@ from refgov.quadrotor.robust import (
     design_bounds,
     intra_sample_map,
 )
-from refgov.runs import run_scenario
-from refgov.sets import Zonotope, maximal_admissible_set, robust_maximal_admissible_set
-from refgov.wind import make_wind
+from refgov.jobs.runs import run_scenario
+from refgov.core.sets import Zonotope, maximal_admissible_set, robust_maximal_admissible_set
+from refgov.flight.wind import make_wind
 
 PARAMS = QuadrotorParameters()
 WIND2 = DisturbanceSpec(wind_max=(2.0, 2.0))

@@ -7,9 +7,9 @@ import itertools
 import numpy as np
 from numpy.typing import NDArray
 
-from refgov.sets import Polyhedron
-from refgov.sets.lp import maximise
-from refgov.sets.zonotope import Zonotope
+from refgov.core.sets import Polyhedron
+from refgov.core.sets.lp import maximise
+from refgov.core.sets.zonotope import Zonotope
 
 #: Tolerance of membership and constraint checks along simulated trajectories (normalised rows).
 TRAJECTORY_TOL = 1e-9

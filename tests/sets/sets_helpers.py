@@ -1,12 +1,12 @@
-"""Shared checks for the tests of refgov.sets: invariance by LP, sampling, simulation."""
+"""Shared checks for the tests of refgov.core.sets: invariance by LP, sampling, simulation."""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
 
-from refgov.sets import Polyhedron
-from refgov.sets.lp import maximise_each
+from refgov.core.sets import Polyhedron
+from refgov.core.sets.lp import maximise_each
 
 #: Absolute tolerance of the invariance and trajectory checks (normalised rows).
 CHECK_ATOL = 1e-7

@@ -10,10 +10,10 @@ import pytest
 from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.design import design_envelope, linear_constraint_rows
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.reproducible import matmul
-from refgov.sets.admissible import content_digest
-from refgov.sets.moas import maximal_admissible_set
-from refgov.sets.redundancy import merged_bounds, unique_rows
+from refgov.core.reproducible import matmul
+from refgov.core.sets.admissible import content_digest
+from refgov.core.sets.moas import maximal_admissible_set
+from refgov.core.sets.redundancy import merged_bounds, unique_rows
 
 
 def test_duplicated_directions_keep_the_first_row_at_the_smallest_bound() -> None:

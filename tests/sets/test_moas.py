@@ -1,4 +1,4 @@
-"""Tests of refgov.sets.moas: hand-derived sets, fast == reference, invariance, errors."""
+"""Tests of refgov.core.sets.moas: hand-derived sets, fast == reference, invariance, errors."""
 
 from __future__ import annotations
 
@@ -7,20 +7,20 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from refgov.errors import (
+from refgov.base.errors import (
     ConfigError,
     IterationLimitError,
     NotStableError,
     OriginNotInteriorError,
     UnboundedSetError,
 )
-from refgov.sets import (
+from refgov.core.sets import (
     Polyhedron,
     box,
     constant_reference_admissible_set,
     maximal_admissible_set,
 )
-from refgov.sets.moas import independent_blocks
+from refgov.core.sets.moas import independent_blocks
 from sets_helpers import (
     CHECK_ATOL,
     hit_and_run,
@@ -233,7 +233,7 @@ def _facet_point(poly: Polyhedron, i: int) -> np.ndarray:
     others = np.delete(np.arange(poly.n_rows), i)
     G = np.hstack([poly.H[others], np.ones((others.size, 1))])
     # Radius measured within the facet is enough: rows are unit-norm, so use it as is.
-    from refgov.sets.lp import maximise
+    from refgov.core.sets.lp import maximise
 
     n = poly.dim
     c = np.zeros(n + 1)

@@ -1,12 +1,12 @@
-"""Tests of refgov.sets.polyhedron against boxes and simplices known by hand."""
+"""Tests of refgov.core.sets.polyhedron against boxes and simplices known by hand."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from refgov.errors import UnboundedSetError
-from refgov.sets import EmptySetError, Polyhedron, box
+from refgov.base.errors import UnboundedSetError
+from refgov.core.sets import EmptySetError, Polyhedron, box
 
 RTOL, ATOL = 1e-9, 1e-9
 

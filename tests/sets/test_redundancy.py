@@ -1,4 +1,4 @@
-"""Tests of refgov.sets.redundancy: daqp.minrep against the LP method."""
+"""Tests of refgov.core.sets.redundancy: daqp.minrep against the LP method."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from refgov.sets import EmptySetError, Polyhedron, remove_redundant_rows
-from refgov.sets.redundancy import normalise_rows, unique_rows
+from refgov.core.sets import EmptySetError, Polyhedron, remove_redundant_rows
+from refgov.core.sets.redundancy import normalise_rows, unique_rows
 
 METHODS = ["daqp", "lp"]
 
@@ -105,7 +105,7 @@ def test_one_daqp_pass_on_a_maximal_admissible_set_agrees_with_lp() -> None:
     """MOAS rows ``H A^k`` are nearly parallel from one k to the next, which is where one
     ``daqp.minrep`` pass was seen to keep a redundant row in some orders; the order used must
     give exactly the LP method's rows, and a confirming pass must change nothing."""
-    from refgov.sets import maximal_admissible_set
+    from refgov.core.sets import maximal_admissible_set
     from sets_helpers import lightly_damped_matrix, symmetric_constraints
 
     rng = np.random.default_rng(2)

@@ -1,4 +1,4 @@
-"""Tests of refgov.sets.robust: reach sums and tails, robust linear MOAS, sampled disturbance.
+"""Tests of refgov.core.sets.robust: reach sums and tails, robust linear MOAS, sampled disturbance.
 
 Everything is checked against brute force: supports by vertex enumeration, sets by simulating
 disturbed trajectories (random, vertex and greedy disturbance sequences) and by building, for
@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from refgov import constants
-from refgov.errors import (
+from refgov.base import constants
+from refgov.base.errors import (
     ConfigError,
     DisturbanceTooLargeError,
     NotStableError,
     RefgovError,
 )
-from refgov.sets import (
+from refgov.core.sets import (
     Polyhedron,
     ReachSums,
     Zonotope,

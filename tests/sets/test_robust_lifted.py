@@ -1,4 +1,4 @@
-"""Tests of refgov.sets.robust_lifted: the tube for quadratic constraints on the lifted system.
+"""Tests of refgov.core.sets.robust_lifted: the tube for quadratic constraints on the lifted system.
 
 The lifted set is checked on real lifted points ``lift(z)`` only (it is not invariant in the
 lifted space): rejection-sampled states of the set and points on its boundary, under random,
@@ -14,21 +14,21 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from refgov.errors import (
+from refgov.base.errors import (
     ConfigError,
     DisturbanceTooLargeError,
     NotStableError,
     UnboundedSetError,
 )
-from refgov.lifting import (
+from refgov.core.lifting import (
     box_constraint_rows,
     lifted_dynamics,
     monomial,
     monomial_basis,
     polynomial_constraint_rows,
 )
-from refgov.lifting import MonomialBasis
-from refgov.sets import (
+from refgov.core.lifting import MonomialBasis
+from refgov.core.sets import (
     Polyhedron,
     QuadraticConstraint,
     Zonotope,
@@ -249,7 +249,7 @@ def test_reference_method_is_sound_too() -> None:
 
 @pytest.mark.parametrize("seed", range(4))
 def test_no_disturbance_gives_the_nominal_lifted_set(seed: int) -> None:
-    """W = 0: the nominal MOAS of the same rows, built with refgov.lifting's own row builders
+    """W = 0: the nominal MOAS of the same rows, built with refgov.core.lifting's own row builders
     (polynomial_constraint_rows, box_constraint_rows) and R's rows as propagated rows."""
     A, E, _, region, basis, _ = lifted_case(seed, with_output=False)
     cons = quadratic_constraints([1.0], [monomial(A.shape[0], {0: 1, 1: 1})], -np.inf, 0.3)

@@ -1,12 +1,12 @@
-"""Tests of refgov.sets.lp: the HiGHS interface."""
+"""Tests of refgov.core.sets.lp: the HiGHS interface."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from refgov.errors import SolverError
-from refgov.sets.lp import IncrementalMaximiser, maximise, maximise_each
+from refgov.base.errors import SolverError
+from refgov.core.sets.lp import IncrementalMaximiser, maximise, maximise_each
 
 RTOL, ATOL = 1e-9, 1e-9
 
@@ -111,6 +111,6 @@ def test_no_solver_banner_on_stdout() -> None:
     import subprocess
     import sys
 
-    code = "from refgov.sets.lp import maximise; maximise([1.0], [[1.0]], [1.0])"
+    code = "from refgov.core.sets.lp import maximise; maximise([1.0], [[1.0]], [1.0])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout == ""

@@ -1,12 +1,12 @@
-"""Tests of refgov.sets.zonotope against vertex enumeration of small zonotopes."""
+"""Tests of refgov.core.sets.zonotope against vertex enumeration of small zonotopes."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from refgov.errors import ConfigError
-from refgov.sets.zonotope import Zonotope
+from refgov.base.errors import ConfigError
+from refgov.core.sets.zonotope import Zonotope
 from robust_helpers import corners, random_zonotope
 
 RTOL, ATOL = 1e-12, 1e-12

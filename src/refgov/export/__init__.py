@@ -7,6 +7,8 @@ governor is sound in exact arithmetic (:mod:`refgov.export.rounding`); in float6
 Python governor's answers. :mod:`refgov.export.build` compiles an export with the host ``cc``
 and flies it through ctypes (``refgov simulate --backend c``); :mod:`refgov.export.verify`
 cross-compiles it for a Cortex-M7 and counts its instructions on QEMU.
+
+May import :mod:`refgov.base`, :mod:`refgov.io`, :mod:`refgov.core` and :mod:`refgov.quadrotor`.
 """
 
 from __future__ import annotations

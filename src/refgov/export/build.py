@@ -6,7 +6,7 @@ round as written, ``-fno-math-errno`` so that ``sqrt`` is one instruction). Libr
 under ``default_cache_dir() / "c-backend"``, keyed by a hash of the generated source, the flags
 and the compiler's version, and written atomically (built in a temporary folder, then renamed).
 :class:`CGovernor` has the ``step_trusted(x, v_prev, v_nom) -> (v, kappa, admissible)`` contract
-of :class:`refgov.governors.PolynomialReferenceGovernor`.
+of :class:`refgov.core.governors.PolynomialReferenceGovernor`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from refgov.errors import ConfigError, RefgovError
+from refgov.base.errors import ConfigError, RefgovError
 from refgov.export.c import HEADER_NAME, SOURCE_NAME, CExport, generate_c
 
 __all__ = [
@@ -38,7 +38,7 @@ __all__ = [
     "host_compiler",
 ]
 
-#: The C choices of ``--backend`` (:class:`refgov.options.Backend`): the export compiled with the
+#: The C choices of ``--backend`` (:class:`refgov.base.options.Backend`): the export compiled with the
 #: host compiler in double ("c") or single precision ("c-float32").
 BACKENDS = ("c", "c-float32")
 
@@ -64,7 +64,7 @@ def backend_precision(backend: str) -> str | None:
     ConfigError
         For an unknown backend.
     """
-    from refgov.options import Backend, choose
+    from refgov.base.options import Backend, choose
 
     chosen = choose(Backend, backend, "backend")
     return {Backend.c: "float64", Backend.c_float32: "float32"}.get(chosen)
@@ -271,7 +271,7 @@ class CGovernor:
     def step_function(self) -> Any:
         """``refgov_step`` itself, a ctypes function of five pointers (``x``, ``v_prev``,
         ``v_nom``, ``v``, ``kappa``, in the export's precision) returning ``admissible``: what
-        compiled code calls directly (:mod:`refgov.campaign.fast` passes it to its numba loops)."""
+        compiled code calls directly (:mod:`refgov.flight.compiled` passes it to its numba loops)."""
         return self._lib.refgov_step
 
     def reset_cache(self) -> None:

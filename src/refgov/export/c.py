@@ -1,6 +1,6 @@
 """The online governor as dependency-free C99: ``refgov_governor.h``, ``.c`` and ``manifest.json``.
 
-The generated ``refgov_step`` is the algorithm of :mod:`refgov.governors._numba_kernels` (exact
+The generated ``refgov_step`` is the algorithm of :mod:`refgov.core.governors._numba_kernels` (exact
 kappa, rows held at ``max(offset_i, 0)``, the same root formulas, the final check of the real
 lifted point with the same geometric shrink) with a **static** slack cache, since the C has no
 state that changes between calls:
@@ -36,12 +36,14 @@ from typing import Any
 
 import numpy as np
 
-from refgov import __version__, constants
-from refgov.errors import ConfigError
+from refgov.base.version import __version__
+
+from refgov.base import constants
+from refgov.base.errors import ConfigError
 from refgov.export import rounding
 from refgov.export.fields import ExportSet, _set_fields
-from refgov.governors import _quadratic
-from refgov.governors.polynomial import unit_rows
+from refgov.core.governors import _quadratic
+from refgov.core.governors.polynomial import unit_rows
 
 __all__ = [
     "HEADER_NAME",
@@ -376,7 +378,7 @@ def write_c_export(export: CExport, out_dir: str | Path) -> dict[str, Path]:
     """Write the three files into ``out_dir`` (created if missing), all or none.
 
     Each file is first written to a temporary name in ``out_dir``
-    (:func:`refgov.results.atomic_path`); only when all three are written are they renamed
+    (:func:`refgov.io.results.atomic_path`); only when all three are written are they renamed
     over their targets, so a failure leaves no partial export.
 
     Raises
@@ -386,7 +388,7 @@ def write_c_export(export: CExport, out_dir: str | Path) -> dict[str, Path]:
     """
     import contextlib
 
-    from refgov.results import atomic_path
+    from refgov.io.results import atomic_path
 
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
@@ -765,7 +767,7 @@ static int refgov_in_box(const refgov_real z[{s.n}])
     doc = textwrap.dedent(f"""\
     /* {SOURCE_NAME}: refgov's reference governor as C99 (generated; see {HEADER_NAME}).
      *
-     * Each step (refgov.governors._numba_kernels, with a static slack cache):
+     * Each step (refgov.core.governors._numba_kernels, with a static slack cache):
      *   1. v_base = beta v_prev, d = v_nom - v_base; Z(k) = lift(z(x, v_base + k d))
      *      = Z0 + k B1 + k^2 B2 (only the reference coordinates move).
      *   2. kappa = 0: every row the cache cannot rule out must hold (else: the fallback).

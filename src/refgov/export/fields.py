@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from refgov import constants
-from refgov.errors import ConfigError
+from refgov.base import constants
+from refgov.base.errors import ConfigError
 
 __all__ = ["ExportSet", "box_from_rows", "load_sets_npz"]
 
@@ -105,9 +105,9 @@ class ExportSet:
         object.__setattr__(self, "state_names", names)
 
     def digest(self) -> str:
-        """:func:`refgov.sets.admissible.content_digest` of the exported set (the same as the
+        """:func:`refgov.core.sets.admissible.content_digest` of the exported set (the same as the
         ``Z_digest`` of the ``sets.npz`` it came from)."""
-        from refgov.sets.admissible import content_digest
+        from refgov.core.sets.admissible import content_digest
 
         return content_digest(self.H, self.h, self.exponents, self.reference_index, self.decay)
 
@@ -119,7 +119,7 @@ def box_from_rows(H: np.ndarray, h: np.ndarray, exponents: np.ndarray) -> tuple[
     LP tolerance; the exported code checks this box itself, so its exact value only makes the
     float32 governor more or less cautious, never unsound.
     """
-    from refgov.sets.polyhedron import Polyhedron
+    from refgov.core.sets.polyhedron import Polyhedron
 
     lower, upper = Polyhedron(H, h).coordinate_bounds()
     lo, hi = _degree1_box(exponents, lower, upper)
@@ -213,7 +213,7 @@ def load_sets_npz(path: str | Path, fingerprint: str, lifting: str, decay: float
     ConfigError
         If the file cannot be read, lacks an array, or was made for other parameters.
     """
-    from refgov.inputs import read_npz
+    from refgov.io.inputs import read_npz
     from refgov.quadrotor.design import STATE_NAMES
 
     required = ("Z_H", "Z_h", "Z_exponents", "Z_box_lower", "Z_box_upper", "reference_index",

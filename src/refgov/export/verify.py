@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from refgov.errors import RefgovError
+from refgov.base.errors import RefgovError
 from refgov.export.build import HOST_FLAGS, compile_host, host_compiler
 from refgov.export.c import HEADER_NAME, SOURCE_NAME, CExport
 
@@ -406,7 +406,7 @@ def model_step(export: CExport, x: np.ndarray, v_prev: np.ndarray, v_nom: np.nda
     shrinking final check as the C code, without its slack cache (which only skips rows that
     cannot matter): the reference the C code is compared with.
     """
-    from refgov.governors._quadratic import first_crossing
+    from refgov.core.governors._quadratic import first_crossing
 
     fields = export.fields
     n = fields.exponents.shape[1]

@@ -4,7 +4,11 @@ See :mod:`refgov.quadrotor.parameters`, :mod:`refgov.quadrotor.model` (open loop
 :mod:`refgov.quadrotor.control` (the commanded wrench, written once as polynomials),
 :mod:`refgov.quadrotor.closed_loop` (the closed loop and the design model),
 :mod:`refgov.quadrotor.thrust` (rotor thrusts and the envelope) and
-:mod:`refgov.quadrotor.design` (the admissible sets).
+:mod:`refgov.quadrotor.design` (the admissible sets), with the robust design
+(:mod:`refgov.quadrotor.robust`, :mod:`refgov.quadrotor.mismatch`), the trajectories, the
+scenarios, the start limits and the config file.
+
+May import :mod:`refgov.base`, :mod:`refgov.io` and :mod:`refgov.core`.
 """
 
 from __future__ import annotations

@@ -34,9 +34,9 @@ import time
 
 import numpy as np
 
-from refgov.governors.polynomial import GovernorStep
+from refgov.core.governors.polynomial import GovernorStep
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.trajectories import Trajectory
+from refgov.quadrotor.trajectories import Trajectory
 
 __all__ = ["ClampPolicy", "acceleration_caps", "clamp_correction"]
 
@@ -85,7 +85,7 @@ def clamp_correction(
 class ClampPolicy:
     """No governor: ``v_nom`` with the trajectory's acceleration feedforward capped per axis.
 
-    A :class:`refgov.simulation.ReferencePolicy` (module docstring for exactly what is capped).
+    A :class:`refgov.flight.simulation.ReferencePolicy` (module docstring for exactly what is capped).
 
     Parameters
     ----------

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from refgov.errors import RefgovError
+from refgov.base.errors import RefgovError
 from refgov.quadrotor.control import wrench_polynomial
 from refgov.quadrotor.model import (
     LAT,
@@ -23,7 +23,7 @@ from refgov.quadrotor.model import (
     term,
 )
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.systems import zoh_discretise
+from refgov.core.systems import zoh_discretise
 
 __all__ = [
     "augmented_generator",

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from refgov.lifting import Polynomial
+from refgov.core.lifting import Polynomial
 from refgov.quadrotor.model import (
     CONSTANT,
     MONOMIALS,
@@ -36,7 +36,7 @@ from refgov.quadrotor.model import (
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 if TYPE_CHECKING:
-    from refgov.trajectories import FlatOutput
+    from refgov.quadrotor.trajectories import FlatOutput
 
 __all__ = [
     "velocity_loop_gains",

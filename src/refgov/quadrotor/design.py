@@ -8,8 +8,8 @@
    the rotor-thrust rows of Eq. (34) (linear in Z), the angle rows, and box rows that bound every
    lifted coordinate over ``O_inf,Z1`` (LPs for z_i, interval products for the monomials).
 
-Both are :class:`refgov.sets.AdmissibleSet` objects (rows, basis, dynamics, reference index and
-decay together). A design is cached (:mod:`refgov.cache`): on disk when asked (``cache=``), keyed
+Both are :class:`refgov.core.sets.AdmissibleSet` objects (rows, basis, dynamics, reference index and
+decay together). A design is cached (:mod:`refgov.io.cache`): on disk when asked (``cache=``), keyed
 by the inputs, refgov's version and the design modules' source, written atomically and checked
 when read (key, layout, checksum), so a corrupt or stale file is recomputed, never used; and in
 memory for the life of the process. :meth:`EnvelopeDesign.save` writes the ``sets.npz`` layout
@@ -28,11 +28,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from refgov import constants
-from refgov.cache import CacheSetting, cache_key, default_cache_dir, resolve_cache_dir
-from refgov.errors import CacheError, ConfigError
-from refgov.governors import PolynomialReferenceGovernor
-from refgov.lifting import (
+from refgov.base import constants
+from refgov.io.cache import CacheSetting, cache_key, default_cache_dir, resolve_cache_dir
+from refgov.base.errors import CacheError, ConfigError
+from refgov.core.governors import PolynomialReferenceGovernor
+from refgov.core.lifting import (
     MonomialBasis,
     box_constraint_rows,
     lifted_dynamics,
@@ -40,7 +40,7 @@ from refgov.lifting import (
     monomial_basis,
     polynomial_constraint_rows,
 )
-from refgov.options import Backend, KappaMethod, Lifting, choose
+from refgov.base.options import Backend, KappaMethod, Lifting, choose
 from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
@@ -49,9 +49,9 @@ from refgov.quadrotor.thrust import (
     rotor_thrust_polynomials,
     torque_constraint_rows,
 )
-from refgov.results import save_npz
-from refgov.sets.admissible import AdmissibleSet
-from refgov.sets.moas import maximal_admissible_set
+from refgov.io.results import save_npz
+from refgov.core.sets.admissible import AdmissibleSet
+from refgov.core.sets.moas import maximal_admissible_set
 
 if TYPE_CHECKING:
     from refgov.quadrotor.robust import DisturbanceSpec, RobustInfo
@@ -189,7 +189,7 @@ def design_cache_key(
     params: QuadrotorParameters, lifting: str, disturbance: DisturbanceSpec | None = None
 ) -> str:
     """Key of a design: the parameters, lifting, disturbance and tolerances, refgov's version and
-    the source code of the design modules (:func:`refgov.cache.cache_key`)."""
+    the source code of the design modules (:func:`refgov.io.cache.cache_key`)."""
     parts = [
         params.fingerprint(),
         str(lifting),
@@ -249,7 +249,7 @@ def _load_cached(
     path: Path, key: str, params: QuadrotorParameters, lifting: str
 ) -> EnvelopeDesign:
     """Read a cache file; raise :class:`CacheError` if it is corrupt or stale."""
-    from refgov.inputs import read_npz
+    from refgov.io.inputs import read_npz
 
     try:
         arrays = read_npz(path, "cached set file")
@@ -366,9 +366,9 @@ def design_envelope(
         ``"full"`` (the paper's 44 coordinates) or ``"minimal"`` (the 28 monomials reachable from
         the constraint monomials under the dynamics).
     cache
-        Where to read and write the disk cache (:func:`refgov.cache.resolve_cache_dir`):
+        Where to read and write the disk cache (:func:`refgov.io.cache.resolve_cache_dir`):
         ``None`` (default) uses ``$REFGOV_CACHE_DIR`` when it is set and no disk cache
-        otherwise; ``True`` the per-user folder (:func:`refgov.cache.default_cache_dir`, what the
+        otherwise; ``True`` the per-user folder (:func:`refgov.io.cache.default_cache_dir`, what the
         command line uses); a path that folder; ``False`` recomputes, reading and writing
         nothing.
     progress

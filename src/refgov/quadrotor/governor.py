@@ -1,9 +1,9 @@
 """The paper's reference governor in the quadrotor's loop (Sec. III C).
 
-:class:`EnvelopeGovernor` is a :class:`refgov.simulation.ReferencePolicy`: at every sample it
+:class:`EnvelopeGovernor` is a :class:`refgov.flight.simulation.ReferencePolicy`: at every sample it
 takes the plant state ``s = [x, y, v_x, theta, q, v_y, phi, p]`` and the nominal reference
 ``v_nom = (r2, r1) / k1`` (Eqs. 22, 30) and returns the governed reference and its kappa, from
-the generic :class:`refgov.governors.PolynomialReferenceGovernor` on ``O_inf,Z``.
+the generic :class:`refgov.core.governors.PolynomialReferenceGovernor` on ``O_inf,Z``.
 """
 
 from __future__ import annotations
@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from refgov.governors import GovernorStep, PolynomialReferenceGovernor
-from refgov.options import Backend, Initialisation, KappaMethod, choose, values
+from refgov.core.governors import GovernorStep, PolynomialReferenceGovernor
+from refgov.base.errors import ConfigError
+from refgov.base.options import Backend, Initialisation, KappaMethod, choose, values
 from refgov.quadrotor.design import EnvelopeDesign
 
 #: Positions in the plant state ``s`` of the design state's non-reference coordinates
@@ -40,15 +41,20 @@ class EnvelopeGovernor:
     backend
         ``"auto"`` (numba when installed), ``"numpy"`` or ``"numba"`` for the Python governor;
         or a C export compiled with the host compiler: ``"c"`` (float64, the same answers) or
-        ``"c-float32"`` (sound float32); see :mod:`refgov.export.build`. The C code replaces the
-        step; the start-up step stays in Python.
+        ``"c-float32"`` (sound float32), whose step is then given as ``compiled``. The C code
+        replaces the step; the start-up step stays in Python.
     governor
         The generic governor to run instead of ``design.reference_governor(...)`` (anything with
         ``step``, ``step_trusted``, ``initialise`` and ``kappa_method``, e.g. a
-        :class:`refgov.governors.command.CommandGovernor`); ``kappa_method`` and ``backend`` are
+        :class:`refgov.core.governors.command.CommandGovernor`); ``kappa_method`` and ``backend`` are
         then not used.
     label
         The ``governor`` field of the summary (default ``"rg-<kappa method>"``).
+    compiled
+        For ``backend="c"`` or ``"c-float32"``: the compiled step
+        (:func:`refgov.export.build.c_governor` of this design, backend and kappa method), which
+        this layer does not build itself (the export sits above it);
+        :func:`refgov.flight.policies.envelope_governor` builds both.
 
     Attributes
     ----------
@@ -72,21 +78,25 @@ class EnvelopeGovernor:
         *,
         governor: Any = None,
         label: str | None = None,
+        compiled: Any = None,
     ) -> None:
         self.design = design
         self.initialisation = choose(Initialisation, initialisation, "initialisation").value
         backend = choose(Backend, backend, "backend")
-        compiled = governor is None and backend in (Backend.c, Backend.c_float32)
+        uses_c = governor is None and backend in (Backend.c, Backend.c_float32)
         if governor is None:
-            self._governor = design.reference_governor(kappa_method, "auto" if compiled else backend)
+            self._governor = design.reference_governor(kappa_method, "auto" if uses_c else backend)
         else:
             self._governor = governor
         self.kappa_method = self._governor.kappa_method
         self.label = f"rg-{self.kappa_method}" if label is None else str(label)
-        if compiled:  # the compiled export takes over the step (cached by hash)
-            from refgov.export.build import c_governor
-
-            self._c_governor = c_governor(design, backend.value, self.kappa_method)
+        if compiled is not None and not uses_c:
+            raise ConfigError(f"a compiled step is for backend 'c' or 'c-float32', not {backend.value!r}")
+        if uses_c:  # the compiled export takes over the step
+            if compiled is None:
+                raise ConfigError(f"backend {backend.value!r} needs its compiled step (compiled=): "
+                                  "refgov.flight.policies.envelope_governor builds both")
+            self._c_governor = compiled
             self._c_governor.attach(self._governor)  # its step_trusted and initialise
             if label is None:
                 self.label += f"-{backend.value}"
@@ -111,7 +121,7 @@ class EnvelopeGovernor:
 
         Raises
         ------
-        refgov.errors.InfeasibleStartError
+        refgov.base.errors.InfeasibleStartError
             If no admissible reference exists for the starting state.
         """
         del t0
@@ -134,7 +144,7 @@ class EnvelopeGovernor:
     def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> GovernorStep:
         """``v(k) = beta v(k-1) + kappa (v_nom(k) - beta v(k-1))`` with the largest safe kappa.
 
-        Returns the :class:`~refgov.governors.GovernorStep` of the generic governor (``v``,
+        Returns the :class:`~refgov.core.governors.GovernorStep` of the generic governor (``v``,
         ``kappa``, ``admissible``), the convention of every governor in refgov.
         """
         del t

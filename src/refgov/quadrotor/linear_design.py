@@ -16,9 +16,9 @@ box, the same box the lifted design bounds its monomials over.
 2. the box rows ``lo <= z <= hi``,
 3. the interval-linearised thrust rows over that box,
 
-computed by :func:`refgov.sets.maximal_admissible_set` and wrapped as an
-:class:`~refgov.sets.AdmissibleSet` over the degree-1 basis ``monomial_basis(8, 1)``, so the
-paper's governor (:class:`~refgov.governors.PolynomialReferenceGovernor`) runs on it unchanged:
+computed by :func:`refgov.core.sets.maximal_admissible_set` and wrapped as an
+:class:`~refgov.core.sets.AdmissibleSet` over the degree-1 basis ``monomial_basis(8, 1)``, so the
+paper's governor (:class:`~refgov.core.governors.PolynomialReferenceGovernor`) runs on it unchanged:
 every row is then linear in kappa and the exact kappa is the classic one.
 
 **Why it is sound (every state it admits keeps the true envelope).** Let ``z`` be in
@@ -31,7 +31,7 @@ rows of (34) (the thrusts are within the band), the angle and torque rows (rows 
 rows of ``O_inf,Z`` (interval bounds of each monomial over the same ``B``, and ``z_k`` is in
 ``B``). ``tests/quadrotor/test_linear_design.py`` checks both by brute force.
 
-The design is cached like the nominal one (:mod:`refgov.cache`): keyed on the parameters, the
+The design is cached like the nominal one (:mod:`refgov.io.cache`): keyed on the parameters, the
 tolerances, refgov's version, the design sources and this module's own source.
 """
 
@@ -44,20 +44,20 @@ from typing import Any
 
 import numpy as np
 
-from refgov import constants
-from refgov.cache import CacheSetting, cache_key, resolve_cache_dir
-from refgov.errors import CacheError, ConfigError
-from refgov.governors import PolynomialReferenceGovernor
-from refgov.lifting import MonomialBasis, monomial_bounds, monomial_basis
-from refgov.options import Backend, KappaMethod
+from refgov.base import constants
+from refgov.io.cache import CacheSetting, cache_key, resolve_cache_dir
+from refgov.base.errors import CacheError, ConfigError
+from refgov.core.governors import PolynomialReferenceGovernor
+from refgov.core.lifting import MonomialBasis, monomial_bounds, monomial_basis
+from refgov.base.options import Backend, KappaMethod
 from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.design import REFERENCE_INDEX, EnvelopeDesign, linear_constraint_rows
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import design_thrust_bounds, rotor_thrust_polynomials
-from refgov.results import save_npz
-from refgov.sets.admissible import AdmissibleSet
-from refgov.sets.moas import maximal_admissible_set
-from refgov.sets.polyhedron import Polyhedron
+from refgov.io.results import save_npz
+from refgov.core.sets.admissible import AdmissibleSet
+from refgov.core.sets.moas import maximal_admissible_set
+from refgov.core.sets.polyhedron import Polyhedron
 
 __all__ = [
     "LinearEnvelopeDesign",
@@ -81,7 +81,7 @@ def interval_linearised_rows(
     Each output is split into its affine part and the rest,
     ``p_i(z) = c_i + l_i . z + N_i(z)`` with ``N_i(z) = sum_k a_ik m_k(z)`` over its monomials of
     degree >= 2. Over the box each monomial lies in its exact range ``[mlo_k, mhi_k]``
-    (:func:`refgov.lifting.monomial_bounds`), so ``a_ik m_k(z)`` lies in
+    (:func:`refgov.core.lifting.monomial_bounds`), so ``a_ik m_k(z)`` lies in
     ``[min(a_ik mlo_k, a_ik mhi_k), max(...)]``, and summing,
     ``nlo_i <= N_i(z) <= nhi_i`` for every ``z`` in the box. The rows are::
 
@@ -213,7 +213,7 @@ def _own_source_digest() -> str:
 
 def linear_design_cache_key(params: QuadrotorParameters) -> str:
     """Key of a linear design: as :func:`refgov.quadrotor.design.design_cache_key`, plus this
-    module's source (it is not among :data:`refgov.cache.DESIGN_SOURCES`)."""
+    module's source (it is not among :data:`refgov.io.cache.DESIGN_SOURCES`)."""
     return cache_key(
         [
             "linear-envelope",
@@ -303,7 +303,7 @@ def _checksum(arrays: dict[str, np.ndarray]) -> str:
 
 def _load(path: Path, key: str, params: QuadrotorParameters) -> LinearEnvelopeDesign:
     """Read a cache file; :class:`CacheError` if it is corrupt, stale or inconsistent."""
-    from refgov.inputs import read_npz
+    from refgov.io.inputs import read_npz
 
     try:  # the one input boundary: size, no pickles, every zip and .npy failure one error
         arrays = read_npz(path, "cached set file")

@@ -1,11 +1,11 @@
 """What the design model leaves out of the full rigid body, bounded over the flight envelope.
 
 The robust design (:mod:`refgov.quadrotor.robust`) treats the difference between the nonlinear
-plant (:class:`refgov.plants.nonlinear.NonlinearPlant`, its default inner loop) and the design
+plant (:class:`refgov.flight.plants.nonlinear.NonlinearPlant`, its default inner loop) and the design
 model as a bounded disturbance: on each channel of the design state's dynamics, and on the
 commanded rotor thrusts. This module derives those bounds over a region of the state
 (:class:`MismatchRegion`); they hold for every state in the region, at every instant. They are
-computed, not fitted: interval arithmetic (:mod:`refgov.intervals`) over a fine partition of the
+computed, not fitted: interval arithmetic (:mod:`refgov.core.intervals`) over a fine partition of the
 attitude, with every other variable entering affinely and bounded exactly. The region itself is
 kept by the robust sets (pitch, roll and body rates within their limits, the coning rate
 ``|q phi|`` within a limit), the yaw and altitude states are bounded from their own loops
@@ -41,8 +41,8 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from refgov.errors import ConfigError
-from refgov.intervals import Interval, subdivide
+from refgov.base.errors import ConfigError
+from refgov.core.intervals import Interval, subdivide
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
 

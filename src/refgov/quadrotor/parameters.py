@@ -2,7 +2,7 @@
 
 :class:`QuadrotorParameters` is a frozen, validated dataclass: an instance that exists is a
 consistent configuration (positive masses and inertias, Hurwitz gains, a rotor able to hover, ...).
-Every bad value raises :class:`refgov.errors.ConfigError` with one sentence naming the field.
+Every bad value raises :class:`refgov.base.errors.ConfigError` with one sentence naming the field.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from refgov import reproducible
-from refgov.constants import GRAVITY
-from refgov.errors import ConfigError
-from refgov.options import Layout, ReferenceDecay, values
-from refgov.inputs import read_toml
+from refgov.core import reproducible
+from refgov.base.constants import GRAVITY
+from refgov.base.errors import ConfigError
+from refgov.base.options import Layout, ReferenceDecay, values
+from refgov.io.inputs import read_toml
 
 __all__ = ["QuadrotorParameters", "LAYOUTS", "REFERENCE_DECAYS"]
 

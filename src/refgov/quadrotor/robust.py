@@ -3,7 +3,7 @@
 The nominal sets (:mod:`refgov.quadrotor.design`) are exact for the design model. Real flights
 differ from it: a wind pushes the drone, and the rigid body is not the linearised model. This
 module describes both as a bounded disturbance of the design model and builds sets that are
-robustly invariant under it, with the generic tube of :mod:`refgov.sets.robust_lifted`.
+robustly invariant under it, with the generic tube of :mod:`refgov.core.sets.robust_lifted`.
 
 **The disturbance model.** Between samples the design state obeys
 
@@ -18,12 +18,12 @@ may differ from Eq. (34)'s by an output disturbance bounded by ``eta_up`` and ``
 
 **The sets.** Over one sample the disturbance moves the state by a point of the zonotope
 ``W = {int_0^Ts e^(F (Ts - s)) d(s) ds}`` (outer bound by
-:func:`refgov.sets.robust.sampled_disturbance`), so ``z+ = A_z z + w``. Then
+:func:`refgov.core.sets.robust.sampled_disturbance`), so ``z+ = A_z z + w``. Then
 
 1. ``R``: the maximal robust output admissible set of ``z`` under the linear rows (pitch and
    roll, the torques thrusts in the band can give, and the body-rate limit ``|q|, |p| <=
-   omega_max``) -- :func:`refgov.sets.robust_maximal_admissible_set`;
-2. ``O``: the robust lifted set of :func:`refgov.sets.robust_lifted_admissible_set` in ``R`` under
+   omega_max``) -- :func:`refgov.core.sets.robust_maximal_admissible_set`;
+2. ``O``: the robust lifted set of :func:`refgov.core.sets.robust_lifted_admissible_set` in ``R`` under
    the thrust rows (Eq. 34), the angle and rate rows and, with ``coning_max``, the coning rows
    ``|q phi| <= coning_max``; the box rows of ``R`` hold on all of ``R`` and enter untightened.
 
@@ -60,7 +60,7 @@ holds at every instant, not only at the samples.
 next sample is in ``O`` again (robust invariance, with the governor's fallback ``v+ = beta v``,
 so kappa = 0 stays admissible), and the envelope holds at every instant in between. With
 ``model_mismatch = "nonlinear"`` this covers the rigid body of
-:class:`refgov.plants.nonlinear.NonlinearPlant` with its continuous inner loop (the default),
+:class:`refgov.flight.plants.nonlinear.NonlinearPlant` with its continuous inner loop (the default),
 started at rest with yaw 0 at its altitude reference, with ``A = B = 0`` (the paper's runs); a
 sampled inner loop, motor lag or other aerodynamics are outside the bounds.
 """
@@ -78,13 +78,13 @@ from typing import Any
 
 import numpy as np
 
-from refgov.errors import ConfigError, DisturbanceTooLargeError
-from refgov.lifting import minimal_basis, monomial_basis, monomial_bounds
-from refgov.options import Lifting, MismatchModel, choose
+from refgov.base.errors import ConfigError, DisturbanceTooLargeError
+from refgov.core.lifting import minimal_basis, monomial_basis, monomial_bounds
+from refgov.base.options import Lifting, MismatchModel, choose
 from refgov.quadrotor.closed_loop import closed_loop_matrices, design_system
 from refgov.quadrotor.model import Z_LAT, Z_LON
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.reproducible import bound_up, expm, matmul, solve
+from refgov.core.reproducible import bound_up, expm, matmul, solve
 from refgov.quadrotor.thrust import (
     design_angle_bounds,
     design_thrust_bounds,
@@ -92,7 +92,7 @@ from refgov.quadrotor.thrust import (
     rotor_thrust_polynomials,
     torque_bounds,
 )
-from refgov.sets import (
+from refgov.core.sets import (
     QuadraticConstraint,
     Zonotope,
     quadratic_constraints,
@@ -465,7 +465,7 @@ class TubeExtremes:
 
 def tube_extremes(params: QuadrotorParameters, polyhedron: Any, points: int = TUBE_GRID_POINTS) -> TubeExtremes:
     """Solve the LPs of :class:`TubeExtremes` on ``points`` instants of ``[0, Ts]``."""
-    from refgov.sets.lp import maximise_each
+    from refgov.core.sets.lp import maximise_each
 
     F = _design_flow(params)
     rows = []
@@ -692,7 +692,7 @@ def compute_robust_design(
 
     Raises
     ------
-    refgov.errors.DisturbanceTooLargeError
+    refgov.base.errors.DisturbanceTooLargeError
         When no robust set exists for these bounds (its message names the largest scale of
         the disturbance that would fit).
     """

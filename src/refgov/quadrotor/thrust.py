@@ -17,7 +17,7 @@ import numpy as np
 from refgov.quadrotor.control import wind_collective_term, wrench_polynomial
 from refgov.quadrotor.model import MONOMIALS, PHI_VY, THETA_VX, design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.reproducible import solve
+from refgov.core.reproducible import solve
 
 __all__ = [
     "rotor_positions",
@@ -132,7 +132,7 @@ def rotor_thrust_polynomials(params: QuadrotorParameters) -> tuple[np.ndarray, n
     exponents : ndarray of int, shape (11, 8)
     """
     W = wrench_polynomial(params)
-    # The set design's rows: solved in a fixed order of operations (refgov.reproducible), the
+    # The set design's rows: solved in a fixed order of operations (refgov.core.reproducible), the
     # same bits on every machine.
     return solve(mixing_matrix(params), W.coefficients), np.array(W.exponents)
 

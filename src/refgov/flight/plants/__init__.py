@@ -1,0 +1,68 @@
+"""Plants the governed quadrotor can fly on (issue 6: independent validation).
+
+- ``"design"``: the paper's linear closed loop, advanced exactly (:class:`DesignPlant`);
+- ``"nonlinear"``: the full nonlinear rigid body with rotor saturation (:class:`NonlinearPlant`);
+- ``"rotorpy"``: RotorPy's multirotor (optional extra ``refgov[rotorpy]``), imported lazily.
+
+:func:`make_plant` builds one by name; pass it to :func:`refgov.flight.simulation.simulate` as
+``plant=``. :mod:`refgov.jobs.validation` compares the plants and searches the design margin.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from refgov.base.errors import ConfigError
+from refgov.base.options import PlantName, choose, values
+from refgov.flight.plants.base import FlightRecord, Plant, PlantInterval
+from refgov.flight.plants.design import DesignPlant
+from refgov.flight.plants.nonlinear import InnerLoop, NonlinearPlant
+from refgov.quadrotor.parameters import QuadrotorParameters
+
+__all__ = [
+    "PLANTS", "FlightRecord", "Plant", "PlantInterval", "DesignPlant", "NonlinearPlant",
+    "InnerLoop", "make_plant",
+]  # fmt: skip
+
+#: Names understood by :func:`make_plant`.
+PLANTS: tuple[str, ...] = values(PlantName)
+
+
+def make_plant(
+    name: str | PlantName, params: QuadrotorParameters, *, wind: Any = None, **options: Any
+) -> Plant:
+    """Build the plant called ``name`` for ``params``.
+
+    Parameters
+    ----------
+    name : {"design", "nonlinear", "rotorpy"}
+    params : QuadrotorParameters
+    wind : refgov.flight.wind.Wind, optional
+        The horizontal wind the plant flies in (RotorPy also takes its own wind profiles).
+    **options
+        Passed to the plant's constructor: :class:`NonlinearPlant` (``thrust_law``,
+        ``inner_rate_hz``, ``z_ref``, gains, tolerances) or
+        :class:`refgov.flight.plants.rotorpy_plant.RotorPyPlant` (``inner_dt``, ``k_eta``, ``tau_m``, ...).
+        The design plant takes none.
+
+    Raises
+    ------
+    ConfigError
+        On an unknown name or option, or when RotorPy is not installed (the message names
+        ``pip install refgov[rotorpy]``).
+    """
+    name = choose(PlantName, name, "plant").value
+    try:
+        if name == "design":
+            if options:
+                raise ConfigError(f"The design plant takes no options, got {', '.join(sorted(options))}.")
+            return DesignPlant(params, wind=wind)
+        if name == "nonlinear":
+            return NonlinearPlant(params, wind=wind, **options)
+        if name == "rotorpy":
+            from refgov.flight.plants.rotorpy_plant import RotorPyPlant
+
+            return RotorPyPlant(params, wind=wind, **options)
+    except TypeError as exc:
+        raise ConfigError(f"Bad option for the {name!r} plant: {exc}.") from None
+    raise AssertionError(f"unhandled plant {name!r}")  # choose() admits only PLANTS

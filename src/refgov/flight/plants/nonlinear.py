@@ -1,0 +1,391 @@
+"""Full nonlinear rigid-body quadrotor with the paper's controller in the loop (docs/design.md section 8).
+
+The design model (Eqs. 2-9) linearises the rotation, holds altitude and yaw by assumption and
+takes the collective thrust from Eq. (10). This plant drops those assumptions:
+
+- attitude as ZYX Euler angles ``(phi, theta, psi)`` with the exact rotation matrix
+  ``R = Rz(psi) Ry(theta) Rx(phi)`` (Eq. 1 is its small-angle form) and the exact Euler-rate
+  kinematics ``[phi', theta', psi'] = W(phi, theta) Omega``;
+- translation ``v' = -g e3 + c R e3 - R D R^T v`` with ``D = diag(d_x, d_y, 0)`` (the paper's
+  model of Sec. II-A with C = 0);
+- rotation ``J Omega' = -Omega x J Omega + tau - A R^T v - B Omega`` (tau_G = 0);
+- each rotor thrust saturated at ``[0, T_max]`` after the mixing of Eq. (33): the commanded
+  wrench is inverted to rotor thrusts, clipped, and the applied wrench recomputed (Eq. 32);
+- altitude and yaw held by their own loops (below).
+
+The inner loop (the paper's torques, Eqs. 11, 19, 29, and the altitude/yaw loops) sees the state
+an autopilot measures, mapped to the design convention: ZYX Euler pitch and roll, body rates
+``q`` and ``p``, world-frame velocities. It runs either *continuously* inside the ODE (the design
+model's own assumption; default) or *sampled* at ``inner_rate_hz`` with its outputs held (as on a
+real autopilot, e.g. 1 kHz). The governor always runs every ``Ts`` on the sampled state.
+
+Altitude loop (``thrust_law``):
+
+- ``"tilt-compensated"`` (default, what an autopilot does): the exact counterpart of Eq. (10),
+  ``c = (g + (R D R^T v)_z + a_z) / (R_33)`` with ``a_z = k_z (z_ref - z) - k_vz v_z``: it
+  cancels the vertical drag and the tilt exactly, so ``v_z' = a_z``.
+- ``"eq10"``: the paper's ``c = g - d_x theta v_x + d_y phi v_y`` (Eq. 10) plus ``a_z``.
+
+Yaw loop: ``tau_3 = (Eq. 10's tau_3) + J_zz (-k_psi psi - k_r r)``.
+
+Rates (``rate_feedback``): the paper's ``p, q`` are body rates (default, a gyro) or the Euler
+rates ``phi' , theta'``; they differ by ``q sin(phi) tan(theta)`` at combined roll and pitch.
+
+Default gains: ``k_z = 9 1/s^2``, ``k_vz = 6 1/s`` (double pole at -3 rad/s),
+``k_psi = 16 1/s^2``, ``k_r = 8 1/s`` (double pole at -4 rad/s).
+
+Native state (12,): ``[x, y, z, v_x, v_y, v_z, phi, theta, psi, p, q, r]`` (world position and
+velocity, ZYX Euler angles, body rates).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from refgov.base.errors import ConfigError, RefgovError
+from refgov.base.options import RateFeedback, ThrustLaw, choose, values
+from refgov.flight.plants.base import FlightRecord, PlantInterval, record_from_intervals
+from refgov.quadrotor.control import wrench_polynomial
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.thrust import mixing_matrix
+
+__all__ = ["NonlinearPlant", "THRUST_LAWS", "euler_rotation", "native_to_engine", "engine_to_native"]
+
+THRUST_LAWS: tuple[str, ...] = values(ThrustLaw)
+#: What the inner loop feeds back as ``p, q``: the body rates (a gyro, default) or the Euler rates.
+RATE_FEEDBACKS: tuple[str, ...] = values(RateFeedback)
+
+
+def _rotation_zyx(phi: float, theta: float, psi: float) -> tuple[tuple[float, float, float], ...]:
+    """Body-to-inertial rotation ``R = Rz(psi) Ry(theta) Rx(phi)`` as nested tuples (hot path)."""
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    return ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
+            (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
+            (-st, ct * sf, ct * cf))
+
+
+def euler_rotation(phi: float, theta: float, psi: float) -> np.ndarray:
+    """``R = Rz(psi) Ry(theta) Rx(phi)`` (body to world, ZYX Euler angles in rad), shape (3, 3).
+
+    Its small-angle form with ``psi = 0`` is Eq. (1).
+    """
+    return np.array(_rotation_zyx(phi, theta, psi))
+
+
+def native_to_engine(X: np.ndarray) -> np.ndarray:
+    """Native state(s) ``(..., 12)`` to the engine's ``[x, y, v_x, theta, q, v_y, phi, p]`` ``(..., 8)``."""
+    X = np.asarray(X, dtype=float)
+    return X[..., [0, 1, 3, 7, 10, 4, 6, 9]]
+
+
+def engine_to_native(s: np.ndarray, z: float = 0.0) -> np.ndarray:
+    """Engine state ``s`` (8,) to a native state (12,) at altitude ``z`` (m), ``v_z = psi = r = 0``."""
+    s = np.asarray(s, dtype=float)
+    X = np.zeros(12)
+    X[[0, 1, 3, 7, 10, 4, 6, 9]] = s
+    X[2] = z
+    return X
+
+
+def _positive(name: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"'{name}' must be a number, got {value!r}.")
+    out = float(value)
+    if not (math.isfinite(out) and out > 0.0):
+        raise ConfigError(f"'{name}' must be positive and finite, got {value!r}.")
+    return out
+
+
+class InnerLoop:
+    """The vehicle's inner loop: the paper's torques plus the altitude and yaw loops.
+
+    Shared by :class:`NonlinearPlant` and the RotorPy plant, so that both fly the same
+    controller. Parameters as in :class:`NonlinearPlant` (module docstring for the laws and gains).
+    """
+
+    def __init__(
+        self,
+        params: QuadrotorParameters,
+        *,
+        thrust_law: str = "tilt-compensated",
+        z_ref: float = 0.0,
+        k_z: float = 9.0,
+        k_vz: float = 6.0,
+        k_psi: float = 16.0,
+        k_r: float = 8.0,
+        rate_feedback: str = "body",
+    ) -> None:
+        self.params = params
+        self.thrust_law = choose(ThrustLaw, thrust_law, "thrust_law").value
+        self.z_ref = float(z_ref)
+        self.k_z, self.k_vz = _positive("k_z", k_z), _positive("k_vz", k_vz)
+        self.k_psi, self.k_r = _positive("k_psi", k_psi), _positive("k_r", k_r)
+        self.rate_feedback = choose(RateFeedback, rate_feedback, "rate_feedback").value
+        # The commanded wrench, Eqs. (10), (11), (19), (29): the controller's one polynomial.
+        self._wrench = np.ascontiguousarray(wrench_polynomial(params).coefficients)
+
+    def wrench(self, X: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``[m c, tau1, tau2, tau3]`` the inner loop commands at native state ``X`` (12,), N and N m.
+
+        Torques from Eqs. (11), (19), (29) and (10) on the measured state (Euler pitch/roll, body
+        rates), plus the yaw loop; ``m c`` from the altitude loop (``thrust_law``).
+        """
+        p = self.params
+        x, y, z, vx, vy, vz, phi, theta, psi, pr, q, r = (float(a) for a in X)
+        if self.rate_feedback == "euler":
+            # Feed back the Euler rates phi', theta' (exact kinematics) instead of the gyro's p, q.
+            sf_, cf_ = math.sin(phi), math.cos(phi)
+            pr, q = pr + (q * sf_ + r * cf_) * math.tan(theta), q * cf_ - r * sf_
+        v_lon, v_lat = float(v[0]), float(v[1])
+        # The monomials of refgov.quadrotor.model.MONOMIALS at the measured design state.
+        W = self._wrench @ np.array(
+            (1.0, vx, theta, q, v_lon, vy, phi, pr, v_lat, theta * vx, phi * vy)
+        )
+        tau1, tau2 = W[1], W[2]
+        # Eq. (10)'s tau_3 plus the yaw loop.
+        tau3 = W[3] + p.J_zz * (-self.k_psi * psi - self.k_r * r)
+        a_z = self.k_z * (self.z_ref - z) - self.k_vz * vz
+        if self.thrust_law == "eq10":
+            c = W[0] / p.m + a_z  # Eq. (10) + altitude loop
+        else:
+            # Body-frame velocity R^T v, then the vertical component of R D R^T v.
+            R = _rotation_zyx(phi, theta, psi)
+            vb0 = R[0][0] * vx + R[1][0] * vy + R[2][0] * vz
+            vb1 = R[0][1] * vx + R[1][1] * vy + R[2][1] * vz
+            drag_z = R[2][0] * p.d_x * vb0 + R[2][1] * p.d_y * vb1
+            c = (p.g + drag_z + a_z) / max(R[2][2], 1e-3)
+        return np.array([p.m * c, tau1, tau2, tau3])
+
+
+
+class NonlinearPlant:
+    """The full nonlinear quadrotor flown by the paper's controller (module docstring).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    thrust_law : {"tilt-compensated", "eq10"}
+        Altitude loop, see the module docstring.
+    inner_rate_hz : float or None
+        None (default): the inner loop runs continuously inside the ODE. A rate (Hz) such that
+        ``Ts * inner_rate_hz`` is an integer: the inner loop is sampled at that rate and its
+        rotor thrusts held between its samples.
+    z_ref : float
+        Altitude set-point, m (the start altitude).
+    k_z, k_vz : float
+        Altitude-loop gains, 1/s^2 and 1/s.
+    k_psi, k_r : float
+        Yaw-loop gains, 1/s^2 and 1/s.
+    rate_feedback : {"body", "euler"}
+        What the paper's torques see as ``p, q``: the body rates (default, what a gyro measures)
+        or the exact Euler rates ``phi', theta'`` (Eq. 6-7 read literally).
+    rtol, atol : float
+        Tolerances of :func:`scipy.integrate.solve_ivp`.
+    method : str
+        Integrator of :func:`scipy.integrate.solve_ivp` (with dense output).
+    wind : refgov.flight.wind.Wind, optional
+        Horizontal wind ``w(t)``: the drag and the aerodynamic torques act on the air-relative
+        velocity ``v - w`` (evaluated continuously, at every step of the integrator). The inner
+        loop does not know the wind: it flies on what it measures (ground velocity, attitude,
+        rates), and its altitude loop rejects the vertical drag the wind causes.
+
+    Attributes
+    ----------
+    name : str
+        ``"nonlinear"``.
+    last_interval : PlantInterval or None
+        Commanded (pre-saturation) and applied rotor thrusts at the interval start, the native
+        state there, and the dense output over the interval.
+    """
+
+    name = "nonlinear"
+
+    def __init__(
+        self,
+        params: QuadrotorParameters,
+        *,
+        thrust_law: str = "tilt-compensated",
+        inner_rate_hz: float | None = None,
+        z_ref: float = 0.0,
+        k_z: float = 9.0,
+        k_vz: float = 6.0,
+        k_psi: float = 16.0,
+        k_r: float = 8.0,
+        rate_feedback: str = "body",
+        rtol: float = 1e-8,
+        atol: float = 1e-10,
+        method: str = "RK45",
+        wind: Any = None,
+    ) -> None:
+        self.params = params
+        self.wind = wind
+        self._t = 0.0
+        self.inner = InnerLoop(
+            params, thrust_law=thrust_law, z_ref=z_ref, k_z=k_z, k_vz=k_vz, k_psi=k_psi, k_r=k_r,
+            rate_feedback=rate_feedback,
+        )
+        self.thrust_law = self.inner.thrust_law
+        self.z_ref = float(z_ref)
+        self.inner_rate_hz = None if inner_rate_hz is None else _positive("inner_rate_hz", inner_rate_hz)
+        if self.inner_rate_hz is not None:
+            n = params.Ts * self.inner_rate_hz
+            if abs(n - round(n)) > 1e-9 or round(n) < 1:
+                raise ConfigError(
+                    f"'inner_rate_hz' = {inner_rate_hz!r} must make Ts * rate a positive integer (Ts = {params.Ts} s)."
+                )
+            self._n_inner = int(round(n))
+        else:
+            self._n_inner = 0
+        self.rtol, self.atol, self.method = float(rtol), float(atol), str(method)
+        self._Af = tuple(tuple(float(x) for x in row) for row in params.A)
+        self._Bf = tuple(tuple(float(x) for x in row) for row in params.B)
+        self._M = mixing_matrix(params)
+        self._Minv = np.linalg.inv(self._M)
+        self._X = np.zeros(12)
+        self.last_interval: PlantInterval | None = None
+        self._intervals: list[PlantInterval] = []
+
+    # ------------------------------------------------------------------ the inner loop
+    def commanded_wrench(self, X: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``[m c, tau1, tau2, tau3]`` commanded at native state ``X`` (12,): :meth:`InnerLoop.wrench`, N, N m."""
+        return self.inner.wrench(X, v)
+
+    def rotor_commands(self, X: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Commanded rotor thrusts ``M_eff^-1 W`` (Eq. 32) and the applied ones, clipped to ``[0, T_max]``, N."""
+        T_cmd = self._Minv @ self.commanded_wrench(X, v)
+        return T_cmd, np.clip(T_cmd, 0.0, self.params.T_max)
+
+    # ------------------------------------------------------------------ dynamics
+    def rhs(self, X: np.ndarray, T_applied: np.ndarray, wind: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """``dX/dt`` of the rigid body under applied rotor thrusts ``T_applied`` (4,), N, in a
+        horizontal wind ``(w_x, w_y)``, m/s (drag and aerodynamic torques on ``v - w``)."""
+        p = self.params
+        W = self._M @ T_applied  # Eq. (32): applied [m c, tau1, tau2, tau3]
+        x, y, z, vx, vy, vz, phi, theta, psi, pr, q, r = (float(a) for a in X)
+        R = _rotation_zyx(phi, theta, psi)
+        sf, cf = math.sin(phi), math.cos(phi)
+        st, ct = math.sin(theta), math.cos(theta)
+        # Body air velocity R^T (v - w) and the drag R D R^T (v - w), D = diag(d_x, d_y, 0).
+        ax_, ay_ = vx - wind[0], vy - wind[1]
+        vb0 = R[0][0] * ax_ + R[1][0] * ay_ + R[2][0] * vz
+        vb1 = R[0][1] * ax_ + R[1][1] * ay_ + R[2][1] * vz
+        vb2 = R[0][2] * ax_ + R[1][2] * ay_ + R[2][2] * vz
+        db0, db1 = p.d_x * vb0, p.d_y * vb1
+        cm = W[0] / p.m
+        ax = cm * R[0][2] - (R[0][0] * db0 + R[0][1] * db1)
+        ay = cm * R[1][2] - (R[1][0] * db0 + R[1][1] * db1)
+        az = -p.g + cm * R[2][2] - (R[2][0] * db0 + R[2][1] * db1)
+        # J Omega' = -Omega x J Omega + tau - A R^T (v - w) - B Omega (J diagonal).
+        A, B = self._Af, self._Bf
+        Jx, Jy, Jz = p.J_xx, p.J_yy, p.J_zz
+        vb = (vb0, vb1, vb2)
+        Om = (pr, q, r)
+        ext = [W[1 + i] - sum(A[i][j] * vb[j] for j in range(3)) - sum(B[i][j] * Om[j] for j in range(3))
+               for i in range(3)]
+        dp = (ext[0] - (q * r * (Jz - Jy))) / Jx
+        dq = (ext[1] - (r * pr * (Jx - Jz))) / Jy
+        dr = (ext[2] - (pr * q * (Jy - Jx))) / Jz
+        # Exact ZYX Euler-rate kinematics (no small angles).
+        tt = st / ct
+        dphi = pr + (q * sf + r * cf) * tt
+        dtheta = q * cf - r * sf
+        dpsi = (q * sf + r * cf) / ct
+        return np.array([vx, vy, vz, ax, ay, az, dphi, dtheta, dpsi, dp, dq, dr])
+
+    # ------------------------------------------------------------------ Plant protocol
+    @property
+    def native_state(self) -> np.ndarray:
+        """Current native state (12,) ``[x, y, z, v_x, v_y, v_z, phi, theta, psi, p, q, r]``."""
+        return self._X.copy()
+
+    def reset(self, s0: np.ndarray) -> np.ndarray:
+        """Start at engine state ``s0`` (8,) at altitude ``z_ref``, yaw 0, ``v_z = r = 0``."""
+        s0 = np.asarray(s0, dtype=float)
+        if s0.shape != (8,):
+            raise ConfigError(f"'s0' must have shape (8,), got {s0.shape}.")
+        self._X = engine_to_native(s0, self.z_ref)
+        self.last_interval = None
+        self._intervals = []
+        self._t = 0.0
+        return native_to_engine(self._X)
+
+    def record(self, S: np.ndarray, V: np.ndarray) -> FlightRecord:
+        """Commanded and applied rotor thrusts, native states and dense output since the reset."""
+        del S, V
+        return record_from_intervals(self._intervals, self.params.Ts, self.wind)
+
+    def _wind_at(self, t: float) -> tuple[float, float]:
+        if self.wind is None:
+            return (0.0, 0.0)
+        w = self.wind.velocity(t)
+        return (float(w[0]), float(w[1]))
+
+    def _integrate(self, fun, X0: np.ndarray, h: float):
+        sol = solve_ivp(fun, (0.0, h), X0, method=self.method, rtol=self.rtol, atol=self.atol, dense_output=True)
+        if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
+            reason = sol.message if not sol.success else "the state is not finite"
+            raise RefgovError(f"The nonlinear plant's integration failed at t = {self._t:.6g} s "
+                              f"({reason}).")
+        return sol
+
+    def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
+        """Fly ``Ts`` s with the reference ``v`` (2,) held; return the measured engine state (8,)."""
+        v = np.array(v, dtype=float)
+        X0 = self._X.copy()
+        T_cmd0, T_app0 = self.rotor_commands(X0, v)
+        T_max = self.params.T_max
+        Minv = self._Minv
+        t0 = self._t
+        if self._n_inner == 0:
+            def fun(t: float, X: np.ndarray) -> np.ndarray:
+                T = np.clip(Minv @ self.commanded_wrench(X, v), 0.0, T_max)
+                return self.rhs(X, T, self._wind_at(t0 + t))
+
+            sol = self._integrate(fun, X0, Ts)
+            ode = sol.sol
+
+            def dense(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                tau = np.atleast_1d(np.asarray(tau, dtype=float))
+                Xs = ode(tau).T
+                T = np.array([Minv @ self.commanded_wrench(X, v) for X in Xs])
+                return native_to_engine(Xs), T
+
+            X1 = sol.y[:, -1]
+        else:
+            h = Ts / self._n_inner
+            X = X0
+            pieces, held = [], []
+            for j in range(self._n_inner):
+                T_cmd, T_app = (T_cmd0, T_app0) if j == 0 else self.rotor_commands(X, v)
+                start = t0 + j * h
+                sol = self._integrate(
+                    lambda t, Y, T_app=T_app, start=start: self.rhs(Y, T_app, self._wind_at(start + t)), X, h
+                )
+                pieces.append(sol.sol)
+                held.append(T_cmd)
+                X = sol.y[:, -1]
+            held_arr = np.array(held)
+
+            def dense(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                tau = np.atleast_1d(np.asarray(tau, dtype=float))
+                idx = np.minimum((tau / h).astype(int), self._n_inner - 1)
+                Xs = np.array([pieces[i](t - i * h) for i, t in zip(idx, tau)])
+                return native_to_engine(Xs), held_arr[idx]
+
+            X1 = X
+        self.last_interval = PlantInterval(thrusts=T_cmd0, applied=T_app0, native_state=X0, dense=dense)
+        self._intervals.append(self.last_interval)
+        self._X = np.array(X1, dtype=float)
+        self._t = t0 + Ts
+        if abs(self._X[7]) >= math.pi / 2 - 1e-3 or abs(self._X[6]) >= math.pi / 2 - 1e-3:
+            raise RefgovError(
+                f"The nonlinear plant tipped over (pitch {math.degrees(self._X[7]):.1f} deg, roll "
+                f"{math.degrees(self._X[6]):.1f} deg): the Euler angles are singular."
+            )
+        return native_to_engine(self._X)

@@ -1,0 +1,475 @@
+"""Sample-and-hold simulation of the governed quadrotor.
+
+At each sample ``t_k = k Ts`` the engine computes the nominal reference ``v_nom = [r2, r1] / k1``
+(Eqs. 22, 30) from the sampled state, asks a :class:`ReferencePolicy` (a reference governor, or
+:class:`NominalPolicy`) for the reference ``v_k`` to apply, holds it until ``t_{k+1}`` and advances
+the linear closed loop ``s' = F s + G v`` (:func:`refgov.quadrotor.model.plant_closed_loop`) by
+its exact discretisation (one matrix exponential of the augmented ``[s; v]`` generator).
+
+The plant is any :class:`refgov.flight.plants.base.Plant`: by default the design model itself
+(:class:`refgov.flight.plants.design.DesignPlant`, one matrix-vector product per step), or the full
+nonlinear rigid body, or RotorPy. The governor runs every ``Ts`` on the state the plant measures,
+and the plant flies its own dynamics and inner loop over each interval; after the flight it
+reports what it commanded and what happened between samples (:class:`~refgov.flight.plants.base.FlightRecord`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from refgov.flight import metrics
+from refgov.base.errors import ConfigError, RefgovError
+from refgov.core.governors.polynomial import GovernorStep
+from refgov.flight.metrics import ACTIVE_KAPPA_TOL, INTERSAMPLE_POINTS, intersample_fractions
+from refgov.flight.plants.base import FlightRecord, Plant
+from refgov.flight.plants.design import DesignPlant
+from refgov.base.progress import PROGRESS_EVERY_SAMPLES
+from refgov.quadrotor.control import reference_feedforward, reference_state_gains
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.thrust import envelope_violation, rotor_thrusts
+from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
+from refgov.quadrotor.trajectories import Trajectory
+
+__all__ = ["ReferencePolicy", "NominalPolicy", "SimulationResult", "simulate", "ACTIVE_KAPPA_TOL"]
+
+
+@runtime_checkable
+class ReferencePolicy(Protocol):
+    """What decides the reference applied at each sample (a reference governor or the nominal).
+
+    Methods
+    -------
+    reset(t0, s0, v_nom0) -> v0
+        Start a run at time ``t0`` (s) from plant state ``s0`` (8,) with nominal reference
+        ``v_nom0`` (2,); return the reference ``v0`` (2,) applied on ``[t0, t0 + Ts)`` (the paper's
+        initialisation step).
+    step(t, s, v_nom) -> GovernorStep or (v, kappa)
+        At a later sample: the reference ``v`` (2,) to hold until the next sample and the
+        governor's ``kappa`` in [0, 1] (1 = nominal passed unchanged), as a
+        :class:`refgov.core.governors.GovernorStep` (``v, kappa, admissible``, the convention of every
+        governor in refgov) or a plain ``(v, kappa)`` pair.
+
+    Optional attributes
+    -------------------
+    label : str
+        Name recorded as :attr:`SimulationResult.governor`.
+    initial_kappa : float
+        Read after ``reset``: the ``kappa`` recorded at sample 0. When absent, it is 1 if
+        ``v0`` equals ``v_nom0`` and 0 otherwise.
+    last_step_seconds : float
+        Set by ``reset`` and ``step`` to their own measured cost, s; when present (and not None)
+        it is recorded instead of the engine's ``time.perf_counter`` measurement around the call.
+    """
+
+    def reset(self, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> np.ndarray:
+        """Initialise the policy and return the first reference (2,)."""
+        ...
+
+    def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> GovernorStep | tuple[np.ndarray, float]:
+        """Return the reference to apply from ``t`` on and its ``kappa``."""
+        ...
+
+
+class NominalPolicy:
+    """No governor: the nominal reference is applied unchanged (``kappa = 1``).
+
+    A missing nominal reference (non-finite ``v_nom``, as a
+    :class:`refgov.quadrotor.trajectories.FailingReference` gives after its failure) is no command the
+    inner loop can fly. The nominal controller then holds the last finite reference it applied:
+    a sample-and-hold link that receives no new sample keeps the value it holds, so the drone
+    settles to the velocity it was last commanded and keeps flying. ``kappa`` stays 1 (no
+    governor acted).
+    """
+
+    label: str = "none"
+    initial_kappa: float = 1.0
+
+    def __init__(self) -> None:
+        self._held: np.ndarray | None = None
+
+    def reset(self, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> np.ndarray:
+        """Return ``v_nom0``."""
+        self._held = np.array(v_nom0, dtype=float)
+        return v_nom0
+
+    def step(self, t: float, s: np.ndarray, v_nom: np.ndarray) -> GovernorStep:
+        """Return ``v_nom`` with ``kappa = 1``; the last finite reference when ``v_nom`` is missing."""
+        if np.all(np.isfinite(v_nom)) or getattr(self, "_held", None) is None:
+            self._held = np.array(v_nom, dtype=float)
+            return GovernorStep(v_nom, 1.0, True)
+        return GovernorStep(self._held.copy(), 1.0, True)
+
+
+@dataclasses.dataclass
+class SimulationResult:
+    """Everything a run logged, one row per sample ``t_k = k Ts``, ``k = 0 .. N-1`` (SI, rad).
+
+    Attributes
+    ----------
+    params : QuadrotorParameters
+    trajectory : Trajectory
+    t : ndarray, shape (N,)
+        Sample times, s.
+    s : ndarray, shape (N, 8)
+        Plant state ``[x, y, v_x, theta, q, v_y, phi, p]`` at ``t_k``.
+    v : ndarray, shape (N, 2)
+        Reference ``[v_lon, v_lat]`` applied (held) on ``[t_k, t_k + Ts)``, m/s.
+    v_nom : ndarray, shape (N, 2)
+        Nominal reference ``[r2, r1] / k1`` at ``t_k`` (Eqs. 22, 30), m/s; NaN where the
+        reference stream had failed (:class:`refgov.quadrotor.trajectories.FailingReference`).
+    kappa : ndarray, shape (N,)
+        Governor's kappa (1 where inactive).
+    ref : ndarray, shape (N, 2)
+        ``[x_c, y_c]`` at ``t_k``, m (NaN where the reference stream had failed).
+    record : FlightRecord
+        What the plant reported: commanded (and applied) rotor thrusts, its own states, and its
+        output between samples.
+    step_seconds : ndarray, shape (N,)
+        Time of each policy call (``reset`` at k = 0, ``step`` after), s; NaN when not recorded.
+    wall_seconds : float
+        Wall time of the flight loop alone, s.
+    s_end : ndarray, shape (8,)
+        State at ``t = N Ts`` (after the last hold interval).
+    governor : str
+        Label of the policy.
+    scenario : str or None
+        Scenario name, when the run came from one.
+    plant : str
+        Name of the plant flown (``"design"``, ``"nonlinear"``, ``"rotorpy"``).
+    """
+
+    params: QuadrotorParameters
+    trajectory: Trajectory
+    t: np.ndarray
+    s: np.ndarray
+    v: np.ndarray
+    v_nom: np.ndarray
+    kappa: np.ndarray
+    ref: np.ndarray
+    record: FlightRecord
+    step_seconds: np.ndarray
+    wall_seconds: float
+    s_end: np.ndarray
+    governor: str = "none"
+    scenario: str | None = None
+    plant: str = "design"
+    _dense: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = dataclasses.field(
+        default_factory=dict, repr=False, compare=False
+    )
+
+    @property
+    def samples(self) -> int:
+        """Number of samples N."""
+        return int(self.t.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Simulated time ``N Ts``, s."""
+        return self.samples * self.params.Ts
+
+    @property
+    def thrusts(self) -> np.ndarray:
+        """Rotor thrusts commanded at ``t_k`` from ``(s_k, v_k)``, (N, 4), N: the quantity judged
+        against the envelope (on the design plant, Eq. 34 itself)."""
+        return self.record.thrusts
+
+    @property
+    def applied_thrusts(self) -> np.ndarray | None:
+        """Rotor thrusts actually applied at ``t_k`` (after saturation), (N, 4), N; None where they
+        equal :attr:`thrusts` (the design plant)."""
+        return self.record.applied
+
+    @property
+    def wind(self) -> np.ndarray:
+        """The horizontal wind ``(w_x, w_y)`` the plant flew in at ``t_k``, (N, 2), m/s (zeros in
+        still air)."""
+        if self.record.wind is None:
+            return np.zeros((self.samples, 2))
+        return self.record.wind
+
+    @property
+    def native_states(self) -> np.ndarray | None:
+        """The plant's own full state at ``t_k`` (layout documented by the plant), or None."""
+        return self.record.native_states
+
+    @property
+    def model_thrusts(self) -> np.ndarray:
+        """Rotor thrusts Eq. (34) predicts from ``(s_k, v_k)`` (what the governor checked), (N, 4), N.
+
+        Equal to :attr:`thrusts` on the design plant.
+        """
+        return rotor_thrusts(self.params, self.s, self.v)
+
+    # ------------------------------------------------------------------ inter-sample
+    @property
+    def has_intersample(self) -> bool:
+        """Whether :meth:`intersample` is available (the plant reported output between samples)."""
+        return self.record.intersample is not None
+
+    def _intersample(self, n_sub: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        frac = intersample_fractions(n_sub)
+        n_sub = int(n_sub)
+        if n_sub not in self._dense:
+            if self.record.intersample is None:
+                raise ConfigError(f"The {self.plant!r} plant gave no dense output between samples.")
+            states, thrusts = self.record.intersample(frac)
+            self._dense[n_sub] = (self.t[:, None] + frac[None, :] * self.params.Ts, states, thrusts)
+        return self._dense[n_sub]
+
+    def intersample(self, n_sub: int) -> tuple[np.ndarray, np.ndarray]:
+        """States strictly inside each hold interval.
+
+        Parameters
+        ----------
+        n_sub : int
+            Number of points per interval, at ``t_k + j Ts / (n_sub + 1)``, ``j = 1 .. n_sub``
+            (with the samples they form a uniform grid of step ``Ts / (n_sub + 1)``).
+
+        Returns
+        -------
+        t : ndarray, shape (N, n_sub)
+            s.
+        s : ndarray, shape (N, n_sub, 8)
+            The plant's dense output (on the design plant, the exact solution with ``v_k`` held).
+
+        Raises
+        ------
+        ConfigError
+            On a bad ``n_sub``, or when the plant gave no dense output.
+        """
+        t, s, _ = self._intersample(n_sub)
+        return t.copy(), s.copy()
+
+    def intersample_thrusts(self, n_sub: int) -> np.ndarray:
+        """Rotor thrusts commanded at the points of :meth:`intersample` (``v_k`` held), (N, n_sub, 4), N."""
+        return self._intersample(n_sub)[2].copy()
+
+    def intersample_violation(self, n_sub: int) -> np.ndarray:
+        """Envelope violation at the points of :meth:`intersample`, shape (N, n_sub)."""
+        _, s, T = self._intersample(n_sub)
+        return envelope_violation(self.params, T, s[..., 3], s[..., 6])
+
+    def max_intersample_violation(self, n_sub: int = INTERSAMPLE_POINTS) -> float | None:
+        """Largest envelope excursion strictly between samples (N for thrusts, rad for angles).
+
+        From ``n_sub`` points per interval of the dense output; on a plant without one, from its
+        inner steps when it reported them (RotorPy); else None.
+        """
+        return metrics.flight_metrics(self, intersample_points=n_sub)["max_intersample_violation"]
+
+    # ------------------------------------------------------------------ metrics
+    def tracking_error(self) -> np.ndarray:
+        """Distance from the drone to the reference ``(x_c, y_c)`` per sample, shape (N,), m."""
+        return np.hypot(self.s[:, 0] - self.ref[:, 0], self.s[:, 1] - self.ref[:, 1])
+
+    def constraint_violation(self) -> np.ndarray:
+        """Largest envelope violation per sample (0 inside), shape (N,); N for thrusts, rad for angles."""
+        return envelope_violation(self.params, self.thrusts, self.s[:, 3], self.s[:, 6])
+
+    def summary_metrics(self) -> dict[str, Any]:
+        """The summary values this flight determines: :func:`refgov.flight.metrics.summary_metrics`."""
+        return metrics.summary_metrics(self)
+
+
+def _check_vector(name: str, value: Any, n: int) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"'{name}' must be an array of {n} numbers, got {value!r}.") from None
+    if arr.shape != (n,):
+        raise ConfigError(f"'{name}' must have shape ({n},), got {arr.shape}.")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"'{name}' must be finite, got {arr}.")
+    return arr
+
+
+def _measured(s: Any, plant: Any, t: float) -> np.ndarray:
+    """The plant's measured state as a finite (8,) array, or a RefgovError naming the plant."""
+    arr = np.asarray(s, dtype=float)
+    if arr.shape != (8,) or not np.all(np.isfinite(arr)):
+        name = getattr(plant, "name", type(plant).__name__)
+        raise RefgovError(f"The {name!r} plant returned {arr!r} at t = {t:.6g} s; expected 8 finite numbers.")
+    return arr.copy()
+
+
+def simulate(
+    params: QuadrotorParameters,
+    trajectory: Trajectory,
+    s0: np.ndarray,
+    duration: float,
+    policy: ReferencePolicy | None = None,
+    *,
+    dense: bool | int = False,
+    record_step_times: bool = True,
+    scenario: str | None = None,
+    plant: Plant | None = None,
+    max_samples: int | None = DEFAULT_MAX_SAMPLES,
+    progress: Callable[[int, int], None] | None = None,
+) -> SimulationResult:
+    """Fly the sample-and-hold closed loop.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    trajectory : Trajectory
+        Reference ``(x_c, y_c)``.
+    s0 : array_like, shape (8,)
+        Initial plant state ``[x, y, v_x, theta, q, v_y, phi, p]`` at t = 0.
+    duration : float
+        s; the run has ``N = round(duration / Ts)`` samples ``t_k = k Ts``, k = 0 .. N-1.
+    policy : ReferencePolicy, optional
+        Default :class:`NominalPolicy` (no governor).
+    dense : bool or int
+        Precompute :meth:`SimulationResult.intersample` with this many points per interval
+        (True means 10); False (default) leaves it to be computed on demand.
+    record_step_times : bool
+        Time each policy call with ``time.perf_counter`` (default True); otherwise NaN.
+    scenario : str, optional
+        Recorded in the result.
+    plant : Plant, optional
+        What is flown between samples (:class:`refgov.flight.plants.base.Plant`, e.g. from
+        :func:`refgov.flight.plants.make_plant`); default a :class:`~refgov.flight.plants.design.DesignPlant`
+        of ``params``. It is reset to ``s0`` and advanced by ``plant.advance(v_k, Ts)``; the
+        governor sees the states it returns, and its ``record`` gives the thrusts and the output
+        between samples (a plant without ``record`` is judged by the model thrusts of Eq. 34).
+    max_samples : int or None
+        Refuse a flight of more samples (:func:`refgov.base.resources.check_samples`), before anything
+        is allocated; None for no cap.
+    progress : callable, optional
+        ``progress(done, total)`` every :data:`refgov.base.progress.PROGRESS_EVERY_SAMPLES` samples
+        (e.g. a :class:`refgov.base.progress.FlightProgress`).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ConfigError
+        On a malformed ``s0``, a duration shorter than one sample, or a nominal reference that is
+        not finite at t = 0.
+    refgov.base.errors.ResourceLimitError
+        On more than ``max_samples`` samples.
+    RefgovError
+        If the policy returns a reference that is not two finite numbers, or the plant fails.
+
+    Notes
+    -----
+    A trajectory may fail after t = 0 (NaN flat outputs, :class:`refgov.quadrotor.trajectories.FailingReference`):
+    the nominal reference is then NaN, recorded as such and passed to the policy, which decides
+    what to apply (a governor falls back, ``kappa = 0``; :class:`NominalPolicy` holds). Only the
+    policy's output must be finite. At t = 0 the reference must be finite (the start needs it).
+    """
+    s0 = _check_vector("s0", s0, 8)
+    if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"'duration' must be a number of seconds, got {duration!r}.")
+    if not math.isfinite(float(duration)):
+        raise ConfigError(f"'duration' must be finite, got {duration!r}.")
+    Ts = params.Ts
+    N = flight_samples(duration, Ts)
+    if N < 1:
+        raise ConfigError(f"'duration' = {duration!r} s is shorter than one sample (Ts = {Ts} s).")
+    policy = NominalPolicy() if policy is None else policy
+    plant = DesignPlant(params) if plant is None else plant
+    if not (hasattr(plant, "reset") and hasattr(plant, "advance")):
+        raise ConfigError(f"'plant' must have reset(s0) and advance(v, Ts) methods, got {plant!r}.")
+    check_samples(N, max_samples=max_samples, plant=str(getattr(plant, "name", "")),
+                  governed=not isinstance(policy, NominalPolicy))
+    if not math.isfinite(N):
+        raise ConfigError(f"'duration' = {duration!r} s is too many samples of Ts = {Ts} s to count.")
+    N = int(N)
+    trusted = bool(getattr(plant, "validated_output", False))
+
+    # Everything that does not depend on the state is computed before the loop.
+    t = np.arange(N) * Ts
+    # A failed stream is NaN on purpose and a huge path may overflow: neither is worth a raw
+    # NumPy warning; the start is checked just below and later samples go to the policy as NaN.
+    with np.errstate(over="ignore", invalid="ignore"):
+        flat = trajectory.flat(t)
+        ff = reference_feedforward(params, flat) / params.k1  # (N, 2); NaN where the stream failed
+    if not np.all(np.isfinite(ff[0])):
+        raise ConfigError("The reference trajectory is not finite at t = 0; the flight starts from it.")
+    Gs = reference_state_gains(params) / params.k1  # (2, 8)
+    with np.errstate(over="ignore", invalid="ignore"):  # checked at once
+        v_nom0 = Gs @ s0 + ff[0]
+    if not np.all(np.isfinite(v_nom0)):
+        raise ConfigError(f"The nominal reference at t = 0 is not finite ({v_nom0}): the start "
+                          "state is too far from the reference to compute with.")
+
+    S = np.empty((N, 8))
+    V = np.empty((N, 2))
+    Vn = np.empty((N, 2))
+    K = np.empty(N)
+    dt = np.full(N, np.nan)
+    clock = time.perf_counter
+    own_timer = hasattr(policy, "last_step_seconds")
+
+    wall0 = clock()
+    s = _measured(plant.reset(s0.copy()), plant, 0.0)
+    for k in range(N):
+        if progress is not None and k % PROGRESS_EVERY_SAMPLES == 0:
+            progress(k, N)
+        S[k] = s
+        v_nom = Gs @ s + ff[k]  # Eqs. (22), (30) divided by k1
+        Vn[k] = v_nom
+        if k == 0:
+            c0 = clock()
+            v = policy.reset(float(t[0]), s.copy(), v_nom.copy())
+            c1 = clock()
+            v = np.asarray(v, dtype=float)
+            if own_timer and getattr(policy, "last_step_seconds", None) is not None:
+                c0, c1 = 0.0, float(policy.last_step_seconds)  # type: ignore[attr-defined]
+            kappa = getattr(policy, "initial_kappa", None)
+            if kappa is None:
+                kappa = 1.0 if np.array_equal(v, v_nom) else 0.0
+        else:
+            c0 = clock()
+            out = policy.step(float(t[k]), s.copy(), v_nom.copy())
+            c1 = clock()
+            v, kappa = np.asarray(out[0], dtype=float), out[1]
+            if own_timer and getattr(policy, "last_step_seconds", None) is not None:
+                c0, c1 = 0.0, float(policy.last_step_seconds)  # type: ignore[attr-defined]
+        if record_step_times:
+            dt[k] = c1 - c0
+        if v.shape != (2,) or not (math.isfinite(v[0]) and math.isfinite(v[1])):
+            raise RefgovError(f"The reference policy returned {v!r} at t = {t[k]:.6g} s; expected 2 finite numbers.")
+        V[k] = v
+        K[k] = kappa
+        s = plant.advance(v.copy(), Ts)
+        if not trusted:
+            s = _measured(s, plant, float(t[k]) + Ts)
+    wall = clock() - wall0
+    if progress is not None:
+        progress(N, N)
+
+    if hasattr(plant, "record"):
+        record = plant.record(S, V)
+    else:  # a plant without a flight record is judged by the model thrusts of Eq. (34)
+        record = FlightRecord(thrusts=rotor_thrusts(params, S, V))
+
+    result = SimulationResult(
+        params=params,
+        trajectory=trajectory,
+        t=t,
+        s=S,
+        v=V,
+        v_nom=Vn,
+        kappa=K,
+        ref=np.asarray(flat.pos, dtype=float),
+        record=record,
+        step_seconds=dt,
+        wall_seconds=wall,
+        s_end=np.array(s, dtype=float),
+        governor=str(getattr(policy, "label", type(policy).__name__)),
+        scenario=scenario,
+        plant=str(getattr(plant, "name", type(plant).__name__)),
+    )
+    if dense:
+        result.intersample(10 if dense is True else int(dense))
+    return result

@@ -1,8 +1,0 @@
-"""Reference governors: the polynomial-constraint governor of the paper and the classic scalar one."""
-
-from __future__ import annotations
-
-from refgov.governors.polynomial import GovernorStep, PolynomialReferenceGovernor
-from refgov.governors.scalar import ScalarReferenceGovernor
-
-__all__ = ["GovernorStep", "PolynomialReferenceGovernor", "ScalarReferenceGovernor"]

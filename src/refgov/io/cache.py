@@ -1,0 +1,151 @@
+"""The on-disk cache of computed sets, keyed so that it cannot go stale.
+
+A cached set is reused only when everything that could change it is unchanged: the inputs
+(parameters, lifting, tolerances: the caller's part of the key), refgov's version, and the
+source code of every module that takes part in a design (:data:`DESIGN_SOURCES`). Editing any of
+those files -- a fix in the thrust equations, a change of the MOAS loop -- changes the key, so the
+old entry is simply never found again.
+
+Library calls do not write under ``$HOME`` unless asked: :func:`resolve_cache_dir` maps the
+``cache=`` argument of the design functions to a folder, and only ``cache=True`` (what the
+command line passes) means the per-user default folder. ``$REFGOV_CACHE_DIR``, when set, is the
+user's explicit choice and is honoured by library calls too.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Union
+
+from refgov.base.errors import CacheError
+
+__all__ = [
+    "CacheSetting",
+    "cache_problem",
+    "DESIGN_SOURCES",
+    "cache_key",
+    "default_cache_dir",
+    "design_source_digest",
+    "resolve_cache_dir",
+]
+
+#: Modules (paths inside the package; a folder means every ``*.py`` in it) whose code determines a
+#: design. Everything the set computation runs is here: the lifting, the LPs and polyhedra, the
+#: MOAS loops, the quadrotor's equations and the design itself.
+DESIGN_SOURCES: tuple[str, ...] = (
+    "base/constants.py",
+    "base/options.py",
+    "core/lifting.py",
+    "core/systems.py",
+    "core/intervals.py",
+    "core/reproducible.py",
+    "core/sets",
+    "quadrotor/parameters.py",
+    "quadrotor/model.py",
+    "quadrotor/control.py",
+    "quadrotor/closed_loop.py",
+    "quadrotor/thrust.py",
+    "quadrotor/design.py",
+    "quadrotor/robust.py",
+    "quadrotor/mismatch.py",
+    "quadrotor/linear_design.py",
+)
+
+#: What the ``cache=`` argument of the design functions accepts.
+CacheSetting = Union[bool, str, "os.PathLike[str]", None]
+
+
+def default_cache_dir() -> Path:
+    """``$REFGOV_CACHE_DIR``, else ``$XDG_CACHE_HOME/refgov``, else ``~/.cache/refgov``."""
+    env = os.environ.get("REFGOV_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "refgov"
+
+
+def cache_problem(folder: str | os.PathLike[str]) -> str | None:
+    """Why the cache ``folder`` cannot be used (one phrase), or None when it can be written.
+
+    Creates the folder if missing and writes (and removes) one empty file in it.
+    """
+    import tempfile
+
+    path = Path(folder)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".probe-"):
+            pass
+    except OSError as exc:
+        return f"the set cache folder {path} cannot be written ({exc.strerror or type(exc).__name__})"
+    return None
+
+
+def resolve_cache_dir(cache: CacheSetting) -> Path | None:
+    """The folder a ``cache=`` setting means, or None for no disk cache.
+
+    - ``None`` (the library's default): ``$REFGOV_CACHE_DIR`` if set, else no disk cache;
+    - ``False``: no disk cache;
+    - ``True``: :func:`default_cache_dir` (the command line's default);
+    - a path: that folder.
+    """
+    if cache is None:
+        env = os.environ.get("REFGOV_CACHE_DIR")
+        return Path(env) if env else None
+    if cache is False:
+        return None
+    if cache is True:
+        return default_cache_dir()
+    return Path(cache)
+
+
+def _source_files(root: Path) -> list[Path]:
+    files: list[Path] = []
+    for entry in DESIGN_SOURCES:
+        path = root / entry
+        if not path.exists():  # a moved module must not drop out of the key unnoticed
+            raise CacheError(f"the design source {entry} is missing from {root}")
+        files.extend(sorted(path.glob("*.py")) if path.is_dir() else [path])
+    return files
+
+
+def design_source_digest(root: str | os.PathLike[str] | None = None) -> str:
+    """sha256 hex digest of the source files of :data:`DESIGN_SOURCES` (names and contents).
+
+    Parameters
+    ----------
+    root : path, optional
+        The package folder to read (default: this installed ``refgov``); a missing file enters
+        the digest as missing.
+    """
+    if root is None:
+        return _installed_digest()
+    return _digest(Path(root))
+
+
+def _digest(root: Path) -> str:
+    digest = hashlib.sha256()
+    for path in _source_files(root):
+        digest.update(str(path.relative_to(root)).encode())
+        try:
+            digest.update(path.read_bytes())
+        except OSError:
+            digest.update(b"<missing>")
+    return digest.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def _installed_digest() -> str:
+    return _digest(Path(__file__).resolve().parent.parent)
+
+
+def cache_key(parts: Iterable[str], *, root: str | os.PathLike[str] | None = None) -> str:
+    """A 32-hex-digit key from refgov's version, the design sources' digest and ``parts``."""
+    from refgov.base.version import __version__
+
+    text = "|".join([__version__, design_source_digest(root), *[str(p) for p in parts]])
+    return hashlib.sha256(text.encode()).hexdigest()[:32]

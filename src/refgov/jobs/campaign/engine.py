@@ -1,0 +1,331 @@
+"""Running a campaign on ``dask.distributed``: designs as tasks, flights in chunks, a journal.
+
+:func:`run_campaign` expands the spec into its flights, skips those its journal already holds,
+and, for the rest, uses the sweep's machinery (:mod:`refgov.jobs.batches`): an embedded LocalCluster
+by default or the scheduler at ``scheduler``; one design task per distinct design (vehicle,
+lifting, disturbance) that the flight tasks depend on; chunks of flights of one plant and one
+design; every finished flight appended to ``journal.jsonl`` as it arrives; a progress bar. Then
+it rebuilds ``flights.csv`` from the journal (each flight once, in the spec's order), writes
+``summary.json`` and the figures, all atomically. ``campaign.json`` records the spec, so that
+``refgov simulate --campaign DIR --flight ID`` can fly any flight again.
+
+An interrupted campaign (Ctrl-C, a crash, a killed process) resumes when run again with the same
+folder: only the flights missing from the journal are flown.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from refgov.jobs import batches
+from refgov.jobs.batches import Batch, check_int, remove_if_unused, run_batches
+from refgov.jobs.campaign.designs import build_design
+from refgov.jobs.campaign.flight import TABLE_COLUMNS, fly_flights
+from refgov.jobs.campaign.outputs import is_campaign_row, row_from_journal, summarise, write_flights
+from refgov.jobs.campaign.spec import CAMPAIGN_VERSION, CampaignSpec, Flight
+from refgov.base.errors import ConfigError
+from refgov.io.inputs import read_text
+from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
+from refgov.io.results import save_figure, write_json
+from refgov.jobs.sweep.journal import JOURNAL_NAME, Journal
+
+__all__ = [
+    "CHUNK_SIZES", "FLIGHTS_NAME", "SPEC_NAME", "SUMMARY_NAME", "CampaignOutcome",
+    "read_recorded_spec", "run_campaign",
+]
+
+FLIGHTS_NAME = "flights.csv"
+SUMMARY_NAME = "summary.json"
+SPEC_NAME = "campaign.json"
+
+#: Flights per task by plant (a task should take a few hundred ms: per-task overhead is ~ms).
+CHUNK_SIZES: dict[str, int] = {"design": 16, "nonlinear": 8, "rotorpy": 1}
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass
+class CampaignOutcome:
+    """What a campaign produced.
+
+    Attributes
+    ----------
+    spec : CampaignSpec
+    out_dir : Path
+    rows : list of dict
+        One row per finished flight (keys :data:`refgov.jobs.campaign.flight.TABLE_COLUMNS`), in the
+        spec's order.
+    summary : dict
+        The ``summary.json`` mapping.
+    failures : list of (str, str)
+        ``(flight id, error)`` of the tasks that failed this run (not journaled; a rerun tries
+        them again). A flight that fails on its own (e.g. tips over) is a row with ``error``.
+    new_ids : list of str
+        Flights flown by this run.
+    """
+
+    spec: CampaignSpec
+    out_dir: Path
+    rows: list[dict[str, Any]]
+    summary: dict[str, Any]
+    failures: list[tuple[str, str]]
+    new_ids: list[str]
+
+    @property
+    def table_path(self) -> Path:
+        """``out_dir/flights.csv``."""
+        return self.out_dir / FLIGHTS_NAME
+
+    @property
+    def complete(self) -> bool:
+        """Every flight of the spec is in the table."""
+        return self.summary["remaining_flights"] == 0
+
+
+def _chunks(flights: list[Flight], chunk_size: int | None) -> list[list[Flight]]:
+    """Chunks of one plant and one design, interleaved so that every group makes progress."""
+    groups: dict[tuple[str | None, str], list[Flight]] = {}
+    for f in flights:
+        groups.setdefault((f.design_key, f.plant), []).append(f)
+    per_group = []
+    for (_, plant), fs in groups.items():
+        size = chunk_size or CHUNK_SIZES.get(plant, 1)
+        per_group.append([fs[i:i + size] for i in range(0, len(fs), size)])
+    out = []
+    for i in range(max((len(g) for g in per_group), default=0)):
+        out.extend(g[i] for g in per_group if i < len(g))
+    return out
+
+
+def read_recorded_spec(out_dir: str | os.PathLike[str]) -> CampaignSpec:
+    """The spec a campaign folder recorded (``campaign.json``).
+
+    Raises
+    ------
+    ConfigError
+        If the folder has no readable ``campaign.json`` or it does not hold a valid spec.
+    """
+    path = Path(out_dir) / SPEC_NAME
+    text = read_text(path, "campaign record")  # one ConfigError for a missing or binary file
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise ConfigError(f"Cannot read the campaign record {path}: {exc}.") from None
+    if not isinstance(data, dict) or data.get("campaign_version") != CAMPAIGN_VERSION or "spec" not in data:
+        raise ConfigError(f"{path} is not a campaign record of this refgov (campaign version {CAMPAIGN_VERSION}).")
+    return CampaignSpec.from_mapping(data["spec"])
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    out_dir: str | os.PathLike[str] = "results/campaign",
+    *,
+    scheduler: str | None = None,
+    workers: int = 2,
+    client: Any = None,
+    progress: bool = True,
+    chunk_size: int | None = None,
+    max_in_flight: int | None = None,
+    retries: int = 2,
+    stop_after: int | None = None,
+    cache_dir: str | os.PathLike[str] | None = None,
+    figures: bool = True,
+    max_samples: int | None = DEFAULT_MAX_SAMPLES,
+) -> CampaignOutcome:
+    """Fly every flight of ``spec`` on a Dask cluster; resumable.
+
+    Parameters
+    ----------
+    spec
+        The campaign.
+    out_dir
+        Output folder: ``campaign.json``, ``journal.jsonl``, ``flights.csv``, ``summary.json``,
+        ``figures/*.png``. Running again with the same folder resumes.
+    scheduler
+        Address of an existing Dask scheduler (``tcp://host:port``; its workers need refgov);
+        default: a new LocalCluster of ``workers`` processes with one thread each.
+    workers
+        Worker processes of the LocalCluster (ignored with ``scheduler`` or ``client``).
+    client
+        An existing :class:`distributed.Client` (left open).
+    progress
+        Show a rich progress bar on stderr.
+    chunk_size
+        Flights per task (default :data:`CHUNK_SIZES` by plant).
+    max_in_flight
+        Tasks submitted at a time (default 4 per worker, at least 8).
+    retries
+        Dask retries of each task (a task whose worker died is run again).
+    stop_after
+        Stop after this many new flights (the rest are cancelled): an interrupted run, on purpose.
+    cache_dir
+        Cache folder of the set designs (default: the per-user cache; a remote cluster's workers
+        use their own default).
+    figures
+        Draw the figures.
+    max_samples
+        Refuse a campaign whose flights have more samples than this
+        (:func:`refgov.base.resources.check_samples`, costed on its slowest plant); None: no cap.
+
+    Returns
+    -------
+    CampaignOutcome
+
+    Raises
+    ------
+    ConfigError
+        On bad options, a folder another campaign is writing to, or an unreachable scheduler.
+    refgov.base.errors.ResourceLimitError
+        When each flight would have more than ``max_samples`` samples.
+    """
+    t_start = time.perf_counter()
+    if not isinstance(spec, CampaignSpec):
+        raise ConfigError(f"run_campaign needs a CampaignSpec, got {type(spec).__name__}.")
+    workers = check_int("workers", workers, 1, "Campaign")
+    if chunk_size is not None:
+        chunk_size = check_int("chunk_size", chunk_size, 1, "Campaign")
+    retries = check_int("retries", retries, 0, "Campaign")
+    if stop_after is not None:
+        stop_after = check_int("stop_after", stop_after, 1, "Campaign")
+    slowest = max(spec.plants, key=("design", "nonlinear", "rotorpy").index)
+    check_samples(flight_samples(spec.duration_s, spec.parameters.Ts), max_samples=max_samples,
+                  plant=slowest, what="Each campaign flight")
+    flights = spec.flights()
+    out = Path(out_dir)
+    cache: Any = True if cache_dir is None else str(cache_dir)
+
+    outcome = None
+    address = None
+    n_workers = 0
+    created = not out.exists()
+    try:
+        journal = Journal(out, job="campaign", check=is_campaign_row).__enter__()
+    except BaseException:
+        remove_if_unused(out, created, JOURNAL_NAME)
+        raise
+    try:
+        ids = {f.id for f in flights}
+        stale = sum(1 for fid in journal.rows if fid not in ids)
+        todo = [f for f in flights if f.id not in journal]
+        resumed = len(flights) - len(todo)
+        if todo:
+            with batches.connect(scheduler, workers, client, what="A campaign") as (c, address):
+                n_workers = len(c.scheduler_info().get("workers", {})) or workers
+                chunks = _chunks(todo, chunk_size)
+                designs = {}
+                for chunk in chunks:
+                    f = chunk[0]
+                    if f.design_key is not None:
+                        designs.setdefault(f.design_key, (build_design, (
+                            f.case.vehicle, f.lifting, f.design.disturbance_mapping(), cache)))
+                outcome = run_batches(
+                    c, [Batch([f.id for f in ch], ch, ch[0].design_key) for ch in chunks], journal,
+                    task=fly_flights, dependencies=designs, progress=progress, label="campaign",
+                    unit="flights", total=len(flights), done=resumed,
+                    max_in_flight=max_in_flight or max(8, 4 * n_workers), retries=retries,
+                    stop_after=stop_after, logger=log,
+                )
+        rows = [row_from_journal(journal.rows[f.id]) for f in flights if f.id in journal]
+        bad_lines = journal.bad_lines
+    except BaseException:
+        journal.close()
+        remove_if_unused(out, created, JOURNAL_NAME)
+        raise
+    journal.close()
+
+    # The record, table, summary and figures come together at the end (all of them, or none when
+    # the run is interrupted: only the journal keeps what was flown).
+    _record_spec(out, spec)
+    write_flights(out / FLIGHTS_NAME, rows)
+    failures = outcome.failures if outcome is not None else []
+    new_ids = outcome.new_ids if outcome is not None else []
+    seconds = outcome.seconds if outcome is not None else 0.0
+    failed = {fid for fid, _ in failures} - {r["flight_id"] for r in rows}
+    summary: dict[str, Any] = {
+        "campaign_version": CAMPAIGN_VERSION,
+        "flights": len(flights),
+        "cases": spec.count,
+        "completed_flights": len(rows),
+        "new_flights": len(new_ids),
+        "resumed_flights": resumed,
+        "failed_flights": len(failed),
+        "remaining_flights": len(flights) - len(rows),
+        "errors": list(dict.fromkeys(msg for _, msg in failures))[:5],
+        "flight_seconds": round(seconds, 3),
+        "flights_per_second": (len(new_ids) / seconds) if seconds > 0 else None,
+        "scheduler": address,
+        "workers": n_workers,
+        "stale_journal_records": stale,
+        "torn_journal_lines": bad_lines,
+    }
+    summary.update(summarise(rows))
+    summary["designs"] = _design_info(outcome)
+    summary["spec"] = spec.to_dict()
+    summary["columns"] = list(TABLE_COLUMNS)
+    if figures and rows:
+        from refgov.jobs.campaign.figures import campaign_figures
+
+        fig_dir = out / "figures"
+        fig_dir.mkdir(exist_ok=True)
+        for stem, fig in campaign_figures(rows).items():
+            save_figure(fig, fig_dir / f"{stem}.png")
+    summary["wall_seconds"] = round(time.perf_counter() - t_start, 3)
+    write_json(out / SUMMARY_NAME, summary)
+    return CampaignOutcome(spec, out, rows, summary, failures, new_ids)
+
+
+def _record_spec(out: Path, spec: CampaignSpec) -> None:
+    write_json(out / SPEC_NAME, {"campaign_version": CAMPAIGN_VERSION, "spec": spec.to_dict()})
+
+
+def _design_info(outcome: Any) -> list[dict[str, Any]]:
+    if outcome is None:
+        return []
+    info = []
+    for key, (status, value) in outcome.dependencies.items():
+        entry: dict[str, Any] = {"design_key": key}
+        if status == "finished":
+            entry.update(mass_kg=value.params.m, d_x_per_s=value.params.d_x,
+                         d_y_per_s=value.params.d_y, lifting=value.lifting,
+                         from_cache=value.from_cache, Z=value.Z.summary())
+        else:
+            entry[status] = value
+        info.append(entry)
+    return info
+
+
+def print_summary(outcome: CampaignOutcome, console: Any | None = None) -> None:
+    """A short table of the campaign by plant and design, and where the files went (rich)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    s = outcome.summary
+    fps = s["flights_per_second"]
+    console.print(
+        f"campaign: {s['completed_flights']}/{s['flights']} flights ({s['new_flights']} new, "
+        f"{s['resumed_flights']} resumed, {s['failed_flights']} failed) in {s['flight_seconds']:.1f} s"
+        + (f" ({fps:.1f} flights/s on {s['workers']} workers)" if fps else "")
+    )
+    table = Table(title="flights by plant and design")
+    for col in ("plant / design", "flights", "refused", "errors", "with violations",
+                "worst thrust margin (N)", "worst angle margin (deg)"):
+        table.add_column(col, justify="right")
+    fmt = lambda v: "-" if v is None else f"{v:.3g}"  # noqa: E731
+    for name, g in s["by_plant_and_design"].items():
+        table.add_row(name, str(g["flights"]), str(g["refused"]), str(g["errors"]),
+                      str(g["with_violations"]), fmt(g["worst_thrust_margin_N"]),
+                      fmt(g["worst_angle_margin_deg"]))
+    console.print(table)
+    if s["worst_flights"] and s["worst_flights"][0]["violations"] > 0:
+        w = s["worst_flights"][0]
+        console.print(f"worst flight {w['flight_id']} ({w['plant']}, {w['design']}, {w['trajectory']}, "
+                      f"wind {w['wind']}): {int(w['violations'])} violating samples; "
+                      f"replay: refgov simulate --campaign {outcome.out_dir} --flight {w['flight_id']}")
+    console.print(f"written to {outcome.out_dir}/")

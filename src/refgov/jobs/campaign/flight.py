@@ -1,0 +1,241 @@
+"""One campaign flight on a worker: build it, fly it, judge it, return its row.
+
+Everything here runs inside a Dask worker process (or in-process): plain functions of picklable
+arguments. The set design arrives as an argument (a Dask future resolved by the scheduler); the
+governor built from it is kept per worker process, and its slack cache is reset before every
+flight, so a flight's numbers do not depend on which flights the worker flew before.
+
+A flight is judged by :func:`refgov.flight.metrics.flight_metrics` at the samples and between them
+(:data:`refgov.flight.metrics.INTERSAMPLE_POINTS` points per interval), against the true envelope. Its
+row holds the flight's ``summary.json`` keys under the same names (what ``refgov simulate
+--campaign DIR --flight ID`` writes for it) besides what was drawn and the margins.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from refgov.flight import metrics
+from refgov.base.errors import InfeasibleStartError, RefgovError
+from refgov.jobs.campaign.spec import Flight
+from refgov.quadrotor.design import EnvelopeDesign
+
+__all__ = [
+    "DRAWN_COLUMNS",
+    "OUTCOME_COLUMNS",
+    "SUMMARY_COLUMNS",
+    "STRING_COLUMNS",
+    "TABLE_COLUMNS",
+    "fly",
+    "fly_flights",
+    "flight_row",
+    "governor_for",
+]
+
+#: What identifies the flight and what was drawn (SI units, angles in rad).
+DRAWN_COLUMNS: tuple[str, ...] = (
+    "flight_id", "case", "seed", "plant", "design", "implementation", "kappa_method",
+    "initialisation", "mass_kg", "d_x_per_s", "d_y_per_s", "trajectory", "radius_m", "rate_rad_s",
+    "rate_start_rad_s", "rate_end_rad_s", "ramp_duration_s", "scale_m", "phase_rad",
+    "waypoint_count", "extent_m", "speed_mps", "offset_x_m", "offset_y_m", "velocity_x_mps",
+    "velocity_y_mps", "wind_kind", "wind_strength_mps",
+)
+#: The outcome besides the summary keys: refused start, errors, margins, task time.
+OUTCOME_COLUMNS: tuple[str, ...] = (
+    "refused",                         # 1: no admissible reference at the start (InfeasibleStartError)
+    "error",                           # the RefgovError that ended the flight ("" when none)
+    "worst_thrust_margin_N",           # min over samples and rotors of min(T_i, T_max - T_i)
+    "worst_angle_margin_deg",          # min over samples of the limit minus |theta| or |phi|
+    "max_excess",                      # largest excess over the envelope (N or rad; < 0 inside)
+    "max_intersample_excess",          # the same between samples
+    "saturated_samples",               # samples with a commanded rotor thrust clipped
+    "max_reference_acceleration_mps2",  # largest |(x_c'', y_c'')| over the flight
+    "task_seconds",                    # building, flying and judging the flight
+)
+#: The flight's ``summary.json`` keys (:data:`refgov.flight.metrics.FLIGHT_SUMMARY_KEYS` and the governed
+#: run's extras), under their own names.
+SUMMARY_COLUMNS: tuple[str, ...] = metrics.FLIGHT_SUMMARY_KEYS + ("inadmissible_steps", "lifting", "set_rows")
+#: Every column of ``flights.csv``, in order.
+TABLE_COLUMNS: tuple[str, ...] = tuple(dict.fromkeys(DRAWN_COLUMNS + OUTCOME_COLUMNS + SUMMARY_COLUMNS))
+#: Columns holding text (every other one is a number, NaN when it does not apply).
+STRING_COLUMNS: frozenset[str] = frozenset({
+    "flight_id", "plant", "design", "implementation", "kappa_method", "initialisation",
+    "trajectory", "wind_kind", "error", "scenario", "governor", "wind", "lifting",
+})
+
+_TRAJECTORY_COLUMNS = {
+    "radius_m": "radius", "rate_rad_s": "rate", "rate_start_rad_s": "rate_start",
+    "rate_end_rad_s": "rate_end", "ramp_duration_s": "ramp_duration", "scale_m": "scale",
+    "phase_rad": "phase", "waypoint_count": "points", "extent_m": "extent", "speed_mps": "speed",
+}
+
+# Governors built on this worker, by (design key, kappa method, initialisation), one set per
+# thread: a governor's slack cache is state, so two threads of one worker must not share it.
+_GOVERNORS = threading.local()
+
+
+def governor_for(flight: Flight, design: EnvelopeDesign) -> Any:
+    """The :class:`EnvelopeGovernor` of ``design`` for this flight (kept per worker thread), with
+    its slack cache reset."""
+    from refgov.quadrotor.governor import EnvelopeGovernor
+    from refgov.flight.policies import envelope_governor
+
+    cache = getattr(_GOVERNORS, "by_key", None)
+    if cache is None:
+        cache = _GOVERNORS.by_key = {}
+    backend = "c" if flight.implementation == "compiled-c" else "auto"
+    key = (str(flight.design_key), flight.case.kappa_method, flight.initialisation, backend)
+    gov = cache.get(key)
+    if gov is None or gov.design is not design:
+        gov = envelope_governor(design, kappa_method=flight.case.kappa_method,
+                               initialisation=flight.initialisation, backend=backend)
+        if len(cache) > 16:
+            cache.clear()
+        cache[key] = gov
+    gov.governor.reset_cache()
+    return gov
+
+
+def scenario_name(flight: Flight) -> str:
+    """The ``scenario`` recorded for a flight: ``flight-<id>``."""
+    return f"flight-{flight.id}"
+
+
+def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
+    """Fly ``flight`` (with ``design`` when governed) and return its SimulationResult.
+
+    The compiled loops (:mod:`refgov.flight.compiled`) fly the design and nonlinear plants when the
+    flight's implementation is ``"compiled"`` (``"compiled-c"``: with the governor's C export
+    stepping inside them); otherwise :func:`refgov.flight.simulation.simulate` does,
+    with ``make_plant(plant, params, inner_rate_hz=1000)`` on the nonlinear plant (the compiled
+    loop's inner rate). The policy is returned too, for its counters.
+
+    Before it flies, the drawn start and reference are checked for physical sense
+    (:func:`refgov.quadrotor.limits.check_start`, the check ``refgov simulate`` makes): a case beyond the
+    vehicle's limits is an error row, never a flight whose numbers overflowed.
+
+    Raises
+    ------
+    refgov.base.errors.InfeasibleStartError
+        When the governor finds no admissible reference at the start.
+    refgov.base.errors.RefgovError
+        When the flight fails (e.g. the nonlinear plant tips over), its start breaks the physical
+        limits, or its state stops being finite.
+    """
+    from refgov.flight import compiled as fast
+    from refgov.quadrotor.limits import check_start
+    from refgov.flight.plants import make_plant
+    from refgov.jobs.runs import scenario_wind
+    from refgov.flight.simulation import simulate
+
+    case = flight.case
+    params = case.vehicle
+    if flight.design.governed:
+        if design is None:
+            raise ValueError("a governed flight needs its set design")
+        if design.params.fingerprint() != params.fingerprint():
+            raise ValueError("the set design belongs to another vehicle")
+    trajectory = case.build_trajectory()
+    s0 = case.initial_state(trajectory)
+    wind = scenario_wind(case.wind_spec, case.seed, flight.duration_s, params)
+    check_start(params, trajectory, s0, flight.duration_s,
+                wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)))
+    policy = governor_for(flight, design) if flight.design.governed else None
+    name = scenario_name(flight)
+    compiled = flight.implementation in ("compiled", "compiled-c")
+    if compiled and flight.plant == "design":
+        result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
+                                 scenario=name)
+    elif compiled and flight.plant == "nonlinear":
+        result = fast.fly_nonlinear(params, trajectory, s0, flight.duration_s, policy, wind=wind,
+                                    scenario=name)
+    else:
+        options = {"inner_rate_hz": fast.NONLINEAR_INNER_RATE_HZ} if flight.plant == "nonlinear" else {}
+        plant = make_plant(flight.plant, params, wind=wind, **options)
+        result = simulate(params, trajectory, s0, flight.duration_s, policy, scenario=name,
+                          plant=plant)
+    bad = np.flatnonzero(~np.all(np.isfinite(result.s), axis=1))
+    if bad.size:  # judged, a NaN state would compare as no violation at all
+        raise RefgovError(f"The flight's state stopped being finite at t = {result.t[bad[0]]:.6g} s.")
+    return result, policy
+
+
+def flight_summary(result: Any, policy: Any, design: EnvelopeDesign | None,
+                   judged: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The flight's ``summary.json`` mapping, as ``refgov simulate`` writes it (``judged``: its
+    :func:`refgov.flight.metrics.flight_metrics`, when already computed)."""
+    summary = metrics.summary_metrics(result, judged)
+    if policy is not None and design is not None:
+        summary["inadmissible_steps"] = policy.inadmissible_steps
+        summary["lifting"] = design.lifting
+        summary["set_rows"] = design.Z.rows
+    else:
+        summary["rg_step_us_median"] = None
+    return summary
+
+
+def _blank_row(flight: Flight) -> dict[str, Any]:
+    case = flight.case
+    row: dict[str, Any] = {c: (None if c in STRING_COLUMNS else math.nan) for c in TABLE_COLUMNS}
+    row.update(
+        flight_id=flight.id, case=case.index, seed=case.seed, plant=flight.plant,
+        design=flight.design.label, implementation=flight.implementation,
+        kappa_method=case.kappa_method if flight.design.governed else None,
+        initialisation=flight.initialisation if flight.design.governed else None,
+        mass_kg=case.vehicle.m, d_x_per_s=case.vehicle.d_x, d_y_per_s=case.vehicle.d_y,
+        trajectory=case.trajectory_kind, offset_x_m=case.offset[0], offset_y_m=case.offset[1],
+        velocity_x_mps=case.velocity[0], velocity_y_mps=case.velocity[1],
+        wind_kind=case.wind_kind, wind_strength_mps=case.wind_strength, wind=case.wind_spec,
+        scenario=f"flight-{flight.id}", duration_s=flight.duration_s, refused=0.0, error="",
+    )
+    for column, key in _TRAJECTORY_COLUMNS.items():
+        row[column] = case.trajectory_value(key)
+    return row
+
+
+def flight_row(flight: Flight, design: EnvelopeDesign | None) -> dict[str, Any]:
+    """Fly and judge one flight; its row of ``flights.csv`` (keys :data:`TABLE_COLUMNS`).
+
+    A refused start (:class:`~refgov.base.errors.InfeasibleStartError`) and a failed flight (any other
+    :class:`~refgov.base.errors.RefgovError`) are rows too, with ``refused = 1`` or the ``error``
+    message and NaN metrics.
+    """
+    t0 = time.perf_counter()
+    row = _blank_row(flight)
+    try:
+        result, policy = fly(flight, design)
+    except InfeasibleStartError:
+        row["refused"] = 1.0
+    except RefgovError as exc:
+        row["error"] = " ".join(f"{type(exc).__name__}: {exc}".split())
+    else:
+        m = metrics.flight_metrics(result)
+        summary = flight_summary(result, policy, design if flight.design.governed else None, m)
+        row.update(summary)
+        p = result.params
+        T = result.thrusts
+        row.update(
+            worst_thrust_margin_N=float(min(np.min(T), np.min(p.T_max - T))),
+            worst_angle_margin_deg=math.degrees(min(p.theta_max - m["max_abs_pitch_rad"],
+                                                    p.phi_max - m["max_abs_roll_rad"])),
+            max_excess=m["max_excess"],
+            max_intersample_excess=m["max_intersample_excess"],
+            saturated_samples=m["saturated_samples"],
+            max_reference_acceleration_mps2=float(np.max(np.hypot(*np.asarray(
+                result.trajectory.flat(result.t).d2, dtype=float).T))),
+        )
+    row["task_seconds"] = time.perf_counter() - t0
+    missing = set(TABLE_COLUMNS) - set(row)
+    assert not missing, missing
+    return {c: row[c] for c in TABLE_COLUMNS}
+
+
+def fly_flights(flights: Sequence[Flight], design: EnvelopeDesign | None) -> list[dict[str, Any]]:
+    """A chunk of flights sharing one design (or none); a Dask task. Their rows, in order."""
+    return [flight_row(f, design) for f in flights]

@@ -1,0 +1,149 @@
+"""Figures in the spirit of the paper's Figs. 1-9: results in, matplotlib figures out.
+
+Every function takes :class:`refgov.flight.simulation.SimulationResult` objects (a governed run and,
+optionally, the ungoverned run of the same scenario) and returns a :class:`matplotlib.figure.Figure`;
+saving is the caller's business (:func:`refgov.io.results.save_figure`). Units, legends and limits
+are on every plot, so a figure is readable without the code.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from refgov.flight.simulation import SimulationResult
+
+_GOV = "tab:blue"
+_NOM = "tab:orange"
+_REF = "0.35"
+_LIMIT = "tab:red"
+
+
+def _figure(nrows: int, ncols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+    from refgov.base.extras import require
+
+    require("matplotlib", "plots", "Drawing figures")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    return fig, axes
+
+
+def _label(run: SimulationResult) -> str:
+    return "governed" if run.governor != "none" else "no governor"
+
+
+def _title(run: SimulationResult, what: str) -> str:
+    plant = getattr(run, "plant", None)
+    name = run.scenario or "run"
+    return f"{name}: {what}" + (f" ({plant} plant)" if plant else "")
+
+
+def plot_path(run: SimulationResult, ungoverned: SimulationResult | None = None) -> Figure:
+    """The flown path over the reference (the paper's Figs. 1, 4, 7).
+
+    The reference trajectory is drawn dashed; the start is marked with a dot.
+    """
+    fig, (ax,) = _figure(1, 1, (6.0, 5.6))
+    ax.plot(run.ref[:, 0], run.ref[:, 1], "--", color=_REF, lw=1.2, label="reference")
+    if ungoverned is not None:
+        ax.plot(ungoverned.s[:, 0], ungoverned.s[:, 1], color=_NOM, lw=1.0, alpha=0.8,
+                label="no governor")
+    color = _GOV if run.governor != "none" else _NOM
+    ax.plot(run.s[:, 0], run.s[:, 1], color=color, lw=1.4, label=_label(run))
+    ax.plot(run.s[0, 0], run.s[0, 1], "o", color="k", ms=5, label="start")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(_title(run, "trajectory tracking"))
+    return fig
+
+
+def plot_constraints(run: SimulationResult, ungoverned: SimulationResult | None = None) -> Figure:
+    """The constrained variables with their limits (the paper's Figs. 2, 5, 8).
+
+    Four rotor thrusts against 0 and ``T_max``, pitch and roll against their limits in degrees.
+    """
+    p = run.params
+    fig, axes = _figure(3, 2, (10.0, 8.0))
+    runs = [(run, _GOV if run.governor != "none" else _NOM, _label(run))]
+    if ungoverned is not None:
+        runs.insert(0, (ungoverned, _NOM, "no governor"))
+    for i in range(4):
+        ax = axes[i]
+        for r, color, label in runs:
+            ax.plot(r.t, r.thrusts[:, i], color=color, lw=1.0, label=label)
+        ax.axhline(0.0, color=_LIMIT, ls="--", lw=1.0, label="limits")
+        ax.axhline(p.T_max, color=_LIMIT, ls="--", lw=1.0)
+        ax.set_ylabel(f"T{i + 1} [N]")
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+    for ax, col, limit, name in ((axes[4], 3, p.theta_max, "pitch theta"),
+                                 (axes[5], 6, p.phi_max, "roll phi")):
+        for r, color, label in runs:
+            ax.plot(r.t, np.rad2deg(r.s[:, col]), color=color, lw=1.0, label=label)
+        for sign in (1, -1):
+            ax.axhline(sign * np.rad2deg(limit), color=_LIMIT, ls="--", lw=1.0)
+        ax.set_ylabel(f"{name} [deg]")
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    fig.suptitle(_title(run, "constrained variables and their limits"))
+    return fig
+
+
+def plot_references(run: SimulationResult) -> Figure:
+    """(x, y) tracking and the references, nominal against governed (the paper's Figs. 3, 6, 9).
+
+    The nominal references are ``r2/k1`` and ``r1/k1`` (the paper scales out ``k1``).
+    """
+    fig, axes = _figure(2, 2, (10.0, 6.5))
+    for ax, col, name in ((axes[0], 0, "x"), (axes[1], 1, "y")):
+        ax.plot(run.t, run.ref[:, col], "--", color=_REF, lw=1.2, label=f"{name}_c")
+        ax.plot(run.t, run.s[:, col], color=_GOV, lw=1.2, label=name)
+        ax.set_ylabel(f"{name} [m]")
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    for ax, col, name, nom in ((axes[2], 0, "v_lon", "r2/k1"), (axes[3], 1, "v_lat", "r1/k1")):
+        ax.plot(run.t, run.v_nom[:, col], color=_NOM, lw=1.0, label=f"nominal {nom}")
+        ax.plot(run.t, run.v[:, col], color=_GOV, lw=1.2, label=f"applied {name}")
+        ax.set_ylabel(f"{name} [m/s]")
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(_title(run, "tracking and references"))
+    return fig
+
+
+def plot_kappa(run: SimulationResult) -> Figure:
+    """The governor's kappa over time (1 = nominal reference passed unchanged)."""
+    fig, (ax,) = _figure(1, 1, (8.0, 3.0))
+    ax.plot(run.t, run.kappa, color=_GOV, lw=1.0)
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("kappa [-]")
+    ax.grid(True, alpha=0.3)
+    ax.set_title(_title(run, "governor kappa"))
+    return fig
+
+
+def scenario_figures(
+    run: SimulationResult, ungoverned: SimulationResult | None = None
+) -> dict[str, Figure]:
+    """Every figure of one scenario, keyed by file stem."""
+    figures = {
+        "path": plot_path(run, ungoverned),
+        "constraints": plot_constraints(run, ungoverned),
+        "references": plot_references(run),
+    }
+    if run.governor != "none":
+        figures["kappa"] = plot_kappa(run)
+    return figures

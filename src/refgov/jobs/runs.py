@@ -1,0 +1,310 @@
+"""What the command line runs: scenario flights, the set design, their outputs.
+
+The functions here tie the library's layers together (design, governor, simulation, files,
+figures) so that :mod:`refgov.cli` stays a thin layer and the same jobs are callable from Python.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from refgov.io.cache import CacheSetting
+from refgov.quadrotor.robust import DisturbanceSpec
+from refgov.quadrotor.config import ScenarioOverrides
+from refgov.quadrotor.limits import check_start, check_wind
+from refgov.base.options import Backend, GovernorName, KappaMethod, Lifting, PlantName, choose
+from refgov.flight.plants import make_plant
+from refgov.base.progress import flight_progress
+from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
+from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.flight.policies import SET_GOVERNORS, make_policy
+from refgov.io.results import (
+    CSV_CHUNK_ROWS, TIMESERIES_COLUMNS, save_figure, to_json, write_csv, write_json,
+)
+from refgov.quadrotor.scenarios import Scenario, get_scenario
+from refgov.flight.simulation import SimulationResult, simulate
+
+__all__ = [
+    "ScenarioRun",
+    "design_json",
+    "design_sets",
+    "get_scenario",
+    "print_design",
+    "print_run",
+    "run_scenario",
+    "summary_json",
+    "timeseries_blocks",
+    "timeseries_table",
+    "write_run",
+]
+
+
+@dataclasses.dataclass
+class ScenarioRun:
+    """One scenario flown, with its ungoverned twin for comparison.
+
+    Attributes
+    ----------
+    scenario
+        What was flown.
+    result
+        The run itself (governed unless ``governed`` was False).
+    ungoverned
+        The same scenario without the governor (None when ``result`` is already ungoverned).
+    design
+        The sets used (None without governor).
+    summary
+        The ``summary.json`` mapping.
+    """
+
+    scenario: Scenario
+    result: SimulationResult
+    ungoverned: SimulationResult | None
+    design: EnvelopeDesign | None
+    summary: dict[str, Any]
+
+
+def design_sets(
+    params: QuadrotorParameters,
+    lifting: str | Lifting = "full",
+    *,
+    cache: CacheSetting = None,
+    progress: bool = False,
+    disturbance: DisturbanceSpec | None = None,
+) -> EnvelopeDesign:
+    """Both sets of the quadrotor design (``cache`` and ``disturbance`` as for
+    :func:`~refgov.quadrotor.design.design_envelope`), with a spinner on stderr when ``progress``."""
+    if not progress:
+        return design_envelope(params, lifting, cache=cache, disturbance=disturbance)
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    with console.status("designing the sets") as status:
+        design = design_envelope(
+            params, lifting, cache=cache, disturbance=disturbance,
+            progress=lambda label: status.update(f"computing {label}"),
+        )
+    return design
+
+
+def run_scenario(
+    scenario: Scenario | str,
+    params: QuadrotorParameters,
+    *,
+    governed: bool = True,
+    kappa_method: str | KappaMethod = "exact",
+    lifting: str | Lifting = "full",
+    cache: CacheSetting = None,
+    design: EnvelopeDesign | None = None,
+    progress: bool = False,
+    with_ungoverned: bool = True,
+    overrides: ScenarioOverrides | None = None,
+    plant: str | PlantName = "design",
+    wind: str | Any = None,
+    seed: int = 0,
+    backend: str | Backend = "auto",
+    disturbance: DisturbanceSpec | None = None,
+    max_samples: int | None = DEFAULT_MAX_SAMPLES,
+    governor: str | GovernorName | None = None,
+) -> ScenarioRun:
+    """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
+
+    Both fly the same ``wind``: a spec string (``refgov.flight.wind.WindSpec``, e.g. ``"steps:2"``),
+    drawn from ``seed`` for the scenario's duration, or a ready :class:`refgov.flight.wind.Wind`.
+    Without a ``design``, the governor's sets are designed for ``disturbance`` (None: nominal).
+    ``governor`` names the policy (:func:`refgov.flight.policies.make_policy`: ``rg``,
+    ``cg``, ``linear-rg``, ``clamp``, ``none``); by default ``rg``, or ``none`` when
+    ``governed`` is False.
+    Before anything flies, the start is checked against the vehicle's physical limits
+    (:func:`refgov.quadrotor.limits.check_start`) and the run's samples against ``max_samples``
+    (:func:`refgov.base.resources.check_samples`). With ``progress``, a flight that runs for more than
+    a few seconds shows a bar on a terminal (:class:`refgov.base.progress.FlightProgress`).
+
+    Raises
+    ------
+    refgov.base.errors.ConfigError
+        For an unknown scenario or plant name (or RotorPy missing for ``plant="rotorpy"``), a start
+        beyond the physical limits, or a reference that is not finite.
+    refgov.base.errors.ResourceLimitError
+        For more than ``max_samples`` samples.
+    refgov.base.errors.InfeasibleStartError
+        When no admissible reference exists at the start.
+    """
+    spec = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    overrides = overrides or ScenarioOverrides()
+    if overrides.start_offset is not None:
+        spec = dataclasses.replace(spec, start_offset=overrides.start_offset)
+    if overrides.duration is not None:
+        spec = dataclasses.replace(spec, duration=overrides.duration)
+    if overrides.trajectory is not None:  # the config's [trajectory] replaces the scenario's path
+        path = overrides.trajectory
+        spec = dataclasses.replace(spec, trajectory_factory=lambda: path)
+    s0 = spec.initial_state(params)
+    if overrides.start_velocity is not None:
+        s0[2], s0[5] = overrides.start_velocity
+
+    plant = choose(PlantName, plant, "plant").value
+    kappa_method = choose(KappaMethod, kappa_method, "kappa_method").value
+    name = choose(GovernorName, governor, "governor").value if governor is not None else (
+        "rg" if governed else "none")
+    governed = name != "none"
+    # Before anything is allocated or flown: the cost, then the physical sense of the start.
+    check_samples(flight_samples(spec.duration, params.Ts), max_samples=max_samples, plant=plant,
+                  governed=governed)
+    flown_wind = scenario_wind(wind, seed, spec.duration, params)
+    wind_max = 0.0 if flown_wind is None else float(flown_wind.max_abs(0.0, spec.duration))
+    trajectory = spec.trajectory()
+    check_start(params, trajectory, s0, spec.duration, wind_max=wind_max)
+    make_plant(plant, params)  # checks that the plant can be built (RotorPy there) before flying
+
+    def fly(policy: Any) -> SimulationResult:
+        label = f"{spec.name}, {'no governor' if policy is None else name}"
+        with flight_progress(label, enabled=progress) as bar:
+            return simulate(params, trajectory, s0, spec.duration, policy, scenario=spec.name,
+                            plant=make_plant(plant, params, wind=flown_wind),
+                            max_samples=None, progress=bar)  # max_samples: checked above
+
+    ungoverned = fly(None) if (with_ungoverned or not governed) else None
+    if not governed:
+        result, ungoverned = ungoverned, None
+    else:
+        if design is None and name in SET_GOVERNORS:
+            design = design_sets(params, lifting, cache=cache, progress=progress,
+                                 disturbance=disturbance)
+        policy = make_policy(name, design, params, trajectory=trajectory,
+                             kappa_method=kappa_method, backend=backend, cache=cache)
+        result = fly(policy)
+    summary = result.summary_metrics()
+    if name in SET_GOVERNORS:
+        # Samples at which even kappa = 0 was outside the set (model mismatch; 0 on the design plant).
+        summary["inadmissible_steps"] = policy.inadmissible_steps
+        summary["lifting"] = policy.design.lifting
+        summary["set_rows"] = int(policy.governor.H.shape[0])
+        summary["design"] = "nominal" if design.robust is None else "robust"
+        summary["design_disturbance"] = None if design.robust is None else design.robust.spec.to_dict()
+    elif not governed:
+        summary["rg_step_us_median"] = None  # no governor ran
+    return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
+
+
+def scenario_wind(wind: str | Any, seed: int, duration: float, params: QuadrotorParameters) -> Any:
+    """The :class:`refgov.flight.wind.Wind` a run flies in: None (still air) for ``None`` or ``"none"``,
+    a given Wind as it is, else the spec string's wind drawn from ``seed`` over ``duration``
+    (with the governor's sample time, so a ``steps`` wind changes only at samples).
+
+    Raises
+    ------
+    refgov.base.errors.ConfigError
+        On a malformed spec or seed, or a wind beyond :data:`refgov.quadrotor.limits.WIND_CEILING_MPS`.
+    """
+    from refgov.flight.wind import Wind, WindSpec, make_wind
+
+    if wind is None or isinstance(wind, Wind):
+        return wind
+    spec = wind if isinstance(wind, WindSpec) else WindSpec.parse(wind)
+    if spec.kind == "none":
+        return None
+    # The spec's speeds first (a huge one would overflow while the wind is drawn), then the
+    # drawn wind's largest speed (refgov.quadrotor.limits.check_wind).
+    speeds = {"constant": spec.values, "sine": spec.values[:1], "steps": spec.values[:1],
+              "dryden": spec.values}.get(spec.kind, ())
+    check_wind(max((abs(v) for v in speeds), default=0.0), spec.text)
+    with np.errstate(over="ignore", invalid="ignore"):
+        flown = make_wind(spec, seed=seed, duration=duration, sample_time=params.Ts)
+        check_wind(float(flown.max_abs(0.0, duration)), spec.text)
+    return flown
+
+
+def timeseries_table(result: SimulationResult, rows: slice = slice(None)) -> np.ndarray:
+    """The ``timeseries.csv`` columns (:data:`refgov.io.results.TIMESERIES_COLUMNS`) as one array
+    (of the samples ``rows``, default all)."""
+    s, thrusts, wind = result.s[rows], result.thrusts[rows], result.wind[rows]
+    ref, v, v_nom = result.ref[rows], result.v[rows], result.v_nom[rows]
+    columns = [
+        result.t[rows], s[:, 0], s[:, 1], ref[:, 0], ref[:, 1],
+        s[:, 2], s[:, 5], s[:, 3], s[:, 6], s[:, 4], s[:, 7],
+        v[:, 0], v[:, 1], v_nom[:, 0], v_nom[:, 1],
+        result.kappa[rows], thrusts[:, 0], thrusts[:, 1], thrusts[:, 2],
+        thrusts[:, 3], wind[:, 0], wind[:, 1],
+    ]
+    table = np.column_stack(columns)
+    assert table.shape[1] == len(TIMESERIES_COLUMNS)
+    return table
+
+
+def timeseries_blocks(result: SimulationResult, rows: int | None = None) -> Iterator[np.ndarray]:
+    """:func:`timeseries_table` in blocks of ``rows`` samples (default
+    :data:`refgov.io.results.CSV_CHUNK_ROWS`), for writing a long flight."""
+    rows = CSV_CHUNK_ROWS if rows is None else rows
+    for start in range(0, result.samples, rows):
+        yield timeseries_table(result, slice(start, start + rows))
+
+
+def write_run(run: ScenarioRun, out_dir: str | Path, figures: bool = True) -> Path:
+    """Write ``timeseries.csv``, ``summary.json`` and ``figures/*.png`` into ``out_dir``.
+
+    Every file is written atomically. Returns ``out_dir``.
+    """
+    from refgov.jobs.plotting import scenario_figures
+
+    out = Path(out_dir)
+    figure_dir = out / "figures"
+    figure_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "timeseries.csv", TIMESERIES_COLUMNS, timeseries_blocks(run.result))
+    write_json(out / "summary.json", run.summary)
+    if figures:
+        for stem, fig in scenario_figures(run.result, run.ungoverned).items():
+            save_figure(fig, figure_dir / f"{stem}.png")
+    return out
+
+
+def summary_json(run: ScenarioRun) -> str:
+    """The summary as JSON text."""
+    return to_json(run.summary)
+
+
+def design_json(design: EnvelopeDesign) -> str:
+    """The ``refgov design --json`` object: ``Z1`` and ``Z`` with dim, t_star, rows, seconds."""
+    return to_json(design.summary())
+
+
+def _console() -> Any:
+    from rich.console import Console
+
+    return Console()
+
+
+def print_design(design: EnvelopeDesign, console: Any | None = None) -> None:
+    """A table of both sets beside the paper's values."""
+    from rich.table import Table
+
+    table = Table(title=f"admissible sets ({design.lifting} lifting"
+                  + (", from cache)" if design.from_cache else ")"))
+    for col in ("set", "dim", "t*", "rows", "rows (iteration)", "seconds", "paper t*", "paper rows"):
+        table.add_column(col, justify="right")
+    for s in (design.Z1, design.Z):
+        paper = PAPER_SET_SIZES[s.name]
+        table.add_row(f"O_inf,{s.name}", str(s.dim), str(s.t_star), str(s.rows),
+                      str(s.rows_total), f"{s.seconds:.2f}", str(paper["t_star"]),
+                      str(paper["rows"]))
+    (console or _console()).print(table)
+
+
+def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None = None) -> None:
+    """A short table of the summary, and where the files went."""
+    from rich.table import Table
+
+    console = console or _console()
+    table = Table(title=f"{run.scenario.name} ({run.summary['governor']})", show_header=False)
+    for key, value in run.summary.items():
+        table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
+    console.print(table)
+    if out_dir is not None:
+        console.print(f"written to {out_dir}/")
+

@@ -1,0 +1,492 @@
+"""Running a sweep on ``dask.distributed``: designs per vehicle, flights in batches, a journal.
+
+:func:`run_sweep` expands the spec, skips the points its journal already holds, and, for the
+rest:
+
+1. connects to a Dask cluster: an embedded :class:`distributed.LocalCluster` (``workers``
+   processes, one thread each) by default, or the scheduler at ``scheduler`` (nothing else
+   changes; the workers there need refgov installed);
+2. submits one design task per distinct vehicle (grouped by ``params.fingerprint()``, through
+   the disk cache of :func:`refgov.quadrotor.design.design_envelope`); the designs stay on the
+   cluster as futures and the flight tasks depend on them, so each worker receives a design once
+   and no flight recomputes it;
+3. submits the flights in chunks of ``chunk_size`` points, at most ``max_in_flight`` tasks at a
+   time (``retries`` each, so a lost worker's tasks run again elsewhere), and collects them with
+   ``as_completed``; every finished point is appended to the journal (flushed and fsynced) as it
+   arrives;
+4. rebuilds ``sweep.csv`` from the journal (each point once, in the spec's order), writes
+   ``summary.json`` and the figures, all atomically.
+
+An interrupted sweep (Ctrl-C, a crash, a killed process) is resumed by running it again with
+the same output folder: only the missing points are flown.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import logging
+import math
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from refgov.jobs import batches
+from refgov.jobs.batches import Batch, check_int, remove_if_unused, run_batches
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
+from refgov.io.results import save_figure, write_json, write_text_atomic
+from refgov.jobs.sweep.flight import TABLE_COLUMNS, design_task, fly_points
+from refgov.jobs.sweep.journal import JOURNAL_NAME, Journal
+from refgov.jobs.sweep.physics import feasible_rate
+from refgov.jobs.sweep.spec import SWEEP_VERSION, SweepPoint, SweepSpec
+
+__all__ = [
+    "SweepOutcome", "run_sweep", "read_table", "write_table", "envelope_summary", "print_summary",
+    "TABLE_NAME",
+]
+
+TABLE_NAME = "sweep.csv"
+SUMMARY_NAME = "summary.json"
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass
+class SweepOutcome:
+    """What a sweep produced.
+
+    Attributes
+    ----------
+    spec : SweepSpec
+    out_dir : Path
+    rows : list of dict
+        One row per finished point (keys :data:`refgov.jobs.sweep.TABLE_COLUMNS`), in the spec's order.
+    summary : dict
+        The ``summary.json`` mapping.
+    failures : list of (str, str)
+        ``(point id, error)`` of the points that failed this run (not journaled; a rerun
+        tries them again).
+    new_ids : list of str
+        Points flown by this run.
+    """
+
+    spec: SweepSpec
+    out_dir: Path
+    rows: list[dict[str, Any]]
+    summary: dict[str, Any]
+    failures: list[tuple[str, str]]
+    new_ids: list[str]
+
+    @property
+    def table_path(self) -> Path:
+        """``out_dir/sweep.csv``."""
+        return self.out_dir / TABLE_NAME
+
+    @property
+    def complete(self) -> bool:
+        """Every point of the spec is in the table."""
+        return self.summary["remaining_points"] == 0
+
+
+# ---------------------------------------------------------------------------- table files
+def _format(value: Any) -> str:
+    if value is None:
+        return "nan"
+    if isinstance(value, str):
+        return value
+    v = float(value)
+    if math.isnan(v):
+        return "nan"
+    return f"{v:.10g}"
+
+
+def write_table(path: str | os.PathLike[str], rows: Sequence[dict[str, Any]]) -> Path:
+    """Write rows as CSV with the :data:`TABLE_COLUMNS` header, atomically (NaN as ``nan``)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(TABLE_COLUMNS)
+    for row in rows:
+        writer.writerow([_format(row.get(c)) for c in TABLE_COLUMNS])
+    return write_text_atomic(path, buffer.getvalue())
+
+
+def read_table(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """Read ``sweep.csv`` back: ``id`` as text, every other column as float."""
+    with open(path, encoding="utf-8", newline="") as f:
+        return [
+            {k: (v if k == "id" else float(v)) for k, v in row.items()}
+            for row in csv.DictReader(f)
+        ]
+
+
+def _row_from_journal(row: dict[str, Any]) -> dict[str, Any]:
+    return {k: (row.get(k) if k == "id" else (np.nan if row.get(k) is None else float(row[k])))
+            for k in TABLE_COLUMNS}
+
+
+# ---------------------------------------------------------------------------- cluster
+#: How long to wait for an existing scheduler (``--scheduler``) before giving up, s.
+SCHEDULER_TIMEOUT_S: float = batches.SCHEDULER_TIMEOUT_S
+
+
+def _connect(scheduler: str | None, workers: int, client: Any) -> Any:
+    """A Dask client (:func:`refgov.jobs.batches.connect`, with this module's scheduler timeout)."""
+    return batches.connect(scheduler, workers, client, timeout=SCHEDULER_TIMEOUT_S, what="A sweep")
+
+
+def _chunks(points: Sequence[SweepPoint], size: int) -> list[list[SweepPoint]]:
+    groups: dict[str, list[SweepPoint]] = {}
+    for p in points:
+        groups.setdefault(p.vehicle_key, []).append(p)
+    out = []
+    for pts in groups.values():
+        out.extend(pts[i:i + size] for i in range(0, len(pts), size))
+    return out
+
+
+# ---------------------------------------------------------------------------- the sweep
+def run_sweep(
+    spec: SweepSpec | None = None,
+    params: QuadrotorParameters | None = None,
+    out_dir: str | os.PathLike[str] = "results/sweep",
+    *,
+    scheduler: str | None = None,
+    workers: int = 2,
+    client: Any = None,
+    progress: bool = True,
+    chunk_size: int = 1,
+    max_in_flight: int | None = None,
+    retries: int = 2,
+    stop_after: int | None = None,
+    governed: bool = True,
+    cache_dir: str | os.PathLike[str] | None = None,
+    figures: bool = True,
+    max_samples: int | None = DEFAULT_MAX_SAMPLES,
+) -> SweepOutcome:
+    """Fly every point of ``spec`` (governed and ungoverned) on a Dask cluster; resumable.
+
+    Parameters
+    ----------
+    spec
+        The sweep (default: :class:`SweepSpec()`, the built-in grid).
+    params
+        The base vehicle that the spec's axes modify (default :class:`QuadrotorParameters()`).
+    out_dir
+        Output folder: ``journal.jsonl``, ``sweep.csv``, ``summary.json``, ``figures/*.png``.
+        Running again with the same folder resumes: finished points are not flown again.
+    scheduler
+        Address of an existing Dask scheduler (``tcp://host:port``); default: a new
+        LocalCluster of ``workers`` processes with one thread each, closed at the end.
+    workers
+        Worker processes of the LocalCluster (ignored with ``scheduler`` or ``client``).
+    client
+        An existing :class:`distributed.Client` to use (left open).
+    progress
+        Show a rich progress bar on stderr.
+    chunk_size
+        Points per task.
+    max_in_flight
+        Tasks submitted at a time (default 4 per worker, at least 8).
+    retries
+        Dask retries of each task (a task whose worker died is run again).
+    stop_after
+        Stop after this many new points (the rest are cancelled): an interrupted run, on purpose.
+    governed
+        Fly the governed flight too (False: ungoverned only, no set design).
+    cache_dir
+        Cache folder of the set designs (default :func:`refgov.quadrotor.design.default_cache_dir`;
+        with a remote cluster the workers' own default).
+    figures
+        Draw the figures.
+    max_samples
+        Refuse a sweep whose flights have more samples (:func:`refgov.base.resources.check_samples`);
+        None for no cap.
+
+    Returns
+    -------
+    SweepOutcome
+
+    Raises
+    ------
+    ConfigError
+        On bad options, a folder another sweep is writing to, or an unreachable scheduler.
+    refgov.base.errors.ResourceLimitError
+        When a flight of the spec has more than ``max_samples`` samples.
+    """
+    t_start = time.perf_counter()
+    spec = SweepSpec() if spec is None else spec
+    params = QuadrotorParameters() if params is None else params
+    workers = check_int("workers", workers, 1)
+    chunk_size = check_int("chunk_size", chunk_size, 1)
+    retries = check_int("retries", retries, 0)
+    if stop_after is not None:
+        stop_after = check_int("stop_after", stop_after, 1)
+    points = spec.points(params)  # validates the vehicles before anything is written
+    check_samples(flight_samples(spec.duration_s, params.Ts), max_samples=max_samples,
+                  plant="design", governed=governed, what="Each sweep flight")
+    out = Path(out_dir)
+    cache = None if cache_dir is None else str(cache_dir)
+
+    failures: list[tuple[str, str]] = []
+    new_ids: list[str] = []
+    designs: dict[str, dict[str, Any]] = {}
+    flight_seconds = 0.0
+    address = None
+    n_workers = 0
+    created = not out.exists()
+    try:
+        journal = Journal(out).__enter__()
+    except BaseException:
+        remove_if_unused(out, created, JOURNAL_NAME)
+        raise
+    try:
+        ids = {p.id for p in points}
+        stale = sum(1 for pid in journal.rows if pid not in ids)
+        todo = [p for p in points if p.id not in journal]
+        resumed = len(points) - len(todo)
+        if todo:
+            with _connect(scheduler, workers, client) as (c, address):
+                n_workers = len(c.scheduler_info().get("workers", {})) or workers
+                flight_seconds, designs = _fly(
+                    c, spec, todo, journal, failures, new_ids,
+                    progress=progress, total=len(points), done=resumed, chunk_size=chunk_size,
+                    max_in_flight=max_in_flight or max(8, 4 * n_workers), retries=retries,
+                    stop_after=stop_after, governed=governed, cache_dir=cache,
+                )
+        rows = [_row_from_journal(journal.rows[p.id]) for p in points if p.id in journal]
+        bad_lines = journal.bad_lines
+    except BaseException:
+        journal.close()
+        remove_if_unused(out, created, JOURNAL_NAME)  # e.g. an unreachable scheduler: leave nothing behind
+        raise
+    journal.close()
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_table(out / TABLE_NAME, rows)
+    flights_per_point = 2 if governed else 1
+    summary = _summary(
+        spec, params, points, rows, failures, new_ids, designs,
+        resumed=resumed, stale=stale, bad_lines=bad_lines, address=address, workers=n_workers,
+        chunk_size=chunk_size, flight_seconds=flight_seconds,
+        flights_per_point=flights_per_point, wall=time.perf_counter() - t_start,
+    )
+    if figures and rows:
+        from refgov.jobs.sweep.figures import sweep_figures
+
+        fig_dir = out / "figures"
+        fig_dir.mkdir(exist_ok=True)
+        for stem, fig in sweep_figures(rows, params, spec).items():
+            save_figure(fig, fig_dir / f"{stem}.png")
+    summary["wall_seconds"] = round(time.perf_counter() - t_start, 3)
+    write_json(out / SUMMARY_NAME, summary)
+    return SweepOutcome(spec, out, rows, summary, failures, new_ids)
+
+
+def _fly(
+    client: Any,
+    spec: SweepSpec,
+    todo: list[SweepPoint],
+    journal: Journal,
+    failures: list[tuple[str, str]],
+    new_ids: list[str],
+    *,
+    progress: bool,
+    total: int,
+    done: int,
+    chunk_size: int,
+    max_in_flight: int,
+    retries: int,
+    stop_after: int | None,
+    governed: bool,
+    cache_dir: str | None,
+) -> tuple[float, dict[str, dict[str, Any]]]:
+    """Submit designs and flights, journal each finished point; return (seconds, design info)."""
+    chunks = _chunks(todo, chunk_size)
+    designs: dict[str, tuple[Any, tuple[Any, ...]]] = {}
+    if governed:
+        for chunk in chunks:
+            designs.setdefault(chunk[0].vehicle_key,
+                               (design_task, (chunk[0].params, spec.lifting, cache_dir)))
+    outcome = run_batches(
+        client,
+        [Batch([p.id for p in c], c, c[0].vehicle_key if governed else None) for c in chunks],
+        journal, task=fly_points, task_args=(spec.tracked_tolerance,), dependencies=designs,
+        progress=progress, label="sweep", unit="points", total=total, done=done,
+        max_in_flight=max_in_flight, retries=retries, stop_after=stop_after, logger=log,
+    )
+    failures.extend(outcome.failures)
+    new_ids.extend(outcome.new_ids)
+    info: dict[str, dict[str, Any]] = {}
+    for key, (status, value) in outcome.dependencies.items():
+        entry: dict[str, Any] = {"vehicle": key[:16]}
+        if status == "finished":
+            d = value
+            entry.update(
+                mass_kg=d.params.m, d_x_per_s=d.params.d_x, d_y_per_s=d.params.d_y,
+                lifting=d.lifting, from_cache=d.from_cache, Z1=d.Z1.summary(), Z=d.Z.summary(),
+            )
+        elif status == "error":
+            entry["error"] = value
+        else:
+            entry["status"] = status
+        info[key] = entry
+    return outcome.seconds, info
+
+
+# ---------------------------------------------------------------------------- summary
+def envelope_summary(rows: Sequence[dict[str, Any]], params: QuadrotorParameters,
+                     spec: SweepSpec) -> list[dict[str, Any]]:
+    """Per vehicle, start offset and radius: the largest rate the governed drone tracks, and physics.
+
+    ``largest_tracked_rate_rad_s`` is the largest commanded rate whose governed flight tracked
+    (rate and speed within ``tracked_tolerance``); ``largest_achieved_rate_rad_s`` the largest
+    final angular rate among the governed flights that also kept their speed. Both are set
+    against ``physical_max_rate_rad_s`` (:func:`refgov.jobs.sweep.physics.feasible_rate`). Grid sweeps
+    only (a random sample has no common radii): empty otherwise.
+    """
+    if spec.random is not None:
+        return []
+    groups: dict[tuple[float, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        key = (r["mass_kg"], r["d_x_per_s"], r["d_y_per_s"], r["offset_x_m"], r["offset_y_m"],
+               r["radius_m"])
+        groups.setdefault(key, []).append(r)
+    out = []
+    for (m, dx, dy, ox, oy, R), rs in groups.items():
+        vehicle = params.replace(m=m, d_x=dx, d_y=dy)
+        w_max = feasible_rate(R, vehicle)
+        rs = sorted(rs, key=lambda r: r["rate_rad_s"])
+        tracked = [r["rate_rad_s"] for r in rs if r["gov_tracked"] == 1.0]
+        breaks = [r["rate_rad_s"] for r in rs if r["ungov_violations"] > 0]
+        # Contiguous from the slowest rate: every rate up to this one was tracked.
+        upto = None
+        for r in rs:
+            if r["gov_tracked"] != 1.0:
+                break
+            upto = r["rate_rad_s"]
+        kept_speed = [r["gov_achieved_rate_rad_s"] for r in rs
+                      if abs(r["gov_speed_ratio"] / r["gov_rate_ratio"] - 1.0) <= spec.tracked_tolerance
+                      and np.isfinite(r["gov_achieved_rate_rad_s"])] if rs else []
+        largest = max(tracked) if tracked else None
+        achieved = max(kept_speed) if kept_speed else None
+        out.append({
+            "radius_m": R, "mass_kg": m, "d_x_per_s": dx, "d_y_per_s": dy, "offset_m": [ox, oy],
+            "rates_flown": len(rs),
+            "physical_max_rate_rad_s": w_max,
+            "largest_tracked_rate_rad_s": largest,
+            "tracked_over_physical": None if largest is None else largest / w_max,
+            "tracked_up_to_rate_rad_s": upto,
+            "largest_achieved_rate_rad_s": achieved,
+            "achieved_over_physical": None if achieved is None else achieved / w_max,
+            "slowest_rate_breaking_ungoverned_rad_s": min(breaks) if breaks else None,
+        })
+    return out
+
+
+def _summary(spec: SweepSpec, params: QuadrotorParameters, points: Sequence[SweepPoint],
+             rows: Sequence[dict[str, Any]], failures: Sequence[tuple[str, str]],
+             new_ids: Sequence[str], designs: dict[str, dict[str, Any]], *, resumed: int,
+             stale: int, bad_lines: int, address: str | None, workers: int, chunk_size: int,
+             flight_seconds: float, flights_per_point: int, wall: float) -> dict[str, Any]:
+    def col(name: str) -> np.ndarray:
+        return np.array([r[name] for r in rows], dtype=float)
+
+    failed_ids = {pid for pid, _ in failures} - {r["id"] for r in rows}
+    errors = list(dict.fromkeys(msg for _, msg in failures))[:5]
+    flights_run = flights_per_point * len(new_ids)
+    governed: dict[str, Any] = {}
+    ungoverned: dict[str, Any] = {}
+    if rows:
+        gv = col("gov_violations")
+        if np.all(np.isnan(gv)):
+            governed = {"flown": False}
+        else:
+            governed = {
+                "violations_max": int(np.nanmax(gv)),
+                "violations_total": int(np.nansum(gv)),
+                "points_with_violations": int(np.count_nonzero(gv > 0)),
+                "max_violation": float(np.nanmax(col("gov_max_violation"))),
+                "max_excess": float(np.nanmax(col("gov_max_excess"))),
+                "max_intersample_violation": float(np.nanmax(col("gov_max_intersample_violation"))),
+                "inadmissible_steps_total": int(np.nansum(col("gov_inadmissible_steps"))),
+                "points_tracked": int(np.nansum(col("gov_tracked"))),
+                "min_rotor_thrust_N": float(np.nanmin(col("gov_min_rotor_thrust_N"))),
+                "max_rotor_thrust_N": float(np.nanmax(col("gov_max_rotor_thrust_N"))),
+                "max_angle_deg": float(np.degrees(np.nanmax(col("gov_max_angle_rad")))),
+                "max_tilt_deg": float(np.degrees(np.nanmax(col("gov_max_tilt_rad")))),
+            }
+        uv = col("ungov_violations")
+        ungoverned = {
+            "points_breaking_limits": int(np.count_nonzero(uv > 0)),
+            "violations_max": int(np.max(uv)),
+            "max_violation": float(np.max(col("ungov_max_violation"))),
+            "max_excess": float(np.max(col("ungov_max_excess"))),
+            "points_tracked": int(np.sum(col("ungov_tracked"))),
+        }
+    return {
+        "sweep_version": SWEEP_VERSION,
+        "points": len(points),
+        "completed_points": len(rows),
+        "new_points": len(new_ids),
+        "resumed_points": resumed,
+        "failed_points": len(failed_ids),
+        "remaining_points": len(points) - len(rows),
+        "errors": errors,
+        "flights": flights_per_point * len(rows),
+        "flights_this_run": flights_run,
+        "flight_seconds": round(flight_seconds, 3),
+        "flights_per_second": (flights_run / flight_seconds) if flight_seconds > 0 else None,
+        "wall_seconds": round(wall, 3),
+        "scheduler": address,
+        "workers": workers,
+        "chunk_size": chunk_size,
+        "stale_journal_records": stale,
+        "torn_journal_lines": bad_lines,
+        "governed": governed,
+        "ungoverned": ungoverned,
+        "envelope": envelope_summary(rows, params, spec),
+        "designs": list(designs.values()),
+        "spec": spec.to_dict(),
+        "vehicle_fingerprint": params.fingerprint(),
+        "columns": list(TABLE_COLUMNS),
+    }
+
+
+def print_summary(outcome: SweepOutcome, console: Any | None = None) -> None:
+    """A short table of the sweep and its envelope, and where the files went (rich)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    s = outcome.summary
+    fps = s["flights_per_second"]
+    console.print(
+        f"sweep: {s['completed_points']}/{s['points']} points ({s['new_points']} new, "
+        f"{s['resumed_points']} resumed, {s['failed_points']} failed), {s['flights_this_run']} "
+        f"flights in {s['flight_seconds']:.1f} s"
+        + (f" ({fps:.2f} flights/s on {s['workers']} workers)" if fps else "")
+    )
+    if s["governed"].get("violations_max") is not None:
+        console.print(f"governed: worst violation count {s['governed']['violations_max']}, "
+                      f"{s['governed']['points_tracked']} points tracked; ungoverned breaks the "
+                      f"limits at {s['ungoverned']['points_breaking_limits']} points")
+    if s["envelope"]:
+        table = Table(title="largest rate tracked by the governed drone vs physics")
+        for col in ("R (m)", "mass (kg)", "offset (m)", "tracked w (rad/s)",
+                    "physical w_max (rad/s)", "ratio", "ungoverned breaks from"):
+            table.add_column(col, justify="right")
+        fmt = lambda v: "-" if v is None else f"{v:.3g}"  # noqa: E731
+        for e in s["envelope"]:
+            table.add_row(f"{e['radius_m']:g}", f"{e['mass_kg']:g}",
+                          f"({e['offset_m'][0]:g}, {e['offset_m'][1]:g})",
+                          fmt(e["largest_tracked_rate_rad_s"]), fmt(e["physical_max_rate_rad_s"]),
+                          fmt(e["tracked_over_physical"]),
+                          fmt(e["slowest_rate_breaking_ungoverned_rad_s"]))
+        console.print(table)
+    console.print(f"written to {outcome.out_dir}/")

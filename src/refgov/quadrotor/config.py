@@ -1,0 +1,134 @@
+"""The ``--config FILE`` of the command line: vehicle parameters and scenario overrides.
+
+The file is TOML. Its top level holds :class:`~refgov.quadrotor.parameters.QuadrotorParameters`
+fields (any not given keep their defaults); an optional ``[scenario]`` table changes how the
+chosen scenario starts and how long it flies::
+
+    T_max = 4.5
+    theta_max_deg = 25.0
+
+    [scenario]
+    start_offset = [2.0, 2.0]     # m, from the reference's position at t = 0
+    start_velocity = [0.0, 0.0]   # m/s, (v_x, v_y) at t = 0
+    duration = 20.0               # s
+
+An optional ``[trajectory]`` table replaces the scenario's path (the scenario ``custom`` has
+none of its own); its kinds and keys are those of :mod:`refgov.quadrotor.trajectory_config`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+from refgov.base.errors import ConfigError
+from refgov.io.inputs import read_toml
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.trajectories import Trajectory
+from refgov.quadrotor.trajectory_config import trajectory_from_mapping
+
+if TYPE_CHECKING:
+    from refgov.quadrotor.robust import DisturbanceSpec
+
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioOverrides:
+    """Changes to a scenario's start and length; ``None`` keeps the scenario's own value.
+
+    Attributes
+    ----------
+    start_offset : (float, float) or None
+        Start position minus the reference position at t = 0, m.
+    start_velocity : (float, float) or None
+        ``(v_x, v_y)`` at t = 0, m/s (the scenarios start at rest).
+    duration : float or None
+        Flight time, s.
+    trajectory : Trajectory or None
+        Flown in place of the scenario's own path (the config's ``[trajectory]`` table).
+    """
+
+    start_offset: tuple[float, float] | None = None
+    start_velocity: tuple[float, float] | None = None
+    duration: float | None = None
+    trajectory: Trajectory | None = None
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]) -> ScenarioOverrides:
+        """Validate a ``[scenario]`` table."""
+        if not isinstance(data, Mapping):
+            raise ConfigError("[scenario] must be a table")
+        known = {f.name for f in dataclasses.fields(cls)} - {"trajectory"}  # its own table
+        unknown = sorted(str(k) for k in data if k not in known)
+        if unknown:
+            raise ConfigError(f"Unknown [scenario] key(s): {', '.join(unknown)}.")
+        kwargs: dict[str, Any] = {}
+        for key in ("start_offset", "start_velocity"):
+            if key in data:
+                kwargs[key] = _pair(f"scenario.{key}", data[key])
+        if "duration" in data:
+            d = data["duration"]
+            if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
+                raise ConfigError(f"'scenario.duration' must be a positive number of seconds, got {d!r}.")
+            kwargs["duration"] = float(d)
+        return cls(**kwargs)
+
+
+def _pair(name: str, value: Any) -> tuple[float, float]:
+    ok = isinstance(value, (list, tuple)) and len(value) == 2 and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value
+    )
+    if not ok:
+        raise ConfigError(f"'{name}' must be two finite numbers, got {value!r}.")
+    return float(value[0]), float(value[1])
+
+
+class Config(NamedTuple):
+    """Everything a config file says.
+
+    Attributes
+    ----------
+    params : QuadrotorParameters
+        The top-level keys.
+    overrides : ScenarioOverrides
+        The ``[scenario]`` and ``[trajectory]`` tables.
+    disturbance : DisturbanceSpec or None
+        The ``[disturbance]`` table (None: the nominal design), see
+        :class:`refgov.quadrotor.robust.DisturbanceSpec`.
+    """
+
+    params: QuadrotorParameters
+    overrides: ScenarioOverrides
+    disturbance: DisturbanceSpec | None
+
+
+def read_config(path: str | Path | None) -> Config:
+    """Read a config file; ``None`` gives the defaults.
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read, is not TOML, or holds unknown keys or invalid values.
+    """
+    if path is None:
+        return Config(QuadrotorParameters(), ScenarioOverrides(), None)
+    doc = read_toml(path, "config file")
+    overrides = ScenarioOverrides.from_mapping(doc.pop("scenario", {}))
+    if "trajectory" in doc:  # relative file names are relative to the config file's folder
+        trajectory = trajectory_from_mapping(doc.pop("trajectory"), Path(path).parent)
+        overrides = dataclasses.replace(overrides, trajectory=trajectory)
+    disturbance = None
+    if "disturbance" in doc:
+        from refgov.quadrotor.robust import DisturbanceSpec
+
+        disturbance = DisturbanceSpec.from_mapping(doc.pop("disturbance"))
+    return Config(QuadrotorParameters.from_mapping(doc), overrides, disturbance)
+
+
+def load_config(path: str | Path | None) -> tuple[QuadrotorParameters, ScenarioOverrides]:
+    """The parameters and scenario overrides of a config file (:func:`read_config`)."""
+    config = read_config(path)
+    return config.params, config.overrides

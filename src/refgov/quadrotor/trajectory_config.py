@@ -1,0 +1,228 @@
+"""The ``[trajectory]`` table of a config file: any path, flown in place of a scenario's own.
+
+The table names a ``kind`` and its keys (SI units)::
+
+    [trajectory]
+    kind = "circle"          # radius (m > 0), rate (rad/s, nonzero), center = [x, y], phase (rad)
+    kind = "ramp"            # radius, rate_start, rate_end (rad/s), ramp_duration (s > 0),
+                             #   center, phase
+    kind = "lemniscate"      # scale (m > 0), rate (rad/s, nonzero), center, phase
+    kind = "waypoints"       # points = [[x, y], ...] and exactly one of
+                             #   times = [t_0, ...] (s, strictly increasing, t_0 >= 0) or
+                             #   speed (m/s > 0, the cruise speed)
+    kind = "samples"         # file = "path.csv" (t, x, y; relative to the config file's folder),
+                             #   smoothing (m^2 >= 0, default 0: interpolate)
+
+``center`` defaults to ``[0, 0]`` and ``phase`` to 0. ``waypoints`` fly a
+:class:`~refgov.quadrotor.trajectories.MinimumSnapPath` (at rest at both ends, the drone waits at the first
+point until ``t_0``); ``samples`` a quintic :class:`~refgov.quadrotor.trajectories.SplinePath`. Every
+problem raises :class:`~refgov.base.errors.ConfigError` with one sentence naming ``trajectory.<key>``
+(or the CSV file).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from refgov.base.errors import ConfigError
+from refgov.io.inputs import read_text
+from refgov.quadrotor.trajectories import (
+    Circle,
+    Lemniscate,
+    MinimumSnapPath,
+    RampedCircle,
+    SplinePath,
+    Trajectory,
+    as_waypoint_times,
+    as_waypoints,
+)
+
+__all__ = ["TRAJECTORY_KINDS", "trajectory_from_mapping", "read_samples"]
+
+#: For each kind: (required keys, optional keys with their defaults), besides ``kind``.
+TRAJECTORY_KINDS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
+    "circle": (("radius", "rate"), {"center": [0.0, 0.0], "phase": 0.0}),
+    "ramp": (("radius", "rate_start", "rate_end", "ramp_duration"), {"center": [0.0, 0.0], "phase": 0.0}),
+    "lemniscate": (("scale", "rate"), {"center": [0.0, 0.0], "phase": 0.0}),
+    "waypoints": (("points",), {"times": None, "speed": None}),
+    "samples": (("file",), {"smoothing": 0.0}),
+}
+
+
+def _key(name: str) -> str:
+    return f"'trajectory.{name}'"
+
+
+def _number(name: str, value: Any, condition: str = "") -> float:
+    """A finite number; ``condition`` in ``{"", "positive", "nonzero", "nonnegative"}``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{_key(name)} must be a number, got {value!r}.")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ConfigError(f"{_key(name)} must be finite, got {out!r}.")
+    if condition == "positive" and out <= 0.0:
+        raise ConfigError(f"{_key(name)} must be positive, got {out!r}.")
+    if condition == "nonzero" and out == 0.0:
+        raise ConfigError(f"{_key(name)} must be nonzero (a rate of 0 stands still), got {out!r}.")
+    if condition == "nonnegative" and out < 0.0:
+        raise ConfigError(f"{_key(name)} must be >= 0, got {out!r}.")
+    return out
+
+
+def _pair(name: str, value: Any) -> tuple[float, float]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ConfigError(f"{_key(name)} must be a pair [x, y] of numbers, got {value!r}.")
+    return (_number(f"{name}[0]", value[0]), _number(f"{name}[1]", value[1]))
+
+
+def _renamed(exc: ConfigError) -> ConfigError:
+    """Put the ``trajectory.`` prefix on the key a trajectory validator named."""
+    text = str(exc)
+    for key in ("points", "times", "speed"):
+        text = text.replace(f"'{key}", f"'trajectory.{key}")
+    return ConfigError(text)
+
+
+def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajectory:
+    """Build the trajectory a ``[trajectory]`` table describes (see the module docstring).
+
+    Parameters
+    ----------
+    table : mapping
+        The parsed table.
+    base_dir : str or Path
+        Folder against which a relative ``file`` of ``kind = "samples"`` is resolved (the config
+        file's folder).
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    ConfigError
+        For an unknown kind, missing or unknown keys, values of the wrong type, not finite or out
+        of range, waypoints that repeat or are fewer than 2, times that do not increase, and a
+        samples file that cannot be used (:func:`read_samples`).
+    """
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"[trajectory] must be a table, got {table!r}.")
+    kind = table.get("kind")
+    if not isinstance(kind, str) or kind not in TRAJECTORY_KINDS:  # a list or table is no kind
+        shown = "missing" if kind is None else repr(kind)
+        raise ConfigError(f"{_key('kind')} must be one of {', '.join(TRAJECTORY_KINDS)}; got {shown}.")
+    required, optional = TRAJECTORY_KINDS[kind]
+    unknown = sorted(str(k) for k in table if k != "kind" and k not in required and k not in optional)
+    if unknown:
+        allowed = ", ".join((*required, *optional))
+        raise ConfigError(f"Unknown key {_key(unknown[0])} for a [trajectory] of kind {kind!r} "
+                          f"(allowed: {allowed}).")
+    missing = [k for k in required if k not in table]
+    if missing:
+        raise ConfigError(f"A [trajectory] of kind {kind!r} needs {_key(missing[0])}.")
+    values = {**optional, **{k: v for k, v in table.items() if k != "kind"}}
+
+    if kind in ("circle", "ramp", "lemniscate"):
+        center, phase = _pair("center", values["center"]), _number("phase", values["phase"])
+        if kind == "circle":
+            return Circle(_number("radius", values["radius"], "positive"),
+                          _number("rate", values["rate"], "nonzero"), center, phase)
+        if kind == "ramp":
+            return RampedCircle(_number("radius", values["radius"], "positive"),
+                                _number("rate_start", values["rate_start"]),
+                                _number("rate_end", values["rate_end"]),
+                                _number("ramp_duration", values["ramp_duration"], "positive"),
+                                center, phase)
+        return Lemniscate(_number("scale", values["scale"], "positive"),
+                          _number("rate", values["rate"], "nonzero"), center, phase)
+    if kind == "waypoints":
+        has_times, has_speed = values["times"] is not None, values["speed"] is not None
+        if has_times == has_speed:
+            raise ConfigError("A [trajectory] of kind 'waypoints' needs exactly one of "
+                              "'trajectory.times' and 'trajectory.speed'.")
+        try:
+            points = as_waypoints(values["points"])
+            if has_times:
+                return MinimumSnapPath(points, as_waypoint_times(values["times"], points.shape[0]))
+            return MinimumSnapPath.from_speed(points, _number("speed", values["speed"], "positive"))
+        except ConfigError as exc:
+            raise _renamed(exc) from None
+    # samples
+    file = values["file"]
+    if not isinstance(file, str) or not file.strip():
+        raise ConfigError(f"{_key('file')} must be the path of a CSV file, got {file!r}.")
+    path = Path(file).expanduser()
+    if not path.is_absolute():
+        path = Path(base_dir) / path
+    smoothing = _number("smoothing", values["smoothing"], "nonnegative")
+    t, xy = read_samples(path)
+    try:
+        return SplinePath(t, xy, smoothing)
+    except ConfigError as exc:
+        raise ConfigError(f"Samples file {path}: {exc}") from None
+
+
+def _float_or_none(field: str) -> float | None:
+    try:
+        return float(field.strip())
+    except ValueError:
+        return None
+
+
+def read_samples(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a CSV of ``t, x, y`` (s, m, m), one sample a line, an optional header line.
+
+    Blank lines are skipped. The first line is a header when none of its fields is a number.
+
+    Returns
+    -------
+    t : ndarray, shape (n,)
+    xy : ndarray, shape (n, 2)
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the problem: missing or unreadable, not UTF-8, empty, a line without
+        exactly 3 fields or with a field that is not a number, a value that is not finite, times
+        that do not increase strictly, fewer than ``SplinePath.degree + 1`` samples.
+    """
+    p = Path(path)
+    text = read_text(p, "samples file")  # the one input boundary: size, binary, UTF-8
+    lines = [(i + 1, line) for i, line in enumerate(text.splitlines()) if line.strip()]
+    if not lines:
+        raise ConfigError(f"Samples file {p} is empty.")
+    rows: list[list[float]] = []
+    for index, (number, line) in enumerate(lines):
+        parsed = [_float_or_none(f) for f in line.split(",")]
+        if index == 0 and all(v is None for v in parsed):
+            continue  # a header line: no field is a number
+        if any(v is None for v in parsed):
+            raise ConfigError(f"Samples file {p}, line {number}: {line.strip()!r} holds a field "
+                              "that is not a number.")
+        values = [float(v) for v in parsed if v is not None]
+        if len(values) != 3:
+            raise ConfigError(f"Samples file {p}, line {number}: expected 3 columns (t, x, y), "
+                              f"got {len(values)}.")
+        if not all(math.isfinite(v) for v in values):
+            raise ConfigError(f"Samples file {p}, line {number}: the values must be finite, "
+                              f"got {line.strip()!r}.")
+        rows.append(values)
+    if not rows:
+        raise ConfigError(f"Samples file {p} holds a header but no samples.")
+    data = np.array(rows, dtype=float)
+    t, xy = data[:, 0], data[:, 1:]
+    bad = np.flatnonzero(np.diff(t) <= 0.0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise ConfigError(f"Samples file {p}: the times must increase strictly, but sample {i + 1} "
+                          f"(t = {t[i]:.6g} s) follows t = {t[i - 1]:.6g} s.")
+    need = SplinePath.degree + 1
+    if t.size < need:
+        raise ConfigError(f"Samples file {p} holds {t.size} samples; a degree-{SplinePath.degree} "
+                          f"spline needs at least {need}.")
+    return t, xy
