@@ -26,6 +26,7 @@ from typing import Any, Union
 import numpy as np
 
 from refgov.base.errors import ConfigError
+from refgov.core.systems import state_matrix
 
 __all__ = [
     "MonomialBasis",
@@ -471,7 +472,7 @@ def _image_of_monomials(
 
 
 def _lifted_matrix(a_matrix: Any, basis: MonomialBasis, generator: bool) -> np.ndarray:
-    matrix = np.asarray(a_matrix, dtype=float)
+    matrix = state_matrix(a_matrix, continuous=generator)  # arrays, or a StateSpace's A
     n = basis.n_vars
     if matrix.shape != (n, n):
         raise ConfigError(f"A must have shape ({n}, {n}) for this basis, got {matrix.shape}")
@@ -594,7 +595,7 @@ def minimal_basis(
     MonomialBasis
         In basis order.
     """
-    matrix = np.asarray(a_matrix, dtype=float)
+    matrix = state_matrix(a_matrix)  # arrays, or a discrete StateSpace's A
     if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1]:
         raise ConfigError(f"A must be square, got shape {matrix.shape}")
     n = matrix.shape[0]

@@ -18,6 +18,7 @@ from refgov.core.reproducible import expm
 __all__ = [
     "as_discrete_matrix",
     "is_schur_stable",
+    "state_matrix",
     "spectral_radius",
     "zoh_discretise",
 ]
@@ -73,6 +74,44 @@ def as_discrete_matrix(system: Any) -> np.ndarray:
             )
         return _square_finite(system.A, "StateSpace.A")
     return _square_finite(system, "A")
+
+
+def state_matrix(system: Any, continuous: bool = False) -> np.ndarray:
+    """The state matrix of an array or a python-control ``StateSpace``, as a float array.
+
+    Unlike :func:`as_discrete_matrix` the shape is not checked (callers that know the expected
+    shape name it in their own message).
+
+    Parameters
+    ----------
+    system : array_like or control.StateSpace
+        A matrix, or a ``StateSpace`` whose ``A`` is taken: discrete-time (``dt > 0``) unless
+        ``continuous``, then continuous-time (``dt == 0``).
+    continuous : bool, default False
+        Whether a continuous-time system is expected.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new float array.
+
+    Raises
+    ------
+    ConfigError
+        If a ``StateSpace`` has the wrong time base, or the entries are not real numbers.
+    """
+    if _looks_like_statespace(system):
+        if not continuous:
+            return as_discrete_matrix(system)
+        if system.dt is True or system.dt not in (0, None):
+            raise ConfigError(f"a continuous-time StateSpace (dt = 0) is required, got dt={system.dt!r}")
+        system = system.A
+    try:
+        return np.array(system, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"A must be a real matrix or a python-control StateSpace, got {type(system).__name__}"
+        ) from exc
 
 
 def zoh_discretise(
