@@ -12,6 +12,11 @@ The names a user needs are available from the top level, imported on first use::
     params = refgov.QuadrotorParameters()
     design = refgov.design_envelope(params)              # O_inf,Z1 and O_inf,Z
     governor = refgov.PolynomialReferenceGovernor.from_set(design.Z)
+
+and for any linear system, from its state-space model and polynomial constraints::
+
+    x, v = refgov.variables(sys)                       # sys: discrete StateSpace, input = reference
+    governor = refgov.reference_governor(sys, [x[0] * x[1] <= 1], decay=0.95, bounds=10.0)
 """
 
 from __future__ import annotations
@@ -51,6 +56,8 @@ _LAZY: dict[str, str] = {
     "PolynomialReferenceGovernor": "refgov.core.governors",
     "ScalarReferenceGovernor": "refgov.core.governors",
     "GovernorStep": "refgov.core.governors",
+    "variables": "refgov.core.variables",
+    "reference_governor": "refgov.core.factory",
     # the quadrotor
     "QuadrotorParameters": "refgov.quadrotor.parameters",
     "design_envelope": "refgov.quadrotor.design",
@@ -92,10 +99,12 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    # the public API only (not the typing helpers and imports this module uses itself)
+    return sorted(__all__)
 
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
+    from refgov.core.factory import reference_governor
     from refgov.core.governors import GovernorStep, PolynomialReferenceGovernor, ScalarReferenceGovernor
     from refgov.core.lifting import (
         MonomialBasis,
@@ -114,6 +123,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from refgov.quadrotor.thrust import rotor_thrusts
     from refgov.jobs.runs import run_scenario
     from refgov.quadrotor.scenarios import get_scenario
+    from refgov.core.variables import variables
     from refgov.core.sets import (
         AdmissibleSet,
         Polyhedron,
