@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base import constants
-from refgov.base.errors import ConfigError, NotStableError, UnboundedSetError
+from refgov.base.errors import ConfigError, NotStableError, SolverError, UnboundedSetError
 from refgov.base.options import Backend, KappaMethod
 from refgov.core.governors.polynomial import PolynomialReferenceGovernor
 from refgov.core.lifting import MonomialBasis, box_constraint_rows, lifted_dynamics, minimal_basis
@@ -104,7 +104,7 @@ def _constraints(constraints: Any, space: VariableSpace) -> list[Constraint]:
             hint = (" (a comparison of numbers or plain arrays, not of refgov.variables "
                     "expressions)") if isinstance(item, (bool, np.bool_)) else ""
             raise ConfigError(
-                f"constraint {i} is a {type(item).__name__}, not a constraint{hint}: write "
+                f"constraint {i} (of type {type(item).__name__}) is not a constraint{hint}: write "
                 "expr <= c or expr >= c with expressions of refgov.variables(sys)"
             )
         if item.space != space:
@@ -233,7 +233,8 @@ def admissible_set(
     ConfigError
         On bad input (shapes, a continuous-time system, something that is not a constraint,
         constraints of another system, a decay outside (0, 1), malformed bounds), or when the
-        set is unbounded (the message names ``bounds=``).
+        set is unbounded (the message names ``bounds=``; without bounds, an LP failure is
+        reported this way too, since an unbounded set is its usual cause).
     NotStableError
         If ``A`` is not Schur stable (close the loop first).
     IterationLimitError, SolverError
@@ -264,14 +265,20 @@ def admissible_set(
         rows.append(_box_rows(basis, *box))
     H = np.vstack([r[0] for r in rows])
     h = np.concatenate([r[1] for r in rows])
+    hint = ("pass bounds= (a box on the states and references, e.g. bounds=10.0) to bound it"
+            if bounds is None else "extend bounds= to every variable")
     try:
         result = maximal_admissible_set(phi, H, h, max_iterations=max_iterations)
     except UnboundedSetError as exc:
-        hint = ("pass bounds= (a box on the states and references, e.g. bounds=10.0) to bound "
-                "them" if bounds is None else "tighten or extend bounds= to every variable")
+        raise ConfigError(f"the constraints leave the lifted admissible set unbounded ({exc}); {hint}") from exc
+    except SolverError as exc:
+        if bounds is not None:
+            raise
+        # Unbounded but observable rows (every constraint a positive semidefinite quadratic,
+        # e.g. u^2 <= 1 alone) can make a redundancy LP fail before the set is found unbounded.
         raise ConfigError(
-            f"the admissible set is unbounded (the constraints leave some monomial of the lift "
-            f"free: {exc}); {hint}"
+            f"the admissible set could not be computed without bounds= (an LP failed: {exc}, "
+            f"as when the constraints leave it unbounded); {hint}"
         ) from exc
     return AdmissibleSet(
         result.polyhedron.H, result.polyhedron.h, basis, phi,
