@@ -337,7 +337,8 @@ def reference_governor(
     >>> x, v = variables((np.array([[0.5]]), np.array([[0.5]])))
     >>> governor = reference_governor((np.array([[0.5]]), np.array([[0.5]])),
     ...                               [x[0] <= 1, x[0] >= -1], decay=0.9, bounds=5.0)
-    >>> float(governor.step([0.0], [0.0], [3.0]).v[0]) <= 1.0 + 1e-9
+    >>> step = governor.step([0.0], [0.0], [3.0])  # v = 3 would take x to 1.5 at once
+    >>> bool(step.kappa < 1.0 and 0.5 * step.v[0] <= 1.0 + 1e-9)  # x+ = 0.5 x + 0.5 v <= 1
     True
     """
     admissible = admissible_set(system, constraints, decay=decay, bounds=bounds,
