@@ -3,12 +3,13 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+DOCS_STAMP := $(VENV)/.installed-docs
 # The Cortex-M7 cross tools and emulator of the C export's tests (docs/embedded.md), installed
 # once from Debian when missing; the stamp is per checkout (override: make CROSS_STAMP=...).
 CROSS_STAMP ?= $(VENV)/.cross-tools
 CROSS_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 
-.PHONY: demo test bench clean cross-tools
+.PHONY: demo test bench docs clean cross-tools
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -17,6 +18,11 @@ $(BIN)/python:
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[all,test]"
 	touch $(STAMP)
+
+# Sphinx and numpydoc, for make docs only (make test does not need them).
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[docs]"
+	touch $(DOCS_STAMP)
 
 # Present already: stamp. Else apt-get as root: install, stamp. Else one line, no stamp (the
 # emulator tests then skip with that reason, and fail instead when CI=true).
@@ -45,5 +51,11 @@ test: $(STAMP) $(CROSS_STAMP)
 bench: $(STAMP) $(CROSS_STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py
 
+# The API reference and tutorials, HTML in docs/_build/html; a warning fails the build, and the
+# tutorials run their example scripts (docs/_ext/runscript.py).
+docs: $(DOCS_STAMP)
+	rm -rf docs/generated
+	MPLBACKEND=Agg $(BIN)/sphinx-build -b html -W --keep-going docs docs/_build/html
+
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results .pytest_cache docs/_build docs/generated

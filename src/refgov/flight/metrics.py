@@ -99,7 +99,7 @@ def final_window_metrics(result: SimulationResult, window_s: float = FINAL_WINDO
 
 
 def intersample_fractions(n_sub: int) -> np.ndarray:
-    """The fractions ``j / (n_sub + 1)``, ``j = 1 .. n_sub``, of ``Ts`` at which a flight is
+    """The fractions ``j / (n_sub + 1)``, ``j = 1, ..., n_sub``, of ``Ts`` at which a flight is
     checked between samples (with the samples, a uniform grid of step ``Ts / (n_sub + 1)``).
 
     Raises

@@ -55,14 +55,14 @@ class ReferencePolicy(Protocol):
         :class:`refgov.core.governors.GovernorStep` (``v, kappa, admissible``, the convention of every
         governor in refgov) or a plain ``(v, kappa)`` pair.
 
-    Optional attributes
-    -------------------
-    label : str
+    Attributes
+    ----------
+    label : str, optional
         Name recorded as :attr:`SimulationResult.governor`.
-    initial_kappa : float
+    initial_kappa : float, optional
         Read after ``reset``: the ``kappa`` recorded at sample 0. When absent, it is 1 if
         ``v0`` equals ``v_nom0`` and 0 otherwise.
-    last_step_seconds : float
+    last_step_seconds : float, optional
         Set by ``reset`` and ``step`` to their own measured cost, s; when present (and not None)
         it is recorded instead of the engine's ``time.perf_counter`` measurement around the call.
     """
@@ -108,7 +108,7 @@ class NominalPolicy:
 
 @dataclasses.dataclass
 class SimulationResult:
-    """Everything a run logged, one row per sample ``t_k = k Ts``, ``k = 0 .. N-1`` (SI, rad).
+    """Everything a run logged, one row per sample ``t_k = k Ts``, ``k = 0, ..., N-1`` (SI, rad).
 
     Attributes
     ----------

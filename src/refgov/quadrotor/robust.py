@@ -5,7 +5,7 @@ differ from it: a wind pushes the drone, and the rigid body is not the linearise
 module describes both as a bounded disturbance of the design model and builds sets that are
 robustly invariant under it, with the generic tube of :mod:`refgov.core.sets.robust_lifted`.
 
-**The disturbance model.** Between samples the design state obeys
+**The disturbance model.** Between samples the design state obeys::
 
     z' = F_z z + d(t),   |d_c(t)| <= dbar_c   for each channel c,
 

@@ -111,7 +111,7 @@ def _build(
     h: ArrayLike,
     bounds: tuple[ArrayLike, ArrayLike] | None,
 ) -> highspy.Highs:
-    """A HiGHS model ``max 0 x  s.t.  H x <= h, lo <= x <= hi`` (objective set later)."""
+    """A HiGHS model ``max 0 x  subject to  H x <= h, lo <= x <= hi`` (objective set later)."""
     H = np.asarray(H, dtype=np.float64).reshape(-1, n)
     h = np.asarray(h, dtype=np.float64).ravel()
     if H.shape[0] != h.size:
@@ -171,7 +171,7 @@ def maximise(
     allow_unbounded: bool = False,
     allow_infeasible: bool = False,
 ) -> LPResult:
-    """Solve ``max c x  s.t.  H x <= h`` (and ``lo <= x <= hi`` if ``bounds`` is given).
+    """Solve ``max c x  subject to  H x <= h`` (and ``lo <= x <= hi`` if ``bounds`` is given).
 
     Parameters
     ----------
@@ -209,7 +209,7 @@ def maximise_each(
     allow_unbounded: bool = False,
     allow_infeasible: bool = False,
 ) -> list[LPResult]:
-    """Solve ``max c_k x  s.t.  H x <= h`` for every row ``c_k`` of ``C`` on one HiGHS model.
+    """Solve ``max c_k x  subject to  H x <= h`` for every row ``c_k`` of ``C`` on one HiGHS model.
 
     Only the objective changes between solves, so each starts from the previous basis.
     Parameters and errors as in :func:`maximise`.
@@ -220,13 +220,13 @@ def maximise_each(
 
 
 class IncrementalMaximiser:
-    """Persistent LP ``max c x  s.t.  G x <= g,  c x <= b`` for a growing ``G``.
+    """Persistent LP ``max c x  subject to  G x <= g,  c x <= b`` for a growing ``G``.
 
     Built for redundancy tests: rows of ``G`` are only appended, each solve changes the objective
     ``c`` and the bound ``b`` on the tested row itself (``b = g_tested + 1`` keeps the LP bounded
     even while ``{G x <= g}`` is not). The model is held in **dual form**,
 
-        min g'y + b y0   s.t.  G'y + c y0 = c,  y >= 0,  y0 >= 0,
+        min g'y + b y0   subject to  G'y + c y0 = c,  y >= 0,  y0 >= 0,
 
     (n equality rows, one column per row of G): appending a row of G appends a column, changing
     ``c`` changes the row bounds and the coefficients of column ``y0``. The dual is feasible
@@ -290,7 +290,7 @@ class IncrementalMaximiser:
         b: float | None,
         basis: SavedBasis | None = None,
     ) -> tuple[float, NDArray[np.float64], SavedBasis]:
-        """Solve ``max c x  s.t.  G x <= g,  c x <= b``.
+        """Solve ``max c x  subject to  G x <= g,  c x <= b``.
 
         Parameters
         ----------

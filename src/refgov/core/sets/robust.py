@@ -570,12 +570,12 @@ def sampled_disturbance(
     let ``R_l`` be the coordinates reachable from ``E_l`` through the nonzeros of ``A``:
     ``e^(A t) E_l`` is supported on ``R_l`` and equals ``e^(A_RR t) E_l`` (``A_RR``: the block
     of ``A`` on ``R_l``), so ``||e^(A t) x_j|| <= e^(||A_RR|| |t|) ||x_j||`` for any sign of
-    ``t``. For ``u, v`` in the piece (``|u - u_j|, |v - u_j| <= h/2``):
+    ``t``. For ``u, v`` in the piece (``|u - u_j|, |v - u_j| <= h/2``)::
 
         e^(A u) E_l - x_j  = int_(u_j)^u A e^(A v) E_l dv,
         A e^(A v) E_l      = A x_j + int_(u_j)^v A^2 e^(A (w - u_j)) x_j dw,
 
-    hence, coordinate ``i`` (2-norms),
+    hence, coordinate ``i`` (2-norms)::
 
         |e_i^T A e^(A v) E_l| <= L_ijl
                               = |(A x_j)_i| + (h/2) ||A^2[i, R_l]|| e^(||A_RR|| h/2) ||x_j||,

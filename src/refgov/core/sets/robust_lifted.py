@@ -437,7 +437,7 @@ def robust_lifted_admissible_set(
     r"""Robustly invariant lifted set for quadratic constraints under ``z+ = A z + E w``.
 
     **Rows.** With the tube of error sets ``E_k = D_0 + ... + D_(k-1)``, ``D_j = A^j E W``
-    (:class:`~refgov.core.sets.robust.ReachSums`), constraint ``i`` at step ``k`` gives the row
+    (:class:`~refgov.core.sets.robust.ReachSums`), constraint ``i`` at step ``k`` gives the row::
 
         p(M A^k z) + tau_k <= 0,
         tau_k = eta + h_(M E_k + F)(c) + sum_(j,l) |Q_jl| (2 Ybar_j e_l + e_j e_l),
