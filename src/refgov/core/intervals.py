@@ -42,7 +42,13 @@ def _up(x: NDArray[np.float64], ulps: int = 1) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class Interval:
-    """The box ``[lo, hi]`` (elementwise; arrays of one shape, or scalars)."""
+    """The box ``[lo, hi]`` (elementwise; arrays of one shape, or scalars).
+
+    Parameters
+    ----------
+    lo, hi : array_like or float
+        The lower and upper ends, of one shape (broadcast); ``lo <= hi`` elementwise.
+    """
 
     lo: NDArray[np.float64]
     hi: NDArray[np.float64]
@@ -59,13 +65,25 @@ class Interval:
     # -- construction ------------------------------------------------------------------------
     @classmethod
     def point(cls, x: Any) -> Interval:
-        """The degenerate interval ``[x, x]``."""
+        """The degenerate interval ``[x, x]``.
+
+        Parameters
+        ----------
+        x : array_like or float
+            The point, the interval's both ends.
+        """
         a = np.asarray(x, dtype=np.float64)
         return cls(a, a)
 
     @classmethod
     def symmetric(cls, radius: Any) -> Interval:
-        """``[-radius, radius]``."""
+        """``[-radius, radius]``.
+
+        Parameters
+        ----------
+        radius : array_like or float
+            The half-width, ``>= 0``.
+        """
         r = np.asarray(radius, dtype=np.float64)
         return cls(-r, r)
 
@@ -75,7 +93,13 @@ class Interval:
         return np.maximum(np.abs(self.lo), np.abs(self.hi))
 
     def contains(self, x: Any) -> NDArray[np.bool_]:
-        """Whether ``x`` lies in the interval (elementwise)."""
+        """Whether ``x`` lies in the interval (elementwise).
+
+        Parameters
+        ----------
+        x : array_like or float
+            The point(s), broadcast against the interval.
+        """
         a = np.asarray(x, dtype=np.float64)
         return (self.lo <= a) & (a <= self.hi)
 
@@ -157,12 +181,26 @@ Operand = Union[Interval, float, int, np.ndarray]
 
 
 def as_interval(x: Operand) -> Interval:
-    """An :class:`Interval` as it is, a number or an array as a degenerate interval."""
+    """An :class:`Interval` as it is, a number or an array as a degenerate interval.
+
+    Parameters
+    ----------
+    x : Interval, float or array_like
+        The operand.
+    """
     return x if isinstance(x, Interval) else Interval.point(x)
 
 
 def subdivide(lo: float, hi: float, pieces: int) -> Interval:
-    """``[lo, hi]`` cut into ``pieces`` equal sub-intervals (an interval of shape (pieces,))."""
+    """``[lo, hi]`` cut into ``pieces`` equal sub-intervals (an interval of shape (pieces,)).
+
+    Parameters
+    ----------
+    lo, hi : float
+        The ends of the interval to cut, ``lo <= hi``.
+    pieces : int
+        Number of sub-intervals, ``>= 1``.
+    """
     if pieces < 1 or not lo <= hi:
         raise ConfigError(f"subdivide needs lo <= hi and pieces >= 1, got {lo!r}, {hi!r}, {pieces!r}")
     edges = np.linspace(lo, hi, pieces + 1)

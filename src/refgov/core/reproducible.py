@@ -129,7 +129,13 @@ def row_norms(a: Any) -> NDArray[np.float64]:
 
 
 def vector_norm(x: Any) -> float:
-    """Euclidean norm of a vector, as :func:`row_norms` of one row."""
+    """Euclidean norm of a vector, as :func:`row_norms` of one row.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        The vector.
+    """
     return float(row_norms(_as_float(x).reshape(1, -1))[0])
 
 

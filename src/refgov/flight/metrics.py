@@ -195,6 +195,15 @@ def flight_metrics(
     - ``rg_step_us_median``: median time of the policy's ``step`` calls (sample 0, the reset,
       excluded), microseconds; None when no time was recorded. ``rg_step_us_p99``, ``rg_step_us_max``:
       the 99th percentile and the worst (wall clock: they include the machine's preemptions).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The flight.
+    window_s : float, default ``FINAL_WINDOW_S``
+        Length of the final window the ``final_*`` metrics average over, s.
+    intersample_points : int, default ``INTERSAMPLE_POINTS``
+        Points per sample interval at which the envelope is checked between samples.
     """
     p = result.params
     T = result.thrusts

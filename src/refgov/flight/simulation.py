@@ -247,11 +247,23 @@ class SimulationResult:
         return t.copy(), s.copy()
 
     def intersample_thrusts(self, n_sub: int) -> np.ndarray:
-        """Rotor thrusts commanded at the points of :meth:`intersample` (``v_k`` held), (N, n_sub, 4), N."""
+        """Rotor thrusts commanded at the points of :meth:`intersample` (``v_k`` held), (N, n_sub, 4), N.
+
+        Parameters
+        ----------
+        n_sub : int
+            Points per sample interval (strictly between samples).
+        """
         return self._intersample(n_sub)[2].copy()
 
     def intersample_violation(self, n_sub: int) -> np.ndarray:
-        """Envelope violation at the points of :meth:`intersample`, shape (N, n_sub)."""
+        """Envelope violation at the points of :meth:`intersample`, shape (N, n_sub).
+
+        Parameters
+        ----------
+        n_sub : int
+            Points per sample interval (strictly between samples).
+        """
         _, s, T = self._intersample(n_sub)
         return envelope_violation(self.params, T, s[..., 3], s[..., 6])
 
@@ -260,6 +272,11 @@ class SimulationResult:
 
         From ``n_sub`` points per interval of the dense output; on a plant without one, from its
         inner steps when it reported them (RotorPy); else None.
+
+        Parameters
+        ----------
+        n_sub : int, default ``INTERSAMPLE_POINTS``
+            Points per sample interval (strictly between samples).
         """
         return metrics.flight_metrics(self, intersample_points=n_sub)["max_intersample_violation"]
 

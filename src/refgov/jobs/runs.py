@@ -126,6 +126,43 @@ def run_scenario(
     (:func:`refgov.base.resources.check_samples`). With ``progress``, a flight that runs for more than
     a few seconds shows a bar on a terminal (:class:`refgov.base.progress.FlightProgress`).
 
+    Parameters
+    ----------
+    scenario : Scenario or str
+        The scenario, or its name (:func:`refgov.quadrotor.scenarios.get_scenario`).
+    params : QuadrotorParameters
+        The vehicle and its limits.
+    governed : bool, default True
+        Fly the governor (False: the nominal controller alone, unless ``governor`` is given).
+    kappa_method : {"exact", "bisection"}, default "exact"
+        How the governor finds kappa.
+    lifting : {"full", "minimal"}, default "full"
+        The lifting of the designed sets (44 or 28 coordinates); not used with ``design``.
+    cache : None, bool or path, default None
+        The design's disk cache, as for :func:`refgov.quadrotor.design.design_envelope`.
+    design : EnvelopeDesign, optional
+        Sets designed already (then ``lifting``, ``cache`` and ``disturbance`` are not used).
+    progress : bool, default False
+        Show a progress bar on a terminal for a long flight.
+    with_ungoverned : bool, default True
+        Fly the ungoverned twin too (``ScenarioRun.ungoverned``; None otherwise).
+    overrides : ScenarioOverrides, optional
+        The start offset, start velocity, duration or trajectory to fly instead of the scenario's.
+    plant : {"design", "nonlinear", "rotorpy"}, default "design"
+        What flies (:func:`refgov.flight.plants.make_plant`).
+    wind : str or Wind, optional
+        The wind, a spec string or a ready wind (None: calm).
+    seed : int, default 0
+        Seed of a random wind drawn from a spec.
+    backend : {"auto", "numpy", "numba", "c", "c-float32"}, default "auto"
+        The governor's implementation (:class:`refgov.quadrotor.governor.EnvelopeGovernor`).
+    disturbance : DisturbanceSpec, optional
+        Design robust sets for this disturbance (None: the nominal sets).
+    max_samples : int or None, default ``DEFAULT_MAX_SAMPLES``
+        Refuse a flight of more samples (None: no limit).
+    governor : {"rg", "cg", "linear-rg", "clamp", "none"}, optional
+        The policy by name (default from ``governed``).
+
     Raises
     ------
     refgov.base.errors.ConfigError

@@ -124,7 +124,13 @@ class EnvelopeDesign:
         return design_fingerprint(self.params, self.disturbance)
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the ``sets.npz`` layout (docs/sets-npz.md), atomically."""
+        """Write the ``sets.npz`` layout (docs/sets-npz.md), atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file to write (conventionally ``sets.npz``).
+        """
         arrays: dict[str, np.ndarray] = {"state_names": np.array(STATE_NAMES)}
         for s in (self.Z1, self.Z):
             arrays[f"{s.name}_H"] = s.H
@@ -148,7 +154,15 @@ class EnvelopeDesign:
     def reference_governor(
         self, kappa_method: str | KappaMethod = "exact", backend: str | Backend = "auto"
     ) -> PolynomialReferenceGovernor:
-        """The generic governor on ``O_inf,Z`` (:meth:`PolynomialReferenceGovernor.from_set`)."""
+        """The generic governor on ``O_inf,Z`` (:meth:`PolynomialReferenceGovernor.from_set`).
+
+        Parameters
+        ----------
+        kappa_method : {"exact", "bisection"}, default "exact"
+            How the governor finds kappa.
+        backend : {"auto", "numpy", "numba"}, default "auto"
+            The kernels of the online step.
+        """
         return PolynomialReferenceGovernor.from_set(self.Z, kappa_method=kappa_method, backend=backend)
 
     def summary(self) -> dict[str, Any]:

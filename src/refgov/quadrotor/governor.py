@@ -119,6 +119,15 @@ class EnvelopeGovernor:
     def reset(self, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> np.ndarray:
         """Start a run: the reference applied on ``[t0, t0 + Ts)``.
 
+        Parameters
+        ----------
+        t0 : float
+            Start time, s (unused: the governor is time-invariant).
+        s0 : numpy.ndarray, shape (8,)
+            The plant state at the start (SI units, angles in rad).
+        v_nom0 : numpy.ndarray, shape (2,)
+            The nominal velocity reference at the start, m/s.
+
         Raises
         ------
         refgov.base.errors.InfeasibleStartError
@@ -146,6 +155,15 @@ class EnvelopeGovernor:
 
         Returns the :class:`~refgov.core.governors.GovernorStep` of the generic governor (``v``,
         ``kappa``, ``admissible``), the convention of every governor in refgov.
+
+        Parameters
+        ----------
+        t : float
+            Time of the sample, s (unused: the governor is time-invariant).
+        s : numpy.ndarray, shape (8,)
+            The plant state (SI units, angles in rad), float64.
+        v_nom : numpy.ndarray, shape (2,)
+            The nominal velocity reference, m/s, float64 (non-finite: missing, the fallback).
         """
         del t
         start = time.perf_counter()

@@ -337,6 +337,11 @@ class QuadrotorParameters:
     def replace(self, **changes: Any) -> QuadrotorParameters:
         """Return a copy with ``changes`` applied (validated again).
 
+        Parameters
+        ----------
+        **changes
+            Field names and their new values (the units of the fields).
+
         Raises
         ------
         ConfigError

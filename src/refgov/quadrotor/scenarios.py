@@ -198,6 +198,11 @@ def all_scenarios() -> dict[str, Scenario]:
 def get_scenario(name: str) -> Scenario:
     """Return the scenario called ``name``.
 
+    Parameters
+    ----------
+    name : str
+        A scenario name, e.g. ``"paper-c"`` (``refgov simulate --list``).
+
     Raises
     ------
     ConfigError

@@ -176,6 +176,23 @@ class CommandGovernor:
     ) -> CommandGovernor:
         """The command governor of an :class:`~refgov.core.sets.admissible.AdmissibleSet`.
 
+        Parameters
+        ----------
+        admissible_set : AdmissibleSet
+            The set to govern in, with reference coordinates and a basis of degree <= 2.
+        decay : float or sequence of float, optional
+            The fallback the caller intends; refused unless it is the set's own (as for
+            :meth:`PolynomialReferenceGovernor.from_set`).
+        tol : float, default ``constants.COMMAND_GOVERNOR_TOL``
+            Distance to ``v_nom`` (in the units of the reference) within which the search's answer is
+            accepted as the closest admissible reference.
+        kappa_method : {"exact", "bisection"}, default "exact"
+            The paper's governor's method, whose answer starts the search.
+        backend : {"auto", "numpy", "numba"}, default "auto"
+            The kernels of the paper's governor and of the branch and bound.
+        max_boxes : int, default ``MAX_BOXES``
+            Cap on the boxes the branch and bound visits per step; past it the step is uncertified.
+
         Raises
         ------
         ConfigError
@@ -262,6 +279,13 @@ class CommandGovernor:
 
         ``H_i lift(z(x, v_centre + d)) - h_i = a_i + b_i . d + d^T C_i d``.
 
+        Parameters
+        ----------
+        x : array_like, shape (n - r,)
+            Plant part of the augmented state.
+        v_centre : array_like, shape (r,)
+            The reference about which the rows are expanded (``d = 0`` there).
+
         Returns
         -------
         a : ndarray, shape (m,)
@@ -285,18 +309,43 @@ class CommandGovernor:
         return a, np.ascontiguousarray(b)
 
     def is_admissible(self, z: Any) -> bool | np.ndarray:
-        """The paper's governor's membership test (:meth:`PolynomialReferenceGovernor.is_admissible`)."""
+        """The paper's governor's membership test (:meth:`PolynomialReferenceGovernor.is_admissible`).
+
+        Parameters
+        ----------
+        z : array_like, shape (n,) or (..., n)
+            Augmented state(s) ``[x, v]`` in the basis's coordinate order.
+        """
         return self.governor.is_admissible(z)
 
     def compose(self, x: Any, v: Any) -> np.ndarray:
-        """The augmented state ``z`` from ``x`` and ``v``."""
+        """The augmented state ``z`` from ``x`` and ``v``.
+
+        Parameters
+        ----------
+        x : array_like, shape (n - r,)
+            Plant state.
+        v : array_like, shape (r,)
+            Reference.
+        """
         return self.governor.compose(x, v)
 
     # -- the search -----------------------------------------------------------------------------
 
     def closest(self, x: np.ndarray, v_nom: np.ndarray, v_start: np.ndarray) -> np.ndarray:
         """The admissible reference closest to ``v_nom`` (within ``tol``), from an admissible
-        ``v_start``; ``v_start`` itself when nothing closer is found (module docstring)."""
+        ``v_start``; ``v_start`` itself when nothing closer is found (module docstring).
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (n - r,)
+            Plant state (float64, checked by the caller).
+        v_nom : numpy.ndarray, shape (r,)
+            Nominal reference the answer should be close to.
+        v_start : numpy.ndarray, shape (r,)
+            An admissible reference at ``x`` (the paper's governor's answer); the search never returns
+            one farther from ``v_nom``.
+        """
         start_offset = v_start - v_nom
         rho = float(np.sqrt(start_offset @ start_offset))
         self.last_gap = 0.0
@@ -334,6 +383,15 @@ class CommandGovernor:
         self, x: np.ndarray, v_prev: np.ndarray, v_nom: np.ndarray
     ) -> tuple[np.ndarray, float, bool]:
         """:meth:`step` without input checks (float64 vectors of the right shapes).
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (n - r,)
+            Plant state now.
+        v_prev : numpy.ndarray, shape (r,)
+            Reference applied at the previous sample.
+        v_nom : numpy.ndarray, shape (r,)
+            Nominal reference now (non-finite entries: missing, the fallback).
 
         Returns
         -------
@@ -389,6 +447,15 @@ class CommandGovernor:
         """The start-up step: the paper's (:meth:`PolynomialReferenceGovernor.initialise`), then
         the search from its answer (so never farther from ``v_nom``).
 
+        Parameters
+        ----------
+        x : array_like, shape (n - r,)
+            Plant state at start-up.
+        v_nom : array_like, shape (r,)
+            Nominal reference at start-up.
+        v_guess : array_like, shape (r,), optional
+            An extra starting point for the paper's start-up search.
+
         Raises
         ------
         refgov.base.errors.InfeasibleStartError
@@ -406,7 +473,7 @@ class CommandGovernor:
 
 
 def squared_distance_bound(a: float, b: np.ndarray, C: np.ndarray) -> float:
-    """A lower bound of ``min {||d||^2 : a + b . d + d^T C d <= 0}``: one row's Lagrangian dual.
+    """A lower bound of ``min {||d||^2 : a + b d + d^T C d <= 0}``: one row's Lagrangian dual.
 
     For ``mu >= 0`` with ``M = I + mu C`` positive definite, every ``d`` meeting the row has
     ``||d||^2 >= ||d||^2 + mu g(d) >= min_d' (||d'||^2 + mu g(d')) = theta(mu)`` (weak duality),
@@ -494,7 +561,7 @@ def branch_and_bound_numpy(
     max_boxes: int,
     max_levels: int,
 ) -> tuple[np.ndarray, float, bool]:
-    """The search of steps 3-4 (module docstring) on rows ``a_i + b_i . d + d^T C_i d <= 0``.
+    """The search of steps 3-4 (module docstring) on rows ``a_i + b_i d + d^T C_i d <= 0``.
 
     Parameters
     ----------

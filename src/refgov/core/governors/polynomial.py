@@ -122,6 +122,8 @@ class PolynomialReferenceGovernor:
         Width of the final bisection bracket.
     max_bisection_iterations : int, optional
         Cap on bisection steps (default: enough for ``bisection_tol``).
+    backend : {"auto", "numpy", "numba"}, default "auto"
+        The kernels of the online step: ``"auto"`` takes numba when it is installed.
 
     Notes
     -----
@@ -413,6 +415,11 @@ class PolynomialReferenceGovernor:
 
         For one point (shape (n,)) this is the very test the governor applies to its answers;
         a batch (..., n) is evaluated with one matrix product.
+
+        Parameters
+        ----------
+        z : array_like, shape (n,) or (..., n)
+            Augmented state(s) ``[x, v]`` in the basis's coordinate order.
         """
         values = np.asarray(z, dtype=float)
         if values.shape == (self._n,):

@@ -47,7 +47,15 @@ class ScalarReferenceGovernor:
         return float(np.max(self._state_part @ x + self._reference_part @ v - self.h - allowed))
 
     def is_admissible(self, x: Any, v: Any) -> bool:
-        """Whether ``(x, v)`` is in the set within ``constants.MEMBERSHIP_TOL``."""
+        """Whether ``(x, v)`` is in the set within ``constants.MEMBERSHIP_TOL``.
+
+        Parameters
+        ----------
+        x : array_like, shape (n_state,)
+            Plant state.
+        v : array_like, shape (r,)
+            Reference.
+        """
         x_array = _as_vector(x, self.n_state, "x")
         v_array = _as_vector(v, self.n_reference, "v")
         return self._excess(x_array, v_array, constants.MEMBERSHIP_TOL) <= 0.0
@@ -63,6 +71,15 @@ class ScalarReferenceGovernor:
 
         A missing nominal reference (``v_nom`` None or not finite: a lost link, a failed
         planner) is ``kappa = 0``: the reference is held, ``v = v_prev``.
+
+        Parameters
+        ----------
+        x : array_like, shape (n_state,)
+            Plant state now.
+        v_prev : array_like, shape (r,)
+            Reference applied at the previous sample.
+        v_nom : array_like, shape (r,), or None
+            Nominal reference now; None or non-finite entries mean missing (the reference is held).
 
         Returns
         -------

@@ -203,16 +203,38 @@ class AdmissibleSet:
         return Polyhedron(self.H, self.h)
 
     def lift(self, z: Any) -> NDArray[np.float64]:
-        """``basis.lift(z)`` for ``z`` of shape (n,) or (..., n)."""
+        """``basis.lift(z)`` for ``z`` of shape (n,) or (..., n).
+
+        Parameters
+        ----------
+        z : array_like, shape (n,) or (..., n)
+            Point(s) of the ``n`` coordinates of the basis.
+        """
         return self.basis.lift(z)
 
     def contains(self, z: Any, tol: float = constants.MEMBERSHIP_TOL) -> bool | NDArray[np.bool_]:
-        """Whether the point(s) ``z`` (shape (..., n)) lift into the set (``H Z <= h + tol``)."""
+        """Whether the point(s) ``z`` (shape (..., n)) lift into the set (``H Z <= h + tol``).
+
+        Parameters
+        ----------
+        z : array_like, shape (n,) or (..., n)
+            Point(s), lifted with the set's basis.
+        tol : float, default ``constants.MEMBERSHIP_TOL``
+            Allowed excess per (unit-norm) row.
+        """
         inside = np.all(self.lift(z) @ self.H.T <= self.h + tol, axis=-1)
         return bool(inside) if np.ndim(inside) == 0 else inside
 
     def contains_lifted(self, Z: Any, tol: float = constants.MEMBERSHIP_TOL) -> bool | NDArray[np.bool_]:
-        """Whether lifted point(s) ``Z`` (shape (..., N)) lie in the set."""
+        """Whether lifted point(s) ``Z`` (shape (..., N)) lie in the set.
+
+        Parameters
+        ----------
+        Z : array_like, shape (N,) or (..., N)
+            Lifted point(s).
+        tol : float, default ``constants.MEMBERSHIP_TOL``
+            Allowed excess per (unit-norm) row.
+        """
         inside = np.all(np.asarray(Z) @ self.H.T <= self.h + tol, axis=-1)
         return bool(inside) if np.ndim(inside) == 0 else inside
 
@@ -249,7 +271,23 @@ class AdmissibleSet:
         decay: float | Sequence[float] = (),
         **info: Any,
     ) -> AdmissibleSet:
-        """Build one from plain arrays (``info``: ``name``, ``t_star``, ``rows_total``, ``seconds``)."""
+        """Build one from plain arrays (``info``: ``name``, ``t_star``, ``rows_total``, ``seconds``).
+
+        Parameters
+        ----------
+        H, h : array_like, shapes (m, N) and (m,)
+            The rows ``H Z <= h``.
+        basis : MonomialBasis
+            The lift.
+        dynamics : array_like, shape (N, N)
+            The lifted dynamics ``Phi``.
+        reference_index : sequence of int, default ()
+            Positions of the reference coordinates in ``z``.
+        decay : float or sequence of float, default ()
+            The references' fallback decay.
+        **info
+            ``name``, ``t_star``, ``rows_total`` and ``seconds``, as for the class.
+        """
         return cls(np.asarray(H, dtype=float), np.asarray(h, dtype=float), basis,
                    np.asarray(dynamics, dtype=float), tuple(reference_index),
                    tuple(np.atleast_1d(np.asarray(decay, dtype=float)).tolist()), **info)

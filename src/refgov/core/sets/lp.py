@@ -213,6 +213,13 @@ def maximise_each(
 
     Only the objective changes between solves, so each starts from the previous basis.
     Parameters and errors as in :func:`maximise`.
+
+    Parameters
+    ----------
+    C : array_like, shape (k, n)
+        One objective per row.
+    H, h, bounds, allow_unbounded, allow_infeasible
+        As for :func:`maximise`.
     """
     C = np.atleast_2d(np.asarray(C, dtype=np.float64))
     solver = _build(C.shape[1], H, h, bounds)
@@ -263,7 +270,15 @@ class IncrementalMaximiser:
         self.add_rows(G, g)
 
     def add_rows(self, G: ArrayLike, g: ArrayLike) -> None:
-        """Append rows ``G x <= g`` (columns of the dual model)."""
+        """Append rows ``G x <= g`` (columns of the dual model).
+
+        Parameters
+        ----------
+        G : array_like, shape (k, n)
+            The new rows.
+        g : array_like, shape (k,)
+            Their bounds, ``>= 0`` (the origin must stay feasible).
+        """
         G = np.asarray(G, dtype=np.float64).reshape(-1, self.n)
         g = np.asarray(g, dtype=np.float64).ravel()
         k = G.shape[0]
@@ -280,6 +295,11 @@ class IncrementalMaximiser:
 
         Once ``{G x <= g}`` is known to be bounded the row is not needed; dropping it spares
         ``n`` coefficient changes per solve.
+
+        Parameters
+        ----------
+        enabled : bool
+            True to include the row (the default after construction), False to drop it.
         """
         self._with_tested_row = bool(enabled)
         self._solver.changeColBounds(0, 0.0, _INF if enabled else 0.0)

@@ -346,6 +346,13 @@ def independent_blocks(A: ArrayLike, H: ArrayLike) -> list[NDArray[np.intp]]:
     entries at both (exact zeros: structural, e.g. decoupled axes). The system ``x+ = A x`` under
     ``H x <= h`` is then a product of independent subsystems, one per group.
 
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        The dynamics ``x+ = A x``.
+    H : array_like, shape (m, n)
+        The constraint rows.
+
     Returns
     -------
     list of numpy.ndarray

@@ -88,6 +88,13 @@ class Polyhedron:
         """Whether ``x`` (shape (n,)) or each row of ``x`` (shape (k, n)) lies in the set.
 
         A point belongs if ``H x - h <= tol`` row-wise (rows normalised, so ``tol`` is a distance).
+
+        Parameters
+        ----------
+        x : array_like, shape (n,) or (k, n)
+            The point, or one point per row.
+        tol : float, default ``constants.MEMBERSHIP_TOL``
+            Allowed excess per (unit-norm) row, a distance.
         """
         pts = np.asarray(x, dtype=np.float64)
         if pts.shape[-1] != self.dim or pts.ndim > 2:
@@ -98,6 +105,11 @@ class Polyhedron:
 
     def support(self, c: ArrayLike) -> float:
         """Support function ``max c x`` over the set.
+
+        Parameters
+        ----------
+        c : array_like, shape (n,)
+            The direction.
 
         Raises
         ------
@@ -173,6 +185,11 @@ class Polyhedron:
     ) -> tuple[NDArray[np.float64], float]:
         """Centre and radius of the largest ball in the set (radius capped at ``max_radius``).
 
+        Parameters
+        ----------
+        max_radius : float, default inf
+            Cap on the radius (makes the LP bounded for an unbounded set).
+
         Raises
         ------
         EmptySetError
@@ -214,14 +231,26 @@ class Polyhedron:
 
     # ------------------------------------------------------------------ constructions
     def minimal(self, method: RedundancyMethod = "daqp") -> Polyhedron:
-        """The same set without redundant rows (see :func:`remove_redundant_rows`)."""
+        """The same set without redundant rows (see :func:`remove_redundant_rows`).
+
+        Parameters
+        ----------
+        method : {"daqp", "lp"}, default "daqp"
+            As for :func:`~refgov.core.sets.redundancy.remove_redundant_rows`.
+        """
         if self._trivially_empty:
             return self
         keep = remove_redundant_rows(self._H, self._h, method)
         return Polyhedron(self._H[keep], self._h[keep], dim=self.dim)
 
     def intersect(self, other: Polyhedron) -> Polyhedron:
-        """The intersection (rows stacked, not reduced)."""
+        """The intersection (rows stacked, not reduced).
+
+        Parameters
+        ----------
+        other : Polyhedron
+            A set of the same dimension.
+        """
         if other.dim != self.dim:
             raise ConfigError(f"dimensions differ: {self.dim} and {other.dim}")
         return Polyhedron(
@@ -237,6 +266,13 @@ class Polyhedron:
         Rows are already normalised; they are matched one to one (an optimal assignment, so no
         sorting ties) and a match needs ``|a - a'| <= atol`` entry-wise and
         ``|b - b'| <= atol + rtol |b|``. Meaningful for minimal representations.
+
+        Parameters
+        ----------
+        other : Polyhedron
+            The set to compare with.
+        rtol, atol : float, defaults 1e-6 and 1e-8
+            Relative tolerance on the bounds; absolute tolerance on the row entries and the bounds.
         """
         if other.dim != self.dim or other.n_rows != self.n_rows:
             return False
@@ -258,7 +294,15 @@ class Polyhedron:
         return bool(np.all(cost[rows, cols] <= 1.0))
 
     def contains_set(self, other: Polyhedron, tol: float = constants.REDUNDANCY_TOL) -> bool:
-        """Whether ``other`` is a subset of this set (one support LP per row of this set)."""
+        """Whether ``other`` is a subset of this set (one support LP per row of this set).
+
+        Parameters
+        ----------
+        other : Polyhedron
+            A set of the same dimension.
+        tol : float, default ``constants.REDUNDANCY_TOL``
+            Allowed excess of a row's maximum over ``other`` above its bound.
+        """
         if other.dim != self.dim:
             raise ConfigError(f"dimensions differ: {self.dim} and {other.dim}")
         if other.is_empty():
@@ -271,12 +315,26 @@ class Polyhedron:
         return bool(np.all(values <= self._h + tol))
 
     def same_set_as(self, other: Polyhedron, tol: float = constants.REDUNDANCY_TOL) -> bool:
-        """Whether both describe the same set (mutual containment, by LP; any representation)."""
+        """Whether both describe the same set (mutual containment, by LP; any representation).
+
+        Parameters
+        ----------
+        other : Polyhedron
+            A set of the same dimension.
+        tol : float, default ``constants.REDUNDANCY_TOL``
+            As for :meth:`contains_set`, in both directions.
+        """
         return self.contains_set(other, tol) and other.contains_set(self, tol)
 
 
 def box(lo: ArrayLike, hi: ArrayLike) -> Polyhedron:
-    """The box ``{x : lo <= x <= hi}`` (entries may be infinite: that side is left open)."""
+    """The box ``{x : lo <= x <= hi}`` (entries may be infinite: that side is left open).
+
+    Parameters
+    ----------
+    lo, hi : array_like, shape (n,)
+        Lower and upper bounds of each coordinate (``-inf``/``inf``: that side open).
+    """
     lo_arr = np.asarray(lo, dtype=np.float64).ravel()
     hi_arr = np.asarray(hi, dtype=np.float64).ravel()
     if lo_arr.shape != hi_arr.shape:

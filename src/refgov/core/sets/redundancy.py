@@ -53,6 +53,15 @@ def unique_rows(
     quadrotor and the box rows of the same coordinates have bounds that agree to 1e-16; deciding
     between them by round-off moved 320 rows of ``O_inf,Z`` between two BLAS kernels.) Use
     :func:`merged_bounds` for the bound each kept row stands for. Returned in increasing order.
+
+    Parameters
+    ----------
+    Hn : numpy.ndarray, shape (m, n)
+        Rows normalised to unit norm.
+    hn : numpy.ndarray, shape (m,)
+        Their bounds.
+    tol : float, default ``constants.REDUNDANCY_TOL``
+        Bounds within ``tol`` of a direction's smallest count as equal (the first row is kept).
     """
     if Hn.shape[0] == 0:
         return np.zeros(0, dtype=np.intp)
@@ -63,7 +72,13 @@ def unique_rows(
 def merged_bounds(
     Hn: NDArray[np.float64], hn: NDArray[np.float64], tol: float = constants.REDUNDANCY_TOL
 ) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
-    """:func:`unique_rows` and, for each kept row, the smallest bound of its direction."""
+    """:func:`unique_rows` and, for each kept row, the smallest bound of its direction.
+
+    Parameters
+    ----------
+    Hn, hn, tol
+        As for :func:`unique_rows`.
+    """
     if Hn.shape[0] == 0:
         return np.zeros(0, dtype=np.intp), np.zeros(0)
     return _direction_groups(Hn, hn, tol)

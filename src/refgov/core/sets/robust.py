@@ -242,14 +242,26 @@ class ReachSums:
             self._next_generators = matmul(self._A, self._next_generators)
 
     def support(self, k: int) -> NDArray[np.float64]:
-        """``sigma_k(C_i) = h_(E_k)(C_i)``, shape (m,) (``sigma_0 = 0``)."""
+        """``sigma_k(C_i) = h_(E_k)(C_i)``, shape (m,) (``sigma_0 = 0``).
+
+        Parameters
+        ----------
+        k : int
+            The step, ``>= 0``.
+        """
         if int(k) < 0:
             raise ConfigError(f"the step k must be >= 0, got {k!r}")
         self._extend(int(k))
         return self._support_history[int(k)]
 
     def absolute(self, k: int) -> NDArray[np.float64]:
-        """Upper bound of ``max_(x in E_k) |C_i x|`` (exact for a zero-centred ``W``)."""
+        """Upper bound of ``max_(x in E_k) |C_i x|`` (exact for a zero-centred ``W``).
+
+        Parameters
+        ----------
+        k : int
+            The step, ``>= 0``.
+        """
         if int(k) < 0:
             raise ConfigError(f"the step k must be >= 0, got {k!r}")
         self._extend(int(k))

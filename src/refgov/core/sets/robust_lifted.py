@@ -140,7 +140,13 @@ class QuadraticConstraint:
         return int(self.linear.size)
 
     def output_matrix(self, n_vars: int) -> NDArray[np.float64]:
-        """``M`` as an array (the identity when not given; then ``q`` must equal ``n_vars``)."""
+        """``M`` as an array (the identity when not given; then ``q`` must equal ``n_vars``).
+
+        Parameters
+        ----------
+        n_vars : int
+            Dimension of the state ``z`` the output map acts on.
+        """
         if self.output_map is None:
             if self.output_dim != n_vars:
                 raise ConfigError(
@@ -154,7 +160,13 @@ class QuadraticConstraint:
         return np.asarray(self.output_map)
 
     def evaluate(self, y: ArrayLike) -> float | NDArray[np.float64]:
-        """``p(y)`` for ``y`` of shape (q,) or (..., q) (no margin, no ``F``)."""
+        """``p(y)`` for ``y`` of shape (q,) or (..., q) (no margin, no ``F``).
+
+        Parameters
+        ----------
+        y : array_like, shape (q,) or (..., q)
+            Output(s) ``y = M z``.
+        """
         Y = np.asarray(y, dtype=np.float64)
         if Y.shape[-1:] != (self.output_dim,):
             raise ConfigError(f"y must have a last axis of {self.output_dim}, got {Y.shape}")

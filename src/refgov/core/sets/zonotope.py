@@ -86,6 +86,11 @@ class Zonotope:
     def from_box(cls, lower: ArrayLike, upper: ArrayLike) -> Zonotope:
         """The box ``lower <= x <= upper`` (finite bounds), one generator per coordinate.
 
+        Parameters
+        ----------
+        lower, upper : array_like, shape (n,)
+            Finite bounds, ``lower <= upper``.
+
         Raises
         ------
         ConfigError
@@ -101,7 +106,13 @@ class Zonotope:
 
     @classmethod
     def origin(cls, dim: int) -> Zonotope:
-        """The single point ``0`` of ``R^dim`` (no generators): no disturbance."""
+        """The single point ``0`` of ``R^dim`` (no generators): no disturbance.
+
+        Parameters
+        ----------
+        dim : int
+            The dimension, ``>= 1``.
+        """
         if int(dim) < 1:
             raise ConfigError(f"zonotope dimension must be >= 1, got {dim!r}")
         return cls(np.zeros(int(dim)), np.zeros((int(dim), 0)))
@@ -172,7 +183,13 @@ class Zonotope:
                         np.hstack([self.generators, other.generators]))
 
     def scaled(self, factor: float) -> Zonotope:
-        """The set scaled about the origin: ``s Z = {s x : x in Z}`` (centre scaled too)."""
+        """The set scaled about the origin: ``s Z = {s x : x in Z}`` (centre scaled too).
+
+        Parameters
+        ----------
+        factor : float
+            The scale ``s`` (finite; negative mirrors the set).
+        """
         s = float(factor)
         if not np.isfinite(s):
             raise ConfigError(f"scale factor must be finite, got {factor!r}")
