@@ -59,6 +59,11 @@ class CompileError(RefgovError):
 def backend_precision(backend: str) -> str | None:
     """The export precision of a ``--backend`` choice (None for the Python governor's).
 
+    Parameters
+    ----------
+    backend : str
+        A ``--backend`` choice: ``"auto"``, ``"numpy"``, ``"numba"``, ``"c"`` or ``"c-float32"``.
+
     Raises
     ------
     ConfigError
@@ -99,6 +104,21 @@ def compile_host(
     compiler: str | None = None, link: tuple[str, ...] = (),
 ) -> None:
     """Compile and link ``sources`` into ``output`` with the host compiler.
+
+    Parameters
+    ----------
+    sources : list of pathlib.Path
+        The C files.
+    output : pathlib.Path
+        The program or shared library to write.
+    flags : tuple of str
+        Compiler flags (e.g. ``HOST_FLAGS`` and ``-shared -fPIC`` for a library).
+    include : list of pathlib.Path, optional
+        Folders passed as ``-I``.
+    compiler : str, optional
+        The compiler to run (default: :func:`host_compiler`).
+    link : tuple of str, default ()
+        Flags after the sources and the output (libraries, e.g. ``-lm``).
 
     Raises
     ------
@@ -235,7 +255,17 @@ class CGovernor:
     def step_trusted(
         self, x: np.ndarray, v_prev: np.ndarray, v_nom: np.ndarray
     ) -> tuple[np.ndarray, float, bool]:
-        """One ``refgov_step``: returns ``(v, kappa, admissible)`` as float64 values."""
+        """One ``refgov_step``: returns ``(v, kappa, admissible)`` as float64 values.
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (nx,)
+            Plant state, float64 (converted to the export's precision).
+        v_prev : numpy.ndarray, shape (nv,)
+            Reference applied at the previous sample.
+        v_nom : numpy.ndarray, shape (nv,)
+            Nominal reference now.
+        """
         self._x[:] = x
         self._v_prev[:] = v_prev
         self._v_nom[:] = v_nom
@@ -244,6 +274,15 @@ class CGovernor:
 
     def step(self, x: Any, v_prev: Any, v_nom: Any) -> tuple[np.ndarray, float, bool]:
         """:meth:`step_trusted` with shape checks.
+
+        Parameters
+        ----------
+        x : array_like, shape (nx,)
+            Plant state.
+        v_prev : array_like, shape (nv,)
+            Reference applied at the previous sample.
+        v_nom : array_like, shape (nv,)
+            Nominal reference now.
 
         Raises
         ------
@@ -257,7 +296,15 @@ class CGovernor:
         return self.step_trusted(*arrays)
 
     def is_admissible(self, x: Any, v: Any) -> bool:
-        """``refgov_is_admissible(x, v)``: the test the C step applies to its answers."""
+        """``refgov_is_admissible(x, v)``: the test the C step applies to its answers.
+
+        Parameters
+        ----------
+        x : array_like, shape (nx,)
+            Plant state.
+        v : array_like, shape (nv,)
+            Reference.
+        """
         xs = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1), dtype=self._dtype)
         vs = np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1), dtype=self._dtype)
         if xs.shape != (self.nx,) or vs.shape != (self.nv,):
@@ -285,6 +332,15 @@ class CGovernor:
         exact set's boundary, outside the tightened rows) the segment from the first admissible
         anchor (then 0) to ``v0`` is bisected for its last admissible point; when no anchor is
         admissible, ``v0`` is returned and the first steps fall back.
+
+        Parameters
+        ----------
+        x : array_like, shape (nx,)
+            Plant state at start-up.
+        v0 : array_like, shape (nv,)
+            The float64 start-up reference (e.g. the Python governor's ``initialise``).
+        anchors : tuple of array_like, default ()
+            References to bisect from, tried in order before 0.
         """
         target = np.asarray(v0, dtype=float)
         if self.is_admissible(x, target):
@@ -307,7 +363,13 @@ class CGovernor:
 
     def attach(self, governor: Any) -> None:
         """Make a Python governor step with this C code (``step_trusted``) and start where the
-        C test admits (``initialise`` followed by :meth:`admissible_start`)."""
+        C test admits (``initialise`` followed by :meth:`admissible_start`).
+
+        Parameters
+        ----------
+        governor : PolynomialReferenceGovernor or CommandGovernor
+            The Python governor whose ``step_trusted`` and ``initialise`` are replaced (in place).
+        """
         python_initialise = governor.initialise
 
         def initialise(x: Any, v_nom: Any, v_guess: Any | None = None) -> np.ndarray:
@@ -330,6 +392,8 @@ def c_governor(design_or_set: Any, backend: str = "c", kappa_method: str = "exac
         ``"c"`` or ``"c-float32"``.
     kappa_method
         Must be ``"exact"``: the C code implements the closed-form kappa only.
+    cache_dir : str or os.PathLike, optional
+        Folder of the compiled libraries, keyed by the code's digest (default: the user cache).
 
     Raises
     ------

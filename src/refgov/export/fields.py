@@ -118,6 +118,15 @@ def box_from_rows(H: np.ndarray, h: np.ndarray, exponents: np.ndarray) -> tuple[
     Used when a set object carries no box. The widening (``constants.EXPORT_BOX_WIDENING``) absorbs the
     LP tolerance; the exported code checks this box itself, so its exact value only makes the
     float32 governor more or less cautious, never unsound.
+
+    Parameters
+    ----------
+    H : numpy.ndarray, shape (m, N)
+        The rows of the set.
+    h : numpy.ndarray, shape (m,)
+        Their bounds.
+    exponents : numpy.ndarray, shape (N, n)
+        The basis's exponents (which lifted coordinates are the degree-1 ones).
     """
     from refgov.core.sets.polyhedron import Polyhedron
 

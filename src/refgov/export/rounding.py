@@ -141,6 +141,11 @@ _F32_MAX = float(np.finfo(np.float32).max)
 def gamma(n: int) -> Fraction:
     """``gamma_n = n u / (1 - n u)`` for float32, exact.
 
+    Parameters
+    ----------
+    n : int
+        Number of float32 operations, ``>= 0``.
+
     Raises
     ------
     ValueError
@@ -158,6 +163,11 @@ def _next_f32(value: np.float32, direction: float) -> np.float32:
 
 def round_down_f32(value: Fraction | float) -> np.float32:
     """The largest float32 that is ``<= value`` (exact comparison on rationals).
+
+    Parameters
+    ----------
+    value : fractions.Fraction or float
+        The exact value.
 
     Raises
     ------
@@ -181,6 +191,11 @@ def round_down_f32(value: Fraction | float) -> np.float32:
 def round_up_f32(value: Fraction | float) -> np.float32:
     """The smallest float32 that is ``>= value`` (exact comparison on rationals).
 
+    Parameters
+    ----------
+    value : fractions.Fraction or float
+        The exact value.
+
     Raises
     ------
     ValueError
@@ -193,6 +208,11 @@ def outward_box_f32(
     lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The box ``[lower, upper]`` rounded outward to float32 (step 1 of the module docstring).
+
+    Parameters
+    ----------
+    lower, upper : sequence of float or numpy.ndarray, shape (n,)
+        The float64 box.
 
     Returns
     -------
@@ -279,6 +299,11 @@ def radius_factor(terms: int) -> np.float32:
     ``F >= 1 / ((1 - u)^3 sqrt(1 - gamma_terms))``; the square root is bounded through
     ``1 / sqrt(y) <= 1 / y`` for ``0 < y <= 1``, which only enlarges ``F`` (by about
     ``gamma_terms / 2``).
+
+    Parameters
+    ----------
+    terms : int
+        The largest number of coordinates in a group (``>= 1``; 0 is taken as 1).
     """
     u = UNIT_ROUNDOFF
     exact_upper = 1 / ((1 - u) ** 3 * (1 - gamma(max(terms, 1))))
@@ -313,7 +338,13 @@ def skip_thresholds(H: np.ndarray, h: np.ndarray) -> np.ndarray:
 
 
 def row_norm_bound(H: np.ndarray) -> Fraction:
-    """``N``: a float64 value with ``N >= ||H_i||`` for every row, checked on squares exactly."""
+    """``N``: a float64 value with ``N >= ||H_i||`` for every row, checked on squares exactly.
+
+    Parameters
+    ----------
+    H : numpy.ndarray, shape (m, N)
+        The rows.
+    """
     worst = max(sum((Fraction(float(a)) ** 2 for a in row if a != 0.0), Fraction(0))
                 for row in np.asarray(H, dtype=float))
     candidate = math.sqrt(float(worst))
@@ -333,6 +364,11 @@ def slack_code(y: float | np.float32) -> int:
     float32's bits ``>> 19`` minus ``K + 1``, at most :data:`SLACK_CODE_MAX`. Like the C code,
     it flips the sign bit first (a negative ``y`` comes out below 0); a NaN, which the code never
     codes, gives 0 or 255 by its sign bit.
+
+    Parameters
+    ----------
+    y : float or numpy.float32
+        The slack, converted to float32.
     """
     flipped = _float32_bits(np.float32(y)) ^ 0x80000000
     code = (flipped >> _SLACK_CODE_SHIFT) - (0x1000 + SLACK_CODE_OFFSET + 1)
@@ -340,7 +376,13 @@ def slack_code(y: float | np.float32) -> int:
 
 
 def slack_code_value(code: int) -> Fraction:
-    """``L(S)`` of step 6, exact: the slack a code ``S >= 1`` stands for (0 for ``S = 0``)."""
+    """``L(S)`` of step 6, exact: the slack a code ``S >= 1`` stands for (0 for ``S = 0``).
+
+    Parameters
+    ----------
+    code : int
+        A slack code, in ``[0, SLACK_CODE_MAX]``.
+    """
     if not 0 <= code <= SLACK_CODE_MAX:
         raise ValueError(f"a slack code is in [0, {SLACK_CODE_MAX}], not {code}")
     if code == 0:
@@ -353,6 +395,11 @@ def reach_code(reach: float | np.float32) -> int:
     """``R`` of step 6: the C code's ``refgov_reach_code`` of a float32 reach, bit for bit.
 
     A row with ``slack_code > reach_code`` is skipped, and then ``slack_code_value > reach``.
+
+    Parameters
+    ----------
+    reach : float or numpy.float32
+        The row's reach, converted to float32.
     """
     raw = _float32_bits(np.float32(reach)) >> _SLACK_CODE_SHIFT
     return min(max(raw - SLACK_CODE_OFFSET, 0), SLACK_CODE_MAX)

@@ -166,6 +166,13 @@ def _stack_bound(su_file: Path) -> int:
 def build_cortex_m7(export: CExport, folder: str | os.PathLike[str]) -> CortexM7Build:
     """Cross-compile the replay program for QEMU's mps2-an500 (Cortex-M7).
 
+    Parameters
+    ----------
+    export : CExport
+        The generated governor (:func:`refgov.export.c.generate_c`).
+    folder : str or os.PathLike
+        Where the sources, the object files and the ELF are written.
+
     Raises
     ------
     ToolError
@@ -220,6 +227,11 @@ def build_cortex_m7(export: CExport, folder: str | os.PathLike[str]) -> CortexM7
 def build_plugin(folder: str | os.PathLike[str]) -> Path:
     """The QEMU instruction-counting plugin, built with the host compiler.
 
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Where the plugin's source and shared library are written.
+
     Raises
     ------
     refgov.export.build.CompileError
@@ -262,6 +274,21 @@ def run_cortex_m7(
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Replay ``inputs`` (k, n + r) on QEMU; outputs (k, r + 2) and, with ``plugin``, counts.
 
+    Parameters
+    ----------
+    build : CortexM7Build
+        The ELF of :func:`build_cortex_m7`.
+    export : CExport
+        The governor it was built from (its precision and sizes).
+    inputs : numpy.ndarray, shape (k, n + r)
+        One step per row, the record ``[x, v_prev, v_nom]``.
+    folder : str or os.PathLike
+        Where the input and output files are written.
+    plugin : pathlib.Path, optional
+        The counting plugin of :func:`build_plugin` (None: no instruction counts).
+    timeout : float, default 600.0
+        Seconds QEMU may run.
+
     Returns
     -------
     outputs : numpy.ndarray
@@ -294,6 +321,15 @@ def build_host_replay(export: CExport, folder: str | os.PathLike[str],
                       extra_flags: tuple[str, ...] = ()) -> Path:
     """The replay program built with the host compiler (the flags of the host backend).
 
+    Parameters
+    ----------
+    export : CExport
+        The generated governor.
+    folder : str or os.PathLike
+        Where the sources and the program are written.
+    extra_flags : tuple of str, default ()
+        Compiler flags after the host backend's (e.g. ``-g`` for callgrind).
+
     Raises
     ------
     refgov.export.build.CompileError
@@ -312,7 +348,21 @@ def build_host_replay(export: CExport, folder: str | os.PathLike[str],
 
 def run_host_replay(program: Path, export: CExport, inputs: np.ndarray,
                     folder: str | os.PathLike[str], wrapper: tuple[str, ...] = ()) -> np.ndarray:
-    """Run the host replay on ``inputs``; returns its outputs (as :func:`run_cortex_m7`)."""
+    """Run the host replay on ``inputs``; returns its outputs (as :func:`run_cortex_m7`).
+
+    Parameters
+    ----------
+    program : pathlib.Path
+        The program of :func:`build_host_replay`.
+    export : CExport
+        The governor it was built from.
+    inputs : numpy.ndarray, shape (k, n + r)
+        One step per row, the record ``[x, v_prev, v_nom]``.
+    folder : str or os.PathLike
+        Where the input and output files are written.
+    wrapper : tuple of str, default ()
+        A command the program runs under (e.g. ``("valgrind", "--tool=callgrind")``).
+    """
     work = Path(folder)
     work.mkdir(parents=True, exist_ok=True)
     (work / "in.bin").write_bytes(_inputs_bytes(export, inputs))
@@ -327,6 +377,17 @@ def callgrind_instructions(program: Path, export: CExport, inputs: np.ndarray,
 
     ``valgrind --tool=callgrind --toggle-collect=refgov_step`` counts only while the step runs;
     the count is deterministic.
+
+    Parameters
+    ----------
+    program : pathlib.Path
+        The program of :func:`build_host_replay`.
+    export : CExport
+        The governor it was built from.
+    inputs : numpy.ndarray, shape (k, n + r)
+        The steps to replay.
+    folder : str or os.PathLike
+        Where the files and callgrind's output are written.
 
     Raises
     ------
@@ -353,6 +414,17 @@ def exactly_admissible(H: np.ndarray, h: np.ndarray, exponents: np.ndarray,
     Every row value is computed in float64 with the standard bound on its error (the lift's
     products and the dot product: ``gamma_{N+1} sum |H_ij| |Z_j|`` in double); entries the bound
     cannot decide are recomputed with :class:`fractions.Fraction`.
+
+    Parameters
+    ----------
+    H : numpy.ndarray, shape (m, N)
+        The rows.
+    h : numpy.ndarray, shape (m,)
+        Their bounds.
+    exponents : numpy.ndarray, shape (N, n)
+        The lift's exponents.
+    z : numpy.ndarray, shape (k, n)
+        The points, one per row.
     """
     points = np.atleast_2d(np.asarray(z, dtype=float))
     H = np.asarray(H, dtype=float)
