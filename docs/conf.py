@@ -41,3 +41,14 @@ numpydoc_xref_param_type = False
 
 html_theme = "alabaster"
 html_static_path: list[str] = []
+
+
+def _plain_cli_help(app, what, name, obj, options, lines):  # noqa: ANN001, ARG001 - Sphinx's hook
+    """The command line's docstrings are its ``--help`` text, plain text rather than reST: a
+    ``*`` there (``figures/*.png``) is a character, not emphasis."""
+    if name == "refgov.cli" or name.startswith("refgov.cli."):
+        lines[:] = [line.replace("*", r"\*") for line in lines]
+
+
+def setup(app):  # noqa: ANN001, ANN201 - the Sphinx entry point
+    app.connect("autodoc-process-docstring", _plain_cli_help)

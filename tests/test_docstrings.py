@@ -51,8 +51,8 @@ def _public(module: ModuleType) -> Iterator[tuple[str, object]]:
             yield name, obj
 
 
-def _documented(doc: FunctionDoc | ClassDoc, sections: tuple[str, ...] = ("Parameters",
-                                                                     "Other Parameters")) -> set[str]:
+def _documented(doc: FunctionDoc | ClassDoc,
+                sections: tuple[str, ...] = ("Parameters", "Other Parameters")) -> set[str]:
     names: set[str] = set()
     for section in sections:
         for entry in doc[section]:
@@ -64,7 +64,8 @@ def _documented(doc: FunctionDoc | ClassDoc, sections: tuple[str, ...] = ("Param
 def _record_fields(cls: type) -> list[str] | None:
     """The constructor's parameters of a dataclass or a NamedTuple (its fields), else None."""
     init = cls.__dict__.get("__init__")
-    generated = init is None or getattr(getattr(init, "__code__", None), "co_filename", "") == "<string>"
+    code = getattr(init, "__code__", None)
+    generated = init is None or getattr(code, "co_filename", "") == "<string>"
     if dataclasses.is_dataclass(cls) and generated:  # the dataclass's own __init__, not one written
         return [name for name, field in cls.__dataclass_fields__.items() if field.init]
     if issubclass(cls, tuple) and hasattr(cls, "_fields"):
@@ -159,7 +160,8 @@ def test_every_parameter_documented(qualname: str) -> None:
     assert not missing, "no Parameters entry for:\n" + "\n".join(missing)
 
 
-if __name__ == "__main__":  # the same check over other packages: python tests/test_docstrings.py refgov.jobs
+# The same check over other packages: python tests/test_docstrings.py refgov.jobs refgov.flight
+if __name__ == "__main__":
     import sys
 
     for package in sys.argv[1:] or PACKAGES:

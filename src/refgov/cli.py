@@ -133,7 +133,7 @@ def simulate(
         Optional[str], typer.Option("--flight", help="The flight_id to fly again (with --campaign).")
     ] = None,
 ) -> None:
-    """Fly one scenario; write timeseries.csv, summary.json and figures/\*.png."""
+    """Fly one scenario; write timeseries.csv, summary.json and figures/*.png."""
     from refgov.jobs import runs
 
     if campaign is not None or flight is not None:  # re-fly one campaign flight exactly

@@ -184,8 +184,8 @@ class CommandGovernor:
             The fallback the caller intends; refused unless it is the set's own (as for
             :meth:`PolynomialReferenceGovernor.from_set`).
         tol : float, default ``constants.COMMAND_GOVERNOR_TOL``
-            Distance to ``v_nom`` (in the units of the reference) within which the search's answer is
-            accepted as the closest admissible reference.
+            Distance to ``v_nom`` (in the units of the reference) within which the search's
+            answer is accepted as the closest admissible reference.
         kappa_method : {"exact", "bisection"}, default "exact"
             The paper's governor's method, whose answer starts the search.
         backend : {"auto", "numpy", "numba"}, default "auto"
@@ -343,8 +343,8 @@ class CommandGovernor:
         v_nom : numpy.ndarray, shape (r,)
             Nominal reference the answer should be close to.
         v_start : numpy.ndarray, shape (r,)
-            An admissible reference at ``x`` (the paper's governor's answer); the search never returns
-            one farther from ``v_nom``.
+            An admissible reference at ``x`` (the paper's governor's answer); the search never
+            returns one farther from ``v_nom``.
         """
         start_offset = v_start - v_nom
         rho = float(np.sqrt(start_offset @ start_offset))
