@@ -99,7 +99,7 @@ def final_window_metrics(result: SimulationResult, window_s: float = FINAL_WINDO
 
 
 def intersample_fractions(n_sub: int) -> np.ndarray:
-    """The fractions ``j / (n_sub + 1)``, ``j = 1 .. n_sub``, of ``Ts`` at which a flight is
+    """The fractions ``j / (n_sub + 1)``, ``j = 1, ..., n_sub``, of ``Ts`` at which a flight is
     checked between samples (with the samples, a uniform grid of step ``Ts / (n_sub + 1)``).
 
     Raises
@@ -195,6 +195,15 @@ def flight_metrics(
     - ``rg_step_us_median``: median time of the policy's ``step`` calls (sample 0, the reset,
       excluded), microseconds; None when no time was recorded. ``rg_step_us_p99``, ``rg_step_us_max``:
       the 99th percentile and the worst (wall clock: they include the machine's preemptions).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The flight.
+    window_s : float, default ``FINAL_WINDOW_S``
+        Length of the final window the ``final_*`` metrics average over, s.
+    intersample_points : int, default ``INTERSAMPLE_POINTS``
+        Points per sample interval at which the envelope is checked between samples.
     """
     p = result.params
     T = result.thrusts

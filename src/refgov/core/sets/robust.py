@@ -242,14 +242,26 @@ class ReachSums:
             self._next_generators = matmul(self._A, self._next_generators)
 
     def support(self, k: int) -> NDArray[np.float64]:
-        """``sigma_k(C_i) = h_(E_k)(C_i)``, shape (m,) (``sigma_0 = 0``)."""
+        """``sigma_k(C_i) = h_(E_k)(C_i)``, shape (m,) (``sigma_0 = 0``).
+
+        Parameters
+        ----------
+        k : int
+            The step, ``>= 0``.
+        """
         if int(k) < 0:
             raise ConfigError(f"the step k must be >= 0, got {k!r}")
         self._extend(int(k))
         return self._support_history[int(k)]
 
     def absolute(self, k: int) -> NDArray[np.float64]:
-        """Upper bound of ``max_(x in E_k) |C_i x|`` (exact for a zero-centred ``W``)."""
+        """Upper bound of ``max_(x in E_k) |C_i x|`` (exact for a zero-centred ``W``).
+
+        Parameters
+        ----------
+        k : int
+            The step, ``>= 0``.
+        """
         if int(k) < 0:
             raise ConfigError(f"the step k must be >= 0, got {k!r}")
         self._extend(int(k))
@@ -570,12 +582,12 @@ def sampled_disturbance(
     let ``R_l`` be the coordinates reachable from ``E_l`` through the nonzeros of ``A``:
     ``e^(A t) E_l`` is supported on ``R_l`` and equals ``e^(A_RR t) E_l`` (``A_RR``: the block
     of ``A`` on ``R_l``), so ``||e^(A t) x_j|| <= e^(||A_RR|| |t|) ||x_j||`` for any sign of
-    ``t``. For ``u, v`` in the piece (``|u - u_j|, |v - u_j| <= h/2``):
+    ``t``. For ``u, v`` in the piece (``|u - u_j|, |v - u_j| <= h/2``)::
 
         e^(A u) E_l - x_j  = int_(u_j)^u A e^(A v) E_l dv,
         A e^(A v) E_l      = A x_j + int_(u_j)^v A^2 e^(A (w - u_j)) x_j dw,
 
-    hence, coordinate ``i`` (2-norms),
+    hence, coordinate ``i`` (2-norms)::
 
         |e_i^T A e^(A v) E_l| <= L_ijl
                               = |(A x_j)_i| + (h/2) ||A^2[i, R_l]|| e^(||A_RR|| h/2) ||x_j||,
