@@ -551,7 +551,19 @@ class Constraint:
         return self.expression.polynomial
 
     def residual(self, x: Any, v: Any) -> float:
-        """``p(z) - upper`` at ``z = [x, v]``: the constraint holds when it is ``<= 0``."""
+        """``p(z) - upper`` at ``z = [x, v]``: the constraint holds when it is ``<= 0``.
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+            The state.
+        v : array_like, shape (m,)
+            The reference.
+
+        Returns
+        -------
+        float
+        """
         return self.expression(x, v) - self.upper
 
     def __bool__(self) -> bool:
