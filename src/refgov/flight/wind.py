@@ -20,25 +20,50 @@ Kinds (command line ``--wind SPEC``; see :meth:`WindSpec.parse`):
 
 Nothing here imports RotorPy at module level; :meth:`Wind.rotorpy` and
 :func:`rotorpy_wind_from_spec` give objects with RotorPy's ``update(t, position)`` interface.
+
+The spec strings are :mod:`refgov.flight.wind_spec`, the Dryden model's numbers and filters
+:mod:`refgov.flight.dryden` and the RotorPy adapters :mod:`refgov.flight.rotorpy_wind`; their
+public names are importable from here too.
 """
 
 from __future__ import annotations
 
 import abc
 import copy
-import dataclasses
-import functools
 import math
-import re
 from collections.abc import Mapping
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
-from refgov.base.constants import FOOT_M, KNOT_MPS, WIND_GRID_SNAP
+from refgov.base.constants import WIND_GRID_SNAP
 from refgov.base.errors import ConfigError
+from refgov.flight.dryden import (
+    DRYDEN_W20_MPS,
+    _altitude_ft,
+    _discrete_filters,
+    _sample_filter,
+    dryden_intensity,
+    dryden_scale_length,
+    dryden_state_space,
+    exact_discretisation,
+)
+from refgov.flight.rotorpy_wind import RotorPyWind, rotorpy_wind_from_spec
+from refgov.flight.wind_spec import (
+    DRYDEN_DEFAULT_AIRSPEED_MPS,
+    DRYDEN_DEFAULT_ALTITUDE_M,
+    ROTORPY_NATIVE_KINDS,
+    STEP_HOLD_RANGE_S,
+    VALID_WIND_FORMS,
+    WIND_KINDS,
+    WindSpec,
+    _OPTIONS,
+    _clip_bound,
+    _positive,
+    _real,
+    _seed,
+)
 
 __all__ = [
     "WIND_KINDS",
@@ -62,252 +87,6 @@ __all__ = [
     "dryden_state_space",
     "exact_discretisation",
 ]
-
-#: Every kind of wind a spec string can name.
-WIND_KINDS: tuple[str, ...] = ("none", "constant", "sine", "steps", "dryden")
-
-#: Kinds for which RotorPy's ``rotorpy.wind.default_winds`` has an equivalent class.
-ROTORPY_NATIVE_KINDS: tuple[str, ...] = ("none", "constant", "sine")
-
-#: The forms of a wind spec, as error messages show them.
-VALID_WIND_FORMS: str = "none, constant:WX,WY, sine:AMP,PERIOD, steps:MAX, dryden:SIGMA[,MEANX,MEANY]"
-
-#: Default range of the hold durations of ``steps`` wind, s (each a whole number of samples).
-STEP_HOLD_RANGE_S: tuple[float, float] = (0.5, 3.0)
-
-#: Default altitude of the Dryden model, m (inside its low-altitude range, 10-1000 ft).
-DRYDEN_DEFAULT_ALTITUDE_M: float = 10.0
-
-#: Default airspeed of the frozen-turbulence time scale, m/s (the mean wind speed if larger).
-DRYDEN_DEFAULT_AIRSPEED_MPS: float = 5.0
-
-#: Wind speed at 20 ft, W20, of MIL-HDBK-1797's light / moderate / severe turbulence, m/s.
-DRYDEN_W20_MPS: Mapping[str, float] = MappingProxyType(
-    {"light": 15.0 * KNOT_MPS, "moderate": 30.0 * KNOT_MPS, "severe": 45.0 * KNOT_MPS}
-)
-
-# MIL-HDBK-1797 (MIL-F-8785C) low-altitude model, h in ft: L_u = h / (a + b h)^1.2 and
-# sigma_u = sigma_w / (a + b h)^0.4 with sigma_w = 0.1 W20; valid for 10 ft <= h <= 1000 ft.
-_DRYDEN_A = 0.177
-_DRYDEN_B = 0.000823
-_DRYDEN_SCALE_EXPONENT = 1.2
-_DRYDEN_INTENSITY_EXPONENT = 0.4
-_DRYDEN_SIGMA_W_PER_W20 = 0.1
-_DRYDEN_MIN_ALTITUDE_FT = 10.0
-_DRYDEN_MAX_ALTITUDE_FT = 1000.0
-
-# Names of the numbers of each kind, in order (also the count each takes).
-_FIELDS: dict[str, tuple[str, ...]] = {
-    "none": (),
-    "constant": ("WX", "WY"),
-    "sine": ("AMP", "PERIOD"),
-    "steps": ("MAX",),
-    "dryden": ("SIGMA", "MEANX", "MEANY"),
-}
-_NONNEGATIVE = {"AMP", "MAX", "SIGMA"}
-_POSITIVE = {"PERIOD"}
-
-# Keyword options of make_wind per kind, with their defaults.
-_OPTIONS: dict[str, dict[str, Any]] = {
-    "none": {},
-    "constant": {},
-    "sine": {},
-    "steps": {"vertices": False, "hold_min": STEP_HOLD_RANGE_S[0], "hold_max": STEP_HOLD_RANGE_S[1]},
-    "dryden": {"altitude": DRYDEN_DEFAULT_ALTITUDE_M, "airspeed": DRYDEN_DEFAULT_AIRSPEED_MPS},
-}
-
-# A decimal number: optional sign, digits with an optional point (or a point and digits), an
-# optional exponent. ASCII digits only (float() would also take '1_0', 'nan', 'inf' and others).
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
-
-
-# --------------------------------------------------------------------------------------------
-# Spec strings
-# --------------------------------------------------------------------------------------------
-
-
-def _format_number(value: float) -> str:
-    """Shortest text that reads back as ``value`` exactly (``1.0`` -> ``'1'``)."""
-    text = repr(float(value))
-    return text[:-2] if text.endswith(".0") else text
-
-
-def _spec_error(text: object, reason: str) -> ConfigError:
-    return ConfigError(f"Wind spec {text!r} is invalid ({reason}); valid forms are {VALID_WIND_FORMS}.")
-
-
-def _check_values(kind: str, values: tuple[float, ...], text: object) -> None:
-    for name, value in zip(_FIELDS[kind], values):
-        if not math.isfinite(value):
-            raise _spec_error(text, f"{name} must be finite, got {_format_number(value)}")
-        if name in _NONNEGATIVE and value < 0.0:
-            raise _spec_error(text, f"{name} must be >= 0, got {_format_number(value)}")
-        if name in _POSITIVE and value <= 0.0:
-            raise _spec_error(text, f"{name} must be > 0, got {_format_number(value)}")
-
-
-@dataclasses.dataclass(frozen=True)
-class WindSpec:
-    """A parsed, validated wind spec.
-
-    Attributes
-    ----------
-    kind : str
-        One of :data:`WIND_KINDS`.
-    values : tuple of float
-        The numbers of the kind, SI: ``()`` for none, ``(WX, WY)`` m/s for constant,
-        ``(AMP, PERIOD)`` m/s and s for sine, ``(MAX,)`` m/s for steps and ``(SIGMA, MEANX,
-        MEANY)`` m/s for dryden (the mean is ``(0, 0)`` when the spec omits it).
-    text : str
-        The canonical spec string, e.g. ``"constant:1.5,-0.5"``: the kind in lower case, each
-        number in the shortest form that reads back exactly, no spaces, and for dryden the mean
-        only when it is not zero. ``WindSpec.parse(spec.text) == spec``. Computed when not given.
-
-    Raises
-    ------
-    ConfigError
-        An unknown kind, a wrong count of numbers, a non-finite number, a negative AMP, MAX or
-        SIGMA, a PERIOD <= 0, or a ``text`` that is not the canonical form of kind and values.
-    """
-
-    kind: str
-    values: tuple[float, ...]
-    text: str = ""
-
-    def __post_init__(self) -> None:
-        if self.kind not in WIND_KINDS:
-            raise _spec_error(self.kind, f"unknown kind {self.kind!r}")
-        try:
-            values = tuple(float(v) + 0.0 for v in self.values)  # + 0.0 turns -0.0 into 0.0
-        except (TypeError, ValueError):
-            raise _spec_error(self.kind, f"values {self.values!r} are not numbers") from None
-        if self.kind == "dryden" and len(values) == 1:
-            values = (values[0], 0.0, 0.0)
-        if len(values) != len(_FIELDS[self.kind]):
-            raise _spec_error(self.kind, f"{self.kind!r} takes {len(_FIELDS[self.kind])} numbers, got {len(values)}")
-        _check_values(self.kind, values, self.kind)
-        object.__setattr__(self, "values", values)
-        canonical = self._canonical_text()
-        if self.text and self.text != canonical:
-            raise ConfigError(
-                f"WindSpec 'text' must be the canonical form {canonical!r} of its kind and values, got {self.text!r}."
-            )
-        object.__setattr__(self, "text", canonical)
-
-    def _canonical_text(self) -> str:
-        values = self.values
-        if self.kind == "dryden" and values[1] == 0.0 and values[2] == 0.0:
-            values = values[:1]
-        if not values:
-            return self.kind
-        return f"{self.kind}:" + ",".join(_format_number(v) for v in values)
-
-    def __str__(self) -> str:
-        return self.text
-
-    @classmethod
-    def parse(cls, text: str) -> WindSpec:
-        """Parse a spec string such as ``"constant:1.5,-0.5"`` or ``" Sine : 2 , 4 "``.
-
-        Parameters
-        ----------
-        text : str
-            ``none``, ``constant:WX,WY``, ``sine:AMP,PERIOD``, ``steps:MAX`` or
-            ``dryden:SIGMA[,MEANX,MEANY]`` (m/s and s). The kind is case-insensitive; spaces
-            around the kind and the numbers are ignored.
-
-        Returns
-        -------
-        WindSpec
-
-        Raises
-        ------
-        ConfigError
-            On anything malformed (unknown kind, wrong count of numbers, a number that is not a
-            plain decimal, non-finite, negative AMP/MAX/SIGMA, PERIOD <= 0), in one sentence that
-            quotes ``text`` and lists the valid forms.
-        """
-        if not isinstance(text, str):
-            raise _spec_error(text, "it must be a string")
-        kind, colon, rest = text.strip().partition(":")
-        kind = kind.strip().lower()
-        if kind not in WIND_KINDS:
-            raise _spec_error(text, f"unknown kind {kind!r}")
-        fields = _FIELDS[kind]
-        if not colon:
-            if fields:
-                raise _spec_error(text, f"{kind!r} needs numbers after a colon")
-            return cls(kind, ())
-        if not fields:
-            raise _spec_error(text, f"{kind!r} takes no numbers")
-        items = [item.strip() for item in rest.split(",")]
-        for item in items:
-            if not _NUMBER.fullmatch(item):
-                raise _spec_error(text, f"{item!r} is not a number")
-        allowed = (1, 3) if kind == "dryden" else (len(fields),)
-        if len(items) not in allowed:
-            names = "SIGMA[,MEANX,MEANY]" if kind == "dryden" else ",".join(fields)
-            raise _spec_error(text, f"{kind!r} takes {names}, got {len(items)} number(s)")
-        values = tuple(float(item) for item in items)
-        if kind == "dryden" and len(values) == 1:
-            values = (values[0], 0.0, 0.0)
-        _check_values(kind, values, text)
-        return cls(kind, values)
-
-    def bound(self) -> tuple[float, float] | None:
-        """``(sup |w_x|, sup |w_y|)`` over all time, m/s, for the bounded kinds; None for dryden.
-
-        The bound is the least one that holds for every seed: none ``(0, 0)``; constant
-        ``(|WX|, |WY|)``; sine ``(AMP, AMP)`` (attained at ``t = PERIOD/4`` and ``t = 0``);
-        steps ``(MAX, MAX)`` (every value is drawn from ``[-MAX, MAX]``, or is ``+-MAX``).
-        Dryden gusts are Gaussian, so no finite bound holds; clip them (:meth:`Wind.clipped`)
-        when one is needed.
-        """
-        if self.kind == "none":
-            return (0.0, 0.0)
-        if self.kind == "constant":
-            return (abs(self.values[0]), abs(self.values[1]))
-        if self.kind in ("sine", "steps"):
-            return (self.values[0], self.values[0])
-        return None
-
-
-# --------------------------------------------------------------------------------------------
-# Validation helpers
-# --------------------------------------------------------------------------------------------
-
-
-def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"Wind '{name}' must be a number, got {value!r}.")
-    out = float(value)
-    if not math.isfinite(out):
-        raise ConfigError(f"Wind '{name}' must be finite, got {out!r}.")
-    return out
-
-
-def _positive(name: str, value: object) -> float:
-    out = _real(name, value)
-    if out <= 0.0:
-        raise ConfigError(f"Wind '{name}' must be positive, got {out!r}.")
-    return out
-
-
-def _clip_bound(bound: object) -> tuple[float, float]:
-    try:
-        bx, by = bound  # type: ignore[misc]
-    except (TypeError, ValueError):
-        raise ConfigError(f"Wind clip bound must be a pair (b_x, b_y) in m/s, got {bound!r}.") from None
-    out = (_real("clip[0]", bx), _real("clip[1]", by))
-    if out[0] < 0.0 or out[1] < 0.0:
-        raise ConfigError(f"Wind clip bound must be >= 0 m/s on both axes, got {bound!r}.")
-    return out
-
-
-def _seed(seed: object) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
-        raise ConfigError(f"Wind 'seed' must be a non-negative integer, got {seed!r}.")
-    return int(seed)
 
 
 def _rng(seed: int, stream: int) -> np.random.Generator:
@@ -615,185 +394,6 @@ class StepWind(_GridWind):
         return np.abs(self._grid[i0 : i1 + 1]).max(axis=0)
 
 
-# --------------------------------------------------------------------------------------------
-# Dryden gusts
-# --------------------------------------------------------------------------------------------
-
-
-def _altitude_ft(altitude_m: object) -> float:
-    h_m = _real("altitude", altitude_m)
-    h_ft = h_m / FOOT_M
-    if not (_DRYDEN_MIN_ALTITUDE_FT <= h_ft <= _DRYDEN_MAX_ALTITUDE_FT):
-        low, high = _DRYDEN_MIN_ALTITUDE_FT * FOOT_M, _DRYDEN_MAX_ALTITUDE_FT * FOOT_M
-        raise ConfigError(
-            f"Wind 'altitude' must lie in the Dryden low-altitude range [{low!r}, {high!r}] m "
-            f"(10 to 1000 ft), got {h_m!r}."
-        )
-    return h_ft
-
-
-def dryden_scale_length(altitude_m: float) -> float:
-    """Longitudinal and lateral scale length ``L_u = L_v`` of the low-altitude Dryden model, m.
-
-    ``L_u = h / (0.177 + 0.000823 h)^1.2`` with ``h`` in ft (MIL-HDBK-1797, MIL-F-8785C), for
-    10 ft <= h <= 1000 ft; converted with 1 ft = 0.3048 m exactly.
-
-    Parameters
-    ----------
-    altitude_m : float
-        Height above ground, m (3.048 to 304.8).
-    """
-    h_ft = _altitude_ft(altitude_m)
-    return h_ft / (_DRYDEN_A + _DRYDEN_B * h_ft) ** _DRYDEN_SCALE_EXPONENT * FOOT_M
-
-
-def dryden_intensity(w20_mps: float, altitude_m: float) -> float:
-    """Longitudinal (= lateral) turbulence intensity ``sigma_u`` of the low-altitude model, m/s.
-
-    ``sigma_w = 0.1 W20`` and ``sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4`` with
-    ``h`` in ft (MIL-HDBK-1797). W20 is the wind speed at 20 ft: see :data:`DRYDEN_W20_MPS` for
-    light, moderate and severe turbulence. The result is the SIGMA of a ``dryden:`` spec.
-
-    Parameters
-    ----------
-    w20_mps : float
-        Wind speed at 20 ft, m/s (>= 0).
-    altitude_m : float
-        Height above ground, m (3.048 to 304.8).
-    """
-    w20 = _real("w20", w20_mps)
-    if w20 < 0.0:
-        raise ConfigError(f"Dryden 'w20' must be >= 0 m/s, got {w20!r}.")
-    h_ft = _altitude_ft(altitude_m)
-    return _DRYDEN_SIGMA_W_PER_W20 * w20 / (_DRYDEN_A + _DRYDEN_B * h_ft) ** _DRYDEN_INTENSITY_EXPONENT
-
-
-def dryden_state_space(sigma: float, scale_length: float, airspeed: float) -> tuple[
-    tuple[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]
-]:
-    """State-space realisations ``(A, B, C)`` of the longitudinal and lateral Dryden filters.
-
-    With ``tau = L / V``:
-
-    - ``H_u(s) = sigma sqrt(2 L / (pi V)) / (1 + tau s)``,
-    - ``H_v(s) = sigma sqrt(L / (pi V)) (1 + sqrt(3) tau s) / (1 + tau s)^2``.
-
-    Normalisation: the handbook's spectra ``Phi(omega) = |H(j omega)|^2`` integrate to
-    ``int_0^inf Phi d omega = sigma^2``. White noise ``n`` of unit intensity
-    (``E[n(t) n(s)] = delta(t - s)``) through ``H`` has variance ``(1/2pi) int_{-inf}^{inf}
-    |H|^2 d omega = sigma^2 / pi``, not ``sigma^2``; so the realisations returned here are of
-    ``sqrt(pi) H``, and unit-intensity noise through them has RMS ``sigma`` exactly (the
-    handbook's spectrum corresponds to noise of intensity pi).
-
-    The lateral filter is realised as the cascade ``x1 = k/(1 + tau s) n``,
-    ``x2 = x1/(1 + tau s)``, ``y = sqrt(3) x1 + (1 - sqrt(3)) x2``, since
-    ``(1 + sqrt(3) tau s) / (1 + tau s)^2 = sqrt(3)/(1 + tau s) + (1 - sqrt(3))/(1 + tau s)^2``.
-
-    Parameters
-    ----------
-    sigma : float
-        RMS of the output, m/s (>= 0).
-    scale_length : float
-        L, m (> 0).
-    airspeed : float
-        V, m/s (> 0).
-
-    Returns
-    -------
-    (A_u, B_u, C_u), (A_v, B_v, C_v)
-        Arrays of shapes (1, 1), (1, 1), (1,) and (2, 2), (2, 1), (2,); ``x' = A x + B n``,
-        ``gust = C x``, ``n`` unit-intensity white noise.
-    """
-    tau = scale_length / airspeed
-    gain_u = sigma * math.sqrt(2.0 * tau / math.pi)  # sigma sqrt(2 L / (pi V))
-    gain_v = sigma * math.sqrt(tau / math.pi)  # sigma sqrt(L / (pi V))
-    root_pi = math.sqrt(math.pi)
-    lon = (np.array([[-1.0 / tau]]), np.array([[root_pi * gain_u / tau]]), np.array([1.0]))
-    lat = (
-        np.array([[-1.0 / tau, 0.0], [1.0 / tau, -1.0 / tau]]),
-        np.array([[root_pi * gain_v / tau], [0.0]]),
-        np.array([math.sqrt(3.0), 1.0 - math.sqrt(3.0)]),
-    )
-    return lon, lat
-
-
-def exact_discretisation(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact sampling of ``x' = A x + B n`` (n unit-intensity white noise) with step ``dt``.
-
-    ``x[k+1] = Ad x[k] + w[k]`` with ``Ad = e^{A dt}`` and ``w[k] ~ N(0, Qd)`` independent,
-    ``Qd = int_0^dt e^{A s} B B^T e^{A^T s} ds``, both from one matrix exponential (Van Loan,
-    1978): ``F = expm([[-A, B B^T], [0, A^T]] h)``, ``Ad = F22^T``, ``Qd = Ad F12``. The block
-    ``e^{-A h}`` grows like ``e^{h |A|}``, so for a long step the exponential is taken over
-    ``h = dt / 2^j`` with ``h |A|_1 <= 1`` and doubled ``j`` times, exactly:
-    ``Ad(2h) = Ad(h)^2``, ``Qd(2h) = Ad(h) Qd(h) Ad(h)^T + Qd(h)`` (the noise of the first half
-    propagated through the second, plus the second's own). The sampled sequence has exactly the
-    joint distribution of the continuous process at the grid instants.
-
-    Returns
-    -------
-    Ad, Qd : ndarray
-        Shapes (n, n); ``Qd`` symmetrised.
-    """
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
-    n = A.shape[0]
-    norm = float(np.abs(A).sum(axis=0).max()) * dt
-    doublings = max(0, math.ceil(math.log2(norm))) if norm > 1.0 else 0
-    h = dt / 2.0**doublings
-    M = np.zeros((2 * n, 2 * n))
-    M[:n, :n] = -A
-    M[:n, n:] = B @ B.T
-    M[n:, n:] = A.T
-    F = scipy.linalg.expm(M * h)
-    Ad = F[n:, n:].T
-    Qd = Ad @ F[:n, n:]
-    for _ in range(doublings):
-        Qd = Ad @ Qd @ Ad.T + Qd
-        Ad = Ad @ Ad
-    return Ad, 0.5 * (Qd + Qd.T)
-
-
-def _psd_factor(S: np.ndarray) -> np.ndarray:
-    """``G`` with ``G G^T = S`` for a symmetric positive semi-definite ``S`` (eigenvalues < 0 from
-    rounding are set to 0)."""
-    eigval, eigvec = np.linalg.eigh(0.5 * (S + S.T))
-    return eigvec * np.sqrt(np.clip(eigval, 0.0, None))
-
-
-@functools.lru_cache(maxsize=64)
-def _discrete_filters(sigma: float, scale_length: float, airspeed: float, dt: float) -> tuple[
-    tuple[tuple[tuple[float, ...], ...], np.ndarray, np.ndarray, tuple[float, ...]], ...
-]:
-    """Per Dryden filter (u, then v): ``Ad`` (rows, as floats), the factors ``G_P`` and ``G_Q``
-    (``G G^T`` = the stationary covariance P, the step covariance Qd) and ``C``. Cached: every
-    seed of the same model and step shares them (the matrix exponential dominates a short run)."""
-    out = []
-    for A, B, C in dryden_state_space(sigma, scale_length, airspeed):
-        Ad, Qd = exact_discretisation(A, B, dt)
-        P = scipy.linalg.solve_discrete_lyapunov(Ad, Qd)  # Ad P Ad^T - P + Qd = 0
-        factors = [_psd_factor(P), _psd_factor(Qd)]
-        for factor in factors:
-            factor.setflags(write=False)
-        rows = tuple(tuple(float(v) for v in row) for row in Ad)
-        out.append((rows, factors[0], factors[1], tuple(float(v) for v in C)))
-    return tuple(out)
-
-
-def _sample_filter(rows: tuple[tuple[float, ...], ...], factor_P: np.ndarray, factor_Q: np.ndarray,
-                   c: tuple[float, ...], n_points: int, rng: np.random.Generator) -> np.ndarray:
-    """Filter output at ``k dt``, ``k = 0 .. n_points - 1``, started in its stationary law:
-    ``x[0] ~ N(0, P)``, ``x[k+1] = Ad x[k] + w[k]``, ``w[k] ~ N(0, Qd)``, output ``C x[k]``."""
-    n = len(rows)
-    state = (factor_P @ rng.standard_normal(n)).tolist()
-    noise = (rng.standard_normal((n_points - 1, n)) @ factor_Q.T).tolist()
-    out = np.empty(n_points)
-    out[0] = sum(ci * si for ci, si in zip(c, state))
-    for k in range(n_points - 1):  # a scalar loop (n <= 2 states)
-        state = [sum(r * s for r, s in zip(row, state)) + wi for row, wi in zip(rows, noise[k])]
-        out[k + 1] = sum(ci * si for ci, si in zip(c, state))
-    return out
-
-
 class DrydenWind(_GridWind):
     """Mean wind plus Dryden gusts (kind ``dryden``), linear between the grid instants.
 
@@ -972,59 +572,3 @@ def make_wind(spec: str | WindSpec, *, seed: int = 0, duration: float, sample_ti
     resolved = _resolve_options(parsed.kind, options)
     wind = _CLASSES[parsed.kind](parsed, seed, duration, sample_time, resolved)
     return wind if clip is None else wind.clipped(clip)
-
-
-class RotorPyWind:
-    """A :class:`Wind` with the interface of RotorPy's wind profiles (duck-typed, no import).
-
-    ``update(t, position)`` returns ``[w_x, w_y, 0.0]`` (m/s, world frame) at time ``t``; the
-    field is uniform, so ``position`` is ignored.
-    """
-
-    def __init__(self, wind: Wind) -> None:
-        self.wind = wind
-
-    def update(self, t: float, position: object = None) -> np.ndarray:
-        """Wind at time ``t`` (s): ``np.array([w_x, w_y, 0.0])``, m/s."""
-        w = self.wind.velocity(float(t))
-        return np.array([w[0], w[1], 0.0])
-
-    def __repr__(self) -> str:
-        return f"RotorPyWind({self.wind!r})"
-
-
-def rotorpy_wind_from_spec(spec: str | WindSpec) -> object:
-    """RotorPy's own wind class equal to the spec's wind, for none, constant and sine.
-
-    ``none`` -> ``NoWind()``; ``constant:WX,WY`` -> ``ConstantWind(WX, WY, 0)``;
-    ``sine:AMP,PERIOD`` -> ``SinusoidWind([AMP, AMP, 0], [1/P, 1/P, 1/P], [0, P/4, 0])`` (RotorPy's
-    phase is a time offset, s: ``A sin(2 pi f (t + p))``, and ``sin(2 pi (t + P/4)/P) =
-    cos(2 pi t / P)``). RotorPy is imported here, never at module level (and never its
-    ``dryden_winds``, which needs torch).
-
-    Raises
-    ------
-    ConfigError
-        For steps and dryden (no RotorPy class fits: use ``make_wind(...).rotorpy()``), on a
-        malformed spec, or when RotorPy is not installed.
-    """
-    parsed = spec if isinstance(spec, WindSpec) else WindSpec.parse(spec)
-    if parsed.kind not in ROTORPY_NATIVE_KINDS:
-        raise ConfigError(
-            f"No RotorPy wind class matches {parsed.text!r} (only {', '.join(ROTORPY_NATIVE_KINDS)} do); "
-            f"use make_wind(...).rotorpy()."
-        )
-    try:
-        from rotorpy.wind import default_winds
-    except ImportError as exc:
-        raise ConfigError(f"RotorPy's winds need RotorPy: pip install refgov[rotorpy] ({exc}).") from None
-    if parsed.kind == "none":
-        return default_winds.NoWind()
-    if parsed.kind == "constant":
-        return default_winds.ConstantWind(parsed.values[0], parsed.values[1], 0.0)
-    amplitude, period = parsed.values
-    return default_winds.SinusoidWind(
-        amplitudes=np.array([amplitude, amplitude, 0.0]),
-        frequencies=np.full(3, 1.0 / period),
-        phase=np.array([0.0, 0.25 * period, 0.0]),
-    )
