@@ -58,7 +58,7 @@ def design_intersample_excess(L, S, U, C, factor_start, factor_var, factor_power
     factor_start, factor_var, factor_power : ndarray of int
         Monomial ``m`` is the product of ``z[factor_var[f]] ** factor_power[f]`` over ``f`` in
         ``factor_start[m] .. factor_start[m + 1] - 1`` (its nonzero exponents only, as
-        :func:`refgov.core.lifting.evaluate_polynomial` multiplies them).
+        :func:`refgov.core.polynomials.evaluate_polynomial` multiplies them).
     Minv : ndarray, shape (4, 4)
         ``M_eff^{-1}`` (Eq. 32), so that ``T = Minv @ wrench`` is Eq. (34).
     wind_out : ndarray of int, shape (n_w,)

@@ -40,6 +40,8 @@ DESIGN_SOURCES: tuple[str, ...] = (
     "base/constants.py",
     "base/options.py",
     "core/lifting.py",
+    "core/monomials.py",
+    "core/polynomials.py",
     "core/systems.py",
     "core/intervals.py",
     "core/reproducible.py",

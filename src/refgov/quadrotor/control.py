@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from refgov.core.lifting import Polynomial
+from refgov.core.polynomials import Polynomial
 from refgov.quadrotor.model import (
     CONSTANT,
     MONOMIALS,

@@ -32,14 +32,9 @@ from refgov.base import constants
 from refgov.io.cache import CacheSetting, cache_key, default_cache_dir, resolve_cache_dir
 from refgov.base.errors import CacheError, ConfigError
 from refgov.core.governors import PolynomialReferenceGovernor
-from refgov.core.lifting import (
-    MonomialBasis,
-    box_constraint_rows,
-    lifted_dynamics,
-    minimal_basis,
-    monomial_basis,
-    polynomial_constraint_rows,
-)
+from refgov.core.lifting import lifted_dynamics, minimal_basis
+from refgov.core.monomials import MonomialBasis, box_constraint_rows, monomial_basis
+from refgov.core.polynomials import polynomial_constraint_rows
 from refgov.base.options import Backend, KappaMethod, Lifting, choose
 from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.parameters import QuadrotorParameters

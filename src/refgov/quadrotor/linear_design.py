@@ -48,7 +48,7 @@ from refgov.base import constants
 from refgov.io.cache import CacheSetting, cache_key, resolve_cache_dir
 from refgov.base.errors import CacheError, ConfigError
 from refgov.core.governors import PolynomialReferenceGovernor
-from refgov.core.lifting import MonomialBasis, monomial_bounds, monomial_basis
+from refgov.core.monomials import MonomialBasis, monomial_bounds, monomial_basis
 from refgov.base.options import Backend, KappaMethod
 from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.design import REFERENCE_INDEX, EnvelopeDesign, linear_constraint_rows
@@ -81,7 +81,7 @@ def interval_linearised_rows(
     Each output is split into its affine part and the rest,
     ``p_i(z) = c_i + l_i . z + N_i(z)`` with ``N_i(z) = sum_k a_ik m_k(z)`` over its monomials of
     degree >= 2. Over the box each monomial lies in its exact range ``[mlo_k, mhi_k]``
-    (:func:`refgov.core.lifting.monomial_bounds`), so ``a_ik m_k(z)`` lies in
+    (:func:`refgov.core.monomials.monomial_bounds`), so ``a_ik m_k(z)`` lies in
     ``[min(a_ik mlo_k, a_ik mhi_k), max(...)]``, and summing,
     ``nlo_i <= N_i(z) <= nhi_i`` for every ``z`` in the box. The rows are::
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from refgov.core.lifting import Polynomial
+from refgov.core.polynomials import Polynomial
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 __all__ = [

@@ -79,7 +79,8 @@ from typing import Any
 import numpy as np
 
 from refgov.base.errors import ConfigError, DisturbanceTooLargeError
-from refgov.core.lifting import minimal_basis, monomial_basis, monomial_bounds
+from refgov.core.lifting import minimal_basis
+from refgov.core.monomials import monomial_basis, monomial_bounds
 from refgov.base.options import Lifting, MismatchModel, choose
 from refgov.quadrotor.closed_loop import closed_loop_matrices, design_system
 from refgov.quadrotor.model import Z_LAT, Z_LON

@@ -77,7 +77,7 @@ from refgov.base import constants
 from refgov.base.errors import ConfigError
 from refgov.core.governors._quadratic import padded_gather
 from refgov.core.governors.polynomial import GovernorStep, PolynomialReferenceGovernor
-from refgov.core.lifting import MonomialBasis
+from refgov.core.monomials import MonomialBasis
 from refgov.base.options import Backend, KappaMethod
 
 if TYPE_CHECKING:

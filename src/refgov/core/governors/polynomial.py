@@ -32,7 +32,7 @@ from refgov.base.errors import ConfigError, EmptySetError, InfeasibleStartError
 from refgov.core.governors import _quadratic
 from refgov.core.governors._quadratic import QuadraticRows, segment_point
 from refgov.core.governors._start import START_OPTIMALITY_GAP, StartRows
-from refgov.core.lifting import MonomialBasis
+from refgov.core.monomials import MonomialBasis
 from refgov.base.options import Backend, KappaMethod, choose, values
 from refgov.core.sets.rows import normalise_rows
 

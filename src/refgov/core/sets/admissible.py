@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from refgov.base import constants
 from refgov.base.errors import ConfigError
-from refgov.core.lifting import MonomialBasis
+from refgov.core.monomials import MonomialBasis
 from refgov.core.sets.polyhedron import Polyhedron
 from refgov.core.sets.rows import normalise_rows
 

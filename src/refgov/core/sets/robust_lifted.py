@@ -24,12 +24,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from refgov.base import constants
 from refgov.base.errors import ConfigError, DisturbanceTooLargeError
-from refgov.core.lifting import (
-    MonomialBasis,
-    lifted_dynamics,
-    monomial_bounds,
-    polynomial_to_lifted,
-)
+from refgov.core.lifting import lifted_dynamics
+from refgov.core.monomials import MonomialBasis, monomial_bounds
+from refgov.core.polynomials import polynomial_to_lifted
 from refgov.core.reproducible import matmul, row_norms
 from refgov.core.sets import lp, moas
 from refgov.core.sets.moas import MOASMethod, MOASResult, ProgressCallback, StepBounds
@@ -175,7 +172,7 @@ def quadratic_constraints(
 ) -> list[QuadraticConstraint]:
     """``lower <= p(y) <= upper`` for polynomials of degree <= 2 as :class:`QuadraticConstraint`.
 
-    The representation of :func:`refgov.core.lifting.polynomial_constraint_rows`: ``p_i(y) =
+    The representation of :func:`refgov.core.polynomials.polynomial_constraint_rows`: ``p_i(y) =
     sum_k coefficients[i, k] y^exponents[k]`` (a zero exponent is the constant; repeated
     exponents add), here on the output ``y`` (``q = exponents.shape[1]`` variables).
 
@@ -249,8 +246,8 @@ def region_box_constraints(
     """Constraints ``L_jl <= z_j z_l <= U_jl`` from the bounding box of ``region``.
 
     ``[L_jl, U_jl]`` is the exact range of ``z_j z_l`` over the box (interval products, as
-    :func:`refgov.core.lifting.monomial_bounds`). The lower side of a square (0, since the box holds
-    the origin) is left out, as in :func:`refgov.core.lifting.box_constraint_rows`: it would put the
+    :func:`refgov.core.monomials.monomial_bounds`). The lower side of a square (0, since the box holds
+    the origin) is left out, as in :func:`refgov.core.monomials.box_constraint_rows`: it would put the
     origin on the boundary. Every point of ``region`` satisfies them; as robust constraints they
     bound the degree-2 coordinates of the lifted set, which makes it bounded.
 
