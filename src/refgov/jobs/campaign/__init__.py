@@ -8,6 +8,7 @@ envelope at the samples and between them, and writes ``flights.csv``, ``summary.
 figures; ``refgov simulate --campaign DIR --flight ID`` flies any flight again, exactly.
 
 Modules: :mod:`~refgov.jobs.campaign.spec` (the file, its draws, the flights),
+:mod:`~refgov.jobs.campaign.distributions` and :mod:`~refgov.jobs.campaign.cases` (its parts),
 :mod:`~refgov.jobs.campaign.designs` (the one function that builds a design),
 :mod:`~refgov.flight.compiled` (the compiled flight loops), :mod:`~refgov.jobs.campaign.flight` (one
 flight on a worker), :mod:`~refgov.jobs.campaign.engine` (the Dask driver),
@@ -23,7 +24,9 @@ from refgov.jobs.campaign.engine import CampaignOutcome, print_summary, read_rec
 from refgov.jobs.campaign.flight import TABLE_COLUMNS, flight_row
 from refgov.jobs.campaign.outputs import read_flights, write_flights
 from refgov.jobs.campaign.replay import find_flight, replay_flight
-from refgov.jobs.campaign.spec import CampaignSpec, Case, DesignChoice, Distribution, Flight, load_campaign
+from refgov.jobs.campaign.cases import Case, DesignChoice, Flight
+from refgov.jobs.campaign.distributions import Distribution
+from refgov.jobs.campaign.spec import CampaignSpec, load_campaign
 
 __all__ = [
     "TABLE_COLUMNS",

@@ -28,7 +28,8 @@ from refgov.jobs.batches import Batch, check_int, remove_if_unused, run_batches
 from refgov.jobs.campaign.designs import build_design
 from refgov.jobs.campaign.flight import TABLE_COLUMNS, fly_flights
 from refgov.jobs.campaign.outputs import is_campaign_row, row_from_journal, summarise, write_flights
-from refgov.jobs.campaign.spec import CAMPAIGN_VERSION, CampaignSpec, Flight
+from refgov.jobs.campaign.cases import CAMPAIGN_VERSION, Flight
+from refgov.jobs.campaign.spec import CampaignSpec
 from refgov.base.errors import ConfigError
 from refgov.io.inputs import read_text
 from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples

@@ -23,7 +23,7 @@ import numpy as np
 
 from refgov.flight import metrics
 from refgov.base.errors import InfeasibleStartError, RefgovError
-from refgov.jobs.campaign.spec import Flight
+from refgov.jobs.campaign.cases import Flight
 from refgov.quadrotor.design import EnvelopeDesign
 
 __all__ = [

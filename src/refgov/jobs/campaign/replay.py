@@ -18,7 +18,8 @@ from typing import Any
 from refgov.jobs.campaign.designs import build_design
 from refgov.jobs.campaign.engine import read_recorded_spec
 from refgov.jobs.campaign.flight import flight_summary, fly, scenario_name
-from refgov.jobs.campaign.spec import IMPLEMENTATIONS, Flight
+from refgov.jobs.campaign.cases import Flight
+from refgov.jobs.campaign.spec import IMPLEMENTATIONS
 from refgov.base.errors import ConfigError
 from refgov.jobs.runs import ScenarioRun
 from refgov.quadrotor.scenarios import Scenario
@@ -89,7 +90,7 @@ def replay_flight(
     summary = flight_summary(result, policy, design)
     ungoverned = None
     if with_ungoverned and flight.design.governed:
-        from refgov.jobs.campaign.spec import DesignChoice
+        from refgov.jobs.campaign.cases import DesignChoice
 
         try:
             ungoverned, _ = fly(dataclasses.replace(flight, design=DesignChoice("none"), id=flight.id), None)

@@ -60,14 +60,15 @@ distribution: ``{ distribution = "uniform", low = 0.5, high = 2.5 }``, ``"loguni
 1.0 }``. Bad input -- an unknown key or distribution, a range whose low end lies above its high
 end, a count below 1, a plant that is not installed -- raises :class:`~refgov.base.errors.ConfigError`
 with one sentence naming the key.
+
+The drawn numbers are :mod:`refgov.jobs.campaign.distributions` and what a case and a flight are
+:mod:`refgov.jobs.campaign.cases`; their public names are importable from here too.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import itertools
-import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -79,8 +80,19 @@ from refgov.base.errors import ConfigError
 from refgov.base.extras import available
 from refgov.base.options import Initialisation, KappaMethod, Lifting, PlantName, values
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.io.inputs import read_toml
+from refgov.jobs.campaign.cases import CAMPAIGN_VERSION, Case, DesignChoice, Flight
+from refgov.jobs.campaign.distributions import (
+    DISTRIBUTIONS,
+    Distribution,
+    _check_keys,
+    _choice,
+    _error,
+    _integer,
+    _names,
+    _number,
+    _table_of_distributions,
+)
 
 __all__ = [
     "CAMPAIGN_VERSION",
@@ -100,12 +112,6 @@ __all__ = [
 #: Most flights one campaign lists (``count x plants x designs``): its flights are expanded in
 #: memory and its table written whole; split a larger study into campaigns of other seeds.
 MAX_CAMPAIGN_FLIGHTS: int = 1_000_000
-
-#: Bump when what a flight's row means changes: old journal entries then match no flight.
-CAMPAIGN_VERSION = 1
-
-#: Names of the distributions a drawn quantity may name.
-DISTRIBUTIONS: tuple[str, ...] = ("fixed", "uniform", "loguniform", "choice")
 
 #: How the design and nonlinear plants are flown: the compiled loops (with the governor's numba
 #: kernel, or with its float64 C export built by the host compiler: the same answers, a flight
@@ -137,8 +143,6 @@ TRAJECTORY_KINDS: dict[str, dict[str, Any]] = {
     "waypoints": {"points": [3, 6], "extent": [1.0, 4.0], "speed": [0.5, 2.5]},
 }
 #: Which drawn trajectory keys must be positive, and which are integers.
-_POSITIVE_KEYS = {"radius", "ramp_duration", "scale", "extent", "speed"}
-_INTEGER_KEYS = {"points"}
 
 #: Wind kinds and the defaults of what each draws (m/s, s).
 WIND_KINDS: dict[str, Any] = {
@@ -154,375 +158,8 @@ _TOP_KEYS = (
     "initialisation", "implementation", "parameters", "vehicles", "trajectory", "start", "wind",
 )
 _DEFAULT_TRAJECTORY_KINDS = ("circle", "ramp", "lemniscate", "waypoints")
-#: A robust design's keys (the disturbance table of the robust design).
-_DISTURBANCE_KEYS = tuple(f.name for f in dataclasses.fields(DisturbanceSpec))
 #: Names of the vehicle lists that are not field names of QuadrotorParameters.
 _VEHICLE_ALIASES = {"mass": "m"}
-
-
-def _error(key: str, message: str) -> ConfigError:
-    return ConfigError(f"Campaign key '{key}' {message}")
-
-
-def _number(key: str, value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise _error(key, f"must be a number, got {value!r}.")
-    out = float(value)
-    if not math.isfinite(out):
-        raise _error(key, f"must be finite, got {out!r}.")
-    return out
-
-
-def _integer(key: str, value: Any, minimum: int) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise _error(key, f"must be an integer, got {value!r}.")
-    if value < minimum:
-        raise _error(key, f"must be at least {minimum}, got {value!r}.")
-    return int(value)
-
-
-def _check_keys(key: str, table: Any, known: Sequence[str]) -> Mapping[str, Any]:
-    if not isinstance(table, Mapping):
-        raise _error(key, f"must be a table, got {table!r}.")
-    unknown = sorted(str(k) for k in table if k not in known)
-    if unknown:
-        where = f"'{key}.{unknown[0]}'" if key else f"'{unknown[0]}'"
-        raise ConfigError(f"Unknown campaign key {where} (known here: {', '.join(known)}).")
-    return table
-
-
-def _names(key: str, value: Any, allowed: Sequence[str], *, default: Sequence[str]) -> tuple[str, ...]:
-    """A non-empty list of distinct names from ``allowed`` (a single name is a list of one)."""
-    if value is None:
-        return tuple(default)
-    items = [value] if isinstance(value, str) else value
-    if not isinstance(items, (list, tuple)) or not items:
-        raise _error(key, f"must be a non-empty list of names, got {value!r}.")
-    for item in items:
-        if not isinstance(item, str) or item not in allowed:
-            raise _error(key, f"must name one of {', '.join(allowed)}; got {item!r}.")
-    if len(set(items)) != len(items):
-        raise _error(key, f"repeats a name: {list(items)}.")
-    return tuple(items)
-
-
-def _choice(key: str, value: Any, allowed: Sequence[str], default: str) -> str:
-    if value is None:
-        return default
-    if not isinstance(value, str) or value not in allowed:
-        raise _error(key, f"must be one of {', '.join(allowed)}; got {value!r}.")
-    return value
-
-
-# ------------------------------------------------------------------------------ distributions
-@dataclasses.dataclass(frozen=True)
-class Distribution:
-    """A drawn number: ``fixed`` (``values = (v,)``), ``uniform`` or ``loguniform`` (``(low,
-    high)``), or ``choice`` (the values). Integer quantities draw whole numbers (``uniform``: every
-    integer in ``[low, high]`` equally likely).
-
-    Attributes
-    ----------
-    kind : str
-        One of :data:`DISTRIBUTIONS`.
-    values : tuple of float
-    integer : bool
-    """
-
-    kind: str
-    values: tuple[float, ...]
-    integer: bool = False
-
-    @classmethod
-    def parse(cls, key: str, value: Any, *, positive: bool = False, nonnegative: bool = False,
-              integer: bool = False) -> Distribution:
-        """Read a drawn quantity (module docstring for the forms).
-
-        Raises
-        ------
-        ConfigError
-            Naming ``key``: an unknown distribution, a malformed form, ``low > high``, a value out
-            of range (``positive``, ``nonnegative``) or not whole (``integer``).
-        """
-        if isinstance(value, Mapping):
-            kind = value.get("distribution")
-            if kind not in DISTRIBUTIONS:
-                raise _error(key, f"names an unknown distribution {kind!r} (known: {', '.join(DISTRIBUTIONS)}).")
-            needed = {"fixed": ("value",), "uniform": ("low", "high"), "loguniform": ("low", "high"),
-                      "choice": ("values",)}[kind]
-            _check_keys(key, value, ("distribution",) + needed)
-            missing = [k for k in needed if k not in value]
-            if missing:
-                raise _error(key, f"({kind}) needs '{missing[0]}'.")
-            if kind == "choice":
-                raw = value["values"]
-                if not isinstance(raw, (list, tuple)) or not raw:
-                    raise _error(key, f"(choice) needs a non-empty list of values, got {raw!r}.")
-                numbers = tuple(_number(f"{key}.values[{i}]", v) for i, v in enumerate(raw))
-            else:
-                numbers = tuple(_number(f"{key}.{k}", value[k]) for k in needed)
-        elif isinstance(value, (list, tuple)):
-            if len(value) != 2:
-                raise _error(key, f"must be a number, a range [low, high] or a distribution table, got {value!r}.")
-            kind, numbers = "uniform", (_number(f"{key}[0]", value[0]), _number(f"{key}[1]", value[1]))
-        else:
-            kind, numbers = "fixed", (_number(key, value),)
-        if kind in ("uniform", "loguniform") and numbers[0] > numbers[1]:
-            raise _error(key, f"is a range whose low end {numbers[0]!r} lies above its high end {numbers[1]!r}.")
-        if kind == "loguniform" and numbers[0] <= 0.0:
-            raise _error(key, f"(loguniform) needs low > 0, got {numbers[0]!r}.")
-        for v in numbers:
-            if positive and v <= 0.0:
-                raise _error(key, f"must be positive, got {v!r}.")
-            if nonnegative and v < 0.0:
-                raise _error(key, f"must be >= 0, got {v!r}.")
-            if integer and v != math.floor(v):
-                raise _error(key, f"must hold whole numbers, got {v!r}.")
-        if integer and kind == "loguniform":
-            raise _error(key, "is a count: use a number, [low, high], or a choice.")
-        return cls(kind, numbers, integer)
-
-    def draw(self, rng: np.random.Generator) -> float:
-        """One value (a float; whole for integer quantities)."""
-        if self.kind == "fixed":
-            return self.values[0]
-        if self.kind == "choice":
-            return self.values[int(rng.integers(len(self.values)))]
-        low, high = self.values
-        if self.integer:
-            return float(rng.integers(int(low), int(high) + 1))
-        if self.kind == "loguniform":
-            return float(math.exp(rng.uniform(math.log(low), math.log(high))))
-        return float(rng.uniform(low, high))
-
-    def to_value(self) -> Any:
-        """The TOML/JSON form :meth:`parse` reads back to an equal object."""
-        if self.kind == "fixed":
-            return self.values[0]
-        if self.kind == "uniform":
-            return list(self.values)
-        if self.kind == "loguniform":
-            return {"distribution": "loguniform", "low": self.values[0], "high": self.values[1]}
-        return {"distribution": "choice", "values": list(self.values)}
-
-    @property
-    def upper(self) -> float:
-        """The largest value it can draw."""
-        return max(self.values)
-
-
-def _table_of_distributions(key: str, table: Any, defaults: Mapping[str, Any]
-                            ) -> tuple[tuple[str, Distribution], ...]:
-    table = {} if table is None else _check_keys(key, table, tuple(defaults))
-    out = []
-    for name, default in defaults.items():
-        out.append((name, Distribution.parse(
-            f"{key}.{name}", table.get(name, default), positive=name in _POSITIVE_KEYS,
-            integer=name in _INTEGER_KEYS,
-            nonnegative=name in ("amplitude",),
-        )))
-    if key.endswith("waypoints"):
-        points = dict(out)["points"]
-        if min(points.values) < 2:
-            raise _error(f"{key}.points", f"must be at least 2, got {min(points.values)!r}.")
-    return tuple(out)
-
-
-# ------------------------------------------------------------------------------ designs
-@dataclasses.dataclass(frozen=True)
-class DesignChoice:
-    """What governs a flight: the nominal sets, none, or a robust design for a disturbance.
-
-    Attributes
-    ----------
-    name : str
-        ``"nominal"``, ``"none"`` or ``"robust"``.
-    disturbance : tuple of (str, Any) or None
-        The robust design's table (sorted items, lists as tuples); None otherwise.
-    """
-
-    name: str
-    disturbance: tuple[tuple[str, Any], ...] | None = None
-
-    @classmethod
-    def parse(cls, key: str, value: Any) -> DesignChoice:
-        """``"nominal"``, ``"none"`` or a disturbance table (its keys checked)."""
-        if isinstance(value, str):
-            if value not in ("nominal", "none"):
-                raise _error(key, f"must be \"nominal\", \"none\" or a robust-design table, got {value!r}.")
-            return cls(value)
-        if isinstance(value, Mapping):
-            table = _check_keys(key, value, _DISTURBANCE_KEYS)
-            if not table:
-                raise _error(key, "is an empty robust-design table.")
-            frozen = tuple(sorted((str(k), _freeze(v)) for k, v in table.items()))
-            return cls("robust", frozen)
-        raise _error(key, f"must be \"nominal\", \"none\" or a robust-design table, got {value!r}.")
-
-    @property
-    def governed(self) -> bool:
-        """Whether a governor flies (every design but ``"none"``)."""
-        return self.name != "none"
-
-    @property
-    def label(self) -> str:
-        """The ``design`` column: ``nominal``, ``none`` or ``robust(key=value;...)``."""
-        if self.disturbance is None:
-            return self.name
-        return "robust(" + ";".join(f"{k}={json.dumps(_thaw(v))}" for k, v in self.disturbance) + ")"
-
-    def disturbance_mapping(self) -> dict[str, Any] | None:
-        """The disturbance table as plain values (None for nominal and none)."""
-        return None if self.disturbance is None else {k: _thaw(v) for k, v in self.disturbance}
-
-    def to_value(self) -> Any:
-        """The TOML/JSON form."""
-        return self.disturbance_mapping() if self.disturbance is not None else self.name
-
-
-def _freeze(value: Any) -> Any:
-    if isinstance(value, (list, tuple)):
-        return tuple(_freeze(v) for v in value)
-    if isinstance(value, Mapping):
-        return tuple(sorted((str(k), _freeze(v)) for k, v in value.items()))
-    return value
-
-
-def _thaw(value: Any) -> Any:
-    if isinstance(value, tuple):
-        return [_thaw(v) for v in value]
-    return value
-
-
-# ------------------------------------------------------------------------------ cases, flights
-@dataclasses.dataclass(frozen=True)
-class Case:
-    """One random draw: a vehicle, a trajectory, a start and a wind.
-
-    Attributes
-    ----------
-    index : int
-        The case number (its generator is ``SeedSequence(seed, spawn_key=(index,))``).
-    seed : int
-        The seed of the case's random wind (drawn from the case's generator).
-    vehicle : QuadrotorParameters
-    trajectory_kind : str
-    trajectory : tuple of (str, float)
-        The drawn trajectory keys (waypoints: ``points``, ``extent``, ``speed``, and the drawn
-        coordinates as ``x0, y0, x1, y1, ...``).
-    offset, velocity : (float, float)
-        Start position minus the reference at t = 0 (m), and the start velocity (m/s).
-    wind_kind : str
-    wind_strength : float
-        The drawn wind number: |w| (constant), MAX (steps), SIGMA (dryden), AMP (sine), m/s.
-    wind_spec : str
-        The :class:`refgov.flight.wind.WindSpec` text flown (``"none"`` in still air).
-    kappa_method : str
-    """
-
-    index: int
-    seed: int
-    vehicle: QuadrotorParameters
-    trajectory_kind: str
-    trajectory: tuple[tuple[str, float], ...]
-    offset: tuple[float, float]
-    velocity: tuple[float, float]
-    wind_kind: str
-    wind_strength: float
-    wind_spec: str
-    kappa_method: str
-
-    def trajectory_value(self, name: str) -> float:
-        """A drawn trajectory number (NaN when this kind has none of that name)."""
-        return dict(self.trajectory).get(name, float("nan"))
-
-    def waypoints(self) -> np.ndarray:
-        """The drawn waypoints, (n, 2), m (waypoints kind only)."""
-        d = dict(self.trajectory)
-        n = int(d["points"])
-        return np.array([[d[f"x{i}"], d[f"y{i}"]] for i in range(n)])
-
-    def build_trajectory(self) -> Any:
-        """The :class:`refgov.quadrotor.trajectories.Trajectory` of this case."""
-        from refgov.quadrotor.trajectories import Circle, Lemniscate, MinimumSnapPath, RampedCircle
-
-        d = dict(self.trajectory)
-        if self.trajectory_kind == "circle":
-            return Circle(d["radius"], d["rate"], phase=d["phase"])
-        if self.trajectory_kind == "ramp":
-            return RampedCircle(d["radius"], d["rate_start"], d["rate_end"], d["ramp_duration"],
-                                phase=d["phase"])
-        if self.trajectory_kind == "lemniscate":
-            return Lemniscate(d["scale"], d["rate"], phase=d["phase"])
-        return MinimumSnapPath.from_speed(self.waypoints(), d["speed"])
-
-    def initial_state(self, trajectory: Any) -> np.ndarray:
-        """At the reference's position at t = 0 plus the offset, with the drawn velocity."""
-        s0 = np.zeros(8)
-        s0[:2] = np.asarray(trajectory.flat(0.0).pos, dtype=float) + np.asarray(self.offset)
-        s0[2], s0[5] = self.velocity
-        return s0
-
-    def describe(self) -> dict[str, Any]:
-        """Plain values of everything drawn (for ids and rows)."""
-        return {
-            "case": self.index, "seed": self.seed, "vehicle": self.vehicle.fingerprint(),
-            "trajectory": self.trajectory_kind,
-            "trajectory_values": [[k, repr(float(v))] for k, v in self.trajectory],
-            "offset": [repr(float(o)) for o in self.offset],
-            "velocity": [repr(float(o)) for o in self.velocity],
-            "wind": self.wind_spec, "kappa_method": self.kappa_method,
-        }
-
-
-@dataclasses.dataclass(frozen=True)
-class Flight:
-    """One flight: a case on one plant with one design.
-
-    Attributes
-    ----------
-    case : Case
-    plant : str
-    design : DesignChoice
-    lifting, initialisation, implementation : str
-        ``implementation`` is ``"reference"`` on RotorPy (it has no compiled loop).
-    duration_s : float
-    id : str
-        Stable hash of everything above (and :data:`CAMPAIGN_VERSION`).
-    """
-
-    case: Case
-    plant: str
-    design: DesignChoice
-    lifting: str
-    initialisation: str
-    implementation: str
-    duration_s: float
-    id: str = ""
-
-    def __post_init__(self) -> None:
-        if not self.id:
-            canonical = json.dumps({
-                "version": CAMPAIGN_VERSION, "case": self.case.describe(), "plant": self.plant,
-                "design": self.design.label, "lifting": self.lifting,
-                "initialisation": self.initialisation, "implementation": self.implementation,
-                "duration_s": repr(float(self.duration_s)),
-            }, sort_keys=True, separators=(",", ":"))
-            object.__setattr__(self, "id", hashlib.sha256(canonical.encode()).hexdigest()[:16])
-
-    @property
-    def design_key(self) -> str | None:
-        """What identifies the flight's set design: (vehicle, lifting, disturbance); None without one."""
-        if not self.design.governed:
-            return None
-        return design_key(self.case.vehicle, self.lifting, self.design.disturbance_mapping())
-
-
-def design_key(params: QuadrotorParameters, lifting: str, disturbance: Mapping[str, Any] | None) -> str:
-    """A stable key of the design ``(params, lifting, disturbance)``: flights sharing it share one set."""
-    canonical = json.dumps({"vehicle": params.fingerprint(), "lifting": lifting,
-                            "disturbance": disturbance}, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(canonical.encode()).hexdigest()[:20]
 
 
 # ------------------------------------------------------------------------------ the spec
