@@ -58,7 +58,7 @@ from refgov.quadrotor.model import MONOMIALS, design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
 from refgov.flight.simulation import SimulationResult, _check_vector
-from refgov.quadrotor.trajectories import Trajectory
+from refgov.quadrotor.flat_output import Trajectory
 
 __all__ = ["RK4_STEP_S", "NONLINEAR_INNER_RATE_HZ", "fly_design", "fly_nonlinear", "kernels"]
 

@@ -26,7 +26,7 @@ from refgov.base.errors import ConfigError
 from refgov.base.options import Backend, GovernorName, KappaMethod, choose, values
 from refgov.quadrotor.design import EnvelopeDesign
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.trajectories import Trajectory
+from refgov.quadrotor.flat_output import Trajectory
 
 __all__ = ["GOVERNOR_NAMES", "SET_GOVERNORS", "envelope_governor", "make_policy"]
 

@@ -34,7 +34,7 @@ from refgov.quadrotor.control import reference_feedforward, reference_state_gain
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import envelope_violation, rotor_thrusts
 from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
-from refgov.quadrotor.trajectories import Trajectory
+from refgov.quadrotor.flat_output import Trajectory
 
 __all__ = ["ReferencePolicy", "NominalPolicy", "SimulationResult", "simulate", "ACTIVE_KAPPA_TOL"]
 

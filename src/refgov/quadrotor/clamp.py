@@ -36,7 +36,7 @@ import numpy as np
 
 from refgov.core.governors.polynomial import GovernorStep
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.trajectories import Trajectory
+from refgov.quadrotor.flat_output import Trajectory
 
 __all__ = ["ClampPolicy", "acceleration_caps", "clamp_correction"]
 

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 from refgov.base.errors import ConfigError
 from refgov.io.inputs import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.trajectories import Trajectory
+from refgov.quadrotor.flat_output import Trajectory
 from refgov.quadrotor.trajectory_config import trajectory_from_mapping
 
 if TYPE_CHECKING:

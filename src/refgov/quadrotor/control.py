@@ -36,7 +36,7 @@ from refgov.quadrotor.model import (
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 if TYPE_CHECKING:
-    from refgov.quadrotor.trajectories import FlatOutput
+    from refgov.quadrotor.flat_output import FlatOutput
 
 __all__ = [
     "velocity_loop_gains",

@@ -17,14 +17,9 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.trajectories import (
-    Circle,
-    FailingReference,
-    Lemniscate,
-    MinimumSnapPath,
-    RampedCircle,
-    Trajectory,
-)
+from refgov.quadrotor.flat_output import Trajectory
+from refgov.quadrotor.paths import MinimumSnapPath
+from refgov.quadrotor.trajectories import Circle, FailingReference, Lemniscate, RampedCircle
 
 __all__ = [
     "Scenario",

@@ -31,16 +31,9 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 from refgov.io.inputs import read_text
-from refgov.quadrotor.trajectories import (
-    Circle,
-    Lemniscate,
-    MinimumSnapPath,
-    RampedCircle,
-    SplinePath,
-    Trajectory,
-    as_waypoint_times,
-    as_waypoints,
-)
+from refgov.quadrotor.flat_output import Trajectory
+from refgov.quadrotor.paths import MinimumSnapPath, SplinePath, as_waypoint_times, as_waypoints
+from refgov.quadrotor.trajectories import Circle, Lemniscate, RampedCircle
 
 __all__ = ["TRAJECTORY_KINDS", "trajectory_from_mapping", "read_samples"]
 
