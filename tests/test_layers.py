@@ -60,3 +60,16 @@ def test_every_package_says_what_it_may_import() -> None:
     for init in sorted(PACKAGE.glob("*/__init__.py")):
         text = _docstring(init)
         assert "import" in text, f"{init.parent.name}: its docstring does not say what it may import"
+
+
+def test_no_source_file_is_over_800_lines_nor_over_600_without_saying_why() -> None:
+    too_long, unexplained = [], []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        lines = len(path.read_text(encoding="utf-8").splitlines())
+        name = str(path.relative_to(PACKAGE))
+        if lines > 800:
+            too_long.append(f"{name} ({lines})")
+        elif lines > 600 and "long because" not in _docstring(path):
+            unexplained.append(f"{name} ({lines})")
+    assert not too_long, f"over 800 lines: {too_long}"
+    assert not unexplained, f"over 600 lines without 'long because' in the docstring: {unexplained}"

@@ -15,6 +15,10 @@ Dryden gusts clipped to the strength. :func:`random_flights` draws flights over 
 (circle, ramped circle, lemniscate), starts (offset, velocity) and winds within the bound;
 :func:`price_table` measures what robustness costs in tracking. The demo runs a short version
 (:func:`demo_section`); ``refgov robust`` the whole study.
+
+This module is long because it is one study: the cases, the wind recipes, the random flights, the
+tables, the figure and the markdown all read the same case list and rows, and the demo's section is
+a short run of the same functions.
 """
 
 from __future__ import annotations

@@ -63,6 +63,10 @@ so kappa = 0 stays admissible), and the envelope holds at every instant in betwe
 :class:`refgov.flight.plants.nonlinear.NonlinearPlant` with its continuous inner loop (the default),
 started at rest with yaw 0 at its altitude reference, with ``A = B = 0`` (the paper's runs); a
 sampled inner loop, motor lag or other aerodynamics are outside the bounds.
+
+This module is long because the robust design is one derivation, from the disturbance spec through
+the disturbance and design bounds, the tube between samples and its derivative bounds to the sets,
+each step's bound used by the next.
 """
 
 from __future__ import annotations

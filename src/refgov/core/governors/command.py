@@ -63,6 +63,11 @@ still admissible and no farther than ``v_rg``, and its measured gap (``last_gap`
 **Recursive feasibility** is that of the paper's governor: if ``(x(k-1), v(k-1))`` is admissible
 and the model is exact, ``(x(k), beta v(k-1))`` is admissible by invariance of ``O``, so step 1
 finds an admissible start at every sample.
+
+This module is long because the command governor and its NumPy branch and bound share one row
+layout and one certified distance bound: the search here is the reference the compiled search in
+``_command_kernels.py`` is checked against, and a split would put the bound's argument and its code
+in different files.
 """
 
 from __future__ import annotations

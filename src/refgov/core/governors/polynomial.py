@@ -15,6 +15,11 @@ pair ``(x(k-1), v(k-1))`` was admissible and the model is exact.
 
 With a basis of degree <= 2 every row is a scalar quadratic in kappa, and the exact largest
 kappa is closed form (``kappa_method="exact"``); the paper's bisection is also available.
+
+This module is long because the governor's setup, its exact and bisection kappa, the final check of
+the lifted point and the NumPy step all read the same unit rows and slack cache; what could stand
+alone (the compiled step, the quadratics in kappa) is already in ``_numba_kernels.py`` and
+``_quadratic.py``.
 """
 
 from __future__ import annotations

@@ -20,6 +20,10 @@ Two implementations compute the same set and the same ``t*``:
 
 Every redundancy LP bounds the tested row by its own bound + 1, so it is bounded while ``O_t``
 is not (HiGHS presolve may report unbounded LPs as infeasible).
+
+This module is long because the fast loop, the plain reference loop it is checked against, the row
+preparation they share, the block decomposition and the LP-free redundancy certificates are one
+algorithm whose variants must stay in step.
 """
 
 from __future__ import annotations

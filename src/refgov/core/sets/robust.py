@@ -24,6 +24,10 @@ This module gives
 Floating point: all bounds are inequalities of exact arithmetic evaluated in floating point.
 The relative rounding error of a sum over ``K`` steps is of order ``K n eps`` (about 1e-12 here),
 far below the tolerance ``tol`` (1e-9) to which the sets are computed anyway.
+
+This module is long because the reach sums with their rigorous tails, the two robust MOAS built on
+them and the sampled disturbance are one chain of bounds, each used by the next, whose soundness is
+read top to bottom.
 """
 
 from __future__ import annotations

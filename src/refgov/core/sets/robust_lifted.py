@@ -10,6 +10,10 @@ disturbance inside a sample period) with an output margin ``eta >= 0``. With the
 instead of the exact worst case each row is tightened by a bound ``tau_k`` that grows with the
 step: a tube around the nominal prediction. See :func:`robust_lifted_admissible_set` for the
 rows and the proof that the result is robustly invariant.
+
+This module is long because the quadratic constraints, the tube's bounds ``tau_k`` and the lifted
+rows are one construction with one invariance proof (in :func:`robust_lifted_admissible_set`),
+which a split would scatter over files.
 """
 
 from __future__ import annotations
