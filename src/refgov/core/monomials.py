@@ -248,6 +248,15 @@ class MonomialBasis:
     def index(self, exponent: ExponentLike) -> int:
         """Position of a monomial in the basis.
 
+        Parameters
+        ----------
+        exponent : sequence of int, length n_vars
+            The monomial's exponent of each variable (``z0 z2^2`` -> ``(1, 0, 2, ...)``).
+
+        Returns
+        -------
+        int
+
         Raises
         ------
         ConfigError
@@ -475,6 +484,13 @@ def box_constraint_rows(
     A side whose bound is 0 (the lower bound of an even power when the box holds 0) is left out:
     it puts the origin on the boundary of the lifted constraint set, which breaks finite
     determination (docs/design.md section 7), and it holds on every real state anyway.
+
+    Parameters
+    ----------
+    basis : MonomialBasis
+        The lifted coordinates ``Z``.
+    lower, upper : array_like, shape (n_vars,)
+        The box on the base variables ``z`` (``lower <= z <= upper``).
 
     Returns
     -------

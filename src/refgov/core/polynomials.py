@@ -82,13 +82,38 @@ class Polynomial:
         return evaluate_polynomial(self.coefficients, self.exponents, z)
 
     def to_lifted(self, basis: MonomialBasis) -> tuple[np.ndarray, np.ndarray]:
-        """``(G, g0)`` with ``p(z) = G @ basis.lift(z) + g0``; see :func:`polynomial_to_lifted`."""
+        """``(G, g0)`` with ``p(z) = G @ basis.lift(z) + g0``; see :func:`polynomial_to_lifted`.
+
+        Parameters
+        ----------
+        basis : MonomialBasis
+            The lifted coordinates; it must hold every monomial of ``p`` but the constant.
+
+        Returns
+        -------
+        G : numpy.ndarray, shape (m, N)
+        g0 : numpy.ndarray, shape (m,)
+            One row per component of ``p`` (as :func:`polynomial_to_lifted`).
+        """
         return polynomial_to_lifted(self.coefficients, self.exponents, basis)
 
     def constraint_rows(
         self, lower: Any, upper: Any, basis: MonomialBasis
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Rows ``H Z <= h`` for ``lower <= p(z) <= upper``; see :func:`polynomial_constraint_rows`."""
+        """Rows ``H Z <= h`` for ``lower <= p(z) <= upper``; see :func:`polynomial_constraint_rows`.
+
+        Parameters
+        ----------
+        lower, upper : float
+            The bounds on ``p(z)``; ``-inf`` / ``inf`` leaves a side out.
+        basis : MonomialBasis
+            The lifted coordinates.
+
+        Returns
+        -------
+        H : numpy.ndarray, shape (r, N)
+        h : numpy.ndarray, shape (r,)
+        """
         return polynomial_constraint_rows(self.coefficients, self.exponents, lower, upper, basis)
 
 

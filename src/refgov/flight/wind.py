@@ -534,7 +534,7 @@ def _resolve_options(kind: str, options: Mapping[str, Any]) -> dict[str, Any]:
 
 def make_wind(spec: str | WindSpec, *, seed: int = 0, duration: float, sample_time: float = 0.01,
               clip: tuple[float, float] | None = None, **options: Any) -> Wind:
-    """Build the wind a spec describes, for times ``0 .. duration`` (plus one sample).
+    """Build the wind a spec describes, over the flight and one sample beyond it.
 
     Parameters
     ----------

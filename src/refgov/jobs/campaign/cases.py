@@ -113,7 +113,7 @@ class Case:
         Start position minus the reference at t = 0 (m), and the start velocity (m/s).
     wind_kind : str
     wind_strength : float
-        The drawn wind number: |w| (constant), MAX (steps), SIGMA (dryden), AMP (sine), m/s.
+        The drawn wind number: ``|w|`` (constant), MAX (steps), SIGMA (dryden), AMP (sine), m/s.
     wind_spec : str
         The :class:`refgov.flight.wind.WindSpec` text flown (``"none"`` in still air).
     kappa_method : str
