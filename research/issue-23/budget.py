@@ -5,7 +5,7 @@ refgov.quadrotor.robust.compute_robust_design with its `design_bounds` replaced 
 returns the given channel bounds (plus the wind's), and the derivative bounds the library
 derives for them. Nothing in the library is edited (the patch is local to the call).
 
-Run: PYTHONPATH=src python research/budget.py
+Run: PYTHONPATH=src python research/issue-23/budget.py
 """
 from __future__ import annotations
 import contextlib, dataclasses, math, time

@@ -1,6 +1,6 @@
 """Evidence (not proof): sample states of the region, evaluate the rigid body's right-hand side
 under FlatTiltLoop (NonlinearPlant.rhs, the library's own), subtract the design model, and
-compare with flat_bounds. Run: PYTHONPATH=src python research/check_flat_residuals.py"""
+compare with flat_bounds. Run: PYTHONPATH=src python research/issue-23/check_flat_residuals.py"""
 import math, sys
 from pathlib import Path
 import numpy as np
@@ -13,7 +13,7 @@ from refgov.quadrotor.control import wrench_polynomial
 from refgov.quadrotor.thrust import rotor_thrust_polynomials
 
 p = QuadrotorParameters()
-# argv: omega_deg k_psi k_r speed yaw   (default: the 25 deg / 2 m/s design of research/REPORT.md)
+# argv: omega_deg k_psi k_r speed yaw   (default: the 25 deg / 2 m/s design of research/issue-23/REPORT.md)
 _a = sys.argv[1:] + [None] * 5
 gains = InnerLoopGains(k_psi=float(_a[1] or 64.0), k_r=float(_a[2] or 16.0))
 omega = math.radians(float(_a[0] or 75))

@@ -1,6 +1,6 @@
 """(a) Decompose today's derived mismatch bound (quadrotor/mismatch.py) into its terms.
 
-Run: PYTHONPATH=src python research/decompose.py [deg ...]
+Run: PYTHONPATH=src python research/issue-23/decompose.py [deg ...]
 """
 from __future__ import annotations
 import dataclasses, math, sys, time, json

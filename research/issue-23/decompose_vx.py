@@ -2,7 +2,7 @@
 g-terms (tan - id, the yaw rotation of the thrust), the altitude command a_z t, the speed terms
 v.(t K_z - K_x + d e_x) (drag rotated by the yaw, grows with the speed region V) and the wind
 terms w.(K_x - d e_x). Each part is its own max over the cells (their sum >= the bound).
-Run: PYTHONPATH=src python research/decompose_vx.py"""
+Run: PYTHONPATH=src python research/issue-23/decompose_vx.py"""
 import math, sys
 import numpy as np
 from refgov.core.intervals import Interval

@@ -1,4 +1,4 @@
-"""Robust design for the flat-tilt inner loop (research/flat_tilt.py).
+"""Robust design for the flat-tilt inner loop (research/issue-23/flat_tilt.py).
 
 Same design model, same gains, same sets code (refgov.core.sets), with these rows:
 

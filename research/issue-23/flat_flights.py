@@ -1,6 +1,6 @@
 """Brute-force check of the flat-tilt robust design at 25 deg / 2 m/s on the rigid body.
 
-The design (research/flat_design.py, CONFIG below) is computed once and cached as npz. Each
+The design (research/issue-23/flat_design.py, CONFIG below) is computed once and cached as npz. Each
 flight: FlatTiltPlant (continuous inner loop, the design's yaw gains) governed by the design's
 O set (PolynomialReferenceGovernor, exact kappa) on a random circle, ramped circle or
 lemniscate, from a random start offset, in a wind within the bound: constant at a vertex or
@@ -10,7 +10,7 @@ inside. Checked at 20 points per sample interval on the dense output:
 and at the samples the region the bounds were derived for (|p|,|q| <= omega, |psi| <= psi_bar,
 |r| <= r_bar, |v| <= speeds) and membership of the state in O (steps outside the set).
 
-Run: PYTHONPATH=src python research/flat_flights.py N_FLIGHTS DURATION SEED [workers]
+Run: PYTHONPATH=src python research/issue-23/flat_flights.py N_FLIGHTS DURATION SEED [workers]
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 A flight of 20 s on Circle(1.8, w) from the reference at rest; over the last 5 s: tracked if
 the mean radius is within 5 % of R, the mean angular rate within 5 % of w and the rms error
 within 5 % of R. Still air, and a steady 2 m/s wind (along +x and along the diagonal).
-Run: PYTHONPATH=src python research/flat_price.py w1,w2,...  [wind_x,wind_y]"""
+Run: PYTHONPATH=src python research/issue-23/flat_price.py w1,w2,...  [wind_x,wind_y]"""
 import math, sys
 from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -1,5 +1,5 @@
 """Sweep the flat-tilt design's options at 25 deg / 2 m/s: yaw loop, speed rows, rate limit.
-Run: PYTHONPATH=src python research/flat_sweep.py  [omega:yaw:speed:inner_hz:kpsi:kr ...]"""
+Run: PYTHONPATH=src python research/issue-23/flat_sweep.py  [omega:yaw:speed:inner_hz:kpsi:kr ...]"""
 import math, sys, time, json
 from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -2,7 +2,7 @@
 three parts: the altitude command a_z t, the speed terms v.(t K_z - K_x + d e_x), the wind terms
 w.(K_x - d e_x). Each is the max over the attitude cells of that part alone (so the parts'
 sum is >= the bound, which takes the max of the sum).
-Run: PYTHONPATH=src python research/flat_terms.py"""
+Run: PYTHONPATH=src python research/issue-23/flat_terms.py"""
 import math, sys
 from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -10,7 +10,7 @@ tilt-compensated collective) and its rate. The inner loop makes t'' = (u_lon, -u
 any yaw, so the thrust direction no longer depends on the heading. The yaw loop is PX4-like
 (Euler yaw held with r' = -k_psi psi - k_r r, its gyroscopic term cancelled).
 
-See research/REPORT.md for the derivations. Nothing in src/ is edited.
+See research/issue-23/REPORT.md for the derivations. Nothing in src/ is edited.
 """
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ class FlatTiltLoop:
         self.z_ref, self.k_z, self.k_vz, self.k_psi, self.k_r = z_ref, k_z, k_vz, k_psi, k_r
         if yaw not in ("body", "euler"):
             raise ValueError(yaw)
-        self.yaw = yaw  # "euler": damp the Euler yaw rate psi' (research/yaw_euler_damping.py)
+        self.yaw = yaw  # "euler": damp the Euler yaw rate psi' (research/issue-23/yaw_euler_damping.py)
         self.W = np.ascontiguousarray(wrench_polynomial(params).coefficients)
 
     def wrench(self, X, v):

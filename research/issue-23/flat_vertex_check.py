@@ -10,7 +10,7 @@ the design's O, exact kappa, on a random circle / lemniscate with a random start
 Checked: membership of every sample state in O ("outside"), and on every 1 ms point the
 design's own rows: tilt polygon, rate disc, and each rotor's design thrust (+ tilt compensation,
 the worst vertex of the multiplicative torque terms) within [eta_down, T_max - eta_up].
-Run: PYTHONPATH=src python research/flat_vertex_check.py N DURATION SEED"""
+Run: PYTHONPATH=src python research/issue-23/flat_vertex_check.py N DURATION SEED"""
 import json, math, sys, time
 from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))

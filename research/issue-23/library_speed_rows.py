@@ -1,6 +1,6 @@
 """Route check (and, with rate:V:k_psi:k_r, a stiffer yaw loop): today's library design (Euler design, library inner loop) with speed rows
 |v_x|, |v_y| <= V added to R (the only change; patched locally, nothing in src/ edited).
-Run: PYTHONPATH=src python research/library_speed_rows.py rate:V ..."""
+Run: PYTHONPATH=src python research/issue-23/library_speed_rows.py rate:V ..."""
 import math, sys
 import numpy as np
 import refgov.quadrotor.robust as rb

@@ -1,6 +1,6 @@
 """Repro of a library LP issue: tube_extremes over the robust R of the flat design at 105 deg/s
 fails with HiGHS model status kNotset in maximise_each (one warm-started model); every LP solves
-on a fresh model. Run: PYTHONPATH=src python research/lp_warmstart_repro.py"""
+on a fresh model. Run: PYTHONPATH=src python research/issue-23/lp_warmstart_repro.py"""
 import sys, numpy as np
 sys.path.insert(0, "research")
 import refgov.quadrotor.robust as rb

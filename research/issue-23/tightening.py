@@ -4,7 +4,7 @@ sigma_inf(row) = sum_j h_W(A^j' row) is linear in the channel bounds dbar (each 
 generators scale with its dbar), so  sigma_inf(row) = sum_c G[row, c] dbar_c  with G the
 per-unit-channel tightening. This prints G, and G * dbar for the library's derived bounds.
 
-Run: PYTHONPATH=src python research/tightening.py [deg/rate ...]
+Run: PYTHONPATH=src python research/issue-23/tightening.py [deg/rate ...]
 """
 from __future__ import annotations
 import math, sys

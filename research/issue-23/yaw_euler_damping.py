@@ -25,7 +25,7 @@ feedthrough's magnitude). From rest (psi = r = 0), on every interval on which th
 so sup|u_1| <= c0 / (1 - g_r kappa) (small gain, g_r kappa < 1), and psi, psi', r, r' follow.
 The yaw torque is |tau_3| <= J_zz sup|r'| (the gyroscopic term cancels; 0 when J_xx = J_yy).
 
-Run: PYTHONPATH=src python research/yaw_euler_damping.py
+Run: PYTHONPATH=src python research/issue-23/yaw_euler_damping.py
 """
 from __future__ import annotations
 
