@@ -192,7 +192,7 @@ def test_a_corrupt_cached_set_is_recomputed(tmp_path: Path, monkeypatch: pytest.
 
 
 def test_the_journal_reader_counts_records_of_the_wrong_shape_as_torn(tmp_path: Path) -> None:
-    from refgov.jobs.sweep.journal import read_journal
+    from refgov.jobs.journaled import read_journal
 
     path = tmp_path / "journal.jsonl"
     path.write_text(

@@ -278,7 +278,7 @@ def sweep(
     """The flight-envelope map: governed and ungoverned flights over a grid, on Dask."""
     from refgov.jobs import sweep as sweep_mod
     from refgov.base.interrupts import resumable
-    from refgov.jobs.sweep.journal import journaled_points
+    from refgov.jobs.journaled import journaled_points
 
     params = _load_config(config).params  # scenario overrides do not apply to a sweep
     spec = sweep_mod.load_spec(grid)
@@ -402,7 +402,7 @@ def campaign(
     from refgov.jobs import campaign as campaign_mod
     from refgov.jobs.campaign.outputs import is_campaign_row
     from refgov.base.interrupts import resumable
-    from refgov.jobs.sweep.journal import journaled_points
+    from refgov.jobs.journaled import journaled_points
 
     spec = campaign_mod.load_campaign(file)  # every key checked before anything is written
     total = spec.flight_count

@@ -5,7 +5,7 @@ A job (an envelope sweep, a verification campaign) is a list of *batches*: each 
 its vehicle). :func:`run_batches` submits the dependencies once, then the batches, at most
 ``max_in_flight`` at a time (``retries`` each, so a lost worker's tasks run again elsewhere),
 collects them with ``as_completed`` and appends every finished item to the job's
-:class:`refgov.jobs.sweep.journal.Journal` (flushed and fsynced) as it arrives, under a rich progress
+:class:`refgov.jobs.journaled.Journal` (flushed and fsynced) as it arrives, under a rich progress
 bar. :func:`connect` gives the client: an embedded :class:`distributed.LocalCluster` of
 ``workers`` processes with one thread each, or the scheduler at ``scheduler``.
 """

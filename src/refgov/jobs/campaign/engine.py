@@ -1,10 +1,11 @@
 """Running a campaign on ``dask.distributed``: designs as tasks, flights in chunks, a journal.
 
 :func:`run_campaign` expands the spec into its flights, skips those its journal already holds,
-and, for the rest, uses the sweep's machinery (:mod:`refgov.jobs.batches`): an embedded LocalCluster
-by default or the scheduler at ``scheduler``; one design task per distinct design (vehicle,
-lifting, disturbance) that the flight tasks depend on; chunks of flights of one plant and one
-design; every finished flight appended to ``journal.jsonl`` as it arrives; a progress bar. Then
+and, for the rest, uses the sweep's machinery (:func:`refgov.jobs.journaled.run_journaled` on
+:mod:`refgov.jobs.batches`): an embedded LocalCluster by default or the scheduler at
+``scheduler``; one design task per distinct design (vehicle, lifting, disturbance) that the
+flight tasks depend on; chunks of flights of one plant and one design (:func:`_plan`); every
+finished flight appended to ``journal.jsonl`` as it arrives; a progress bar. Then
 it rebuilds ``flights.csv`` from the journal (each flight once, in the spec's order), writes
 ``summary.json`` and the figures, all atomically. ``campaign.json`` records the spec, so that
 ``refgov simulate --campaign DIR --flight ID`` can fly any flight again.
@@ -21,10 +22,10 @@ import logging
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from refgov.jobs import batches
-from refgov.jobs.batches import Batch, check_int, remove_if_unused, run_batches
+from refgov.jobs.batches import Batch
 from refgov.jobs.campaign.designs import build_design
 from refgov.jobs.campaign.flight import TABLE_COLUMNS, fly_flights
 from refgov.jobs.campaign.outputs import is_campaign_row, row_from_journal, summarise, write_flights
@@ -32,8 +33,10 @@ from refgov.jobs.campaign.spec import CAMPAIGN_VERSION, CampaignSpec, Flight
 from refgov.base.errors import ConfigError
 from refgov.io.inputs import read_text
 from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
-from refgov.io.results import save_figure, write_json
-from refgov.jobs.sweep.journal import JOURNAL_NAME, Journal
+from refgov.io.results import write_json
+from refgov.jobs.journaled import (
+    SUMMARY_NAME, JournaledOutcome, check_run_options, finish, run_journaled,
+)
 
 __all__ = [
     "CHUNK_SIZES", "FLIGHTS_NAME", "SPEC_NAME", "SUMMARY_NAME", "CampaignOutcome",
@@ -41,7 +44,6 @@ __all__ = [
 ]
 
 FLIGHTS_NAME = "flights.csv"
-SUMMARY_NAME = "summary.json"
 SPEC_NAME = "campaign.json"
 
 #: Flights per task by plant (a task should take a few hundred ms: per-task overhead is ~ms).
@@ -51,41 +53,16 @@ log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
-class CampaignOutcome:
-    """What a campaign produced.
+class CampaignOutcome(JournaledOutcome):
+    """What a campaign produced (:class:`refgov.jobs.journaled.JournaledOutcome`): its ``rows``
+    have the keys :data:`refgov.jobs.campaign.flight.TABLE_COLUMNS`, ``table_path`` is
+    ``out_dir/flights.csv``, ``complete`` when every flight of the spec is in the table. A flight
+    that fails on its own (e.g. tips over) is a row with ``error``, not a failure."""
 
-    Attributes
-    ----------
-    spec : CampaignSpec
-    out_dir : Path
-    rows : list of dict
-        One row per finished flight (keys :data:`refgov.jobs.campaign.flight.TABLE_COLUMNS`), in the
-        spec's order.
-    summary : dict
-        The ``summary.json`` mapping.
-    failures : list of (str, str)
-        ``(flight id, error)`` of the tasks that failed this run (not journaled; a rerun tries
-        them again). A flight that fails on its own (e.g. tips over) is a row with ``error``.
-    new_ids : list of str
-        Flights flown by this run.
-    """
+    table_name: ClassVar[str] = FLIGHTS_NAME
+    unit: ClassVar[str] = "flights"
 
     spec: CampaignSpec
-    out_dir: Path
-    rows: list[dict[str, Any]]
-    summary: dict[str, Any]
-    failures: list[tuple[str, str]]
-    new_ids: list[str]
-
-    @property
-    def table_path(self) -> Path:
-        """``out_dir/flights.csv``."""
-        return self.out_dir / FLIGHTS_NAME
-
-    @property
-    def complete(self) -> bool:
-        """Every flight of the spec is in the table."""
-        return self.summary["remaining_flights"] == 0
 
 
 def _chunks(flights: list[Flight], chunk_size: int | None) -> list[list[Flight]]:
@@ -187,108 +164,71 @@ def run_campaign(
     t_start = time.perf_counter()
     if not isinstance(spec, CampaignSpec):
         raise ConfigError(f"run_campaign needs a CampaignSpec, got {type(spec).__name__}.")
-    workers = check_int("workers", workers, 1, "Campaign")
-    if chunk_size is not None:
-        chunk_size = check_int("chunk_size", chunk_size, 1, "Campaign")
-    retries = check_int("retries", retries, 0, "Campaign")
-    if stop_after is not None:
-        stop_after = check_int("stop_after", stop_after, 1, "Campaign")
+    workers, chunk_size, retries, stop_after = check_run_options(
+        "Campaign", workers, chunk_size, retries, stop_after, chunk_size_optional=True)
     slowest = max(spec.plants, key=("design", "nonlinear", "rotorpy").index)
     check_samples(flight_samples(spec.duration_s, spec.parameters.Ts), max_samples=max_samples,
                   plant=slowest, what="Each campaign flight")
     flights = spec.flights()
     out = Path(out_dir)
     cache: Any = True if cache_dir is None else str(cache_dir)
-
-    outcome = None
-    address = None
-    n_workers = 0
-    created = not out.exists()
-    try:
-        journal = Journal(out, job="campaign", check=is_campaign_row).__enter__()
-    except BaseException:
-        remove_if_unused(out, created, JOURNAL_NAME)
-        raise
-    try:
-        ids = {f.id for f in flights}
-        stale = sum(1 for fid in journal.rows if fid not in ids)
-        todo = [f for f in flights if f.id not in journal]
-        resumed = len(flights) - len(todo)
-        if todo:
-            with batches.connect(scheduler, workers, client, what="A campaign") as (c, address):
-                n_workers = len(c.scheduler_info().get("workers", {})) or workers
-                chunks = _chunks(todo, chunk_size)
-                designs = {}
-                for chunk in chunks:
-                    f = chunk[0]
-                    if f.design_key is not None:
-                        designs.setdefault(f.design_key, (build_design, (
-                            f.case.vehicle, f.lifting, f.design.disturbance_mapping(), cache)))
-                outcome = run_batches(
-                    c, [Batch([f.id for f in ch], ch, ch[0].design_key) for ch in chunks], journal,
-                    task=fly_flights, dependencies=designs, progress=progress, label="campaign",
-                    unit="flights", total=len(flights), done=resumed,
-                    max_in_flight=max_in_flight or max(8, 4 * n_workers), retries=retries,
-                    stop_after=stop_after, logger=log,
-                )
-        rows = [row_from_journal(journal.rows[f.id]) for f in flights if f.id in journal]
-        bad_lines = journal.bad_lines
-    except BaseException:
-        journal.close()
-        remove_if_unused(out, created, JOURNAL_NAME)
-        raise
-    journal.close()
+    run = run_journaled(
+        flights, out, connect=lambda: batches.connect(scheduler, workers, client, what="A campaign"),
+        plan=lambda todo: _plan(todo, chunk_size, cache), row=row_from_journal, task=fly_flights,
+        job="campaign", check=is_campaign_row, workers=workers, progress=progress,
+        unit="flights", max_in_flight=max_in_flight, retries=retries, stop_after=stop_after,
+        logger=log,
+    )
 
     # The record, table, summary and figures come together at the end (all of them, or none when
     # the run is interrupted: only the journal keeps what was flown).
     _record_spec(out, spec)
-    write_flights(out / FLIGHTS_NAME, rows)
-    failures = outcome.failures if outcome is not None else []
-    new_ids = outcome.new_ids if outcome is not None else []
-    seconds = outcome.seconds if outcome is not None else 0.0
-    failed = {fid for fid, _ in failures} - {r["flight_id"] for r in rows}
+    write_flights(out / FLIGHTS_NAME, run.rows)
+    counts = run.counts("flights")
     summary: dict[str, Any] = {
         "campaign_version": CAMPAIGN_VERSION,
-        "flights": len(flights),
+        "flights": counts.pop("flights"),
         "cases": spec.count,
-        "completed_flights": len(rows),
-        "new_flights": len(new_ids),
-        "resumed_flights": resumed,
-        "failed_flights": len(failed),
-        "remaining_flights": len(flights) - len(rows),
-        "errors": list(dict.fromkeys(msg for _, msg in failures))[:5],
-        "flight_seconds": round(seconds, 3),
-        "flights_per_second": (len(new_ids) / seconds) if seconds > 0 else None,
-        "scheduler": address,
-        "workers": n_workers,
-        "stale_journal_records": stale,
-        "torn_journal_lines": bad_lines,
+        **counts,
+        **run.timing(),
+        **run.cluster(),
+        **run.journal_health(),
     }
-    summary.update(summarise(rows))
-    summary["designs"] = _design_info(outcome)
+    summary.update(summarise(run.rows))
+    summary["designs"] = _design_info(run.dependencies)
     summary["spec"] = spec.to_dict()
     summary["columns"] = list(TABLE_COLUMNS)
-    if figures and rows:
-        from refgov.jobs.campaign.figures import campaign_figures
+    finish(out, summary, t_start,
+           (lambda: _figures(run.rows)) if figures and run.rows else None)
+    return CampaignOutcome(spec, out, run.rows, summary, run.failures, run.new_ids)
 
-        fig_dir = out / "figures"
-        fig_dir.mkdir(exist_ok=True)
-        for stem, fig in campaign_figures(rows).items():
-            save_figure(fig, fig_dir / f"{stem}.png")
-    summary["wall_seconds"] = round(time.perf_counter() - t_start, 3)
-    write_json(out / SUMMARY_NAME, summary)
-    return CampaignOutcome(spec, out, rows, summary, failures, new_ids)
+
+def _plan(todo: list[Flight], chunk_size: int | None, cache: Any
+          ) -> tuple[list[Batch], dict[str, tuple[Any, tuple[Any, ...]]]]:
+    """The flight batches (:func:`_chunks`) and one design task per design they fly."""
+    chunks = _chunks(todo, chunk_size)
+    designs: dict[str, tuple[Any, tuple[Any, ...]]] = {}
+    for chunk in chunks:
+        f = chunk[0]
+        if f.design_key is not None:
+            designs.setdefault(f.design_key, (build_design, (
+                f.case.vehicle, f.lifting, f.design.disturbance_mapping(), cache)))
+    return [Batch([f.id for f in ch], ch, ch[0].design_key) for ch in chunks], designs
+
+
+def _figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    from refgov.jobs.campaign.figures import campaign_figures
+
+    return campaign_figures(rows)
 
 
 def _record_spec(out: Path, spec: CampaignSpec) -> None:
     write_json(out / SPEC_NAME, {"campaign_version": CAMPAIGN_VERSION, "spec": spec.to_dict()})
 
 
-def _design_info(outcome: Any) -> list[dict[str, Any]]:
-    if outcome is None:
-        return []
+def _design_info(dependencies: dict[str, tuple[str, Any]]) -> list[dict[str, Any]]:
     info = []
-    for key, (status, value) in outcome.dependencies.items():
+    for key, (status, value) in dependencies.items():
         entry: dict[str, Any] = {"design_key": key}
         if status == "finished":
             entry.update(mass_kg=value.params.m, d_x_per_s=value.params.d_x,

@@ -70,7 +70,7 @@ def read_flights(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
 
 def is_campaign_row(row: Mapping[str, Any]) -> bool:
     """A row a campaign journaled: every column, text (or null) in the text columns and numbers
-    (NaN as null) in the rest (:class:`refgov.jobs.sweep.journal.Journal`'s ``check``)."""
+    (NaN as null) in the rest (:class:`refgov.jobs.journaled.Journal`'s ``check``)."""
     for c in TABLE_COLUMNS:
         if c not in row:
             return False

@@ -9,8 +9,9 @@ per vehicle, finished points are journaled so that an interrupted sweep resumes,
 set the result against the physical tilt boundary (:func:`feasible_rate`).
 
 Modules: :mod:`~refgov.jobs.sweep.spec` (what to fly), :mod:`~refgov.jobs.sweep.physics` (the boundary),
-:mod:`~refgov.jobs.sweep.flight` (one point, on a worker), :mod:`~refgov.jobs.sweep.journal` (the
-durable record), :mod:`~refgov.jobs.sweep.engine` (the Dask driver), :mod:`~refgov.jobs.sweep.figures`.
+:mod:`~refgov.jobs.sweep.flight` (one point, on a worker), :mod:`~refgov.jobs.sweep.engine` (the Dask
+driver, on :mod:`refgov.jobs.journaled`: the durable record and the run shared with the campaigns),
+:mod:`~refgov.jobs.sweep.figures`.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from refgov.jobs.sweep.engine import (
     write_table,
 )
 from refgov.jobs.sweep.flight import FLIGHT_METRICS, TABLE_COLUMNS, fly_point
-from refgov.jobs.sweep.journal import Journal, read_journal
+from refgov.jobs.journaled import Journal, read_journal
 from refgov.jobs.sweep.physics import feasible_rate, required_tilt
 from refgov.jobs.sweep.spec import (
     DEFAULT_RADII,

@@ -17,6 +17,10 @@ rest:
 4. rebuilds ``sweep.csv`` from the journal (each point once, in the spec's order), writes
    ``summary.json`` and the figures, all atomically.
 
+Steps 1, 3 and the journal are :func:`refgov.jobs.journaled.run_journaled`, shared with the
+campaigns; what is the sweep's own is here: its batches and designs (:func:`_plan`), its table
+and its summary.
+
 An interrupted sweep (Ctrl-C, a crash, a killed process) is resumed by running it again with
 the same output folder: only the missing points are flown.
 """
@@ -32,17 +36,19 @@ import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from refgov.jobs import batches
-from refgov.jobs.batches import Batch, check_int, remove_if_unused, run_batches
+from refgov.jobs.batches import Batch
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
-from refgov.io.results import save_figure, write_json, write_text_atomic
+from refgov.io.results import write_text_atomic
 from refgov.jobs.sweep.flight import TABLE_COLUMNS, design_task, fly_points
-from refgov.jobs.sweep.journal import JOURNAL_NAME, Journal
+from refgov.jobs.journaled import (
+    JournaledOutcome, JournaledRun, check_run_options, finish, run_journaled,
+)
 from refgov.jobs.sweep.physics import feasible_rate
 from refgov.jobs.sweep.spec import SWEEP_VERSION, SweepPoint, SweepSpec
 
@@ -52,46 +58,20 @@ __all__ = [
 ]
 
 TABLE_NAME = "sweep.csv"
-SUMMARY_NAME = "summary.json"
 
 log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
-class SweepOutcome:
-    """What a sweep produced.
+class SweepOutcome(JournaledOutcome):
+    """What a sweep produced (:class:`refgov.jobs.journaled.JournaledOutcome`): its ``rows`` have
+    the keys :data:`refgov.jobs.sweep.TABLE_COLUMNS`, ``table_path`` is ``out_dir/sweep.csv``,
+    ``complete`` when every point of the spec is in the table."""
 
-    Attributes
-    ----------
-    spec : SweepSpec
-    out_dir : Path
-    rows : list of dict
-        One row per finished point (keys :data:`refgov.jobs.sweep.TABLE_COLUMNS`), in the spec's order.
-    summary : dict
-        The ``summary.json`` mapping.
-    failures : list of (str, str)
-        ``(point id, error)`` of the points that failed this run (not journaled; a rerun
-        tries them again).
-    new_ids : list of str
-        Points flown by this run.
-    """
+    table_name: ClassVar[str] = TABLE_NAME
+    unit: ClassVar[str] = "points"
 
     spec: SweepSpec
-    out_dir: Path
-    rows: list[dict[str, Any]]
-    summary: dict[str, Any]
-    failures: list[tuple[str, str]]
-    new_ids: list[str]
-
-    @property
-    def table_path(self) -> Path:
-        """``out_dir/sweep.csv``."""
-        return self.out_dir / TABLE_NAME
-
-    @property
-    def complete(self) -> bool:
-        """Every point of the spec is in the table."""
-        return self.summary["remaining_points"] == 0
 
 
 # ---------------------------------------------------------------------------- table files
@@ -222,108 +202,50 @@ def run_sweep(
     t_start = time.perf_counter()
     spec = SweepSpec() if spec is None else spec
     params = QuadrotorParameters() if params is None else params
-    workers = check_int("workers", workers, 1)
-    chunk_size = check_int("chunk_size", chunk_size, 1)
-    retries = check_int("retries", retries, 0)
-    if stop_after is not None:
-        stop_after = check_int("stop_after", stop_after, 1)
+    workers, chunk_size, retries, stop_after = check_run_options(
+        "Sweep", workers, chunk_size, retries, stop_after)
     points = spec.points(params)  # validates the vehicles before anything is written
     check_samples(flight_samples(spec.duration_s, params.Ts), max_samples=max_samples,
                   plant="design", governed=governed, what="Each sweep flight")
     out = Path(out_dir)
     cache = None if cache_dir is None else str(cache_dir)
-
-    failures: list[tuple[str, str]] = []
-    new_ids: list[str] = []
-    designs: dict[str, dict[str, Any]] = {}
-    flight_seconds = 0.0
-    address = None
-    n_workers = 0
-    created = not out.exists()
-    try:
-        journal = Journal(out).__enter__()
-    except BaseException:
-        remove_if_unused(out, created, JOURNAL_NAME)
-        raise
-    try:
-        ids = {p.id for p in points}
-        stale = sum(1 for pid in journal.rows if pid not in ids)
-        todo = [p for p in points if p.id not in journal]
-        resumed = len(points) - len(todo)
-        if todo:
-            with _connect(scheduler, workers, client) as (c, address):
-                n_workers = len(c.scheduler_info().get("workers", {})) or workers
-                flight_seconds, designs = _fly(
-                    c, spec, todo, journal, failures, new_ids,
-                    progress=progress, total=len(points), done=resumed, chunk_size=chunk_size,
-                    max_in_flight=max_in_flight or max(8, 4 * n_workers), retries=retries,
-                    stop_after=stop_after, governed=governed, cache_dir=cache,
-                )
-        rows = [_row_from_journal(journal.rows[p.id]) for p in points if p.id in journal]
-        bad_lines = journal.bad_lines
-    except BaseException:
-        journal.close()
-        remove_if_unused(out, created, JOURNAL_NAME)  # e.g. an unreachable scheduler: leave nothing behind
-        raise
-    journal.close()
-
-    out.mkdir(parents=True, exist_ok=True)
-    write_table(out / TABLE_NAME, rows)
-    flights_per_point = 2 if governed else 1
-    summary = _summary(
-        spec, params, points, rows, failures, new_ids, designs,
-        resumed=resumed, stale=stale, bad_lines=bad_lines, address=address, workers=n_workers,
-        chunk_size=chunk_size, flight_seconds=flight_seconds,
-        flights_per_point=flights_per_point, wall=time.perf_counter() - t_start,
+    run = run_journaled(
+        points, out, connect=lambda: _connect(scheduler, workers, client),
+        plan=lambda todo: _plan(spec, todo, chunk_size, governed, cache), row=_row_from_journal,
+        task=fly_points, task_args=(spec.tracked_tolerance,), job="sweep", workers=workers,
+        progress=progress, unit="points", max_in_flight=max_in_flight, retries=retries,
+        stop_after=stop_after, logger=log,
     )
-    if figures and rows:
-        from refgov.jobs.sweep.figures import sweep_figures
-
-        fig_dir = out / "figures"
-        fig_dir.mkdir(exist_ok=True)
-        for stem, fig in sweep_figures(rows, params, spec).items():
-            save_figure(fig, fig_dir / f"{stem}.png")
-    summary["wall_seconds"] = round(time.perf_counter() - t_start, 3)
-    write_json(out / SUMMARY_NAME, summary)
-    return SweepOutcome(spec, out, rows, summary, failures, new_ids)
+    write_table(out / TABLE_NAME, run.rows)
+    summary = _summary(spec, params, run, chunk_size=chunk_size,
+                       flights_per_point=2 if governed else 1, wall=time.perf_counter() - t_start)
+    finish(out, summary, t_start,
+           (lambda: _figures(run.rows, params, spec)) if figures and run.rows else None)
+    return SweepOutcome(spec, out, run.rows, summary, run.failures, run.new_ids)
 
 
-def _fly(
-    client: Any,
-    spec: SweepSpec,
-    todo: list[SweepPoint],
-    journal: Journal,
-    failures: list[tuple[str, str]],
-    new_ids: list[str],
-    *,
-    progress: bool,
-    total: int,
-    done: int,
-    chunk_size: int,
-    max_in_flight: int,
-    retries: int,
-    stop_after: int | None,
-    governed: bool,
-    cache_dir: str | None,
-) -> tuple[float, dict[str, dict[str, Any]]]:
-    """Submit designs and flights, journal each finished point; return (seconds, design info)."""
+def _plan(spec: SweepSpec, todo: list[SweepPoint], chunk_size: int, governed: bool,
+          cache_dir: str | None) -> tuple[list[Batch], dict[str, tuple[Any, tuple[Any, ...]]]]:
+    """The flight batches (chunks of one vehicle) and, when governed, one design task per vehicle."""
     chunks = _chunks(todo, chunk_size)
     designs: dict[str, tuple[Any, tuple[Any, ...]]] = {}
     if governed:
         for chunk in chunks:
             designs.setdefault(chunk[0].vehicle_key,
                                (design_task, (chunk[0].params, spec.lifting, cache_dir)))
-    outcome = run_batches(
-        client,
-        [Batch([p.id for p in c], c, c[0].vehicle_key if governed else None) for c in chunks],
-        journal, task=fly_points, task_args=(spec.tracked_tolerance,), dependencies=designs,
-        progress=progress, label="sweep", unit="points", total=total, done=done,
-        max_in_flight=max_in_flight, retries=retries, stop_after=stop_after, logger=log,
-    )
-    failures.extend(outcome.failures)
-    new_ids.extend(outcome.new_ids)
-    info: dict[str, dict[str, Any]] = {}
-    for key, (status, value) in outcome.dependencies.items():
+    return [Batch([p.id for p in c], c, c[0].vehicle_key if governed else None) for c in chunks], designs
+
+
+def _figures(rows: Sequence[dict[str, Any]], params: QuadrotorParameters,
+             spec: SweepSpec) -> dict[str, Any]:
+    from refgov.jobs.sweep.figures import sweep_figures
+
+    return sweep_figures(rows, params, spec)
+
+
+def _design_info(dependencies: dict[str, tuple[str, Any]]) -> list[dict[str, Any]]:
+    info = []
+    for key, (status, value) in dependencies.items():
         entry: dict[str, Any] = {"vehicle": key[:16]}
         if status == "finished":
             d = value
@@ -335,8 +257,8 @@ def _fly(
             entry["error"] = value
         else:
             entry["status"] = status
-        info[key] = entry
-    return outcome.seconds, info
+        info.append(entry)
+    return info
 
 
 # ---------------------------------------------------------------------------- summary
@@ -389,17 +311,13 @@ def envelope_summary(rows: Sequence[dict[str, Any]], params: QuadrotorParameters
     return out
 
 
-def _summary(spec: SweepSpec, params: QuadrotorParameters, points: Sequence[SweepPoint],
-             rows: Sequence[dict[str, Any]], failures: Sequence[tuple[str, str]],
-             new_ids: Sequence[str], designs: dict[str, dict[str, Any]], *, resumed: int,
-             stale: int, bad_lines: int, address: str | None, workers: int, chunk_size: int,
-             flight_seconds: float, flights_per_point: int, wall: float) -> dict[str, Any]:
+def _summary(spec: SweepSpec, params: QuadrotorParameters, run: JournaledRun, *,
+             chunk_size: int, flights_per_point: int, wall: float) -> dict[str, Any]:
+    rows = run.rows
+
     def col(name: str) -> np.ndarray:
         return np.array([r[name] for r in rows], dtype=float)
 
-    failed_ids = {pid for pid, _ in failures} - {r["id"] for r in rows}
-    errors = list(dict.fromkeys(msg for _, msg in failures))[:5]
-    flights_run = flights_per_point * len(new_ids)
     governed: dict[str, Any] = {}
     ungoverned: dict[str, Any] = {}
     if rows:
@@ -431,27 +349,18 @@ def _summary(spec: SweepSpec, params: QuadrotorParameters, points: Sequence[Swee
         }
     return {
         "sweep_version": SWEEP_VERSION,
-        "points": len(points),
-        "completed_points": len(rows),
-        "new_points": len(new_ids),
-        "resumed_points": resumed,
-        "failed_points": len(failed_ids),
-        "remaining_points": len(points) - len(rows),
-        "errors": errors,
+        **run.counts("points"),
         "flights": flights_per_point * len(rows),
-        "flights_this_run": flights_run,
-        "flight_seconds": round(flight_seconds, 3),
-        "flights_per_second": (flights_run / flight_seconds) if flight_seconds > 0 else None,
+        "flights_this_run": flights_per_point * len(run.new_ids),
+        **run.timing(flights_per_point),
         "wall_seconds": round(wall, 3),
-        "scheduler": address,
-        "workers": workers,
+        **run.cluster(),
         "chunk_size": chunk_size,
-        "stale_journal_records": stale,
-        "torn_journal_lines": bad_lines,
+        **run.journal_health(),
         "governed": governed,
         "ungoverned": ungoverned,
         "envelope": envelope_summary(rows, params, spec),
-        "designs": list(designs.values()),
+        "designs": _design_info(run.dependencies),
         "spec": spec.to_dict(),
         "vehicle_fingerprint": params.fingerprint(),
         "columns": list(TABLE_COLUMNS),
