@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from refgov.base.errors import ConfigError
+from refgov.base.validate import number_pair, reject_unknown_keys
 from refgov.io.inputs import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.trajectories import Trajectory
@@ -62,9 +63,7 @@ class ScenarioOverrides:
         if not isinstance(data, Mapping):
             raise ConfigError("[scenario] must be a table")
         known = {f.name for f in dataclasses.fields(cls)} - {"trajectory"}  # its own table
-        unknown = sorted(str(k) for k in data if k not in known)
-        if unknown:
-            raise ConfigError(f"Unknown [scenario] key(s): {', '.join(unknown)}.")
+        reject_unknown_keys(data, known, "[scenario] key(s)")
         kwargs: dict[str, Any] = {}
         for key in ("start_offset", "start_velocity"):
             if key in data:
@@ -78,12 +77,7 @@ class ScenarioOverrides:
 
 
 def _pair(name: str, value: Any) -> tuple[float, float]:
-    ok = isinstance(value, (list, tuple)) and len(value) == 2 and all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value
-    )
-    if not ok:
-        raise ConfigError(f"'{name}' must be two finite numbers, got {value!r}.")
-    return float(value[0]), float(value[1])
+    return number_pair(f"'{name}'", value, what="two finite numbers")
 
 
 class Config(NamedTuple):

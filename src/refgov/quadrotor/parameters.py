@@ -21,6 +21,7 @@ from refgov.core import reproducible
 from refgov.base.constants import GRAVITY
 from refgov.base.errors import ConfigError
 from refgov.base.options import Layout, ReferenceDecay, values
+from refgov.base.validate import finite_number, reject_unknown_keys
 from refgov.io.inputs import read_toml
 
 __all__ = ["QuadrotorParameters", "LAYOUTS", "REFERENCE_DECAYS"]
@@ -46,12 +47,7 @@ _STRING_FIELDS: dict[str, tuple[str, ...]] = {"layout": LAYOUTS, "reference_deca
 
 def _as_float(name: str, value: Any) -> float:
     """Return ``value`` as a finite float or raise a ConfigError naming ``name``."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"Parameter '{name}' must be a number, got {type(value).__name__} {value!r}.")
-    out = float(value)
-    if not math.isfinite(out):
-        raise ConfigError(f"Parameter '{name}' must be finite, got {out!r}.")
-    return out
+    return finite_number(f"Parameter '{name}'", value, show_type=True)
 
 
 def _as_matrix3(name: str, value: Any) -> Matrix3:
@@ -282,9 +278,7 @@ class QuadrotorParameters:
                 if name in kwargs:
                     raise ConfigError(f"Give either '{name}' (rad) or '{deg_key}' (deg), not both.")
                 kwargs[name] = math.radians(_as_float(deg_key, kwargs.pop(deg_key)))
-        unknown = sorted(str(k) for k in kwargs if k not in known)
-        if unknown:
-            raise ConfigError(f"Unknown quadrotor parameter(s): {', '.join(unknown)}.")
+        reject_unknown_keys(kwargs, known, "quadrotor parameter(s)")
         return cls(**kwargs)
 
     @classmethod
@@ -343,9 +337,7 @@ class QuadrotorParameters:
             On an unknown field name or an invalid value.
         """
         known = {f.name for f in dataclasses.fields(self)}
-        unknown = sorted(k for k in changes if k not in known)
-        if unknown:
-            raise ConfigError(f"Unknown quadrotor parameter(s): {', '.join(unknown)}.")
+        reject_unknown_keys(changes, known, "quadrotor parameter(s)")
         return dataclasses.replace(self, **changes)
 
     def fingerprint(self) -> str:

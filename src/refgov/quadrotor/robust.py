@@ -81,6 +81,7 @@ import numpy as np
 from refgov.base.errors import ConfigError, DisturbanceTooLargeError
 from refgov.core.lifting import minimal_basis, monomial_basis, monomial_bounds
 from refgov.base.options import Lifting, MismatchModel, choose
+from refgov.base.validate import finite_number, reject_unknown_keys
 from refgov.quadrotor.closed_loop import closed_loop_matrices, design_system
 from refgov.quadrotor.model import Z_LAT, Z_LON
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -119,12 +120,7 @@ _CONING_EXPONENT = np.array([0, 0, 1, 0, 0, 1, 0, 0])
 
 
 def _finite(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"'disturbance.{name}' must be a number, got {value!r}.")
-    out = float(value)
-    if not math.isfinite(out):
-        raise ConfigError(f"'disturbance.{name}' must be finite, got {value!r}.")
-    return out
+    return finite_number(f"'disturbance.{name}'", value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -201,11 +197,7 @@ class DisturbanceSpec:
         if not isinstance(data, Mapping):
             raise ConfigError("[disturbance] must be a table.")
         known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(str(k) for k in data if k not in known)
-        if unknown:
-            raise ConfigError(
-                f"Unknown [disturbance] key(s): {', '.join(unknown)} (known: {', '.join(sorted(known))})."
-            )
+        reject_unknown_keys(data, known, "[disturbance] key(s)", list_known=sorted(known))
         return cls(**dict(data))
 
     def to_dict(self) -> dict[str, Any]:

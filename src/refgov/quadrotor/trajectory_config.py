@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base.errors import ConfigError
+from refgov.base.validate import finite_number, number_pair, unknown_keys
 from refgov.io.inputs import read_text
 from refgov.quadrotor.trajectories import (
     Circle,
@@ -60,11 +61,7 @@ def _key(name: str) -> str:
 
 def _number(name: str, value: Any, condition: str = "") -> float:
     """A finite number; ``condition`` in ``{"", "positive", "nonzero", "nonnegative"}``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{_key(name)} must be a number, got {value!r}.")
-    out = float(value)
-    if not math.isfinite(out):
-        raise ConfigError(f"{_key(name)} must be finite, got {out!r}.")
+    out = finite_number(_key(name), value)
     if condition == "positive" and out <= 0.0:
         raise ConfigError(f"{_key(name)} must be positive, got {out!r}.")
     if condition == "nonzero" and out == 0.0:
@@ -75,9 +72,8 @@ def _number(name: str, value: Any, condition: str = "") -> float:
 
 
 def _pair(name: str, value: Any) -> tuple[float, float]:
-    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise ConfigError(f"{_key(name)} must be a pair [x, y] of numbers, got {value!r}.")
-    return (_number(f"{name}[0]", value[0]), _number(f"{name}[1]", value[1]))
+    return number_pair(_key(name), value, what="a pair [x, y] of numbers",
+                       item_label=lambda i: _key(f"{name}[{i}]"))
 
 
 def _renamed(exc: ConfigError) -> ConfigError:
@@ -117,7 +113,7 @@ def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajector
         shown = "missing" if kind is None else repr(kind)
         raise ConfigError(f"{_key('kind')} must be one of {', '.join(TRAJECTORY_KINDS)}; got {shown}.")
     required, optional = TRAJECTORY_KINDS[kind]
-    unknown = sorted(str(k) for k in table if k != "kind" and k not in required and k not in optional)
+    unknown = unknown_keys(table, (*required, *optional), skip=("kind",))
     if unknown:
         allowed = ", ".join((*required, *optional))
         raise ConfigError(f"Unknown key {_key(unknown[0])} for a [trajectory] of kind {kind!r} "

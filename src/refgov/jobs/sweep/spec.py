@@ -41,7 +41,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -50,6 +49,7 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 from refgov.base.options import GovernorName, KappaMethod, Lifting, values
+from refgov.base.validate import finite_number, number_pair, reject_unknown_keys
 from refgov.io.inputs import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
 
@@ -88,14 +88,7 @@ _RANDOM_KEYS = ("count", "seed", "radius_range", "rate_range", "offset_range", "
 
 
 def _number(name: str, value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-        value, (int, float, np.integer, np.floating)
-    ):
-        raise ConfigError(f"Sweep setting '{name}' must be a number, got {value!r}.")
-    out = float(value)
-    if not math.isfinite(out):
-        raise ConfigError(f"Sweep setting '{name}' must be finite, got {out!r}.")
-    return out
+    return finite_number(f"Sweep setting '{name}'", value)
 
 
 def _integer(name: str, value: Any) -> int:
@@ -134,9 +127,8 @@ def _values(name: str, value: Any, *, positive: bool = False, nonneg: bool = Fal
 
 
 def _pair(name: str, value: Any) -> tuple[float, float]:
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
-        raise ConfigError(f"Sweep setting '{name}' must be a pair of numbers, got {value!r}.")
-    return (_number(f"{name}[0]", value[0]), _number(f"{name}[1]", value[1]))
+    return number_pair(f"Sweep setting '{name}'", value, sequences=(Sequence, np.ndarray),
+                       item_label=lambda i: f"Sweep setting '{name}[{i}]'")
 
 
 def _range(name: str, value: Any, *, positive: bool = False) -> tuple[float, float]:
@@ -261,11 +253,7 @@ def _check_table(table: Any, name: str, what: str, known: Sequence[str]) -> None
     """A ``[name]`` section must be a table of known keys."""
     if not isinstance(table, Mapping):
         raise ConfigError(f"Sweep section [{name}] must be a table.")
-    unknown = sorted(str(k) for k in table if k not in known)
-    if unknown:
-        raise ConfigError(
-            f"Unknown [{name}] {what}: {', '.join(unknown)} (known: {', '.join(known)})."
-        )
+    reject_unknown_keys(table, known, f"[{name}] {what}", list_known=known)
 
 
 @dataclasses.dataclass(frozen=True)
