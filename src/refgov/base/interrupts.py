@@ -48,8 +48,15 @@ __all__ = [
 #: The signals that interrupt a job.
 INTERRUPT_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)
 
-#: Seconds before a signal swallowed in a callback is sent again (see _redeliver_unraisable).
+#: Seconds between the re-deliveries of a signal swallowed in a callback, and how many are
+#: tried before giving up (see _redeliver_unraisable).
 _REDELIVERY_DELAY = 0.01
+_REDELIVERY_ATTEMPTS = 1000
+#: Signals swallowed by a callback and not raised yet; the hook's state.
+_redelivery: list[int] = []
+_redelivery_lock = threading.Lock()
+_redelivery_running = False
+_in_unraisable_hook = False
 
 
 class Interrupted(BaseException):
@@ -138,6 +145,9 @@ def _raise_interrupted(signum: int, frame: Any) -> None:
     if _defer_depth > 0:
         _pending.append(signum)
         return
+    if _in_unraisable_hook:  # it would be swallowed again: the re-delivery sends it once more
+        return
+    _redelivery.clear()  # raised now: nothing left to re-deliver
     raise Interrupted(signum)
 
 
@@ -146,9 +156,19 @@ def _hold(signum: int, frame: Any) -> None:
     _pending.append(signum)
 
 
-def _signal_main_thread_later(signum: int) -> None:
-    time.sleep(_REDELIVERY_DELAY)
-    signal.pthread_kill(threading.main_thread().ident, signum)
+def _redeliver_until_raised() -> None:
+    """Send the swallowed signal to the main thread again until its handler has raised it."""
+    global _redelivery_running
+    for _ in range(_REDELIVERY_ATTEMPTS):
+        time.sleep(_REDELIVERY_DELAY)
+        with _redelivery_lock:
+            if not _redelivery or not _installed:
+                _redelivery_running = False
+                return
+            signum = _redelivery[-1]
+        signal.pthread_kill(threading.main_thread().ident, signum)
+    with _redelivery_lock:
+        _redelivery_running = False
 
 
 def _redeliver_unraisable(previous: Callable[[Any], None]) -> Callable[[Any], None]:
@@ -156,20 +176,30 @@ def _redeliver_unraisable(previous: Callable[[Any], None]) -> Callable[[Any], No
 
     A signal handler's exception raised inside a finaliser or a weakref callback (matplotlib's
     run at random moments) is "ignored" by Python: printed, and the interruption lost. The hook
-    sends the signal to the main thread again instead, from a thread that waits
-    ``_REDELIVERY_DELAY`` first: the hook itself would swallow an exception raised in it, and it
-    returns within microseconds. A real signal (not ``_thread.interrupt_main``) also wakes a
-    blocking call. A re-delivery that lands in another callback comes back here and is sent
-    again. Anything else goes to the previous hook.
+    records the signal instead, and a thread sends it to the main thread again every
+    ``_REDELIVERY_DELAY`` until the handler has raised it: a re-delivery that lands in this hook
+    (the handler then returns without raising) or in another callback (which comes back here) is
+    simply sent again, so no scheduling delay can lose it. A real signal (not
+    ``_thread.interrupt_main``) also wakes a blocking call. Anything else goes to the previous
+    hook.
     """
 
     def hook(unraisable: Any) -> None:
+        global _in_unraisable_hook, _redelivery_running
         exc = unraisable.exc_value
-        if isinstance(exc, Interrupted):
-            threading.Thread(target=_signal_main_thread_later, args=(exc.signum,),
-                             name="refgov-redeliver-signal", daemon=True).start()
+        if not isinstance(exc, Interrupted):
+            previous(unraisable)
             return
-        previous(unraisable)
+        _in_unraisable_hook = True
+        try:
+            with _redelivery_lock:
+                _redelivery.append(exc.signum)
+                if not _redelivery_running:
+                    _redelivery_running = True
+                    threading.Thread(target=_redeliver_until_raised, name="refgov-redeliver-signal",
+                                     daemon=True).start()
+        finally:
+            _in_unraisable_hook = False
 
     return hook
 
@@ -197,6 +227,8 @@ def handle_interrupts() -> Iterator[None]:
     finally:
         _installed = False
         sys.unraisablehook = previous_hook
+        with _redelivery_lock:
+            _redelivery.clear()
         for s, handler in previous.items():
             signal.signal(s, handler if handler is not None else signal.SIG_DFL)
 
