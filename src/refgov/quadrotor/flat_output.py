@@ -10,12 +10,11 @@ through the same number check.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from refgov.base.errors import ConfigError
+from refgov.base.validate import finite_number
 
 __all__ = ["FlatOutput", "Trajectory"]
 
@@ -65,9 +64,4 @@ class Trajectory(Protocol):
 
 
 def _finite(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"Trajectory parameter '{name}' must be a number, got {value!r}.")
-    out = float(value)
-    if not math.isfinite(out):
-        raise ConfigError(f"Trajectory parameter '{name}' must be finite, got {out!r}.")
-    return out
+    return finite_number(f"Trajectory parameter '{name}'", value)

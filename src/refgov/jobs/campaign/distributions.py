@@ -19,6 +19,7 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 from refgov.base.options import values
+from refgov.base.validate import finite_number
 
 __all__ = ["DISTRIBUTIONS", "Distribution"]
 
@@ -33,12 +34,7 @@ def _error(key: str, message: str) -> ConfigError:
 
 
 def _number(key: str, value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise _error(key, f"must be a number, got {value!r}.")
-    out = float(value)
-    if not math.isfinite(out):
-        raise _error(key, f"must be finite, got {out!r}.")
-    return out
+    return finite_number(f"Campaign key '{key}'", value)
 
 
 def _integer(key: str, value: Any, minimum: int) -> int:
