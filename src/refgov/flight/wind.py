@@ -21,7 +21,8 @@ Kinds (command line ``--wind SPEC``; see :meth:`WindSpec.parse`):
 Nothing here imports RotorPy at module level; :meth:`Wind.rotorpy` and
 :func:`rotorpy_wind_from_spec` give objects with RotorPy's ``update(t, position)`` interface.
 
-The spec strings are :mod:`refgov.flight.wind_spec`, the Dryden model's numbers and filters
+The spec strings are :mod:`refgov.quadrotor.wind_spec` (re-exported by
+:mod:`refgov.flight.wind_spec`), the Dryden model's numbers and filters
 :mod:`refgov.flight.dryden` and the RotorPy adapters :mod:`refgov.flight.rotorpy_wind`; their
 public names are importable from here too.
 """
@@ -225,6 +226,27 @@ class Wind(abc.ABC):
         if self._clip is not None:
             per_axis = np.minimum(per_axis, self._clip)
         return float(np.max(per_axis))
+
+    @property
+    def wind_max(self) -> tuple[float, float]:
+        """Per-axis bound of ``|w_x|, |w_y|`` over all time and every seed, m/s: the box a robust
+        design for this wind uses (:meth:`DisturbanceSpec.for_wind
+        <refgov.quadrotor.disturbance.DisturbanceSpec.for_wind>`).
+
+        The spec's :attr:`WindSpec.wind_max`, each axis at most the clip; a clipped dryden wind
+        is bounded by its clip.
+
+        Raises
+        ------
+        ConfigError
+            For an unclipped dryden wind (it has no bound).
+        """
+        if self._clip is not None and self._spec.bound() is None:
+            return self._clip
+        bound = self._spec.wind_max
+        if self._clip is None:
+            return bound
+        return (min(bound[0], self._clip[0]), min(bound[1], self._clip[1]))
 
     def clipped(self, bound: tuple[float, float]) -> Wind:
         """The same wind with each axis clipped to ``[-b, b]``: a new object on the same path.

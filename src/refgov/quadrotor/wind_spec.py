@@ -1,4 +1,4 @@
-"""Wind spec strings: the kinds, :class:`WindSpec` (parse, canonical text) and the checks of wind inputs.
+"""Wind spec strings: the kinds, :class:`WindSpec` (parse, canonical text, bound) and the checks of wind inputs.
 
 A spec string such as ``"steps:1.2"`` or ``"dryden:0.8,3,-4"`` names a kind of wind and its
 numbers; :meth:`WindSpec.parse` validates it and gives it one canonical text, and the keyword
@@ -6,6 +6,12 @@ options each kind takes (with their defaults) are listed here too. The same smal
 number, a seed and a clip bound serve the spec, the wind fields (:mod:`refgov.flight.wind`) and
 the Dryden model (:mod:`refgov.flight.dryden`), so every bad input gets the same
 :class:`~refgov.base.errors.ConfigError`.
+
+The spec is a pure description, with no flight code, so it lives in the quadrotor layer: the
+wind a flight flies (:func:`refgov.flight.wind.make_wind`) and the wind a robust design is
+computed for (:class:`refgov.quadrotor.disturbance.DisturbanceSpec`, through
+:attr:`WindSpec.wind_max`) are one object (issue 22). :mod:`refgov.flight.wind_spec` re-exports
+this module.
 """
 
 from __future__ import annotations
@@ -221,6 +227,30 @@ class WindSpec:
         if self.kind in ("sine", "steps"):
             return (self.values[0], self.values[0])
         return None
+
+    @property
+    def wind_max(self) -> tuple[float, float]:
+        """The per-axis box a robust design needs, m/s: :meth:`bound` of a bounded kind.
+
+        ``make_wind(spec, ...).velocity(t)`` stays in ``[-wx, wx] x [-wy, wy]`` for every seed,
+        time and option, and the box is the least one (reached exactly by constant and sine, and
+        to within the draws by steps: uniform in ``[-MAX, MAX]``, or ``+-MAX`` with vertices).
+
+        Raises
+        ------
+        ConfigError
+            For dryden: its gusts are Gaussian, so no box holds them; the design needs a bounded
+            wind or a clip (design for ``wind_max = [bx, by]`` and fly the wind with
+            ``clip=(bx, by)``).
+        """
+        bound = self.bound()
+        if bound is None:
+            raise ConfigError(
+                f"The wind {self.text!r} has no bound (Dryden gusts are Gaussian): a robust design "
+                "needs a bounded wind (none, constant, sine, steps) or a clip; design for "
+                "wind_max = [bx, by] and fly the wind clipped to it (make_wind(..., clip=(bx, by)))."
+            )
+        return bound
 
 
 # --------------------------------------------------------------------------------------------
