@@ -91,7 +91,7 @@ class Config(NamedTuple):
         The ``[scenario]`` and ``[trajectory]`` tables.
     disturbance : DisturbanceSpec or None
         The ``[disturbance]`` table (None: the nominal design), see
-        :class:`refgov.quadrotor.robust.DisturbanceSpec`.
+        :class:`refgov.quadrotor.disturbance.DisturbanceSpec`.
     """
 
     params: QuadrotorParameters

@@ -383,7 +383,7 @@ def design_envelope(
     progress
         Called with a short label as each set starts.
     disturbance
-        What the sets must hold against (:class:`refgov.quadrotor.robust.DisturbanceSpec`:
+        What the sets must hold against (:class:`refgov.quadrotor.disturbance.DisturbanceSpec`:
         bounded wind, the rigid body's mismatch); None or an empty one for the nominal design.
 
     Notes

@@ -64,17 +64,19 @@ so kappa = 0 stays admissible), and the envelope holds at every instant in betwe
 started at rest with yaw 0 at its altitude reference, with ``A = B = 0`` (the paper's runs); a
 sampled inner loop, motor lag or other aerodynamics are outside the bounds.
 
-This module is long because the robust design is one derivation, from the disturbance spec through
-the disturbance and design bounds, the tube between samples and its derivative bounds to the sets,
-each step's bound used by the next.
+What is protected against, :class:`~refgov.quadrotor.disturbance.DisturbanceSpec` (a wind as
+flown, ``wind = "steps:2"``, or its box ``wind_max``, and the mismatch), is
+:mod:`refgov.quadrotor.disturbance`, re-exported here.
+
+This module is long because the robust design is one derivation, from the disturbance bounds
+through the design bounds, the tube between samples and its derivative bounds to the sets, each
+step's bound used by the next.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import hashlib
-import json
 import math
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -85,9 +87,9 @@ import numpy as np
 from refgov.base.errors import ConfigError, DisturbanceTooLargeError
 from refgov.core.lifting import minimal_basis
 from refgov.core.monomials import monomial_basis, monomial_bounds
-from refgov.base.options import Lifting, MismatchModel, choose
-from refgov.base.validate import finite_number, reject_unknown_keys
+from refgov.base.options import Lifting, choose
 from refgov.quadrotor.closed_loop import closed_loop_matrices, design_system
+from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.model import Z_LAT, Z_LON
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.core.reproducible import bound_up, expm, matmul, solve
@@ -118,118 +120,8 @@ __all__ = [
     "intra_sample_map",
 ]
 
-_DEFAULT_RATE_MAX_DEG_S = 220.0
-_DEFAULT_INTERSAMPLE_POINTS = 2
 #: The monomial ``q phi`` (design-state indices 2 and 5) of the coning row.
 _CONING_EXPONENT = np.array([0, 0, 1, 0, 0, 1, 0, 0])
-
-
-def _finite(name: str, value: Any) -> float:
-    return finite_number(f"'disturbance.{name}'", value)
-
-
-@dataclasses.dataclass(frozen=True)
-class DisturbanceSpec:
-    """What a robust design protects against (the ``[disturbance]`` table of a config file).
-
-    Parameters
-    ----------
-    wind_max : (float, float)
-        ``(wbar_x, wbar_y)``, m/s: the design holds for every horizontal wind with
-        ``|w_x| <= wbar_x`` and ``|w_y| <= wbar_y`` (any time course: steady, gusts, steps).
-    model_mismatch : {"none", "nonlinear"}
-        ``"nonlinear"`` also bounds what the design model leaves out of the full rigid body
-        (:mod:`refgov.quadrotor.mismatch`), so the envelope holds on the nonlinear plant.
-    rate_max_deg_s : float
-        Body-rate limit ``|p|, |q| <= rate_max`` the robust sets also keep, deg/s (default 220,
-        an autopilot's usual limit). It bounds how fast the angles can move between samples
-        and is part of the region where the mismatch bounds hold.
-    intersample_points : int
-        Instants per sample period at which every constraint is imposed (at least 1: the sample
-        itself); the margin between them shrinks like ``1 / intersample_points``.
-    coning_max : float or None
-        Only with ``model_mismatch = "nonlinear"``: a limit ``|q phi| <= coning_max`` (rad^2/s)
-        the sets keep as extra quadratic rows. The product of pitch rate and roll drives the
-        yaw of the rigid body (its Euler kinematics), which the design model does not have;
-        bounding it bounds the yaw the plant's yaw loop lets through, and with it the mismatch.
-        Default None: no rows, the bound is ``rate_max sin(phi_max)``. A circle of tilt
-        amplitude ``a`` flown at ``Omega`` has ``|q phi|`` up to about ``a^2 Omega``.
-
-    Raises
-    ------
-    ConfigError
-        On a negative, non-finite or malformed value (one sentence naming the key).
-    """
-
-    wind_max: tuple[float, float] = (0.0, 0.0)
-    model_mismatch: str = "none"
-    rate_max_deg_s: float = _DEFAULT_RATE_MAX_DEG_S
-    intersample_points: int = _DEFAULT_INTERSAMPLE_POINTS
-    coning_max: float | None = None
-
-    def __post_init__(self) -> None:
-        wind = self.wind_max
-        if isinstance(wind, (str, bytes)) or not isinstance(wind, (list, tuple, np.ndarray)) or len(wind) != 2:
-            raise ConfigError(f"'disturbance.wind_max' must be two numbers [wx, wy] in m/s, got {wind!r}.")
-        pair = tuple(_finite(f"wind_max[{i}]", w) for i, w in enumerate(wind))
-        if min(pair) < 0.0:
-            raise ConfigError(f"'disturbance.wind_max' must be >= 0, got {list(pair)!r}.")
-        object.__setattr__(self, "wind_max", pair)
-        object.__setattr__(self, "model_mismatch",
-                           choose(MismatchModel, self.model_mismatch, "disturbance.model_mismatch").value)
-        rate = _finite("rate_max_deg_s", self.rate_max_deg_s)
-        if not rate > 0.0:
-            raise ConfigError(f"'disturbance.rate_max_deg_s' must be positive, got {rate!r}.")
-        object.__setattr__(self, "rate_max_deg_s", rate)
-        points = self.intersample_points
-        if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or not 1 <= points <= 64:
-            raise ConfigError(f"'disturbance.intersample_points' must be an integer in [1, 64], got {points!r}.")
-        object.__setattr__(self, "intersample_points", int(points))
-        if self.coning_max is not None:
-            coning = _finite("coning_max", self.coning_max)
-            if not coning > 0.0:
-                raise ConfigError(f"'disturbance.coning_max' must be positive, got {coning!r}.")
-            object.__setattr__(self, "coning_max", coning)
-
-    @property
-    def is_none(self) -> bool:
-        """Whether nothing is protected against (the nominal design)."""
-        return self.wind_max == (0.0, 0.0) and self.model_mismatch == "none"
-
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any]) -> DisturbanceSpec:
-        """Validate a ``[disturbance]`` table (unknown keys are errors)."""
-        if not isinstance(data, Mapping):
-            raise ConfigError("[disturbance] must be a table.")
-        known = {f.name for f in dataclasses.fields(cls)}
-        reject_unknown_keys(data, known, "[disturbance] key(s)", list_known=sorted(known))
-        return cls(**dict(data))
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain values (JSON/TOML friendly); ``from_mapping(to_dict())`` is exact."""
-        out = {"wind_max": list(self.wind_max), "model_mismatch": self.model_mismatch,
-               "rate_max_deg_s": self.rate_max_deg_s, "intersample_points": self.intersample_points}
-        if self.coning_max is not None:  # TOML has no null: the key is left out
-            out["coning_max"] = self.coning_max
-        return out
-
-    def fingerprint(self) -> str:
-        """sha256 of the canonical table (for cache keys)."""
-        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()
-
-    def describe(self) -> str:
-        """One phrase for messages, e.g. ``wind_max = [2, 2] m/s, model_mismatch = nonlinear``."""
-        text = f"wind_max = [{self.wind_max[0]:g}, {self.wind_max[1]:g}] m/s"
-        if self.model_mismatch != "none":
-            text += (f", model_mismatch = {self.model_mismatch}, rate_max_deg_s = "
-                     f"{self.rate_max_deg_s:g}")
-        return text
-
-    @property
-    def rate_max(self) -> float:
-        """The body-rate limit, rad/s."""
-        return math.radians(self.rate_max_deg_s)
 
 
 @dataclasses.dataclass(frozen=True)
