@@ -1,6 +1,6 @@
 """Every parameter of the public API is documented in its numpydoc Parameters section (issue 22).
 
-Like python-control's docstrings_test.py: walk every module of :mod:`refgov.core` and take every
+Like python-control's docstrings_test.py: walk every module of :mod:`refgov.core` and :mod:`refgov.export` and take every
 function or class of ``refgov.__all__``; for each public function, and each public method of a
 public class, parse the docstring with numpydoc and fail, naming the function and the parameter,
 when a parameter of the signature has no entry. "Public": no leading underscore, defined in that
@@ -31,7 +31,7 @@ from numpydoc.docscrape import ClassDoc, FunctionDoc
 import refgov
 
 #: The packages whose every module is checked; the top-level API is checked besides.
-PACKAGES = ("refgov.core",)
+PACKAGES = ("refgov.core", "refgov.export")
 
 
 def _modules(package: str) -> Iterator[ModuleType]:

@@ -340,6 +340,18 @@ def write_c_export(export: CExport, out_dir: str | Path) -> dict[str, Path]:
     (:func:`refgov.io.results.atomic_path`); only when all three are written are they renamed
     over their targets, so a failure leaves no partial export.
 
+    Parameters
+    ----------
+    export : CExport
+        What :func:`generate_c` returned.
+    out_dir : str or pathlib.Path
+        The folder of the three files.
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        Each file's name and where it was written.
+
     Raises
     ------
     OSError

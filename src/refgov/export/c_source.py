@@ -121,7 +121,21 @@ class _Settings:
 
 
 def header_text(fields: ExportSet, s: _Settings, real: str) -> str:
-    """``refgov_governor.h`` for the set ``fields`` under the settings ``s`` (``real``: the C type)."""
+    """``refgov_governor.h`` for the set ``fields`` under the settings ``s``.
+
+    Parameters
+    ----------
+    fields : ExportSet
+        The exported set (names, lifting, sample time, digests).
+    s : _Settings
+        The export's settings (rows, precision, index maps).
+    real : str
+        The C type of ``refgov_real`` (``"float"`` or ``"double"``).
+
+    Returns
+    -------
+    str
+    """
     nx, nv = len(s.state_index), len(s.reference_index)
     state = ", ".join(fields.state_names[i] for i in s.state_index)
     refs = ", ".join(fields.state_names[i] for i in s.reference_index)
@@ -261,8 +275,20 @@ def _indent(lines: Sequence[str], spaces: int = 4) -> str:
 def source_text(s: _Settings, table_text: str, has_search: bool, has_box: bool) -> str:
     """``refgov_governor.c``: the tables ``table_text`` and the step for the settings ``s``.
 
-    ``has_search``: the tables hold search bounds ``refgov_h_search`` apart from the check bounds;
-    ``has_box``: they hold the box ``refgov_box_lower/upper`` checked first (float32).
+    Parameters
+    ----------
+    s : _Settings
+        The export's settings (groups, constants, precision).
+    table_text : str
+        The C text of the constant tables.
+    has_search : bool
+        The tables hold search bounds ``refgov_h_search`` apart from the check bounds.
+    has_box : bool
+        They hold the box ``refgov_box_lower/upper``, checked first (float32).
+
+    Returns
+    -------
+    str
     """
     lit = s.lit
     nx, nv = len(s.state_index), len(s.reference_index)
