@@ -23,7 +23,6 @@ from refgov.base.errors import ConfigError
 from refgov.core.governors import PolynomialReferenceGovernor
 from refgov.core.governors.polynomial import numba_available
 from refgov.flight.metrics import ACTIVE_KAPPA_TOL, STOP_SPEED_MPS, stop_metrics
-from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.flight.policies import envelope_governor
 from refgov.quadrotor.model import design_state
 from refgov.quadrotor.parameters import QuadrotorParameters

@@ -15,7 +15,6 @@ from refgov.export.verify import (
     exactly_admissible,
     model_step,
 )
-from refgov.quadrotor.governor import EnvelopeGovernor
 from refgov.flight.policies import envelope_governor
 from refgov.quadrotor.scenarios import get_scenario
 from refgov.flight.simulation import simulate

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.base.options import values
 from refgov.base.validate import finite_number
 
 __all__ = ["DISTRIBUTIONS", "Distribution"]

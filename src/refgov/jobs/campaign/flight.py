@@ -83,7 +83,6 @@ _GOVERNORS = threading.local()
 def governor_for(flight: Flight, design: EnvelopeDesign) -> Any:
     """The :class:`EnvelopeGovernor` of ``design`` for this flight (kept per worker thread), with
     its slack cache reset."""
-    from refgov.quadrotor.governor import EnvelopeGovernor
     from refgov.flight.policies import envelope_governor
 
     cache = getattr(_GOVERNORS, "by_key", None)
