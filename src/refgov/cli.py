@@ -167,7 +167,7 @@ def simulate(
         host_compiler()
         if kappa is not KappaMethod.exact:
             raise ConfigError("--backend c implements the exact kappa only (use --kappa exact)")
-    from refgov.flight.wind_spec import WindSpec
+    from refgov.quadrotor.wind_spec import WindSpec
 
     wind_spec = WindSpec.parse(wind)  # a malformed spec is one line, before anything runs
     default_name = (

@@ -5,15 +5,7 @@ degree-``d`` monomials, so the vector of monomials ``Z = lift(z)`` obeys an exac
 recursion ``Z+ = Phi Z`` (paper Sec. III-A, Eq. (38); docs/design.md section 3). A polynomial
 constraint ``lower <= p(z) <= upper`` is then linear in ``Z``.
 
-Conventions
------------
-A monomial is an exponent vector ``e`` (``z^e = prod_i z_i^{e_i}``), or equivalently its sorted
-tuple of variable indices (``z_0 z_0 z_3`` is ``(0, 0, 3)``). A :class:`MonomialBasis` orders its
-monomials by total degree, then lexicographically by those index tuples, so the full degree-2
-basis in two variables is ``z0, z1, z0^2, z0 z1, z1^2``. ``x^{(x)p}`` is the Kronecker power with
-the first factor most significant (``numpy.kron``); ``x^[p]`` the degree-``p`` monomials in basis
-order.
-
+The order of monomials and the Kronecker conventions are those of :mod:`refgov.core.monomials`.
 The monomials and their bases are :mod:`refgov.core.monomials`, the polynomials and their rows
 :mod:`refgov.core.polynomials`; this module builds the lifted dynamics and the minimal lifting on
 them, and every public name of the three is importable from here.

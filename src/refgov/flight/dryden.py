@@ -19,7 +19,7 @@ import scipy.linalg
 
 from refgov.base.constants import FOOT_M, KNOT_MPS
 from refgov.base.errors import ConfigError
-from refgov.flight.wind_spec import _real
+from refgov.quadrotor.wind_spec import _real
 
 __all__ = [
     "DRYDEN_W20_MPS",

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.flight.wind_spec import ROTORPY_NATIVE_KINDS, WindSpec
+from refgov.quadrotor.wind_spec import ROTORPY_NATIVE_KINDS, WindSpec
 
 if TYPE_CHECKING:
     from refgov.flight.wind import Wind

@@ -51,7 +51,7 @@ from refgov.flight.dryden import (
     exact_discretisation,
 )
 from refgov.flight.rotorpy_wind import RotorPyWind, rotorpy_wind_from_spec
-from refgov.flight.wind_spec import (
+from refgov.quadrotor.wind_spec import (
     DRYDEN_DEFAULT_AIRSPEED_MPS,
     DRYDEN_DEFAULT_ALTITUDE_M,
     ROTORPY_NATIVE_KINDS,

@@ -7,7 +7,7 @@ are one :class:`WindSpec`; this module keeps every ``refgov.flight.wind_spec`` i
 
 from __future__ import annotations
 
-from refgov.quadrotor.wind_spec import (  # noqa: F401  (the private checks serve flight.wind and flight.dryden)
+from refgov.quadrotor.wind_spec import (
     DRYDEN_DEFAULT_AIRSPEED_MPS,
     DRYDEN_DEFAULT_ALTITUDE_M,
     ROTORPY_NATIVE_KINDS,
@@ -15,11 +15,6 @@ from refgov.quadrotor.wind_spec import (  # noqa: F401  (the private checks serv
     VALID_WIND_FORMS,
     WIND_KINDS,
     WindSpec,
-    _OPTIONS,
-    _clip_bound,
-    _positive,
-    _real,
-    _seed,
 )
 
 __all__ = [

@@ -241,7 +241,7 @@ def scenario_wind(wind: str | Any, seed: int, duration: float, params: Quadrotor
         On a malformed spec or seed, or a wind beyond :data:`refgov.quadrotor.limits.WIND_CEILING_MPS`.
     """
     from refgov.flight.wind import Wind, make_wind
-    from refgov.flight.wind_spec import WindSpec
+    from refgov.quadrotor.wind_spec import WindSpec
 
     if wind is None or isinstance(wind, Wind):
         return wind

@@ -440,7 +440,7 @@ def _polar(radius: float, rng: np.random.Generator) -> tuple[float, float]:
 
 
 def _draw_wind(kind: str, table: Any, rng: np.random.Generator) -> tuple[float, str]:
-    from refgov.flight.wind_spec import WindSpec
+    from refgov.quadrotor.wind_spec import WindSpec
 
     if kind == "none":
         return 0.0, "none"
