@@ -118,6 +118,14 @@ class MismatchModel(str, Enum):
     nonlinear = "nonlinear"
 
 
+class InnerLoopLaw(str, Enum):
+    """The rigid body's attitude loop: the paper's (Euler pitch/roll, body rates), or the
+    heading-independent tilt loop (:mod:`refgov.quadrotor.tilt_loop`)."""
+
+    paper = "paper"
+    tilt = "tilt"
+
+
 class RateFeedback(str, Enum):
     """What the inner loop feeds back as p, q: body rates (a gyro) or the exact Euler rates."""
 

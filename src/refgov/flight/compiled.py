@@ -373,6 +373,9 @@ def fly_nonlinear(
         loop = InnerLoop(params, **inner)
     except TypeError as exc:
         raise ConfigError(f"Bad option for the nonlinear inner loop: {exc}.") from None
+    if loop.law != "paper":
+        raise ConfigError(f"The compiled nonlinear flight has the paper's inner loop only, not "
+                          f"inner_loop = {loop.law!r}: fly it with make_plant('nonlinear', ...).")
     if isinstance(inner_rate_hz, bool) or not isinstance(inner_rate_hz, (int, float)) or inner_rate_hz <= 0:
         raise ConfigError(f"'inner_rate_hz' must be a positive number, got {inner_rate_hz!r}.")
     if isinstance(step_s, bool) or not isinstance(step_s, (int, float)) or not step_s > 0:

@@ -142,6 +142,10 @@ class SimulationResult:
         Scenario name, when the run came from one.
     plant : str
         Name of the plant flown (``"design"``, ``"nonlinear"``, ``"rotorpy"``).
+    design_states : ndarray, shape (N, 8), or None
+        The states the governor saw, when the plant's inner loop is exact in other coordinates
+        than :attr:`s` (``inner_loop = "tilt"``: the tilt coordinates); None when they are
+        :attr:`s`.
     """
 
     params: QuadrotorParameters
@@ -159,6 +163,7 @@ class SimulationResult:
     governor: str = "none"
     scenario: str | None = None
     plant: str = "design"
+    design_states: np.ndarray | None = None
     _dense: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = dataclasses.field(
         default_factory=dict, repr=False, compare=False
     )
@@ -427,12 +432,20 @@ def simulate(
     clock = time.perf_counter
     own_timer = hasattr(policy, "last_step_seconds")
 
+    # A plant whose inner loop is exact in other coordinates than the measured engine state (the
+    # tilt loop) says so with design_state(): the governor and Eqs. (22), (30) use those, while
+    # the recorded states, and the envelope judged on them, stay the measured ones.
+    seen = getattr(plant, "design_state", None)
+    G = np.empty((N, 8)) if seen is not None else None
+
     wall0 = clock()
     s = _measured(plant.reset(s0.copy()), plant, 0.0)
     for k in range(N):
         if progress is not None and k % PROGRESS_EVERY_SAMPLES == 0:
             progress(k, N)
         S[k] = s
+        if G is not None:
+            s = G[k] = _measured(seen(), plant, float(t[k]))
         v_nom = Gs @ s + ff[k]  # Eqs. (22), (30) divided by k1
         Vn[k] = v_nom
         if k == 0:
@@ -486,6 +499,7 @@ def simulate(
         governor=str(getattr(policy, "label", type(policy).__name__)),
         scenario=scenario,
         plant=str(getattr(plant, "name", type(plant).__name__)),
+        design_states=G,
     )
     if dense:
         result.intersample(10 if dense is True else int(dense))

@@ -54,6 +54,9 @@ DESIGN_SOURCES: tuple[str, ...] = (
     "quadrotor/design.py",
     "quadrotor/robust.py",
     "quadrotor/mismatch.py",
+    "quadrotor/tilt_loop.py",
+    "quadrotor/tilt_mismatch.py",
+    "quadrotor/robust_tilt.py",
     "quadrotor/linear_design.py",
 )
 

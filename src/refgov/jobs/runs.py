@@ -18,7 +18,7 @@ from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.quadrotor.config import ScenarioOverrides
 from refgov.quadrotor.limits import check_start, check_wind
 from refgov.base.options import Backend, GovernorName, KappaMethod, Lifting, PlantName, choose
-from refgov.flight.plants import make_plant
+from refgov.flight.plants import make_plant, plant_options
 from refgov.base.progress import flight_progress
 from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_envelope
@@ -198,13 +198,16 @@ def run_scenario(
     wind_max = 0.0 if flown_wind is None else float(flown_wind.max_abs(0.0, spec.duration))
     trajectory = spec.trajectory()
     check_start(params, trajectory, s0, spec.duration, wind_max=wind_max)
-    make_plant(plant, params)  # checks that the plant can be built (RotorPy there) before flying
+    # A robust design for the tilt loop holds when the plant flies that loop: both flights do.
+    robust_spec = design.robust.spec if design is not None and design.robust is not None else disturbance
+    options = plant_options(plant, robust_spec if governed else None)
+    make_plant(plant, params, **options)  # checks that the plant can be built (RotorPy there) before flying
 
     def fly(policy: Any) -> SimulationResult:
         label = f"{spec.name}, {'no governor' if policy is None else name}"
         with flight_progress(label, enabled=progress) as bar:
             return simulate(params, trajectory, s0, spec.duration, policy, scenario=spec.name,
-                            plant=make_plant(plant, params, wind=flown_wind),
+                            plant=make_plant(plant, params, wind=flown_wind, **options),
                             max_samples=None, progress=bar)  # max_samples: checked above
 
     ungoverned = fly(None) if (with_ungoverned or not governed) else None

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.base.options import MismatchModel, choose
+from refgov.base.options import InnerLoopLaw, MismatchModel, choose
 from refgov.base.validate import finite_number, reject_unknown_keys
 from refgov.quadrotor.wind_spec import WindSpec
 
@@ -73,6 +73,18 @@ class DisturbanceSpec:
         bounding it bounds the yaw the plant's yaw loop lets through, and with it the mismatch.
         Default None: no rows, the bound is ``rate_max sin(phi_max)``. A circle of tilt
         amplitude ``a`` flown at ``Omega`` has ``|q phi|`` up to about ``a^2 Omega``.
+    inner_loop : {"paper", "tilt"}
+        Only with ``model_mismatch = "nonlinear"``: the rigid body's attitude loop the design is
+        for. ``"paper"`` (default): the paper's torques on Euler pitch/roll and body rates
+        (:mod:`refgov.quadrotor.mismatch`). ``"tilt"``: the heading-independent tilt loop
+        (:mod:`refgov.quadrotor.tilt_loop`; bounds :mod:`refgov.quadrotor.tilt_mismatch`), whose
+        yaw no longer rotates the thrust: the design that exists at the paper's 25 deg in 2 m/s
+        of wind. The nonlinear plant then flies that loop.
+    speed_max_mps : float or None
+        Only with ``inner_loop = "tilt"``: rows ``|v_x|, |v_y| <= speed_max_mps`` (m/s) the sets
+        keep. The mismatch grows with the speed (drag rotated by the yaw); bounding the speed
+        bounds it where the governed flight is. Default None: no rows, the speed bound is what
+        the dynamics allow.
     wind : WindSpec or str or None
         The wind to design for, as flown (``"steps:2"``, ``"constant:2,0"``, ``"sine:1.5,4"``,
         ``"none"``; a spec string is parsed): ``wind_max`` is then its
@@ -93,6 +105,8 @@ class DisturbanceSpec:
     intersample_points: int = _DEFAULT_INTERSAMPLE_POINTS
     coning_max: float | None = None
     wind: WindSpec | None = None
+    inner_loop: str = "paper"
+    speed_max_mps: float | None = None
 
     def __post_init__(self) -> None:
         wind = self.wind
@@ -126,6 +140,22 @@ class DisturbanceSpec:
             if not coning > 0.0:
                 raise ConfigError(f"'disturbance.coning_max' must be positive, got {coning!r}.")
             object.__setattr__(self, "coning_max", coning)
+        loop = choose(InnerLoopLaw, self.inner_loop, "disturbance.inner_loop").value
+        object.__setattr__(self, "inner_loop", loop)
+        if loop != "paper" and self.model_mismatch != "nonlinear":
+            raise ConfigError(
+                f"'disturbance.inner_loop' = {loop!r} needs model_mismatch = \"nonlinear\" (the inner "
+                "loop matters only when the design covers the rigid body).")
+        if loop == "tilt" and self.coning_max is not None:
+            raise ConfigError("'disturbance.coning_max' is for the paper's inner loop; the tilt loop "
+                              "has no coning term to bound (leave it out).")
+        if self.speed_max_mps is not None:
+            if loop != "tilt":
+                raise ConfigError("'disturbance.speed_max_mps' needs inner_loop = \"tilt\".")
+            speed = _finite("speed_max_mps", self.speed_max_mps)
+            if not speed > 0.0:
+                raise ConfigError(f"'disturbance.speed_max_mps' must be positive, got {speed!r}.")
+            object.__setattr__(self, "speed_max_mps", speed)
 
     @classmethod
     def for_wind(cls, wind: WindSpec | str | Any, **options: Any) -> DisturbanceSpec:
@@ -193,6 +223,10 @@ class DisturbanceSpec:
                "rate_max_deg_s": self.rate_max_deg_s, "intersample_points": self.intersample_points}
         if self.coning_max is not None:  # TOML has no null: the key is left out
             out["coning_max"] = self.coning_max
+        if self.inner_loop != "paper":  # left out at its default: old fingerprints stay valid
+            out["inner_loop"] = self.inner_loop
+        if self.speed_max_mps is not None:
+            out["speed_max_mps"] = self.speed_max_mps
         return out
 
     def fingerprint(self) -> str:
@@ -208,6 +242,10 @@ class DisturbanceSpec:
         if self.model_mismatch != "none":
             text += (f", model_mismatch = {self.model_mismatch}, rate_max_deg_s = "
                      f"{self.rate_max_deg_s:g}")
+            if self.inner_loop != "paper":
+                text += f", inner_loop = {self.inner_loop}"
+            if self.speed_max_mps is not None:
+                text += f", speed_max_mps = {self.speed_max_mps:g}"
         return text
 
     @property

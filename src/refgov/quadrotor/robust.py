@@ -585,6 +585,10 @@ def compute_robust_design(
         When no robust set exists for these bounds (its message names the largest scale of
         the disturbance that would fit).
     """
+    if spec.inner_loop == "tilt":  # the heading-independent loop has its own rows and bounds
+        from refgov.quadrotor.robust_tilt import compute_tilt_design
+
+        return compute_tilt_design(params, spec, lifting, progress)
     lifting = choose(Lifting, lifting, "lifting").value
     say = progress or (lambda _msg: None)
     start = time.perf_counter()

@@ -21,11 +21,36 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 
 __all__ = [
     "PLANTS", "FlightRecord", "Plant", "PlantInterval", "DesignPlant", "NonlinearPlant",
-    "InnerLoop", "make_plant",
+    "InnerLoop", "make_plant", "plant_options",
 ]  # fmt: skip
 
 #: Names understood by :func:`make_plant`.
 PLANTS: tuple[str, ...] = values(PlantName)
+
+
+def plant_options(name: str | PlantName, robust_spec: Any = None) -> dict[str, Any]:
+    """The plant options a design needs: ``inner_loop`` of a robust design's
+    :class:`~refgov.quadrotor.disturbance.DisturbanceSpec` on the rigid-body plants.
+
+    A robust design for ``inner_loop = "tilt"`` holds only when the plant flies that loop, so the
+    flights that use the design build their plant with these options.
+
+    Parameters
+    ----------
+    name : {"design", "nonlinear", "rotorpy"}
+    robust_spec : DisturbanceSpec or None
+        The design's spec (None: a nominal design).
+
+    Returns
+    -------
+    dict
+        ``{}`` or ``{"inner_loop": ...}``.
+    """
+    name = choose(PlantName, name, "plant").value
+    loop = getattr(robust_spec, "inner_loop", "paper")
+    if name == "design" or loop == "paper":
+        return {}
+    return {"inner_loop": loop}
 
 
 def make_plant(

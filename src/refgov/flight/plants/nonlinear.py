@@ -28,6 +28,10 @@ Altitude loop (``thrust_law``):
 
 Yaw loop: ``tau_3 = (Eq. 10's tau_3) + J_zz (-k_psi psi - k_r r)``.
 
+Attitude loop (``inner_loop``): ``"paper"`` (default) as above; ``"tilt"``, the
+heading-independent loop of :mod:`refgov.quadrotor.tilt_loop` (exact in the tilt coordinates,
+which the governor then sees), the one the robust design at 25 deg is derived for.
+
 Rates (``rate_feedback``): the paper's ``p, q`` are body rates (default, a gyro) or the Euler
 rates ``phi' , theta'``; they differ by ``q sin(phi) tan(theta)`` at combined roll and pitch.
 
@@ -47,11 +51,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from refgov.base.errors import ConfigError, RefgovError
-from refgov.base.options import RateFeedback, ThrustLaw, choose, values
+from refgov.base.options import InnerLoopLaw, RateFeedback, ThrustLaw, choose, values
 from refgov.flight.plants.base import FlightRecord, PlantInterval, record_from_intervals
 from refgov.quadrotor.control import wrench_polynomial
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
+from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS, TiltLaw, tilt_design_state
 
 __all__ = ["NonlinearPlant", "THRUST_LAWS", "euler_rotation", "native_to_engine", "engine_to_native"]
 
@@ -117,27 +122,38 @@ class InnerLoop:
         z_ref: float = 0.0,
         k_z: float = 9.0,
         k_vz: float = 6.0,
-        k_psi: float = 16.0,
-        k_r: float = 8.0,
+        k_psi: float | None = None,
+        k_r: float | None = None,
         rate_feedback: str = "body",
+        inner_loop: str = "paper",
     ) -> None:
         self.params = params
+        self.law = choose(InnerLoopLaw, inner_loop, "inner_loop").value
         self.thrust_law = choose(ThrustLaw, thrust_law, "thrust_law").value
         self.z_ref = float(z_ref)
         self.k_z, self.k_vz = _positive("k_z", k_z), _positive("k_vz", k_vz)
-        self.k_psi, self.k_r = _positive("k_psi", k_psi), _positive("k_r", k_r)
+        yaw = TILT_YAW_GAINS if self.law == "tilt" else (16.0, 8.0)
+        self.k_psi = _positive("k_psi", yaw[0] if k_psi is None else k_psi)
+        self.k_r = _positive("k_r", yaw[1] if k_r is None else k_r)
         self.rate_feedback = choose(RateFeedback, rate_feedback, "rate_feedback").value
+        if self.law == "tilt" and (self.thrust_law != "tilt-compensated" or self.rate_feedback != "body"):
+            raise ConfigError("inner_loop = 'tilt' has its own collective and rates: it takes "
+                              "thrust_law = 'tilt-compensated' and rate_feedback = 'body' only.")
         # The commanded wrench, Eqs. (10), (11), (19), (29): the controller's one polynomial.
         self._wrench = np.ascontiguousarray(wrench_polynomial(params).coefficients)
+        self._tilt = TiltLaw(params, self.k_psi, self.k_r) if self.law == "tilt" else None
 
     def wrench(self, X: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``[m c, tau1, tau2, tau3]`` the inner loop commands at native state ``X`` (12,), N and N m.
 
         Torques from Eqs. (11), (19), (29) and (10) on the measured state (Euler pitch/roll, body
-        rates), plus the yaw loop; ``m c`` from the altitude loop (``thrust_law``).
+        rates), plus the yaw loop; ``m c`` from the altitude loop (``thrust_law``). With
+        ``inner_loop = "tilt"``: :class:`refgov.quadrotor.tilt_loop.TiltLaw`.
         """
         p = self.params
         x, y, z, vx, vy, vz, phi, theta, psi, pr, q, r = (float(a) for a in X)
+        if self._tilt is not None:
+            return self._tilt.wrench(X, v, self.k_z * (self.z_ref - z) - self.k_vz * vz)
         if self.rate_feedback == "euler":
             # Feed back the Euler rates phi', theta' (exact kinematics) instead of the gyro's p, q.
             sf_, cf_ = math.sin(phi), math.cos(phi)
@@ -180,11 +196,16 @@ class NonlinearPlant:
         Altitude set-point, m (the start altitude).
     k_z, k_vz : float
         Altitude-loop gains, 1/s^2 and 1/s.
-    k_psi, k_r : float
-        Yaw-loop gains, 1/s^2 and 1/s.
+    k_psi, k_r : float, optional
+        Yaw-loop gains, 1/s^2 and 1/s (default 16 and 8; 64 and 16 with ``inner_loop = "tilt"``).
     rate_feedback : {"body", "euler"}
         What the paper's torques see as ``p, q``: the body rates (default, what a gyro measures)
         or the exact Euler rates ``phi', theta'`` (Eq. 6-7 read literally).
+    inner_loop : {"paper", "tilt"}
+        The attitude loop: the paper's (default) or the heading-independent tilt loop of
+        :mod:`refgov.quadrotor.tilt_loop`. With ``"tilt"`` the governor sees the tilt
+        coordinates (:meth:`design_state`), while the recorded states and the envelope stay in
+        Euler angles and body rates.
     rtol, atol : float
         Tolerances of :func:`scipy.integrate.solve_ivp`.
     method : str
@@ -215,9 +236,10 @@ class NonlinearPlant:
         z_ref: float = 0.0,
         k_z: float = 9.0,
         k_vz: float = 6.0,
-        k_psi: float = 16.0,
-        k_r: float = 8.0,
+        k_psi: float | None = None,
+        k_r: float | None = None,
         rate_feedback: str = "body",
+        inner_loop: str = "paper",
         rtol: float = 1e-8,
         atol: float = 1e-10,
         method: str = "RK45",
@@ -228,8 +250,9 @@ class NonlinearPlant:
         self._t = 0.0
         self.inner = InnerLoop(
             params, thrust_law=thrust_law, z_ref=z_ref, k_z=k_z, k_vz=k_vz, k_psi=k_psi, k_r=k_r,
-            rate_feedback=rate_feedback,
+            rate_feedback=rate_feedback, inner_loop=inner_loop,
         )
+        self.inner_loop = self.inner.law
         self.thrust_law = self.inner.thrust_law
         self.z_ref = float(z_ref)
         self.inner_rate_hz = None if inner_rate_hz is None else _positive("inner_rate_hz", inner_rate_hz)
@@ -260,6 +283,14 @@ class NonlinearPlant:
         """Commanded rotor thrusts ``M_eff^-1 W`` (Eq. 32) and the applied ones, clipped to ``[0, T_max]``, N."""
         T_cmd = self._Minv @ self.commanded_wrench(X, v)
         return T_cmd, np.clip(T_cmd, 0.0, self.params.T_max)
+
+    def design_state(self) -> np.ndarray:
+        """The state the governor and the nominal reference see (8,): the measured engine state
+        for the paper's loop, the tilt coordinates of
+        :func:`refgov.quadrotor.tilt_loop.tilt_design_state` for the tilt loop."""
+        if self.inner_loop == "tilt":
+            return tilt_design_state(self._X)
+        return native_to_engine(self._X)
 
     # ------------------------------------------------------------------ dynamics
     def rhs(self, X: np.ndarray, T_applied: np.ndarray, wind: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:

@@ -34,6 +34,7 @@ from refgov.base.errors import ConfigError, RefgovError
 from refgov.flight.plants.base import FlightRecord, PlantInterval, record_from_intervals
 from refgov.flight.plants.nonlinear import InnerLoop
 from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.tilt_loop import tilt_design_state
 
 __all__ = [
     "RotorPyPlant",
@@ -203,7 +204,7 @@ class RotorPyPlant:
         step, as RotorPy's own simulator does, and RotorPy's body airspeed ``R^T (v - wind)``
         carries it into the drag.
     **inner_options
-        ``thrust_law``, ``z_ref``, ``k_z``, ``k_vz``, ``k_psi``, ``k_r`` of
+        ``thrust_law``, ``z_ref``, ``k_z``, ``k_vz``, ``k_psi``, ``k_r``, ``inner_loop`` of
         :class:`refgov.flight.plants.nonlinear.InnerLoop`.
 
     Attributes
@@ -284,6 +285,12 @@ class RotorPyPlant:
         self._max_wind = 0.0
         self._winds: list[np.ndarray] = []
         return _engine(_native12(self.state))
+
+    def design_state(self) -> np.ndarray:
+        """The state the governor sees (8,): the engine state, or with ``inner_loop = "tilt"``
+        the tilt coordinates (:func:`refgov.quadrotor.tilt_loop.tilt_design_state`)."""
+        X12 = _native12(self.state)
+        return tilt_design_state(X12) if self.inner.law == "tilt" else _engine(X12)
 
     def _wind_at(self, t: float) -> np.ndarray:
         """World-frame wind (3,) at time ``t``, m/s."""

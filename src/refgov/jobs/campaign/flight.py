@@ -147,7 +147,14 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
                 wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)))
     policy = governor_for(flight, design) if flight.design.governed else None
     name = scenario_name(flight)
-    compiled = flight.implementation in ("compiled", "compiled-c")
+    from refgov.flight.plants import plant_options
+
+    robust_spec = design.robust.spec if design is not None and design.robust is not None else None
+    options = plant_options(flight.plant, robust_spec if flight.design.governed else None)
+    # The compiled rigid body has the paper's inner loop (sampled at 1 kHz): a design for another
+    # loop flies on the rigid body it is derived for (continuous inner loop).
+    compiled = flight.implementation in ("compiled", "compiled-c") and not (
+        options and flight.plant == "nonlinear")
     if compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                  scenario=name)
@@ -155,7 +162,8 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
         result = fast.fly_nonlinear(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                     scenario=name)
     else:
-        options = {"inner_rate_hz": fast.NONLINEAR_INNER_RATE_HZ} if flight.plant == "nonlinear" else {}
+        if flight.plant == "nonlinear" and not options:
+            options = {"inner_rate_hz": fast.NONLINEAR_INNER_RATE_HZ}
         plant = make_plant(flight.plant, params, wind=wind, **options)
         result = simulate(params, trajectory, s0, flight.duration_s, policy, scenario=name,
                           plant=plant)

@@ -1,0 +1,306 @@
+"""The robust design for the rigid body flown by the tilt loop (``inner_loop = "tilt"``).
+
+Same design model, gains and sets code as :mod:`refgov.quadrotor.robust`, in the tilt
+coordinates of :mod:`refgov.quadrotor.tilt_loop`, with the bounds of
+:mod:`refgov.quadrotor.tilt_mismatch`. What differs is the rows that keep the region:
+
+- **tilt polygon** (in ``R``): ``(cos g, sin g) . t <= tan(a_max) cos(delta / 2)`` for headings
+  ``g`` on a grid of spacing ``delta`` over ``[-psi_bar, psi_bar]`` and its three quarter turns
+  (``a_max = min(theta_max, phi_max)``). A heading between two grid points is a nonnegative
+  combination of their unit vectors with weights summing to at most ``1 / cos(delta / 2)``, so
+  ``|Rz(-psi) t|_inf <= tan(a_max)`` for every ``|psi| <= psi_bar``; and ``Rz(-psi) t = (tan
+  theta, -tan phi / cos theta)``, so Euler ``|theta|, |phi| <= a_max``. (With ``psi_bar >= 45
+  deg`` the polygon is the inscribed 16-gon of the disc ``|t| <= tan(a_max)``.)
+- **rate disc** (in ``R``): the 16-gon inscribed in ``|t'|_2 <= omega``, which keeps ``|(p,
+  q)|_2 <= omega`` (the gnomonic map's singular values are at least 1);
+- **speed rows** (in ``R``, with ``speed_max_mps``): ``|v_x|, |v_y| <= V``;
+- the **torque rows** of the nominal design;
+- **thrust rows** (in ``O``): per rotor and side, Eq. (34) in ``z`` plus the tilt compensation
+  ``M^-1[i, 0] m g (z_1^2 + z_5^2) / 2``, plus ``alpha_i u_lon + beta_i u_lat`` at the four
+  vertices of the ``(alpha_i, beta_i)`` box (the row is linear in them), tightened by ``eta``;
+- the polygon and disc rows again in ``O`` at the intersample instants, as the angle and rate
+  rows of the paper-loop design.
+
+The region's speeds, yaw and altitude bounds come from the same fixed point as
+:func:`refgov.quadrotor.robust.design_bounds` (speeds assumed, bounds computed, speeds they
+imply checked), and the exit argument of :mod:`refgov.quadrotor.robust` applies unchanged: the
+bounds hold on the region widened by ``REGION_WIDENING`` and every row is kept at every instant
+by the Taylor margins between the constraint instants (:func:`_thrust_margin`).
+
+What the guarantee covers: the rigid body of :class:`refgov.flight.plants.nonlinear.NonlinearPlant`
+with ``inner_loop = "tilt"`` (its continuous inner loop), ``A = B = 0``, started at rest with yaw 0
+at its altitude reference, in any horizontal wind within ``wind_max``. Not covered: a sampled
+inner loop, motor lag, RotorPy's vehicle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from refgov.base.errors import ConfigError
+from refgov.base.options import Lifting, choose
+from refgov.core.lifting import minimal_basis
+from refgov.core.monomials import monomial_basis, monomial_bounds
+from refgov.core.reproducible import bound_up
+from refgov.core.sets import (
+    QuadraticConstraint,
+    Zonotope,
+    quadratic_constraints,
+    region_box_constraints,
+    robust_lifted_admissible_set,
+    robust_maximal_admissible_set,
+)
+from refgov.quadrotor import robust
+from refgov.quadrotor.closed_loop import design_system
+from refgov.quadrotor.control import wrench_polynomial
+from refgov.quadrotor.disturbance import DisturbanceSpec
+from refgov.quadrotor.mismatch import InnerLoopGains
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.thrust import mixing_matrix, rotor_thrust_polynomials, torque_constraint_rows
+from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS
+from refgov.quadrotor.tilt_mismatch import TiltBounds, tilt_bounds
+
+__all__ = ["compute_tilt_design", "tilt_gains", "tilt_region_rows"]
+
+#: Sides of the rate disc's inscribed polygon (and of the tilt polygon when it is a disc).
+DISC_SIDES = 16
+#: Headings per quarter of the tilt polygon's arc ``[-psi_bar, psi_bar]``.
+ARC_PIECES = 4
+#: Rounds of the speed fixed point.
+SPEED_ROUNDS = 12
+
+
+def tilt_gains() -> InnerLoopGains:
+    """The loops the tilt design is derived for: the plant's altitude gains, the tilt yaw gains."""
+    return InnerLoopGains(k_psi=TILT_YAW_GAINS[0], k_r=TILT_YAW_GAINS[1])
+
+
+def _polygon_rows(radius: float, psi_bar: float) -> tuple[np.ndarray, np.ndarray]:
+    """The tilt polygon over ``z`` (module docstring); ``(t_x, t_y) = (z_1, -z_5)``."""
+    if psi_bar >= math.pi / 4:
+        angles = np.arange(DISC_SIDES) * 2.0 * math.pi / DISC_SIDES
+        delta = 2.0 * math.pi / DISC_SIDES
+    else:
+        base = np.linspace(-psi_bar, psi_bar, ARC_PIECES + 1)
+        delta = 2.0 * psi_bar / ARC_PIECES
+        angles = np.concatenate([base + k * math.pi / 2.0 for k in range(4)])
+    H = np.zeros((angles.size, 8))
+    H[:, 1] = np.cos(angles)
+    H[:, 5] = -np.sin(angles)
+    return H, np.full(angles.size, radius * math.cos(delta / 2.0))
+
+
+def _disc_rows(radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The 16-gon inscribed in ``|(z_2, z_6)|_2 <= radius`` (the tilt rates)."""
+    angles = np.arange(DISC_SIDES) * 2.0 * math.pi / DISC_SIDES
+    H = np.zeros((DISC_SIDES, 8))
+    H[:, 2], H[:, 6] = np.cos(angles), np.sin(angles)
+    return H, np.full(DISC_SIDES, radius * math.cos(math.pi / DISC_SIDES))
+
+
+def tilt_region_rows(params: QuadrotorParameters, omega: float, psi_bar: float,
+                     speed_max: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """``R``'s rows over ``z``: tilt polygon, rate disc, torque rows, speed rows (module docstring).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    omega : float
+        Rate limit, rad/s.
+    psi_bar : float
+        Yaw bound of the region, rad.
+    speed_max : float or None
+        Speed limit, m/s (None: no rows).
+
+    Returns
+    -------
+    H, h : ndarray
+    """
+    a = math.tan(min(params.theta_max, params.phi_max))
+    parts = [_polygon_rows(a, psi_bar), _disc_rows(omega), torque_constraint_rows(params)]
+    if speed_max is not None:
+        Hv = np.zeros((4, 8))
+        Hv[0, 0], Hv[1, 0], Hv[2, 4], Hv[3, 4] = 1.0, -1.0, 1.0, -1.0
+        parts.append((Hv, np.full(4, float(speed_max))))
+    return np.vstack([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
+def _rounded(b: TiltBounds) -> TiltBounds:
+    """The bounds rounded outward onto :func:`bound_up`'s grid (same on every machine)."""
+    def outward(interval: np.ndarray) -> np.ndarray:
+        return np.stack([-bound_up(-interval[:, 0]), bound_up(interval[:, 1])], axis=1)
+
+    return dataclasses.replace(b, vx=float(bound_up(b.vx)), vy=float(bound_up(b.vy)),
+                               alpha=outward(b.alpha), beta=outward(b.beta),
+                               eta_up=bound_up(b.eta_up), eta_down=bound_up(b.eta_down))
+
+
+def _bounds_of(params: QuadrotorParameters, spec: DisturbanceSpec, fb: TiltBounds) -> robust.DisturbanceBounds:
+    """The design model's channel bounds: the wind's ``d w`` plus the velocity residuals."""
+    wx, wy = spec.wind_max
+    lon = np.array([params.d_x * wx + fb.vx, 0.0, 0.0])
+    lat = np.array([params.d_y * wy + fb.vy, 0.0, 0.0])
+    sources = {"wind": {"lon": [params.d_x * wx, 0.0, 0.0], "lat": [params.d_y * wy, 0.0, 0.0]},
+               "mismatch": {"inner_loop": "tilt", "lon": [fb.vx, 0.0, 0.0], "lat": [fb.vy, 0.0, 0.0],
+                            "eta_up_N": fb.eta_up.tolist(), "eta_down_N": fb.eta_down.tolist(),
+                            "collective_mps2": list(fb.collective), "yaw_accel_rad_s2": fb.yaw_accel,
+                            "region": robust._plain(dataclasses.asdict(fb.region))}}
+    return robust.DisturbanceBounds(lon, lat, float(np.max(fb.eta_up)), float(np.max(fb.eta_down)),
+                                    sources=sources)
+
+
+def _thrust_margin(poly: np.ndarray, deriv: Any, h: float) -> float:
+    """The Taylor margin ``kappa h^2 / 8 + L_r h / 2`` of one thrust row between instants.
+
+    ``poly`` is over the 13 monomials ``(1, z_0..z_7, z_1 z_0, z_5 z_4, z_1^2, z_5^2)``. Rough
+    part (the velocities may jump): ``|c_vx| |v_x'| + |c_vy| |v_y'| + |alpha| (|z_1'| |v_x| +
+    |z_1| |v_x'|) + ...``; smooth part: the linear angle and rate terms' curvature plus the
+    squares' ``|(z^2)''| <= 2 (|z'|^2 + |z| |z''|)``.
+    """
+    r, c, v = deriv.rates, deriv.curvature, deriv.values
+    lin = poly[1:9]
+    al, be, s1, s5 = poly[9], poly[10], poly[11], poly[12]
+    rough = (abs(lin[0]) * r[0] + abs(lin[4]) * r[4] + abs(al) * (r[1] * v[0] + v[1] * r[0])
+             + abs(be) * (r[5] * v[4] + v[5] * r[4]))
+    curv = (sum(abs(lin[j]) * c[j] for j in (1, 2, 5, 6))
+            + 2.0 * abs(s1) * (r[1] ** 2 + v[1] * c[1]) + 2.0 * abs(s5) * (r[5] ** 2 + v[5] * c[5]))
+    return float(curv * h * h / 8.0 + rough * h / 2.0)
+
+
+def _thrust_rows(params: QuadrotorParameters, fb: TiltBounds) -> tuple[list[tuple[int, np.ndarray]], np.ndarray]:
+    """Per rotor the four vertex polynomials over the 13 monomials, and those exponents."""
+    coeffs, exps = rotor_thrust_polynomials(params)
+    squares = np.zeros((2, 8), dtype=int)
+    squares[0, 1], squares[1, 5] = 2, 2
+    exps13 = np.vstack([exps, squares])
+    share = np.linalg.solve(mixing_matrix(params), np.array([1.0, 0.0, 0.0, 0.0]))
+    W = wrench_polynomial(params).coefficients
+    u_lon, u_lat = W[2] / params.J_yy, W[1] / params.J_xx
+    rows = []
+    for i in range(4):
+        base = np.concatenate([coeffs[i], [share[i] * params.m * params.g / 2.0] * 2])
+        for a_v in fb.alpha[i]:
+            for b_v in fb.beta[i]:
+                rows.append((i, base + np.concatenate([a_v * u_lon + b_v * u_lat, [0.0, 0.0]])))
+    return rows, exps13
+
+
+def compute_tilt_design(
+    params: QuadrotorParameters,
+    spec: DisturbanceSpec,
+    lifting: str | Lifting = "full",
+    progress: Callable[[str], None] | None = None,
+) -> tuple[Any, Any, np.ndarray, np.ndarray, robust.RobustInfo]:
+    """The robust ``R`` and ``O`` for the tilt loop; as :func:`refgov.quadrotor.robust.compute_robust_design`.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    spec : DisturbanceSpec
+        With ``inner_loop = "tilt"``.
+    lifting : {"full", "minimal"}
+    progress : callable, optional
+        ``progress(message)`` at each stage.
+
+    Returns
+    -------
+    set_z1, set_z, box_lower, box_upper, info
+        As :func:`refgov.quadrotor.robust.compute_robust_design`.
+
+    Raises
+    ------
+    refgov.base.errors.DisturbanceTooLargeError
+        When no robust set exists (the message names the stage and the largest scale that fits).
+    ConfigError
+        When the speeds find no fixed point, or the plant has aerodynamic torques (``A``, ``B``).
+    """
+    lifting = choose(Lifting, lifting, "lifting").value
+    if np.any(params.A) or np.any(params.B):
+        raise ConfigError("the tilt loop's design is derived for A = B = 0 (no aerodynamic torques).")
+    say = progress or (lambda _msg: None)
+    start = time.perf_counter()
+    gains = tilt_gains()
+    omega, Ts, M = spec.rate_max, params.Ts, spec.intersample_points
+    h = Ts / M
+    A_z = design_system(params)
+    E = np.eye(8)
+    widen = 1.0 + robust.REGION_WIDENING
+    # The yaw bound depends on the angles and rates only: a first pass at any speeds gives it.
+    psi_bar = tilt_bounds(params, omega, spec.wind_max, (1.0, 1.0), gains, widen).region.psi
+    H1, h1 = tilt_region_rows(params, omega, psi_bar, spec.speed_max_mps)
+    say("nominal O_inf,Z1 (the region of the mismatch bounds)")
+    nominal = robust_maximal_admissible_set(A_z, H1, h1, E, Zonotope(np.zeros(8), np.zeros((8, 0))))
+    extremes = robust.tube_extremes(params, nominal.polyhedron)
+    deriv = robust.derivative_bounds(params, spec, robust._wind_bounds(params, spec.wind_max), extremes, h)
+    speeds = (1.1 * deriv.values[0] + 0.1, 1.1 * deriv.values[4] + 0.1)
+    say("mismatch bounds")
+    for _ in range(SPEED_ROUNDS):
+        fb = _rounded(tilt_bounds(params, omega, spec.wind_max, speeds, gains, widen))
+        bounds = _bounds_of(params, spec, fb)
+        deriv = robust.derivative_bounds(params, spec, bounds, extremes, h)
+        implied = (float(deriv.values[0]), float(deriv.values[4]))
+        if implied[0] <= speeds[0] and implied[1] <= speeds[1]:
+            break
+        speeds = (max(implied[0], speeds[0]), max(implied[1], speeds[1]))
+    else:
+        raise ConfigError("the tilt design found no consistent speed bound (still growing after "
+                          f"{SPEED_ROUNDS} rounds: {implied!r} m/s); set speed_max_mps or lower the wind")
+    W = robust._reach(params, bounds, Ts)
+    say("robust O_inf,Z1")
+    with robust._in_terms_of(spec):
+        set_z1 = robust_maximal_admissible_set(A_z, H1, h1, E, W)
+    region = set_z1.polyhedron
+    lo, hi = region.coordinate_bounds()
+    deriv = robust.derivative_bounds(params, spec, bounds, robust.tube_extremes(params, region), h)
+    mu_angle = max(deriv.curvature[1], deriv.curvature[5]) * h * h / 8.0
+    mu_rate = max(deriv.curvature[2], deriv.curvature[6]) * h * h / 8.0
+    rows, exps13 = _thrust_rows(params, fb)
+    if lifting == "full":
+        basis = monomial_basis(8, 2)
+    else:
+        basis = minimal_basis(A_z, np.vstack([np.eye(8, dtype=int), exps13[exps13.sum(axis=1) > 0]]))
+    Ha, ha = _polygon_rows(math.tan(min(params.theta_max, params.phi_max)), psi_bar)
+    Hr, hr = _disc_rows(omega)
+    constraints: list[QuadraticConstraint] = []
+    mu_thrust = 0.0
+    for j, tau in enumerate([j * h for j in range(M)] + [Ts]):
+        Mt = None if j == 0 else robust.intra_sample_map(params, tau)
+        F = robust._reach(params, bounds, tau)
+        label = "Ts-" if j == M else f"{j}/{M}"
+        for i, poly in rows:
+            mu = _thrust_margin(poly, deriv, h)
+            mu_thrust = max(mu_thrust, mu)
+            up = quadratic_constraints(poly, exps13, -np.inf, params.T_max, output_map=Mt, extra=F,
+                                       margin=float(fb.eta_up[i]) + mu)
+            down = quadratic_constraints(poly, exps13, 0.0, np.inf, output_map=Mt, extra=F,
+                                         margin=float(fb.eta_down[i]) + mu)
+            constraints += [dataclasses.replace(c, name=f"T{i + 1} <= max @ {label}") for c in up]
+            constraints += [dataclasses.replace(c, name=f"T{i + 1} >= min @ {label}") for c in down]
+        if j == M:
+            continue
+        # A unit row over two coordinates moves at most sqrt(2) times their common bound.
+        for H, hh, mu, name in ((Ha, ha, mu_angle, "tilt"), (Hr, hr, mu_rate, "tilt rate")):
+            for k, (row, b) in enumerate(zip(H, hh)):
+                constraints.append(QuadraticConstraint(-b, row, np.zeros((8, 8)), output_map=Mt, extra=F,
+                                                       margin=mu * math.sqrt(2.0),
+                                                       name=f"{name} {k} @ {label}"))
+    say("robust O_inf,Z")
+    with robust._in_terms_of(spec):
+        set_z = robust_lifted_admissible_set(A_z, basis, constraints, E, W, region,
+                                             region_rows=region_box_constraints(region, basis))
+    box_lo, box_hi = monomial_bounds(basis, lo, hi)
+    info = robust.RobustInfo(
+        spec=spec, bounds=bounds,
+        margins={"thrust_N": mu_thrust, "angle_rad": float(mu_angle), "rate_rad_s": float(mu_rate),
+                 "coning_rad2_s": 0.0, "speeds_mps": [float(deriv.values[0]), float(deriv.values[4])],
+                 "psi_bar_rad": float(fb.region.psi), "r_bar_rad_s": float(fb.region.r),
+                 "seconds": time.perf_counter() - start},
+        worst_margin_Z1=float(set_z1.worst_margin), worst_margin_Z=float(set_z.worst_margin),
+    )
+    return set_z1, set_z, box_lo, box_hi, info

@@ -1,0 +1,202 @@
+"""What the design model leaves out of the rigid body flown by the tilt loop, bounded over a region.
+
+The counterpart of :mod:`refgov.quadrotor.mismatch` for :class:`refgov.quadrotor.tilt_loop.TiltLaw`
+(continuous inner loop, ``A = B = 0``). In the tilt coordinates ``z = [v_x, t_x, t_x', v_lon,
+v_y, -t_y, -t_y', v_lat]`` the law makes ``t'' = (u_lon, -u_lat)`` exactly, so:
+
+- **angle and rate channels: no residual** (exact linearisation);
+- **velocity channels**: ``v_x' - (g t_x - d_x (v_x - w_x)) = t_x ((K v)_z + a_z) - (K v)_x +
+  d_x v_x + (K w)_x - d_x w_x`` with ``K = R D R^T`` (and likewise for ``y``): no ``g`` term at
+  all; the yaw enters only through ``K``. Affine in ``v``, ``w`` and ``a_z``, each bounded by the
+  region, with interval coefficients over the attitude cells;
+- **rotor thrusts**: the commanded thrust ``T_i = M^-1[i,0] m c + M^-1[i,1] tau_1 + M^-1[i,2]
+  tau_2 + M^-1[i,3] tau_3`` against Eq. (34) written in ``z``:
+
+  * collective: ``c = (g + (K v)_z + a_z) / n_z``, ``1/n_z = sqrt(1 + s)``, ``s = t_x^2 + t_y^2``,
+    so ``c - c_(34) - g s / 2 = g (sqrt(1 + s) - 1 - s/2) + a_z / n_z + (K v)_z / n_z + d_x t_x
+    v_x + d_y t_y v_y`` (Eq. 10's drag terms in ``z``), with ``sqrt(1 + s) - 1 - s/2`` in
+    ``[-s^2/8, 0]``. The ``g s / 2`` part is kept exactly, as the squares ``m g (z_1^2 +
+    z_5^2) / 2`` times ``M^-1[i, 0]`` in the thrust rows;
+  * torques: ``(q', p') = G^-1 (n_z (u_lon, -u_lat) + f)`` with ``f`` quadratic in the rates, so
+    ``tau_2 - J_yy u_lon`` and ``tau_1 - J_xx u_lat`` are ``(alpha, beta)``-multiples of
+    ``(u_lon, u_lat)`` -- ``alpha_i``, ``beta_i`` in intervals over the cells, entered as the four
+    vertex rows (a row is linear in them) -- plus ``G^-1 f`` and the gyroscopic terms, bounded in
+    magnitude; the yaw torque by ``J_zz sup |r'|``.
+
+**The region** is the one the robust sets keep: Euler ``|theta| <= theta_max``, ``|phi| <=
+phi_max`` (the tilt polygon keeps them for every yaw within ``psi_bar``), ``|(p, q)|_2 <=
+omega`` (the rate disc: the gnomonic map's singular values are ``1/n_z, 1/n_z^2 >= 1``, so
+``|(p, q)|_2 <= |t'|_2``), ``|v_x|, |v_y| <= V``, ``|w| <= wbar``, and the yaw and altitude
+states from their loops (:func:`refgov.quadrotor.mismatch.yaw_altitude_bounds`, with the tilt
+loop's yaw gains; the law cancels the yaw's gyroscopic input, which that bound still counts).
+Everything is computed by interval arithmetic (:mod:`refgov.core.intervals`), so the bounds are
+derived, not fitted; ``tests/quadrotor/test_tilt_mismatch.py`` checks sampled residuals against
+them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from refgov.core.intervals import Interval
+from refgov.quadrotor.mismatch import (
+    ANGLE_PIECES, InnerLoopGains, MismatchRegion, _cells, l1_norms, yaw_altitude_bounds,
+)
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.thrust import mixing_matrix
+
+__all__ = ["TiltBounds", "tilt_bounds"]
+
+
+@dataclasses.dataclass(frozen=True)
+class TiltBounds:
+    """The tilt loop's mismatch bounds over a region (:func:`tilt_bounds`).
+
+    Attributes
+    ----------
+    region : MismatchRegion
+        The region, with ``psi``, ``r``, ``v_z``, ``a_z`` from their loops.
+    vx, vy : float
+        Bounds of the velocity channels' residuals (beyond the wind's ``d w``), m/s^2.
+    collective : (float, float)
+        Interval of ``c - c_(34) - g s / 2``, m/s^2.
+    alpha, beta : ndarray, shape (4, 2)
+        Per rotor, the interval of its thrust's coefficient of ``u_lon`` and of ``u_lat`` beyond
+        Eq. (34)'s, N per rad/s^2.
+    additive : ndarray, shape (4,)
+        Per rotor, the bound of the rate-quadratic and gyroscopic torques' share, N.
+    yaw_accel : float
+        ``sup |r'|``, rad/s^2.
+    eta_up, eta_down : ndarray, shape (4,)
+        Per rotor, how far the commanded thrust may exceed (fall short of) the thrust row's
+        polynomial with the vertex terms, N.
+    """
+
+    region: MismatchRegion
+    vx: float
+    vy: float
+    collective: tuple[float, float]
+    alpha: np.ndarray
+    beta: np.ndarray
+    additive: np.ndarray
+    yaw_accel: float
+    eta_up: np.ndarray
+    eta_down: np.ndarray
+
+
+def _inverse_2x2(a: Interval, b: Interval, c: Interval, d: Interval) -> tuple[Interval, ...]:
+    det = a * d - b * c
+    return d / det, -(b / det), -(c / det), a / det
+
+
+def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, float],
+                speeds: tuple[float, float], gains: InnerLoopGains,
+                widen: float = 1.0 + 1e-6, pieces: int = ANGLE_PIECES) -> TiltBounds:
+    """Bound the tilt loop's residuals over the region (module docstring).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    omega : float
+        The rate disc's radius, rad/s.
+    wind : (float, float)
+        ``|w_x|, |w_y|`` bounds, m/s.
+    speeds : (float, float)
+        ``|v_x|, |v_y|`` bounds, m/s.
+    gains : InnerLoopGains
+        The altitude and yaw gains of the loop.
+    widen : float
+        Relative widening of the angle and rate limits (the exit argument of
+        :mod:`refgov.quadrotor.robust` needs the bounds on a neighbourhood of the kept region).
+    pieces : int
+        Cells per attitude angle.
+
+    Returns
+    -------
+    TiltBounds
+    """
+    p = params
+    region = MismatchRegion(theta=p.theta_max * widen, phi=p.phi_max * widen, rate=omega * widen,
+                            coning=omega * math.sin(p.phi_max) * widen, vx=float(speeds[0]),
+                            vy=float(speeds[1]), wind=(float(wind[0]), float(wind[1])))
+    region = yaw_altitude_bounds(p, gains, region)
+    th, ph, ps = _cells(region, pieces)
+    st, ct, sf, cf, sp, cp = th.sin(), th.cos(), ph.sin(), ph.cos(), ps.sin(), ps.cos()
+    R = [[cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+         [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+         [-st, ct * sf, ct * cf]]
+    b1 = (R[0][0], R[1][0], R[2][0])
+    b2 = (R[0][1], R[1][1], R[2][1])
+    nz = R[2][2]
+    tx, ty = R[0][2] / nz, R[1][2] / nz
+
+    def K(a: int, b: int) -> Interval:
+        return p.d_x * (b1[a] * b1[b]) + p.d_y * (b2[a] * b2[b])
+
+    V = (region.vx, region.vy, region.vz)
+    Wd = (region.wind[0], region.wind[1], 0.0)
+
+    def affine(coefs: list, bound: tuple) -> np.ndarray:
+        return sum(c.magnitude() * b for c, b in zip(coefs, bound))
+
+    e = lambda i, j: 1.0 if i == j else 0.0  # noqa: E731
+    Kz, Kx, Ky = ([K(a, j) for j in range(3)] for a in (2, 0, 1))
+    vx_res = (tx.magnitude() * region.az + affine([tx * Kz[j] - Kx[j] + p.d_x * e(0, j) for j in range(3)], V)
+              + affine([Kx[j] - p.d_x * e(0, j) for j in range(3)], Wd))
+    vy_res = (ty.magnitude() * region.az + affine([ty * Kz[j] - Ky[j] + p.d_y * e(1, j) for j in range(3)], V)
+              + affine([Ky[j] - p.d_y * e(1, j) for j in range(3)], Wd))
+    # Collective: sqrt(1 + s) in [1 + s/2 - s^2/8, 1 + s/2].
+    inv_nz = Interval.point(1.0) / nz
+    s_max = float(np.max((tx.square() + ty.square()).hi))
+    extra = float(np.max(inv_nz.magnitude() * region.az + affine(
+        [Kz[0] * inv_nz + p.d_x * tx, Kz[1] * inv_nz + p.d_y * ty, Kz[2] * inv_nz], V)))
+    c_lo, c_hi = -p.g * s_max * s_max / 8.0 - extra, extra
+    # Torques: G = P [R e1, -R e2], (q', p') = G^-1 (n_z (u_lon, -u_lat) + f).
+    i11, i12, i21, i22 = _inverse_2x2(b1[0] - tx * b1[2], -(b2[0] - tx * b2[2]),
+                                      b1[1] - ty * b1[2], -(b2[1] - ty * b2[2]))
+    Minv = np.linalg.inv(mixing_matrix(p))
+    alpha = np.zeros((4, 2))
+    beta = np.zeros((4, 2))
+    for i in range(4):
+        a_i = Minv[i, 1] * p.J_xx * (nz * i21) + Minv[i, 2] * p.J_yy * (nz * i11 - 1.0)
+        b_i = Minv[i, 1] * p.J_xx * (-(nz * i22) - 1.0) + Minv[i, 2] * p.J_yy * (-(nz * i12))
+        alpha[i] = [float(np.min(a_i.lo)), float(np.max(a_i.hi))]
+        beta[i] = [float(np.min(b_i.lo)), float(np.max(b_i.hi))]
+    # f = 2 n_z' t' - P R (Omega x (q, -p, 0)), |p|, |q| <= omega, |r| <= r_bar.
+    Pq = Interval.symmetric(region.rate)
+    Pp = Interval.symmetric(region.rate)
+    Rr = Interval.symmetric(region.r)
+    nd = [R[k][0] * Pq - R[k][1] * Pp for k in range(3)]
+    tdx = (nd[0] - tx * nd[2]) * inv_nz
+    tdy = (nd[1] - ty * nd[2]) * inv_nz
+    wa = (Rr * Pp, Rr * Pq, -(Pp.square() + Pq.square()))
+    Rwa = [R[k][0] * wa[0] + R[k][1] * wa[1] + R[k][2] * wa[2] for k in range(3)]
+    fx = 2.0 * nd[2] * tdx - (Rwa[0] - tx * Rwa[2])
+    fy = 2.0 * nd[2] * tdy - (Rwa[1] - ty * Rwa[2])
+    qf, pf = i11 * fx + i12 * fy, i21 * fx + i22 * fy
+    gyro1 = (Pq * Rr) * (p.J_zz - p.J_yy)
+    gyro2 = (Rr * Pp) * (p.J_xx - p.J_zz)
+    additive = np.array([float(np.max((Minv[i, 1] * (p.J_xx * pf + gyro1)
+                                       + Minv[i, 2] * (p.J_yy * qf + gyro2)).magnitude()))
+                         for i in range(4)])
+    # Yaw: r' = -k_psi psi - k_r r, bounded by its L1 gain from u_1 (psi' = r + u_1).
+    g_acc = _yaw_accel_gain(gains)
+    kappa = max(1.0 / math.cos(region.theta) - 1.0, 1.0 - math.cos(region.phi))
+    u1 = min(region.coning, region.rate * math.sin(region.phi)) / math.cos(region.theta) + kappa * region.r
+    yaw_accel = g_acc * u1
+    tau3 = p.J_zz * yaw_accel
+    up = np.array([max(Minv[i, 0] * p.m * c_hi, Minv[i, 0] * p.m * c_lo) + additive[i]
+                   + abs(Minv[i, 3]) * tau3 for i in range(4)])
+    down = np.array([max(-Minv[i, 0] * p.m * c_lo, -Minv[i, 0] * p.m * c_hi) + additive[i]
+                     + abs(Minv[i, 3]) * tau3 for i in range(4)])
+    return TiltBounds(region, float(np.max(vx_res)), float(np.max(vy_res)), (c_lo, c_hi), alpha,
+                      beta, additive, float(yaw_accel), np.maximum(up, 0.0), np.maximum(down, 0.0))
+
+
+def _yaw_accel_gain(gains: InnerLoopGains) -> float:
+    """The L1 norm of ``u_1 -> r'`` for ``psi' = r + u_1``, ``r' = -k_psi psi - k_r r``."""
+    A = np.array([[0.0, 1.0], [-gains.k_psi, -gains.k_r]])
+    return float(l1_norms(A, np.array([[1.0], [0.0]]), np.array([[-gains.k_psi, -gains.k_r]]))[0, 0])
