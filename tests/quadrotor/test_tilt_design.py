@@ -264,3 +264,51 @@ def test_rigid_body_flights_keep_the_envelope(tilt_design, scenario: str, wind: 
     _, dense = run.result.intersample(10)
     assert np.max(np.abs(dense[..., [3, 6]])) <= PARAMS.theta_max
     assert run.result.plant == "nonlinear" and run.result.design_states is not None
+
+
+# ---------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(("table", "key"), [
+    ({"model_mismatch": "nonlinear", "inner_loop": "geometric"}, "inner_loop"),
+    ({"inner_loop": "tilt"}, "inner_loop"),  # the loop matters only with the rigid body's mismatch
+    ({"model_mismatch": "nonlinear", "speed_max_mps": 3.0}, "speed_max_mps"),
+    ({"model_mismatch": "nonlinear", "inner_loop": "tilt", "speed_max_mps": 0.0}, "speed_max_mps"),
+    ({"model_mismatch": "nonlinear", "inner_loop": "tilt", "speed_max_mps": float("inf")}, "speed_max_mps"),
+    ({"model_mismatch": "nonlinear", "inner_loop": "tilt", "speed_max_mps": "3"}, "speed_max_mps"),
+    ({"model_mismatch": "nonlinear", "inner_loop": "tilt", "coning_max": 0.5}, "coning_max"),
+])
+def test_bad_tilt_tables_name_the_key(table, key: str) -> None:
+    with pytest.raises(ConfigError, match=key):
+        DisturbanceSpec.from_mapping(table)
+
+
+def test_the_tilt_keys_round_trip_and_leave_old_fingerprints_alone() -> None:
+    assert DisturbanceSpec.from_mapping(SPEC.to_dict()) == SPEC
+    old = DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="nonlinear")
+    assert "inner_loop" not in old.to_dict() and "speed_max_mps" not in old.to_dict()
+    assert SPEC.fingerprint() != DisturbanceSpec(**{**SPEC.to_dict(), "inner_loop": "paper",
+                                                    "speed_max_mps": None}).fingerprint()
+    assert "inner_loop = tilt" in SPEC.describe() and "speed_max_mps = 3" in SPEC.describe()
+
+
+def test_the_cli_refuses_a_bad_inner_loop_in_one_line(tmp_path, capsys) -> None:
+    from refgov.cli import main
+
+    config = tmp_path / "bad.toml"
+    config.write_text('[disturbance]\nmodel_mismatch = "nonlinear"\ninner_loop = "tilted"\n', encoding="utf-8")
+    out = tmp_path / "out"
+    rc = main(["design", "--config", str(config), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "inner_loop" in err[0] and "tilted" in err[0]
+    assert not out.exists()
+
+
+def test_a_tilt_design_that_does_not_exist_says_by_how_much(cache_dir) -> None:
+    """Without the speed rows the drag rotated by the yaw grows with the top speed: no set, and
+    the message names the largest scale of the disturbance that would fit and what to lower."""
+    from refgov.base.errors import DisturbanceTooLargeError
+
+    spec = DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
+                           rate_max_deg_s=75.0)
+    with pytest.raises(DisturbanceTooLargeError, match="speed_max_mps") as info:
+        design_envelope(PARAMS, disturbance=spec, cache=False)
+    assert 0.5 < info.value.largest_scale < 1.0

@@ -114,3 +114,32 @@ def test_no_solver_banner_on_stdout() -> None:
     code = "from refgov.core.sets.lp import maximise; maximise([1.0], [[1.0]], [1.0])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout == ""
+
+
+def test_maximise_each_retries_a_warm_solve_that_ends_without_a_status(monkeypatch) -> None:
+    """A warm-started HiGHS model that ends "Not Set" (seen on a robust design's tube LPs) is
+    rebuilt for that objective, so the answers equal the one-off solves; a genuinely failing
+    objective still raises after its retry."""
+    import refgov.core.sets.lp as lp
+
+    rng = np.random.default_rng(3)
+    H = rng.normal(size=(30, 4))
+    h = rng.uniform(1.0, 2.0, 30)
+    C = rng.normal(size=(6, 4))
+    real = lp._solve
+    calls = {"n": 0}
+
+    def flaky(solver, c, allow_unbounded, allow_infeasible):
+        calls["n"] += 1
+        if calls["n"] == 3:  # the third warm solve "fails"
+            raise SolverError("LP did not solve to optimality: Not Set")
+        return real(solver, c, allow_unbounded, allow_infeasible)
+
+    monkeypatch.setattr(lp, "_solve", flaky)
+    got = lp.maximise_each(C, H, h)
+    monkeypatch.setattr(lp, "_solve", real)
+    want = [maximise(c, H, h).value for c in C]
+    np.testing.assert_allclose([r.value for r in got], want, rtol=1e-9, atol=1e-9)
+    assert calls["n"] == len(C) + 1
+    with pytest.raises(SolverError):
+        maximise_each(np.array([[1.0, 0.0]]), np.array([[-1.0, 0.0]]), np.array([0.0]))

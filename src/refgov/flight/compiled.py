@@ -57,6 +57,7 @@ from refgov.quadrotor.control import (
 from refgov.quadrotor.model import MONOMIALS, design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
+from refgov.quadrotor.tilt_loop import tilt_design_state
 from refgov.flight.simulation import SimulationResult, _check_vector
 from refgov.quadrotor.flat_output import Trajectory
 
@@ -78,6 +79,14 @@ def kernels() -> Any:
     from refgov.flight import _compiled_kernels as _kernels
 
     return _kernels
+
+
+def tilt_kernels() -> Any:
+    """The compiled tilt-loop flight (imports numba; a ConfigError naming ``refgov[fast]`` without it)."""
+    require("numba", "fast", "A compiled flight loop")
+    from refgov.flight import _compiled_tilt
+
+    return _compiled_tilt
 
 
 def judging() -> Any:
@@ -340,7 +349,9 @@ def fly_nonlinear(
     params, trajectory, s0, duration, policy, wind, scenario
         As for :func:`fly_design`; the wind acts on ``v - w`` at every stage time.
     inner_rate_hz : float
-        Rate of the sampled inner loop, Hz (``Ts * rate`` a whole number).
+        Rate of the sampled inner loop, Hz (``Ts * rate`` a whole number). Not used with
+        ``inner_loop = "tilt"``: that loop is continuous (evaluated at every RK stage), the
+        model its robust design is derived for.
     step_s : float
         Runge-Kutta step, s; must divide the inner loop's period.
     intersample_points : int
@@ -349,7 +360,7 @@ def fly_nonlinear(
         ``solve_ivp`` path reports); other counts are refused there.
     **inner
         Options of :class:`refgov.flight.plants.nonlinear.InnerLoop`: ``thrust_law``, ``rate_feedback``,
-        ``z_ref``, ``k_z``, ``k_vz``, ``k_psi``, ``k_r``.
+        ``z_ref``, ``k_z``, ``k_vz``, ``k_psi``, ``k_r``, ``inner_loop``.
 
     Returns
     -------
@@ -373,13 +384,12 @@ def fly_nonlinear(
         loop = InnerLoop(params, **inner)
     except TypeError as exc:
         raise ConfigError(f"Bad option for the nonlinear inner loop: {exc}.") from None
-    if loop.law != "paper":
-        raise ConfigError(f"The compiled nonlinear flight has the paper's inner loop only, not "
-                          f"inner_loop = {loop.law!r}: fly it with make_plant('nonlinear', ...).")
     if isinstance(inner_rate_hz, bool) or not isinstance(inner_rate_hz, (int, float)) or inner_rate_hz <= 0:
         raise ConfigError(f"'inner_rate_hz' must be a positive number, got {inner_rate_hz!r}.")
     if isinstance(step_s, bool) or not isinstance(step_s, (int, float)) or not step_s > 0:
         raise ConfigError(f"'step_s' must be a positive number of seconds, got {step_s!r}.")
+    if loop.law == "tilt":  # continuous: the law at every RK stage, one "inner piece"
+        inner_rate_hz = 1.0 / Ts
     n_inner = _whole("inner_rate_hz", Ts * float(inner_rate_hz))
     n_rk = _whole("step_s", Ts / n_inner / float(step_s))
     if isinstance(intersample_points, bool) or not isinstance(intersample_points, (int, np.integer)) \
@@ -407,6 +417,9 @@ def fly_nonlinear(
         W = np.zeros((1, 2))
     X0 = engine_to_native(s0, loop.z_ref)
     s_start = native_to_engine(X0)
+    if loop.law == "tilt":  # the governor sees the tilt coordinates, as simulate gives them
+        s_start = tilt_design_state(X0)
+        v_nom0 = Gs @ s_start + ff[0]
     v0, kappa0 = _reset(policy, float(t[0]), s_start, v_nom0)
     arrays, cache, settings, stats = args if args is not None else _placeholders()
     S, V, Vn, K = np.empty((N, 8)), np.empty((N, 2)), np.empty((N, 2)), np.empty(N)
@@ -414,12 +427,23 @@ def fly_nonlinear(
     n_sub = int(intersample_points)
     dense_S, dense_T = np.empty((N, n_sub, 8)), np.empty((N, n_sub, 4))
     Vn[0], K[0] = v_nom0, kappa0
-    X_end, inadmissible, flown, status = kern.nonlinear_loop(
-        Gs, ff, X0, v0, policy is not None, c_step, arrays, cache, settings, stats,
-        C, exponents, loop_settings, body, np.ascontiguousarray(p.A), np.ascontiguousarray(p.B),
-        M, Minv, float(p.T_max), float(Ts), n_inner, n_rk, W, wind is not None,
-        d_step, d_theta, d_piece, S, V, Vn, K, Xn, T_cmd, T_app, dense_S, dense_T,
-    )
+    G = None
+    if loop.law == "tilt":
+        G = np.empty((N, 8))
+        X_end, inadmissible, flown, status = tilt_kernels().tilt_loop(
+            Gs, ff, X0, v0, policy is not None, c_step, arrays, cache, settings, stats,
+            C, exponents, np.array([loop.z_ref, loop.k_z, loop.k_vz, loop.k_psi, loop.k_r]), body,
+            np.ascontiguousarray(p.A), np.ascontiguousarray(p.B), M, Minv, float(p.T_max), float(Ts),
+            n_rk, W, wind is not None, d_step, d_theta, S, G, V, Vn, K, Xn, T_cmd, T_app,
+            dense_S, dense_T,
+        )
+    else:
+        X_end, inadmissible, flown, status = kern.nonlinear_loop(
+            Gs, ff, X0, v0, policy is not None, c_step, arrays, cache, settings, stats,
+            C, exponents, loop_settings, body, np.ascontiguousarray(p.A), np.ascontiguousarray(p.B),
+            M, Minv, float(p.T_max), float(Ts), n_inner, n_rk, W, wind is not None,
+            d_step, d_theta, d_piece, S, V, Vn, K, Xn, T_cmd, T_app, dense_S, dense_T,
+        )
     wall = time.perf_counter() - wall0
     if status == kern.STATUS_TIPPED_OVER:
         raise RefgovError(
@@ -452,4 +476,5 @@ def fly_nonlinear(
         ref=np.asarray(flat.pos, dtype=float), record=record,
         step_seconds=np.full(N, np.nan), wall_seconds=wall, s_end=native_to_engine(X_end),
         governor=str(getattr(policy, "label", "none")), scenario=scenario, plant="nonlinear",
+        design_states=G,
     )

@@ -546,9 +546,13 @@ def _in_terms_of(spec: DisturbanceSpec) -> Iterator[None]:
         if spec.model_mismatch == "none":
             hint = ("a wind bound of about [" + ", ".join(f"{scale * w:.2g}" for w in spec.wind_max)
                     + "] m/s or less would pass this test")
-        else:
+        elif spec.inner_loop == "paper":
             hint = ("the mismatch bounds grow with the envelope: lower theta_max/phi_max, "
-                    "rate_max_deg_s or the wind")
+                    "rate_max_deg_s or the wind, or design for the tilt inner loop "
+                    "(inner_loop = \"tilt\", e.g. with rate_max_deg_s = 75 and speed_max_mps = 3)")
+        else:
+            hint = ("the tilt loop's bounds grow with the rates and speeds: lower rate_max_deg_s "
+                    "or speed_max_mps, or the wind")
         raise DisturbanceTooLargeError(
             f"no robust design exists for {spec.describe()}: {exc}; {hint}", scale) from None
 

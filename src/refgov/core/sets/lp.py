@@ -211,8 +211,9 @@ def maximise_each(
 ) -> list[LPResult]:
     """Solve ``max c_k x  subject to  H x <= h`` for every row ``c_k`` of ``C`` on one HiGHS model.
 
-    Only the objective changes between solves, so each starts from the previous basis.
-    Parameters and errors as in :func:`maximise`.
+    Only the objective changes between solves, so each starts from the previous basis; an
+    objective whose warm solve ends without an optimal status is solved again on a fresh model
+    (the error is raised only if that fails too). Parameters and errors as in :func:`maximise`.
 
     Parameters
     ----------
@@ -223,7 +224,16 @@ def maximise_each(
     """
     C = np.atleast_2d(np.asarray(C, dtype=np.float64))
     solver = _build(C.shape[1], H, h, bounds)
-    return [_solve(solver, c, allow_unbounded, allow_infeasible) for c in C]
+    out = []
+    for c in C:
+        try:
+            out.append(_solve(solver, c, allow_unbounded, allow_infeasible))
+        except SolverError:
+            # A warm-started model can end without a status (HiGHS "Not Set") on an LP that
+            # solves from scratch: retry that objective on a fresh model, and go on from there.
+            solver = _build(C.shape[1], H, h, bounds)
+            out.append(_solve(solver, c, allow_unbounded, allow_infeasible))
+    return out
 
 
 class IncrementalMaximiser:

@@ -113,7 +113,9 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     flight's implementation is ``"compiled"`` (``"compiled-c"``: with the governor's C export
     stepping inside them); otherwise :func:`refgov.flight.simulation.simulate` does,
     with ``make_plant(plant, params, inner_rate_hz=1000)`` on the nonlinear plant (the compiled
-    loop's inner rate). The policy is returned too, for its counters.
+    loop's inner rate). A robust design for the tilt inner loop flies on the plant with that loop
+    (:func:`refgov.flight.plants.plant_options`), continuous, as its bounds are derived. The
+    policy is returned too, for its counters.
 
     Before it flies, the drawn start and reference are checked for physical sense
     (:func:`refgov.quadrotor.limits.check_start`, the check ``refgov simulate`` makes): a case beyond the
@@ -151,16 +153,13 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
 
     robust_spec = design.robust.spec if design is not None and design.robust is not None else None
     options = plant_options(flight.plant, robust_spec if flight.design.governed else None)
-    # The compiled rigid body has the paper's inner loop (sampled at 1 kHz): a design for another
-    # loop flies on the rigid body it is derived for (continuous inner loop).
-    compiled = flight.implementation in ("compiled", "compiled-c") and not (
-        options and flight.plant == "nonlinear")
+    compiled = flight.implementation in ("compiled", "compiled-c")
     if compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                  scenario=name)
     elif compiled and flight.plant == "nonlinear":
         result = fast.fly_nonlinear(params, trajectory, s0, flight.duration_s, policy, wind=wind,
-                                    scenario=name)
+                                    scenario=name, **options)
     else:
         if flight.plant == "nonlinear" and not options:
             options = {"inner_rate_hz": fast.NONLINEAR_INNER_RATE_HZ}
