@@ -2,7 +2,8 @@
 
 Run: ``python benchmarks/robust_design.py`` (``make bench`` runs it as section 8). Prints, for
 the wind design (``wind_max = [2, 2]``, 25 deg) and the rigid-body design (wind 1 m/s plus the
-mismatch, 15 deg, 90 deg/s): seconds of the whole design (bounds, tube LPs, both sets) and rows,
+mismatch, 15 deg, 90 deg/s) and the tilt-loop design (2 m/s plus the mismatch, 25 deg, 75 deg/s,
+speeds within 3 m/s): seconds of the whole design (bounds, tube LPs, both sets) and rows,
 beside the nominal design of the same vehicle measured in the same run. The baseline of the tube
 is the same wind design with the region's box rows tightened like every other constraint (the
 plain use of the lifted tube) instead of entering untightened: rows, seconds and worst margin.
@@ -35,6 +36,9 @@ def main() -> None:
         ("wind [1, 1] + mismatch, 15 deg, 90 deg/s",
          dataclasses.replace(base, theta_max=math.radians(15.0), phi_max=math.radians(15.0)),
          DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="nonlinear", rate_max_deg_s=90.0)),
+        ("tilt loop, wind [2, 2] + mismatch, 25 deg", base,
+         DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
+                         rate_max_deg_s=75.0, speed_max_mps=3.0)),
     ]
     print(f"{'design':42s} {'seconds':>8s} {'Z1 rows':>8s} {'Z rows':>7s} {'nominal s':>10s} "
           f"{'nominal Z rows':>15s} {'ratio':>6s}")

@@ -173,8 +173,19 @@ def _thrust_margin(poly: np.ndarray, deriv: Any, h: float) -> float:
     return float(curv * h * h / 8.0 + rough * h / 2.0)
 
 
+def _torque_laws(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+    """``u_lon``, ``u_lat`` (Eqs. 19, 29 over the inertia) over the 11 design monomials."""
+    W = wrench_polynomial(params).coefficients
+    return W[2] / params.J_yy, W[1] / params.J_xx
+
+
 def _thrust_rows(params: QuadrotorParameters, fb: TiltBounds) -> tuple[list[tuple[int, np.ndarray]], np.ndarray]:
-    """Per rotor the four vertex polynomials over the 13 monomials, and those exponents."""
+    """Per rotor the four vertex polynomials of the ``(alpha_i, beta_i)`` box over the 13
+    monomials, and those exponents.
+
+    (One row at the box's centre widened by ``w_alpha sup|u_lon| + w_beta sup|u_lat|`` was
+    tried: the torque laws' bound over the tube is so large that the lower thrust row fails.)
+    """
     coeffs, exps = rotor_thrust_polynomials(params)
     squares = np.zeros((2, 8), dtype=int)
     squares[0, 1], squares[1, 5] = 2, 2

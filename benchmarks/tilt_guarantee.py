@@ -1,0 +1,170 @@
+"""Brute force: the 25 deg / 2 m/s guarantee of the tilt design on the rigid body, and its price.
+
+Run: ``python benchmarks/tilt_guarantee.py [--flights 2000] [--duration 20] [--seed 23]
+[--workers 2] [--price]``.
+
+The design: ``[disturbance] wind_max = [2, 2], model_mismatch = "nonlinear", inner_loop = "tilt",
+rate_max_deg_s = 75, speed_max_mps = 3`` at the default 25 deg. Each flight: a random case of the
+campaign's generator (circles, ramped circles, lemniscates, waypoint paths; starts up to 0.5 m
+off), flown by the compiled rigid body with the tilt loop (continuous, RK4 at 0.5 ms) in one of
+six winds within the bound, in turn: constant at a vertex ``(+-2, +-2)``, constant inside, steps
+at the vertices (``steps:2``, ``vertices=True``), steps inside, a sine of amplitude 2 (``sine:2,P``,
+which turns: ``2 [sin, cos]``) and a sine inside. Judged at the samples and at 10 points
+between them (pitch/roll within 25 deg, commanded thrusts within ``[0, T_max]``), and at every
+sample whether the state was in the set (``inadmissible``).
+
+Prints the counts, the worst margins (angle, deg; thrust, N), the median rms tracking error,
+the region's use (yaw, yaw rate and speed against the bounds the design assumed) and the
+throughput. ``--price`` also measures the largest rate tracked on R = 1.8 m from rest in still
+air by this design and by the nominal design (the physical boundary is 1.49 rad/s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import math
+import time
+
+import numpy as np
+
+from refgov.base.interrupts import process_pool
+from refgov.quadrotor.disturbance import DisturbanceSpec
+from refgov.quadrotor.parameters import QuadrotorParameters
+
+SPEC = DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
+                       rate_max_deg_s=75.0, speed_max_mps=3.0)
+WINDS = ("constant-vertex", "constant-inside", "steps-vertex", "steps-inside", "sine-2", "sine-inside")
+
+
+def _wind(kind: str, rng: np.random.Generator, seed: int, duration: float, Ts: float):  # noqa: ANN202
+    from refgov.flight.wind import make_wind
+
+    if kind == "constant-vertex":
+        wx, wy = 2.0 * rng.choice([-1.0, 1.0], 2)
+        return make_wind(f"constant:{wx:g},{wy:g}", duration=duration)
+    if kind == "constant-inside":
+        wx, wy = rng.uniform(-2.0, 2.0, 2)
+        return make_wind(f"constant:{float(wx)!r},{float(wy)!r}", duration=duration)
+    if kind == "steps-vertex":
+        return make_wind("steps:2", seed=seed, duration=duration, sample_time=Ts, vertices=True)
+    if kind == "steps-inside":
+        return make_wind(f"steps:{float(rng.uniform(0.2, 2.0))!r}", seed=seed, duration=duration, sample_time=Ts)
+    period = rng.uniform(0.2, 10.0)
+    amp = 2.0 if kind == "sine-2" else rng.uniform(0.2, 2.0)
+    return make_wind(f"sine:{float(amp)!r},{float(period)!r}", duration=duration)
+
+
+@functools.lru_cache(maxsize=1)
+def _design():  # noqa: ANN202 - EnvelopeDesign, once per worker (from $REFGOV_CACHE_DIR)
+    from refgov.quadrotor.design import design_envelope
+
+    return design_envelope(QuadrotorParameters(), disturbance=SPEC, cache=None)
+
+
+def fly_one(case, index: int, seed: int, duration: float) -> dict:  # noqa: ANN001 - a campaign Case
+    """One random flight (module docstring); a row of plain numbers."""
+    from refgov.base.errors import InfeasibleStartError
+    from refgov.flight import compiled as fast
+    from refgov.flight.policies import make_policy
+
+    params = QuadrotorParameters()
+    design = _design()
+    rng = np.random.default_rng([seed, index])
+    kind = WINDS[index % len(WINDS)]
+    wind = _wind(kind, rng, seed * 100003 + index, duration, params.Ts)
+    trajectory = case.build_trajectory()
+    s0 = case.initial_state(trajectory)
+    policy = make_policy("rg", design, params, trajectory=trajectory)
+    start = time.perf_counter()
+    try:
+        r = fast.fly_nonlinear(params, trajectory, s0, duration, policy, wind=wind, inner_loop="tilt")
+    except InfeasibleStartError:
+        return {"index": index, "wind": kind, "refused": 1}
+    seconds = time.perf_counter() - start
+    m = r.summary_metrics()
+    _, dense = r.intersample(10)
+    dense_T = r.intersample_thrusts(10)
+    angles = max(float(np.max(np.abs(r.s[:, [3, 6]]))), float(np.max(np.abs(dense[..., [3, 6]]))))
+    T = np.concatenate([r.thrusts.ravel(), dense_T.ravel()])
+    X = r.native_states
+    info = design.robust.margins
+    return {
+        "index": index, "wind": kind, "trajectory": case.trajectory_kind, "refused": 0,
+        "violations": int(m["violations"]), "max_intersample_violation": float(m["max_intersample_violation"]),
+        "inadmissible": int(policy.inadmissible_steps),
+        "angle_margin_deg": math.degrees(params.theta_max - angles),
+        "thrust_margin_N": float(min(np.min(T), np.min(params.T_max - T))),
+        "rms_m": float(m["rms_tracking_error_m"]),
+        "psi_use": float(np.max(np.abs(X[:, 8])) / info["psi_bar_rad"]),
+        "r_use": float(np.max(np.abs(X[:, 11])) / info["r_bar_rad_s"]),
+        "speed_use": float(np.max(np.abs(X[:, 3:5])) / SPEC.speed_max_mps),
+        "seconds": seconds,
+    }
+
+
+def price(workers: int) -> list[dict]:
+    """Largest rate tracked on R = 1.8 m in still air: this design on the rigid body, the nominal
+    design on the design plant (refgov.jobs.robustness's test of "tracked")."""
+    from refgov.jobs.robustness import Case, _tracked
+
+    params = QuadrotorParameters()
+    cases = [Case("tilt robust", "nonlinear", params, SPEC), Case("nominal", "design", params, None)]
+    rates = tuple(np.round(np.arange(0.7, 1.56, 0.1), 2))
+    out = []
+    for case in cases:
+        design = case.design(None)
+        with process_pool(workers) as pool:
+            rows = list(pool.map(_tracked, *zip(*[(case, design, 1.8, float(w)) for w in rates])))
+        tracked = [row["rate_rad_s"] for row in rows if row["tracked"]]
+        out.append({"design": case.label, "plant": case.plant,
+                    "largest_tracked_rate_rad_s": max(tracked) if tracked else None,
+                    "violations": int(sum(row["violations"] for row in rows))})
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--flights", type=int, default=2000)
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--seed", type=int, default=23)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--price", action="store_true")
+    args = ap.parse_args()
+    from refgov.quadrotor.design import design_envelope
+
+    t0 = time.perf_counter()
+    design = design_envelope(QuadrotorParameters(), disturbance=SPEC, cache=None)
+    print(f"design: {time.perf_counter() - t0:.1f} s (cache: $REFGOV_CACHE_DIR), rows "
+          f"{design.Z1.rows} / {design.Z.rows}, worst margin {design.robust.worst_margin_Z:.3f}", flush=True)
+    from refgov.jobs.campaign.spec import CampaignSpec
+
+    cases = CampaignSpec.from_mapping({"count": args.flights, "seed": args.seed,
+                                       "duration_s": args.duration}).cases()
+    t0 = time.perf_counter()
+    n = args.flights
+    with process_pool(args.workers) as pool:
+        rows = list(pool.map(fly_one, cases, range(n), [args.seed] * n, [args.duration] * n,
+                             chunksize=8))
+    wall = time.perf_counter() - t0
+    flown = [r for r in rows if not r["refused"]]
+    summary = {
+        "flights": len(rows), "refused_starts": len(rows) - len(flown), "duration_s": args.duration,
+        "violating_samples": sum(r["violations"] for r in flown),
+        "flights_violating_between_samples": sum(r["max_intersample_violation"] > 0 for r in flown),
+        "inadmissible_steps": sum(r["inadmissible"] for r in flown),
+        "worst_angle_margin_deg": min(r["angle_margin_deg"] for r in flown),
+        "worst_thrust_margin_N": min(r["thrust_margin_N"] for r in flown),
+        "median_rms_tracking_error_m": float(np.median([r["rms_m"] for r in flown])),
+        "region_use": {k: max(r[k] for r in flown) for k in ("psi_use", "r_use", "speed_use")},
+        "by_wind": {k: sum(1 for r in flown if r["wind"] == k) for k in WINDS},
+        "wall_s": wall, "flights_per_s": len(rows) / wall,
+    }
+    print(json.dumps(summary, indent=1), flush=True)
+    if args.price:
+        print(json.dumps(price(args.workers), indent=1))
+
+
+if __name__ == "__main__":
+    main()
