@@ -37,6 +37,7 @@ them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -196,6 +197,7 @@ def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, fl
                       beta, additive, float(yaw_accel), np.maximum(up, 0.0), np.maximum(down, 0.0))
 
 
+@functools.lru_cache(maxsize=16)
 def _yaw_accel_gain(gains: InnerLoopGains) -> float:
     """The L1 norm of ``u_1 -> r'`` for ``psi' = r + u_1``, ``r' = -k_psi psi - k_r r``."""
     A = np.array([[0.0, 1.0], [-gains.k_psi, -gains.k_r]])
