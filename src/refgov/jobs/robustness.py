@@ -66,6 +66,10 @@ WIND_ROBUST = DisturbanceSpec(wind_max=(2.0, 2.0))
 MISMATCH_ENVELOPE_DEG = 15.0
 #: The rigid-body design: wind ``<= 1 m/s`` plus the mismatch, body rates kept within 90 deg/s.
 MISMATCH_ROBUST = DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="nonlinear", rate_max_deg_s=90.0)
+#: The rigid-body design at the paper's 25 deg: the tilt inner loop, 2 m/s of wind plus its
+#: mismatch, body rates within 75 deg/s and speeds within 3 m/s (docs/robust-design.md).
+TILT_ROBUST = DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
+                              rate_max_deg_s=75.0, speed_max_mps=3.0)
 #: Relative tolerance of "tracked" in the price (the sweep's).
 TRACKED_TOLERANCE = 0.05
 #: Wind kinds of the tables, in order.
@@ -477,6 +481,10 @@ def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str
     if nonlinear:
         rows += wind_table(nonlinear, ["paper-c"], ("steps",), (0.0, 1.0), workers=workers,
                            cache=cache, progress=progress)
+    tilt = [Case("robust, tilt loop", "nonlinear", params, TILT_ROBUST)] if nonlinear else []
+    if tilt:
+        rows += wind_table(tilt, ["paper-c"], ("constant", "steps"), (0.0, 2.0), workers=workers,
+                           cache=cache, progress=progress)
     rotorpy = [c for c in cases if c.plant == "rotorpy"]
     if rotorpy:
         rows += wind_table(rotorpy, ["paper-c"], ("steps",), (0.0, 1.0), workers=workers, cache=cache,
@@ -515,6 +523,18 @@ def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str
             f"{MISMATCH_ROBUST.wind_max[0]:g} m/s: at the paper's 25 deg the mismatch the design "
             "derives (chiefly the yaw that the Euler kinematics let through) is too large for any "
             "robust set. The nominal row flies the nominal sets of the same 15 deg envelope.",
+        ]
+    if tilt:
+        tinfo = tilt[0].design(cache).robust
+        text += [
+            "",
+            f"The \"robust, tilt loop\" row is the rigid body at the paper's "
+            f"{math.degrees(params.theta_max):.0f} deg flown by the heading-independent tilt loop "
+            f"(`inner_loop = \"tilt\"`), designed for {TILT_ROBUST.wind_max[0]:g} m/s of wind plus "
+            f"its mismatch, body rates within {TILT_ROBUST.rate_max_deg_s:g} deg/s and speeds within "
+            f"{TILT_ROBUST.speed_max_mps:g} m/s: {tilt[0].design(cache).Z.rows} rows, worst "
+            f"remaining margin {tinfo.worst_margin_Z:.2f}. With that loop the yaw no longer rotates "
+            "the thrust, the term that kept the paper's loop at 15 deg.",
         ]
     if rotorpy:
         text += [
