@@ -21,7 +21,7 @@ from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.model import design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.robust import _reach
-from refgov.quadrotor.robust_tilt import _polygon_rows, _thrust_rows, tilt_gains, tilt_region_rows
+from refgov.quadrotor.robust_tilt import _polygon_rows, _thrust_rows, tilt_gains
 from refgov.quadrotor.thrust import mixing_matrix
 from refgov.quadrotor.tilt_loop import rotation_zyx, tilt_coordinates, tilt_design_state
 from refgov.quadrotor.tilt_mismatch import tilt_bounds

@@ -62,7 +62,7 @@ from refgov.quadrotor.control import wrench_polynomial
 from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.mismatch import InnerLoopGains
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.thrust import mixing_matrix, rotor_thrust_polynomials, torque_constraint_rows
+from refgov.quadrotor.thrust import rotor_thrust_polynomials, torque_constraint_rows
 from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS
 from refgov.quadrotor.tilt_mismatch import TiltBounds, tilt_bounds
 
@@ -190,7 +190,7 @@ def _thrust_rows(params: QuadrotorParameters, fb: TiltBounds) -> tuple[list[tupl
     squares = np.zeros((2, 8), dtype=int)
     squares[0, 1], squares[1, 5] = 2, 2
     exps13 = np.vstack([exps, squares])
-    share = np.linalg.solve(mixing_matrix(params), np.array([1.0, 0.0, 0.0, 0.0]))
+    share = robust._collective_share(params)  # BLAS-free: the same rows on every machine
     W = wrench_polynomial(params).coefficients
     u_lon, u_lat = W[2] / params.J_yy, W[1] / params.J_xx
     rows = []
