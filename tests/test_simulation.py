@@ -21,7 +21,7 @@ SUMMARY_KEYS = {
     "max_rotor_thrust_N", "max_abs_pitch_deg", "max_abs_roll_deg", "violations", "max_violation",
     "rms_tracking_error_m", "final_mean_radius_m", "wall_seconds", "rg_step_us_median",
     "plant", "max_intersample_violation", "final_mean_speed_mps", "final_angular_rate_rad_s",
-    "max_tilt_deg", "wind", "max_wind_mps", "stop_time_s", "stop_distance_m",
+    "max_tilt_deg", "wind", "max_wind_mps", "stop_time_s", "stop_distance_m", "limits",
 }  # fmt: skip
 
 PARAMS = QuadrotorParameters()

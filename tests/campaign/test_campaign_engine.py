@@ -59,7 +59,7 @@ def test_campaign_writes_its_table_summary_and_figures(small_campaign) -> None: 
     assert list(rows[0]) == list(TABLE_COLUMNS)
     for key in ("flight_id", "plant", "violations", "refused", "wall_seconds", "seed",
                 "worst_thrust_margin_N", "worst_angle_margin_deg", "inadmissible_steps",
-                *FLIGHT_SUMMARY_KEYS):
+                *(k for k in FLIGHT_SUMMARY_KEYS if k != "limits")):
         assert key in rows[0], key
     # the table read back is the journaled row, bit for bit
     for r, journaled in zip(rows, outcome.rows):

@@ -18,11 +18,14 @@ sums differs; tests/campaign/test_judging.py).
   compiled nonlinear flight keeps its dense output).
 
 The envelope excess at a point is :func:`~refgov.quadrotor.thrust.envelope_excess`'s
-``max(-T_i, T_i - T_max, |theta| - theta_max, |phi| - phi_max)``; a NaN state or input makes the
+``max(-T_i, T_i - T_max, |theta| - theta_max, |phi| - phi_max)``, and ``acos(cos(theta)
+cos(phi)) - tilt_max`` when ``tilt_max`` is finite (``inf``: no tilt limit); a NaN state or input makes the
 maximum NaN, as ``np.max`` does.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -38,9 +41,20 @@ def _max(a: float, b: float) -> float:
     return a if a > b or a != a else b
 
 
+@njit(cache=True, inline="always")
+def _angle_excess(theta: float, phi: float, theta_max: float, phi_max: float, tilt_max: float) -> float:
+    """The angle part of the envelope excess: the box, and the tilt when ``tilt_max`` is finite."""
+    e = _max(abs(theta) - theta_max, abs(phi) - phi_max)
+    if tilt_max < np.inf:
+        c = min(1.0, max(-1.0, math.cos(theta) * math.cos(phi)))
+        e = _max(e, math.acos(c) - tilt_max)
+    return e
+
+
 @njit(cache=True)
 def design_intersample_excess(L, S, U, C, factor_start, factor_var, factor_power, Minv,
-                              wind_out, wind_q, o_theta, o_phi, T_max, theta_max, phi_max):
+                              wind_out, wind_q, o_theta, o_phi, T_max, theta_max, phi_max,
+                              tilt_max):
     """Largest envelope excess at the fractions ``j`` of every hold interval ``k`` of a design flight.
 
     Parameters
@@ -67,8 +81,8 @@ def design_intersample_excess(L, S, U, C, factor_start, factor_var, factor_power
         Their coefficients per interval: the term is ``sum_w wind_q[w, k] y_{wind_out[w]}``, N.
     o_theta, o_phi : int
         Outputs that are pitch and roll.
-    T_max, theta_max, phi_max : float
-        The true envelope (N, rad, rad).
+    T_max, theta_max, phi_max, tilt_max : float
+        The true envelope (N, rad, rad, rad; ``tilt_max = inf`` without a tilt limit).
 
     Returns
     -------
@@ -151,7 +165,7 @@ def design_intersample_excess(L, S, U, C, factor_start, factor_var, factor_power
                         t[p] += a * w[p]
         theta, phi = Z[o_theta], Z[o_phi]
         for p in range(P):
-            E[p] = _max(abs(theta[p]) - theta_max, abs(phi[p]) - phi_max)
+            E[p] = _angle_excess(theta[p], phi[p], theta_max, phi_max, tilt_max)
         for r in range(4):
             t = T[r]
             for p in range(P):
@@ -163,7 +177,7 @@ def design_intersample_excess(L, S, U, C, factor_start, factor_var, factor_power
 
 
 @njit(cache=True)
-def max_envelope_excess(states, thrusts, i_theta, i_phi, T_max, theta_max, phi_max):
+def max_envelope_excess(states, thrusts, i_theta, i_phi, T_max, theta_max, phi_max, tilt_max):
     """``np.max(envelope_excess(params, thrusts, states[..., i_theta], states[..., i_phi]))``.
 
     Parameters
@@ -173,8 +187,8 @@ def max_envelope_excess(states, thrusts, i_theta, i_phi, T_max, theta_max, phi_m
         Rotor thrusts, N.
     i_theta, i_phi : int
         Positions of pitch and roll in a state.
-    T_max, theta_max, phi_max : float
-        The true envelope (N, rad, rad).
+    T_max, theta_max, phi_max, tilt_max : float
+        The true envelope (N, rad, rad, rad; ``tilt_max = inf`` without a tilt limit).
 
     Returns
     -------
@@ -183,7 +197,7 @@ def max_envelope_excess(states, thrusts, i_theta, i_phi, T_max, theta_max, phi_m
     best = -np.inf
     for k in range(states.shape[0]):
         for j in range(states.shape[1]):
-            e = _max(abs(states[k, j, i_theta]) - theta_max, abs(states[k, j, i_phi]) - phi_max)
+            e = _angle_excess(states[k, j, i_theta], states[k, j, i_phi], theta_max, phi_max, tilt_max)
             for r in range(4):
                 e = _max(_max(e, -thrusts[k, j, r]), thrusts[k, j, r] - T_max)
             best = _max(best, e)

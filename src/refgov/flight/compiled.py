@@ -172,6 +172,7 @@ def _design_intersample_excess(plant: DesignPlant, S: np.ndarray, V: np.ndarray,
             L, S, U, src.C, src.factor_start, src.factor_var, src.factor_power, src.Minv,
             wind_out, wind_q, src.o_theta, src.o_phi,
             float(params.T_max), float(params.theta_max), float(params.phi_max),
+            math.inf if params.tilt_max is None else float(params.tilt_max),
         ))
 
     return intersample_excess
@@ -440,7 +441,8 @@ def fly_nonlinear(
     def intersample_excess(asked: np.ndarray) -> float:
         states, thrusts = intersample(asked)  # the kept dense output, not a copy
         return float(judging().max_envelope_excess(states, thrusts, ITHETA, IPHI, float(p.T_max),
-                                                   float(p.theta_max), float(p.phi_max)))
+                                                   float(p.theta_max), float(p.phi_max),
+                                                   math.inf if p.tilt_max is None else float(p.tilt_max)))
 
     record = FlightRecord(thrusts=T_cmd, applied=T_app, native_states=Xn, intersample=intersample,
                           intersample_excess=intersample_excess, **wind_fields(wind, N, Ts))

@@ -14,7 +14,8 @@ takes its numbers from :func:`flight_metrics`, so a name means the same thing ev
   the flight (:func:`stop_metrics`).
 
 Violations are always measured against the true envelope ``0 <= T_i <= T_max``, ``|theta| <=
-theta_max``, ``|phi| <= phi_max``, never against the design margins.
+theta_max``, ``|phi| <= phi_max`` and, when given, ``tilt <= tilt_max``, never against the design
+margins; :func:`envelope_limits` states the limits in force (the summary's ``limits``).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 
 from refgov.base.constants import VIOLATION_TOL
 from refgov.base.errors import ConfigError
-from refgov.quadrotor.thrust import envelope_excess
+from refgov.quadrotor.thrust import envelope_excess, tilt_angle
 
 if TYPE_CHECKING:
     from refgov.flight.simulation import SimulationResult
@@ -37,6 +38,7 @@ __all__ = [
     "INTERSAMPLE_POINTS",
     "FLIGHT_SUMMARY_KEYS",
     "STOP_SPEED_MPS",
+    "envelope_limits",
     "final_window_metrics",
     "flight_metrics",
     "intersample_fractions",
@@ -61,8 +63,26 @@ FLIGHT_SUMMARY_KEYS: tuple[str, ...] = (
     "violations", "max_violation", "rms_tracking_error_m", "final_mean_radius_m",
     "wall_seconds", "rg_step_us_median", "plant", "max_intersample_violation",
     "final_mean_speed_mps", "final_angular_rate_rad_s", "max_tilt_deg", "wind", "max_wind_mps",
-    "stop_time_s", "stop_distance_m",
+    "stop_time_s", "stop_distance_m", "limits",
 )  # fmt: skip
+
+
+def envelope_limits(params: Any) -> dict[str, Any]:
+    """The true envelope a flight is judged against, as the summary's ``limits``.
+
+    ``pitch_deg``, ``roll_deg`` (the pitch/roll box), ``tilt_deg`` (the tilt limit, None when
+    none is given beyond the box) and ``thrust_N`` (the band ``[0, T_max]`` of each rotor). The
+    degrees are rounded to 12 digits, so that 25 deg reads 25.0 after the trip through rad.
+    """
+    def deg(angle: float) -> float:
+        return float(f"{math.degrees(angle):.12g}")
+
+    return {
+        "pitch_deg": deg(params.theta_max),
+        "roll_deg": deg(params.phi_max),
+        "tilt_deg": None if params.tilt_max is None else deg(params.tilt_max),
+        "thrust_N": [0.0, float(params.T_max)],
+    }
 
 
 def _center(result: SimulationResult) -> np.ndarray:
@@ -211,7 +231,9 @@ def flight_metrics(
     excess = envelope_excess(p, T, theta, phi)
     violation = np.maximum(excess, 0.0)
     thrust_excess = float(max(0.0, np.max(-T), np.max(T - p.T_max)))
-    angle_excess = float(max(0.0, np.max(np.abs(theta) - p.theta_max), np.max(np.abs(phi) - p.phi_max)))
+    tilt = tilt_angle(theta, phi)
+    angle_excess = float(max(0.0, np.max(np.abs(theta) - p.theta_max), np.max(np.abs(phi) - p.phi_max),
+                             -np.inf if p.tilt_max is None else np.max(tilt - p.tilt_max)))
     saturated = 0
     if result.applied_thrusts is not None:
         outside = (T < -VIOLATION_TOL) | (T > p.T_max + VIOLATION_TOL)
@@ -228,7 +250,7 @@ def flight_metrics(
         "max_abs_pitch_rad": float(np.max(np.abs(theta))),
         "max_abs_roll_rad": float(np.max(np.abs(phi))),
         "max_angle_rad": float(max(np.max(np.abs(theta)), np.max(np.abs(phi)))),
-        "max_tilt_rad": float(np.max(np.arccos(np.clip(np.cos(theta) * np.cos(phi), -1.0, 1.0)))),
+        "max_tilt_rad": float(np.max(tilt)),
         "violations": int(np.count_nonzero(violation > VIOLATION_TOL)),
         "max_violation": float(np.max(violation)),
         "max_excess": float(np.max(excess)),
@@ -280,5 +302,6 @@ def summary_metrics(result: SimulationResult, flight: dict[str, Any] | None = No
         "max_wind_mps": float(result.record.max_wind_mps),
         "stop_time_s": m["stop_time_s"],
         "stop_distance_m": m["stop_distance_m"],
+        "limits": envelope_limits(result.params),
     }
     return out

@@ -334,6 +334,12 @@ def print_design(design: EnvelopeDesign, console: Any | None = None) -> None:
     (console or _console()).print(table)
 
 
+def _cell(value: Any) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(_cell(v) for v in value) + "]"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
 def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None = None) -> None:
     """A short table of the summary, and where the files went."""
     from rich.table import Table
@@ -341,7 +347,10 @@ def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None
     console = console or _console()
     table = Table(title=f"{run.scenario.name} ({run.summary['governor']})", show_header=False)
     for key, value in run.summary.items():
-        table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
+        if isinstance(value, dict):  # the limits: "pitch_deg 25, roll_deg 25, ..."
+            table.add_row(key, ", ".join(f"{k} {_cell(v)}" for k, v in value.items()))
+        else:
+            table.add_row(key, _cell(value))
     console.print(table)
     if out_dir is not None:
         console.print(f"written to {out_dir}/")

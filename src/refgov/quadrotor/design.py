@@ -42,6 +42,7 @@ from refgov.quadrotor.thrust import (
     angle_constraint_rows,
     design_thrust_bounds,
     rotor_thrust_polynomials,
+    tilt_constraint_rows,
     torque_constraint_rows,
 )
 from refgov.io.results import save_npz
@@ -186,12 +187,15 @@ def design_fingerprint(params: QuadrotorParameters, disturbance: DisturbanceSpec
 def linear_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
     """Rows ``H z <= h`` of the linear constraints for ``O_inf,Z1`` over the design state.
 
-    Pitch and roll bounds, and ``|tau_1|, |tau_2| <= l T_max`` where those torques are linear in
-    ``z`` (see :func:`refgov.quadrotor.thrust.torque_constraint_rows`).
+    Pitch and roll bounds, the tilt polygon when ``params.tilt_max`` is given (none otherwise:
+    :func:`refgov.quadrotor.thrust.tilt_constraint_rows`, sound by the proof there), and
+    ``|tau_1|, |tau_2| <= l T_max`` where those torques are linear in ``z`` (see
+    :func:`refgov.quadrotor.thrust.torque_constraint_rows`).
     """
     H_a, h_a = angle_constraint_rows(params)
+    H_tilt, h_tilt = tilt_constraint_rows(params)
     H_t, h_t = torque_constraint_rows(params)
-    return np.vstack([H_a, H_t]), np.concatenate([h_a, h_t])
+    return np.vstack([H_a, H_tilt, H_t]), np.concatenate([h_a, h_tilt, h_t])
 
 
 def design_cache_key(

@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,13 @@ _SCALAR_FIELDS: tuple[str, ...] = (
 #: so that every fingerprint and cached set from before they existed stays valid).
 _MARGIN_FIELDS: tuple[str, ...] = ("thrust_margin", "angle_margin_deg")
 _MATRIX_FIELDS: tuple[str, ...] = ("A_aero", "B_aero")
+#: The limits that may be given in rad or, with the suffix ``_deg``, in deg (TOML, mappings and
+#: :meth:`QuadrotorParameters.replace` alike).
+_ANGLE_LIMITS: tuple[str, ...] = ("theta_max", "phi_max", "tilt_max")
+#: Optional fields, left out of :meth:`QuadrotorParameters.to_dict` (and so of the fingerprint)
+#: while they are None: every configuration, fingerprint and cached set from before they existed
+#: stays valid.
+_OPTIONAL_FIELDS: tuple[str, ...] = ("tilt_max",)
 _STRING_FIELDS: dict[str, tuple[str, ...]] = {"layout": LAYOUTS, "reference_decay": REFERENCE_DECAYS}
 
 
@@ -79,6 +87,18 @@ def _is_hurwitz_quartic(a3: float, a2: float, a1: float, a0: float) -> bool:
     )
 
 
+def _radians_of_limits(data: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` with each angle limit given in deg (``<limit>_deg``) converted to rad."""
+    out = dict(data)
+    for name in _ANGLE_LIMITS:
+        deg_key = f"{name}_deg"
+        if deg_key in out:
+            if name in out:
+                raise ConfigError(f"Give either '{name}' (rad) or '{deg_key}' (deg), not both.")
+            out[name] = math.radians(_as_float(deg_key, out.pop(deg_key)))
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class QuadrotorParameters:
     """Parameters of the simplified quadrotor model, its controllers and its envelope.
@@ -108,8 +128,19 @@ class QuadrotorParameters:
     T_max : float
         Largest thrust of one rotor, N. Must exceed the hover thrust ``m g / 4``.
     theta_max, phi_max : float
-        Pitch and roll limits, rad, in (0, pi/2); the envelope is ``|theta| <= theta_max``,
-        ``|phi| <= phi_max``. TOML/mappings may give ``theta_max_deg``/``phi_max_deg`` instead.
+        Pitch and roll limits, rad, in (0, pi/2): ``|theta| <= theta_max``, ``|phi| <= phi_max``
+        (a box in pitch/roll, whose corners tilt the thrust axis by
+        ``acos(cos(theta_max) cos(phi_max))``, 34.8 deg for the default 25 deg each). Each keeps
+        its own limit: a mapping that gives one of them alone, without ``tilt_max``, leaves the
+        other at its value and says so in a warning.
+    tilt_max : float or None
+        Tilt limit, rad, in (0, pi/2), or None (default: no tilt limit beyond the box): the angle
+        between the thrust axis and the vertical, ``acos(cos(theta) cos(phi))`` for ZYX Euler
+        angles (PX4's ``MPC_TILTMAX_AIR``). The envelope is the intersection of the limits given;
+        the design keeps the tilt by the rows of a polygon inscribed in the disc
+        ``theta^2 + phi^2 <= tilt_max^2`` (:func:`refgov.quadrotor.thrust.tilt_constraint_rows`).
+        TOML/mappings and :meth:`replace` may give any limit in deg instead: ``theta_max_deg``,
+        ``phi_max_deg``, ``tilt_max_deg``.
     m : float
         Mass, kg.
     J_xx, J_yy, J_zz : float
@@ -132,7 +163,8 @@ class QuadrotorParameters:
         violations are always measured against the true envelope ``[0, T_max]``.
     angle_margin_deg : float
         Design margin on pitch and roll, deg (default 0): the sets use
-        ``|theta| <= theta_max - margin``, ``|phi| <= phi_max - margin``. Must be below both limits.
+        ``|theta| <= theta_max - margin``, ``|phi| <= phi_max - margin`` (and the tilt
+        ``tilt_max - margin``). Must be below every angle limit.
     """
 
     d_x: float = 0.544
@@ -148,6 +180,7 @@ class QuadrotorParameters:
     T_max: float = 4.5
     theta_max: float = math.radians(25.0)
     phi_max: float = math.radians(25.0)
+    tilt_max: float | None = None
     m: float = 0.61
     J_xx: float = 2.5e-3
     J_yy: float = 2.5e-3
@@ -183,9 +216,11 @@ class QuadrotorParameters:
             raise ConfigError(f"Parameter 'beta' must lie in (0, 1) for the discrete reference decay, got {self.beta!r}.")
         if self.reference_decay == "continuous" and self.beta <= 0.0:
             raise ConfigError(f"Parameter 'beta' must be positive for the continuous reference decay, got {self.beta!r}.")
-        for name in ("theta_max", "phi_max"):
+        if self.tilt_max is not None:
+            object.__setattr__(self, "tilt_max", _as_float("tilt_max", self.tilt_max))
+        for name in _ANGLE_LIMITS:
             value = getattr(self, name)
-            if not 0.0 < value < math.pi / 2:
+            if value is not None and not 0.0 < value < math.pi / 2:
                 raise ConfigError(
                     f"Parameter '{name}' must lie in (0, 90) deg, got {math.degrees(value):.6g} deg."
                 )
@@ -202,11 +237,12 @@ class QuadrotorParameters:
                 f"{min(self.hover_thrust, self.T_max - self.hover_thrust):.6g}) N, so that the hover "
                 "thrust stays strictly inside the tightened band [margin, T_max - margin]."
             )
-        angle_limit = math.degrees(min(self.theta_max, self.phi_max))
+        angle_limit = math.degrees(min(v for v in (self.theta_max, self.phi_max, self.tilt_max)
+                                       if v is not None))
         if self.angle_margin_deg < 0.0 or self.angle_margin_deg >= angle_limit:
             raise ConfigError(
                 f"Parameter 'angle_margin_deg' = {self.angle_margin_deg:.6g} deg must lie in "
-                f"[0, {angle_limit:.6g}) deg (below both angle limits)."
+                f"[0, {angle_limit:.6g}) deg (below every angle limit)."
             )
         if not _is_hurwitz_cubic(self.k3, self.k2, self.k1):
             raise ConfigError(
@@ -237,6 +273,12 @@ class QuadrotorParameters:
         return out
 
     @property
+    def corner_tilt(self) -> float:
+        """Tilt at the corners of the pitch/roll box, ``acos(cos(theta_max) cos(phi_max))``, rad:
+        the largest tilt the box alone allows."""
+        return math.acos(math.cos(self.theta_max) * math.cos(self.phi_max))
+
+    @property
     def hover_thrust(self) -> float:
         """Thrust of one rotor in hover, ``m g / 4``, N."""
         return self.m * self.g / 4.0
@@ -256,8 +298,8 @@ class QuadrotorParameters:
         Parameters
         ----------
         data : Mapping[str, Any]
-            Field names of this class; ``theta_max_deg`` and ``phi_max_deg`` (deg) may replace
-            ``theta_max`` and ``phi_max`` (rad).
+            Field names of this class; ``theta_max_deg``, ``phi_max_deg`` and ``tilt_max_deg``
+            (deg) may replace ``theta_max``, ``phi_max`` and ``tilt_max`` (rad).
 
         Returns
         -------
@@ -267,19 +309,32 @@ class QuadrotorParameters:
         ------
         ConfigError
             On unknown keys, on a limit given both in rad and deg, or on any invalid value.
+
+        Warns
+        -----
+        UserWarning
+            When the mapping limits pitch or roll alone (no ``tilt_max``): the other keeps its
+            own limit, and the tilt may reach ``acos(cos(theta_max) cos(phi_max))``.
         """
         if not isinstance(data, Mapping):
             raise ConfigError(f"Quadrotor parameters must be a table/mapping, got {type(data).__name__}.")
         known = {f.name for f in dataclasses.fields(cls)}
-        kwargs = dict(data)
-        for name in ("theta_max", "phi_max"):
-            deg_key = f"{name}_deg"
-            if deg_key in kwargs:
-                if name in kwargs:
-                    raise ConfigError(f"Give either '{name}' (rad) or '{deg_key}' (deg), not both.")
-                kwargs[name] = math.radians(_as_float(deg_key, kwargs.pop(deg_key)))
+        kwargs = _radians_of_limits(data)
         reject_unknown_keys(kwargs, known, "quadrotor parameter(s)")
-        return cls(**kwargs)
+        out = cls(**kwargs)
+        given = [name for name in ("theta_max", "phi_max") if name in kwargs]
+        if len(given) == 1 and out.tilt_max is None:
+            other = "phi_max" if given[0] == "theta_max" else "theta_max"
+            axis, other_axis = ("pitch", "roll") if given[0] == "theta_max" else ("roll", "pitch")
+            key = given[0] if given[0] in data else f"{given[0]}_deg"
+            warnings.warn(
+                f"'{key}' limits {axis} only: {other_axis} keeps its own limit {other} = "
+                f"{math.degrees(getattr(out, other)):.4g} deg, so the tilt may reach "
+                f"{math.degrees(out.corner_tilt):.4g} deg; give '{other}_deg' too, or 'tilt_max_deg' "
+                "for a limit on the tilt of the thrust axis.",
+                UserWarning, stacklevel=2,
+            )
+        return out
 
     @classmethod
     def from_toml(cls, path: str | Path, *, table: str | None = None) -> QuadrotorParameters:
@@ -307,11 +362,14 @@ class QuadrotorParameters:
     def to_dict(self) -> dict[str, Any]:
         """Return the parameters as plain Python floats, lists and strings (JSON/TOML friendly).
 
-        Angles are in rad (keys ``theta_max``, ``phi_max``); ``from_mapping(to_dict())`` is exact.
+        Angles are in rad (keys ``theta_max``, ``phi_max``, ``tilt_max``); an optional field that
+        is None (``tilt_max``) is left out. ``from_mapping(to_dict())`` is exact.
         """
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
+            if value is None and f.name in _OPTIONAL_FIELDS:
+                continue
             out[f.name] = [list(r) for r in value] if f.name in _MATRIX_FIELDS else value
         return out
 
@@ -334,14 +392,17 @@ class QuadrotorParameters:
         Parameters
         ----------
         **changes
-            Field names and their new values (the units of the fields).
+            Field names and their new values (the units of the fields); an angle limit may be
+            given in deg as in :meth:`from_mapping` (``theta_max_deg``, ``phi_max_deg``,
+            ``tilt_max_deg``).
 
         Raises
         ------
         ConfigError
-            On an unknown field name or an invalid value.
+            On an unknown field name, a limit given both in rad and deg, or an invalid value.
         """
         known = {f.name for f in dataclasses.fields(self)}
+        changes = _radians_of_limits(changes)
         reject_unknown_keys(changes, known, "quadrotor parameter(s)")
         return dataclasses.replace(self, **changes)
 

@@ -98,6 +98,7 @@ from refgov.quadrotor.thrust import (
     design_thrust_bounds,
     mixing_matrix,
     rotor_thrust_polynomials,
+    tilt_constraint_rows,
     torque_bounds,
 )
 from refgov.core.sets import (
@@ -652,6 +653,14 @@ def compute_robust_design(
                 constraints.append(QuadraticConstraint(
                     -limit, row, np.zeros((8, 8)), output_map=Mt, extra=F, margin=margin,
                     name=f"{'+' if sign > 0 else '-'}{name} @ {label}"))
+        # The tilt polygon (thrust.tilt_constraint_rows): a row n . (theta, phi) has
+        # |(n . (theta, phi))''| <= (|n_1| + |n_2|) max(|theta''|, |phi''|), so its margin is
+        # (|n_1| + |n_2|) mu_angle.
+        H_tilt, h_tilt = tilt_constraint_rows(params)
+        for k, (row, limit) in enumerate(zip(H_tilt, h_tilt)):
+            constraints.append(QuadraticConstraint(
+                -limit, row.copy(), np.zeros((8, 8)), output_map=Mt, extra=F,
+                margin=float(np.abs(row).sum()) * mu_angle, name=f"tilt side {k} @ {label}"))
         if chosen is not None and spec.coning_max is not None:  # the mismatch bounds rely on it
             for sign in (1.0, -1.0):
                 Q = np.zeros((8, 8))

@@ -1,7 +1,8 @@
 """Rotor thrusts and the flight envelope as constraints (paper Sec. II.C, Eqs. 10, 32-34).
 
-The envelope is ``0 <= T_i <= T_max`` for the four rotors and ``|theta| <= theta_max``,
-``|phi| <= phi_max``. The rotor thrusts are quadratic in the design state
+The envelope is ``0 <= T_i <= T_max`` for the four rotors, ``|theta| <= theta_max``,
+``|phi| <= phi_max`` (the pitch/roll box) and, when ``tilt_max`` is given, the tilt of the thrust
+axis ``acos(cos(theta) cos(phi)) <= tilt_max`` (kept by :func:`tilt_constraint_rows`). The rotor thrusts are quadratic in the design state
 ``z = [v_x, theta, q, v_lon, v_y, phi, p, v_lat]`` (terms ``theta v_x`` and ``phi v_y``);
 :func:`rotor_thrust_polynomials` gives them as polynomials over ``z`` for the lifted set design,
 :func:`angle_constraint_rows` and :func:`torque_constraint_rows` the linear rows of the first set
@@ -26,12 +27,17 @@ __all__ = [
     "rotor_thrusts",
     "rotor_thrust_polynomials",
     "angle_constraint_rows",
+    "tilt_constraint_rows",
+    "tilt_polygon",
+    "TILT_POLYGON_SIDES",
     "design_thrust_bounds",
     "design_angle_bounds",
+    "design_tilt_bound",
     "torque_bounds",
     "torque_constraint_rows",
     "envelope_excess",
     "envelope_violation",
+    "tilt_angle",
 ]
 
 def rotor_positions(params: QuadrotorParameters) -> np.ndarray:
@@ -171,6 +177,85 @@ def angle_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.n
     return H, h
 
 
+#: Sides of the polygon that keeps the tilt (:func:`tilt_constraint_rows`), chosen by its
+#: conservatism ``1 - cos(pi / N)`` (the share of the radius given away between the vertices):
+#: 1.9 % for 16 sides, 0.48 deg at a 25 deg limit, below the 1 deg steps an angle margin is
+#: usually set in; 8 sides would give 7.6 % (1.9 deg), 32 sides 0.5 %. The price is rows: with
+#: a 25 deg tilt limit on the default vehicle, O_inf,Z has 2127, 2775 and 4063 rows for 8, 16
+#: and 32 sides (1479 without a tilt limit). A multiple of 4, so that the vertices lie on the
+#: axes and pure pitch or pure roll reaches the full limit.
+TILT_POLYGON_SIDES: int = 16
+
+
+def design_tilt_bound(params: QuadrotorParameters) -> float | None:
+    """The tilt limit the sets are designed for, ``tilt_max - angle_margin``, rad (None: no limit)."""
+    if params.tilt_max is None:
+        return None
+    return params.tilt_max - math.radians(params.angle_margin_deg)
+
+
+def tilt_polygon(radius: float, sides: int = TILT_POLYGON_SIDES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The regular polygon inscribed in the disc ``theta^2 + phi^2 <= radius^2``, vertices on the axes.
+
+    Vertex ``k`` is ``radius (cos(2 pi k / N), sin(2 pi k / N))``; side ``k`` joins vertices ``k``
+    and ``k + 1``, its outward unit normal is ``(cos a_k, sin a_k)``, ``a_k = (2 k + 1) pi / N``,
+    and its distance from the centre ``radius cos(pi / N)``.
+
+    Returns
+    -------
+    normals : ndarray, shape (N, 2)
+        ``(cos a_k, sin a_k)``: the polygon is ``normals @ (theta, phi) <= offsets``.
+    offsets : ndarray, shape (N,)
+        ``radius cos(pi / N)``, rad.
+    vertices : ndarray, shape (N, 2)
+        The corners, on the circle of ``radius``.
+    """
+    k = np.arange(sides)
+    a = (2 * k + 1) * math.pi / sides
+    b = 2 * k * math.pi / sides
+    normals = np.column_stack([np.cos(a), np.sin(a)])
+    vertices = radius * np.column_stack([np.cos(b), np.sin(b)])
+    return normals, np.full(sides, radius * math.cos(math.pi / sides)), vertices
+
+
+def tilt_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+    """The tilt limit as rows ``H z <= h`` over ``z``: a polygon inscribed in a disc (sound).
+
+    The true tilt set ``acos(cos(theta) cos(phi)) <= t`` (``t`` = :func:`design_tilt_bound`) is
+    not a polyhedron; these rows keep a polygon inside it, in three steps.
+
+    1. The disc lies inside the true set: ``cos(theta) cos(phi) >= cos(r)``, ``r = sqrt(theta^2
+       + phi^2)``, whenever ``r < pi / 2``. Let ``g(x) = ln cos(sqrt(x))`` on ``[0, (pi/2)^2)``.
+       Its derivative is ``g'(x) = -tan(u) / (2 u)`` with ``u = sqrt(x)``, and ``tan(u) / u``
+       increases on ``(0, pi/2)``: its derivative is ``(2 u - sin(2 u)) / (2 u^2 cos^2 u) > 0``.
+       So ``g'`` decreases, ``g`` is concave, and a concave ``g`` with ``g(0) = 0`` is
+       subadditive: ``g(theta^2 + phi^2) <= g(theta^2) + g(phi^2)``, which is
+       ``ln cos(r) <= ln cos(theta) + ln cos(phi)``. On the disc ``r <= t < pi/2`` then
+       ``cos(theta) cos(phi) >= cos(r) >= cos(t) > 0``, so the tilt is at most ``t`` (equality
+       on the axes, ``theta = 0`` or ``phi = 0``: the disc touches the true set there).
+    2. A polygon inscribed in the disc (:func:`tilt_polygon`) lies inside it: it is the convex
+       hull of its vertices, points of the convex disc.
+    3. So every ``z`` meeting the rows has a tilt of at most ``t``.
+
+    The conservatism: the polygon's inradius is ``t cos(pi / N)``, a share ``1 - cos(pi / N)``
+    of the radius given away between the vertices (:data:`TILT_POLYGON_SIDES` says why N = 16);
+    the disc itself gives away almost nothing (at 25 deg, on the diagonal the true set reaches
+    17.82 deg of pitch and roll each, the disc 17.68 deg).
+
+    Returns
+    -------
+    H : ndarray, shape (N, 8) or (0, 8) without a tilt limit
+    h : ndarray, shape (N,) or (0,), rad
+    """
+    t = design_tilt_bound(params)
+    if t is None:
+        return np.zeros((0, 8)), np.zeros(0)
+    normals, offsets, _ = tilt_polygon(t)
+    H = np.zeros((normals.shape[0], 8))
+    H[:, 1], H[:, 5] = normals[:, 0], normals[:, 1]
+    return H, offsets
+
+
 def torque_bounds(params: QuadrotorParameters) -> tuple[float, float]:
     """Largest ``|tau1|`` and ``|tau2|`` that thrusts in the design band can produce, N m.
 
@@ -229,21 +314,27 @@ def envelope_excess(
     Returns
     -------
     ndarray, shape (...)
-        ``max(-T_i, T_i - T_max, |theta| - theta_max, |phi| - phi_max)``, in the unit of each
-        constraint (N for thrusts, rad for angles). The envelope is the true one, without the
-        design margins.
+        ``max(-T_i, T_i - T_max, |theta| - theta_max, |phi| - phi_max)`` and, with a tilt limit,
+        ``acos(cos(theta) cos(phi)) - tilt_max``, in the unit of each constraint (N for thrusts,
+        rad for angles). The envelope is the true one, without the design margins.
     """
     T = np.asarray(thrusts, dtype=float)
-    parts = np.stack(
-        np.broadcast_arrays(
-            np.max(-T, axis=-1),
-            np.max(T - params.T_max, axis=-1),
-            np.abs(np.asarray(theta, dtype=float)) - params.theta_max,
-            np.abs(np.asarray(phi, dtype=float)) - params.phi_max,
-        ),
-        axis=-1,
-    )
-    return np.max(parts, axis=-1)
+    theta = np.asarray(theta, dtype=float)
+    phi = np.asarray(phi, dtype=float)
+    parts = [
+        np.max(-T, axis=-1),
+        np.max(T - params.T_max, axis=-1),
+        np.abs(theta) - params.theta_max,
+        np.abs(phi) - params.phi_max,
+    ]
+    if params.tilt_max is not None:
+        parts.append(tilt_angle(theta, phi) - params.tilt_max)
+    return np.max(np.stack(np.broadcast_arrays(*parts), axis=-1), axis=-1)
+
+
+def tilt_angle(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """The tilt of the thrust axis from the vertical, ``acos(cos(theta) cos(phi))``, rad (ZYX Euler angles)."""
+    return np.arccos(np.clip(np.cos(theta) * np.cos(phi), -1.0, 1.0))
 
 
 def envelope_violation(

@@ -59,8 +59,10 @@ OUTCOME_COLUMNS: tuple[str, ...] = (
     "task_seconds",                    # building, flying and judging the flight
 )
 #: The flight's ``summary.json`` keys (:data:`refgov.flight.metrics.FLIGHT_SUMMARY_KEYS` and the governed
-#: run's extras), under their own names.
-SUMMARY_COLUMNS: tuple[str, ...] = metrics.FLIGHT_SUMMARY_KEYS + ("inadmissible_steps", "lifting", "set_rows")
+#: run's extras), under their own names; not ``limits`` (a table, not a number: a row's drawn
+#: vehicle columns say which limits it flew under).
+SUMMARY_COLUMNS: tuple[str, ...] = tuple(
+    k for k in metrics.FLIGHT_SUMMARY_KEYS if k != "limits") + ("inadmissible_steps", "lifting", "set_rows")
 #: Every column of ``flights.csv``, in order.
 TABLE_COLUMNS: tuple[str, ...] = tuple(dict.fromkeys(DRAWN_COLUMNS + OUTCOME_COLUMNS + SUMMARY_COLUMNS))
 #: Columns holding text (every other one is a number, NaN when it does not apply).
