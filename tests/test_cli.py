@@ -27,6 +27,9 @@ BAD_CONFIGS = {
     "below hover": "T_max = 1.0\n",
     "not hurwitz": "k1 = 467\nk2 = 1\nk3 = 1\n",
     "angle out of range": "theta_max_deg = 95\n",
+    "tilt out of range": "tilt_max_deg = 90\n",
+    "tilt not a number": "tilt_max_deg = \"steep\"\n",
+    "tilt in rad and deg": "tilt_max = 0.4\ntilt_max_deg = 25\n",
     "beta out of range": "beta = 1.5\n",
     "bad scenario table": "[scenario]\nstart_offset = [1.0]\n",
 }

@@ -114,7 +114,11 @@ OTHER = P.replace(layout="x", m=0.9, d_x=0.4, d_y=0.7,
                   B_aero=((0.003, 0.001, 0.0), (-0.001, 0.002, 0.0), (0.0, 0.0, 0.001)))
 
 
-@pytest.mark.parametrize("params", [P, OTHER], ids=["default", "x-aero"])
+#: A tilt limit below the box's corners: the tilt part of the excess is judged too.
+TILTED = P.replace(tilt_max_deg=22.0)
+
+
+@pytest.mark.parametrize("params", [P, OTHER, TILTED], ids=["default", "x-aero", "tilt"])
 @pytest.mark.parametrize("windy", [False, True])
 @pytest.mark.parametrize(("samples", "points"), [(1, 1), (50, 3), (128, 10), (300, 7), (256, 17)])
 def test_fused_excess_on_any_states_vehicle_and_grid(params: QuadrotorParameters, windy: bool,
@@ -164,22 +168,27 @@ def test_kernel_evaluates_any_polynomial_and_linear_map() -> None:
     C[2, 3] = 0.0  # a zero coefficient is skipped
     Minv = rng.normal(0.0, 1.0, (4, 4))
     wind_out, wind_q = np.array([1, 9]), rng.normal(0.0, 1.0, (2, N))
-    o_theta, o_phi, limits = 1, 8, (2.0, 0.4, 0.5)
+    o_theta, o_phi = 1, 8
 
     Y = np.einsum("bon,kb->kno", L, np.hstack([S, U]))  # (N, n_sub, n_out)
     wrench = evaluate_polynomial(C, exponents, Y[..., :8])
     wrench[..., 0] += np.einsum("wk,knw->kn", wind_q, Y[..., wind_out])
-    T = wrench @ Minv.T
-    parts = np.stack([np.max(-T, axis=-1), np.max(T - limits[0], axis=-1),
-                      np.abs(Y[..., o_theta]) - limits[1], np.abs(Y[..., o_phi]) - limits[2]])
-    reference = float(np.max(parts))
-
+    tilt = np.arccos(np.clip(np.cos(Y[..., o_theta]) * np.cos(Y[..., o_phi]), -1.0, 1.0))
     nonzero = exponents != 0
-    fused = _judging.design_intersample_excess(
-        L, S, U, C, np.concatenate([[0], np.cumsum(nonzero.sum(axis=1))]).astype(np.int64),
-        np.nonzero(nonzero)[1].astype(np.int64), exponents[nonzero].astype(np.int64), Minv,
-        wind_out, wind_q, o_theta, o_phi, *limits)
-    _assert_same_excess(fused, reference)
+    # no tilt limit, the thrusts decide; then a tilt limit of 0.05 rad and thrusts scaled down
+    # by 1e-6 (M^-1 so scaled) and a box of 50 rad, the tilt decides
+    for scale, limits in ((1.0, (2.0, 0.4, 0.5, math.inf)), (1e-6, (2.0, 50.0, 50.0, 0.05))):
+        T = wrench @ (scale * Minv).T
+        parts = [np.max(-T, axis=-1), np.max(T - limits[0], axis=-1),
+                 np.abs(Y[..., o_theta]) - limits[1], np.abs(Y[..., o_phi]) - limits[2]]
+        box = float(np.max(parts))
+        reference = max(box, float(np.max(tilt - limits[3])))
+        fused = _judging.design_intersample_excess(
+            L, S, U, C, np.concatenate([[0], np.cumsum(nonzero.sum(axis=1))]).astype(np.int64),
+            np.nonzero(nonzero)[1].astype(np.int64), exponents[nonzero].astype(np.int64), scale * Minv,
+            wind_out, wind_q, o_theta, o_phi, *limits)
+        _assert_same_excess(fused, reference)
+        assert (reference > box + 1e-3) == (limits[3] < math.inf)
 
 
 @pytest.mark.parametrize(("governed", "wind"), [(False, None), (True, None), (True, "dryden:0.8")])

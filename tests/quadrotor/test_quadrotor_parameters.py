@@ -176,7 +176,8 @@ def test_toml_round_trip(tmp_path: Path) -> None:
 def test_toml_sub_table_and_errors(tmp_path: Path) -> None:
     path = tmp_path / "cfg.toml"
     path.write_text("[quadrotor]\nm = 0.8\ntheta_max_deg = 22\n[governor]\nkappa = 'exact'\n", encoding="utf-8")
-    p = QuadrotorParameters.from_toml(path, table="quadrotor")
+    with pytest.warns(UserWarning, match="roll keeps its own limit"):
+        p = QuadrotorParameters.from_toml(path, table="quadrotor")
     assert p.m == 0.8 and p.theta_max == pytest.approx(math.radians(22.0), rel=1e-15)
     with pytest.raises(ConfigError, match="governor|quadrotor"):
         QuadrotorParameters.from_toml(path)  # top level has the tables as unknown keys

@@ -57,7 +57,7 @@ PAPER_CLAIMS: dict[str, str] = {
     "paper-c": "The governor is frequently active; constraints hold at the cost of tracking; the "
     "drone ends up on smaller, almost circular paths (Figs. 7-9).",
     "ramp": "Not in the paper: the commanded rate grows from 0.5 to 2.5 rad/s over 30 s, past "
-    "the about 1.49 rad/s that 25 deg of tilt allows on this circle (docs/design.md section 2).",
+    "the about 1.49 rad/s that 25 deg of pitch/roll allow on this circle (docs/design.md section 2).",
 }
 
 _ROWS = (
