@@ -47,10 +47,15 @@ def _title(run: SimulationResult, what: str) -> str:
 def plot_path(run: SimulationResult, ungoverned: SimulationResult | None = None) -> Figure:
     """The flown path over the reference (the paper's Figs. 1, 4, 7).
 
-    The reference trajectory is drawn dashed; the start is marked with a dot.
+    The reference trajectory is drawn dashed; the start is marked with a dot, and the waypoints
+    of a waypoint path (its ``points``) with squares.
     """
     fig, (ax,) = _figure(1, 1, (6.0, 5.6))
     ax.plot(run.ref[:, 0], run.ref[:, 1], "--", color=_REF, lw=1.2, label="reference")
+    points = getattr(run.trajectory, "points", None)
+    if points is not None:
+        points = np.asarray(points, dtype=float)
+        ax.plot(points[:, 0], points[:, 1], "s", color="k", mfc="none", ms=7, label="waypoints")
     if ungoverned is not None:
         ax.plot(ungoverned.s[:, 0], ungoverned.s[:, 1], color=_NOM, lw=1.0, alpha=0.8,
                 label="no governor")

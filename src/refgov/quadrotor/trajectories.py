@@ -9,7 +9,8 @@ rest: :class:`MinimumSnapPath` through waypoints and :class:`SplinePath` through
 :class:`FailingReference` wraps any of them in a stream that fails (NaN) from a given time.
 
 What a trajectory is (:class:`FlatOutput`, :class:`Trajectory`) is :mod:`refgov.quadrotor.flat_output`
-and the open paths are :mod:`refgov.quadrotor.paths`; their public names are importable from here too.
+and the open paths are :mod:`refgov.quadrotor.paths` and :mod:`refgov.quadrotor.legs`; their public
+names are importable from here too.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 from refgov.quadrotor.flat_output import FlatOutput, Trajectory, _finite
+from refgov.quadrotor.legs import RestToRestPath
 from refgov.quadrotor.paths import (
     MinimumSnapPath,
     SplinePath,
@@ -36,6 +38,7 @@ __all__ = [
     "RampedCircle",
     "Lemniscate",
     "MinimumSnapPath",
+    "RestToRestPath",
     "SplinePath",
     "FailingReference",
     "as_waypoints",

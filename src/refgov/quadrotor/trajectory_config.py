@@ -9,13 +9,20 @@ The table names a ``kind`` and its keys (SI units)::
     kind = "lemniscate"      # scale (m > 0), rate (rad/s, nonzero), center, phase
     kind = "waypoints"       # points = [[x, y], ...] and exactly one of
                              #   times = [t_0, ...] (s, strictly increasing, t_0 >= 0) or
-                             #   speed (m/s > 0, the cruise speed)
+                             #   cruise_speed_mps (m/s > 0; 'speed' is the older name);
+                             # stop_at_waypoints = true: straight legs, at rest at each point,
+                             #   and then accel_max_mps2 (m/s^2 > 0) may bound the acceleration
     kind = "samples"         # file = "path.csv" (t, x, y; relative to the config file's folder),
                              #   smoothing (m^2 >= 0, default 0: interpolate)
 
 ``center`` defaults to ``[0, 0]`` and ``phase`` to 0. ``waypoints`` fly a
 :class:`~refgov.quadrotor.trajectories.MinimumSnapPath` (at rest at both ends, the drone waits at the first
-point until ``t_0``); ``samples`` a quintic :class:`~refgov.quadrotor.trajectories.SplinePath`. Every
+point until ``t_0``; through the points without stopping, so it rounds the corners off and may
+swing outside them), or with ``stop_at_waypoints = true`` a
+:class:`~refgov.quadrotor.legs.RestToRestPath`: straight legs, at rest at every point, timed from
+the cruise speed and the acceleration limit by
+``T_i = max(315/128 L_i / v, sqrt(9.372 L_i / a))`` (:func:`refgov.quadrotor.legs.rest_to_rest_durations`:
+the reference's speed stays within ``v`` and its acceleration within ``a``); ``samples`` a quintic :class:`~refgov.quadrotor.trajectories.SplinePath`. Every
 problem raises :class:`~refgov.base.errors.ConfigError` with one sentence naming ``trajectory.<key>``
 (or the CSV file).
 """
@@ -33,6 +40,7 @@ from refgov.base.errors import ConfigError
 from refgov.base.validate import finite_number, number_pair, unknown_keys
 from refgov.io.inputs import read_text
 from refgov.quadrotor.flat_output import Trajectory
+from refgov.quadrotor.legs import RestToRestPath
 from refgov.quadrotor.paths import MinimumSnapPath, SplinePath, as_waypoint_times, as_waypoints
 from refgov.quadrotor.trajectories import Circle, Lemniscate, RampedCircle
 
@@ -43,7 +51,8 @@ TRAJECTORY_KINDS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
     "circle": (("radius", "rate"), {"center": [0.0, 0.0], "phase": 0.0}),
     "ramp": (("radius", "rate_start", "rate_end", "ramp_duration"), {"center": [0.0, 0.0], "phase": 0.0}),
     "lemniscate": (("scale", "rate"), {"center": [0.0, 0.0], "phase": 0.0}),
-    "waypoints": (("points",), {"times": None, "speed": None}),
+    "waypoints": (("points",), {"times": None, "speed": None, "cruise_speed_mps": None,
+                                "accel_max_mps2": None, "stop_at_waypoints": False}),
     "samples": (("file",), {"smoothing": 0.0}),
 }
 
@@ -72,7 +81,7 @@ def _pair(name: str, value: Any) -> tuple[float, float]:
 def _renamed(exc: ConfigError) -> ConfigError:
     """Put the ``trajectory.`` prefix on the key a trajectory validator named."""
     text = str(exc)
-    for key in ("points", "times", "speed"):
+    for key in ("points", "times", "speed", "cruise_speed_mps", "accel_max_mps2"):
         text = text.replace(f"'{key}", f"'trajectory.{key}")
     return ConfigError(text)
 
@@ -130,17 +139,7 @@ def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajector
         return Lemniscate(_number("scale", values["scale"], "positive"),
                           _number("rate", values["rate"], "nonzero"), center, phase)
     if kind == "waypoints":
-        has_times, has_speed = values["times"] is not None, values["speed"] is not None
-        if has_times == has_speed:
-            raise ConfigError("A [trajectory] of kind 'waypoints' needs exactly one of "
-                              "'trajectory.times' and 'trajectory.speed'.")
-        try:
-            points = as_waypoints(values["points"])
-            if has_times:
-                return MinimumSnapPath(points, as_waypoint_times(values["times"], points.shape[0]))
-            return MinimumSnapPath.from_speed(points, _number("speed", values["speed"], "positive"))
-        except ConfigError as exc:
-            raise _renamed(exc) from None
+        return _waypoints(values)
     # samples
     file = values["file"]
     if not isinstance(file, str) or not file.strip():
@@ -154,6 +153,40 @@ def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajector
         return SplinePath(t, xy, smoothing)
     except ConfigError as exc:
         raise ConfigError(f"Samples file {path}: {exc}") from None
+
+
+def _waypoints(values: dict[str, Any]) -> Trajectory:
+    """The ``waypoints`` kind: a minimum-snap path, or rest-to-rest legs (module docstring)."""
+    stop = values["stop_at_waypoints"]
+    if not isinstance(stop, bool):
+        raise ConfigError(f"{_key('stop_at_waypoints')} must be true or false, got {stop!r}.")
+    if values["speed"] is not None and values["cruise_speed_mps"] is not None:
+        raise ConfigError(f"Give either {_key('cruise_speed_mps')} or {_key('speed')} (the same "
+                          "cruise speed, m/s), not both.")
+    speed_key = "speed" if values["speed"] is not None else "cruise_speed_mps"
+    has_times, has_speed = values["times"] is not None, values[speed_key] is not None
+    if has_times == has_speed:
+        raise ConfigError("A [trajectory] of kind 'waypoints' needs exactly one of "
+                          f"{_key('times')} and {_key('cruise_speed_mps')} (or its older name "
+                          f"{_key('speed')}).")
+    accel = values["accel_max_mps2"]
+    if accel is not None and not (stop and has_speed):
+        raise ConfigError(f"{_key('accel_max_mps2')} times the legs of 'stop_at_waypoints = true' "
+                          f"from {_key('cruise_speed_mps')}; "
+                          + ("give the speed instead of the times." if stop else
+                             "set stop_at_waypoints = true, or leave it out."))
+    try:
+        points = as_waypoints(values["points"])
+        if has_times:
+            times = as_waypoint_times(values["times"], points.shape[0])
+            return RestToRestPath(points, times) if stop else MinimumSnapPath(points, times)
+        speed = _number(speed_key, values[speed_key], "positive")
+        if stop:
+            return RestToRestPath.from_limits(
+                points, speed, None if accel is None else _number("accel_max_mps2", accel, "positive"))
+        return MinimumSnapPath.from_speed(points, speed)
+    except ConfigError as exc:
+        raise _renamed(exc) from None
 
 
 def _float_or_none(field: str) -> float | None:
