@@ -118,6 +118,7 @@ def _row(result: SimulationResult, scenario: str, plant: str, policy_name: str,
         "step_us_median": m["rg_step_us_median"],
         "step_us_p99": m["rg_step_us_p99"],
         "step_us_max": m["rg_step_us_max"],
+        "period_us": result.params.Ts * 1e6,
         "max_tilt_deg": math.degrees(m["max_tilt_rad"]),
         "min_rotor_thrust_N": m["min_rotor_thrust_N"],
         "max_rotor_thrust_N": m["max_rotor_thrust_N"],
@@ -294,6 +295,14 @@ def flights_table(rows: Sequence[Mapping[str, Any]], plant: str) -> str:
             if r.get("failed"):
                 cells[0] = "failed*"
                 notes.append(f"\\* {r['scenario']}, {r['name']}: {r['failed']}")
+            worst, period = r.get("step_us_max"), r.get("period_us")
+            if worst is not None and period is not None and worst > period:
+                at = [key for key, _, _ in _COLUMNS].index("step_us_max")
+                cells[at] += " (!)"
+                notes.append(f"(!) {r['scenario']}, {r['name']}: the worst step, {worst / 1000:.1f} ms, "
+                             f"is longer than the {period / 1000:g} ms sample period (wall clock on "
+                             "this machine, its preemptions included; a flight controller must "
+                             "meet the period on every step).")
             lines.append(f"| {r['scenario']} | {r['name']} | " + " | ".join(cells) + " |")
     return "\n".join(lines + ([""] + notes if notes else []))
 

@@ -44,11 +44,41 @@ def _title(run: SimulationResult, what: str) -> str:
     return f"{name}: {what}" + (f" ({plant} plant)" if plant else "")
 
 
+#: The path figure is scaled to the governed flight and the reference; an ungoverned flight that
+#: reaches farther than this many times their extent beyond them is clipped (and says so).
+_CLIP_FACTOR = 1.0
+
+
+def _path_limits(run: SimulationResult, ungoverned: SimulationResult | None
+                 ) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """Axis limits (lower, upper corner) of the path figure, and the clipped flight's note."""
+    core = np.vstack([run.s[:, :2], run.ref[np.all(np.isfinite(run.ref), axis=1)]])
+    lo, hi = core.min(axis=0), core.max(axis=0)
+    span = float(max(np.max(hi - lo), 0.5))
+    note = None
+    if ungoverned is not None:
+        u = ungoverned.s[np.all(np.isfinite(ungoverned.s[:, :2]), axis=1), :2]
+        if u.size:
+            ulo, uhi = u.min(axis=0), u.max(axis=0)
+            if np.all(ulo >= lo - _CLIP_FACTOR * span) and np.all(uhi <= hi + _CLIP_FACTOR * span):
+                lo, hi = np.minimum(lo, ulo), np.maximum(hi, uhi)
+            else:  # name the farthest coordinate it reaches
+                out = np.concatenate([lo - ulo, uhi - hi])
+                k = int(np.argmax(out))
+                axis, value = "xy"[k % 2], (ulo if k < 2 else uhi)[k % 2]
+                note = f"clipped: it reaches {axis} = {value:.1f} m"
+    pad = 0.06 * float(max(np.max(hi - lo), 0.5))
+    return lo - pad, hi + pad, note
+
+
 def plot_path(run: SimulationResult, ungoverned: SimulationResult | None = None) -> Figure:
     """The flown path over the reference (the paper's Figs. 1, 4, 7).
 
     The reference trajectory is drawn dashed; the start is marked with a dot, and the waypoints
-    of a waypoint path (its ``points``) with squares.
+    of a waypoint path (its ``points``) with squares. The axes are scaled to the governed flight
+    and the reference: an ungoverned flight that flies far away (the ``stop`` scenario's) is
+    clipped, its legend entry saying how far it went. When the reference stream fails (a
+    trajectory's ``failure_time``), a cross marks where each drone was at that time.
     """
     fig, (ax,) = _figure(1, 1, (6.0, 5.6))
     ax.plot(run.ref[:, 0], run.ref[:, 1], "--", color=_REF, lw=1.2, label="reference")
@@ -56,12 +86,24 @@ def plot_path(run: SimulationResult, ungoverned: SimulationResult | None = None)
     if points is not None:
         points = np.asarray(points, dtype=float)
         ax.plot(points[:, 0], points[:, 1], "s", color="k", mfc="none", ms=7, label="waypoints")
+    lo, hi, note = _path_limits(run, ungoverned)
     if ungoverned is not None:
         ax.plot(ungoverned.s[:, 0], ungoverned.s[:, 1], color=_NOM, lw=1.0, alpha=0.8,
-                label="no governor")
+                label="no governor" + (f" ({note})" if note else ""))
     color = _GOV if run.governor != "none" else _NOM
     ax.plot(run.s[:, 0], run.s[:, 1], color=color, lw=1.4, label=_label(run))
     ax.plot(run.s[0, 0], run.s[0, 1], "o", color="k", ms=5, label="start")
+    failure_time = getattr(run.trajectory, "failure_time", None)
+    if failure_time is not None and run.t[0] <= failure_time <= run.t[-1]:
+        label = f"reference stream fails (t = {failure_time:g} s)"
+        for r in (run, ungoverned):
+            if r is None:
+                continue
+            k = min(int(np.searchsorted(r.t, failure_time, side="left")), r.samples - 1)
+            ax.plot(r.s[k, 0], r.s[k, 1], "X", color=_LIMIT, mec="k", ms=9, label=label)
+            label = None
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
@@ -107,20 +149,23 @@ def plot_constraints(run: SimulationResult, ungoverned: SimulationResult | None 
 def plot_references(run: SimulationResult) -> Figure:
     """(x, y) tracking and the references, nominal against governed (the paper's Figs. 3, 6, 9).
 
-    The nominal references are ``r2/k1`` and ``r1/k1`` (the paper scales out ``k1``).
+    The nominal references are ``r2/k1`` and ``r1/k1`` (the paper scales out ``k1``): the legend
+    says "nominal reference" (what the path asks for) and "governed reference" (what the governor
+    applied; "applied reference" without a governor), the axis names the paper's symbols.
     """
     fig, axes = _figure(2, 2, (10.0, 6.5))
     for ax, col, name in ((axes[0], 0, "x"), (axes[1], 1, "y")):
-        ax.plot(run.t, run.ref[:, col], "--", color=_REF, lw=1.2, label=f"{name}_c")
-        ax.plot(run.t, run.s[:, col], color=_GOV, lw=1.2, label=name)
+        ax.plot(run.t, run.ref[:, col], "--", color=_REF, lw=1.2, label=f"reference {name}_c")
+        ax.plot(run.t, run.s[:, col], color=_GOV, lw=1.2, label=f"flown {name}")
         ax.set_ylabel(f"{name} [m]")
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
+    applied = "governed reference" if run.governor != "none" else "applied reference"
     for ax, col, name, nom in ((axes[2], 0, "v_lon", "r2/k1"), (axes[3], 1, "v_lat", "r1/k1")):
-        ax.plot(run.t, run.v_nom[:, col], color=_NOM, lw=1.0, label=f"nominal {nom}")
-        ax.plot(run.t, run.v[:, col], color=_GOV, lw=1.2, label=f"applied {name}")
-        ax.set_ylabel(f"{name} [m/s]")
+        ax.plot(run.t, run.v_nom[:, col], color=_NOM, lw=1.0, label="nominal reference")
+        ax.plot(run.t, run.v[:, col], color=_GOV, lw=1.2, label=applied)
+        ax.set_ylabel(f"{name} (nominal {nom}) [m/s]")
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)

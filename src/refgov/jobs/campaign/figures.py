@@ -6,6 +6,8 @@ Rows of ``flights.csv`` in, :class:`matplotlib.figure.Figure` out (no pyplot sta
   ``min(T_i, T_max - T_i)`` (N) and worst angle margin (limit minus ``|theta|`` or ``|phi|``,
   deg) over its samples; a margin below 0 (red line) is a violation when it exceeds
   :data:`refgov.base.constants.VIOLATION_TOL` (the legend counts the flights with violations).
+  Still-air flights (``wind_kind = "none"``) and flights in wind are drawn in separate rows of
+  panels, on the same bins: a nominal design's guarantee covers the first only.
 * ``violations``: violating samples per flight against the largest wind the flight met
   (``max_wind_mps``) and against the path's angular rate (circles, ramps -- their final rate --
   and lemniscates), one colour per plant and design.
@@ -26,14 +28,18 @@ if TYPE_CHECKING:
 __all__ = ["campaign_figures", "violations_figure", "worst_margin_figure"]
 
 
-def _figure(ncols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+def _figure(ncols: int, size: tuple[float, float], nrows: int = 1) -> tuple[Figure, np.ndarray]:
     from refgov.base.extras import require
 
     require("matplotlib", "plots", "Drawing the campaign's figures")
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, layout="constrained")
-    return fig, np.atleast_1d(fig.subplots(1, ncols, squeeze=False)).ravel()
+    return fig, np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+
+
+#: The rows of the worst-margin figure: the flights' wind, and its title.
+_AIR = (("still air", lambda r: r["wind_kind"] == "none"), ("in wind", lambda r: r["wind_kind"] != "none"))
 
 
 def _groups(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
@@ -46,28 +52,39 @@ def _groups(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
 
 
 def worst_margin_figure(rows: Sequence[dict[str, Any]]) -> Figure:
-    """Histograms of the worst thrust and angle margins, one outline per plant and design."""
-    fig, (ax_t, ax_a) = _figure(2, (11.0, 4.2))
+    """Histograms of the worst thrust and angle margins, one outline per plant and design; a row
+    of panels for still air and one for wind (only those that have flights)."""
     groups = _groups(rows)
-    for ax, column, unit in ((ax_t, "worst_thrust_margin_N", "N"), (ax_a, "worst_angle_margin_deg", "deg")):
-        data = {k: np.array([r[column] for r in g], dtype=float) for k, g in groups.items()}
-        finite = np.concatenate([d[np.isfinite(d)] for d in data.values()]) if data else np.array([])
-        if finite.size:
+    flown = [r for g in groups.values() for r in g]
+    airs = [(name, keep) for name, keep in _AIR if any(keep(r) for r in flown)] or [_AIR[0]]
+    fig, axes = _figure(2, (11.0, 4.2 * len(airs)), nrows=len(airs))
+    for col, (column, unit) in enumerate((("worst_thrust_margin_N", "N"), ("worst_angle_margin_deg", "deg"))):
+        every = np.array([r[column] for r in flown], dtype=float)
+        finite = every[np.isfinite(every)]
+        bins = None
+        if finite.size:  # the same bins in both rows, so the two read against each other
             lo, hi = min(float(finite.min()), 0.0), max(float(finite.max()), 0.0)
             bins = np.linspace(lo, hi if hi > lo else lo + 1.0, 41)
-            for i, (label, d) in enumerate(data.items()):
-                violating = sum(1 for r in groups[label] if r["violations"] > 0)
+        for row, (air, keep) in enumerate(airs):
+            ax = axes[2 * row + col]
+            for i, (label, g) in enumerate(groups.items()):
+                kept = [r for r in g if keep(r)]
+                d = np.array([r[column] for r in kept], dtype=float)
+                if bins is None or not kept:
+                    continue
+                violating = sum(1 for r in kept if r["violations"] > 0)
                 ax.hist(d[np.isfinite(d)], bins=bins, histtype="step", lw=1.8 - 0.4 * (i % 2),
                         ls=("-", "--", ":", "-.")[i % 4], color=f"C{i % 10}",
                         label=f"{label} ({d.size} flights, {violating} with violations)")
-        ax.axvline(0.0, color="tab:red", lw=1.2)
-        ax.set_xlabel(f"worst margin over the flight ({unit})")
-        ax.set_ylabel("flights")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    ax_t.set_title("rotor thrust: min(T_i, T_max - T_i)")
-    ax_a.set_title("pitch and roll: limit - max(|theta|, |phi|)")
-    fig.suptitle(f"Worst margins of {sum(len(g) for g in groups.values())} flights")
+            ax.axvline(0.0, color="tab:red", lw=1.2)
+            ax.set_xlabel(f"worst margin over the flight ({unit})")
+            ax.set_ylabel("flights")
+            ax.grid(alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+            what = "rotor thrust: min(T_i, T_max - T_i)" if col == 0 else "pitch and roll: limit - max(|theta|, |phi|)"
+            ax.set_title(f"{air}: {what}")
+    fig.suptitle(f"Worst margins of {len(flown)} flights")
     return fig
 
 

@@ -4,7 +4,9 @@ Rows of ``sweep.csv`` in, :class:`matplotlib.figure.Figure` out (no pyplot state
 caller's business (:func:`refgov.io.results.save_figure`).
 
 * ``envelope_map``: two panels over (commanded rate w, radius R): the governed drone's rms
-  tracking error (last window) and its achieved/commanded speed ratio. Cells where the
+  tracking error (last window) and its achieved/commanded speed ratio. Only the cells flown are
+  coloured: each is centred on its (w, R), reaches at most half way to its neighbours and at
+  most 10 % of the axis's extent, so a sparse axis (three radii) shows bands with blank between. Cells where the
   ungoverned drone breaks a limit are hatched; the physical 25-deg boundary
   (:func:`refgov.jobs.sweep.physics.feasible_rate`) is drawn on top, and the largest rate the governed
   drone tracks at each radius is marked.
@@ -44,12 +46,37 @@ def _figure(ncols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
     return fig, np.atleast_1d(fig.subplots(1, ncols, squeeze=False)).ravel()
 
 
-def _edges(values: np.ndarray) -> np.ndarray:
+#: A cell reaches at most this share of the axis's extent on each side of the value flown (and
+#: at most half way to its neighbours): the cells of an axis of 6 or more evenly spaced values
+#: touch; a sparser axis (three radii) shows bands with blank between them, where nothing flew.
+_CELL_SHARE = 0.1
+
+
+def _cell_bounds(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each flown value's cell, ``(lower, upper)`` edges: centred on the value, half-width
+    ``min(half the gap to each neighbour, _CELL_SHARE * extent)`` (5 % of the value for one)."""
     v = np.asarray(values, dtype=float)
     if v.size == 1:
-        return np.array([v[0] * 0.9, v[0] * 1.1])
-    mid = 0.5 * (v[1:] + v[:-1])
-    return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
+        h = np.array([0.05 * max(abs(v[0]), 1e-3)])
+        return v - h, v + h
+    cap = _CELL_SHARE * float(v[-1] - v[0])
+    gaps = np.diff(v) / 2.0
+    below = np.minimum(np.concatenate([[gaps[0]], gaps]), cap)
+    above = np.minimum(np.concatenate([gaps, [gaps[-1]]]), cap)
+    return v - below, v + above
+
+
+def _interleaved(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """The mesh edges ``lo_0, hi_0, lo_1, hi_1, ...``: the even columns are the cells, the odd
+    ones the gaps between them (zero wide where cells touch)."""
+    return np.column_stack([lower, upper]).ravel()
+
+
+def _with_gaps(values: np.ndarray) -> np.ndarray:
+    """``values`` (n_radii, n_rates) on the interleaved mesh, the gap cells NaN (masked)."""
+    out = np.full((2 * values.shape[0] - 1, 2 * values.shape[1] - 1), np.nan)
+    out[::2, ::2] = values
+    return out
 
 
 def _cells(rows: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
@@ -105,10 +132,11 @@ def envelope_map(rows: Sequence[dict[str, Any]], params: QuadrotorParameters,
         r_lo, r_hi = radii.min() * 0.95, radii.max() * 1.05
     else:
         c = _cells(rows)
-        xe, ye = _edges(c["rates"]), _edges(c["radii"])
-        m1 = ax_e.pcolormesh(xe, ye, np.ma.masked_invalid(c["err"]), cmap="viridis", norm=norm)
+        (x_lo, x_hi), (y_lo, y_hi) = _cell_bounds(c["rates"]), _cell_bounds(c["radii"])
+        xe, ye = _interleaved(x_lo, x_hi), _interleaved(y_lo, y_hi)
+        m1 = ax_e.pcolormesh(xe, ye, np.ma.masked_invalid(_with_gaps(c["err"])), cmap="viridis", norm=norm)
         fig.colorbar(m1, ax=ax_e, label="governed rms tracking error, last window (m)")
-        m2 = ax_s.pcolormesh(xe, ye, np.ma.masked_invalid(c["ratio"]), cmap="RdYlGn",
+        m2 = ax_s.pcolormesh(xe, ye, np.ma.masked_invalid(_with_gaps(c["ratio"])), cmap="RdYlGn",
                              vmin=0.0, vmax=1.05)
         fig.colorbar(m2, ax=ax_s, label="governed achieved / commanded speed")
         for ax in (ax_e, ax_s):
@@ -116,14 +144,15 @@ def envelope_map(rows: Sequence[dict[str, Any]], params: QuadrotorParameters,
             for i, R in enumerate(c["radii"]):
                 for j, w in enumerate(c["rates"]):
                     if c["breaks"][i, j]:
-                        ax.add_patch(_hatch(xe[j], xe[j + 1], ye[i], ye[i + 1]))
+                        ax.add_patch(_hatch(x_lo[j], x_hi[j], y_lo[i], y_hi[i]))
             # Largest tracked rate per radius.
             for i, R in enumerate(c["radii"]):
                 ok = np.where(c["tracked"][i])[0]
                 if ok.size:
                     ax.plot(c["rates"][ok.max()], R, marker="D", color="w", mec="k", ms=7,
                             ls="none")
-        r_lo, r_hi = ye[0], ye[-1]
+        pad = 0.04 * float(ye[-1] - ye[0])
+        r_lo, r_hi = ye[0] - pad, ye[-1] + pad
     for ax in (ax_e, ax_s):
         _boundary(ax, params, r_lo, r_hi)
         ax.set_xlabel("commanded angular rate w (rad/s)")
