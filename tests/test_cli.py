@@ -32,6 +32,8 @@ BAD_CONFIGS = {
     "tilt in rad and deg": "tilt_max = 0.4\ntilt_max_deg = 25\n",
     "beta out of range": "beta = 1.5\n",
     "bad scenario table": "[scenario]\nstart_offset = [1.0]\n",
+    # a pitch limit alone warns, but the failing command says its error alone
+    "pitch alone, then a bad table": "theta_max_deg = 20\n[scenario]\nduration = -1.0\n",
 }
 
 
@@ -49,6 +51,18 @@ def test_bad_config_gives_one_line_exit_2_and_no_files(
     assert "Traceback" not in captured.err
     assert captured.out == ""
     assert not out.exists()
+
+
+def test_a_pitch_limit_alone_warns_after_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    config = _write(tmp_path / "c.toml", "theta_max_deg = 20\n[scenario]\nduration = 0.2\n")
+    out = tmp_path / "out"
+    assert main(["simulate", "paper-a", "--no-governor", "--config", str(config), "--out", str(out)]) == 0
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == ["refgov: warning: 'theta_max_deg' limits pitch only: roll keeps its own limit "
+                     "phi_max = 25 deg, so the tilt may reach 31.61 deg; give 'phi_max_deg' too, or "
+                     "'tilt_max_deg' for a limit on the tilt of the thrust axis. (UserWarning)"]
+    assert json.loads((out / "summary.json").read_text(encoding="utf-8"))["limits"] == {
+        "pitch_deg": 20.0, "roll_deg": 25.0, "tilt_deg": None, "thrust_N": [0.0, 4.5]}
 
 
 def test_unknown_scenario_and_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

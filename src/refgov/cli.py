@@ -505,14 +505,16 @@ def _warning_line(message: str) -> None:
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
-    """``warnings.showwarning`` of the command line: one line, each text once."""
+    """``warnings.showwarning`` of the command line: one line, each text once, held until the
+    command succeeds (a command that fails on bad input says that one line alone)."""
     text = f"{_one_line(message)} ({category.__name__})"
     if text not in _SHOWN_WARNINGS:
         _SHOWN_WARNINGS.add(text)
-        _warning_line(text)
+        _HELD_WARNINGS.append(text)
 
 
 _SHOWN_WARNINGS: set[str] = set()
+_HELD_WARNINGS: list[str] = []
 
 
 def _run(command, argv: list[str] | None):  # noqa: ANN001, ANN202
@@ -572,11 +574,14 @@ def main(argv: list[str] | None = None) -> int:
 
     _CACHE_WARNED.clear()  # "said once" means once per command
     _SHOWN_WARNINGS.clear()
+    _HELD_WARNINGS.clear()
     command = typer.main.get_command(app)
     try:
         rv = _run(command, argv)
     except BaseException as exc:
         return _failure_status(exc, ClickException)
+    for text in _HELD_WARNINGS:
+        _warning_line(text)
     return rv if isinstance(rv, int) else 0
 
 

@@ -5,7 +5,9 @@ fields (any not given keep their defaults); an optional ``[scenario]`` table cha
 chosen scenario starts and how long it flies::
 
     T_max = 4.5
-    theta_max_deg = 25.0
+    theta_max_deg = 25.0          # pitch; roll keeps its own limit (phi_max_deg), and says so
+    phi_max_deg = 25.0
+    tilt_max_deg = 30.0           # optional: the tilt of the thrust axis, acos(cos theta cos phi)
 
     [scenario]
     start_offset = [2.0, 2.0]     # m, from the reference's position at t = 0

@@ -51,7 +51,7 @@ OUTCOME_COLUMNS: tuple[str, ...] = (
     "refused",                         # 1: no admissible reference at the start (InfeasibleStartError)
     "error",                           # the RefgovError that ended the flight ("" when none)
     "worst_thrust_margin_N",           # min over samples and rotors of min(T_i, T_max - T_i)
-    "worst_angle_margin_deg",          # min over samples of the limit minus |theta| or |phi|
+    "worst_angle_margin_deg",          # min over samples of the limit minus |theta| or |phi| (or the tilt)
     "max_excess",                      # largest excess over the envelope (N or rad; < 0 inside)
     "max_intersample_excess",          # the same between samples
     "saturated_samples",               # samples with a commanded rotor thrust clipped
@@ -223,8 +223,9 @@ def flight_row(flight: Flight, design: EnvelopeDesign | None) -> dict[str, Any]:
         T = result.thrusts
         row.update(
             worst_thrust_margin_N=float(min(np.min(T), np.min(p.T_max - T))),
-            worst_angle_margin_deg=math.degrees(min(p.theta_max - m["max_abs_pitch_rad"],
-                                                    p.phi_max - m["max_abs_roll_rad"])),
+            worst_angle_margin_deg=math.degrees(min(
+                p.theta_max - m["max_abs_pitch_rad"], p.phi_max - m["max_abs_roll_rad"],
+                math.inf if p.tilt_max is None else p.tilt_max - m["max_tilt_rad"])),
             max_excess=m["max_excess"],
             max_intersample_excess=m["max_intersample_excess"],
             saturated_samples=m["saturated_samples"],
