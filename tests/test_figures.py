@@ -10,7 +10,7 @@ pytest.importorskip("matplotlib")
 from refgov.flight.simulation import simulate  # noqa: E402
 from refgov.jobs.campaign.figures import worst_margin_figure  # noqa: E402
 from refgov.jobs.comparison import flights_table  # noqa: E402
-from refgov.jobs.plotting import plot_path, plot_references  # noqa: E402
+from refgov.jobs.plotting import plot_constraints, plot_path, plot_references  # noqa: E402
 from refgov.jobs.sweep.figures import envelope_map  # noqa: E402
 from refgov.quadrotor.governor import EnvelopeGovernor  # noqa: E402
 from refgov.quadrotor.legs import RestToRestPath  # noqa: E402
@@ -82,6 +82,24 @@ def test_reference_legends_are_words(default_design) -> None:  # noqa: ANN001
     assert not [t for t in texts if "r2/k1" in t or "r1/k1" in t]
     bare = simulate(P, sc.trajectory(), sc.initial_state(P), 1.0, None)
     assert "applied reference" in _legend(plot_references(bare).axes[2])
+
+
+def test_the_constraints_figure_draws_the_tilt_against_its_limit(tmp_path, cache_dir) -> None:  # noqa: ANN001
+    from refgov.quadrotor.design import design_envelope
+    from refgov.quadrotor.thrust import tilt_angle
+
+    sc = get_scenario("paper-b")
+    plain = simulate(P, sc.trajectory(), sc.initial_state(P), 0.5, None)
+    assert len([ax for ax in plot_constraints(plain).axes if ax.get_visible()]) == 6
+    p = P.replace(tilt_max_deg=25.0)
+    run = simulate(p, sc.trajectory(), sc.initial_state(p), 1.0,
+                   EnvelopeGovernor(design_envelope(p, cache=cache_dir)))
+    ax = plot_constraints(run).axes[6]
+    assert ax.get_visible() and ax.get_ylabel().startswith("tilt")
+    limit = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+    assert len(limit) == 1 and limit[0].get_ydata()[0] == pytest.approx(25.0, rel=1e-12)
+    np.testing.assert_allclose(ax.get_lines()[0].get_ydata(), np.degrees(tilt_angle(run.s[:, 3], run.s[:, 6])),
+                               rtol=1e-12, atol=0)
 
 
 def _sweep_row(R: float, w: float) -> dict:

@@ -116,10 +116,14 @@ def plot_path(run: SimulationResult, ungoverned: SimulationResult | None = None)
 def plot_constraints(run: SimulationResult, ungoverned: SimulationResult | None = None) -> Figure:
     """The constrained variables with their limits (the paper's Figs. 2, 5, 8).
 
-    Four rotor thrusts against 0 and ``T_max``, pitch and roll against their limits in degrees.
+    Four rotor thrusts against 0 and ``T_max``, pitch and roll against their limits in degrees,
+    and, when the vehicle has a tilt limit, the true tilt ``acos(cos(theta) cos(phi))`` against it.
     """
+    from refgov.quadrotor.thrust import tilt_angle
+
     p = run.params
-    fig, axes = _figure(3, 2, (10.0, 8.0))
+    tilted = p.tilt_max is not None
+    fig, axes = _figure(4 if tilted else 3, 2, (10.0, 10.5 if tilted else 8.0))
     runs = [(run, _GOV if run.governor != "none" else _NOM, _label(run))]
     if ungoverned is not None:
         runs.insert(0, (ungoverned, _NOM, "no governor"))
@@ -141,6 +145,15 @@ def plot_constraints(run: SimulationResult, ungoverned: SimulationResult | None 
         ax.set_ylabel(f"{name} [deg]")
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)
+    if tilted:
+        ax = axes[6]
+        for r, color, label in runs:
+            ax.plot(r.t, np.rad2deg(tilt_angle(r.s[:, 3], r.s[:, 6])), color=color, lw=1.0, label=label)
+        ax.axhline(np.rad2deg(p.tilt_max), color=_LIMIT, ls="--", lw=1.0)
+        ax.set_ylabel("tilt acos(cos theta cos phi) [deg]")
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+        axes[7].set_visible(False)
     axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(_title(run, "constrained variables and their limits"))
     return fig
