@@ -312,3 +312,29 @@ def test_a_tilt_design_that_does_not_exist_says_by_how_much(cache_dir) -> None:
     with pytest.raises(DisturbanceTooLargeError, match="speed_max_mps") as info:
         design_envelope(PARAMS, disturbance=spec, cache=False)
     assert 0.5 < info.value.largest_scale < 1.0
+
+
+def test_a_tilt_limit_is_kept_exactly_in_the_tilt_coordinates() -> None:
+    """With ``tilt_max_deg``, the rows keep ``|t|_2 <= tan(tilt)``: every point of their polygon
+    (boundary included) is a thrust axis within the tilt limit, whatever the yaw."""
+    from refgov.quadrotor.robust_tilt import _true_tilt_rows
+
+    params = PARAMS.replace(tilt_max_deg=20.0)
+    H, h = _true_tilt_rows(params)
+    assert H.shape == (16, 8) and _true_tilt_rows(PARAMS)[0].shape == (0, 8)
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(3000):
+        d = rng.normal(size=2)
+        d /= np.linalg.norm(d)
+        row = H[:, 1] * d[0] + H[:, 5] * d[1]
+        z15 = np.min(h[row > 0] / row[row > 0]) * d            # on the boundary
+        t = np.array([z15[0], -z15[1]])
+        psi = rng.uniform(-math.pi, math.pi)
+        c, s = math.cos(psi), math.sin(psi)
+        u = (c * t[0] + s * t[1], -s * t[0] + c * t[1])       # Rz(-psi) t
+        theta = math.atan(u[0])
+        phi = math.atan(-u[1] * math.cos(theta))
+        worst = max(worst, math.acos(math.cos(theta) * math.cos(phi)))
+    assert worst <= math.radians(20.0) + 1e-12
+    assert worst > math.radians(20.0) * math.cos(math.pi / 16) - 1e-12

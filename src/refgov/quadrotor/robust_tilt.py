@@ -6,13 +6,16 @@ coordinates of :mod:`refgov.quadrotor.tilt_loop`, with the bounds of
 
 - **tilt polygon** (in ``R``): ``(cos g, sin g) . t <= tan(a_max) cos(delta / 2)`` for headings
   ``g`` on a grid of spacing ``delta`` over ``[-psi_bar, psi_bar]`` and its three quarter turns
-  (``a_max = min(theta_max, phi_max)``). A heading between two grid points is a nonnegative
-  combination of their unit vectors with weights summing to at most ``1 / cos(delta / 2)``, so
-  ``|Rz(-psi) t|_inf <= tan(a_max)`` for every ``|psi| <= psi_bar``; and ``Rz(-psi) t = (tan
-  theta, -tan phi / cos theta)``, so Euler ``|theta|, |phi| <= a_max``. (With ``psi_bar >= 45
-  deg`` the polygon is the inscribed 16-gon of the disc ``|t| <= tan(a_max)``.)
+  (``a_max`` the smaller of the design's pitch and roll limits, margins subtracted). A heading
+  between two grid points is a nonnegative combination of their unit vectors with weights
+  summing to at most ``1 / cos(delta / 2)``, so ``|Rz(-psi) t|_inf <= tan(a_max)`` for every
+  ``|psi| <= psi_bar``; and ``Rz(-psi) t = (tan theta, -tan phi / cos theta)``, so Euler
+  ``|theta|, |phi| <= a_max``. (With ``psi_bar >= 45 deg`` the polygon is the inscribed 16-gon
+  of the disc ``|t| <= tan(a_max)``.)
 - **rate disc** (in ``R``): the 16-gon inscribed in ``|t'|_2 <= omega``, which keeps ``|(p,
   q)|_2 <= omega`` (the gnomonic map's singular values are at least 1);
+- **true tilt** (in ``R``, with a ``tilt_max``): the 16-gon inscribed in ``|t|_2 <= tan(tilt)``,
+  exact in these coordinates (``|t|`` is the tangent of the thrust axis' angle from the vertical);
 - **speed rows** (in ``R``, with ``speed_max_mps``): ``|v_x|, |v_y| <= V``;
 - the **torque rows** of the nominal design;
 - **thrust rows** (in ``O``): per rotor and side, Eq. (34) in ``z`` plus the tilt compensation
@@ -62,7 +65,9 @@ from refgov.quadrotor.control import wrench_polynomial
 from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.mismatch import InnerLoopGains
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.thrust import rotor_thrust_polynomials, torque_constraint_rows
+from refgov.quadrotor.thrust import (
+    design_angle_bounds, design_tilt_bound, rotor_thrust_polynomials, tilt_polygon, torque_constraint_rows,
+)
 from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS
 from refgov.quadrotor.tilt_mismatch import TiltBounds, tilt_bounds
 
@@ -104,6 +109,27 @@ def _disc_rows(radius: float) -> tuple[np.ndarray, np.ndarray]:
     return H, np.full(DISC_SIDES, radius * math.cos(math.pi / DISC_SIDES))
 
 
+def _tan_limit(params: QuadrotorParameters) -> float:
+    """``tan(a_max)``, ``a_max`` the smaller of the design's pitch and roll limits."""
+    return math.tan(min(design_angle_bounds(params)))
+
+
+def _true_tilt_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+    """With a tilt limit ``t``: the 16-gon inscribed in ``|(z_1, z_5)|_2 <= tan(t)``.
+
+    In the tilt coordinates this is exact for any yaw: ``|t|_2 = |n_h| / n_z = tan`` of the
+    angle between the thrust axis and the vertical, the true tilt. (The polygon is symmetric
+    under ``t_y -> -t_y``, so it is the same over ``(z_1, z_5) = (t_x, -t_y)``.)
+    """
+    t = design_tilt_bound(params)
+    if t is None:
+        return np.zeros((0, 8)), np.zeros(0)
+    normals, offsets, _ = tilt_polygon(math.tan(t))
+    H = np.zeros((normals.shape[0], 8))
+    H[:, 1], H[:, 5] = normals[:, 0], normals[:, 1]
+    return H, offsets
+
+
 def tilt_region_rows(params: QuadrotorParameters, omega: float, psi_bar: float,
                      speed_max: float | None) -> tuple[np.ndarray, np.ndarray]:
     """``R``'s rows over ``z``: tilt polygon, rate disc, torque rows, speed rows (module docstring).
@@ -122,8 +148,8 @@ def tilt_region_rows(params: QuadrotorParameters, omega: float, psi_bar: float,
     -------
     H, h : ndarray
     """
-    a = math.tan(min(params.theta_max, params.phi_max))
-    parts = [_polygon_rows(a, psi_bar), _disc_rows(omega), torque_constraint_rows(params)]
+    parts = [_polygon_rows(_tan_limit(params), psi_bar), _disc_rows(omega), _true_tilt_rows(params),
+             torque_constraint_rows(params)]
     if speed_max is not None:
         Hv = np.zeros((4, 8))
         Hv[0, 0], Hv[1, 0], Hv[2, 4], Hv[3, 4] = 1.0, -1.0, 1.0, -1.0
@@ -276,7 +302,9 @@ def compute_tilt_design(
         basis = monomial_basis(8, 2)
     else:
         basis = minimal_basis(A_z, np.vstack([np.eye(8, dtype=int), exps13[exps13.sum(axis=1) > 0]]))
-    Ha, ha = _polygon_rows(math.tan(min(params.theta_max, params.phi_max)), psi_bar)
+    Ha, ha = _polygon_rows(_tan_limit(params), psi_bar)
+    Ht, ht = _true_tilt_rows(params)
+    Ha, ha = np.vstack([Ha, Ht]), np.concatenate([ha, ht])
     Hr, hr = _disc_rows(omega)
     constraints: list[QuadraticConstraint] = []
     mu_thrust = 0.0
