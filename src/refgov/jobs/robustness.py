@@ -521,8 +521,8 @@ def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str
             f"On the rigid body the sets are designed at {MISMATCH_ENVELOPE_DEG:g} deg with body "
             f"rates within {MISMATCH_ROBUST.rate_max_deg_s:g} deg/s and wind within "
             f"{MISMATCH_ROBUST.wind_max[0]:g} m/s: at the paper's 25 deg the mismatch the design "
-            "derives (chiefly the yaw that the Euler kinematics let through) is too large for any "
-            "robust set. The nominal row flies the nominal sets of the same 15 deg envelope.",
+            "derives for the paper's inner loop (chiefly the yaw that the Euler kinematics let "
+            "through) is too large for any robust set. The nominal row flies the nominal sets of the same 15 deg envelope.",
         ]
     if tilt:
         tinfo = tilt[0].design(cache).robust
