@@ -358,7 +358,7 @@ def simulate(
         What is flown between samples (:class:`refgov.flight.plants.base.Plant`, e.g. from
         :func:`refgov.flight.plants.make_plant`); default a :class:`~refgov.flight.plants.design.DesignPlant`
         of ``params``. It is reset to ``s0`` and advanced by ``plant.advance(v_k, Ts)``; the
-        governor sees the states it returns, and its ``record`` gives the thrusts and the output
+        governor sees the states it returns (or its ``design_state()``, when that is not None), and its ``record`` gives the thrusts and the output
         between samples (a plant without ``record`` is judged by the model thrusts of Eq. 34).
     max_samples : int or None
         Refuse a flight of more samples (:func:`refgov.base.resources.check_samples`), before anything
@@ -436,10 +436,10 @@ def simulate(
     # tilt loop) says so with design_state(): the governor and Eqs. (22), (30) use those, while
     # the recorded states, and the envelope judged on them, stay the measured ones.
     seen = getattr(plant, "design_state", None)
-    G = np.empty((N, 8)) if seen is not None else None
 
     wall0 = clock()
     s = _measured(plant.reset(s0.copy()), plant, 0.0)
+    G = np.empty((N, 8)) if seen is not None and seen() is not None else None
     for k in range(N):
         if progress is not None and k % PROGRESS_EVERY_SAMPLES == 0:
             progress(k, N)

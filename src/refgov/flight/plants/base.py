@@ -167,6 +167,10 @@ class Plant(Protocol):
     record(S, V) -> FlightRecord
         After the flight: what happened, given the sample states ``S`` (N, 8) and references
         ``V`` (N, 2) the engine logged since the last ``reset``.
+    design_state() -> s or None
+        Optional: when the plant's inner loop is exact in other coordinates than the measured
+        state (the tilt loop), those coordinates (8,) at the current state, which the governor
+        and the nominal reference then use; None (or no method) when they are the measured state.
     """
 
     name: str

@@ -284,13 +284,11 @@ class NonlinearPlant:
         T_cmd = self._Minv @ self.commanded_wrench(X, v)
         return T_cmd, np.clip(T_cmd, 0.0, self.params.T_max)
 
-    def design_state(self) -> np.ndarray:
-        """The state the governor and the nominal reference see (8,): the measured engine state
-        for the paper's loop, the tilt coordinates of
-        :func:`refgov.quadrotor.tilt_loop.tilt_design_state` for the tilt loop."""
-        if self.inner_loop == "tilt":
-            return tilt_design_state(self._X)
-        return native_to_engine(self._X)
+    def design_state(self) -> np.ndarray | None:
+        """The state the governor and the nominal reference see (8,) when it is not the measured
+        engine state: with the tilt loop, the tilt coordinates of
+        :func:`refgov.quadrotor.tilt_loop.tilt_design_state`; None for the paper's loop."""
+        return tilt_design_state(self._X) if self.inner_loop == "tilt" else None
 
     # ------------------------------------------------------------------ dynamics
     def rhs(self, X: np.ndarray, T_applied: np.ndarray, wind: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:

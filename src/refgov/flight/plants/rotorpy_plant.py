@@ -286,11 +286,11 @@ class RotorPyPlant:
         self._winds: list[np.ndarray] = []
         return _engine(_native12(self.state))
 
-    def design_state(self) -> np.ndarray:
-        """The state the governor sees (8,): the engine state, or with ``inner_loop = "tilt"``
-        the tilt coordinates (:func:`refgov.quadrotor.tilt_loop.tilt_design_state`)."""
-        X12 = _native12(self.state)
-        return tilt_design_state(X12) if self.inner.law == "tilt" else _engine(X12)
+    def design_state(self) -> np.ndarray | None:
+        """With ``inner_loop = "tilt"`` the tilt coordinates the governor sees
+        (:func:`refgov.quadrotor.tilt_loop.tilt_design_state`); None for the paper's loop (the
+        governor sees the measured engine state)."""
+        return tilt_design_state(_native12(self.state)) if self.inner.law == "tilt" else None
 
     def _wind_at(self, t: float) -> np.ndarray:
         """World-frame wind (3,) at time ``t``, m/s."""
