@@ -151,11 +151,14 @@ def test_the_tilt_polygon_keeps_euler_pitch_and_roll_for_every_yaw_within_its_bo
 
 
 # ---------------------------------------------------------------------------- the bounds
-def test_sampled_residuals_stay_within_the_derived_bounds() -> None:
+@pytest.mark.parametrize("PARAMS", [PARAMS, PARAMS.replace(J_xx=0.0021, J_yy=0.0029, d_y=0.3)],
+                         ids=["default", "asymmetric"])
+def test_sampled_residuals_stay_within_the_derived_bounds(PARAMS) -> None:  # noqa: N803
     """States drawn inside the region the bounds are derived for (corners often): the rigid
     body's velocity-channel residuals and its commanded thrusts' excess over the thrust rows'
     polynomials (with the vertex terms) never exceed the bounds, and they use a good part of
-    them (the test has teeth)."""
+    them (the test has teeth). Also on a vehicle with unequal roll and pitch inertia, where the
+    yaw torque carries the gyroscopic ``p q (J_yy - J_xx)``."""
     rng = np.random.default_rng(5)
     gains = tilt_gains()
     speeds = (3.4, 3.4)
@@ -338,3 +341,25 @@ def test_a_tilt_limit_is_kept_exactly_in_the_tilt_coordinates() -> None:
         worst = max(worst, math.acos(math.cos(theta) * math.cos(phi)))
     assert worst <= math.radians(20.0) + 1e-12
     assert worst > math.radians(20.0) * math.cos(math.pi / 16) - 1e-12
+
+
+def test_the_yaw_torque_bound_covers_the_gyroscopic_term() -> None:
+    """The tilt loop's ``tau_3`` at states with ``|r'| <= sup|r'|`` and ``|p|, |q| <= omega``
+    stays within :func:`yaw_torque_bound`, and on a vehicle with ``J_xx != J_yy`` exceeds the
+    ``J_zz sup|r'|`` part alone (so that part would not be a bound)."""
+    from refgov.quadrotor.tilt_mismatch import yaw_torque_bound
+
+    params = PARAMS.replace(J_xx=0.0021, J_yy=0.0029)
+    fb = tilt_bounds(params, OMEGA, SPEC.wind_max, (3.0, 3.0), tilt_gains())
+    loop = make_plant("nonlinear", params, inner_loop="tilt").inner
+    rng = np.random.default_rng(8)
+    worst = 0.0
+    for _ in range(3000):
+        X = _random_native(rng, psi_bar=fb.region.psi)
+        X[9:11] = OMEGA * rng.choice([-1.0, 1.0], 2) * rng.uniform(0.9, 1.0, 2)
+        r_dot = rng.uniform(-fb.yaw_accel, fb.yaw_accel)
+        X[11] = (-loop.k_psi * X[8] - r_dot) / loop.k_r  # a yaw rate giving that r'
+        worst = max(worst, abs(loop.wrench(X, np.zeros(2))[3]))
+    bound = yaw_torque_bound(params, fb.yaw_accel, fb.region.rate)
+    assert worst <= bound
+    assert worst > params.J_zz * fb.yaw_accel

@@ -21,7 +21,7 @@ v_y, -t_y, -t_y', v_lat]`` the law makes ``t'' = (u_lon, -u_lat)`` exactly, so:
     ``tau_2 - J_yy u_lon`` and ``tau_1 - J_xx u_lat`` are ``(alpha, beta)``-multiples of
     ``(u_lon, u_lat)`` -- ``alpha_i``, ``beta_i`` in intervals over the cells, entered as the four
     vertex rows (a row is linear in them) -- plus ``G^-1 f`` and the gyroscopic terms, bounded in
-    magnitude; the yaw torque by ``J_zz sup |r'|``.
+    magnitude; the yaw torque ``tau_3 = J_zz r' + p q (J_yy - J_xx)`` by :func:`yaw_torque_bound`.
 
 **The region** is the one the robust sets keep: Euler ``|theta| <= theta_max``, ``|phi| <=
 phi_max`` (the tilt polygon keeps them for every yaw within ``psi_bar``), ``|(p, q)|_2 <=
@@ -49,7 +49,7 @@ from refgov.quadrotor.mismatch import (
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
 
-__all__ = ["TiltBounds", "tilt_bounds"]
+__all__ = ["TiltBounds", "tilt_bounds", "yaw_torque_bound"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,13 +188,33 @@ def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, fl
     kappa = max(1.0 / math.cos(region.theta) - 1.0, 1.0 - math.cos(region.phi))
     u1 = min(region.coning, region.rate * math.sin(region.phi)) / math.cos(region.theta) + kappa * region.r
     yaw_accel = g_acc * u1
-    tau3 = p.J_zz * yaw_accel
+    tau3 = yaw_torque_bound(p, yaw_accel, region.rate)
     up = np.array([max(Minv[i, 0] * p.m * c_hi, Minv[i, 0] * p.m * c_lo) + additive[i]
                    + abs(Minv[i, 3]) * tau3 for i in range(4)])
     down = np.array([max(-Minv[i, 0] * p.m * c_lo, -Minv[i, 0] * p.m * c_hi) + additive[i]
                      + abs(Minv[i, 3]) * tau3 for i in range(4)])
     return TiltBounds(region, float(np.max(vx_res)), float(np.max(vy_res)), (c_lo, c_hi), alpha,
                       beta, additive, float(yaw_accel), np.maximum(up, 0.0), np.maximum(down, 0.0))
+
+
+def yaw_torque_bound(params: QuadrotorParameters, yaw_accel: float, rate: float) -> float:
+    """``sup |tau_3|`` of the tilt loop: ``tau_3 = J_zz r' + p q (J_yy - J_xx)`` (the loop cancels
+    the yaw's gyroscopic term), so ``J_zz sup|r'| + rate^2 |J_yy - J_xx|`` for ``|p|, |q| <= rate``.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    yaw_accel : float
+        ``sup |r'|``, rad/s^2.
+    rate : float
+        Bound of ``|p|`` and ``|q|``, rad/s.
+
+    Returns
+    -------
+    float
+        N m.
+    """
+    return params.J_zz * yaw_accel + rate ** 2 * abs(params.J_yy - params.J_xx)
 
 
 @functools.lru_cache(maxsize=16)
