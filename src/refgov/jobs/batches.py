@@ -25,9 +25,12 @@ import numpy as np
 from refgov.base.errors import ConfigError
 
 __all__ = [
-    "SCHEDULER_TIMEOUT_S", "Batch", "BatchOutcome", "check_int", "connect", "progress_bar",
+    "LOOPBACK", "SCHEDULER_TIMEOUT_S", "Batch", "BatchOutcome", "check_int", "connect", "progress_bar",
     "remove_if_unused", "run_batches",
 ]
+
+#: The only interface the embedded cluster listens on.
+LOOPBACK: str = "127.0.0.1"
 
 #: How long to wait for an existing scheduler (``--scheduler``) before giving up, s.
 SCHEDULER_TIMEOUT_S: float = 20.0
@@ -64,19 +67,28 @@ def connect(scheduler: str | None, workers: int, client: Any, *,
         finally:
             c.close()
         return
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        # no dashboard; the scheduler's small HTTP server (health checks) on a free port, not on
-        # 8787, where another cluster on the machine gives a "Port 8787 is already in use" warning
-        scheduler_kwargs={"dashboard_address": ":0"},
-        # A task's failure comes back as its future's exception (reported in one line), a dead
-        # worker's tasks are retried: the workers' own log lines only ever add noise on stderr,
-        # e.g. "Failed to communicate with scheduler" tracebacks when the job is interrupted.
-        silence_logs=logging.CRITICAL,
-    )
+    import dask
+
+    # Nothing listens beyond the loopback. The scheduler always starts an HTTP server (Dask has
+    # no switch for it); here it binds to 127.0.0.1 on a free port (not 8787, where another
+    # cluster on the machine gives a "Port 8787 is already in use" warning; ":0" alone would
+    # mean every interface) and serves the health check only: no dashboard, none of the
+    # /info pages (workers, logs, call stacks, exceptions) nor /eventstream. The scheduler and
+    # the workers (their own HTTP servers too) listen on ``host``.
+    with dask.config.set({"distributed.scheduler.http.routes": ["distributed.http.health"]}):
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host=LOOPBACK,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": f"{LOOPBACK}:0"},
+            # A task's failure comes back as its future's exception (reported in one line), a
+            # dead worker's tasks are retried: the workers' own log lines only ever add noise on
+            # stderr, e.g. "Failed to communicate with scheduler" tracebacks when the job is
+            # interrupted.
+            silence_logs=logging.CRITICAL,
+        )
     try:
         c = Client(cluster)
         try:
