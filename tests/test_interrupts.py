@@ -97,6 +97,9 @@ def test_a_resumable_job_says_how_many_points_it_keeps() -> None:
     with pytest.raises(Interrupted) as info, resumable(24, lambda: 19):
         raise Interrupted(signal.SIGINT)
     assert info.value.message() == "interrupted; 19 of 24 points kept, run again to resume"
+    with pytest.raises(Interrupted) as info, resumable(24, lambda: 19, "flights"):
+        raise Interrupted(signal.SIGINT)
+    assert info.value.message() == "interrupted; 19 of 24 flights kept, run again to resume"
     with pytest.raises(ValueError), resumable(24, lambda: 19):  # other errors pass unchanged
         raise ValueError("x")
 
@@ -255,13 +258,20 @@ def _started(proc: subprocess.Popen[str]) -> None:
     time.sleep(0.5)  # no /proc: the interpreter's start-up is over by then
 
 
-def _signal_child(argv: list[str], cwd: Path, signum: int, delay: float) -> subprocess.CompletedProcess[str]:
+def _signal_child(argv: list[str], cwd: Path, signum: int, delay: float,
+                  group: bool = False) -> subprocess.CompletedProcess[str]:
+    """Run ``refgov argv`` and signal it after ``delay`` s; with ``group``, as a terminal does:
+    the child leads its own process group and the signal goes to the whole group (its Dask
+    workers and pool processes included)."""
     env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.Popen([sys.executable, "-m", "refgov", *argv], cwd=cwd, env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=group)
     _started(proc)
     time.sleep(delay)
-    proc.send_signal(signum)
+    if group:
+        os.killpg(proc.pid, signum)
+    else:
+        proc.send_signal(signum)
     out, err = proc.communicate(timeout=120)
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
@@ -303,21 +313,24 @@ def test_a_job_signalled_at_a_random_moment_leaves_nothing(job: str, tmp_path: P
 
 
 def _interrupted_then_resumed(argv: list[str], cwd: Path, signum: int, delay: float, total: int,
-                              unit: str) -> None:
+                              unit: str, group: bool = False) -> None:
     """Signal a journaled job after ``delay`` s; it says how many of ``total`` it kept and leaves
     only its journal; run again, it completes and resumes exactly those (``unit``: the summary's
     ``completed_<unit>``, ``remaining_<unit>``, ``resumed_<unit>`` keys)."""
     import json
 
-    done = _signal_child(argv, cwd, signum, delay)
+    done = _signal_child(argv, cwd, signum, delay, group)
     out = cwd / "out"
     _no_temporaries(cwd)
     if done.returncode != 0:
         assert done.returncode == 128 + signum, done.stderr
         lines = done.stderr.splitlines()
         assert len(lines) == 1 and lines[0].startswith("refgov: interrupted; "), done.stderr
-        assert lines[0].endswith(f" of {total} points kept, run again to resume")
-        kept = int(lines[0].split("; ")[1].split(" of ")[0])
+        if lines[0] == "refgov: interrupted; nothing written":  # before the job started
+            kept = 0
+        else:
+            assert lines[0].endswith(f" of {total} {unit} kept, run again to resume"), lines[0]
+            kept = int(lines[0].split("; ")[1].split(" of ")[0])
         files = sorted(p.name for p in out.iterdir()) if out.exists() else []
         assert files == (["journal.jsonl"] if kept else [])  # no table, summary or figures
     again = subprocess.run([sys.executable, "-m", "refgov", *argv, "--json"], cwd=cwd,
@@ -349,3 +362,51 @@ def test_an_interrupted_campaign_keeps_its_flights_and_resumes(tmp_path: Path) -
     argv = ["campaign", str(campaign), "--out", "out", "--workers", "1"]
     delay = float(np.random.default_rng(11).uniform(5.0, 8.0))
     _interrupted_then_resumed(argv, tmp_path, signal.SIGINT, delay, 1000, "flights")
+
+
+CAMPAIGN = "count = 500\nseed = 5\nduration_s = 6.0\nplants = [\"design\", \"nonlinear\"]\n"
+GRID = ("duration_s = 6.0\nwindow_s = 2.0\n[grid]\nradius = [1.0, 1.8, 2.5]\n"
+        "rate = [0.5, 0.9, 1.3, 1.7, 2.1, 2.5]\n")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("job", ["campaign", "sweep"])
+def test_ctrl_c_to_the_process_group_of_a_journaled_job_prints_one_line(job: str, tmp_path: Path) -> None:
+    """A terminal's Ctrl-C reaches the Dask workers too: still one line (\"flights\" for a
+    campaign), status 130, the journal only, and a rerun resumes exactly what it kept. Several
+    seeded moments: the cluster's start, its first tasks, the middle of the flying."""
+    if job == "campaign":
+        (tmp_path / "spec.toml").write_text(CAMPAIGN, encoding="utf-8")
+        argv, total, unit = ["campaign", "spec.toml", "--out", "out", "--workers", "2"], 1000, "flights"
+    else:
+        (tmp_path / "spec.toml").write_text(GRID, encoding="utf-8")
+        argv, total, unit = ["sweep", "--grid", "spec.toml", "--out", "out", "--workers", "2"], 18, "points"
+    rng = np.random.default_rng(24)
+    for attempt, (low, high) in enumerate([(0.5, 2.0), (2.0, 4.0), (4.0, 7.0)]):
+        work = tmp_path / f"try{attempt}"
+        work.mkdir()
+        (work / "spec.toml").write_text((tmp_path / "spec.toml").read_text(), encoding="utf-8")
+        _interrupted_then_resumed(argv, work, signal.SIGINT, float(rng.uniform(low, high)), total,
+                                  unit, group=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("job", ["simulate", "demo", "robust", "compare", "campaign", "sweep"])
+def test_sigterm_to_the_process_group_prints_one_line(job: str, tmp_path: Path) -> None:
+    """SIGTERM to the whole group (a session's end, a supervisor's stop), pool processes and
+    Dask workers included: one line and 143, whatever was running."""
+    if job in JOBS:
+        argv, _, longest = JOBS[job]
+    elif job == "campaign":
+        (tmp_path / "spec.toml").write_text(CAMPAIGN, encoding="utf-8")
+        argv, longest = ["campaign", "spec.toml", "--out", "out", "--workers", "2"], 6.0
+    else:
+        (tmp_path / "spec.toml").write_text(GRID, encoding="utf-8")
+        argv, longest = ["sweep", "--grid", "spec.toml", "--out", "out", "--workers", "2"], 6.0
+    rng = np.random.default_rng(len(job))
+    done = _signal_child(argv, tmp_path, signal.SIGTERM, float(rng.uniform(0.5, longest)), group=True)
+    if done.returncode != 0:
+        assert done.returncode == 143, done.stderr
+        assert len(done.stderr.splitlines()) == 1, done.stderr
+        assert done.stderr.startswith("refgov: interrupted; "), done.stderr
+    _no_temporaries(tmp_path)

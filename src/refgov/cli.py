@@ -409,7 +409,8 @@ def campaign(
     _cache_setting(True)  # the workers cache their designs; say once if they cannot
     # The table, summary and figures all or none; the journal keeps each flight as it lands.
     with staged_outputs(out), resumable(
-            total, lambda: journaled_points(out, [f.id for f in spec.flights()], is_campaign_row)):
+            total, lambda: journaled_points(out, [f.id for f in spec.flights()], is_campaign_row),
+            "flights"):
         outcome = campaign_mod.run_campaign(spec, out, scheduler=scheduler, workers=workers,
                                             progress=not json_out and sys.stderr.isatty(),
                                             max_samples=max_samples)

@@ -14,10 +14,15 @@ Two helpers keep the unwinding clean:
   never cut in two. Outside :func:`handle_interrupts` (a library caller) it holds the signal the
   same way and then hands it to the caller's own handler (Python's ``KeyboardInterrupt``).
 - :func:`resumable` marks a job that keeps its finished work (a sweep's journal, a campaign):
-  its interruption reports ``"interrupted; N of M points kept, run again to resume"``.
+  its interruption reports ``"interrupted; N of M points kept, run again to resume"`` (``flights``
+  for a campaign).
 
 Child processes of a job (a process pool) should call :func:`ignore_interrupts` on start: a
-terminal's Ctrl-C reaches the whole process group, and the parent alone decides what to do.
+terminal's Ctrl-C reaches the whole process group, and the parent alone decides what to do. A
+child cannot do so before its first line runs, so children are started inside
+:func:`interrupts_blocked`: the signal mask is the one thing a process inherits through ``fork``
+and ``exec`` alike, and threads inherit it from the thread that starts them (a Dask cluster's
+event-loop thread, which starts and restarts its worker processes).
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ __all__ = [
     "handle_interrupts",
     "ignore_interrupts",
     "interruption_behind",
+    "interrupts_blocked",
     "note_published",
     "process_pool",
     "resumable",
@@ -68,13 +74,16 @@ class Interrupted(BaseException):
     signum : int
         The signal.
     kept : (int, int) or None
-        ``(finished, total)`` points a resumable job keeps (:func:`resumable`), else None.
+        ``(finished, total)`` items a resumable job keeps (:func:`resumable`), else None.
+    unit : str
+        What those items are (``"points"`` of a sweep, ``"flights"`` of a campaign).
     """
 
     def __init__(self, signum: int) -> None:
         super().__init__(signum)
         self.signum = int(signum)
         self.kept: tuple[int, int] | None = None
+        self.unit: str = "points"
 
     @property
     def exit_status(self) -> int:
@@ -87,7 +96,7 @@ class Interrupted(BaseException):
         they are complete."""
         if self.kept is not None:
             done, total = self.kept
-            return f"interrupted; {done} of {total} points kept, run again to resume"
+            return f"interrupted; {done} of {total} {self.unit} kept, run again to resume"
         if _published:
             return f"interrupted; the outputs in {', '.join(_published)} were already complete"
         return "interrupted; nothing written"
@@ -269,7 +278,7 @@ def deferred() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def resumable(total: int, kept: Callable[[], int]) -> Iterator[None]:
+def resumable(total: int, kept: Callable[[], int], unit: str = "points") -> Iterator[None]:
     """Mark a job that keeps its finished points: an :class:`Interrupted` raised inside the block
     (or an error raised from one, :func:`interruption_behind`) leaves with
     ``kept = (kept(), total)``, so its message says how many remain for a rerun.
@@ -280,6 +289,8 @@ def resumable(total: int, kept: Callable[[], int]) -> Iterator[None]:
         Points of the whole job.
     kept
         Called on interruption: how many points are recorded durably.
+    unit
+        What the message calls them (``"flights"`` for a campaign).
     """
     try:
         yield
@@ -287,6 +298,7 @@ def resumable(total: int, kept: Callable[[], int]) -> Iterator[None]:
         interrupted = interruption_behind(exc)
         if interrupted is not None:
             interrupted.kept = (int(kept()), int(total))
+            interrupted.unit = unit
         raise
 
 
@@ -333,6 +345,26 @@ def exit_process(status: int) -> NoReturn:
     os._exit(status)
 
 
+@contextlib.contextmanager
+def interrupts_blocked(signals: tuple[int, ...] = (signal.SIGINT,)) -> Iterator[None]:
+    """Block ``signals`` in the calling thread for the block (``pthread_sigmask``).
+
+    The processes forked or spawned in the block, and the threads started in it (and what those
+    start later), begin with ``signals`` blocked: a Ctrl-C sent to the whole process group
+    never reaches them, so none prints a traceback. A signal sent to this process meanwhile
+    stays pending and is delivered (to the main thread's handler) when the block ends.
+    Outside the main thread, or without ``pthread_sigmask``, the block runs as it is.
+    """
+    if not _in_main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def ignore_interrupts() -> None:
     """Make this (child) process ignore SIGINT and die on SIGTERM: the initializer of a job's
     worker processes.
@@ -343,17 +375,24 @@ def ignore_interrupts() -> None:
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if hasattr(signal, "pthread_sigmask"):  # started inside interrupts_blocked (process_pool)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGTERM,))
 
 
 @contextlib.contextmanager
 def process_pool(max_workers: int) -> Iterator[Any]:
-    """A :class:`concurrent.futures.ProcessPoolExecutor` whose workers run
-    :func:`ignore_interrupts`, stopped at once (:func:`stop_process_pool`) if the block raises
+    """A :class:`concurrent.futures.ProcessPoolExecutor` whose workers start with SIGINT and
+    SIGTERM blocked and run :func:`ignore_interrupts`, stopped at once (:func:`stop_process_pool`) if the block raises
     or is interrupted, and shut down normally (waiting for its work) otherwise."""
     from concurrent.futures import ProcessPoolExecutor
 
     pool = ProcessPoolExecutor(max_workers=max_workers, initializer=ignore_interrupts)
     try:
+        # A forking pool starts all its processes at the first submission: here, with both
+        # signals blocked, so that none arrives in a child before its initializer has run (the
+        # child would raise the parent's Interrupted and print a traceback).
+        with interrupts_blocked(INTERRUPT_SIGNALS):
+            pool.submit(int)
         yield pool
     except BaseException:
         stop_process_pool(pool)

@@ -67,15 +67,27 @@ def connect(scheduler: str | None, workers: int, client: Any, *,
         finally:
             c.close()
         return
+    import multiprocessing.resource_tracker
+
     import dask
 
+    from refgov.base.interrupts import interrupts_blocked
+
+    # The cluster's event-loop thread and the worker processes it starts (and restarts) begin
+    # with SIGINT blocked: a terminal's Ctrl-C reaches the whole process group, and a worker
+    # would print a KeyboardInterrupt traceback; this process alone handles it. (SIGTERM stays
+    # open: the nanny stops its workers by SIGTERM.) The resource tracker is started first:
+    # starting it unblocks SIGINT in the thread that does (CPython 3.11's ensure_running ends
+    # with SIG_UNBLOCK, not the previous mask), which would be the event-loop thread.
+    multiprocessing.resource_tracker.ensure_running()
     # Nothing listens beyond the loopback. The scheduler always starts an HTTP server (Dask has
     # no switch for it); here it binds to 127.0.0.1 on a free port (not 8787, where another
     # cluster on the machine gives a "Port 8787 is already in use" warning; ":0" alone would
     # mean every interface) and serves the health check only: no dashboard, none of the
     # /info pages (workers, logs, call stacks, exceptions) nor /eventstream. The scheduler and
     # the workers (their own HTTP servers too) listen on ``host``.
-    with dask.config.set({"distributed.scheduler.http.routes": ["distributed.http.health"]}):
+    with interrupts_blocked(), \
+            dask.config.set({"distributed.scheduler.http.routes": ["distributed.http.health"]}):
         cluster = LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
