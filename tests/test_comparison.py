@@ -24,7 +24,8 @@ def test_rows_are_the_flights_metrics(default_design) -> None:  # noqa: ANN001
         run = run_scenario("paper-c", P, design=default_design, governor=row["policy"],
                            with_ungoverned=False)
         assert row["violations"] == run.summary["violations"]
-        assert row["rms_tracking_error_m"] == pytest.approx(run.summary["rms_tracking_error_m"], rel=1e-12)
+        assert row["rms_tracking_error_last_5s_m"] == pytest.approx(
+            run.summary["rms_tracking_error_last_5s_m"], rel=1e-12)
         assert row["final_mean_radius_m"] == pytest.approx(run.summary["final_mean_radius_m"], rel=1e-12)
     assert set(paths) == {("design", "rg"), ("design", "clamp")}
     assert paths[("design", "rg")]["xy"].shape == (2000, 2)

@@ -92,7 +92,7 @@ def test_paper_a_governor_activity_is_measured(governed) -> None:  # noqa: ANN00
     active = run.result.kappa < 1.0 - 1e-9
     assert run.summary["governor_active_fraction"] == pytest.approx(active.mean(), abs=0.0)
     # Whatever the activity, the circle is tracked as well as without the governor.
-    assert run.summary["rms_tracking_error_m"] < 0.01
+    assert run.summary["rms_tracking_error_last_5s_m"] < 0.01
 
 
 def test_paper_b_active_at_start_then_tracks(governed) -> None:  # noqa: ANN001
@@ -100,7 +100,12 @@ def test_paper_b_active_at_start_then_tracks(governed) -> None:  # noqa: ANN001
     active = r.kappa < 1.0 - 1e-9
     assert active[r.t < 3.0].any()
     assert not active[r.t > 10.0].any()
-    assert governed["paper-b"].summary["rms_tracking_error_m"] < 0.01
+    summary = governed["paper-b"].summary
+    assert summary["rms_tracking_error_last_5s_m"] < 0.01
+    # The whole flight's rms includes the start 2 m off the circle: a number for a table must
+    # not read as 4 mm (issue 24). At least the first sample's 2 m over sqrt(N) samples.
+    assert summary["rms_tracking_error_m"] > 2.0 / np.sqrt(r.samples)
+    assert summary["rms_tracking_error_m"] > 10 * summary["rms_tracking_error_last_5s_m"]
 
 
 def test_paper_c_often_active_and_on_a_smaller_circle(governed) -> None:  # noqa: ANN001

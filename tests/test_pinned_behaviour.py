@@ -41,10 +41,23 @@ ODE_RTOL, ODE_ATOL = 1e-9, 1e-12
 SWEEP_CHANGED = {"max_tilt_rad", "max_violation", "intersample_max_violation"}
 
 
+#: Keys renamed since (issue 24: numbers named by what they measure): old name -> new name. The
+#: old ``rms_tracking_error_m`` was the last 5 s; ``max_violation`` (N or rad) is now the larger
+#: of ``max_thrust_violation_N`` and ``max_angle_violation_deg`` in rad (checked in
+#: tests/test_simulation.py); ``final_mean_radius_m`` is null off a circle.
+RENAMED = {"rms_tracking_error_m": "rms_tracking_error_last_5s_m",
+           "gov_rms_tracking_error_m": "gov_rms_tracking_error_final_window_m",
+           "ungov_rms_tracking_error_m": "ungov_rms_tracking_error_final_window_m"}
+DROPPED = {"max_violation", "gov_max_violation", "ungov_max_violation"}
+
+
 def _compare(now: dict, before: dict, rtol: float, atol: float, where: str) -> None:
     for key, value in before.items():
-        if key in TIMING:
+        if key in TIMING or key in DROPPED:
             continue
+        if key == "final_mean_radius_m" and now.get(key, 0.0) is None:  # not a circle
+            continue
+        key = RENAMED.get(key, key) if RENAMED.get(key) in now else key
         assert key in now, f"{where}: {key} missing"
         if isinstance(value, (int, float)) and not isinstance(value, bool) and value is not None:
             assert now[key] == pytest.approx(value, rel=rtol, abs=atol), f"{where}: {key}"

@@ -36,8 +36,8 @@ def test_another_path_gets_its_tracking_error_and_no_radius(pairs) -> None:  # n
     g, u = governed.summary, ungoverned.summary
     text = scenario_sentence("lemniscate", governed, ungoverned)
     assert "radius" not in text and "rad/s" not in text and "rest" not in text
-    assert (f"rms tracking error over the last 5 s: {g['rms_tracking_error_m']:.3f} m governed, "
-            f"{u['rms_tracking_error_m']:.3f} m without governor") in text
+    assert (f"rms tracking error over the last 5 s: {g['rms_tracking_error_last_5s_m']:.3f} m governed, "
+            f"{u['rms_tracking_error_last_5s_m']:.3f} m without governor") in text
     assert f"without governor: {u['violations']} " in text and u["violations"] > 0
 
 

@@ -18,8 +18,9 @@ from refgov.quadrotor.trajectories import Circle
 
 SUMMARY_KEYS = {
     "scenario", "governor", "duration_s", "samples", "governor_active_fraction", "min_rotor_thrust_N",
-    "max_rotor_thrust_N", "max_abs_pitch_deg", "max_abs_roll_deg", "violations", "max_violation",
-    "rms_tracking_error_m", "final_mean_radius_m", "wall_seconds", "rg_step_us_median",
+    "max_rotor_thrust_N", "max_abs_pitch_deg", "max_abs_roll_deg", "violations",
+    "max_thrust_violation_N", "max_angle_violation_deg", "rms_tracking_error_m",
+    "rms_tracking_error_last_5s_m", "final_mean_radius_m", "wall_seconds", "rg_step_us_median",
     "plant", "max_intersample_violation", "final_mean_speed_mps", "final_angular_rate_rad_s",
     "max_tilt_deg", "wind", "max_wind_mps", "stop_time_s", "stop_distance_m",
 }  # fmt: skip
@@ -74,8 +75,11 @@ def test_paper_a_converges_and_stays_in_the_envelope(runs: dict[str, SimulationR
     assert T.min() >= 0.0 and T.max() <= PARAMS.T_max
     assert np.max(np.abs(r.s[:, 3])) <= PARAMS.theta_max and np.max(np.abs(r.s[:, 6])) <= PARAMS.phi_max
     m = r.summary_metrics()
-    assert m["violations"] == 0 and m["max_violation"] == 0.0
-    assert m["rms_tracking_error_m"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-12)
+    assert m["violations"] == 0 and m["max_thrust_violation_N"] == 0.0
+    assert m["max_angle_violation_deg"] == 0.0
+    assert m["rms_tracking_error_last_5s_m"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-12)
+    whole = np.hypot(r.s[:, 0] - r.ref[:, 0], r.s[:, 1] - r.ref[:, 1])
+    assert m["rms_tracking_error_m"] == pytest.approx(np.sqrt(np.mean(whole**2)), rel=1e-12)
     radius = np.hypot(r.s[last, 0], r.s[last, 1]).mean()
     assert m["final_mean_radius_m"] == pytest.approx(radius, rel=1e-12)
 
@@ -219,3 +223,20 @@ def test_ramp_without_governor_leaves_the_envelope_once_fast() -> None:
     assert viol.any() and not viol[: int(5.0 / PARAMS.Ts)].any()
     # It leaves when the rate has grown well past the slow start.
     assert traj.rate(first) > 2 * traj.rate(0.0)  # type: ignore[attr-defined]
+
+
+def test_final_mean_radius_only_on_a_circle() -> None:
+    """A mean radius about the origin means nothing off a circle: null there (issue 24)."""
+    from refgov.flight.metrics import flight_metrics
+    from refgov.quadrotor.trajectories import FailingReference, Lemniscate
+
+    s0 = np.zeros(8)
+    off = simulate(PARAMS, Lemniscate(scale=1.0, rate=0.5), s0, 2.0)
+    assert flight_metrics(off)["final_mean_radius_m"] is None
+    assert off.summary_metrics()["final_mean_radius_m"] is None
+    circle = Circle(radius=1.0, rate=0.5)
+    s0[:2] = circle.flat(0.0).pos
+    on = simulate(PARAMS, FailingReference(circle, 10.0), s0, 2.0)  # a wrapped circle counts
+    last = on.t >= on.t[-1] - 5.0
+    radius = np.hypot(on.s[last, 0], on.s[last, 1]).mean()
+    assert on.summary_metrics()["final_mean_radius_m"] == pytest.approx(radius, rel=1e-12)

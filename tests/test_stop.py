@@ -211,7 +211,11 @@ def test_the_ungoverned_twin_holds_its_last_reference_and_flies_on(stop_run) -> 
     assert m["governor_active_fraction"] == 0.0
     # the held velocity reference is flown: at the end the drone moves at it, in a straight line
     np.testing.assert_allclose(u.s[-1, [2, 5]], u.v[k_f - 1], rtol=1e-6, atol=1e-6)
-    assert m["final_mean_speed_mps"] > 1.0 and m["rms_tracking_error_m"] is None
+    assert m["final_mean_speed_mps"] > 1.0 and m["rms_tracking_error_last_5s_m"] is None
+    # over the whole flight: the samples before the failure, where the reference existed
+    k = np.arange(u.samples) < k_f
+    err = np.hypot(u.s[k, 0] - u.ref[k, 0], u.s[k, 1] - u.ref[k, 1])
+    assert m["rms_tracking_error_m"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-12)
 
 
 needs_numba = pytest.mark.skipif(not numba_available(), reason="numba (refgov[fast]) not installed")
@@ -260,7 +264,8 @@ def test_the_timeseries_records_the_failed_reference_as_nan(stop_run, tmp_path: 
     summary = json.loads((tmp_path / "stop" / "summary.json").read_text(encoding="utf-8"))
     assert summary["stop_time_s"] == stop_run.summary["stop_time_s"] > 0.0
     assert summary["stop_distance_m"] == stop_run.summary["stop_distance_m"] > 0.0
-    assert summary["rms_tracking_error_m"] is None  # no reference left to track in the last 5 s
+    assert summary["rms_tracking_error_last_5s_m"] is None  # no reference left in the last 5 s
+    assert summary["rms_tracking_error_m"] > 0.0  # before the failure there was one
 
 
 def test_simulate_stop_from_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -140,7 +140,8 @@ def test_a_replayed_flight_has_the_campaigns_row(small_campaign, cache_dir: Path
         run = replay_flight(small_campaign.out_dir, row["flight_id"], implementation=implementation,
                             cache=cache_dir, with_ungoverned=False)
         replayed = _numbers(run.summary)
-        assert set(replayed) >= {"violations", "max_violation", "min_rotor_thrust_N", "max_tilt_deg"}
+        assert set(replayed) >= {"violations", "max_thrust_violation_N", "max_angle_violation_deg",
+                              "min_rotor_thrust_N", "max_tilt_deg"}
         for key, value in replayed.items():
             assert value == pytest.approx(row[key], rel=tol, abs=tol), (implementation, key)
         for key in ("plant", "governor", "wind", "scenario", "lifting"):

@@ -38,6 +38,16 @@ def test_the_issues_minimal_file_is_a_whole_campaign(tmp_path: Path) -> None:
     assert [f.id for f in more[:600]] == [f.id for f in flights]
 
 
+def test_vehicles_take_the_config_s_names() -> None:
+    """[vehicles] says m and theta_max_deg as the config does (issue 24); mass is still read."""
+    spec = CampaignSpec.from_mapping({"count": 4, "vehicles": {"m": [0.61, 0.7], "theta_max_deg": [20.0]}})
+    vehicles = spec.vehicle_list()
+    assert sorted(v.m for v in vehicles) == [0.61, 0.7]
+    assert {v.theta_max for v in vehicles} == {math.radians(20.0)}
+    old = CampaignSpec.from_mapping({"count": 4, "vehicles": {"mass": [0.61, 0.7], "theta_max_deg": [20.0]}})
+    assert old.vehicle_list() == vehicles
+
+
 def test_draws_follow_their_distributions() -> None:
     spec = CampaignSpec.from_mapping({
         "count": 400, "seed": 3,

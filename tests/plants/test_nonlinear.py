@@ -65,7 +65,11 @@ def test_governed_flight_outputs_match_recomputed_thrusts_and_angles(short_fligh
     assert m["max_abs_pitch_deg"] == pytest.approx(np.degrees(np.abs(X[:, 7]).max()), abs=1e-12)
     assert m["max_abs_roll_deg"] == pytest.approx(np.degrees(np.abs(X[:, 6]).max()), abs=1e-12)
     assert m["violations"] == int(np.count_nonzero(viol > VIOLATION_TOL))
-    assert m["max_violation"] == pytest.approx(viol.max(), abs=1e-10)
+    thrust_miss = max(0.0, -T.min(), T.max() - PARAMS.T_max)  # N
+    angle_miss = max(0.0, np.abs(X[:, 7]).max() - PARAMS.theta_max, np.abs(X[:, 6]).max() - PARAMS.phi_max)
+    assert m["max_thrust_violation_N"] == pytest.approx(thrust_miss, abs=1e-10)
+    assert m["max_angle_violation_deg"] == pytest.approx(np.degrees(angle_miss), abs=1e-9)
+    assert max(thrust_miss, angle_miss) == pytest.approx(viol.max(), abs=1e-10)  # the two kinds of it
     # Dense output: thrusts and angles between samples, recomputed from the dense native states.
     _, s_in = r.intersample(3)
     assert s_in.shape == (r.samples, 3, 8)
@@ -73,7 +77,7 @@ def test_governed_flight_outputs_match_recomputed_thrusts_and_angles(short_fligh
     # Governed, the thrusts stay well inside [0, T_max] (the angle limit binds); the mismatch costs
     # at most about 1 deg of tilt (measured 0.0047 deg on paper-b, 0.95 deg on paper-c).
     assert T.min() > 0.3 and T.max() < 2.7
-    assert m["max_violation"] < np.radians(1.2)
+    assert m["max_thrust_violation_N"] == 0.0 and m["max_angle_violation_deg"] < 1.2
 
 
 def test_paper_c_governed_nonlinear_misses_the_angle_limit_by_under_a_degree(short_flights) -> None:  # noqa: ANN001

@@ -91,4 +91,4 @@ def test_governed_flight_outputs_match_recomputed_thrusts_and_angles(rotorpy_fli
     # Measured: thrusts inside [0.35, 2.64] N; tilt overshoot 0.49 deg (paper-b), 1.7 deg (paper-c),
     # larger than on the rigid-body plant because of RotorPy's 5 ms motor lag.
     assert T.min() > 0.3 and T.max() < 2.7
-    assert m["max_violation"] < np.radians(2.0)
+    assert m["max_thrust_violation_N"] == 0.0 and m["max_angle_violation_deg"] < 2.0

@@ -10,9 +10,9 @@ from refgov.jobs.validation import plant_comparison, smallest_restoring_margin
 
 ROW_KEYS = {
     "scenario", "plant", "governor", "min_rotor_thrust_N", "max_rotor_thrust_N", "max_abs_pitch_deg",
-    "max_abs_roll_deg", "max_angle_deg", "max_tilt_deg", "violations", "max_violation",
+    "max_abs_roll_deg", "max_angle_deg", "max_tilt_deg", "violations",
     "max_thrust_violation_N", "max_angle_violation_deg", "max_intersample_violation", "saturated_samples",
-    "rms_tracking_error_m", "final_mean_radius_m", "governor_active_fraction", "envelope_kept",
+    "rms_tracking_error_m", "rms_tracking_error_last_5s_m", "final_mean_radius_m", "governor_active_fraction", "envelope_kept",
     "wall_seconds", "inadmissible_steps", "thrust_margin_N", "angle_margin_deg",
 }  # fmt: skip
 

@@ -81,7 +81,7 @@ def test_cg_flight_is_recursively_feasible_and_tracks_closer(paper_c_runs) -> No
     assert governor.uncertified_steps == 0 and governor.certification_failures == 0
     rg = paper_c_runs["rg"][0].summary_metrics()
     assert summary["final_mean_radius_m"] > rg["final_mean_radius_m"] + 0.05
-    assert summary["rms_tracking_error_m"] < rg["rms_tracking_error_m"] - 0.05
+    assert summary["rms_tracking_error_last_5s_m"] < rg["rms_tracking_error_last_5s_m"] - 0.05
 
 
 def _capped_feedforward(flat: FlatOutput) -> np.ndarray:

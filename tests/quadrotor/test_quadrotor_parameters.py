@@ -200,6 +200,20 @@ def test_replace_validates_and_rejects_unknown_fields(paper: QuadrotorParameters
         paper.replace(mass=1.0)
 
 
+def test_replace_takes_the_toml_s_degree_names(paper: QuadrotorParameters) -> None:
+    """The same field names in the TOML and in replace (issue 24): theta_max_deg, phi_max_deg."""
+    q = paper.replace(theta_max_deg=20, phi_max_deg=30.0)
+    assert q.theta_max == pytest.approx(math.radians(20.0), rel=1e-15)
+    assert q.phi_max == pytest.approx(math.radians(30.0), rel=1e-15)
+    assert q == QuadrotorParameters.from_mapping(
+        {k: v for k, v in paper.to_dict().items() if k not in ("theta_max", "phi_max")}
+        | {"theta_max_deg": 20, "phi_max_deg": 30.0})
+    with pytest.raises(ConfigError, match="either 'theta_max'"):
+        paper.replace(theta_max=0.3, theta_max_deg=20.0)
+    with pytest.raises(ConfigError, match="theta_max_deg"):
+        paper.replace(theta_max_deg="twenty")
+
+
 def test_fingerprint_is_stable_and_sensitive(paper: QuadrotorParameters) -> None:
     assert paper.fingerprint() == QuadrotorParameters().fingerprint()
     assert len(paper.fingerprint()) == 64

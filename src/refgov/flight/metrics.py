@@ -8,7 +8,12 @@ takes its numbers from :func:`flight_metrics`, so a name means the same thing ev
 - *excess*: the largest amount by which a sample exceeds the true envelope (negative inside:
   minus the margin left); *violation*: ``max(excess, 0)``; a sample *violates* when its
   violation exceeds :data:`refgov.base.constants.VIOLATION_TOL`;
-- the tracking metrics are means over the final :data:`FINAL_WINDOW_S` seconds;
+- ``rms_tracking_error_m`` is the rms distance to the reference point over the whole flight;
+  the other tracking metrics (``rms_tracking_error_final_window_m``, ``final_*``) are over the
+  final window (:data:`FINAL_WINDOW_S` seconds in ``summary.json``:
+  ``rms_tracking_error_last_5s_m``); ``final_mean_radius_m`` is None unless the path is a circle;
+- units: :func:`flight_metrics` is SI (angles in rad, ``_rad``), ``summary.json`` and the tables
+  print angles in degrees (``_deg``); every name ends with its unit;
 - *stop*: after the reference stream fails (a trajectory's ``failure_time``), the time and
   distance until the drone is at rest, ``|(v_x, v_y)| <`` :data:`STOP_SPEED_MPS` for the rest of
   the flight (:func:`stop_metrics`).
@@ -58,7 +63,8 @@ STOP_SPEED_MPS: float = 0.05
 FLIGHT_SUMMARY_KEYS: tuple[str, ...] = (
     "scenario", "governor", "duration_s", "samples", "governor_active_fraction",
     "min_rotor_thrust_N", "max_rotor_thrust_N", "max_abs_pitch_deg", "max_abs_roll_deg",
-    "violations", "max_violation", "rms_tracking_error_m", "final_mean_radius_m",
+    "violations", "max_thrust_violation_N", "max_angle_violation_deg", "rms_tracking_error_m",
+    "rms_tracking_error_last_5s_m", "final_mean_radius_m",
     "wall_seconds", "rg_step_us_median", "plant", "max_intersample_violation",
     "final_mean_speed_mps", "final_angular_rate_rad_s", "max_tilt_deg", "wind", "max_wind_mps",
     "stop_time_s", "stop_distance_m",
@@ -69,16 +75,24 @@ def _center(result: SimulationResult) -> np.ndarray:
     return np.asarray(getattr(result.trajectory, "center", (0.0, 0.0)), dtype=float)
 
 
+def _is_circle(trajectory: Any) -> bool:
+    """Whether the path is a circle (a failing stream's wrapped one counts): the paths with a radius."""
+    from refgov.quadrotor.trajectories import Circle, RampedCircle
+
+    inner = getattr(trajectory, "trajectory", trajectory)  # FailingReference wraps one
+    return isinstance(inner, (Circle, RampedCircle))
+
+
 def final_window_metrics(result: SimulationResult, window_s: float = FINAL_WINDOW_S) -> dict[str, float]:
     """Tracking over the final ``window_s`` seconds (the whole flight if shorter).
 
     Returns
     -------
     dict
-        ``rms_tracking_error_m`` (rms distance to the reference point, over the samples of the
-        window where the reference is finite; None when it failed before the window),
-        ``final_mean_radius_m`` (mean distance to the trajectory's centre, the origin if it has
-        none), ``final_mean_speed_mps`` (mean ``|(v_x, v_y)|``) and ``final_angular_rate_rad_s``
+        ``rms_tracking_error_final_window_m`` (rms distance to the reference point, over the
+        samples of the window where the reference is finite; None when it failed before the
+        window), ``final_mean_radius_m`` (mean distance to the circle's centre; None when the
+        path is not a circle), ``final_mean_speed_mps`` (mean ``|(v_x, v_y)|``) and ``final_angular_rate_rad_s``
         (mean of ``(x v_y - y v_x) / (x^2 + y^2)`` about the centre).
     """
     n = max(1, min(result.samples, int(round(window_s / result.params.Ts))))
@@ -91,8 +105,8 @@ def final_window_metrics(result: SimulationResult, window_s: float = FINAL_WINDO
     err = err[np.isfinite(err)]  # a failed reference stream (NaN) has no tracking error
     r2 = np.maximum(x**2 + y**2, 1e-12)
     return {
-        "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))) if err.size else None,
-        "final_mean_radius_m": float(np.mean(np.hypot(x, y))),
+        "rms_tracking_error_final_window_m": float(np.sqrt(np.mean(err**2))) if err.size else None,
+        "final_mean_radius_m": float(np.mean(np.hypot(x, y))) if _is_circle(result.trajectory) else None,
         "final_mean_speed_mps": float(np.mean(np.hypot(vx, vy))),
         "final_angular_rate_rad_s": float(np.mean((x * vy - y * vx) / r2)),
     }
@@ -181,12 +195,17 @@ def flight_metrics(
 
     Keys: ``duration_s, samples, governor_active_fraction, min_rotor_thrust_N,
     max_rotor_thrust_N, max_abs_pitch_rad, max_abs_roll_rad, max_angle_rad, max_tilt_rad,
-    violations, max_violation, max_excess, max_thrust_violation_N, max_angle_violation_rad,
+    violations, max_excess, max_thrust_violation_N, max_angle_violation_rad,
     max_intersample_violation, max_intersample_excess, saturated_samples,
-    rms_tracking_error_m, final_mean_radius_m, final_mean_speed_mps, final_angular_rate_rad_s,
+    rms_tracking_error_m, rms_tracking_error_final_window_m, final_mean_radius_m,
+    final_mean_speed_mps, final_angular_rate_rad_s,
     wall_seconds, rg_step_us_median, rg_step_us_p99, rg_step_us_max, stop_time_s,
     stop_distance_m`` (module docstring for the meanings; :func:`stop_metrics` for the last two).
 
+    - ``max_thrust_violation_N``: how far a rotor thrust left ``[0, T_max]`` (0 inside), N;
+      ``max_angle_violation_rad``: how far ``|theta|`` or ``|phi|`` passed its limit, rad.
+      (``max_excess`` and the ``max_intersample_*`` values take the larger of N and rad, as
+      :func:`refgov.quadrotor.thrust.envelope_excess` does: a sign, not a size.)
     - Thrust metrics use :attr:`SimulationResult.thrusts` (what the inner loop commanded).
     - ``max_intersample_*`` come from ``intersample_points`` points per interval (dense output),
       or the plant's inner steps; None when the plant reports nothing between samples.
@@ -218,6 +237,8 @@ def flight_metrics(
         saturated = int(np.count_nonzero(np.any(outside, axis=1)))
     steps = result.step_seconds[1:] if result.samples > 1 else result.step_seconds
     steps = steps[np.isfinite(steps)]
+    err = np.hypot(result.s[:, 0] - result.ref[:, 0], result.s[:, 1] - result.ref[:, 1])
+    err = err[np.isfinite(err)]  # a failed reference stream (NaN) has no tracking error
     inter = _intersample_excess(result, intersample_points)
     out: dict[str, Any] = {
         "duration_s": float(result.duration),
@@ -230,13 +251,13 @@ def flight_metrics(
         "max_angle_rad": float(max(np.max(np.abs(theta)), np.max(np.abs(phi)))),
         "max_tilt_rad": float(np.max(np.arccos(np.clip(np.cos(theta) * np.cos(phi), -1.0, 1.0)))),
         "violations": int(np.count_nonzero(violation > VIOLATION_TOL)),
-        "max_violation": float(np.max(violation)),
         "max_excess": float(np.max(excess)),
         "max_thrust_violation_N": thrust_excess,
         "max_angle_violation_rad": angle_excess,
         "max_intersample_violation": None if inter is None else max(inter, 0.0),
         "max_intersample_excess": inter,
         "saturated_samples": saturated,
+        "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))) if err.size else None,
         "wall_seconds": float(result.wall_seconds),
         "rg_step_us_median": float(np.median(steps) * 1e6) if steps.size else None,
         "rg_step_us_p99": float(np.percentile(steps, 99.0) * 1e6) if steps.size else None,
@@ -250,8 +271,9 @@ def flight_metrics(
 def summary_metrics(result: SimulationResult, flight: dict[str, Any] | None = None) -> dict[str, Any]:
     """The ``summary.json`` values a flight determines (keys :data:`FLIGHT_SUMMARY_KEYS`, in order).
 
-    Angles in degrees there (``max_abs_pitch_deg``, ``max_abs_roll_deg``, ``max_tilt_deg``);
-    everything else as in :func:`flight_metrics`. ``flight`` is ``flight_metrics(result)`` when
+    Angles in degrees there (``max_abs_pitch_deg``, ``max_abs_roll_deg``, ``max_tilt_deg``,
+    ``max_angle_violation_deg``); ``rms_tracking_error_last_5s_m`` is the final window's
+    (:data:`FINAL_WINDOW_S`); everything else as in :func:`flight_metrics`. ``flight`` is ``flight_metrics(result)`` when
     the caller already has it (with the default window and points), so it is not computed twice.
     """
     m = flight_metrics(result) if flight is None else flight
@@ -266,8 +288,10 @@ def summary_metrics(result: SimulationResult, flight: dict[str, Any] | None = No
         "max_abs_pitch_deg": math.degrees(m["max_abs_pitch_rad"]),
         "max_abs_roll_deg": math.degrees(m["max_abs_roll_rad"]),
         "violations": m["violations"],
-        "max_violation": m["max_violation"],
+        "max_thrust_violation_N": m["max_thrust_violation_N"],
+        "max_angle_violation_deg": math.degrees(m["max_angle_violation_rad"]),
         "rms_tracking_error_m": m["rms_tracking_error_m"],
+        "rms_tracking_error_last_5s_m": m["rms_tracking_error_final_window_m"],
         "final_mean_radius_m": m["final_mean_radius_m"],
         "wall_seconds": m["wall_seconds"],
         "rg_step_us_median": m["rg_step_us_median"],

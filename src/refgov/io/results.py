@@ -36,8 +36,8 @@ TIMESERIES_COLUMNS: tuple[str, ...] = (
 SUMMARY_KEYS: tuple[str, ...] = (
     "scenario", "governor", "duration_s", "samples", "governor_active_fraction",
     "min_rotor_thrust_N", "max_rotor_thrust_N", "max_abs_pitch_deg", "max_abs_roll_deg",
-    "violations", "max_violation", "rms_tracking_error_m", "final_mean_radius_m",
-    "wall_seconds", "rg_step_us_median",
+    "violations", "max_thrust_violation_N", "max_angle_violation_deg", "rms_tracking_error_m",
+    "rms_tracking_error_last_5s_m", "final_mean_radius_m", "wall_seconds", "rg_step_us_median",
 )
 
 

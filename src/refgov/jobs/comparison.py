@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from refgov.base.formatting import format_cell
 from refgov.io.cache import CacheSetting
 from refgov.base.errors import RefgovError
 from refgov.flight.metrics import flight_metrics
@@ -31,7 +32,6 @@ from refgov.flight.policies import SET_GOVERNORS, make_policy
 from refgov.io.results import save_figure
 from refgov.quadrotor.scenarios import get_scenario
 from refgov.flight.simulation import SimulationResult, simulate
-from refgov.quadrotor.trajectories import Circle, RampedCircle
 
 __all__ = [
     "COMPARISON_PLANTS",
@@ -58,7 +58,7 @@ ENVELOPE_RADII: tuple[float, ...] = (1.0, 1.8, 2.5)
 #: Columns of the flight tables: key of the row, heading, format.
 _COLUMNS = (
     ("violations", "violating samples", "{}"),
-    ("rms_tracking_error_m", "rms error, last 5 s [m]", "{:.3f}"),
+    ("rms_tracking_error_last_5s_m", "rms error, last 5 s [m]", "{:.3f}"),
     ("final_mean_radius_m", "final radius [m]", "{:.3f}"),
     ("governor_active_fraction", "active fraction", "{:.3f}"),
     ("step_us_median", "step median [us]", "{:.1f}"),
@@ -67,10 +67,6 @@ _COLUMNS = (
     ("max_tilt_deg", "max tilt [deg]", "{:.1f}"),
     ("saturated_samples", "saturated samples", "{}"),
 )
-
-
-def _is_circle(scenario: str) -> bool:
-    return isinstance(get_scenario(scenario).trajectory(), (Circle, RampedCircle))
 
 
 def _fly(
@@ -112,8 +108,8 @@ def _row(result: SimulationResult, scenario: str, plant: str, policy_name: str,
         "label": result.governor,
         "design": design_label,
         "violations": m["violations"],
-        "rms_tracking_error_m": m["rms_tracking_error_m"],
-        "final_mean_radius_m": m["final_mean_radius_m"] if _is_circle(scenario) else None,
+        "rms_tracking_error_last_5s_m": m["rms_tracking_error_final_window_m"],
+        "final_mean_radius_m": m["final_mean_radius_m"],
         "governor_active_fraction": m["governor_active_fraction"],
         "step_us_median": m["rg_step_us_median"],
         "step_us_p99": m["rg_step_us_p99"],
@@ -280,7 +276,7 @@ def paths_figure(paths: Mapping[tuple[str, str], Mapping[str, np.ndarray]], plan
 
 
 def _fmt(fmt: str, value: Any) -> str:
-    return "-" if value is None else fmt.format(value)
+    return format_cell(value, fmt)
 
 
 def flights_table(rows: Sequence[Mapping[str, Any]], plant: str) -> str:
@@ -325,18 +321,18 @@ def measured_goals(rows: Sequence[Mapping[str, Any]],
             f"- **cg against rg on paper-c (design plant):** final radius "
             f"{cg['final_mean_radius_m']:.3f} m against {rg['final_mean_radius_m']:.3f} m "
             f"({cg['final_mean_radius_m'] - rg['final_mean_radius_m']:+.3f} m, commanded 1.8 m), "
-            f"rms error {cg['rms_tracking_error_m']:.3f} m against {rg['rms_tracking_error_m']:.3f} m "
-            f"({cg['rms_tracking_error_m'] - rg['rms_tracking_error_m']:+.3f} m); violating samples "
+            f"rms error {cg['rms_tracking_error_last_5s_m']:.3f} m against {rg['rms_tracking_error_last_5s_m']:.3f} m "
+            f"({cg['rms_tracking_error_last_5s_m'] - rg['rms_tracking_error_last_5s_m']:+.3f} m); violating samples "
             f"{cg['violations']} and {rg['violations']}.")
     lin = [(r, _find(rows, r["scenario"], "design", "rg")) for r in rows
            if r["plant"] == "design" and r["name"] == "linear-rg" and not r.get("failed")]
     lin = [(a, b) for a, b in lin if b is not None and not b.get("failed")]
     if lin:
-        worst = max(lin, key=lambda p: p[0]["rms_tracking_error_m"] - p[1]["rms_tracking_error_m"])
+        worst = max(lin, key=lambda p: p[0]["rms_tracking_error_last_5s_m"] - p[1]["rms_tracking_error_last_5s_m"])
         thrust = max(lin, key=lambda p: p[0]["min_rotor_thrust_N"] - p[1]["min_rotor_thrust_N"])
         text = (f"- **The conservatism of linear-rg (design plant, this vehicle):** its rms error "
                 f"exceeds rg's by at most "
-                f"{worst[0]['rms_tracking_error_m'] - worst[1]['rms_tracking_error_m']:.4f} m "
+                f"{worst[0]['rms_tracking_error_last_5s_m'] - worst[1]['rms_tracking_error_last_5s_m']:.4f} m "
                 f"({worst[0]['scenario']}); its lowest rotor thrust stays up to "
                 f"{thrust[0]['min_rotor_thrust_N'] - thrust[1]['min_rotor_thrust_N']:.3f} N above rg's "
                 f"({thrust[0]['scenario']}): the tilt limit binds before the thrust limits do, and "
@@ -352,7 +348,7 @@ def measured_goals(rows: Sequence[Mapping[str, Any]],
         parts = [f"{r['scenario']}: the flight failed ({r['failed']})" if r.get("failed") else
                  f"{r['scenario']}: {r['violations']} violating samples, max tilt "
                  f"{r['max_tilt_deg']:.1f} deg, {r['saturated_samples']} saturated, rms error "
-                 f"{r['rms_tracking_error_m']:.3f} m" for r in clamp_rows]
+                 f"{r['rms_tracking_error_last_5s_m']:.3f} m" for r in clamp_rows]
         out.append("- **clamp on the nonlinear plant:** " + "; ".join(parts) + ".")
     if envelope and "cg" in envelope and "rg" in envelope:
         parts = [f"R = {R:g} m: {_fmt('{:.2f}', envelope['cg'].get(R))} against "
@@ -397,7 +393,7 @@ def heavier_table(rows: Sequence[Mapping[str, Any]]) -> str:
     for r in rows:
         lines.append(
             f"| {r['mass_kg']:g} | {r['scenario']} | {r['name']} | {_fmt('{}', r['violations'])} | "
-            f"{_fmt('{:.3f}', r['rms_tracking_error_m'])} | {_fmt('{:.3f}', r['final_mean_radius_m'])} | "
+            f"{_fmt('{:.3f}', r['rms_tracking_error_last_5s_m'])} | {_fmt('{:.3f}', r['final_mean_radius_m'])} | "
             f"{_fmt('{:.3f}', r['governor_active_fraction'])} | {_fmt('{:.2f}', r.get('min_rotor_thrust_N'))} | "
             f"{_fmt('{:.2f}', r.get('max_rotor_thrust_N'))} |")
     return "\n".join(lines)

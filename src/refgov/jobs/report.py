@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from refgov.base.formatting import format_cell
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.io.results import write_text_atomic
@@ -67,8 +68,10 @@ _ROWS = (
     ("max_abs_pitch_deg", "max pitch [deg]", "{:.2f}"),
     ("max_abs_roll_deg", "max roll [deg]", "{:.2f}"),
     ("violations", "samples violating the envelope", "{}"),
-    ("max_violation", "largest violation [N or rad]", "{:.3g}"),
-    ("rms_tracking_error_m", "rms tracking error, last 5 s [m]", "{:.4f}"),
+    ("max_thrust_violation_N", "worst thrust miss [N]", "{:.3g}"),
+    ("max_angle_violation_deg", "worst angle miss [deg]", "{:.3g}"),
+    ("rms_tracking_error_m", "rms tracking error, whole flight [m]", "{:.4f}"),
+    ("rms_tracking_error_last_5s_m", "rms tracking error, last 5 s [m]", "{:.4f}"),
     ("final_mean_radius_m", "mean radius, last 5 s [m]", "{:.3f}"),
     ("final_angular_rate_rad_s", "angular rate, last 5 s [rad/s]", "{:.3f}"),
     ("final_mean_speed_mps", "speed, last 5 s [m/s]", "{:.3f}"),
@@ -78,9 +81,7 @@ _ROWS = (
 
 
 def _fmt(fmt: str, value: Any) -> str:
-    if value is None:
-        return "-"
-    return fmt.format(value)
+    return format_cell(value, fmt)
 
 
 def set_table(design: EnvelopeDesign) -> str:
@@ -178,12 +179,12 @@ def scenario_sentence(name: str, governed: ScenarioRun, ungoverned: ScenarioRun)
         parts.append(
             f"over the last 5 s the governed drone flies a mean radius of "
             f"{g['final_mean_radius_m']:.3f} m at {g['final_angular_rate_rad_s']:.3f} rad/s "
-            f"(rms tracking error {g['rms_tracking_error_m']:.3f} m)"
+            f"(rms tracking error {g['rms_tracking_error_last_5s_m']:.3f} m)"
         )
-    elif g["rms_tracking_error_m"] is not None:
+    elif g["rms_tracking_error_last_5s_m"] is not None:
         parts.append(
-            f"rms tracking error over the last 5 s: {g['rms_tracking_error_m']:.3f} m governed, "
-            f"{u['rms_tracking_error_m']:.3f} m without governor"
+            f"rms tracking error over the last 5 s: {g['rms_tracking_error_last_5s_m']:.3f} m governed, "
+            f"{u['rms_tracking_error_last_5s_m']:.3f} m without governor"
         )
     return "; ".join(parts) + "."
 
@@ -203,7 +204,7 @@ _PLANT_COLUMNS = (
     ("max_thrust_violation_N", "worst thrust miss [N]", "{:.3g}"),
     ("max_angle_violation_deg", "worst angle miss [deg]", "{:.3g}"),
     ("max_intersample_violation", "between samples [N or rad]", "{:.2g}"),
-    ("rms_tracking_error_m", "rms error, last 5 s [m]", "{:.3f}"),
+    ("rms_tracking_error_last_5s_m", "rms error, last 5 s [m]", "{:.3f}"),
     ("inadmissible_steps", "steps outside the set", "{}"),
 )
 

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from refgov.base.formatting import format_cell
 from refgov.io.cache import CacheSetting
 from refgov.quadrotor.config import ScenarioOverrides
 from refgov.base.interrupts import process_pool
@@ -180,7 +181,7 @@ def _row(case: Case, design: EnvelopeDesign, scenario: Any, recipe: WindRecipe, 
         "max_angle_deg": math.degrees(m["max_angle_rad"]),
         "limit_deg": math.degrees(case.params.theta_max),
         "inadmissible_steps": int(s.get("inadmissible_steps", 0)),
-        "rms_tracking_error_m": m["rms_tracking_error_m"],
+        "rms_tracking_error_last_5s_m": m["rms_tracking_error_final_window_m"],
         "governor_active_fraction": m["governor_active_fraction"],
         "wall_seconds": m["wall_seconds"],
     }
@@ -347,10 +348,11 @@ def _tracked(case: Case, design: EnvelopeDesign, radius: float, rate: float,
     free = sweep_metrics(run.ungoverned, point, TRACKED_TOLERANCE)
     tracked = (abs(m["rate_ratio"] - 1.0) <= TRACKED_TOLERANCE
                and abs(m["speed_ratio"] - 1.0) <= TRACKED_TOLERANCE
-               and m["rms_tracking_error_m"] <= free["rms_tracking_error_m"] + TRACKED_TOLERANCE * radius)
+               and m["rms_tracking_error_final_window_m"]
+               <= free["rms_tracking_error_final_window_m"] + TRACKED_TOLERANCE * radius)
     return {"rate_rad_s": rate, "tracked": bool(tracked), "violations": int(m["violations"]),
-            "final_mean_radius_m": m["final_mean_radius_m"], "rms_tracking_error_m": m["rms_tracking_error_m"],
-            "ungoverned_rms_tracking_error_m": free["rms_tracking_error_m"]}
+            "final_mean_radius_m": m["final_mean_radius_m"], "rms_tracking_error_last_5s_m": m["rms_tracking_error_final_window_m"],
+            "ungoverned_rms_tracking_error_last_5s_m": free["rms_tracking_error_final_window_m"]}
 
 
 def price_table(
@@ -645,7 +647,7 @@ def _tracking_price(params: QuadrotorParameters, *, workers: int, cache: CacheSe
     """paper-a and paper-b in still air, nominal against the wind-robust design."""
     cases = study_cases(params, ("design",))
     rows = wind_table(cases, ["paper-a", "paper-b"], ("constant",), (0.0,), workers=workers, cache=cache)
-    return [{k: r[k] for k in ("design", "scenario", "rms_tracking_error_m", "governor_active_fraction",
+    return [{k: r[k] for k in ("design", "scenario", "rms_tracking_error_last_5s_m", "governor_active_fraction",
                                "violations")} for r in rows]
 
 
@@ -680,10 +682,10 @@ def study_markdown(rows: Sequence[dict[str, Any]], summary: dict[str, Any]) -> s
                         f"{r['physical_rate_in_wind_rad_s']:.3f} | {r['violations']} |")
         text += ["", "| scenario | design | rms error, last 5 s [m] | governor active |", "|---|---|---|---|"]
         for r in summary["price"]["tracking"]:
-            text.append(f"| {r['scenario']} | {r['design']} | {r['rms_tracking_error_m']:.3f} | "
+            text.append(f"| {r['scenario']} | {r['design']} | {r['rms_tracking_error_last_5s_m']:.3f} | "
                         f"{100 * r['governor_active_fraction']:.0f} % |")
     return "\n".join(text)
 
 
 def _fmt3(value: Any) -> str:
-    return "n/a" if value is None else f"{value:.3g}"
+    return format_cell(value, "{:.3g}", missing="n/a")

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from refgov.base.formatting import format_cell
 from refgov.io.cache import CacheSetting
 from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.quadrotor.config import ScenarioOverrides
@@ -341,7 +342,7 @@ def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None
     console = console or _console()
     table = Table(title=f"{run.scenario.name} ({run.summary['governor']})", show_header=False)
     for key, value in run.summary.items():
-        table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
+        table.add_row(key, format_cell(value, "{:.4g}") if isinstance(value, float) else str(value))
     console.print(table)
     if out_dir is not None:
         console.print(f"written to {out_dir}/")

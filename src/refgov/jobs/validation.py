@@ -72,9 +72,9 @@ def flight_row(result: SimulationResult, **extra: Any) -> dict[str, Any]:
     Keys (besides ``extra``): ``scenario, plant, governor, min_rotor_thrust_N,
     max_rotor_thrust_N, max_abs_pitch_deg, max_abs_roll_deg, max_angle_deg`` (``max |theta|,
     |phi|``), ``max_tilt_deg`` (thrust-axis tilt ``acos(cos theta cos phi)``), ``violations``,
-    ``max_violation``, ``max_thrust_violation_N``, ``max_angle_violation_deg``,
-    ``max_intersample_violation``, ``saturated_samples``, ``rms_tracking_error_m``,
-    ``final_mean_radius_m``, ``governor_active_fraction``, ``envelope_kept`` (no sample
+    ``max_thrust_violation_N``, ``max_angle_violation_deg``,
+    ``max_intersample_violation``, ``saturated_samples``, ``rms_tracking_error_m`` (the whole
+    flight), ``rms_tracking_error_last_5s_m``, ``final_mean_radius_m`` (None off a circle), ``governor_active_fraction``, ``envelope_kept`` (no sample
     violation), ``wall_seconds``. All against the true envelope.
     """
     m = flight_metrics(result)
@@ -89,12 +89,12 @@ def flight_row(result: SimulationResult, **extra: Any) -> dict[str, Any]:
         "max_angle_deg": math.degrees(m["max_angle_rad"]),
         "max_tilt_deg": math.degrees(m["max_tilt_rad"]),
         "violations": m["violations"],
-        "max_violation": m["max_violation"],
         "max_thrust_violation_N": m["max_thrust_violation_N"],
         "max_angle_violation_deg": math.degrees(m["max_angle_violation_rad"]),
         "max_intersample_violation": m["max_intersample_violation"],
         "saturated_samples": m["saturated_samples"],
         "rms_tracking_error_m": m["rms_tracking_error_m"],
+        "rms_tracking_error_last_5s_m": m["rms_tracking_error_final_window_m"],
         "final_mean_radius_m": m["final_mean_radius_m"],
         "governor_active_fraction": m["governor_active_fraction"],
         "envelope_kept": m["violations"] == 0,
@@ -259,7 +259,7 @@ def smallest_restoring_margin(
     dict
         ``restored`` (bool), ``thrust_margin_N``, ``angle_margin_deg`` (the restoring pair, or the
         last tried when none restored), ``rows`` (the flight rows at that pair) and ``tried``: per
-        grid point evaluated, ``thrust_margin_N, angle_margin_deg, violations, max_violation,
+        grid point evaluated, ``thrust_margin_N, angle_margin_deg, violations,
         max_thrust_violation_N, max_angle_violation_deg, max_intersample_violation, design_seconds,
         rms_tracking_error_m`` (the largest over the scenarios).
     """
@@ -286,7 +286,6 @@ def smallest_restoring_margin(
             "thrust_margin_N": tm[i],
             "angle_margin_deg": am[j],
             "violations": int(sum(r["violations"] for r in rows)),
-            "max_violation": max(r["max_violation"] for r in rows),
             "max_thrust_violation_N": max(r["max_thrust_violation_N"] for r in rows),
             "max_angle_violation_deg": max(r["max_angle_violation_deg"] for r in rows),
             "max_intersample_violation": max((r["max_intersample_violation"] or 0.0) for r in rows),

@@ -79,6 +79,24 @@ def _is_hurwitz_quartic(a3: float, a2: float, a1: float, a0: float) -> bool:
     )
 
 
+#: The limits a TOML (and :meth:`QuadrotorParameters.replace`) may give in degrees.
+DEGREE_KEYS: dict[str, str] = {"theta_max_deg": "theta_max", "phi_max_deg": "phi_max"}
+
+
+def _limits_in_radians(data: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` with ``theta_max_deg``/``phi_max_deg`` turned into ``theta_max``/``phi_max`` (rad).
+
+    Raises ConfigError when a limit is given both ways.
+    """
+    kwargs = dict(data)
+    for deg_key, name in DEGREE_KEYS.items():
+        if deg_key in kwargs:
+            if name in kwargs:
+                raise ConfigError(f"Give either '{name}' (rad) or '{deg_key}' (deg), not both.")
+            kwargs[name] = math.radians(_as_float(deg_key, kwargs.pop(deg_key)))
+    return kwargs
+
+
 @dataclasses.dataclass(frozen=True)
 class QuadrotorParameters:
     """Parameters of the simplified quadrotor model, its controllers and its envelope.
@@ -271,13 +289,7 @@ class QuadrotorParameters:
         if not isinstance(data, Mapping):
             raise ConfigError(f"Quadrotor parameters must be a table/mapping, got {type(data).__name__}.")
         known = {f.name for f in dataclasses.fields(cls)}
-        kwargs = dict(data)
-        for name in ("theta_max", "phi_max"):
-            deg_key = f"{name}_deg"
-            if deg_key in kwargs:
-                if name in kwargs:
-                    raise ConfigError(f"Give either '{name}' (rad) or '{deg_key}' (deg), not both.")
-                kwargs[name] = math.radians(_as_float(deg_key, kwargs.pop(deg_key)))
+        kwargs = _limits_in_radians(data)
         reject_unknown_keys(kwargs, known, "quadrotor parameter(s)")
         return cls(**kwargs)
 
@@ -334,7 +346,8 @@ class QuadrotorParameters:
         Parameters
         ----------
         **changes
-            Field names and their new values (the units of the fields).
+            Field names and their new values (the units of the fields); ``theta_max_deg`` and
+            ``phi_max_deg`` (deg) may replace ``theta_max`` and ``phi_max`` (rad), as in a TOML.
 
         Raises
         ------
@@ -342,6 +355,7 @@ class QuadrotorParameters:
             On an unknown field name or an invalid value.
         """
         known = {f.name for f in dataclasses.fields(self)}
+        changes = _limits_in_radians(changes)
         reject_unknown_keys(changes, known, "quadrotor parameter(s)")
         return dataclasses.replace(self, **changes)
 

@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from refgov.base.formatting import format_cell
 from refgov.jobs.campaign.engine import run_campaign
 from refgov.jobs.campaign.outputs import group_stats
 from refgov.jobs.campaign.spec import CampaignSpec, fastest_implementation
@@ -39,7 +40,7 @@ def demo_spec(params: QuadrotorParameters, count: int = DEMO_CASES,
 
 
 def _fmt(value: Any, spec: str = "{:.3g}") -> str:
-    return "-" if value is None else spec.format(value)
+    return format_cell(value, spec)
 
 
 def demo_campaign(

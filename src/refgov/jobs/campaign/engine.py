@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 from typing import Any, ClassVar
 
+from refgov.base.formatting import format_cell
 from refgov.jobs import batches
 from refgov.jobs.batches import Batch
 from refgov.jobs.campaign.designs import build_design
@@ -258,7 +259,7 @@ def print_summary(outcome: CampaignOutcome, console: Any | None = None) -> None:
     for col in ("plant / design", "flights", "refused", "errors", "with violations",
                 "worst thrust margin (N)", "worst angle margin (deg)"):
         table.add_column(col, justify="right")
-    fmt = lambda v: "-" if v is None else f"{v:.3g}"  # noqa: E731
+    fmt = format_cell
     for name, g in s["by_plant_and_design"].items():
         table.add_row(name, str(g["flights"]), str(g["refused"]), str(g["errors"]),
                       str(g["with_violations"]), fmt(g["worst_thrust_margin_N"]),

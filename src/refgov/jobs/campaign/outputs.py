@@ -116,7 +116,8 @@ def group_stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "with_violations": int(np.count_nonzero(v > 0)),
         "violations_total": int(np.sum(v)) if v.size else 0,
         "violations_max": int(np.max(v)) if v.size else None,
-        "max_violation": _finite(_values(flown, "max_violation"), np.max),
+        "max_thrust_violation_N": _finite(_values(flown, "max_thrust_violation_N"), np.max),
+        "max_angle_violation_deg": _finite(_values(flown, "max_angle_violation_deg"), np.max),
         "max_intersample_violation": _finite(_values(flown, "max_intersample_violation"), np.max),
         "worst_thrust_margin_N": _finite(_values(flown, "worst_thrust_margin_N"), np.min),
         "worst_angle_margin_deg": _finite(_values(flown, "worst_angle_margin_deg"), np.min),
@@ -137,8 +138,8 @@ def worst_flights(rows: Sequence[dict[str, Any]], count: int = WORST_FLIGHTS) ->
     """The flights with most violating samples, then the largest excess over the envelope."""
     flown = [r for r in rows if r["refused"] != 1.0 and not r["error"]]
     ranked = sorted(flown, key=lambda r: (-r["violations"], -np.nan_to_num(r["max_excess"], nan=-np.inf)))
-    keys = ("flight_id", "plant", "design", "trajectory", "wind", "violations", "max_violation",
-            "max_excess", "worst_thrust_margin_N", "worst_angle_margin_deg",
+    keys = ("flight_id", "plant", "design", "trajectory", "wind", "violations", "max_thrust_violation_N",
+            "max_angle_violation_deg", "max_excess", "worst_thrust_margin_N", "worst_angle_margin_deg",
             "max_intersample_violation", "inadmissible_steps")
     return [{k: r[k] for k in keys} for r in ranked[:count]]
 

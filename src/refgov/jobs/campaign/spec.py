@@ -30,8 +30,9 @@ All keys, with their defaults (SI units; angles in rad)::
 
     [parameters]                  # the base vehicle: QuadrotorParameters fields
     [vehicles]                    # lists of values; every combination is a vehicle, each case
-    mass = [0.61]                 # draws one (each vehicle needs its own set design)
-    d_x = [0.544]                 # (any numeric QuadrotorParameters field may be listed)
+    m = [0.61]                    # draws one (each vehicle needs its own set design); the
+    d_x = [0.544]                 # config's names: any numeric QuadrotorParameters field, and
+                                  # theta_max_deg / phi_max_deg (mass is read as m)
 
     [trajectory]
     kinds = ["circle", "ramp", "lemniscate", "waypoints"]    # each case draws one
@@ -79,7 +80,7 @@ import numpy as np
 from refgov.base.errors import ConfigError
 from refgov.base.extras import available
 from refgov.base.options import Initialisation, KappaMethod, Lifting, PlantName, values
-from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.parameters import DEGREE_KEYS, QuadrotorParameters
 from refgov.io.inputs import read_toml
 from refgov.jobs.campaign.cases import CAMPAIGN_VERSION, Case, DesignChoice, Flight
 from refgov.jobs.campaign.distributions import (
@@ -474,7 +475,9 @@ def _wind_tables(table: Mapping[str, Any] | None) -> tuple[tuple[str, Any], ...]
 def _vehicle_lists(table: Any) -> tuple[tuple[str, tuple[float, ...]], ...]:
     fields = {f.name: f for f in dataclasses.fields(QuadrotorParameters)}
     numeric = sorted(n for n, f in fields.items() if f.type in ("float", float))
-    known = tuple(sorted(_VEHICLE_ALIASES)) + tuple(numeric)
+    # the config's own names (m, theta_max_deg, ...: QuadrotorParameters.replace takes them all)
+    # and the older alias mass
+    known = tuple(sorted(_VEHICLE_ALIASES)) + tuple(numeric) + tuple(DEGREE_KEYS)
     table = _check_keys("vehicles", table, known)
     for alias, name in _VEHICLE_ALIASES.items():
         if alias in table and name in table:

@@ -40,6 +40,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from refgov.base.formatting import format_cell
 from refgov.jobs import batches
 from refgov.jobs.batches import Batch
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -329,7 +330,8 @@ def _summary(spec: SweepSpec, params: QuadrotorParameters, run: JournaledRun, *,
                 "violations_max": int(np.nanmax(gv)),
                 "violations_total": int(np.nansum(gv)),
                 "points_with_violations": int(np.count_nonzero(gv > 0)),
-                "max_violation": float(np.nanmax(col("gov_max_violation"))),
+                "max_thrust_violation_N": float(np.nanmax(col("gov_max_thrust_violation_N"))),
+                "max_angle_violation_deg": float(np.degrees(np.nanmax(col("gov_max_angle_violation_rad")))),
                 "max_excess": float(np.nanmax(col("gov_max_excess"))),
                 "max_intersample_violation": float(np.nanmax(col("gov_max_intersample_violation"))),
                 "inadmissible_steps_total": int(np.nansum(col("gov_inadmissible_steps"))),
@@ -343,7 +345,8 @@ def _summary(spec: SweepSpec, params: QuadrotorParameters, run: JournaledRun, *,
         ungoverned = {
             "points_breaking_limits": int(np.count_nonzero(uv > 0)),
             "violations_max": int(np.max(uv)),
-            "max_violation": float(np.max(col("ungov_max_violation"))),
+            "max_thrust_violation_N": float(np.max(col("ungov_max_thrust_violation_N"))),
+            "max_angle_violation_deg": float(np.degrees(np.max(col("ungov_max_angle_violation_rad")))),
             "max_excess": float(np.max(col("ungov_max_excess"))),
             "points_tracked": int(np.sum(col("ungov_tracked"))),
         }
@@ -390,7 +393,7 @@ def print_summary(outcome: SweepOutcome, console: Any | None = None) -> None:
         for col in ("R (m)", "mass (kg)", "offset (m)", "tracked w (rad/s)",
                     "physical w_max (rad/s)", "ratio", "ungoverned breaks from"):
             table.add_column(col, justify="right")
-        fmt = lambda v: "-" if v is None else f"{v:.3g}"  # noqa: E731
+        fmt = format_cell
         for e in s["envelope"]:
             table.add_row(f"{e['radius_m']:g}", f"{e['mass_kg']:g}",
                           f"({e['offset_m'][0]:g}, {e['offset_m'][1]:g})",

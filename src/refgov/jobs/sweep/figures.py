@@ -66,7 +66,7 @@ def _cells(rows: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
         i = int(np.searchsorted(radii, r["radius_m"]))
         j = int(np.searchsorted(rates, r["rate_rad_s"]))
         filled[i, j] = True
-        err[i, j] = np.fmax(err[i, j], r["gov_rms_tracking_error_m"])
+        err[i, j] = np.fmax(err[i, j], r["gov_rms_tracking_error_final_window_m"])
         ratio[i, j] = np.fmin(ratio[i, j], r["gov_speed_ratio"])
         breaks[i, j] |= r["ungov_violations"] > 0
         tracked[i, j] &= r["gov_tracked"] == 1.0
@@ -91,7 +91,7 @@ def envelope_map(rows: Sequence[dict[str, Any]], params: QuadrotorParameters,
     random = spec is not None and spec.random is not None
     rates = np.array([r["rate_rad_s"] for r in rows])
     radii = np.array([r["radius_m"] for r in rows])
-    err = np.array([r["gov_rms_tracking_error_m"] for r in rows])
+    err = np.array([r["gov_rms_tracking_error_final_window_m"] for r in rows])
     ratio = np.array([r["gov_speed_ratio"] for r in rows])
     breaks = np.array([r["ungov_violations"] > 0 for r in rows])
     finite = err[np.isfinite(err) & (err > 0)]
@@ -198,7 +198,7 @@ def sweep_figures(rows: Sequence[dict[str, Any]], params: QuadrotorParameters,
 
     Figures need governed flights; without them (``governed=False``) none is drawn.
     """
-    rows = [r for r in rows if np.isfinite(r["gov_rms_tracking_error_m"])]
+    rows = [r for r in rows if np.isfinite(r["gov_rms_tracking_error_final_window_m"])]
     if not rows:
         return {}
     out = {"envelope_map": envelope_map(rows, params, spec)}

@@ -37,7 +37,7 @@ POINT_COLUMNS: tuple[str, ...] = (
 )
 #: Per-flight metrics; each appears twice in the table, as ``gov_<name>`` and ``ungov_<name>``.
 FLIGHT_METRICS: tuple[str, ...] = (
-    "rms_tracking_error_m",        # distance to the reference point, rms over the final window
+    "rms_tracking_error_final_window_m",  # distance to the reference point, rms, final window
     "final_mean_radius_m",         # mean distance to the centre over the final window
     "achieved_speed_mps",          # mean |(v_x, v_y)| over the final window
     "achieved_rate_rad_s",         # mean angular rate about the centre over the final window
@@ -53,7 +53,8 @@ FLIGHT_METRICS: tuple[str, ...] = (
     "max_angle_rad",               # max(|theta|, |phi|) over the flight
     "max_tilt_rad",                # true tilt of the thrust axis, acos(cos theta cos phi)
     "violations",                  # samples where an envelope constraint is broken (refgov.flight.metrics)
-    "max_violation",               # largest violation at the samples (N or rad; 0 inside)
+    "max_thrust_violation_N",      # how far a rotor thrust left [0, T_max] at the samples (0 inside)
+    "max_angle_violation_rad",     # how far |theta| or |phi| passed its limit at the samples
     "max_excess",                  # largest excess over the envelope (N or rad; < 0 inside)
     "max_intersample_violation",   # largest violation between samples (refgov.flight.metrics points)
     "max_intersample_excess",      # largest excess between samples (< 0 inside)
@@ -113,13 +114,13 @@ def flight_metrics(result: SimulationResult, point: SweepPoint,
     # rate on a smaller circle (paper Fig. 7), so the speed must match too.
     # The mean rate about the centre is also fooled by a drone on an off-centre, wobbling orbit,
     # so the drone must also stay near its reference point.
-    rms_err = m["rms_tracking_error_m"]
+    rms_err = m["rms_tracking_error_final_window_m"]
     tracked = (abs(ratio - 1.0) <= tracked_tolerance
                and abs(speed_ratio - 1.0) <= tracked_tolerance
                and rms_err <= tracked_tolerance * point.radius)
     inter = m["max_intersample_excess"]
     return {
-        "rms_tracking_error_m": rms_err,
+        "rms_tracking_error_final_window_m": rms_err,
         "final_mean_radius_m": m["final_mean_radius_m"],
         "achieved_speed_mps": m["final_mean_speed_mps"],
         "achieved_rate_rad_s": m["final_angular_rate_rad_s"],
@@ -134,7 +135,8 @@ def flight_metrics(result: SimulationResult, point: SweepPoint,
         "max_angle_rad": m["max_angle_rad"],
         "max_tilt_rad": m["max_tilt_rad"],
         "violations": float(m["violations"]),
-        "max_violation": m["max_violation"],
+        "max_thrust_violation_N": m["max_thrust_violation_N"],
+        "max_angle_violation_rad": m["max_angle_violation_rad"],
         "max_excess": m["max_excess"],
         "max_intersample_violation": float("nan") if inter is None else max(inter, 0.0),
         "max_intersample_excess": float("nan") if inter is None else inter,

@@ -67,7 +67,8 @@ __all__ = [
 
 #: Bump when what a point's row means changes (new metrics, other definitions): old journal
 #: entries then no longer match any point and are flown again.
-SWEEP_VERSION = 3  # 3: one meaning per name (refgov.flight.metrics): max_angle/max_tilt, violation/excess
+SWEEP_VERSION = 4  # 3: one meaning per name (refgov.flight.metrics): max_angle/max_tilt, violation/excess;
+# 4: rms_tracking_error_final_window_m, max_thrust_violation_N and max_angle_violation_rad (issue 24)
 
 #: Default circle radii, m (the paper's 1.8 m between a tighter and a wider circle).
 DEFAULT_RADII: tuple[float, ...] = (1.0, 1.8, 2.5)

@@ -1,0 +1,39 @@
+"""Numbers in printed tables: one formatter, so that none shows ``-0``.
+
+A value that rounds to zero in the table's format (``-1e-15`` as ``{:.3f}``, or ``-0.0``) is
+printed without its sign: ``-0.000`` reads as a (tiny) violation where there is none. Files
+that keep values exactly (``flights.csv``, ``sweep.csv``, ``summary.json``) are not formatted
+here.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+__all__ = ["format_cell"]
+
+_NEGATIVE_ZERO = re.compile(r"^-(?=[0.]*(?:e[+-]?\d+)?$)")
+
+
+def format_cell(value: Any, spec: str = "{:.3g}", missing: str = "-") -> str:
+    """``spec.format(value)`` for a table, ``missing`` for None, never a signed zero.
+
+    Parameters
+    ----------
+    value
+        A number, None, or anything ``spec`` formats (then returned as formatted).
+    spec
+        A :meth:`str.format` pattern with one field.
+    missing
+        The text for None.
+
+    Returns
+    -------
+    str
+        The formatted value; ``"-0"``, ``"-0.000"`` or ``"-0e+00"`` lose their minus sign.
+    """
+    if value is None:
+        return missing
+    text = spec.format(value)
+    return _NEGATIVE_ZERO.sub("", text)
