@@ -230,3 +230,72 @@ def test_the_readme_config_example_loads(tmp_path: Path) -> None:
         load_config(config)  # raises on any key the code does not accept
     _, overrides = load_config(tmp_path / "example0.toml")
     assert isinstance(overrides.trajectory, MinimumSnapPath)
+
+
+# ------------------------------------------------------------------ the end of a samples path
+def _moving_circle(path: Path, end: float = 10.0) -> None:
+    """A 1 m circle at 0.5 rad/s sampled to ``end``: still moving (0.5 m/s) at its last sample."""
+    t = np.linspace(0.0, end, 201)
+    lines = ["t,x,y"] + [f"{float(a)!r},{float(np.cos(0.5 * a))!r},{float(np.sin(0.5 * a))!r}" for a in t]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def test_a_moving_end_flown_past_warns_once_naming_the_step(tmp_path: Path) -> None:
+    import warnings
+
+    from refgov.base.errors import RefgovWarning
+    from refgov.flight.simulation import simulate
+    from refgov.quadrotor.parameters import QuadrotorParameters
+
+    _moving_circle(tmp_path / "c.csv")
+    traj = trajectory_from_mapping({"kind": "samples", "file": "c.csv"}, tmp_path)
+    speed = float(np.hypot(*traj.end_velocity()))
+    assert speed == pytest.approx(0.5, rel=1e-6)  # the circle's speed R w, from the spline
+    s0 = np.zeros(8)
+    s0[:2] = traj.flat(0.0).pos
+    with pytest.warns(RefgovWarning) as caught:
+        simulate(QuadrotorParameters(), traj, s0, 20.0)
+    assert len(caught) == 1
+    text = str(caught[0].message)
+    assert "\n" not in text and "steps to rest at t = 10 s" in text and 'hold = "rest"' in text
+    assert "0.5 m/s at t = 10 s" in text
+    with warnings.catch_warnings():  # not flown past the end, or the hold chosen: silent
+        warnings.simplefilter("error", RefgovWarning)
+        simulate(QuadrotorParameters(), traj, s0, 9.0)
+        for hold in ("rest", "last"):
+            chosen = trajectory_from_mapping({"kind": "samples", "file": "c.csv", "hold": hold}, tmp_path)
+            simulate(QuadrotorParameters(), chosen, s0, 12.0)
+
+
+def test_hold_last_flies_on_at_the_last_velocity_and_rest_stops(tmp_path: Path) -> None:
+    _moving_circle(tmp_path / "c.csv")
+    last = trajectory_from_mapping({"kind": "samples", "file": "c.csv", "hold": "last"}, tmp_path)
+    rest = trajectory_from_mapping({"kind": "samples", "file": "c.csv", "hold": "rest"}, tmp_path)
+    end = last.flat(10.0)
+    v = np.array([-0.5 * np.sin(5.0), 0.5 * np.cos(5.0)])  # the circle's velocity at t = 10 s
+    np.testing.assert_allclose(end.d1, v, rtol=0, atol=1e-4)  # the spline's, near the circle's
+    later = last.flat(np.array([12.0, 15.0]))
+    np.testing.assert_allclose(later.pos, end.pos + np.outer([2.0, 5.0], end.d1), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(later.d1, np.broadcast_to(end.d1, (2, 2)))
+    assert not later.d2.any() and not later.d3.any() and not later.d4.any()
+    stopped = rest.flat(np.array([12.0]))
+    np.testing.assert_allclose(stopped.pos[0], rest.flat(10.0).pos, rtol=0, atol=0)
+    assert not stopped.d1.any()
+    # before the end both are the same spline
+    np.testing.assert_array_equal(last.flat(np.array([3.0, 9.9])).as_array(),
+                                  rest.flat(np.array([3.0, 9.9])).as_array())
+    with pytest.raises(ConfigError, match="trajectory.hold"):
+        trajectory_from_mapping({"kind": "samples", "file": "c.csv", "hold": "stop"}, tmp_path)
+
+
+def test_the_command_line_warns_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _moving_circle(tmp_path / "c.csv")
+    config = tmp_path / "c.toml"
+    config.write_text('[scenario]\nduration = 12.0\n[trajectory]\nkind = "samples"\nfile = "c.csv"\n',
+                      encoding="utf-8")
+    assert main(["simulate", "paper-a", "--config", str(config), "--out", str(tmp_path / "o")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("refgov: warning: the samples path still moves"), err
+    config.write_text(config.read_text(encoding="utf-8") + 'hold = "rest"\n', encoding="utf-8")
+    assert main(["simulate", "paper-a", "--config", str(config), "--out", str(tmp_path / "p")]) == 0
+    assert capsys.readouterr().err == ""

@@ -9,6 +9,11 @@ and exit status 2.
 from __future__ import annotations
 
 
+class RefgovWarning(UserWarning):
+    """Something refgov does that the user may not expect, said in one line (the command line
+    prints ``refgov: warning: ...``); never a refusal."""
+
+
 class RefgovError(Exception):
     """Base class of every error raised on purpose by refgov."""
 

@@ -24,7 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from refgov.flight import metrics
-from refgov.base.errors import ConfigError, RefgovError
+from refgov.base.errors import ConfigError, RefgovError, RefgovWarning
 from refgov.core.governors.polynomial import GovernorStep
 from refgov.flight.metrics import ACTIVE_KAPPA_TOL, INTERSAMPLE_POINTS, intersample_fractions
 from refgov.flight.plants.base import FlightRecord, Plant
@@ -405,6 +405,12 @@ def simulate(
 
     # Everything that does not depend on the state is computed before the loop.
     t = np.arange(N) * Ts
+    overrun = getattr(trajectory, "overrun_warning", None)  # a samples path flown past its end
+    message = overrun(float(t[-1])) if callable(overrun) else None
+    if message:
+        import warnings
+
+        warnings.warn(message, RefgovWarning, stacklevel=2)
     # A failed stream is NaN on purpose and a huge path may overflow: neither is worth a raw
     # NumPy warning; the start is checked just below and later samples go to the policy as NaN.
     with np.errstate(over="ignore", invalid="ignore"):

@@ -431,11 +431,18 @@ class SplinePath:
     knots is four times continuously differentiable, so ``d4`` exists and is continuous; the
     derivatives are the spline's own (exact).
 
-    Before the first sample the path holds the spline's value there, after the last it holds the
-    value at the last time; every derivative is 0 outside. **The path should end at rest**: if
-    the samples still move at the last time, the velocity (and higher derivatives) jump to 0
-    there and the nominal reference jumps with them (the governor keeps the envelope, the drone
-    brakes hard). Likewise a path that starts moving at its first time makes a jump there.
+    Before the first sample the path holds the spline's value there, every derivative 0. After
+    the last it is held as ``hold`` says:
+
+    - ``"rest"``: the value at the last time, every derivative 0. **The path should then end at
+      rest**: if the samples still move at the last time, the velocity (and higher derivatives)
+      jump to 0 there and the nominal reference jumps with them (the governor keeps the
+      envelope, the drone brakes hard).
+    - ``"last"``: on at the last velocity, in a straight line (acceleration and higher 0).
+    - ``"auto"`` (the default): ``"rest"``, and a flight past the end of a path that still moves
+      there gets a one-line warning naming the time of the step (:meth:`overrun_warning`).
+
+    A path that starts moving at its first time makes a jump there likewise.
 
     Parameters
     ----------
@@ -445,15 +452,22 @@ class SplinePath:
         Sample positions, m; finite.
     smoothing : float
         FITPACK's ``s`` per axis, m^2 (>= 0; 0 interpolates).
+    hold : {"auto", "rest", "last"}
+        What the path does after its last sample (above).
     """
 
     t: np.ndarray
     xy: np.ndarray
     smoothing: float = 0.0
+    hold: str = "auto"
     _splines: tuple[scipy.interpolate.BSpline, ...] = dataclasses.field(init=False, repr=False)
 
     #: Degree of the spline.
     degree: ClassVar[int] = 5
+    #: The ways to hold the end (``hold``).
+    HOLDS: ClassVar[tuple[str, ...]] = ("auto", "rest", "last")
+    #: A path whose end speed is below this is at rest there, m/s (the warning's threshold).
+    REST_SPEED_MPS: ClassVar[float] = 1e-3
 
     def __post_init__(self) -> None:
         try:
@@ -471,6 +485,9 @@ class SplinePath:
             raise ConfigError("Spline samples must be finite.")
         if np.any(np.diff(t) <= 0.0):
             raise ConfigError("Spline sample times must increase strictly.")
+        if not isinstance(self.hold, str) or self.hold not in self.HOLDS:
+            raise ConfigError(f"Trajectory parameter 'hold' must be one of "
+                              f"{', '.join(repr(h) for h in self.HOLDS)}, got {self.hold!r}.")
         smoothing = _finite("smoothing", self.smoothing)
         if smoothing < 0.0:
             raise ConfigError(f"Trajectory parameter 'smoothing' must be >= 0, got {smoothing!r}.")
@@ -505,4 +522,31 @@ class SplinePath:
         values = [np.stack([spl(tf, nu=k) for spl in self._splines], axis=-1) for k in range(5)]
         first = np.array([spl(self.t[0]) for spl in self._splines], dtype=float)
         last = np.array([spl(self.t[-1]) for spl in self._splines], dtype=float)
-        return _hold_outside(t, float(self.t[0]), self.end_time, first, last, values)
+        out = _hold_outside(t, float(self.t[0]), self.end_time, first, last, values)
+        if self.hold != "last":
+            return out
+        # on at the last velocity: p(t) = p_end + v_end (t - t_end), the rest 0 (already)
+        v_end = self.end_velocity()
+        after = (t >= self.end_time)[..., None]
+        dt = (t - self.end_time)[..., None]
+        return FlatOutput(np.where(after, last + v_end * dt, out.pos),
+                          np.where(after, v_end, out.d1), out.d2, out.d3, out.d4)
+
+    def end_velocity(self) -> np.ndarray:
+        """The path's velocity at its last sample, m/s, shape (2,)."""
+        return np.array([spl(self.t[-1], nu=1) for spl in self._splines], dtype=float)
+
+    def overrun_warning(self, last_time: float) -> str | None:
+        """The one line a flight whose last sample is at ``last_time`` s deserves, or None.
+
+        Only with ``hold = "auto"``, a flight that reaches the path's last time and a path that
+        still moves there (speed above :data:`REST_SPEED_MPS`): the reference steps to rest at
+        the last time.
+        """
+        speed = float(np.hypot(*self.end_velocity()))
+        if self.hold != "auto" or last_time < self.end_time or speed <= self.REST_SPEED_MPS:
+            return None
+        return (f"the samples path still moves at its end ({speed:.3g} m/s at t = {self.end_time:g} s) "
+                f"and the flight goes on to t = {last_time:g} s: its reference steps to rest at "
+                f"t = {self.end_time:g} s; choose hold = \"rest\" (stop there) or \"last\" (fly on "
+                f"at that velocity) in [trajectory]")

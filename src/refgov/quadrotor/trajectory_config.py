@@ -11,7 +11,9 @@ The table names a ``kind`` and its keys (SI units)::
                              #   times = [t_0, ...] (s, strictly increasing, t_0 >= 0) or
                              #   speed (m/s > 0, the cruise speed)
     kind = "samples"         # file = "path.csv" (t, x, y; relative to the config file's folder),
-                             #   smoothing (m^2 >= 0, default 0: interpolate)
+                             #   smoothing (m^2 >= 0, default 0: interpolate), hold = "rest"
+                             #   (stop at the last sample) or "last" (fly on at its velocity);
+                             #   without hold, a path flown past a moving end gets a warning
 
 ``center`` defaults to ``[0, 0]`` and ``phase`` to 0. ``waypoints`` fly a
 :class:`~refgov.quadrotor.trajectories.MinimumSnapPath` (at rest at both ends, the drone waits at the first
@@ -44,7 +46,7 @@ TRAJECTORY_KINDS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
     "ramp": (("radius", "rate_start", "rate_end", "ramp_duration"), {"center": [0.0, 0.0], "phase": 0.0}),
     "lemniscate": (("scale", "rate"), {"center": [0.0, 0.0], "phase": 0.0}),
     "waypoints": (("points",), {"times": None, "speed": None}),
-    "samples": (("file",), {"smoothing": 0.0}),
+    "samples": (("file",), {"smoothing": 0.0, "hold": "auto"}),
 }
 
 
@@ -149,9 +151,13 @@ def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajector
     if not path.is_absolute():
         path = Path(base_dir) / path
     smoothing = _number("smoothing", values["smoothing"], "nonnegative")
+    hold = values["hold"]
+    if not isinstance(hold, str) or hold not in ("rest", "last", "auto"):
+        raise ConfigError(f"{_key('hold')} must be \"rest\" (stop at the last sample) or \"last\" "
+                          f"(fly on at its velocity), got {hold!r}.")
     t, xy = read_samples(path)
     try:
-        return SplinePath(t, xy, smoothing)
+        return SplinePath(t, xy, smoothing, hold)
     except ConfigError as exc:
         raise ConfigError(f"Samples file {path}: {exc}") from None
 
