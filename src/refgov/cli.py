@@ -445,6 +445,7 @@ def export_c(
     from refgov.jobs import runs
     from refgov.export import generate_c, write_c_export
     from refgov.export.fields import load_sets_npz
+    from refgov.export.provenance import quadrotor_provenance
     from refgov.io.results import to_json
 
     from refgov.quadrotor.design import design_fingerprint
@@ -455,7 +456,7 @@ def export_c(
                                   cache=_cache_setting(True), disturbance=disturbance)
     else:
         source = load_sets_npz(sets, design_fingerprint(params, disturbance), lifting.value,
-                               params.decay_factor)
+                               params.decay_factor, quadrotor_provenance(params, disturbance))
     export = generate_c(source, precision.value)  # everything generated before anything is written
     with staged_outputs(out):
         write_c_export(export, out)

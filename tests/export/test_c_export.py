@@ -191,6 +191,66 @@ def test_export_c_from_sets_npz_matches_designing(tmp_path: Path, designs) -> No
     assert (tmp_path / "a" / SOURCE_NAME).read_text() == (tmp_path / "b" / SOURCE_NAME).read_text()
 
 
+def test_manifest_and_header_record_what_the_set_is_for(exports, designs) -> None:  # noqa: ANN001
+    """Traceable export (issue 24): the vehicle, limits, design, closed loop and frames, from
+    the inputs (the parameters' own values, so the same bytes everywhere)."""
+    import math
+
+    export = exports("minimal", "float32")
+    p = designs["minimal"].params
+    m = export.manifest
+    assert m["vehicle"] == {"mass_kg": p.m, "J_xx_kg_m2": p.J_xx, "J_yy_kg_m2": p.J_yy,
+                            "J_zz_kg_m2": p.J_zz, "arm_m": p.l, "layout": p.layout,
+                            "T_max_N": p.T_max, "torque_to_thrust_m": p.rho, "d_x_per_s": p.d_x,
+                            "d_y_per_s": p.d_y, "g_mps2": p.g}
+    assert m["sample_time_s"] == p.Ts and m["decay"]["factor_per_sample"] == p.decay_factor
+    assert m["limits"]["pitch_max_rad"] == p.theta_max and m["limits"]["roll_max_rad"] == p.phi_max
+    assert m["limits"]["pitch_max_deg"] == math.degrees(p.theta_max)
+    assert m["limits"]["rotor_thrust_N"] == [0.0, p.T_max]
+    assert m["design"] == {"kind": "nominal", "disturbance": None}
+    assert m["closed_loop"]["gains"] == {"k_p": p.k_p, "k1": p.k1, "k2": p.k2, "k3": p.k3}
+    assert "positive theta accelerates +x" in m["frames"]["theta"]
+    assert "accelerates -y" in m["frames"]["phi"]
+    assert m["parameters"] == p.to_dict()
+    header = export.header
+    for words in (f"m = {p.m!r} kg", f"T_max = {p.T_max!r} N per rotor", f"Ts = {p.Ts!r} s",
+                  f"beta = {p.decay_factor!r} per sample", f"|pitch| <= {math.degrees(p.theta_max)!r} deg",
+                  "design   nominal", f"k1 = {p.k1!r}", "positive theta accelerates +x",
+                  "positive phi accelerates -y", "the set holds for that loop"):
+        assert words in header, words
+    json.dumps(m)  # plain JSON values
+
+
+def test_a_robust_export_says_so_and_for_which_disturbance(tmp_path: Path, designs) -> None:  # noqa: ANN001
+    from refgov.export.provenance import quadrotor_provenance
+    from refgov.quadrotor.disturbance import DisturbanceSpec
+
+    p = designs["minimal"].params
+    spec = DisturbanceSpec.from_mapping({"wind_max": [1.0, 0.5]})
+    record = quadrotor_provenance(p, spec)
+    assert record["design"] == {"kind": "robust", "disturbance": spec.to_dict()}
+    assert quadrotor_provenance(p, None)["design"]["kind"] == "nominal"
+    assert quadrotor_provenance(p, DisturbanceSpec())["design"]["kind"] == "nominal"  # no wind
+    # the header line, as a robust export writes it
+    from refgov.export.provenance import provenance_comment
+
+    text = provenance_comment(record)
+    assert "design   robust, [disturbance] wind_max = [1.0, 0.5]" in text
+    assert all(len(line) <= 100 for line in text.splitlines())
+
+
+def test_an_export_from_sets_npz_carries_the_config_s_record(tmp_path: Path, designs) -> None:  # noqa: ANN001
+    designs["minimal"].save(tmp_path / "sets.npz")
+    assert main(["export", "c", "--out", str(tmp_path / "a"), "--lifting", "minimal",
+                 "--sets", str(tmp_path / "sets.npz")]) == 0
+    assert main(["export", "c", "--out", str(tmp_path / "b"), "--lifting", "minimal"]) == 0
+    a = json.loads((tmp_path / "a" / MANIFEST_NAME).read_text())
+    b = json.loads((tmp_path / "b" / MANIFEST_NAME).read_text())
+    for key in ("vehicle", "limits", "design", "closed_loop", "frames", "parameters", "sample_time_s"):
+        assert a[key] == b[key], key
+    assert (tmp_path / "a" / HEADER_NAME).read_text() == (tmp_path / "b" / HEADER_NAME).read_text()
+
+
 @pytest.mark.parametrize("case", ["other parameters", "other lifting", "no fingerprint", "not npz"])
 def test_export_c_refuses_sets_that_do_not_match_the_config(
     case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], designs  # noqa: ANN001

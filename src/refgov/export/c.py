@@ -309,6 +309,8 @@ def generate_c(design_or_set: Any, precision: str = "float32") -> CExport:
         "references": [fields.state_names[i] for i in settings.reference_index],
         "decay": list(settings.decay),
         "sample_time_s": fields.sample_time,
+        **({} if fields.provenance is None else
+           {key: value for key, value in fields.provenance.items() if key != "sample_time_s"}),
         "tables": {name: int(np.asarray(v).size) * np.dtype(dtype).itemsize
                    for name, v in tables.items()},
         "sound_in_exact_arithmetic": float32,

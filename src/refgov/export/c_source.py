@@ -150,8 +150,11 @@ def header_text(fields: ExportSet, s: _Settings, real: str) -> str:
         "float64: the same answers as refgov's Python governor (rows admissible within\n"
         f" * {constants.MEMBERSHIP_TOL:g} on unit-norm rows)."
     )
+    from refgov.export.provenance import provenance_comment
+
     return _fill("refgov_governor.h.in", header_name=HEADER_NAME, lifting=fields.lifting, rows=s.rows,
                  size=s.size, fingerprint=fields.fingerprint, digest=fields.digest(), sound=sound,
+                 provenance=provenance_comment(fields.provenance),
                  state=state, refs=refs, period=period, nv=nv, nx=nx, real=real, precision=s.precision)
 
 

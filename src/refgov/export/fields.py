@@ -47,6 +47,10 @@ class ExportSet:
         Names of the ``n`` design coordinates (for the header's documentation).
     sample_time
         Sample period the set was designed for, s (None when unknown).
+    provenance
+        What the set was made for (:func:`refgov.export.provenance.quadrotor_provenance`: the
+        vehicle, limits, design, closed loop, frames), recorded in the manifest and the header;
+        None when unknown (a bare set object). Not part of :meth:`digest`.
     """
 
     H: np.ndarray
@@ -60,6 +64,7 @@ class ExportSet:
     box_upper: np.ndarray
     state_names: tuple[str, ...]
     sample_time: float | None = None
+    provenance: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         H = np.asarray(self.H, dtype=float)
@@ -166,6 +171,7 @@ def _set_fields(design_or_set: Any) -> ExportSet:
     """
     if isinstance(design_or_set, ExportSet):
         return design_or_set
+    from refgov.export.provenance import quadrotor_provenance
     from refgov.quadrotor.design import REFERENCE_INDEX, STATE_NAMES, EnvelopeDesign
 
     if isinstance(design_or_set, EnvelopeDesign):
@@ -177,6 +183,7 @@ def _set_fields(design_or_set: Any) -> ExportSet:
             decay=np.asarray(d.params.decay_factor), lifting=d.lifting,
             fingerprint=d.params.fingerprint(), box_lower=lo, box_upper=hi,
             state_names=STATE_NAMES, sample_time=float(d.params.Ts),
+            provenance=quadrotor_provenance(d.params, d.disturbance),
         )
     missing = [f for f in ("H", "h", "exponents", "reference_index", "decay", "lifting",
                            "fingerprint") if not hasattr(design_or_set, f)]
@@ -201,11 +208,12 @@ def _set_fields(design_or_set: Any) -> ExportSet:
         H=H, h=h, exponents=exponents, reference_index=tuple(s.reference_index),
         decay=np.asarray(s.decay, dtype=float), lifting=str(s.lifting),
         fingerprint=str(fingerprint), box_lower=lo, box_upper=hi, state_names=tuple(names),
-        sample_time=getattr(s, "sample_time", None),
+        sample_time=getattr(s, "sample_time", None), provenance=getattr(s, "provenance", None),
     )
 
 
-def load_sets_npz(path: str | Path, fingerprint: str, lifting: str, decay: float) -> ExportSet:
+def load_sets_npz(path: str | Path, fingerprint: str, lifting: str, decay: float,
+                  provenance: dict[str, Any] | None = None) -> ExportSet:
     """``O_inf,Z`` of a ``sets.npz`` (``refgov design --out``), checked against the config.
 
     Parameters
@@ -216,6 +224,13 @@ def load_sets_npz(path: str | Path, fingerprint: str, lifting: str, decay: float
         What the config gives: the parameters' fingerprint, the lifting and the fallback decay.
         The file must carry the same (files without a fingerprint cannot be matched and are
         refused).
+    provenance
+        The config's record (:func:`refgov.export.provenance.quadrotor_provenance`), which the
+        matching fingerprint vouches for.
+
+    Returns
+    -------
+    ExportSet
 
     Raises
     ------
@@ -269,4 +284,5 @@ def load_sets_npz(path: str | Path, fingerprint: str, lifting: str, decay: float
         reference_index=tuple(int(i) for i in arrays["reference_index"]),
         decay=np.asarray(arrays["decay"], dtype=float), lifting=lifting,
         fingerprint=fingerprint, box_lower=lo, box_upper=hi, state_names=names,
+        sample_time=None if provenance is None else provenance["sample_time_s"], provenance=provenance,
     )
