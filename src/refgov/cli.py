@@ -508,7 +508,11 @@ def _warning_line(message: str) -> None:
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
     """``warnings.showwarning`` of the command line: one line, each text once."""
-    text = f"{_one_line(message)} ({category.__name__})"
+    from refgov.base.errors import RefgovWarning
+
+    text = _one_line(message)
+    if not issubclass(category, RefgovWarning):  # refgov's own are sentences; others name their kind
+        text += f" ({category.__name__})"
     if text not in _SHOWN_WARNINGS:
         _SHOWN_WARNINGS.add(text)
         _warning_line(text)

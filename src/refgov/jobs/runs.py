@@ -332,7 +332,28 @@ def print_design(design: EnvelopeDesign, console: Any | None = None) -> None:
         table.add_row(f"O_inf,{s.name}", str(s.dim), str(s.t_star), str(s.rows),
                       str(s.rows_total), f"{s.seconds:.2f}", str(paper["t_star"]),
                       str(paper["rows"]))
-    (console or _console()).print(table)
+    console = console or _console()
+    console.print(table)
+    note = small_angle_note(design.params)
+    if note:
+        console.print(note, soft_wrap=True)
+
+
+def small_angle_note(params: QuadrotorParameters) -> str | None:
+    """One line on the small-angle model at limits past its 5 % error, or None below it (the
+    paper's 25 deg is past it: said here, in the design's output, not as a warning on every
+    run; refgov.quadrotor.validity)."""
+    import math
+
+    from refgov.quadrotor.validity import SMALL_ANGLE_ERROR, small_angle_error, small_angle_limit
+
+    worst = max(params.theta_max, params.phi_max)
+    error = small_angle_error(worst)
+    if error <= SMALL_ANGLE_ERROR:
+        return None
+    return (f"small-angle model: at the {math.degrees(worst):.4g} deg limit g a is "
+            f"{100 * error:.2g} % below the rigid body's g tan(a) ({100 * SMALL_ANGLE_ERROR:g} % "
+            f"at {math.degrees(small_angle_limit()):.1f} deg): the nonlinear plant shows what it costs")
 
 
 def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None = None) -> None:

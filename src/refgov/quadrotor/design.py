@@ -393,6 +393,9 @@ def design_envelope(
     lifting = choose(Lifting, lifting, "lifting").value
     if disturbance is not None and disturbance.is_none:
         disturbance = None
+    from refgov.quadrotor.validity import warn_model_validity
+
+    warn_model_validity(params)  # limits past the small-angle model, Ts long for the loop
     key = design_cache_key(params, lifting, disturbance)
     folder = resolve_cache_dir(cache)
     path = None if folder is None else folder / f"envelope-{key}.npz"
