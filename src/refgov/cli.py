@@ -5,7 +5,11 @@ error becomes one line on stderr and exit status 2, and nothing is written befor
 been checked. Every command writes its outputs all or nothing
 (:func:`refgov.io.results.staged_outputs`), and Ctrl-C or SIGTERM ends it with one line and status
 130 or 143 (:mod:`refgov.base.interrupts`). NumPy's floating-point warnings in refgov's code are
-errors (one line, status 2); any other warning is one ``refgov: warning:`` line.
+errors (one line, status 2); any other warning is one ``refgov: warning:`` line, and an option
+the chosen command does not use is one ``refgov: note:`` line.
+
+This module is long because it declares every command's options in one place, with the command
+line's own wording of usage errors (choices with "did you mean", bounds) beside them.
 """
 
 from __future__ import annotations
@@ -19,6 +23,26 @@ import typer
 from refgov.base.errors import RefgovError
 from refgov.base.options import Backend, GovernorName, KappaMethod, Lifting, PlantName, Precision
 from refgov.base.resources import DEFAULT_MAX_SAMPLES
+
+def _show_flags_as_flags() -> None:
+    """typer (0.29) labels every flag ``<bool>`` in the help, as if it took a value (``--json
+    true`` then fails): show the flag alone. There is no public switch; the patch touches only
+    the help's type column of boolean flags."""
+    option = getattr(getattr(typer, "core", None), "TyperOption", None)
+    shown = getattr(option, "display_type_rich", None)
+    if shown is None or getattr(shown, "_refgov", False):
+        return
+
+    def display_type_rich(self: Any, ctx: Any) -> str | None:
+        if getattr(self, "is_flag", False) and not getattr(self, "count", False):
+            return None
+        return shown(self, ctx)
+
+    display_type_rich._refgov = True  # type: ignore[attr-defined]
+    option.display_type_rich = display_type_rich
+
+
+_show_flags_as_flags()
 
 app = typer.Typer(
     name="refgov",
@@ -37,7 +61,8 @@ ConfigOption = Annotated[
 OutOption = Annotated[Optional[Path], typer.Option("--out", help="Folder for the outputs.")]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 LiftingOption = Annotated[
-    Lifting, typer.Option("--lifting", help="full: the paper's 44 coordinates; minimal: 28.")
+    Lifting, typer.Option("--lifting", help="full: the paper's 44 coordinates; minimal: 28.",
+                          case_sensitive=False)
 ]
 MaxSamplesOption = Annotated[
     int, typer.Option("--max-samples", min=1, help="Refuse a flight of more samples than this "
@@ -54,7 +79,8 @@ ClusterWorkersOption = Annotated[
 GovernorOption = Annotated[
     Optional[GovernorName],
     typer.Option("--governor", help="rg (the paper's), cg (command governor on the same set), "
-                                    "linear-rg (no lifting), clamp (autopilot's cap), none."),
+                                    "linear-rg (no lifting), clamp (autopilot's cap), none.",
+                 case_sensitive=False),
 ]
 
 
@@ -66,14 +92,25 @@ def _print_version(value: bool) -> None:
         raise typer.Exit()
 
 
+def _print_root_list(value: bool) -> None:
+    if value:
+        _print_scenarios()
+        raise typer.Exit()
+
+
 @app.callback()
 def _root(
     version: Annotated[
         bool, typer.Option("--version", help="Print the version and exit.", callback=_print_version,
                            is_eager=True)
     ] = False,
+    list_scenarios: Annotated[
+        bool, typer.Option("--list", help="Print every scenario with its description and exit "
+                                          "(as simulate --list).", callback=_print_root_list,
+                           is_eager=True)
+    ] = False,
 ) -> None:
-    del version  # handled eagerly by _print_version
+    del version, list_scenarios  # handled eagerly by their callbacks
 
 
 def _print_scenarios() -> None:
@@ -102,10 +139,12 @@ def simulate(
         bool, typer.Option("--no-governor", help="Fly the nominal controller alone.")
     ] = False,
     kappa: Annotated[
-        KappaMethod, typer.Option("--kappa", help="exact (closed form) or bisection (the paper's).")
+        KappaMethod, typer.Option("--kappa", help="exact (closed form) or bisection (the paper's).",
+                                  case_sensitive=False)
     ] = KappaMethod.exact,
     plant: Annotated[
-        PlantName, typer.Option("--plant", help="design (the paper's model), nonlinear, rotorpy.")
+        PlantName, typer.Option("--plant", help="design (the paper's model), nonlinear, rotorpy.",
+                                case_sensitive=False)
     ] = PlantName.design,
     lifting: LiftingOption = Lifting.full,
     out: OutOption = None,
@@ -122,7 +161,8 @@ def simulate(
     backend: Annotated[
         Backend, typer.Option("--backend", help="auto/numpy/numba (the Python governor), or c "
                                                 "(the C export in float64, built with cc, the "
-                                                "same answers) or c-float32 (sound float32).")
+                                                "same answers) or c-float32 (sound float32).",
+                                case_sensitive=False)
     ] = Backend.auto,
     max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
     governor: GovernorOption = None,
@@ -157,6 +197,7 @@ def simulate(
 
         raise ConfigError(f"--no-governor contradicts --governor {governor.value}; give one of them.")
     policy = GovernorName.none if no_governor else (governor or GovernorName.rg)
+    _note_ignored(policy, kappa, backend, lifting)
     params, overrides, disturbance = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
@@ -253,7 +294,7 @@ def demo(
         make_plant("rotorpy", params)  # a missing RotorPy is reported before anything runs
     with staged_outputs(out):  # the whole report or nothing
         path = report.run_demo(params, out, lifting=lifting.value, plants=chosen, workers=workers,
-                               cache=_cache_setting(True), progress=sys.stdout.isatty())
+                               cache=_cache_setting(True), progress=True)
     typer.echo(f"report: {path}")
 
 
@@ -292,7 +333,7 @@ def sweep(
     # The table, summary and figures all or none; the journal keeps each point as it finishes.
     with staged_outputs(out), resumable(len(ids), lambda: journaled_points(out, ids)):
         outcome = sweep_mod.run_sweep(spec, params, out, scheduler=scheduler, workers=workers,
-                                      progress=not json_out and sys.stderr.isatty(),
+                                      progress=not json_out,
                                       max_samples=max_samples)
     _report_journaled_run(outcome, json_out, sweep_mod.print_summary, "point")
 
@@ -338,7 +379,7 @@ def compare(
     with staged_outputs(out):  # the report and its figures all or none
         out.mkdir(parents=True, exist_ok=True)
         text = comparison_section(params, out, designs=designs, sweep=sweep, workers=workers,
-                                  cache=cache, progress=sys.stderr.isatty())
+                                  cache=cache, progress=True)
         path = write_text_atomic(out / "compare.md", "# Policies side by side\n\n" + text + "\n")
     typer.echo(f"report: {path}")
 
@@ -379,7 +420,7 @@ def robust(
     with staged_outputs(out):  # the tables, figure and robust.md all or none
         summary = robustness.run_study(params, out, plants=chosen, flights=flights, price=price,
                                        seed=seed, workers=workers, cache=_cache_setting(True),
-                                       progress=not json_out and sys.stderr.isatty(), quick=quick)
+                                       progress=not json_out, quick=quick)
     if json_out:
         sys.stdout.write(to_json(summary))
     else:
@@ -412,7 +453,7 @@ def campaign(
             total, lambda: journaled_points(out, [f.id for f in spec.flights()], is_campaign_row),
             "flights"):
         outcome = campaign_mod.run_campaign(spec, out, scheduler=scheduler, workers=workers,
-                                            progress=not json_out and sys.stderr.isatty(),
+                                            progress=not json_out,
                                             max_samples=max_samples)
     _report_journaled_run(outcome, json_out, campaign_mod.print_summary, "flight")
 
@@ -433,7 +474,8 @@ def export_c(
     lifting: LiftingOption = Lifting.full,
     precision: Annotated[
         Precision, typer.Option("--precision", help="float32: sound in exact arithmetic; "
-                                                    "float64: the Python governor's answers.")
+                                                    "float64: the Python governor's answers.",
+                                case_sensitive=False)
     ] = Precision.float32,
     sets: Annotated[
         Optional[Path], typer.Option("--sets", help="Export this sets.npz (refgov design --out) "
@@ -494,6 +536,22 @@ def _cache_setting(use_cache: bool) -> bool:
     return False
 
 
+def _note_ignored(policy: GovernorName, kappa: KappaMethod, backend: Backend, lifting: Lifting) -> None:
+    """A note for each option the chosen policy does not use (given away from its default)."""
+    what = "--no-governor" if policy is GovernorName.none else f"--governor {policy.value}"
+    uses_set = policy in (GovernorName.rg, GovernorName.cg, GovernorName.linear_rg)
+    if kappa is not KappaMethod.exact and not uses_set:
+        _note_line(f"--kappa {kappa.value} is ignored: {what} has no kappa to find.")
+    if backend is not Backend.auto and policy not in (GovernorName.rg, GovernorName.linear_rg):
+        _note_line(f"--backend {backend.value} is ignored: {what} does not run the governor's step.")
+    if lifting is not Lifting.full and policy not in (GovernorName.rg, GovernorName.cg):
+        _note_line(f"--lifting {lifting.value} is ignored: {what} uses no lifted set.")
+
+
+def _note_line(message: str) -> None:
+    sys.stderr.write(f"refgov: note: {_one_line(message)}\n")
+
+
 def _one_line(message: object) -> str:
     return " ".join(str(message).split())
 
@@ -535,6 +593,37 @@ def _run(command, argv: list[str] | None):  # noqa: ANN001, ANN202
         return command.main(args=argv, prog_name="refgov", standalone_mode=False)
 
 
+def _usage_message(exc: Any) -> str:
+    """A usage error in refgov's words: a bad choice as ``choose`` says it (with "did you mean"),
+    the rest as the parser says it without its validation library's prefix."""
+    from refgov.base.validate import did_you_mean
+
+    param = getattr(exc, "param", None)
+    descriptor = getattr(param, "type_descriptor", None)
+    cause = exc.__cause__
+    errors = getattr(cause, "errors", None)
+    if descriptor is not None and getattr(descriptor, "is_choice", False) and callable(errors):
+        given = errors()[0].get("input") if errors() else None
+        names = [getattr(c, "value", c) for c in descriptor.choices or ()]
+        option = "/".join(param.opts) or param.name
+        return (f"{option} must be one of {', '.join(map(str, names))}; got {given!r}"
+                f"{did_you_mean(given, names) or '.'}")
+    if param is not None and callable(errors) and errors():
+        error = errors()[0]
+        option = "/".join(getattr(param, "opts", ()) or ()) or param.name
+        given, kind, ctx = error.get("input"), error.get("type", ""), error.get("ctx") or {}
+        bounds = {"greater_than_equal": (">=", "ge"), "greater_than": (">", "gt"),
+                  "less_than_equal": ("<=", "le"), "less_than": ("<", "lt")}
+        if kind in bounds and bounds[kind][1] in ctx:
+            return f"{option} must be {bounds[kind][0]} {ctx[bounds[kind][1]]}; got {given!r}."
+        if kind.endswith("_parsing"):
+            return f"{option} must be {'an integer' if kind.startswith('int') else 'a number'}; got {given!r}."
+    text = exc.format_message().replace("Value error, ", "")
+    if text.startswith("Got unexpected extra argument"):
+        text += "; flags such as --json take no value"
+    return text
+
+
 def _failure_status(exc: BaseException, click_exception: type[Exception]) -> int:
     """The exit status of a command that raised ``exc``, after its one line on stderr; ``exc``
     itself when it is none of the errors the command line reports (a bug: its traceback)."""
@@ -547,7 +636,7 @@ def _failure_status(exc: BaseException, click_exception: type[Exception]) -> int
     if isinstance(exc, click_exception):
         if type(exc).__name__ == "NoArgsIsHelpError":  # `refgov` alone: its help is printed
             return 0
-        _error_line(exc.format_message())
+        _error_line(_usage_message(exc))
         return 2 if getattr(exc, "exit_code", 2) in (1, 2) else int(exc.exit_code)
     if isinstance(exc, RefgovError):
         _error_line(str(exc))

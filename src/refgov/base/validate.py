@@ -25,7 +25,7 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 
-__all__ = ["finite_number", "number_pair", "reject_unknown_keys", "unknown_keys"]
+__all__ = ["did_you_mean", "finite_number", "number_pair", "reject_unknown_keys", "unknown_keys"]
 
 #: What counts as a number (a bool, and NumPy's bool, do not).
 NUMBER_TYPES: tuple[type, ...] = (int, float, np.integer, np.floating)
@@ -75,13 +75,29 @@ def unknown_keys(data: Iterable[Any], known: Iterable[Any], *, skip: Iterable[An
     return sorted(str(k) for k in data if k not in allowed)
 
 
+def did_you_mean(word: Any, known: Iterable[Any], shown: str = "'{}'") -> str:
+    """``"; did you mean 'x'?"`` for the known name closest to ``word`` (difflib's ratio >= 0.6;
+    ``shown`` formats it), or ``""`` when none is close."""
+    import difflib
+
+    names = [str(k) for k in known]
+    close = difflib.get_close_matches(str(word), names, n=1, cutoff=0.6)
+    return f"; did you mean {shown.format(close[0])}?" if close else ""
+
+
 def reject_unknown_keys(data: Iterable[Any], known: Iterable[Any], what: str, *,
-                        list_known: Iterable[str] | None = None) -> None:
+                        list_known: Iterable[str] | None = None,
+                        aliases: dict[str, str] | None = None) -> None:
     """ConfigError ``"Unknown <what>: a, b."`` if ``data`` has keys outside ``known``.
 
-    ``list_known`` (the known keys in the order to show them) adds ``" (known: ...)"``.
+    ``list_known`` (the known keys in the order to show them) adds ``" (known: ...)"``; a known
+    key close to the first unknown one (or, in ``aliases``, the one it stands for) adds
+    ``"; did you mean 'x'?"``.
     """
+    known = list(known)
     unknown = unknown_keys(data, known)
     if unknown:
         tail = f" (known: {', '.join(list_known)})" if list_known is not None else ""
-        raise ConfigError(f"Unknown {what}: {', '.join(unknown)}{tail}.")
+        alias = (aliases or {}).get(unknown[0])
+        hint = f"; did you mean '{alias}'?" if alias else did_you_mean(unknown[0], sorted(str(k) for k in known))
+        raise ConfigError(f"Unknown {what}: {', '.join(unknown)}{tail}{hint}.".replace("?.", "?"))

@@ -113,24 +113,25 @@ def connect(scheduler: str | None, workers: int, client: Any, *,
 
 def progress_bar(enabled: bool, total: int, done: int, label: str = "sweep",
                  unit: str = "points") -> tuple[Any, Any]:
-    """A rich progress bar on stderr (``label`` in bold, ``unit`` as its description) and its task."""
-    from rich.console import Console
+    """A rich progress bar on stderr (``label`` in bold, ``unit`` as its description) and its
+    task; plain lines when stderr is not a terminal (:func:`refgov.base.progress.job_progress`)."""
     from rich.progress import (
-        BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-        TimeRemainingColumn,
+        BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn,
     )
 
-    progress = Progress(
+    from refgov.base.progress import job_progress
+
+    progress = job_progress(  # a plain line every 10 s when stderr is not a terminal
+        enabled, label, unit,
         TextColumn(f"[bold]{label}[/bold] {{task.description}}"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
-        console=Console(stderr=True),
-        disable=not enabled,
         transient=False,
     )
-    task = progress.add_task(unit, total=total, completed=done)
+    task = progress.add_task("" if not hasattr(progress, "columns") else unit, total=total,
+                             completed=done)
     return progress, task
 
 

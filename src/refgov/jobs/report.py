@@ -238,6 +238,7 @@ def run_demo(
     from rich.progress import Progress
 
     from refgov.base.interrupts import process_pool
+    from refgov.base.progress import job_progress
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -246,7 +247,7 @@ def run_demo(
     sections = []
     design_rows: list[dict[str, Any]] = []
     started = time.perf_counter()
-    with Progress(disable=not progress, transient=False) as bar:
+    with job_progress(progress, "demo", "steps", *Progress.get_default_columns(), transient=False) as bar:
         # RotorPy flies 2 to 4 s per simulated second: the demo takes it on paper-c only.
         flown = [(n, p) for n in paper for p in plants if p != "rotorpy" or n in DEMO_ROTORPY_SCENARIOS]
         extra = 2 * len(flown) + 3

@@ -563,6 +563,7 @@ def run_study(
     """
     from rich.progress import Progress
 
+    from refgov.base.progress import job_progress
     from refgov.io.results import write_json, write_text_atomic
 
     out = Path(out)
@@ -570,7 +571,8 @@ def run_study(
     started = time.perf_counter()
     cases = study_cases(params, plants)
     summary: dict[str, Any] = {"plants": list(plants), "seed": seed, "quick": quick}
-    with Progress(disable=not progress, transient=False) as bar:
+    with job_progress(progress, "robust", "flights", *Progress.get_default_columns(),
+                      transient=False) as bar:
         def tick(task: Any) -> Callable[[int, int], None]:
             return lambda i, n: bar.update(task, completed=i, total=n)
 

@@ -362,7 +362,11 @@ def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None
 
     console = console or _console()
     table = Table(title=f"{run.scenario.name} ({run.summary['governor']})", show_header=False)
+    from refgov.quadrotor.wind_spec import short_wind
+
     for key, value in run.summary.items():
+        if key == "wind" and isinstance(value, str):
+            value = short_wind(value)  # summary.json keeps the exact spec
         table.add_row(key, format_cell(value, "{:.4g}") if isinstance(value, float) else str(value))
     console.print(table)
     if out_dir is not None:

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from refgov.base.errors import ConfigError
-from refgov.base.validate import number_pair, reject_unknown_keys
+from refgov.base.validate import did_you_mean, number_pair, reject_unknown_keys
 from refgov.io.inputs import read_toml
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.flat_output import Trajectory
@@ -99,6 +99,10 @@ class Config(NamedTuple):
     disturbance: DisturbanceSpec | None
 
 
+#: The tables a config file may hold; everything else at its top level is a vehicle parameter.
+CONFIG_TABLES: tuple[str, ...] = ("scenario", "trajectory", "disturbance")
+
+
 def read_config(path: str | Path | None) -> Config:
     """Read a config file; ``None`` gives the defaults.
 
@@ -110,6 +114,12 @@ def read_config(path: str | Path | None) -> Config:
     if path is None:
         return Config(QuadrotorParameters(), ScenarioOverrides(), None)
     doc = read_toml(path, "config file")
+    tables = [k for k, v in doc.items() if isinstance(v, dict) and k not in CONFIG_TABLES]
+    if tables:  # a misspelt [scenario] is no unknown quadrotor parameter
+        shown = ", ".join(f"[{t}]" for t in CONFIG_TABLES)
+        hint = did_you_mean(tables[0], CONFIG_TABLES, "[{}]")
+        raise ConfigError(f"{path}: unknown table [{tables[0]}] (the tables are {shown}; the "
+                          f"vehicle's parameters go at the top level){hint or '.'}")
     overrides = ScenarioOverrides.from_mapping(doc.pop("scenario", {}))
     if "trajectory" in doc:  # relative file names are relative to the config file's folder
         trajectory = trajectory_from_mapping(doc.pop("trajectory"), Path(path).parent)

@@ -79,6 +79,13 @@ def _is_hurwitz_quartic(a3: float, a2: float, a1: float, a0: float) -> bool:
     )
 
 
+#: Names a user may reach for, and the field each means (for "did you mean").
+COMMON_NAMES: dict[str, str] = {
+    "mass": "m", "arm": "l", "arm_length": "l", "thrust_max": "T_max", "tmax": "T_max",
+    "pitch_max_deg": "theta_max_deg", "roll_max_deg": "phi_max_deg", "sample_time": "Ts",
+    "ts": "Ts", "pitch_max": "theta_max", "roll_max": "phi_max",
+}
+
 #: The limits a TOML (and :meth:`QuadrotorParameters.replace`) may give in degrees.
 DEGREE_KEYS: dict[str, str] = {"theta_max_deg": "theta_max", "phi_max_deg": "phi_max"}
 
@@ -290,7 +297,7 @@ class QuadrotorParameters:
             raise ConfigError(f"Quadrotor parameters must be a table/mapping, got {type(data).__name__}.")
         known = {f.name for f in dataclasses.fields(cls)}
         kwargs = _limits_in_radians(data)
-        reject_unknown_keys(kwargs, known, "quadrotor parameter(s)")
+        reject_unknown_keys(kwargs, known, "quadrotor parameter(s)", aliases=COMMON_NAMES)
         return cls(**kwargs)
 
     @classmethod
@@ -356,7 +363,7 @@ class QuadrotorParameters:
         """
         known = {f.name for f in dataclasses.fields(self)}
         changes = _limits_in_radians(changes)
-        reject_unknown_keys(changes, known, "quadrotor parameter(s)")
+        reject_unknown_keys(changes, known, "quadrotor parameter(s)", aliases=COMMON_NAMES)
         return dataclasses.replace(self, **changes)
 
     def fingerprint(self) -> str:

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.base.validate import finite_number, number_pair, unknown_keys
+from refgov.base.validate import did_you_mean, finite_number, number_pair, unknown_keys
 from refgov.io.inputs import read_text
 from refgov.quadrotor.flat_output import Trajectory
 from refgov.quadrotor.paths import MinimumSnapPath, SplinePath, as_waypoint_times, as_waypoints
@@ -111,8 +111,9 @@ def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajector
     unknown = unknown_keys(table, (*required, *optional), skip=("kind",))
     if unknown:
         allowed = ", ".join((*required, *optional))
+        hint = did_you_mean(unknown[0], (*required, *optional))
         raise ConfigError(f"Unknown key {_key(unknown[0])} for a [trajectory] of kind {kind!r} "
-                          f"(allowed: {allowed}).")
+                          f"(allowed: {allowed}){hint or '.'}")
     missing = [k for k in required if k not in table]
     if missing:
         raise ConfigError(f"A [trajectory] of kind {kind!r} needs {_key(missing[0])}.")

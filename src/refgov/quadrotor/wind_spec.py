@@ -30,6 +30,7 @@ __all__ = [
     "ROTORPY_NATIVE_KINDS",
     "VALID_WIND_FORMS",
     "WindSpec",
+    "short_wind",
     "DRYDEN_DEFAULT_ALTITUDE_M",
     "DRYDEN_DEFAULT_AIRSPEED_MPS",
     "STEP_HOLD_RANGE_S",
@@ -162,6 +163,20 @@ class WindSpec:
     def __str__(self) -> str:
         return self.text
 
+    @property
+    def short(self) -> str:
+        """The spec for printed output: each number to 3 significant digits (``constant:1.23,-0.5``).
+
+        :attr:`text` is exact (a campaign flight is replayed from it); this one is for people.
+        """
+        values = self.values
+        if self.kind == "dryden" and values[1] == 0.0 and values[2] == 0.0:
+            values = values[:1]
+        if not values:
+            return self.kind
+        return f"{self.kind}:" + ",".join(f"{v:.3g}".replace("e+0", "e").replace("e-0", "e-")
+                                          for v in values)
+
     @classmethod
     def parse(cls, text: str) -> WindSpec:
         """Parse a spec string such as ``"constant:1.5,-0.5"`` or ``" Sine : 2 , 4 "``.
@@ -289,3 +304,21 @@ def _seed(seed: object) -> int:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
         raise ConfigError(f"Wind 'seed' must be a non-negative integer, got {seed!r}.")
     return int(seed)
+
+
+def short_wind(text: str) -> str:
+    """:attr:`WindSpec.short` of a spec string (the string itself when it does not parse).
+
+    Parameters
+    ----------
+    text : str
+        A wind spec, e.g. a campaign row's exact ``wind``.
+
+    Returns
+    -------
+    str
+    """
+    try:
+        return WindSpec.parse(text).short
+    except ConfigError:
+        return str(text)

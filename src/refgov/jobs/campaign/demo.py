@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from refgov.quadrotor.wind_spec import short_wind
 from refgov.base.formatting import format_cell
 from refgov.jobs.campaign.engine import run_campaign
 from refgov.jobs.campaign.outputs import group_stats
@@ -118,7 +119,7 @@ def demo_campaign(
         lines += ["", f"Worst flights (replay one with `refgov simulate --campaign {out} --flight ID`):", ""]
         for w in worst:
             lines.append(f"- `{w['flight_id']}`: {w['plant']} plant, {w['trajectory']}, wind "
-                         f"`{w['wind']}`, {int(w['violations'])} violating samples, worst angle "
+                         f"`{short_wind(w['wind'])}`, {int(w['violations'])} violating samples, worst angle "
                          f"margin {_fmt(w['worst_angle_margin_deg'])} deg")
     figures = [out / "figures" / f"{stem}.png" for stem in ("worst_margin", "violations")]
     figures = [f for f in figures if f.exists()]

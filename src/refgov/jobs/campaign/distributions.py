@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.base.validate import finite_number
+from refgov.base.validate import did_you_mean, finite_number
 
 __all__ = ["DISTRIBUTIONS", "Distribution"]
 
@@ -50,7 +50,8 @@ def _check_keys(key: str, table: Any, known: Sequence[str]) -> Mapping[str, Any]
     unknown = sorted(str(k) for k in table if k not in known)
     if unknown:
         where = f"'{key}.{unknown[0]}'" if key else f"'{unknown[0]}'"
-        raise ConfigError(f"Unknown campaign key {where} (known here: {', '.join(known)}).")
+        hint = did_you_mean(unknown[0], known)
+        raise ConfigError(f"Unknown campaign key {where} (known here: {', '.join(known)}){hint or '.'}")
     return table
 
 

@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 from typing import Any, ClassVar
 
+from refgov.quadrotor.wind_spec import short_wind
 from refgov.base.formatting import format_cell
 from refgov.jobs import batches
 from refgov.jobs.batches import Batch
@@ -268,6 +269,6 @@ def print_summary(outcome: CampaignOutcome, console: Any | None = None) -> None:
     if s["worst_flights"] and s["worst_flights"][0]["violations"] > 0:
         w = s["worst_flights"][0]
         console.print(f"worst flight {w['flight_id']} ({w['plant']}, {w['design']}, {w['trajectory']}, "
-                      f"wind {w['wind']}): {int(w['violations'])} violating samples; "
+                      f"wind {short_wind(w['wind'])}): {int(w['violations'])} violating samples; "
                       f"replay: refgov simulate --campaign {outcome.out_dir} --flight {w['flight_id']}")
     console.print(f"written to {outcome.out_dir}/")

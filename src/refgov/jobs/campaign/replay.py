@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from refgov.quadrotor.wind_spec import short_wind
 from refgov.jobs.campaign.designs import build_design
 from refgov.jobs.campaign.engine import read_recorded_spec
 from refgov.jobs.campaign.flight import flight_summary, fly, scenario_name
@@ -100,7 +101,7 @@ def replay_flight(
     scenario = Scenario(
         scenario_name(flight),
         f"Campaign flight {flight.id}: case {case.index}, {case.trajectory_kind}, {flight.plant} "
-        f"plant, design {flight.design.label}, wind {case.wind_spec}.",
+        f"plant, design {flight.design.label}, wind {short_wind(case.wind_spec)}.",
         case.build_trajectory, case.offset, flight.duration_s,
     )
     return ScenarioRun(scenario, result, ungoverned, design, summary)
