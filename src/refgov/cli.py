@@ -328,6 +328,7 @@ def sweep(
 
         spec = dataclasses.replace(spec, governor=governor.value)
     points = spec.points(params)  # every input checked before anything is written or started
+    _warn_vehicles(p.params for p in points)  # here: the workers keep quiet
     _cache_setting(True)  # the workers cache their designs; say once if they cannot
     ids = [p.id for p in points]
     # The table, summary and figures all or none; the journal keeps each point as it finishes.
@@ -446,6 +447,7 @@ def campaign(
     from refgov.jobs.journaled import journaled_points
 
     spec = campaign_mod.load_campaign(file)  # every key checked before anything is written
+    _warn_vehicles(spec.vehicle_list())  # here: the workers keep quiet
     total = spec.flight_count
     _cache_setting(True)  # the workers cache their designs; say once if they cannot
     # The table, summary and figures all or none; the journal keeps each flight as it lands.
@@ -534,6 +536,18 @@ def _cache_setting(use_cache: bool) -> bool:
         _CACHE_WARNED.append(problem)
         _warning_line(f"{problem}; computing the sets without it")
     return False
+
+
+def _warn_vehicles(vehicles: Any) -> None:
+    """The model-validity warnings of each distinct vehicle of a sweep or a campaign, said in this
+    process (the cluster's workers drop theirs: refgov.jobs.batches.QuietWarnings)."""
+    from refgov.quadrotor.validity import warn_model_validity
+
+    seen = set()
+    for params in vehicles:
+        if params.fingerprint() not in seen:
+            seen.add(params.fingerprint())
+            warn_model_validity(params)
 
 
 def _note_ignored(policy: GovernorName, kappa: KappaMethod, backend: Backend, lifting: Lifting) -> None:

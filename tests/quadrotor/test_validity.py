@@ -82,3 +82,25 @@ def test_refgov_design_says_the_default_s_small_angle_error_once(capsys: pytest.
     assert captured.err == ""
     assert captured.out.count("small-angle model: at the 25 deg limit") == 1
     assert f"{100 * validity.small_angle_error(math.radians(25.0)):.2g} %" in captured.out
+
+
+def test_a_campaign_says_it_once_and_its_workers_keep_quiet(tmp_path: Path) -> None:
+    """The job's process warns for each vehicle; the Dask workers drop their copies, which
+    would reach the terminal as Python's two-line warnings (refgov.jobs.batches.QuietWarnings)."""
+    import os
+    import subprocess
+    import sys
+
+    pytest.importorskip("distributed")
+    import refgov
+
+    (tmp_path / "c.toml").write_text('count = 2\nseed = 1\nduration_s = 3.0\nplants = ["design"]\n'
+                                     "[vehicles]\ntheta_max_deg = [30.0]\n", encoding="utf-8")
+    src = str(Path(refgov.__file__).resolve().parents[1])
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": src}
+    done = subprocess.run([sys.executable, "-m", "refgov", "campaign", "c.toml", "--out", "o",
+                           "--workers", "1", "--json"], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("refgov: warning: pitch limit 30 deg"), lines

@@ -103,12 +103,34 @@ def connect(scheduler: str | None, workers: int, client: Any, *,
         )
     try:
         c = Client(cluster)
+        c.register_plugin(QuietWarnings(), name="refgov-quiet-warnings")
         try:
             yield c, "local"
         finally:
             c.close()
     finally:
         cluster.close()
+
+
+try:  # the class must live at module level for the workers to unpickle it
+    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
+except ImportError:  # the sweep extra is missing: connect() says so before it is needed
+    _WorkerPlugin = object
+
+
+class QuietWarnings(_WorkerPlugin):  # type: ignore[misc, valid-type]
+    """A Dask worker plugin: the embedded cluster's workers drop refgov's own warnings (a model
+    out of its depth, said once by the job's own process for each vehicle), which would reach
+    the terminal as Python's two-line warnings from every worker."""
+
+    def setup(self, worker: Any) -> None:
+        """Run on each worker as it starts (restarted ones too)."""
+        import warnings
+
+        from refgov.base.errors import RefgovWarning
+
+        del worker
+        warnings.simplefilter("ignore", RefgovWarning)
 
 
 def progress_bar(enabled: bool, total: int, done: int, label: str = "sweep",
