@@ -391,10 +391,12 @@ def test_ctrl_c_to_the_process_group_of_a_journaled_job_prints_one_line(job: str
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 @pytest.mark.parametrize("job", ["simulate", "demo", "robust", "compare", "campaign", "sweep"])
-def test_sigterm_to_the_process_group_prints_one_line(job: str, tmp_path: Path) -> None:
-    """SIGTERM to the whole group (a session's end, a supervisor's stop), pool processes and
-    Dask workers included: one line and 143, whatever was running."""
+def test_a_signal_to_the_process_group_prints_one_line(job: str, signum: int, status: int,
+                                                       tmp_path: Path) -> None:
+    """Ctrl-C (SIGINT) or SIGTERM (a session's end, a supervisor's stop) to the whole group,
+    pool processes and Dask workers included: one line and 130 or 143, whatever was running."""
     if job in JOBS:
         argv, _, longest = JOBS[job]
     elif job == "campaign":
@@ -403,10 +405,10 @@ def test_sigterm_to_the_process_group_prints_one_line(job: str, tmp_path: Path) 
     else:
         (tmp_path / "spec.toml").write_text(GRID, encoding="utf-8")
         argv, longest = ["sweep", "--grid", "spec.toml", "--out", "out", "--workers", "2"], 6.0
-    rng = np.random.default_rng(len(job))
-    done = _signal_child(argv, tmp_path, signal.SIGTERM, float(rng.uniform(0.5, longest)), group=True)
+    rng = np.random.default_rng(len(job) + signum)
+    done = _signal_child(argv, tmp_path, signum, float(rng.uniform(0.5, longest)), group=True)
     if done.returncode != 0:
-        assert done.returncode == 143, done.stderr
+        assert done.returncode == status, done.stderr
         assert len(done.stderr.splitlines()) == 1, done.stderr
         assert done.stderr.startswith("refgov: interrupted; "), done.stderr
     _no_temporaries(tmp_path)
