@@ -41,3 +41,11 @@ def test_the_simulate_table_shows_no_signed_zero() -> None:
     runs.print_run(Run(), console=console)  # type: ignore[arg-type]
     text = console.export_text()
     assert "-0" not in text and "-2.5" in text
+
+
+def test_round_off_at_the_boundary_prints_as_zero() -> None:
+    """A worst margin of -4.4e-13 deg (round-off where the governor rides the limit) is no
+    violation: within the tolerance it prints as 0, beyond it as itself."""
+    assert format_cell(-4.42e-13, zero_within=1e-9) == "0"
+    assert format_cell(-2e-9, zero_within=1e-9) == "-2e-09"
+    assert format_cell(-4.42e-13) == "-4.42e-13"  # without a tolerance, the number

@@ -16,7 +16,7 @@ __all__ = ["format_cell"]
 _NEGATIVE_ZERO = re.compile(r"^-(?=[0.]*(?:e[+-]?\d+)?$)")
 
 
-def format_cell(value: Any, spec: str = "{:.3g}", missing: str = "-") -> str:
+def format_cell(value: Any, spec: str = "{:.3g}", missing: str = "-", zero_within: float = 0.0) -> str:
     """``spec.format(value)`` for a table, ``missing`` for None, never a signed zero.
 
     Parameters
@@ -27,6 +27,9 @@ def format_cell(value: Any, spec: str = "{:.3g}", missing: str = "-") -> str:
         A :meth:`str.format` pattern with one field.
     missing
         The text for None.
+    zero_within
+        A number with ``|value| <= zero_within`` is printed as 0: a margin of ``-4e-13`` deg is
+        round-off at the boundary (within the violation tolerance), not a violation.
 
     Returns
     -------
@@ -35,5 +38,7 @@ def format_cell(value: Any, spec: str = "{:.3g}", missing: str = "-") -> str:
     """
     if value is None:
         return missing
+    if zero_within and isinstance(value, (int, float)) and abs(value) <= zero_within:
+        value = 0.0
     text = spec.format(value)
     return _NEGATIVE_ZERO.sub("", text)

@@ -19,12 +19,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import math
 import os
 import time
 from pathlib import Path
 from typing import Any, ClassVar
 
 from refgov.quadrotor.wind_spec import short_wind
+from refgov.base.constants import VIOLATION_TOL
 from refgov.base.formatting import format_cell
 from refgov.jobs import batches
 from refgov.jobs.batches import Batch
@@ -260,11 +262,12 @@ def print_summary(outcome: CampaignOutcome, console: Any | None = None) -> None:
     for col in ("plant / design", "flights", "refused", "errors", "with violations",
                 "worst thrust margin (N)", "worst angle margin (deg)"):
         table.add_column(col, justify="right")
-    fmt = format_cell
+    # margins within the violation tolerance of 0 are round-off at the boundary: shown as 0
     for name, g in s["by_plant_and_design"].items():
         table.add_row(name, str(g["flights"]), str(g["refused"]), str(g["errors"]),
-                      str(g["with_violations"]), fmt(g["worst_thrust_margin_N"]),
-                      fmt(g["worst_angle_margin_deg"]))
+                      str(g["with_violations"]),
+                      format_cell(g["worst_thrust_margin_N"], zero_within=VIOLATION_TOL),
+                      format_cell(g["worst_angle_margin_deg"], zero_within=math.degrees(VIOLATION_TOL)))
     console.print(table)
     if s["worst_flights"] and s["worst_flights"][0]["violations"] > 0:
         w = s["worst_flights"][0]
