@@ -25,9 +25,12 @@ import numpy as np
 from refgov.base.errors import ConfigError
 
 __all__ = [
-    "SCHEDULER_TIMEOUT_S", "Batch", "BatchOutcome", "check_int", "connect", "progress_bar",
+    "LOOPBACK", "SCHEDULER_TIMEOUT_S", "Batch", "BatchOutcome", "check_int", "connect", "progress_bar",
     "remove_if_unused", "run_batches",
 ]
+
+#: The only interface the embedded cluster listens on.
+LOOPBACK: str = "127.0.0.1"
 
 #: How long to wait for an existing scheduler (``--scheduler``) before giving up, s.
 SCHEDULER_TIMEOUT_S: float = 20.0
@@ -64,21 +67,43 @@ def connect(scheduler: str | None, workers: int, client: Any, *,
         finally:
             c.close()
         return
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        # no dashboard; the scheduler's small HTTP server (health checks) on a free port, not on
-        # 8787, where another cluster on the machine gives a "Port 8787 is already in use" warning
-        scheduler_kwargs={"dashboard_address": ":0"},
-        # A task's failure comes back as its future's exception (reported in one line), a dead
-        # worker's tasks are retried: the workers' own log lines only ever add noise on stderr,
-        # e.g. "Failed to communicate with scheduler" tracebacks when the job is interrupted.
-        silence_logs=logging.CRITICAL,
-    )
+    import multiprocessing.resource_tracker
+
+    import dask
+
+    from refgov.base.interrupts import interrupts_blocked
+
+    # The cluster's event-loop thread and the worker processes it starts (and restarts) begin
+    # with SIGINT blocked: a terminal's Ctrl-C reaches the whole process group, and a worker
+    # would print a KeyboardInterrupt traceback; this process alone handles it. (SIGTERM stays
+    # open: the nanny stops its workers by SIGTERM.) The resource tracker is started first:
+    # starting it unblocks SIGINT in the thread that does (CPython 3.11's ensure_running ends
+    # with SIG_UNBLOCK, not the previous mask), which would be the event-loop thread.
+    multiprocessing.resource_tracker.ensure_running()
+    # Nothing listens beyond the loopback. The scheduler always starts an HTTP server (Dask has
+    # no switch for it); here it binds to 127.0.0.1 on a free port (not 8787, where another
+    # cluster on the machine gives a "Port 8787 is already in use" warning; ":0" alone would
+    # mean every interface) and serves the health check only: no dashboard, none of the
+    # /info pages (workers, logs, call stacks, exceptions) nor /eventstream. The scheduler and
+    # the workers (their own HTTP servers too) listen on ``host``.
+    with interrupts_blocked(), \
+            dask.config.set({"distributed.scheduler.http.routes": ["distributed.http.health"]}):
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host=LOOPBACK,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": f"{LOOPBACK}:0"},
+            # A task's failure comes back as its future's exception (reported in one line), a
+            # dead worker's tasks are retried: the workers' own log lines only ever add noise on
+            # stderr, e.g. "Failed to communicate with scheduler" tracebacks when the job is
+            # interrupted.
+            silence_logs=logging.CRITICAL,
+        )
     try:
         c = Client(cluster)
+        c.register_plugin(QuietWarnings(), name="refgov-quiet-warnings")
         try:
             yield c, "local"
         finally:
@@ -87,26 +112,48 @@ def connect(scheduler: str | None, workers: int, client: Any, *,
         cluster.close()
 
 
+try:  # the class must live at module level for the workers to unpickle it
+    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
+except ImportError:  # the sweep extra is missing: connect() says so before it is needed
+    _WorkerPlugin = object
+
+
+class QuietWarnings(_WorkerPlugin):  # type: ignore[misc, valid-type]
+    """A Dask worker plugin: the embedded cluster's workers drop refgov's own warnings (a model
+    out of its depth, said once by the job's own process for each vehicle), which would reach
+    the terminal as Python's two-line warnings from every worker."""
+
+    def setup(self, worker: Any) -> None:
+        """Run on each worker as it starts (restarted ones too)."""
+        import warnings
+
+        from refgov.base.errors import RefgovWarning
+
+        del worker
+        warnings.simplefilter("ignore", RefgovWarning)
+
+
 def progress_bar(enabled: bool, total: int, done: int, label: str = "sweep",
                  unit: str = "points") -> tuple[Any, Any]:
-    """A rich progress bar on stderr (``label`` in bold, ``unit`` as its description) and its task."""
-    from rich.console import Console
+    """A rich progress bar on stderr (``label`` in bold, ``unit`` as its description) and its
+    task; plain lines when stderr is not a terminal (:func:`refgov.base.progress.job_progress`)."""
     from rich.progress import (
-        BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-        TimeRemainingColumn,
+        BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn,
     )
 
-    progress = Progress(
+    from refgov.base.progress import job_progress
+
+    progress = job_progress(  # a plain line every 10 s when stderr is not a terminal
+        enabled, label, unit,
         TextColumn(f"[bold]{label}[/bold] {{task.description}}"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
-        console=Console(stderr=True),
-        disable=not enabled,
         transient=False,
     )
-    task = progress.add_task(unit, total=total, completed=done)
+    task = progress.add_task("" if not hasattr(progress, "columns") else unit, total=total,
+                             completed=done)
     return progress, task
 
 

@@ -87,6 +87,17 @@ def _is_hurwitz_quartic(a3: float, a2: float, a1: float, a0: float) -> bool:
     )
 
 
+#: Names a user may reach for, and the field each means (for "did you mean").
+COMMON_NAMES: dict[str, str] = {
+    "mass": "m", "arm": "l", "arm_length": "l", "thrust_max": "T_max", "tmax": "T_max",
+    "pitch_max_deg": "theta_max_deg", "roll_max_deg": "phi_max_deg", "sample_time": "Ts",
+    "ts": "Ts", "pitch_max": "theta_max", "roll_max": "phi_max", "tilt_deg": "tilt_max_deg",
+}
+
+#: The limits a TOML (and :meth:`QuadrotorParameters.replace`) may give in degrees.
+DEGREE_KEYS: dict[str, str] = {f"{name}_deg": name for name in _ANGLE_LIMITS}
+
+
 def _radians_of_limits(data: Mapping[str, Any]) -> dict[str, Any]:
     """``data`` with each angle limit given in deg (``<limit>_deg``) converted to rad."""
     out = dict(data)
@@ -320,7 +331,7 @@ class QuadrotorParameters:
             raise ConfigError(f"Quadrotor parameters must be a table/mapping, got {type(data).__name__}.")
         known = {f.name for f in dataclasses.fields(cls)}
         kwargs = _radians_of_limits(data)
-        reject_unknown_keys(kwargs, known, "quadrotor parameter(s)")
+        reject_unknown_keys(kwargs, known, "quadrotor parameter(s)", aliases=COMMON_NAMES)
         out = cls(**kwargs)
         given = [name for name in ("theta_max", "phi_max") if name in kwargs]
         if len(given) == 1 and out.tilt_max is None:
@@ -403,7 +414,7 @@ class QuadrotorParameters:
         """
         known = {f.name for f in dataclasses.fields(self)}
         changes = _radians_of_limits(changes)
-        reject_unknown_keys(changes, known, "quadrotor parameter(s)")
+        reject_unknown_keys(changes, known, "quadrotor parameter(s)", aliases=COMMON_NAMES)
         return dataclasses.replace(self, **changes)
 
     def fingerprint(self) -> str:

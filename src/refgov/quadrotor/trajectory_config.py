@@ -13,7 +13,9 @@ The table names a ``kind`` and its keys (SI units)::
                              # stop_at_waypoints = true: straight legs, at rest at each point,
                              #   and then accel_max_mps2 (m/s^2 > 0) may bound the acceleration
     kind = "samples"         # file = "path.csv" (t, x, y; relative to the config file's folder),
-                             #   smoothing (m^2 >= 0, default 0: interpolate)
+                             #   smoothing (m^2 >= 0, default 0: interpolate), hold = "rest"
+                             #   (stop at the last sample) or "last" (fly on at its velocity);
+                             #   without hold, a path flown past a moving end gets a warning
 
 ``center`` defaults to ``[0, 0]`` and ``phase`` to 0. ``waypoints`` fly a
 :class:`~refgov.quadrotor.trajectories.MinimumSnapPath` (at rest at both ends, the drone waits at the first
@@ -37,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.base.validate import finite_number, number_pair, unknown_keys
+from refgov.base.validate import did_you_mean, finite_number, number_pair, unknown_keys
 from refgov.io.inputs import read_text
 from refgov.quadrotor.flat_output import Trajectory
 from refgov.quadrotor.legs import RestToRestPath
@@ -53,7 +55,7 @@ TRAJECTORY_KINDS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
     "lemniscate": (("scale", "rate"), {"center": [0.0, 0.0], "phase": 0.0}),
     "waypoints": (("points",), {"times": None, "speed": None, "cruise_speed_mps": None,
                                 "accel_max_mps2": None, "stop_at_waypoints": False}),
-    "samples": (("file",), {"smoothing": 0.0}),
+    "samples": (("file",), {"smoothing": 0.0, "hold": "auto"}),
 }
 
 
@@ -118,8 +120,9 @@ def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajector
     unknown = unknown_keys(table, (*required, *optional), skip=("kind",))
     if unknown:
         allowed = ", ".join((*required, *optional))
+        hint = did_you_mean(unknown[0], (*required, *optional))
         raise ConfigError(f"Unknown key {_key(unknown[0])} for a [trajectory] of kind {kind!r} "
-                          f"(allowed: {allowed}).")
+                          f"(allowed: {allowed}){hint or '.'}")
     missing = [k for k in required if k not in table]
     if missing:
         raise ConfigError(f"A [trajectory] of kind {kind!r} needs {_key(missing[0])}.")
@@ -148,9 +151,13 @@ def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajector
     if not path.is_absolute():
         path = Path(base_dir) / path
     smoothing = _number("smoothing", values["smoothing"], "nonnegative")
+    hold = values["hold"]
+    if not isinstance(hold, str) or hold not in ("rest", "last", "auto"):
+        raise ConfigError(f"{_key('hold')} must be \"rest\" (stop at the last sample) or \"last\" "
+                          f"(fly on at its velocity), got {hold!r}.")
     t, xy = read_samples(path)
     try:
-        return SplinePath(t, xy, smoothing)
+        return SplinePath(t, xy, smoothing, hold)
     except ConfigError as exc:
         raise ConfigError(f"Samples file {path}: {exc}") from None
 

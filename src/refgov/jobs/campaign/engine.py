@@ -19,11 +19,15 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import math
 import os
 import time
 from pathlib import Path
 from typing import Any, ClassVar
 
+from refgov.quadrotor.wind_spec import short_wind
+from refgov.base.constants import VIOLATION_TOL
+from refgov.base.formatting import format_cell
 from refgov.jobs import batches
 from refgov.jobs.batches import Batch
 from refgov.jobs.campaign.designs import build_design
@@ -258,15 +262,16 @@ def print_summary(outcome: CampaignOutcome, console: Any | None = None) -> None:
     for col in ("plant / design", "flights", "refused", "errors", "with violations",
                 "worst thrust margin (N)", "worst angle margin (deg)"):
         table.add_column(col, justify="right")
-    fmt = lambda v: "-" if v is None else f"{v:.3g}"  # noqa: E731
+    # margins within the violation tolerance of 0 are round-off at the boundary: shown as 0
     for name, g in s["by_plant_and_design"].items():
         table.add_row(name, str(g["flights"]), str(g["refused"]), str(g["errors"]),
-                      str(g["with_violations"]), fmt(g["worst_thrust_margin_N"]),
-                      fmt(g["worst_angle_margin_deg"]))
+                      str(g["with_violations"]),
+                      format_cell(g["worst_thrust_margin_N"], zero_within=VIOLATION_TOL),
+                      format_cell(g["worst_angle_margin_deg"], zero_within=math.degrees(VIOLATION_TOL)))
     console.print(table)
     if s["worst_flights"] and s["worst_flights"][0]["violations"] > 0:
         w = s["worst_flights"][0]
         console.print(f"worst flight {w['flight_id']} ({w['plant']}, {w['design']}, {w['trajectory']}, "
-                      f"wind {w['wind']}): {int(w['violations'])} violating samples; "
+                      f"wind {short_wind(w['wind'])}): {int(w['violations'])} violating samples; "
                       f"replay: refgov simulate --campaign {outcome.out_dir} --flight {w['flight_id']}")
     console.print(f"written to {outcome.out_dir}/")
