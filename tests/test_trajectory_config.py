@@ -246,7 +246,9 @@ def test_the_readme_config_example_loads(tmp_path: Path) -> None:
         config.write_text(block, encoding="utf-8")
         load_config(config)  # raises on any key the code does not accept
     _, overrides = load_config(tmp_path / "example0.toml")
-    assert isinstance(overrides.trajectory, MinimumSnapPath)
+    from refgov.quadrotor.legs import RestToRestPath
+
+    assert isinstance(overrides.trajectory, RestToRestPath)  # stop_at_waypoints = true
 
 
 # ------------------------------------------------------------------ the end of a samples path
