@@ -54,7 +54,16 @@ ClusterWorkersOption = Annotated[
 GovernorOption = Annotated[
     Optional[GovernorName],
     typer.Option("--governor", help="rg (the paper's), cg (command governor on the same set), "
-                                    "linear-rg (no lifting), clamp (autopilot's cap), none."),
+                                    "linear-rg (no lifting), clamp (autopilot's cap), none, "
+                                    "erg (explicit reference governor), cbf (CBF-QP filter)."),
+]
+EtaOption = Annotated[
+    Optional[float],
+    typer.Option("--eta", help="The ERG's attraction smoothing radius, m/s (> 0; --governor erg)."),
+]
+AlphaOption = Annotated[
+    Optional[float],
+    typer.Option("--alpha", help="The CBF filter's class-K gain, 1/s (> 0; --governor cbf)."),
 ]
 
 
@@ -89,6 +98,19 @@ def _load_config(config: Path | None):  # noqa: ANN202 - refgov.quadrotor.config
     from refgov.quadrotor.config import read_config
 
     return read_config(config)
+
+
+def _check_policy_options(policy: GovernorName, eta: float | None, alpha: float | None) -> None:
+    """--eta and --alpha: positive, and only with the policy they belong to."""
+    from refgov.base.errors import ConfigError
+    from refgov.base.validate import positive_number
+
+    for flag, value, owner in (("--eta", eta, GovernorName.erg), ("--alpha", alpha, GovernorName.cbf)):
+        if value is None:
+            continue
+        positive_number(flag, value)
+        if policy is not owner:
+            raise ConfigError(f"{flag} is for --governor {owner.value}, not {policy.value}.")
 
 
 @app.command(epilog="Example: refgov simulate paper-c --no-governor --out results/paper-c-free")
@@ -126,6 +148,8 @@ def simulate(
     ] = Backend.auto,
     max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
     governor: GovernorOption = None,
+    eta: EtaOption = None,
+    alpha: AlphaOption = None,
     campaign: Annotated[
         Optional[Path], typer.Option("--campaign", help="A campaign folder: fly its --flight again.")
     ] = None,
@@ -157,6 +181,7 @@ def simulate(
 
         raise ConfigError(f"--no-governor contradicts --governor {governor.value}; give one of them.")
     policy = GovernorName.none if no_governor else (governor or GovernorName.rg)
+    _check_policy_options(policy, eta, alpha)
     params, overrides, disturbance = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
@@ -193,6 +218,8 @@ def simulate(
         disturbance=disturbance,
         backend=backend,
         max_samples=max_samples,
+        eta=eta,
+        alpha=alpha,
     )
     with staged_outputs(out_dir):  # all files or none
         runs.write_run(run, out_dir)

@@ -39,13 +39,16 @@ class KappaMethod(str, Enum):
 
 class GovernorName(str, Enum):
     """What sets the reference each sample: the paper's governor, a command governor on the same
-    set, the classic governor without lifting, an autopilot's acceleration clamp, or nothing."""
+    set, the classic governor without lifting, an autopilot's acceleration clamp, nothing, the
+    explicit reference governor, or a control-barrier-function filter."""
 
     rg = "rg"
     cg = "cg"
     linear_rg = "linear-rg"
     clamp = "clamp"
     none = "none"
+    erg = "erg"
+    cbf = "cbf"
 
 
 class Backend(str, Enum):

@@ -25,7 +25,7 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 
-__all__ = ["finite_number", "number_pair", "reject_unknown_keys", "unknown_keys"]
+__all__ = ["finite_number", "number_pair", "positive_number", "reject_unknown_keys", "unknown_keys"]
 
 #: What counts as a number (a bool, and NumPy's bool, do not).
 NUMBER_TYPES: tuple[type, ...] = (int, float, np.integer, np.floating)
@@ -43,6 +43,14 @@ def finite_number(label: str, value: Any, *, show_type: bool = False) -> float:
     out = float(value)
     if not math.isfinite(out):
         raise ConfigError(f"{label} must be finite, got {out!r}.")
+    return out
+
+
+def positive_number(label: str, value: Any) -> float:
+    """``value`` as a finite float > 0, else ConfigError naming ``label``."""
+    out = finite_number(label, value)
+    if not out > 0.0:
+        raise ConfigError(f"{label} must be positive, got {out!r}.")
     return out
 
 

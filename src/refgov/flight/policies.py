@@ -10,10 +10,12 @@
   (:mod:`refgov.quadrotor.linear_design`);
 - ``clamp``: no governor, the feedforward acceleration capped at ``g tan(theta_max)`` per axis
   (:mod:`refgov.quadrotor.clamp`);
-- ``none``: the nominal reference unchanged (:class:`refgov.flight.simulation.NominalPolicy`).
+- ``none``: the nominal reference unchanged (:class:`refgov.flight.simulation.NominalPolicy`);
+- ``erg``: the explicit reference governor, no online optimisation (:mod:`refgov.quadrotor.erg`);
+- ``cbf``: a CBF-QP safety filter on the reference, solved by OSQP (:mod:`refgov.quadrotor.cbf`).
 
 Every policy has a ``label`` (the summary's ``governor`` field): ``rg-<kappa>``, ``cg``,
-``linear-rg-<kappa>``, ``clamp``, ``none``.
+``linear-rg-<kappa>``, ``clamp``, ``none``, ``erg``, ``cbf``.
 """
 
 from __future__ import annotations
@@ -86,13 +88,15 @@ def make_policy(
     linear_design: Any = None,
     cache: CacheSetting = None,
     cg_tol: float = constants.COMMAND_GOVERNOR_TOL,
+    eta: float | None = None,
+    alpha: float | None = None,
 ) -> Any:
     """The reference policy called ``name``.
 
     Parameters
     ----------
     name
-        ``rg``, ``cg``, ``linear-rg``, ``clamp`` or ``none``.
+        ``rg``, ``cg``, ``linear-rg``, ``clamp``, ``none``, ``erg`` or ``cbf``.
     design
         The sets (:func:`refgov.quadrotor.design.design_envelope`); needed by ``rg`` and ``cg``,
         used by ``linear-rg`` for ``O_inf,Z1``'s box; ignored otherwise.
@@ -109,6 +113,12 @@ def make_policy(
         Disk cache of the linear design, as for :func:`refgov.quadrotor.design.design_envelope`.
     cg_tol
         Distance tolerance of ``cg``, m/s.
+    eta
+        The ERG's attraction smoothing radius, m/s (> 0; default
+        :data:`refgov.quadrotor.erg.DEFAULT_ERG_ETA`); only with ``erg``.
+    alpha
+        The CBF filter's class-K gain, 1/s (> 0; default
+        :data:`refgov.quadrotor.cbf.DEFAULT_CBF_ALPHA`); only with ``cbf``.
 
     Returns
     -------
@@ -118,9 +128,22 @@ def make_policy(
     ------
     ConfigError
         For an unknown name, a missing design or trajectory, a design of other parameters, or
-        ``cg`` on a set it cannot use (a basis of degree > 2).
+        ``cg`` on a set it cannot use (a basis of degree > 2), a non-positive ``eta`` or
+        ``alpha``, or either given to another policy.
     """
     chosen = choose(GovernorName, name, "governor").value
+    if eta is not None and chosen != "erg":
+        raise ConfigError(f"'eta' is the ERG's (governor 'erg'), not {chosen!r}'s")
+    if alpha is not None and chosen != "cbf":
+        raise ConfigError(f"'alpha' is the CBF filter's (governor 'cbf'), not {chosen!r}'s")
+    if chosen == "erg":
+        from refgov.quadrotor.erg import DEFAULT_ERG_ETA, ErgPolicy
+
+        return ErgPolicy(params, eta=DEFAULT_ERG_ETA if eta is None else eta)
+    if chosen == "cbf":
+        from refgov.quadrotor.cbf import DEFAULT_CBF_ALPHA, CbfPolicy
+
+        return CbfPolicy(params, alpha=DEFAULT_CBF_ALPHA if alpha is None else alpha)
     if chosen == "none":
         from refgov.flight.simulation import NominalPolicy
 

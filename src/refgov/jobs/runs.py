@@ -112,6 +112,8 @@ def run_scenario(
     disturbance: DisturbanceSpec | None = None,
     max_samples: int | None = DEFAULT_MAX_SAMPLES,
     governor: str | GovernorName | None = None,
+    eta: float | None = None,
+    alpha: float | None = None,
 ) -> ScenarioRun:
     """Fly a scenario (governed by default) and, for comparison, its ungoverned twin.
 
@@ -160,8 +162,11 @@ def run_scenario(
         Design robust sets for this disturbance (None: the nominal sets).
     max_samples : int or None, default ``DEFAULT_MAX_SAMPLES``
         Refuse a flight of more samples (None: no limit).
-    governor : {"rg", "cg", "linear-rg", "clamp", "none"}, optional
+    governor : {"rg", "cg", "linear-rg", "clamp", "none", "erg", "cbf"}, optional
         The policy by name (default from ``governed``).
+    eta, alpha : float, optional
+        The ERG's smoothing radius (m/s) and the CBF filter's gain (1/s), for ``erg`` and
+        ``cbf`` only (:func:`refgov.flight.policies.make_policy`).
 
     Raises
     ------
@@ -199,6 +204,8 @@ def run_scenario(
     trajectory = spec.trajectory()
     check_start(params, trajectory, s0, spec.duration, wind_max=wind_max)
     make_plant(plant, params)  # checks that the plant can be built (RotorPy there) before flying
+    if eta is not None or alpha is not None:  # a bad value, or one for another policy: now
+        make_policy(name, None, params, trajectory=trajectory, eta=eta, alpha=alpha)
 
     def fly(policy: Any) -> SimulationResult:
         label = f"{spec.name}, {'no governor' if policy is None else name}"
@@ -215,7 +222,8 @@ def run_scenario(
             design = design_sets(params, lifting, cache=cache, progress=progress,
                                  disturbance=disturbance)
         policy = make_policy(name, design, params, trajectory=trajectory,
-                             kappa_method=kappa_method, backend=backend, cache=cache)
+                             kappa_method=kappa_method, backend=backend, cache=cache, eta=eta,
+                             alpha=alpha)
         result = fly(policy)
     summary = result.summary_metrics()
     if name in SET_GOVERNORS:
@@ -225,6 +233,11 @@ def run_scenario(
         summary["set_rows"] = int(policy.governor.H.shape[0])
         summary["design"] = "nominal" if design.robust is None else "robust"
         summary["design_disturbance"] = None if design.robust is None else design.robust.spec.to_dict()
+    elif name == "erg":
+        summary["backtracked_steps"] = policy.backtracked_steps
+        summary["held_steps"] = policy.held_steps
+    elif name == "cbf":
+        summary["qp_solved_steps"] = policy.solved_steps
     elif not governed:
         summary["rg_step_us_median"] = None  # no governor ran
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
