@@ -33,12 +33,13 @@ def paper_c_runs(default_design):  # noqa: ANN001, ANN201 - the rg and cg flight
 
 
 def test_every_name_builds_its_policy(default_design) -> None:  # noqa: ANN001
-    assert GOVERNOR_NAMES == values(GovernorName) == ("rg", "cg", "linear-rg", "clamp", "none")
+    assert GOVERNOR_NAMES == values(GovernorName) == ("rg", "cg", "linear-rg", "clamp", "none",
+                                                        "erg", "cbf")
     trajectory = Circle(1.8, 2.0)
     labels = {name: make_policy(name, default_design, P, trajectory=trajectory).label
               for name in GOVERNOR_NAMES}
     assert labels == {"rg": "rg-exact", "cg": "cg", "linear-rg": "linear-rg-exact",
-                      "clamp": "clamp", "none": "none"}
+                      "clamp": "clamp", "none": "none", "erg": "erg", "cbf": "cbf"}
     assert isinstance(make_policy("none", None, P), NominalPolicy)
     assert make_policy("linear-rg", default_design, P).governor.basis.degree == 1
     with pytest.raises(ConfigError, match="'governor' must be one of"):
@@ -49,6 +50,12 @@ def test_every_name_builds_its_policy(default_design) -> None:  # noqa: ANN001
         make_policy("cg", None, P)
     with pytest.raises(ConfigError, match="another vehicle"):
         make_policy("rg", default_design, P.replace(m=0.7))
+    with pytest.raises(ConfigError, match="'eta' is the ERG's"):
+        make_policy("rg", default_design, P, eta=0.1)
+    with pytest.raises(ConfigError, match="'alpha' is the CBF filter's"):
+        make_policy("erg", None, P, alpha=1.0)
+    assert make_policy("erg", None, P, eta=0.2).eta == 0.2
+    assert make_policy("cbf", None, P, alpha=3.0).alpha == 3.0
 
 
 def test_cg_is_admissible_and_never_farther_than_rg_on_governed_states(paper_c_runs) -> None:  # noqa: ANN001

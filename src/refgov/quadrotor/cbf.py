@@ -193,7 +193,7 @@ class CbfPolicy:
             return np.array(v_nom, dtype=float), 1.0
         self.solved_steps += 1
         self._solver.update(q=-2.0 * v_nom, Ax=A.T.reshape(-1), u=b)
-        result = self._solver.solve()
+        result = self._solver.solve(raise_error=False)  # statuses handled below
         status = result.info.status_val
         solved = (self._osqp.SolverStatus.OSQP_SOLVED, self._osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
         if status in (self._osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
