@@ -349,12 +349,20 @@ def compare(
     robust: Annotated[bool, typer.Option("--robust/--no-robust", help="Also fly the sets robust to "
                                                                      "wind_max = [2, 2].")] = True,
     workers: Annotated[int, typer.Option("--workers", min=1, help="Processes.")] = 2,
+    policies: Annotated[
+        str, typer.Option("--policies", help="Comma-separated policies to fly (default all: "
+                                             "rg, cg, linear-rg, clamp, none, erg, cbf).")
+    ] = "",
+    json_out: JsonOption = False,
 ) -> None:
-    """The policies side by side (rg, cg, linear-rg, clamp, none), nominal and robust sets."""
-    from refgov.jobs.comparison import comparison_section
+    """The policies side by side (rg, cg, linear-rg, clamp, none, erg, cbf), nominal and robust sets."""
+    from refgov.base.options import choose
+    from refgov.jobs.comparison import COMPARISON_POLICIES, comparison_section
     from refgov.quadrotor.design import design_envelope
-    from refgov.io.results import write_text_atomic
+    from refgov.io.results import to_json, write_text_atomic
 
+    chosen = tuple(choose(GovernorName, p, "--policies").value
+                   for p in (x.strip() for x in policies.split(",")) if p) or COMPARISON_POLICIES
     params = _load_config(config).params
     cache = _cache_setting(True)
     designs = {"nominal": design_envelope(params, cache=cache)}
@@ -364,10 +372,19 @@ def compare(
         designs["robust"] = design_envelope(params, cache=cache, disturbance=WIND_ROBUST)
     with staged_outputs(out):  # the report and its figures all or none
         out.mkdir(parents=True, exist_ok=True)
+        numbers: dict[str, Any] = {}
         text = comparison_section(params, out, designs=designs, sweep=sweep, workers=workers,
-                                  cache=cache, progress=sys.stderr.isatty())
+                                  cache=cache, progress=not json_out and sys.stderr.isatty(),
+                                  policies=chosen, collect=numbers)
         path = write_text_atomic(out / "compare.md", "# Policies side by side\n\n" + text + "\n")
-    typer.echo(f"report: {path}")
+    if json_out:
+        envelope = numbers.get("envelope")
+        if envelope is not None:  # JSON keys are strings: the radius, m
+            numbers["envelope"] = {g: {f"{R:g}": rate for R, rate in by.items()}
+                                   for g, by in envelope.items()}
+        sys.stdout.write(to_json({"report": str(path), **numbers}))
+    else:
+        typer.echo(f"report: {path}")
 
 
 @app.command(epilog="Example: refgov robust --flights 50 --plants design --out results/robust")

@@ -9,6 +9,8 @@ takes its numbers from :func:`flight_metrics`, so a name means the same thing ev
   minus the margin left); *violation*: ``max(excess, 0)``; a sample *violates* when its
   violation exceeds :data:`refgov.base.constants.VIOLATION_TOL`;
 - the tracking metrics are means over the final :data:`FINAL_WINDOW_S` seconds;
+- *intervention*: a sample at which the applied reference differs from the nominal one by more
+  than :data:`INTERVENTION_TOL_MPS` (samples without a finite nominal reference are left out);
 - *stop*: after the reference stream fails (a trajectory's ``failure_time``), the time and
   distance until the drone is at rest, ``|(v_x, v_y)| <`` :data:`STOP_SPEED_MPS` for the rest of
   the flight (:func:`stop_metrics`).
@@ -33,6 +35,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ACTIVE_KAPPA_TOL",
+    "INTERVENTION_TOL_MPS",
     "FINAL_WINDOW_S",
     "INTERSAMPLE_POINTS",
     "FLIGHT_SUMMARY_KEYS",
@@ -46,6 +49,8 @@ __all__ = [
 
 #: A sample counts as governed when ``kappa < 1 - ACTIVE_KAPPA_TOL``.
 ACTIVE_KAPPA_TOL: float = 1e-9
+#: A sample is an intervention when ``|v - v_nom| > INTERVENTION_TOL_MPS``, m/s.
+INTERVENTION_TOL_MPS: float = 1e-9
 #: Length of the final window of the tracking metrics, s.
 FINAL_WINDOW_S: float = 5.0
 #: Points per hold interval at which the envelope is checked between samples.
@@ -185,11 +190,18 @@ def flight_metrics(
     max_intersample_violation, max_intersample_excess, saturated_samples,
     rms_tracking_error_m, final_mean_radius_m, final_mean_speed_mps, final_angular_rate_rad_s,
     wall_seconds, rg_step_us_median, rg_step_us_p99, rg_step_us_max, stop_time_s,
-    stop_distance_m`` (module docstring for the meanings; :func:`stop_metrics` for the last two).
+    stop_distance_m, worst_thrust_margin_N, worst_angle_margin_rad, intervention_rate,
+    mean_reference_change_mps`` (module docstring for the meanings; :func:`stop_metrics` for
+    the stop).
 
     - Thrust metrics use :attr:`SimulationResult.thrusts` (what the inner loop commanded).
     - ``max_intersample_*`` come from ``intersample_points`` points per interval (dense output),
       or the plant's inner steps; None when the plant reports nothing between samples.
+    - ``worst_thrust_margin_N``: ``min(T_i, T_max - T_i)`` over samples and rotors (negative:
+      the worst violation); ``worst_angle_margin_rad``: ``min(theta_max - |theta|, phi_max - |phi|)``.
+    - ``intervention_rate``: the share of samples (with a finite ``v_nom``) at which the policy
+      changed the reference, ``|v - v_nom| > INTERVENTION_TOL_MPS``; ``mean_reference_change_mps``:
+      the mean ``|v - v_nom|`` over the same samples (None when there are none).
     - ``saturated_samples``: samples at which a commanded rotor thrust was outside ``[0, T_max]``
       on a plant that clips (one that reports applied thrusts); 0 on the design plant.
     - ``rg_step_us_median``: median time of the policy's ``step`` calls (sample 0, the reset,
@@ -219,6 +231,8 @@ def flight_metrics(
     steps = result.step_seconds[1:] if result.samples > 1 else result.step_seconds
     steps = steps[np.isfinite(steps)]
     inter = _intersample_excess(result, intersample_points)
+    change = np.hypot(*(np.asarray(result.v, dtype=float) - np.asarray(result.v_nom, dtype=float)).T)
+    change = change[np.isfinite(change)]
     out: dict[str, Any] = {
         "duration_s": float(result.duration),
         "samples": result.samples,
@@ -241,6 +255,11 @@ def flight_metrics(
         "rg_step_us_median": float(np.median(steps) * 1e6) if steps.size else None,
         "rg_step_us_p99": float(np.percentile(steps, 99.0) * 1e6) if steps.size else None,
         "rg_step_us_max": float(np.max(steps) * 1e6) if steps.size else None,
+        "worst_thrust_margin_N": float(min(np.min(T), np.min(p.T_max - T))),
+        "worst_angle_margin_rad": float(min(p.theta_max - np.max(np.abs(theta)),
+                                            p.phi_max - np.max(np.abs(phi)))),
+        "intervention_rate": float(np.mean(change > INTERVENTION_TOL_MPS)) if change.size else None,
+        "mean_reference_change_mps": float(np.mean(change)) if change.size else None,
     }
     out.update(final_window_metrics(result, window_s))
     out.update(stop_metrics(result))

@@ -1,4 +1,5 @@
-"""The alternatives side by side: what the lifting buys, a command governor, an autopilot's clamp.
+"""The alternatives side by side: what the lifting buys, a command governor, an autopilot's clamp,
+an explicit reference governor and a CBF-QP filter.
 
 :func:`comparison_section` flies every scenario of :data:`COMPARISON_SCENARIOS` on every plant
 of :data:`COMPARISON_PLANTS` under every policy of :data:`COMPARISON_POLICIES`
@@ -9,7 +10,12 @@ the report's section as Markdown (figures written below ``out``, linked relative
 
 Every set-based policy (``rg``, ``cg``, ``linear-rg``) is flown on each design of ``designs``
 (by default the nominal one, labelled ``nominal``; a robust design is one more entry), the
-others (``clamp``, ``none``) once.
+others (``clamp``, ``none``, ``erg``, ``cbf``) once. :func:`policy_summary` gives every policy
+the same metrics over its flights (failure rate, violating samples, worst margins, rms error,
+intervention rate and mean ``|v - v_nom|``, step costs), :func:`policy_table` as Markdown.
+
+This module is long because it is one study: the flights, the per-policy summary, the envelope
+maps, the heavier vehicles and the section's Markdown.
 """
 
 from __future__ import annotations
@@ -43,6 +49,8 @@ __all__ = [
     "comparison_section",
     "envelope_rates",
     "paths_figure",
+    "policy_summary",
+    "policy_table",
 ]
 
 #: The scenarios compared (the paper's B and C, the ramp and the two new paths).
@@ -50,7 +58,7 @@ COMPARISON_SCENARIOS: tuple[str, ...] = ("paper-b", "paper-c", "ramp", "lemnisca
 #: The plants flown (RotorPy can be added: it is optional).
 COMPARISON_PLANTS: tuple[str, ...] = ("design", "nonlinear")
 #: Every policy.
-COMPARISON_POLICIES: tuple[str, ...] = ("rg", "cg", "linear-rg", "clamp", "none")
+COMPARISON_POLICIES: tuple[str, ...] = ("rg", "cg", "linear-rg", "clamp", "none", "erg", "cbf")
 #: The governors of the envelope map, and its radii (m).
 ENVELOPE_GOVERNORS: tuple[str, ...] = ("rg", "cg", "linear-rg")
 ENVELOPE_RADII: tuple[float, ...] = (1.0, 1.8, 2.5)
@@ -61,6 +69,10 @@ _COLUMNS = (
     ("rms_tracking_error_m", "rms error, last 5 s [m]", "{:.3f}"),
     ("final_mean_radius_m", "final radius [m]", "{:.3f}"),
     ("governor_active_fraction", "active fraction", "{:.3f}"),
+    ("intervention_rate", "intervention rate", "{:.3f}"),
+    ("mean_reference_change_mps", "mean abs(v - v_nom) [m/s]", "{:.3f}"),
+    ("worst_thrust_margin_N", "worst thrust margin [N]", "{:.3f}"),
+    ("worst_angle_margin_deg", "worst angle margin [deg]", "{:.2f}"),
     ("step_us_median", "step median [us]", "{:.1f}"),
     ("step_us_p99", "step p99 [us]", "{:.0f}"),
     ("step_us_max", "step worst [us]", "{:.0f}"),
@@ -115,6 +127,10 @@ def _row(result: SimulationResult, scenario: str, plant: str, policy_name: str,
         "rms_tracking_error_m": m["rms_tracking_error_m"],
         "final_mean_radius_m": m["final_mean_radius_m"] if _is_circle(scenario) else None,
         "governor_active_fraction": m["governor_active_fraction"],
+        "intervention_rate": m["intervention_rate"],
+        "mean_reference_change_mps": m["mean_reference_change_mps"],
+        "worst_thrust_margin_N": m["worst_thrust_margin_N"],
+        "worst_angle_margin_deg": math.degrees(m["worst_angle_margin_rad"]),
         "step_us_median": m["rg_step_us_median"],
         "step_us_p99": m["rg_step_us_p99"],
         "step_us_max": m["rg_step_us_max"],
@@ -124,6 +140,8 @@ def _row(result: SimulationResult, scenario: str, plant: str, policy_name: str,
         "saturated_samples": m["saturated_samples"],
         "inadmissible_steps": getattr(policy, "inadmissible_steps", None),
         "uncertified_steps": getattr(governor, "uncertified_steps", None),
+        "backtracked_steps": getattr(policy, "backtracked_steps", None),
+        "qp_solved_steps": getattr(policy, "solved_steps", None),
         "failed": None,
     }
 
@@ -248,7 +266,8 @@ def envelope_rates(
 
 #: Colour and line style per policy (linear-rg dashed: on this vehicle it often flies rg's path).
 _STYLES = {"rg": ("tab:blue", "-"), "cg": ("tab:green", "-"), "linear-rg": ("tab:purple", "--"),
-           "clamp": ("tab:red", "-"), "none": ("tab:orange", "-")}
+           "clamp": ("tab:red", "-"), "none": ("tab:orange", "-"), "erg": ("tab:brown", "-"),
+           "cbf": ("tab:cyan", "-")}
 
 
 def paths_figure(paths: Mapping[tuple[str, str], Mapping[str, np.ndarray]], plants: Sequence[str]) -> Any:
@@ -296,6 +315,73 @@ def flights_table(rows: Sequence[Mapping[str, Any]], plant: str) -> str:
                 notes.append(f"\\* {r['scenario']}, {r['name']}: {r['failed']}")
             lines.append(f"| {r['scenario']} | {r['name']} | " + " | ".join(cells) + " |")
     return "\n".join(lines + ([""] + notes if notes else []))
+
+
+def policy_summary(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The same metrics for every policy (row ``name``) on every plant, over its flights.
+
+    A flight *fails* when it has a violating sample or did not finish (``failed``: an error such
+    as an infeasible CBF-QP, or a plant that tipped over). Per (plant, policy): ``flights``,
+    ``errors`` (flights that did not finish), ``failure_rate``, ``violating_samples`` (summed),
+    the worst thrust and angle margins (the minimum), the mean rms error, the mean intervention
+    rate and mean ``|v - v_nom|``, and the step costs: the median of the flights' medians, the
+    largest p99 and the worst step.
+    """
+    def values(group: Sequence[Mapping[str, Any]], key: str) -> list[float]:
+        return [float(r[key]) for r in group if r.get(key) is not None and not r.get("failed")]
+
+    def mean(xs: list[float]) -> float | None:
+        return float(np.mean(xs)) if xs else None
+
+    out = []
+    keys = list(dict.fromkeys((r["plant"], r["name"]) for r in rows))
+    for plant, name in keys:
+        group = [r for r in rows if r["plant"] == plant and r["name"] == name]
+        errors = sum(1 for r in group if r.get("failed"))
+        failing = sum(1 for r in group if r.get("failed") or (r.get("violations") or 0) > 0)
+        thrust, angle = values(group, "worst_thrust_margin_N"), values(group, "worst_angle_margin_deg")
+        medians, p99, worst = (values(group, k) for k in ("step_us_median", "step_us_p99", "step_us_max"))
+        out.append({
+            "plant": plant, "policy": name, "flights": len(group), "errors": errors,
+            "failure_rate": failing / len(group),
+            "violating_samples": int(sum(values(group, "violations"))),
+            "worst_thrust_margin_N": min(thrust) if thrust else None,
+            "worst_angle_margin_deg": min(angle) if angle else None,
+            "rms_tracking_error_m": mean(values(group, "rms_tracking_error_m")),
+            "intervention_rate": mean(values(group, "intervention_rate")),
+            "mean_reference_change_mps": mean(values(group, "mean_reference_change_mps")),
+            "step_us_median": float(np.median(medians)) if medians else None,
+            "step_us_p99": max(p99) if p99 else None,
+            "step_us_max": max(worst) if worst else None,
+        })
+    return out
+
+
+#: Columns of the per-policy table: key, heading, format.
+_SUMMARY_COLUMNS = (
+    ("flights", "flights", "{}"),
+    ("errors", "errors", "{}"),
+    ("failure_rate", "failure rate", "{:.2f}"),
+    ("violating_samples", "violating samples", "{}"),
+    ("worst_thrust_margin_N", "worst thrust margin [N]", "{:.3f}"),
+    ("worst_angle_margin_deg", "worst angle margin [deg]", "{:.2f}"),
+    ("rms_tracking_error_m", "mean rms error [m]", "{:.3f}"),
+    ("intervention_rate", "intervention rate", "{:.3f}"),
+    ("mean_reference_change_mps", "mean abs(v - v_nom) [m/s]", "{:.3f}"),
+    ("step_us_median", "step median [us]", "{:.1f}"),
+    ("step_us_p99", "step p99 [us]", "{:.0f}"),
+    ("step_us_max", "step worst [us]", "{:.0f}"),
+)
+
+
+def policy_table(summary: Sequence[Mapping[str, Any]]) -> str:
+    """Markdown table of :func:`policy_summary`."""
+    head = "| plant | policy | " + " | ".join(c[1] for c in _SUMMARY_COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (2 + len(_SUMMARY_COLUMNS))]
+    for r in summary:
+        cells = [_fmt(fmt, r.get(key)) for key, _, fmt in _SUMMARY_COLUMNS]
+        lines.append(f"| {r['plant']} | {r['policy']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def envelope_table(table: Mapping[str, Mapping[float, float | None]]) -> str:
@@ -354,6 +440,28 @@ def measured_goals(rows: Sequence[Mapping[str, Any]],
                  f"{r['max_tilt_deg']:.1f} deg, {r['saturated_samples']} saturated, rms error "
                  f"{r['rms_tracking_error_m']:.3f} m" for r in clamp_rows]
         out.append("- **clamp on the nonlinear plant:** " + "; ".join(parts) + ".")
+    erg = _find(rows, "paper-c", "design", "erg")
+    if rg and erg and not rg.get("failed") and not erg.get("failed"):
+        out.append(
+            f"- **erg against rg on paper-c (design plant):** final radius "
+            f"{erg['final_mean_radius_m']:.3f} m against {rg['final_mean_radius_m']:.3f} m, rms error "
+            f"{erg['rms_tracking_error_m']:.3f} m against {rg['rms_tracking_error_m']:.3f} m; "
+            f"violating samples {erg['violations']} and {rg['violations']}.")
+    cbf_rows = [r for r in rows if r["name"] == "cbf"]
+    if cbf_rows:
+        parts = []
+        for plant in dict.fromkeys(r["plant"] for r in cbf_rows):
+            mine = [r for r in cbf_rows if r["plant"] == plant]
+            bad = [r for r in mine if r.get("failed") or (r.get("violations") or 0) > 0]
+            margins = [r["worst_thrust_margin_N"] for r in mine if r.get("worst_thrust_margin_N") is not None]
+            angles = [r["worst_angle_margin_deg"] for r in mine if r.get("worst_angle_margin_deg") is not None]
+            parts.append(
+                f"{plant} plant: {len(bad)} of {len(mine)} flights fail "
+                f"({sum(1 for r in mine if r.get('failed'))} with an error), "
+                f"{sum(r.get('violations') or 0 for r in mine)} violating samples, worst margins "
+                f"{_fmt('{:.3f}', min(margins) if margins else None)} N and "
+                f"{_fmt('{:.2f}', min(angles) if angles else None)} deg")
+        out.append("- **cbf, a continuous-time filter sampled at Ts:** " + "; ".join(parts) + ".")
     if envelope and "cg" in envelope and "rg" in envelope:
         parts = [f"R = {R:g} m: {_fmt('{:.2f}', envelope['cg'].get(R))} against "
                  f"{_fmt('{:.2f}', envelope['rg'].get(R))} rad/s" for R in sorted(envelope["rg"])]
@@ -417,6 +525,7 @@ def comparison_section(
     workers: int = 2,
     cache: CacheSetting = None,
     progress: bool = False,
+    collect: dict[str, Any] | None = None,
 ) -> str:
     """The report's comparison section (Markdown), with its figure written below ``out``.
 
@@ -447,6 +556,9 @@ def comparison_section(
         hover fits ``T_max``). Empty: left out.
     progress
         Show the sweeps' progress bars.
+    collect
+        When given, filled with the numbers behind the text: ``rows`` (every flight),
+        ``policies`` (:func:`policy_summary`), ``envelope`` and ``heavier`` (for ``--json``).
 
     Returns
     -------
@@ -492,11 +604,20 @@ def comparison_section(
         "`refgov.core.governors.command`), `linear-rg` (the classic governor on an 8-dim MOAS whose "
         "thrust rows bound theta v_x and phi v_y by intervals over O_inf,Z1's box, "
         "`refgov.quadrotor.linear_design`), `clamp` (no governor: the trajectory's acceleration "
-        "feedforward capped at g tan(25 deg) per axis, `refgov.quadrotor.clamp`) and `none`. "
+        "feedforward capped at g tan(25 deg) per axis, `refgov.quadrotor.clamp`), `none`, `erg` "
+        "(the explicit reference governor, `refgov.quadrotor.erg`) and `cbf` (a CBF-QP filter on "
+        "the reference, `refgov.quadrotor.cbf`). "
         "Violations are against the true envelope; step costs are the policy's own calls "
         "(sample 0 excluded); the final radius is given for the circles.",
         "",
     ]
+    summary = policy_summary(rows)
+    lines += ["### Every policy, the same metrics", "",
+              "Over the scenarios above, per plant. A flight fails when any sample violates the "
+              "envelope or the flight did not finish (an error: e.g. an infeasible CBF-QP); "
+              "intervention rate: the share of samples where the applied reference differs from "
+              "the nominal one; step costs: the median of the flights' medians, the largest p99, "
+              "the worst step.", "", policy_table(summary), ""]
     for plant in plants:
         lines += [f"### {plant} plant", "", flights_table(rows, plant), ""]
     goals = measured_goals(rows, envelope)
@@ -524,4 +645,6 @@ def comparison_section(
         lines += ["### Envelope map: the largest tracked rate [rad/s]", "",
                   "From `refgov sweep --governor NAME` (rates 0.5..2.5 rad/s; tracked: rate, speed "
                   "and rms error within 5 %).", "", envelope_table(envelope), ""]
+    if collect is not None:
+        collect.update(rows=rows, policies=summary, envelope=envelope, heavier=heavy_rows)
     return "\n".join(lines)

@@ -188,7 +188,10 @@ class Flight:
         ``implementation`` is ``"reference"`` on RotorPy (it has no compiled loop).
     duration_s : float
     id : str
-        Stable hash of everything above (and :data:`CAMPAIGN_VERSION`).
+        Stable hash of everything above (and :data:`CAMPAIGN_VERSION`), the policy included
+        when it is not ``rg``.
+    policy : str
+        The reference policy (:func:`refgov.flight.policies.make_policy`) of a governed flight.
     """
 
     case: Case
@@ -199,15 +202,19 @@ class Flight:
     implementation: str
     duration_s: float
     id: str = ""
+    policy: str = "rg"
 
     def __post_init__(self) -> None:
         if not self.id:
-            canonical = json.dumps({
+            described = {
                 "version": CAMPAIGN_VERSION, "case": self.case.describe(), "plant": self.plant,
                 "design": self.design.label, "lifting": self.lifting,
                 "initialisation": self.initialisation, "implementation": self.implementation,
                 "duration_s": repr(float(self.duration_s)),
-            }, sort_keys=True, separators=(",", ":"))
+            }
+            if self.policy != "rg":  # rg's flights keep the ids they had before policies existed
+                described["policy"] = self.policy
+            canonical = json.dumps(described, sort_keys=True, separators=(",", ":"))
             object.__setattr__(self, "id", hashlib.sha256(canonical.encode()).hexdigest()[:16])
 
     @property

@@ -40,7 +40,7 @@ __all__ = [
 
 #: What identifies the flight and what was drawn (SI units, angles in rad).
 DRAWN_COLUMNS: tuple[str, ...] = (
-    "flight_id", "case", "seed", "plant", "design", "implementation", "kappa_method",
+    "flight_id", "case", "seed", "plant", "design", "policy", "implementation", "kappa_method",
     "initialisation", "mass_kg", "d_x_per_s", "d_y_per_s", "trajectory", "radius_m", "rate_rad_s",
     "rate_start_rad_s", "rate_end_rad_s", "ramp_duration_s", "scale_m", "phase_rad",
     "waypoint_count", "extent_m", "speed_mps", "offset_x_m", "offset_y_m", "velocity_x_mps",
@@ -56,6 +56,10 @@ OUTCOME_COLUMNS: tuple[str, ...] = (
     "max_intersample_excess",          # the same between samples
     "saturated_samples",               # samples with a commanded rotor thrust clipped
     "max_reference_acceleration_mps2",  # largest |(x_c'', y_c'')| over the flight
+    "intervention_rate",               # share of samples where the policy changed the reference
+    "mean_reference_change_mps",       # mean |v - v_nom| over the samples
+    "rg_step_us_p99",                  # the policy's step: 99th percentile and worst, us
+    "rg_step_us_max",
     "task_seconds",                    # building, flying and judging the flight
 )
 #: The flight's ``summary.json`` keys (:data:`refgov.flight.metrics.FLIGHT_SUMMARY_KEYS` and the governed
@@ -65,7 +69,7 @@ SUMMARY_COLUMNS: tuple[str, ...] = metrics.FLIGHT_SUMMARY_KEYS + ("inadmissible_
 TABLE_COLUMNS: tuple[str, ...] = tuple(dict.fromkeys(DRAWN_COLUMNS + OUTCOME_COLUMNS + SUMMARY_COLUMNS))
 #: Columns holding text (every other one is a number, NaN when it does not apply).
 STRING_COLUMNS: frozenset[str] = frozenset({
-    "flight_id", "plant", "design", "implementation", "kappa_method", "initialisation",
+    "flight_id", "plant", "design", "policy", "implementation", "kappa_method", "initialisation",
     "trajectory", "wind_kind", "error", "scenario", "governor", "wind", "lifting",
 })
 
@@ -145,9 +149,17 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     wind = scenario_wind(case.wind_spec, case.seed, flight.duration_s, params)
     check_start(params, trajectory, s0, flight.duration_s,
                 wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)))
-    policy = governor_for(flight, design) if flight.design.governed else None
+    if not flight.design.governed:
+        policy = None
+    elif flight.policy == "rg":
+        policy = governor_for(flight, design)
+    else:  # cg, linear-rg on the flight's design; clamp, erg, cbf need none
+        from refgov.flight.policies import SET_GOVERNORS, make_policy
+
+        policy = make_policy(flight.policy, design if flight.policy in SET_GOVERNORS else None,
+                             params, trajectory=trajectory, kappa_method=case.kappa_method)
     name = scenario_name(flight)
-    compiled = flight.implementation in ("compiled", "compiled-c")
+    compiled = flight.implementation in ("compiled", "compiled-c") and flight.policy == "rg"
     if compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                  scenario=name)
@@ -171,7 +183,7 @@ def flight_summary(result: Any, policy: Any, design: EnvelopeDesign | None,
     :func:`refgov.flight.metrics.flight_metrics`, when already computed)."""
     summary = metrics.summary_metrics(result, judged)
     if policy is not None and design is not None:
-        summary["inadmissible_steps"] = policy.inadmissible_steps
+        summary["inadmissible_steps"] = getattr(policy, "inadmissible_steps", None)
         summary["lifting"] = design.lifting
         summary["set_rows"] = design.Z.rows
     else:
@@ -184,7 +196,8 @@ def _blank_row(flight: Flight) -> dict[str, Any]:
     row: dict[str, Any] = {c: (None if c in STRING_COLUMNS else math.nan) for c in TABLE_COLUMNS}
     row.update(
         flight_id=flight.id, case=case.index, seed=case.seed, plant=flight.plant,
-        design=flight.design.label, implementation=flight.implementation,
+        design=flight.design.label, policy=flight.policy if flight.design.governed else "none",
+        implementation=flight.implementation,
         kappa_method=case.kappa_method if flight.design.governed else None,
         initialisation=flight.initialisation if flight.design.governed else None,
         mass_kg=case.vehicle.m, d_x_per_s=case.vehicle.d_x, d_y_per_s=case.vehicle.d_y,
@@ -224,6 +237,10 @@ def flight_row(flight: Flight, design: EnvelopeDesign | None) -> dict[str, Any]:
             worst_angle_margin_deg=math.degrees(min(p.theta_max - m["max_abs_pitch_rad"],
                                                     p.phi_max - m["max_abs_roll_rad"])),
             max_excess=m["max_excess"],
+            intervention_rate=m["intervention_rate"],
+            mean_reference_change_mps=m["mean_reference_change_mps"],
+            rg_step_us_p99=m["rg_step_us_p99"] if flight.design.governed else None,
+            rg_step_us_max=m["rg_step_us_max"] if flight.design.governed else None,
             max_intersample_excess=m["max_intersample_excess"],
             saturated_samples=m["saturated_samples"],
             max_reference_acceleration_mps2=float(np.max(np.hypot(*np.asarray(

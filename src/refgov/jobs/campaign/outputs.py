@@ -108,6 +108,7 @@ def group_stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Counts and extremes of a group of flights (refused and failed flights counted apart)."""
     flown = [r for r in rows if r["refused"] != 1.0 and not r["error"]]
     v = _values(flown, "violations")
+    refused = sum(1 for r in rows if r["refused"] == 1.0)
     return {
         "flights": len(rows),
         "flown": len(flown),
@@ -122,6 +123,14 @@ def group_stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "worst_angle_margin_deg": _finite(_values(flown, "worst_angle_margin_deg"), np.min),
         "inadmissible_steps_total": int(np.nansum(_values(flown, "inadmissible_steps"))) if flown else 0,
         "median_rms_tracking_error_m": _finite(_values(flown, "rms_tracking_error_m"), np.median),
+        # an errored flight fails; a refused start is counted apart, outside the rate
+        "failure_rate": ((sum(1 for r in rows if r["error"]) + int(np.count_nonzero(v > 0)))
+                         / (len(rows) - refused) if len(rows) > refused else None),
+        "mean_intervention_rate": _finite(_values(flown, "intervention_rate"), np.mean),
+        "mean_reference_change_mps": _finite(_values(flown, "mean_reference_change_mps"), np.mean),
+        "step_us_median": _finite(_values(flown, "rg_step_us_median"), np.median),
+        "step_us_p99": _finite(_values(flown, "rg_step_us_p99"), np.max),
+        "step_us_max": _finite(_values(flown, "rg_step_us_max"), np.max),
         "mean_wall_seconds": _finite(_values(flown, "wall_seconds"), np.mean),
     }
 
@@ -137,7 +146,7 @@ def worst_flights(rows: Sequence[dict[str, Any]], count: int = WORST_FLIGHTS) ->
     """The flights with most violating samples, then the largest excess over the envelope."""
     flown = [r for r in rows if r["refused"] != 1.0 and not r["error"]]
     ranked = sorted(flown, key=lambda r: (-r["violations"], -np.nan_to_num(r["max_excess"], nan=-np.inf)))
-    keys = ("flight_id", "plant", "design", "trajectory", "wind", "violations", "max_violation",
+    keys = ("flight_id", "plant", "design", "policy", "trajectory", "wind", "violations", "max_violation",
             "max_excess", "worst_thrust_margin_N", "worst_angle_margin_deg",
             "max_intersample_violation", "inadmissible_steps")
     return [{k: r[k] for k in keys} for r in ranked[:count]]
@@ -154,6 +163,9 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "by_design": _by(rows, lambda r: r["design"]),
         "by_wind": _by(rows, lambda r: r["wind_kind"]),
         "by_plant_and_design": _by(rows, lambda r: f"{r['plant']} / {r['design']}"),
+        "by_policy": _by(rows, lambda r: r.get("policy") or "rg"),
+        "by_plant_and_policy": _by(rows, lambda r: f"{r['plant']} / {r.get('policy') or 'rg'}"
+                                   + ("" if r["design"] in ("nominal", "none") else f" / {r['design']}")),
         "worst_flights": worst_flights(rows),
         "refused_starts": {"count": len(refused), "flight_ids": refused[:LISTED_REFUSALS]},
         "flight_errors": {"count": len(errors),

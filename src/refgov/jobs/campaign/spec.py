@@ -2,7 +2,9 @@
 
 A campaign draws ``count`` random *cases* (a vehicle, a trajectory, a start and a wind) from one
 ``seed`` and flies each case on every plant of ``plants`` with every design of ``designs``: it
-has ``count x len(plants) x len(designs)`` flights. Case ``i`` draws from its own generator,
+has ``count x len(plants) x len(designs)`` flights with the default ``policies = ["rg"]`` (each
+further set-based policy adds a flight per governed design, each other policy one per case and
+plant). Case ``i`` draws from its own generator,
 ``SeedSequence(seed, spawn_key=(i,))``, so a larger count adds cases without changing the first
 ones, and a flight is rebuilt exactly from the spec and its case number alone.
 
@@ -21,6 +23,8 @@ All keys, with their defaults (SI units; angles in rad)::
     plants = ["design"]           # design, nonlinear, rotorpy
     designs = ["nominal"]         # "nominal" (the sets of design_envelope), "none" (no governor),
                                   # or a robust design {wind_max = [2.0, 2.0], model_mismatch = ...}
+    policies = ["rg"]             # rg, cg, linear-rg (each flies every design but "none"); clamp,
+                                  # erg, cbf (no set: each flies once, with the "nominal" entry)
     kappa_method = "exact"        # or "bisection", or a list to draw from
     lifting = "full"              # or "minimal"
     initialisation = "minimise"   # the governor's first sample: the paper's, or "update"
@@ -78,7 +82,7 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 from refgov.base.extras import available
-from refgov.base.options import Initialisation, KappaMethod, Lifting, PlantName, values
+from refgov.base.options import GovernorName, Initialisation, KappaMethod, Lifting, PlantName, values
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.io.inputs import read_toml
 from refgov.jobs.campaign.cases import CAMPAIGN_VERSION, Case, DesignChoice, Flight
@@ -156,7 +160,11 @@ WIND_KINDS: dict[str, Any] = {
 _TOP_KEYS = (
     "count", "seed", "duration_s", "plants", "designs", "kappa_method", "lifting",
     "initialisation", "implementation", "parameters", "vehicles", "trajectory", "start", "wind",
+    "policies",
 )
+#: The policies a campaign flies (``none`` is the design ``"none"``), and those built on a set.
+CAMPAIGN_POLICIES: tuple[str, ...] = tuple(p for p in values(GovernorName) if p != "none")
+SET_POLICIES: tuple[str, ...] = ("rg", "cg", "linear-rg")
 _DEFAULT_TRAJECTORY_KINDS = ("circle", "ramp", "lemniscate", "waypoints")
 #: Names of the vehicle lists that are not field names of QuadrotorParameters.
 _VEHICLE_ALIASES = {"mass": "m"}
@@ -188,6 +196,20 @@ class CampaignSpec:
     start_velocity: Distribution = Distribution("fixed", (0.0,))
     wind_kinds: tuple[str, ...] = ("none",)
     wind: tuple[tuple[str, Any], ...] = ()
+    policies: tuple[str, ...] = ("rg",)
+
+    def design_policies(self) -> list[tuple[DesignChoice, str]]:
+        """The (design, policy) pairs flown per case and plant, in order: every design with every
+        set-based policy (``"none"`` alone), then every other policy with the ``"nominal"`` entry."""
+        pairs: list[tuple[DesignChoice, str]] = []
+        for d in self.designs:
+            if not d.governed:
+                pairs.append((d, "none"))
+                continue
+            pairs += [(d, p) for p in self.policies if p in SET_POLICIES]
+        nominal = [d for d in self.designs if d.name == "nominal"]
+        pairs += [(nominal[0], p) for p in self.policies if p not in SET_POLICIES and nominal]
+        return pairs
 
     def __post_init__(self) -> None:
         if not self.trajectory:
@@ -198,6 +220,13 @@ class CampaignSpec:
             object.__setattr__(self, "wind", _wind_tables(None))
         _integer("count", self.count, 1)
         _integer("seed", self.seed, 0)
+        others = [p for p in self.policies if p not in SET_POLICIES]
+        if others and not any(d.name == "nominal" for d in self.designs):
+            raise _error("policies", f"names {', '.join(others)}, which fly with the \"nominal\" "
+                                     "entry of designs; add it.")
+        if others and self.implementation == "compiled-c":
+            raise _error("policies", f"{', '.join(others)} have no C export: use implementation = "
+                                     "\"compiled\" or \"reference\".")
         total = self.flight_count
         if total > MAX_CAMPAIGN_FLIGHTS:
             raise _error("count", f"gives {total:,} flights ({self.count:,} cases x {len(self.plants)} "
@@ -310,6 +339,7 @@ class CampaignSpec:
             if len({d.label for d in designs}) != len(designs):
                 raise _error("designs", "repeats a design.")
             kwargs["designs"] = designs
+        kwargs["policies"] = _names("policies", data.get("policies"), CAMPAIGN_POLICIES, default=("rg",))
         kwargs["kappa_methods"] = _names("kappa_method", data.get("kappa_method"),
                                          values(KappaMethod), default=("exact",))
         kwargs["lifting"] = _choice("lifting", data.get("lifting"), values(Lifting), "full")
@@ -355,6 +385,7 @@ class CampaignSpec:
         return {
             "count": self.count, "seed": self.seed, "duration_s": self.duration_s,
             "plants": list(self.plants), "designs": [d.to_value() for d in self.designs],
+            "policies": list(self.policies),
             "kappa_method": list(self.kappa_methods), "lifting": self.lifting,
             "initialisation": self.initialisation, "implementation": self.implementation,
             "parameters": self.parameters.to_dict(),
@@ -371,8 +402,9 @@ class CampaignSpec:
     # ------------------------------------------------------------------ expansion
     @property
     def flight_count(self) -> int:
-        """Flights of the campaign, ``count x len(plants) x len(designs)`` (without listing them)."""
-        return self.count * len(self.plants) * len(self.designs)
+        """Flights of the campaign, ``count x len(plants) x len(design_policies())`` (without
+        listing them)."""
+        return self.count * len(self.plants) * len(self.design_policies())
 
     def vehicle_list(self) -> list[QuadrotorParameters]:
         """The distinct vehicles: the base parameters with every combination of the lists.
@@ -422,14 +454,19 @@ class CampaignSpec:
         return out
 
     def flights(self) -> list[Flight]:
-        """Every flight, in order: case, then plant, then design."""
+        """Every flight, in order: case, then plant, then (design, policy) of
+        :meth:`design_policies`. The compiled loops step rg only: the other policies fly through
+        ``simulate`` (implementation ``"reference"``)."""
         out = []
+        pairs = self.design_policies()
         for case in self.cases():
             for plant in self.plants:
-                implementation = "reference" if plant == "rotorpy" else self.implementation
-                for design in self.designs:
+                for design, policy in pairs:
+                    implementation = ("reference" if plant == "rotorpy" or policy not in ("rg", "none")
+                                      else self.implementation)
                     out.append(Flight(case, plant, design, self.lifting, self.initialisation,
-                                      implementation, self.duration_s))
+                                      implementation, self.duration_s,
+                                      policy="rg" if policy == "none" else policy))
         return out
 
 
