@@ -21,7 +21,8 @@ P = QuadrotorParameters()
 
 
 @pytest.mark.parametrize(("governor", "label"), [("cg", "cg"), ("clamp", "clamp"),
-                                                 ("linear-rg", "linear-rg-exact")])
+                                                 ("linear-rg", "linear-rg-exact"), ("erg", "erg"),
+                                                 ("cbf", "cbf")])
 def test_simulate_governor_names_the_policy(governor: str, label: str, tmp_path: Path,
                                             capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run"
@@ -44,6 +45,14 @@ def test_no_governor_is_governor_none(tmp_path: Path, capsys: pytest.CaptureFixt
     ["simulate", "paper-a", "--governor", "mpc"],
     ["simulate", "paper-a", "--governor", "cg", "--no-governor"],
     ["sweep", "--governor", "lqr"],
+    ["simulate", "paper-a", "--governor", "erg", "--eta", "0"],
+    ["simulate", "paper-a", "--governor", "erg", "--eta", "-0.1"],
+    ["simulate", "paper-a", "--governor", "cbf", "--alpha", "0"],
+    ["simulate", "paper-a", "--governor", "cbf", "--alpha", "nan"],
+    ["simulate", "paper-a", "--governor", "rg", "--alpha", "5"],
+    ["simulate", "paper-a", "--governor", "cbf", "--eta", "0.1"],
+    ["simulate", "paper-c", "--governor", "cbf", "--alpha", "100"],  # the QP infeasible at 0.08 s
+    ["compare", "--policies", "rg,mpc"],
 ])
 def test_bad_governor_is_one_line_and_exit_2(args: list[str], tmp_path: Path,
                                             capsys: pytest.CaptureFixture[str]) -> None:

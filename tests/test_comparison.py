@@ -48,6 +48,23 @@ def test_section_has_the_tables_the_goals_and_the_figure(tmp_path: Path, default
     assert (tmp_path / "comparison" / "paper-c-paths.png").stat().st_size > 0
 
 
+def test_erg_and_cbf_fly_once_with_every_metric(tmp_path: Path, default_design) -> None:  # noqa: ANN001
+    collected: dict = {}
+    text = comparison_section(P, tmp_path, scenarios=("paper-c",), plants=("design",),
+                              policies=("rg", "erg", "cbf"),
+                              designs={"nominal": default_design, "robust": default_design},
+                              sweep=False, heavier_masses=(), workers=1, collect=collected)
+    names = [r["name"] for r in collected["rows"]]
+    assert names == ["rg", "rg (robust)", "erg", "cbf"]
+    summary = {r["policy"]: r for r in collected["policies"]}
+    erg = summary["erg"]
+    assert erg["violating_samples"] == 0 and erg["failure_rate"] == 0.0
+    assert 0.0 < erg["intervention_rate"] <= 1.0 and erg["step_us_median"] > 0.0
+    assert "### Every policy, the same metrics" in text
+    assert "**erg against rg on paper-c (design plant):**" in text
+    assert "**cbf, a continuous-time filter sampled at Ts:** design plant:" in text
+
+
 def test_largest_linear_mass_is_the_boundary_of_existence() -> None:
     limit = largest_linear_mass(P, 1.0, 1.8, resolution=0.02)
     assert limit is not None and 1.0 < limit < 1.8

@@ -124,6 +124,9 @@ def test_integer_uniform_draws_every_whole_number() -> None:
         ("[trajectory]\nkinds = ['ramp']\nramp = { radius = 2.0, rate_end = 1e3 }\n", "trajectory.ramp"),
         ("[trajectory]\nkinds = ['waypoints']\nwaypoints = { speed = 400.0 }\n", "trajectory.waypoints"),
         ("count = 600000\nplants = ['design', 'nonlinear']\n", "count"),
+        ("policies = ['mpc']\n", "policies"),
+        ("policies = ['none']\n", "policies"),
+        ("policies = ['erg']\ndesigns = ['none']\n", "policies"),
     ],
 )
 def test_bad_campaign_files_name_the_key_in_one_line(tmp_path: Path, text: str, key: str) -> None:
@@ -201,3 +204,22 @@ def test_flight_ids_change_with_what_determines_the_flight() -> None:
                    {"parameters": {"angle_margin_deg": 1.0}}, {"lifting": "minimal"}):
         other = CampaignSpec.from_mapping({"count": 3, "seed": 1, **change})
         assert not set(ids) & {f.id for f in other.flights()}, change
+
+
+def test_policies_pair_with_designs_and_keep_rg_ids() -> None:
+    """Set policies fly every governed design, the others once with the nominal entry; rg's
+    flights keep the ids they had without the key, the others fly through simulate."""
+    designs = ["nominal", {"wind_max": [1.0, 1.0]}, "none"]
+    spec = CampaignSpec.from_mapping({"count": 2, "seed": 1, "designs": designs,
+                                      "policies": ["rg", "cg", "erg", "cbf"]})
+    pairs = [(d.label.split("(")[0], p) for d, p in spec.design_policies()]
+    assert pairs == [("nominal", "rg"), ("nominal", "cg"), ("robust", "rg"), ("robust", "cg"),
+                     ("none", "none"), ("nominal", "erg"), ("nominal", "cbf")]
+    flights = spec.flights()
+    assert len(flights) == spec.flight_count == 2 * len(pairs)
+    plain = CampaignSpec.from_mapping({"count": 2, "seed": 1, "designs": designs})
+    rg_ids = {f.id for f in flights if f.policy == "rg"}
+    assert rg_ids == {f.id for f in plain.flights()}  # 'none' flights included (policy "rg")
+    others = [f for f in flights if f.policy in ("cg", "erg", "cbf")]
+    assert len({f.id for f in others}) == len(others) and not rg_ids & {f.id for f in others}
+    assert {f.implementation for f in others} == {"reference"}
