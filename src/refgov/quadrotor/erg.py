@@ -17,8 +17,9 @@ sample along a navigation field and scaled by a dynamic safety margin.
 :func:`refgov.quadrotor.thrust.design_thrust_bounds`, the angle and torque rows of
 :func:`refgov.quadrotor.design.linear_constraint_rows`).
 
-- A linear row ``c_x x + c_v v <= d``: ``max c_x x`` over the ellipsoid is
-  ``c_x x_v + sqrt(c P^-1 c^T c)``, so ``Gamma_i = (d - c_x x_v - c_v v)^2 / (c_x P^-1 c_x^T)``.
+- A linear row ``c_x x + c_v v <= d``: the largest ``c_x x`` over ``V(x, v) <= c`` is
+  ``c_x x_v + sqrt(c c_x P^-1 c_x^T)`` (at ``x_v + sqrt(c) P^-1 c_x^T / |c_x|_P^-1``), so
+  ``Gamma_i = (d - c_x x_v - c_v v)^2 / (c_x P^-1 c_x^T)``.
 - A rotor thrust ``T_i(x, v)`` (Eq. 34) is quadratic in ``x``: ``T_i(x_v + e) = T_i(x_v) + g^T e
   + e^T M_i e`` exactly, ``g = grad_x T_i(x_v, v)``, ``M_i`` the constant symmetric matrix of its
   ``theta v_x``, ``phi v_y`` terms. The bound is the **eigenvalue (S-lemma-free) bound**: on the
@@ -48,14 +49,15 @@ Proof by induction: suppose ``(x_k, v_(k-1))`` is in ``S``. Then ``tau = 0`` mee
 ``v_k`` with ``(x_k, v_k)`` in ``S`` is applied; by the definition of ``Gamma``, ``(x_k, v_k)``
 meets the constraints. ``v_k`` is held over the interval, so ``V(x_(k+1), v_k) <= V(x_k, v_k) <=
 Gamma(v_k)``: ``(x_(k+1), v_k)`` is in ``S``. The start finds ``v_(-1)`` in ``S`` (0, or the
-measured velocity) or raises :class:`~refgov.base.errors.InfeasibleStartError`. The guarantee is at
-the samples, on the design model; between samples the state moves along the invariant ellipsoid
-too (``V`` is non-increasing along the continuous loop only if ``P`` were also a continuous
-Lyapunov matrix, which it is not required to be), so intersample excess is measured, not proven.
-The continuous ERG's ``v' = Delta rho`` needs ``kappa`` small enough for forward Euler to stay in
-``S``; condition C replaces that a-priori bound by a check costing a few threshold evaluations,
-which is the discrete-time step-size condition of the discrete ERG (the step is bounded so that
-``x_k`` stays in the sublevel set of the new reference).
+measured velocity) or raises :class:`~refgov.base.errors.InfeasibleStartError`.
+
+Limits: the guarantee is at the samples and on the design model (``x+ = A x + B v`` exactly).
+Between samples ``V`` need not decrease (``P`` is a discrete-time Lyapunov matrix, not a
+continuous one), so the inter-sample excess is measured, not proven; on the nonlinear plant the
+model mismatch is not covered. The continuous ERG's ``v' = Delta rho`` is safe in discrete time
+only for a ``kappa`` small enough that the forward-Euler step keeps ``(x_k, v_k)`` in ``S``;
+condition C is that step-size bound, checked rather than assumed (a few threshold evaluations),
+so any ``kappa`` is safe and a large one only costs halvings (counted in ``backtracked_steps``).
 """
 
 from __future__ import annotations

@@ -140,9 +140,9 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     case = flight.case
     params = case.vehicle
     if flight.design.governed:
-        if design is None:
+        if design is None and flight.policy in ("rg", "cg", "linear-rg"):
             raise ValueError("a governed flight needs its set design")
-        if design.params.fingerprint() != params.fingerprint():
+        if design is not None and design.params.fingerprint() != params.fingerprint():
             raise ValueError("the set design belongs to another vehicle")
     trajectory = case.build_trajectory()
     s0 = case.initial_state(trajectory)

@@ -13,7 +13,7 @@ The ``--grid FILE`` of ``refgov sweep`` is TOML::
     tracked_tolerance = 0.05     # "tracked": rate, speed within 5 %, rms error within 5 % of R
     kappa_method = "exact"       # or "bisection"
     lifting = "full"             # or "minimal"
-    governor = "rg"              # or cg, linear-rg, clamp, none (refgov.flight.policies)
+    governor = "rg"              # or cg, linear-rg, clamp, none, erg, cbf (refgov.flight.policies)
 
     [grid]
     radius = [1.0, 1.8, 2.5]                   # m
