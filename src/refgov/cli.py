@@ -6,6 +6,8 @@ been checked. Every command writes its outputs all or nothing
 (:func:`refgov.io.results.staged_outputs`), and Ctrl-C or SIGTERM ends it with one line and status
 130 or 143 (:mod:`refgov.base.interrupts`). NumPy's floating-point warnings in refgov's code are
 errors (one line, status 2); any other warning is one ``refgov: warning:`` line.
+
+This module is long because it is every command's signature and help text, each command thin.
 """
 
 from __future__ import annotations
@@ -100,19 +102,6 @@ def _load_config(config: Path | None):  # noqa: ANN202 - refgov.quadrotor.config
     return read_config(config)
 
 
-def _check_policy_options(policy: GovernorName, eta: float | None, alpha: float | None) -> None:
-    """--eta and --alpha: positive, and only with the policy they belong to."""
-    from refgov.base.errors import ConfigError
-    from refgov.base.validate import positive_number
-
-    for flag, value, owner in (("--eta", eta, GovernorName.erg), ("--alpha", alpha, GovernorName.cbf)):
-        if value is None:
-            continue
-        positive_number(flag, value)
-        if policy is not owner:
-            raise ConfigError(f"{flag} is for --governor {owner.value}, not {policy.value}.")
-
-
 @app.command(epilog="Example: refgov simulate paper-c --no-governor --out results/paper-c-free")
 def simulate(
     scenario: Annotated[
@@ -181,7 +170,6 @@ def simulate(
 
         raise ConfigError(f"--no-governor contradicts --governor {governor.value}; give one of them.")
     policy = GovernorName.none if no_governor else (governor or GovernorName.rg)
-    _check_policy_options(policy, eta, alpha)
     params, overrides, disturbance = _load_config(config)
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
@@ -377,11 +365,9 @@ def compare(
                                   cache=cache, progress=not json_out and sys.stderr.isatty(),
                                   policies=chosen, collect=numbers)
         path = write_text_atomic(out / "compare.md", "# Policies side by side\n\n" + text + "\n")
-    if json_out:
-        envelope = numbers.get("envelope")
-        if envelope is not None:  # JSON keys are strings: the radius, m
-            numbers["envelope"] = {g: {f"{R:g}": rate for R, rate in by.items()}
-                                   for g, by in envelope.items()}
+    if json_out:  # the envelope's keys, radii in m, as JSON's strings
+        numbers["envelope"] = {g: {f"{R:g}": rate for R, rate in by.items()}
+                               for g, by in (numbers.get("envelope") or {}).items()} or None
         sys.stdout.write(to_json({"report": str(path), **numbers}))
     else:
         typer.echo(f"report: {path}")

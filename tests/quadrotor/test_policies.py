@@ -50,9 +50,9 @@ def test_every_name_builds_its_policy(default_design) -> None:  # noqa: ANN001
         make_policy("cg", None, P)
     with pytest.raises(ConfigError, match="another vehicle"):
         make_policy("rg", default_design, P.replace(m=0.7))
-    with pytest.raises(ConfigError, match="'eta' is the ERG's"):
+    with pytest.raises(ConfigError, match="'eta' is for governor 'erg'"):
         make_policy("rg", default_design, P, eta=0.1)
-    with pytest.raises(ConfigError, match="'alpha' is the CBF filter's"):
+    with pytest.raises(ConfigError, match="'alpha' is for governor 'cbf'"):
         make_policy("erg", None, P, alpha=1.0)
     assert make_policy("erg", None, P, eta=0.2).eta == 0.2
     assert make_policy("cbf", None, P, alpha=3.0).alpha == 3.0

@@ -133,9 +133,9 @@ def make_policy(
     """
     chosen = choose(GovernorName, name, "governor").value
     if eta is not None and chosen != "erg":
-        raise ConfigError(f"'eta' is the ERG's (governor 'erg'), not {chosen!r}'s")
+        raise ConfigError(f"'eta' is for governor 'erg'; governor {chosen!r} takes none.")
     if alpha is not None and chosen != "cbf":
-        raise ConfigError(f"'alpha' is the CBF filter's (governor 'cbf'), not {chosen!r}'s")
+        raise ConfigError(f"'alpha' is for governor 'cbf'; governor {chosen!r} takes none.")
     if chosen == "erg":
         from refgov.quadrotor.erg import DEFAULT_ERG_ETA, ErgPolicy
 
