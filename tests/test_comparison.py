@@ -81,5 +81,5 @@ def test_section_with_a_small_envelope_map(tmp_path: Path, default_design) -> No
     assert "### Envelope map: the largest tracked rate [rad/s]" in text
     assert "| linear-rg |" in text and "physical 25-deg boundary" in text
     assert "A linear design exists up to m = " in text
-    for name in ("rg", "cg", "linear-rg"):
+    for name in ("rg", "cg", "linear-rg", "erg", "cbf"):
         assert (tmp_path / "comparison" / f"sweep-{name}" / "sweep.csv").exists()

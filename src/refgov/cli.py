@@ -333,7 +333,7 @@ def compare(
     out: Annotated[Path, typer.Option("--out", help="Folder for compare.md and its figures.")]
     = Path("results") / "compare",
     sweep: Annotated[bool, typer.Option("--sweep/--no-sweep", help="Also the envelope maps of "
-                                                                   "rg, cg and linear-rg.")] = True,
+                                                                   "the set governors, erg, cbf.")] = True,
     robust: Annotated[bool, typer.Option("--robust/--no-robust", help="Also fly the sets robust to "
                                                                      "wind_max = [2, 2].")] = True,
     workers: Annotated[int, typer.Option("--workers", min=1, help="Processes.")] = 2,

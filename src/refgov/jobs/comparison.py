@@ -60,7 +60,7 @@ COMPARISON_PLANTS: tuple[str, ...] = ("design", "nonlinear")
 #: Every policy.
 COMPARISON_POLICIES: tuple[str, ...] = ("rg", "cg", "linear-rg", "clamp", "none", "erg", "cbf")
 #: The governors of the envelope map, and its radii (m).
-ENVELOPE_GOVERNORS: tuple[str, ...] = ("rg", "cg", "linear-rg")
+ENVELOPE_GOVERNORS: tuple[str, ...] = ("rg", "cg", "linear-rg", "erg", "cbf")
 ENVELOPE_RADII: tuple[float, ...] = (1.0, 1.8, 2.5)
 
 #: Columns of the flight tables: key of the row, heading, format.
@@ -462,10 +462,11 @@ def measured_goals(rows: Sequence[Mapping[str, Any]],
                 f"{_fmt('{:.3f}', min(margins) if margins else None)} N and "
                 f"{_fmt('{:.2f}', min(angles) if angles else None)} deg")
         out.append("- **cbf, a continuous-time filter sampled at Ts:** " + "; ".join(parts) + ".")
-    if envelope and "cg" in envelope and "rg" in envelope:
-        parts = [f"R = {R:g} m: {_fmt('{:.2f}', envelope['cg'].get(R))} against "
-                 f"{_fmt('{:.2f}', envelope['rg'].get(R))} rad/s" for R in sorted(envelope["rg"])]
-        out.append("- **Largest tracked rate, cg against rg:** " + "; ".join(parts) + ".")
+    for other in ("cg", "erg", "cbf"):
+        if envelope and other in envelope and "rg" in envelope:
+            parts = [f"R = {R:g} m: {_fmt('{:.2f}', envelope[other].get(R))} against "
+                     f"{_fmt('{:.2f}', envelope['rg'].get(R))} rad/s" for R in sorted(envelope["rg"])]
+            out.append(f"- **Largest tracked rate, {other} against rg:** " + "; ".join(parts) + ".")
     return out
 
 
@@ -543,7 +544,8 @@ def comparison_section(
         Label -> set design; the set-based policies fly each (default: the nominal design).
         A robust design is one more entry, e.g. ``{"nominal": d, "robust": r}``.
     sweep, sweep_rates
-        Run the envelope map for rg, cg and linear-rg (on :data:`ENVELOPE_RADII`; rates default
+        Run the envelope map for rg, cg, linear-rg, erg and cbf (those in ``policies``; on
+        :data:`ENVELOPE_RADII`; rates default
         to the sweep's 0.5..2.5 rad/s in steps of 0.1).
     workers
         Processes for the flights and the sweeps.
