@@ -174,3 +174,20 @@ def test_bad_input_and_infeasible_start() -> None:
     s0[3] = P.theta_max  # tilted beyond the design limit, at rest: no level set holds it
     with pytest.raises(InfeasibleStartError):
         ErgPolicy(P, model=MODEL).reset(0.0, s0, np.zeros(2))
+
+
+def test_navigation_field_repels_near_the_steady_state_limits_and_never_overshoots() -> None:
+    np.testing.assert_array_equal(MODEL.repulsion(np.zeros(2)), 0.0)  # hover: far from every row
+    rows = MODEL.Cx @ MODEL.X + MODEL.Cv  # the equilibrium's linear rows, rows @ v <= d
+    pitch = 0  # the row theta <= theta_lim: theta_eq = d_x v_lon / g
+    v_edge = MODEL.d[pitch] / rows[pitch, 0]
+    near = np.array([v_edge - 0.1, 0.0])  # 0.1 m/s inside: within zeta, beyond delta
+    push = MODEL.repulsion(near)
+    assert push[0] < 0.0 and abs(push[1]) <= 1e-12
+    expected = (0.3 - 0.1) / (0.3 - 0.05)  # (zeta - d) / (zeta - delta) along -n
+    assert -push[0] == pytest.approx(expected, rel=1e-6)
+    policy = ErgPolicy(P, model=MODEL, eta=0.05)
+    policy._v = np.array([0.5, 0.0])
+    s = _plant_state(MODEL.X @ policy._v)  # at rest at the equilibrium: Delta = kappa Gamma
+    target = np.array([0.51, 0.0])  # within eta: the clipped attraction lands on r exactly
+    assert policy.step(0.0, s, target).v == pytest.approx(target, abs=1e-15)
