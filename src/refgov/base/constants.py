@@ -28,6 +28,13 @@ BISECTION_TOL: float = 1e-6
 #: units (m/s for the quadrotor): its answer is within this of the closest admissible reference.
 COMMAND_GOVERNOR_TOL: float = 1e-6
 
+#: Relative shrink of the ERG's threshold Gamma(v) (refgov.quadrotor.erg), so that its step
+#: condition V(x, v) <= Gamma(v) is never decided on a rounding tie.
+ERG_GAMMA_SHRINK: float = 1e-9
+
+#: OSQP's absolute and relative tolerances for the CBF filter's two-variable QP.
+CBF_QP_TOL: float = 1e-9
+
 #: Default iteration limit of the maximal-output-admissible-set algorithms.
 MAX_MOAS_ITERATIONS: int = 2000
 

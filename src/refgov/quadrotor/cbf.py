@@ -36,6 +36,7 @@ import time
 
 import numpy as np
 
+from refgov.base import constants
 from refgov.base.errors import ConfigError, SolverError
 from refgov.core.governors.polynomial import GovernorStep
 from refgov.quadrotor.closed_loop import plant_closed_loop
@@ -48,8 +49,6 @@ __all__ = ["DEFAULT_CBF_ALPHA", "CbfPolicy", "FilterInfeasibleError", "barrier_r
 
 #: Default class-K gain alpha, 1/s.
 DEFAULT_CBF_ALPHA: float = 20.0
-#: OSQP's tolerances (the QP has two variables: tight tolerances cost little).
-_OSQP_EPS: float = 1e-9
 
 
 class FilterInfeasibleError(SolverError):
@@ -179,8 +178,8 @@ class CbfPolicy:
             (np.ones(2 * m), np.tile(np.arange(m), 2), np.array([0, m, 2 * m])), shape=(m, 2))
         self._solver = osqp.OSQP()
         self._solver.setup(P=sparse.csc_matrix(2.0 * np.eye(2)), q=np.zeros(2), A=self._pattern,
-                           l=np.full(m, -np.inf), u=np.zeros(m), verbose=False, eps_abs=_OSQP_EPS,
-                           eps_rel=_OSQP_EPS, polishing=True, max_iter=20000)
+                           l=np.full(m, -np.inf), u=np.zeros(m), verbose=False, eps_abs=constants.CBF_QP_TOL,
+                           eps_rel=constants.CBF_QP_TOL, polishing=True, max_iter=20000)
         self.initial_kappa = 1.0
         self.last_step_seconds: float | None = None
         self.solved_steps = 0

@@ -69,6 +69,7 @@ import time
 import numpy as np
 import scipy.linalg
 
+from refgov.base import constants
 from refgov.base.errors import ConfigError, InfeasibleStartError
 from refgov.base.validate import positive_number
 from refgov.core.governors.polynomial import GovernorStep
@@ -77,8 +78,8 @@ from refgov.quadrotor.design import linear_constraint_rows
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import design_thrust_bounds, rotor_thrust_polynomials
 
-__all__ = ["DEFAULT_ERG_ETA", "DEFAULT_ERG_KAPPA", "V_IN_Z", "X_IN_Z", "ErgModel", "ErgPolicy", "erg_model",
-           "x_and_v_to_z"]
+__all__ = ["DEFAULT_ERG_ETA", "DEFAULT_ERG_KAPPA", "V_IN_Z", "X_IN_Z", "ErgModel", "ErgPolicy",
+           "erg_model", "x_and_v_to_z"]
 
 #: Default attraction smoothing radius eta, m/s.
 DEFAULT_ERG_ETA: float = 0.05
@@ -89,8 +90,6 @@ ERG_ZETA: float = 0.3
 ERG_DELTA: float = 0.05
 #: Halvings of the step tried before the reference is held (condition C).
 MAX_HALVINGS: int = 8
-#: Relative shrink of Gamma, so that condition C is never decided on a rounding tie.
-_GAMMA_SHRINK: float = 1e-9
 
 #: Positions in the design state z of x (6) and v (2).
 X_IN_Z = np.array([0, 1, 2, 4, 5, 6])
@@ -179,7 +178,7 @@ class ErgModel:
         s_up = 2.0 * up / (a + np.sqrt(a * a + 4.0 * self.b_up * up))
         s_down = 2.0 * down / (a + np.sqrt(a * a + 4.0 * self.b_down * down))
         s = min(float(np.min(s_lin)), float(np.min(s_up)), float(np.min(s_down)))
-        return s * s * (1.0 - _GAMMA_SHRINK)
+        return s * s * (1.0 - constants.ERG_GAMMA_SHRINK)
 
     def in_safe_set(self, x: np.ndarray, v: np.ndarray) -> bool:
         """Condition C: ``V(x, v) <= Gamma(v)``."""
