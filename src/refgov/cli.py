@@ -79,8 +79,17 @@ ClusterWorkersOption = Annotated[
 GovernorOption = Annotated[
     Optional[GovernorName],
     typer.Option("--governor", help="rg (the paper's), cg (command governor on the same set), "
-                                    "linear-rg (no lifting), clamp (autopilot's cap), none.",
+                                    "linear-rg (no lifting), clamp (autopilot's cap), none, "
+                                    "erg (explicit reference governor), cbf (CBF-QP filter).",
                  case_sensitive=False),
+]
+EtaOption = Annotated[
+    Optional[float],
+    typer.Option("--eta", help="The ERG's attraction smoothing radius, m/s (> 0; --governor erg)."),
+]
+AlphaOption = Annotated[
+    Optional[float],
+    typer.Option("--alpha", help="The CBF filter's class-K gain, 1/s (> 0; --governor cbf)."),
 ]
 
 
@@ -166,6 +175,8 @@ def simulate(
     ] = Backend.auto,
     max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
     governor: GovernorOption = None,
+    eta: EtaOption = None,
+    alpha: AlphaOption = None,
     campaign: Annotated[
         Optional[Path], typer.Option("--campaign", help="A campaign folder: fly its --flight again.")
     ] = None,
@@ -234,6 +245,8 @@ def simulate(
         disturbance=disturbance,
         backend=backend,
         max_samples=max_samples,
+        eta=eta,
+        alpha=alpha,
     )
     with staged_outputs(out_dir):  # all files or none
         runs.write_run(run, out_dir)
@@ -360,16 +373,24 @@ def compare(
     out: Annotated[Path, typer.Option("--out", help="Folder for compare.md and its figures.")]
     = Path("results") / "compare",
     sweep: Annotated[bool, typer.Option("--sweep/--no-sweep", help="Also the envelope maps of "
-                                                                   "rg, cg and linear-rg.")] = True,
+                                                                   "the set governors, erg, cbf.")] = True,
     robust: Annotated[bool, typer.Option("--robust/--no-robust", help="Also fly the sets robust to "
                                                                      "wind_max = [2, 2].")] = True,
     workers: Annotated[int, typer.Option("--workers", min=1, help="Processes.")] = 2,
+    policies: Annotated[
+        str, typer.Option("--policies", help="Comma-separated policies to fly (default all: "
+                                             "rg, cg, linear-rg, clamp, none, erg, cbf).")
+    ] = "",
+    json_out: JsonOption = False,
 ) -> None:
-    """The policies side by side (rg, cg, linear-rg, clamp, none), nominal and robust sets."""
-    from refgov.jobs.comparison import comparison_section
+    """The policies side by side (rg, cg, linear-rg, clamp, none, erg, cbf), nominal and robust sets."""
+    from refgov.base.options import choose
+    from refgov.jobs.comparison import COMPARISON_POLICIES, comparison_section
     from refgov.quadrotor.design import design_envelope
-    from refgov.io.results import write_text_atomic
+    from refgov.io.results import to_json, write_text_atomic
 
+    chosen = tuple(choose(GovernorName, p, "--policies").value
+                   for p in (x.strip() for x in policies.split(",")) if p) or COMPARISON_POLICIES
     params = _load_config(config).params
     cache = _cache_setting(True)
     designs = {"nominal": design_envelope(params, cache=cache)}
@@ -379,10 +400,17 @@ def compare(
         designs["robust"] = design_envelope(params, cache=cache, disturbance=WIND_ROBUST)
     with staged_outputs(out):  # the report and its figures all or none
         out.mkdir(parents=True, exist_ok=True)
+        numbers: dict[str, Any] = {}
         text = comparison_section(params, out, designs=designs, sweep=sweep, workers=workers,
-                                  cache=cache, progress=True)
+                                  cache=cache, progress=not json_out,
+                                  policies=chosen, collect=numbers)
         path = write_text_atomic(out / "compare.md", "# Policies side by side\n\n" + text + "\n")
-    typer.echo(f"report: {path}")
+    if json_out:  # the envelope's keys, radii in m, as JSON's strings
+        numbers["envelope"] = {g: {f"{R:g}": rate for R, rate in by.items()}
+                               for g, by in (numbers.get("envelope") or {}).items()} or None
+        sys.stdout.write(to_json({"report": str(path), **numbers}))
+    else:
+        typer.echo(f"report: {path}")
 
 
 @app.command(epilog="Example: refgov robust --flights 50 --plants design --out results/robust")
