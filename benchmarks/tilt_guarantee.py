@@ -134,6 +134,9 @@ def main() -> None:
     args = ap.parse_args()
     from refgov.quadrotor.design import design_envelope
 
+    if args.flights == 0:  # the price alone
+        print(json.dumps(price(args.workers), indent=1))
+        return
     t0 = time.perf_counter()
     design = design_envelope(QuadrotorParameters(), disturbance=SPEC, cache=None)
     print(f"design: {time.perf_counter() - t0:.1f} s (cache: $REFGOV_CACHE_DIR), rows "

@@ -309,3 +309,23 @@ def test_simulate_bad_backend_gives_one_line_and_exit_2(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and words in err
     assert not out.exists()
+
+
+def test_a_tilt_loop_export_says_its_state_is_the_tilt_coordinates(designs) -> None:  # noqa: ANN001
+    """A set designed for the tilt loop takes [v_x, t_x, t_x', ...], not Euler angles and body
+    rates: the manifest and the header say so (an embedded user feeding Euler angles would be
+    outside the guarantee)."""
+    from refgov.export.provenance import provenance_comment, quadrotor_provenance
+    from refgov.quadrotor.disturbance import DisturbanceSpec
+
+    p = designs["minimal"].params
+    spec = DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
+                           rate_max_deg_s=75.0, speed_max_mps=3.0)
+    record = quadrotor_provenance(p, spec)
+    assert record["closed_loop"]["inner_loop"] == "tilt"
+    assert "tilt" in record["closed_loop"]["assumes"] and "t_x" in record["frames"]["x"]
+    text = provenance_comment(record)
+    assert "NOT Euler angles" in text and "positive theta accelerates +x" not in text
+    assert all(len(line) <= 100 for line in text.splitlines())
+    paper = quadrotor_provenance(p, DisturbanceSpec(wind_max=(1.0, 1.0)))
+    assert paper["closed_loop"]["inner_loop"] == "paper" and "theta" in paper["frames"]["x"]

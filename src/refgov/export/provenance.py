@@ -13,7 +13,7 @@ import math
 import textwrap
 from typing import Any
 
-__all__ = ["FRAMES", "provenance_comment", "quadrotor_provenance"]
+__all__ = ["FRAMES", "TILT_FRAMES", "provenance_comment", "quadrotor_provenance"]
 
 #: The frame conventions of the design model (docs/design.md section 1, refgov.quadrotor.model).
 FRAMES: dict[str, str] = {
@@ -36,6 +36,24 @@ CLOSED_LOOP = (
 )
 
 
+#: With ``inner_loop = "tilt"`` the set is exact for the tilt loop, in its coordinates.
+TILT_CLOSED_LOOP = (
+    "the heading-independent tilt loop of refgov.quadrotor.tilt_loop on the rigid body: the "
+    "paper's gains and torque laws (Eqs. 19, 29) realised exactly on the world-frame tilt "
+    "tangents t = (n_x, n_y) / n_z of the thrust axis n = R e3, the tilt-compensated collective, "
+    "the yaw held by its own loop (gains 64, 16), run continuously between governor samples; "
+    "the governor's v held for Ts"
+)
+#: The state convention of a tilt-loop set (replaces FRAMES' ``theta``, ``phi``, ``q, p``, ``x``).
+TILT_FRAMES: dict[str, str] = {
+    "theta": "t_x = n_x / n_z, the tangent of the thrust axis' tilt towards +x in the world frame "
+             "(replaces pitch); v_x' = g t_x - d_x (v_x - w_x) + the bounded residual",
+    "phi": "-t_y = -n_y / n_z (replaces roll); positive -t_y accelerates -y",
+    "q, p": "t_x' and -t_y', their rates, 1/s (not body rates)",
+    "x": "[v_x, t_x, t_x', v_y, -t_y, -t_y'] (m/s, 1, 1/s, m/s, 1, 1/s)",
+}
+
+
 def quadrotor_provenance(params: Any, disturbance: Any = None) -> dict[str, Any]:
     """The record of a quadrotor set's inputs for ``manifest.json`` (JSON values, deterministic).
 
@@ -56,6 +74,7 @@ def quadrotor_provenance(params: Any, disturbance: Any = None) -> dict[str, Any]
     """
     p = params
     robust = disturbance is not None and not disturbance.is_none
+    tilt = robust and getattr(disturbance, "inner_loop", "paper") == "tilt"
     return {
         "vehicle": {
             "mass_kg": p.m, "J_xx_kg_m2": p.J_xx, "J_yy_kg_m2": p.J_yy, "J_zz_kg_m2": p.J_zz,
@@ -68,14 +87,16 @@ def quadrotor_provenance(params: Any, disturbance: Any = None) -> dict[str, Any]
         "limits": {
             "pitch_max_deg": math.degrees(p.theta_max), "roll_max_deg": math.degrees(p.phi_max),
             "pitch_max_rad": p.theta_max, "roll_max_rad": p.phi_max,
+            "tilt_max_deg": None if p.tilt_max is None else math.degrees(p.tilt_max),
             "rotor_thrust_N": [0.0, p.T_max],
             "thrust_margin_N": p.thrust_margin, "angle_margin_deg": p.angle_margin_deg,
         },
         "design": {"kind": "robust" if robust else "nominal",
                    "disturbance": disturbance.to_dict() if robust else None},
         "closed_loop": {"gains": {"k_p": p.k_p, "k1": p.k1, "k2": p.k2, "k3": p.k3},
-                        "assumes": CLOSED_LOOP},
-        "frames": dict(FRAMES),
+                        "inner_loop": "tilt" if tilt else "paper",
+                        "assumes": TILT_CLOSED_LOOP if tilt else CLOSED_LOOP},
+        "frames": {**FRAMES, **TILT_FRAMES} if tilt else dict(FRAMES),
         "parameters": p.to_dict(),
     }
 
@@ -114,9 +135,20 @@ def provenance_comment(record: dict[str, Any] | None) -> str:
           for i, part in enumerate(textwrap.wrap(design, 78, break_long_words=False))),
         f"  loop     the paper's controller, k_p = {gains['k_p']!r}, k1 = {gains['k1']!r}, "
         f"k2 = {gains['k2']!r}, k3 = {gains['k3']!r}:",
-        "           Eqs. (10), (11), (19), (29) on the design model; the set holds for that loop",
-        "           only (docs/embedded.md: what the set assumes)",
-        "  frames   positive theta accelerates +x (v_x' = g theta), positive phi accelerates -y",
-        "           (v_y' = -g phi); x, y are the model's horizontal axes, yaw held at 0",
     ]
+    if record["closed_loop"].get("inner_loop") == "tilt":
+        lines += [
+            "           realised by the tilt loop (refgov.quadrotor.tilt_loop) on the rigid body;",
+            "           the set holds for that loop only (docs/robust-design.md)",
+            "  state    x = [v_x, t_x, t_x', v_y, -t_y, -t_y']: t = (n_x, n_y) / n_z, the world-",
+            "           frame tangents of the thrust axis' tilt and their rates, NOT Euler angles",
+            "           and body rates (positive t_x accelerates +x, positive -t_y accelerates -y)",
+        ]
+    else:
+        lines += [
+            "           Eqs. (10), (11), (19), (29) on the design model; the set holds for that loop",
+            "           only (docs/embedded.md: what the set assumes)",
+            "  frames   positive theta accelerates +x (v_x' = g theta), positive phi accelerates -y",
+            "           (v_y' = -g phi); x, y are the model's horizontal axes, yaw held at 0",
+        ]
     return "".join(f" * {line}\n" for line in lines) + " *\n"
