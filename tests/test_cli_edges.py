@@ -148,5 +148,5 @@ def test_plain_progress_lines_every_ten_seconds() -> None:
 
 
 def test_the_campaign_docs_no_longer_say_robust_tables_are_refused() -> None:
-    text = (Path(__file__).parents[1] / "docs" / "campaigns.md").read_text(encoding="utf-8")
+    text = (Path(__file__).parents[1] / "docs/campaigns.md").read_text(encoding="utf-8")
     assert "Until `design_envelope` takes" not in text

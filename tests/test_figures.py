@@ -103,7 +103,7 @@ def test_the_constraints_figure_draws_the_tilt_against_its_limit(tmp_path, cache
 
 
 def _sweep_row(R: float, w: float) -> dict:
-    return {"radius_m": R, "rate_rad_s": w, "gov_rms_tracking_error_m": 0.01 * R * w,
+    return {"radius_m": R, "rate_rad_s": w, "gov_rms_tracking_error_final_window_m": 0.01 * R * w,
             "gov_speed_ratio": 1.0, "ungov_violations": int(w > 1.2), "gov_tracked": 1.0,
             "mass_kg": 0.61, "d_x_per_s": 0.544, "d_y_per_s": 0.236, "offset_x_m": 0.0, "offset_y_m": 0.0}
 

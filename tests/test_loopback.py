@@ -84,8 +84,9 @@ def test_the_scheduler_s_http_server_answers_the_health_check_only() -> None:
         base = f"http://{LOOPBACK}:{server.port}"
         with urllib.request.urlopen(f"{base}/health", timeout=10) as reply:
             assert reply.status == 200 and reply.read() == b"ok"
-        for page in ("/info/main/workers.html", "/info/main/exceptions.html", "/eventstream",
-                     "/status", "/metrics"):
+        # URL paths of the dashboard (joined to the base: they are not files of any machine)
+        for page in ("info/main/workers.html", "info/main/exceptions.html", "eventstream",
+                     "status", "metrics"):
             with pytest.raises(urllib.error.HTTPError) as info:
-                urllib.request.urlopen(base + page, timeout=10)
+                urllib.request.urlopen(f"{base}/{page}", timeout=10)
             assert info.value.code == 404, page

@@ -106,7 +106,7 @@ def plot_path(run: SimulationResult, ungoverned: SimulationResult | None = None)
     ax.set_ylim(lo[1], hi[1])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")  # the limits above are kept; the box adapts
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(_title(run, "trajectory tracking"))
