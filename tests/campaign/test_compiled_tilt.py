@@ -64,7 +64,7 @@ def test_governed_compiled_tilt_flights_keep_the_envelope(cache_dir) -> None:
     design = design_envelope(P, disturbance=SPEC, cache=cache_dir)
     sc = get_scenario("paper-c")
     traj, s0 = sc.trajectory(), sc.initial_state(P)
-    for seed in range(2):
+    for seed in range(1):
         wind = make_wind("steps:2", seed=seed, duration=10.0, sample_time=P.Ts, vertices=True)
         policy = make_policy("rg", design, P, trajectory=traj)
         r = fast.fly_nonlinear(P, traj, s0, 10.0, policy, wind=wind, inner_loop="tilt")

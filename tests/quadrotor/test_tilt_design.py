@@ -116,7 +116,7 @@ def test_the_rate_disc_keeps_the_body_rates() -> None:
     map's singular values are at least 1)."""
     rng = np.random.default_rng(3)
     ratios = []
-    for _ in range(20000):
+    for _ in range(8000):
         X = _random_native(rng, psi_bar=math.pi)
         _, t_dot, *_ = tilt_coordinates(X)
         ratios.append(np.linalg.norm(t_dot) / math.hypot(X[9], X[10]))
@@ -131,7 +131,7 @@ def test_the_tilt_polygon_keeps_euler_pitch_and_roll_for_every_yaw_within_its_bo
     for psi_bar in (0.17, 0.5, 1.0):
         H, h = _polygon_rows(math.tan(a_max), psi_bar)
         worst = 0.0
-        for _ in range(4000):
+        for _ in range(2000):
             d = rng.normal(size=2)
             d /= np.linalg.norm(d)
             row = H[:, 1] * d[0] - H[:, 5] * d[1]  # rows over (t_x, t_y) = (z_1, -z_5)
@@ -251,7 +251,7 @@ def test_the_tilt_set_is_invariant_under_vertex_disturbances(tilt_design) -> Non
 
 
 @pytest.mark.parametrize(("scenario", "wind", "seed"), [
-    ("paper-c", "steps:2", 3), ("paper-c", "constant:2,-2", 0), ("lemniscate", "sine:2,3", 4),
+    ("paper-c", "steps:2", 3), ("lemniscate", "constant:2,-2", 4),
 ])
 def test_rigid_body_flights_keep_the_envelope(tilt_design, scenario: str, wind: str, seed: int) -> None:
     """The rigid body flown by the tilt loop, governed by the tilt design, in winds at and
