@@ -267,6 +267,7 @@ def test_rigid_body_flights_keep_the_envelope(tilt_design, scenario: str, wind: 
     _, dense = run.result.intersample(10)
     assert np.max(np.abs(dense[..., [3, 6]])) <= PARAMS.theta_max
     assert run.result.plant == "nonlinear" and run.result.design_states is not None
+    assert s["inner_loop"] == "tilt"
 
 
 # ---------------------------------------------------------------------------- bad input

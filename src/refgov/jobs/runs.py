@@ -206,7 +206,7 @@ def run_scenario(
     check_start(params, trajectory, s0, spec.duration, wind_max=wind_max)
     # A robust design for the tilt loop holds when the plant flies that loop: both flights do.
     robust_spec = design.robust.spec if design is not None and design.robust is not None else disturbance
-    options = plant_options(plant, robust_spec if governed else None)
+    options = plant_options(plant, robust_spec)  # the config's vehicle, governed or not
     make_plant(plant, params, **options)  # checks that the plant can be built (RotorPy there) before flying
     if eta is not None or alpha is not None:  # a bad value, or one for another policy: now
         make_policy(name, None, params, trajectory=trajectory, eta=eta, alpha=alpha)
@@ -230,6 +230,8 @@ def run_scenario(
                              alpha=alpha)
         result = fly(policy)
     summary = result.summary_metrics()
+    if plant != "design":  # which attitude loop the rigid body flew (plant_options)
+        summary["inner_loop"] = options.get("inner_loop", "paper")
     if name in SET_GOVERNORS:
         # Samples at which even kappa = 0 was outside the set (model mismatch; 0 on the design plant).
         summary["inadmissible_steps"] = policy.inadmissible_steps

@@ -268,8 +268,9 @@ def compute_tilt_design(
     A_z = design_system(params)
     E = np.eye(8)
     widen = 1.0 + robust.REGION_WIDENING
-    # The yaw bound depends on the angles and rates only: a first pass at any speeds gives it.
-    psi_bar = tilt_bounds(params, omega, spec.wind_max, (1.0, 1.0), gains, widen).region.psi
+    # The yaw bound depends on the angles and rates only: a first pass at any speeds gives it
+    # (rounded up onto bound_up's grid, a wider heading range: the same rows on every machine).
+    psi_bar = float(bound_up(tilt_bounds(params, omega, spec.wind_max, (1.0, 1.0), gains, widen).region.psi))
     H1, h1 = tilt_region_rows(params, omega, psi_bar, spec.speed_max_mps)
     say("nominal O_inf,Z1 (the region of the mismatch bounds)")
     nominal = robust_maximal_admissible_set(A_z, H1, h1, E, Zonotope(np.zeros(8), np.zeros((8, 0))))
