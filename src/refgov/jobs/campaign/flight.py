@@ -137,7 +137,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     """
     from refgov.flight import compiled as fast
     from refgov.quadrotor.limits import check_start
-    from refgov.flight.plants import make_plant
+    from refgov.flight.plants import make_plant, plant_options
     from refgov.jobs.runs import scenario_wind
     from refgov.flight.simulation import simulate
 
@@ -163,8 +163,6 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
         policy = make_policy(flight.policy, design if flight.policy in SET_GOVERNORS else None,
                              params, trajectory=trajectory, kappa_method=case.kappa_method)
     name = scenario_name(flight)
-    from refgov.flight.plants import plant_options
-
     robust_spec = design.robust.spec if design is not None and design.robust is not None else None
     options = plant_options(flight.plant, robust_spec if flight.design.governed else None)
     compiled = flight.implementation in ("compiled", "compiled-c") and flight.policy == "rg"
