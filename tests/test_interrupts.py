@@ -382,7 +382,10 @@ def test_ctrl_c_to_the_process_group_of_a_journaled_job_prints_one_line(job: str
         (tmp_path / "spec.toml").write_text(GRID, encoding="utf-8")
         argv, total, unit = ["sweep", "--grid", "spec.toml", "--out", "out", "--workers", "2"], 18, "points"
     rng = np.random.default_rng(24)
-    for attempt, (low, high) in enumerate([(0.5, 2.0), (2.0, 4.0), (4.0, 7.0)]):
+    # The campaign's resumes fly up to 1,000 flights each: two moments there (the cluster's
+    # start and the flying; test_a_signal_to_the_process_group_prints_one_line adds others).
+    moments = [(0.5, 2.0), (4.0, 7.0)] if job == "campaign" else [(0.5, 2.0), (2.0, 4.0), (4.0, 7.0)]
+    for attempt, (low, high) in enumerate(moments):
         work = tmp_path / f"try{attempt}"
         work.mkdir()
         (work / "spec.toml").write_text((tmp_path / "spec.toml").read_text(), encoding="utf-8")
