@@ -429,3 +429,36 @@ def test_block_diagonal_system_splits_and_stays_sound() -> None:
     assert res.blocks >= 3
     rng2 = np.random.default_rng(1)
     simulate_lifted(res, A, E, W, real_points(res, rng2, 15), rng2)
+
+
+def test_the_region_check_solves_an_overshooting_row_again_on_a_fresh_model(monkeypatch) -> None:
+    """A warm-started LP whose value overshoots the maximum (by more than the check's tolerance)
+    does not refuse an invariant region: that row is solved again on a fresh model. If the fresh
+    solve says the same, the region is refused."""
+    from refgov.core.sets import robust_lifted as rl
+
+    A, E, W, region, basis, cons = lifted_case(0)
+    real_each, real_one = rl.lp.maximise_each, rl.lp.maximise
+    row = rl.matmul(region.H, A)[0]
+    slack = region.h[0] - real_one(row, region.H, region.h).value - float(
+        np.asarray(W.linear_map(E).support(region.H))[0])
+    over = slack + 1e-6  # enough to put row 0 over the tolerance
+
+    def overshooting_each(*args, **kwargs):
+        out = real_each(*args, **kwargs)
+        return [dataclasses.replace(out[0], value=out[0].value + over)] + out[1:]
+
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real_one(*args, **kwargs)
+
+    monkeypatch.setattr(rl.lp, "maximise_each", overshooting_each)
+    monkeypatch.setattr(rl.lp, "maximise", counted)
+    rl._check_region(region, A, E, W)  # no ConfigError: the fresh solve is believed
+    assert len(calls) == 1
+    monkeypatch.setattr(rl.lp, "maximise", lambda *a, **k: dataclasses.replace(
+        real_one(*a, **k), value=real_one(*a, **k).value + over))
+    with pytest.raises(ConfigError, match="not robustly invariant"):
+        rl._check_region(region, A, E, W)
