@@ -364,3 +364,12 @@ def test_the_yaw_torque_bound_covers_the_gyroscopic_term() -> None:
     bound = yaw_torque_bound(params, fb.yaw_accel, fb.region.rate)
     assert worst <= bound
     assert worst > params.J_zz * fb.yaw_accel
+
+
+def test_the_tilt_design_exports_with_its_state_named(tilt_design, tmp_path) -> None:
+    """The C header and manifest of a tilt design name its state in the tilt coordinates."""
+    from refgov.export.c import generate_c
+
+    header = generate_c(tilt_design, precision="float64").header
+    assert "measured state [v_x, t_x, t_x', v_y, -t_y, -t_y']" in header
+    assert "NOT Euler angles" in header

@@ -67,6 +67,9 @@ __all__ = [
 
 #: Names of the design state's coordinates, in order (docs/architecture.md).
 STATE_NAMES: tuple[str, ...] = ("v_x", "theta", "q", "v_lon", "v_y", "phi", "p", "v_lat")
+#: The same positions for a design of the tilt loop (``inner_loop = "tilt"``): the world-frame
+#: tilt tangents and their rates (:mod:`refgov.quadrotor.tilt_loop`) in place of the angles.
+TILT_STATE_NAMES: tuple[str, ...] = ("v_x", "t_x", "t_x'", "v_lon", "v_y", "-t_y", "-t_y'", "v_lat")
 
 #: Positions of the references v_lon, v_lat in the design state.
 REFERENCE_INDEX: tuple[int, int] = (3, 7)
