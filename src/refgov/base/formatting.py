@@ -9,9 +9,10 @@ here.
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-__all__ = ["format_cell"]
+__all__ = ["format_cell", "markdown_table"]
 
 _NEGATIVE_ZERO = re.compile(r"^-(?=[0.]*(?:e[+-]?\d+)?$)")
 
@@ -42,3 +43,27 @@ def format_cell(value: Any, spec: str = "{:.3g}", missing: str = "-", zero_withi
         value = 0.0
     text = spec.format(value)
     return _NEGATIVE_ZERO.sub("", text)
+
+
+def markdown_table(lead: Sequence[tuple[str, str]], columns: Sequence[tuple[str, str, str]],
+                   rows: Iterable[Mapping[str, Any]]) -> str:
+    """A Markdown table: ``lead`` columns as they are, then ``columns`` through :func:`format_cell`.
+
+    Parameters
+    ----------
+    lead : sequence of (key, heading)
+        Columns printed with ``str``.
+    columns : sequence of (key, heading, format)
+        Numeric columns; a missing key prints as ``-``.
+    rows : iterable of mapping
+
+    Returns
+    -------
+    str
+    """
+    head = "| " + " | ".join(h for _, h in lead) + " | " + " | ".join(c[1] for c in columns) + " |"
+    lines = [head, "|" + "---|" * (len(lead) + len(columns))]
+    for r in rows:
+        cells = [format_cell(r.get(key), fmt) for key, _, fmt in columns]
+        lines.append("| " + " | ".join(str(r[key]) for key, _ in lead) + " | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

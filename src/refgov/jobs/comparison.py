@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from refgov.base.formatting import format_cell
+from refgov.base.formatting import format_cell, markdown_table
 from refgov.io.cache import CacheSetting
 from refgov.base.errors import RefgovError
 from refgov.flight.metrics import flight_metrics
@@ -382,12 +382,7 @@ _SUMMARY_COLUMNS = (
 
 def policy_table(summary: Sequence[Mapping[str, Any]]) -> str:
     """Markdown table of :func:`policy_summary`."""
-    head = "| plant | policy | " + " | ".join(c[1] for c in _SUMMARY_COLUMNS) + " |"
-    lines = [head, "|" + "---|" * (2 + len(_SUMMARY_COLUMNS))]
-    for r in summary:
-        cells = [_fmt(fmt, r.get(key)) for key, _, fmt in _SUMMARY_COLUMNS]
-        lines.append(f"| {r['plant']} | {r['policy']} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return markdown_table((("plant", "plant"), ("policy", "policy")), _SUMMARY_COLUMNS, summary)
 
 
 def envelope_table(table: Mapping[str, Mapping[float, float | None]]) -> str:

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from refgov.base.formatting import format_cell
+from refgov.base.formatting import format_cell, markdown_table
 from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.io.results import write_text_atomic
@@ -211,12 +211,8 @@ _PLANT_COLUMNS = (
 
 def plant_table(rows: list[dict[str, Any]]) -> str:
     """Markdown table: each scenario on each plant, without and with the governor."""
-    head = "| scenario | plant | governor | " + " | ".join(c[1] for c in _PLANT_COLUMNS) + " |"
-    lines = [head, "|" + "---|" * (3 + len(_PLANT_COLUMNS))]
-    for r in rows:
-        cells = [_fmt(fmt, r.get(key)) for key, _, fmt in _PLANT_COLUMNS]
-        lines.append(f"| {r['scenario']} | {r['plant']} | {r['governor']} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return markdown_table((("scenario", "scenario"), ("plant", "plant"), ("governor", "governor")),
+                          _PLANT_COLUMNS, rows)
 
 
 def run_demo(

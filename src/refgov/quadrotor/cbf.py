@@ -43,7 +43,7 @@ from refgov.quadrotor.closed_loop import plant_closed_loop
 from refgov.base.validate import positive_number
 from refgov.quadrotor.erg import V_IN_Z, X_IN_Z
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.thrust import design_angle_bounds, design_thrust_bounds, rotor_thrust_polynomials
+from refgov.quadrotor.thrust import design_angle_bounds, design_thrust_bounds, rotor_thrust_terms
 
 __all__ = ["DEFAULT_CBF_ALPHA", "CbfPolicy", "FilterInfeasibleError", "barrier_rows"]
 
@@ -65,26 +65,15 @@ class _Barriers:
         theta_lim, phi_lim = design_angle_bounds(params)
         # (angle index, rate index, limit) in the plant state s = [x, y, v_x, theta, q, v_y, phi, p]
         self.angles = ((3, 4, theta_lim), (6, 7, phi_lim))
-        coefficients, exponents = rotor_thrust_polynomials(params)
-        E = np.asarray(exponents)
-        degree = E.sum(axis=1)
-        self.t_const = coefficients[:, degree == 0].sum(axis=1)
-        Lz = np.zeros((4, 8))
+        self.t_const, Lz, products = rotor_thrust_terms(params)  # Eq. (34) is of degree 2
         self.bilinear: list[tuple[int, int, np.ndarray]] = []  # (s index i, s index j, coeffs)
         z_to_s = np.empty(8, dtype=int)
         z_to_s[X_IN_Z] = np.arange(2, 8)
         z_to_s[V_IN_Z] = -1
-        for k in range(E.shape[0]):
-            idx = np.flatnonzero(E[k])
-            if degree[k] == 1:
-                Lz[:, idx[0]] += coefficients[:, k]
-            elif degree[k] == 2:
-                i, j = (idx[0], idx[0]) if idx.size == 1 else (idx[0], idx[1])
-                if z_to_s[i] < 0 or z_to_s[j] < 0:
-                    raise ConfigError("the CBF filter needs thrusts affine in the reference")
-                self.bilinear.append((int(z_to_s[i]), int(z_to_s[j]), coefficients[:, k]))
-            elif degree[k] > 2:
-                raise ConfigError("the CBF filter needs thrusts of degree <= 2")
+        for i, j, c in products:
+            if z_to_s[i] < 0 or z_to_s[j] < 0:
+                raise ConfigError("the CBF filter needs thrusts affine in the reference")
+            self.bilinear.append((int(z_to_s[i]), int(z_to_s[j]), c))
         self.Lx = np.zeros((4, 8))  # on s
         self.Lx[:, 2:8] = Lz[:, X_IN_Z]
         self.Lv = Lz[:, V_IN_Z]

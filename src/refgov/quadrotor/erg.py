@@ -76,7 +76,7 @@ from refgov.core.governors.polynomial import GovernorStep
 from refgov.quadrotor.closed_loop import discretise_closed_loop
 from refgov.quadrotor.design import linear_constraint_rows
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.thrust import design_thrust_bounds, rotor_thrust_polynomials
+from refgov.quadrotor.thrust import design_thrust_bounds, rotor_thrust_terms
 
 __all__ = ["DEFAULT_ERG_ETA", "DEFAULT_ERG_KAPPA", "V_IN_Z", "X_IN_Z", "ErgModel", "ErgPolicy",
            "erg_model", "x_and_v_to_z"]
@@ -219,22 +219,11 @@ def erg_model(params: QuadrotorParameters, Q: np.ndarray | None = None) -> ErgMo
     P = scipy.linalg.solve_discrete_lyapunov(A.T, np.eye(6) if Q is None else np.asarray(Q, dtype=float))  # A^T P A - P = -Q
     P = 0.5 * (P + P.T)
     H, h = linear_constraint_rows(params)
-    coefficients, exponents = rotor_thrust_polynomials(params)
-    E = np.asarray(exponents)
-    degree = E.sum(axis=1)
-    t_const = coefficients[:, degree == 0].sum(axis=1)
-    Lz = np.zeros((4, 8))
+    t_const, Lz, products = rotor_thrust_terms(params)  # Eq. (34) is of degree 2
     Mz = np.zeros((4, 8, 8))
-    for k in range(E.shape[0]):
-        idx = np.flatnonzero(E[k])
-        if degree[k] == 1:
-            Lz[:, idx[0]] += coefficients[:, k]
-        elif degree[k] == 2:
-            i, j = (idx[0], idx[0]) if idx.size == 1 else (idx[0], idx[1])
-            Mz[:, i, j] += 0.5 * coefficients[:, k]
-            Mz[:, j, i] += 0.5 * coefficients[:, k]
-        elif degree[k] > 2:
-            raise ConfigError("the ERG's thrust bound needs thrusts of degree <= 2")
+    for i, j, c in products:
+        Mz[:, i, j] += 0.5 * c
+        Mz[:, j, i] += 0.5 * c
     if np.any(Mz[:, :, V_IN_Z] != 0.0):
         raise ConfigError("the ERG needs thrusts affine in the reference")
     M = Mz[:, X_IN_Z][:, :, X_IN_Z]

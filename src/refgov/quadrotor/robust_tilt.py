@@ -66,7 +66,7 @@ from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.mismatch import InnerLoopGains
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
-    design_angle_bounds, design_tilt_bound, rotor_thrust_polynomials, tilt_polygon, torque_constraint_rows,
+    design_angle_bounds, design_tilt_bound, rotor_thrust_polynomials, tilt_polygon_rows, torque_constraint_rows,
 )
 from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS
 from refgov.quadrotor.tilt_mismatch import TiltBounds, tilt_bounds
@@ -124,10 +124,7 @@ def _true_tilt_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray
     t = design_tilt_bound(params)
     if t is None:
         return np.zeros((0, 8)), np.zeros(0)
-    normals, offsets, _ = tilt_polygon(math.tan(t))
-    H = np.zeros((normals.shape[0], 8))
-    H[:, 1], H[:, 5] = normals[:, 0], normals[:, 1]
-    return H, offsets
+    return tilt_polygon_rows(math.tan(t))
 
 
 def tilt_region_rows(params: QuadrotorParameters, omega: float, psi_bar: float,

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from refgov.quadrotor.control import wind_collective_term, wrench_polynomial
-from refgov.quadrotor.model import MONOMIALS, PHI_VY, THETA_VX, design_state
+from refgov.quadrotor.model import PHI_VY, THETA_VX, design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.core.reproducible import solve
 
@@ -26,9 +26,11 @@ __all__ = [
     "wrench",
     "rotor_thrusts",
     "rotor_thrust_polynomials",
+    "rotor_thrust_terms",
     "angle_constraint_rows",
     "tilt_constraint_rows",
     "tilt_polygon",
+    "tilt_polygon_rows",
     "TILT_POLYGON_SIDES",
     "design_thrust_bounds",
     "design_angle_bounds",
@@ -143,6 +145,36 @@ def rotor_thrust_polynomials(params: QuadrotorParameters) -> tuple[np.ndarray, n
     return solve(mixing_matrix(params), W.coefficients), np.array(W.exponents)
 
 
+def rotor_thrust_terms(
+    params: QuadrotorParameters,
+) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int, np.ndarray]]]:
+    """:func:`rotor_thrust_polynomials` split by degree.
+
+    Returns
+    -------
+    constant : ndarray, shape (4,)
+        N.
+    linear : ndarray, shape (4, 8)
+        The coefficients of ``z_0 .. z_7``.
+    products : list of (int, int, ndarray (4,))
+        The degree-2 monomials ``z_i z_j`` (``i <= j``) with their coefficients, in the order of
+        the exponents (``theta v_x`` and ``phi v_y``).
+    """
+    coefficients, exponents = rotor_thrust_polynomials(params)
+    E = np.asarray(exponents)
+    degree = E.sum(axis=1)
+    linear = np.zeros((4, 8))
+    products: list[tuple[int, int, np.ndarray]] = []
+    for k in range(E.shape[0]):
+        idx = np.flatnonzero(E[k])
+        if degree[k] == 1:
+            linear[:, idx[0]] += coefficients[:, k]
+        elif degree[k] == 2:
+            i, j = (idx[0], idx[0]) if idx.size == 1 else (idx[0], idx[1])
+            products.append((int(i), int(j), coefficients[:, k]))
+    return coefficients[:, degree == 0].sum(axis=1), linear, products
+
+
 def design_thrust_bounds(params: QuadrotorParameters) -> tuple[float, float]:
     """Rotor-thrust band the sets are designed for, ``[thrust_margin, T_max - thrust_margin]``, N.
 
@@ -250,7 +282,24 @@ def tilt_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.nd
     t = design_tilt_bound(params)
     if t is None:
         return np.zeros((0, 8)), np.zeros(0)
-    normals, offsets, _ = tilt_polygon(t)
+    return tilt_polygon_rows(t)
+
+
+def tilt_polygon_rows(radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`tilt_polygon` of ``radius`` as rows ``H z <= h`` over ``(z_1, z_5)``.
+
+    Parameters
+    ----------
+    radius : float
+        The disc's radius (rad for pitch and roll; the tangent of the tilt for the tilt loop's
+        coordinates, :mod:`refgov.quadrotor.robust_tilt`).
+
+    Returns
+    -------
+    H : ndarray, shape (N, 8)
+    h : ndarray, shape (N,)
+    """
+    normals, offsets, _ = tilt_polygon(radius)
     H = np.zeros((normals.shape[0], 8))
     H[:, 1], H[:, 5] = normals[:, 0], normals[:, 1]
     return H, offsets
