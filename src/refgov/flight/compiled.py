@@ -336,7 +336,7 @@ def fly_nonlinear(
     policy: Any = None,
     *,
     wind: Any = None,
-    inner_rate_hz: float = NONLINEAR_INNER_RATE_HZ,
+    inner_rate_hz: float | None = None,
     step_s: float = RK4_STEP_S,
     intersample_points: int = INTERSAMPLE_POINTS,
     scenario: str | None = None,
@@ -349,12 +349,14 @@ def fly_nonlinear(
     ----------
     params, trajectory, s0, duration, policy, wind, scenario
         As for :func:`fly_design`; the wind acts on ``v - w`` at every stage time.
-    inner_rate_hz : float
-        Rate of the sampled inner loop, Hz (``Ts * rate`` a whole number). Not used with
-        ``inner_loop = "tilt"``: that loop is continuous (evaluated at every RK stage), the
-        model its robust design is derived for.
+    inner_rate_hz : float or None
+        Rate of the sampled inner loop, Hz (``Ts * rate`` a whole number). None (default): the
+        paper loop at ``NONLINEAR_INNER_RATE_HZ``, the tilt loop continuous (evaluated at every
+        RK stage); a rate samples the tilt loop too (what a design with that ``inner_rate_hz``
+        covers).
     step_s : float
-        Runge-Kutta step, s; must divide the inner loop's period.
+        Runge-Kutta step, s; must divide the inner loop's period (a sampled tilt loop faster
+        than ``1 / step_s`` steps at its own period).
     intersample_points : int
         Dense points per interval kept for :meth:`SimulationResult.intersample` (cubic Hermite
         on the RK step that holds them, with the thrust commanded on that inner piece, as the
@@ -372,11 +374,14 @@ def fly_nonlinear(
     Raises
     ------
     ConfigError
-        On bad input or options.
+        On bad input or options, or a vehicle with a motor lag (``params.tau_m``).
     refgov.base.errors.RefgovError
         When the vehicle tips over (the Euler angles reach their singularity) or the state stops
         being finite, with the message of the ``solve_ivp`` plant.
     """
+    if params.tau_m is not None:
+        raise ConfigError(f"The compiled rigid body has ideal rotors: a vehicle with tau_m = {params.tau_m:g} s "
+                          "flies on the solve_ivp plant (make_plant('nonlinear', ...)).")
     kern = kernels()
     s0 = _check_vector("s0", s0, 8)
     N = _samples(params, duration)
@@ -385,14 +390,25 @@ def fly_nonlinear(
         loop = InnerLoop(params, **inner)
     except TypeError as exc:
         raise ConfigError(f"Bad option for the nonlinear inner loop: {exc}.") from None
-    if isinstance(inner_rate_hz, bool) or not isinstance(inner_rate_hz, (int, float)) or inner_rate_hz <= 0:
+    tilt_sampled = loop.law == "tilt" and inner_rate_hz is not None
+    if inner_rate_hz is None:
+        inner_rate_hz = NONLINEAR_INNER_RATE_HZ
+    if isinstance(inner_rate_hz, bool) or not isinstance(inner_rate_hz, (int, float)) \
+            or not (math.isfinite(inner_rate_hz) and inner_rate_hz > 0):
         raise ConfigError(f"'inner_rate_hz' must be a positive number, got {inner_rate_hz!r}.")
     if isinstance(step_s, bool) or not isinstance(step_s, (int, float)) or not step_s > 0:
         raise ConfigError(f"'step_s' must be a positive number of seconds, got {step_s!r}.")
-    if loop.law == "tilt":  # continuous: the law at every RK stage, one "inner piece"
+    hold_steps = 0
+    if tilt_sampled:  # the law at the inner samples, held over hold_steps RK steps
+        n_hold = _whole("inner_rate_hz", Ts * float(inner_rate_hz))
+        hold_steps = max(1, round(Ts / n_hold / float(step_s)))
+        n_rk = n_hold * hold_steps
+        inner_rate_hz = 1.0 / Ts
+    elif loop.law == "tilt":  # continuous: the law at every RK stage, one "inner piece"
         inner_rate_hz = 1.0 / Ts
     n_inner = _whole("inner_rate_hz", Ts * float(inner_rate_hz))
-    n_rk = _whole("step_s", Ts / n_inner / float(step_s))
+    if not tilt_sampled:
+        n_rk = _whole("step_s", Ts / n_inner / float(step_s))
     if isinstance(intersample_points, bool) or not isinstance(intersample_points, (int, np.integer)) \
             or intersample_points < 1:
         raise ConfigError(f"'intersample_points' must be a positive integer, got {intersample_points!r}.")
@@ -435,7 +451,7 @@ def fly_nonlinear(
             Gs, ff, X0, v0, policy is not None, c_step, arrays, cache, settings, stats,
             C, exponents, np.array([loop.z_ref, loop.k_z, loop.k_vz, loop.k_psi, loop.k_r]), body,
             np.ascontiguousarray(p.A), np.ascontiguousarray(p.B), M, Minv, float(p.T_max), float(Ts),
-            n_rk, W, wind is not None, d_step, d_theta, S, G, V, Vn, K, Xn, T_cmd, T_app,
+            n_rk, hold_steps, W, wind is not None, d_step, d_theta, S, G, V, Vn, K, Xn, T_cmd, T_app,
             dense_S, dense_T,
         )
     else:

@@ -49,7 +49,7 @@ _ANGLE_LIMITS: tuple[str, ...] = ("theta_max", "phi_max", "tilt_max")
 #: Optional fields, left out of :meth:`QuadrotorParameters.to_dict` (and so of the fingerprint)
 #: while they are None: every configuration, fingerprint and cached set from before they existed
 #: stays valid.
-_OPTIONAL_FIELDS: tuple[str, ...] = ("tilt_max",)
+_OPTIONAL_FIELDS: tuple[str, ...] = ("tilt_max", "tau_m")
 _STRING_FIELDS: dict[str, tuple[str, ...]] = {"layout": LAYOUTS, "reference_decay": REFERENCE_DECAYS}
 
 
@@ -176,6 +176,12 @@ class QuadrotorParameters:
         Design margin on pitch and roll, deg (default 0): the sets use
         ``|theta| <= theta_max - margin``, ``|phi| <= phi_max - margin`` (and the tilt
         ``tilt_max - margin``). Must be below every angle limit.
+    tau_m : float or None
+        Motor time constant, s, or None (default: ideal rotors, the thrust is the command). The
+        rigid body (:class:`refgov.flight.plants.nonlinear.NonlinearPlant`) then lags each
+        rotor's thrust, ``T' = (T_c - T) / tau_m``, and RotorPy lags each rotor's speed with it
+        (its own model, ``omega' = (omega_c - omega) / tau_m``). The designs do not take it in:
+        docs/robust-design.md says what a lag costs the guarantee.
     """
 
     d_x: float = 0.544
@@ -203,6 +209,7 @@ class QuadrotorParameters:
     reference_decay: str = "discrete"
     thrust_margin: float = 0.0
     angle_margin_deg: float = 0.0
+    tau_m: float | None = None
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self) -> None:
@@ -229,6 +236,10 @@ class QuadrotorParameters:
             raise ConfigError(f"Parameter 'beta' must be positive for the continuous reference decay, got {self.beta!r}.")
         if self.tilt_max is not None:
             object.__setattr__(self, "tilt_max", _as_float("tilt_max", self.tilt_max))
+        if self.tau_m is not None:
+            object.__setattr__(self, "tau_m", _as_float("tau_m", self.tau_m))
+            if self.tau_m <= 0.0:
+                raise ConfigError(f"Parameter 'tau_m' (motor time constant, s) must be positive, got {self.tau_m!r}.")
         for name in _ANGLE_LIMITS:
             value = getattr(self, name)
             if value is not None and not 0.0 < value < math.pi / 2:

@@ -11,7 +11,10 @@ takes the collective thrust from Eq. (10). This plant drops those assumptions:
 - rotation ``J Omega' = -Omega x J Omega + tau - A R^T v - B Omega`` (tau_G = 0);
 - each rotor thrust saturated at ``[0, T_max]`` after the mixing of Eq. (33): the commanded
   wrench is inverted to rotor thrusts, clipped, and the applied wrench recomputed (Eq. 32);
-- altitude and yaw held by their own loops (below).
+- altitude and yaw held by their own loops (below);
+- with a motor time constant ``tau_m`` (a vehicle parameter, None by default), each applied
+  rotor thrust lags the clipped command, ``T' = (T_c - T) / tau_m`` (four more states, started
+  at hover): identical lags commute with the mixer, so the applied wrench lags the commanded one.
 
 The inner loop (the paper's torques, Eqs. 11, 19, 29, and the altitude/yaw loops) sees the state
 an autopilot measures, mapped to the design convention: ZYX Euler pitch and roll, body rates
@@ -207,7 +210,8 @@ class NonlinearPlant:
         coordinates (:meth:`design_state`), while the recorded states and the envelope stay in
         Euler angles and body rates.
     rtol, atol : float
-        Tolerances of :func:`scipy.integrate.solve_ivp`.
+        Tolerances of :func:`scipy.integrate.solve_ivp`. (The motor lag is the vehicle's
+        ``params.tau_m``: module docstring.)
     method : str
         Integrator of :func:`scipy.integrate.solve_ivp` (with dense output).
     wind : refgov.flight.wind.Wind, optional
@@ -270,7 +274,9 @@ class NonlinearPlant:
         self._Bf = tuple(tuple(float(x) for x in row) for row in params.B)
         self._M = mixing_matrix(params)
         self._Minv = np.linalg.inv(self._M)
+        self.tau_m = params.tau_m
         self._X = np.zeros(12)
+        self._T = np.full(4, params.hover_thrust)  # the lagged rotor thrusts (with tau_m)
         self.last_interval: PlantInterval | None = None
         self._intervals: list[PlantInterval] = []
 
@@ -339,6 +345,7 @@ class NonlinearPlant:
         if s0.shape != (8,):
             raise ConfigError(f"'s0' must have shape (8,), got {s0.shape}.")
         self._X = engine_to_native(s0, self.z_ref)
+        self._T = np.full(4, self.params.hover_thrust)
         self.last_interval = None
         self._intervals = []
         self._t = 0.0
@@ -371,43 +378,55 @@ class NonlinearPlant:
         T_max = self.params.T_max
         Minv = self._Minv
         t0 = self._t
-        if self._n_inner == 0:
-            def fun(t: float, X: np.ndarray) -> np.ndarray:
-                T = np.clip(Minv @ self.commanded_wrench(X, v), 0.0, T_max)
-                return self.rhs(X, T, self._wind_at(t0 + t))
+        lag = self.tau_m
+        if lag is not None:
+            T_app0 = self._T.copy()  # what the motors deliver at the interval start
+        Y0 = X0 if lag is None else np.concatenate([X0, self._T])
 
-            sol = self._integrate(fun, X0, Ts)
+        def flow(t: float, Y: np.ndarray, T_cmd: np.ndarray, start: float) -> np.ndarray:
+            """The rigid body (and the motor lag) under the clipped command ``T_cmd``."""
+            if lag is None:
+                return self.rhs(Y, T_cmd, self._wind_at(start + t))
+            T = Y[12:]
+            return np.concatenate([self.rhs(Y[:12], T, self._wind_at(start + t)), (T_cmd - T) / lag])
+
+        if self._n_inner == 0:
+            def fun(t: float, Y: np.ndarray) -> np.ndarray:
+                return flow(t, Y, np.clip(Minv @ self.commanded_wrench(Y[:12], v), 0.0, T_max), t0)
+
+            sol = self._integrate(fun, Y0, Ts)
             ode = sol.sol
 
             def dense(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                 tau = np.atleast_1d(np.asarray(tau, dtype=float))
-                Xs = ode(tau).T
+                Xs = ode(tau).T[:, :12]
                 T = np.array([Minv @ self.commanded_wrench(X, v) for X in Xs])
                 return native_to_engine(Xs), T
 
-            X1 = sol.y[:, -1]
+            Y1 = sol.y[:, -1]
         else:
             h = Ts / self._n_inner
-            X = X0
+            Y = Y0
             pieces, held = [], []
             for j in range(self._n_inner):
-                T_cmd, T_app = (T_cmd0, T_app0) if j == 0 else self.rotor_commands(X, v)
+                T_cmd, T_clip = (T_cmd0, np.clip(T_cmd0, 0.0, T_max)) if j == 0 else self.rotor_commands(Y[:12], v)
                 start = t0 + j * h
-                sol = self._integrate(
-                    lambda t, Y, T_app=T_app, start=start: self.rhs(Y, T_app, self._wind_at(start + t)), X, h
-                )
+                sol = self._integrate(lambda t, Z, T_clip=T_clip, start=start: flow(t, Z, T_clip, start), Y, h)
                 pieces.append(sol.sol)
                 held.append(T_cmd)
-                X = sol.y[:, -1]
+                Y = sol.y[:, -1]
             held_arr = np.array(held)
 
             def dense(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                 tau = np.atleast_1d(np.asarray(tau, dtype=float))
                 idx = np.minimum((tau / h).astype(int), self._n_inner - 1)
-                Xs = np.array([pieces[i](t - i * h) for i, t in zip(idx, tau)])
+                Xs = np.array([pieces[i](t - i * h)[:12] for i, t in zip(idx, tau)])
                 return native_to_engine(Xs), held_arr[idx]
 
-            X1 = X
+            Y1 = Y
+        X1 = Y1[:12]
+        if lag is not None:
+            self._T = np.array(Y1[12:], dtype=float)
         self.last_interval = PlantInterval(thrusts=T_cmd0, applied=T_app0, native_state=X0, dense=dense)
         self._intervals.append(self.last_interval)
         self._X = np.array(X1, dtype=float)

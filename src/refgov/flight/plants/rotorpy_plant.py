@@ -193,8 +193,12 @@ class RotorPyPlant:
     params : QuadrotorParameters
     inner_dt : float
         Step of the inner loop and of ``vehicle.step``, s; must divide ``Ts``. Default 1 ms.
-    k_eta, tau_m : float
-        Thrust coefficient (N/(rad/s)^2) and motor time constant (s); RotorPy's defaults.
+    k_eta : float
+        Thrust coefficient, N/(rad/s)^2; RotorPy's default (Hummingbird).
+    tau_m : float, optional
+        Motor time constant of the rotor-speed lag, s: the vehicle's ``tau_m`` when it has one
+        (:class:`refgov.quadrotor.parameters.QuadrotorParameters`), else RotorPy's Hummingbird
+        value ``DEFAULT_TAU_M`` (5 ms; its Crazyflie has 72 ms).
     rtol, atol : float
         Tolerances of RotorPy's ``solve_ivp`` call in each step.
     wind : refgov.flight.wind.Wind or RotorPy wind profile, optional
@@ -227,7 +231,7 @@ class RotorPyPlant:
         *,
         inner_dt: float = 1e-3,
         k_eta: float = DEFAULT_K_ETA,
-        tau_m: float = DEFAULT_TAU_M,
+        tau_m: float | None = None,
         rtol: float = 1e-8,
         atol: float = 1e-10,
         wind: Any = None,
@@ -243,6 +247,9 @@ class RotorPyPlant:
         self.inner_dt = params.Ts / self.n_inner
         self.inner = InnerLoop(params, **inner_options)
         self.controller = RefgovCtbmController(self.inner)
+        if tau_m is None:
+            tau_m = DEFAULT_TAU_M if params.tau_m is None else params.tau_m
+        self.tau_m = float(tau_m)
         self.vehicle = make_rotorpy_vehicle(params, k_eta=k_eta, tau_m=tau_m, rtol=rtol, atol=atol)
         self.k_eta = float(k_eta)
         if wind is not None and not (hasattr(wind, "velocity") or hasattr(wind, "update")):

@@ -166,6 +166,8 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     robust_spec = design.robust.spec if design is not None and design.robust is not None else None
     options = plant_options(flight.plant, robust_spec if flight.design.governed else None)
     compiled = flight.implementation in ("compiled", "compiled-c") and flight.policy == "rg"
+    if flight.plant == "nonlinear" and params.tau_m is not None:
+        compiled = False  # the compiled rigid body has ideal rotors: the lag flies on solve_ivp
     if compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                  scenario=name)
