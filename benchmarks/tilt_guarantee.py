@@ -1,7 +1,11 @@
 """Brute force: the 25 deg / 2 m/s guarantee of the tilt design on the rigid body, and its price.
 
 Run: ``python benchmarks/tilt_guarantee.py [--flights 2000] [--duration 20] [--seed 23]
-[--workers 2] [--price]``.
+[--workers 2] [--price] [--wind 2] [--inner-rate-hz HZ]``.
+
+``--inner-rate-hz`` designs for, and flies, the tilt loop sampled at that rate (commands held
+between its samples); ``--wind`` the bound ``wind_max = [W, W]`` (default 2), which the winds
+below then reach.
 
 The design: ``[disturbance] wind_max = [2, 2], model_mismatch = "nonlinear", inner_loop = "tilt",
 rate_max_deg_s = 75, speed_max_mps = 3`` at the default 25 deg. Each flight: a random case of the
@@ -41,18 +45,19 @@ WINDS = ("constant-vertex", "constant-inside", "steps-vertex", "steps-inside", "
 def _wind(kind: str, rng: np.random.Generator, seed: int, duration: float, Ts: float):  # noqa: ANN202
     from refgov.flight.wind import make_wind
 
+    W = SPEC.wind_max[0]
     if kind == "constant-vertex":
-        wx, wy = 2.0 * rng.choice([-1.0, 1.0], 2)
+        wx, wy = W * rng.choice([-1.0, 1.0], 2)
         return make_wind(f"constant:{wx:g},{wy:g}", duration=duration)
     if kind == "constant-inside":
-        wx, wy = rng.uniform(-2.0, 2.0, 2)
+        wx, wy = rng.uniform(-W, W, 2)
         return make_wind(f"constant:{float(wx)!r},{float(wy)!r}", duration=duration)
     if kind == "steps-vertex":
-        return make_wind("steps:2", seed=seed, duration=duration, sample_time=Ts, vertices=True)
+        return make_wind(f"steps:{W:g}", seed=seed, duration=duration, sample_time=Ts, vertices=True)
     if kind == "steps-inside":
-        return make_wind(f"steps:{float(rng.uniform(0.2, 2.0))!r}", seed=seed, duration=duration, sample_time=Ts)
+        return make_wind(f"steps:{float(rng.uniform(0.1, 1.0) * W)!r}", seed=seed, duration=duration, sample_time=Ts)
     period = rng.uniform(0.2, 10.0)
-    amp = 2.0 if kind == "sine-2" else rng.uniform(0.2, 2.0)
+    amp = W if kind == "sine-2" else rng.uniform(0.1, 1.0) * W
     return make_wind(f"sine:{float(amp)!r},{float(period)!r}", duration=duration)
 
 
@@ -79,7 +84,8 @@ def fly_one(case, index: int, seed: int, duration: float) -> dict:  # noqa: ANN0
     policy = make_policy("rg", design, params, trajectory=trajectory)
     start = time.perf_counter()
     try:
-        r = fast.fly_nonlinear(params, trajectory, s0, duration, policy, wind=wind, inner_loop="tilt")
+        r = fast.fly_nonlinear(params, trajectory, s0, duration, policy, wind=wind, inner_loop="tilt",
+                               inner_rate_hz=SPEC.inner_rate_hz)
     except InfeasibleStartError:
         return {"index": index, "wind": kind, "refused": 1}
     seconds = time.perf_counter() - start
@@ -131,7 +137,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=23)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--price", action="store_true")
+    ap.add_argument("--wind", type=float, default=2.0)
+    ap.add_argument("--inner-rate-hz", type=float, default=None)
     args = ap.parse_args()
+    global SPEC  # the workers (forked) inherit it
+    SPEC = DisturbanceSpec(**{**SPEC.to_dict(), "wind_max": [args.wind, args.wind],
+                              **({} if args.inner_rate_hz is None else {"inner_rate_hz": args.inner_rate_hz})})
     from refgov.quadrotor.design import design_envelope
 
     if args.flights == 0:  # the price alone

@@ -72,3 +72,21 @@ def test_governed_compiled_tilt_flights_keep_the_envelope(cache_dir) -> None:
         assert m["violations"] == 0 and m["max_intersample_violation"] == 0.0
         assert policy.inadmissible_steps == 0
         assert np.all(design.Z.contains(design_state(r.design_states, r.v)))
+
+
+@pytest.mark.parametrize("inner_rate_hz", [1000.0, 4000.0])
+def test_the_compiled_sampled_tilt_flight_agrees_with_solve_ivp(inner_rate_hz) -> None:  # noqa: ANN001
+    """The tilt loop sampled at ``inner_rate_hz`` (commands held between its samples), as the
+    solve_ivp plant samples it: the same flight, and not the continuous loop's."""
+    sc = get_scenario("paper-b")
+    traj, s0 = sc.trajectory(), sc.initial_state(P)
+    wind = make_wind("sine:1.5,3", seed=3, duration=1.0, sample_time=P.Ts)
+    rc = fast.fly_nonlinear(P, traj, s0, 1.0, None, wind=wind, inner_loop="tilt", inner_rate_hz=inner_rate_hz)
+    rs = simulate(P, traj, s0, 1.0, None, plant=make_plant("nonlinear", P, wind=wind, inner_loop="tilt",
+                                                             inner_rate_hz=inner_rate_hz))
+    atol = RK4_TILT_STATE_ATOL
+    np.testing.assert_allclose(rc.s, rs.s, rtol=0, atol=atol)
+    np.testing.assert_allclose(rc.thrusts, rs.thrusts, rtol=0, atol=atol)
+    np.testing.assert_allclose(rc.intersample_thrusts(10), rs.intersample_thrusts(10), rtol=0, atol=atol)
+    continuous = fast.fly_nonlinear(P, traj, s0, 1.0, None, wind=wind, inner_loop="tilt")
+    assert np.max(np.abs(continuous.thrusts - rc.thrusts)) > 10 * atol  # the hold is really there

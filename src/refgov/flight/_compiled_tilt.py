@@ -1,10 +1,12 @@
-"""Compiled flight of the rigid body flown by the tilt loop (numba), continuous inner loop.
+"""Compiled flight of the rigid body flown by the tilt loop (numba), continuous or sampled.
 
 Imported only by :mod:`refgov.flight.compiled`. The law is
 :class:`refgov.quadrotor.tilt_loop.TiltLaw` term by term (a test checks the two agree), evaluated at
-every Runge-Kutta stage: the inner loop is continuous, the model the tilt design's bounds are
-derived for (:mod:`refgov.quadrotor.tilt_mismatch`). The rigid body, the governor's step and the
-sample bookkeeping are those of :mod:`refgov.flight._compiled_kernels`, called, not copied.
+every Runge-Kutta stage (the continuous loop, :mod:`refgov.quadrotor.tilt_mismatch`), or at the
+inner samples with its rotor commands held (:mod:`refgov.quadrotor.sampled_loop`, as
+:class:`refgov.flight.plants.nonlinear.NonlinearPlant` with ``inner_rate_hz``). The rigid body,
+the governor's step and the sample bookkeeping are those of :mod:`refgov.flight._compiled_kernels`,
+called, not copied.
 
 The governor sees the tilt coordinates ``[x, y, v_x, t_x, t_x', v_y, -t_y, -t_y']``; the logged
 states ``S`` and the dense output are the engine state in Euler angles and body rates, which
@@ -105,9 +107,11 @@ def _applied(X, v, C, exponents, loop, body, M, Minv, T_max, R, s, z, Wc, Tc, Wa
 
 @njit(cache=True)
 def tilt_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, stats,
-              C, exponents, loop, body, A, B, M, Minv, T_max, Ts, n_rk, wind, with_wind,
+              C, exponents, loop, body, A, B, M, Minv, T_max, Ts, n_rk, hold_steps, wind, with_wind,
               dense_step, dense_theta, S, G, V, Vn, K, Xn, T_cmd, T_app, dense_S, dense_T):
-    """Fly the rigid body with the tilt loop evaluated at every RK4 stage (``n_rk`` steps per ``Ts``).
+    """Fly the rigid body with the tilt loop evaluated at every RK4 stage (``n_rk`` steps per ``Ts``),
+    or, with ``hold_steps > 0``, sampled at the start of every ``hold_steps`` RK steps and its
+    rotor commands held in between (the dense output then reports the held command).
 
     Sample ``k``: ``S[k]`` the Euler engine state, ``G[k]`` the tilt state the governor sees,
     ``T_cmd[k]``/``T_app[k]`` the commanded/applied thrusts there. Dense point ``j``: the cubic
@@ -133,6 +137,7 @@ def tilt_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, stats,
     Wc = np.empty(4)
     Tc = np.empty(4)
     Wa = np.empty(4)
+    Th = np.empty(4)
     v = v0.copy()
     v_nom = np.empty(2)
     v_out = np.empty(2)
@@ -157,32 +162,40 @@ def tilt_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, stats,
             T_cmd[k, i] = Tc[i]
             T_app[k, i] = min(max(Tc[i], 0.0), T_max)
         j_dense = 0
+        held = hold_steps > 0
         for step in range(n_rk):
             n = k * n_rk + step
             if with_wind:
                 wx, wy = wind[2 * n, 0], wind[2 * n, 1]
-            _applied(X, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
+            if not held or step % hold_steps == 0:  # sampled: the law at the inner sample, held
+                _applied(X, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
+                for i in range(4):
+                    Th[i] = Tc[i]
             rigid_body_rhs(X, Wa, wx, wy, body, A, B, R, k1)
             for i in range(12):
                 Y[i] = X[i] + 0.5 * h * k1[i]
             if with_wind:
                 wx, wy = wind[2 * n + 1, 0], wind[2 * n + 1, 1]
-            _applied(Y, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
+            if not held:
+                _applied(Y, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
             rigid_body_rhs(Y, Wa, wx, wy, body, A, B, R, k2)
             for i in range(12):
                 Y[i] = X[i] + 0.5 * h * k2[i]
-            _applied(Y, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
+            if not held:
+                _applied(Y, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
             rigid_body_rhs(Y, Wa, wx, wy, body, A, B, R, k3)
             for i in range(12):
                 Y[i] = X[i] + h * k3[i]
             if with_wind:
                 wx, wy = wind[2 * n + 2, 0], wind[2 * n + 2, 1]
-            _applied(Y, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
+            if not held:
+                _applied(Y, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
             rigid_body_rhs(Y, Wa, wx, wy, body, A, B, R, k4)
             for i in range(12):
                 Y[i] = X[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
             if j_dense < n_sub and dense_step[j_dense] == step:
-                _applied(Y, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
+                if not held:
+                    _applied(Y, v, C, exponents, loop, body, M, Minv, T_max, R, sd, z, Wc, Tc, Wa)
                 rigid_body_rhs(Y, Wa, wx, wy, body, A, B, R, f_end)
                 while j_dense < n_sub and dense_step[j_dense] == step:
                     th = dense_theta[j_dense]
@@ -194,10 +207,14 @@ def tilt_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, stats,
                         Xd[i] = h00 * X[i] + h10 * h * k1[i] + h01 * Y[i] + h11 * h * f_end[i]
                     for i in range(8):
                         dense_S[k, j_dense, i] = Xd[_ENGINE_FROM_NATIVE[i]]
-                    tilt_wrench(Xd, v, C, exponents, loop, body, R, sd, z, Wc)
-                    _matvec4(Minv, Wc, Tc)
-                    for i in range(4):
-                        dense_T[k, j_dense, i] = Tc[i]
+                    if held:
+                        for i in range(4):
+                            dense_T[k, j_dense, i] = Th[i]
+                    else:
+                        tilt_wrench(Xd, v, C, exponents, loop, body, R, sd, z, Wc)
+                        _matvec4(Minv, Wc, Tc)
+                        for i in range(4):
+                            dense_T[k, j_dense, i] = Tc[i]
                     j_dense += 1
             for i in range(12):
                 X[i] = Y[i]

@@ -57,6 +57,7 @@ DESIGN_SOURCES: tuple[str, ...] = (
     "quadrotor/tilt_loop.py",
     "quadrotor/tilt_mismatch.py",
     "quadrotor/robust_tilt.py",
+    "quadrotor/sampled_loop.py",
     "quadrotor/linear_design.py",
 )
 

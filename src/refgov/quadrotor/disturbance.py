@@ -85,6 +85,11 @@ class DisturbanceSpec:
         keep. The mismatch grows with the speed (drag rotated by the yaw); bounding the speed
         bounds it where the governed flight is. Default None: no rows, the speed bound is what
         the dynamics allow.
+    inner_rate_hz : float or None
+        Only with ``inner_loop = "tilt"``: the design covers the loop sampled at this rate (Hz,
+        ``Ts * rate`` a whole number) with its rotor commands held, as an autopilot runs it
+        (:mod:`refgov.quadrotor.sampled_loop`); the nonlinear plant then flies it so. Default
+        None: the continuous loop.
     wind : WindSpec or str or None
         The wind to design for, as flown (``"steps:2"``, ``"constant:2,0"``, ``"sine:1.5,4"``,
         ``"none"``; a spec string is parsed): ``wind_max`` is then its
@@ -107,6 +112,7 @@ class DisturbanceSpec:
     wind: WindSpec | None = None
     inner_loop: str = "paper"
     speed_max_mps: float | None = None
+    inner_rate_hz: float | None = None
 
     def __post_init__(self) -> None:
         wind = self.wind
@@ -156,6 +162,14 @@ class DisturbanceSpec:
             if not speed > 0.0:
                 raise ConfigError(f"'disturbance.speed_max_mps' must be positive, got {speed!r}.")
             object.__setattr__(self, "speed_max_mps", speed)
+        if self.inner_rate_hz is not None:
+            if loop != "tilt":
+                raise ConfigError("'disturbance.inner_rate_hz' needs inner_loop = \"tilt\" (the paper "
+                                  "loop's designs are for its continuous form).")
+            rate_hz = _finite("inner_rate_hz", self.inner_rate_hz)
+            if not rate_hz > 0.0:
+                raise ConfigError(f"'disturbance.inner_rate_hz' must be positive, got {rate_hz!r}.")
+            object.__setattr__(self, "inner_rate_hz", rate_hz)
 
     @classmethod
     def for_wind(cls, wind: WindSpec | str | Any, **options: Any) -> DisturbanceSpec:
@@ -227,6 +241,8 @@ class DisturbanceSpec:
             out["inner_loop"] = self.inner_loop
         if self.speed_max_mps is not None:
             out["speed_max_mps"] = self.speed_max_mps
+        if self.inner_rate_hz is not None:
+            out["inner_rate_hz"] = self.inner_rate_hz
         return out
 
     def fingerprint(self) -> str:
@@ -246,6 +262,8 @@ class DisturbanceSpec:
                 text += f", inner_loop = {self.inner_loop}"
             if self.speed_max_mps is not None:
                 text += f", speed_max_mps = {self.speed_max_mps:g}"
+            if self.inner_rate_hz is not None:
+                text += f", inner_rate_hz = {self.inner_rate_hz:g}"
         return text
 
     @property

@@ -236,8 +236,12 @@ def vertical_wind_bound(params: QuadrotorParameters, region: MismatchRegion) -> 
 
 def yaw_altitude_bounds(
     params: QuadrotorParameters, gains: InnerLoopGains, region: MismatchRegion,
+    extra_inputs: tuple[float, float] = (0.0, 0.0),
 ) -> MismatchRegion:
     """The region with ``psi``, ``r``, ``v_z`` and ``a_z`` bounded from their loops.
+
+    ``extra_inputs = (e_r, e_z)``: bounds of further inputs into ``r'`` and ``v_z'`` (a sampled
+    inner loop's, :mod:`refgov.quadrotor.sampled_loop`), added to ``u_2`` and ``u_z``.
 
     **Yaw.** ``psi' = (q sin(phi) + r cos(phi)) / cos(theta) = r + u_1`` and ``r' = -k_psi psi -
     k_r r + u_2`` with ``u_1 = q sin(phi)/cos(theta) + r (cos(phi)/cos(theta) - 1)``, ``|u_1| <=
@@ -262,14 +266,14 @@ def yaw_altitude_bounds(
     p = params
     g_yaw, g_vert = _loop_gains(gains)
     kappa = max(1.0 / math.cos(region.theta) - 1.0, 1.0 - math.cos(region.phi))
-    u2 = region.rate ** 2 * abs(p.J_yy - p.J_xx) / p.J_zz
+    u2 = region.rate ** 2 * abs(p.J_yy - p.J_xx) / p.J_zz + float(extra_inputs[0])
     if g_yaw[1, 0] * kappa >= 1.0:
         raise ConfigError("the yaw loop's small-gain condition fails for these angle limits")
     u1_const = min(region.coning, region.rate * math.sin(region.phi)) / math.cos(region.theta)
     r = (g_yaw[1, 0] * u1_const + g_yaw[1, 1] * u2) / (1.0 - g_yaw[1, 0] * kappa)
     u1 = u1_const + kappa * r
     psi = g_yaw[0, 0] * u1 + g_yaw[0, 1] * u2
-    u_z = vertical_wind_bound(p, region)
+    u_z = vertical_wind_bound(p, region) + float(extra_inputs[1])
     vz = float(g_vert[0, 0]) * u_z
     az = float(g_vert[1, 0]) * u_z
     return dataclasses.replace(region, psi=float(psi), r=float(r), vz=vz, az=az)

@@ -551,9 +551,13 @@ def _in_terms_of(spec: DisturbanceSpec) -> Iterator[None]:
             hint = ("the mismatch bounds grow with the envelope: lower theta_max/phi_max, "
                     "rate_max_deg_s or the wind, or design for the tilt inner loop "
                     "(inner_loop = \"tilt\", e.g. with rate_max_deg_s = 75 and speed_max_mps = 3)")
-        else:
+        elif spec.inner_rate_hz is None:
             hint = ("the tilt loop's bounds grow with the rates and speeds: lower rate_max_deg_s "
                     "or speed_max_mps, or the wind")
+        else:  # the sampling's rate-channel term shrinks like 1 / inner_rate_hz
+            hint = ("a sampled tilt loop adds a rate-channel term proportional to 1 / inner_rate_hz "
+                    "(the design's progress line gives it): raise inner_rate_hz, or lower the wind, "
+                    "rate_max_deg_s or speed_max_mps")
         raise DisturbanceTooLargeError(
             f"no robust design exists for {spec.describe()}: {exc}; {hint}", scale) from None
 

@@ -30,10 +30,17 @@ imply checked), and the exit argument of :mod:`refgov.quadrotor.robust` applies 
 bounds hold on the region widened by ``REGION_WIDENING`` and every row is kept at every instant
 by the Taylor margins between the constraint instants (:func:`_thrust_margin`).
 
+**A sampled inner loop** (``inner_rate_hz``): the terms of :mod:`refgov.quadrotor.sampled_loop`
+enter as the rate coordinates' disturbance ``delta`` and as inputs of the yaw and altitude loops,
+within the same fixed point (which then also assumes ``|t''|`` and ``|v_h'|`` and checks them).
+``delta`` may jump at the inner samples, so a rate coordinate is ``w + int delta``: its rows keep
+``w``'s Taylor margin (``(F z')_j``'s bound) plus ``delta h / 2``, and so do the thrust rows' rate
+terms.
+
 What the guarantee covers: the rigid body of :class:`refgov.flight.plants.nonlinear.NonlinearPlant`
-with ``inner_loop = "tilt"`` (its continuous inner loop), ``A = B = 0``, started at rest with yaw 0
-at its altitude reference, in any horizontal wind within ``wind_max``. Not covered: a sampled
-inner loop, motor lag, RotorPy's vehicle.
+with ``inner_loop = "tilt"`` (continuous, or sampled at the design's ``inner_rate_hz`` with its
+commands held), ``A = B = 0``, started at rest with yaw 0 at its altitude reference, in any
+horizontal wind within ``wind_max``. Not covered: motor lag (``tau_m``), RotorPy's vehicle.
 """
 
 from __future__ import annotations
@@ -68,6 +75,7 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
     design_angle_bounds, design_tilt_bound, rotor_thrust_polynomials, tilt_polygon_rows, torque_constraint_rows,
 )
+from refgov.quadrotor.sampled_loop import inner_period, law_rate_bounds, sampled_loop_bounds
 from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS
 from refgov.quadrotor.tilt_mismatch import TiltBounds, tilt_bounds
 
@@ -164,16 +172,22 @@ def _rounded(b: TiltBounds) -> TiltBounds:
                                eta_up=bound_up(b.eta_up), eta_down=bound_up(b.eta_down))
 
 
-def _bounds_of(params: QuadrotorParameters, spec: DisturbanceSpec, fb: TiltBounds) -> robust.DisturbanceBounds:
-    """The design model's channel bounds: the wind's ``d w`` plus the velocity residuals."""
+def _bounds_of(params: QuadrotorParameters, spec: DisturbanceSpec, fb: TiltBounds,
+               sampled: tuple[float, float] = (0.0, 0.0)) -> robust.DisturbanceBounds:
+    """The design model's channel bounds: the wind's ``d w`` plus the velocity residuals, and a
+    sampled loop's rate-channel term ``delta`` (lon, lat; :mod:`refgov.quadrotor.sampled_loop`)."""
     wx, wy = spec.wind_max
-    lon = np.array([params.d_x * wx + fb.vx, 0.0, 0.0])
-    lat = np.array([params.d_y * wy + fb.vy, 0.0, 0.0])
+    lon = np.array([params.d_x * wx + fb.vx, 0.0, float(sampled[0])])
+    lat = np.array([params.d_y * wy + fb.vy, 0.0, float(sampled[1])])
     sources = {"wind": {"lon": [params.d_x * wx, 0.0, 0.0], "lat": [params.d_y * wy, 0.0, 0.0]},
                "mismatch": {"inner_loop": "tilt", "lon": [fb.vx, 0.0, 0.0], "lat": [fb.vy, 0.0, 0.0],
                             "eta_up_N": fb.eta_up.tolist(), "eta_down_N": fb.eta_down.tolist(),
                             "collective_mps2": list(fb.collective), "yaw_accel_rad_s2": fb.yaw_accel,
                             "region": robust._plain(dataclasses.asdict(fb.region))}}
+    if spec.inner_rate_hz is not None:
+        sources["sampled_inner_loop"] = {"inner_rate_hz": spec.inner_rate_hz,
+                                         "lon": [0.0, 0.0, float(sampled[0])],
+                                         "lat": [0.0, 0.0, float(sampled[1])]}
     return robust.DisturbanceBounds(lon, lat, float(np.max(fb.eta_up)), float(np.max(fb.eta_down)),
                                     sources=sources)
 
@@ -259,6 +273,7 @@ def compute_tilt_design(
         raise ConfigError("the tilt loop's design is derived for A = B = 0 (no aerodynamic torques).")
     say = progress or (lambda _msg: None)
     start = time.perf_counter()
+    period = None if spec.inner_rate_hz is None else inner_period(params, spec.inner_rate_hz)
     gains = tilt_gains()
     omega, Ts, M = spec.rate_max, params.Ts, spec.intersample_points
     h = Ts / M
@@ -274,18 +289,44 @@ def compute_tilt_design(
     extremes = robust.tube_extremes(params, nominal.polyhedron)
     deriv = robust.derivative_bounds(params, spec, robust._wind_bounds(params, spec.wind_max), extremes, h)
     speeds = (1.1 * deriv.values[0] + 0.1, 1.1 * deriv.values[4] + 0.1)
+    # A sampled loop's assumptions: |t''| per component, |v_h'|, and the rate-channel term delta.
+    accel = float(bound_up(1.1 * max(deriv.rates[2], deriv.rates[6])))
+    horizontal = float(bound_up(1.1 * math.hypot(deriv.rates[0], deriv.rates[4])))
+    delta = (0.0, 0.0)
+    sampled = None
     say("mismatch bounds")
     for _ in range(SPEED_ROUNDS):
-        fb = _rounded(tilt_bounds(params, omega, spec.wind_max, speeds, gains, widen))
-        bounds = _bounds_of(params, spec, fb)
+        if period is None:
+            fb = _rounded(tilt_bounds(params, omega, spec.wind_max, speeds, gains, widen))
+        else:
+            fb, sampled = sampled_loop_bounds(params, omega, spec.wind_max, speeds, gains, widen,
+                                              period, accel, horizontal)
+            fb = _rounded(fb)
+        bounds = _bounds_of(params, spec, fb, delta)
         deriv = robust.derivative_bounds(params, spec, bounds, extremes, h)
         implied = (float(deriv.values[0]), float(deriv.values[4]))
-        if implied[0] <= speeds[0] and implied[1] <= speeds[1]:
+        settled = implied[0] <= speeds[0] and implied[1] <= speeds[1]
+        if sampled is not None:
+            U = law_rate_bounds(params, deriv.rates)
+            need = (period * (U[0] + sampled.drift[0]), period * (U[1] + sampled.drift[1]))
+            need_accel = float(max(deriv.rates[2], deriv.rates[6]))
+            need_horizontal = math.hypot(deriv.rates[0], deriv.rates[4])
+            settled = (settled and need[0] <= delta[0] and need[1] <= delta[1] and need_accel <= accel
+                       and need_horizontal <= horizontal)
+            # Grow the assumptions past what they imply (rounded up: the same rows on every machine).
+            delta = (float(bound_up(max(delta[0], 1.02 * need[0]))), float(bound_up(max(delta[1], 1.02 * need[1]))))
+            accel = float(bound_up(max(accel, 1.02 * need_accel)))
+            horizontal = float(bound_up(max(horizontal, 1.02 * need_horizontal)))
+        if settled:
             break
         speeds = (max(implied[0], speeds[0]), max(implied[1], speeds[1]))
     else:
         raise ConfigError("the tilt design found no consistent speed bound (still growing after "
                           f"{SPEED_ROUNDS} rounds: {implied!r} m/s); set speed_max_mps or lower the wind")
+    if sampled is not None:
+        say(f"sampled inner loop (h = {period:g} s): rate-channel term {delta[0]:.3g} / {delta[1]:.3g} "
+            f"rad/s^2 (held-torque drift {sampled.drift[0]:.4g} / {sampled.drift[1]:.4g} rad/s^3, "
+            f"|t''| <= {accel:.4g} rad/s^2)")
     W = robust._reach(params, bounds, Ts)
     say("robust O_inf,Z1")
     with robust._in_terms_of(spec):
@@ -294,7 +335,9 @@ def compute_tilt_design(
     lo, hi = region.coordinate_bounds()
     deriv = robust.derivative_bounds(params, spec, bounds, robust.tube_extremes(params, region), h)
     mu_angle = max(deriv.curvature[1], deriv.curvature[5]) * h * h / 8.0
-    mu_rate = max(deriv.curvature[2], deriv.curvature[6]) * h * h / 8.0
+    # A rate coordinate is w + int(delta): w'' = (F z')_j (its curvature, delta' left out) and
+    # the integral of |d| <= delta leaves its chord by at most delta h / 2 (delta may jump).
+    mu_rate = max(deriv.curvature[2], deriv.curvature[6]) * h * h / 8.0 + max(delta) * h / 2.0
     rows, exps13 = _thrust_rows(params, fb)
     if lifting == "full":
         basis = monomial_basis(8, 2)
@@ -311,7 +354,7 @@ def compute_tilt_design(
         F = robust._reach(params, bounds, tau)
         label = "Ts-" if j == M else f"{j}/{M}"
         for i, poly in rows:
-            mu = _thrust_margin(poly, deriv, h)
+            mu = _thrust_margin(poly, deriv, h) + (abs(poly[3]) * delta[0] + abs(poly[7]) * delta[1]) * h / 2.0
             mu_thrust = max(mu_thrust, mu)
             up = quadratic_constraints(poly, exps13, -np.inf, params.T_max, output_map=Mt, extra=F,
                                        margin=float(fb.eta_up[i]) + mu)
@@ -337,6 +380,10 @@ def compute_tilt_design(
         margins={"thrust_N": mu_thrust, "angle_rad": float(mu_angle), "rate_rad_s": float(mu_rate),
                  "coning_rad2_s": 0.0, "speeds_mps": [float(deriv.values[0]), float(deriv.values[4])],
                  "psi_bar_rad": float(fb.region.psi), "r_bar_rad_s": float(fb.region.r),
+                 **({} if sampled is None else {"sampled_inner_loop": {
+                     "period_s": sampled.period, "rate_channel_rad_s2": list(delta),
+                     "held_torque_drift_rad_s3": list(sampled.drift), "tilt_accel_rad_s2": accel,
+                     "yaw_input_rad_s2": sampled.yaw_input, "vertical_input_mps2": sampled.vertical_input}}),
                  "seconds": time.perf_counter() - start},
         worst_margin_Z1=float(set_z1.worst_margin), worst_margin_Z=float(set_z.worst_margin),
     )

@@ -49,7 +49,7 @@ from refgov.quadrotor.mismatch import (
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
 
-__all__ = ["TiltBounds", "tilt_bounds", "yaw_torque_bound"]
+__all__ = ["TiltBounds", "held_torque_drift", "tilt_bounds", "yaw_torque_bound"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,7 +95,8 @@ def _inverse_2x2(a: Interval, b: Interval, c: Interval, d: Interval) -> tuple[In
 
 def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, float],
                 speeds: tuple[float, float], gains: InnerLoopGains,
-                widen: float = 1.0 + 1e-6, pieces: int = ANGLE_PIECES) -> TiltBounds:
+                widen: float = 1.0 + 1e-6, pieces: int = ANGLE_PIECES,
+                extra_inputs: tuple[float, float] = (0.0, 0.0)) -> TiltBounds:
     """Bound the tilt loop's residuals over the region (module docstring).
 
     Parameters
@@ -114,6 +115,10 @@ def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, fl
         :mod:`refgov.quadrotor.robust` needs the bounds on a neighbourhood of the kept region).
     pieces : int
         Cells per attitude angle.
+    extra_inputs : (float, float)
+        Bounds of further inputs into ``r'`` and ``v_z'`` (a sampled inner loop's,
+        :func:`refgov.quadrotor.sampled_loop.sampled_loop_bounds`): they widen the yaw and
+        altitude bounds, ``sup |r'|``, and ``a_z`` in the velocity and collective terms.
 
     Returns
     -------
@@ -123,16 +128,11 @@ def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, fl
     region = MismatchRegion(theta=p.theta_max * widen, phi=p.phi_max * widen, rate=omega * widen,
                             coning=omega * math.sin(p.phi_max) * widen, vx=float(speeds[0]),
                             vy=float(speeds[1]), wind=(float(wind[0]), float(wind[1])))
-    region = yaw_altitude_bounds(p, gains, region)
-    th, ph, ps = _cells(region, pieces)
-    st, ct, sf, cf, sp, cp = th.sin(), th.cos(), ph.sin(), ph.cos(), ps.sin(), ps.cos()
-    R = [[cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
-         [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
-         [-st, ct * sf, ct * cf]]
-    b1 = (R[0][0], R[1][0], R[2][0])
-    b2 = (R[0][1], R[1][1], R[2][1])
-    nz = R[2][2]
-    tx, ty = R[0][2] / nz, R[1][2] / nz
+    region = yaw_altitude_bounds(p, gains, region, extra_inputs)
+    if extra_inputs[1] > 0.0:  # a sampled collective: v_z' - (K w)_z = a_z + e_z (sampled_loop)
+        region = dataclasses.replace(region, az=region.az + float(extra_inputs[1]))
+    cells = _cell_kinematics(region, pieces)
+    R, b1, b2, nz, tx, ty = cells.R, cells.b1, cells.b2, cells.nz, cells.tx, cells.ty
 
     def K(a: int, b: int) -> Interval:
         return p.d_x * (b1[a] * b1[b]) + p.d_y * (b2[a] * b2[b])
@@ -156,8 +156,7 @@ def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, fl
         [Kz[0] * inv_nz + p.d_x * tx, Kz[1] * inv_nz + p.d_y * ty, Kz[2] * inv_nz], V)))
     c_lo, c_hi = -p.g * s_max * s_max / 8.0 - extra, extra
     # Torques: G = P [R e1, -R e2], (q', p') = G^-1 (n_z (u_lon, -u_lat) + f).
-    i11, i12, i21, i22 = _inverse_2x2(b1[0] - tx * b1[2], -(b2[0] - tx * b2[2]),
-                                      b1[1] - ty * b1[2], -(b2[1] - ty * b2[2]))
+    i11, i12, i21, i22 = cells.inverse
     Minv = np.linalg.inv(mixing_matrix(p))
     alpha = np.zeros((4, 2))
     beta = np.zeros((4, 2))
@@ -167,17 +166,8 @@ def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, fl
         alpha[i] = [float(np.min(a_i.lo)), float(np.max(a_i.hi))]
         beta[i] = [float(np.min(b_i.lo)), float(np.max(b_i.hi))]
     # f = 2 n_z' t' - P R (Omega x (q, -p, 0)), |p|, |q| <= omega, |r| <= r_bar.
-    Pq = Interval.symmetric(region.rate)
-    Pp = Interval.symmetric(region.rate)
-    Rr = Interval.symmetric(region.r)
-    nd = [R[k][0] * Pq - R[k][1] * Pp for k in range(3)]
-    tdx = (nd[0] - tx * nd[2]) * inv_nz
-    tdy = (nd[1] - ty * nd[2]) * inv_nz
-    wa = (Rr * Pp, Rr * Pq, -(Pp.square() + Pq.square()))
-    Rwa = [R[k][0] * wa[0] + R[k][1] * wa[1] + R[k][2] * wa[2] for k in range(3)]
-    fx = 2.0 * nd[2] * tdx - (Rwa[0] - tx * Rwa[2])
-    fy = 2.0 * nd[2] * tdy - (Rwa[1] - ty * Rwa[2])
-    qf, pf = i11 * fx + i12 * fy, i21 * fx + i22 * fy
+    Pq, Pp, Rr = cells.q, cells.p, cells.r
+    qf, pf = i11 * cells.fx + i12 * cells.fy, i21 * cells.fx + i22 * cells.fy
     gyro1 = (Pq * Rr) * (p.J_zz - p.J_yy)
     gyro2 = (Rr * Pp) * (p.J_xx - p.J_zz)
     additive = np.array([float(np.max((Minv[i, 1] * (p.J_xx * pf + gyro1)
@@ -187,7 +177,7 @@ def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, fl
     g_acc = _yaw_accel_gain(gains)
     kappa = max(1.0 / math.cos(region.theta) - 1.0, 1.0 - math.cos(region.phi))
     u1 = min(region.coning, region.rate * math.sin(region.phi)) / math.cos(region.theta) + kappa * region.r
-    yaw_accel = g_acc * u1
+    yaw_accel = g_acc * u1 + _yaw_input_gain(gains) * float(extra_inputs[0])
     tau3 = yaw_torque_bound(p, yaw_accel, region.rate)
     up = np.array([max(Minv[i, 0] * p.m * c_hi, Minv[i, 0] * p.m * c_lo) + additive[i]
                    + abs(Minv[i, 3]) * tau3 for i in range(4)])
@@ -197,7 +187,120 @@ def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, fl
                       beta, additive, float(yaw_accel), np.maximum(up, 0.0), np.maximum(down, 0.0))
 
 
-def yaw_torque_bound(params: QuadrotorParameters, yaw_accel: float, rate: float) -> float:
+@dataclasses.dataclass(frozen=True)
+class _CellKinematics:
+    """Interval enclosures over the attitude cells (and the rate box) shared by the bounds."""
+
+    R: list
+    b1: tuple
+    b2: tuple
+    nz: Interval
+    tx: Interval
+    ty: Interval
+    inverse: tuple  # G^-1 entries (i11, i12, i21, i22)
+    p: Interval
+    q: Interval
+    r: Interval
+    fx: Interval  # f = 2 n_z' t' - P R (Omega x (q, -p, 0)), the rate-quadratic part of G (q', p')
+    fy: Interval
+
+
+def _cell_kinematics(region: MismatchRegion, pieces: int) -> _CellKinematics:
+    """``R``, ``n_z``, ``t``, ``G^-1`` and ``f`` per attitude cell, ``|p|, |q| <= rate``, ``|r| <= r``."""
+    th, ph, ps = _cells(region, pieces)
+    st, ct, sf, cf, sp, cp = th.sin(), th.cos(), ph.sin(), ph.cos(), ps.sin(), ps.cos()
+    R = [[cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+         [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+         [-st, ct * sf, ct * cf]]
+    b1 = (R[0][0], R[1][0], R[2][0])
+    b2 = (R[0][1], R[1][1], R[2][1])
+    nz = R[2][2]
+    tx, ty = R[0][2] / nz, R[1][2] / nz
+    inverse = _inverse_2x2(b1[0] - tx * b1[2], -(b2[0] - tx * b2[2]),
+                           b1[1] - ty * b1[2], -(b2[1] - ty * b2[2]))
+    Pq = Interval.symmetric(region.rate)
+    Pp = Interval.symmetric(region.rate)
+    Rr = Interval.symmetric(region.r)
+    inv_nz = Interval.point(1.0) / nz
+    nd = [R[k][0] * Pq - R[k][1] * Pp for k in range(3)]
+    tdx = (nd[0] - tx * nd[2]) * inv_nz
+    tdy = (nd[1] - ty * nd[2]) * inv_nz
+    wa = (Rr * Pp, Rr * Pq, -(Pp.square() + Pq.square()))
+    Rwa = [R[k][0] * wa[0] + R[k][1] * wa[1] + R[k][2] * wa[2] for k in range(3)]
+    fx = 2.0 * nd[2] * tdx - (Rwa[0] - tx * Rwa[2])
+    fy = 2.0 * nd[2] * tdy - (Rwa[1] - ty * Rwa[2])
+    return _CellKinematics(R, b1, b2, nz, tx, ty, inverse, Pp, Pq, Rr, fx, fy)
+
+
+def held_torque_drift(params: QuadrotorParameters, region: MismatchRegion, accel: float,
+                      yaw_accel: float, pieces: int = ANGLE_PIECES) -> tuple[float, float]:
+    """Bounds of ``|t_x'''|`` and ``|t_y'''|`` while the torques are held (a sampled inner loop).
+
+    With ``n = R e_3`` and ``tau`` fixed, ``J Omega' = tau - Omega x J Omega`` gives ``Omega'' =
+    -J^-1 d/dt (Omega x J Omega)``, i.e. ``p'' = -(J_zz - J_yy)(q' r + q r') / J_xx``, ``q'' =
+    -(J_xx - J_zz)(r' p + r p') / J_yy`` (``r''`` does not enter). From ``n' = R (Omega x e_3)``:
+
+        n''  = R (Omega x (Omega x e_3) + Omega' x e_3),
+        n''' = R (Omega x (Omega x (Omega x e_3)) + Omega' x (Omega x e_3)
+                  + 2 Omega x (Omega' x e_3) + Omega'' x e_3),
+
+    and differentiating ``n_z t = n_h`` three times, ``t''' = (n_h''' - t n_z''' - 3 t' n_z'' - 3
+    t'' n_z') / n_z``. Enclosed by interval arithmetic over the attitude cells, with ``|p|, |q|
+    <= rate``, ``|r| <= r``, each component of ``t''`` in ``[-accel, accel]``, ``(q', p') = G^-1
+    (n_z t'' + f)`` (the tilt loop's kinematics, exact at every instant) and ``|r'| <=
+    yaw_accel``.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    region : MismatchRegion
+        With ``psi``, ``r`` from the yaw loop.
+    accel : float
+        Bound of ``|t_x''|`` and ``|t_y''|``, rad/s^2.
+    yaw_accel : float
+        Bound of ``|r'|``, rad/s^2.
+    pieces : int
+        Cells per attitude angle.
+
+    Returns
+    -------
+    (float, float)
+        ``sup |t_x'''|``, ``sup |t_y'''|``, rad/s^3.
+    """
+    p = params
+    c = _cell_kinematics(region, pieces)
+    R, nz, tx, ty = c.R, c.nz, c.tx, c.ty
+    P, Q, Rr = c.p, c.q, c.r
+    A2 = Interval.symmetric(accel)
+    i11, i12, i21, i22 = c.inverse
+    Qd = i11 * (nz * A2 + c.fx) + i12 * (nz * A2 + c.fy)
+    Pd = i21 * (nz * A2 + c.fx) + i22 * (nz * A2 + c.fy)
+    Rd = Interval.symmetric(yaw_accel)
+    Pdd = (Qd * Rr + Q * Rd) * (-(p.J_zz - p.J_yy) / p.J_xx)
+    Qdd = (Rd * P + Rr * Pd) * (-(p.J_xx - p.J_zz) / p.J_yy)
+    pq = P.square() + Q.square()
+    a2 = (-(Q * pq) - Rr.square() * Q, Rr.square() * P + P * pq)  # Omega x (Omega x (Omega x e3)), z = 0
+    b2 = (Rd * P, Rd * Q, -(P * Pd + Q * Qd))  # Omega' x (Omega x e3)
+    b3 = (Rr * Pd, Rr * Qd, -(P * Pd + Q * Qd))  # Omega x (Omega' x e3)
+    body3 = (a2[0] + b2[0] + 2.0 * b3[0] + Qdd,  # ... + Omega'' x e3 = (q'', -p'', 0)
+             a2[1] + b2[1] + 2.0 * b3[1] - Pdd)
+    body2 = (Rr * P + Qd, Rr * Q - Pd, -pq)  # Omega x (Omega x e3) + Omega' x e3
+    # n_h''' - t n_z''' = P R body3 with P = [I_2, -t]: the column P R e_3 is exactly 0 (t =
+    # n_h / n_z), so body3's third component does not enter (written out, the enclosure would
+    # not see the cancellation).
+    PR = [[R[k][j] - (tx, ty)[k] * R[2][j] for j in range(2)] for k in range(2)]
+    nz2 = R[2][0] * body2[0] + R[2][1] * body2[1] + R[2][2] * body2[2]
+    nz1 = R[2][0] * Q - R[2][1] * P  # n' = R (q, -p, 0)
+    inv_nz = Interval.point(1.0) / nz
+    tdx = (PR[0][0] * Q - PR[0][1] * P) * inv_nz
+    tdy = (PR[1][0] * Q - PR[1][1] * P) * inv_nz
+    tx3 = (PR[0][0] * body3[0] + PR[0][1] * body3[1] - 3.0 * tdx * nz2 - 3.0 * A2 * nz1) * inv_nz
+    ty3 = (PR[1][0] * body3[0] + PR[1][1] * body3[1] - 3.0 * tdy * nz2 - 3.0 * A2 * nz1) * inv_nz
+    return float(np.max(tx3.magnitude())), float(np.max(ty3.magnitude()))
+
+
+def yaw_torque_bound(
+params: QuadrotorParameters, yaw_accel: float, rate: float) -> float:
     """``sup |tau_3|`` of the tilt loop: ``tau_3 = J_zz r' + p q (J_yy - J_xx)`` (the loop cancels
     the yaw's gyroscopic term), so ``J_zz sup|r'| + rate^2 |J_yy - J_xx|`` for ``|p|, |q| <= rate``.
 
@@ -215,6 +318,14 @@ def yaw_torque_bound(params: QuadrotorParameters, yaw_accel: float, rate: float)
         N m.
     """
     return params.J_zz * yaw_accel + rate ** 2 * abs(params.J_yy - params.J_xx)
+
+
+@functools.lru_cache(maxsize=16)
+def _yaw_input_gain(gains: InnerLoopGains) -> float:
+    """The L1 norm of ``e -> r'`` for ``psi' = r``, ``r' = -k_psi psi - k_r r + e`` (the direct
+    feedthrough 1 plus the loop's response)."""
+    A = np.array([[0.0, 1.0], [-gains.k_psi, -gains.k_r]])
+    return 1.0 + float(l1_norms(A, np.array([[0.0], [1.0]]), np.array([[-gains.k_psi, -gains.k_r]]))[0, 0])
 
 
 @functools.lru_cache(maxsize=16)

@@ -44,13 +44,18 @@ def plant_options(name: str | PlantName, robust_spec: Any = None) -> dict[str, A
     Returns
     -------
     dict
-        ``{}`` or ``{"inner_loop": ...}``.
+        ``{}`` or ``{"inner_loop": ...}``, with the spec's ``inner_rate_hz`` (the nonlinear
+        plant's) or ``inner_dt`` (RotorPy's) when the design is for a sampled loop.
     """
     name = choose(PlantName, name, "plant").value
     loop = getattr(robust_spec, "inner_loop", "paper")
     if name == "design" or loop == "paper":
         return {}
-    return {"inner_loop": loop}
+    rate = getattr(robust_spec, "inner_rate_hz", None)
+    if rate is None:
+        return {"inner_loop": loop}
+    # A design for the loop sampled at inner_rate_hz: the plant samples it so.
+    return {"inner_loop": loop, **({"inner_rate_hz": rate} if name == "nonlinear" else {"inner_dt": 1.0 / rate})}
 
 
 def make_plant(
