@@ -1,11 +1,14 @@
 """Brute force: the 25 deg / 2 m/s guarantee of the tilt design on the rigid body, and its price.
 
 Run: ``python benchmarks/tilt_guarantee.py [--flights 2000] [--duration 20] [--seed 23]
-[--workers 2] [--price] [--wind 2] [--inner-rate-hz HZ]``.
+[--workers 2] [--price] [--wind 2] [--inner-rate-hz HZ] [--plant compiled|rotorpy|nonlinear]
+[--tau-m S]``.
 
 ``--inner-rate-hz`` designs for, and flies, the tilt loop sampled at that rate (commands held
 between its samples); ``--wind`` the bound ``wind_max = [W, W]`` (default 2), which the winds
-below then reach.
+below then reach. ``--plant rotorpy`` flies RotorPy's multirotor (its motor lag and its 1 kHz
+controller) and ``--plant nonlinear`` the ``solve_ivp`` rigid body, with ``--tau-m`` as the motor
+time constant (both outside what the design covers when they lag: measured, not guaranteed).
 
 The design: ``[disturbance] wind_max = [2, 2], model_mismatch = "nonlinear", inner_loop = "tilt",
 rate_max_deg_s = 75, speed_max_mps = 3`` at the default 25 deg. Each flight: a random case of the
@@ -39,6 +42,8 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 
 SPEC = DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
                        rate_max_deg_s=75.0, speed_max_mps=3.0)
+PLANT = "compiled"
+TAU_M = None
 WINDS = ("constant-vertex", "constant-inside", "steps-vertex", "steps-inside", "sine-2", "sine-inside")
 
 
@@ -70,7 +75,7 @@ def _design():  # noqa: ANN202 - EnvelopeDesign, once per worker (from $REFGOV_C
 
 def fly_one(case, index: int, seed: int, duration: float) -> dict:  # noqa: ANN001 - a campaign Case
     """One random flight (module docstring); a row of plain numbers."""
-    from refgov.base.errors import InfeasibleStartError
+    from refgov.base.errors import ConfigError, InfeasibleStartError
     from refgov.flight import compiled as fast
     from refgov.flight.policies import make_policy
 
@@ -84,17 +89,34 @@ def fly_one(case, index: int, seed: int, duration: float) -> dict:  # noqa: ANN0
     policy = make_policy("rg", design, params, trajectory=trajectory)
     start = time.perf_counter()
     try:
-        r = fast.fly_nonlinear(params, trajectory, s0, duration, policy, wind=wind, inner_loop="tilt",
-                               inner_rate_hz=SPEC.inner_rate_hz)
+        if PLANT == "compiled":
+            r = fast.fly_nonlinear(params, trajectory, s0, duration, policy, wind=wind, inner_loop="tilt",
+                                   inner_rate_hz=SPEC.inner_rate_hz)
+        else:  # RotorPy (its 1 kHz controller and motor lag), or the solve_ivp rigid body with tau_m
+            from refgov.flight.plants import make_plant, plant_options
+            from refgov.flight.simulation import simulate
+
+            name = "rotorpy" if PLANT == "rotorpy" else "nonlinear"
+            vehicle = params if TAU_M is None else params.replace(tau_m=TAU_M)
+            plant = make_plant(name, vehicle, wind=wind, **plant_options(name, SPEC))
+            r = simulate(params, trajectory, s0, duration, policy, plant=plant)
     except InfeasibleStartError:
         return {"index": index, "wind": kind, "refused": 1}
     seconds = time.perf_counter() - start
     m = r.summary_metrics()
-    _, dense = r.intersample(10)
-    dense_T = r.intersample_thrusts(10)
+    try:
+        _, dense = r.intersample(10)
+        dense_T = r.intersample_thrusts(10)
+    except ConfigError:  # RotorPy: no dense output (its inner steps are judged by summary_metrics)
+        dense, dense_T = r.s[:1], r.thrusts[:1]
     angles = max(float(np.max(np.abs(r.s[:, [3, 6]]))), float(np.max(np.abs(dense[..., [3, 6]]))))
     T = np.concatenate([r.thrusts.ravel(), dense_T.ravel()])
     X = r.native_states
+    if X.shape[1] != 12:  # RotorPy's own state [x, v, quaternion (x, y, z, w), w, rotor speeds]
+        from refgov.flight.plants.rotorpy_plant import _native12
+
+        X = np.array([_native12({"x": row[0:3], "v": row[3:6], "q": row[6:10], "w": row[10:13]})
+                      for row in X])
     info = design.robust.margins
     return {
         "index": index, "wind": kind, "trajectory": case.trajectory_kind, "refused": 0,
@@ -139,8 +161,11 @@ def main() -> None:
     ap.add_argument("--price", action="store_true")
     ap.add_argument("--wind", type=float, default=2.0)
     ap.add_argument("--inner-rate-hz", type=float, default=None)
+    ap.add_argument("--plant", choices=("compiled", "rotorpy", "nonlinear"), default="compiled")
+    ap.add_argument("--tau-m", type=float, default=None)
     args = ap.parse_args()
-    global SPEC  # the workers (forked) inherit it
+    global SPEC, PLANT, TAU_M  # the workers (forked) inherit them
+    PLANT, TAU_M = args.plant, args.tau_m
     SPEC = DisturbanceSpec(**{**SPEC.to_dict(), "wind_max": [args.wind, args.wind],
                               **({} if args.inner_rate_hz is None else {"inner_rate_hz": args.inner_rate_hz})})
     from refgov.quadrotor.design import design_envelope

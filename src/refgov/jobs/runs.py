@@ -232,6 +232,8 @@ def run_scenario(
     summary = result.summary_metrics()
     if plant != "design":  # which attitude loop the rigid body flew (plant_options)
         summary["inner_loop"] = options.get("inner_loop", "paper")
+        if "inner_rate_hz" in options or "inner_dt" in options:  # a design for the sampled loop
+            summary["inner_rate_hz"] = options.get("inner_rate_hz") or 1.0 / options["inner_dt"]
     if name in SET_GOVERNORS:
         # Samples at which even kappa = 0 was outside the set (model mismatch; 0 on the design plant).
         summary["inadmissible_steps"] = policy.inadmissible_steps
