@@ -131,10 +131,17 @@ def _print_scenarios() -> None:
         typer.echo(f"{name:<{width}}  {spec.description}")
 
 
-def _load_config(config: Path | None):  # noqa: ANN202 - refgov.quadrotor.config.Config
+def _load_config(config: Path | None, px4: bool = False):  # noqa: ANN202 - quadrotor.config.Config
     from refgov.quadrotor.config import read_config
 
-    return read_config(config)
+    loaded = read_config(config)
+    if loaded.controller is not None and not px4:
+        from refgov.base.errors import ConfigError
+
+        raise ConfigError(f"{config}: [controller] kind = 'px4' is taken by refgov design and "
+                          "refgov simulate (design plant, rg or none); this command flies the "
+                          "paper's controller only.")
+    return loaded
 
 
 @app.command(epilog="Example: refgov simulate paper-c --no-governor --out results/paper-c-free")
@@ -209,7 +216,8 @@ def simulate(
         raise ConfigError(f"--no-governor contradicts --governor {governor.value}; give one of them.")
     policy = GovernorName.none if no_governor else (governor or GovernorName.rg)
     _note_ignored(policy, kappa, backend, lifting)
-    params, overrides, disturbance = _load_config(config)
+    loaded = _load_config(config, px4=True)
+    params, overrides, disturbance = loaded.params, loaded.overrides, loaded.disturbance
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
         from refgov.base.errors import ConfigError
@@ -267,17 +275,24 @@ def design(
     """Compute (or load from cache) the sets O_inf,Z1 and O_inf,Z; print their sizes."""
     from refgov.jobs import runs
 
-    params, _, disturbance = _load_config(config)
+    loaded = _load_config(config, px4=True)
+    params, disturbance = loaded.params, loaded.disturbance
+    if loaded.controller is not None and not json_out:
+        typer.echo(loaded.controller.report(), err=True)
     result = runs.design_sets(params, lifting=lifting, cache=_cache_setting(not no_cache),
-                              progress=not json_out, disturbance=disturbance)
+                              progress=not json_out, disturbance=disturbance,
+                              controller=loaded.controller)
     if out is not None:
         with staged_outputs(out):
             out.mkdir(parents=True, exist_ok=True)
             result.save(out / "sets.npz")
+    beside = None
+    if loaded.controller is not None:  # the paper controller's sets of the same vehicle
+        beside = runs.design_sets(params, lifting=lifting, cache=_cache_setting(not no_cache))
     if json_out:
-        sys.stdout.write(runs.design_json(result))
+        sys.stdout.write(runs.design_json(result, beside))
     else:
-        runs.print_design(result)
+        runs.print_design(result, beside=beside)
 
 
 @app.command(epilog="Example: refgov demo --plants nonlinear --out results")
@@ -522,7 +537,8 @@ def export_c(
 
     from refgov.quadrotor.design import design_fingerprint
 
-    params, _, disturbance = _load_config(config)
+    loaded = _load_config(config)
+    params, disturbance = loaded.params, loaded.disturbance
     if sets is None:
         source = runs.design_sets(params, lifting=lifting.value, progress=not json_out,
                                   cache=_cache_setting(True), disturbance=disturbance)

@@ -78,17 +78,24 @@ def design_sets(
     cache: CacheSetting = None,
     progress: bool = False,
     disturbance: DisturbanceSpec | None = None,
+    controller: Any = None,
 ) -> EnvelopeDesign:
     """Both sets of the quadrotor design (``cache`` and ``disturbance`` as for
-    :func:`~refgov.quadrotor.design.design_envelope`), with a spinner on stderr when ``progress``."""
+    :func:`~refgov.quadrotor.design.design_envelope`), with a spinner on stderr when ``progress``;
+    for a ``controller`` (:class:`refgov.quadrotor.px4_cascade.Px4Gains`) the sets of its cascade."""
+    loop = None
+    if controller is not None:
+        from refgov.quadrotor.px4_cascade import px4_loop
+
+        loop = px4_loop(params, controller)
     if not progress:
-        return design_envelope(params, lifting, cache=cache, disturbance=disturbance)
+        return design_envelope(params, lifting, cache=cache, disturbance=disturbance, loop=loop)
     from rich.console import Console
 
     console = Console(stderr=True)
     with console.status("designing the sets") as status:
         design = design_envelope(
-            params, lifting, cache=cache, disturbance=disturbance,
+            params, lifting, cache=cache, disturbance=disturbance, loop=loop,
             progress=lambda label: status.update(f"computing {label}"),
         )
     return design
@@ -326,9 +333,14 @@ def summary_json(run: ScenarioRun) -> str:
     return to_json(run.summary)
 
 
-def design_json(design: EnvelopeDesign) -> str:
-    """The ``refgov design --json`` object: ``Z1`` and ``Z`` with dim, t_star, rows, seconds."""
-    return to_json(design.summary())
+def design_json(design: EnvelopeDesign, beside: EnvelopeDesign | None = None) -> str:
+    """The ``refgov design --json`` object: ``Z1`` and ``Z`` with dim, t_star, rows, seconds;
+    with ``beside`` (the paper controller's sets of the same vehicle), those under
+    ``paper_controller``."""
+    out = design.summary()
+    if beside is not None:
+        out["paper_controller"] = {"Z1": beside.Z1.summary(), "Z": beside.Z.summary()}
+    return to_json(out)
 
 
 def _console() -> Any:
@@ -337,16 +349,24 @@ def _console() -> Any:
     return Console()
 
 
-def print_design(design: EnvelopeDesign, console: Any | None = None) -> None:
-    """A table of both sets beside the paper's values."""
+def print_design(design: EnvelopeDesign, console: Any | None = None,
+                 beside: EnvelopeDesign | None = None) -> None:
+    """A table of both sets beside the paper's values; for another controller's design, beside
+    the paper controller's sets of the same vehicle (``beside``)."""
     from rich.table import Table
 
-    table = Table(title=f"admissible sets ({design.lifting} lifting"
+    title = "admissible sets" + ("" if design.controller == "paper" else f" of the {design.controller} cascade")
+    table = Table(title=f"{title} ({design.lifting} lifting"
                   + (", from cache)" if design.from_cache else ")"))
-    for col in ("set", "dim", "t*", "rows", "rows (iteration)", "seconds", "paper t*", "paper rows"):
+    other = ("paper controller t*", "paper controller rows") if beside is not None else ("paper t*", "paper rows")
+    for col in ("set", "dim", "t*", "rows", "rows (iteration)", "seconds") + other:
         table.add_column(col, justify="right")
     for s in (design.Z1, design.Z):
-        paper = PAPER_SET_SIZES[s.name]
+        if beside is not None:
+            b = getattr(beside, s.name)
+            paper = {"t_star": b.t_star, "rows": b.rows}
+        else:
+            paper = PAPER_SET_SIZES[s.name]
         table.add_row(f"O_inf,{s.name}", str(s.dim), str(s.t_star), str(s.rows),
                       str(s.rows_total), f"{s.seconds:.2f}", str(paper["t_star"]),
                       str(paper["rows"]))

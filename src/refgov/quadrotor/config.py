@@ -16,6 +16,12 @@ chosen scenario starts and how long it flies::
 
 An optional ``[trajectory]`` table replaces the scenario's path (the scenario ``custom`` has
 none of its own); its kinds and keys are those of :mod:`refgov.quadrotor.trajectory_config`.
+
+An optional ``[controller]`` table chooses the closed loop the sets are designed for:
+``kind = "paper"`` (the default) or ``kind = "px4"`` with ``params = "vehicle.params"``, a
+QGroundControl parameter file (relative to the config file), and any PX4 parameter as an
+override (:func:`refgov.quadrotor.px4_cascade.controller_from_mapping`, docs/px4-cascade.md).
+Without its own ``tilt_max_deg`` the envelope's tilt limit is then ``MPC_TILTMAX_AIR``.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from refgov.quadrotor.flat_output import Trajectory
 from refgov.quadrotor.trajectory_config import trajectory_from_mapping
 
 if TYPE_CHECKING:
+    from refgov.quadrotor.px4_cascade import Px4Gains
     from refgov.quadrotor.robust import DisturbanceSpec
 
 
@@ -94,15 +101,19 @@ class Config(NamedTuple):
     disturbance : DisturbanceSpec or None
         The ``[disturbance]`` table (None: the nominal design), see
         :class:`refgov.quadrotor.disturbance.DisturbanceSpec`.
+    controller : Px4Gains or None
+        The ``[controller]`` table: None for the paper's controller, the PX4 cascade's
+        parameters for ``kind = "px4"`` (:mod:`refgov.quadrotor.px4_cascade`).
     """
 
     params: QuadrotorParameters
     overrides: ScenarioOverrides
     disturbance: DisturbanceSpec | None
+    controller: Px4Gains | None = None
 
 
 #: The tables a config file may hold; everything else at its top level is a vehicle parameter.
-CONFIG_TABLES: tuple[str, ...] = ("scenario", "trajectory", "disturbance")
+CONFIG_TABLES: tuple[str, ...] = ("scenario", "trajectory", "disturbance", "controller")
 
 
 def read_config(path: str | Path | None) -> Config:
@@ -131,7 +142,20 @@ def read_config(path: str | Path | None) -> Config:
         from refgov.quadrotor.robust import DisturbanceSpec
 
         disturbance = DisturbanceSpec.from_mapping(doc.pop("disturbance"))
-    return Config(QuadrotorParameters.from_mapping(doc), overrides, disturbance)
+    controller = None
+    if "controller" in doc:
+        from refgov.quadrotor.px4_cascade import controller_from_mapping, px4_loop
+
+        controller = controller_from_mapping(doc.pop("controller"), Path(path).parent)
+        if controller is not None and not any(k in doc for k in ("tilt_max", "tilt_max_deg")):
+            doc["tilt_max_deg"] = controller["MPC_TILTMAX_AIR"]  # the envelope's tilt: PX4's
+    params = QuadrotorParameters.from_mapping(doc)
+    if controller is not None:
+        if disturbance is not None and not disturbance.is_none:
+            raise ConfigError(f"{path}: the robust design ([disturbance]) is derived for the paper's "
+                              "inner loops, not for [controller] kind = 'px4'.")
+        px4_loop(params, controller)  # an unstable loop is refused here, naming the loop
+    return Config(params, overrides, disturbance, controller)
 
 
 def load_config(path: str | Path | None) -> tuple[QuadrotorParameters, ScenarioOverrides]:

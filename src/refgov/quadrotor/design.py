@@ -37,11 +37,11 @@ from refgov.core.monomials import MonomialBasis, box_constraint_rows, monomial_b
 from refgov.core.polynomials import polynomial_constraint_rows
 from refgov.base.options import Backend, KappaMethod, Lifting, choose
 from refgov.quadrotor.closed_loop import design_system
+from refgov.quadrotor.loop import ClosedLoop, paper_loop
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
     angle_constraint_rows,
     design_thrust_bounds,
-    rotor_thrust_polynomials,
     tilt_constraint_rows,
     torque_constraint_rows,
 )
@@ -102,6 +102,9 @@ class EnvelopeDesign:
     robust : RobustInfo or None
         For a robust design (:mod:`refgov.quadrotor.robust`): what it protects against and
         what it cost; None for the nominal design.
+    loop : ClosedLoop or None
+        The controller's closed loop the sets were computed for (:mod:`refgov.quadrotor.loop`);
+        None: the paper's.
     """
 
     params: QuadrotorParameters
@@ -112,6 +115,22 @@ class EnvelopeDesign:
     box_upper: np.ndarray = field(repr=False)
     from_cache: bool = False
     robust: RobustInfo | None = None
+    loop: ClosedLoop | None = field(default=None, repr=False)
+
+    @property
+    def controller(self) -> str:
+        """The controller the sets are for: ``"paper"`` or ``"px4"``."""
+        return "paper" if self.loop is None else self.loop.name
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """The names of the design state's coordinates."""
+        return STATE_NAMES if self.loop is None else self.loop.state_names
+
+    @property
+    def reference_index(self) -> tuple[int, ...]:
+        """Positions of the governed reference in the design state."""
+        return self.Z.reference_index
 
     @property
     def disturbance(self) -> DisturbanceSpec | None:
@@ -120,7 +139,10 @@ class EnvelopeDesign:
 
     def fingerprint(self) -> str:
         """:func:`design_fingerprint` of this design's parameters and disturbance."""
-        return design_fingerprint(self.params, self.disturbance)
+        base = design_fingerprint(self.params, self.disturbance)
+        if self.loop is None or not self.loop.fingerprint:
+            return base
+        return hashlib.sha256(f"{base}|{self.loop.fingerprint}".encode()).hexdigest()
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the ``sets.npz`` layout (docs/sets-npz.md), atomically.
@@ -130,7 +152,7 @@ class EnvelopeDesign:
         path : str or os.PathLike
             The file to write (conventionally ``sets.npz``).
         """
-        arrays: dict[str, np.ndarray] = {"state_names": np.array(STATE_NAMES)}
+        arrays: dict[str, np.ndarray] = {"state_names": np.array(self.state_names)}
         for s in (self.Z1, self.Z):
             arrays[f"{s.name}_H"] = s.H
             arrays[f"{s.name}_h"] = s.h
@@ -142,8 +164,10 @@ class EnvelopeDesign:
             arrays[f"{s.name}_digest"] = np.array(s.digest())  # the content, beside the inputs
         arrays["Z_box_lower"] = self.box_lower
         arrays["Z_box_upper"] = self.box_upper
-        arrays["reference_index"] = np.array(REFERENCE_INDEX)
-        arrays["decay"] = np.array(self.params.decay_factor)
+        arrays["reference_index"] = np.array(self.reference_index)
+        arrays["decay"] = np.array(self.params.decay_factor if self.loop is None else self.Z.decay[0])
+        if self.loop is not None and self.loop.name != "paper":
+            arrays["controller"] = np.array(self.loop.name)
         arrays["lifting"] = np.array(self.lifting)
         arrays["fingerprint"] = np.array(self.fingerprint())  # matched by `export --sets`
         if self.robust is not None:
@@ -173,6 +197,8 @@ class EnvelopeDesign:
             "from_cache": self.from_cache,
             "paper": PAPER_SET_SIZES,
         }
+        if self.loop is not None and self.loop.name != "paper":
+            out["controller"] = self.loop.name
         if self.robust is not None:
             out["disturbance"] = self.robust.to_dict()
         return out
@@ -202,7 +228,8 @@ def linear_constraint_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.
 
 
 def design_cache_key(
-    params: QuadrotorParameters, lifting: str, disturbance: DisturbanceSpec | None = None
+    params: QuadrotorParameters, lifting: str, disturbance: DisturbanceSpec | None = None,
+    loop: ClosedLoop | None = None,
 ) -> str:
     """Key of a design: the parameters, lifting, disturbance and tolerances, refgov's version and
     the source code of the design modules (:func:`refgov.io.cache.cache_key`)."""
@@ -215,6 +242,8 @@ def design_cache_key(
     ]
     if disturbance is not None and not disturbance.is_none:
         parts.append(disturbance.fingerprint())
+    if loop is not None and loop.fingerprint:  # the paper's loop keeps its keys
+        parts.append(loop.fingerprint)
     return cache_key(parts)
 
 
@@ -250,19 +279,19 @@ def _cache_arrays(design: EnvelopeDesign, key: str) -> dict[str, np.ndarray]:
     return arrays
 
 
-def _admissible(name: str, params: QuadrotorParameters, H: np.ndarray, h: np.ndarray,
+def _admissible(name: str, loop: ClosedLoop, H: np.ndarray, h: np.ndarray,
                 dynamics: np.ndarray, exponents: np.ndarray, t_star: int, rows_total: int,
                 seconds: float) -> AdmissibleSet:
     return AdmissibleSet(
         H=np.asarray(H, dtype=float), h=np.asarray(h, dtype=float),
         basis=MonomialBasis(np.asarray(exponents, dtype=int)), dynamics=dynamics,
-        reference_index=REFERENCE_INDEX, decay=(params.decay_factor,) * len(REFERENCE_INDEX),
+        reference_index=loop.reference_index, decay=loop.decay,
         name=name, t_star=t_star, rows_total=rows_total, seconds=seconds,
     )
 
 
 def _load_cached(
-    path: Path, key: str, params: QuadrotorParameters, lifting: str
+    path: Path, key: str, params: QuadrotorParameters, lifting: str, loop: ClosedLoop | None = None
 ) -> EnvelopeDesign:
     """Read a cache file; raise :class:`CacheError` if it is corrupt or stale."""
     from refgov.io.inputs import read_npz
@@ -276,14 +305,15 @@ def _load_cached(
         raise CacheError(f"{path} was computed for other inputs")
     if _checksum(arrays) != checksum:
         raise CacheError(f"{path} fails its checksum")
+    described = paper_loop(params) if loop is None else loop
     try:
         sets = {}
         for name in ("Z1", "Z"):
             v = {f: arrays[f"{name}_{f}"] for f in _SET_FIELDS}
             H, h, A, E = v["H"], v["h"], v["A"], v["exponents"]
-            if H.ndim != 2 or H.shape != (h.shape[0], A.shape[0]) or E.shape != (A.shape[0], 8):
+            if H.ndim != 2 or H.shape != (h.shape[0], A.shape[0]) or E.shape != (A.shape[0], described.n):
                 raise CacheError(f"{path}: inconsistent shapes for {name}")
-            sets[name] = _admissible(name, params, H, h, A, E.astype(int), int(v["t_star"]),
+            sets[name] = _admissible(name, described, H, h, A, E.astype(int), int(v["t_star"]),
                                      int(v["rows_total"]), float(v["seconds"]))
         robust = None
         if "robust" in arrays:
@@ -291,17 +321,17 @@ def _load_cached(
 
             robust = RobustInfo.from_dict(json.loads(str(arrays["robust"])))
         return EnvelopeDesign(params, lifting, sets["Z1"], sets["Z"], arrays["box_lower"],
-                              arrays["box_upper"], from_cache=True, robust=robust)
+                              arrays["box_upper"], from_cache=True, robust=robust, loop=loop)
     except KeyError as exc:
         raise CacheError(f"{path}: missing array {exc}") from exc
     except ValueError as exc:  # ConfigError from an AdmissibleSet that does not fit together
         raise CacheError(f"{path}: {exc}") from exc
 
 
-def _from_moas(name: str, params: QuadrotorParameters, result: Any, dynamics: np.ndarray,
+def _from_moas(name: str, loop: ClosedLoop, result: Any, dynamics: np.ndarray,
                exponents: np.ndarray) -> AdmissibleSet:
     poly = result.polyhedron
-    return _admissible(name, params, poly.H, poly.h, np.asarray(dynamics, dtype=float),
+    return _admissible(name, loop, poly.H, poly.h, np.asarray(dynamics, dtype=float),
                        exponents, int(result.t_star), int(result.rows_total), float(result.seconds))
 
 
@@ -310,36 +340,44 @@ def compute_envelope_design(
     lifting: str | Lifting = "full",
     progress: Callable[[str], None] | None = None,
     disturbance: DisturbanceSpec | None = None,
+    loop: ClosedLoop | None = None,
 ) -> EnvelopeDesign:
     """Compute both sets from scratch (no cache). See the module docstring for the steps; with a
-    ``disturbance``, the robust sets of :mod:`refgov.quadrotor.robust`."""
+    ``disturbance``, the robust sets of :mod:`refgov.quadrotor.robust`; with a ``loop``
+    (:class:`refgov.quadrotor.loop.ClosedLoop`), the sets of that controller's closed loop (None:
+    the paper's)."""
     lifting = choose(Lifting, lifting, "lifting").value
     if disturbance is not None and not disturbance.is_none:
+        if loop is not None and loop.name != "paper":
+            raise ConfigError(f"the robust design is derived for the paper's inner loops, not for "
+                              f"[controller] kind = {loop.name!r}: drop the [disturbance] table")
         return _robust_design(params, lifting, progress, disturbance)
     say = progress or (lambda _msg: None)
-    A_z = design_system(params)
+    described = paper_loop(params) if loop is None else loop
+    A_z = described.dynamics
+    n = described.n
 
     # 1. O_inf,Z1 under the linear envelope rows.
     say("O_inf,Z1")
-    H1, h1 = linear_constraint_rows(params)
+    H1, h1 = described.linear_H, described.linear_h
     set_z1 = maximal_admissible_set(A_z, H1, h1)
     lower, upper = set_z1.polyhedron.coordinate_bounds()
-    Z1 = _from_moas("Z1", params, set_z1, A_z, np.eye(8, dtype=int))
+    Z1 = _from_moas("Z1", described, set_z1, A_z, np.eye(n, dtype=int))
 
     # 2. The lifted system (Eq. 38) and its constraints.
-    coeffs, exps = rotor_thrust_polynomials(params)
+    coeffs, exps = described.thrust_coefficients, described.thrust_exponents
     if lifting == "full":
-        basis = monomial_basis(8, 2)
+        basis = monomial_basis(n, 2)
     else:
-        seeds = np.vstack([np.eye(8, dtype=int), exps[exps.sum(axis=1) > 0]])
+        seeds = np.vstack([np.eye(n, dtype=int), exps[exps.sum(axis=1) > 0]])
         basis = minimal_basis(A_z, seeds)
     Phi = lifted_dynamics(A_z, basis)
     # Eq. (34) rows, on the band tightened by the design margin (params.thrust_margin).
     H_T, h_T = polynomial_constraint_rows(coeffs, exps, *design_thrust_bounds(params), basis)
     # Angle (and torque) rows of Z1 are linear in z: place them on the degree-1 coordinates.
     H1_lifted = np.zeros((H1.shape[0], basis.size))
-    for j in range(8):
-        e = np.zeros(8, dtype=int)
+    for j in range(n):
+        e = np.zeros(n, dtype=int)
         e[j] = 1
         H1_lifted[:, basis.index(tuple(e))] = H1[:, j]
     H_box, h_box, box_lo, box_hi = box_constraint_rows(basis, lower, upper)
@@ -348,8 +386,8 @@ def compute_envelope_design(
 
     say("O_inf,Z")
     set_z = maximal_admissible_set(Phi, H, h)
-    Z = _from_moas("Z", params, set_z, Phi, basis.exponents)
-    return EnvelopeDesign(params, lifting, Z1, Z, box_lo, box_hi)
+    Z = _from_moas("Z", described, set_z, Phi, basis.exponents)
+    return EnvelopeDesign(params, lifting, Z1, Z, box_lo, box_hi, loop=loop)
 
 
 def _robust_design(params: QuadrotorParameters, lifting: str,
@@ -359,8 +397,9 @@ def _robust_design(params: QuadrotorParameters, lifting: str,
     from refgov.quadrotor.robust import compute_robust_design
 
     set_z1, set_z, box_lo, box_hi, info = compute_robust_design(params, disturbance, lifting, progress)
-    Z1 = _from_moas("Z1", params, set_z1, design_system(params), np.eye(8, dtype=int))
-    Z = _from_moas("Z", params, set_z, set_z.lifted_matrix, set_z.basis.exponents)
+    described = paper_loop(params)
+    Z1 = _from_moas("Z1", described, set_z1, design_system(params), np.eye(8, dtype=int))
+    Z = _from_moas("Z", described, set_z, set_z.lifted_matrix, set_z.basis.exponents)
     return EnvelopeDesign(params, lifting, Z1, Z, box_lo, box_hi, robust=info)
 
 
@@ -371,6 +410,7 @@ def design_envelope(
     cache: CacheSetting = None,
     progress: Callable[[str], None] | None = None,
     disturbance: DisturbanceSpec | None = None,
+    loop: ClosedLoop | None = None,
 ) -> EnvelopeDesign:
     """Both sets, from the disk cache when a valid entry exists, else computed (and cached).
 
@@ -392,6 +432,9 @@ def design_envelope(
     disturbance
         What the sets must hold against (:class:`refgov.quadrotor.disturbance.DisturbanceSpec`:
         bounded wind, the rigid body's mismatch); None or an empty one for the nominal design.
+    loop
+        The controller's closed loop (:class:`refgov.quadrotor.loop.ClosedLoop`, e.g.
+        :func:`refgov.quadrotor.px4_cascade.px4_loop`); None: the paper's controller.
 
     Notes
     -----
@@ -402,20 +445,26 @@ def design_envelope(
         disturbance = None
     from refgov.quadrotor.validity import warn_model_validity
 
-    warn_model_validity(params)  # limits past the small-angle model, Ts long for the loop
-    key = design_cache_key(params, lifting, disturbance)
+    if loop is None:  # the paper's loop (the PX4 cascade's loops are checked by px4_loop)
+        warn_model_validity(params)  # limits past the small-angle model, Ts long for the loop
+    if loop is not None and loop.name == "paper":
+        loop = None  # the paper's loop: the same sets, cache entries and files as without it
+    key = design_cache_key(params, lifting, disturbance, loop)
     folder = resolve_cache_dir(cache)
     path = None if folder is None else folder / f"envelope-{key}.npz"
     design = None
     if path is not None and path.exists():
         try:
-            design = _load_cached(path, key, params, lifting)
+            design = _load_cached(path, key, params, lifting, loop)
             if (design.disturbance is None) != (disturbance is None):
                 raise CacheError(f"{path} holds another kind of design")
         except CacheError:
             design = None  # corrupt or stale: recompute below and overwrite
     if design is None:
-        design = compute_envelope_design(params, lifting, progress, disturbance)
+        if loop is None:
+            design = compute_envelope_design(params, lifting, progress, disturbance)
+        else:
+            design = compute_envelope_design(params, lifting, progress, disturbance, loop=loop)
         if path is not None:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)

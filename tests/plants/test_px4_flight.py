@@ -1,0 +1,59 @@
+"""The PX4 cascade's sets flown: governed flights on its design plant stay inside the envelope."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from refgov.base.errors import ConfigError
+from refgov.flight.plants.px4_cascade import Px4DesignPlant, px4_design_state
+from refgov.flight.px4_flight import fly_px4
+from refgov.quadrotor.design import compute_envelope_design
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.px4_cascade import Px4Gains, px4_loop
+from refgov.quadrotor.scenarios import get_scenario
+
+# A faster position and velocity loop than PX4's defaults (within PX4's ranges): ungoverned, it
+# breaks the envelope on paper-c; Ts = 0.1 s keeps the design small for the suite.
+PARAMS = QuadrotorParameters(Ts=0.1, tilt_max=math.radians(25.0))
+GAINS = Px4Gains({"MPC_TILTMAX_AIR": 25.0, "MPC_XY_P": 1.5, "MPC_XY_VEL_P_ACC": 3.0})
+
+
+@pytest.fixture(scope="module")
+def design():  # noqa: ANN201 - EnvelopeDesign
+    return compute_envelope_design(PARAMS, "minimal", loop=px4_loop(PARAMS, GAINS))
+
+
+def test_the_design_plant_is_the_design_model() -> None:
+    """The plant in world coordinates against A_z over the design state, along a flight."""
+    loop = px4_loop(PARAMS, GAINS)
+    plant = Px4DesignPlant(PARAMS, GAINS)
+    rng = np.random.default_rng(3)
+    s = plant.reset(np.array([5.0, 0.2, 0.1, 0.02, 0.1, 0.01, -3.0, -0.1, 0.0, 0.01, 0.0, 0.0]))
+    r_prev = np.array([5.3, -3.2])
+    for _ in range(5):
+        r = r_prev + rng.normal(scale=0.3, size=2)
+        z = px4_design_state(s, r_prev, r)
+        s = plant.advance(r)
+        np.testing.assert_allclose(px4_design_state(s, r, r), loop.dynamics @ z, rtol=1e-10, atol=1e-12)
+        r_prev = r
+
+
+@pytest.mark.parametrize("name", ["paper-b", "paper-c"])
+def test_governed_flights_on_the_design_plant_never_leave_the_envelope(design, name: str) -> None:
+    sc = get_scenario(name)
+    governed = fly_px4(PARAMS, GAINS, sc.trajectory(), 8.0, design=design, start_offset=sc.start_offset)
+    assert governed.violating_samples == 0 and governed.inadmissible == 0
+    assert governed.summary()["max_envelope_excess"] <= 0.0
+    assert governed.summary()["min_kappa"] < 1.0  # the governor did act
+    if name == "paper-c":
+        free = fly_px4(PARAMS, GAINS, sc.trajectory(), 8.0, start_offset=sc.start_offset)
+        assert free.violating_samples > 0
+
+
+def test_a_design_of_the_other_controller_is_refused(default_design) -> None:
+    sc = get_scenario("paper-b")
+    with pytest.raises(ConfigError, match="'paper' controller"):
+        fly_px4(PARAMS, GAINS, sc.trajectory(), 1.0, design=default_design)
