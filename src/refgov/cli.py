@@ -219,6 +219,10 @@ def simulate(
     loaded = _load_config(config, px4=True)
     params, overrides, disturbance = loaded.params, loaded.overrides, loaded.disturbance
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
+    if loaded.controller is not None:
+        _simulate_px4(loaded, spec, policy, plant, lifting, not no_cache and not no_governor,
+                      out, json_out)
+        return
     if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
         from refgov.base.errors import ConfigError
         from refgov.export.build import backend_precision, host_compiler
@@ -264,6 +268,38 @@ def simulate(
         runs.print_run(run, out_dir)
 
 
+def _simulate_px4(loaded: Any, spec: Any, policy: Any, plant: Any, lifting: Any, cache: bool,
+                  out: Path | None, json_out: bool) -> None:
+    """``refgov simulate`` with ``[controller] kind = "px4"``: the cascade's flight."""
+    from refgov.base.errors import ConfigError
+    from refgov.jobs import runs
+
+    if policy not in (GovernorName.rg, GovernorName.none):
+        raise ConfigError(f"the PX4 cascade is flown with --governor rg or --no-governor, not {policy.value}")
+    if plant not in (PlantName.design, PlantName.nonlinear):
+        raise ConfigError(f"the PX4 cascade flies --plant design or nonlinear, not {plant.value}")
+    governed = policy is GovernorName.rg
+    flight = runs.run_px4_scenario(spec, loaded.params, loaded.controller, governed=governed,
+                                   plant=plant.value, lifting=lifting, cache=_cache_setting(cache),
+                                   overrides=loaded.overrides, progress=not json_out)
+    name = (f"{spec.name}-px4" + ("" if plant is PlantName.design else f"-{plant.value}")
+            + ("" if governed else "-no-governor"))
+    out_dir = out if out is not None else Path("results") / name
+    with staged_outputs(out_dir):
+        runs.write_px4_run(flight, out_dir)
+    if json_out:
+        from refgov.io.results import to_json
+
+        sys.stdout.write(to_json(flight.summary()))
+    else:
+        summary = flight.summary()
+        typer.echo(f"{spec.name} with the PX4 cascade on the {plant.value} plant, "
+                   f"{'governed' if governed else 'ungoverned'}: {summary['violating_samples']} of "
+                   f"{summary['samples']} samples outside the envelope (largest excess "
+                   f"{summary['max_envelope_excess']:.4g}), max tilt {summary['max_tilt_deg']:.3g} deg, "
+                   f"min kappa {summary['min_kappa']:.3g}; written to {out_dir}")
+
+
 @app.command(epilog="Example: refgov design --lifting minimal --json --out sets/")
 def design(
     config: ConfigOption = None,
@@ -288,7 +324,11 @@ def design(
             result.save(out / "sets.npz")
     beside = None
     if loaded.controller is not None:  # the paper controller's sets of the same vehicle
-        beside = runs.design_sets(params, lifting=lifting, cache=_cache_setting(not no_cache))
+        import warnings
+
+        with warnings.catch_warnings():  # its validity notes are the paper controller's, not asked for
+            warnings.simplefilter("ignore")
+            beside = runs.design_sets(params, lifting=lifting, cache=_cache_setting(not no_cache))
     if json_out:
         sys.stdout.write(runs.design_json(result, beside))
     else:

@@ -57,3 +57,37 @@ def test_a_design_of_the_other_controller_is_refused(default_design) -> None:
     sc = get_scenario("paper-b")
     with pytest.raises(ConfigError, match="'paper' controller"):
         fly_px4(PARAMS, GAINS, sc.trajectory(), 1.0, design=default_design)
+
+
+def test_the_rigid_body_with_px4s_cascade_hovers_and_answers_a_small_step_as_the_model() -> None:
+    """Two implementations of the cascade (the nonlinear one with quaternions, saturations and a
+    filtered D term; the linear design model) agree on a 5 cm step, where neither saturates."""
+    from refgov.flight.plants.px4_rigid import Px4NonlinearPlant
+
+    rigid = Px4NonlinearPlant(PARAMS, GAINS)
+    linear = Px4DesignPlant(PARAMS, GAINS)
+    s0 = np.zeros(12)
+    s0[0], s0[6] = 1.0, -2.0
+    a, b = rigid.reset(s0), linear.reset(s0)
+    for _ in range(3):  # hovering at its setpoint: nothing moves
+        a = rigid.advance(np.array([1.0, -2.0]))
+    np.testing.assert_allclose(a, s0, rtol=0.0, atol=1e-9)
+    rigid.reset(s0)
+    step = np.array([1.05, -2.03])
+    xs = []
+    for _ in range(30):  # 3 s
+        a, b = rigid.advance(step), linear.advance(step)
+        xs.append((a[[0, 6]] - s0[[0, 6]], b[[0, 6]] - s0[[0, 6]]))
+    got, model = np.array([x[0] for x in xs]), np.array([x[1] for x in xs])
+    np.testing.assert_allclose(got, model, rtol=0.0, atol=0.05 * 0.05)  # 5 % of the step
+    assert rigid.saturated_samples == 0
+
+
+def test_governed_on_the_rigid_body_the_nominal_design_holds(design) -> None:
+    from refgov.flight.plants.px4_rigid import Px4NonlinearPlant
+
+    sc = get_scenario("paper-c")
+    flight = fly_px4(PARAMS, GAINS, sc.trajectory(), 3.0, design=design,
+                     start_offset=sc.start_offset, plant=Px4NonlinearPlant(PARAMS, GAINS))
+    assert flight.plant == "nonlinear" and flight.violating_samples == 0
+    assert flight.summary()["saturated_samples"] == 0

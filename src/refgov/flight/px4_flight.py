@@ -60,6 +60,12 @@ class Px4Flight:
         Samples at which even kappa = 0 was outside the set.
     step_seconds : float
         The governor's slowest step, s (0 ungoverned).
+    saturated : int or None
+        Samples at which PX4's position loop saturated (the nonlinear plant; None on the design
+        plant, which has no saturation; there the setpoint tilt says where PX4's would act).
+    inner_excess : float or None
+        The largest envelope excess over every inner step (the nonlinear plant), not only the
+        samples.
     """
 
     t: np.ndarray
@@ -73,6 +79,8 @@ class Px4Flight:
     governed: bool
     inadmissible: int = 0
     step_seconds: float = 0.0
+    saturated: int | None = None
+    inner_excess: float | None = None
 
     @property
     def violating_samples(self) -> int:
@@ -97,6 +105,8 @@ class Px4Flight:
             "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))),
             "inadmissible_samples": int(self.inadmissible),
             "max_step_ms": 1e3 * self.step_seconds,
+            "saturated_samples": self.saturated,
+            "max_inner_step_excess": self.inner_excess,
         }
 
 
@@ -174,4 +184,5 @@ def fly_px4(
     thrusts = plant.thrusts(S, R)
     excess = envelope_excess(params, thrusts, S[:, 3], S[:, 9])
     return Px4Flight(t, S, R, r_nom, kappa, thrusts, excess, plant.name, governor is not None,
-                     inadmissible, slowest)
+                     inadmissible, slowest, getattr(plant, "saturated_samples", None),
+                     getattr(plant, "worst_inner_excess", None))

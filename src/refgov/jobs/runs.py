@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base.formatting import format_cell
+from refgov.base.errors import ConfigError
 from refgov.io.cache import CacheSetting
 from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.quadrotor.config import ScenarioOverrides
@@ -419,3 +420,53 @@ def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None
     if out_dir is not None:
         console.print(f"written to {out_dir}/")
 
+
+
+def run_px4_scenario(scenario: Scenario | str, params: QuadrotorParameters, controller: Any, *,
+                     governed: bool = True, plant: str = "design", lifting: str | Lifting = "full",
+                     cache: CacheSetting = None, overrides: ScenarioOverrides | None = None,
+                     progress: bool = False) -> Any:
+    """Fly a scenario with the PX4 cascade (:func:`refgov.flight.px4_flight.fly_px4`): the
+    scenario's positions streamed as setpoints, governed by the cascade's sets or not.
+
+    Returns
+    -------
+    refgov.flight.px4_flight.Px4Flight
+    """
+    from refgov.flight.px4_flight import fly_px4
+
+    spec = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    overrides = overrides or ScenarioOverrides()
+    trajectory = overrides.trajectory or spec.trajectory()
+    duration = overrides.duration or spec.duration
+    offset = overrides.start_offset or spec.start_offset
+    if overrides.start_velocity is not None:
+        raise ConfigError("[scenario] start_velocity is not taken by the PX4 cascade's flights "
+                          "(they start at rest, hovering).")
+    design = (design_sets(params, lifting, cache=cache, progress=progress, controller=controller)
+              if governed else None)
+    flier: Any = None
+    if plant == "nonlinear":
+        from refgov.flight.plants.px4_rigid import Px4NonlinearPlant
+
+        flier = Px4NonlinearPlant(params, controller)
+    elif plant != "design":
+        raise ConfigError(f"the PX4 cascade flies the design and nonlinear plants, not {plant!r}")
+    return fly_px4(params, controller, trajectory, duration, design=design, start_offset=offset,
+                   plant=flier)
+
+
+def write_px4_run(flight: Any, out_dir: str | Path) -> Path:
+    """``timeseries.csv`` and ``summary.json`` of a PX4 cascade flight, in ``out_dir``."""
+    from refgov.flight.plants.px4_cascade import PX4_PLANT_STATE
+    from refgov.io.results import write_csv, write_json
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    columns = (("t",) + PX4_PLANT_STATE + ("x_sp", "y_sp", "x_nom", "y_nom", "kappa")
+               + tuple(f"T{i}" for i in range(1, 5)) + ("envelope_excess",))
+    table = np.column_stack([flight.t, flight.s, flight.r, flight.r_nom, flight.kappa,
+                             flight.thrusts, flight.excess])
+    write_csv(out / "timeseries.csv", columns, table)
+    write_json(out / "summary.json", flight.summary())
+    return out
