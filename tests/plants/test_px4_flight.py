@@ -10,7 +10,7 @@ import pytest
 from refgov.base.errors import ConfigError
 from refgov.flight.plants.px4_cascade import Px4DesignPlant, px4_design_state
 from refgov.flight.px4_flight import fly_px4
-from refgov.quadrotor.design import compute_envelope_design
+from refgov.quadrotor.design import design_envelope
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.px4_cascade import Px4Gains, px4_loop
 from refgov.quadrotor.scenarios import get_scenario
@@ -22,8 +22,9 @@ GAINS = Px4Gains({"MPC_TILTMAX_AIR": 25.0, "MPC_XY_P": 1.5, "MPC_XY_VEL_P_ACC": 
 
 
 @pytest.fixture(scope="module")
-def design():  # noqa: ANN201 - EnvelopeDesign
-    return compute_envelope_design(PARAMS, "minimal", loop=px4_loop(PARAMS, GAINS))
+def design(cache_dir):  # noqa: ANN001, ANN201 - EnvelopeDesign
+    # the suite's cache: tests/test_cli_px4.py designs the same sets
+    return design_envelope(PARAMS, "minimal", cache=cache_dir, loop=px4_loop(PARAMS, GAINS))
 
 
 def test_the_design_plant_is_the_design_model() -> None:

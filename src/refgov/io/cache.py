@@ -52,6 +52,8 @@ DESIGN_SOURCES: tuple[str, ...] = (
     "quadrotor/closed_loop.py",
     "quadrotor/thrust.py",
     "quadrotor/design.py",
+    "quadrotor/loop.py",
+    "quadrotor/px4_cascade.py",
     "quadrotor/robust.py",
     "quadrotor/mismatch.py",
     "quadrotor/tilt_loop.py",
