@@ -73,7 +73,7 @@ def main(out: Path) -> None:
     config = read_config(HERE / "px4-tuned.toml")
     params, gains = config.params, config.controller
     design = design_envelope(params, "minimal", loop=px4_loop(params, gains))
-    governor = design.reference_governor()
+    governor = design.reference_governor(backend="numpy")  # no compile step for a 10 s stream
     link = mavlink.MAVLink(None, srcSystem=255, srcComponent=mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
     scenario = get_scenario("paper-c")
     trajectory = scenario.trajectory()
