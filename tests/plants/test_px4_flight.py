@@ -92,3 +92,10 @@ def test_governed_on_the_rigid_body_the_nominal_design_holds(design) -> None:
                      start_offset=sc.start_offset, plant=Px4NonlinearPlant(PARAMS, GAINS))
     assert flight.plant == "nonlinear" and flight.violating_samples == 0
     assert flight.summary()["saturated_samples"] == 0
+
+
+def test_the_c_export_refuses_the_cascades_sets(design) -> None:
+    from refgov.export import generate_c
+
+    with pytest.raises(ConfigError, match="paper controller's sets, not the px4"):
+        generate_c(design)

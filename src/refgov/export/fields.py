@@ -176,6 +176,9 @@ def _set_fields(design_or_set: Any) -> ExportSet:
 
     if isinstance(design_or_set, EnvelopeDesign):
         d = design_or_set
+        if d.controller != "paper":  # its state, reference and decay are another loop's
+            raise ConfigError(f"the C export takes the paper controller's sets, not the "
+                              f"{d.controller} cascade's (docs/px4-cascade.md)")
         exponents = np.asarray(d.Z.exponents)
         lo, hi = _degree1_box(exponents, np.asarray(d.box_lower), np.asarray(d.box_upper))
         return ExportSet(
