@@ -139,7 +139,7 @@ def _load_config(config: Path | None, px4: bool = False):  # noqa: ANN202 - quad
         from refgov.base.errors import ConfigError
 
         raise ConfigError(f"{config}: [controller] kind = 'px4' is taken by refgov design and "
-                          "refgov simulate (design plant, rg or none); this command flies the "
+                          "refgov simulate (rg or none); this command flies the "
                           "paper's controller only.")
     return loaded
 
@@ -276,8 +276,8 @@ def _simulate_px4(loaded: Any, spec: Any, policy: Any, plant: Any, lifting: Any,
 
     if policy not in (GovernorName.rg, GovernorName.none):
         raise ConfigError(f"the PX4 cascade is flown with --governor rg or --no-governor, not {policy.value}")
-    if plant not in (PlantName.design, PlantName.nonlinear):
-        raise ConfigError(f"the PX4 cascade flies --plant design or nonlinear, not {plant.value}")
+    if plant not in (PlantName.design, PlantName.nonlinear, PlantName.rotorpy):
+        raise ConfigError(f"the PX4 cascade flies --plant design, nonlinear or rotorpy, not {plant.value}")
     governed = policy is GovernorName.rg
     flight = runs.run_px4_scenario(spec, loaded.params, loaded.controller, governed=governed,
                                    plant=plant.value, lifting=lifting, cache=_cache_setting(cache),

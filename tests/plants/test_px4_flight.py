@@ -99,3 +99,17 @@ def test_the_c_export_refuses_the_cascades_sets(design) -> None:
 
     with pytest.raises(ConfigError, match="paper controller's sets, not the px4"):
         generate_c(design)
+
+
+def test_rotorpy_flown_by_the_cascade_answers_a_small_step_as_the_model() -> None:
+    pytest.importorskip("rotorpy")
+    from refgov.flight.plants.px4_rigid import Px4RotorPyPlant
+
+    rotorpy, linear = Px4RotorPyPlant(PARAMS, GAINS), Px4DesignPlant(PARAMS, GAINS)
+    rotorpy.reset(np.zeros(12))
+    linear.reset(np.zeros(12))
+    step = np.array([0.05, -0.03])
+    for _ in range(8):  # 0.8 s
+        a, b = rotorpy.advance(step), linear.advance(step)
+        np.testing.assert_allclose(a[[0, 6]], b[[0, 6]], rtol=0.0, atol=0.05 * 0.05)
+    assert a[0] > 0.01  # it moved towards the setpoint

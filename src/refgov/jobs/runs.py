@@ -450,8 +450,14 @@ def run_px4_scenario(scenario: Scenario | str, params: QuadrotorParameters, cont
         from refgov.flight.plants.px4_rigid import Px4NonlinearPlant
 
         flier = Px4NonlinearPlant(params, controller)
+    elif plant == "rotorpy":
+        from refgov.base.extras import require
+        from refgov.flight.plants.px4_rigid import Px4RotorPyPlant
+
+        require("rotorpy", "rotorpy", "the 'rotorpy' plant")
+        flier = Px4RotorPyPlant(params, controller)
     elif plant != "design":
-        raise ConfigError(f"the PX4 cascade flies the design and nonlinear plants, not {plant!r}")
+        raise ConfigError(f"the PX4 cascade flies the design, nonlinear and rotorpy plants, not {plant!r}")
     return fly_px4(params, controller, trajectory, duration, design=design, start_offset=offset,
                    plant=flier)
 

@@ -4,6 +4,11 @@
 - ``"nonlinear"``: the full nonlinear rigid body with rotor saturation (:class:`NonlinearPlant`);
 - ``"rotorpy"``: RotorPy's multirotor (optional extra ``refgov[rotorpy]``), imported lazily.
 
+The PX4 cascade (docs/px4-cascade.md) flies its own plants, whose state is the cascade's:
+:mod:`refgov.flight.plants.px4_cascade` (its design plant) and
+:mod:`refgov.flight.plants.px4_rigid` (the rigid body and RotorPy flown by PX4's cascade),
+through :func:`refgov.flight.px4_flight.fly_px4`.
+
 :func:`make_plant` builds one by name; pass it to :func:`refgov.flight.simulation.simulate` as
 ``plant=``. :mod:`refgov.jobs.validation` compares the plants and searches the design margin.
 """

@@ -39,7 +39,7 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.px4_cascade import Px4Gains, check_px4_loops, torque_authority
 from refgov.quadrotor.thrust import mixing_matrix
 
-__all__ = ["Px4NonlinearPlant", "quaternion_to_euler"]
+__all__ = ["Px4NonlinearPlant", "Px4RotorPyPlant", "quaternion_to_euler"]
 
 _E3 = np.array([0.0, 0.0, 1.0])
 
@@ -315,18 +315,22 @@ class Px4NonlinearPlant:
                 self._sample_thrusts.append(T_cmd)
             phi, theta, _ = quaternion_to_euler(self._X[6:10])
             self._worst_inner = max(self._worst_inner, float(envelope_excess(self.params, T_cmd, theta, phi)))
-            F, tau = float(W[0]), W[1:]
-            self._F = F
-            h, X = self.dt, self._X
-            k1 = self._rhs(X, F, tau)
-            k2 = self._rhs(X + 0.5 * h * k1, F, tau)
-            k3 = self._rhs(X + 0.5 * h * k2, F, tau)
-            k4 = self._rhs(X + h * k3, F, tau)
-            X = X + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-            X[6:10] /= np.linalg.norm(X[6:10])
-            self._X = X
+            self._F = float(W[0])
+            self._step(T_cmd, float(W[0]), W[1:])
         self.max_altitude_error = max(self.max_altitude_error, abs(float(self._X[2])))
         return self.measured()
+
+    def _step(self, T_cmd: np.ndarray, F: float, tau: np.ndarray) -> None:
+        """One inner step of the rigid body with the applied collective ``F`` and torques held (RK4)."""
+        del T_cmd
+        h, X = self.dt, self._X
+        k1 = self._rhs(X, F, tau)
+        k2 = self._rhs(X + 0.5 * h * k1, F, tau)
+        k3 = self._rhs(X + 0.5 * h * k2, F, tau)
+        k4 = self._rhs(X + h * k3, F, tau)
+        X = X + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        X[6:10] /= np.linalg.norm(X[6:10])
+        self._X = X
 
     @property
     def worst_inner_excess(self) -> float:
@@ -345,3 +349,56 @@ class Px4NonlinearPlant:
             pad = out[-1:] if out.size else np.full((1, 4), self.params.m * self.params.g / 4)
             out = np.vstack([out, np.repeat(pad, N - out.shape[0], axis=0)])
         return out[:N]
+
+
+class Px4RotorPyPlant(Px4NonlinearPlant):
+    """RotorPy's multirotor flown by the same PX4 cascade (optional extra ``refgov[rotorpy]``).
+
+    The controller is :class:`Px4NonlinearPlant`'s, sampled at the inner rate; the vehicle is
+    RotorPy's (:func:`refgov.flight.plants.rotorpy_plant.make_rotorpy_vehicle`: its quaternion
+    dynamics, first-order motors of time constant ``tau_m``, rotor speeds clipped to
+    ``[0, sqrt(T_max / k_eta)]``, the paper's drag), given the collective and body moments the
+    cascade commands (``cmd_ctbm``) and stepped by its own integrator over each inner step. The
+    '+' layout only (RotorPy's vehicle is built so).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    gains : Px4Gains
+    tau_m : float, default 0.005
+        RotorPy's motor time constant, s.
+    **options
+        As for :class:`Px4NonlinearPlant`.
+    """
+
+    name = "rotorpy"
+
+    def __init__(self, params: QuadrotorParameters, gains: Px4Gains, *, tau_m: float = 0.005,
+                 **options: float) -> None:
+        from refgov.flight.plants.rotorpy_plant import DEFAULT_K_ETA, make_rotorpy_vehicle
+
+        self.vehicle = make_rotorpy_vehicle(params, tau_m=tau_m)
+        self.k_eta = DEFAULT_K_ETA
+        super().__init__(params, gains, **options)
+
+    def reset(self, s0: np.ndarray) -> np.ndarray:
+        """Start hovering at ``s0``'s position, the rotors at hover speed."""
+        out = super().reset(s0)
+        X = self._X
+        hover = math.sqrt(self.params.m * self.params.g / 4 / self.k_eta)
+        self.state = {"x": X[0:3].copy(), "v": X[3:6].copy(), "q": np.array([0.0, 0.0, 0.0, 1.0]),
+                      "w": np.zeros(3), "wind": np.zeros(3), "rotor_speeds": np.full(4, hover)}
+        return out
+
+    def _step(self, T_cmd: np.ndarray, F: float, tau: np.ndarray) -> None:
+        del T_cmd
+        control = {"cmd_thrust": F, "cmd_moment": np.asarray(tau, dtype=float)}
+        self.state = self.vehicle.step(self.state, control, self.dt)
+        st = self.state
+        qx, qy, qz, qw = (float(a) for a in st["q"])
+        q = np.array([qw, qx, qy, qz])
+        self._X = np.concatenate([st["x"], st["v"], q / np.linalg.norm(q), st["w"]]).astype(float)
+        if not np.all(np.isfinite(self._X)):
+            from refgov.base.errors import RefgovError
+
+            raise RefgovError("the rotorpy plant flown by the PX4 cascade diverged")
