@@ -40,10 +40,12 @@ for i in range(flights):
     governed = fly_px4(params, gains, traj, 10.0, design=design, start_offset=offset)
     free = fly_px4(params, gains, traj, 10.0, start_offset=offset)
     rows.append((governed.violating_samples, governed.inadmissible, governed.summary()["max_envelope_excess"],
-                 free.violating_samples, free.summary()["max_envelope_excess"]))
+                 free.violating_samples, free.summary()["max_envelope_excess"],
+                 governed.summary()["max_inner_step_excess"]))
 rows = np.array(rows)
 print(f"{flights} flights (seed {seed}), {time.perf_counter() - start:.0f} s")
 print(f"governed: {int(rows[:, 0].sum())} violating samples in {int((rows[:, 0] > 0).sum())} flights, "
-      f"{int(rows[:, 1].sum())} inadmissible samples, largest excess {rows[:, 2].max():.4g}")
+      f"{int(rows[:, 1].sum())} inadmissible samples, largest excess {rows[:, 2].max():.4g} at the "
+      f"samples, {rows[:, 5].max():.4g} between them (10 points per interval)")
 print(f"ungoverned: {int(rows[:, 3].sum())} violating samples in {int((rows[:, 3] > 0).sum())} flights, "
       f"largest excess {rows[:, 4].max():.4g}")

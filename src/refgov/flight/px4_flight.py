@@ -64,8 +64,8 @@ class Px4Flight:
         Samples at which PX4's position loop saturated (the nonlinear plant; None on the design
         plant, which has no saturation; there the setpoint tilt says where PX4's would act).
     inner_excess : float or None
-        The largest envelope excess over every inner step (the nonlinear plant), not only the
-        samples.
+        The largest envelope excess between the samples too: over every inner step (the rigid
+        body, RotorPy), at 10 points per interval (the design plant).
     """
 
     t: np.ndarray
@@ -183,6 +183,9 @@ def fly_px4(
             s = plant.advance(r)
     thrusts = plant.thrusts(S, R)
     excess = envelope_excess(params, thrusts, S[:, 3], S[:, 9])
+    inner = getattr(plant, "worst_inner_excess", None)
+    if hasattr(plant, "intersample_excess"):  # the design plant: its exact motion between samples
+        between = plant.intersample_excess(S, R)
+        inner = float(max(np.max(between), np.max(excess)))
     return Px4Flight(t, S, R, r_nom, kappa, thrusts, excess, plant.name, governor is not None,
-                     inadmissible, slowest, getattr(plant, "saturated_samples", None),
-                     getattr(plant, "worst_inner_excess", None))
+                     inadmissible, slowest, getattr(plant, "saturated_samples", None), inner)

@@ -105,6 +105,45 @@ class Px4DesignPlant:
         self._s = out
         return out.copy()
 
+    def intersample_excess(self, S: np.ndarray, R: np.ndarray, points: int = 10) -> np.ndarray:
+        """The largest envelope excess between each sample and the next, at ``points`` instants
+        ``j Ts / points`` (``j = 1 .. points - 1``): the attitude and rate loops' exact motion
+        with the angle setpoint held, the torques ``J w'`` and the collective of the design.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            ``-inf`` for the last sample (nothing flown after it).
+        """
+        from refgov.quadrotor.thrust import envelope_excess, mixing_matrix
+
+        S = np.asarray(S, dtype=float)
+        R = np.asarray(R, dtype=float)
+        p = self.params
+        Minv = np.linalg.inv(mixing_matrix(p))
+        J = (p.J_yy, p.J_xx)
+        out = np.full(S.shape[0], -np.inf)
+        C = np.empty((S.shape[0], 2, 5))
+        sp = np.empty((S.shape[0], 2))
+        for axis, loop in enumerate(self._axes):
+            X = S[:, 6 * axis:6 * axis + 6].copy()
+            X[:, 0] -= R[:, axis]
+            sp[:, axis] = X @ loop.angle_sp
+            C[:, axis] = X[:, [0, 1, 3, 4, 5]]
+        for j in range(1, points):
+            angles, torques = np.empty((S.shape[0], 2)), np.empty((S.shape[0], 2))
+            for axis, loop in enumerate(self._axes):
+                Phi, Gam = zoh_discretise(loop.inner, loop.inner_input, j * p.Ts / points)
+                W = C[:, axis] @ Phi.T + sp[:, axis:axis + 1] * Gam[:, 0]
+                angles[:, axis] = W[:, 2]
+                torques[:, axis] = J[axis] * (W @ loop.inner[3] + loop.inner_input[3, 0] * sp[:, axis])
+            theta, phi = angles[:, 0], angles[:, 1]
+            wrench = np.column_stack([p.m * p.g * (1 + 0.5 * theta**2 + 0.5 * phi**2), torques[:, 1],
+                                      torques[:, 0], np.zeros(S.shape[0])])
+            excess = envelope_excess(p, wrench @ Minv.T, theta, phi)
+            out[:-1] = np.maximum(out[:-1], excess[:-1])
+        return out
+
     def thrusts(self, S: np.ndarray, R: np.ndarray) -> np.ndarray:
         """Rotor thrusts at the samples (the design's polynomial), N: ``S`` (N, 12), ``R`` (N, 2)
         the setpoints applied from them.
