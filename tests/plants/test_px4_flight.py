@@ -113,3 +113,17 @@ def test_rotorpy_flown_by_the_cascade_answers_a_small_step_as_the_model() -> Non
         a, b = rotorpy.advance(step), linear.advance(step)
         np.testing.assert_allclose(a[[0, 6]], b[[0, 6]], rtol=0.0, atol=0.05 * 0.05)
     assert a[0] > 0.01  # it moved towards the setpoint
+
+
+def test_between_samples_the_design_plant_is_judged_on_its_exact_motion() -> None:
+    from refgov.quadrotor.thrust import envelope_excess
+
+    plant = Px4DesignPlant(PARAMS, GAINS)
+    S = np.zeros((3, 12))
+    R = np.zeros((3, 2))
+    hover = envelope_excess(PARAMS, np.full(4, PARAMS.m * PARAMS.g / 4), 0.0, 0.0)
+    between = plant.intersample_excess(S, R)
+    np.testing.assert_allclose(between[:-1], hover, rtol=1e-12, atol=0.0)  # at rest it stays so
+    assert between[-1] == -np.inf
+    S[0, 0] = -0.5  # half a metre behind the setpoint: it pitches up between the samples
+    assert plant.intersample_excess(S, R)[0] > hover
