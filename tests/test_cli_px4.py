@@ -52,6 +52,7 @@ def test_simulate_flies_the_cascade_and_writes_its_files(tmp_path: Path, capsys)
         ("MC_ROLL_P = 100.0\nMC_ROLLRATE_I = 10.0\n", ["design"], "roll attitude loop (MC_ROLL_P with MC_ROLLRATE_*) is unstable: spectral radius"),
         ("", ["sweep"], "this command flies the paper's controller only"),
         ("", ["simulate", "paper-b", "--governor", "erg"], "--governor rg or --no-governor"),
+        ("", ["simulate", "paper-b", "--wind", "constant:1,0"], "take no --wind, --backend or --kappa"),
         ("", ["simulate", "paper-b", "--governor", "cbf"], "--governor rg or --no-governor"),
     ],
 )

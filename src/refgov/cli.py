@@ -220,6 +220,11 @@ def simulate(
     params, overrides, disturbance = loaded.params, loaded.overrides, loaded.disturbance
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
     if loaded.controller is not None:
+        if wind not in (None, "none") or backend not in (Backend.auto,) or kappa is not KappaMethod.exact:
+            from refgov.base.errors import ConfigError
+
+            raise ConfigError("the PX4 cascade's flights take no --wind, --backend or --kappa (still "
+                              "air, the Python governor, the exact kappa)")
         _simulate_px4(loaded, spec, policy, plant, lifting, not no_cache and not no_governor,
                       out, json_out)
         return
