@@ -131,10 +131,17 @@ def _print_scenarios() -> None:
         typer.echo(f"{name:<{width}}  {spec.description}")
 
 
-def _load_config(config: Path | None):  # noqa: ANN202 - refgov.quadrotor.config.Config
+def _load_config(config: Path | None, px4: bool = False):  # noqa: ANN202 - quadrotor.config.Config
     from refgov.quadrotor.config import read_config
 
-    return read_config(config)
+    loaded = read_config(config)
+    if loaded.controller is not None and not px4:
+        from refgov.base.errors import ConfigError
+
+        raise ConfigError(f"{config}: [controller] kind = 'px4' is taken by refgov design and "
+                          "refgov simulate (rg or none); this command flies the "
+                          "paper's controller only.")
+    return loaded
 
 
 @app.command(epilog="Example: refgov simulate paper-c --no-governor --out results/paper-c-free")
@@ -209,8 +216,18 @@ def simulate(
         raise ConfigError(f"--no-governor contradicts --governor {governor.value}; give one of them.")
     policy = GovernorName.none if no_governor else (governor or GovernorName.rg)
     _note_ignored(policy, kappa, backend, lifting)
-    params, overrides, disturbance = _load_config(config)
+    loaded = _load_config(config, px4=True)
+    params, overrides, disturbance = loaded.params, loaded.overrides, loaded.disturbance
     spec = runs.get_scenario(scenario)  # raises ConfigError listing the valid names
+    if loaded.controller is not None:
+        if wind not in (None, "none") or backend not in (Backend.auto,) or kappa is not KappaMethod.exact:
+            from refgov.base.errors import ConfigError
+
+            raise ConfigError("the PX4 cascade's flights take no --wind, --backend or --kappa (still "
+                              "air, the Python governor, the exact kappa)")
+        _simulate_px4(loaded, spec, policy, plant, lifting, not no_cache and not no_governor,
+                      out, json_out)
+        return
     if backend in (Backend.c, Backend.c_float32):  # checked before anything flies
         from refgov.base.errors import ConfigError
         from refgov.export.build import backend_precision, host_compiler
@@ -256,6 +273,38 @@ def simulate(
         runs.print_run(run, out_dir)
 
 
+def _simulate_px4(loaded: Any, spec: Any, policy: Any, plant: Any, lifting: Any, cache: bool,
+                  out: Path | None, json_out: bool) -> None:
+    """``refgov simulate`` with ``[controller] kind = "px4"``: the cascade's flight."""
+    from refgov.base.errors import ConfigError
+    from refgov.jobs import runs
+
+    if policy not in (GovernorName.rg, GovernorName.none):
+        raise ConfigError(f"the PX4 cascade is flown with --governor rg or --no-governor, not {policy.value}")
+    if plant not in (PlantName.design, PlantName.nonlinear, PlantName.rotorpy):
+        raise ConfigError(f"the PX4 cascade flies --plant design, nonlinear or rotorpy, not {plant.value}")
+    governed = policy is GovernorName.rg
+    flight = runs.run_px4_scenario(spec, loaded.params, loaded.controller, governed=governed,
+                                   plant=plant.value, lifting=lifting, cache=_cache_setting(cache),
+                                   overrides=loaded.overrides, progress=not json_out)
+    name = (f"{spec.name}-px4" + ("" if plant is PlantName.design else f"-{plant.value}")
+            + ("" if governed else "-no-governor"))
+    out_dir = out if out is not None else Path("results") / name
+    with staged_outputs(out_dir):
+        runs.write_px4_run(flight, out_dir)
+    if json_out:
+        from refgov.io.results import to_json
+
+        sys.stdout.write(to_json(flight.summary()))
+    else:
+        summary = flight.summary()
+        typer.echo(f"{spec.name} with the PX4 cascade on the {plant.value} plant, "
+                   f"{'governed' if governed else 'ungoverned'}: {summary['violating_samples']} of "
+                   f"{summary['samples']} samples outside the envelope (largest excess "
+                   f"{summary['max_envelope_excess']:.4g}), max tilt {summary['max_tilt_deg']:.3g} deg, "
+                   f"min kappa {summary['min_kappa']:.3g}; written to {out_dir}")
+
+
 @app.command(epilog="Example: refgov design --lifting minimal --json --out sets/")
 def design(
     config: ConfigOption = None,
@@ -267,17 +316,28 @@ def design(
     """Compute (or load from cache) the sets O_inf,Z1 and O_inf,Z; print their sizes."""
     from refgov.jobs import runs
 
-    params, _, disturbance = _load_config(config)
+    loaded = _load_config(config, px4=True)
+    params, disturbance = loaded.params, loaded.disturbance
+    if loaded.controller is not None and not json_out:
+        typer.echo(loaded.controller.report(), err=True)
     result = runs.design_sets(params, lifting=lifting, cache=_cache_setting(not no_cache),
-                              progress=not json_out, disturbance=disturbance)
+                              progress=not json_out, disturbance=disturbance,
+                              controller=loaded.controller)
     if out is not None:
         with staged_outputs(out):
             out.mkdir(parents=True, exist_ok=True)
             result.save(out / "sets.npz")
+    beside = None
+    if loaded.controller is not None:  # the paper controller's sets of the same vehicle
+        import warnings
+
+        with warnings.catch_warnings():  # its validity notes are the paper controller's, not asked for
+            warnings.simplefilter("ignore")
+            beside = runs.design_sets(params, lifting=lifting, cache=_cache_setting(not no_cache))
     if json_out:
-        sys.stdout.write(runs.design_json(result))
+        sys.stdout.write(runs.design_json(result, beside))
     else:
-        runs.print_design(result)
+        runs.print_design(result, beside=beside)
 
 
 @app.command(epilog="Example: refgov demo --plants nonlinear --out results")
@@ -522,7 +582,8 @@ def export_c(
 
     from refgov.quadrotor.design import design_fingerprint
 
-    params, _, disturbance = _load_config(config)
+    loaded = _load_config(config)
+    params, disturbance = loaded.params, loaded.disturbance
     if sets is None:
         source = runs.design_sets(params, lifting=lifting.value, progress=not json_out,
                                   cache=_cache_setting(True), disturbance=disturbance)

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base.formatting import format_cell
+from refgov.base.errors import ConfigError
 from refgov.io.cache import CacheSetting
 from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.quadrotor.config import ScenarioOverrides
@@ -78,17 +79,24 @@ def design_sets(
     cache: CacheSetting = None,
     progress: bool = False,
     disturbance: DisturbanceSpec | None = None,
+    controller: Any = None,
 ) -> EnvelopeDesign:
     """Both sets of the quadrotor design (``cache`` and ``disturbance`` as for
-    :func:`~refgov.quadrotor.design.design_envelope`), with a spinner on stderr when ``progress``."""
+    :func:`~refgov.quadrotor.design.design_envelope`), with a spinner on stderr when ``progress``;
+    for a ``controller`` (:class:`refgov.quadrotor.px4_cascade.Px4Gains`) the sets of its cascade."""
+    loop = None
+    if controller is not None:
+        from refgov.quadrotor.px4_cascade import px4_loop
+
+        loop = px4_loop(params, controller)
     if not progress:
-        return design_envelope(params, lifting, cache=cache, disturbance=disturbance)
+        return design_envelope(params, lifting, cache=cache, disturbance=disturbance, loop=loop)
     from rich.console import Console
 
     console = Console(stderr=True)
     with console.status("designing the sets") as status:
         design = design_envelope(
-            params, lifting, cache=cache, disturbance=disturbance,
+            params, lifting, cache=cache, disturbance=disturbance, loop=loop,
             progress=lambda label: status.update(f"computing {label}"),
         )
     return design
@@ -328,9 +336,14 @@ def summary_json(run: ScenarioRun) -> str:
     return to_json(run.summary)
 
 
-def design_json(design: EnvelopeDesign) -> str:
-    """The ``refgov design --json`` object: ``Z1`` and ``Z`` with dim, t_star, rows, seconds."""
-    return to_json(design.summary())
+def design_json(design: EnvelopeDesign, beside: EnvelopeDesign | None = None) -> str:
+    """The ``refgov design --json`` object: ``Z1`` and ``Z`` with dim, t_star, rows, seconds;
+    with ``beside`` (the paper controller's sets of the same vehicle), those under
+    ``paper_controller``."""
+    out = design.summary()
+    if beside is not None:
+        out["paper_controller"] = {"Z1": beside.Z1.summary(), "Z": beside.Z.summary()}
+    return to_json(out)
 
 
 def _console() -> Any:
@@ -339,16 +352,24 @@ def _console() -> Any:
     return Console()
 
 
-def print_design(design: EnvelopeDesign, console: Any | None = None) -> None:
-    """A table of both sets beside the paper's values."""
+def print_design(design: EnvelopeDesign, console: Any | None = None,
+                 beside: EnvelopeDesign | None = None) -> None:
+    """A table of both sets beside the paper's values; for another controller's design, beside
+    the paper controller's sets of the same vehicle (``beside``)."""
     from rich.table import Table
 
-    table = Table(title=f"admissible sets ({design.lifting} lifting"
+    title = "admissible sets" + ("" if design.controller == "paper" else f" of the {design.controller} cascade")
+    table = Table(title=f"{title} ({design.lifting} lifting"
                   + (", from cache)" if design.from_cache else ")"))
-    for col in ("set", "dim", "t*", "rows", "rows (iteration)", "seconds", "paper t*", "paper rows"):
+    other = ("paper controller t*", "paper controller rows") if beside is not None else ("paper t*", "paper rows")
+    for col in ("set", "dim", "t*", "rows", "rows (iteration)", "seconds") + other:
         table.add_column(col, justify="right")
     for s in (design.Z1, design.Z):
-        paper = PAPER_SET_SIZES[s.name]
+        if beside is not None:
+            b = getattr(beside, s.name)
+            paper = {"t_star": b.t_star, "rows": b.rows}
+        else:
+            paper = PAPER_SET_SIZES[s.name]
         table.add_row(f"O_inf,{s.name}", str(s.dim), str(s.t_star), str(s.rows),
                       str(s.rows_total), f"{s.seconds:.2f}", str(paper["t_star"]),
                       str(paper["rows"]))
@@ -401,3 +422,59 @@ def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None
     if out_dir is not None:
         console.print(f"written to {out_dir}/")
 
+
+
+def run_px4_scenario(scenario: Scenario | str, params: QuadrotorParameters, controller: Any, *,
+                     governed: bool = True, plant: str = "design", lifting: str | Lifting = "full",
+                     cache: CacheSetting = None, overrides: ScenarioOverrides | None = None,
+                     progress: bool = False) -> Any:
+    """Fly a scenario with the PX4 cascade (:func:`refgov.flight.px4_flight.fly_px4`): the
+    scenario's positions streamed as setpoints, governed by the cascade's sets or not.
+
+    Returns
+    -------
+    refgov.flight.px4_flight.Px4Flight
+    """
+    from refgov.flight.px4_flight import fly_px4
+
+    spec = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    overrides = overrides or ScenarioOverrides()
+    trajectory = overrides.trajectory or spec.trajectory()
+    duration = overrides.duration or spec.duration
+    offset = overrides.start_offset or spec.start_offset
+    if overrides.start_velocity is not None:
+        raise ConfigError("[scenario] start_velocity is not taken by the PX4 cascade's flights "
+                          "(they start at rest, hovering).")
+    design = (design_sets(params, lifting, cache=cache, progress=progress, controller=controller)
+              if governed else None)
+    flier: Any = None
+    if plant == "nonlinear":
+        from refgov.flight.plants.px4_rigid import Px4NonlinearPlant
+
+        flier = Px4NonlinearPlant(params, controller)
+    elif plant == "rotorpy":
+        from refgov.base.extras import require
+        from refgov.flight.plants.px4_rigid import Px4RotorPyPlant
+
+        require("rotorpy", "rotorpy", "the 'rotorpy' plant")
+        flier = Px4RotorPyPlant(params, controller)
+    elif plant != "design":
+        raise ConfigError(f"the PX4 cascade flies the design, nonlinear and rotorpy plants, not {plant!r}")
+    return fly_px4(params, controller, trajectory, duration, design=design, start_offset=offset,
+                   plant=flier)
+
+
+def write_px4_run(flight: Any, out_dir: str | Path) -> Path:
+    """``timeseries.csv`` and ``summary.json`` of a PX4 cascade flight, in ``out_dir``."""
+    from refgov.flight.plants.px4_cascade import PX4_PLANT_STATE
+    from refgov.io.results import write_csv, write_json
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    columns = (("t",) + PX4_PLANT_STATE + ("x_sp", "y_sp", "x_nom", "y_nom", "kappa")
+               + tuple(f"T{i}" for i in range(1, 5)) + ("envelope_excess",))
+    table = np.column_stack([flight.t, flight.s, flight.r, flight.r_nom, flight.kappa,
+                             flight.thrusts, flight.excess])
+    write_csv(out / "timeseries.csv", columns, table)
+    write_json(out / "summary.json", flight.summary())
+    return out
