@@ -152,7 +152,8 @@ def simulate(
                                   case_sensitive=False)
     ] = KappaMethod.exact,
     plant: Annotated[
-        PlantName, typer.Option("--plant", help="design (the paper's model), nonlinear, rotorpy.",
+        PlantName, typer.Option("--plant", help="design (the paper's model), nonlinear, rotorpy, "
+                                "crazyflow (with --config examples/crazyflie.toml).",
                                 case_sensitive=False)
     ] = PlantName.design,
     lifting: LiftingOption = Lifting.full,

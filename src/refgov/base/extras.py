@@ -2,7 +2,7 @@
 
 ``refgov`` alone is the generic core and the quadrotor: numpy, scipy, HiGHS and daqp. The rest
 is optional and imported only when used: ``cli`` (typer, rich), ``plots`` (matplotlib), ``sweep``
-(dask.distributed, rich, matplotlib), ``rotorpy``, ``fast`` (numba). :func:`require` turns a
+(dask.distributed, rich, matplotlib), ``rotorpy``, ``crazyflow`` (JAX, run in a child process), ``fast`` (numba). :func:`require` turns a
 missing one into a :class:`~refgov.base.errors.ConfigError` naming the extra, which the command line
 reports as one line.
 """
@@ -23,6 +23,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "plots": ("matplotlib",),
     "sweep": ("distributed", "rich", "matplotlib"),
     "rotorpy": ("rotorpy",),
+    "crazyflow": ("crazyflow",),
     "fast": ("numba",),
 }
 

@@ -78,11 +78,12 @@ class Lifting(str, Enum):
 
 
 class PlantName(str, Enum):
-    """What is flown: the design model, the full nonlinear rigid body, or RotorPy."""
+    """What is flown: the design model, the full nonlinear rigid body, RotorPy, or crazyflow."""
 
     design = "design"
     nonlinear = "nonlinear"
     rotorpy = "rotorpy"
+    crazyflow = "crazyflow"
 
 
 class Layout(str, Enum):

@@ -2,7 +2,9 @@
 
 - ``"design"``: the paper's linear closed loop, advanced exactly (:class:`DesignPlant`);
 - ``"nonlinear"``: the full nonlinear rigid body with rotor saturation (:class:`NonlinearPlant`);
-- ``"rotorpy"``: RotorPy's multirotor (optional extra ``refgov[rotorpy]``), imported lazily.
+- ``"rotorpy"``: RotorPy's multirotor (optional extra ``refgov[rotorpy]``), imported lazily;
+- ``"crazyflow"``: crazyflow's Crazyflie (optional extra ``refgov[crazyflow]``), run in a child
+  process (:mod:`refgov.flight.plants.crazyflow_plant`).
 
 :func:`make_plant` builds one by name; pass it to :func:`refgov.flight.simulation.simulate` as
 ``plant=``. :mod:`refgov.jobs.validation` compares the plants and searches the design margin.
@@ -37,7 +39,7 @@ def plant_options(name: str | PlantName, robust_spec: Any = None) -> dict[str, A
 
     Parameters
     ----------
-    name : {"design", "nonlinear", "rotorpy"}
+    name : {"design", "nonlinear", "rotorpy", "crazyflow"}
     robust_spec : DisturbanceSpec or None
         The design's spec (None: a nominal design).
 
@@ -60,21 +62,23 @@ def make_plant(
 
     Parameters
     ----------
-    name : {"design", "nonlinear", "rotorpy"}
+    name : {"design", "nonlinear", "rotorpy", "crazyflow"}
     params : QuadrotorParameters
     wind : refgov.flight.wind.Wind, optional
         The horizontal wind the plant flies in (RotorPy also takes its own wind profiles).
     **options
         Passed to the plant's constructor: :class:`NonlinearPlant` (``thrust_law``,
         ``inner_rate_hz``, ``z_ref``, gains, tolerances) or
-        :class:`refgov.flight.plants.rotorpy_plant.RotorPyPlant` (``inner_dt``, ``k_eta``, ``tau_m``, ...).
+        :class:`refgov.flight.plants.rotorpy_plant.RotorPyPlant` (``inner_dt``, ``k_eta``, ``tau_m``, ...)
+        or :class:`refgov.flight.plants.crazyflow_plant.CrazyflowPlant` (``freq``, ``integrator``,
+        ``allow_mismatch``, ...).
         The design plant takes none.
 
     Raises
     ------
     ConfigError
-        On an unknown name or option, or when RotorPy is not installed (the message names
-        ``pip install refgov[rotorpy]``).
+        On an unknown name or option, when RotorPy or crazyflow is not installed (the message
+        names the extra), or when the vehicle is not crazyflow's (``"crazyflow"``).
     """
     name = choose(PlantName, name, "plant").value
     try:
@@ -88,6 +92,10 @@ def make_plant(
             from refgov.flight.plants.rotorpy_plant import RotorPyPlant
 
             return RotorPyPlant(params, wind=wind, **options)
+        if name == "crazyflow":
+            from refgov.flight.plants.crazyflow_plant import CrazyflowPlant
+
+            return CrazyflowPlant(params, wind=wind, **options)
     except TypeError as exc:
         raise ConfigError(f"Bad option for the {name!r} plant: {exc}.") from None
     raise AssertionError(f"unhandled plant {name!r}")  # choose() admits only PLANTS
