@@ -135,12 +135,15 @@ class _Worker:
     def __init__(self, freq: int, drone: str, integrator: str, x64: bool) -> None:
         env = dict(os.environ, SCIPY_ARRAY_API="1", JAX_PLATFORMS="cpu")
         src = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (src, env.get("PYTHONPATH", "")) if p)
+        paths = [src] + [os.path.abspath(p) for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+        env["PYTHONPATH"] = os.pathsep.join(paths)
         self._log = tempfile.TemporaryFile()
+        # Its own folder: MuJoCo writes MUJOCO_LOG.TXT into the working directory.
+        self._dir = tempfile.TemporaryDirectory(prefix="refgov-crazyflow-")
         args = [str(freq), drone, integrator] + (["x64"] if x64 else [])
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "refgov.flight.plants._crazyflow_worker", *args],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log, env=env,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log, env=env, cwd=self._dir.name,
         )
         self.pid = os.getpid()
         kind, info = self._read()
@@ -182,6 +185,7 @@ class _Worker:
                 self.proc.kill()
                 self.proc.wait()
         self._log.close()
+        self._dir.cleanup()
 
 
 _WORKERS: dict[tuple[Any, ...], _Worker] = {}
