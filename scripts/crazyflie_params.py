@@ -19,6 +19,9 @@ against. Nothing is typed by hand but the choices below, each said where it is m
   0.14 s spinning up (``1 / rotor_dyn_coef[0]``) and 0.11 s spinning down at hover, and the
   paper's loop, designed for rotors without lag, oscillates with a growing amplitude on it.
 
+``crazyflie-campaign.toml``: 200 random cases on the design, nonlinear and crazyflow plants with
+the robust design :data:`ROBUST`, the campaign's default distributions scaled in the same way.
+
 The scaled scenarios (``crazyflie-paper-b.toml``, ``-paper-c.toml``, ``-lemniscate.toml``, each
 the vehicle plus a ``[trajectory]``): lengths (radius, start offset, the figure eight's size) by
 the size ratio ``l / 0.14 m`` of the arms, and rates so that the centripetal acceleration
@@ -86,6 +89,38 @@ def scaled(fields: dict) -> list[tuple[str, dict, dict]]:
     return out
 
 
+#: The robust design measured on the Crazyflie (docs/crazyflow.md): the tilt loop's, with the
+#: wind and the speed rows scaled down to the vehicle.
+ROBUST: dict = {"wind_max": [0.5, 0.5], "model_mismatch": "nonlinear", "inner_loop": "tilt",
+                "rate_max_deg_s": 75.0, "speed_max_mps": 2.0}
+
+
+def campaign(fields: dict) -> str:
+    """A campaign of the Crazyflie (the campaign spec's default distributions scaled as the
+    scenarios are) on the design, nonlinear and crazyflow plants with :data:`ROBUST`."""
+    size = fields["l"] / PAPER_ARM_M
+    rate = math.sqrt(math.tan(math.radians(ANGLE_LIMIT_DEG)) / math.tan(math.radians(PAPER_LIMIT_DEG)) / size)
+
+    def pair(lo: float, hi: float, f: float) -> str:
+        return f"[{lo * f!r}, {hi * f!r}]"
+
+    robust = ", ".join(f"{k} = {v!r}".replace("'", '"') for k, v in ROBUST.items())
+    return (
+        "count = 200\nseed = 29\nduration_s = 10.0\n"
+        'plants = ["design", "nonlinear", "crazyflow"]\n'
+        f"designs = [{{ {robust} }}]\n\n[parameters]\n" + _toml(fields)
+        + '\n[trajectory]\nkinds = ["circle", "ramp", "lemniscate", "waypoints"]\n'
+        f"circle = {{ radius = {pair(1.0, 2.5, size)}, rate = {pair(0.5, 2.5, rate)} }}\n"
+        f"ramp = {{ radius = {pair(1.0, 2.5, size)}, rate_start = {pair(0.3, 1.0, rate)}, "
+        f"rate_end = {pair(1.0, 2.5, rate)}, ramp_duration = [5.0, 15.0] }}\n"
+        f"lemniscate = {{ scale = {pair(1.5, 3.0, size)}, rate = {pair(0.3, 1.0, rate)} }}\n"
+        f"waypoints = {{ points = [3, 6], extent = {pair(1.0, 4.0, size)}, speed = {pair(0.5, 2.5, size * rate)} }}\n"
+        f"\n[start]\noffset = {pair(0.0, 0.5, size)}\n"
+        '\n[wind]\nkinds = ["none", "constant", "steps", "sine"]\nconstant = [0.0, 0.5]\nsteps = [0.0, 0.5]\n'
+        "sine = { amplitude = [0.0, 0.5], period = [2.0, 10.0] }\n"
+    )
+
+
 def _toml(fields: dict) -> str:
     lines = []
     for key, value in fields.items():
@@ -122,6 +157,10 @@ def main(out_dir: Path) -> list[Path]:
         path = out_dir / f"crazyflie-{name}.toml"
         path.write_text(head + note + _toml(fields) + _table("scenario", scenario) + _table("trajectory", traj))
         paths.append(path)
+    path = out_dir / "crazyflie-campaign.toml"
+    path.write_text(head + "# refgov campaign examples/crazyflie-campaign.toml --out results/crazyflie-campaign\n"
+                    + campaign(fields))
+    paths.append(path)
     return paths
 
 

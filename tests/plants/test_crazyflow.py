@@ -147,3 +147,40 @@ def test_crazyflow_stays_out_of_this_process() -> None:
 
     assert os.environ.get("SCIPY_ARRAY_API") in (None, "0", "")
     assert not _array_api.SCIPY_ARRAY_API
+
+
+def test_campaigns_fly_crazyflow_through_simulate(monkeypatch: pytest.MonkeyPatch) -> None:
+    from refgov.jobs.campaign import CampaignSpec
+    from refgov.jobs.campaign import spec as spec_mod
+
+    fields = {k: v for k, v in crazyflie_fields(FAKE).items()}
+    monkeypatch.setattr(spec_mod, "available", lambda module: True)
+    spec = CampaignSpec.from_mapping({"count": 2, "plants": ["nonlinear", "crazyflow"], "parameters": fields})
+    assert [(f.plant, f.implementation) for f in spec.flights()[:2]] == [("nonlinear", "compiled"),
+                                                                          ("crazyflow", "reference")]
+    monkeypatch.setattr(spec_mod, "available", lambda module: module != "crazyflow")
+    with pytest.raises(ConfigError, match=r"names 'crazyflow', which is not installed: pip install 'refgov\[crazyflow\]'"):
+        CampaignSpec.from_mapping({"plants": ["crazyflow"], "parameters": fields})
+
+
+class _Point:
+    """A reference that stays at one point (for crazyflow's own controller at hover)."""
+
+    def flat(self, t):  # noqa: ANN001, ANN201
+        from refgov.quadrotor.flat_output import FlatOutput
+
+        t = np.asarray(t, dtype=float)
+        pos = np.broadcast_to([0.3, -0.2], t.shape + (2,)).copy()
+        zero = np.zeros_like(pos)
+        return FlatOutput(pos, zero, zero, zero, zero)
+
+
+def test_crazyflows_own_controller_holds_a_point(crazyflie) -> None:  # noqa: ANN001
+    from refgov.flight.plants.crazyflow_plant import fly_crazyflow_controller
+
+    s0 = np.array([0.3, -0.2, 0, 0, 0, 0, 0, 0])
+    out = fly_crazyflow_controller(crazyflie, _Point(), s0, 0.2)
+    assert out["samples"] == 20 and out["violations"] == 0
+    assert out["rms_tracking_error_m"] < 1e-3 and out["max_tilt_deg"] < 0.5
+    # Its rotor commands stay near the hover thrust (within crazyflow's clip) while it holds.
+    assert abs(out["max_rotor_thrust_N"] - crazyflie.hover_thrust) < 0.2 * crazyflie.hover_thrust

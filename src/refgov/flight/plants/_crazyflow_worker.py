@@ -11,7 +11,8 @@ Protocol: pickled messages on stdin/stdout (the real stdout is kept for it; stra
 stderr). On start the worker sends ``("ready", info)``; then it answers each request
 ``(verb, *args)`` with ``("ok", result)`` or ``("error", text)``: ``configure`` (params,
 inner options), ``reset`` (s0, z_ref), ``advance`` (v, n_inner, winds (n_inner, 3)), ``wrench`` (thrusts: crazyflow's own
-force and torques, for the tests), ``stop``.
+force and torques, for the tests), ``fly_own`` (crazyflow's own controller on a reference),
+``stop``.
 """
 
 from __future__ import annotations
@@ -197,6 +198,42 @@ class _Runner:
         return np.concatenate(([F[2]], p["J"] @ np.asarray(w_dot)))
 
 
+    def fly_own(self, cmds: np.ndarray, n_inner: int, s0: np.ndarray, z_ref: float,
+                hover: float) -> dict[str, np.ndarray]:
+        """crazyflow's own controller (``Control.state``: its Mellinger cascade, state loop at
+        100 Hz) given the full-state commands ``cmds`` (N, 16) one per governor sample, held for
+        ``n_inner`` steps each; from engine state ``s0`` at ``z_ref``, rotors at hover speed."""
+        import jax.numpy as jnp
+        from crazyflow import Control, Drone, Dynamics, Sim
+        from crazyflow.sim.integration import Integrator
+
+        if getattr(self, "own", None) is None:
+            self.own = Sim(drone=Drone[self.info["drone"]], dynamics=Dynamics.first_principles,
+                           control=Control.state, freq=self.freq, integrator=Integrator[self.info["integrator"]])
+        sim = self.own
+        sim.reset()
+        x, y, vx, theta, q, vy, phi, pr = (float(a) for a in s0)
+        st = sim.data.states
+        dtype = st.pos.dtype
+        st = st.replace(
+            pos=jnp.asarray([[[x, y, z_ref]]], dtype=dtype), vel=jnp.asarray([[[vx, vy, 0.0]]], dtype=dtype),
+            quat=jnp.asarray(quaternion_xyzw(phi, theta, 0.0).reshape(1, 1, 4), dtype=dtype),
+            ang_vel=jnp.asarray([[[pr, q, 0.0]]], dtype=dtype),
+            rotor_vel=jnp.asarray(np.full((1, 1, 4), float(self.rpm(np.array([hover]))[0])), dtype=dtype))
+        sim.data = sim.data.replace(states=st)
+        inv = np.argsort(CF_ORDER)
+        natives, rotor_cmd = [], []
+        for cmd in np.asarray(cmds, dtype=float):
+            sim.state_control(jnp.asarray(cmd.reshape(1, 1, 16), dtype=dtype))
+            for _ in range(n_inner):
+                sim.step(1)
+                s = sim.data.states
+                natives.append(np.concatenate([np.asarray(a, dtype=float)[0, 0] for a in
+                                               (s.pos, s.vel, s.quat, s.ang_vel, s.rotor_vel)]))
+                rotor_cmd.append(np.asarray(sim.data.controls.rotor_vel, dtype=float)[0, 0])
+        natives_a = np.array(natives)
+        return {"native": natives_a, "T_cmd": self.thrust(np.array(rotor_cmd))[:, inv]}
+
 def _rotation(quat: np.ndarray) -> np.ndarray:
     """Body-to-world rotation matrix of the unit quaternion ``[x, y, z, w]``."""
     x, y, z, w = (float(a) for a in quat / np.linalg.norm(quat))
@@ -233,7 +270,7 @@ def main(argv: list[str]) -> int:
         verb, args = msg[0], msg[1:]
         if verb == "stop":
             return 0
-        if verb not in ("configure", "reset", "advance", "native", "wrench"):
+        if verb not in ("configure", "reset", "advance", "native", "wrench", "fly_own"):
             reply: Any = ("error", f"unknown request {verb!r}")
         else:
             try:

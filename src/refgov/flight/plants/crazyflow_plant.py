@@ -56,7 +56,7 @@ from refgov.flight.plants.nonlinear import native_to_engine
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.tilt_loop import tilt_design_state
 
-__all__ = ["CrazyflowPlant", "crazyflie_fields", "vehicle_mismatch", "DRONE", "CF_ORDER"]
+__all__ = ["CrazyflowPlant", "crazyflie_fields", "vehicle_mismatch", "fly_crazyflow_controller", "DRONE", "CF_ORDER"]
 
 #: The crazyflow vehicle flown.
 DRONE: str = "cf2x_L250"
@@ -349,3 +349,84 @@ class CrazyflowPlant:
         its native states, the inner steps, and the wind at each sample."""
         del S, V
         return record_from_intervals(self._intervals, self.params.Ts, self.wind)
+
+
+def fly_crazyflow_controller(
+    params: QuadrotorParameters,
+    trajectory: Any,
+    s0: np.ndarray,
+    duration: float,
+    *,
+    freq: int = 500,
+    integrator: str = "euler",
+    z_ref: float = 1.0,
+) -> dict[str, Any]:
+    """crazyflow's own controller flying ``trajectory`` ungoverned, as its users fly it.
+
+    ``Control.state`` (its Mellinger cascade: state loop 100 Hz, attitude 500 Hz) is given the
+    reference's position, velocity and acceleration (yaw 0, altitude ``z_ref``) at every ``Ts``,
+    from engine state ``s0`` with the rotors at hover speed. The envelope is ``params``' (judged
+    as refgov's flights are: angles of its quaternion, thrusts of its rotor commands).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+        The vehicle (its ``Ts`` and limits); crazyflow flies its own model whatever it says.
+    trajectory : Trajectory
+        The reference (``flat(t)``: ``pos``, ``d1``, ``d2``).
+    s0 : ndarray, shape (8,)
+        Start in the engine's coordinates.
+    duration : float
+        s.
+    freq : int
+        crazyflow's frequency, Hz.
+    integrator : str
+        crazyflow's integrator.
+    z_ref : float
+        Altitude, m.
+
+    Returns
+    -------
+    dict
+        ``samples``, ``violations`` (samples over the envelope by more than
+        :data:`refgov.base.constants.VIOLATION_TOL`), ``max_intersample_violation`` (over all of
+        crazyflow's steps), ``max_abs_pitch_deg``, ``max_abs_roll_deg``, ``max_tilt_deg``,
+        ``min_rotor_thrust_N``, ``max_rotor_thrust_N``, ``rms_tracking_error_m``, ``wall_seconds``.
+
+    Raises
+    ------
+    ConfigError
+        When crazyflow is not installed.
+    """
+    import time
+
+    from refgov.base.constants import VIOLATION_TOL
+    from refgov.quadrotor.thrust import envelope_violation
+
+    N = int(round(duration / params.Ts))
+    n_inner = int(round(params.Ts * freq))
+    t = np.arange(N) * params.Ts
+    flat = trajectory.flat(t)
+    cmds = np.zeros((N, 16))
+    cmds[:, 0:2], cmds[:, 2] = np.asarray(flat.pos), z_ref
+    cmds[:, 3:5], cmds[:, 6:8] = np.asarray(flat.d1), np.asarray(flat.d2)
+    cmds[:, 12] = 1.0  # quaternion (x, y, z, w) of yaw 0
+    worker = _worker(int(freq), DRONE, integrator, True)
+    start = time.perf_counter()
+    out = worker.call("fly_own", cmds, n_inner, np.asarray(s0, dtype=float), float(z_ref), params.hover_thrust)
+    wall = time.perf_counter() - start
+    nat = out["native"]
+    X = np.array([quat_to_native12(n[0:3], n[3:6], n[6:10], n[10:13]) for n in nat])
+    theta, phi = X[:, 7], X[:, 6]
+    viol = envelope_violation(params, out["T_cmd"], theta, phi)
+    at_samples = viol[n_inner - 1 :: n_inner]  # the states at t_1 .. t_N
+    err = np.hypot(*(X[n_inner - 1 :: n_inner, 0:2] - np.asarray(trajectory.flat(t + params.Ts).pos)).T)
+    return {
+        "samples": N, "violations": int(np.count_nonzero(at_samples > VIOLATION_TOL)),
+        "max_intersample_violation": float(viol.max()),
+        "max_abs_pitch_deg": float(np.degrees(np.abs(theta).max())),
+        "max_abs_roll_deg": float(np.degrees(np.abs(phi).max())),
+        "max_tilt_deg": float(np.degrees(np.arccos(np.clip(np.cos(theta) * np.cos(phi), -1, 1)).max())),
+        "min_rotor_thrust_N": float(out["T_cmd"].min()), "max_rotor_thrust_N": float(out["T_cmd"].max()),
+        "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))), "wall_seconds": wall,
+    }  # fmt: skip

@@ -52,7 +52,7 @@ FLIGHTS_NAME = "flights.csv"
 SPEC_NAME = "campaign.json"
 
 #: Flights per task by plant (a task should take a few hundred ms: per-task overhead is ~ms).
-CHUNK_SIZES: dict[str, int] = {"design": 16, "nonlinear": 8, "rotorpy": 1}
+CHUNK_SIZES: dict[str, int] = {"design": 16, "nonlinear": 8, "rotorpy": 1, "crazyflow": 1}
 
 log = logging.getLogger(__name__)
 
@@ -171,7 +171,7 @@ def run_campaign(
         raise ConfigError(f"run_campaign needs a CampaignSpec, got {type(spec).__name__}.")
     workers, chunk_size, retries, stop_after = check_run_options(
         "Campaign", workers, chunk_size, retries, stop_after, chunk_size_optional=True)
-    slowest = max(spec.plants, key=("design", "nonlinear", "rotorpy").index)
+    slowest = max(spec.plants, key=("design", "nonlinear", "crazyflow", "rotorpy").index)
     check_samples(flight_samples(spec.duration_s, spec.parameters.Ts), max_samples=max_samples,
                   plant=slowest, what="Each campaign flight")
     flights = spec.flights()

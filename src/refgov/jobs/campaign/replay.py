@@ -81,7 +81,7 @@ def replay_flight(
     if implementation is not None:
         if implementation not in IMPLEMENTATIONS:
             raise ConfigError(f"'implementation' must be one of {', '.join(IMPLEMENTATIONS)}; got {implementation!r}.")
-        if flight.plant != "rotorpy":
+        if flight.plant not in ("rotorpy", "crazyflow"):  # they fly through simulate only
             flight = dataclasses.replace(flight, implementation=implementation, id=flight.id)
     design = None
     if flight.design.governed:

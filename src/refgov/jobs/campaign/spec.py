@@ -20,7 +20,8 @@ All keys, with their defaults (SI units; angles in rad)::
     count = 100                   # cases (>= 1)
     seed = 0                      # >= 0
     duration_s = 20.0             # every flight, s
-    plants = ["design"]           # design, nonlinear, rotorpy
+    plants = ["design"]           # design, nonlinear, rotorpy, crazyflow (its Crazyflie only:
+                                  # [parameters] of examples/crazyflie.toml)
     designs = ["nominal"]         # "nominal" (the sets of design_envelope), "none" (no governor),
                                   # or a robust design {wind_max = [2.0, 2.0], model_mismatch = ...}
     policies = ["rg"]             # rg, cg, linear-rg (each flies every design but "none"); clamp,
@@ -238,8 +239,8 @@ class CampaignSpec:
         if duration < self.parameters.Ts:
             raise _error("duration_s", f"must be at least one sample ({self.parameters.Ts} s), got {duration!r}.")
         for plant in self.plants:
-            if plant == "rotorpy" and not available("rotorpy"):
-                raise _error("plants", "names 'rotorpy', which is not installed: pip install 'refgov[rotorpy]'.")
+            if plant in ("rotorpy", "crazyflow") and not available(plant):
+                raise _error("plants", f"names '{plant}', which is not installed: pip install 'refgov[{plant}]'.")
         if self.implementation in ("compiled", "compiled-c") and not available("numba"):
             raise _error("implementation", f"'{self.implementation}' needs numba, which is not installed: "
                                            "pip install 'refgov[fast]' (or implementation = \"reference\").")
@@ -463,7 +464,7 @@ class CampaignSpec:
         for case in self.cases():
             for plant in self.plants:
                 for design, policy in pairs:
-                    implementation = ("reference" if plant == "rotorpy" or policy not in ("rg", "none")
+                    implementation = ("reference" if plant in ("rotorpy", "crazyflow") or policy not in ("rg", "none")
                                       else self.implementation)
                     out.append(Flight(case, plant, design, self.lifting, self.initialisation,
                                       implementation, self.duration_s,
