@@ -81,6 +81,21 @@ def test_the_example_is_crazyflows_vehicle_and_another_is_refused(plant, crazyfl
     make_plant("crazyflow", crazyflie.replace(m=0.03), allow_mismatch=True)  # explicit: flown anyway
 
 
+def test_the_example_files_are_what_the_script_writes(plant, crazyflie) -> None:  # noqa: ANN001
+    from refgov.flight.crazyflie import crazyflie_vehicle, scaled_scenarios
+    from refgov.quadrotor.config import read_config
+
+    assert QuadrotorParameters.from_mapping(crazyflie_vehicle(plant.crazyflow_params)) == crazyflie
+    for name, tables in scaled_scenarios(crazyflie).items():
+        cfg = read_config(EXAMPLES / f"crazyflie-{name}.toml")
+        assert cfg.params == crazyflie
+        assert list(cfg.overrides.start_offset) == tables["scenario"]["start_offset"]
+        flat = cfg.overrides.trajectory.flat(np.array([0.0, 0.7]))
+        from refgov.quadrotor.trajectory_config import trajectory_from_mapping
+
+        np.testing.assert_array_equal(flat.pos, trajectory_from_mapping(tables["trajectory"]).flat(np.array([0.0, 0.7])).pos)
+
+
 def test_eq_32_on_crazyflows_own_dynamics(plant, crazyflie) -> None:  # noqa: ANN001
     """Our rotor thrusts, renumbered and turned into rotor speeds, give crazyflow's dynamics the
     collective and the roll/pitch torques of M_eff T exactly, and the yaw torque of its own curve."""

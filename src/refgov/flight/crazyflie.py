@@ -1,0 +1,126 @@
+"""The Crazyflie as a refgov vehicle, from crazyflow's own parameters (docs/crazyflow.md).
+
+:func:`crazyflie_vehicle` turns crazyflow's first-principles parameters of ``cf2x_L250`` into the
+fields of :class:`~refgov.quadrotor.parameters.QuadrotorParameters`: the physical ones
+(:func:`refgov.flight.plants.crazyflow_plant.crazyflie_fields`: mass, inertia, arm, thrust limit,
+torque ratio, drag) and three choices, each made here:
+
+- ``thrust_margin = thrust_min``: crazyflow clips each rotor's command to ``[thrust_min,
+  thrust_max]``, so the design keeps the commanded thrusts inside it;
+- the angle limits (:data:`ANGLE_LIMIT_DEG`): the Crazyflie's thrust-to-weight ratio is 1.49
+  (the paper's vehicle 3.0); at 20 deg the rotors need ``hover / cos(20 deg)`` = 0.086 N of the
+  0.107 N the margin leaves;
+- the gains: the paper's closed-loop poles slowed by :data:`GAIN_SCALE` (``k_p``, ``k3`` times
+  s, ``k2`` times s^2, ``k1`` times s^3): crazyflow's rotors lag their command by 0.14 s spinning
+  up and 0.11 s spinning down at hover, and the paper's loop, designed for rotors without lag,
+  oscillates on it with a growing amplitude (measured: pitch 0.07 to 0.35 rad in 4 s).
+
+:func:`scaled_scenarios`: the paper's scenarios on the Crazyflie. Lengths (radius, start offset,
+the figure eight's size) by the arms' ratio ``l / 0.14 m``, rates so that the centripetal
+acceleration ``R w^2`` takes the same share of ``g tan(limit)`` as on the paper's vehicle at 25
+deg: ``w' = w sqrt(tan(limit) / tan(25 deg) / ratio)``. So paper-b stays well inside the limits
+on its circle, and paper-c is past them (infeasible), as in the paper.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from refgov.flight.plants.crazyflow_plant import DRONE, crazyflie_fields
+from refgov.quadrotor.parameters import QuadrotorParameters
+
+__all__ = ["ANGLE_LIMIT_DEG", "GAIN_SCALE", "ROBUST", "crazyflie_vehicle", "crazyflie_parameters",
+           "scaled_scenarios", "size_and_rate_scales"]
+
+#: Pitch and roll limits of the Crazyflie, deg.
+ANGLE_LIMIT_DEG: float = 20.0
+#: The factor on the paper's closed-loop poles (module docstring).
+GAIN_SCALE: float = 0.5
+#: The paper's arm, m, and angle limit, deg (the defaults of QuadrotorParameters).
+PAPER_ARM_M: float = 0.14
+PAPER_LIMIT_DEG: float = 25.0
+#: The paper's scenarios: (name, kind, size (radius or scale, m), rate (rad/s), start offset (m)).
+PAPER_SCENARIOS: tuple[tuple[str, str, float, float, tuple[float, float]], ...] = (
+    ("paper-b", "circle", 1.8, 1.0, (2.0, 2.0)),
+    ("paper-c", "circle", 1.8, 2.0, (0.5, 0.5)),
+    ("lemniscate", "lemniscate", 2.5, 1.0, (0.0, 0.0)),
+)
+#: The robust design measured on the Crazyflie: the tilt loop's, wind and speed rows scaled down.
+ROBUST: dict[str, Any] = {"wind_max": [0.5, 0.5], "model_mismatch": "nonlinear", "inner_loop": "tilt",
+                          "rate_max_deg_s": 75.0, "speed_max_mps": 2.0}
+
+
+def crazyflie_vehicle(cf: Mapping[str, Any]) -> dict[str, Any]:
+    """The Crazyflie's fields: crazyflow's physical ones, the margin, the limits, the gains.
+
+    Parameters
+    ----------
+    cf : Mapping
+        crazyflow's ``load_params`` of the first-principles model (``thrust_min`` too).
+
+    Returns
+    -------
+    dict
+        A mapping :meth:`QuadrotorParameters.from_mapping` takes (angles in deg).
+    """
+    fields = crazyflie_fields(cf)
+    base = QuadrotorParameters()
+    s = GAIN_SCALE
+    fields.update({
+        "thrust_margin": float(np.asarray(cf["thrust_min"])),
+        "theta_max_deg": ANGLE_LIMIT_DEG, "phi_max_deg": ANGLE_LIMIT_DEG,
+        "k_p": base.k_p * s, "k3": base.k3 * s, "k2": base.k2 * s**2, "k1": base.k1 * s**3,
+    })  # fmt: skip
+    return fields
+
+
+def crazyflie_parameters() -> QuadrotorParameters:
+    """The Crazyflie of the installed crazyflow (starts its process to read the parameters).
+
+    Returns
+    -------
+    QuadrotorParameters
+
+    Raises
+    ------
+    ConfigError
+        When crazyflow is not installed (naming the extra).
+    """
+    from refgov.flight.plants.crazyflow_plant import _worker
+
+    return QuadrotorParameters.from_mapping(crazyflie_vehicle(_worker(500, DRONE, "euler", True).info["params"]))
+
+
+def size_and_rate_scales(params: QuadrotorParameters) -> tuple[float, float]:
+    """The factors on the paper's lengths and rates for ``params`` (module docstring)."""
+    size = params.l / PAPER_ARM_M
+    limit = min(params.theta_max, params.phi_max)
+    return size, math.sqrt(math.tan(limit) / math.tan(math.radians(PAPER_LIMIT_DEG)) / size)
+
+
+def scaled_scenarios(params: QuadrotorParameters, duration: float = 20.0) -> dict[str, dict[str, Any]]:
+    """The paper's paper-b, paper-c and lemniscate scaled to ``params``.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    duration : float
+        s.
+
+    Returns
+    -------
+    dict
+        name -> ``{"scenario": {start_offset, duration}, "trajectory": {kind, radius or scale,
+        rate}}``: a config file's ``[scenario]`` and ``[trajectory]`` tables.
+    """
+    size, rate = size_and_rate_scales(params)
+    out = {}
+    for name, kind, length, w, offset in PAPER_SCENARIOS:
+        key = "radius" if kind == "circle" else "scale"
+        out[name] = {"scenario": {"start_offset": [offset[0] * size, offset[1] * size], "duration": float(duration)},
+                     "trajectory": {"kind": kind, key: length * size, "rate": w * rate}}
+    return out
