@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from refgov.flight.crazyflie import ROBUST
+from refgov.flight.crazyflie import ROBUST, rotor_time_constants
 from refgov.flight.plants import make_plant
 from refgov.flight.plants.crazyflow_plant import fly_crazyflow_controller
 from refgov.jobs.runs import design_sets, run_scenario
@@ -41,14 +41,6 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SCENARIOS = ("paper-b", "paper-c", "lemniscate")
 KEYS = ("violations", "max_angle_violation_deg", "max_thrust_violation_N", "max_intersample_violation",
         "max_tilt_deg", "rms_tracking_error_m", "inadmissible_steps", "wall_seconds")
-
-
-def rotor_time_constants(cf: dict, hover: float) -> tuple[float, float]:
-    """crazyflow's rotor time constants at the hover speed, spinning up and down, s."""
-    k0, k1, k2 = np.asarray(cf["rpm2thrust"], dtype=float).reshape(-1)
-    w = (-k1 + math.sqrt(k1 * k1 - 4 * k2 * (k0 - hover))) / (2 * k2)
-    a1, a2, d1, d2 = np.asarray(cf["rotor_dyn_coef"], dtype=float).reshape(-1)
-    return 1.0 / (a1 + 2 * a2 * w), 1.0 / (d1 + 2 * d2 * w)
 
 
 def lag_measures(result, params, taus: tuple[float, float]) -> dict:  # noqa: ANN001

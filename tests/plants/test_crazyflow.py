@@ -199,3 +199,16 @@ def test_crazyflows_own_controller_holds_a_point(crazyflie) -> None:  # noqa: AN
     assert out["rms_tracking_error_m"] < 1e-3 and out["max_tilt_deg"] < 0.5
     # Its rotor commands stay near the hover thrust (within crazyflow's clip) while it holds.
     assert abs(out["max_rotor_thrust_N"] - crazyflie.hover_thrust) < 0.2 * crazyflie.hover_thrust
+
+
+def test_rotor_time_constants_linearise_crazyflows_rotor_model() -> None:
+    from refgov.flight.crazyflie import rotor_time_constants
+
+    cf = {"rpm2thrust": np.array([0.0, 0.0, 1e-9]), "rotor_dyn_coef": np.array([5.0, 1e-4, 2.0, 3e-4])}
+    w = math.sqrt(0.1 / 1e-9)  # 1e-9 w^2 = 0.1 N
+    up, down = rotor_time_constants(cf, 0.1)
+    assert up == pytest.approx(1 / (5.0 + 2e-4 * w), rel=1e-12)
+    assert down == pytest.approx(1 / (2.0 + 6e-4 * w), rel=1e-12)
+    # The derivative of w' = a1 (c - w) + a2 (c^2 - w^2) in c at c = w, by a difference:
+    h = 1e-3
+    assert (5.0 * h + 1e-4 * ((w + h) ** 2 - w * w)) / h == pytest.approx(1 / up, rel=1e-6)

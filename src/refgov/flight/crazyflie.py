@@ -34,7 +34,7 @@ from refgov.flight.plants.crazyflow_plant import DRONE, crazyflie_fields
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 __all__ = ["ANGLE_LIMIT_DEG", "GAIN_SCALE", "ROBUST", "crazyflie_vehicle", "crazyflie_parameters",
-           "scaled_scenarios", "size_and_rate_scales"]
+           "rotor_time_constants", "scaled_scenarios", "size_and_rate_scales"]
 
 #: Pitch and roll limits of the Crazyflie, deg.
 ANGLE_LIMIT_DEG: float = 20.0
@@ -93,6 +93,31 @@ def crazyflie_parameters() -> QuadrotorParameters:
     from refgov.flight.plants.crazyflow_plant import _worker
 
     return QuadrotorParameters.from_mapping(crazyflie_vehicle(_worker(500, DRONE, "euler", True).info["params"]))
+
+
+def rotor_time_constants(cf: Mapping[str, Any], thrust: float) -> tuple[float, float]:
+    """crazyflow's rotor time constants at the speed of ``thrust`` (N), spinning up and down, s.
+
+    Its rotor speed follows the command ``c`` as ``w' = a1 (c - w) + a2 (c^2 - w^2)`` when
+    ``c > w`` and with ``d1, d2`` otherwise (``rotor_dyn_coef = [a1, a2, d1, d2]``); linearised
+    at ``w``, that is ``1 / (a1 + 2 a2 w)`` up and ``1 / (d1 + 2 d2 w)`` down.
+
+    Parameters
+    ----------
+    cf : Mapping
+        crazyflow's parameters (``rpm2thrust``, ``rotor_dyn_coef``).
+    thrust : float
+        The rotor thrust at which to linearise, N (the hover thrust, say).
+
+    Returns
+    -------
+    (float, float)
+        Up and down time constants, s.
+    """
+    k0, k1, k2 = (float(x) for x in np.asarray(cf["rpm2thrust"], dtype=float).reshape(-1))
+    w = (-k1 + math.sqrt(k1 * k1 - 4 * k2 * (k0 - thrust))) / (2 * k2)
+    a1, a2, d1, d2 = (float(x) for x in np.asarray(cf["rotor_dyn_coef"], dtype=float).reshape(-1))
+    return 1.0 / (a1 + 2 * a2 * w), 1.0 / (d1 + 2 * d2 * w)
 
 
 def size_and_rate_scales(params: QuadrotorParameters) -> tuple[float, float]:

@@ -50,6 +50,53 @@ def demo_campaign(params: QuadrotorParameters, out: Path, **kwargs: Any) -> tupl
 
     return campaign(params, out, **kwargs)
 
+#: The Crazyflie section's flight: the scaled paper-c, this long (s), with and without the governor.
+DEMO_CRAZYFLOW_SECONDS = 6.0
+
+
+def crazyflow_section(out: Path, *, cache: CacheSetting) -> str:
+    """"The Crazyflie on crazyflow": its vehicle from crazyflow's parameters, its nominal sets,
+    and the scaled paper-c flown on crazyflow with and without the governor (docs/crazyflow.md);
+    one line when crazyflow is not installed."""
+    from refgov.base.extras import available
+
+    head = "## The Crazyflie on crazyflow\n\n"
+    if not available("crazyflow"):
+        return head + "crazyflow is not installed (pip install 'refgov[crazyflow]'): not flown.\n"
+    from refgov.flight.crazyflie import crazyflie_parameters, rotor_time_constants, scaled_scenarios
+    from refgov.flight.plants.crazyflow_plant import DRONE, _worker
+    from refgov.quadrotor.config import ScenarioOverrides
+    from refgov.quadrotor.scenarios import CUSTOM
+    from refgov.quadrotor.trajectory_config import trajectory_from_mapping
+
+    started = time.perf_counter()
+    params = crazyflie_parameters()
+    design = design_sets(params, cache=cache)
+    tables = scaled_scenarios(params, DEMO_CRAZYFLOW_SECONDS)["paper-c"]
+    over = ScenarioOverrides(start_offset=tuple(tables["scenario"]["start_offset"]),
+                             duration=DEMO_CRAZYFLOW_SECONDS,
+                             trajectory=trajectory_from_mapping(tables["trajectory"]))
+    rows = []
+    for governed in (False, True):
+        run = run_scenario(CUSTOM, params, governed=governed, design=design if governed else None,
+                           overrides=over, plant="crazyflow", with_ungoverned=False)
+        run.result.scenario = "paper-c (scaled)"
+        write_run(run, out / f"crazyflow-paper-c{'' if governed else '-no-governor'}", figures=False)
+        rows.append(flight_row(run.result, inadmissible_steps=run.summary.get("inadmissible_steps")))
+    traj = tables["trajectory"]
+    up, down = rotor_time_constants(_worker(500, DRONE, "euler", True).info["params"], params.hover_thrust)
+    return head + "\n".join([
+        f"crazyflow's `cf2x_L250` ({params.m * 1e3:.1f} g, thrust-to-weight "
+        f"{4 * params.T_max / (params.m * params.g):.2f}; examples/crazyflie.toml), flown by our inner "
+        f"loop at crazyflow's 500 Hz with its own rotor lag. Nominal sets: O_inf,Z t* = "
+        f"{design.Z.t_star}, {design.Z.H.shape[0]} rows ({design.Z.seconds:.1f} s). paper-c scaled to "
+        f"it: R = {traj['radius']:.3f} m at {traj['rate']:.2f} rad/s, {DEMO_CRAZYFLOW_SECONDS:g} s.",
+        "", plant_table(rows), "",
+        f"The nominal sets assume rotors without lag; crazyflow's rotors lag {up:.3f} s spinning up and "
+        f"{down:.3f} s down at hover, which the misses measure (docs/crazyflow.md). Section: "
+        f"{time.perf_counter() - started:.1f} s.", ""])
+
+
 #: What the paper reports for each scenario (Sec. IV), quoted beside our measurements.
 PAPER_CLAIMS: dict[str, str] = {
     "paper-a": "The governor is never activated; the circle is quickly followed (Figs. 1-3).",
@@ -246,7 +293,7 @@ def run_demo(
     with job_progress(progress, "demo", "steps", *Progress.get_default_columns(), transient=False) as bar:
         # RotorPy flies 2 to 4 s per simulated second: the demo takes it on paper-c only.
         flown = [(n, p) for n in paper for p in plants if p != "rotorpy" or n in DEMO_ROTORPY_SCENARIOS]
-        extra = 2 * len(flown) + 3
+        extra = 2 * len(flown) + 4
         task = bar.add_task("designing the sets", total=1 + 2 * len(names) + extra)
         design = design_sets(params, lifting, cache=cache)
         design.save(out / "sets.npz")
@@ -282,6 +329,7 @@ def run_demo(
             ("alternatives side by side", lambda: comparison_section(
                 params, out, designs={"nominal": design}, sweep=False, heavier_masses=(),
                 workers=workers, cache=cache)),
+            ("the Crazyflie on crazyflow", lambda: crazyflow_section(out, cache=cache)),
             ("verification campaign", lambda: demo_campaign(
                 params, out / "campaign", count=DEMO_CAMPAIGN_CASES, workers=workers,
                 relative_to=out)[0]),
