@@ -267,9 +267,6 @@ class CrazyflowPlant:
             raise ConfigError(f"'integrator' must be euler, rk4 or symplectic_euler, got {integrator!r}.")
         if wind is not None and not hasattr(wind, "velocity"):
             raise ConfigError(f"'wind' must be a refgov Wind, got {wind!r}.")
-        if params.layout != "x":
-            raise ConfigError('The \'crazyflow\' plant flies the Crazyflie, an "x" vehicle; set layout = "x" '
-                              "(examples/crazyflie.toml).")
         self.params = params
         self.n_inner = int(round(n))
         self.inner_dt = params.Ts / self.n_inner
@@ -289,6 +286,8 @@ class CrazyflowPlant:
                 more = f" and {len(bad) - 2} more" if len(bad) > 2 else ""
                 raise ConfigError(f"The vehicle is not crazyflow's {DRONE}: {'; '.join(bad[:2])}{more}; use "
                                   "examples/crazyflie.toml, or allow_mismatch=True to fly it anyway.")
+        if params.layout != "x":  # allowed a mismatch, but our rotors map onto its "x" ones only
+            raise ConfigError('The \'crazyflow\' plant flies the Crazyflie, an "x" vehicle; set layout = "x".')
         self._options = options
         self._X12 = np.zeros(12)
         self.time = 0.0
