@@ -212,3 +212,35 @@ def test_rotor_time_constants_linearise_crazyflows_rotor_model() -> None:
     # The derivative of w' = a1 (c - w) + a2 (c^2 - w^2) in c at c = w, by a difference:
     h = 1e-3
     assert (5.0 * h + 1e-4 * ((w + h) ** 2 - w * w)) / h == pytest.approx(1 / up, rel=1e-6)
+
+
+def test_the_scenarios_keep_the_papers_share_of_the_tilt_limit() -> None:
+    from refgov.flight.crazyflie import scaled_scenarios
+
+    small = QuadrotorParameters.from_mapping({"l": 0.046, "theta_max_deg": 20.0, "phi_max_deg": 20.0, "layout": "x"})
+    sc = scaled_scenarios(small)
+    g = small.g
+    for name, (R, w) in {"paper-b": (1.8, 1.0), "paper-c": (1.8, 2.0)}.items():
+        t = sc[name]["trajectory"]
+        assert t["radius"] == pytest.approx(R * 0.046 / 0.14, rel=1e-12)
+        share = t["radius"] * t["rate"] ** 2 / (g * math.tan(math.radians(20.0)))
+        assert share == pytest.approx(R * w**2 / (g * math.tan(math.radians(25.0))), rel=1e-12)
+    assert sc["paper-b"]["scenario"]["start_offset"] == pytest.approx([2.0 * 0.046 / 0.14] * 2, rel=1e-12)
+
+
+def test_the_tilt_loop_flies_on_crazyflow(crazyflie) -> None:  # noqa: ANN001
+    from refgov.quadrotor.tilt_loop import tilt_design_state
+
+    p = make_plant("crazyflow", crazyflie, inner_loop="tilt")
+    p.reset(np.zeros(8))
+    for _ in range(3):
+        p.advance(np.array([0.3, -0.2]), crazyflie.Ts)
+    n = p.last_interval.native_state
+    from scipy.spatial.transform import Rotation
+
+    psi, theta, phi = Rotation.from_quat(n[6:10]).as_euler("ZYX")
+    X = np.concatenate((n[0:6], [phi, theta, psi], n[10:13]))
+    inner = InnerLoop(crazyflie, z_ref=1.0, inner_loop="tilt")
+    np.testing.assert_allclose(p.last_interval.thrusts, np.linalg.inv(mixing_matrix(crazyflie)) @ inner.wrench(X, [0.3, -0.2]),
+                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(p.design_state(), tilt_design_state(p._X12), rtol=0, atol=0)
