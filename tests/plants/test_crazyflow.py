@@ -244,3 +244,13 @@ def test_the_tilt_loop_flies_on_crazyflow(crazyflie) -> None:  # noqa: ANN001
     np.testing.assert_allclose(p.last_interval.thrusts, np.linalg.inv(mixing_matrix(crazyflie)) @ inner.wrench(X, [0.3, -0.2]),
                                rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(p.design_state(), tilt_design_state(p._X12), rtol=0, atol=0)
+
+
+def test_the_demo_section_says_in_one_line_when_crazyflow_is_missing(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    import refgov.base.extras as extras
+    from refgov.jobs.report import crazyflow_section
+
+    monkeypatch.setattr(extras, "available", lambda module: module != "crazyflow")
+    text = crazyflow_section(tmp_path, cache=False)
+    assert text.splitlines()[-1] == "crazyflow is not installed (pip install 'refgov[crazyflow]'): not flown."
+    assert list(tmp_path.iterdir()) == []
