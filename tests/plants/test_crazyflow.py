@@ -79,6 +79,10 @@ def test_the_example_is_crazyflows_vehicle_and_another_is_refused(plant, crazyfl
     with pytest.raises(ConfigError, match=r"^The vehicle is not crazyflow's cf2x_L250: m = 0\.61 \(crazyflow's 0\.0328\)"):
         make_plant("crazyflow", QuadrotorParameters(layout="x"))
     make_plant("crazyflow", crazyflie.replace(m=0.03), allow_mismatch=True)  # explicit: flown anyway
+    with pytest.raises(ConfigError, match="Bad option for the 'crazyflow' plant"):
+        make_plant("crazyflow", crazyflie, no_such_option=1)
+    with pytest.raises(ConfigError, match=r"'freq' = 250 Hz must make Ts \* freq a whole number"):
+        make_plant("crazyflow", crazyflie, freq=250)
 
 
 def test_the_example_files_are_what_the_script_writes(plant, crazyflie) -> None:  # noqa: ANN001

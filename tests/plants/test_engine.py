@@ -40,12 +40,12 @@ def _paper_b(**kw):  # noqa: ANN202
 
 
 def test_make_plant_names_and_errors() -> None:
-    assert PLANTS == ("design", "nonlinear", "rotorpy")
+    assert PLANTS == ("design", "nonlinear", "rotorpy", "crazyflow")
     assert isinstance(make_plant("design", PARAMS), DesignPlant)
     assert isinstance(make_plant("nonlinear", PARAMS, inner_rate_hz=1000), NonlinearPlant)
     for plant in (make_plant("design", PARAMS), make_plant("nonlinear", PARAMS), _Delegating()):
         assert isinstance(plant, Plant)
-    with pytest.raises(ConfigError, match="'plant' must be one of design, nonlinear, rotorpy"):
+    with pytest.raises(ConfigError, match="'plant' must be one of design, nonlinear, rotorpy, crazyflow"):
         make_plant("gazebo", PARAMS)
     with pytest.raises(ConfigError, match="no options"):
         make_plant("design", PARAMS, inner_rate_hz=1000)
