@@ -65,8 +65,8 @@ RUN_COSTS: dict[tuple[str, bool], RunCost] = {
     ("nonlinear", False): RunCost(8_000.0, 1.5e-3),
     ("rotorpy", True): RunCost(6_000.0, 3.0e-2),
     ("rotorpy", False): RunCost(4_000.0, 1.0e-2),
-    # crazyflow: time from 20 s flights of the Crazyflie (2.4-3.0 ms per sample with its
-    # process started); memory taken as RotorPy's (the same per-interval records), not measured.
+    # crazyflow: time from 20 s governed flights of the Crazyflie (2.0 ms per sample, its process
+    # started, machine loaded); memory taken as RotorPy's (the same per-interval records).
     ("crazyflow", True): RunCost(6_000.0, 3.0e-3),
     ("crazyflow", False): RunCost(4_000.0, 2.5e-3),
 }

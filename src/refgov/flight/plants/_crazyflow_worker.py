@@ -79,9 +79,27 @@ class _Runner:
         self.D = np.zeros((3, 3))
         self.A = np.zeros((3, 3))
         self.mass = float(self.p["mass"])
+        self._set_and_step = self._compiled_step()
         self._warm_up()
         self.info = {"params": self.p, "freq": self.freq, "version": crazyflow.__version__,
                      "drone": drone, "integrator": integrator}
+
+    def _compiled_step(self) -> Any:
+        import jax
+        import jax.numpy as jnp
+
+        step = self.sim._step  # crazyflow's own compiled pipeline (Sim.step calls it)
+
+        @jax.jit
+        def set_and_step(data: Any, rpm: Any, force: Any, torque: Any) -> Any:
+            dtype = data.states.pos.dtype
+            states = data.states.replace(force=force.astype(dtype), torque=torque.astype(dtype))
+            data = data.replace(states=states, controls=data.controls.replace(rotor_vel=rpm.astype(dtype)))
+            data = step(data, n_steps=1)
+            s = data.states
+            return data, jnp.concatenate([s.pos[0, 0], s.vel[0, 0], s.quat[0, 0], s.ang_vel[0, 0], s.rotor_vel[0, 0]])
+
+        return set_and_step
 
     def _warm_up(self) -> None:
         """Compile crazyflow's step now (JAX traces it on the first calls after a reset: ~1 s),
@@ -92,18 +110,15 @@ class _Runner:
             self._step(self.rpm(np.full(4, hover)), np.zeros(3), np.zeros(3))
         self.sim.reset()
 
-    def _step(self, rpm_cf: np.ndarray, force: np.ndarray, torque: np.ndarray) -> None:
+    def _step(self, rpm_cf: np.ndarray, force: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """One crazyflow step with rotor speeds ``rpm_cf`` (its order) and the disturbance force
-        and torque (world frame, N and N m) held over it."""
-        import jax.numpy as jnp
+        and torque (world frame, N and N m) held over it; returns the native state after it.
 
-        st = self.sim.data.states
-        dtype = st.pos.dtype
-        st = st.replace(force=jnp.asarray(force.reshape(1, 1, 3), dtype=dtype),
-                        torque=jnp.asarray(torque.reshape(1, 1, 3), dtype=dtype))
-        self.sim.data = self.sim.data.replace(states=st)
-        self.sim.rotor_vel_control(jnp.asarray(rpm_cf.reshape(1, 1, 4), dtype=dtype))
-        self.sim.step(1)
+        What ``rotor_vel_control`` and ``step`` do, with ``states.force``/``torque`` set, in one
+        compiled call (four host-to-device copies a step cost twice the step itself)."""
+        self.sim.data, native = self._set_and_step(self.sim.data, rpm_cf.reshape(1, 1, 4),
+                                                   force.reshape(1, 1, 3), torque.reshape(1, 1, 3))
+        return np.asarray(native, dtype=float)
 
     def rpm(self, thrust: np.ndarray) -> np.ndarray:
         """crazyflow's rotor speed (RPM) for each thrust (N), through its own ``rpm2thrust``;
@@ -160,10 +175,11 @@ class _Runner:
         """``n_inner`` steps with ``v`` held; ``winds`` (n_inner, 3) world wind at each step, m/s."""
         inv = np.argsort(CF_ORDER)  # crazyflow's order back to ours
         natives, T_cmd, X12s = [], [], []
+        nat = self.native()
         for j in range(n_inner):
-            pos, vel, quat, w, rpm = self._states()
+            pos, vel, quat, w = nat[0:3], nat[3:6], nat[6:10], nat[10:13]
             X = quat_to_native12(pos, vel, quat, w)
-            natives.append(np.concatenate((pos, vel, quat, w, rpm)))
+            natives.append(nat)
             X12s.append(X)
             T = self.Minv @ self.inner.wrench(X, v)  # Eq. (32) inverted: our rotors' thrusts
             T_cmd.append(T)
@@ -177,10 +193,10 @@ class _Runner:
                 wb = R.T @ wind
                 force = self.mass * (R @ (self.D @ wb))
                 torque = R @ (self.A @ wb)
-            self._step(self.rpm(T[list(CF_ORDER)]), force, torque)
+            nat = self._step(self.rpm(T[list(CF_ORDER)]), force, torque)
         natives_a = np.array(natives)
         applied = self.thrust(natives_a[:, 13:17])[:, inv]
-        end = self.native()
+        end = nat
         return {"native": natives_a, "T_cmd": np.array(T_cmd), "applied": applied, "X12": np.array(X12s),
                 "end": end, "end12": quat_to_native12(end[0:3], end[3:6], end[6:10], end[10:13])}
 
