@@ -159,8 +159,11 @@ def test_the_wind_is_the_papers_air_relative_drag(crazyflie) -> None:  # noqa: A
     assert rec.wind_spec == "constant:0.8,-0.5" and rec.max_wind_mps == pytest.approx(0.8, rel=1e-12)
 
 
-def test_crazyflow_stays_out_of_this_process() -> None:
-    """crazyflow and JAX run in the child process: SciPy's mode here is the one it started with."""
+def test_crazyflow_stays_out_of_this_process(plant) -> None:  # noqa: ANN001
+    """crazyflow and JAX run in the child process: SciPy's mode here is the one it started with,
+    and MuJoCo's log goes to the child's own folder, not to this one."""
+    folder = Path(plant._worker._dir.name)
+    assert folder != Path.cwd() and (folder / "MUJOCO_LOG.TXT").exists()
     assert "crazyflow" not in sys.modules and "jax" not in sys.modules
     from scipy._lib import _array_api
 
