@@ -9,7 +9,7 @@ does not already hold somewhere as data, except the rigid body's right-hand side
 the inner loop's altitude and yaw laws around the wrench polynomial
 (:meth:`refgov.flight.plants.nonlinear.InnerLoop.wrench`, also checked).
 
-The governor's step is :func:`refgov.core.governors._numba_kernels.governor_step` itself, called from
+The governor's step is :func:`refgov.core.governors._numba_kernels.grouped_step` itself, called from
 the loops (numba compiles the call; nothing is copied), or, when the loops are handed ``c_step``
 (the ``refgov_step`` of a float64 C export, a ctypes function), that C function, called through
 its pointer with no Python in between.
@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from refgov.core.governors import _numba_kernels
-from refgov.core.governors._numba_kernels import governor_step
+from refgov.core.governors._numba_kernels import grouped_step
 
 #: Status codes returned by the loops.
 STATUS_OK = 0
@@ -50,12 +50,7 @@ def _governed_reference(c_step, arrays, cache, settings, stats, s, v_prev, v_nom
     if c_step is not None:
         admissible = c_step(x.ctypes, v_prev.ctypes, v_nom.ctypes, v_out.ctypes, kappa_out.ctypes)
         return kappa_out[0], admissible != 0
-    return governor_step(
-        arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5], arrays[6], arrays[7],
-        arrays[8], arrays[9], arrays[10], x, v_prev, v_nom, cache[0], cache[1], cache[2],
-        cache[3], settings[0], settings[1], settings[2], settings[3], settings[4], settings[5],
-        settings[6], settings[7], settings[8], v_out, stats,
-    )
+    return grouped_step(arrays[11], arrays[12], arrays[13], x, v_prev, v_nom, v_out, stats)
 
 
 @njit(cache=True)
@@ -377,7 +372,7 @@ def _bind_caches_to_the_governor_kernel() -> None:
     """Key the on-disk numba cache of these loops on the governor kernel's source too.
 
     Numba stamps a cached function with its own file only, but the loops here compile
-    :func:`governor_step` from another file into their own machine code: after a change there,
+    :func:`grouped_step` from another file into their own machine code: after a change there,
     a cached loop would still run the old step. Each dispatcher's stamp becomes (its own stamp,
     a digest of both files), so a change to either recompiles. If numba's cache layout is not
     the one expected, the disk cache is turned off for the loops (compiled once per process).

@@ -7,8 +7,8 @@ with the loop compiled (``refgov[fast]``, numba):
 - :func:`fly_design`: the design plant. The feedforward comes from the trajectory's flat outputs
   sampled before the loop (as ``simulate`` does), each step is the exact zero-order-hold
   transition of :class:`refgov.flight.plants.design.DesignPlant` (wind held per sample), and the
-  governor's step is its own compiled kernel (:func:`refgov.core.governors._numba_kernels.governor_step`,
-  called, not copied) with its own slack cache, or, for a governor with ``backend="c"``, the
+  governor's step is its own compiled kernel (:func:`refgov.core.governors._numba_kernels.grouped_step`,
+  called, not copied: the grouped static scan, no state between samples), or, for a governor with ``backend="c"``, the
   float64 C export's ``refgov_step`` called through its pointer. Same flight as ``simulate`` with
   the same governor to round-off (the tests compare states, references, kappa and thrusts to
   1e-12).
@@ -240,7 +240,7 @@ def _reset(policy: Any, t0: float, s0: np.ndarray, v_nom0: np.ndarray) -> tuple[
 def _placeholders() -> tuple[tuple[Any, ...], tuple[Any, ...], tuple[Any, ...], np.ndarray]:
     """Typed stand-ins for the kernel arguments of an ungoverned flight (never read)."""
     i, f = np.zeros(1, dtype=np.int64), np.zeros(1)
-    arrays = (i, i, f, f, i, i, i, i, i, i, f)
+    arrays = (i, i, f, f, i, i, i, i, i, i, f, i, f, f)
     cache = (f, i, f, i)
     settings = (False, 1e-6, 1, 1, 2.0, 1e-9, 1e-9, 1e-12, 1e-15)
     return arrays, cache, settings, np.zeros(2, dtype=np.int64)

@@ -356,3 +356,66 @@ class QuadraticRows:
             kappa = kappa * (1.0 - shrink) if shrink < 0.5 else 0.0
             shrink *= 2.0
         return kappa
+
+
+#: More sparsity patterns than this are merged into one group (the C export's bound on its code).
+MAX_ROW_GROUPS: int = 64
+
+
+def row_groups(H: np.ndarray, h: np.ndarray) -> list[tuple[tuple[int, ...], list[int]]]:
+    """Rows by the lifted coordinates they use, largest groups first, each sorted by ``h_i``.
+
+    Patterns beyond :data:`MAX_ROW_GROUPS` are merged into one group over the union of their
+    columns (its rows then hold exact zeros there). Inside a group the rows are in the order of
+    ``(h_i, i)``: with unit rows and the reference point 0, ``h_i`` is the slack bound that lets
+    a scan stop (``H_i Z - h_i <= ||Z_P|| - h_i``).
+    """
+    patterns: dict[tuple[int, ...], list[int]] = {}
+    for i, row in enumerate(H):
+        patterns.setdefault(tuple(int(j) for j in np.flatnonzero(row)), []).append(i)
+    groups = sorted(patterns.items(), key=lambda item: (-len(item[1]), item[0]))
+    if len(groups) > MAX_ROW_GROUPS:
+        kept, rest = groups[: MAX_ROW_GROUPS - 1], groups[MAX_ROW_GROUPS - 1 :]
+        union = tuple(sorted({j for columns, _ in rest for j in columns}))
+        groups = kept + [(union, sorted(i for _, rows in rest for i in rows))]
+    return [(columns, sorted(rows, key=lambda i: (float(h[i]), i))) for columns, rows in groups]
+
+
+def grouped_tables(
+    H: np.ndarray, h: np.ndarray, left: np.ndarray, right: np.ndarray, columns1: np.ndarray,
+    columns2: np.ndarray, state_index: np.ndarray, reference_index: np.ndarray,
+    decay: np.ndarray, settings: tuple,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(ints, reals, work)`` of :func:`refgov.core.governors._numba_kernels.grouped_step`.
+
+    ``settings`` is the kernel's ``(bisection, bisection_tol, max_bisection_iterations, margin,
+    membership_tol, roundoff_slack, shrink_start)``. The layout (headers, then the tables) is the
+    kernel's: ``GROUPED_INT_HEADER`` and ``GROUPED_REAL_HEADER`` entries first.
+    """
+    from refgov.core.governors._numba_kernels import GROUPED_INT_HEADER, GROUPED_REAL_HEADER
+
+    bisection, bisection_tol, iterations, margin, tol, roundoff, shrink = settings
+    m, size = H.shape
+    groups = row_groups(H, h)
+    order = [i for _, rows in groups for i in rows]
+    start = np.cumsum([0] + [len(rows) for _, rows in groups])
+    colptr = np.cumsum([0] + [len(columns) for columns, _ in groups])
+    widths = [len(columns) * len(rows) for columns, rows in groups]
+    woff = np.cumsum([0] + widths)[:-1]
+    weights = np.concatenate([H[rows][:, list(columns)].reshape(-1) for columns, rows in groups])
+    n = int(state_index.size + reference_index.size)
+    r = int(reference_index.size)
+    header = np.zeros(GROUPED_INT_HEADER, dtype=np.int64)
+    header[:10] = (len(groups), m, size, n, r, state_index.size, int(bool(bisection)),
+                   int(iterations), columns1.size, columns2.size)
+    ints = np.concatenate([
+        header, start, colptr, [j for columns, _ in groups for j in columns], woff, left, right,
+        columns1, columns2, state_index, reference_index,
+    ]).astype(np.int64)
+    reals = np.concatenate([
+        np.array([bisection_tol, margin, tol, roundoff, shrink], dtype=float)[:GROUPED_REAL_HEADER],
+        np.asarray(decay, dtype=float), h[order], weights,
+    ])
+    work = np.zeros(6 * m + 7 * size + 3 * (n + 1) + 4 * len(groups) + 6)
+    work[-2] = -1.0  # no binding row yet
+    return ints, reals, work

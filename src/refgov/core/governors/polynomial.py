@@ -292,7 +292,6 @@ class PolynomialReferenceGovernor:
             if len(t) == 2 and t[0] in references and t[1] in references
         ]
         m, size = self.H.shape
-        self._kernel = _numba_kernels.governor_step
         sparse = scipy.sparse.csr_matrix(self.H)  # ~21 % nonzero on the quadrotor's set
         self._kernel_arrays = (
             sparse.indptr.astype(np.int64),
@@ -326,6 +325,12 @@ class PolynomialReferenceGovernor:
             _quadratic.ROOT_SHRINK_START,
         )
         self._kernel_stats = np.zeros(2, dtype=np.int64)
+        # the step itself: the grouped static scan (the C export's layout), three packed arrays
+        bisection, tol, iterations, _, _, margin, membership, roundoff, shrink = self._kernel_settings
+        self._grouped = _quadratic.grouped_tables(
+            self.H, self.h, *self._kernel_arrays[4:10], self.decay,
+            (bisection, tol, iterations, margin, membership, roundoff, shrink))
+        self._kernel = _numba_kernels.grouped_step
         # Compile the kernel (or load it from numba's on-disk cache) now, at construction, not
         # inside the first control step; the warm-up's cache entry is then forgotten.
         r = self.reference_index.size
@@ -338,14 +343,19 @@ class PolynomialReferenceGovernor:
         Returns
         -------
         tuple or None
-            ``(arrays, cache, settings, stats)``: the calling convention of
-            :func:`refgov.core.governors._numba_kernels.governor_step` is ``governor_step(*arrays, x,
-            v_prev, v_nom, *cache, *settings, v_out, stats)``. ``cache`` is this governor's own
-            slack cache, updated in place (so both paths share it). None without the numba backend.
+            ``(arrays, cache, settings, stats)``. The step is
+            :func:`refgov.core.governors._numba_kernels.grouped_step`, called as
+            ``grouped_step(*arrays[11:14], x, v_prev, v_nom, v_out, stats)`` (its tables and its
+            scratch, this governor's own). ``arrays[:11]``, ``cache`` and ``settings`` are those of
+            the sorted-slack-cache kernel
+            :func:`~refgov.core.governors._numba_kernels.governor_step` (``governor_step(
+            *arrays[:11], x, v_prev, v_nom, *cache, *settings, v_out, stats)``), which gives the
+            same answers. None without the numba backend.
         """
         if self._kernel is None:
             return None
-        return self._kernel_arrays, self._kernel_cache, self._kernel_settings, self._kernel_stats
+        return (self._kernel_arrays + self._grouped, self._kernel_cache, self._kernel_settings,
+                self._kernel_stats)
 
     def reset_cache(self) -> None:
         """Forget the slack cache (a pure speed-up: the answers do not depend on it)."""
@@ -353,6 +363,7 @@ class PolynomialReferenceGovernor:
             self._rows.invalidate()
         if self._kernel is not None:
             self._kernel_cache[3][0] = 0
+            self._grouped[2][-2] = -1.0  # the grouped step's hint: no binding row
 
     # -- helpers -----------------------------------------------------------------------------
 
@@ -518,10 +529,9 @@ class PolynomialReferenceGovernor:
         """
         if self._kernel is not None:
             v = np.empty(self.reference_index.size)
-            kappa, admissible = self._kernel(
-                *self._kernel_arrays, x, v_prev, v_nom, *self._kernel_cache,
-                *self._kernel_settings, v, self._kernel_stats,
-            )
+            ints, reals, work = self._grouped
+            kappa, admissible = self._kernel(ints, reals, work, x, v_prev, v_nom, v,
+                                             self._kernel_stats)
             return v, kappa, admissible
         v_base = self.decay * v_prev
         kappa, admissible = self._largest_kappa(x, v_base, v_nom)

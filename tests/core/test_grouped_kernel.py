@@ -1,0 +1,88 @@
+"""The grouped static scan (the governor's compiled step) against the sorted-slack-cache kernel.
+
+Both kernels evaluate each row in the same column order and keep every row a sound bound cannot
+rule out, so they must agree bit for bit: kappa, the reference and the admissible flag.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from refgov.core.governors import _numba_kernels as kernels  # noqa: E402
+from refgov.core.governors._quadratic import row_groups  # noqa: E402
+
+
+def _cases(governor, count: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:  # noqa: ANN001
+    """States near the origin, references pushed hard (mostly binding), a few far out."""
+    rng = np.random.default_rng(seed)
+    nx, r = governor.state_index.size, governor.reference_index.size
+    cases = []
+    for k in range(count):
+        spread = 0.05 if k % 5 else 0.6  # every fifth state far out: inadmissible ones too
+        cases.append((rng.normal(0.0, spread, nx), rng.normal(0.0, 0.5, r),
+                      rng.normal(0.0, 3.0, r)))
+    return cases
+
+
+def _cached_step(governor, case):  # noqa: ANN001, ANN202
+    arrays, cache, settings, stats = governor.kernel_arguments()
+    v = np.empty(governor.reference_index.size)
+    kappa, admissible = kernels.governor_step(*arrays[:11], *case, *cache, *settings, v, stats)
+    return v, kappa, admissible
+
+
+@pytest.mark.parametrize("method", ["exact", "bisection"])
+def test_grouped_step_gives_the_cached_kernels_answers_bit_for_bit(default_design, method: str) -> None:  # noqa: ANN001
+    """400 random cases on the quadrotor's 1479 rows, consecutive so the hint of the previous
+    binding row is exercised: every kappa, reference and flag identical (no tolerance)."""
+    governor = default_design.reference_governor(method, "numba")
+    outcomes = set()
+    for case in _cases(governor, 400, seed=3):
+        v_new, kappa_new, admissible_new = governor.step_trusted(*case)
+        v_old, kappa_old, admissible_old = _cached_step(governor, case)
+        assert (kappa_new, admissible_new) == (kappa_old, admissible_old)
+        assert np.array_equal(v_new, v_old)
+        outcomes.add((admissible_new, 0.0 < kappa_new < 1.0))
+    assert {(True, True), (False, False)} <= outcomes  # binding and inadmissible cases both seen
+
+
+def test_the_hint_changes_no_answer(default_design) -> None:  # noqa: ANN001
+    """The row tried first (the previous step's binding row) is a speed-up only: any hint, or
+    none, gives the same bits."""
+    governor = default_design.reference_governor("exact", "numba")
+    work = governor._grouped[2]
+    rng = np.random.default_rng(5)
+    starts = np.cumsum([0] + [len(rows) for _, rows in row_groups(governor.H, governor.h)])
+    for case in _cases(governor, 60, seed=9):
+        governor.reset_cache()
+        reference = governor.step_trusted(*case)
+        g = int(rng.integers(len(starts) - 1))
+        work[-2], work[-1] = float(rng.integers(starts[g], starts[g + 1])), float(g)
+        hinted = governor.step_trusted(*case)
+        assert hinted[1:] == reference[1:] and np.array_equal(hinted[0], reference[0])
+
+
+def test_non_finite_state_is_the_inadmissible_fallback(default_design) -> None:  # noqa: ANN001
+    governor = default_design.reference_governor("exact", "numba")
+    v_prev = np.array([0.4, -0.2])
+    for bad in (np.nan, np.inf):
+        x = np.zeros(6)
+        x[2] = bad
+        v, kappa, admissible = governor.step_trusted(x, v_prev, np.array([1.0, 1.0]))
+        assert (kappa, admissible) == (0.0, False)
+        np.testing.assert_array_equal(v, governor.decay * v_prev)
+
+
+def test_row_groups_partition_the_rows_by_their_columns(default_design) -> None:  # noqa: ANN001
+    """Every row once; a group's columns hold each of its rows' nonzeros; h ascending inside."""
+    H, h = default_design.Z.H, default_design.Z.h
+    groups = row_groups(H, h)
+    rows = [i for _, members in groups for i in members]
+    assert sorted(rows) == list(range(H.shape[0]))
+    for columns, members in groups:
+        outside = np.setdiff1d(np.arange(H.shape[1]), columns)
+        assert not np.any(H[np.ix_(members, outside)])
+        assert np.all(np.diff(h[members]) >= 0.0)
