@@ -100,9 +100,11 @@ class ReferenceDecay(str, Enum):
 
 
 class Initialisation(str, Enum):
-    """The governor's first sample: the paper's minimisation, or the update law from v(-1) = 0."""
+    """The governor's first sample: the paper's minimisation, the update law's exact kappa from an
+    admissible anchor (the current velocity, then 0), or the update law from v(-1) = 0."""
 
     minimise = "minimise"
+    segment = "segment"
     update = "update"
 
 

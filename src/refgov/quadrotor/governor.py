@@ -36,8 +36,10 @@ class EnvelopeGovernor:
         ``"exact"`` (closed form, default) or ``"bisection"`` (the paper's method).
     initialisation
         ``"minimise"`` (default, the paper's start-up: ``min ||v - v_nom(0)||`` over admissible
-        v) or ``"update"`` (the ordinary update law from ``v(-1) = 0``, admissible whenever the
-        drone starts at rest).
+        v, multi-start SLSQP, a few ms), ``"segment"`` (the update law's exact kappa from an
+        admissible anchor, the current velocity or 0: admissible by construction, well under a
+        millisecond, not the closest reference) or ``"update"`` (the ordinary update law from
+        ``v(-1) = 0``, admissible whenever the drone starts at rest).
     backend
         ``"auto"`` (numba when installed), ``"numpy"`` or ``"numba"`` for the Python governor;
         or a C export compiled with the host compiler: ``"c"`` (float64, the same answers) or
@@ -88,6 +90,12 @@ class EnvelopeGovernor:
             self._governor = design.reference_governor(kappa_method, "auto" if uses_c else backend)
         else:
             self._governor = governor
+        if self.initialisation == "segment":
+            # the paper's governor does the start-up (inside cg too); set on this instance only
+            paper = getattr(self._governor, "governor", self._governor)
+            if not hasattr(paper, "start_method"):
+                raise ConfigError("initialisation 'segment' needs the paper's governor underneath")
+            paper.start_method = "segment"
         self.kappa_method = self._governor.kappa_method
         self.label = f"rg-{self.kappa_method}" if label is None else str(label)
         if compiled is not None and not uses_c:
@@ -144,7 +152,10 @@ class EnvelopeGovernor:
                 self._v, self.initial_kappa = step.v, step.kappa
                 self.last_step_seconds = time.perf_counter() - start
                 return self._v.copy()
-        v0 = self._governor.initialise(x, v_nom0)
+        if self.initialisation == "segment":  # anchors: hold the current velocity, then 0
+            v0 = self._governor.initialise(x, v_nom0, x[[0, 3]])
+        else:
+            v0 = self._governor.initialise(x, v_nom0)
         self.initial_kappa = 1.0 if np.array_equal(v0, v_nom0) else 0.0
         self._v = v0
         self.last_step_seconds = time.perf_counter() - start

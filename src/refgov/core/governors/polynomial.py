@@ -141,6 +141,11 @@ class PolynomialReferenceGovernor:
     but, when the admissible kappas are not an interval, may lie beyond a gap.
     """
 
+    #: The start-up (:meth:`initialise`) when ``v_nom`` is not admissible: ``"minimise"``, the
+    #: paper's closest admissible reference (multi-start SLSQP, a few ms), or ``"segment"``, the
+    #: update law's exact kappa from an admissible anchor (:meth:`_start_on_segment`, < 1 ms).
+    start_method: str = "minimise"
+
     def __init__(
         self,
         H: Any,
@@ -612,6 +617,8 @@ class PolynomialReferenceGovernor:
             raise ConfigError("v_nom must be finite at the start: the initialisation moves towards it")
         if self._violation(self.compose(x_array, target)) <= 0.0:
             return target.copy()
+        if self.start_method == "segment":
+            return self._start_on_segment(x_array, target, v_guess)
         starts = [target, np.zeros(r)]
         if v_guess is not None:
             starts.insert(1, _as_vector(v_guess, r, "v_guess"))
@@ -668,5 +675,45 @@ class PolynomialReferenceGovernor:
             raise InfeasibleStartError(
                 "no admissible reference for the initial state: lift(z(x, v)) is outside the "
                 f"admissible set for every v tried (x = {np.array2string(x_array, precision=4)})"
+            )
+        return min(candidates, key=lambda v: float(np.sum((v - target) ** 2))).copy()
+
+    def _start_on_segment(self, x: np.ndarray, target: np.ndarray, v_guess: Any | None) -> np.ndarray:
+        """The start-up's fast method (``start_method = "segment"``): the update law from an anchor.
+
+        For each anchor ``a`` (``v_guess`` if given, then 0) with ``(x, a)`` admissible, the exact
+        largest kappa of :meth:`_largest_kappa` towards ``v_nom`` gives ``a + kappa (v_nom - a)``;
+        the one closest to ``v_nom`` is returned. No solver, a bounded cost: per anchor two
+        membership tests and one kappa (a few hundred microseconds in numpy).
+
+        Why the answer is admissible: ``_largest_kappa`` returns ``admissible`` only when every
+        row holds at ``kappa = 0`` (``H_i Z(a) - h_i <= MEMBERSHIP_TOL``), and its kappa passed the
+        final check of the real lifted point ``Z(a + kappa d)`` on every row the slack bound does
+        not prove strictly inside (each within ``min(level_i + ROUNDOFF_SLACK, MEMBERSHIP_TOL)``,
+        so within the tolerance), shrinking kappa until it does (kappa = 0, the anchor itself,
+        passes). So ``H Z - h <= MEMBERSHIP_TOL`` on every row: the governor's definition of
+        admissible. Each candidate is tested once more on all rows (one product) before it is
+        accepted, so round-off in the bound cannot let an outside point through either.
+
+        Raises
+        ------
+        InfeasibleStartError
+            If no anchor is admissible for ``x``.
+        """
+        anchors = ([] if v_guess is None else [_as_vector(v_guess, target.size, "v_guess")])
+        anchors.append(np.zeros(target.size))
+        candidates = []
+        for anchor in anchors:
+            if self._violation(self.compose(x, anchor)) > 0.0:
+                continue
+            kappa, admissible = self._largest_kappa(x, anchor, target)
+            v = _segment_point(anchor, target - anchor, kappa)
+            if admissible and self._violation(self.compose(x, v)) <= 0.0:
+                candidates.append(v)
+        if not candidates:
+            raise InfeasibleStartError(
+                "no admissible reference for the initial state: neither the anchor "
+                f"{'v_guess nor ' if v_guess is not None else ''}0 is admissible "
+                f"(x = {np.array2string(x, precision=4)}); start-up 'minimise' searches further"
             )
         return min(candidates, key=lambda v: float(np.sum((v - target) ** 2))).copy()
