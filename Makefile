@@ -19,6 +19,15 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[all,test]"
 	touch $(STAMP)
 
+# numba's on-disk cache, filled once after the install (and again when a kernel's source
+# changes): the first demo, test or command then loads machine code instead of compiling it.
+WARM_STAMP := $(VENV)/.numba-warm
+KERNEL_SOURCES := $(wildcard src/refgov/core/governors/_*kernels.py src/refgov/flight/_compiled_*.py)
+
+$(WARM_STAMP): $(STAMP) $(KERNEL_SOURCES)
+	MPLBACKEND=Agg $(BIN)/python -m refgov.jobs.warm
+	touch $(WARM_STAMP)
+
 # Sphinx and numpydoc, for make docs only (make test does not need them).
 $(DOCS_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[docs]"
@@ -42,13 +51,13 @@ $(CROSS_STAMP):
 
 cross-tools: $(CROSS_STAMP)
 
-demo: $(STAMP)
+demo: $(WARM_STAMP)
 	MPLBACKEND=Agg $(BIN)/refgov demo
 
-test: $(STAMP) $(CROSS_STAMP)
+test: $(WARM_STAMP) $(CROSS_STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2
 
-bench: $(STAMP) $(CROSS_STAMP)
+bench: $(WARM_STAMP) $(CROSS_STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py
 
 # The API reference and tutorials, HTML in docs/_build/html; a warning fails the build, and the

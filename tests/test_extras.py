@@ -55,3 +55,27 @@ def test_require_names_the_extra() -> None:
     assert not available("refgov_no_such_module")
     with pytest.raises(ConfigError, match=r"pip install 'refgov\[plots\]'"):
         require("refgov_no_such_module", "plots", "Drawing figures")
+
+
+def test_announce_compiling_says_it_once_when_numba_has_no_cache(tmp_path, capsys) -> None:  # noqa: ANN001
+    """One line on stderr for a dispatcher with no compiled version and no cache index; none
+    for one already compiled, for one whose index exists, or a second time for the same name."""
+    from types import SimpleNamespace
+
+    from refgov.base import extras
+
+    def dispatcher(signatures: list, index: str) -> SimpleNamespace:
+        cache = SimpleNamespace(_cache_file=SimpleNamespace(_index_path=index))
+        return SimpleNamespace(signatures=signatures, _cache=cache)
+
+    index = tmp_path / "kernel.nbi"
+    compiled, cached = dispatcher(["sig"], str(tmp_path / "none")), dispatcher([], str(index))
+    index.write_text("")
+    assert not extras.announce_compiling("the test kernels", compiled, cached)
+    assert capsys.readouterr().err == ""
+    cold = dispatcher([], str(tmp_path / "missing.nbi"))
+    assert extras.announce_compiling("the test kernels", compiled, cold)
+    assert extras.announce_compiling("the test kernels", cold)  # still cold, but said already
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == ["refgov: compiling the test kernels with numba (first run only, then cached; "
+                     "a few seconds)"]

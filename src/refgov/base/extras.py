@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import os
+import sys
 from types import ModuleType
 
 from refgov.base.errors import ConfigError
 
-__all__ = ["EXTRAS", "available", "require"]
+__all__ = ["EXTRAS", "announce_compiling", "available", "require"]
 
 #: The module that stands for each extra.
 EXTRAS: dict[str, tuple[str, ...]] = {
@@ -41,3 +43,38 @@ def require(module: str, extra: str, what: str) -> ModuleType:
         return importlib.import_module(module)
     except ImportError:
         raise ConfigError(f"{what} needs {module}, which is not installed: pip install 'refgov[{extra}]'.") from None
+
+
+_ANNOUNCED: set[str] = set()
+
+
+def announce_compiling(what: str, *dispatchers: object) -> bool:
+    """Say in one line (stderr, once per process and ``what``) that numba is about to compile.
+
+    Parameters
+    ----------
+    what : str
+        What is compiled, for the line (``"the governor's step"``).
+    *dispatchers : numba.core.dispatcher.Dispatcher
+        The ``@njit(cache=True)`` functions about to be called.
+
+    Returns
+    -------
+    bool
+        True when one of them has neither a compiled version in this process nor an index in
+        numba's on-disk cache (a first run; ``make demo`` and ``make test`` warm the cache during
+        set-up). A cache made stale by an edited source compiles without the line.
+    """
+    for dispatcher in dispatchers:
+        if getattr(dispatcher, "signatures", None):
+            continue
+        cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+        index = getattr(cache_file, "_index_path", None)
+        if index is None or not os.path.exists(index):
+            if what not in _ANNOUNCED:
+                _ANNOUNCED.add(what)
+                sys.stderr.write(f"refgov: compiling {what} with numba (first run only, then "
+                                 "cached; a few seconds)\n")
+                sys.stderr.flush()
+            return True
+    return False

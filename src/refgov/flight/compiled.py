@@ -41,7 +41,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from refgov.base.errors import ConfigError, RefgovError
-from refgov.base.extras import require
+from refgov.base.extras import announce_compiling, require
 from refgov.flight.metrics import INTERSAMPLE_POINTS, intersample_fractions
 from refgov.flight.plants.base import FlightRecord, wind_fields
 from refgov.flight.plants.design import DesignPlant
@@ -78,6 +78,7 @@ def kernels() -> Any:
     require("numba", "fast", "A compiled flight loop")
     from refgov.flight import _compiled_kernels as _kernels
 
+    announce_compiling("the flight loops", _kernels.design_loop, _kernels.nonlinear_loop)
     return _kernels
 
 

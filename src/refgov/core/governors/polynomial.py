@@ -285,6 +285,7 @@ class PolynomialReferenceGovernor:
 
     def _setup_kernel(self) -> None:
         """Arrays of the compiled step (imported lazily: numba is optional)."""
+        from refgov.base.extras import announce_compiling
         from refgov.core.governors import _numba_kernels
 
         rows = self._rows
@@ -339,6 +340,7 @@ class PolynomialReferenceGovernor:
         # Compile the kernel (or load it from numba's on-disk cache) now, at construction, not
         # inside the first control step; the warm-up's cache entry is then forgotten.
         r = self.reference_index.size
+        announce_compiling("the governor's step", self._kernel)
         self.step_trusted(np.zeros(self.state_index.size), np.zeros(r), np.zeros(r))
         self.reset_cache()
 

@@ -1,0 +1,61 @@
+"""Compile refgov's numba kernels into numba's on-disk cache once, at set-up (``make`` runs it).
+
+``python -m refgov.jobs.warm`` builds the default design (from the design cache when it is
+there), and runs each compiled piece a command needs once, on a short flight: the governor's
+step, the compiled design and nonlinear loops (campaigns) and their judging, the command
+governor's search. A later command then loads the machine code instead of compiling it (the
+first ``refgov simulate paper-c`` on a fresh cache compiles for several seconds). Without numba
+(no ``refgov[fast]``) there is nothing to compile and it says so.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from refgov.base.extras import available
+
+
+def warm() -> float:
+    """Compile (or load) every kernel once; returns the seconds it took.
+
+    Returns
+    -------
+    float
+        Wall seconds of the warm-up (about 0.1 s when the cache is already warm, and the
+        design's own time on a fresh design cache).
+    """
+    start = time.perf_counter()
+    from refgov.core.governors.command import CommandGovernor
+    from refgov.flight import compiled
+    from refgov.quadrotor.design import design_envelope
+    from refgov.quadrotor.governor import EnvelopeGovernor
+    from refgov.quadrotor.parameters import QuadrotorParameters
+    from refgov.quadrotor.scenarios import get_scenario
+
+    params = QuadrotorParameters()
+    design = design_envelope(params)
+    scenario = get_scenario("paper-c")
+    trajectory, s0 = scenario.trajectory(), scenario.initial_state(params)
+    policy = EnvelopeGovernor(design)  # the governor's step
+    compiled.fly_design(params, trajectory, s0, 0.05, policy)  # the loops and their judging
+    compiled.fly_nonlinear(params, trajectory, s0, 0.05, policy)
+    command = CommandGovernor.from_set(design.Z)
+    command.step(np.zeros(6), np.zeros(2), np.array([3.0, -3.0]))  # the command governor's search
+    return time.perf_counter() - start
+
+
+def main() -> int:
+    """``python -m refgov.jobs.warm``: one line on what was done."""
+    if not available("numba"):
+        print("refgov: numba is not installed (refgov[fast]): nothing to compile")
+        return 0
+    seconds = warm()
+    print(f"refgov: numba kernels compiled and cached ({seconds:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
