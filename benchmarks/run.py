@@ -2,6 +2,10 @@
 
 Run with ``make bench`` (or ``python benchmarks/run.py [--quick]``). It prints:
 
+0. **The speed table** (``benchmarks/speed_table.py``, in its own process): the in-loop governor
+   step against the C export's on the same states, p99 and worst, the worst step with each
+   start-up against the sample period, campaign throughput, the Cortex-M7 step and the cold
+   start against the warm one.
 1. **Offline**: O_inf,Z for the paper's 44-dim lifting from scratch (no cache), median/min/max
    over repeats, against the textbook reference method (one ``scipy.optimize.linprog`` per
    candidate row per iteration, no retirement, no warm start) run once to the end (about 1.5
@@ -266,6 +270,7 @@ def main() -> None:
     repeats = 2 if args.quick else 5
     print(f"refgov benchmarks on {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}")
+    speed_table(args.quick)
     params = QuadrotorParameters()
     off = offline(params, repeats=3 if args.quick else 9, naive_iterations=10,
                   full_naive=not args.quick)
@@ -277,6 +282,12 @@ def main() -> None:
     c_export_section()
     campaigns(args.quick)
     robust_designs()
+
+
+def speed_table(quick: bool) -> None:
+    """Section 0: ``benchmarks/speed_table.py`` in a subprocess (one BLAS thread, as on workers)."""
+    script = Path(__file__).resolve().parent / "speed_table.py"
+    subprocess.run([sys.executable, str(script)] + (["--quick"] if quick else []), check=True)
 
 
 def robust_designs() -> None:
