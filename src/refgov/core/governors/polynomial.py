@@ -370,7 +370,7 @@ class PolynomialReferenceGovernor:
             self._rows.invalidate()
         if self._kernel is not None:
             self._kernel_cache[3][0] = 0
-            self._grouped[2][-2] = -1.0  # the grouped step's hint: no binding row
+            self._grouped[2][-3:] = (0.0, -1.0, 0.0)  # the grouped step: no memory, no hint
 
     # -- helpers -----------------------------------------------------------------------------
 
