@@ -12,7 +12,7 @@ to read), each beside what it is compared with:
 2. the first step (the start-up) and the worst step of paper-b and paper-c flights, with the
    paper's minimisation (default) and with ``initialisation="segment"`` (10 ms sample period);
 3. campaigns of governed 20 s flights on 2 workers, the default implementation: design plant
-   and nonlinear plant, flights per second of flying;
+   and nonlinear plant, flights per second of flying, and the design plant's rate on 1 worker;
 4. the Cortex-M7 step (QEMU's instruction-counting plugin, as ``tests/export`` counts), minimal
    lifting, float32: median and worst instructions per step over a replayed paper-c flight;
 5. the first ``refgov simulate paper-c`` on a fresh numba cache against the same command warm.
@@ -68,28 +68,28 @@ def step_rows(design: Any, flights: int = 3) -> dict[str, Any]:
                 mine = governor.step_trusted(x, v_prev, v_nom)
                 rows.append(int(governor._kernel_stats[0]))
                 same += mine[1:] == answer[1:] and np.array_equal(mine[0], answer[0])
-    # each state's least disturbed time of 5 (a preempted call is not the step's cost): the
-    # worst of these is the step's own worst case
-    least = []
-    for x, v_prev, v_nom in states:
-        best = np.inf
-        for _ in range(5):
-            start = clock()
-            governor.step_trusted(x, v_prev, v_nom)
-            best = min(best, clock() - start)
-        least.append(best)
-    # the kernel alone on the same states (what step_trusted and the policy add around it)
+    # each state's least disturbed time of 5 calls (a preempted call is not the step's cost),
+    # every call from the scratch the previous state left (the step remembers its last rows):
+    # the worst of these is the step's own worst case; the same for the kernel call alone
     ints, reals, work = governor._grouped
     v, stats = np.empty(2), governor._kernel_stats
     kernel = governor._kernel
-    raw = []
+    governor.reset_cache()
+    least, raw = [], []
     for x, v_prev, v_nom in states:
-        best = np.inf
+        before = work.copy()
+        best_step = best_kernel = np.inf
         for _ in range(5):
+            work[:] = before
+            start = clock()
+            governor.step_trusted(x, v_prev, v_nom)
+            best_step = min(best_step, clock() - start)
+            work[:] = before
             start = clock()
             kernel(ints, reals, work, x, v_prev, v_nom, v, stats)
-            best = min(best, clock() - start)
-        raw.append(best)
+            best_kernel = min(best_kernel, clock() - start)
+        least.append(best_step)
+        raw.append(best_kernel)
     return {"median": float(np.median(in_loop)), "p99": float(np.percentile(in_loop, 99.0)),
             "least_worst": float(max(least)), "least_median": float(np.median(least)),
             "kernel_median": float(np.median(raw)),
@@ -131,6 +131,9 @@ def campaign_rows(scale: float) -> dict[str, float]:
         out[plant] = n / result["flight_seconds"]
         out[f"{plant}_wall"] = n / result["wall_seconds"]
         out[f"{plant}_n"] = n
+    n = max(20, int(300 * scale))  # the same flights' rate on one worker: the 1 -> 2 scaling
+    out["design_one"] = n / _campaign("design", n, "compiled", 1)["flight_seconds"]
+    out["design_one_n"] = n
     return out
 
 
@@ -202,8 +205,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     row("worst state's step, least of 5 calls (the step's own worst)",
         f"{step['least_worst'] * us:.1f} us = {step['least_worst'] / step['least_median']:.1f}x "
         "its median", "")
-    row("policy wrapper: in-loop median / the kernel call alone (least of 5)",
-        f"{step['median'] * us:.1f} / {step['kernel_median'] * us:.1f} us", "")
+    row("policy wrapper: step_trusted / the kernel call alone (least of 5, medians)",
+        f"{step['least_median'] * us:.2f} / {step['kernel_median'] * us:.2f} us", "")
     row("rows evaluated per step, median / worst (count)",
         f"{step['rows_median']:.0f} / {step['rows_max']}", "")
     row("C answers equal to the Python step's, bit for bit (count)",
@@ -217,6 +220,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         row(f"campaign, {campaigns[f'{plant}_n']:,} governed 20 s {plant} flights, 2 workers",
             f"{campaigns[plant]:.0f} flights/s ({campaigns[f'{plant}_wall']:.0f} wall)",
             f">= {goal} flights/s")
+    row(f"  1 -> 2 workers ({campaigns['design_one_n']} design flights on 1)",
+        f"{campaigns['design_one']:.0f} -> {campaigns['design']:.0f} flights/s = "
+        f"{campaigns['design'] / campaigns['design_one']:.2f}x", "2x")
     if m7 is None:
         row("Cortex-M7, minimal float32, instructions per step", "(no cross tools)", "")
     else:

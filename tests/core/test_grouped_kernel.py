@@ -86,3 +86,29 @@ def test_row_groups_partition_the_rows_by_their_columns(default_design) -> None:
         outside = np.setdiff1d(np.arange(H.shape[1]), columns)
         assert not np.any(H[np.ix_(members, outside)])
         assert np.all(np.diff(h[members]) >= 0.0)
+
+
+@pytest.mark.parametrize("method", ["exact", "bisection"])
+def test_remembered_slack_bounds_skip_rows_and_change_no_answer(default_design, method: str) -> None:  # noqa: ANN001
+    """A slow random walk (consecutive states close, as in flight): the same bits as the cached
+    kernel and as a step with its memory reset, on every step; the exact step that remembers the
+    last step's slack bounds evaluates fewer than half the rows of one without."""
+    governor = default_design.reference_governor(method, "numba")
+    fresh = default_design.reference_governor(method, "numba")
+    rng = np.random.default_rng(21)
+    x, v_prev, v_nom = np.zeros(6), np.array([0.5, -0.5]), np.array([4.0, 3.0])
+    remembered, reset = [], []
+    for _ in range(150):
+        x = x + rng.normal(0.0, 2e-3, 6)
+        v_nom = v_nom + rng.normal(0.0, 1e-2, 2)
+        v, kappa, admissible = governor.step_trusted(x, v_prev, v_nom)
+        remembered.append(int(governor._kernel_stats[0]))
+        fresh.reset_cache()
+        assert fresh.step_trusted(x, v_prev, v_nom)[1:] == (kappa, admissible)
+        reset.append(int(fresh._kernel_stats[0]))
+        v_old, kappa_old, admissible_old = _cached_step(governor, (x, v_prev, v_nom))
+        assert (kappa, admissible) == (kappa_old, admissible_old) and np.array_equal(v, v_old)
+        v_prev = v
+    assert 0.0 < kappa < 1.0  # the walk binds
+    if method == "exact":  # the bisection's rows are bounded for every trial up to k = 1: few skip
+        assert np.mean(remembered[1:]) < 0.5 * np.mean(reset[1:])
