@@ -69,8 +69,9 @@ __all__ = [
 PRECISIONS = ("float32", "float64")
 MANIFEST_NAME = "manifest.json"
 
-#: More sparsity patterns than this are merged into one dense group (code size stays bounded).
-MAX_GROUPS = 64
+#: More sparsity patterns than this are merged into one dense group (code size stays bounded);
+#: the compiled Python step groups its rows the same way (``_quadratic.row_groups``).
+MAX_GROUPS = _quadratic.MAX_ROW_GROUPS
 
 
 @dataclass(frozen=True)
@@ -138,16 +139,9 @@ class CExport:
 
 
 def _group_rows(H: np.ndarray) -> list[tuple[tuple[int, ...], list[int]]]:
-    """Rows by sparsity pattern, largest groups first; excess patterns merged into one."""
-    patterns: dict[tuple[int, ...], list[int]] = {}
-    for i, row in enumerate(H):
-        patterns.setdefault(tuple(int(j) for j in np.flatnonzero(row)), []).append(i)
-    groups = sorted(patterns.items(), key=lambda item: (-len(item[1]), item[0]))
-    if len(groups) > MAX_GROUPS:
-        kept, rest = groups[: MAX_GROUPS - 1], groups[MAX_GROUPS - 1 :]
-        union = tuple(sorted({j for columns, _ in rest for j in columns}))
-        groups = kept + [(union, sorted(i for _, rows in rest for i in rows))]
-    return groups
+    """Rows by sparsity pattern, largest groups first; excess patterns merged into one; each
+    group's rows in index order (the caller sorts them by its thresholds)."""
+    return _quadratic.row_groups(H, np.zeros(H.shape[0]))
 
 
 def _round_f32_down_array(values: Sequence[Fraction]) -> np.ndarray:

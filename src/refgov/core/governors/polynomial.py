@@ -139,6 +139,8 @@ class PolynomialReferenceGovernor:
     The exact method returns the largest kappa whose whole segment ``[0, kappa]`` satisfies
     this, checked on the lifted point and shrunk if round-off left it beyond. The bisection returns the lower end of its final bracket, which is admissible
     but, when the admissible kappas are not an interval, may lie beyond a gap.
+
+    A governor keeps scratch and bounds between steps (speed-ups only): one governor per thread.
     """
 
     #: The start-up (:meth:`initialise`) when ``v_nom`` is not admissible: ``"minimise"``, the
