@@ -175,7 +175,8 @@ def grouped_step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
     # whether those are valid; then the row (stored order) and group that bound the last step
     previous, o = work[o:o + size], o + size
     known, o = work[o:o + G], o + G
-    moved, o = work[o:o + G], o + G
+    drift, o = work[o:o + G], o + G  # a known row's slack is at least slack[p] - drift[g] ...
+    least, o = work[o:o + G], o + G  # ... and every one's slack[p] at least least[g]
     memory, o = work[o:o + 1], o + 1
     hint = work[o:o + 2]
 
@@ -254,22 +255,28 @@ def grouped_step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
         p = start[g]
         wo = woff[g]
         stop = start[g + 1]
-        last = start[g]  # rows [start, last) have a slack bound at the last step's Z0
+        # rows [start, last) are known: their slack at the last step's Z0 was at least
+        # slack[p] - drift[g], and each moved by at most ||Z0_P - Z0_P(last step)|| since (unit
+        # rows), so drift[g] grows by that. While a bound keeps a row's slack above reach + margin
+        # it needs no evaluation (offset < -margin, level 0, no crossing before kappa); when
+        # every known row's does (least[g]), the group's known rows are passed at once.
+        last = start[g]
+        shift = 0.0
         if remembered:
             last = int(known[g])
-            moved[g] = _distance(cols, c0, width, z_group, previous)
+            shift = drift[g] + _distance(cols, c0, width, z_group, previous)
+        drift[g] = shift
+        lowest = np.inf
+        if last > p and least[g] - shift > reach + margin:
+            lowest = least[g]
+            wo += (last - p) * width
+            p = last
         while p < stop and not (h[p] > bound):
-            if p < last:
-                # the row moved by at most ||Z0_P - Z0_P(last step)|| (unit rows): while its
-                # bound keeps it below -(reach + margin) it needs no evaluation (offset < -margin,
-                # level 0, no crossing before kappa)
-                lower = slack[p] - moved[g]
-                if lower > reach + margin:
-                    slack[p] = lower
-                    level[p] = 0.0
-                    p += 1
-                    wo += width
-                    continue
+            if p < last and slack[p] - shift > reach + margin:
+                lowest = min(lowest, slack[p])
+                p += 1
+                wo += width
+                continue
             # four rows at a time while all four are within the radius (sorted by h) and new
             batch = 4 if p + 3 < stop and p >= last and not (h[p + 3] > bound) else 1
             if batch == 4:
@@ -283,6 +290,8 @@ def grouped_step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
                     stats[0] = evaluated + 1
                     return 0.0, False
                 _store_row(p, value, offset, h, slack, level, coefficient_a)
+                slack[p] += shift
+                lowest = min(lowest, slack[p])
                 if coefficient_a[p] + reach >= 0.0:
                     coefficient_b[p], coefficient_c[p] = _two_dots(w, wo, width, l_group, q_group)
                     if exact:
@@ -299,6 +308,7 @@ def grouped_step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
                 wo += width
                 evaluated += 1
         scanned[g] = p
+        least[g] = lowest
     if not moving:
         for s in range(r):
             v_out[s] = v_out[s] + direction_extended[reference_index[s]]
@@ -320,15 +330,18 @@ def grouped_step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
             reach = REACH_FACTOR * kappa * (r1 + kappa * r2)
             _gather(cols, c0, width, lifted0, linear, quadratic, z_group, l_group, q_group)
             last = int(known[g]) if remembered else start[g]
+            shift = drift[g]
+            lowest = least[g]
             while p < start[g + 1] and not (h[p] > bound):
-                if p < last and slack[p] - moved[g] > reach + margin:
-                    slack[p] -= moved[g]  # as above: a bound keeps it from crossing
-                    level[p] = 0.0
+                if p < last and slack[p] - shift > reach + margin:
+                    lowest = min(lowest, slack[p])  # as above: a bound keeps it from crossing
                     p += 1
                     wo += width
                     continue
                 value = _dot(w, wo, width, z_group)
                 _store_row(p, value, value - h[p], h, slack, level, coefficient_a)
+                slack[p] += shift
+                lowest = min(lowest, slack[p])
                 if coefficient_a[p] + reach >= 0.0:
                     coefficient_b[p], coefficient_c[p] = _two_dots(w, wo, width, l_group, q_group)
                     root = first_crossing_row(coefficient_a[p], coefficient_b[p],
@@ -342,6 +355,7 @@ def grouped_step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
                 wo += width
                 evaluated += 1
             scanned[g] = p
+            least[g] = lowest
         hint[0] = binding if kappa < 1.0 else -1.0  # for the next step (a speed-up only)
         hint[1] = binding_group
     else:
@@ -379,9 +393,19 @@ def grouped_step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
                     reach = REACH_FACTOR * (r1 + r2)  # every trial is at k <= 1
                     _gather(cols, c0, width, lifted0, linear, quadratic, z_group, l_group,
                             q_group)
+                    last = int(known[g]) if remembered else start[g]
+                    shift = drift[g]
+                    lowest = least[g]
                     while p < start[g + 1] and not (h[p] > bound):
+                        if p < last and slack[p] - shift > reach + margin:
+                            lowest = min(lowest, slack[p])  # passes every trial (as above)
+                            p += 1
+                            wo += width
+                            continue
                         value = _dot(w, wo, width, z_group)
                         _store_row(p, value, value - h[p], h, slack, level, coefficient_a)
+                        slack[p] += shift
+                        lowest = min(lowest, slack[p])
                         evaluated += 1
                         if coefficient_a[p] + reach >= 0.0:
                             coefficient_b[p], coefficient_c[p] = _two_dots(
@@ -397,6 +421,7 @@ def grouped_step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
                         if not passes:
                             break
                     scanned[g] = p
+                    least[g] = lowest
                 g += 1
             if iteration == -1:
                 if passes:
@@ -444,8 +469,12 @@ def grouped_step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
             wo = woff[g]
             p = start[g]
             stop = int(scanned[g])
+            shift = drift[g]
+            if least[g] - shift > reach:  # every scanned row's bound clears the distance
+                wo += (stop - p) * width
+                p = stop
             while p < stop:
-                if slack[p] <= reach:
+                if slack[p] - shift <= reach:
                     allowance = min(level[p] + roundoff, tol)
                     if _dot(w, wo, width, z_group) - h[p] - allowance > 0.0:
                         inside = False

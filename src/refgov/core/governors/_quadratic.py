@@ -416,6 +416,6 @@ def grouped_tables(
         np.array([bisection_tol, margin, tol, roundoff, shrink], dtype=float)[:GROUPED_REAL_HEADER],
         np.asarray(decay, dtype=float), h[order], weights,
     ])
-    work = np.zeros(6 * m + 8 * size + 3 * (n + 1) + 6 * len(groups) + 7)
+    work = np.zeros(6 * m + 8 * size + 3 * (n + 1) + 7 * len(groups) + 7)
     work[-2] = -1.0  # no binding row yet
     return ints, reals, work
