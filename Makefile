@@ -22,7 +22,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 # numba's on-disk cache, filled once after the install (and again when a kernel's source
 # changes): the first demo, test or command then loads machine code instead of compiling it.
 WARM_STAMP := $(VENV)/.numba-warm
-KERNEL_SOURCES := $(wildcard src/refgov/core/governors/_*kernels.py src/refgov/flight/_compiled_*.py)
+KERNEL_SOURCES := $(wildcard src/refgov/core/governors/_*kernel*.py src/refgov/flight/_compiled_*.py)
 
 $(WARM_STAMP): $(STAMP) $(KERNEL_SOURCES)
 	MPLBACKEND=Agg $(BIN)/python -m refgov.jobs.warm

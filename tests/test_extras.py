@@ -79,3 +79,11 @@ def test_announce_compiling_says_it_once_when_numba_has_no_cache(tmp_path, capsy
     lines = capsys.readouterr().err.splitlines()
     assert lines == ["refgov: compiling the test kernels with numba (first run only, then cached; "
                      "a few seconds)"]
+
+
+def test_the_warm_up_without_numba_says_there_is_nothing_to_compile(monkeypatch, capsys) -> None:  # noqa: ANN001
+    from refgov.jobs import warm
+
+    monkeypatch.setattr(warm, "available", lambda module: False)
+    assert warm.main() == 0
+    assert capsys.readouterr().out == "refgov: numba is not installed (refgov[fast]): nothing to compile\n"

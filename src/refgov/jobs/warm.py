@@ -3,7 +3,7 @@
 ``python -m refgov.jobs.warm`` builds the default design (from the design cache when it is
 there), and runs each compiled piece a command needs once, on a short flight: the governor's
 step, the compiled design and nonlinear loops (campaigns) and their judging, the command
-governor's search. A later command then loads the machine code instead of compiling it (the
+governor's search, and the sorted-cache step the tests compare the governor's step with. A later command then loads the machine code instead of compiling it (the
 first ``refgov simulate paper-c`` on a fresh cache compiles for several seconds). Without numba
 (no ``refgov[fast]``) there is nothing to compile and it says so.
 """
@@ -44,6 +44,12 @@ def warm() -> float:
     compiled.fly_nonlinear(params, trajectory, s0, 0.05, policy)
     command = CommandGovernor.from_set(design.Z)
     command.step(np.zeros(6), np.zeros(2), np.array([3.0, -3.0]))  # the command governor's search
+    # the sorted-slack-cache step, the grouped step's cross-check (the tests call it)
+    from refgov.core.governors._cached_kernel import governor_step
+
+    arrays, cache, settings, stats = policy.governor.kernel_arguments()
+    governor_step(*arrays[:11], np.zeros(6), np.zeros(2), np.zeros(2), *cache, *settings,
+                  np.empty(2), stats)
     return time.perf_counter() - start
 
 
