@@ -112,3 +112,33 @@ def test_remembered_slack_bounds_skip_rows_and_change_no_answer(default_design, 
     assert 0.0 < kappa < 1.0  # the walk binds
     if method == "exact":  # the bisection's rows are bounded for every trial up to k = 1: few skip
         assert np.mean(remembered[1:]) < 0.5 * np.mean(reset[1:])
+
+
+@pytest.mark.parametrize("method", ["exact", "bisection"])
+def test_more_patterns_than_groups_merge_and_keep_the_bits(method: str) -> None:
+    """300 random sparse rows (about 300 sparsity patterns, more than MAX_ROW_GROUPS): the
+    patterns beyond the limit share one dense group whose zeros add exact zeros, so the answers
+    are still the cached kernel's bit for bit."""
+    from refgov.core.governors._quadratic import MAX_ROW_GROUPS
+    from refgov.core.governors.polynomial import PolynomialReferenceGovernor
+    from refgov.core.lifting import monomial_basis
+
+    rng = np.random.default_rng(4)
+    basis = monomial_basis(8, 2)
+    rows = rng.normal(size=(300, basis.size)) * (rng.random((300, basis.size)) < 0.3)
+    z0 = 0.1 * rng.normal(size=8)
+    bounds = rows @ basis.lift(z0) + rng.uniform(0.05, 1.0, size=300)
+    governor = PolynomialReferenceGovernor(rows, bounds, basis, [3, 7], 0.98, kappa_method=method,
+                                           backend="numba")
+    assert len(row_groups(governor.H, governor.h)) == MAX_ROW_GROUPS
+    x0, v_prev = np.delete(z0, [3, 7]), z0[[3, 7]]
+    binding = 0
+    for _ in range(200):
+        x = x0 + rng.normal(0.0, 1e-4, 6)  # near the interior point: mostly admissible, binding
+        v_nom = v_prev + rng.normal(0.0, 1.0, 2)
+        v, kappa, admissible = governor.step_trusted(x, v_prev, v_nom)
+        v_old, kappa_old, admissible_old = _cached_step(governor, (x, v_prev, v_nom))
+        assert (kappa, admissible) == (kappa_old, admissible_old) and np.array_equal(v, v_old)
+        binding += 0.0 < kappa < 1.0
+        v_prev = v if admissible else v_prev
+    assert binding >= 100
