@@ -9,9 +9,12 @@ from refgov.base import constants
 from refgov.base.errors import ConfigError, InfeasibleStartError
 
 
-@pytest.fixture(scope="module")
-def governor(default_design):  # noqa: ANN001, ANN201
-    governor = default_design.reference_governor("exact")
+@pytest.fixture(scope="module", params=["numba", "numpy"])
+def governor(default_design, request):  # noqa: ANN001, ANN201
+    """Both kappa steps: the compiled one (decay 1) and the NumPy one."""
+    if request.param == "numba":
+        pytest.importorskip("numba")
+    governor = default_design.reference_governor("exact", request.param)
     governor.start_method = "segment"
     return governor
 

@@ -339,6 +339,7 @@ class PolynomialReferenceGovernor:
             self.H, self.h, *self._kernel_arrays[4:10], self.decay,
             (bisection, tol, iterations, margin, membership, roundoff, shrink))
         self._kernel = _numba_kernels.grouped_step
+        self._unit_decay_reals: np.ndarray | None = None  # the start-up's tables (decay 1)
         # Compile the kernel (or load it from numba's on-disk cache) now, at construction, not
         # inside the first control step; the warm-up's cache entry is then forgotten.
         r = self.reference_index.size
@@ -682,6 +683,22 @@ class PolynomialReferenceGovernor:
             )
         return min(candidates, key=lambda v: float(np.sum((v - target) ** 2))).copy()
 
+    def _kappa_from(self, x: np.ndarray, anchor: np.ndarray, target: np.ndarray) -> tuple[float, bool]:
+        """``_largest_kappa(x, anchor, target)``'s contract: the compiled step with the decay 1
+        (its ``v_base`` is then ``anchor`` itself) when there is one, else the NumPy path."""
+        if self._kernel is None:
+            return self._largest_kappa(x, anchor, target)
+        from refgov.core.governors._numba_kernels import GROUPED_REAL_HEADER
+
+        ints, reals, work = self._grouped
+        if self._unit_decay_reals is None:
+            self._unit_decay_reals = reals.copy()
+            self._unit_decay_reals[GROUPED_REAL_HEADER:GROUPED_REAL_HEADER + anchor.size] = 1.0
+        v = np.empty(anchor.size)
+        kappa, admissible = self._kernel(ints, self._unit_decay_reals, work, x, anchor, target, v,
+                                         self._kernel_stats)
+        return float(kappa), bool(admissible)
+
     def _start_on_segment(self, x: np.ndarray, target: np.ndarray, v_guess: Any | None) -> np.ndarray:
         """The start-up's fast method (``start_method = "segment"``): the update law from an anchor.
 
@@ -690,7 +707,8 @@ class PolynomialReferenceGovernor:
         the one closest to ``v_nom`` is returned. No solver, a bounded cost: per anchor two
         membership tests and one kappa (a few hundred microseconds in numpy).
 
-        Why the answer is admissible: ``_largest_kappa`` returns ``admissible`` only when every
+        Why the answer is admissible: the kappa step (NumPy or compiled, the same contract)
+        returns ``admissible`` only when every
         row holds at ``kappa = 0`` (``H_i Z(a) - h_i <= MEMBERSHIP_TOL``), and its kappa passed the
         final check of the real lifted point ``Z(a + kappa d)`` on every row the slack bound does
         not prove strictly inside (each within ``min(level_i + ROUNDOFF_SLACK, MEMBERSHIP_TOL)``,
@@ -710,7 +728,7 @@ class PolynomialReferenceGovernor:
         for anchor in anchors:
             if self._violation(self.compose(x, anchor)) > 0.0:
                 continue
-            kappa, admissible = self._largest_kappa(x, anchor, target)
+            kappa, admissible = self._kappa_from(x, anchor, target)
             v = _segment_point(anchor, target - anchor, kappa)
             if admissible and self._violation(self.compose(x, v)) <= 0.0:
                 candidates.append(v)
