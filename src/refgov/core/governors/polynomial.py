@@ -630,7 +630,7 @@ class PolynomialReferenceGovernor:
         anchors = [s for s in starts if self._violation(self.compose(x_array, s)) <= 0.0]
         candidates: list[np.ndarray] = []
         for anchor in anchors:  # the governor's own move from an admissible start
-            kappa, _ = self._largest_kappa(x_array, anchor, target)
+            kappa, _ = self._kappa_from(x_array, anchor, target)
             candidates.append(_segment_point(anchor, target - anchor, kappa))
             starts.extend(anchor + s * (target - anchor) for s in (0.5, 0.9))
         starts.extend(candidates)
@@ -671,7 +671,7 @@ class PolynomialReferenceGovernor:
                     break  # nothing in the set is closer by more than the gap (_start: certificate)
             else:
                 for anchor in anchors:
-                    kappa, _ = self._largest_kappa(x_array, anchor, v)
+                    kappa, _ = self._kappa_from(x_array, anchor, v)
                     candidates.append(_segment_point(anchor, v - anchor, kappa))
         candidates = [
             v for v in candidates if self._violation(self.compose(x_array, v)) <= 0.0
