@@ -139,7 +139,14 @@ class PolynomialReferenceGovernor:
     The exact method returns the largest kappa whose whole segment ``[0, kappa]`` satisfies
     this, checked on the lifted point and shrunk if round-off left it beyond. The bisection returns the lower end of its final bracket, which is admissible
     but, when the admissible kappas are not an interval, may lie beyond a gap.
+
+    A governor keeps scratch and bounds between steps (speed-ups only): one governor per thread.
     """
+
+    #: The start-up (:meth:`initialise`) when ``v_nom`` is not admissible: ``"minimise"``, the
+    #: paper's closest admissible reference (multi-start SLSQP, a few ms), or ``"segment"``, the
+    #: update law's exact kappa from an admissible anchor (:meth:`_start_on_segment`, < 1 ms).
+    start_method: str = "minimise"
 
     def __init__(
         self,
@@ -280,6 +287,7 @@ class PolynomialReferenceGovernor:
 
     def _setup_kernel(self) -> None:
         """Arrays of the compiled step (imported lazily: numba is optional)."""
+        from refgov.base.extras import announce_compiling
         from refgov.core.governors import _numba_kernels
 
         rows = self._rows
@@ -292,7 +300,6 @@ class PolynomialReferenceGovernor:
             if len(t) == 2 and t[0] in references and t[1] in references
         ]
         m, size = self.H.shape
-        self._kernel = _numba_kernels.governor_step
         sparse = scipy.sparse.csr_matrix(self.H)  # ~21 % nonzero on the quadrotor's set
         self._kernel_arrays = (
             sparse.indptr.astype(np.int64),
@@ -326,9 +333,17 @@ class PolynomialReferenceGovernor:
             _quadratic.ROOT_SHRINK_START,
         )
         self._kernel_stats = np.zeros(2, dtype=np.int64)
+        # the step itself: the grouped static scan (the C export's layout), three packed arrays
+        bisection, tol, iterations, _, _, margin, membership, roundoff, shrink = self._kernel_settings
+        self._grouped = _quadratic.grouped_tables(
+            self.H, self.h, *self._kernel_arrays[4:10], self.decay,
+            (bisection, tol, iterations, margin, membership, roundoff, shrink))
+        self._kernel = _numba_kernels.grouped_step
+        self._unit_decay_reals: np.ndarray | None = None  # the start-up's tables (decay 1)
         # Compile the kernel (or load it from numba's on-disk cache) now, at construction, not
         # inside the first control step; the warm-up's cache entry is then forgotten.
         r = self.reference_index.size
+        announce_compiling("the governor's step", self._kernel)
         self.step_trusted(np.zeros(self.state_index.size), np.zeros(r), np.zeros(r))
         self.reset_cache()
 
@@ -338,14 +353,19 @@ class PolynomialReferenceGovernor:
         Returns
         -------
         tuple or None
-            ``(arrays, cache, settings, stats)``: the calling convention of
-            :func:`refgov.core.governors._numba_kernels.governor_step` is ``governor_step(*arrays, x,
-            v_prev, v_nom, *cache, *settings, v_out, stats)``. ``cache`` is this governor's own
-            slack cache, updated in place (so both paths share it). None without the numba backend.
+            ``(arrays, cache, settings, stats)``. The step is
+            :func:`refgov.core.governors._numba_kernels.grouped_step`, called as
+            ``grouped_step(*arrays[11:14], x, v_prev, v_nom, v_out, stats)`` (its tables and its
+            scratch, this governor's own). ``arrays[:11]``, ``cache`` and ``settings`` are those of
+            the sorted-slack-cache kernel
+            :func:`~refgov.core.governors._numba_kernels.governor_step` (``governor_step(
+            *arrays[:11], x, v_prev, v_nom, *cache, *settings, v_out, stats)``), which gives the
+            same answers. None without the numba backend.
         """
         if self._kernel is None:
             return None
-        return self._kernel_arrays, self._kernel_cache, self._kernel_settings, self._kernel_stats
+        return (self._kernel_arrays + self._grouped, self._kernel_cache, self._kernel_settings,
+                self._kernel_stats)
 
     def reset_cache(self) -> None:
         """Forget the slack cache (a pure speed-up: the answers do not depend on it)."""
@@ -353,6 +373,7 @@ class PolynomialReferenceGovernor:
             self._rows.invalidate()
         if self._kernel is not None:
             self._kernel_cache[3][0] = 0
+            self._grouped[2][-3:] = (0.0, -1.0, 0.0)  # the grouped step: no memory, no hint
 
     # -- helpers -----------------------------------------------------------------------------
 
@@ -518,10 +539,9 @@ class PolynomialReferenceGovernor:
         """
         if self._kernel is not None:
             v = np.empty(self.reference_index.size)
-            kappa, admissible = self._kernel(
-                *self._kernel_arrays, x, v_prev, v_nom, *self._kernel_cache,
-                *self._kernel_settings, v, self._kernel_stats,
-            )
+            ints, reals, work = self._grouped
+            kappa, admissible = self._kernel(ints, reals, work, x, v_prev, v_nom, v,
+                                             self._kernel_stats)
             return v, kappa, admissible
         v_base = self.decay * v_prev
         kappa, admissible = self._largest_kappa(x, v_base, v_nom)
@@ -602,13 +622,15 @@ class PolynomialReferenceGovernor:
             raise ConfigError("v_nom must be finite at the start: the initialisation moves towards it")
         if self._violation(self.compose(x_array, target)) <= 0.0:
             return target.copy()
+        if self.start_method == "segment":
+            return self._start_on_segment(x_array, target, v_guess)
         starts = [target, np.zeros(r)]
         if v_guess is not None:
             starts.insert(1, _as_vector(v_guess, r, "v_guess"))
         anchors = [s for s in starts if self._violation(self.compose(x_array, s)) <= 0.0]
         candidates: list[np.ndarray] = []
         for anchor in anchors:  # the governor's own move from an admissible start
-            kappa, _ = self._largest_kappa(x_array, anchor, target)
+            kappa, _ = self._kappa_from(x_array, anchor, target)
             candidates.append(_segment_point(anchor, target - anchor, kappa))
             starts.extend(anchor + s * (target - anchor) for s in (0.5, 0.9))
         starts.extend(candidates)
@@ -649,7 +671,7 @@ class PolynomialReferenceGovernor:
                     break  # nothing in the set is closer by more than the gap (_start: certificate)
             else:
                 for anchor in anchors:
-                    kappa, _ = self._largest_kappa(x_array, anchor, v)
+                    kappa, _ = self._kappa_from(x_array, anchor, v)
                     candidates.append(_segment_point(anchor, v - anchor, kappa))
         candidates = [
             v for v in candidates if self._violation(self.compose(x_array, v)) <= 0.0
@@ -658,5 +680,62 @@ class PolynomialReferenceGovernor:
             raise InfeasibleStartError(
                 "no admissible reference for the initial state: lift(z(x, v)) is outside the "
                 f"admissible set for every v tried (x = {np.array2string(x_array, precision=4)})"
+            )
+        return min(candidates, key=lambda v: float(np.sum((v - target) ** 2))).copy()
+
+    def _kappa_from(self, x: np.ndarray, anchor: np.ndarray, target: np.ndarray) -> tuple[float, bool]:
+        """``_largest_kappa(x, anchor, target)``'s contract: the compiled step with the decay 1
+        (its ``v_base`` is then ``anchor`` itself) when there is one, else the NumPy path."""
+        if self._kernel is None:
+            return self._largest_kappa(x, anchor, target)
+        from refgov.core.governors._numba_kernels import GROUPED_REAL_HEADER
+
+        ints, reals, work = self._grouped
+        if self._unit_decay_reals is None:
+            self._unit_decay_reals = reals.copy()
+            self._unit_decay_reals[GROUPED_REAL_HEADER:GROUPED_REAL_HEADER + anchor.size] = 1.0
+        v = np.empty(anchor.size)
+        kappa, admissible = self._kernel(ints, self._unit_decay_reals, work, x, anchor, target, v,
+                                         self._kernel_stats)
+        return float(kappa), bool(admissible)
+
+    def _start_on_segment(self, x: np.ndarray, target: np.ndarray, v_guess: Any | None) -> np.ndarray:
+        """The start-up's fast method (``start_method = "segment"``): the update law from an anchor.
+
+        For each anchor ``a`` (``v_guess`` if given, then 0) with ``(x, a)`` admissible, the exact
+        largest kappa of :meth:`_largest_kappa` towards ``v_nom`` gives ``a + kappa (v_nom - a)``;
+        the one closest to ``v_nom`` is returned. No solver, a bounded cost: per anchor two
+        membership tests and one kappa (a few hundred microseconds in numpy).
+
+        Why the answer is admissible: the kappa step (NumPy or compiled, the same contract)
+        returns ``admissible`` only when every
+        row holds at ``kappa = 0`` (``H_i Z(a) - h_i <= MEMBERSHIP_TOL``), and its kappa passed the
+        final check of the real lifted point ``Z(a + kappa d)`` on every row the slack bound does
+        not prove strictly inside (each within ``min(level_i + ROUNDOFF_SLACK, MEMBERSHIP_TOL)``,
+        so within the tolerance), shrinking kappa until it does (kappa = 0, the anchor itself,
+        passes). So ``H Z - h <= MEMBERSHIP_TOL`` on every row: the governor's definition of
+        admissible. Each candidate is tested once more on all rows (one product) before it is
+        accepted, so round-off in the bound cannot let an outside point through either.
+
+        Raises
+        ------
+        InfeasibleStartError
+            If no anchor is admissible for ``x``.
+        """
+        anchors = ([] if v_guess is None else [_as_vector(v_guess, target.size, "v_guess")])
+        anchors.append(np.zeros(target.size))
+        candidates = []
+        for anchor in anchors:
+            if self._violation(self.compose(x, anchor)) > 0.0:
+                continue
+            kappa, admissible = self._kappa_from(x, anchor, target)
+            v = _segment_point(anchor, target - anchor, kappa)
+            if admissible and self._violation(self.compose(x, v)) <= 0.0:
+                candidates.append(v)
+        if not candidates:
+            raise InfeasibleStartError(
+                "no admissible reference for the initial state: neither the anchor "
+                f"{'v_guess nor ' if v_guess is not None else ''}0 is admissible "
+                f"(x = {np.array2string(x, precision=4)}); start-up 'minimise' searches further"
             )
         return min(candidates, key=lambda v: float(np.sum((v - target) ** 2))).copy()
