@@ -39,8 +39,8 @@ def test_choices_are_case_insensitive(tmp_path: Path, capsys: pytest.CaptureFixt
 
 
 @pytest.mark.parametrize(("args", "line"), [
-    (["--plant", "nonlinea"], "refgov: error: --plant must be one of design, nonlinear, rotorpy; "
-                              "got 'nonlinea'; did you mean 'nonlinear'?"),
+    (["--plant", "nonlinea"], "refgov: error: --plant must be one of design, nonlinear, rotorpy, "
+                              "crazyflow; got 'nonlinea'; did you mean 'nonlinear'?"),
     (["--kappa", "newton"], "refgov: error: --kappa must be one of exact, bisection; got 'newton'."),
     (["--seed", "-1"], "refgov: error: --seed must be >= 0; got '-1'."),
     (["--seed", "x"], "refgov: error: --seed must be an integer; got 'x'."),

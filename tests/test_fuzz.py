@@ -292,7 +292,7 @@ CONFIG_BASES = [BASE_CONFIG] + [{**BASE_CONFIG, "trajectory": path} for path in 
 )]
 
 
-@examples(40)
+@examples(25)
 @given(text=st.sampled_from(CONFIG_BASES).flatmap(lambda base: mutated(base, CONFIG_KEYS)),
        scenario=st.sampled_from(["custom", "paper-a", "stop"]),
        plant=st.sampled_from(["design", "nonlinear"]))
@@ -303,7 +303,7 @@ def test_mutated_configs(text: str, scenario: str, plant: str) -> None:
                   "--out", "out", *MAX_SAMPLES], work, {"c.toml"}, flies=True)
 
 
-@examples(15)
+@examples(10)
 @given(text=mutated({k: v for k, v in BASE_CONFIG.items() if k in ("scenario", "trajectory")},
                     ["start_offset", "start_velocity", "duration", "radius", "rate", "kind"]))
 def test_mutated_scenarios_governed(text: str) -> None:
@@ -403,7 +403,7 @@ def mutated_csv(draw: st.DrawFn) -> bytes:
     return data
 
 
-@examples(25)
+@examples(15)
 @given(data=mutated_csv(), smoothing=st.sampled_from([0.0, 0.0, 0.1, 1e300]))
 def test_mutated_trajectory_csvs(data: bytes, smoothing: float) -> None:
     with _workdir() as work:

@@ -394,8 +394,12 @@ def test_ctrl_c_to_the_process_group_of_a_journaled_job_prints_one_line(job: str
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-@pytest.mark.parametrize("job", ["simulate", "demo", "robust", "compare", "campaign", "sweep"])
+@pytest.mark.parametrize(("job", "signum", "status"), [
+    # Each job once, the two signals in turn (every job meets both in the random-moment test).
+    ("simulate", signal.SIGINT, 130), ("demo", signal.SIGTERM, 143), ("robust", signal.SIGINT, 130),
+    ("compare", signal.SIGTERM, 143), ("campaign", signal.SIGINT, 130), ("sweep", signal.SIGTERM, 143),
+    ("campaign", signal.SIGTERM, 143),
+])
 def test_a_signal_to_the_process_group_prints_one_line(job: str, signum: int, status: int,
                                                        tmp_path: Path) -> None:
     """Ctrl-C (SIGINT) or SIGTERM (a session's end, a supervisor's stop) to the whole group,
