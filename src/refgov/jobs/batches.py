@@ -101,6 +101,13 @@ def connect(scheduler: str | None, workers: int, client: Any, *,
             # interrupted.
             silence_logs=logging.CRITICAL,
         )
+    # silence_logs quiets the cluster's handler while it runs, but an interrupted job's client
+    # still logs its closed comms ("Batched Comm Closed", a CommClosedError traceback) on the
+    # way out: this process's distributed loggers stay quiet until the job has closed cleanly.
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)
+    closed = False
     try:
         c = Client(cluster)
         c.register_plugin(QuietWarnings(), name="refgov-quiet-warnings")
@@ -108,8 +115,11 @@ def connect(scheduler: str | None, workers: int, client: Any, *,
             yield c, "local"
         finally:
             c.close()
+        closed = True
     finally:
         cluster.close()
+        if closed:
+            quiet.setLevel(level)
 
 
 try:  # the class must live at module level for the workers to unpickle it

@@ -314,6 +314,8 @@ def compute_tilt_design(
             settled = (settled and need[0] <= delta[0] and need[1] <= delta[1] and need_accel <= accel
                        and need_horizontal <= horizontal)
             # Grow the assumptions past what they imply (rounded up: the same rows on every machine).
+            # In the round that settles, delta may still grow by up to 2 %: the reach keeps the
+            # delta it was built with (>= what is needed), the margins below the grown one.
             delta = (float(bound_up(max(delta[0], 1.02 * need[0]))), float(bound_up(max(delta[1], 1.02 * need[1]))))
             accel = float(bound_up(max(accel, 1.02 * need_accel)))
             horizontal = float(bound_up(max(horizontal, 1.02 * need_horizontal)))
@@ -381,7 +383,7 @@ def compute_tilt_design(
                  "coning_rad2_s": 0.0, "speeds_mps": [float(deriv.values[0]), float(deriv.values[4])],
                  "psi_bar_rad": float(fb.region.psi), "r_bar_rad_s": float(fb.region.r),
                  **({} if sampled is None else {"sampled_inner_loop": {
-                     "period_s": sampled.period, "rate_channel_rad_s2": list(delta),
+                     "period_s": sampled.period, "rate_channel_rad_s2": [float(bounds.lon[2]), float(bounds.lat[2])],
                      "held_torque_drift_rad_s3": list(sampled.drift), "tilt_accel_rad_s2": accel,
                      "yaw_input_rad_s2": sampled.yaw_input, "vertical_input_mps2": sampled.vertical_input}}),
                  "seconds": time.perf_counter() - start},

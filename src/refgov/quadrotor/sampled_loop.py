@@ -136,7 +136,8 @@ def law_rate_bounds(params: QuadrotorParameters, rates: np.ndarray) -> tuple[flo
     moving = np.ones(8)
     moving[[3, 7]] = 0.0
     r = np.asarray(rates, dtype=float) * moving
-    return float(np.abs(K_lon) @ r), float(np.abs(K_lat) @ r)
+    # Elementwise products and NumPy's own sum (no BLAS): the same bits on every machine.
+    return float(np.sum(np.abs(K_lon) * r)), float(np.sum(np.abs(K_lat) * r))
 
 
 def sampled_loop_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, float],
