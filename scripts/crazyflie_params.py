@@ -50,7 +50,9 @@ def campaign(fields: dict) -> str:
     robust = ", ".join(f"{k} = {v!r}".replace("'", '"') for k, v in ROBUST.items())
     return (
         "count = 200\nseed = 29\nduration_s = 10.0\n"
-        'plants = ["design", "nonlinear", "crazyflow"]\n'
+        # Not the design plant: it would fly the tilt design's coordinates (tangents), which
+        # the campaign's judge reads as Euler angles (docs/crazyflow.md).
+        'plants = ["nonlinear", "crazyflow"]\n'
         f"designs = [{{ {robust} }}]\n\n[parameters]\n" + _toml(fields)
         + '\n[trajectory]\nkinds = ["circle", "ramp", "lemniscate", "waypoints"]\n'
         f"circle = {{ radius = {pair(1.0, 2.5, size)}, rate = {pair(0.5, 2.5, rate)} }}\n"
