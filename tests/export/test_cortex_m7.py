@@ -21,8 +21,8 @@ from refgov.export.verify import (
 
 #: The issue's budgets for the minimal float32 export (instructions per refgov_step on a
 #: replayed paper-c flight; flash and RAM of the governor).
-MEDIAN_INSTRUCTIONS = 40_000
-WORST_INSTRUCTIONS = 150_000
+MEDIAN_INSTRUCTIONS = 30_000
+WORST_INSTRUCTIONS = 40_000
 MINIMAL_FLASH_BYTES = 128 * 1024
 FULL_FLASH_BYTES = 300 * 1024
 RAM_BYTES = 4 * 1024

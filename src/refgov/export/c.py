@@ -144,6 +144,41 @@ def _group_rows(H: np.ndarray) -> list[tuple[tuple[int, ...], list[int]]]:
     return _quadratic.row_groups(H, np.zeros(H.shape[0]))
 
 
+#: A group gets a weighted radius (rounding.py, step 5b) only with this many rows per column:
+#: below it the rows do not outline a body whose shape is worth a matrix.
+WEIGHTING_MIN_ROWS_PER_COLUMN = 4
+
+
+def _weighting(rows: np.ndarray, bounds: np.ndarray) -> np.ndarray | None:
+    """``L``, float32 upper triangular with ``L^T L = Q = sum_i (H_i / h_i)(H_i / h_i)^T``, or None.
+
+    ``{Z : Z^T Q Z <= 1}`` follows the group's polytope ``{H_i Z <= h_i}`` far better than a
+    ball, so ``||L Z_P||`` skips many more rows than ``||Z_P||``. Any invertible ``L`` is sound
+    (its exact float32 values are what the thresholds use), so only reproducibility matters
+    here: the sums are ``math.fsum`` (correctly rounded) and the Cholesky factor is written out
+    in plain float64 operations in a fixed order, not LAPACK's, whose blocking depends on the
+    BLAS build; the exported bytes stay the same everywhere. None for small groups, for a bound
+    ``h_i <= 0`` and for a factor whose pivot is not clearly positive.
+    """
+    import math
+
+    count, width = rows.shape
+    if width < 2 or count < WEIGHTING_MIN_ROWS_PER_COLUMN * width or not np.all(bounds > 0.0):
+        return None
+    scaled = [[float(v) / float(b) for v in row] for row, b in zip(rows, bounds)]
+    Q = [[math.fsum(r[a] * r[c] for r in scaled) for c in range(width)] for a in range(width)]
+    U = [[0.0] * width for _ in range(width)]
+    largest = max(Q[a][a] for a in range(width))
+    for a in range(width):
+        pivot = Q[a][a] - math.fsum(U[c][a] * U[c][a] for c in range(a))
+        if not pivot > 1e-9 * largest:
+            return None
+        U[a][a] = math.sqrt(pivot)
+        for c in range(a + 1, width):
+            U[a][c] = (Q[a][c] - math.fsum(U[e][a] * U[e][c] for e in range(a))) / U[a][a]
+    return np.array(U, dtype=np.float32)
+
+
 def _round_f32_down_array(values: Sequence[Fraction]) -> np.ndarray:
     return np.array([rounding.round_down_f32(v) for v in values], dtype=np.float32)
 
@@ -196,7 +231,13 @@ def generate_c(design_or_set: Any, precision: str = "float32") -> CExport:
     quadratic_columns = [j for j in range(size) if reference_degree[j] == 2]
 
     float32 = precision == "float32"
+    box_lower = box_upper = magnitudes = None
     if float32:
+        try:
+            box_lower, box_upper = rounding.outward_box_f32(fields.box_lower, fields.box_upper)
+        except ValueError as exc:  # a box beyond float32's range (a hostile --sets file)
+            raise ConfigError(f"set: its box holds {exc}; export it with --precision float64") from None
+        magnitudes = rounding.monomial_magnitudes(exponents, box_lower, box_upper)
         thresholds_all = rounding.skip_thresholds(H, h)
     else:
         thresholds_all = h.copy()  # unit rows, reference point 0: the slack is h
@@ -205,6 +246,17 @@ def generate_c(design_or_set: Any, precision: str = "float32") -> CExport:
     groups: list[RowGroup] = []
     offset = 0
     for columns, rows in _group_rows(H):
+        weighting = None
+        if float32 and magnitudes is not None:
+            weighting = _weighting(H[rows][:, list(columns)], h[rows])
+        if weighting is not None and magnitudes is not None:
+            # the radius ||L Z_P|| (rounding.py, step 5b): thresholds of the weighted norm
+            L_full = np.zeros((len(columns), size))
+            L_full[:, list(columns)] = weighting
+            e = rounding.row_error_bounds(L_full, L_full.astype(np.float32), [columns] * len(columns),
+                                          list(degrees), magnitudes)
+            thresholds_all[rows] = rounding.weighted_skip_thresholds(
+                rounding.weighted_norms_squared(weighting, H[rows][:, list(columns)]), h[rows], sum(e))
         rows_sorted = sorted(rows, key=lambda i: (float(thresholds_all[i]), i))
         start = len(order)
         order.extend(rows_sorted)
@@ -212,6 +264,7 @@ def generate_c(design_or_set: Any, precision: str = "float32") -> CExport:
             columns=columns, start=start, stop=len(order), offset=offset,
             linear=tuple(q for q, j in enumerate(columns) if j in linear_columns),
             quadratic=tuple(q for q, j in enumerate(columns) if j in quadratic_columns),
+            weighting=None if weighting is None else tuple(tuple(float(x) for x in r) for r in weighting),
         ))
         offset += len(columns) * len(rows)
     order_array = np.array(order, dtype=int)
@@ -222,14 +275,8 @@ def generate_c(design_or_set: Any, precision: str = "float32") -> CExport:
     dtype = np.float32 if float32 else np.float64
     weights = np.concatenate([H_stored[g.start : g.stop][:, list(g.columns)].reshape(-1)
                               for g in groups]).astype(dtype)
-    box_lower = box_upper = None
     errors = np.zeros(m)
-    if float32:
-        try:
-            box_lower, box_upper = rounding.outward_box_f32(fields.box_lower, fields.box_upper)
-        except ValueError as exc:  # a box beyond float32's range (a hostile --sets file)
-            raise ConfigError(f"set: its box holds {exc}; export it with --precision float64") from None
-        magnitudes = rounding.monomial_magnitudes(exponents, box_lower, box_upper)
+    if float32 and magnitudes is not None:
         H32 = H_stored.astype(np.float32)
         exact_errors = rounding.row_error_bounds(H_stored, H32, coded, list(degrees), magnitudes)
         errors = np.array([float(e) for e in exact_errors])

@@ -58,6 +58,9 @@ class RowGroup:
     linear, quadratic
         Positions in ``columns`` of the coordinates that move linearly / quadratically along the
         segment (monomials with one / two reference factors).
+    weighting
+        float32: the upper-triangular ``L`` of the group's radius ``||L Z_P||`` (rounding.py,
+        step 5b), or None for ``||Z_P||``.
     """
 
     columns: tuple[int, ...]
@@ -66,6 +69,7 @@ class RowGroup:
     offset: int
     linear: tuple[int, ...]
     quadratic: tuple[int, ...]
+    weighting: tuple[tuple[float, ...], ...] | None = None
 
     @property
     def rows(self) -> int:
@@ -232,6 +236,39 @@ def _loads(prefix: str, array: str, columns: Sequence[int]) -> str:
     return " ".join(f"const refgov_real {prefix}{q} = {array}[{j}];" for q, j in enumerate(columns))
 
 
+def _weighted_terms(s: _Settings, g: RowGroup, names: dict[int, str]) -> list[str]:
+    """``(L v)_a`` for the vector with ``names[q]`` at position ``q`` of the group (0 elsewhere)."""
+    assert g.weighting is not None
+    out = []
+    for a, row in enumerate(g.weighting):
+        terms = [f"{s.lit(row[q])} * {names[q]}" for q in sorted(names) if q >= a and row[q] != 0.0]
+        if terms:
+            out.append(" + ".join(terms))
+    return out
+
+
+def _weighted_norm(s: _Settings, g: RowGroup, names: dict[int, str], prefix: str) -> tuple[str, str]:
+    """Statements and the C expression of ``||L v||`` (``"0"`` when ``v`` has no entries)."""
+    terms = _weighted_terms(s, g, names)
+    if not terms:
+        return "", s.lit(0.0)
+    lines = " ".join(f"const refgov_real {prefix}{a} = {t};" for a, t in enumerate(terms))
+    return lines, _norm([f"{prefix}{a}" for a in range(len(terms))])
+
+
+def _radius_function(s: _Settings, g: RowGroup, k: int) -> str:
+    """``refgov_radius_k(Z)``: the group's weighted radius ``||L Z_P||`` (rounding.py, step 5b)."""
+    lines, norm = _weighted_norm(s, g, {q: f"z{q}" for q in range(len(g.columns))}, "y")
+    return (f"/* group {k}: ||L Z_P||, the radius its thresholds are for (rounding.py, step 5b) */\n"
+            f"static refgov_real refgov_radius_{k}(const refgov_real *Z)\n{{\n"
+            f"    {_loads('z', 'Z', g.columns)}\n    {lines}\n    return {norm};\n}}\n")
+
+
+def _radius(g: RowGroup, k: int, Z: str, names: Sequence[str]) -> str:
+    """The C expression of the group's radius at the lifted point ``Z`` (loaded as ``names``)."""
+    return f"refgov_radius_{k}({Z})" if g.weighting is not None else _norm(names)
+
+
 def _group_functions(s: _Settings, g: RowGroup, k: int) -> str:
     """The point test, the search and the final re-check of one group, as C functions."""
     width = len(g.columns)
@@ -241,17 +278,26 @@ def _group_functions(s: _Settings, g: RowGroup, k: int) -> str:
     y_loads = ("\n    " + _loads("y", "Z0", g.columns)) if levels else ""
     row_test = _row_test(s, width, "z", "        ")
     where = dict(k=k, start=g.start, stop=g.stop, offset=g.offset, width=width, z_loads=z_loads)
-    out = [_fill("group_check.c.in", **where, columns=", ".join(map(str, g.columns)),
+    out = [_radius_function(s, g, k)] if g.weighting is not None else []
+    out += [_fill("group_check.c.in", **where, columns=", ".join(map(str, g.columns)),
                  z0_param=", const refgov_real *Z0" if levels else "", y_loads=y_loads, row_test=row_test)]
     z_names = [f"z{q}" for q in range(width)]
-    r0 = _norm(z_names)
+    r0 = _radius(g, k, "Z", z_names)
     if not _moving(g):
         out.append(_fill("group_scan_fixed.c.in", **where, r0=r0, dot=_dot("w", z_names)))
         return "".join(out)
     l_index = [s.linear_columns.index(g.columns[q]) for q in g.linear]
     q_index = [s.quadratic_columns.index(g.columns[q]) for q in g.quadratic]
+    search_bound = "REFGOV_F * (r0 + k * (r1 + k * r2)) + REFGOV_SKIP_MARGIN"
+    weighted = ""
+    if g.weighting is not None:
+        # the search's radius in the weighted norm too: ||L Z(k)|| <= ||L Z0|| + k ||L B1|| + k^2 ||L B2||
+        l_lines, w1 = _weighted_norm(s, g, {q: f"l{q}" for q in g.linear}, "a")
+        q_lines, w2 = _weighted_norm(s, g, {q: f"q{q}" for q in g.quadratic}, "c")
+        weighted = f"    {l_lines} {q_lines}\n    const refgov_real w1 = {w1}, w2 = {w2};\n"
+        search_bound = "REFGOV_F * (r0 + k * (w1 + k * w2)) + REFGOV_SKIP_MARGIN"
     out.append(_fill(
-        "group_scan_moving.c.in", **where, r0=r0, dot=_dot("w", z_names), zero=lit(0.0),
+        "group_scan_moving.c.in", **where, r0=r0, dot=_dot("w", z_names), zero=lit(0.0), weighted=weighted,
         l_loads=" ".join(f"const refgov_real l{q} = B1[{i}];" for q, i in zip(g.linear, l_index)),
         q_loads=" ".join(f"const refgov_real q{q} = B2[{i}];" for q, i in zip(g.quadratic, q_index)),
         r1=_norm([f"l{q}" for q in g.linear]),
@@ -259,7 +305,7 @@ def _group_functions(s: _Settings, g: RowGroup, k: int) -> str:
         b_expr=" + ".join(f"w[{q}] * l{q}" for q in g.linear) or lit(0.0),
         c_expr=" + ".join(f"w[{q}] * q{q}" for q in g.quadratic) or lit(0.0),
         a_expr="s - refgov_h_search[p]" if s.float32 else "offset",
-        search_bound="REFGOV_F * (r0 + k * (r1 + k * r2)) + REFGOV_SKIP_MARGIN"))
+        search_bound=search_bound))
     moving_columns = [g.columns[q] for q in g.linear]
     out.append(_fill(
         "group_recheck.c.in", **where, r0=r0, y_loads=y_loads, row_test=row_test,
@@ -309,7 +355,7 @@ def source_text(s: _Settings, table_text: str, has_search: bool, has_box: bool) 
             phase1.append(f"if (refgov_scan_{k}(Z0, slack) < 0)\n"
                           "    return refgov_fallback(v_base, v, kappa);")
     point_checks = [
-        f"if (!refgov_check_{k}(Z{z0_arg}, REFGOV_F * {_norm([f'Z[{j}]' for j in g.columns])}"
+        f"if (!refgov_check_{k}(Z{z0_arg}, REFGOV_F * {_radius(g, k, 'Z', [f'Z[{j}]' for j in g.columns])}"
         " + REFGOV_SKIP_MARGIN))\n    return 0;"
         for k, g in enumerate(s.groups)]
     compose = [f"z[{i}] = x[{q}];" for q, i in enumerate(s.state_index)] + [

@@ -80,6 +80,17 @@ float literals only (no promotion to double).
    has ``h_i - H_i Zf >= (hc_i - s_i) - D > L(S_i) - D > 0``. Rows
    that were not evaluated at ``z0`` get the test of step 5 at ``zf`` (and step 4 if needed).
 
+5b. **Weighted radii.** A group may carry an upper-triangular float32 matrix ``L`` (its
+   ``w`` columns; exact as stored), and then the radius is ``||L Z_P||`` instead of ``||Z_P||``:
+   with ``g_i = L^-T H_i`` (exact, :func:`weighted_norms_squared`),
+   ``H_i Z = g_i . (L Z_P) <= ||g_i|| ||L Z_P||``. The code computes ``y_a = fl(sum_j L_aj Zh_j)``,
+   a dot product like a row's, so step 4 with ``H = Ht = L`` gives ``|y_a - (L Z)_a| <= e_a``
+   and ``||L Z_P|| <= ||y|| + E`` with ``E = sum_a e_a``; step 5's argument on ``y`` gives
+   ``||y|| <= q + 2 tiny``. The thresholds fold ``E`` in: ``t_i`` is the largest float32 with
+   ``(t_i + 2 tiny + E)^2 ||g_i||^2 <= h_i^2`` (:func:`weighted_skip_thresholds`), so a row with
+   ``t_i > q`` has ``H_i Z < ||g_i|| (t_i + 2 tiny + E) <= h_i``. ``L`` itself (how it was found)
+   does not enter the argument: any invertible ``L`` is sound, a good one skips more rows.
+
 So every row is either skipped, and holds by step 5 or 6, or evaluated, and holds by step 4: a
 point the float32 code calls admissible is admissible in exact arithmetic. A point outside the
 box is never called admissible (step 1). The bound is pessimistic (it uses the box, not the
@@ -101,6 +112,8 @@ __all__ = [
     "SLACK_CODE_MAX",
     "SLACK_CODE_OFFSET",
     "UNIT_ROUNDOFF",
+    "weighted_norms_squared",
+    "weighted_skip_thresholds",
     "distance_constants",
     "gamma",
     "row_norm_bound",
@@ -331,6 +344,72 @@ def skip_thresholds(H: np.ndarray, h: np.ndarray) -> np.ndarray:
             continue
         # candidate from float64, then walk down until (t + margin)^2 ||H_i||^2 <= h_i^2
         t = round_down_f32(Fraction(float(h[i]) / math.sqrt(float(norm_squared))))
+        while (Fraction(float(t)) + margin) ** 2 * norm_squared > bound**2:
+            t = _next_f32(t, -math.inf)
+        thresholds[i] = t
+    return thresholds
+
+
+def weighted_norms_squared(L32: np.ndarray, rows: np.ndarray) -> list[Fraction]:
+    """``||g_i||^2`` of step 5b, exact: ``g_i = L^-T H_i`` by forward substitution in rationals.
+
+    Parameters
+    ----------
+    L32 : numpy.ndarray, shape (w, w)
+        The stored upper-triangular float32 matrix (its diagonal nonzero).
+    rows : numpy.ndarray, shape (m, w)
+        The exact (float64) rows on the group's columns.
+
+    Returns
+    -------
+    list of Fraction
+
+    Raises
+    ------
+    ValueError
+        If ``L32`` is not upper triangular with a nonzero diagonal.
+    """
+    w = L32.shape[0]
+    L = [[Fraction(float(L32[a, j])) for j in range(w)] for a in range(w)]
+    if any(L[a][a] == 0 for a in range(w)) or any(L[a][j] != 0 for a in range(w) for j in range(a)):
+        raise ValueError("the weighting is not upper triangular with a nonzero diagonal")
+    out = []
+    for row in np.asarray(rows, dtype=float):
+        g: list[Fraction] = []
+        for j in range(w):  # L^T g = H_i, L^T lower triangular
+            rest = Fraction(float(row[j])) - sum((L[a][j] * g[a] for a in range(j) if L[a][j]), Fraction(0))
+            g.append(rest / L[j][j])
+        out.append(sum((x * x for x in g), Fraction(0)))
+    return out
+
+
+def weighted_skip_thresholds(norms_squared: Sequence[Fraction], h: np.ndarray,
+                             offset: Fraction) -> np.ndarray:
+    """``t_i`` of step 5b: the largest float32 with ``(t_i + 2 tiny + E)^2 ||g_i||^2 <= h_i^2``.
+
+    Rows with ``h_i <= 2 tiny + E`` can never be skipped: their threshold is ``-FLT_MAX``.
+
+    Parameters
+    ----------
+    norms_squared : sequence of Fraction
+        ``||g_i||^2`` (:func:`weighted_norms_squared`).
+    h : numpy.ndarray, shape (m,)
+        The exact bounds.
+    offset : Fraction
+        ``E`` of step 5b (the rounding of the weighted coordinates).
+
+    Returns
+    -------
+    numpy.ndarray of float32
+    """
+    margin = 2 * TINY + offset
+    thresholds = np.empty(len(norms_squared), dtype=np.float32)
+    for i, norm_squared in enumerate(norms_squared):
+        bound = Fraction(float(h[i]))
+        if bound <= margin or norm_squared == 0:
+            thresholds[i] = np.float32(-_F32_MAX) if bound <= margin else np.float32(_F32_MAX)
+            continue
+        t = round_down_f32(Fraction(float(h[i]) / math.sqrt(float(norm_squared))) - margin)
         while (Fraction(float(t)) + margin) ** 2 * norm_squared > bound**2:
             t = _next_f32(t, -math.inf)
         thresholds[i] = t

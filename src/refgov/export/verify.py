@@ -151,10 +151,12 @@ def _stack_bound(su_file: Path) -> int:
 
     levels = [
         ("refgov_point", "refgov_final", "refgov_scan_", "refgov_fallback", "refgov_finite",
+         "refgov_radius_",
          "refgov_max", "refgov_min"),
         ("refgov_check_", "refgov_recheck_", "refgov_root", "refgov_slack_code", "refgov_in_box",
+         "refgov_radius_",
          "refgov_max", "refgov_min"),
-        ("refgov_max", "refgov_min", "refgov_reach_code"),
+        ("refgov_max", "refgov_min", "refgov_reach_code", "refgov_radius_"),
     ]
     unknown = [n for n in usage if not n.startswith(("refgov_step", "refgov_is_admissible",
                                                      *levels[0], *levels[1], *levels[2]))]
