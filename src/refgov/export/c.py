@@ -14,6 +14,10 @@ state that changes between calls:
   ``t_i <= r0 + k (r1 + k r2) + margin`` are evaluated. Worst case: every row, once at ``k = 0``,
   once more for the crossing search, and once per final check; the final check runs at most
   ``2 + log2(1 / (8 eps))`` times (the shrink doubles each time), 22 in float32, 52 in float64.
+- float32: a group with at least :data:`WEIGHTING_MIN_ROWS_PER_COLUMN` rows per coordinate
+  measures the radius as ``||L Z_P||`` (``L^T L = sum_i H_i H_i^T / h_i^2``, the polytope's
+  shape) with thresholds ``h_i / ||L^-T H_i||`` (:mod:`refgov.export.rounding`, step 5b): the
+  ellipsoid skips about three quarters of the rows the ball evaluated, same answers.
 
 ``float64`` reproduces the Python governor (``constants.MEMBERSHIP_TOL``, the level rule, the
 round-off allowance). ``float32`` is sound in exact arithmetic: rows are compared with bounds
