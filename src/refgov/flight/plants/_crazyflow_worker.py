@@ -17,13 +17,14 @@ force and torques, for the tests), ``fly_own`` (crazyflow's own controller on a 
 
 from __future__ import annotations
 
-import math
 import os
 import pickle
 import sys
 from typing import Any
 
 import numpy as np
+
+from refgov.flight.plants.quaternions import native_from_quaternion, quaternion_xyzw
 
 #: Our rotor i (:func:`refgov.quadrotor.thrust.rotor_positions`, layout "x") is crazyflow's
 #: rotor CF_ORDER.index(i): crazyflow's rotors 1-4 sit at (L, -L), (-L, -L), (-L, L), (L, L)
@@ -34,26 +35,7 @@ CF_ORDER: tuple[int, ...] = (1, 2, 3, 0)
 
 def quat_to_native12(pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, w: np.ndarray) -> np.ndarray:
     """crazyflow's state to ``[x, y, z, v_x, v_y, v_z, phi, theta, psi, p, q, r]`` (ZYX Euler)."""
-    qx, qy, qz, qw = (float(a) for a in quat)
-    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
-    r31 = 2.0 * (qx * qz - qw * qy)
-    r32 = 2.0 * (qy * qz + qw * qx)
-    r33 = 1.0 - 2.0 * (qx * qx + qy * qy)
-    r21 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    theta = -math.asin(max(-1.0, min(1.0, r31)))
-    return np.array([pos[0], pos[1], pos[2], vel[0], vel[1], vel[2], math.atan2(r32, r33), theta,
-                     math.atan2(r21, r11), w[0], w[1], w[2]], dtype=float)
-
-
-def quaternion_xyzw(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Unit quaternion ``[x, y, z, w]`` of ``Rz(psi) Ry(theta) Rx(phi)``."""
-    cf, sf = math.cos(phi / 2), math.sin(phi / 2)
-    ct, st = math.cos(theta / 2), math.sin(theta / 2)
-    cp, sp = math.cos(psi / 2), math.sin(psi / 2)
-    return np.array([sf * ct * cp - cf * st * sp, cf * st * cp + sf * ct * sp,
-                     cf * ct * sp - sf * st * cp, cf * ct * cp + sf * st * sp])
+    return native_from_quaternion(pos, vel, quat, w)
 
 
 class _Runner:

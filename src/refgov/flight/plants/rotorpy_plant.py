@@ -33,6 +33,7 @@ import numpy as np
 from refgov.base.errors import ConfigError, RefgovError
 from refgov.flight.plants.base import FlightRecord, PlantInterval, record_from_intervals
 from refgov.flight.plants.nonlinear import InnerLoop
+from refgov.flight.plants.quaternions import native_from_quaternion, quaternion_xyzw
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.tilt_loop import tilt_design_state
 
@@ -136,32 +137,7 @@ def make_rotorpy_vehicle(
 
 def _native12(state: dict[str, np.ndarray]) -> np.ndarray:
     """RotorPy state dict to ``[x, y, z, v_x, v_y, v_z, phi, theta, psi, p, q, r]`` (ZYX Euler)."""
-    qx, qy, qz, qw = (float(a) for a in state["q"])
-    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
-    r31 = 2.0 * (qx * qz - qw * qy)
-    r32 = 2.0 * (qy * qz + qw * qx)
-    r33 = 1.0 - 2.0 * (qx * qx + qy * qy)
-    r21 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    theta = -math.asin(max(-1.0, min(1.0, r31)))
-    phi = math.atan2(r32, r33)
-    psi = math.atan2(r21, r11)
-    x, v, w = state["x"], state["v"], state["w"]
-    return np.array([x[0], x[1], x[2], v[0], v[1], v[2], phi, theta, psi, w[0], w[1], w[2]], dtype=float)
-
-
-def _quaternion_xyzw(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Unit quaternion ``[x, y, z, w]`` of ``Rz(psi) Ry(theta) Rx(phi)``."""
-    cf, sf = math.cos(phi / 2), math.sin(phi / 2)
-    ct, st = math.cos(theta / 2), math.sin(theta / 2)
-    cp, sp = math.cos(psi / 2), math.sin(psi / 2)
-    return np.array([
-        sf * ct * cp - cf * st * sp,
-        cf * st * cp + sf * ct * sp,
-        cf * ct * sp - sf * st * cp,
-        cf * ct * cp + sf * st * sp,
-    ])  # fmt: skip
+    return native_from_quaternion(state["x"], state["v"], state["q"], state["w"])
 
 
 def _engine(X12: np.ndarray) -> np.ndarray:
@@ -281,7 +257,7 @@ class RotorPyPlant:
         self.state = {
             "x": np.array([x, y, self.inner.z_ref]),
             "v": np.array([vx, vy, 0.0]),
-            "q": _quaternion_xyzw(phi, theta, 0.0),
+            "q": quaternion_xyzw(phi, theta, 0.0),
             "w": np.array([pr, q, 0.0]),
             "wind": np.zeros(3),
             "rotor_speeds": np.full(4, hover),
