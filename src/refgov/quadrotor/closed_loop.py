@@ -26,8 +26,10 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.core.systems import zoh_discretise
 
 __all__ = [
+    "LAG_INDEX",
     "augmented_generator",
     "closed_loop_matrices",
+    "lagged_closed_loop_matrices",
     "design_system",
     "discretise_closed_loop",
     "plant_closed_loop",
@@ -136,21 +138,73 @@ def discretise_closed_loop(
     return Ad_lon, Bd_lon, Ad_lat, Bd_lat
 
 
-def design_system(params: QuadrotorParameters) -> np.ndarray:
+#: Positions of the lag states ``a_lon``, ``a_lat`` in a lagged design state (after the paper's 8).
+LAG_INDEX: tuple[int, int] = (8, 9)
+
+
+def lagged_closed_loop_matrices(
+    params: QuadrotorParameters, motor_lag: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The velocity loops (20), (31) with first-order motors: ``X = [v, theta, q, a]``.
+
+    The angular acceleration is the lag state ``a`` (``q' = a``), which follows the torque law
+    of Eqs. (19), (29) with the motors' time constant: ``a' = (u(X, v) - a) / tau_m``, ``u`` the
+    law's ``q'`` row of :func:`closed_loop_matrices`. Identical first-order lags on the four
+    rotors commute with the (constant, linear) mixer, so the collective and the three torques
+    lag alike and one state per axis carries the pitch (roll) channel.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    motor_lag : float
+        ``tau_m``, s (> 0).
+
+    Returns
+    -------
+    A_lon, B_lon, A_lat, B_lat : ndarray
+        Shapes (4, 4), (4, 1), (4, 4), (4, 1).
+    """
+    tau = float(motor_lag)
+    if not (tau > 0.0 and np.isfinite(tau)):
+        raise RefgovError(f"the motor lag must be a positive time constant, got {motor_lag!r}")
+    A_lon, B_lon, A_lat, B_lat = closed_loop_matrices(params)
+    out = []
+    for A, B in ((A_lon, B_lon), (A_lat, B_lat)):
+        A4 = np.zeros((4, 4))
+        A4[:2, :3] = A[:2]
+        A4[2, 3] = 1.0
+        A4[3, :3] = A[2] / tau
+        A4[3, 3] = -1.0 / tau
+        B4 = np.zeros((4, 1))
+        B4[3, 0] = B[2, 0] / tau
+        out += [A4, B4]
+    return out[0], out[1], out[2], out[3]
+
+
+def design_system(params: QuadrotorParameters, motor_lag: float | None = None) -> np.ndarray:
     """The discrete 8-state design model ``z(k+1) = A_z z(k)`` of the governor.
 
     ``z = [v_x, theta, q, v_lon, v_y, phi, p, v_lat]``: each closed loop discretised exactly over
     ``Ts`` with ``v`` held (ZOH, Eq. 35), and the fallback reference
     ``v(k+1) = decay_factor * v(k)`` (Eq. 36, see :attr:`QuadrotorParameters.decay_factor`).
+    With ``motor_lag`` (``tau_m``, s) the loops are :func:`lagged_closed_loop_matrices` and the
+    state gains the lag states at :data:`LAG_INDEX`: ``z = [..., v_lat, a_lon, a_lat]`` (10).
 
     Returns
     -------
-    ndarray, shape (8, 8)
+    ndarray, shape (8, 8), or (10, 10) with a motor lag
     """
-    Ad_lon, Bd_lon, Ad_lat, Bd_lat = discretise_closed_loop(params)
-    Az = np.zeros((8, 8))
-    for (i0, i1, i2), Ad, Bd, iv in ((Z_LON, Ad_lon, Bd_lon, 3), (Z_LAT, Ad_lat, Bd_lat, 7)):
-        idx = [i0, i1, i2]
+    if motor_lag is None:
+        Ad_lon, Bd_lon, Ad_lat, Bd_lat = discretise_closed_loop(params)
+        axes = ((list(Z_LON), Ad_lon, Bd_lon, 3), (list(Z_LAT), Ad_lat, Bd_lat, 7))
+        n = 8
+    else:
+        A_lon, B_lon, A_lat, B_lat = lagged_closed_loop_matrices(params, motor_lag)
+        axes = ((list(Z_LON) + [LAG_INDEX[0]], *zoh_discretise(A_lon, B_lon, params.Ts), 3),
+                (list(Z_LAT) + [LAG_INDEX[1]], *zoh_discretise(A_lat, B_lat, params.Ts), 7))
+        n = 10
+    Az = np.zeros((n, n))
+    for idx, Ad, Bd, iv in axes:
         Az[np.ix_(idx, idx)] = Ad
         Az[idx, iv] = Bd[:, 0]
         Az[iv, iv] = params.decay_factor

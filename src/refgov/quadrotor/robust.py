@@ -88,7 +88,7 @@ from refgov.base.errors import ConfigError, DisturbanceTooLargeError
 from refgov.core.lifting import minimal_basis
 from refgov.core.monomials import monomial_basis, monomial_bounds
 from refgov.base.options import Lifting, choose
-from refgov.quadrotor.closed_loop import closed_loop_matrices, design_system
+from refgov.quadrotor.closed_loop import LAG_INDEX, closed_loop_matrices, design_system, lagged_closed_loop_matrices
 from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.model import Z_LAT, Z_LON
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -286,40 +286,62 @@ def design_bounds(
 
 
 # ---------------------------------------------------------------------------- the design model
-def _axis_generators(params: QuadrotorParameters) -> list[tuple[tuple[int, ...], np.ndarray, np.ndarray, int]]:
-    """Per axis: design-state indices of ``X``, ``A``, ``B`` (continuous, Eqs. 20, 31), reference index."""
-    A_lon, B_lon, A_lat, B_lat = closed_loop_matrices(params)
-    return [(Z_LON, A_lon, B_lon, 3), (Z_LAT, A_lat, B_lat, 7)]
+def _axis_generators(params: QuadrotorParameters, lag: float | None = None,
+                     ) -> list[tuple[tuple[int, ...], np.ndarray, np.ndarray, int]]:
+    """Per axis: design-state indices of ``X``, ``A``, ``B`` (continuous, Eqs. 20, 31), reference index.
+
+    With a motor ``lag`` (``tau_m``, s) the axes are those of
+    :func:`refgov.quadrotor.closed_loop.lagged_closed_loop_matrices`, ``X = [v, theta, q, a]``,
+    their lag states at :data:`refgov.quadrotor.closed_loop.LAG_INDEX`.
+    """
+    if lag is None:
+        A_lon, B_lon, A_lat, B_lat = closed_loop_matrices(params)
+        return [(Z_LON, A_lon, B_lon, 3), (Z_LAT, A_lat, B_lat, 7)]
+    A_lon, B_lon, A_lat, B_lat = lagged_closed_loop_matrices(params, lag)
+    return [(Z_LON + (LAG_INDEX[0],), A_lon, B_lon, 3), (Z_LAT + (LAG_INDEX[1],), A_lat, B_lat, 7)]
 
 
-def intra_sample_map(params: QuadrotorParameters, tau: float) -> np.ndarray:
-    """``M_tau`` (8, 8): the design state at ``t_k + tau`` from the one at ``t_k``, ``v`` held.
+def state_size(lag: float | None = None) -> int:
+    """The design state's length: 8, or 10 with a motor lag's two lag states."""
+    return 8 if lag is None else 10
+
+
+def intra_sample_map(params: QuadrotorParameters, tau: float, lag: float | None = None) -> np.ndarray:
+    """``M_tau`` (n, n): the design state at ``t_k + tau`` from the one at ``t_k``, ``v`` held.
 
     Each axis is ``expm([[A, B], [0, 0]] tau)`` on ``[X; v]`` (the reference does not decay
-    inside a sample; the fallback ``v+ = beta v`` acts at the samples).
+    inside a sample; the fallback ``v+ = beta v`` acts at the samples). ``lag``: as
+    :func:`_axis_generators`.
     """
-    M = np.zeros((8, 8))
-    for idx, A, B, iv in _axis_generators(params):
-        block = np.zeros((4, 4))
-        block[:3, :3], block[:3, 3:] = A, B
+    n = state_size(lag)
+    M = np.zeros((n, n))
+    for idx, A, B, iv in _axis_generators(params, lag):
+        k = len(idx)
+        block = np.zeros((k + 1, k + 1))
+        block[:k, :k], block[:k, k:] = A, B
         E = expm(block * float(tau))
         rows = list(idx) + [iv]
         M[np.ix_(rows, rows)] = E
     return M
 
 
-def _reach(params: QuadrotorParameters, bounds: DisturbanceBounds, tau: float) -> Zonotope | None:
-    """The disturbance's reach over ``tau`` in design-state coordinates (None if zero)."""
+def _reach(params: QuadrotorParameters, bounds: DisturbanceBounds, tau: float,
+           lag: float | None = None) -> Zonotope | None:
+    """The disturbance's reach over ``tau`` in design-state coordinates (None if zero).
+
+    ``bounds.lon``, ``bounds.lat`` have one entry per coordinate of the axis (3, or 4 with a
+    ``lag``: the lag state's channel last)."""
     if tau <= 0.0 or not (np.any(bounds.lon > 0.0) or np.any(bounds.lat > 0.0)):
         return None
+    n = state_size(lag)
     parts = []
-    for (idx, A, _, _), dbar in zip(_axis_generators(params), (bounds.lon, bounds.lat)):
+    for (idx, A, _, _), dbar in zip(_axis_generators(params, lag), (bounds.lon, bounds.lat)):
         if np.any(dbar > 0.0):
-            Z = sampled_disturbance(A, np.eye(3), dbar, tau)
-            G = np.zeros((8, Z.generators.shape[1]))
+            Z = sampled_disturbance(A, np.eye(len(idx)), dbar, tau)
+            G = np.zeros((n, Z.generators.shape[1]))
             G[list(idx)] = Z.generators
             parts.append(G)
-    return Zonotope(np.zeros(8), np.hstack(parts))
+    return Zonotope(np.zeros(n), np.hstack(parts))
 
 
 # ---------------------------------------------------------------------------- derivative bounds
@@ -328,10 +350,11 @@ def _reach(params: QuadrotorParameters, bounds: DisturbanceBounds, tau: float) -
 TUBE_GRID_POINTS = 11
 
 
-def _design_flow(params: QuadrotorParameters) -> np.ndarray:
-    """``F`` (8, 8): ``z' = F z`` of the design model with ``v`` held (Eqs. 20, 31)."""
-    F = np.zeros((8, 8))
-    for idx, A, B, iv in _axis_generators(params):
+def _design_flow(params: QuadrotorParameters, lag: float | None = None) -> np.ndarray:
+    """``F`` (n, n): ``z' = F z`` of the design model with ``v`` held (Eqs. 20, 31)."""
+    n = state_size(lag)
+    F = np.zeros((n, n))
+    for idx, A, B, iv in _axis_generators(params, lag):
         rows = list(idx)
         F[np.ix_(rows, rows)] = A
         F[np.ix_(rows, [iv])] = B
@@ -353,20 +376,26 @@ class TubeExtremes:
     spacing: float
 
 
-def tube_extremes(params: QuadrotorParameters, polyhedron: Any, points: int = TUBE_GRID_POINTS) -> TubeExtremes:
+def tube_extremes(params: QuadrotorParameters, polyhedron: Any, points: int = TUBE_GRID_POINTS,
+                  lag: float | None = None) -> TubeExtremes:
     """Solve the LPs of :class:`TubeExtremes` on ``points`` instants of ``[0, Ts]``."""
     from refgov.core.sets.lp import maximise_each
 
-    F = _design_flow(params)
+    F = _design_flow(params, lag)
+    n = state_size(lag)
     rows = []
     taus = np.linspace(0.0, params.Ts, points)
     for tau in taus:
-        Mt = intra_sample_map(params, float(tau))
+        Mt = intra_sample_map(params, float(tau), lag)
         for order in (Mt, matmul(F, Mt), matmul(F, matmul(F, Mt))):
             rows += [order, -order]
     C = np.vstack(rows)
-    values = np.array([r.value for r in maximise_each(C, polyhedron.H, polyhedron.h)])
-    per = values.reshape(points, 3, 2, 8).max(axis=2).max(axis=0)  # (order, coordinate)
+    # Unit objectives, rescaled after: with motor lag, F^2 has entries ~1/tau_m^2, which HiGHS
+    # does not always solve as given (it ends "Not Set").
+    scale = np.linalg.norm(C, axis=1)
+    scale[scale == 0.0] = 1.0
+    values = np.array([r.value for r in maximise_each(C / scale[:, None], polyhedron.H, polyhedron.h)]) * scale
+    per = values.reshape(points, 3, 2, n).max(axis=2).max(axis=0)  # (order, coordinate)
     return TubeExtremes(value=np.maximum(per[0], 0.0), rate=np.maximum(per[1], 0.0),
                         curvature=np.maximum(per[2], 0.0), spacing=float(taus[1] - taus[0]))
 
@@ -423,7 +452,7 @@ def _thrust_terms(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray, 
 
 def derivative_bounds(
     params: QuadrotorParameters, spec: DisturbanceSpec, bounds: DisturbanceBounds,
-    extremes: TubeExtremes, step: float,
+    extremes: TubeExtremes, step: float, lag: float | None = None,
 ) -> DerivativeBounds:
     """Bounds of the state, its derivatives and the thrusts' derivatives inside a period.
 
@@ -450,28 +479,37 @@ def derivative_bounds(
     These hold for every disturbance within the bounds, whatever the state does: they need no
     assumption about where the state is between samples (the robust design's exit argument,
     module docstring, rests on that).
+
+    With a motor ``lag`` the lag states (:data:`refgov.quadrotor.closed_loop.LAG_INDEX`) get
+    values and rates but no curvature (their channel's derivative is not bounded; no row is
+    written in them), and the thrust polynomials do not involve them. The rate coordinates'
+    curvature then holds the lag channel's disturbance through ``|F| dbar`` (``q'' = a'``).
     """
     p = params
-    F = _design_flow(p)
+    n = state_size(lag)
+    F = _design_flow(p, lag)
     absF = np.abs(F)
-    dbar = np.zeros(8)
-    dbar[list(Z_LON)], dbar[list(Z_LAT)] = bounds.lon, bounds.lat
-    drate = np.zeros(8)
-    drate[list(Z_LON)], drate[list(Z_LAT)] = bounds.lon_rate, bounds.lat_rate
-    W = _reach(p, bounds, p.Ts)
-    G = W.generators if W is not None else np.zeros((8, 0))
+    (lon_idx, *_), (lat_idx, *_) = _axis_generators(p, lag)
+    dbar = np.zeros(n)
+    dbar[list(lon_idx)], dbar[list(lat_idx)] = bounds.lon, bounds.lat
+    drate = np.zeros(n)
+    drate[list(lon_idx)[:bounds.lon_rate.size]] = bounds.lon_rate  # the lag channel: none
+    drate[list(lat_idx)[:bounds.lat_rate.size]] = bounds.lat_rate
+    W = _reach(p, bounds, p.Ts, lag)
+    G = W.generators if W is not None else np.zeros((n, 0))
     FG = matmul(F, G)
     supp = [np.abs(G).sum(axis=1), np.abs(FG).sum(axis=1), np.abs(matmul(F, FG)).sum(axis=1)]
     half = 0.5 * extremes.spacing
     if float(np.max(np.abs(np.linalg.eigvals(half * absF)))) >= 1.0:
         raise ConfigError("the tube's time grid is too coarse for the design model's speed")
-    rates = solve(np.eye(8) - half * absF, extremes.rate + supp[1] + dbar)  # >= 0: Neumann
+    rates = solve(np.eye(n) - half * absF, extremes.rate + supp[1] + dbar)  # >= 0: Neumann
     values = extremes.value + supp[0] + half * rates
     curv = (extremes.curvature + supp[2] + matmul(absF, dbar) + drate
             + half * matmul(np.abs(matmul(F, F)), rates))
     smooth = [1, 2, 5, 6]
-    curv = np.where(np.isin(np.arange(8), smooth), curv, 0.0)
+    curv = np.where(np.isin(np.arange(n), smooth), curv, 0.0)
     linear, alpha, beta = _thrust_terms(p)
+    linear = np.hstack([linear, np.zeros((4, n - 8))])
     share = np.abs(_collective_share(p))
     wx, wy = spec.wind_max
     rough = (np.abs(linear[:, 0]) * rates[0] + np.abs(linear[:, 4]) * rates[4]
