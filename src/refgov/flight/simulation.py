@@ -142,10 +142,10 @@ class SimulationResult:
         Scenario name, when the run came from one.
     plant : str
         Name of the plant flown (``"design"``, ``"nonlinear"``, ``"rotorpy"``).
-    design_states : ndarray, shape (N, 8), or None
+    design_states : ndarray, shape (N, 8) or (N, 10), or None
         The states the governor saw, when the plant's inner loop is exact in other coordinates
-        than :attr:`s` (``inner_loop = "tilt"``: the tilt coordinates); None when they are
-        :attr:`s`.
+        than :attr:`s` (``inner_loop = "tilt"``: the tilt coordinates, and with motor lag the
+        two lag states); None when they are :attr:`s`.
     """
 
     params: QuadrotorParameters
@@ -311,12 +311,12 @@ def _check_vector(name: str, value: Any, n: int) -> np.ndarray:
     return arr
 
 
-def _measured(s: Any, plant: Any, t: float) -> np.ndarray:
-    """The plant's measured state as a finite (8,) array, or a RefgovError naming the plant."""
+def _measured(s: Any, plant: Any, t: float, size: int = 8) -> np.ndarray:
+    """The plant's measured state as a finite (size,) array, or a RefgovError naming the plant."""
     arr = np.asarray(s, dtype=float)
-    if arr.shape != (8,) or not np.all(np.isfinite(arr)):
+    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
         name = getattr(plant, "name", type(plant).__name__)
-        raise RefgovError(f"The {name!r} plant returned {arr!r} at t = {t:.6g} s; expected 8 finite numbers.")
+        raise RefgovError(f"The {name!r} plant returned {arr!r} at t = {t:.6g} s; expected {size} finite numbers.")
     return arr.copy()
 
 
@@ -445,14 +445,16 @@ def simulate(
 
     wall0 = clock()
     s = _measured(plant.reset(s0.copy()), plant, 0.0)
-    G = np.empty((N, 8)) if seen is not None and seen() is not None else None
+    first = None if seen is None else seen()
+    # A design state may carry more than the 8 paper coordinates (motor lag: 10).
+    G = None if first is None else np.empty((N, np.asarray(first).size))
     for k in range(N):
         if progress is not None and k % PROGRESS_EVERY_SAMPLES == 0:
             progress(k, N)
         S[k] = s
         if G is not None:
-            s = G[k] = _measured(seen(), plant, float(t[k]))
-        v_nom = Gs @ s + ff[k]  # Eqs. (22), (30) divided by k1
+            s = G[k] = _measured(seen(), plant, float(t[k]), G.shape[1])
+        v_nom = Gs @ s[:8] + ff[k]  # Eqs. (22), (30) divided by k1
         Vn[k] = v_nom
         if k == 0:
             c0 = clock()

@@ -59,7 +59,7 @@ from refgov.flight.plants.base import FlightRecord, PlantInterval, record_from_i
 from refgov.quadrotor.control import wrench_polynomial
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
-from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS, TiltLaw, tilt_design_state
+from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS, TiltLaw, tilt_acceleration, tilt_design_state
 
 __all__ = ["NonlinearPlant", "THRUST_LAWS", "euler_rotation", "native_to_engine", "engine_to_native"]
 
@@ -144,19 +144,20 @@ class InnerLoop:
                               "thrust_law = 'tilt-compensated' and rate_feedback = 'body' only.")
         # The commanded wrench, Eqs. (10), (11), (19), (29): the controller's one polynomial.
         self._wrench = np.ascontiguousarray(wrench_polynomial(params).coefficients)
-        self._tilt = TiltLaw(params, self.k_psi, self.k_r) if self.law == "tilt" else None
+        self._tilt = TiltLaw(params, self.k_psi, self.k_r, params.tau_m) if self.law == "tilt" else None
 
-    def wrench(self, X: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def wrench(self, X: np.ndarray, v: np.ndarray, applied: np.ndarray | None = None) -> np.ndarray:
         """``[m c, tau1, tau2, tau3]`` the inner loop commands at native state ``X`` (12,), N and N m.
 
         Torques from Eqs. (11), (19), (29) and (10) on the measured state (Euler pitch/roll, body
         rates), plus the yaw loop; ``m c`` from the altitude loop (``thrust_law``). With
-        ``inner_loop = "tilt"``: :class:`refgov.quadrotor.tilt_loop.TiltLaw`.
+        ``inner_loop = "tilt"``: :class:`refgov.quadrotor.tilt_loop.TiltLaw` (with the vehicle's
+        ``tau_m``, it takes the ``applied`` wrench and compensates the lag states' drift).
         """
         p = self.params
         x, y, z, vx, vy, vz, phi, theta, psi, pr, q, r = (float(a) for a in X)
         if self._tilt is not None:
-            return self._tilt.wrench(X, v, self.k_z * (self.z_ref - z) - self.k_vz * vz)
+            return self._tilt.wrench(X, v, self.k_z * (self.z_ref - z) - self.k_vz * vz, applied)
         if self.rate_feedback == "euler":
             # Feed back the Euler rates phi', theta' (exact kinematics) instead of the gyro's p, q.
             sf_, cf_ = math.sin(phi), math.cos(phi)
@@ -281,20 +282,29 @@ class NonlinearPlant:
         self._intervals: list[PlantInterval] = []
 
     # ------------------------------------------------------------------ the inner loop
-    def commanded_wrench(self, X: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """``[m c, tau1, tau2, tau3]`` commanded at native state ``X`` (12,): :meth:`InnerLoop.wrench`, N, N m."""
-        return self.inner.wrench(X, v)
+    def commanded_wrench(self, X: np.ndarray, v: np.ndarray, T_applied: np.ndarray | None = None) -> np.ndarray:
+        """``[m c, tau1, tau2, tau3]`` commanded at native state ``X`` (12,): :meth:`InnerLoop.wrench`, N, N m.
 
-    def rotor_commands(self, X: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ``T_applied``: the lagged rotor thrusts (with ``tau_m``; the tilt loop uses them)."""
+        return self.inner.wrench(X, v, None if T_applied is None else self._M @ T_applied)
+
+    def rotor_commands(self, X: np.ndarray, v: np.ndarray,
+                       T_applied: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Commanded rotor thrusts ``M_eff^-1 W`` (Eq. 32) and the applied ones, clipped to ``[0, T_max]``, N."""
-        T_cmd = self._Minv @ self.commanded_wrench(X, v)
+        T_cmd = self._Minv @ self.commanded_wrench(X, v, T_applied)
         return T_cmd, np.clip(T_cmd, 0.0, self.params.T_max)
 
     def design_state(self) -> np.ndarray | None:
-        """The state the governor and the nominal reference see (8,) when it is not the measured
+        """The state the governor and the nominal reference see when it is not the measured
         engine state: with the tilt loop, the tilt coordinates of
-        :func:`refgov.quadrotor.tilt_loop.tilt_design_state`; None for the paper's loop."""
-        return tilt_design_state(self._X) if self.inner_loop == "tilt" else None
+        :func:`refgov.quadrotor.tilt_loop.tilt_design_state` (8,), and with ``tau_m`` also the
+        lag states ``(t_x'', -t_y'')`` the applied torques give (10,); None for the paper's loop."""
+        if self.inner_loop != "tilt":
+            return None
+        z = tilt_design_state(self._X)
+        if self.tau_m is None:
+            return z
+        return np.concatenate([z, tilt_acceleration(self.params, self._X, (self._M @ self._T)[1:3])])
 
     # ------------------------------------------------------------------ dynamics
     def rhs(self, X: np.ndarray, T_applied: np.ndarray, wind: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
@@ -374,11 +384,11 @@ class NonlinearPlant:
         """Fly ``Ts`` s with the reference ``v`` (2,) held; return the measured engine state (8,)."""
         v = np.array(v, dtype=float)
         X0 = self._X.copy()
-        T_cmd0, T_app0 = self.rotor_commands(X0, v)
+        lag = self.tau_m
+        T_cmd0, T_app0 = self.rotor_commands(X0, v, None if lag is None else self._T)
         T_max = self.params.T_max
         Minv = self._Minv
         t0 = self._t
-        lag = self.tau_m
         if lag is not None:
             T_app0 = self._T.copy()  # what the motors deliver at the interval start
         Y0 = X0 if lag is None else np.concatenate([X0, self._T])
@@ -392,15 +402,18 @@ class NonlinearPlant:
 
         if self._n_inner == 0:
             def fun(t: float, Y: np.ndarray) -> np.ndarray:
-                return flow(t, Y, np.clip(Minv @ self.commanded_wrench(Y[:12], v), 0.0, T_max), t0)
+                T_app = None if lag is None else Y[12:]
+                return flow(t, Y, np.clip(Minv @ self.commanded_wrench(Y[:12], v, T_app), 0.0, T_max), t0)
 
             sol = self._integrate(fun, Y0, Ts)
             ode = sol.sol
 
             def dense(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                 tau = np.atleast_1d(np.asarray(tau, dtype=float))
-                Xs = ode(tau).T[:, :12]
-                T = np.array([Minv @ self.commanded_wrench(X, v) for X in Xs])
+                Ys = ode(tau).T
+                Xs = Ys[:, :12]
+                T = np.array([Minv @ self.commanded_wrench(Y[:12], v, None if lag is None else Y[12:])
+                              for Y in Ys])
                 return native_to_engine(Xs), T
 
             Y1 = sol.y[:, -1]
@@ -409,7 +422,8 @@ class NonlinearPlant:
             Y = Y0
             pieces, held = [], []
             for j in range(self._n_inner):
-                T_cmd, T_clip = (T_cmd0, np.clip(T_cmd0, 0.0, T_max)) if j == 0 else self.rotor_commands(Y[:12], v)
+                T_cmd, T_clip = ((T_cmd0, np.clip(T_cmd0, 0.0, T_max)) if j == 0 else
+                                 self.rotor_commands(Y[:12], v, None if lag is None else Y[12:]))
                 start = t0 + j * h
                 sol = self._integrate(lambda t, Z, T_clip=T_clip, start=start: flow(t, Z, T_clip, start), Y, h)
                 pieces.append(sol.sol)
