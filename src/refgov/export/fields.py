@@ -172,7 +172,7 @@ def _set_fields(design_or_set: Any) -> ExportSet:
     if isinstance(design_or_set, ExportSet):
         return design_or_set
     from refgov.export.provenance import quadrotor_provenance
-    from refgov.quadrotor.design import REFERENCE_INDEX, STATE_NAMES, TILT_STATE_NAMES, EnvelopeDesign
+    from refgov.quadrotor.design import REFERENCE_INDEX, STATE_NAMES, EnvelopeDesign
 
     if isinstance(design_or_set, EnvelopeDesign):
         d = design_or_set
@@ -185,8 +185,7 @@ def _set_fields(design_or_set: Any) -> ExportSet:
             H=d.Z.H, h=d.Z.h, exponents=exponents, reference_index=REFERENCE_INDEX,
             decay=np.asarray(d.params.decay_factor), lifting=d.lifting,
             fingerprint=d.params.fingerprint(), box_lower=lo, box_upper=hi,
-            state_names=(TILT_STATE_NAMES if getattr(d.disturbance, "inner_loop", "paper") == "tilt"
-                         else STATE_NAMES), sample_time=float(d.params.Ts),
+            state_names=d.state_names, sample_time=float(d.params.Ts),
             provenance=quadrotor_provenance(d.params, d.disturbance),
         )
     missing = [f for f in ("H", "h", "exponents", "reference_index", "decay", "lifting",

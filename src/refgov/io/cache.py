@@ -60,6 +60,7 @@ DESIGN_SOURCES: tuple[str, ...] = (
     "quadrotor/tilt_mismatch.py",
     "quadrotor/robust_tilt.py",
     "quadrotor/sampled_loop.py",
+    "quadrotor/motor_lag.py",
     "quadrotor/linear_design.py",
 )
 

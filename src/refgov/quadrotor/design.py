@@ -70,6 +70,9 @@ STATE_NAMES: tuple[str, ...] = ("v_x", "theta", "q", "v_lon", "v_y", "phi", "p",
 #: The same positions for a design of the tilt loop (``inner_loop = "tilt"``): the world-frame
 #: tilt tangents and their rates (:mod:`refgov.quadrotor.tilt_loop`) in place of the angles.
 TILT_STATE_NAMES: tuple[str, ...] = ("v_x", "t_x", "t_x'", "v_lon", "v_y", "-t_y", "-t_y'", "v_lat")
+#: ... and with motor lag (a vehicle with ``tau_m``), the two lag states after them: the tilt
+#: accelerations ``t_x''``, ``-t_y''`` the applied torques give (:mod:`refgov.quadrotor.motor_lag`).
+TILT_LAG_STATE_NAMES: tuple[str, ...] = TILT_STATE_NAMES + ("a_lon", "a_lat")
 
 #: Positions of the references v_lon, v_lat in the design state.
 REFERENCE_INDEX: tuple[int, int] = (3, 7)
@@ -125,7 +128,11 @@ class EnvelopeDesign:
     @property
     def state_names(self) -> tuple[str, ...]:
         """The names of the design state's coordinates."""
-        return STATE_NAMES if self.loop is None else self.loop.state_names
+        if self.loop is not None:
+            return self.loop.state_names
+        if getattr(self.disturbance, "inner_loop", "paper") == "tilt":
+            return TILT_LAG_STATE_NAMES if self.Z1.dynamics.shape[0] == 10 else TILT_STATE_NAMES
+        return STATE_NAMES
 
     @property
     def reference_index(self) -> tuple[int, ...]:
@@ -395,10 +402,12 @@ def _robust_design(params: QuadrotorParameters, lifting: str,
                    disturbance: DisturbanceSpec) -> EnvelopeDesign:
     from refgov.quadrotor.closed_loop import design_system
     from refgov.quadrotor.robust import compute_robust_design
+    from refgov.quadrotor.robust_tilt import design_lag
 
     set_z1, set_z, box_lo, box_hi, info = compute_robust_design(params, disturbance, lifting, progress)
     described = paper_loop(params)
-    Z1 = _from_moas("Z1", described, set_z1, design_system(params), np.eye(8, dtype=int))
+    A_z = design_system(params, design_lag(params, disturbance))
+    Z1 = _from_moas("Z1", described, set_z1, A_z, np.eye(A_z.shape[0], dtype=int))
     Z = _from_moas("Z", described, set_z, set_z.lifted_matrix, set_z.basis.exponents)
     return EnvelopeDesign(params, lifting, Z1, Z, box_lo, box_hi, robust=info)
 

@@ -37,10 +37,21 @@ within the same fixed point (which then also assumes ``|t''|`` and ``|v_h'|`` an
 ``w``'s Taylor margin (``(F z')_j``'s bound) plus ``delta h / 2``, and so do the thrust rows' rate
 terms.
 
+**Motor lag** (a vehicle with ``tau_m``): the design state gains the lag states ``a_lon =
+t_x''``, ``a_lat = -t_y''`` (:func:`refgov.quadrotor.closed_loop.lagged_closed_loop_matrices`,
+10 coordinates), whose channel carries the held-torque drift ``rho``; the collective's and the
+yaw torque's lag errors widen the velocity residuals and enter the altitude and yaw loops
+(:mod:`refgov.quadrotor.motor_lag`). The rows stay those of the *commanded* thrusts: a rotor's
+applied thrust is a convex combination of its past commands and its start (the hover thrust),
+so commands kept in ``[0, T_max]`` keep it there too. The fixed point then also assumes
+``|t''|``, ``|v_h'|`` and the two lag errors, and checks them.
+
 What the guarantee covers: the rigid body of :class:`refgov.flight.plants.nonlinear.NonlinearPlant`
 with ``inner_loop = "tilt"`` (continuous, or sampled at the design's ``inner_rate_hz`` with its
-commands held), ``A = B = 0``, started at rest with yaw 0 at its altitude reference, in any
-horizontal wind within ``wind_max``. Not covered: motor lag (``tau_m``), RotorPy's vehicle.
+commands held; or continuous with the vehicle's first-order motors ``tau_m``), ``A = B = 0``,
+started at rest with yaw 0 at its altitude reference (and the motors at the hover thrust), in
+any horizontal wind within ``wind_max``. Not covered: a sampled loop together with motor lag,
+RotorPy's rotor-speed lag and aerodynamics.
 """
 
 from __future__ import annotations
@@ -67,19 +78,21 @@ from refgov.core.sets import (
     robust_maximal_admissible_set,
 )
 from refgov.quadrotor import robust
-from refgov.quadrotor.closed_loop import design_system
+from refgov.quadrotor.closed_loop import LAG_INDEX, design_system
 from refgov.quadrotor.control import wrench_polynomial
 from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.mismatch import InnerLoopGains
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
-    design_angle_bounds, design_tilt_bound, rotor_thrust_polynomials, tilt_polygon_rows, torque_constraint_rows,
+    design_angle_bounds, design_tilt_bound, mixing_matrix, rotor_thrust_polynomials, tilt_polygon_rows, torque_bounds,
+    torque_constraint_rows,
 )
 from refgov.quadrotor.sampled_loop import inner_period, law_rate_bounds, sampled_loop_bounds
 from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS
-from refgov.quadrotor.tilt_mismatch import TiltBounds, tilt_bounds
+from refgov.quadrotor.motor_lag import lag_errors
+from refgov.quadrotor.tilt_mismatch import TiltBounds, body_accel_bound, held_torque_drift, tilt_bounds
 
-__all__ = ["compute_tilt_design", "tilt_gains", "tilt_region_rows"]
+__all__ = ["compute_tilt_design", "design_lag", "tilt_gains", "tilt_region_rows"]
 
 #: Sides of the rate disc's inscribed polygon (and of the tilt polygon when it is a disc).
 DISC_SIDES = 16
@@ -87,6 +100,48 @@ DISC_SIDES = 16
 ARC_PIECES = 4
 #: Rounds of the speed fixed point.
 SPEED_ROUNDS = 12
+
+
+def design_lag(params: QuadrotorParameters, spec: DisturbanceSpec | None) -> float | None:
+    """The motor lag a robust design carries as states: the vehicle's ``tau_m`` for a tilt-loop
+    design, else None (the 8-coordinate design state)."""
+    if spec is None or spec.inner_loop != "tilt":
+        return None
+    return params.tau_m
+
+
+def _padded(H: np.ndarray, n: int) -> np.ndarray:
+    """Rows over the 8 paper coordinates as rows over an ``n``-coordinate design state."""
+    return np.hstack([H, np.zeros((H.shape[0], n - H.shape[1]))])
+
+
+#: With motor lag, how far the lag states may be from the law, as a fraction of the torque
+#: rows' bound (a design choice: the rows only shrink the sets, any value keeps them sound).
+LAG_SPREAD = 0.1
+
+
+def _lag_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+    """With motor lag, rows that keep each lag state near the law: ``|a_lon - u_lon(z)| <=
+    LAG_SPREAD b_2 / J_yy`` and ``|a_lat - u_lat(z)| <= LAG_SPREAD b_1 / J_xx`` (``b`` the torque
+    rows' bounds, :func:`refgov.quadrotor.thrust.torque_bounds`; ``u`` the laws, Eqs. 19, 29).
+
+    No other row bounds the lag states (alone, the rate rows let ``|a|`` reach hundreds of
+    rad/s^2, and the held-torque drift grows with ``|a|``). Between samples ``a`` follows ``u``
+    (``a' = (u - a) / tau_m``); at a sample a new reference moves ``u``, so the rows also limit
+    how far the governor moves the reference in one step. Any row keeps the sets sound.
+    """
+    b1, b2 = torque_bounds(params)
+    u_lon, u_lat = _torque_laws(params)
+    H = np.zeros((4, 10))
+    for k, (law, idx) in enumerate(((u_lon, LAG_INDEX[0]), (u_lat, LAG_INDEX[1]))):
+        if law[0] != 0.0 or np.any(law[9:] != 0.0):
+            raise ConfigError("the motor-lag rows need torque laws linear in z (no theta v_x, phi v_y terms)")
+        row = np.zeros(10)
+        row[:8] = -law[1:9]  # the laws are linear in z (no constant, no products: Eq. 11)
+        row[idx] = 1.0
+        H[2 * k], H[2 * k + 1] = row, -row
+    spread = LAG_SPREAD * np.array([b2 / params.J_yy] * 2 + [b1 / params.J_xx] * 2)
+    return H, spread
 
 
 def tilt_gains() -> InnerLoopGains:
@@ -173,17 +228,26 @@ def _rounded(b: TiltBounds) -> TiltBounds:
 
 
 def _bounds_of(params: QuadrotorParameters, spec: DisturbanceSpec, fb: TiltBounds,
-               sampled: tuple[float, float] = (0.0, 0.0)) -> robust.DisturbanceBounds:
+               sampled: tuple[float, float] = (0.0, 0.0),
+               lag: tuple[float, float] | None = None) -> robust.DisturbanceBounds:
     """The design model's channel bounds: the wind's ``d w`` plus the velocity residuals, and a
-    sampled loop's rate-channel term ``delta`` (lon, lat; :mod:`refgov.quadrotor.sampled_loop`)."""
+    sampled loop's rate-channel term ``delta`` (lon, lat; :mod:`refgov.quadrotor.sampled_loop`).
+    With a motor lag, ``lag = (rho_lon, rho_lat)``: the lag channels' drift
+    (:mod:`refgov.quadrotor.motor_lag`; the collective's error is in ``fb``'s velocity residuals,
+    through the altitude command's bound)."""
     wx, wy = spec.wind_max
     lon = np.array([params.d_x * wx + fb.vx, 0.0, float(sampled[0])])
     lat = np.array([params.d_y * wy + fb.vy, 0.0, float(sampled[1])])
+    if lag is not None:
+        lon, lat = np.append(lon, float(lag[0])), np.append(lat, float(lag[1]))
     sources = {"wind": {"lon": [params.d_x * wx, 0.0, 0.0], "lat": [params.d_y * wy, 0.0, 0.0]},
                "mismatch": {"inner_loop": "tilt", "lon": [fb.vx, 0.0, 0.0], "lat": [fb.vy, 0.0, 0.0],
                             "eta_up_N": fb.eta_up.tolist(), "eta_down_N": fb.eta_down.tolist(),
                             "collective_mps2": list(fb.collective), "yaw_accel_rad_s2": fb.yaw_accel,
                             "region": robust._plain(dataclasses.asdict(fb.region))}}
+    if lag is not None:
+        sources["motor_lag"] = {"tau_m_s": params.tau_m, "lon": [0.0, 0.0, 0.0, float(lag[0])],
+                                "lat": [0.0, 0.0, 0.0, float(lag[1])]}
     if spec.inner_rate_hz is not None:
         sources["sampled_inner_loop"] = {"inner_rate_hz": spec.inner_rate_hz,
                                          "lon": [0.0, 0.0, float(sampled[0])],
@@ -274,38 +338,77 @@ def compute_tilt_design(
     say = progress or (lambda _msg: None)
     start = time.perf_counter()
     period = None if spec.inner_rate_hz is None else inner_period(params, spec.inner_rate_hz)
+    lag = design_lag(params, spec)
+    if lag is not None and period is not None:
+        raise ConfigError("the tilt design covers motor lag (tau_m) with a continuous inner loop only: "
+                          "leave inner_rate_hz unset, or tau_m")
     gains = tilt_gains()
     omega, Ts, M = spec.rate_max, params.Ts, spec.intersample_points
     h = Ts / M
-    A_z = design_system(params)
-    E = np.eye(8)
+    A_z = design_system(params, lag)
+    n = A_z.shape[0]
+    E = np.eye(n)
     widen = 1.0 + robust.REGION_WIDENING
     # The yaw bound depends on the angles and rates only: a first pass at any speeds gives it
     # (rounded up onto bound_up's grid, a wider heading range: the same rows on every machine).
     psi_bar = float(bound_up(tilt_bounds(params, omega, spec.wind_max, (1.0, 1.0), gains, widen).region.psi))
     H1, h1 = tilt_region_rows(params, omega, psi_bar, spec.speed_max_mps)
+    H1 = _padded(H1, n)
+    if lag is not None:
+        H1, h1 = np.vstack([H1, _lag_rows(params)[0]]), np.concatenate([h1, _lag_rows(params)[1]])
     say("nominal O_inf,Z1 (the region of the mismatch bounds)")
-    nominal = robust_maximal_admissible_set(A_z, H1, h1, E, Zonotope(np.zeros(8), np.zeros((8, 0))))
-    extremes = robust.tube_extremes(params, nominal.polyhedron)
-    deriv = robust.derivative_bounds(params, spec, robust._wind_bounds(params, spec.wind_max), extremes, h)
+    nominal = robust_maximal_admissible_set(A_z, H1, h1, E, Zonotope(np.zeros(n), np.zeros((n, 0))))
+    extremes = robust.tube_extremes(params, nominal.polyhedron, lag=lag)
+    wind_only = robust._wind_bounds(params, spec.wind_max)
+    if lag is not None:
+        wind_only = dataclasses.replace(wind_only, lon=np.append(wind_only.lon, 0.0),
+                                        lat=np.append(wind_only.lat, 0.0))
+    deriv = robust.derivative_bounds(params, spec, wind_only, extremes, h, lag=lag)
     speeds = (1.1 * deriv.values[0] + 0.1, 1.1 * deriv.values[4] + 0.1)
     # A sampled loop's assumptions: |t''| per component, |v_h'|, and the rate-channel term delta.
     accel = float(bound_up(1.1 * max(deriv.rates[2], deriv.rates[6])))
     horizontal = float(bound_up(1.1 * math.hypot(deriv.rates[0], deriv.rates[4])))
     delta = (0.0, 0.0)
     sampled = None
+    # A motor lag's assumptions: |t''| and |v_h'| (accel, horizontal, as above) and the
+    # collective's lag error, grown until what they imply is within them.
+    lag_assumed = 0.0
+    lag_terms = None
     say("mismatch bounds")
     for _ in range(SPEED_ROUNDS):
         if period is None:
-            fb = _rounded(tilt_bounds(params, omega, spec.wind_max, speeds, gains, widen))
+            fb = _rounded(tilt_bounds(params, omega, spec.wind_max, speeds, gains, widen,
+                                      extra_inputs=(0.0, lag_assumed)))
         else:
             fb, sampled = sampled_loop_bounds(params, omega, spec.wind_max, speeds, gains, widen,
                                               period, accel, horizontal)
             fb = _rounded(fb)
-        bounds = _bounds_of(params, spec, fb, delta)
-        deriv = robust.derivative_bounds(params, spec, bounds, extremes, h)
+        if lag is not None:
+            errors = lag_errors(params, fb.region, gains, lag, (horizontal, horizontal), fb.yaw_accel,
+                                body_accel_bound(params, fb.region, accel))
+            # The law asks for t'' = u - tau_m rho (the lag states' drift compensated, exact:
+            # tilt_loop.TiltLaw): no lag-channel residual; the commanded torques differ from
+            # the law's by J (q', p')-changes of at most |G^-1| n_z tau_m |rho| <= tau_m |rho|,
+            # and the yaw torque by its lead (motor_lag).
+            rho = held_torque_drift(params, fb.region, accel, fb.yaw_accel)
+            extra_torque = lag * math.hypot(*rho)
+            share = np.abs(np.linalg.inv(mixing_matrix(params)))
+            eta = bound_up(extra_torque * (share[:, 1] * params.J_xx + share[:, 2] * params.J_yy)
+                           + share[:, 3] * params.J_zz * errors.yaw_lead)
+            fb = dataclasses.replace(fb, eta_up=fb.eta_up + eta, eta_down=fb.eta_down + eta)
+            lag_terms = (0.0, 0.0)
+        bounds = _bounds_of(params, spec, fb, delta, lag_terms)
+        deriv = robust.derivative_bounds(params, spec, bounds, extremes, h, lag=lag)
         implied = (float(deriv.values[0]), float(deriv.values[4]))
         settled = implied[0] <= speeds[0] and implied[1] <= speeds[1]
+        if lag is not None:
+            need_accel = float(max(deriv.rates[2], deriv.rates[6]))
+            need_horizontal = float(max(deriv.rates[0], deriv.rates[4]))
+            settled = (settled and need_accel <= accel and need_horizontal <= horizontal
+                       and errors.collective <= lag_assumed)
+            accel = float(bound_up(max(accel, 1.02 * need_accel)))
+            horizontal = float(bound_up(max(horizontal, 1.02 * need_horizontal)))
+            lag_assumed = float(bound_up(max(lag_assumed, 1.02 * errors.collective)))
         if sampled is not None:
             U = law_rate_bounds(params, deriv.rates)
             need = (period * (U[0] + sampled.drift[0]), period * (U[1] + sampled.drift[1]))
@@ -329,31 +432,38 @@ def compute_tilt_design(
         say(f"sampled inner loop (h = {period:g} s): rate-channel term {delta[0]:.3g} / {delta[1]:.3g} "
             f"rad/s^2 (held-torque drift {sampled.drift[0]:.4g} / {sampled.drift[1]:.4g} rad/s^3, "
             f"|t''| <= {accel:.4g} rad/s^2)")
-    W = robust._reach(params, bounds, Ts)
+    if lag_terms is not None:
+        say(f"motor lag (tau_m = {lag:g} s): compensated drift up to {extra_torque / lag:.3g} rad/s^3 "
+            f"and yaw lead {errors.yaw_lead:.3g} rad/s^2 ({float(np.max(eta)):.3g} N per rotor), collective "
+            f"error {lag_assumed:.3g} m/s^2 (|t''| <= {accel:.4g} rad/s^2)")
+    W = robust._reach(params, bounds, Ts, lag)
     say("robust O_inf,Z1")
     with robust._in_terms_of(spec):
         set_z1 = robust_maximal_admissible_set(A_z, H1, h1, E, W)
     region = set_z1.polyhedron
     lo, hi = region.coordinate_bounds()
-    deriv = robust.derivative_bounds(params, spec, bounds, robust.tube_extremes(params, region), h)
+    deriv = robust.derivative_bounds(params, spec, bounds, robust.tube_extremes(params, region, lag=lag), h,
+                                     lag=lag)
     mu_angle = max(deriv.curvature[1], deriv.curvature[5]) * h * h / 8.0
     # A rate coordinate is w + int(delta): w'' = (F z')_j (its curvature, delta' left out) and
     # the integral of |d| <= delta leaves its chord by at most delta h / 2 (delta may jump).
     mu_rate = max(deriv.curvature[2], deriv.curvature[6]) * h * h / 8.0 + max(delta) * h / 2.0
     rows, exps13 = _thrust_rows(params, fb)
+    exps13 = np.hstack([exps13, np.zeros((exps13.shape[0], n - 8), dtype=exps13.dtype)])
     if lifting == "full":
-        basis = monomial_basis(8, 2)
+        basis = monomial_basis(n, 2)
     else:
-        basis = minimal_basis(A_z, np.vstack([np.eye(8, dtype=int), exps13[exps13.sum(axis=1) > 0]]))
+        basis = minimal_basis(A_z, np.vstack([np.eye(n, dtype=int), exps13[exps13.sum(axis=1) > 0]]))
     Ha, ha = _polygon_rows(_tan_limit(params), psi_bar)
     Ht, ht = _true_tilt_rows(params)
-    Ha, ha = np.vstack([Ha, Ht]), np.concatenate([ha, ht])
+    Ha, ha = _padded(np.vstack([Ha, Ht]), n), np.concatenate([ha, ht])
     Hr, hr = _disc_rows(omega)
+    Hr = _padded(Hr, n)
     constraints: list[QuadraticConstraint] = []
     mu_thrust = 0.0
     for j, tau in enumerate([j * h for j in range(M)] + [Ts]):
-        Mt = None if j == 0 else robust.intra_sample_map(params, tau)
-        F = robust._reach(params, bounds, tau)
+        Mt = None if j == 0 else robust.intra_sample_map(params, tau, lag)
+        F = robust._reach(params, bounds, tau, lag)
         label = "Ts-" if j == M else f"{j}/{M}"
         for i, poly in rows:
             mu = _thrust_margin(poly, deriv, h) + (abs(poly[3]) * delta[0] + abs(poly[7]) * delta[1]) * h / 2.0
@@ -369,7 +479,7 @@ def compute_tilt_design(
         # A unit row over two coordinates moves at most sqrt(2) times their common bound.
         for H, hh, mu, name in ((Ha, ha, mu_angle, "tilt"), (Hr, hr, mu_rate, "tilt rate")):
             for k, (row, b) in enumerate(zip(H, hh)):
-                constraints.append(QuadraticConstraint(-b, row, np.zeros((8, 8)), output_map=Mt, extra=F,
+                constraints.append(QuadraticConstraint(-b, row, np.zeros((n, n)), output_map=Mt, extra=F,
                                                        margin=mu * math.sqrt(2.0),
                                                        name=f"{name} {k} @ {label}"))
     say("robust O_inf,Z")
@@ -382,6 +492,11 @@ def compute_tilt_design(
         margins={"thrust_N": mu_thrust, "angle_rad": float(mu_angle), "rate_rad_s": float(mu_rate),
                  "coning_rad2_s": 0.0, "speeds_mps": [float(deriv.values[0]), float(deriv.values[4])],
                  "psi_bar_rad": float(fb.region.psi), "r_bar_rad_s": float(fb.region.r),
+                 **({} if lag_terms is None else {"motor_lag": {
+                     "tau_m_s": lag, "compensated_drift_rad_s3": extra_torque / lag,
+                     "compensation_thrust_N": float(np.max(eta)),
+                     "collective_error_mps2": lag_assumed, "yaw_lead_rad_s2": errors.yaw_lead,
+                     "tilt_accel_rad_s2": accel}}),
                  **({} if sampled is None else {"sampled_inner_loop": {
                      "period_s": sampled.period, "rate_channel_rad_s2": [float(bounds.lon[2]), float(bounds.lat[2])],
                      "held_torque_drift_rad_s3": list(sampled.drift), "tilt_accel_rad_s2": accel,

@@ -49,7 +49,7 @@ from refgov.quadrotor.mismatch import (
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
 
-__all__ = ["TiltBounds", "held_torque_drift", "tilt_bounds", "yaw_torque_bound"]
+__all__ = ["TiltBounds", "body_accel_bound", "torque_accel_bound", "held_torque_drift", "tilt_bounds", "yaw_torque_bound"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -297,6 +297,71 @@ def held_torque_drift(params: QuadrotorParameters, region: MismatchRegion, accel
     tx3 = (PR[0][0] * body3[0] + PR[0][1] * body3[1] - 3.0 * tdx * nz2 - 3.0 * A2 * nz1) * inv_nz
     ty3 = (PR[1][0] * body3[0] + PR[1][1] * body3[1] - 3.0 * tdy * nz2 - 3.0 * A2 * nz1) * inv_nz
     return float(np.max(tx3.magnitude())), float(np.max(ty3.magnitude()))
+
+
+def body_accel_bound(params: QuadrotorParameters, region: MismatchRegion, accel: float,
+                     pieces: int = ANGLE_PIECES) -> float:
+    """A bound of ``|(q', p')|_2`` when each component of ``t''`` is within ``[-accel, accel]``:
+    ``(q', p') = G^-1 (n_z t'' + f)`` (the tilt kinematics, :func:`held_torque_drift`), enclosed
+    over the attitude cells.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    region : MismatchRegion
+        With ``psi``, ``r`` from the yaw loop.
+    accel : float
+        Bound of ``|t_x''|`` and ``|t_y''|``, rad/s^2.
+    pieces : int
+        Cells per attitude angle.
+
+    Returns
+    -------
+    float
+        rad/s^2.
+    """
+    del params  # the kinematics do not depend on the vehicle
+    c = _cell_kinematics(region, pieces)
+    A2 = Interval.symmetric(accel)
+    i11, i12, i21, i22 = c.inverse
+    Qd = i11 * (c.nz * A2 + c.fx) + i12 * (c.nz * A2 + c.fy)
+    Pd = i21 * (c.nz * A2 + c.fx) + i22 * (c.nz * A2 + c.fy)
+    return float(np.max(np.sqrt(Qd.magnitude() ** 2 + Pd.magnitude() ** 2)))
+
+
+def torque_accel_bound(params: QuadrotorParameters, region: MismatchRegion, torques: tuple[float, float],
+                       pieces: int = ANGLE_PIECES) -> tuple[float, float]:
+    """Bounds of ``|t_x''|`` and ``|t_y''|`` that body torques ``|tau_1| <= torques[0]``, ``|tau_2|
+    <= torques[1]`` can give on the region (``A = B = 0``).
+
+    Euler's equation gives ``(q', p') = ((tau_2 - r p (J_xx - J_zz)) / J_yy, (tau_1 - q r (J_zz -
+    J_yy)) / J_xx)``, and the tilt kinematics ``n_z t'' = G (q', p') - f``
+    (:func:`refgov.quadrotor.tilt_loop.tilt_acceleration`), enclosed over the attitude cells.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    region : MismatchRegion
+        With ``psi``, ``r`` from the yaw loop.
+    torques : (float, float)
+        Bounds of ``|tau_1|`` and ``|tau_2|``, N m.
+    pieces : int
+        Cells per attitude angle.
+
+    Returns
+    -------
+    (float, float)
+        rad/s^2.
+    """
+    p = params
+    c = _cell_kinematics(region, pieces)
+    b1, b2, tx, ty = c.b1, c.b2, c.tx, c.ty
+    qd = (Interval.symmetric(torques[1]) - (c.r * c.p) * (p.J_xx - p.J_zz)) * (1.0 / p.J_yy)
+    pd = (Interval.symmetric(torques[0]) - (c.q * c.r) * (p.J_zz - p.J_yy)) * (1.0 / p.J_xx)
+    inv_nz = Interval.point(1.0) / c.nz
+    ax = ((b1[0] - tx * b1[2]) * qd - (b2[0] - tx * b2[2]) * pd - c.fx) * inv_nz
+    ay = ((b1[1] - ty * b1[2]) * qd - (b2[1] - ty * b2[2]) * pd - c.fy) * inv_nz
+    return float(np.max(ax.magnitude())), float(np.max(ay.magnitude()))
 
 
 def yaw_torque_bound(
