@@ -390,10 +390,11 @@ def tube_extremes(params: QuadrotorParameters, polyhedron: Any, points: int = TU
         for order in (Mt, matmul(F, Mt), matmul(F, matmul(F, Mt))):
             rows += [order, -order]
     C = np.vstack(rows)
-    # Unit objectives, rescaled after: with motor lag, F^2 has entries ~1/tau_m^2, which HiGHS
-    # does not always solve as given (it ends "Not Set").
-    scale = np.linalg.norm(C, axis=1)
-    scale[scale == 0.0] = 1.0
+    # Objectives scaled by a power of two near their largest entry, rescaled after (exact, the
+    # same on every machine): with motor lag, F^2 has entries ~1/tau_m^2, which HiGHS does not
+    # always solve as given (it ends "Not Set").
+    peak = np.max(np.abs(C), axis=1)
+    scale = np.ldexp(1.0, np.frexp(np.where(peak > 0.0, peak, 1.0))[1])
     values = np.array([r.value for r in maximise_each(C / scale[:, None], polyhedron.H, polyhedron.h)]) * scale
     per = values.reshape(points, 3, 2, n).max(axis=2).max(axis=0)  # (order, coordinate)
     return TubeExtremes(value=np.maximum(per[0], 0.0), rate=np.maximum(per[1], 0.0),
