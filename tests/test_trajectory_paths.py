@@ -287,7 +287,7 @@ def test_spline_holds_outside_its_samples() -> None:
         (np.arange(5.0), np.zeros((5, 2)), 0.0),  # fewer than degree + 1
         (np.array([0, 1, 2, 2, 3, 4, 5.0]), np.zeros((7, 2)), 0.0),  # not increasing
         (np.arange(7.0), np.full((7, 2), np.inf), 0.0),
-        (np.arange(7.0), np.zeros((7, 3)), 0.0),
+        (np.arange(7.0), np.zeros((7, 4)), 0.0),
         (np.arange(7.0), np.zeros((7, 2)), -1.0),
     ],
 )

@@ -11,6 +11,12 @@ The plant is any :class:`refgov.flight.plants.base.Plant`: by default the design
 nonlinear rigid body, or RotorPy. The governor runs every ``Ts`` on the state the plant measures,
 and the plant flies its own dynamics and inner loop over each interval; after the flight it
 reports what it commanded and what happened between samples (:class:`~refgov.flight.plants.base.FlightRecord`).
+
+A 3-D reference (:func:`refgov.quadrotor.flat_output.is_spatial`) also gives an altitude
+``z_c(t)``: the engine samples it with ``v_z`` and ``a_z`` every ``Ts`` and hands the sample to
+the plant before each interval (``hold_vertical(z_c, v_zc, a_zc)``, held like ``v``), whose
+altitude loop follows it, ungoverned (the planar design has no altitude). A plant without
+altitude (the design plant) refuses such a reference (:func:`require_altitude`).
 """
 
 from __future__ import annotations
@@ -34,9 +40,30 @@ from refgov.quadrotor.control import reference_feedforward, reference_state_gain
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import envelope_violation, rotor_thrusts
 from refgov.base.resources import DEFAULT_MAX_SAMPLES, check_samples, flight_samples
-from refgov.quadrotor.flat_output import Trajectory
+from refgov.quadrotor.flat_output import Trajectory, is_spatial, vertical_reference
 
-__all__ = ["ReferencePolicy", "NominalPolicy", "SimulationResult", "simulate", "ACTIVE_KAPPA_TOL"]
+__all__ = ["ReferencePolicy", "NominalPolicy", "SimulationResult", "simulate", "ACTIVE_KAPPA_TOL",
+           "require_altitude"]
+
+
+def require_altitude(plant: Any, trajectory: Any) -> None:
+    """Refuse a 3-D ``trajectory`` on a ``plant`` without an altitude channel (``hold_vertical``).
+
+    Raises
+    ------
+    ConfigError
+        One sentence: the planar design model has no altitude, so a reference that climbs needs
+        the 3-D design, or a rigid-body plant that follows the altitude ungoverned.
+    """
+    if is_spatial(trajectory) and not callable(getattr(plant, "hold_vertical", None)):
+        name = getattr(plant, "name", type(plant).__name__)
+        if name == "design":
+            raise ConfigError("This reference climbs or descends, and the design plant (the planar "
+                              "design model) has no altitude: flying it there needs the 3-D design, "
+                              "which refgov does not have yet; fly it on the nonlinear or rotorpy "
+                              "plant (the altitude followed ungoverned).")
+        raise ConfigError(f"This reference climbs or descends, and the {name!r} plant does not follow "
+                          "an altitude reference; fly it on the nonlinear or rotorpy plant.")
 
 
 @runtime_checkable
@@ -146,6 +173,11 @@ class SimulationResult:
         The states the governor saw, when the plant's inner loop is exact in other coordinates
         than :attr:`s` (``inner_loop = "tilt"``: the tilt coordinates); None when they are
         :attr:`s`.
+    vertical : ndarray, shape (N, 3), or None
+        A 3-D reference's ``[z_c, v_zc, a_zc]`` handed to the plant at ``t_k`` (m, m/s, m/s^2);
+        None for a planar one.
+    altitude : ndarray, shape (N, 2), or None
+        ``[z, v_z]`` the plant flew at ``t_k`` (m, m/s), with a 3-D reference; else None.
     """
 
     params: QuadrotorParameters
@@ -164,6 +196,8 @@ class SimulationResult:
     scenario: str | None = None
     plant: str = "design"
     design_states: np.ndarray | None = None
+    vertical: np.ndarray | None = None
+    altitude: np.ndarray | None = None
     _dense: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = dataclasses.field(
         default_factory=dict, repr=False, compare=False
     )
@@ -320,6 +354,33 @@ def _measured(s: Any, plant: Any, t: float) -> np.ndarray:
     return arr.copy()
 
 
+def _altitude(plant: Any, record: FlightRecord) -> np.ndarray | None:
+    """``[z, v_z]`` per sample from the plant's native states (its ``altitude_of``), or None."""
+    altitude_of = getattr(plant, "altitude_of", None)
+    if not callable(altitude_of) or record.native_states is None:
+        return None
+    return np.asarray(altitude_of(record.native_states), dtype=float)
+
+
+def _vertical_samples(trajectory: Any, t: np.ndarray) -> np.ndarray | None:
+    """``[z_c, v_zc, a_zc]`` at the samples ``t`` (N, 3), or None for a planar trajectory.
+
+    Where the stream has failed (NaN, :class:`refgov.quadrotor.trajectories.FailingReference`)
+    the altitude loop holds the last finite altitude at rest (``v_zc = a_zc = 0``).
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        vert = vertical_reference(trajectory, t)
+    if vert is None:
+        return None
+    Z = np.column_stack([vert.pos, vert.d1, vert.d2]).astype(float)
+    bad = ~np.all(np.isfinite(Z), axis=1)
+    if bad[0]:
+        raise ConfigError("The reference's altitude is not finite at t = 0; the flight starts from it.")
+    for k in np.flatnonzero(bad):
+        Z[k] = (Z[k - 1, 0], 0.0, 0.0)
+    return Z
+
+
 def simulate(
     params: QuadrotorParameters,
     trajectory: Trajectory,
@@ -424,6 +485,8 @@ def simulate(
     if not np.all(np.isfinite(ff[0])):
         raise ConfigError("The reference trajectory is not finite at t = 0; the flight starts from it.")
     Gs = reference_state_gains(params) / params.k1  # (2, 8)
+    require_altitude(plant, trajectory)
+    Z = _vertical_samples(trajectory, t)  # (N, 3) or None
     with np.errstate(over="ignore", invalid="ignore"):  # checked at once
         v_nom0 = Gs @ s0 + ff[0]
     if not np.all(np.isfinite(v_nom0)):
@@ -444,6 +507,9 @@ def simulate(
     seen = getattr(plant, "design_state", None)
 
     wall0 = clock()
+    hold = plant.hold_vertical if Z is not None else None  # type: ignore[attr-defined]
+    if hold is not None:
+        hold(*Z[0])  # before the reset: the plant starts at z_c(0)
     s = _measured(plant.reset(s0.copy()), plant, 0.0)
     G = np.empty((N, 8)) if seen is not None and seen() is not None else None
     for k in range(N):
@@ -477,6 +543,8 @@ def simulate(
             raise RefgovError(f"The reference policy returned {v!r} at t = {t[k]:.6g} s; expected 2 finite numbers.")
         V[k] = v
         K[k] = kappa
+        if hold is not None:
+            hold(*Z[k])
         s = plant.advance(v.copy(), Ts)
         if not trusted:
             s = _measured(s, plant, float(t[k]) + Ts)
@@ -506,6 +574,8 @@ def simulate(
         scenario=scenario,
         plant=str(getattr(plant, "name", type(plant).__name__)),
         design_states=G,
+        vertical=Z,
+        altitude=_altitude(plant, record) if Z is not None else None,
     )
     if dense:
         result.intersample(10 if dense is True else int(dense))

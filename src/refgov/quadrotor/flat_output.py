@@ -5,6 +5,11 @@ derivatives. A trajectory is any object whose ``flat(t)`` returns them as a :cla
 (the :class:`Trajectory` protocol); the closed curves (:mod:`refgov.quadrotor.trajectories`) and
 the open paths (:mod:`refgov.quadrotor.paths`) are its implementations, and their parameters go
 through the same number check.
+
+A trajectory that also climbs or descends (a 3-D reference: :mod:`refgov.quadrotor.vertical`,
+or waypoints and samples with a ``z``) says so with ``dimension = 3`` and gives its altitude
+and its derivatives by ``vertical(t)`` as a :class:`VerticalOutput`, beside the planar
+``flat(t)``; :func:`vertical_reference` reads it (None for a planar trajectory).
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import numpy as np
 
 from refgov.base.validate import finite_number
 
-__all__ = ["FlatOutput", "Trajectory"]
+__all__ = ["FlatOutput", "Trajectory", "VerticalOutput", "is_spatial", "vertical_reference"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,3 +70,38 @@ class Trajectory(Protocol):
 
 def _finite(name: str, value: float) -> float:
     return finite_number(f"Trajectory parameter '{name}'", value)
+
+
+@dataclasses.dataclass(frozen=True)
+class VerticalOutput:
+    """A 3-D trajectory's altitude sampled at time(s) ``t``, each field of shape ``t.shape``.
+
+    Attributes
+    ----------
+    pos : ndarray
+        ``z_c``, m (up).
+    d1, d2, d3, d4 : ndarray
+        ``v_z``, ``a_z`` and the next two derivatives, m/s, m/s^2, m/s^3, m/s^4.
+    """
+
+    pos: np.ndarray
+    d1: np.ndarray
+    d2: np.ndarray
+    d3: np.ndarray
+    d4: np.ndarray
+
+    def as_array(self) -> np.ndarray:
+        """All five as one array of shape ``(5,) + t.shape`` (order 0 to 4)."""
+        return np.stack([self.pos, self.d1, self.d2, self.d3, self.d4])
+
+
+def is_spatial(trajectory: object) -> bool:
+    """Whether ``trajectory`` also climbs or descends: ``dimension == 3`` and a ``vertical(t)``."""
+    return getattr(trajectory, "dimension", 2) == 3 and callable(getattr(trajectory, "vertical", None))
+
+
+def vertical_reference(trajectory: object, t: float | np.ndarray) -> VerticalOutput | None:
+    """The altitude reference of a 3-D trajectory at ``t`` (s), or None for a planar one."""
+    if not is_spatial(trajectory):
+        return None
+    return trajectory.vertical(np.asarray(t, dtype=float))  # type: ignore[attr-defined]

@@ -23,6 +23,10 @@ acceleration limit ``a`` takes
 
 (without ``a``, the first term alone). The reference then never exceeds ``v`` nor ``a``, and
 reaches one of them on every leg.
+
+With spatial points ``[x, y, z]`` the legs are straight lines in space, ``L`` their length in
+space, and ``v``, ``a`` bound the speed and the acceleration in space; ``flat(t)`` is the
+planar part and ``vertical(t)`` the altitude.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 from refgov.quadrotor.flat_output import FlatOutput, _finite
-from refgov.quadrotor.paths import _hold_outside, as_waypoint_times, as_waypoints
+from refgov.quadrotor.paths import _hold_outside, _SpatialPath, as_waypoint_times, as_waypoints, segment_lengths
 
 __all__ = ["RestToRestPath", "rest_to_rest_durations", "PEAK_SPEED_FACTOR", "PEAK_ACCELERATION_FACTOR"]
 
@@ -52,7 +56,7 @@ def rest_to_rest_durations(points: np.ndarray, cruise_speed: float,
 
     Parameters
     ----------
-    points : ndarray, shape (n, 2)
+    points : ndarray, shape (n, 2) or (n, 3)
         Waypoints, m.
     cruise_speed : float
         The largest speed of the reference on every leg, m/s (> 0).
@@ -73,7 +77,7 @@ def rest_to_rest_durations(points: np.ndarray, cruise_speed: float,
     v = _finite("cruise_speed_mps", cruise_speed)
     if v <= 0.0:
         raise ConfigError(f"'cruise_speed_mps' must be positive, got {v!r} m/s.")
-    lengths = np.hypot(*np.diff(np.asarray(points, dtype=float), axis=0).T)
+    lengths = segment_lengths(points)
     durations = PEAK_SPEED_FACTOR * lengths / v
     if accel_max is not None:
         a = _finite("accel_max_mps2", accel_max)
@@ -84,13 +88,13 @@ def rest_to_rest_durations(points: np.ndarray, cruise_speed: float,
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class RestToRestPath:
+class RestToRestPath(_SpatialPath):
     """Straight legs between waypoints, at rest at each one (module docstring).
 
     Parameters
     ----------
-    points : array_like, shape (M + 1, 2)
-        Waypoints, m; at least 2, no two consecutive ones equal.
+    points : array_like, shape (M + 1, 2) or (M + 1, 3)
+        Waypoints ``[x, y]`` or ``[x, y, z]``, m; at least 2, no two consecutive ones equal.
     times : array_like, shape (M + 1,)
         When each waypoint is reached (and the drone is at rest there), s: strictly increasing,
         the first >= 0 (the drone waits at ``P_0`` until ``times[0]``).
@@ -107,6 +111,7 @@ class RestToRestPath:
         points = as_waypoints(self.points, "points")
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "times", as_waypoint_times(self.times, points.shape[0], "times"))
+        object.__setattr__(self, "_columns", points.shape[1])
 
     @classmethod
     def from_limits(cls, points: object, cruise_speed: float, accel_max: float | None = None,
@@ -130,15 +135,14 @@ class RestToRestPath:
         """``t_M``, when the path reaches its last point, s."""
         return float(self.times[-1])
 
-    def flat(self, t: float | np.ndarray) -> FlatOutput:
-        """Sample at ``t`` (s); see :class:`~refgov.quadrotor.flat_output.Trajectory`."""
-        t = np.asarray(t, dtype=float)
+    def _full(self, t: np.ndarray) -> FlatOutput:
+        """Every axis (2 or 3) at ``t`` (s)."""
         tf = t.reshape(-1)
         M = self.durations.size
         seg = np.clip(np.searchsorted(self.times, tf, side="right") - 1, 0, M - 1)
         T = self.durations[seg]
         tau = np.clip((tf - self.times[seg]) / T, 0.0, 1.0)
-        legs = np.diff(self.points, axis=0)[seg]  # (n, 2)
+        legs = np.diff(self.points, axis=0)[seg]  # (n, axes)
         coef = _S
         values = []
         for k in range(5):

@@ -6,6 +6,11 @@ squared snap through the waypoints at given (or speed-derived, :func:`speed_dura
 at rest at both ends; :class:`SplinePath` is a quintic spline through (or near) sampled
 positions. The waypoint and time checks (:func:`as_waypoints`, :func:`as_waypoint_times`) are
 shared with the config reader.
+
+Both take planar points ``[x, y]`` or spatial ones ``[x, y, z]`` (every point the same): a
+spatial path is the same polynomial or spline with a third axis, solved together with the other
+two; its ``flat(t)`` is the planar part and ``vertical(t)`` the altitude
+(:class:`~refgov.quadrotor.flat_output.VerticalOutput`), and its ``dimension`` is 3.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import scipy.linalg
 
 from refgov.base.constants import MIN_SNAP_RCOND, MIN_SNAP_RESIDUAL_TOL, WAYPOINT_SEPARATION_TOL
 from refgov.base.errors import ConfigError
-from refgov.quadrotor.flat_output import FlatOutput, _finite
+from refgov.quadrotor.flat_output import FlatOutput, VerticalOutput, _finite
 
 __all__ = [
     "MinimumSnapPath",
@@ -41,8 +46,8 @@ def _hold_outside(
     """Replace the samples before ``t_first`` (after or at ``t_last``) by the held end point.
 
     ``values`` holds the five derivatives (order 0..4) of the path at the flattened ``t``, each of
-    shape ``(n, 2)``; outside ``[t_first, t_last)`` the position is ``first`` (``last``) and every
-    derivative 0. Returns them reshaped to ``t.shape + (2,)``.
+    shape ``(n, d)``; outside ``[t_first, t_last)`` the position is ``first`` (``last``) and every
+    derivative 0. Returns them reshaped to ``t.shape + (d,)``.
     """
     flat_t = t.reshape(-1)
     before = flat_t < t_first
@@ -52,30 +57,84 @@ def _hold_outside(
         arr = np.array(arr, dtype=float)
         arr[before] = first if k == 0 else 0.0
         arr[after] = last if k == 0 else 0.0
-        out.append(arr.reshape(t.shape + (2,)))
+        out.append(arr.reshape(t.shape + (arr.shape[-1],)))
     return FlatOutput(*out)
 
 
+def segment_lengths(points: np.ndarray) -> np.ndarray:
+    """Straight-line distances between consecutive points ``(n, 2)`` or ``(n, 3)``, m, shape (n - 1,).
+
+    ``hypot(hypot(dx, dy), dz)``: for planar points exactly ``hypot(dx, dy)``.
+    """
+    diff = np.diff(np.asarray(points, dtype=float), axis=0)
+    lengths = np.hypot(diff[:, 0], diff[:, 1])
+    if diff.shape[1] == 3:
+        lengths = np.hypot(lengths, diff[:, 2])
+    return lengths
+
+
+class _SpatialPath:
+    """``flat``, ``vertical`` and ``dimension`` of a path whose :meth:`_full` has 2 or 3 columns."""
+
+    def _full(self, t: np.ndarray) -> FlatOutput:  # pragma: no cover - implemented by the paths
+        raise NotImplementedError
+
+    @property
+    def dimension(self) -> int:
+        """2 for planar points ``[x, y]``, 3 for spatial ones ``[x, y, z]``."""
+        return int(self._columns)  # type: ignore[attr-defined]
+
+    def flat(self, t: float | np.ndarray) -> FlatOutput:
+        """Sample the planar part ``(x_c, y_c)`` at ``t`` (s); see :class:`Trajectory`."""
+        full = self._full(np.asarray(t, dtype=float))
+        if self.dimension == 2:
+            return full
+        return FlatOutput(*(a[..., :2] for a in full.as_array()))
+
+    def vertical(self, t: float | np.ndarray) -> VerticalOutput:
+        """The altitude ``z_c`` and its derivatives at ``t`` (s), of a spatial path.
+
+        Raises
+        ------
+        ConfigError
+            On a planar path (it has no altitude).
+        """
+        if self.dimension != 3:
+            raise ConfigError("A path through planar [x, y] points has no altitude.")
+        full = self._full(np.asarray(t, dtype=float))
+        return VerticalOutput(*(a[..., 2] for a in full.as_array()))
+
+
 def as_waypoints(value: object, name: str = "points") -> np.ndarray:
-    """Check a list of planar waypoints and return it as a read-only ``(n, 2)`` array, m.
+    """Check a list of waypoints and return it as a read-only ``(n, 2)`` or ``(n, 3)`` array, m.
+
+    Every point is ``[x, y]`` (a planar path) or every one ``[x, y, z]`` (a spatial one).
 
     Raises
     ------
     ConfigError
-        Unless ``value`` is a list of at least two ``[x, y]`` pairs of finite numbers with no two
-        consecutive points closer than :data:`refgov.base.constants.WAYPOINT_SEPARATION_TOL`.
+        Unless ``value`` is a list of at least two ``[x, y]`` pairs, or of at least two
+        ``[x, y, z]`` triples, of finite numbers (one sentence naming the first point whose length
+        differs from the first point's), with no two consecutive points closer than
+        :data:`refgov.base.constants.WAYPOINT_SEPARATION_TOL`.
     """
     if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple, np.ndarray)):
-        raise ConfigError(f"'{name}' must be a list of [x, y] points, got {value!r}.")
+        raise ConfigError(f"'{name}' must be a list of [x, y] (or [x, y, z]) points, got {value!r}.")
     rows = []
+    width = None
     for i, p in enumerate(value):
-        if isinstance(p, (str, bytes)) or not isinstance(p, (list, tuple, np.ndarray)) or len(p) != 2:
-            raise ConfigError(f"'{name}[{i}]' must be a pair [x, y] of numbers, got {p!r}.")
-        rows.append((_finite(f"{name}[{i}][0]", p[0]), _finite(f"{name}[{i}][1]", p[1])))
+        if isinstance(p, (str, bytes)) or not isinstance(p, (list, tuple, np.ndarray)) or len(p) not in (2, 3):
+            raise ConfigError(f"'{name}[{i}]' must be a point [x, y] or [x, y, z] of numbers, got {p!r}.")
+        if width is None:
+            width = len(p)
+        elif len(p) != width:
+            raise ConfigError(f"'{name}[{i}]' = {list(p)!r} has {len(p)} coordinates but '{name}[0]' has "
+                              f"{width}: give every point as [x, y] or every one as [x, y, z].")
+        rows.append(tuple(_finite(f"{name}[{i}][{a}]", p[a]) for a in range(width)))
     if len(rows) < 2:
         raise ConfigError(f"'{name}' must hold at least 2 points, got {len(rows)}.")
     pts = np.array(rows, dtype=float)
-    gaps = np.hypot(*np.diff(pts, axis=0).T)
+    gaps = segment_lengths(pts)
     repeated = np.flatnonzero(gaps <= WAYPOINT_SEPARATION_TOL)
     if repeated.size:
         i = int(repeated[0])
@@ -125,7 +184,7 @@ def speed_durations(points: np.ndarray, speed: float) -> np.ndarray:
 
     Parameters
     ----------
-    points : ndarray, shape (n, 2)
+    points : ndarray, shape (n, 2) or (n, 3)
         Waypoints, m (as :func:`as_waypoints` returns them).
     speed : float
         m/s, positive.
@@ -138,7 +197,7 @@ def speed_durations(points: np.ndarray, speed: float) -> np.ndarray:
     speed = _finite("speed", speed)
     if speed <= 0.0:
         raise ConfigError(f"'speed' must be positive, got {speed!r} m/s.")
-    durations = np.hypot(*np.diff(np.asarray(points, dtype=float), axis=0).T) / speed
+    durations = segment_lengths(points) / speed
     durations[0] *= REST_SEGMENT_FACTOR
     if durations.size > 1:
         durations[-1] *= REST_SEGMENT_FACTOR
@@ -208,8 +267,8 @@ def _hermite_snap_gram() -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class MinimumSnapPath:
-    """Minimum-snap piecewise polynomial through planar waypoints, at rest at both ends.
+class MinimumSnapPath(_SpatialPath):
+    """Minimum-snap piecewise polynomial through waypoints, at rest at both ends.
 
     Between the waypoints ``P_0 .. P_M``, reached at ``t_0 < ... < t_M``, each axis is a
     polynomial of degree :attr:`degree` = 9 per segment, in the segment's own time
@@ -237,8 +296,9 @@ class MinimumSnapPath:
     construction; the positions and the rest conditions fix some of them, and the 1st to 4th
     derivatives at the interior waypoints are free. The snap integral is a quadratic form in the
     end derivatives (``T_i^-7 w_i^T G w_i`` with ``G = E^-T Q0 E^-1`` exact), so the optimum is the
-    solution of one symmetric positive definite system ``R u = -r`` in the free derivatives (both
-    axes as two right-hand sides). Because every feasible piecewise polynomial has exactly one
+    solution of one symmetric positive definite system ``R u = -r`` in the free derivatives (the
+    axes, two or three, as as many right-hand sides: the cost is a sum over the axes, so a
+    spatial path's ``x`` and ``y`` are those of the planar path through the same ``x, y``). Because every feasible piecewise polynomial has exactly one
     set of end derivatives, this is the minimum over all of them. Conditioning: each segment is
     written in its own time ``tau`` in [0, 1], each free derivative of order ``k`` is scaled by
     the geometric mean of its two segment durations to the power ``k`` (so every unknown is in
@@ -251,8 +311,8 @@ class MinimumSnapPath:
 
     Parameters
     ----------
-    points : array_like, shape (M + 1, 2)
-        Waypoints, m; at least 2, no two consecutive ones equal.
+    points : array_like, shape (M + 1, 2) or (M + 1, 3)
+        Waypoints ``[x, y]`` or ``[x, y, z]``, m; at least 2, no two consecutive ones equal.
     times : array_like, shape (M + 1,)
         When each waypoint is reached, s: strictly increasing, the first >= 0 (the drone waits at
         ``P_0`` until ``times[0]``).
@@ -275,6 +335,7 @@ class MinimumSnapPath:
         times = as_waypoint_times(self.times, points.shape[0], "times")
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "times", times)
+        object.__setattr__(self, "_columns", points.shape[1])
         coef = self._solve()
         coef.setflags(write=False)
         object.__setattr__(self, "_coefficients", coef)
@@ -325,12 +386,13 @@ class MinimumSnapPath:
         n_free = 4 * (M - 1)
         weight = (float(np.mean(T)) / T) ** 7  # segment i's cost is T_i^-7 w_i^T G w_i
         R = np.zeros((n_free, n_free))
-        r = np.zeros((n_free, 2))
+        d_axes = self.points.shape[1]
+        r = np.zeros((n_free, d_axes))
         fixed, free = [], []
         for i in range(M):
             # w_i = [T_i^k p^(k)(t_i)]_(k=0..4) ++ [T_i^k p^(k)(t_(i+1))]_(k=0..4) = F_i + B_i u,
             # B_i with one entry (T_i / scale_j)^k per free derivative k of waypoint j = i, i+1.
-            F = np.zeros((10, 2))
+            F = np.zeros((10, d_axes))
             F[0], F[5] = self.points[i], self.points[i + 1]
             local, cols, factor = [], [], []
             for end, j in ((0, i), (5, i + 1)):
@@ -345,7 +407,7 @@ class MinimumSnapPath:
             r[cols] += weight[i] * GB.T @ F
             fixed.append(F)
             free.append((local, cols, f))
-        u = np.zeros((n_free, 2))
+        u = np.zeros((n_free, d_axes))
         if n_free:
             d = 1.0 / np.sqrt(np.diag(R))  # Jacobi scaling before the conditioning check
             R_scaled = R * d[:, None] * d[None, :]
@@ -359,7 +421,7 @@ class MinimumSnapPath:
                     "times more evenly."
                 )
             u = -d[:, None] * scipy.linalg.solve(R_scaled, d[:, None] * r, assume_a="pos")
-        coef = np.empty((M, 10, 2))
+        coef = np.empty((M, 10, d_axes))
         for i, (F, (local, cols, f)) in enumerate(zip(fixed, free)):
             w = F.copy()
             w[local] += f[:, None] * u[cols]
@@ -392,7 +454,7 @@ class MinimumSnapPath:
             )
 
     def snap_integral(self) -> float:
-        """``J = int_(t_0)^(t_M) |d^4 p / dt^4|^2 dt`` (both axes), m^2/s^7, exactly."""
+        """``J = int_(t_0)^(t_M) |d^4 p / dt^4|^2 dt`` (every axis), m^2/s^7, exactly."""
         Q0 = _snap_gram(self.degree)
         T = self.durations
         return float(sum(
@@ -400,16 +462,15 @@ class MinimumSnapPath:
             for i in range(T.size)
         ))
 
-    def flat(self, t: float | np.ndarray) -> FlatOutput:
-        """Sample at ``t`` (s); see :class:`Trajectory`."""
-        t = np.asarray(t, dtype=float)
+    def _full(self, t: np.ndarray) -> FlatOutput:
+        """Every axis (2 or 3) at ``t`` (s)."""
         tf = t.reshape(-1)
         M = self.durations.size
         seg = np.clip(np.searchsorted(self.times, tf, side="right") - 1, 0, M - 1)
         tau = (tf - self.times[seg]) / self.durations[seg]
         values = []
         for dk in self._derivative_coefficients:
-            C = dk[seg]  # (n, terms, 2)
+            C = dk[seg]  # (n, terms, axes)
             acc = C[:, -1, :].copy()
             for j in range(C.shape[1] - 2, -1, -1):  # Horner in tau
                 acc = acc * tau[:, None] + C[:, j, :]
@@ -420,8 +481,8 @@ class MinimumSnapPath:
 
 # ---------------------------------------------------------------------- splines through samples
 @dataclasses.dataclass(frozen=True, eq=False)
-class SplinePath:
-    """A spline of degree 5 through (or near) samples ``(t_i, x_i, y_i)``, held at its ends.
+class SplinePath(_SpatialPath):
+    """A spline of degree 5 through (or near) samples ``(t_i, x_i, y_i)`` (or ``(t_i, x_i, y_i, z_i)``), held at its ends.
 
     With ``smoothing = 0`` each axis is the interpolating quintic spline of
     :func:`scipy.interpolate.make_interp_spline` (``k = 5``, not-a-knot end conditions); with
@@ -448,8 +509,8 @@ class SplinePath:
     ----------
     t : array_like, shape (n,)
         Sample times, s; finite and strictly increasing; ``n >= 6`` (degree + 1).
-    xy : array_like, shape (n, 2)
-        Sample positions, m; finite.
+    xy : array_like, shape (n, 2) or (n, 3)
+        Sample positions ``[x, y]`` (or ``[x, y, z]``: a spatial path), m; finite.
     smoothing : float
         FITPACK's ``s`` per axis, m^2 (>= 0; 0 interpolates).
     hold : {"auto", "rest", "last"}
@@ -476,8 +537,8 @@ class SplinePath:
         except (TypeError, ValueError):
             raise ConfigError("Spline samples 't' and 'xy' must be arrays of numbers.") from None
         k = self.degree
-        if t.ndim != 1 or xy.shape != (t.size, 2):
-            raise ConfigError(f"Spline samples need t of shape (n,) and xy of shape (n, 2), got "
+        if t.ndim != 1 or xy.ndim != 2 or xy.shape[0] != t.size or xy.shape[1] not in (2, 3):
+            raise ConfigError(f"Spline samples need t of shape (n,) and xy of shape (n, 2) or (n, 3), got "
                               f"{t.shape} and {xy.shape}.")
         if t.size < k + 1:
             raise ConfigError(f"A degree-{k} spline needs at least {k + 1} samples, got {t.size}.")
@@ -496,15 +557,16 @@ class SplinePath:
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "xy", xy)
         object.__setattr__(self, "smoothing", smoothing)
+        object.__setattr__(self, "_columns", xy.shape[1])
         if smoothing == 0.0:
             spl = scipy.interpolate.make_interp_spline(t, xy, k=k)
-            splines = tuple(scipy.interpolate.BSpline(spl.t, spl.c[:, a], k) for a in range(2))
+            splines = tuple(scipy.interpolate.BSpline(spl.t, spl.c[:, a], k) for a in range(xy.shape[1]))
         else:
             fits = []
-            for a in range(2):
+            for a in range(xy.shape[1]):
                 tck, _, ier, msg = scipy.interpolate.splrep(t, xy[:, a], k=k, s=smoothing, full_output=True)
                 if ier > 0:  # FITPACK gave up (smoothing too small for the data); never used as is
-                    raise ConfigError(f"The smoothing spline failed on axis {'xy'[a]} (FITPACK: "
+                    raise ConfigError(f"The smoothing spline failed on axis {'xyz'[a]} (FITPACK: "
                                       f"{' '.join(str(msg).split())}); raise 'smoothing'.")
                 fits.append(scipy.interpolate.BSpline(*tck))
             splines = tuple(fits)
@@ -515,9 +577,8 @@ class SplinePath:
         """Time of the last sample, s."""
         return float(self.t[-1])
 
-    def flat(self, t: float | np.ndarray) -> FlatOutput:
-        """Sample at ``t`` (s); see :class:`Trajectory`."""
-        t = np.asarray(t, dtype=float)
+    def _full(self, t: np.ndarray) -> FlatOutput:
+        """Every axis (2 or 3) at ``t`` (s)."""
         tf = np.clip(t.reshape(-1), self.t[0], self.t[-1])
         values = [np.stack([spl(tf, nu=k) for spl in self._splines], axis=-1) for k in range(5)]
         first = np.array([spl(self.t[0]) for spl in self._splines], dtype=float)
@@ -533,7 +594,7 @@ class SplinePath:
                           np.where(after, v_end, out.d1), out.d2, out.d3, out.d4)
 
     def end_velocity(self) -> np.ndarray:
-        """The path's velocity at its last sample, m/s, shape (2,)."""
+        """The path's velocity at its last sample, m/s, shape (2,) (or (3,) for a spatial path)."""
         return np.array([spl(self.t[-1], nu=1) for spl in self._splines], dtype=float)
 
     def overrun_warning(self, last_time: float) -> str | None:
@@ -543,7 +604,7 @@ class SplinePath:
         still moves there (speed above :data:`REST_SPEED_MPS`): the reference steps to rest at
         the last time.
         """
-        speed = float(np.hypot(*self.end_velocity()))
+        speed = float(np.linalg.norm(self.end_velocity()))
         if self.hold != "auto" or last_time < self.end_time or speed <= self.REST_SPEED_MPS:
             return None
         return (f"the samples path still moves at its end ({speed:.3g} m/s at t = {self.end_time:g} s) "

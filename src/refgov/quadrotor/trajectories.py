@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.quadrotor.flat_output import FlatOutput, Trajectory, _finite
+from refgov.quadrotor.flat_output import FlatOutput, Trajectory, VerticalOutput, _finite
 from refgov.quadrotor.legs import RestToRestPath
 from refgov.quadrotor.paths import (
     MinimumSnapPath,
@@ -275,6 +275,21 @@ class FailingReference:
     def center(self) -> tuple[float, float]:
         """The wrapped trajectory's ``center`` (the origin if it has none), m."""
         return tuple(getattr(self.trajectory, "center", (0.0, 0.0)))  # type: ignore[return-value]
+
+    @property
+    def dimension(self) -> int:
+        """The wrapped trajectory's: 3 when it also climbs or descends."""
+        return int(getattr(self.trajectory, "dimension", 2))
+
+    def vertical(self, t: float | np.ndarray) -> VerticalOutput:
+        """The wrapped 3-D trajectory's altitude at ``t`` (s); NaN at and after :attr:`failure_time`."""
+        t = np.asarray(t, dtype=float)
+        out = []
+        for arr in self.trajectory.vertical(t).as_array():  # type: ignore[attr-defined]
+            arr = np.array(arr, dtype=float)
+            arr[t >= self.fail_at] = np.nan
+            out.append(arr)
+        return VerticalOutput(*out)
 
     def flat(self, t: float | np.ndarray) -> FlatOutput:
         """Sample at ``t`` (s); NaN at and after :attr:`failure_time`. See :class:`Trajectory`."""

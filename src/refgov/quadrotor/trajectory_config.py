@@ -7,17 +7,23 @@ The table names a ``kind`` and its keys (SI units)::
     kind = "ramp"            # radius, rate_start, rate_end (rad/s), ramp_duration (s > 0),
                              #   center, phase
     kind = "lemniscate"      # scale (m > 0), rate (rad/s, nonzero), center, phase
-    kind = "waypoints"       # points = [[x, y], ...] and exactly one of
+    kind = "helix"           # radius (m > 0), rate (rad/s, nonzero), climb_rate_mps (m/s; < 0
+                             #   descends), center, z0 (m, the altitude at t = 0), phase,
+                             #   ramp_duration (s > 0; optional: both rates ramp up from 0)
+    kind = "waypoints"       # points = [[x, y], ...] (or [[x, y, z], ...]: a 3-D path) and exactly one of
                              #   times = [t_0, ...] (s, strictly increasing, t_0 >= 0) or
                              #   cruise_speed_mps (m/s > 0; 'speed' is the older name);
                              # stop_at_waypoints = true: straight legs, at rest at each point,
                              #   and then accel_max_mps2 (m/s^2 > 0) may bound the acceleration
-    kind = "samples"         # file = "path.csv" (t, x, y; relative to the config file's folder),
+    kind = "samples"         # file = "path.csv" (t, x, y or t, x, y, z; relative to the config file's folder),
                              #   smoothing (m^2 >= 0, default 0: interpolate), hold = "rest"
                              #   (stop at the last sample) or "last" (fly on at its velocity);
                              #   without hold, a path flown past a moving end gets a warning
 
-``center`` defaults to ``[0, 0]`` and ``phase`` to 0. ``waypoints`` fly a
+``center`` defaults to ``[0, 0]`` and ``phase`` to 0. ``helix``, waypoints ``[x, y, z]`` and
+samples with a ``z`` column climb and descend (3-D references, :mod:`refgov.quadrotor.vertical`):
+the planar part is governed as any path, the altitude is followed by the rigid-body plants'
+altitude loop. ``waypoints`` fly a
 :class:`~refgov.quadrotor.trajectories.MinimumSnapPath` (at rest at both ends, the drone waits at the first
 point until ``t_0``; through the points without stopping, so it rounds the corners off and may
 swing outside them), or with ``stop_at_waypoints = true`` a
@@ -45,6 +51,7 @@ from refgov.quadrotor.flat_output import Trajectory
 from refgov.quadrotor.legs import RestToRestPath
 from refgov.quadrotor.paths import MinimumSnapPath, SplinePath, as_waypoint_times, as_waypoints
 from refgov.quadrotor.trajectories import Circle, Lemniscate, RampedCircle
+from refgov.quadrotor.vertical import helix
 
 __all__ = ["TRAJECTORY_KINDS", "trajectory_from_mapping", "read_samples"]
 
@@ -53,6 +60,8 @@ TRAJECTORY_KINDS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
     "circle": (("radius", "rate"), {"center": [0.0, 0.0], "phase": 0.0}),
     "ramp": (("radius", "rate_start", "rate_end", "ramp_duration"), {"center": [0.0, 0.0], "phase": 0.0}),
     "lemniscate": (("scale", "rate"), {"center": [0.0, 0.0], "phase": 0.0}),
+    "helix": (("radius", "rate", "climb_rate_mps"), {"center": [0.0, 0.0], "z0": 0.0, "phase": 0.0,
+                                                     "ramp_duration": None}),
     "waypoints": (("points",), {"times": None, "speed": None, "cruise_speed_mps": None,
                                 "accel_max_mps2": None, "stop_at_waypoints": False}),
     "samples": (("file",), {"smoothing": 0.0, "hold": "auto"}),
@@ -141,6 +150,14 @@ def trajectory_from_mapping(table: Any, base_dir: str | Path = ".") -> Trajector
                                 center, phase)
         return Lemniscate(_number("scale", values["scale"], "positive"),
                           _number("rate", values["rate"], "nonzero"), center, phase)
+    if kind == "helix":
+        ramp = values["ramp_duration"]
+        return helix(_number("radius", values["radius"], "positive"),
+                     _number("rate", values["rate"], "nonzero"),
+                     _number("climb_rate_mps", values["climb_rate_mps"]),
+                     _pair("center", values["center"]), _number("z0", values["z0"]),
+                     _number("phase", values["phase"]),
+                     None if ramp is None else _number("ramp_duration", ramp, "positive"))
     if kind == "waypoints":
         return _waypoints(values)
     # samples
@@ -204,21 +221,25 @@ def _float_or_none(field: str) -> float | None:
 
 
 def read_samples(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Read a CSV of ``t, x, y`` (s, m, m), one sample a line, an optional header line.
+    """Read a CSV of ``t, x, y`` (s, m, m) or ``t, x, y, z``, one sample a line, an optional header line.
 
-    Blank lines are skipped. The first line is a header when none of its fields is a number.
+    Blank lines are skipped. The first line is a header when none of its fields is a number. The
+    first sample sets the columns: 3 (planar) or 4 (with the altitude ``z``, m, up: a 3-D path);
+    every later one must have as many.
 
     Returns
     -------
     t : ndarray, shape (n,)
-    xy : ndarray, shape (n, 2)
+    xy : ndarray, shape (n, 2) or (n, 3)
+        ``[x, y]`` or ``[x, y, z]``.
 
     Raises
     ------
     ConfigError
-        Naming the file and the problem: missing or unreadable, not UTF-8, empty, a line without
-        exactly 3 fields or with a field that is not a number, a value that is not finite, times
-        that do not increase strictly, fewer than ``SplinePath.degree + 1`` samples.
+        Naming the file and the problem: missing or unreadable, not UTF-8, empty, a first sample
+        without 3 or 4 fields, a later line with another number of fields than the first sample
+        or with a field that is not a number, a value that is not finite, times that do not
+        increase strictly, fewer than ``SplinePath.degree + 1`` samples.
     """
     p = Path(path)
     text = read_text(p, "samples file")  # the one input boundary: size, binary, UTF-8
@@ -226,6 +247,7 @@ def read_samples(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     if not lines:
         raise ConfigError(f"Samples file {p} is empty.")
     rows: list[list[float]] = []
+    width = 0
     for index, (number, line) in enumerate(lines):
         parsed = [_float_or_none(f) for f in line.split(",")]
         if index == 0 and all(v is None for v in parsed):
@@ -234,9 +256,14 @@ def read_samples(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             raise ConfigError(f"Samples file {p}, line {number}: {line.strip()!r} holds a field "
                               "that is not a number.")
         values = [float(v) for v in parsed if v is not None]
-        if len(values) != 3:
-            raise ConfigError(f"Samples file {p}, line {number}: expected 3 columns (t, x, y), "
-                              f"got {len(values)}.")
+        if not width and len(values) not in (3, 4):
+            raise ConfigError(f"Samples file {p}, line {number}: expected 3 columns (t, x, y) or 4 "
+                              f"(t, x, y, z), got {len(values)}.")
+        width = width or len(values)
+        if len(values) != width:
+            names = "t, x, y, z" if width == 4 else "t, x, y"
+            raise ConfigError(f"Samples file {p}, line {number}: expected {width} columns ({names}) "
+                              f"as in the first sample, got {len(values)}.")
         if not all(math.isfinite(v) for v in values):
             raise ConfigError(f"Samples file {p}, line {number}: the values must be finite, "
                               f"got {line.strip()!r}.")

@@ -29,6 +29,12 @@ Altitude loop (``thrust_law``):
   cancels the vertical drag and the tilt exactly, so ``v_z' = a_z``.
 - ``"eq10"``: the paper's ``c = g - d_x theta v_x + d_y phi v_y`` (Eq. 10) plus ``a_z``.
 
+A 3-D reference's altitude (:meth:`NonlinearPlant.hold_vertical`, every ``Ts``) enters the
+altitude loop with its feedforward, the paper's style: ``a_z = a_zc + k_z (z_c - z) + k_vz (v_zc -
+v_z)``; with the tilt-compensated law ``v_z' = a_z`` exactly, so the altitude error obeys
+``e'' + k_vz e' + k_z e = 0`` between the held samples. Without one, ``z_c = z_ref`` and
+``v_zc = a_zc = 0``.
+
 Yaw loop: ``tau_3 = (Eq. 10's tau_3) + J_zz (-k_psi psi - k_r r)``.
 
 Attitude loop (``inner_loop``): ``"paper"`` (default) as above; ``"tilt"``, the
@@ -134,6 +140,7 @@ class InnerLoop:
         self.law = choose(InnerLoopLaw, inner_loop, "inner_loop").value
         self.thrust_law = choose(ThrustLaw, thrust_law, "thrust_law").value
         self.z_ref = float(z_ref)
+        self.vz_ref, self.az_ref = 0.0, 0.0  # a 3-D reference's feedforward (hold_vertical)
         self.k_z, self.k_vz = _positive("k_z", k_z), _positive("k_vz", k_vz)
         yaw = TILT_YAW_GAINS if self.law == "tilt" else (16.0, 8.0)
         self.k_psi = _positive("k_psi", yaw[0] if k_psi is None else k_psi)
@@ -146,6 +153,14 @@ class InnerLoop:
         self._wrench = np.ascontiguousarray(wrench_polynomial(params).coefficients)
         self._tilt = TiltLaw(params, self.k_psi, self.k_r) if self.law == "tilt" else None
 
+    def hold_vertical(self, z_c: float, v_zc: float, a_zc: float) -> None:
+        """Follow the altitude ``z_c`` (m) with the feedforward ``v_zc`` (m/s), ``a_zc`` (m/s^2) until the next call."""
+        self.z_ref, self.vz_ref, self.az_ref = float(z_c), float(v_zc), float(a_zc)
+
+    def altitude_command(self, z: float, vz: float) -> float:
+        """The altitude loop's ``a_z = a_zc + k_z (z_c - z) + k_vz (v_zc - v_z)``, m/s^2."""
+        return self.az_ref + self.k_z * (self.z_ref - z) + self.k_vz * (self.vz_ref - vz)
+
     def wrench(self, X: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``[m c, tau1, tau2, tau3]`` the inner loop commands at native state ``X`` (12,), N and N m.
 
@@ -156,7 +171,7 @@ class InnerLoop:
         p = self.params
         x, y, z, vx, vy, vz, phi, theta, psi, pr, q, r = (float(a) for a in X)
         if self._tilt is not None:
-            return self._tilt.wrench(X, v, self.k_z * (self.z_ref - z) - self.k_vz * vz)
+            return self._tilt.wrench(X, v, self.altitude_command(z, vz))
         if self.rate_feedback == "euler":
             # Feed back the Euler rates phi', theta' (exact kinematics) instead of the gyro's p, q.
             sf_, cf_ = math.sin(phi), math.cos(phi)
@@ -169,7 +184,7 @@ class InnerLoop:
         tau1, tau2 = W[1], W[2]
         # Eq. (10)'s tau_3 plus the yaw loop.
         tau3 = W[3] + p.J_zz * (-self.k_psi * psi - self.k_r * r)
-        a_z = self.k_z * (self.z_ref - z) - self.k_vz * vz
+        a_z = self.altitude_command(z, vz)
         if self.thrust_law == "eq10":
             c = W[0] / p.m + a_z  # Eq. (10) + altitude loop
         else:
@@ -295,6 +310,17 @@ class NonlinearPlant:
         engine state: with the tilt loop, the tilt coordinates of
         :func:`refgov.quadrotor.tilt_loop.tilt_design_state`; None for the paper's loop."""
         return tilt_design_state(self._X) if self.inner_loop == "tilt" else None
+
+    def hold_vertical(self, z_c: float, v_zc: float, a_zc: float) -> None:
+        """A 3-D reference's altitude for the next interval (:meth:`InnerLoop.hold_vertical`);
+        called before :meth:`reset`, ``z_c`` is also the start altitude."""
+        self.inner.hold_vertical(z_c, v_zc, a_zc)
+        self.z_ref = float(z_c)
+
+    @staticmethod
+    def altitude_of(native: np.ndarray) -> np.ndarray:
+        """``[z, v_z]`` of native states ``(..., 12)``, m and m/s."""
+        return np.asarray(native, dtype=float)[..., [2, 5]]
 
     # ------------------------------------------------------------------ dynamics
     def rhs(self, X: np.ndarray, T_applied: np.ndarray, wind: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:

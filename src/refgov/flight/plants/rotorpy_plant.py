@@ -269,6 +269,17 @@ class RotorPyPlant:
         self._winds: list[np.ndarray] = []
         return _engine(_native12(self.state))
 
+    def hold_vertical(self, z_c: float, v_zc: float, a_zc: float) -> None:
+        """A 3-D reference's altitude for the next interval, followed by the inner loop's altitude
+        loop with its feedforward (:meth:`refgov.flight.plants.nonlinear.InnerLoop.hold_vertical`);
+        called before :meth:`reset`, ``z_c`` is also the start altitude."""
+        self.inner.hold_vertical(z_c, v_zc, a_zc)
+
+    @staticmethod
+    def altitude_of(native: np.ndarray) -> np.ndarray:
+        """``[z, v_z]`` of native states ``(..., 17)`` (``[x, v, q, w, rotor speeds]``), m and m/s."""
+        return np.asarray(native, dtype=float)[..., [2, 5]]
+
     def design_state(self) -> np.ndarray | None:
         """With ``inner_loop = "tilt"`` the tilt coordinates the governor sees
         (:func:`refgov.quadrotor.tilt_loop.tilt_design_state`); None for the paper's loop (the
