@@ -45,6 +45,7 @@ __all__ = [
     "FINAL_WINDOW_S",
     "INTERSAMPLE_POINTS",
     "FLIGHT_SUMMARY_KEYS",
+    "altitude_metrics",
     "STOP_SPEED_MPS",
     "envelope_limits",
     "final_window_metrics",
@@ -347,4 +348,18 @@ def summary_metrics(result: SimulationResult, flight: dict[str, Any] | None = No
         "stop_distance_m": m["stop_distance_m"],
         "limits": envelope_limits(result.params),
     }
+    out.update(altitude_metrics(result))
     return out
+
+
+def altitude_metrics(result: SimulationResult) -> dict[str, Any]:
+    """``max_altitude_error_m`` and ``rms_altitude_error_m`` of a flight with a vertical reference.
+
+    ``|z - z_c|`` at the samples, m (its largest value and its root mean square), from
+    :attr:`~refgov.flight.simulation.SimulationResult.altitude` and ``vertical``; ``{}`` for a
+    planar flight (the keys are absent from its summary, which stays as it was).
+    """
+    if result.vertical is None or result.altitude is None:
+        return {}
+    err = np.abs(result.altitude[:, 0] - result.vertical[:, 0])
+    return {"max_altitude_error_m": float(np.max(err)), "rms_altitude_error_m": float(np.sqrt(np.mean(err**2)))}

@@ -32,6 +32,11 @@ TIMESERIES_COLUMNS: tuple[str, ...] = (
     "v_lon", "v_lat", "v_lon_nom", "v_lat_nom", "kappa", "T1", "T2", "T3", "T4", "w_x", "w_y",
 )
 
+#: Columns appended to ``timeseries.csv`` after :data:`TIMESERIES_COLUMNS` when the flight had a
+#: vertical reference (a 3-D trajectory; absent on planar flights): the altitude flown and its
+#: reference, the vertical speed and its reference, m and m/s (up).
+VERTICAL_COLUMNS: tuple[str, ...] = ("z", "z_c", "v_z", "v_z_c")
+
 #: Keys of ``summary.json`` that every run fills (docs/design.md section 9); later issues add keys.
 SUMMARY_KEYS: tuple[str, ...] = (
     "scenario", "governor", "duration_s", "samples", "governor_active_fraction",

@@ -27,10 +27,11 @@ from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_enve
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.flight.policies import SET_GOVERNORS, make_policy
 from refgov.io.results import (
-    CSV_CHUNK_ROWS, TIMESERIES_COLUMNS, save_figure, to_json, write_csv, write_json,
+    CSV_CHUNK_ROWS, TIMESERIES_COLUMNS, VERTICAL_COLUMNS, save_figure, to_json, write_csv, write_json,
 )
 from refgov.quadrotor.scenarios import Scenario, get_scenario
-from refgov.flight.simulation import SimulationResult, simulate
+from refgov.flight.simulation import SimulationResult, require_altitude, simulate
+from refgov.quadrotor.vertical import check_vertical
 
 __all__ = [
     "ScenarioRun",
@@ -212,10 +213,12 @@ def run_scenario(
     wind_max = 0.0 if flown_wind is None else float(flown_wind.max_abs(0.0, spec.duration))
     trajectory = spec.trajectory()
     check_start(params, trajectory, s0, spec.duration, wind_max=wind_max)
+    check_vertical(params, trajectory, spec.duration)  # a climb or descent the thrust cannot give
     # A robust design for the tilt loop holds when the plant flies that loop: both flights do.
     robust_spec = design.robust.spec if design is not None and design.robust is not None else disturbance
     options = plant_options(plant, robust_spec)  # the config's vehicle, governed or not
-    make_plant(plant, params, **options)  # checks that the plant can be built (RotorPy there) before flying
+    # Checks that the plant can be built (RotorPy there) and can fly the reference, before flying.
+    require_altitude(make_plant(plant, params, **options), trajectory)
     if eta is not None or alpha is not None:  # a bad value, or one for another policy: now
         make_policy(name, None, params, trajectory=trajectory, eta=eta, alpha=alpha)
 
@@ -289,8 +292,9 @@ def scenario_wind(wind: str | Any, seed: int, duration: float, params: Quadrotor
 
 
 def timeseries_table(result: SimulationResult, rows: slice = slice(None)) -> np.ndarray:
-    """The ``timeseries.csv`` columns (:data:`refgov.io.results.TIMESERIES_COLUMNS`) as one array
-    (of the samples ``rows``, default all)."""
+    """The ``timeseries.csv`` columns (:data:`refgov.io.results.TIMESERIES_COLUMNS`, then
+    :data:`~refgov.io.results.VERTICAL_COLUMNS` for a flight with a vertical reference) as one
+    array (of the samples ``rows``, default all)."""
     s, thrusts, wind = result.s[rows], result.thrusts[rows], result.wind[rows]
     ref, v, v_nom = result.ref[rows], result.v[rows], result.v_nom[rows]
     columns = [
@@ -300,9 +304,18 @@ def timeseries_table(result: SimulationResult, rows: slice = slice(None)) -> np.
         result.kappa[rows], thrusts[:, 0], thrusts[:, 1], thrusts[:, 2],
         thrusts[:, 3], wind[:, 0], wind[:, 1],
     ]
+    if result.vertical is not None:
+        altitude = np.full((result.samples, 2), np.nan) if result.altitude is None else result.altitude
+        columns += [altitude[rows, 0], result.vertical[rows, 0], altitude[rows, 1], result.vertical[rows, 1]]
     table = np.column_stack(columns)
-    assert table.shape[1] == len(TIMESERIES_COLUMNS)
+    assert table.shape[1] == len(timeseries_columns(result))
     return table
+
+
+def timeseries_columns(result: SimulationResult) -> tuple[str, ...]:
+    """The ``timeseries.csv`` header of ``result``: the planar columns, and the vertical ones
+    after them when the flight had a vertical reference."""
+    return TIMESERIES_COLUMNS + (VERTICAL_COLUMNS if result.vertical is not None else ())
 
 
 def timeseries_blocks(result: SimulationResult, rows: int | None = None) -> Iterator[np.ndarray]:
@@ -323,7 +336,7 @@ def write_run(run: ScenarioRun, out_dir: str | Path, figures: bool = True) -> Pa
     out = Path(out_dir)
     figure_dir = out / "figures"
     figure_dir.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "timeseries.csv", TIMESERIES_COLUMNS, timeseries_blocks(run.result))
+    write_csv(out / "timeseries.csv", timeseries_columns(run.result), timeseries_blocks(run.result))
     write_json(out / "summary.json", run.summary)
     if figures:
         for stem, fig in scenario_figures(run.result, run.ungoverned).items():

@@ -2,7 +2,9 @@
 
 The paper's scenarios and ``ramp`` fly the R = 1.8 m circle centred at the origin (paper
 Sec. IV); ``lemniscate`` flies a figure eight and ``square`` a minimum-snap path round a square;
-``stop`` flies a fast circle whose reference stream fails mid-flight. ``custom`` has no path of
+``stop`` flies a fast circle whose reference stream fails mid-flight. ``helix``, ``climb`` and
+``dive`` climb and descend (3-D references, :mod:`refgov.quadrotor.vertical`; they fly on the
+rigid-body plants, whose altitude loop follows the altitude ungoverned). ``custom`` has no path of
 its own: it flies the config file's
 ``[trajectory]`` table (:mod:`refgov.quadrotor.trajectory_config`). A scenario starts at rest (every
 velocity, angle and rate 0) at the reference's position at t = 0 plus ``start_offset``.
@@ -20,6 +22,8 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.flat_output import Trajectory
 from refgov.quadrotor.paths import MinimumSnapPath
 from refgov.quadrotor.trajectories import Circle, FailingReference, Lemniscate, RampedCircle
+from refgov.quadrotor.legs import PEAK_SPEED_FACTOR, RestToRestPath
+from refgov.quadrotor.vertical import ClimbSchedule, WithAltitude, vertical_acceleration_limits
 
 __all__ = [
     "Scenario",
@@ -32,6 +36,10 @@ __all__ = [
     "SQUARE_WAYPOINTS",
     "STOP_RATE",
     "STOP_FAILURE_TIME",
+    "HELIX_RATE",
+    "HELIX_CLIMB_MPS",
+    "CLIMB_ACCEL_FRACTION",
+    "DIVE_ACCEL_FRACTION",
 ]
 
 #: Radius of the paper's circle, m (Sec. IV).
@@ -65,6 +73,53 @@ SQUARE_WAYPOINTS: tuple[tuple[float, float], ...] = _square_waypoints()
 STOP_RATE: float = 1.7
 #: When the ``stop`` scenario's reference stream fails, s.
 STOP_FAILURE_TIME: float = 8.0
+
+# ---------------------------------------------------------------------- 3-D scenarios
+# Their numbers come from the default vehicle's vertical acceleration bounds
+# (refgov.quadrotor.vertical.vertical_acceleration_limits): a_up = 4 T_max / m - g = 19.70 m/s^2
+# (T_max = 4.5 N, m = 0.61 kg) and a_down = 4 T_floor / m - g = -9.81 m/s^2 (T_floor = 0 N).
+_A_DOWN, _A_UP = vertical_acceleration_limits(QuadrotorParameters())
+
+#: The ``helix`` scenario's angular rate on the paper's circle, rad/s, and its climb rate, m/s.
+HELIX_RATE: float = 1.5
+HELIX_CLIMB_MPS: float = 1.0
+#: The ``helix`` scenario's climb-rate changes take this long, s: the largest, from +1 to -1 m/s,
+#: peaks at 315/128 * 2 / 2 = 2.46 m/s^2, an eighth of a_up and a quarter of |a_down|.
+HELIX_RAMP_S: float = 2.0
+#: The ``climb`` scenario's steps, m, and their peak acceleration as a fraction of the tighter
+#: of |a_down| and a_up: a rest-to-rest step accelerates and decelerates by the same peak, so
+#: the floor (|a_down| = g < a_up) sets it; 0.8 g leaves the rotors 0.2 of the hover thrust at the
+#: top of each step up and the bottom of each step down.
+CLIMB_STEP_M: float = 3.0
+CLIMB_ACCEL_FRACTION: float = 0.8
+#: The ``climb`` scenario's speed limit on its steps, m/s (the acceleration limit is the one that
+#: binds: each 3 m step takes 1.89 s and peaks at 3.9 m/s).
+CLIMB_SPEED_MPS: float = 4.0
+#: The ``dive`` scenario enters its descent at this fraction of a_down (the rotors then carry a
+#: tenth of the weight, and the circle's torques push the lowest rotor to the floor), at
+#: :data:`DIVE_DESCENT_MPS`, and stops it at the same acceleration, upward (inside a_up).
+DIVE_ACCEL_FRACTION: float = 0.9
+DIVE_DESCENT_MPS: float = 4.0
+
+
+def _helix() -> Trajectory:
+    """The paper's circle at 1.5 rad/s climbing at 1 m/s from t = 0, descending from t = 8 s."""
+    profile = ClimbSchedule(0.0, (0.0, 8.0, 16.0), (HELIX_CLIMB_MPS, -HELIX_CLIMB_MPS, 0.0), HELIX_RAMP_S)
+    return WithAltitude(Circle(PAPER_RADIUS, HELIX_RATE), profile)
+
+
+def _climb() -> Trajectory:
+    """Steps of 3 m up, down, up and down from t = 1 s, at 0.8 of the floor's acceleration."""
+    levels = (0.0, CLIMB_STEP_M, 0.0, CLIMB_STEP_M, 0.0)
+    accel = CLIMB_ACCEL_FRACTION * min(_A_UP, -_A_DOWN)
+    return RestToRestPath.from_limits([(0.0, 0.0, z) for z in levels], CLIMB_SPEED_MPS, accel, start_time=1.0)
+
+
+def _dive() -> Trajectory:
+    """The paper's circle at 1.5 rad/s, diving at 4 m/s from t = 2 s (entered at 0.9 a_down) until t = 8 s."""
+    ramp = PEAK_SPEED_FACTOR * DIVE_DESCENT_MPS / (DIVE_ACCEL_FRACTION * -_A_DOWN)
+    profile = ClimbSchedule(0.0, (2.0, 8.0), (-DIVE_DESCENT_MPS, 0.0), ramp)
+    return WithAltitude(Circle(PAPER_RADIUS, HELIX_RATE), profile)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,6 +220,30 @@ SCENARIOS: dict[str, Scenario] = {
             lambda: FailingReference(Circle(PAPER_RADIUS, STOP_RATE), STOP_FAILURE_TIME),
             (0.0, 0.0),
             16.0,
+        ),
+        Scenario(
+            "helix",
+            "3-D: the 1.8 m circle at 1.5 rad/s climbing at 1 m/s, descending at 1 m/s from t = 8 s "
+            "(2 s changes), back to the start altitude at t = 18 s, 20 s; rigid-body plants only.",
+            _helix,
+            (0.0, 0.0),
+            20.0,
+        ),
+        Scenario(
+            "climb",
+            "3-D: vertical steps of 3 m up, down, up, down from t = 1 s, at rest between them, "
+            "accelerating at 0.8 g (the thrust floor's g sets it), 10 s; rigid-body plants only.",
+            _climb,
+            (0.0, 0.0),
+            10.0,
+        ),
+        Scenario(
+            "dive",
+            "3-D: the 1.8 m circle at 1.5 rad/s diving at 4 m/s from t = 2 s to 8 s, entered at "
+            "0.9 g down (the thrust floor binds), 12 s; rigid-body plants only.",
+            _dive,
+            (0.0, 0.0),
+            12.0,
         ),
     )
 }
