@@ -198,10 +198,64 @@ def plot_kappa(run: SimulationResult) -> Figure:
     return fig
 
 
+def plot_path_3d(run: SimulationResult, ungoverned: SimulationResult | None = None) -> Figure:
+    """The flown path in space over the 3-D reference (matplotlib 3-D axes), for a flight with a
+    vertical reference: ``(x, y, z)`` flown against ``(x_c, y_c, z_c)``, the start marked, and
+    the waypoints of a 3-D waypoint path."""
+    from refgov.base.extras import require
+
+    require("matplotlib", "plots", "Drawing figures")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 6.0), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(run.ref[:, 0], run.ref[:, 1], run.vertical[:, 0], "--", color=_REF, lw=1.2, label="reference")
+    points = getattr(run.trajectory, "points", None)
+    if points is not None and np.shape(points)[-1] == 3:
+        points = np.asarray(points, dtype=float)
+        ax.plot(points[:, 0], points[:, 1], points[:, 2], "s", color="k", mfc="none", ms=7,
+                label="waypoints")
+    runs = [(run, _GOV if run.governor != "none" else _NOM, _label(run))]
+    if ungoverned is not None and ungoverned.altitude is not None:
+        runs.insert(0, (ungoverned, _NOM, "no governor"))
+    for r, color, label in runs:
+        if r.altitude is not None:
+            ax.plot(r.s[:, 0], r.s[:, 1], r.altitude[:, 0], color=color, lw=1.2, label=label)
+    if run.altitude is not None:
+        ax.plot([run.s[0, 0]], [run.s[0, 1]], [run.altitude[0, 0]], "o", color="k", ms=5, label="start")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(_title(run, "path in space"))
+    return fig
+
+
+def plot_altitude(run: SimulationResult, ungoverned: SimulationResult | None = None) -> Figure:
+    """Altitude and vertical speed against time with their reference, for a flight with a
+    vertical reference (the altitude loop follows ``z_c``, ``v_zc`` ungoverned)."""
+    fig, axes = _figure(2, 1, (9.0, 6.0))
+    runs = [(run, _GOV if run.governor != "none" else _NOM, _label(run))]
+    if ungoverned is not None and ungoverned.altitude is not None:
+        runs.insert(0, (ungoverned, _NOM, "no governor"))
+    for ax, col, name, unit in ((axes[0], 0, "altitude z", "m"), (axes[1], 1, "vertical speed v_z", "m/s")):
+        ax.plot(run.t, run.vertical[:, col], "--", color=_REF, lw=1.2, label="reference")
+        for r, color, label in runs:
+            if r.altitude is not None:
+                ax.plot(r.t, r.altitude[:, col], color=color, lw=1.0, label=label)
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(_title(run, "altitude and vertical speed"))
+    return fig
+
+
 def scenario_figures(
     run: SimulationResult, ungoverned: SimulationResult | None = None
 ) -> dict[str, Figure]:
-    """Every figure of one scenario, keyed by file stem."""
+    """Every figure of one scenario, keyed by file stem (with a vertical reference, also
+    ``path_3d`` and ``altitude``)."""
     figures = {
         "path": plot_path(run, ungoverned),
         "constraints": plot_constraints(run, ungoverned),
@@ -209,4 +263,7 @@ def scenario_figures(
     }
     if run.governor != "none":
         figures["kappa"] = plot_kappa(run)
+    if run.vertical is not None:
+        figures["path_3d"] = plot_path_3d(run, ungoverned)
+        figures["altitude"] = plot_altitude(run, ungoverned)
     return figures
