@@ -48,7 +48,8 @@ def test_simulate_list_prints_every_scenario_and_nothing_else(
     for line, spec in zip(lines, scenarios.values()):
         assert line.split(None, 1)[1] == spec.description
         assert "\n" not in spec.description
-    assert {"paper-a", "paper-b", "paper-c", "ramp", "lemniscate", "square", "stop", "custom"} == set(scenarios)
+    assert {"paper-a", "paper-b", "paper-c", "ramp", "lemniscate", "square", "stop", "helix", "climb",
+            "dive", "custom"} == set(scenarios)
     assert captured.err == ""
     assert list(tmp_path.iterdir()) == []  # nothing written
 

@@ -28,6 +28,7 @@ from refgov.quadrotor.vertical import ClimbSchedule, WithAltitude, vertical_acce
 __all__ = [
     "Scenario",
     "SCENARIOS",
+    "SPATIAL_SCENARIOS",
     "CUSTOM",
     "all_scenarios",
     "get_scenario",
@@ -221,6 +222,16 @@ SCENARIOS: dict[str, Scenario] = {
             (0.0, 0.0),
             16.0,
         ),
+    )
+}
+
+
+#: The 3-D scenarios (they climb and descend): flown on the rigid-body plants, whose altitude
+#: loop follows the altitude; the design plant has no altitude and refuses them. Apart from
+#: :data:`SCENARIOS` (the planar flights every plant and the demo fly), in :func:`all_scenarios`.
+SPATIAL_SCENARIOS: dict[str, Scenario] = {
+    sc.name: sc
+    for sc in (
         Scenario(
             "helix",
             "3-D: the 1.8 m circle at 1.5 rad/s climbing at 1 m/s, descending at 1 m/s from t = 8 s "
@@ -231,7 +242,7 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario(
             "climb",
-            "3-D: vertical steps of 3 m up, down, up, down from t = 1 s, at rest between them, "
+            "3-D: vertical steps of 3 m up, down, up, down from t = 1 s, momentarily at rest at each level, "
             "accelerating at 0.8 g (the thrust floor's g sets it), 10 s; rigid-body plants only.",
             _climb,
             (0.0, 0.0),
@@ -265,8 +276,8 @@ CUSTOM: Scenario = Scenario(
 
 
 def all_scenarios() -> dict[str, Scenario]:
-    """Every scenario name, the built-in flights of :data:`SCENARIOS` then :data:`CUSTOM`."""
-    return {**SCENARIOS, CUSTOM.name: CUSTOM}
+    """Every scenario name: the planar :data:`SCENARIOS`, the 3-D :data:`SPATIAL_SCENARIOS`, then :data:`CUSTOM`."""
+    return {**SCENARIOS, **SPATIAL_SCENARIOS, CUSTOM.name: CUSTOM}
 
 
 def get_scenario(name: str) -> Scenario:
