@@ -295,3 +295,30 @@ def test_rotorpy_follows_the_altitude_too() -> None:
     top = float(np.max(np.abs(r.vertical[:, 1])))
     assert top > 1.5 and np.max(np.abs(r.vertical[:, 0])) > 0.3  # well into the step
     assert err.max() <= 1.5 * top * P.Ts / 2.0 + 1e-3, (err.max(), top)
+
+
+def test_the_3d_scenarios_take_their_numbers_from_the_bounds() -> None:
+    from refgov.quadrotor.scenarios import SCENARIOS, SPATIAL_SCENARIOS, get_scenario
+
+    a_down, a_up = vertical_acceleration_limits(P)
+    assert not set(SPATIAL_SCENARIOS) & set(SCENARIOS)
+    for name in ("helix", "climb", "dive"):
+        sc = get_scenario(name)
+        assert is_spatial(sc.trajectory())
+        check_vertical(P, sc.trajectory(), sc.duration)
+    helix_ref = get_scenario("helix").trajectory()
+    z = helix_ref.vertical(np.array([0.0, 9.0, 18.0, 20.0])).pos
+    assert z[1] > 7.0  # climbed at 1 m/s for 8 s
+    np.testing.assert_allclose(z[[2, 3]], 0.0, rtol=0, atol=1e-9)  # and came back down
+    t = np.linspace(0.0, 10.0, 200001)
+    climb_a = get_scenario("climb").trajectory().vertical(t).d2
+    np.testing.assert_allclose(np.abs(climb_a).max(), 0.8 * min(a_up, -a_down), rtol=1e-4, atol=0)
+    (lo, _), (hi, _) = get_scenario("dive").trajectory().acceleration_range()
+    np.testing.assert_allclose([lo, hi], [0.9 * a_down, -0.9 * a_down], rtol=1e-12, atol=0)
+
+
+def test_the_px4_cascade_refuses_a_3d_reference() -> None:
+    from refgov.jobs.runs import run_px4_scenario
+
+    with pytest.raises(ConfigError, match="PX4 cascade's flights hold one altitude"):
+        run_px4_scenario("helix", P, None, governed=False)

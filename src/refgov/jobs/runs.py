@@ -31,6 +31,7 @@ from refgov.io.results import (
 )
 from refgov.quadrotor.scenarios import Scenario, get_scenario
 from refgov.flight.simulation import SimulationResult, require_altitude, simulate
+from refgov.quadrotor.flat_output import is_spatial
 from refgov.quadrotor.vertical import check_vertical
 
 __all__ = [
@@ -458,6 +459,9 @@ def run_px4_scenario(scenario: Scenario | str, params: QuadrotorParameters, cont
     if overrides.start_velocity is not None:
         raise ConfigError("[scenario] start_velocity is not taken by the PX4 cascade's flights "
                           "(they start at rest, hovering).")
+    if is_spatial(trajectory):  # the cascade's flights stream planar setpoints at one altitude
+        raise ConfigError("This reference climbs or descends, and the PX4 cascade's flights hold one "
+                          "altitude; fly it with the paper's controller on the nonlinear or rotorpy plant.")
     design = (design_sets(params, lifting, cache=cache, progress=progress, controller=controller)
               if governed else None)
     flier: Any = None
