@@ -37,8 +37,8 @@ import math
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.quadrotor.flat_output import FlatOutput, _finite
-from refgov.quadrotor.paths import _hold_outside, _SpatialPath, as_waypoint_times, as_waypoints, segment_lengths
+from refgov.quadrotor.flat_output import FlatOutput, _finite, _SpatialPath, segment_lengths
+from refgov.quadrotor.paths import _hold_outside, as_waypoint_times, as_waypoints
 
 __all__ = ["RestToRestPath", "rest_to_rest_durations", "PEAK_SPEED_FACTOR", "PEAK_ACCELERATION_FACTOR"]
 

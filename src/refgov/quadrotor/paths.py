@@ -27,7 +27,7 @@ import scipy.linalg
 
 from refgov.base.constants import MIN_SNAP_RCOND, MIN_SNAP_RESIDUAL_TOL, WAYPOINT_SEPARATION_TOL
 from refgov.base.errors import ConfigError
-from refgov.quadrotor.flat_output import FlatOutput, VerticalOutput, _finite
+from refgov.quadrotor.flat_output import FlatOutput, _finite, _SpatialPath, segment_lengths
 
 __all__ = [
     "MinimumSnapPath",
@@ -59,50 +59,6 @@ def _hold_outside(
         arr[after] = last if k == 0 else 0.0
         out.append(arr.reshape(t.shape + (arr.shape[-1],)))
     return FlatOutput(*out)
-
-
-def segment_lengths(points: np.ndarray) -> np.ndarray:
-    """Straight-line distances between consecutive points ``(n, 2)`` or ``(n, 3)``, m, shape (n - 1,).
-
-    ``hypot(hypot(dx, dy), dz)``: for planar points exactly ``hypot(dx, dy)``.
-    """
-    diff = np.diff(np.asarray(points, dtype=float), axis=0)
-    lengths = np.hypot(diff[:, 0], diff[:, 1])
-    if diff.shape[1] == 3:
-        lengths = np.hypot(lengths, diff[:, 2])
-    return lengths
-
-
-class _SpatialPath:
-    """``flat``, ``vertical`` and ``dimension`` of a path whose :meth:`_full` has 2 or 3 columns."""
-
-    def _full(self, t: np.ndarray) -> FlatOutput:  # pragma: no cover - implemented by the paths
-        raise NotImplementedError
-
-    @property
-    def dimension(self) -> int:
-        """2 for planar points ``[x, y]``, 3 for spatial ones ``[x, y, z]``."""
-        return int(self._columns)  # type: ignore[attr-defined]
-
-    def flat(self, t: float | np.ndarray) -> FlatOutput:
-        """Sample the planar part ``(x_c, y_c)`` at ``t`` (s); see :class:`Trajectory`."""
-        full = self._full(np.asarray(t, dtype=float))
-        if self.dimension == 2:
-            return full
-        return FlatOutput(*(a[..., :2] for a in full.as_array()))
-
-    def vertical(self, t: float | np.ndarray) -> VerticalOutput:
-        """The altitude ``z_c`` and its derivatives at ``t`` (s), of a spatial path.
-
-        Raises
-        ------
-        ConfigError
-            On a planar path (it has no altitude).
-        """
-        if self.dimension != 3:
-            raise ConfigError("A path through planar [x, y] points has no altitude.")
-        full = self._full(np.asarray(t, dtype=float))
-        return VerticalOutput(*(a[..., 2] for a in full.as_array()))
 
 
 def as_waypoints(value: object, name: str = "points") -> np.ndarray:
