@@ -322,3 +322,10 @@ def test_the_px4_cascade_refuses_a_3d_reference() -> None:
 
     with pytest.raises(ConfigError, match="PX4 cascade's flights hold one altitude"):
         run_px4_scenario("helix", P, None, governed=False)
+
+
+def test_an_altitude_or_climb_rate_without_physical_sense_is_refused() -> None:
+    with pytest.raises(ConfigError, match="altitude reaches 1e\\+300 m"):
+        check_vertical(P, helix(1.0, 1.0, 0.0, z0=1e300), 1.0)
+    with pytest.raises(ConfigError, match="climb rate reaches 500 m/s"):
+        check_vertical(P, helix(1.0, 1.0, 500.0), 1.0)

@@ -45,6 +45,7 @@ import numpy as np
 from refgov.base.errors import ConfigError
 from refgov.quadrotor.flat_output import FlatOutput, Trajectory, VerticalOutput, _finite, is_spatial
 from refgov.quadrotor.legs import _S, PEAK_SPEED_FACTOR
+from refgov.quadrotor.limits import MAX_POSITION_M, SPEED_CEILING_MPS
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.trajectories import Circle, RampedCircle
 
@@ -288,10 +289,26 @@ def check_vertical(params: QuadrotorParameters, trajectory: Any, duration: float
     ------
     ConfigError
         One sentence naming the acceleration, when it is reached and the bound it passes
-        (:func:`vertical_acceleration_limits`).
+        (:func:`vertical_acceleration_limits`); or an altitude beyond
+        :data:`refgov.quadrotor.limits.MAX_POSITION_M`, a climb rate beyond
+        :data:`refgov.quadrotor.limits.SPEED_CEILING_MPS` (no physical reference).
     """
     if not is_spatial(trajectory):
         return
+    n = max(2, int(math.ceil(duration / params.Ts * CHECK_POINTS_PER_SAMPLE)) + 1)
+    t = np.linspace(0.0, duration, n)
+    with np.errstate(over="ignore", invalid="ignore"):
+        sampled = trajectory.vertical(t)
+    # The physical sense of the altitude, as refgov.quadrotor.limits does for the planar path
+    # (a failed stream is NaN on purpose and skipped).
+    for values, ceiling, what, unit in ((sampled.pos, MAX_POSITION_M, "altitude", "m"),
+                                        (sampled.d1, SPEED_CEILING_MPS, "climb rate", "m/s")):
+        values = np.abs(np.asarray(values, dtype=float))
+        beyond = np.flatnonzero(np.isinf(values) | (values > ceiling))
+        if beyond.size:
+            k = int(beyond[0])
+            raise ConfigError(f"The reference's {what} reaches {values[k]:.4g} {unit} at t = {t[k]:.4g} s, "
+                              f"beyond the {ceiling:g} {unit} refgov flies (docs/input-limits.md).")
     a_down, a_up = vertical_acceleration_limits(params)
     exact = getattr(trajectory, "acceleration_range", None)
     extremes = exact() if callable(exact) else None
@@ -302,10 +319,7 @@ def check_vertical(params: QuadrotorParameters, trajectory: Any, duration: float
         if t_hi > duration:
             hi = 0.0
     else:
-        n = max(2, int(math.ceil(duration / params.Ts * CHECK_POINTS_PER_SAMPLE)) + 1)
-        t = np.linspace(0.0, duration, n)
-        with np.errstate(over="ignore", invalid="ignore"):
-            a = np.asarray(trajectory.vertical(t).d2, dtype=float)
+        a = np.asarray(sampled.d2, dtype=float)
         finite = np.isfinite(a)  # a failed stream is NaN on purpose
         if not finite.any():
             return
