@@ -2,13 +2,16 @@
 
 Run: ``python benchmarks/tilt_guarantee.py [--flights 2000] [--duration 20] [--seed 23]
 [--workers 2] [--price] [--wind 2] [--inner-rate-hz HZ] [--plant compiled|rotorpy|nonlinear]
-[--tau-m S]``.
+[--tau-m S [--lag-design]]``.
 
 ``--inner-rate-hz`` designs for, and flies, the tilt loop sampled at that rate (commands held
 between its samples); ``--wind`` the bound ``wind_max = [W, W]`` (default 2), which the winds
 below then reach. ``--plant rotorpy`` flies RotorPy's multirotor (its motor lag and its 1 kHz
 controller) and ``--plant nonlinear`` the ``solve_ivp`` rigid body, with ``--tau-m`` as the motor
-time constant (both outside what the design covers when they lag: measured, not guaranteed).
+time constant (both outside what the design covers when they lag: measured, not guaranteed),
+unless ``--lag-design`` designs for the vehicle with that ``tau_m`` (the lagged tilt design,
+:mod:`refgov.quadrotor.motor_lag`), which the solve_ivp rigid body then flies inside its
+guarantee.
 
 The design: ``[disturbance] wind_max = [2, 2], model_mismatch = "nonlinear", inner_loop = "tilt",
 rate_max_deg_s = 75, speed_max_mps = 3`` at the default 25 deg. Each flight: a random case of the
@@ -44,6 +47,7 @@ SPEC = DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_lo
                        rate_max_deg_s=75.0, speed_max_mps=3.0)
 PLANT = "compiled"
 TAU_M = None
+LAG_DESIGN = False
 WINDS = ("constant-vertex", "constant-inside", "steps-vertex", "steps-inside", "sine-2", "sine-inside")
 
 
@@ -70,7 +74,12 @@ def _wind(kind: str, rng: np.random.Generator, seed: int, duration: float, Ts: f
 def _design():  # noqa: ANN202 - EnvelopeDesign, once per worker (from $REFGOV_CACHE_DIR)
     from refgov.quadrotor.design import design_envelope
 
-    return design_envelope(QuadrotorParameters(), disturbance=SPEC, cache=None)
+    return design_envelope(_design_params(), disturbance=SPEC, cache=None)
+
+
+def _design_params() -> QuadrotorParameters:
+    """The vehicle the design is for: with ``--lag-design``, the flown one (its ``tau_m``)."""
+    return QuadrotorParameters(tau_m=TAU_M) if LAG_DESIGN else QuadrotorParameters()
 
 
 def fly_one(case, index: int, seed: int, duration: float) -> dict:  # noqa: ANN001 - a campaign Case
@@ -79,8 +88,8 @@ def fly_one(case, index: int, seed: int, duration: float) -> dict:  # noqa: ANN0
     from refgov.flight import compiled as fast
     from refgov.flight.policies import make_policy
 
-    params = QuadrotorParameters()
     design = _design()
+    params = design.params
     rng = np.random.default_rng([seed, index])
     kind = WINDS[index % len(WINDS)]
     wind = _wind(kind, rng, seed * 100003 + index, duration, params.Ts)
@@ -163,9 +172,12 @@ def main() -> None:
     ap.add_argument("--inner-rate-hz", type=float, default=None)
     ap.add_argument("--plant", choices=("compiled", "rotorpy", "nonlinear"), default="compiled")
     ap.add_argument("--tau-m", type=float, default=None)
+    ap.add_argument("--lag-design", action="store_true")
     args = ap.parse_args()
-    global SPEC, PLANT, TAU_M  # the workers (forked) inherit them
-    PLANT, TAU_M = args.plant, args.tau_m
+    if args.lag_design and (args.tau_m is None or args.plant != "nonlinear"):
+        ap.error("--lag-design needs --tau-m and --plant nonlinear (the rigid body with first-order motors)")
+    global SPEC, PLANT, TAU_M, LAG_DESIGN  # the workers (forked) inherit them
+    PLANT, TAU_M, LAG_DESIGN = args.plant, args.tau_m, args.lag_design
     SPEC = DisturbanceSpec(**{**SPEC.to_dict(), "wind_max": [args.wind, args.wind],
                               **({} if args.inner_rate_hz is None else {"inner_rate_hz": args.inner_rate_hz})})
     from refgov.quadrotor.design import design_envelope
@@ -174,7 +186,7 @@ def main() -> None:
         print(json.dumps(price(args.workers), indent=1))
         return
     t0 = time.perf_counter()
-    design = design_envelope(QuadrotorParameters(), disturbance=SPEC, cache=None)
+    design = design_envelope(_design_params(), disturbance=SPEC, cache=None)
     print(f"design: {time.perf_counter() - t0:.1f} s (cache: $REFGOV_CACHE_DIR), rows "
           f"{design.Z1.rows} / {design.Z.rows}, worst margin {design.robust.worst_margin_Z:.3f}", flush=True)
     from refgov.jobs.campaign.spec import CampaignSpec

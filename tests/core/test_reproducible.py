@@ -113,3 +113,33 @@ def test_bound_up_gives_one_value_to_round_off_neighbours() -> None:
     neighbour = x * (1.0 + 4.0 * np.finfo(float).eps * rng.uniform(-1, 1, x.size))
     same = bound_up(x) == bound_up(neighbour)
     assert np.mean(same) >= 0.9999
+
+
+def test_the_compiled_product_gives_numpys_bits_on_every_inner_length(monkeypatch) -> None:  # noqa: ANN001
+    """The numba kernel against the NumPy loop it replaces, bit for bit: every inner length it
+    takes (below 8, the eight running sums, the tail), and in a fresh process (from numba's
+    cache, which once held a recursive version that crashed on loading)."""
+    pytest.importorskip("numba")
+    from refgov.core import reproducible
+    from refgov.core._reproducible_kernels import pairwise_matmul
+
+    rng = np.random.default_rng(7)
+    for n in range(1, 129):
+        a = rng.normal(size=(9, n)) * rng.choice([1e-6, 1.0, 1e6], size=(9, n))
+        b = rng.normal(size=(n, 11))
+        a[0, 0], b[0, 0] = -0.0, 0.0
+        compiled = pairwise_matmul(np.ascontiguousarray(a), np.ascontiguousarray(b))
+        monkeypatch.setattr(reproducible, "_KERNEL", [None])
+        plain = matmul(a, b)
+        monkeypatch.setattr(reproducible, "_KERNEL", [pairwise_matmul])
+        np.testing.assert_array_equal(compiled, plain)
+        np.testing.assert_array_equal(matmul(a, b), plain)
+        assert np.max(np.abs(plain - a @ b)) <= 1e-9 * np.max(np.abs(a)) * np.max(np.abs(b)) * n
+    import subprocess
+    import sys
+
+    code = ("import numpy as np; from refgov.core.reproducible import matmul; a = np.arange(64.0).reshape(8, 8); "
+            "print(repr(float(matmul(a, a)[3, 5])))")
+    for _ in range(2):  # the first may compile and cache, the second loads
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert float(out.stdout) == float(np.arange(64.0).reshape(8, 8)[3] @ np.arange(64.0).reshape(8, 8)[:, 5])

@@ -17,7 +17,9 @@ kept library offers that (a reproducible BLAS is not on PyPI), which is why they
 here. They are meant for the offline design (matrices of a few dozen columns), not for the
 online governor, whose speed comes from compiled kernels.
 
-- :func:`matmul`: ``a @ b``, each entry's products summed by NumPy's pairwise summation.
+- :func:`matmul`: ``a @ b``, each entry's products summed by NumPy's pairwise summation
+  (compiled with numba when it is installed: :mod:`refgov.core._reproducible_kernels`, the same
+  bits).
 - :func:`row_norms`: Euclidean norms of the rows, the squares summed the same way.
 - :func:`expm`: the matrix exponential by scaling and squaring a Taylor polynomial.
 - :func:`solve`: Gaussian elimination with partial pivoting (ties to the lower index).
@@ -56,6 +58,24 @@ _SCALED_NORM = 0.5
 #: covers the round-off of a LAPACK or libm result, a few units of 2^-53).
 _BOUND_BITS = 28
 _BOUND_ALLOWANCE = 2.0**-36
+
+
+#: The compiled product is used for inner dimensions up to this (one pairwise block: beyond
+#: it the recursion's allocations make it slower than NumPy) and at least this many entries.
+_COMPILED_MAX_INNER = 128
+_COMPILED_MIN_ENTRIES = 64
+_KERNEL: list[Any] = []
+
+
+def _compiled_kernel() -> Any:
+    """:func:`refgov.core._reproducible_kernels.pairwise_matmul`, or None without numba."""
+    if not _KERNEL:
+        try:
+            from refgov.core._reproducible_kernels import pairwise_matmul
+        except ImportError:
+            pairwise_matmul = None
+        _KERNEL.append(pairwise_matmul)
+    return _KERNEL[0]
 
 
 def _as_float(a: Any) -> NDArray[np.float64]:
@@ -97,6 +117,12 @@ def matmul(a: Any, b: Any) -> NDArray[np.float64]:
     if a2.shape[1] != b2t.shape[1]:
         raise ConfigError(f"matmul: shapes {left.shape} and {right.shape} do not align")
     m, p = a2.shape[0], b2t.shape[0]
+    kernel = _compiled_kernel() if a2.shape[1] <= _COMPILED_MAX_INNER and m * p >= _COMPILED_MIN_ENTRIES else None
+    if kernel is not None:  # the same bits, compiled (refgov.core._reproducible_kernels)
+        out = kernel(a2, np.ascontiguousarray(b2t.T))
+        if left.ndim == 1 and right.ndim == 1:
+            return out.reshape(())
+        return out.reshape(-1) if left.ndim == 1 or right.ndim == 1 else out
     out = np.empty((m, p))
     # Each entry reduces the n products of one row of a and one column of b along a contiguous
     # axis; looping over the shorter side only changes which entries one call computes.

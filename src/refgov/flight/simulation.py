@@ -381,6 +381,19 @@ def _vertical_samples(trajectory: Any, t: np.ndarray) -> np.ndarray | None:
     return Z
 
 
+def _check_state_size(policy: Any, plant: Any, size: int) -> None:
+    """A governor's design state must be what the plant gives it (one line naming both)."""
+    design = getattr(policy, "design", None)
+    Z1 = getattr(design, "Z1", None)
+    if Z1 is None or Z1.dynamics.shape[0] == size:
+        return
+    name = getattr(plant, "name", type(plant).__name__)
+    n = Z1.dynamics.shape[0]
+    hint = (" (a design with motor lag carries the lag states: fly it on the nonlinear plant, whose "
+            "tilt loop reports them)" if n == 10 else "")
+    raise ConfigError(f"The design's state has {n} coordinates but the {name!r} plant gives {size}{hint}.")
+
+
 def simulate(
     params: QuadrotorParameters,
     trajectory: Trajectory,
@@ -514,6 +527,7 @@ def simulate(
     first = None if seen is None else seen()
     # A design state may carry more than the 8 paper coordinates (motor lag: 10).
     G = None if first is None else np.empty((N, np.asarray(first).size))
+    _check_state_size(policy, plant, 8 if G is None else G.shape[1])
     for k in range(N):
         if progress is not None and k % PROGRESS_EVERY_SAMPLES == 0:
             progress(k, N)

@@ -19,8 +19,9 @@ from refgov.base.options import Backend, Initialisation, KappaMethod, choose, va
 from refgov.quadrotor.design import EnvelopeDesign
 
 #: Positions in the plant state ``s`` of the design state's non-reference coordinates
-#: ``[v_x, theta, q, v_y, phi, p]`` (the design state minus v_lon, v_lat).
-_PLANT_TO_DESIGN = slice(2, 8)
+#: ``[v_x, theta, q, v_y, phi, p]`` (the design state minus v_lon, v_lat), and with motor lag
+#: the lag states after them (a tilt plant's 10-entry design state).
+_PLANT_TO_DESIGN = slice(2, None)
 
 INITIALISATIONS = values(Initialisation)
 
