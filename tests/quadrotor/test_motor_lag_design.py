@@ -233,3 +233,27 @@ def test_a_lag_design_is_the_tilt_loops_and_refuses_a_sampled_loop() -> None:
     sampled = dataclasses.replace(tilt, inner_rate_hz=1000.0)
     with pytest.raises(ConfigError, match="motor lag"):
         compute_robust_design(lagged, sampled)
+
+
+@pytest.mark.parametrize("lag", [None, TAU])
+def test_the_tubes_symmetric_shortcut_is_the_full_set_of_lps(lag, monkeypatch) -> None:  # noqa: ANN001
+    """The tilt region's rows are mirrored bit for bit, so tube_extremes solves half its LPs;
+    the answers are those of solving every one (to the LP tolerance)."""
+    from refgov.core.sets import Polyhedron, Zonotope, robust_maximal_admissible_set
+    from refgov.quadrotor import robust
+    from refgov.quadrotor.robust_tilt import _lag_rows, _padded, tilt_region_rows
+
+    p = QuadrotorParameters(tau_m=lag)
+    A = design_system(p, lag)
+    n = A.shape[0]
+    H1, h1 = tilt_region_rows(p, math.radians(75), 0.17, 3.0)
+    H1 = _padded(H1, n)
+    if lag is not None:
+        H1, h1 = np.vstack([H1, _lag_rows(p)[0]]), np.concatenate([h1, _lag_rows(p)[1]])
+    region = robust_maximal_admissible_set(A, H1, h1, np.eye(n), Zonotope(np.zeros(n), np.zeros((n, 0)))).polyhedron
+    assert region.central_partners() is not None
+    fast = robust.tube_extremes(p, region, points=3, lag=lag)
+    monkeypatch.setattr(Polyhedron, "central_partners", lambda self: None)
+    full = robust.tube_extremes(p, region, points=3, lag=lag)
+    for a, b in ((fast.value, full.value), (fast.rate, full.rate), (fast.curvature, full.curvature)):
+        np.testing.assert_allclose(a, b, rtol=1e-7, atol=1e-9)

@@ -457,8 +457,22 @@ def test_the_region_check_solves_an_overshooting_row_again_on_a_fresh_model(monk
     monkeypatch.setattr(rl.lp, "maximise_each", overshooting_each)
     monkeypatch.setattr(rl.lp, "maximise", counted)
     rl._check_region(region, A, E, W)  # no ConfigError: the fresh solve is believed
-    assert len(calls) == 1
+    # On a region symmetric about the origin row 0's LP answers for its mirror too: both rows.
+    assert len(calls) == (1 if region.central_partners() is None else 2)
     monkeypatch.setattr(rl.lp, "maximise", lambda *a, **k: dataclasses.replace(
         real_one(*a, **k), value=real_one(*a, **k).value + over))
     with pytest.raises(ConfigError, match="not robustly invariant"):
         rl._check_region(region, A, E, W)
+
+
+def test_central_partners_pair_exact_mirrors_only() -> None:
+    from refgov.core.sets import Polyhedron
+
+    H = np.array([[1.0, 0.0], [-1.0, -0.0], [0.0, 1.0], [-0.0, -1.0]])
+    partner = Polyhedron(H, np.array([1.0, 1.0, 2.0, 2.0])).central_partners()
+    assert partner is not None
+    np.testing.assert_array_equal(partner, [1, 0, 3, 2])
+    assert Polyhedron(H, np.array([1.0, 1.5, 2.0, 2.0])).central_partners() is None  # h differs
+    H2 = H.copy()
+    H2[1, 0] = np.nextafter(-1.0, 0.0)  # one ulp off a mirror (after the row normalisation too)
+    assert Polyhedron(H2, np.array([1.0, 1.0, 2.0, 2.0])).central_partners() is None

@@ -390,12 +390,22 @@ def tube_extremes(params: QuadrotorParameters, polyhedron: Any, points: int = TU
         for order in (Mt, matmul(F, Mt), matmul(F, matmul(F, Mt))):
             rows += [order, -order]
     C = np.vstack(rows)
+    # Rows come in pairs (c, -c): over a polyhedron symmetric about the origin they have the
+    # same maximum, so only the first of each pair is solved.
+    symmetric = polyhedron.central_partners() is not None
+    solve_rows = np.arange(C.shape[0]).reshape(-1, 2, n)[:, 0].ravel() if symmetric else np.arange(C.shape[0])
     # Objectives scaled by a power of two near their largest entry, rescaled after (exact, the
     # same on every machine): with motor lag, F^2 has entries ~1/tau_m^2, which HiGHS does not
     # always solve as given (it ends "Not Set").
-    peak = np.max(np.abs(C), axis=1)
+    Cs = C[solve_rows]
+    peak = np.max(np.abs(Cs), axis=1)
     scale = np.ldexp(1.0, np.frexp(np.where(peak > 0.0, peak, 1.0))[1])
-    values = np.array([r.value for r in maximise_each(C / scale[:, None], polyhedron.H, polyhedron.h)]) * scale
+    solved = np.array([r.value for r in maximise_each(Cs / scale[:, None], polyhedron.H, polyhedron.h)]) * scale
+    values = np.empty(C.shape[0])
+    values[solve_rows] = solved
+    if symmetric:
+        pairs = np.arange(C.shape[0]).reshape(-1, 2, n)
+        values[pairs[:, 1].ravel()] = values[pairs[:, 0].ravel()]
     per = values.reshape(points, 3, 2, n).max(axis=2).max(axis=0)  # (order, coordinate)
     return TubeExtremes(value=np.maximum(per[0], 0.0), rate=np.maximum(per[1], 0.0),
                         curvature=np.maximum(per[2], 0.0), spacing=float(taus[1] - taus[0]))

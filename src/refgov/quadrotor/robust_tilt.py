@@ -152,24 +152,26 @@ def tilt_gains() -> InnerLoopGains:
 def _polygon_rows(radius: float, psi_bar: float) -> tuple[np.ndarray, np.ndarray]:
     """The tilt polygon over ``z`` (module docstring); ``(t_x, t_y) = (z_1, -z_5)``."""
     if psi_bar >= math.pi / 4:
-        angles = np.arange(DISC_SIDES) * 2.0 * math.pi / DISC_SIDES
+        angles = np.arange(DISC_SIDES // 2) * 2.0 * math.pi / DISC_SIDES
         delta = 2.0 * math.pi / DISC_SIDES
     else:
         base = np.linspace(-psi_bar, psi_bar, ARC_PIECES + 1)
         delta = 2.0 * psi_bar / ARC_PIECES
-        angles = np.concatenate([base + k * math.pi / 2.0 for k in range(4)])
-    H = np.zeros((angles.size, 8))
-    H[:, 1] = np.cos(angles)
-    H[:, 5] = -np.sin(angles)
-    return H, np.full(angles.size, radius * math.cos(delta / 2.0))
+        angles = np.concatenate([base + k * math.pi / 2.0 for k in range(2)])
+    half = np.zeros((angles.size, 8))
+    half[:, 1] = np.cos(angles)
+    half[:, 5] = -np.sin(angles)
+    # The other half turn as exact negatives: the rows are symmetric about the origin bit for bit.
+    H = np.vstack([half, -half])
+    return H, np.full(H.shape[0], radius * math.cos(delta / 2.0))
 
 
 def _disc_rows(radius: float) -> tuple[np.ndarray, np.ndarray]:
     """The 16-gon inscribed in ``|(z_2, z_6)|_2 <= radius`` (the tilt rates)."""
-    angles = np.arange(DISC_SIDES) * 2.0 * math.pi / DISC_SIDES
-    H = np.zeros((DISC_SIDES, 8))
-    H[:, 2], H[:, 6] = np.cos(angles), np.sin(angles)
-    return H, np.full(DISC_SIDES, radius * math.cos(math.pi / DISC_SIDES))
+    angles = np.arange(DISC_SIDES // 2) * 2.0 * math.pi / DISC_SIDES
+    half = np.zeros((DISC_SIDES // 2, 8))
+    half[:, 2], half[:, 6] = np.cos(angles), np.sin(angles)
+    return np.vstack([half, -half]), np.full(DISC_SIDES, radius * math.cos(math.pi / DISC_SIDES))  # symmetric, bit for bit
 
 
 def _tan_limit(params: QuadrotorParameters) -> float:

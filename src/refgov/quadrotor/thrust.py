@@ -231,7 +231,9 @@ def tilt_polygon(radius: float, sides: int = TILT_POLYGON_SIDES) -> tuple[np.nda
 
     Vertex ``k`` is ``radius (cos(2 pi k / N), sin(2 pi k / N))``; side ``k`` joins vertices ``k``
     and ``k + 1``, its outward unit normal is ``(cos a_k, sin a_k)``, ``a_k = (2 k + 1) pi / N``,
-    and its distance from the centre ``radius cos(pi / N)``.
+    and its distance from the centre ``radius cos(pi / N)``. For even ``N`` the sides and
+    vertices ``k + N / 2`` are written as the exact negatives of ``k`` (``a + pi``'s cosine and
+    sine, to the last bit), so the polygon's rows are symmetric about the origin bit for bit.
 
     Returns
     -------
@@ -247,6 +249,9 @@ def tilt_polygon(radius: float, sides: int = TILT_POLYGON_SIDES) -> tuple[np.nda
     b = 2 * k * math.pi / sides
     normals = np.column_stack([np.cos(a), np.sin(a)])
     vertices = radius * np.column_stack([np.cos(b), np.sin(b)])
+    if sides % 2 == 0:  # the far half as the exact negatives: symmetric about the origin bit for bit
+        half = sides // 2
+        normals[half:], vertices[half:] = -normals[:half], -vertices[:half]
     return normals, np.full(sides, radius * math.cos(math.pi / sides)), vertices
 
 

@@ -125,6 +125,27 @@ class Polyhedron:
             raise EmptySetError("support function of an empty polyhedron")
         return res.value
 
+    def central_partners(self) -> NDArray[np.intp] | None:
+        """For a representation symmetric about the origin, each row's mirror: ``partner[i] = j``
+        with ``H_j = -H_i`` and ``h_j = h_i`` bit for bit; None if some row has no mirror.
+
+        The set is then centrally symmetric, so ``max c x = max -c x`` over it: an LP solved for
+        a row answers for its mirror too (exactly, in exact arithmetic; the bits are a decision
+        of this representation, the same on every machine).
+
+        Returns
+        -------
+        numpy.ndarray of int, shape (m,), or None
+        """
+        keys = {(self._H[i] + 0.0).tobytes() + self._h[i:i + 1].tobytes(): i for i in range(self.n_rows)}
+        partner = np.empty(self.n_rows, dtype=np.intp)
+        for i in range(self.n_rows):
+            j = keys.get((-self._H[i] + 0.0).tobytes() + self._h[i:i + 1].tobytes())
+            if j is None or j == i:
+                return None
+            partner[i] = j
+        return partner
+
     def coordinate_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Tightest box ``lo <= x <= hi`` around the set (2 * dim LPs on one model).
 

@@ -678,18 +678,26 @@ def _check_region(region: Polyhedron, A: NDArray[np.float64], E: NDArray[np.floa
     found over it is solved again on a fresh model first."""
     if region.n_rows == 0:
         raise ConfigError("the region must be bounded (it has no rows)")
-    results = lp.maximise_each(matmul(region.H, A), region.H, region.h, allow_unbounded=True,
+    AH = matmul(region.H, A)
+    # A region symmetric about the origin: a row's mirror has the same maximum (-H_i A z over R
+    # is H_i A z over -R = R), so one LP answers for both.
+    partner = region.central_partners()
+    solved = (np.arange(region.n_rows) if partner is None
+              else np.flatnonzero(np.arange(region.n_rows) < partner))
+    results = lp.maximise_each(AH[solved], region.H, region.h, allow_unbounded=True,
                                allow_infeasible=True)  # one warm-started model for all rows
     if any(r.status != "optimal" for r in results):
         raise ConfigError("the region must be a non-empty polyhedron on which every row of "
                           "A R is bounded")
-    values = np.array([r.value for r in results])
+    values = np.empty(region.n_rows)
+    values[solved] = [r.value for r in results]
+    if partner is not None:
+        values[partner[solved]] = values[solved]
     support = np.asarray(W.linear_map(E).support(region.H))
     worst = values + support - region.h
     # A warm-started solve can overshoot a maximum by its primal tolerance times the duals
     # (1.7e-7 seen on a 1,406-row region that fresh LPs find invariant to 5e-15): a row over
     # the tolerance is solved again on a fresh model before the region is refused.
-    AH = matmul(region.H, A)
     for i in np.flatnonzero(worst > constants.REGION_INVARIANCE_TOL):
         again = lp.maximise(AH[i], region.H, region.h, allow_unbounded=True)
         worst[i] = min(worst[i], again.value + support[i] - region.h[i])
