@@ -30,12 +30,12 @@ from refgov.quadrotor.control import nominal_reference
 from refgov.quadrotor.design import compute_envelope_design, design_envelope
 from refgov.quadrotor.design_3d import (
     attitude_3d,
-    compute_design_3d,
     design_state_3d,
     plant_closed_loop_3d,
     rotor_thrusts_3d,
     virtual_acceleration,
 )
+from refgov.quadrotor.design_3d_sets import compute_design_3d
 from refgov.quadrotor.design_3d_flight import SpiralReference, fly_design_3d
 from refgov.quadrotor.flat_output import FlatOutput
 from refgov.quadrotor.model import design_state

@@ -16,7 +16,6 @@ from refgov.quadrotor.design_3d import (
     REFERENCE_INDEX_3D,
     S_ALTITUDE,
     attitude_3d,
-    compute_design_3d,
     design_state_3d,
     design_system_3d,
     envelope_excess_3d,
@@ -29,6 +28,7 @@ from refgov.quadrotor.design_3d import (
     thrust_split,
     virtual_acceleration,
 )
+from refgov.quadrotor.design_3d_sets import compute_design_3d, design_envelope_3d
 from refgov.quadrotor.design_3d_flight import SpiralReference, fly_design_3d
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import design_thrust_bounds, rotor_thrusts
@@ -262,3 +262,32 @@ def test_spiral_derivatives_are_exact() -> None:
         np.testing.assert_allclose((upper - lower) / (2 * h), ref.flat(t).derivative(order + 1),
                                    rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(ref.flat(0.0).pos, [1.3, 0.0, 5.0], atol=1e-15)
+
+
+def test_nominal_reference_is_the_planar_one_on_the_horizontal_axes() -> None:
+    from refgov.quadrotor.control import nominal_reference
+    from refgov.quadrotor.design_3d import nominal_reference_3d
+
+    p = QuadrotorParameters()
+    ref = SpiralReference(1.4, 0.8, 0.5, ramp_s=0.3)
+    t = np.linspace(0.0, 2.0, 7)
+    flat = ref.flat(t)
+    s = np.random.default_rng(17).normal(size=(7, 12))
+    planar = type(flat)(*(a[..., :2] for a in flat.as_array()))
+    v = nominal_reference_3d(p, s, flat)
+    np.testing.assert_allclose(v[:, :2], nominal_reference(p, s[:, :8], planar), rtol=1e-12, atol=1e-12)
+
+
+def test_cache_round_trip_and_a_corrupt_file_recomputed(design, tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    import refgov.quadrotor.design_3d_sets as sets
+
+    calls = []
+    monkeypatch.setattr(sets, "compute_design_3d", lambda *a, **k: calls.append(1) or design)
+    first = design_envelope_3d(SMALL, cache=tmp_path)
+    again = design_envelope_3d(SMALL, cache=tmp_path)
+    assert len(calls) == 1 and not first.from_cache and again.from_cache
+    assert again.Z.digest() == design.Z.digest() and again.Z1.digest() == design.Z1.digest()
+    np.testing.assert_array_equal(again.box_upper, design.box_upper)
+    (entry,) = tmp_path.glob("design-3d-*.npz")
+    entry.write_bytes(b"not a zip")
+    assert not design_envelope_3d(SMALL, cache=tmp_path).from_cache and len(calls) == 2

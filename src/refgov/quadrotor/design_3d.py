@@ -55,7 +55,7 @@ they are sound: every ``z`` meeting them has every rotor thrust in the design ba
    Multiplying by ``1 + w >= 0`` makes each side a linear row.
 4. Thrust floor: ``w_i m mu_z + s_i(z) >= T_lo``. Since ``|mu| >= mu_z`` and ``w_i > 0``,
    ``T_i >= w_i m mu_z + s_i >= T_lo``: sound; it gives away ``w_i m (|mu| - mu_z)``, at most
-   ``w_i m mu_z (sec(tilt) - 1)`` (9.3 % of the collective share at 25 deg).
+   ``w_i m mu_z (sec(tilt) - 1)`` (10.3 % of the collective share at a 25 deg tilt).
 5. Thrust ceiling, in two parts: the linear row ``w_i m mu_z + s_i(z) <= T_hi`` and the
    quadratic ``(w_i m)^2 |mu|^2 - (T_hi - s_i(z))^2 <= 0``. The linear row gives
    ``T_hi - s_i >= w_i m mu_z >= 0``, and then the quadratic is ``w_i m |mu| <= T_hi - s_i``,
@@ -68,6 +68,9 @@ thrust rows are linear in ``z`` (``O_inf,Z1``); the quadratic rows are linear in
 envelope. The box rows of ``O_inf,Z`` (each lifted coordinate bounded over ``O_inf,Z1``'s
 bounding box) are implied on real states: ``O_inf,Z1`` is the MOAS under a subset of the rows.
 
+The sets themselves are :mod:`refgov.quadrotor.design_3d_sets` (``compute_design_3d``, and
+``design_envelope_3d`` with the disk cache).
+
 **What the model leaves out** (docs/design-3d.md): the torques are the paper's, i.e. the attitude
 chain linearised at hover; the angular acceleration the thrust axis really needs when ``mu_z``
 is far from ``g`` scales roughly as ``g / mu_z``, which the rows do not see (as the planar
@@ -79,22 +82,13 @@ left out of ``|mu|``).
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.base.options import Backend, KappaMethod, Lifting, choose
-from refgov.core.governors import PolynomialReferenceGovernor
-from refgov.core.lifting import lifted_dynamics, minimal_basis
-from refgov.core.monomials import MonomialBasis, box_constraint_rows, monomial_basis
-from refgov.core.polynomials import Polynomial, polynomial_constraint_rows, polynomial_from_terms
+from refgov.core.polynomials import Polynomial, polynomial_from_terms
 from refgov.core.reproducible import matmul, solve
-from refgov.core.sets.admissible import AdmissibleSet
-from refgov.core.sets.moas import maximal_admissible_set
 from refgov.core.systems import zoh_discretise
 from refgov.quadrotor.closed_loop import design_system, plant_closed_loop
 from refgov.quadrotor.control import reference_feedforward, reference_state_gains, wrench_polynomial
@@ -110,12 +104,10 @@ from refgov.quadrotor.thrust import (
 )
 
 __all__ = [
-    "Design3D",
     "PLANT_STATE_NAMES_3D",
     "REFERENCE_INDEX_3D",
     "STATE_NAMES_3D",
     "attitude_3d",
-    "compute_design_3d",
     "design_state_3d",
     "design_system_3d",
     "envelope_excess_3d",
@@ -469,121 +461,3 @@ def nominal_reference_3d(params: QuadrotorParameters, s: np.ndarray, flat: Any) 
     """
     s = np.asarray(s, dtype=float)
     return (s @ reference_state_gains_3d(params).T + reference_feedforward(params, flat)) / params.k1
-
-
-# --------------------------------------------------------------------------------------------
-# The sets
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Design3D:
-    """The 3-D design's two sets and what produced them.
-
-    Attributes
-    ----------
-    params : QuadrotorParameters
-    lifting : str
-        ``"full"`` (90 lifted coordinates) or ``"minimal"``.
-    Z1, Z : AdmissibleSet
-        ``O_inf,Z1`` over ``z`` (12) and ``O_inf,Z`` over its lift, references at
-        :data:`REFERENCE_INDEX_3D`, decay ``params.decay_factor``.
-    box_lower, box_upper : ndarray
-        The box of every lifted coordinate over ``O_inf,Z1``.
-    """
-
-    params: QuadrotorParameters
-    lifting: str
-    Z1: AdmissibleSet
-    Z: AdmissibleSet
-    box_lower: np.ndarray = field(repr=False)
-    box_upper: np.ndarray = field(repr=False)
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        """The names of the design state's coordinates."""
-        return STATE_NAMES_3D
-
-    def reference_governor(
-        self, kappa_method: str | KappaMethod = "exact", backend: str | Backend = "auto"
-    ) -> PolynomialReferenceGovernor:
-        """The governor on ``O_inf,Z`` (:meth:`PolynomialReferenceGovernor.from_set`): its
-        ``step(x, v_prev, v_nom)`` takes ``x`` = ``z`` without the references (9) and ``v`` (3)."""
-        return PolynomialReferenceGovernor.from_set(self.Z, kappa_method=kappa_method, backend=backend)
-
-    def summary(self) -> dict[str, Any]:
-        """The sets' sizes, times and digests."""
-        return {"Z1": self.Z1.summary(), "Z": self.Z.summary(), "lifting": self.lifting,
-                "dimension": 3}
-
-
-def compute_design_3d(
-    params: QuadrotorParameters,
-    lifting: str | Lifting = "minimal",
-    progress: Callable[[str], None] | None = None,
-) -> Design3D:
-    """Both sets of the 3-D design, from scratch (the steps of docs/design.md section 3).
-
-    1. ``O_inf,Z1``: the MOAS of :func:`design_system_3d` under :func:`linear_constraint_rows_3d`;
-    2. its bounding box (two LPs per coordinate), the monomials' boxes by interval products;
-    3. ``O_inf,Z``: the MOAS of the lift (Eq. 38) under the ceiling rows
-       (:func:`thrust_ceiling_polynomials`), the linear rows on the degree-1 coordinates and the
-       box rows.
-
-    Parameters
-    ----------
-    params : QuadrotorParameters
-    lifting : {"minimal", "full"}, default "minimal"
-        The lift: the monomials reachable from the rows' under the dynamics, or all 78 of
-        degree 2 (both admit the same real states).
-    progress : callable, optional
-        Called with a short label as each set starts.
-
-    Returns
-    -------
-    Design3D
-
-    Raises
-    ------
-    ConfigError
-        Torques not linear in the state (:func:`thrust_split`), or a bad ``lifting``.
-    """
-    lifting = choose(Lifting, lifting, "lifting").value
-    say = progress or (lambda _msg: None)
-    A = design_system_3d(params)
-    H1, h1 = linear_constraint_rows_3d(params)
-    say("O_inf,Z1 (3-D)")
-    start = time.perf_counter()
-    set_z1 = maximal_admissible_set(A, H1, h1)
-    lower, upper = set_z1.polyhedron.coordinate_bounds()
-    Z1 = _admissible("Z1", set_z1, A, np.eye(N3, dtype=int), params, time.perf_counter() - start)
-
-    ceiling = thrust_ceiling_polynomials(params)
-    if lifting == "full":
-        basis = monomial_basis(N3, 2)
-    else:
-        seeds = np.vstack([np.eye(N3, dtype=int), ceiling.exponents[ceiling.exponents.sum(axis=1) > 0]])
-        basis = minimal_basis(A, seeds)
-    start = time.perf_counter()
-    Phi = lifted_dynamics(A, basis)
-    H_q, h_q = polynomial_constraint_rows(ceiling.coefficients, ceiling.exponents, -np.inf, 0.0, basis)
-    H1_lifted = np.zeros((H1.shape[0], basis.size))
-    for j in range(N3):
-        H1_lifted[:, basis.index(tuple(int(i == j) for i in range(N3)))] = H1[:, j]
-    H_box, h_box, box_lo, box_hi = box_constraint_rows(basis, lower, upper)
-    say("O_inf,Z (3-D)")
-    set_z = maximal_admissible_set(Phi, np.vstack([H_q, H1_lifted, H_box]),
-                                   np.concatenate([h_q, h1, h_box]))
-    Z = _admissible("Z", set_z, Phi, basis.exponents, params, time.perf_counter() - start)
-    return Design3D(params, lifting, Z1, Z, box_lo, box_hi)
-
-
-def _admissible(name: str, result: Any, dynamics: np.ndarray, exponents: np.ndarray,
-                params: QuadrotorParameters, seconds: float) -> AdmissibleSet:
-    poly = result.polyhedron
-    return AdmissibleSet(
-        H=np.asarray(poly.H, dtype=float), h=np.asarray(poly.h, dtype=float),
-        basis=MonomialBasis(np.asarray(exponents, dtype=int)), dynamics=np.asarray(dynamics, dtype=float),
-        reference_index=REFERENCE_INDEX_3D, decay=(params.decay_factor,) * 3, name=name,
-        t_star=int(result.t_star), rows_total=int(result.rows_total), seconds=float(seconds),
-    )

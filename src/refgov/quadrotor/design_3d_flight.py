@@ -26,12 +26,12 @@ from refgov.core.systems import zoh_discretise
 from refgov.quadrotor.design_3d import (
     REFERENCE_INDEX_3D,
     S_ALTITUDE,
-    Design3D,
     design_state_3d,
     envelope_excess_3d,
     nominal_reference_3d,
     plant_closed_loop_3d,
 )
+from refgov.quadrotor.design_3d_sets import Design3D
 from refgov.quadrotor.flat_output import FlatOutput
 
 __all__ = ["Flight3D", "SpiralReference", "fly_design_3d"]
