@@ -1,4 +1,4 @@
-"""The 3-D design model and its sets O_inf,Z1 / O_inf,Z (docs/design-3d.md).
+"""The 3-D design model: its closed loop, its envelope and its constraint rows (docs/design-3d.md).
 
 The paper holds altitude (Eq. 10). This module adds the vertical channel and keeps the coupling
 between climbing and the envelope, with the *virtual-acceleration* model: ``mu = c R e3``, the
