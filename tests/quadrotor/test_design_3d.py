@@ -250,6 +250,17 @@ def test_bad_input_is_refused() -> None:
         SpiralReference(1.0, 1.0, float("nan"))
     with pytest.raises(ConfigError, match="lifting"):
         compute_design_3d(SMALL, lifting="cubic")
+    with pytest.raises(ConfigError, match="12 entries"):
+        design_state_3d(np.zeros(8), np.zeros(2))
+
+
+def test_a_planar_reference_or_a_bad_duration_is_refused(design) -> None:  # noqa: ANN001
+    from refgov.quadrotor.trajectories import Circle
+
+    with pytest.raises(ConfigError, match="three columns"):
+        fly_design_3d(design, Circle(radius=1.0, rate=1.0), 1.0)
+    with pytest.raises(ConfigError, match="duration"):
+        fly_design_3d(design, SpiralReference(1.0, 1.0, 1.0), -1.0)
 
 
 def test_spiral_derivatives_are_exact() -> None:

@@ -228,9 +228,18 @@ def design_system_3d(params: QuadrotorParameters) -> np.ndarray:
 
 
 def design_state_3d(s: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Plant state(s) ``s (..., 12)`` and reference(s) ``v (..., 3)`` to ``z (..., 12)``."""
+    """Plant state(s) ``s (..., 12)`` and reference(s) ``v (..., 3)`` to ``z (..., 12)``.
+
+    Raises
+    ------
+    ConfigError
+        If ``s`` does not end in 12 entries or ``v`` in 3 (a planar state or reference).
+    """
     s = np.asarray(s, dtype=float)
     v = np.asarray(v, dtype=float)
+    if s.shape[-1:] != (N3,) or v.shape[-1:] != (3,):
+        raise ConfigError(f"the 3-D design takes plant states of 12 entries and references of 3 "
+                          f"(v_lon, v_lat, v_zr), got shapes {s.shape} and {v.shape}")
     z = np.empty(np.broadcast_shapes(s.shape[:-1], v.shape[:-1]) + (N3,))
     for i, j in _S_TO_Z.items():
         z[..., j] = s[..., i]

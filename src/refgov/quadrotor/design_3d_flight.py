@@ -156,6 +156,11 @@ def fly_design_3d(
     Returns
     -------
     Flight3D
+
+    Raises
+    ------
+    ConfigError
+        A duration that is not a positive number, or a reference without a ``z`` column.
     """
     params = design.params
     duration = finite_number("duration", duration)
@@ -168,6 +173,9 @@ def fly_design_3d(
     state_index = [i for i in range(12) if i not in REFERENCE_INDEX_3D]
     t = np.arange(n) * params.Ts
     flat = reference.flat(t)
+    if np.shape(flat.pos) != (n, 3):
+        raise ConfigError(f"the 3-D flight needs a reference of three columns (x, y, z), got "
+                          f"positions of shape {np.shape(flat.pos)} for {n} samples")
     s = np.zeros(12)
     s[[0, 1, S_ALTITUDE]] = flat.pos[0]
     S = np.empty((n, 12))
