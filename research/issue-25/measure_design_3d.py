@@ -10,7 +10,7 @@ Prints (README.md in this folder quotes the output):
    rows and lifted coordinates, default parameters, and with a 25 deg tilt limit;
 2. governed and ungoverned flights of the 3-D design plant: the climbing helix and the dive;
 3. the in-loop governor step, planar against 3-D, numpy and numba kernels, same run;
-4. what the torque model leaves out: along the governed flights, the torques the thrust axis
+4. the envelope between the samples (20 points a sample), and what the torque model leaves out: along the governed flights, the torques the thrust axis
    really needs (its pitch and roll's second derivative, by central differences on a 0.5 ms
    grid) put in place of the paper's, and the rotor thrusts that gives.
 """
@@ -31,6 +31,7 @@ from refgov.quadrotor.design import compute_envelope_design, design_envelope
 from refgov.quadrotor.design_3d import (
     attitude_3d,
     design_state_3d,
+    envelope_excess_3d,
     plant_closed_loop_3d,
     rotor_thrusts_3d,
     virtual_acceleration,
@@ -181,11 +182,26 @@ def torque_model(results) -> None:
         w = z[inner, 9]
         # samples only (every sub-th point), so the count compares with the flight's
         at_samples = excess[sub - 1::sub]
+        between = envelope_excess_3d(P, z)  # the model's own envelope, 20 points a sample
+        print(f"{name:46s} between samples (model torques): max excess {between.max():+.2e}")
         print(f"{name:46s} 1 + w in [{1 + w.min():.2f}, {1 + w.max():.2f}]"
               f"  |tau_true - tau_model| max {np.abs(true_tau - model_tau).max() * 1e3:.1f} mN m"
               f" (model max {np.abs(model_tau).max() * 1e3:.1f})"
               f"  samples outside [0, T_max] with tau_true: {int(np.count_nonzero(at_samples > 1e-9))}"
               f"/{at_samples.size}, worst {max(at_samples.max(), 0.0):.3f} N")
+
+
+def layout_x() -> None:
+    print("\n## 5. The 'x' layout (every rotor carries roll and pitch): the sets and the two flights")
+    params = dataclasses.replace(P, layout="x")
+    start = time.perf_counter()
+    d = compute_design_3d(params)
+    seconds = time.perf_counter() - start
+    print(f"3-D minimal, x layout: {seconds:.2f} s, Z1 t* {d.Z1.t_star} rows {d.Z1.H.shape[0]}, "
+          f"Z t* {d.Z.t_star} rows {d.Z.H.shape[0]} coords {d.Z.basis.size}")
+    for name, (ref, duration) in FLIGHTS.items():
+        counts = [fly_design_3d(d, ref, duration, governed=g, backend="numpy").violations for g in (True, False)]
+        print(f"{name:46s} violations governed {counts[0]}, ungoverned {counts[1]}")
 
 
 def main() -> None:
@@ -195,6 +211,7 @@ def main() -> None:
     climb_sweep(design3)
     step_times(design3)
     torque_model(results)
+    layout_x()
 
 
 if __name__ == "__main__":
