@@ -24,7 +24,7 @@ from refgov.quadrotor.design_3d import (
     plant_state_3d,
     reference_state_gains_3d,
     rotor_thrusts_3d,
-    thrust_ceiling_polynomials,
+    thrust_band_polynomials,
     thrust_split,
     virtual_acceleration,
 )
@@ -148,41 +148,47 @@ def test_thrusts_at_level_attitude_are_the_planar_ones_plus_the_climb() -> None:
     np.testing.assert_allclose(rotor_thrusts_3d(p, z), planar + climb, rtol=1e-12, atol=1e-12)
 
 
-def test_ceiling_polynomial_is_its_definition() -> None:
-    p = SMALL
+def test_band_polynomials_are_their_definition() -> None:
+    p = dataclasses.replace(SMALL, thrust_margin=0.2)
     z = _random_states(np.random.default_rng(7), 100)
     w, S = thrust_split(p)
-    _, hi = design_thrust_bounds(p)
-    mu2 = np.sum(virtual_acceleration(p, z) ** 2, axis=-1)
-    expected = (w * p.m) ** 2 * mu2[:, None] - (hi - z @ S.T) ** 2
-    np.testing.assert_allclose(thrust_ceiling_polynomials(p)(z), expected, rtol=1e-10, atol=1e-9)
+    lo, hi = design_thrust_bounds(p)
+    collective2 = (w * p.m) ** 2 * np.sum(virtual_acceleration(p, z) ** 2, axis=-1)[:, None]
+    shares = z @ S.T
+    expected = np.hstack([collective2 - (hi - shares) ** 2, (lo - shares) ** 2 - collective2])
+    np.testing.assert_allclose(thrust_band_polynomials(p)(z), expected, rtol=1e-10, atol=1e-9)
 
 
-# -- the rows ----------------------------------------------------------------------------------
-
-
-def test_rows_are_sound_and_the_ceiling_exact() -> None:
-    """Every z meeting the rows is inside the envelope; a z with every T_i <= T_hi meets the
-    ceiling rows (exactness), whatever the floor and angles do."""
+def test_rows_are_sound_and_the_thrust_band_exact() -> None:
+    """Every z meeting the rows is inside the envelope; every z with its thrusts in the band
+    meets the thrust rows (exactness, '+' and 'x' layouts without yaw torque), whatever the
+    angles do; and above the ceiling or below the floor a thrust row fails."""
+    for layout in ("plus", "x"):
+        p = dataclasses.replace(SMALL, layout=layout, thrust_margin=0.1)
+        z = _random_states(np.random.default_rng(11), 20000)
+        H, h = linear_constraint_rows_3d(p)
+        band = thrust_band_polynomials(p)(z)
+        rows_ok = np.all(z @ H.T <= h, axis=1) & np.all(band <= 0.0, axis=1)
+        assert rows_ok.sum() > 300  # enough samples inside to mean something
+        assert np.all(envelope_excess_3d(p, z[rows_ok]) <= 1e-9)
+        T = rotor_thrusts_3d(p, z)
+        lo, hi = design_thrust_bounds(p)
+        assert np.all((T[rows_ok] >= lo - 1e-9) & (T[rows_ok] <= hi + 1e-9))  # the margin kept
+        thrust_rows, thrust_h = H[-8:], h[-8:]  # per rotor: floor, ceiling (linear parts)
+        inside = np.all((T <= hi - 1e-9) & (T >= lo + 1e-9), axis=1)
+        angles_ok = np.all(z @ H[:-8].T <= h[:-8], axis=1)  # the floor's k needs the angle rows
+        assert np.all(z[inside & angles_ok] @ thrust_rows.T <= thrust_h + 1e-9)
+        assert np.all(band[inside] <= 1e-9)
+        outside = np.any((T > hi + 1e-9) | (T < lo - 1e-9), axis=1)
+        assert outside.sum() > 100
+        fails = np.any(z[outside] @ thrust_rows.T > thrust_h, axis=1) | np.any(band[outside] > 0.0, axis=1)
+        assert np.all(fails)
+    # the floor is exact, not the former linear floor: thrust well below k w m mu_z + s_i holds
     p = SMALL
-    z = _random_states(np.random.default_rng(11), 20000)
-    H, h = linear_constraint_rows_3d(p)
-    ceiling = thrust_ceiling_polynomials(p)(z)
-    linear_ok = np.all(z @ H.T <= h, axis=1)
-    rows_ok = linear_ok & np.all(ceiling <= 0.0, axis=1)
-    assert rows_ok.sum() > 300  # enough samples inside to mean something
-    assert np.all(envelope_excess_3d(p, z[rows_ok]) <= 1e-9)
-    T = rotor_thrusts_3d(p, z)
-    _, hi = design_thrust_bounds(p)
-    under = np.all(T <= hi - 1e-9, axis=1)
-    ceiling_rows, ceiling_h = H[-8:][1::2], h[-8:][1::2]  # floor, ceiling per rotor, last
-    assert np.all(z[under] @ ceiling_rows.T <= ceiling_h + 1e-9)
-    assert np.all(ceiling[under] <= 1e-9)
-    # and the converse: above the ceiling, a ceiling row fails.
-    over = np.any(T > hi + 1e-9, axis=1)
-    assert over.sum() > 100
-    fails = np.any(z[over] @ ceiling_rows.T > ceiling_h, axis=1) | np.any(ceiling[over] > 0.0, axis=1)
-    assert np.all(fails)
+    tilted = np.zeros(12)
+    tilted[1] = math.tan(math.radians(20.0))  # 20 deg of pitch, level flight
+    assert rotor_thrusts_3d(p, tilted).min() > 0.0
+    assert np.all(thrust_band_polynomials(p)(tilted) < 0.0)
 
 
 def test_states_in_the_set_keep_every_rotor_within_limits_along_their_trajectory(design) -> None:  # noqa: ANN001

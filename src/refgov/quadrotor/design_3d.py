@@ -40,7 +40,7 @@ axis at zero yaw (``R e3 = [cos(phi) sin(theta), -sin(phi), cos(phi) cos(theta)]
   (:func:`rotor_thrusts_3d`), so rotor ``i`` carries ``T_i = w_i m |mu| + s_i(z)`` with
   ``[w_i, s_i]`` row ``i`` of ``M_eff^-1`` (Eq. 32) applied to ``[m c, tau1, tau2, tau3]``.
 
-**The rows** (:func:`linear_constraint_rows_3d`, :func:`thrust_ceiling_polynomials`) and why
+**The rows** (:func:`linear_constraint_rows_3d`, :func:`thrust_band_polynomials`) and why
 they are sound: every ``z`` meeting them has every rotor thrust in the design band
 ``[T_lo, T_hi]`` and the angles within their limits.
 
@@ -53,16 +53,23 @@ they are sound: every ``z`` meeting them has every rotor thrust in the design ba
    ``tan(tilt_max)`` in ``(theta, phi) / (1 + w)`` (:func:`refgov.quadrotor.thrust.tilt_polygon`):
    the polygon lies in the disc (convex hull of points of it), so the rows keep the cone.
    Multiplying by ``1 + w >= 0`` makes each side a linear row.
-4. Thrust floor: ``w_i m mu_z + s_i(z) >= T_lo``. Since ``|mu| >= mu_z`` and ``w_i > 0``,
-   ``T_i >= w_i m mu_z + s_i >= T_lo``: sound; it gives away ``w_i m (|mu| - mu_z)``, at most
-   ``w_i m mu_z (sec(tilt) - 1)`` (10.3 % of the collective share at a 25 deg tilt).
-5. Thrust ceiling, in two parts: the linear row ``w_i m mu_z + s_i(z) <= T_hi`` and the
-   quadratic ``(w_i m)^2 |mu|^2 - (T_hi - s_i(z))^2 <= 0``. The linear row gives
-   ``T_hi - s_i >= w_i m mu_z >= 0``, and then the quadratic is ``w_i m |mu| <= T_hi - s_i``,
-   i.e. ``T_i <= T_hi``. Exact: every ``z`` with ``T_i <= T_hi`` meets both.
+4. Thrust floor, in two parts: the quadratic ``(T_lo - s_i(z))^2 - (w_i m)^2 |mu|^2 <= 0``,
+   i.e. ``w_i m |mu| >= |T_lo - s_i| >= T_lo - s_i``, which is ``T_i >= T_lo``: sound. It is
+   exact when the yaw torque is 0 (``a31 = a32 = 0``, the default): opposite rotors then have
+   ``s_j = -s_i`` in both layouts, and the quadratic's other half, ``T_j >= -T_lo``, follows
+   from rotor ``j``'s own floor. And the linear row ``k w_i m mu_z + s_i(z) >= T_lo``
+   (``k`` = :func:`collective_spread`, ``|mu| <= k mu_z`` on rows 1-3), implied by ``T_i >=
+   T_lo``: it is kept in ``O_inf,Z1`` so that ``O_inf,Z1`` holds every admissible state (its
+   box bounds them all).
+5. Thrust ceiling, in two parts: the linear row ``w_i m mu_z + s_i(z) <= T_hi`` (implied by
+   ``T_i <= T_hi``, as ``|mu| >= mu_z``) and the quadratic ``(w_i m)^2 |mu|^2 - (T_hi -
+   s_i(z))^2 <= 0``. The linear row gives ``T_hi - s_i >= w_i m mu_z >= 0``, and then the
+   quadratic is ``w_i m |mu| <= T_hi - s_i``, i.e. ``T_i <= T_hi``. Exact: every ``z`` with
+   ``T_i <= T_hi`` meets both.
 
 Rows 1-3 imply ``1 + w >= 0`` (``mu_z >= 0``), used above. The angle rows and the linear
-thrust rows are linear in ``z`` (``O_inf,Z1``); the quadratic rows are linear in the lift
+thrust rows are linear in ``z`` (``O_inf,Z1``), and each is a row of ``O_inf,Z`` too; the
+quadratic rows are linear in the lift
 ``Z = [z, z^[2]]`` (Eq. 38), which evolves exactly as ``Z+ = Phi Z``: a real state ``z`` in
 ``O_inf,Z`` has ``lift(A_z^k z)`` meeting every row for all ``k``, so its whole future keeps the
 envelope. The box rows of ``O_inf,Z`` (each lifted coordinate bounded over ``O_inf,Z1``'s
@@ -117,7 +124,8 @@ __all__ = [
     "plant_state_3d",
     "reference_state_gains_3d",
     "rotor_thrusts_3d",
-    "thrust_ceiling_polynomials",
+    "collective_spread",
+    "thrust_band_polynomials",
     "thrust_split",
     "vertical_loop_gains",
     "virtual_acceleration",
@@ -336,8 +344,8 @@ def envelope_excess_3d(params: QuadrotorParameters, z: np.ndarray) -> np.ndarray
 def linear_constraint_rows_3d(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
     """The linear rows ``H z <= h`` of ``O_inf,Z1`` (rows 1-5 of the module docstring).
 
-    In order: pitch (2), roll (2), the tilt polygon (16, with ``tilt_max``), the thrust floor
-    and the ceiling's linear part (one each per rotor). Angles and band come with the design
+    In order: pitch (2), roll (2), the tilt polygon (16, with ``tilt_max``), then per rotor
+    the floor's and the ceiling's linear parts. Angles and band come with the design
     margins (:func:`refgov.quadrotor.thrust.design_angle_bounds`, ``design_thrust_bounds``).
 
     Parameters
@@ -372,20 +380,31 @@ def linear_constraint_rows_3d(params: QuadrotorParameters) -> tuple[np.ndarray, 
     w, S = thrust_split(params)
     lo, hi = design_thrust_bounds(params)
     mg = params.m * params.g
+    spread = collective_spread(params)
     for i in range(4):
         collective = np.zeros(N3)
         collective[_W] = w[i] * mg
         linear = S[i] + collective  # w_i m mu_z + s_i(z) minus its constant w_i m g
-        rows.append(-linear)
-        rhs.append(w[i] * mg - lo)
+        rows.append(-(S[i] + spread * collective))  # the floor, relaxed: k w_i m mu_z + s_i >= lo
+        rhs.append(spread * w[i] * mg - lo)
         rows.append(linear)
         rhs.append(hi - w[i] * mg)
     return np.array(rows), np.array(rhs)
 
 
-def thrust_ceiling_polynomials(params: QuadrotorParameters) -> Polynomial:
-    """``q_i(z) = (w_i m)^2 |mu|^2 - (T_hi - s_i(z))^2``, one per rotor: row 5's quadratic part,
-    ``q_i(z) <= 0``.
+def collective_spread(params: QuadrotorParameters) -> float:
+    """``k`` with ``|mu| <= k mu_z`` on the angle rows: ``sqrt(1 + tan^2(theta_max) +
+    tan^2(phi_max))`` (the corners of rows 1-2), or ``sec(tilt_max)`` (row 3) if smaller."""
+    theta_lim, phi_lim = design_angle_bounds(params)
+    k = math.sqrt(1.0 + math.tan(theta_lim) ** 2 + math.tan(phi_lim) ** 2)
+    tilt = design_tilt_bound(params)
+    return k if tilt is None else min(k, 1.0 / math.cos(tilt))
+
+
+def thrust_band_polynomials(params: QuadrotorParameters) -> Polynomial:
+    """The quadratic parts of rows 4 and 5, each ``q(z) <= 0``: the ceilings
+    ``(w_i m)^2 |mu|^2 - (T_hi - s_i(z))^2`` of the four rotors, then the floors
+    ``(T_lo - s_i(z))^2 - (w_i m)^2 |mu|^2``.
 
     Parameters
     ----------
@@ -394,33 +413,35 @@ def thrust_ceiling_polynomials(params: QuadrotorParameters) -> Polynomial:
     Returns
     -------
     Polynomial
-        Four outputs over ``z`` (N^2), of degree 2.
+        Eight outputs over ``z`` (N^2), of degree 2.
     """
     w, S = thrust_split(params)
-    _, hi = design_thrust_bounds(params)
+    lo, hi = design_thrust_bounds(params)
     g = params.g
-    outputs = []
-    for i in range(4):
+
+    def gap(i: int, bound: float, sign: float) -> dict[tuple[int, ...], float]:
+        # sign ((w m)^2 |mu|^2 - (bound - s_i)^2), |mu|^2 = g^2 ((1 + w)^2 + theta^2 + phi^2)
         terms: dict[tuple[int, ...], float] = {}
 
         def add(exponent: dict[int, int], value: float) -> None:
             key = tuple(exponent.get(j, 0) for j in range(N3))
-            terms[key] = terms.get(key, 0.0) + value
+            terms[key] = terms.get(key, 0.0) + sign * value
 
         a = (w[i] * params.m * g) ** 2
-        add({}, a - hi**2)  # (w m g)^2 ((1 + w)^2 + theta^2 + phi^2) - (hi - s)^2
+        add({}, a - bound**2)
         add({_W: 1}, 2.0 * a)
         for j in (_W, _THETA, _PHI):
             add({j: 2}, a)
         nz = np.flatnonzero(S[i])
         for j in nz:
-            add({int(j): 1}, 2.0 * hi * S[i, j])
+            add({int(j): 1}, 2.0 * bound * S[i, j])
             for k in nz:
                 if k >= j:
                     add({int(j): 2} if j == k else {int(j): 1, int(k): 1},
                         -(S[i, j] * S[i, k]) * (1.0 if j == k else 2.0))
-        outputs.append(terms)
-    return polynomial_from_terms(N3, outputs)
+        return terms
+
+    return polynomial_from_terms(N3, [gap(i, hi, 1.0) for i in range(4)] + [gap(i, lo, -1.0) for i in range(4)])
 
 
 # --------------------------------------------------------------------------------------------

@@ -37,7 +37,7 @@ from refgov.quadrotor.design_3d import (
     STATE_NAMES_3D,
     design_system_3d,
     linear_constraint_rows_3d,
-    thrust_ceiling_polynomials,
+    thrust_band_polynomials,
 )
 from refgov.quadrotor.parameters import QuadrotorParameters
 
@@ -99,8 +99,8 @@ def compute_design_3d(
 
     1. ``O_inf,Z1``: the MOAS of :func:`design_system_3d` under :func:`linear_constraint_rows_3d`;
     2. its bounding box (two LPs per coordinate), the monomials' boxes by interval products;
-    3. ``O_inf,Z``: the MOAS of the lift (Eq. 38) under the ceiling rows
-       (:func:`thrust_ceiling_polynomials`), the linear rows on the degree-1 coordinates and the
+    3. ``O_inf,Z``: the MOAS of the lift (Eq. 38) under the quadratic thrust rows
+       (:func:`thrust_band_polynomials`), the linear rows on the degree-1 coordinates and the
        box rows.
 
     Parameters
@@ -131,15 +131,15 @@ def compute_design_3d(
     lower, upper = set_z1.polyhedron.coordinate_bounds()
     Z1 = _admissible("Z1", set_z1, A, np.eye(N3, dtype=int), params, time.perf_counter() - start)
 
-    ceiling = thrust_ceiling_polynomials(params)
+    band = thrust_band_polynomials(params)
     if lifting == "full":
         basis = monomial_basis(N3, 2)
     else:
-        seeds = np.vstack([np.eye(N3, dtype=int), ceiling.exponents[ceiling.exponents.sum(axis=1) > 0]])
+        seeds = np.vstack([np.eye(N3, dtype=int), band.exponents[band.exponents.sum(axis=1) > 0]])
         basis = minimal_basis(A, seeds)
     start = time.perf_counter()
     Phi = lifted_dynamics(A, basis)
-    H_q, h_q = polynomial_constraint_rows(ceiling.coefficients, ceiling.exponents, -np.inf, 0.0, basis)
+    H_q, h_q = polynomial_constraint_rows(band.coefficients, band.exponents, -np.inf, 0.0, basis)
     H1_lifted = np.zeros((H1.shape[0], basis.size))
     for j in range(N3):
         H1_lifted[:, basis.index(tuple(int(i == j) for i in range(N3)))] = H1[:, j]
