@@ -37,9 +37,18 @@ from refgov.quadrotor.thrust import design_thrust_bounds, rotor_thrusts
 SMALL = dataclasses.replace(QuadrotorParameters(), beta=0.9, Ts=0.02, tilt_max=math.radians(30.0))
 
 
+#: A smaller one still, for the exact floor's set (t* 26).
+TINY = dataclasses.replace(QuadrotorParameters(), beta=0.7, Ts=0.03, tilt_max=math.radians(30.0))
+
+
 @pytest.fixture(scope="module")
 def design():  # noqa: ANN201 - Design3D
     return compute_design_3d(SMALL)
+
+
+@pytest.fixture(scope="module")
+def exact_floor_design():  # noqa: ANN201 - Design3D
+    return compute_design_3d(TINY, floor="exact")
 
 
 def _random_states(rng: np.random.Generator, count: int) -> np.ndarray:
@@ -156,43 +165,63 @@ def test_band_polynomials_are_their_definition() -> None:
     collective2 = (w * p.m) ** 2 * np.sum(virtual_acceleration(p, z) ** 2, axis=-1)[:, None]
     shares = z @ S.T
     expected = np.hstack([collective2 - (hi - shares) ** 2, (lo - shares) ** 2 - collective2])
-    np.testing.assert_allclose(thrust_band_polynomials(p)(z), expected, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(thrust_band_polynomials(p, "exact")(z), expected, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(thrust_band_polynomials(p)(z), expected[:, :4], rtol=1e-10, atol=1e-9)
 
 
-def test_rows_are_sound_and_the_thrust_band_exact() -> None:
-    """Every z meeting the rows is inside the envelope; every z with its thrusts in the band
-    meets the thrust rows (exactness, '+' and 'x' layouts without yaw torque), whatever the
-    angles do; and above the ceiling or below the floor a thrust row fails."""
+@pytest.mark.parametrize("floor", ["linear", "exact"])
+def test_rows_are_sound_and_the_thrust_band_exact(floor: str) -> None:
+    """Every z meeting the rows is inside the envelope (the thrusts inside the design band);
+    every z with its thrusts in the band meets the ceiling rows, and with the exact floor the
+    floor rows too ('+' and 'x' layouts, no yaw torque); outside the band a thrust row fails."""
     for layout in ("plus", "x"):
         p = dataclasses.replace(SMALL, layout=layout, thrust_margin=0.1)
         z = _random_states(np.random.default_rng(11), 20000)
-        H, h = linear_constraint_rows_3d(p)
-        band = thrust_band_polynomials(p)(z)
+        H, h = linear_constraint_rows_3d(p, floor)
+        band = thrust_band_polynomials(p, floor)(z)
         rows_ok = np.all(z @ H.T <= h, axis=1) & np.all(band <= 0.0, axis=1)
         assert rows_ok.sum() > 300  # enough samples inside to mean something
         assert np.all(envelope_excess_3d(p, z[rows_ok]) <= 1e-9)
         T = rotor_thrusts_3d(p, z)
         lo, hi = design_thrust_bounds(p)
         assert np.all((T[rows_ok] >= lo - 1e-9) & (T[rows_ok] <= hi + 1e-9))  # the margin kept
-        thrust_rows, thrust_h = H[-8:], h[-8:]  # per rotor: floor, ceiling (linear parts)
-        inside = np.all((T <= hi - 1e-9) & (T >= lo + 1e-9), axis=1)
-        angles_ok = np.all(z @ H[:-8].T <= h[:-8], axis=1)  # the floor's k needs the angle rows
-        assert np.all(z[inside & angles_ok] @ thrust_rows.T <= thrust_h + 1e-9)
-        assert np.all(band[inside] <= 1e-9)
-        outside = np.any((T > hi + 1e-9) | (T < lo - 1e-9), axis=1)
-        assert outside.sum() > 100
-        fails = np.any(z[outside] @ thrust_rows.T > thrust_h, axis=1) | np.any(band[outside] > 0.0, axis=1)
-        assert np.all(fails)
-    # the floor is exact, not the former linear floor: thrust well below k w m mu_z + s_i holds
+        floor_rows, floor_h = H[-8:][0::2], h[-8:][0::2]  # per rotor: floor, ceiling (linear)
+        ceiling_rows, ceiling_h = H[-8:][1::2], h[-8:][1::2]
+        under = np.all(T <= hi - 1e-9, axis=1)
+        assert np.all(z[under] @ ceiling_rows.T <= ceiling_h + 1e-9) and np.all(band[under, :4] <= 1e-9)
+        over = np.any(T > hi + 1e-9, axis=1)
+        assert over.sum() > 100
+        assert np.all(np.any(z[over] @ ceiling_rows.T > ceiling_h, axis=1) | np.any(band[over, :4] > 0.0, axis=1))
+        below = np.any(T < lo - 1e-9, axis=1)
+        assert below.sum() > 100
+        assert np.all(np.any(z[below] @ floor_rows.T > floor_h, axis=1) | np.any(band[below, 4:] > 0.0, axis=1))
+        if floor == "exact":  # the floor gives nothing away (its linear row needs the angle rows)
+            above = np.all(T >= lo + 1e-9, axis=1) & np.all(z @ H[:-8].T <= h[:-8], axis=1)
+            assert np.all(z[above] @ floor_rows.T <= floor_h + 1e-9) and np.all(band[above, 4:] <= 1e-9)
+
+
+def test_the_linear_floor_gives_away_what_the_exact_one_keeps() -> None:
+    """20 deg of pitch at a quarter g of collective and a full pitch torque: inside the band,
+    refused by the linear floor (mu_z < |mu|), admitted by the exact one."""
     p = SMALL
-    tilted = np.zeros(12)
-    tilted[1] = math.tan(math.radians(20.0))  # 20 deg of pitch, level flight
-    assert rotor_thrusts_3d(p, tilted).min() > 0.0
-    assert np.all(thrust_band_polynomials(p)(tilted) < 0.0)
+    w, S = thrust_split(p)
+    z = np.zeros(12)
+    z[9] = 0.25 / math.cos(math.radians(20.0)) - 1.0  # |mu| = g / 4
+    z[1] = math.tan(math.radians(20.0)) * (1.0 + z[9])
+    mu = np.linalg.norm(virtual_acceleration(p, z))
+    z[2] = (-0.99 * w[1] * p.m * mu - S[1, 1] * z[1]) / S[1, 2]  # rotor 2's thrust near 0
+    T = rotor_thrusts_3d(p, z)
+    assert 0.0 < T[1] < 0.02 * w[1] * p.m * mu and T.max() < p.T_max
+    H_lin, h_lin = linear_constraint_rows_3d(p, "linear")
+    H_ex, h_ex = linear_constraint_rows_3d(p, "exact")
+    assert np.any(H_lin @ z > h_lin)
+    assert np.all(H_ex @ z <= h_ex) and np.all(thrust_band_polynomials(p, "exact")(z) <= 0.0)
 
 
-def test_states_in_the_set_keep_every_rotor_within_limits_along_their_trajectory(design) -> None:  # noqa: ANN001
+@pytest.mark.parametrize("which", ["design", "exact_floor_design"])
+def test_states_in_the_set_keep_every_rotor_within_limits_along_their_trajectory(which, request) -> None:  # noqa: ANN001
     """Brute force: points on rays out to the set's boundary, flown 400 samples on the model."""
+    design = request.getfixturevalue(which)
     p = design.params
     governor = design.reference_governor(backend="numpy")
     rng = np.random.default_rng(13)
@@ -256,6 +285,8 @@ def test_bad_input_is_refused() -> None:
         SpiralReference(1.0, 1.0, float("nan"))
     with pytest.raises(ConfigError, match="lifting"):
         compute_design_3d(SMALL, lifting="cubic")
+    with pytest.raises(ConfigError, match="floor must be one of linear, exact"):
+        design_envelope_3d(SMALL, floor="quadratic", cache=False)
     with pytest.raises(ConfigError, match="12 entries"):
         design_state_3d(np.zeros(8), np.zeros(2))
 

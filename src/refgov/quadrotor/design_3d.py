@@ -53,14 +53,20 @@ they are sound: every ``z`` meeting them has every rotor thrust in the design ba
    ``tan(tilt_max)`` in ``(theta, phi) / (1 + w)`` (:func:`refgov.quadrotor.thrust.tilt_polygon`):
    the polygon lies in the disc (convex hull of points of it), so the rows keep the cone.
    Multiplying by ``1 + w >= 0`` makes each side a linear row.
-4. Thrust floor, in two parts: the quadratic ``(T_lo - s_i(z))^2 - (w_i m)^2 |mu|^2 <= 0``,
-   i.e. ``w_i m |mu| >= |T_lo - s_i| >= T_lo - s_i``, which is ``T_i >= T_lo``: sound. It is
-   exact when the yaw torque is 0 (``a31 = a32 = 0``, the default): opposite rotors then have
-   ``s_j = -s_i`` in both layouts, and the quadratic's other half, ``T_j >= -T_lo``, follows
-   from rotor ``j``'s own floor. And the linear row ``k w_i m mu_z + s_i(z) >= T_lo``
-   (``k`` = :func:`collective_spread`, ``|mu| <= k mu_z`` on rows 1-3), implied by ``T_i >=
-   T_lo``: it is kept in ``O_inf,Z1`` so that ``O_inf,Z1`` holds every admissible state (its
-   box bounds them all).
+4. Thrust floor, one of two (``floor``, :data:`FLOORS`):
+
+   - ``"linear"`` (default): ``w_i m mu_z + s_i(z) >= T_lo``. Since ``|mu| >= mu_z`` and
+     ``w_i > 0``, ``T_i >= w_i m mu_z + s_i >= T_lo``: sound; it gives away ``w_i m (|mu| -
+     mu_z)``, at most ``w_i m mu_z (sec(tilt) - 1)`` (10.3 % of the collective share at a
+     25 deg tilt).
+   - ``"exact"``: the quadratic ``(T_lo - s_i(z))^2 - (w_i m)^2 |mu|^2 <= 0``, i.e.
+     ``w_i m |mu| >= |T_lo - s_i| >= T_lo - s_i``, which is ``T_i >= T_lo``: sound. It is exact
+     when the yaw torque is 0 (``a31 = a32 = 0``, the default): opposite rotors then have
+     ``s_j = -s_i`` in both layouts, and the quadratic's other half, ``T_j >= -T_lo``, follows
+     from rotor ``j``'s own floor. With it goes the linear row ``k w_i m mu_z + s_i(z) >= T_lo``
+     (``k`` = :func:`collective_spread`, ``|mu| <= k mu_z`` on rows 1-3), implied by ``T_i >=
+     T_lo``, so that ``O_inf,Z1`` holds every state the quadratic admits. The price: ``O_inf,Z``
+     takes longer (t* 132 against 98 with the defaults).
 5. Thrust ceiling, in two parts: the linear row ``w_i m mu_z + s_i(z) <= T_hi`` (implied by
    ``T_i <= T_hi``, as ``|mu| >= mu_z``) and the quadratic ``(w_i m)^2 |mu|^2 - (T_hi -
    s_i(z))^2 <= 0``. The linear row gives ``T_hi - s_i >= w_i m mu_z >= 0``, and then the
@@ -111,6 +117,7 @@ from refgov.quadrotor.thrust import (
 )
 
 __all__ = [
+    "FLOORS",
     "PLANT_STATE_NAMES_3D",
     "REFERENCE_INDEX_3D",
     "STATE_NAMES_3D",
@@ -143,6 +150,8 @@ PLANT_STATE_NAMES_3D: tuple[str, ...] = (
     "x", "y", "v_x", "theta", "q", "v_y", "phi", "p", "z", "v_z", "w", "w'",
 )
 N3 = 12
+#: The thrust floor's rows (row 4 of the module docstring): ``"linear"`` or ``"exact"``.
+FLOORS: tuple[str, ...] = ("linear", "exact")
 #: Design-state positions of the vertical channel ``[v_z, w, w']`` and plant-state positions.
 Z_VERT: tuple[int, int, int] = (8, 9, 10)
 S_VERT: tuple[int, int, int] = (9, 10, 11)
@@ -341,7 +350,15 @@ def envelope_excess_3d(params: QuadrotorParameters, z: np.ndarray) -> np.ndarray
     return envelope_excess(params, rotor_thrusts_3d(params, z), theta, phi)
 
 
-def linear_constraint_rows_3d(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+def _floor(floor: str) -> str:
+    if floor not in FLOORS:
+        raise ConfigError(f"floor must be one of {', '.join(FLOORS)}, got {floor!r}")
+    return floor
+
+
+def linear_constraint_rows_3d(
+    params: QuadrotorParameters, floor: str = "linear"
+) -> tuple[np.ndarray, np.ndarray]:
     """The linear rows ``H z <= h`` of ``O_inf,Z1`` (rows 1-5 of the module docstring).
 
     In order: pitch (2), roll (2), the tilt polygon (16, with ``tilt_max``), then per rotor
@@ -351,12 +368,21 @@ def linear_constraint_rows_3d(params: QuadrotorParameters) -> tuple[np.ndarray, 
     Parameters
     ----------
     params : QuadrotorParameters
+    floor : {"linear", "exact"}, default "linear"
+        The floor's linear row: the floor itself, or its relaxation that goes with the exact
+        quadratic floor (:func:`thrust_band_polynomials`).
 
     Returns
     -------
     H : ndarray, shape (r, 12)
     h : ndarray, shape (r,)
+
+    Raises
+    ------
+    ConfigError
+        An unknown ``floor``, or torques not linear in ``z`` (:func:`thrust_split`).
     """
+    spread = collective_spread(params) if _floor(floor) == "exact" else 1.0
     rows: list[np.ndarray] = []
     rhs: list[float] = []
 
@@ -380,12 +406,11 @@ def linear_constraint_rows_3d(params: QuadrotorParameters) -> tuple[np.ndarray, 
     w, S = thrust_split(params)
     lo, hi = design_thrust_bounds(params)
     mg = params.m * params.g
-    spread = collective_spread(params)
     for i in range(4):
         collective = np.zeros(N3)
         collective[_W] = w[i] * mg
         linear = S[i] + collective  # w_i m mu_z + s_i(z) minus its constant w_i m g
-        rows.append(-(S[i] + spread * collective))  # the floor, relaxed: k w_i m mu_z + s_i >= lo
+        rows.append(-(S[i] + spread * collective))  # the floor: k w_i m mu_z + s_i >= lo
         rhs.append(spread * w[i] * mg - lo)
         rows.append(linear)
         rhs.append(hi - w[i] * mg)
@@ -401,20 +426,27 @@ def collective_spread(params: QuadrotorParameters) -> float:
     return k if tilt is None else min(k, 1.0 / math.cos(tilt))
 
 
-def thrust_band_polynomials(params: QuadrotorParameters) -> Polynomial:
-    """The quadratic parts of rows 4 and 5, each ``q(z) <= 0``: the ceilings
-    ``(w_i m)^2 |mu|^2 - (T_hi - s_i(z))^2`` of the four rotors, then the floors
-    ``(T_lo - s_i(z))^2 - (w_i m)^2 |mu|^2``.
+def thrust_band_polynomials(params: QuadrotorParameters, floor: str = "linear") -> Polynomial:
+    """The quadratic parts of rows 5 and 4, each ``q(z) <= 0``: the ceilings
+    ``(w_i m)^2 |mu|^2 - (T_hi - s_i(z))^2`` of the four rotors, then, with ``floor="exact"``,
+    the floors ``(T_lo - s_i(z))^2 - (w_i m)^2 |mu|^2``.
 
     Parameters
     ----------
     params : QuadrotorParameters
+    floor : {"linear", "exact"}, default "linear"
 
     Returns
     -------
     Polynomial
-        Eight outputs over ``z`` (N^2), of degree 2.
+        Four (eight with the exact floor) outputs over ``z`` (N^2), of degree 2.
+
+    Raises
+    ------
+    ConfigError
+        An unknown ``floor``, or torques not linear in ``z`` (:func:`thrust_split`).
     """
+    floors = range(4) if _floor(floor) == "exact" else range(0)
     w, S = thrust_split(params)
     lo, hi = design_thrust_bounds(params)
     g = params.g
@@ -441,7 +473,7 @@ def thrust_band_polynomials(params: QuadrotorParameters) -> Polynomial:
                         -(S[i, j] * S[i, k]) * (1.0 if j == k else 2.0))
         return terms
 
-    return polynomial_from_terms(N3, [gap(i, hi, 1.0) for i in range(4)] + [gap(i, lo, -1.0) for i in range(4)])
+    return polynomial_from_terms(N3, [gap(i, hi, 1.0) for i in range(4)] + [gap(i, lo, -1.0) for i in floors])
 
 
 # --------------------------------------------------------------------------------------------

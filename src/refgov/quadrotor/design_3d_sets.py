@@ -32,6 +32,7 @@ from refgov.io.cache import CacheSetting, cache_key, resolve_cache_dir
 from refgov.io.results import save_npz
 from refgov.quadrotor import design_3d
 from refgov.quadrotor.design_3d import (
+    FLOORS,
     N3,
     REFERENCE_INDEX_3D,
     STATE_NAMES_3D,
@@ -42,7 +43,6 @@ from refgov.quadrotor.design_3d import (
 from refgov.quadrotor.parameters import QuadrotorParameters
 
 __all__ = ["Design3D", "compute_design_3d", "design_3d_cache_key", "design_envelope_3d"]
-
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,9 @@ class Design3D:
     from_cache : bool
         Whether the sets came from the disk cache (their ``seconds`` are then those of the
         original computation).
+    floor : str
+        The thrust floor's rows, ``"linear"`` or ``"exact"`` (:mod:`refgov.quadrotor.design_3d`,
+        row 4).
     """
 
     params: QuadrotorParameters
@@ -71,6 +74,7 @@ class Design3D:
     box_lower: np.ndarray = field(repr=False)
     box_upper: np.ndarray = field(repr=False)
     from_cache: bool = False
+    floor: str = "linear"
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -87,13 +91,14 @@ class Design3D:
     def summary(self) -> dict[str, Any]:
         """The sets' sizes, times and digests."""
         return {"Z1": self.Z1.summary(), "Z": self.Z.summary(), "lifting": self.lifting,
-                "dimension": 3, "from_cache": self.from_cache}
+                "dimension": 3, "floor": self.floor, "from_cache": self.from_cache}
 
 
 def compute_design_3d(
     params: QuadrotorParameters,
     lifting: str | Lifting = "minimal",
     progress: Callable[[str], None] | None = None,
+    floor: str = "linear",
 ) -> Design3D:
     """Both sets of the 3-D design, from scratch (the steps of docs/design.md section 3).
 
@@ -111,6 +116,9 @@ def compute_design_3d(
         degree 2 (both admit the same real states).
     progress : callable, optional
         Called with a short label as each set starts.
+    floor : {"linear", "exact"}, default "linear"
+        The thrust floor's rows (:mod:`refgov.quadrotor.design_3d`, row 4): the linear one
+        (faster), or the exact quadratic.
 
     Returns
     -------
@@ -119,19 +127,20 @@ def compute_design_3d(
     Raises
     ------
     ConfigError
-        Torques not linear in the state (:func:`thrust_split`), or a bad ``lifting``.
+        Torques not linear in the state (:func:`refgov.quadrotor.design_3d.thrust_split`), a
+        bad ``lifting`` or ``floor``.
     """
     lifting = choose(Lifting, lifting, "lifting").value
     say = progress or (lambda _msg: None)
     A = design_system_3d(params)
-    H1, h1 = linear_constraint_rows_3d(params)
+    H1, h1 = linear_constraint_rows_3d(params, floor)
     say("O_inf,Z1 (3-D)")
     start = time.perf_counter()
     set_z1 = maximal_admissible_set(A, H1, h1)
     lower, upper = set_z1.polyhedron.coordinate_bounds()
     Z1 = _admissible("Z1", set_z1, A, np.eye(N3, dtype=int), params, time.perf_counter() - start)
 
-    band = thrust_band_polynomials(params)
+    band = thrust_band_polynomials(params, floor)
     if lifting == "full":
         basis = monomial_basis(N3, 2)
     else:
@@ -148,7 +157,7 @@ def compute_design_3d(
     set_z = maximal_admissible_set(Phi, np.vstack([H_q, H1_lifted, H_box]),
                                    np.concatenate([h_q, h1, h_box]))
     Z = _admissible("Z", set_z, Phi, basis.exponents, params, time.perf_counter() - start)
-    return Design3D(params, lifting, Z1, Z, box_lo, box_hi)
+    return Design3D(params, lifting, Z1, Z, box_lo, box_hi, floor=floor)
 
 
 def _admissible(name: str, result: Any, dynamics: np.ndarray, exponents: np.ndarray,
@@ -169,7 +178,7 @@ def _source_digest() -> str:
     return digest.hexdigest()
 
 
-def design_3d_cache_key(params: QuadrotorParameters, lifting: str) -> str:
+def design_3d_cache_key(params: QuadrotorParameters, lifting: str, floor: str = "linear") -> str:
     """Key of a 3-D design: the parameters, the lifting, the tolerances, refgov's version, the
     design sources (:func:`refgov.io.cache.cache_key`) and the source of the two 3-D modules.
 
@@ -177,12 +186,13 @@ def design_3d_cache_key(params: QuadrotorParameters, lifting: str) -> str:
     ----------
     params : QuadrotorParameters
     lifting : str
+    floor : str
 
     Returns
     -------
     str
     """
-    return cache_key(["design-3d", params.fingerprint(), str(lifting), repr(constants.REDUNDANCY_TOL),
+    return cache_key(["design-3d", params.fingerprint(), str(lifting), str(floor), repr(constants.REDUNDANCY_TOL),
                       repr(constants.LP_FEASIBILITY_TOL), repr(constants.MAX_MOAS_ITERATIONS),
                       _source_digest()])
 
@@ -208,7 +218,7 @@ def _arrays(design: Design3D) -> dict[str, np.ndarray]:
     return out
 
 
-def _load(path: Path, key: str, params: QuadrotorParameters, lifting: str) -> Design3D:
+def _load(path: Path, key: str, params: QuadrotorParameters, lifting: str, floor: str) -> Design3D:
     """Read a cache file; :class:`CacheError` if it is corrupt, stale or inconsistent."""
     from refgov.io.inputs import read_npz
 
@@ -231,7 +241,7 @@ def _load(path: Path, key: str, params: QuadrotorParameters, lifting: str) -> De
                 t_star=int(v["t_star"]), rows_total=int(v["rows_total"]), seconds=float(v["seconds"]),
             )
         return Design3D(params, lifting, sets["Z1"], sets["Z"], arrays["box_lower"], arrays["box_upper"],
-                        from_cache=True)
+                        from_cache=True, floor=floor)
     except KeyError as exc:
         raise CacheError(f"{path}: missing array {exc}") from exc
     except ValueError as exc:  # an AdmissibleSet whose pieces do not fit together
@@ -244,6 +254,7 @@ def design_envelope_3d(
     *,
     cache: CacheSetting = None,
     progress: Callable[[str], None] | None = None,
+    floor: str = "linear",
 ) -> Design3D:
     """Both 3-D sets, from the disk cache when a valid entry exists, else computed (and cached).
 
@@ -257,6 +268,8 @@ def design_envelope_3d(
         folder, False nothing.
     progress : callable, optional
         Called with a short label as each set starts (when computed).
+    floor : {"linear", "exact"}, default "linear"
+        As for :func:`compute_design_3d`.
 
     Returns
     -------
@@ -272,15 +285,17 @@ def design_envelope_3d(
     A disk cache that cannot be written is not an error: the sets are returned all the same.
     """
     lifting = choose(Lifting, lifting, "lifting").value
-    key = design_3d_cache_key(params, lifting)
+    if floor not in FLOORS:
+        raise ConfigError(f"floor must be one of {', '.join(FLOORS)}, got {floor!r}")
+    key = design_3d_cache_key(params, lifting, floor)
     folder = resolve_cache_dir(cache)
     path = None if folder is None else folder / f"design-3d-{key}.npz"
     if path is not None and path.exists():
         try:
-            return _load(path, key, params, lifting)
+            return _load(path, key, params, lifting, floor)
         except CacheError:
             pass  # corrupt or stale: recompute and overwrite
-    result = compute_design_3d(params, lifting, progress)
+    result = compute_design_3d(params, lifting, progress, floor)
     if path is not None:
         arrays = _arrays(result)
         arrays["checksum"] = np.array(_checksum(arrays))
