@@ -53,7 +53,7 @@ FLIGHTS = {
 
 def sets() -> dict:
     print("## 1. Sets (wall time of the computation, no cache)")
-    print(f"{'design':34s} {'set':5s} {'seconds':>8s} {'t*':>4s} {'rows':>6s} {'coords':>6s}")
+    print(f"{'design':44s} {'set':5s} {'seconds':>8s} {'t*':>4s} {'rows':>6s} {'coords':>6s}")
     out = {}
     for label, params in (("default", P), ("tilt 25 deg", dataclasses.replace(P, tilt_max=math.radians(25)))):
         for lifting in ("full", "minimal"):
@@ -61,21 +61,23 @@ def sets() -> dict:
             d = compute_envelope_design(params, lifting)
             seconds = time.perf_counter() - start
             for s in (d.Z1, d.Z):
-                print(f"{'planar ' + lifting + ', ' + label:34s} {s.name:5s} {seconds if s.name == 'Z' else s.seconds:8.2f} "
+                print(f"{'planar ' + lifting + ', ' + label:44s} {s.name:5s} {seconds if s.name == 'Z' else s.seconds:8.2f} "
                       f"{s.t_star:4d} {s.H.shape[0]:6d} {s.basis.size:6d}")
-        for lifting in ("minimal", "full"):
-            start = time.perf_counter()
-            d3 = compute_design_3d(params, lifting)
-            seconds = time.perf_counter() - start
-            out[(label, lifting)] = d3
-            for s in (d3.Z1, d3.Z):
-                print(f"{'3-D ' + lifting + ', ' + label:34s} {s.name:5s} {seconds if s.name == 'Z' else s.seconds:8.2f} "
-                      f"{s.t_star:4d} {s.H.shape[0]:6d} {s.basis.size:6d}")
+        for floor in ("linear", "exact"):
+            for lifting in ("minimal", "full"):
+                start = time.perf_counter()
+                d3 = compute_design_3d(params, lifting, floor=floor)
+                seconds = time.perf_counter() - start
+                out[(label, lifting, floor)] = d3
+                for s in (d3.Z1, d3.Z):
+                    print(f"{'3-D ' + lifting + ', ' + floor + ' floor, ' + label:44s} {s.name:5s} "
+                          f"{seconds if s.name == 'Z' else s.seconds:8.2f} "
+                          f"{s.t_star:4d} {s.H.shape[0]:6d} {s.basis.size:6d}")
     print("(Z's seconds: both sets, from the parameters; Z1's: O_inf,Z1 and its box alone)")
     return out
 
 
-def flights(design) -> dict:
+def flights(design, exact) -> dict:
     print("\n## 2. Flights of the 3-D design plant (default parameters, minimal lifting)")
     results = {}
     for name, (ref, duration) in FLIGHTS.items():
@@ -87,6 +89,10 @@ def flights(design) -> dict:
                   f"  max excess {f.excess.max():+.4f}  min kappa {f.kappa.min():.3f}"
                   f"  |z - z_c| max {np.abs(f.altitude_error).max():.3f} m (after 3 s {late.max():.3f} m)"
                   f"  inadmissible {f.inadmissible_steps}")
+        g = fly_design_3d(exact, ref, duration, backend="numpy")
+        print(f"{name:46s} governed, exact floor: violations {g.violations}, min kappa {g.kappa.min():.3f}, "
+              f"samples with kappa < 1: {np.count_nonzero(g.kappa < 1.0)} (linear floor: "
+              f"{np.count_nonzero(results[(name, True)].kappa < 1.0)})")
     return results
 
 
@@ -206,8 +212,8 @@ def layout_x() -> None:
 
 def main() -> None:
     designs = sets()
-    design3 = designs[("default", "minimal")]
-    results = flights(design3)
+    design3 = designs[("default", "minimal", "linear")]
+    results = flights(design3, designs[("default", "minimal", "exact")])
     climb_sweep(design3)
     step_times(design3)
     torque_model(results)
