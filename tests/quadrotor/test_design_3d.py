@@ -339,3 +339,21 @@ def test_cache_round_trip_and_a_corrupt_file_recomputed(design, tmp_path, monkey
     (entry,) = tmp_path.glob("design-3d-*.npz")
     entry.write_bytes(b"not a zip")
     assert not design_envelope_3d(SMALL, cache=tmp_path).from_cache and len(calls) == 2
+
+
+def test_the_papers_start_up_finds_an_admissible_3d_reference(design) -> None:  # noqa: ANN001
+    """min ||v - v_nom|| over admissible v (the governor's initialise) with three references."""
+    from refgov.quadrotor.design_3d import nominal_reference_3d
+    from refgov.quadrotor.flat_output import FlatOutput
+
+    p = design.params
+    governor = design.reference_governor(backend="numpy")
+    state_index = [i for i in range(12) if i not in REFERENCE_INDEX_3D]
+    flat = SpiralReference(0.0, 0.0, -8.0).flat(0.0)  # a dive the floor cannot follow at once
+    s = np.zeros(12)
+    v_nom = nominal_reference_3d(p, s, FlatOutput(*flat.as_array()))
+    x = design_state_3d(s, np.zeros(3))[state_index]
+    assert not governor.is_admissible(governor.compose(x, v_nom))
+    v = governor.initialise(x, v_nom)
+    assert governor.is_admissible(governor.compose(x, v))
+    assert v[2] < 0.0 and np.linalg.norm(v - v_nom) < np.linalg.norm(v_nom)  # it dives, less
