@@ -111,8 +111,9 @@ def climb_sweep(design) -> None:
               f"|z - z_c| after 3 s {np.abs(g.altitude_error[g.t >= 3.0]).max():.3f} m")
 
 
-def _planar_flight_steps(design, backend: str, duration: float = 10.0) -> np.ndarray:
-    """The planar governor on the paper's circle (1.8 m, 1.5 rad/s) on the planar design plant."""
+def _planar_flight_steps(design, backend: str, duration: float = 10.0, track: list | None = None) -> np.ndarray:
+    """The planar governor on the paper's circle (1.8 m, 1.5 rad/s) on the planar design plant
+    (step times; with ``track``, the position errors and kappas are appended to it)."""
     F, G = plant_closed_loop(P)
     Ad, Bd = zoh_discretise(F, G, P.Ts)
     gov = PolynomialReferenceGovernor.from_set(design.Z, backend=backend)
@@ -129,8 +130,10 @@ def _planar_flight_steps(design, backend: str, duration: float = 10.0) -> np.nda
         v_nom = nominal_reference(P, s, FlatOutput(*(a[k] for a in flat.as_array())))
         x = design_state(s, v)[state_index]
         start = time.perf_counter()
-        v, _, _ = gov.step_trusted(x, v, v_nom)
+        v, kappa, _ = gov.step_trusted(x, v, v_nom)
         seconds[k] = time.perf_counter() - start
+        if track is not None:
+            track.append((float(np.linalg.norm(s[:2] - flat.pos[k])), kappa))
         s = Ad @ s + Bd @ v
     return seconds
 
@@ -197,6 +200,21 @@ def torque_model(results) -> None:
               f"/{at_samples.size}, worst {max(at_samples.max(), 0.0):.3f} N")
 
 
+def level_flight(design3) -> None:
+    print("\n## 6. A level flight: the paper's circle (1.8 m, 1.5 rad/s, 10 s), planar design against 3-D")
+    planar = design_envelope(P, "full", cache=False)
+    track: list = []
+    _planar_flight_steps(planar, "numpy", track=track)
+    err = np.array([e for e, _ in track])
+    kap = np.array([k for _, k in track])
+    f = fly_design_3d(design3, SpiralReference(1.8, 1.5, 0.0), 10.0, backend="numpy")
+    err3 = np.linalg.norm(f.states[:, :2] - SpiralReference(1.8, 1.5, 0.0).flat(f.t).pos[:, :2], axis=1)
+    for label, e, k, extra in (("planar full", err, kap, ""),
+                               ("3-D minimal", err3, f.kappa, f", violations {f.violations}")):
+        print(f"{label:12s} rms position error {np.sqrt(np.mean(e ** 2)):.3f} m, last 5 s {np.sqrt(np.mean(e[-500:] ** 2)):.4f} m,"
+              f" samples with kappa < 1: {np.count_nonzero(k < 1.0)}{extra}")
+
+
 def layout_x() -> None:
     print("\n## 5. The 'x' layout (every rotor carries roll and pitch): the sets and the two flights")
     params = dataclasses.replace(P, layout="x")
@@ -218,6 +236,7 @@ def main() -> None:
     step_times(design3)
     torque_model(results)
     layout_x()
+    level_flight(design3)
 
 
 if __name__ == "__main__":
