@@ -257,3 +257,32 @@ def test_the_tubes_symmetric_shortcut_is_the_full_set_of_lps(lag, monkeypatch) -
     full = robust.tube_extremes(p, region, points=3, lag=lag)
     for a, b in ((fast.value, full.value), (fast.rate, full.rate), (fast.curvature, full.curvature)):
         np.testing.assert_allclose(a, b, rtol=1e-7, atol=1e-9)
+
+
+def test_a_lagged_design_state_round_trips_through_the_cache(tmp_path) -> None:  # noqa: ANN001
+    """A design of 10 coordinates (the lag states) is read back from the cache (it was once
+    refused as 'inconsistent shapes' and recomputed on every run); the paper's vehicle keeps 8."""
+    from refgov.core.monomials import monomial_basis
+    from refgov.io.results import save_npz
+    from refgov.quadrotor.design import EnvelopeDesign, _admissible, _cache_arrays, _load_cached
+    from refgov.quadrotor.loop import paper_loop
+
+    p = QuadrotorParameters(tau_m=TAU)
+    A = design_system(p, TAU)
+    H = np.vstack([np.eye(10), -np.eye(10)])
+    Z1 = _admissible("Z1", paper_loop(p), H, np.ones(20), A, np.eye(10, dtype=int), 3, 20, 0.1)
+    basis = monomial_basis(10, 1)
+    from refgov.core.lifting import lifted_dynamics
+
+    Z = _admissible("Z", paper_loop(p), np.vstack([np.eye(basis.size), -np.eye(basis.size)]),
+                    np.ones(2 * basis.size), lifted_dynamics(A, basis), basis.exponents, 3, 20, 0.1)
+    design = EnvelopeDesign(p, "full", Z1, Z, -np.ones(basis.size), np.ones(basis.size))
+    path = tmp_path / "envelope-k.npz"
+    save_npz(path, _cache_arrays(design, "k"))
+    back = _load_cached(path, "k", p, "full")
+    assert back.from_cache and back.Z1.dynamics.shape == (10, 10)
+    np.testing.assert_array_equal(back.Z1.H, Z1.H)
+    from refgov.base.errors import CacheError
+
+    with pytest.raises(CacheError, match="10 coordinates"):
+        _load_cached(path, "k", QuadrotorParameters(), "full")  # no tau_m: not this vehicle's state

@@ -314,11 +314,16 @@ def _load_cached(
         raise CacheError(f"{path} fails its checksum")
     described = paper_loop(params) if loop is None else loop
     try:
+        # The design state: the loop's, or with motor lag (the tilt design of a vehicle with
+        # tau_m) the paper's 8 coordinates and the 2 lag states.
+        n_state = int(np.shape(arrays["Z1_A"])[0]) if "Z1_A" in arrays else described.n
+        if n_state != described.n and not (loop is None and params.tau_m is not None and n_state == 10):
+            raise CacheError(f"{path}: a design state of {n_state} coordinates for this loop")
         sets = {}
         for name in ("Z1", "Z"):
             v = {f: arrays[f"{name}_{f}"] for f in _SET_FIELDS}
             H, h, A, E = v["H"], v["h"], v["A"], v["exponents"]
-            if H.ndim != 2 or H.shape != (h.shape[0], A.shape[0]) or E.shape != (A.shape[0], described.n):
+            if H.ndim != 2 or H.shape != (h.shape[0], A.shape[0]) or E.shape != (A.shape[0], n_state):
                 raise CacheError(f"{path}: inconsistent shapes for {name}")
             sets[name] = _admissible(name, described, H, h, A, E.astype(int), int(v["t_star"]),
                                      int(v["rows_total"]), float(v["seconds"]))
