@@ -286,3 +286,16 @@ def test_a_lagged_design_state_round_trips_through_the_cache(tmp_path) -> None: 
 
     with pytest.raises(CacheError, match="10 coordinates"):
         _load_cached(path, "k", QuadrotorParameters(), "full")  # no tau_m: not this vehicle's state
+
+
+def test_a_lag_design_that_does_not_exist_says_what_the_lag_costs() -> None:
+    from refgov.base.errors import DisturbanceTooLargeError
+    from refgov.quadrotor import robust
+
+    spec = DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
+                           rate_max_deg_s=75.0, speed_max_mps=3.0)
+    with pytest.raises(DisturbanceTooLargeError, match=r"scaled.*motor lag \(tau_m = 0.005 s\)") as info:
+        with robust._in_terms_of(spec, TAU):
+            raise DisturbanceTooLargeError("W scaled by less than 0.99 would fit", 0.99)
+    assert info.value.largest_scale == pytest.approx(0.99, rel=0, abs=0)
+    assert "\n" not in str(info.value)

@@ -587,8 +587,9 @@ def _plain(value: Any) -> Any:
 
 
 @contextlib.contextmanager
-def _in_terms_of(spec: DisturbanceSpec) -> Iterator[None]:
-    """Re-raise a :class:`DisturbanceTooLargeError` with what the user can change."""
+def _in_terms_of(spec: DisturbanceSpec, lag: float | None = None) -> Iterator[None]:
+    """Re-raise a :class:`DisturbanceTooLargeError` with what the user can change (``lag``:
+    the motor time constant a tilt design carries)."""
     try:
         yield
     except DisturbanceTooLargeError as exc:
@@ -600,6 +601,10 @@ def _in_terms_of(spec: DisturbanceSpec) -> Iterator[None]:
             hint = ("the mismatch bounds grow with the envelope: lower theta_max/phi_max, "
                     "rate_max_deg_s or the wind, or design for the tilt inner loop "
                     "(inner_loop = \"tilt\", e.g. with rate_max_deg_s = 75 and speed_max_mps = 3)")
+        elif lag is not None:
+            hint = (f"with motor lag (tau_m = {lag:g} s) the lag's compensation, the yaw lead and the "
+                    "collective's lag error take thrust and grow with the rates (the design's progress "
+                    "line gives them): lower the wind, rate_max_deg_s or speed_max_mps")
         elif spec.inner_rate_hz is None:
             hint = ("the tilt loop's bounds grow with the rates and speeds: lower rate_max_deg_s "
                     "or speed_max_mps, or the wind")

@@ -440,7 +440,7 @@ def compute_tilt_design(
             f"error {lag_assumed:.3g} m/s^2 (|t''| <= {accel:.4g} rad/s^2)")
     W = robust._reach(params, bounds, Ts, lag)
     say("robust O_inf,Z1")
-    with robust._in_terms_of(spec):
+    with robust._in_terms_of(spec, lag):
         set_z1 = robust_maximal_admissible_set(A_z, H1, h1, E, W)
     region = set_z1.polyhedron
     lo, hi = region.coordinate_bounds()
@@ -485,7 +485,7 @@ def compute_tilt_design(
                                                        margin=mu * math.sqrt(2.0),
                                                        name=f"{name} {k} @ {label}"))
     say("robust O_inf,Z")
-    with robust._in_terms_of(spec):
+    with robust._in_terms_of(spec, lag):
         set_z = robust_lifted_admissible_set(A_z, basis, constraints, E, W, region,
                                              region_rows=region_box_constraints(region, basis))
     box_lo, box_hi = monomial_bounds(basis, lo, hi)
