@@ -299,3 +299,27 @@ def test_a_lag_design_that_does_not_exist_says_what_the_lag_costs() -> None:
             raise DisturbanceTooLargeError("W scaled by less than 0.99 would fit", 0.99)
     assert info.value.largest_scale == pytest.approx(0.99, rel=0, abs=0)
     assert "\n" not in str(info.value)
+
+
+def test_rotorpy_leads_its_motors_and_reports_the_lag_states_from_its_rotor_speeds() -> None:
+    pytest.importorskip("rotorpy")
+    from refgov.flight.plants.rotorpy_plant import RotorPyPlant, _native12
+
+    p = QuadrotorParameters(tau_m=TAU)
+    plant = RotorPyPlant(p, inner_loop="tilt")
+    plant.reset(np.zeros(8))
+    plant.controller.v = np.array([1.0, 0.0])
+    plant.advance(np.array([1.0, 0.0]), p.Ts)
+    z = plant.design_state()
+    assert z.shape == (10,)
+    X = _native12(plant.state)
+    W = plant.vehicle.f_to_TM @ (plant.k_eta * plant.state["rotor_speeds"] ** 2)
+    np.testing.assert_allclose(z[8:], tilt_acceleration(p, X, W[1:3]), rtol=0, atol=0)
+    assert abs(z[8]) > 1.0
+    # The commanded wrench differs from the lead-free law's by the leads (here: a moving state).
+    led = plant.inner.wrench(X, np.array([1.0, 0.0]), W)
+    plain = plant.inner.wrench(X, np.array([1.0, 0.0]))
+    assert np.max(np.abs(led[1:] - plain[1:])) > 1e-6
+    ideal = RotorPyPlant(QuadrotorParameters(), inner_loop="tilt")
+    ideal.reset(np.zeros(8))
+    assert ideal.design_state().shape == (8,)  # no tau_m on the vehicle: no lag states, no leads

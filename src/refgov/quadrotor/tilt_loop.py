@@ -176,8 +176,9 @@ class TiltLaw:
 
     def wrench(self, X: np.ndarray, v: np.ndarray, a_z: float, applied: np.ndarray | None = None) -> np.ndarray:
         """``[m c, tau_1, tau_2, tau_3]`` at native state ``X`` (12,), reference ``v`` (2,) and
-        vertical acceleration command ``a_z`` (m/s^2), N and N m; with a ``motor_lag``, the
-        applied wrench ``applied`` (4,) too (required then)."""
+        vertical acceleration command ``a_z`` (m/s^2), N and N m; with a ``motor_lag`` and the
+        applied wrench ``applied`` (4,), the leads (class docstring). A plant that does not give
+        the applied wrench (``applied=None``) gets the law without them."""
         p = self.params
         vx, vy, vz = float(X[3]), float(X[4]), float(X[5])
         psi, pr, q, r = float(X[8]), float(X[9]), float(X[10]), float(X[11])
@@ -186,9 +187,8 @@ class TiltLaw:
         mono = np.array((1.0, *z, z[1] * z[0], z[5] * z[4]))  # refgov.quadrotor.model.MONOMIALS
         W = self._wrench @ mono
         u_lat, u_lon = W[1] / p.J_xx, W[2] / p.J_yy  # the design model's p', q' (Eqs. 19, 29)
-        if self.motor_lag is not None:
-            if applied is None:
-                raise ValueError("a tilt law with motor lag needs the applied wrench")
+        lead = self.motor_lag is not None and applied is not None
+        if lead:
             r_dot = (float(applied[3]) - pr * q * (p.J_yy - p.J_xx)) / p.J_zz
             rho = held_torque_jerk(p, X, applied[1:3], r_dot)
             u_lon, u_lat = u_lon - self.motor_lag * rho[0], u_lat - self.motor_lag * rho[1]
@@ -200,7 +200,7 @@ class TiltLaw:
         tau1 = p.J_xx * p_dot + q * r * (p.J_zz - p.J_yy)
         tau2 = p.J_yy * q_dot + r * pr * (p.J_xx - p.J_zz)
         tau3 = p.J_zz * (-self.k_psi * psi - self.k_r * r) + pr * q * (p.J_yy - p.J_xx)
-        if self.motor_lag is not None:
+        if lead:
             # The yaw torque led by tau_m times its rate: the lag then delivers it exactly.
             tau3 += self.motor_lag * self._yaw_torque_rate(X, applied)
         vb0 = R[0, 0] * vx + R[1, 0] * vy + R[2, 0] * vz

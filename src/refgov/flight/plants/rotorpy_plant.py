@@ -35,7 +35,7 @@ from refgov.flight.plants.base import FlightRecord, PlantInterval, record_from_i
 from refgov.flight.plants.nonlinear import InnerLoop
 from refgov.flight.plants.quaternions import native_from_quaternion, quaternion_xyzw
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.tilt_loop import tilt_design_state
+from refgov.quadrotor.tilt_loop import tilt_acceleration, tilt_design_state
 
 __all__ = [
     "RotorPyPlant",
@@ -150,14 +150,15 @@ class RefgovCtbmController:
     The reference ``v`` it tracks is set by the plant at every governor sample (:attr:`v`).
     """
 
-    def __init__(self, inner: InnerLoop) -> None:
+    def __init__(self, inner: InnerLoop, applied: Any = None) -> None:
         self.inner = inner
         self.v = np.zeros(2)
+        self.applied = applied  # state -> the wrench its rotor speeds give (the tilt loop's leads)
 
     def update(self, t: float, state: dict[str, np.ndarray], flat: Any = None) -> dict[str, Any]:
         """``{'cmd_thrust': m c (N), 'cmd_moment': [tau1, tau2, tau3] (N m)}`` at RotorPy ``state``."""
         del t, flat
-        W = self.inner.wrench(_native12(state), self.v)
+        W = self.inner.wrench(_native12(state), self.v, None if self.applied is None else self.applied(state))
         return {"cmd_thrust": float(W[0]), "cmd_moment": W[1:].copy()}
 
 
@@ -222,12 +223,15 @@ class RotorPyPlant:
         self.n_inner = int(round(n))
         self.inner_dt = params.Ts / self.n_inner
         self.inner = InnerLoop(params, **inner_options)
-        self.controller = RefgovCtbmController(self.inner)
         if tau_m is None:
             tau_m = DEFAULT_TAU_M if params.tau_m is None else params.tau_m
         self.tau_m = float(tau_m)
         self.vehicle = make_rotorpy_vehicle(params, k_eta=k_eta, tau_m=tau_m, rtol=rtol, atol=atol)
         self.k_eta = float(k_eta)
+        # With the vehicle's tau_m the tilt loop leads the motors from the wrench the rotor speeds
+        # give (RotorPy lags the speeds, not the thrusts: outside what the lagged design covers).
+        self._leads = self.inner.law == "tilt" and params.tau_m is not None
+        self.controller = RefgovCtbmController(self.inner, self.applied_wrench if self._leads else None)
         if wind is not None and not (hasattr(wind, "velocity") or hasattr(wind, "update")):
             raise ConfigError(f"'wind' must be a refgov Wind or a RotorPy wind profile, got {wind!r}.")
         self.wind = wind
@@ -280,11 +284,22 @@ class RotorPyPlant:
         """``[z, v_z]`` of native states ``(..., 17)`` (``[x, v, q, w, rotor speeds]``), m and m/s."""
         return np.asarray(native, dtype=float)[..., [2, 5]]
 
+    def applied_wrench(self, state: dict[str, np.ndarray]) -> np.ndarray:
+        """``[m c, tau1, tau2, tau3]`` the rotor speeds of ``state`` give (``f_to_TM k_eta omega^2``), N, N m."""
+        return self.vehicle.f_to_TM @ (self.k_eta * np.asarray(state["rotor_speeds"], dtype=float) ** 2)
+
     def design_state(self) -> np.ndarray | None:
         """With ``inner_loop = "tilt"`` the tilt coordinates the governor sees
-        (:func:`refgov.quadrotor.tilt_loop.tilt_design_state`); None for the paper's loop (the
-        governor sees the measured engine state)."""
-        return tilt_design_state(_native12(self.state)) if self.inner.law == "tilt" else None
+        (:func:`refgov.quadrotor.tilt_loop.tilt_design_state`), and with the vehicle's ``tau_m``
+        the lag states the rotor speeds give (10,); None for the paper's loop (the governor sees
+        the measured engine state)."""
+        if self.inner.law != "tilt":
+            return None
+        X = _native12(self.state)
+        if not self._leads:
+            return tilt_design_state(X)
+        torques = self.applied_wrench(self.state)[1:3]
+        return np.concatenate([tilt_design_state(X), tilt_acceleration(self.params, X, torques)])
 
     def _wind_at(self, t: float) -> np.ndarray:
         """World-frame wind (3,) at time ``t``, m/s."""
