@@ -11,7 +11,7 @@ controller) and ``--plant nonlinear`` the ``solve_ivp`` rigid body, with ``--tau
 time constant (both outside what the design covers when they lag: measured, not guaranteed),
 unless ``--lag-design`` designs for the vehicle with that ``tau_m`` (the lagged tilt design,
 :mod:`refgov.quadrotor.motor_lag`), which the solve_ivp rigid body then flies inside its
-guarantee.
+guarantee (RotorPy, which lags its rotor speeds, flies it outside: measured).
 
 The design: ``[disturbance] wind_max = [2, 2], model_mismatch = "nonlinear", inner_loop = "tilt",
 rate_max_deg_s = 75, speed_max_mps = 3`` at the default 25 deg. Each flight: a random case of the
@@ -174,8 +174,9 @@ def main() -> None:
     ap.add_argument("--tau-m", type=float, default=None)
     ap.add_argument("--lag-design", action="store_true")
     args = ap.parse_args()
-    if args.lag_design and (args.tau_m is None or args.plant != "nonlinear"):
-        ap.error("--lag-design needs --tau-m and --plant nonlinear (the rigid body with first-order motors)")
+    if args.lag_design and (args.tau_m is None or args.plant == "compiled"):
+        ap.error("--lag-design needs --tau-m and --plant nonlinear (the rigid body with first-order "
+                 "motors, inside the guarantee) or rotorpy (its rotor-speed lag: measured, outside it)")
     global SPEC, PLANT, TAU_M, LAG_DESIGN  # the workers (forked) inherit them
     PLANT, TAU_M, LAG_DESIGN = args.plant, args.tau_m, args.lag_design
     SPEC = DisturbanceSpec(**{**SPEC.to_dict(), "wind_max": [args.wind, args.wind],
