@@ -259,7 +259,7 @@ def flight_metrics(
     """
     p = result.params
     T = result.thrusts
-    theta, phi = result.s[:, 3], result.s[:, 6]
+    theta, phi = result.angles  # the thrust axis's (the state's theta, phi on the planar plants)
     excess = envelope_excess(p, T, theta, phi)
     violation = np.maximum(excess, 0.0)
     thrust_excess = float(max(0.0, np.max(-T), np.max(T - p.T_max)))

@@ -16,7 +16,13 @@ A 3-D reference (:func:`refgov.quadrotor.flat_output.is_spatial`) also gives an 
 ``z_c(t)``: the engine samples it with ``v_z`` and ``a_z`` every ``Ts`` and hands the sample to
 the plant before each interval (``hold_vertical(z_c, v_zc, a_zc)``, held like ``v``), whose
 altitude loop follows it, ungoverned (the planar design has no altitude). A plant without
-altitude (the design plant) refuses such a reference (:func:`require_altitude`).
+altitude (the planar design plant) refuses such a reference (:func:`require_altitude`).
+
+A plant whose state and reference are not the planar ones says so with a ``layout``
+(:class:`refgov.flight.plants.base.StateLayout`): the engine then takes its state size, its
+reference size and its nominal reference from it. The 3-D design plant
+(:class:`refgov.flight.plants.design_3d.DesignPlant3D`: 12 states, ``v = [v_lon, v_lat, v_zr]``)
+flies a 3-D reference so, the altitude governed with the rest (docs/design-3d.md).
 """
 
 from __future__ import annotations
@@ -55,13 +61,15 @@ def require_altitude(plant: Any, trajectory: Any) -> None:
         One sentence: the planar design model has no altitude, so a reference that climbs needs
         the 3-D design, or a rigid-body plant that follows the altitude ungoverned.
     """
-    if is_spatial(trajectory) and not callable(getattr(plant, "hold_vertical", None)):
+    governs_altitude = getattr(getattr(plant, "layout", None), "references", 2) == 3
+    if is_spatial(trajectory) and not callable(getattr(plant, "hold_vertical", None)) and not governs_altitude:
         name = getattr(plant, "name", type(plant).__name__)
         if name == "design":
-            raise ConfigError("This reference climbs or descends, and the design plant (the planar "
-                              "design model) has no altitude: flying it there needs the 3-D design, "
-                              "which refgov does not have yet; fly it on the nonlinear or rotorpy "
-                              "plant (the altitude followed ungoverned).")
+            raise ConfigError("This reference climbs or descends, and the planar design plant has no "
+                              "altitude: fly it on the 3-D design plant (refgov.flight.plants."
+                              "design_3d.DesignPlant3D, what refgov simulate picks for a 3-D "
+                              "reference), or on the nonlinear or rotorpy plant (the altitude "
+                              "followed ungoverned).")
         raise ConfigError(f"This reference climbs or descends, and the {name!r} plant does not follow "
                           "an altitude reference; fly it on the nonlinear or rotorpy plant.")
 
@@ -238,6 +246,16 @@ class SimulationResult:
         return self.record.native_states
 
     @property
+    def angles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pitch and roll of the thrust axis at ``t_k`` (rad), each (N,): the plant's own
+        (:attr:`FlightRecord.angles`, the 3-D design plant's ``atan(mu_x / mu_z)``...) when it
+        reports them, else the state's ``theta, phi``."""
+        own = self.record.angles
+        if own is not None:
+            return own[:, 0], own[:, 1]
+        return self.s[:, 3], self.s[:, 6]
+
+    @property
     def model_thrusts(self) -> np.ndarray:
         """Rotor thrusts Eq. (34) predicts from ``(s_k, v_k)`` (what the governor checked), (N, 4), N.
 
@@ -326,7 +344,7 @@ class SimulationResult:
 
     def constraint_violation(self) -> np.ndarray:
         """Largest envelope violation per sample (0 inside), shape (N,); N for thrusts, rad for angles."""
-        return envelope_violation(self.params, self.thrusts, self.s[:, 3], self.s[:, 6])
+        return envelope_violation(self.params, self.thrusts, *self.angles)
 
     def summary_metrics(self) -> dict[str, Any]:
         """The summary values this flight determines: :func:`refgov.flight.metrics.summary_metrics`."""
@@ -415,8 +433,10 @@ def simulate(
     params : QuadrotorParameters
     trajectory : Trajectory
         Reference ``(x_c, y_c)``.
-    s0 : array_like, shape (8,)
-        Initial plant state ``[x, y, v_x, theta, q, v_y, phi, p]`` at t = 0.
+    s0 : array_like, shape (8,) or (n,)
+        Initial plant state ``[x, y, v_x, theta, q, v_y, phi, p]`` at t = 0; on a plant with a
+        ``layout`` (:class:`refgov.flight.plants.base.StateLayout`) its ``n = layout.states``
+        entries, or the 8 planar ones completed by ``layout.start``.
     duration : float
         s; the run has ``N = round(duration / Ts)`` samples ``t_k = k Ts``, k = 0 .. N-1.
     policy : ReferencePolicy, optional
@@ -462,7 +482,11 @@ def simulate(
     what to apply (a governor falls back, ``kappa = 0``; :class:`NominalPolicy` holds). Only the
     policy's output must be finite. At t = 0 the reference must be finite (the start needs it).
     """
-    s0 = _check_vector("s0", s0, 8)
+    plant = DesignPlant(params) if plant is None else plant
+    layout = getattr(plant, "layout", None)
+    n_state = 8 if layout is None else int(layout.states)
+    n_ref = 2 if layout is None else int(layout.references)
+    s0 = _check_vector("s0", s0, n_state if np.size(s0) == n_state else 8)
     if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)):
         raise ConfigError(f"'duration' must be a number of seconds, got {duration!r}.")
     if not math.isfinite(float(duration)):
@@ -472,7 +496,6 @@ def simulate(
     if N < 1:
         raise ConfigError(f"'duration' = {duration!r} s is shorter than one sample (Ts = {Ts} s).")
     policy = NominalPolicy() if policy is None else policy
-    plant = DesignPlant(params) if plant is None else plant
     if not (hasattr(plant, "reset") and hasattr(plant, "advance")):
         raise ConfigError(f"'plant' must have reset(s0) and advance(v, Ts) methods, got {plant!r}.")
     check_samples(N, max_samples=max_samples, plant=str(getattr(plant, "name", "")),
@@ -494,21 +517,26 @@ def simulate(
     # NumPy warning; the start is checked just below and later samples go to the policy as NaN.
     with np.errstate(over="ignore", invalid="ignore"):
         flat = trajectory.flat(t)
-        ff = reference_feedforward(params, flat) / params.k1  # (N, 2); NaN where the stream failed
+        if layout is None:
+            ff = reference_feedforward(params, flat) / params.k1  # (N, 2); NaN where the stream failed
+        else:  # the layout's axes (the 3-D design's: x, y and z)
+            ff = layout.feedforward(flat, vertical_reference(trajectory, t))
     if not np.all(np.isfinite(ff[0])):
         raise ConfigError("The reference trajectory is not finite at t = 0; the flight starts from it.")
-    Gs = reference_state_gains(params) / params.k1  # (2, 8)
+    Gs = reference_state_gains(params) / params.k1 if layout is None else layout.gains  # (refs, states)
     require_altitude(plant, trajectory)
     Z = _vertical_samples(trajectory, t)  # (N, 3) or None
+    if layout is not None and s0.size != n_state:
+        s0 = layout.start(s0, None if Z is None else Z[0])
     with np.errstate(over="ignore", invalid="ignore"):  # checked at once
-        v_nom0 = Gs @ s0 + ff[0]
+        v_nom0 = Gs @ s0[: Gs.shape[1]] + ff[0]
     if not np.all(np.isfinite(v_nom0)):
         raise ConfigError(f"The nominal reference at t = 0 is not finite ({v_nom0}): the start "
                           "state is too far from the reference to compute with.")
 
-    S = np.empty((N, 8))
-    V = np.empty((N, 2))
-    Vn = np.empty((N, 2))
+    S = np.empty((N, n_state))
+    V = np.empty((N, n_ref))
+    Vn = np.empty((N, n_ref))
     K = np.empty(N)
     dt = np.full(N, np.nan)
     clock = time.perf_counter
@@ -520,21 +548,23 @@ def simulate(
     seen = getattr(plant, "design_state", None)
 
     wall0 = clock()
-    hold = plant.hold_vertical if Z is not None else None  # type: ignore[attr-defined]
+    # a rigid body's altitude loop follows z_c ungoverned; a layout of 3 references governs it
+    hold = getattr(plant, "hold_vertical", None) if Z is not None else None
     if hold is not None:
         hold(*Z[0])  # before the reset: the plant starts at z_c(0)
-    s = _measured(plant.reset(s0.copy()), plant, 0.0)
+    s = _measured(plant.reset(s0.copy()), plant, 0.0, n_state)
     first = None if seen is None else seen()
     # A design state may carry more than the 8 paper coordinates (motor lag: 10).
     G = None if first is None else np.empty((N, np.asarray(first).size))
-    _check_state_size(policy, plant, 8 if G is None else G.shape[1])
+    _check_state_size(policy, plant, n_state if G is None else G.shape[1])
+    n_gain = Gs.shape[1]
     for k in range(N):
         if progress is not None and k % PROGRESS_EVERY_SAMPLES == 0:
             progress(k, N)
         S[k] = s
         if G is not None:
             s = G[k] = _measured(seen(), plant, float(t[k]), G.shape[1])
-        v_nom = Gs @ s[:8] + ff[k]  # Eqs. (22), (30) divided by k1
+        v_nom = Gs @ s[:n_gain] + ff[k]  # Eqs. (22), (30) divided by k1
         Vn[k] = v_nom
         if k == 0:
             c0 = clock()
@@ -555,15 +585,17 @@ def simulate(
                 c0, c1 = 0.0, float(policy.last_step_seconds)  # type: ignore[attr-defined]
         if record_step_times:
             dt[k] = c1 - c0
-        if v.shape != (2,) or not (math.isfinite(v[0]) and math.isfinite(v[1])):
-            raise RefgovError(f"The reference policy returned {v!r} at t = {t[k]:.6g} s; expected 2 finite numbers.")
+        if v.shape != (n_ref,) or not (math.isfinite(v[0]) and math.isfinite(v[1])
+                                        and (n_ref == 2 or bool(np.all(np.isfinite(v[2:]))))):
+            raise RefgovError(f"The reference policy returned {v!r} at t = {t[k]:.6g} s; expected "
+                              f"{n_ref} finite numbers.")
         V[k] = v
         K[k] = kappa
         if hold is not None:
             hold(*Z[k])
         s = plant.advance(v.copy(), Ts)
         if not trusted:
-            s = _measured(s, plant, float(t[k]) + Ts)
+            s = _measured(s, plant, float(t[k]) + Ts, n_state)
     wall = clock() - wall0
     if progress is not None:
         progress(N, N)

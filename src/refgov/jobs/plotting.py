@@ -136,10 +136,10 @@ def plot_constraints(run: SimulationResult, ungoverned: SimulationResult | None 
         ax.set_ylabel(f"T{i + 1} [N]")
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)
-    for ax, col, limit, name in ((axes[4], 3, p.theta_max, "pitch theta"),
-                                 (axes[5], 6, p.phi_max, "roll phi")):
-        for r, color, label in runs:
-            ax.plot(r.t, np.rad2deg(r.s[:, col]), color=color, lw=1.0, label=label)
+    for ax, col, limit, name in ((axes[4], 0, p.theta_max, "pitch theta"),
+                                 (axes[5], 1, p.phi_max, "roll phi")):
+        for r, color, label in runs:  # the thrust axis's angles (the 3-D plant's, not mu / g)
+            ax.plot(r.t, np.rad2deg(r.angles[col]), color=color, lw=1.0, label=label)
         for sign in (1, -1):
             ax.axhline(sign * np.rad2deg(limit), color=_LIMIT, ls="--", lw=1.0)
         ax.set_ylabel(f"{name} [deg]")
@@ -148,7 +148,7 @@ def plot_constraints(run: SimulationResult, ungoverned: SimulationResult | None 
     if tilted:
         ax = axes[6]
         for r, color, label in runs:
-            ax.plot(r.t, np.rad2deg(tilt_angle(r.s[:, 3], r.s[:, 6])), color=color, lw=1.0, label=label)
+            ax.plot(r.t, np.rad2deg(tilt_angle(*r.angles)), color=color, lw=1.0, label=label)
         ax.axhline(np.rad2deg(p.tilt_max), color=_LIMIT, ls="--", lw=1.0)
         ax.set_ylabel("tilt acos(cos theta cos phi) [deg]")
         ax.set_xlabel("t [s]")

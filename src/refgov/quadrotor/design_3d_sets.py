@@ -42,7 +42,10 @@ from refgov.quadrotor.design_3d import (
 )
 from refgov.quadrotor.parameters import QuadrotorParameters
 
-__all__ = ["Design3D", "compute_design_3d", "design_3d_cache_key", "design_envelope_3d"]
+__all__ = ["Design3D", "PLANT_TO_DESIGN_3D", "compute_design_3d", "design_3d_cache_key", "design_envelope_3d"]
+
+#: Positions in the plant state ``s`` (12) of the governor's ``x`` (9, ``z`` without the references).
+PLANT_TO_DESIGN_3D: tuple[int, ...] = (2, 3, 4, 5, 6, 7, 9, 10, 11)
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,22 @@ class Design3D:
     def state_names(self) -> tuple[str, ...]:
         """The names of the design state's coordinates."""
         return STATE_NAMES_3D
+
+    @property
+    def plant_to_design(self) -> np.ndarray:
+        """Positions in the 3-D plant state of the governor's ``x`` (``z`` without the
+        references): ``[v_x, theta, q, v_y, phi, p, v_z, w, w']``."""
+        return np.array(PLANT_TO_DESIGN_3D)
+
+    @property
+    def velocity_index(self) -> tuple[int, int, int]:
+        """Positions of ``v_x, v_y, v_z`` in the governor's ``x``."""
+        return (0, 3, 6)
+
+    @property
+    def robust(self) -> None:
+        """None: the 3-D design is nominal (no robust 3-D design exists)."""
+        return None
 
     def reference_governor(
         self, kappa_method: str | KappaMethod = "exact", backend: str | Backend = "auto"

@@ -112,7 +112,12 @@ class EnvelopeGovernor:
         self.initial_kappa = 1.0
         self.last_step_seconds: float | None = None
         self.inadmissible_steps = 0
-        self._v = np.zeros(2)
+        # The design says which plant coordinates its governor takes (the 3-D design: the
+        # plant state without x, y and z) and which of them are the velocities (the anchors of
+        # the "segment" start); the planar default is s[2:] and (v_x, v_y).
+        self._index = getattr(design, "plant_to_design", _PLANT_TO_DESIGN)
+        self._velocities = list(getattr(design, "velocity_index", (0, 3)))
+        self._v = np.zeros(len(getattr(design.Z, "reference_index", (3, 7))))
 
     @property
     def governor(self) -> PolynomialReferenceGovernor | Any:
@@ -143,18 +148,18 @@ class EnvelopeGovernor:
             If no admissible reference exists for the starting state.
         """
         del t0
-        x = np.asarray(s0, dtype=float)[_PLANT_TO_DESIGN]
+        x = np.asarray(s0, dtype=float)[self._index]
         v_nom0 = np.asarray(v_nom0, dtype=float)
         self.inadmissible_steps = 0
         start = time.perf_counter()
         if self.initialisation == "update":
-            step = self._governor.step(x, np.zeros(2), v_nom0)
+            step = self._governor.step(x, np.zeros(self._v.size), v_nom0)
             if step.admissible:
                 self._v, self.initial_kappa = step.v, step.kappa
                 self.last_step_seconds = time.perf_counter() - start
                 return self._v.copy()
         if self.initialisation == "segment":  # anchors: hold the current velocity, then 0
-            v0 = self._governor.initialise(x, v_nom0, x[[0, 3]])
+            v0 = self._governor.initialise(x, v_nom0, x[self._velocities])
         else:
             v0 = self._governor.initialise(x, v_nom0)
         self.initial_kappa = 1.0 if np.array_equal(v0, v_nom0) else 0.0
@@ -180,7 +185,7 @@ class EnvelopeGovernor:
         del t
         start = time.perf_counter()
         # the engine hands over float64 arrays of the right shapes: skip the input checks
-        v, kappa, admissible = self._governor.step_trusted(s[_PLANT_TO_DESIGN], self._v, v_nom)
+        v, kappa, admissible = self._governor.step_trusted(s[self._index], self._v, v_nom)
         self.last_step_seconds = time.perf_counter() - start
         if not admissible:
             self.inadmissible_steps += 1

@@ -18,7 +18,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["FlightRecord", "Plant", "PlantInterval", "record_from_intervals", "wind_fields"]
+__all__ = ["FlightRecord", "Plant", "PlantInterval", "StateLayout", "record_from_intervals", "wind_fields"]
 
 
 @dataclasses.dataclass
@@ -54,6 +54,10 @@ class FlightRecord:
         What the wind was (:attr:`refgov.flight.wind.WindSpec.text`; ``"none"`` in still air).
     max_wind_mps : float
         Largest ``|w_x|`` or ``|w_y|`` the plant flew in, m/s.
+    angles : ndarray, shape (N, 2), or None
+        The thrust axis's pitch and roll at ``t_k`` (rad) when they are not the engine state's
+        ``theta, phi`` (the 3-D design plant, whose chain coordinates are ``mu / g``); None:
+        they are.
     """
 
     thrusts: np.ndarray
@@ -65,6 +69,7 @@ class FlightRecord:
     wind: np.ndarray | None = None
     wind_spec: str = "none"
     max_wind_mps: float = 0.0
+    angles: np.ndarray | None = None
 
 
 @dataclasses.dataclass
@@ -186,3 +191,39 @@ class Plant(Protocol):
     def record(self, S: np.ndarray, V: np.ndarray) -> FlightRecord:
         """What the plant reports about the flight since the last reset."""
         ...
+
+
+@dataclasses.dataclass(frozen=True)
+class StateLayout:
+    """The engine state and reference a plant exchanges, when they are not the planar ones.
+
+    The planar plants exchange ``s`` (8,) and ``v = [v_lon, v_lat]``; a plant with a
+    ``layout`` attribute (the 3-D design plant, :mod:`refgov.flight.plants.design_3d`) says
+    here how large its state and reference are and how the nominal reference is computed on
+    them, and :func:`refgov.flight.simulation.simulate` asks it instead of assuming the planar
+    layout.
+
+    Attributes
+    ----------
+    states : int
+        Size of the measured state.
+    references : int
+        Size of the governed reference.
+    gains : ndarray, shape (references, states)
+        The state part of the nominal reference, ``v_nom = gains @ s + feedforward``, divided
+        by ``k1`` (Eqs. 22, 30 on every axis).
+    feedforward : callable
+        ``feedforward(flat, vertical) -> (N, references)``: the trajectory part, from the
+        planar :class:`~refgov.quadrotor.flat_output.FlatOutput` and the
+        :class:`~refgov.quadrotor.flat_output.VerticalOutput` (None for a planar reference),
+        divided by ``k1``.
+    start : callable
+        ``start(s0, vertical0) -> s``: the layout's start from the planar start ``s0`` (8,)
+        and the altitude reference ``[z_c, v_zc, a_zc]`` at ``t = 0`` (None when planar).
+    """
+
+    states: int
+    references: int
+    gains: np.ndarray = dataclasses.field(repr=False)
+    feedforward: Callable[[Any, Any], np.ndarray] = dataclasses.field(repr=False)
+    start: Callable[[np.ndarray, Any], np.ndarray] = dataclasses.field(repr=False)

@@ -1,0 +1,182 @@
+"""The 3-D design plant: the 3-D design model's linear closed loop ``s' = F s + G v``, advanced exactly.
+
+The 3-D counterpart of :class:`refgov.flight.plants.design.DesignPlant` (docs/design-3d.md):
+its state is the 3-D plant state ``s = [x, y, v_x, theta, q, v_y, phi, p, z, v_z, w, w']``
+(:data:`refgov.quadrotor.design_3d.PLANT_STATE_NAMES_3D`) and its reference ``v = [v_lon, v_lat,
+v_zr]``, which it tells the engine through its :attr:`DesignPlant3D.layout`
+(:class:`refgov.flight.plants.base.StateLayout`). The loop is
+:func:`refgov.quadrotor.design_3d.plant_closed_loop_3d`, each sample one exact zero-order-hold
+step (Eq. 35). The rotor thrusts and angles it reports are the 3-D model's
+(:func:`~refgov.quadrotor.design_3d.rotor_thrusts_3d`, ``attitude_3d``: the collective ``|mu|``,
+the thrust axis ``atan(mu_x / mu_z)``), judged between samples on the exact dense output.
+
+Still air only: wind on the 3-D design (its drag on the air-relative velocity in the torque
+feedforward) is not modelled, so a wind is refused.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from refgov.base.errors import ConfigError
+from refgov.core.systems import zoh_discretise
+from refgov.flight.plants.base import FlightRecord, StateLayout
+from refgov.quadrotor.control import reference_feedforward
+from refgov.quadrotor.design_3d import (
+    N3,
+    S_ALTITUDE,
+    S_VERT,
+    attitude_3d,
+    design_state_3d,
+    envelope_excess_3d,
+    plant_closed_loop_3d,
+    reference_state_gains_3d,
+    rotor_thrusts_3d,
+)
+from refgov.quadrotor.flat_output import FlatOutput
+from refgov.quadrotor.parameters import QuadrotorParameters
+
+__all__ = ["DesignPlant3D", "layout_3d"]
+
+
+def layout_3d(params: QuadrotorParameters) -> StateLayout:
+    """The 3-D design's engine layout: 12 states, 3 references, Eqs. (22), (30) on each axis
+    (:func:`refgov.quadrotor.design_3d.nominal_reference_3d`, split into its state and
+    trajectory parts), and the start at rest at ``z_c(0)``.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+
+    Returns
+    -------
+    StateLayout
+    """
+    k1 = params.k1
+
+    def feedforward(flat: Any, vertical: Any) -> np.ndarray:
+        if vertical is None:
+            raise ConfigError("The 3-D design plant flies references with an altitude (a helix, "
+                              "[x, y, z] waypoints, samples with z); this one is planar.")
+        both = FlatOutput(*(np.concatenate([np.asarray(a), np.asarray(b)[..., None]], -1)
+                            for a, b in zip(flat.as_array(), vertical.as_array())))
+        return reference_feedforward(params, both) / k1
+
+    def start(s0: np.ndarray, vertical0: Any) -> np.ndarray:
+        s = np.zeros(N3)
+        s[:8] = s0
+        s[S_ALTITUDE] = 0.0 if vertical0 is None else float(vertical0[0])  # at rest at z_c(0)
+        return s
+
+    return StateLayout(states=N3, references=3, gains=reference_state_gains_3d(params) / k1,
+                       feedforward=feedforward, start=start)
+
+
+#: ``zoh_discretise`` results shared by the plants of the same matrices (a campaign builds one
+#: per flight, and each flight's dense output asks for the same fractions of Ts).
+_TRANSITIONS: dict[tuple[bytes, float], tuple[np.ndarray, np.ndarray]] = {}
+_TRANSITIONS_MAX = 256
+
+
+class DesignPlant3D:
+    """Exact zero-order-hold flight of the 3-D design model's closed loop.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    wind : None
+        Refused when given (still air only, see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+        ``"design"``.
+    validated_output : bool
+        True: its states are finite (12,) arrays by construction.
+    layout : StateLayout
+        :func:`layout_3d`.
+
+    Raises
+    ------
+    ConfigError
+        For a wind.
+    """
+
+    name = "design"
+    validated_output = True
+
+    def __init__(self, params: QuadrotorParameters, *, wind: Any = None) -> None:
+        if wind is not None:
+            raise ConfigError("The 3-D design plant flies in still air: wind on the 3-D design is "
+                              "not modelled (drop --wind, or fly a planar reference).")
+        self.params = params
+        self.wind = None
+        self.layout = layout_3d(params)
+        self._F, self._G = plant_closed_loop_3d(params)
+        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._Phi, self._Gamma = self.transition(params.Ts)
+        self._s = np.zeros(N3)
+
+    def transition(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(Phi, Gamma)`` with ``s(t + h) = Phi s(t) + Gamma v`` (exact ZOH over ``h`` s)."""
+        key = float(h)
+        if key not in self._cache:
+            shared = (self._F.tobytes() + self._G.tobytes(), key)
+            pair = _TRANSITIONS.get(shared)
+            if pair is None:
+                pair = zoh_discretise(self._F, self._G, key)
+                for a in pair:
+                    a.setflags(write=False)
+                if len(_TRANSITIONS) >= _TRANSITIONS_MAX:
+                    _TRANSITIONS.clear()
+                _TRANSITIONS[shared] = pair
+            self._cache[key] = pair
+        return self._cache[key]
+
+    def reset(self, s0: np.ndarray) -> np.ndarray:
+        """Start at ``s0`` (12,) at t = 0."""
+        s0 = np.asarray(s0, dtype=float)
+        if s0.shape != (N3,):
+            raise ConfigError(f"'s0' of the 3-D design plant must have shape (12,), got {s0.shape}.")
+        self._s = s0.copy()
+        return self._s.copy()
+
+    def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
+        """Exact step over ``Ts`` s with ``v`` (3,) held."""
+        Phi, Gamma = (self._Phi, self._Gamma) if Ts == self.params.Ts else self.transition(Ts)
+        self._s = Phi @ self._s + Gamma @ v
+        return self._s
+
+    @staticmethod
+    def altitude_of(native_states: np.ndarray) -> np.ndarray:
+        """``[z, v_z]`` (N, 2) of the plant states (N, 12)."""
+        return np.asarray(native_states)[:, [S_ALTITUDE, S_VERT[0]]]
+
+    def record(self, S: np.ndarray, V: np.ndarray) -> FlightRecord:
+        """The 3-D model's rotor thrusts and thrust-axis angles at the samples, the exact states
+        between them and the largest envelope excess there."""
+        S = np.asarray(S, dtype=float)
+        V = np.asarray(V, dtype=float)
+        params, Ts = self.params, self.params.Ts
+        Z = design_state_3d(S, V)
+        pitch, roll = attitude_3d(params, Z)
+
+        def dense(frac: np.ndarray) -> np.ndarray:
+            pairs = [self.transition(f * Ts) for f in np.asarray(frac, dtype=float)]
+            Phi = np.stack([p[0] for p in pairs])
+            Gam = np.stack([p[1] for p in pairs])
+            return np.einsum("jab,kb->kja", Phi, S) + np.einsum("jab,kb->kja", Gam, V)
+
+        def intersample(frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            states = dense(frac)
+            return states, rotor_thrusts_3d(params, design_state_3d(states, V[:, None, :]))
+
+        def intersample_excess(frac: np.ndarray) -> float:
+            states = dense(frac)
+            return float(np.max(envelope_excess_3d(params, design_state_3d(states, V[:, None, :]))))
+
+        return FlightRecord(thrusts=rotor_thrusts_3d(params, Z), native_states=S,
+                            intersample=intersample, intersample_excess=intersample_excess,
+                            angles=np.column_stack([pitch, roll]))
