@@ -36,6 +36,10 @@ TIMESERIES_COLUMNS: tuple[str, ...] = (
 #: vertical reference (a 3-D trajectory; absent on planar flights): the altitude flown and its
 #: reference, the vertical speed and its reference, m and m/s (up).
 VERTICAL_COLUMNS: tuple[str, ...] = ("z", "z_c", "v_z", "v_z_c")
+#: Appended after :data:`VERTICAL_COLUMNS` when the altitude was governed (the 3-D design plant):
+#: the vertical velocity reference applied and its nominal value, m/s. There ``theta`` and ``phi``
+#: are the 3-D design's chain coordinates ``mu_x / g`` and ``-mu_y / g`` (docs/design-3d.md).
+GOVERNED_VERTICAL_COLUMNS: tuple[str, ...] = ("v_zr", "v_zr_nom")
 
 #: Keys of ``summary.json`` that every run fills (docs/design.md section 9); later issues add keys.
 SUMMARY_KEYS: tuple[str, ...] = (

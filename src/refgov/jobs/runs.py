@@ -27,7 +27,7 @@ from refgov.quadrotor.design import PAPER_SET_SIZES, EnvelopeDesign, design_enve
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.flight.policies import SET_GOVERNORS, make_policy
 from refgov.io.results import (
-    CSV_CHUNK_ROWS, TIMESERIES_COLUMNS, VERTICAL_COLUMNS, save_figure, to_json, write_csv, write_json,
+    CSV_CHUNK_ROWS, GOVERNED_VERTICAL_COLUMNS, TIMESERIES_COLUMNS, VERTICAL_COLUMNS, save_figure, to_json, write_csv, write_json,
 )
 from refgov.quadrotor.scenarios import Scenario, get_scenario
 from refgov.flight.simulation import SimulationResult, require_altitude, simulate
@@ -218,8 +218,16 @@ def run_scenario(
     # A robust design for the tilt loop holds when the plant flies that loop: both flights do.
     robust_spec = design.robust.spec if design is not None and design.robust is not None else disturbance
     options = plant_options(plant, robust_spec)  # the config's vehicle, governed or not
+    # A 3-D reference on the design plant selects the 3-D design (docs/three-dimensions.md).
+    three_d = plant == "design" and is_spatial(trajectory)
+    if three_d:
+        check_design_3d(name, flown_wind, disturbance, backend, design)
+        if governed and getattr(design, "Z", None) is not None and design.Z.reference_index != (3, 7, 11):
+            design = None  # a planar design given: the 3-D reference needs the 3-D one
+    build = (lambda w: _design_plant_3d(params, w)) if three_d else (
+        lambda w: make_plant(plant, params, wind=w, **options))
     # Checks that the plant can be built (RotorPy there) and can fly the reference, before flying.
-    require_altitude(make_plant(plant, params, **options), trajectory)
+    require_altitude(build(None), trajectory)
     if eta is not None or alpha is not None:  # a bad value, or one for another policy: now
         make_policy(name, None, params, trajectory=trajectory, eta=eta, alpha=alpha)
 
@@ -227,14 +235,16 @@ def run_scenario(
         label = f"{spec.name}, {'no governor' if policy is None else name}"
         with flight_progress(label, enabled=progress) as bar:
             return simulate(params, trajectory, s0, spec.duration, policy, scenario=spec.name,
-                            plant=make_plant(plant, params, wind=flown_wind, **options),
+                            plant=build(flown_wind),
                             max_samples=None, progress=bar)  # max_samples: checked above
 
     ungoverned = fly(None) if (with_ungoverned or not governed) else None
     if not governed:
         result, ungoverned = ungoverned, None
     else:
-        if design is None and name in SET_GOVERNORS:
+        if design is None and three_d:
+            design = design_sets_3d(params, lifting, cache=cache, progress=progress)
+        elif design is None and name in SET_GOVERNORS:
             design = design_sets(params, lifting, cache=cache, progress=progress,
                                  disturbance=disturbance)
         policy = make_policy(name, design, params, trajectory=trajectory,
@@ -260,7 +270,53 @@ def run_scenario(
         summary["qp_solved_steps"] = policy.solved_steps
     elif not governed:
         summary["rg_step_us_median"] = None  # no governor ran
+    if is_spatial(trajectory):  # which design governed the altitude (none on the rigid bodies)
+        summary["design_dimension"] = 3 if three_d else 2
+        summary["altitude_governed"] = bool(three_d and governed)
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
+
+
+def check_design_3d(governor: str, wind: Any, disturbance: Any, backend: Any, design: Any) -> None:
+    """What the 3-D design flies: the paper's governor or none, in still air, nominal, in Python.
+
+    Raises
+    ------
+    refgov.base.errors.ConfigError
+        One line naming what the 3-D design does not take.
+    """
+    why = None
+    if governor not in ("rg", "none"):
+        why = f"governor {governor!r} is built on the planar design (use rg or none)"
+    elif wind is not None:
+        why = "wind is not modelled on the 3-D design (drop --wind)"
+    elif disturbance is not None or getattr(design, "robust", None) is not None:
+        why = "there is no robust 3-D design (drop the config's [disturbance])"
+    elif str(getattr(backend, "value", backend)) not in ("auto", "numpy", "numba"):
+        why = "the C backends run the planar export (use --backend auto, numpy or numba)"
+    if why is not None:
+        raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D "
+                          f"design, and {why}.")
+
+
+def _design_plant_3d(params: QuadrotorParameters, wind: Any) -> Any:
+    from refgov.flight.plants.design_3d import DesignPlant3D
+
+    return DesignPlant3D(params, wind=wind)
+
+
+def design_sets_3d(params: QuadrotorParameters, lifting: str | Lifting = "minimal", *,
+                   cache: CacheSetting = None, progress: bool = False) -> Any:
+    """The 3-D design's sets (:func:`refgov.quadrotor.design_3d_sets.design_envelope_3d`), with
+    a spinner on stderr when ``progress``."""
+    from refgov.quadrotor.design_3d_sets import design_envelope_3d
+
+    if not progress:
+        return design_envelope_3d(params, lifting, cache=cache)
+    from rich.console import Console
+
+    with Console(stderr=True).status("designing the 3-D sets") as status:
+        return design_envelope_3d(params, lifting, cache=cache,
+                                  progress=lambda label: status.update(f"computing {label}"))
 
 
 def scenario_wind(wind: str | Any, seed: int, duration: float, params: QuadrotorParameters) -> Any:
@@ -308,6 +364,8 @@ def timeseries_table(result: SimulationResult, rows: slice = slice(None)) -> np.
     if result.vertical is not None:
         altitude = np.full((result.samples, 2), np.nan) if result.altitude is None else result.altitude
         columns += [altitude[rows, 0], result.vertical[rows, 0], altitude[rows, 1], result.vertical[rows, 1]]
+    if v.shape[1] == 3:  # the 3-D design's governed vertical reference
+        columns += [v[:, 2], v_nom[:, 2]]
     table = np.column_stack(columns)
     assert table.shape[1] == len(timeseries_columns(result))
     return table
@@ -316,7 +374,8 @@ def timeseries_table(result: SimulationResult, rows: slice = slice(None)) -> np.
 def timeseries_columns(result: SimulationResult) -> tuple[str, ...]:
     """The ``timeseries.csv`` header of ``result``: the planar columns, and the vertical ones
     after them when the flight had a vertical reference."""
-    return TIMESERIES_COLUMNS + (VERTICAL_COLUMNS if result.vertical is not None else ())
+    governed = GOVERNED_VERTICAL_COLUMNS if result.v.shape[1] == 3 else ()
+    return TIMESERIES_COLUMNS + (VERTICAL_COLUMNS if result.vertical is not None else ()) + governed
 
 
 def timeseries_blocks(result: SimulationResult, rows: int | None = None) -> Iterator[np.ndarray]:
