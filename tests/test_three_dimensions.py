@@ -225,15 +225,10 @@ def test_the_command_line_refuses_bad_3d_input_in_one_line(case: str, tmp_path: 
     assert not out.exists()
 
 
-def test_a_3d_reference_on_the_design_plant_needs_the_3d_design(tmp_path: Path,
-                                                               capsys: pytest.CaptureFixture[str]) -> None:
-    out = tmp_path / "out"
-    assert main(["simulate", "helix", "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "needs the 3-D design" in err[0], err
-    assert not out.exists()
+def test_a_3d_reference_on_the_planar_design_plant_is_refused() -> None:
+    # (the command line flies it on the 3-D design plant: tests/test_three_dimensions_design.py)
     tr = helix(1.8, 1.5, 1.0)
-    with pytest.raises(ConfigError, match="needs the 3-D design"):
+    with pytest.raises(ConfigError, match="planar design plant has no altitude"):
         simulate(P, tr, np.r_[tr.flat(0.0).pos, np.zeros(6)], 0.1)
 
 
@@ -260,6 +255,8 @@ def test_the_nonlinear_plant_follows_a_climb(climb_run) -> None:  # noqa: ANN001
     assert s["rms_altitude_error_m"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-12)
     assert s["min_rotor_thrust_N"] < 0.35 * P.hover_thrust  # the steps reach towards the floor
     assert s["violations"] == 0
+    # the rigid body follows the altitude ungoverned, with the planar design
+    assert s["design_dimension"] == 2 and s["altitude_governed"] is False
 
 
 def test_a_3d_flight_writes_its_columns_and_figures(climb_run, tmp_path: Path) -> None:  # noqa: ANN001

@@ -20,7 +20,10 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.jobs.campaign.distributions import _check_keys, _error
 
-__all__ = ["CAMPAIGN_VERSION", "Case", "DesignChoice", "Flight", "design_key"]
+__all__ = ["CAMPAIGN_VERSION", "SPATIAL_KINDS", "Case", "DesignChoice", "Flight", "design_key"]
+
+#: The trajectory kinds that climb and descend (3-D references; refgov.jobs.campaign.spec).
+SPATIAL_KINDS: tuple[str, ...] = ("helix", "climb", "waypoints_3d")
 
 #: Bump when what a flight's row means changes: old journal entries then match no flight.
 CAMPAIGN_VERSION = 1
@@ -136,10 +139,16 @@ class Case:
         return dict(self.trajectory).get(name, float("nan"))
 
     def waypoints(self) -> np.ndarray:
-        """The drawn waypoints, (n, 2), m (waypoints kind only)."""
+        """The drawn waypoints, (n, 2), m (waypoints kind), or (n, 3) (waypoints_3d)."""
         d = dict(self.trajectory)
         n = int(d["points"])
-        return np.array([[d[f"x{i}"], d[f"y{i}"]] for i in range(n)])
+        axes = "xyz" if self.trajectory_kind == "waypoints_3d" else "xy"
+        return np.array([[d[f"{a}{i}"] for a in axes] for i in range(n)])
+
+    @property
+    def spatial(self) -> bool:
+        """Whether the drawn trajectory climbs or descends (a 3-D kind)."""
+        return self.trajectory_kind in SPATIAL_KINDS
 
     def build_trajectory(self) -> Any:
         """The :class:`refgov.quadrotor.trajectories.Trajectory` of this case."""
@@ -147,6 +156,16 @@ class Case:
         from refgov.quadrotor.trajectories import Circle, Lemniscate, RampedCircle
 
         d = dict(self.trajectory)
+        if self.trajectory_kind == "helix":
+            from refgov.quadrotor.vertical import helix
+
+            return helix(d["radius"], d["rate"], d["climb_rate"], phase=d["phase"],
+                         ramp_duration=d["ramp_duration"])
+        if self.trajectory_kind == "climb":
+            from refgov.quadrotor.legs import RestToRestPath
+
+            return RestToRestPath.from_limits([(0.0, 0.0, 0.0), (0.0, 0.0, d["height"]), (0.0, 0.0, 0.0)],
+                                              d["speed"], d["accel"])
         if self.trajectory_kind == "circle":
             return Circle(d["radius"], d["rate"], phase=d["phase"])
         if self.trajectory_kind == "ramp":
@@ -218,15 +237,28 @@ class Flight:
             object.__setattr__(self, "id", hashlib.sha256(canonical.encode()).hexdigest()[:16])
 
     @property
+    def dimension(self) -> int:
+        """3 when the flight flies the 3-D design (a 3-D kind on the design plant), else 2 (the
+        rigid-body plants follow a 3-D kind's altitude ungoverned, with the planar design)."""
+        return 3 if self.case.spatial and self.plant == "design" else 2
+
+    @property
     def design_key(self) -> str | None:
-        """What identifies the flight's set design: (vehicle, lifting, disturbance); None without one."""
+        """What identifies the flight's set design: (vehicle, lifting, disturbance, dimension);
+        None without one."""
         if not self.design.governed:
             return None
-        return design_key(self.case.vehicle, self.lifting, self.design.disturbance_mapping())
+        return design_key(self.case.vehicle, self.lifting, self.design.disturbance_mapping(),
+                          self.dimension)
 
 
-def design_key(params: QuadrotorParameters, lifting: str, disturbance: Mapping[str, Any] | None) -> str:
-    """A stable key of the design ``(params, lifting, disturbance)``: flights sharing it share one set."""
-    canonical = json.dumps({"vehicle": params.fingerprint(), "lifting": lifting,
-                            "disturbance": disturbance}, sort_keys=True, separators=(",", ":"))
+def design_key(params: QuadrotorParameters, lifting: str, disturbance: Mapping[str, Any] | None,
+               dimension: int = 2) -> str:
+    """A stable key of the design ``(params, lifting, disturbance, dimension)``: flights sharing
+    it share one set (a planar design's key is what it was before the 3-D design existed)."""
+    described: dict[str, Any] = {"vehicle": params.fingerprint(), "lifting": lifting,
+                                 "disturbance": disturbance}
+    if dimension != 2:
+        described["dimension"] = int(dimension)
+    canonical = json.dumps(described, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()[:20]

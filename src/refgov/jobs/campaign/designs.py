@@ -39,6 +39,7 @@ def build_design(
     lifting: str,
     disturbance: Mapping[str, Any] | None = None,
     cache: Any = True,
+    dimension: int = 2,
 ) -> EnvelopeDesign:
     """The set design of one vehicle: nominal, or robust for ``disturbance``; a Dask task.
 
@@ -52,14 +53,24 @@ def build_design(
         nominal design.
     cache : bool or path
         As :func:`design_envelope`'s ``cache`` (a campaign is a command-line job: on by default).
+    dimension : {2, 3}, default 2
+        3: the 3-D design (:func:`refgov.quadrotor.design_3d_sets.design_envelope_3d`, nominal
+        only), for the 3-D kinds on the design plant.
 
     Raises
     ------
     ConfigError
-        For a malformed disturbance table.
+        For a malformed disturbance table, or one with ``dimension = 3``.
     refgov.base.errors.DisturbanceTooLargeError
         When no robust set exists for it.
     """
+    if dimension == 3:
+        if disturbance is not None:
+            raise ConfigError("Campaign key 'designs': there is no robust 3-D design; the 3-D "
+                              "trajectory kinds on the design plant fly \"nominal\" or \"none\".")
+        from refgov.quadrotor.design_3d_sets import design_envelope_3d
+
+        return design_envelope_3d(params, lifting, cache=cache)  # type: ignore[return-value]
     if disturbance is None:
         return design_envelope(params, lifting, cache=cache)
     return design_envelope(params, lifting, cache=cache, disturbance=check_disturbance(disturbance))

@@ -217,7 +217,7 @@ def _plan(todo: list[Flight], chunk_size: int | None, cache: Any
         f = chunk[0]
         if f.design_key is not None:
             designs.setdefault(f.design_key, (build_design, (
-                f.case.vehicle, f.lifting, f.design.disturbance_mapping(), cache)))
+                f.case.vehicle, f.lifting, f.design.disturbance_mapping(), cache, f.dimension)))
     return [Batch([f.id for f in ch], ch, ch[0].design_key) for ch in chunks], designs
 
 

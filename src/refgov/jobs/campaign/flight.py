@@ -44,7 +44,8 @@ DRAWN_COLUMNS: tuple[str, ...] = (
     "initialisation", "mass_kg", "d_x_per_s", "d_y_per_s", "trajectory", "radius_m", "rate_rad_s",
     "rate_start_rad_s", "rate_end_rad_s", "ramp_duration_s", "scale_m", "phase_rad",
     "waypoint_count", "extent_m", "speed_mps", "offset_x_m", "offset_y_m", "velocity_x_mps",
-    "velocity_y_mps", "wind_kind", "wind_strength_mps",
+    "velocity_y_mps", "wind_kind", "wind_strength_mps", "climb_rate_mps", "height_m",
+    "accel_mps2", "design_dimension",
 )
 #: The outcome besides the summary keys: refused start, errors, margins, task time.
 OUTCOME_COLUMNS: tuple[str, ...] = (
@@ -66,7 +67,8 @@ OUTCOME_COLUMNS: tuple[str, ...] = (
 #: run's extras), under their own names; not ``limits`` (a table, not a number: a row's drawn
 #: vehicle columns say which limits it flew under).
 SUMMARY_COLUMNS: tuple[str, ...] = tuple(
-    k for k in metrics.FLIGHT_SUMMARY_KEYS if k != "limits") + ("inadmissible_steps", "lifting", "set_rows")
+    k for k in metrics.FLIGHT_SUMMARY_KEYS if k != "limits") + (
+    "inadmissible_steps", "lifting", "set_rows", "max_altitude_error_m", "rms_altitude_error_m")
 #: Every column of ``flights.csv``, in order.
 TABLE_COLUMNS: tuple[str, ...] = tuple(dict.fromkeys(DRAWN_COLUMNS + OUTCOME_COLUMNS + SUMMARY_COLUMNS))
 #: Columns holding text (every other one is a number, NaN when it does not apply).
@@ -79,6 +81,7 @@ _TRAJECTORY_COLUMNS = {
     "radius_m": "radius", "rate_rad_s": "rate", "rate_start_rad_s": "rate_start",
     "rate_end_rad_s": "rate_end", "ramp_duration_s": "ramp_duration", "scale_m": "scale",
     "phase_rad": "phase", "waypoint_count": "points", "extent_m": "extent", "speed_mps": "speed",
+    "climb_rate_mps": "climb_rate", "height_m": "height", "accel_mps2": "accel",
 }
 
 # Governors built on this worker, by (design key, kappa method, initialisation), one set per
@@ -137,6 +140,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     """
     from refgov.flight import compiled as fast
     from refgov.quadrotor.limits import check_start
+    from refgov.quadrotor.vertical import check_vertical
     from refgov.flight.plants import make_plant, plant_options
     from refgov.jobs.runs import scenario_wind
     from refgov.flight.simulation import simulate
@@ -153,6 +157,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     wind = scenario_wind(case.wind_spec, case.seed, flight.duration_s, params)
     check_start(params, trajectory, s0, flight.duration_s,
                 wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)))
+    check_vertical(params, trajectory, flight.duration_s)  # a climb the thrust cannot give
     if not flight.design.governed:
         policy = None
     elif flight.policy == "rg":
@@ -168,7 +173,14 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     compiled = flight.implementation in ("compiled", "compiled-c") and flight.policy == "rg"
     if flight.plant == "nonlinear" and params.tau_m is not None:
         compiled = False  # the compiled rigid body has ideal rotors: the lag flies on solve_ivp
-    if compiled and flight.plant == "design":
+    if case.spatial:  # the compiled loops are planar: the altitude flies through simulate
+        compiled = False
+    if flight.dimension == 3:  # the 3-D design's own plant (still air: a wind is an error row)
+        from refgov.flight.plants.design_3d import DesignPlant3D
+
+        result = simulate(params, trajectory, s0, flight.duration_s, policy, scenario=name,
+                          plant=DesignPlant3D(params, wind=wind))
+    elif compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                  scenario=name)
     elif compiled and flight.plant == "nonlinear":
@@ -214,6 +226,7 @@ def _blank_row(flight: Flight) -> dict[str, Any]:
         velocity_x_mps=case.velocity[0], velocity_y_mps=case.velocity[1],
         wind_kind=case.wind_kind, wind_strength_mps=case.wind_strength, wind=case.wind_spec,
         scenario=f"flight-{flight.id}", duration_s=flight.duration_s, refused=0.0, error="",
+        design_dimension=float(flight.dimension),
     )
     for column, key in _TRAJECTORY_COLUMNS.items():
         row[column] = case.trajectory_value(key)

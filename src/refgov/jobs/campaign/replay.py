@@ -86,7 +86,7 @@ def replay_flight(
     design = None
     if flight.design.governed:
         design = build_design(flight.case.vehicle, flight.lifting, flight.design.disturbance_mapping(),
-                              cache=cache)
+                              cache=cache, dimension=flight.dimension)
     result, policy = fly(flight, design)
     summary = flight_summary(result, policy, design)
     ungoverned = None

@@ -48,6 +48,15 @@ All keys, with their defaults (SI units; angles in rad)::
     waypoints = { points = [3, 6], extent = [1.0, 4.0], speed = [0.5, 2.5] }
                                   # points: how many (an integer range); each uniform in the
                                   # square [-extent, extent]^2; flown at the cruise speed
+                                  # 3-D kinds (not drawn unless named in kinds; on the design
+                                  # plant they fly the 3-D design, docs/three-dimensions.md):
+    helix = { radius = [1.0, 2.5], rate = [0.5, 2.5], climb_rate = [-4.0, 4.0],
+              ramp_duration = [1.5, 4.0], phase = [0.0, 6.283185307179586] }
+                                  # both rates ramp up over ramp_duration (refgov's helix)
+    climb = { height = [1.0, 4.0], speed = [1.0, 4.0], accel = [2.0, 9.0] }
+                                  # up by height and back down, rest to rest (m, m/s, m/s^2)
+    waypoints_3d = { points = [3, 6], extent = [1.0, 4.0], height = [0.5, 3.0], speed = [0.5, 2.5] }
+                                  # as waypoints, each z uniform in [0, height]
 
     [start]
     offset = [0.0, 0.5]           # distance from the reference at t = 0, m; direction uniform
@@ -87,7 +96,7 @@ from refgov.base.extras import available
 from refgov.base.options import GovernorName, Initialisation, KappaMethod, Lifting, PlantName, values
 from refgov.quadrotor.parameters import DEGREE_KEYS, QuadrotorParameters
 from refgov.io.inputs import read_toml
-from refgov.jobs.campaign.cases import CAMPAIGN_VERSION, Case, DesignChoice, Flight
+from refgov.jobs.campaign.cases import CAMPAIGN_VERSION, SPATIAL_KINDS, Case, DesignChoice, Flight
 from refgov.jobs.campaign.distributions import (
     DISTRIBUTIONS,
     Distribution,
@@ -104,6 +113,7 @@ __all__ = [
     "CAMPAIGN_VERSION",
     "DISTRIBUTIONS",
     "IMPLEMENTATIONS",
+    "SPATIAL_KINDS",
     "TRAJECTORY_KINDS",
     "WIND_KINDS",
     "CampaignSpec",
@@ -147,6 +157,10 @@ TRAJECTORY_KINDS: dict[str, dict[str, Any]] = {
              "ramp_duration": [5.0, 15.0], "phase": [0.0, _TWO_PI]},
     "lemniscate": {"scale": [1.5, 3.0], "rate": [0.3, 1.0], "phase": [0.0, _TWO_PI]},
     "waypoints": {"points": [3, 6], "extent": [1.0, 4.0], "speed": [0.5, 2.5]},
+    "helix": {"radius": [1.0, 2.5], "rate": [0.5, 2.5], "climb_rate": [-4.0, 4.0],
+              "ramp_duration": [1.5, 4.0], "phase": [0.0, _TWO_PI]},
+    "climb": {"height": [1.0, 4.0], "speed": [1.0, 4.0], "accel": [2.0, 9.0]},
+    "waypoints_3d": {"points": [3, 6], "extent": [1.0, 4.0], "height": [0.5, 3.0], "speed": [0.5, 2.5]},
 }
 #: Which drawn trajectory keys must be positive, and which are integers.
 
@@ -301,7 +315,11 @@ class CampaignSpec:
                        "ramp": d.get("radius", 0.0) * max(abs(d.get("rate_start", 0.0)),
                                                           abs(d.get("rate_end", 0.0))),
                        "lemniscate": d.get("scale", 0.0) * abs(d.get("rate", 0.0)),
-                       "waypoints": d.get("speed", 0.0)}[kind]
+                       "waypoints": d.get("speed", 0.0),
+                       "helix": math.hypot(d.get("radius", 0.0) * abs(d.get("rate", 0.0)),
+                                           abs(d.get("climb_rate", 0.0))),
+                       "climb": d.get("speed", 0.0), "waypoints_3d": d.get("speed", 0.0)}[kind]
+            size = max(size, d.get("height", 0.0))
             if not size <= MAX_POSITION_M:
                 raise _error(f"trajectory.{kind}", f"reaches {size:.4g} m from its centre, beyond the "
                                                    f"{MAX_POSITION_M:.0e} m within which refgov computes "
@@ -445,6 +463,12 @@ class CampaignSpec:
                 n, extent = int(table["points"]), table["extent"]
                 xy = rng.uniform(-extent, extent, size=(n, 2))
                 drawn += [(f"{axis}{j}", float(xy[j, a])) for j in range(n) for a, axis in enumerate("xy")]
+            elif kind == "waypoints_3d":
+                table = dict(drawn)
+                n, extent = int(table["points"]), table["extent"]
+                xyz = rng.uniform(-extent, extent, size=(n, 3))
+                xyz[:, 2] = rng.uniform(0.0, table["height"], size=n)
+                drawn += [(f"{axis}{j}", float(xyz[j, a])) for j in range(n) for a, axis in enumerate("xyz")]
             offset = _polar(self.start_offset.draw(rng), rng)
             velocity = _polar(self.start_velocity.draw(rng), rng)
             wind_kind = self.wind_kinds[int(rng.integers(len(self.wind_kinds)))]
