@@ -10,7 +10,7 @@ import pytest
 
 from refgov.jobs.campaign import CampaignSpec, Distribution, load_campaign
 from refgov.jobs.campaign import designs as designs_mod
-from refgov.jobs.campaign.spec import TRAJECTORY_KINDS, DesignChoice
+from refgov.jobs.campaign.spec import SPATIAL_KINDS, TRAJECTORY_KINDS, DesignChoice
 from refgov.base.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.flight.wind import WindSpec
@@ -29,7 +29,8 @@ def test_the_issues_minimal_file_is_a_whole_campaign(tmp_path: Path) -> None:
     assert {f.duration_s for f in flights} == {10.0}
     assert len({f.id for f in flights}) == len(flights)
     kinds = {f.case.trajectory_kind for f in flights}
-    assert kinds == set(TRAJECTORY_KINDS)  # every default kind is drawn in 300 cases
+    # every default kind is drawn in 300 cases (the 3-D kinds only when named)
+    assert kinds == set(TRAJECTORY_KINDS) - set(SPATIAL_KINDS)
     # the same file, the same flights; the spec round-trips through its recorded form
     assert [f.id for f in load_campaign(path).flights()] == [f.id for f in flights]
     assert CampaignSpec.from_mapping(spec.to_dict()) == spec

@@ -117,7 +117,7 @@ class EnvelopeGovernor:
         # the "segment" start); the planar default is s[2:] and (v_x, v_y).
         self._index = getattr(design, "plant_to_design", _PLANT_TO_DESIGN)
         self._velocities = list(getattr(design, "velocity_index", (0, 3)))
-        self._v = np.zeros(len(getattr(design.Z, "reference_index", (3, 7))))
+        self._v = np.zeros(len(getattr(getattr(design, "Z", None), "reference_index", (3, 7))))
 
     @property
     def governor(self) -> PolynomialReferenceGovernor | Any:
