@@ -149,7 +149,6 @@ def test_simulate_selects_the_3d_design_for_a_3d_reference(design, tmp_path: Pat
 @pytest.mark.parametrize("flags, needle", [
     (["--governor", "cg"], "governor 'cg' is built on the planar design"),
     (["--wind", "constant:1,0"], "wind is not modelled on the 3-D design"),
-    (["--backend", "c"], "the C backends run the planar export"),
 ])
 def test_what_the_3d_design_does_not_take_is_one_line(flags: list[str], needle: str, tmp_path: Path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
@@ -188,3 +187,37 @@ def test_a_campaign_flies_3d_cases_on_the_3d_design(design, cache_dir: Path) -> 
     assert design_key(SMALL, "full", None, 3) != design_key(SMALL, "full", None)
     with pytest.raises(ConfigError, match="no robust 3-D design"):
         build_design(SMALL, "minimal", {"wind_max": [1.0, 1.0]}, cache=False, dimension=3)
+
+
+# ---------------------------------------------------------------------- the C export
+def test_export_c_writes_the_3d_governor_for_a_3d_config(design, tmp_path: Path) -> None:  # noqa: ANN001
+    config = tmp_path / "c.toml"
+    config.write_text(HELIX_TOML, encoding="utf-8")
+    out = tmp_path / "export"
+    assert main(["export", "c", "--config", str(config), "--lifting", "minimal", "--precision",
+                 "float64", "--out", str(out)]) == 0
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    assert manifest["state"] == ["v_x", "theta", "q", "v_y", "phi", "p", "v_z", "w", "w'"]
+    assert manifest["references"] == ["v_lon", "v_lat", "v_zr"] and manifest["dimension"] == 3
+    assert manifest["rows"] == design.Z.H.shape[0] and manifest["set_digest"] == design.Z.digest()
+
+
+def test_the_3d_c_step_equals_the_python_step(design, flights) -> None:  # noqa: ANN001
+    pytest.importorskip("numba")
+    from refgov.export.build import c_governor
+
+    try:
+        compiled = c_governor(design, "c")
+    except ConfigError as exc:  # no C compiler on this machine
+        pytest.skip(str(exc))
+    python = design.reference_governor(backend="numpy")
+    governed, _ = flights
+    X = governed.s[:, list(design.plant_to_design)]
+    active = 0
+    for k in range(1, governed.samples, 3):
+        a = python.step(X[k], governed.v[k - 1], governed.v_nom[k])
+        v, kappa, admissible = compiled.step(X[k], governed.v[k - 1], governed.v_nom[k])
+        np.testing.assert_allclose(v, a.v, rtol=0, atol=1e-9)
+        assert kappa == pytest.approx(a.kappa, abs=1e-9) and admissible == a.admissible
+        active += a.kappa < 0.999
+    assert active >= 5  # the comparison covers steps where the governor acts

@@ -586,8 +586,8 @@ def export_c(
     loaded = _load_config(config)
     params, disturbance = loaded.params, loaded.disturbance
     if sets is None:
-        source = runs.design_sets(params, lifting=lifting.value, progress=not json_out,
-                                  cache=_cache_setting(True), disturbance=disturbance)
+        source = runs.design_for(params, loaded.overrides.trajectory, lifting.value, progress=not json_out,
+                                 cache=_cache_setting(True), disturbance=disturbance)  # 3-D: the 3-D design
     else:
         source = load_sets_npz(sets, design_fingerprint(params, disturbance), lifting.value,
                                params.decay_factor, quadrotor_provenance(params, disturbance))

@@ -188,6 +188,19 @@ def _set_fields(design_or_set: Any) -> ExportSet:
             state_names=d.state_names, sample_time=float(d.params.Ts),
             provenance=quadrotor_provenance(d.params, d.disturbance),
         )
+    from refgov.quadrotor.design_3d_sets import Design3D
+
+    if isinstance(design_or_set, Design3D):  # the 3-D design: 12 states, 3 references, one kappa
+        d = design_or_set
+        exponents = np.asarray(d.Z.exponents)
+        lo, hi = _degree1_box(exponents, np.asarray(d.box_lower), np.asarray(d.box_upper))
+        provenance = {**quadrotor_provenance(d.params, None), "dimension": 3, "thrust_floor": d.floor}
+        return ExportSet(
+            H=d.Z.H, h=d.Z.h, exponents=exponents, reference_index=tuple(d.Z.reference_index),
+            decay=np.asarray(d.Z.decay, dtype=float), lifting=d.lifting,
+            fingerprint=f"3d:{d.params.fingerprint()}", box_lower=lo, box_upper=hi,
+            state_names=d.state_names, sample_time=float(d.params.Ts), provenance=provenance,
+        )
     missing = [f for f in ("H", "h", "exponents", "reference_index", "decay", "lifting",
                            "fingerprint") if not hasattr(design_or_set, f)]
     if missing:

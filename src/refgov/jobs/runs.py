@@ -37,7 +37,9 @@ from refgov.quadrotor.vertical import check_vertical
 __all__ = [
     "ScenarioRun",
     "design_json",
+    "design_for",
     "design_sets",
+    "design_sets_3d",
     "get_scenario",
     "print_design",
     "print_run",
@@ -221,7 +223,7 @@ def run_scenario(
     # A 3-D reference on the design plant selects the 3-D design (docs/three-dimensions.md).
     three_d = plant == "design" and is_spatial(trajectory)
     if three_d:
-        check_design_3d(name, flown_wind, disturbance, backend, design)
+        check_design_3d(name, flown_wind, disturbance, design)
         if governed and getattr(design, "Z", None) is not None and design.Z.reference_index != (3, 7, 11):
             design = None  # a planar design given: the 3-D reference needs the 3-D one
     build = (lambda w: _design_plant_3d(params, w)) if three_d else (
@@ -276,8 +278,8 @@ def run_scenario(
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
 
 
-def check_design_3d(governor: str, wind: Any, disturbance: Any, backend: Any, design: Any) -> None:
-    """What the 3-D design flies: the paper's governor or none, in still air, nominal, in Python.
+def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> None:
+    """What the 3-D design flies: the paper's governor or none, in still air, nominal.
 
     Raises
     ------
@@ -291,8 +293,6 @@ def check_design_3d(governor: str, wind: Any, disturbance: Any, backend: Any, de
         why = "wind is not modelled on the 3-D design (drop --wind)"
     elif disturbance is not None or getattr(design, "robust", None) is not None:
         why = "there is no robust 3-D design (drop the config's [disturbance])"
-    elif str(getattr(backend, "value", backend)) not in ("auto", "numpy", "numba"):
-        why = "the C backends run the planar export (use --backend auto, numpy or numba)"
     if why is not None:
         raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D "
                           f"design, and {why}.")
@@ -317,6 +317,26 @@ def design_sets_3d(params: QuadrotorParameters, lifting: str | Lifting = "minima
     with Console(stderr=True).status("designing the 3-D sets") as status:
         return design_envelope_3d(params, lifting, cache=cache,
                                   progress=lambda label: status.update(f"computing {label}"))
+
+
+def design_for(params: QuadrotorParameters, trajectory: Any, lifting: str | Lifting = "full", *,
+               cache: CacheSetting = None, progress: bool = False,
+               disturbance: DisturbanceSpec | None = None) -> Any:
+    """The design a config's ``[trajectory]`` is governed by: the 3-D design for a 3-D one
+    (:func:`design_sets_3d`), else the planar sets (:func:`design_sets`); what ``refgov export
+    c`` exports.
+
+    Raises
+    ------
+    refgov.base.errors.ConfigError
+        A robust design (``disturbance``) asked of a 3-D trajectory.
+    """
+    if not is_spatial(trajectory):
+        return design_sets(params, lifting, cache=cache, progress=progress, disturbance=disturbance)
+    if disturbance is not None:
+        raise ConfigError("The config's [trajectory] climbs or descends, so it is governed by the "
+                          "3-D design, and there is no robust 3-D design (drop [disturbance]).")
+    return design_sets_3d(params, lifting, cache=cache, progress=progress)
 
 
 def scenario_wind(wind: str | Any, seed: int, duration: float, params: QuadrotorParameters) -> Any:
