@@ -221,3 +221,20 @@ def test_the_3d_c_step_equals_the_python_step(design, flights) -> None:  # noqa:
         assert kappa == pytest.approx(a.kappa, abs=1e-9) and admissible == a.admissible
         active += a.kappa < 0.999
     assert active >= 5  # the comparison covers steps where the governor acts
+
+
+# ---------------------------------------------------------------------- the demo
+def test_the_demo_section_flies_the_helix_and_the_dive(design, tmp_path: Path) -> None:  # noqa: ANN001
+    from refgov.jobs.demo_3d import DEMO_3D_SCENARIOS, three_d_section
+
+    text = three_d_section(SMALL, tmp_path, cache=None)  # $REFGOV_CACHE_DIR: the tests' cache
+    assert text.startswith("## Three dimensions")
+    for name in DEMO_3D_SCENARIOS:
+        summary = json.loads((tmp_path / name / "summary.json").read_text(encoding="utf-8"))
+        assert summary["design_dimension"] == 3 and summary["violations"] == 0
+        assert f"| {name} | {summary['governor']} | 0 |" in text
+        assert (tmp_path / name / "figures" / "path_3d.png").exists()
+    # the ungoverned dive breaks the envelope, and the sentence says by how much
+    dive = [line for line in text.splitlines() if line.startswith("| dive | none |")][0]
+    broken = int(dive.split("|")[3])
+    assert broken > 0 and f"dive {broken} against 0" in text

@@ -37,6 +37,13 @@ def robust_section(params: QuadrotorParameters, out: Path, *, plants: tuple[str,
     return demo_section(params, out, plants=plants, workers=workers, cache=cache)
 
 
+def three_d_section(params: QuadrotorParameters, out: Path, *, cache: CacheSetting) -> str:
+    """The "Three dimensions" section (:func:`refgov.jobs.demo_3d.three_d_section`)."""
+    from refgov.jobs.demo_3d import three_d_section as section
+
+    return section(params, out, cache=cache)
+
+
 def comparison_section(params: QuadrotorParameters, out: Path, **kwargs: Any) -> str:
     """The alternatives side by side (:func:`refgov.jobs.comparison.comparison_section`)."""
     from refgov.jobs.comparison import comparison_section as section
@@ -293,7 +300,7 @@ def run_demo(
     with job_progress(progress, "demo", "steps", *Progress.get_default_columns(), transient=False) as bar:
         # RotorPy flies 2 to 4 s per simulated second: the demo takes it on paper-c only.
         flown = [(n, p) for n in paper for p in plants if p != "rotorpy" or n in DEMO_ROTORPY_SCENARIOS]
-        extra = 2 * len(flown) + 4
+        extra = 2 * len(flown) + 5
         task = bar.add_task("designing the sets", total=1 + 2 * len(names) + extra)
         design = design_sets(params, lifting, cache=cache)
         design.save(out / "sets.npz")
@@ -324,6 +331,7 @@ def run_demo(
                 bar.advance(task)
         later = []
         for label, job in (
+            ("three dimensions", lambda: three_d_section(params, out, cache=cache)),
             ("wind and model mismatch", lambda: robust_section(params, out, plants=plants,
                                                                workers=workers, cache=cache)),
             ("alternatives side by side", lambda: comparison_section(
