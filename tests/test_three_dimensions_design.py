@@ -167,13 +167,14 @@ def test_a_campaign_flies_3d_cases_on_the_3d_design(design, cache_dir: Path) -> 
     from refgov.jobs.campaign.cases import design_key
 
     spec = CampaignSpec.from_mapping({
-        "count": 3, "seed": 4, "duration_s": 2.0, "lifting": "minimal", "implementation": "reference",
+        "count": 3, "seed": 4, "duration_s": 2.0, "lifting": "minimal",
         "parameters": {"beta": 0.9, "Ts": 0.02, "tilt_max_deg": 30.0},
         "trajectory": {"kinds": ["helix", "climb", "waypoints_3d"]},
     })
     flights = spec.flights()
     assert {f.case.trajectory_kind for f in flights} <= {"helix", "climb", "waypoints_3d"}
     assert all(f.dimension == 3 for f in flights) and len({f.design_key for f in flights}) == 1
+    assert {f.implementation for f in flights} == {"reference"}  # the compiled loops are planar
     built = build_design(SMALL, "minimal", None, cache=cache_dir, dimension=3)
     assert built.from_cache and built.Z.digest() == design.Z.digest()
     for f in flights:

@@ -481,15 +481,16 @@ class CampaignSpec:
 
     def flights(self) -> list[Flight]:
         """Every flight, in order: case, then plant, then (design, policy) of
-        :meth:`design_policies`. The compiled loops step rg only: the other policies fly through
-        ``simulate`` (implementation ``"reference"``)."""
+        :meth:`design_policies`. The compiled loops step rg only and fly planar references: the
+        other policies and the 3-D cases fly through ``simulate`` (implementation ``"reference"``)."""
         out = []
         pairs = self.design_policies()
         for case in self.cases():
             for plant in self.plants:
                 for design, policy in pairs:
+                    # the compiled loops are planar: 3-D cases fly through simulate
                     implementation = ("reference" if plant in ("rotorpy", "crazyflow") or policy not in ("rg", "none")
-                                      else self.implementation)
+                                      or case.spatial else self.implementation)
                     out.append(Flight(case, plant, design, self.lifting, self.initialisation,
                                       implementation, self.duration_s,
                                       policy="rg" if policy == "none" else policy))
