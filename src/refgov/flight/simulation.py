@@ -23,6 +23,9 @@ A plant whose state and reference are not the planar ones says so with a ``layou
 reference size and its nominal reference from it. The 3-D design plant
 (:class:`refgov.flight.plants.design_3d.DesignPlant3D`: 12 states, ``v = [v_lon, v_lat, v_zr]``)
 flies a 3-D reference so, the altitude governed with the rest (docs/design-3d.md).
+
+This module is long because the one engine keeps its input checks (state, reference, layout,
+altitude) and the result's accessors beside its loop, rather than a second engine per layout.
 """
 
 from __future__ import annotations
