@@ -161,6 +161,17 @@ def test_what_the_3d_design_does_not_take_is_one_line(flags: list[str], needle: 
     assert not out.exists()
 
 
+def test_a_climb_beyond_t_max_is_refused_before_the_3d_design(tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    config = tmp_path / "c.toml"
+    config.write_text(HELIX_TOML.replace("climb_rate_mps = 1.0", "climb_rate_mps = 20.0"), encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["simulate", "custom", "--config", str(config), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "climbs harder than T_max can lift" in err[0], err
+    assert not out.exists()
+
+
 # ---------------------------------------------------------------------- campaigns
 def test_a_campaign_flies_3d_cases_on_the_3d_design(design, cache_dir: Path) -> None:  # noqa: ANN001
     from refgov.jobs.campaign import CampaignSpec, build_design, flight_row

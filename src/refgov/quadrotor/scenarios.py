@@ -3,8 +3,9 @@
 The paper's scenarios and ``ramp`` fly the R = 1.8 m circle centred at the origin (paper
 Sec. IV); ``lemniscate`` flies a figure eight and ``square`` a minimum-snap path round a square;
 ``stop`` flies a fast circle whose reference stream fails mid-flight. ``helix``, ``climb`` and
-``dive`` climb and descend (3-D references, :mod:`refgov.quadrotor.vertical`; they fly on the
-rigid-body plants, whose altitude loop follows the altitude ungoverned). ``custom`` has no path of
+``dive`` climb and descend (3-D references, :mod:`refgov.quadrotor.vertical`: on the design
+plant the 3-D design governs them, on the rigid-body plants the altitude loop follows the
+altitude ungoverned). ``custom`` has no path of
 its own: it flies the config file's
 ``[trajectory]`` table (:mod:`refgov.quadrotor.trajectory_config`). A scenario starts at rest (every
 velocity, angle and rate 0) at the reference's position at t = 0 plus ``start_offset``.
@@ -226,8 +227,8 @@ SCENARIOS: dict[str, Scenario] = {
 }
 
 
-#: The 3-D scenarios (they climb and descend): flown on the rigid-body plants, whose altitude
-#: loop follows the altitude; the design plant has no altitude and refuses them. Apart from
+#: The 3-D scenarios (they climb and descend): the design plant flies them with the 3-D design,
+#: the rigid-body plants with their altitude loop following the altitude. Apart from
 #: :data:`SCENARIOS` (the planar flights every plant and the demo fly), in :func:`all_scenarios`.
 SPATIAL_SCENARIOS: dict[str, Scenario] = {
     sc.name: sc
@@ -235,7 +236,7 @@ SPATIAL_SCENARIOS: dict[str, Scenario] = {
         Scenario(
             "helix",
             "3-D: the 1.8 m circle at 1.5 rad/s climbing at 1 m/s, descending at 1 m/s from t = 8 s "
-            "(2 s changes), back to the start altitude at t = 18 s, 20 s; rigid-body plants only.",
+            "(2 s changes), back to the start altitude at t = 18 s, 20 s.",
             _helix,
             (0.0, 0.0),
             20.0,
@@ -243,7 +244,7 @@ SPATIAL_SCENARIOS: dict[str, Scenario] = {
         Scenario(
             "climb",
             "3-D: vertical steps of 3 m up, down, up, down from t = 1 s, momentarily at rest at each level, "
-            "accelerating at 0.8 g (the thrust floor's g sets it), 10 s; rigid-body plants only.",
+            "accelerating at 0.8 g (the thrust floor's g sets it), 10 s.",
             _climb,
             (0.0, 0.0),
             10.0,
@@ -251,7 +252,7 @@ SPATIAL_SCENARIOS: dict[str, Scenario] = {
         Scenario(
             "dive",
             "3-D: the 1.8 m circle at 1.5 rad/s diving at 4 m/s from t = 2 s to 8 s, entered at "
-            "0.9 g down (the thrust floor binds), 12 s; rigid-body plants only.",
+            "0.9 g down (the thrust floor binds), 12 s.",
             _dive,
             (0.0, 0.0),
             12.0,
