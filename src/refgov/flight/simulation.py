@@ -403,7 +403,8 @@ def _vertical_samples(trajectory: Any, t: np.ndarray) -> np.ndarray | None:
 
 
 def _check_state_size(policy: Any, plant: Any, size: int) -> None:
-    """A governor's design state must be what the plant gives it (one line naming both)."""
+    """A governor's design state must be what the plant gives it (one line naming both): as many
+    entries, the plant's positions standing where the design's references are."""
     design = getattr(policy, "design", None)
     Z1 = getattr(design, "Z1", None)
     if Z1 is None or Z1.dynamics.shape[0] == size:
