@@ -147,7 +147,8 @@ def price(workers: int) -> list[dict]:
     from refgov.jobs.robustness import Case, _tracked
 
     params = QuadrotorParameters()
-    cases = [Case("tilt robust", "nonlinear", params, SPEC), Case("nominal", "design", params, None)]
+    robust_vehicle = _design_params()  # with --lag-design: the lagged vehicle and its design
+    cases = [Case("tilt robust", "nonlinear", robust_vehicle, SPEC), Case("nominal", "design", params, None)]
     rates = tuple(np.round(np.arange(0.7, 1.56, 0.1), 2))
     out = []
     for case in cases:

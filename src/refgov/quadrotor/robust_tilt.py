@@ -39,12 +39,14 @@ terms.
 
 **Motor lag** (a vehicle with ``tau_m``): the design state gains the lag states ``a_lon =
 t_x''``, ``a_lat = -t_y''`` (:func:`refgov.quadrotor.closed_loop.lagged_closed_loop_matrices`,
-10 coordinates), whose channel carries the held-torque drift ``rho``; the collective's and the
-yaw torque's lag errors widen the velocity residuals and enter the altitude and yaw loops
-(:mod:`refgov.quadrotor.motor_lag`). The rows stay those of the *commanded* thrusts: a rotor's
-applied thrust is a convex combination of its past commands and its start (the hover thrust),
-so commands kept in ``[0, T_max]`` keep it there too. The fixed point then also assumes
-``|t''|``, ``|v_h'|`` and the two lag errors, and checks them.
+10 coordinates), exact with the tilt loop's leads, which cost thrust: the lead's share of the
+commanded torques (``tau_m |rho|``, ``rho`` the held-torque drift) and of the yaw torque enter
+the thrust rows' bands; the collective's lag error enters the altitude loop and the velocity
+residuals (:mod:`refgov.quadrotor.motor_lag`). The rows stay those of the *commanded* thrusts: a
+rotor's applied thrust is a convex combination of its past commands and its start (the hover
+thrust), so commands kept in ``[0, T_max]`` keep it there too; rows keep each lag state near its
+law (:func:`_lag_rows`). The fixed point then also assumes ``|t''|``, ``|v_h'|`` and the
+collective's lag error, and checks them.
 
 What the guarantee covers: the rigid body of :class:`refgov.flight.plants.nonlinear.NonlinearPlant`
 with ``inner_loop = "tilt"`` (continuous, or sampled at the design's ``inner_rate_hz`` with its
@@ -68,7 +70,7 @@ from refgov.base.errors import ConfigError
 from refgov.base.options import Lifting, choose
 from refgov.core.lifting import minimal_basis
 from refgov.core.monomials import monomial_basis, monomial_bounds
-from refgov.core.reproducible import bound_up
+from refgov.core.reproducible import bound_up, solve
 from refgov.core.sets import (
     QuadraticConstraint,
     Zonotope,
@@ -234,9 +236,9 @@ def _bounds_of(params: QuadrotorParameters, spec: DisturbanceSpec, fb: TiltBound
                lag: tuple[float, float] | None = None) -> robust.DisturbanceBounds:
     """The design model's channel bounds: the wind's ``d w`` plus the velocity residuals, and a
     sampled loop's rate-channel term ``delta`` (lon, lat; :mod:`refgov.quadrotor.sampled_loop`).
-    With a motor lag, ``lag = (rho_lon, rho_lat)``: the lag channels' drift
-    (:mod:`refgov.quadrotor.motor_lag`; the collective's error is in ``fb``'s velocity residuals,
-    through the altitude command's bound)."""
+    With a motor lag, ``lag = (d_lon, d_lat)``: the lag channels' disturbance bounds (0 with the
+    tilt loop's leads, :mod:`refgov.quadrotor.motor_lag`; the collective's error is in ``fb``'s
+    velocity residuals, through the altitude command's bound)."""
     wx, wy = spec.wind_max
     lon = np.array([params.d_x * wx + fb.vx, 0.0, float(sampled[0])])
     lat = np.array([params.d_y * wy + fb.vy, 0.0, float(sampled[1])])
@@ -394,7 +396,8 @@ def compute_tilt_design(
             # and the yaw torque by its lead (motor_lag).
             rho = held_torque_drift(params, fb.region, accel, fb.yaw_accel)
             extra_torque = lag * math.hypot(*rho)
-            share = np.abs(np.linalg.inv(mixing_matrix(params)))
+            # |M^-1| column by column, BLAS-free (then rounded up: the same rows on every machine).
+            share = np.abs(np.column_stack([solve(mixing_matrix(params), np.eye(4)[:, k]) for k in range(4)]))
             eta = bound_up(extra_torque * (share[:, 1] * params.J_xx + share[:, 2] * params.J_yy)
                            + share[:, 3] * params.J_zz * errors.yaw_lead)
             fb = dataclasses.replace(fb, eta_up=fb.eta_up + eta, eta_down=fb.eta_down + eta)
