@@ -61,6 +61,8 @@ DESIGN_SOURCES: tuple[str, ...] = (
     "quadrotor/robust_tilt.py",
     "quadrotor/sampled_loop.py",
     "quadrotor/motor_lag.py",
+    "quadrotor/design_3d.py",
+    "quadrotor/design_3d_sets.py",
     "quadrotor/linear_design.py",
 )
 

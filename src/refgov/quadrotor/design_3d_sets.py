@@ -30,7 +30,6 @@ from refgov.core.sets.admissible import AdmissibleSet
 from refgov.core.sets.moas import maximal_admissible_set
 from refgov.io.cache import CacheSetting, cache_key, resolve_cache_dir
 from refgov.io.results import save_npz
-from refgov.quadrotor import design_3d
 from refgov.quadrotor.design_3d import (
     FLOORS,
     N3,
@@ -190,16 +189,9 @@ def _admissible(name: str, result: Any, dynamics: np.ndarray, exponents: np.ndar
     )
 
 
-def _source_digest() -> str:
-    digest = hashlib.sha256()
-    for path in (Path(design_3d.__file__), Path(__file__)):
-        digest.update(path.read_bytes())
-    return digest.hexdigest()
-
-
 def design_3d_cache_key(params: QuadrotorParameters, lifting: str, floor: str = "linear") -> str:
     """Key of a 3-D design: the parameters, the lifting, the tolerances, refgov's version, the
-    design sources (:func:`refgov.io.cache.cache_key`) and the source of the two 3-D modules.
+    design sources (:func:`refgov.io.cache.cache_key`, whose list holds the two 3-D modules).
 
     Parameters
     ----------
@@ -212,8 +204,7 @@ def design_3d_cache_key(params: QuadrotorParameters, lifting: str, floor: str = 
     str
     """
     return cache_key(["design-3d", params.fingerprint(), str(lifting), str(floor), repr(constants.REDUNDANCY_TOL),
-                      repr(constants.LP_FEASIBILITY_TOL), repr(constants.MAX_MOAS_ITERATIONS),
-                      _source_digest()])
+                      repr(constants.LP_FEASIBILITY_TOL), repr(constants.MAX_MOAS_ITERATIONS)])
 
 
 _FIELDS = ("H", "h", "A", "exponents", "t_star", "rows_total", "seconds")
