@@ -216,7 +216,7 @@ def test_collective_lag_error_bounds_a_flight_of_the_lagged_rigid_body() -> None
                             vz=float(np.max(np.abs(S[:, 5]))),
                             az=float(np.max(np.abs(9.0 * (0.0 - S[:, 2]) - 6.0 * S[:, 5]))))
     rates = (float(np.max(np.abs(S[:, 15]))), float(np.max(np.abs(S[:, 16]))))
-    bound = lag_errors(p, region, dataclasses.replace(tilt_gains()), 0.02, rates,
+    bound = lag_errors(p, region, tilt_gains(), 0.02, rates,
                        float(np.max(np.abs(S[:, 23]))), float(np.max(np.hypot(S[:, 21], S[:, 22]))))
     assert max(errors) <= bound.collective
     assert max(errors) >= 0.05 * bound.collective  # measured 0.23 of it

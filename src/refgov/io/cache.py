@@ -19,18 +19,24 @@ import hashlib
 import os
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Union
+from typing import TYPE_CHECKING, Union
+
+if TYPE_CHECKING:
+    import numpy as np
 
 from refgov.base.errors import CacheError
 
 __all__ = [
     "CacheSetting",
+    "array_checksum",
     "cache_problem",
     "DESIGN_SOURCES",
     "cache_key",
     "default_cache_dir",
     "design_source_digest",
+    "read_entry",
     "resolve_cache_dir",
+    "write_entry",
 ]
 
 #: Modules (paths inside the package; a folder means every ``*.py`` in it) whose code determines a
@@ -160,3 +166,50 @@ def cache_key(parts: Iterable[str], *, root: str | os.PathLike[str] | None = Non
 
     text = "|".join([__version__, design_source_digest(root), *[str(p) for p in parts]])
     return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+# ---------------------------------------------------------------------------- cache entries
+def array_checksum(arrays: dict[str, np.ndarray]) -> str:
+    """sha256 hex digest of named arrays: names in sorted order, each with its dtype, shape and
+    bytes (what a cache entry's ``checksum`` holds)."""
+    import numpy as np
+
+    digest = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        digest.update(name.encode() + str(a.dtype).encode() + str(a.shape).encode())
+        digest.update(a.tobytes())
+    return digest.hexdigest()
+
+
+def read_entry(path: Path, key: str) -> dict[str, np.ndarray]:
+    """The arrays of the cache entry at ``path`` for ``key``, its ``checksum`` and ``key`` taken
+    out and checked; :class:`CacheError` if it is unreadable, for other inputs or corrupt."""
+    from refgov.base.errors import ConfigError
+    from refgov.io.inputs import read_npz
+
+    try:  # the one input boundary: size, no pickles, every zip and .npy failure one error
+        arrays = read_npz(path, "cached set file")
+    except ConfigError as exc:
+        raise CacheError(str(exc)) from exc
+    checksum = str(arrays.pop("checksum", ""))
+    if str(arrays.pop("key", "")) != key:
+        raise CacheError(f"{path} was computed for other inputs")
+    if array_checksum(arrays) != checksum:
+        raise CacheError(f"{path} fails its checksum")
+    return arrays
+
+
+def write_entry(path: Path, key: str, arrays: dict[str, np.ndarray]) -> None:
+    """Store ``arrays`` at ``path`` with their checksum and ``key`` (:func:`read_entry` reads
+    them back); a cache that cannot be written is not an error, so nothing is raised then."""
+    import numpy as np
+
+    from refgov.io.results import save_npz
+
+    entry = {**arrays, "checksum": np.array(array_checksum(arrays)), "key": np.array(key)}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_npz(path, entry)
+    except OSError:
+        pass  # an unwritable cache is not an error: the caller has its result all the same

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from refgov.base import constants
-from refgov.io.cache import CacheSetting, cache_key, default_cache_dir, resolve_cache_dir
+from refgov.io.cache import CacheSetting, array_checksum, cache_key, default_cache_dir, resolve_cache_dir
 from refgov.base.errors import CacheError, ConfigError
 from refgov.core.governors import PolynomialReferenceGovernor
 from refgov.core.lifting import lifted_dynamics, minimal_basis
@@ -254,15 +254,6 @@ def design_cache_key(
     return cache_key(parts)
 
 
-def _checksum(arrays: dict[str, np.ndarray]) -> str:
-    digest = hashlib.sha256()
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        digest.update(name.encode())
-        digest.update(str(a.dtype).encode() + str(a.shape).encode())
-        digest.update(a.tobytes())
-    return digest.hexdigest()
-
 
 _SET_FIELDS = ("H", "h", "A", "exponents", "t_star", "rows_total", "seconds")
 
@@ -282,7 +273,7 @@ def _cache_arrays(design: EnvelopeDesign, key: str) -> dict[str, np.ndarray]:
     if design.robust is not None:
         arrays["robust"] = np.array(json.dumps(design.robust.to_dict(), sort_keys=True))
     arrays["key"] = np.array(key)
-    arrays["checksum"] = np.array(_checksum(arrays))
+    arrays["checksum"] = np.array(array_checksum(arrays))
     return arrays
 
 
@@ -310,7 +301,7 @@ def _load_cached(
     checksum = str(arrays.pop("checksum", ""))
     if str(arrays.get("key", "")) != key:
         raise CacheError(f"{path} was computed for other inputs")
-    if _checksum(arrays) != checksum:
+    if array_checksum(arrays) != checksum:
         raise CacheError(f"{path} fails its checksum")
     described = paper_loop(params) if loop is None else loop
     try:
@@ -405,7 +396,6 @@ def compute_envelope_design(
 def _robust_design(params: QuadrotorParameters, lifting: str,
                    progress: Callable[[str], None] | None,
                    disturbance: DisturbanceSpec) -> EnvelopeDesign:
-    from refgov.quadrotor.closed_loop import design_system
     from refgov.quadrotor.robust import compute_robust_design
     from refgov.quadrotor.robust_tilt import design_lag
 

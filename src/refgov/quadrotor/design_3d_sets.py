@@ -10,7 +10,6 @@ or stale file is recomputed, never used).
 
 from __future__ import annotations
 
-import hashlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,8 +27,7 @@ from refgov.core.monomials import MonomialBasis, box_constraint_rows, monomial_b
 from refgov.core.polynomials import polynomial_constraint_rows
 from refgov.core.sets.admissible import AdmissibleSet
 from refgov.core.sets.moas import maximal_admissible_set
-from refgov.io.cache import CacheSetting, cache_key, resolve_cache_dir
-from refgov.io.results import save_npz
+from refgov.io.cache import CacheSetting, cache_key, read_entry, resolve_cache_dir, write_entry
 from refgov.quadrotor.design_3d import (
     FLOORS,
     N3,
@@ -210,15 +208,6 @@ def design_3d_cache_key(params: QuadrotorParameters, lifting: str, floor: str = 
 _FIELDS = ("H", "h", "A", "exponents", "t_star", "rows_total", "seconds")
 
 
-def _checksum(arrays: dict[str, np.ndarray]) -> str:
-    digest = hashlib.sha256()
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        digest.update(name.encode() + str(a.dtype).encode() + str(a.shape).encode())
-        digest.update(a.tobytes())
-    return digest.hexdigest()
-
-
 def _arrays(design: Design3D) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {"box_lower": design.box_lower, "box_upper": design.box_upper}
     for s in (design.Z1, design.Z):
@@ -230,17 +219,7 @@ def _arrays(design: Design3D) -> dict[str, np.ndarray]:
 
 def _load(path: Path, key: str, params: QuadrotorParameters, lifting: str, floor: str) -> Design3D:
     """Read a cache file; :class:`CacheError` if it is corrupt, stale or inconsistent."""
-    from refgov.io.inputs import read_npz
-
-    try:  # the one input boundary: size, no pickles, every zip and .npy failure one error
-        arrays = read_npz(path, "cached set file")
-    except ConfigError as exc:
-        raise CacheError(str(exc)) from exc
-    checksum = str(arrays.pop("checksum", ""))
-    if str(arrays.pop("key", "")) != key:
-        raise CacheError(f"{path} was computed for other inputs")
-    if _checksum(arrays) != checksum:
-        raise CacheError(f"{path} fails its checksum")
+    arrays = read_entry(path, key)
     try:
         sets = {}
         for name in ("Z1", "Z"):
@@ -307,12 +286,5 @@ def design_envelope_3d(
             pass  # corrupt or stale: recompute and overwrite
     result = compute_design_3d(params, lifting, progress, floor)
     if path is not None:
-        arrays = _arrays(result)
-        arrays["checksum"] = np.array(_checksum(arrays))
-        arrays["key"] = np.array(key)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            save_npz(path, arrays)
-        except OSError:
-            pass  # an unwritable cache is not an error
+        write_entry(path, key, _arrays(result))
     return result

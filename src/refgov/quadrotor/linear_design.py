@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base import constants
-from refgov.io.cache import CacheSetting, cache_key, resolve_cache_dir
+from refgov.io.cache import CacheSetting, cache_key, read_entry, resolve_cache_dir, write_entry
 from refgov.base.errors import CacheError, ConfigError
 from refgov.core.governors import PolynomialReferenceGovernor
 from refgov.core.monomials import MonomialBasis, monomial_bounds, monomial_basis
@@ -54,7 +54,6 @@ from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.design import REFERENCE_INDEX, EnvelopeDesign, linear_constraint_rows
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import design_thrust_bounds, rotor_thrust_polynomials
-from refgov.io.results import save_npz
 from refgov.core.sets.admissible import AdmissibleSet
 from refgov.core.sets.moas import maximal_admissible_set
 from refgov.core.sets.polyhedron import Polyhedron
@@ -292,27 +291,10 @@ def _arrays(design: LinearEnvelopeDesign) -> dict[str, np.ndarray]:
     }
 
 
-def _checksum(arrays: dict[str, np.ndarray]) -> str:
-    digest = hashlib.sha256()
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        digest.update(name.encode() + str(a.dtype).encode() + str(a.shape).encode())
-        digest.update(a.tobytes())
-    return digest.hexdigest()
-
-
 def _load(path: Path, key: str, params: QuadrotorParameters) -> LinearEnvelopeDesign:
     """Read a cache file; :class:`CacheError` if it is corrupt, stale or inconsistent."""
-    from refgov.io.inputs import read_npz
-
-    try:  # the one input boundary: size, no pickles, every zip and .npy failure one error
-        arrays = read_npz(path, "cached set file")
-    except ConfigError as exc:
-        raise CacheError(str(exc)) from exc
-    checksum = str(arrays.pop("checksum", ""))
-    if str(arrays.pop("key", "")) != key:
-        raise CacheError(f"{path} was computed for other inputs")
-    if set(arrays) != set(_FIELDS) or _checksum(arrays) != checksum:
+    arrays = read_entry(path, key)
+    if set(arrays) != set(_FIELDS):
         raise CacheError(f"{path} fails its checksum")
     try:
         L = AdmissibleSet(
@@ -356,12 +338,5 @@ def linear_envelope_design(
             pass  # corrupt or stale: recompute and overwrite
     result = compute_linear_design(params, design)
     if path is not None:
-        arrays = _arrays(result)
-        arrays["checksum"] = np.array(_checksum(arrays))
-        arrays["key"] = np.array(key)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            save_npz(path, arrays)
-        except OSError:
-            pass  # an unwritable cache is not an error
+        write_entry(path, key, _arrays(result))
     return result

@@ -99,7 +99,6 @@ from refgov.quadrotor.thrust import (
     mixing_matrix,
     rotor_thrust_polynomials,
     tilt_constraint_rows,
-    torque_bounds,
 )
 from refgov.core.sets import (
     QuadraticConstraint,

@@ -359,7 +359,8 @@ def compute_tilt_design(
     H1, h1 = tilt_region_rows(params, omega, psi_bar, spec.speed_max_mps)
     H1 = _padded(H1, n)
     if lag is not None:
-        H1, h1 = np.vstack([H1, _lag_rows(params)[0]]), np.concatenate([h1, _lag_rows(params)[1]])
+        H_lag, h_lag = _lag_rows(params)
+        H1, h1 = np.vstack([H1, H_lag]), np.concatenate([h1, h_lag])
     say("nominal O_inf,Z1 (the region of the mismatch bounds)")
     nominal = robust_maximal_admissible_set(A_z, H1, h1, E, Zonotope(np.zeros(n), np.zeros((n, 0))))
     extremes = robust.tube_extremes(params, nominal.polyhedron, lag=lag)

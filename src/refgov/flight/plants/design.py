@@ -24,12 +24,26 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import rotor_thrusts
 from refgov.core.systems import zoh_discretise
 
-__all__ = ["DesignPlant"]
+__all__ = ["DesignPlant", "shared_transition"]
 
 #: ``zoh_discretise`` results shared by every plant of the same matrices (a campaign builds a
 #: plant per flight, and each flight's dense output asks for the same fractions of Ts again).
 _TRANSITIONS: dict[tuple[bytes, bytes, float], tuple[np.ndarray, np.ndarray]] = {}
 _TRANSITIONS_MAX = 256
+
+
+def shared_transition(F: np.ndarray, G: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """``zoh_discretise(F, G, h)``, computed once for every plant of the same matrices (read-only)."""
+    shared = (F.tobytes(), G.tobytes(), float(h))  # same matrices, same answer
+    pair = _TRANSITIONS.get(shared)
+    if pair is None:
+        pair = zoh_discretise(F, G, float(h))
+        for a in pair:
+            a.setflags(write=False)  # shared between plants: nobody may change them
+        if len(_TRANSITIONS) >= _TRANSITIONS_MAX:
+            _TRANSITIONS.clear()
+        _TRANSITIONS[shared] = pair
+    return pair
 
 
 class DesignPlant:
@@ -72,16 +86,7 @@ class DesignPlant:
         """
         key = float(h)
         if key not in self._cache:
-            shared = (self._F.tobytes(), self._inputs.tobytes(), key)  # same matrices, same answer
-            pair = _TRANSITIONS.get(shared)
-            if pair is None:
-                pair = zoh_discretise(self._F, self._inputs, key)
-                for a in pair:
-                    a.setflags(write=False)  # shared between plants: nobody may change them
-                if len(_TRANSITIONS) >= _TRANSITIONS_MAX:
-                    _TRANSITIONS.clear()
-                _TRANSITIONS[shared] = pair
-            self._cache[key] = pair
+            self._cache[key] = shared_transition(self._F, self._inputs, key)
         return self._cache[key]
 
     def reset(self, s0: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.core.systems import zoh_discretise
+from refgov.flight.plants.design import shared_transition
 from refgov.flight.plants.base import FlightRecord, StateLayout
 from refgov.quadrotor.control import reference_feedforward
 from refgov.quadrotor.design_3d import (
@@ -74,10 +74,6 @@ def layout_3d(params: QuadrotorParameters) -> StateLayout:
                        feedforward=feedforward, start=start)
 
 
-#: ``zoh_discretise`` results shared by the plants of the same matrices (a campaign builds one
-#: per flight, and each flight's dense output asks for the same fractions of Ts).
-_TRANSITIONS: dict[tuple[bytes, float], tuple[np.ndarray, np.ndarray]] = {}
-_TRANSITIONS_MAX = 256
 
 
 class DesignPlant3D:
@@ -123,16 +119,7 @@ class DesignPlant3D:
         """``(Phi, Gamma)`` with ``s(t + h) = Phi s(t) + Gamma v`` (exact ZOH over ``h`` s)."""
         key = float(h)
         if key not in self._cache:
-            shared = (self._F.tobytes() + self._G.tobytes(), key)
-            pair = _TRANSITIONS.get(shared)
-            if pair is None:
-                pair = zoh_discretise(self._F, self._G, key)
-                for a in pair:
-                    a.setflags(write=False)
-                if len(_TRANSITIONS) >= _TRANSITIONS_MAX:
-                    _TRANSITIONS.clear()
-                _TRANSITIONS[shared] = pair
-            self._cache[key] = pair
+            self._cache[key] = shared_transition(self._F, self._G, key)
         return self._cache[key]
 
     def reset(self, s0: np.ndarray) -> np.ndarray:
