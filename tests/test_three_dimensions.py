@@ -13,7 +13,7 @@ from refgov.base.errors import ConfigError
 from refgov.cli import main
 from refgov.flight.plants import make_plant
 from refgov.flight.simulation import simulate
-from refgov.io.results import SUMMARY_KEYS, TIMESERIES_COLUMNS, VERTICAL_COLUMNS, read_csv
+from refgov.io.results import GOVERNED_VERTICAL_COLUMNS, SUMMARY_KEYS, TIMESERIES_COLUMNS, VERTICAL_COLUMNS, read_csv
 from refgov.jobs.runs import run_scenario, write_run
 from refgov.quadrotor.config import ScenarioOverrides
 from refgov.quadrotor.flat_output import is_spatial
@@ -246,23 +246,26 @@ def test_the_nonlinear_plant_follows_a_climb(climb_run) -> None:  # noqa: ANN001
     err = np.abs(r.altitude[:, 0] - r.vertical[:, 0])
     top = float(np.max(np.abs(r.vertical[:, 1])))
     assert top > 3.0  # the steps are fast: 3 m in 1.9 s
-    # Tilt-compensated thrust makes v_z' = a_z exact: what is left is the hold of the sampled
-    # reference, z_c lagging by v_zc Ts / 2 on average; within 1.2 times that.
+    # The 3-D inner loop realises the vertical channel exactly (v_z' = g w): the rigid body's
+    # altitude is the 3-D design plant's, and it follows z_c within 1.2 v_zc Ts / 2.
+    from refgov.flight.plants.design_3d import DesignPlant3D
+
+    model = simulate(P, r.trajectory, r.s[0], 5.0, plant=DesignPlant3D(P))
+    np.testing.assert_allclose(r.altitude, model.s[:, [8, 9]], rtol=0, atol=1e-6)
     assert err.max() <= 1.2 * top * P.Ts / 2.0, (err.max(), top)
-    np.testing.assert_allclose(r.altitude[-1, 0], r.vertical[-1, 0], rtol=0, atol=1e-3)
     s = climb_run.summary
     assert s["max_altitude_error_m"] == pytest.approx(err.max(), rel=1e-12)
     assert s["rms_altitude_error_m"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-12)
     assert s["min_rotor_thrust_N"] < 0.35 * P.hover_thrust  # the steps reach towards the floor
     assert s["violations"] == 0
-    # the rigid body follows the altitude ungoverned, with the planar design
-    assert s["design_dimension"] == 2 and s["altitude_governed"] is False
+    # the rigid body flies the 3-D design's inner loop (here ungoverned)
+    assert s["design_dimension"] == 3 and s["altitude_governed"] is False and s["inner_loop"] == "3d"
 
 
 def test_a_3d_flight_writes_its_columns_and_figures(climb_run, tmp_path: Path) -> None:  # noqa: ANN001
     write_run(climb_run, tmp_path / "o")
     table = read_csv(tmp_path / "o" / "timeseries.csv")
-    assert tuple(table) == TIMESERIES_COLUMNS + VERTICAL_COLUMNS
+    assert tuple(table) == TIMESERIES_COLUMNS + VERTICAL_COLUMNS + GOVERNED_VERTICAL_COLUMNS  # v_zr, v_zr_nom
     np.testing.assert_allclose(table["z_c"], climb_run.result.vertical[:, 0], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(table["v_z"], climb_run.result.altitude[:, 1], rtol=1e-9, atol=1e-12)
     figures = {p.stem for p in (tmp_path / "o" / "figures").iterdir()}

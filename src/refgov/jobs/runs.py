@@ -220,13 +220,15 @@ def run_scenario(
     # A robust design for the tilt loop holds when the plant flies that loop: both flights do.
     robust_spec = design.robust.spec if design is not None and design.robust is not None else disturbance
     options = plant_options(plant, robust_spec)  # the config's vehicle, governed or not
-    # A 3-D reference on the design plant selects the 3-D design (docs/three-dimensions.md).
-    three_d = plant == "design" and is_spatial(trajectory)
+    # A 3-D reference on the design plant selects the 3-D design (docs/three-dimensions.md); on
+    # the nonlinear plant too, with its 3-D inner loop, where the design covers the flight.
+    three_d = is_spatial(trajectory) and (plant == "design" or rigid_body_3d(
+        plant, params, name, flown_wind, disturbance, design))
     if three_d:
         check_design_3d(name, flown_wind, disturbance, design)
         if governed and getattr(design, "Z", None) is not None and design.Z.reference_index != (3, 7, 11):
             design = None  # a planar design given: the 3-D reference needs the 3-D one
-    build = (lambda w: _design_plant_3d(params, w)) if three_d else (
+    build = (lambda w: _design_plant_3d(params, w, plant)) if three_d else (
         lambda w: make_plant(plant, params, wind=w, **options))
     # Checks that the plant can be built (RotorPy there) and can fly the reference, before flying.
     require_altitude(build(None), trajectory)
@@ -255,7 +257,7 @@ def run_scenario(
         result = fly(policy)
     summary = result.summary_metrics()
     if plant != "design":  # which attitude loop the rigid body flew (plant_options)
-        summary["inner_loop"] = options.get("inner_loop", "paper")
+        summary["inner_loop"] = "3d" if three_d else options.get("inner_loop", "paper")
         if "inner_rate_hz" in options or "inner_dt" in options:  # a design for the sampled loop
             summary["inner_rate_hz"] = options.get("inner_rate_hz") or 1.0 / options["inner_dt"]
     if name in SET_GOVERNORS:
@@ -298,7 +300,22 @@ def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> 
                           f"design, and {why}.")
 
 
-def _design_plant_3d(params: QuadrotorParameters, wind: Any) -> Any:
+def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: Any,
+                  disturbance: Any, design: Any) -> bool:
+    """Whether a 3-D reference on a rigid-body ``plant`` flies the 3-D design with its inner loop
+    (:class:`refgov.flight.plants.nonlinear_3d.NonlinearPlant3D`): on the nonlinear plant, with
+    the paper's governor or none, in still air, nominal, without motor lag (what the 3-D design
+    covers). Otherwise the planar design governs the horizontal part and the altitude is
+    followed ungoverned (docs/three-dimensions.md)."""
+    return (plant == "nonlinear" and governor in ("rg", "none") and wind is None and disturbance is None
+            and getattr(design, "robust", None) is None and params.tau_m is None)
+
+
+def _design_plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "design") -> Any:
+    if plant == "nonlinear":
+        from refgov.flight.plants.nonlinear_3d import NonlinearPlant3D
+
+        return NonlinearPlant3D(params, wind=wind)
     from refgov.flight.plants.design_3d import DesignPlant3D
 
     return DesignPlant3D(params, wind=wind)
