@@ -190,3 +190,28 @@ def test_off_the_3d_designs_cover_the_rigid_body_keeps_the_planar_design() -> No
     run = run_scenario("dive", P, plant="nonlinear", governed=False, wind="constant:0.5,0",
                        overrides=ScenarioOverrides(duration=0.1))
     assert run.summary["design_dimension"] == 2 and run.summary["inner_loop"] == "paper"
+
+
+def test_rotorpy_flies_the_3d_inner_loop_through_its_controller_hook() -> None:
+    """RotorPy (motor lag 5 ms, the wrench held 1 ms) against the rigid body, a gentle climbing
+    circle for 0.3 s: the design states agree within 0.03 (m, m/s, rad, 1) and the rates the
+    motor lag delays (the chains' q, p and w') within 0.1 (measured 0.067, the roll rate at the
+    start), the altitude within 5e-3 m (measured 1.7e-3); the judge reads RotorPy's own Euler angles."""
+    pytest.importorskip("rotorpy")
+    from refgov.flight.plants.quaternions import native_from_quaternion
+    from refgov.flight.plants.rotorpy_3d import RotorPyPlant3D
+    from refgov.jobs.runs import _design_plant_3d
+
+    assert isinstance(_design_plant_3d(P, None, "rotorpy"), RotorPyPlant3D)
+    tr = helix(0.5, 0.8, 0.5, ramp_duration=0.5)
+    s0 = np.r_[tr.flat(0.0).pos, np.zeros(6)]
+    rp = simulate(P, tr, s0, 0.3, plant=RotorPyPlant3D(P))
+    body = simulate(P, tr, s0, 0.3, plant=NonlinearPlant3D(P))
+    assert rp.s.shape == (30, 12) and rp.v.shape == (30, 3)
+    rates = [4, 7, 11]
+    np.testing.assert_allclose(np.delete(rp.s, rates, axis=1), np.delete(body.s, rates, axis=1), rtol=0, atol=0.03)
+    np.testing.assert_allclose(rp.s[:, rates], body.s[:, rates], rtol=0, atol=0.1)
+    np.testing.assert_allclose(rp.altitude[:, 0], body.altitude[:, 0], rtol=0, atol=5e-3)
+    euler = np.array([native_from_quaternion(n[:3], n[3:6], n[6:10], n[10:13])[[7, 6]] for n in rp.native_states])
+    np.testing.assert_allclose(np.column_stack(rp.angles), euler, rtol=0, atol=0)
+    assert rp.record.substeps is not None  # judged at every inner step too

@@ -303,12 +303,13 @@ def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> 
 def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: Any,
                   disturbance: Any, design: Any) -> bool:
     """Whether a 3-D reference on a rigid-body ``plant`` flies the 3-D design with its inner loop
-    (:class:`refgov.flight.plants.nonlinear_3d.NonlinearPlant3D`): on the nonlinear plant, with
-    the paper's governor or none, in still air, nominal, without motor lag (what the 3-D design
-    covers). Otherwise the planar design governs the horizontal part and the altitude is
-    followed ungoverned (docs/three-dimensions.md)."""
-    return (plant == "nonlinear" and governor in ("rg", "none") and wind is None and disturbance is None
-            and getattr(design, "robust", None) is None and params.tau_m is None)
+    (:class:`refgov.flight.plants.nonlinear_3d.NonlinearPlant3D`,
+    :class:`refgov.flight.plants.rotorpy_3d.RotorPyPlant3D`): on the nonlinear and rotorpy
+    plants, with the paper's governor or none, in still air, nominal, without the vehicle's
+    motor lag (what the 3-D design covers). Otherwise the planar design governs the horizontal
+    part and the altitude is followed ungoverned (docs/three-dimensions.md)."""
+    return (plant in ("nonlinear", "rotorpy") and governor in ("rg", "none") and wind is None
+            and disturbance is None and getattr(design, "robust", None) is None and params.tau_m is None)
 
 
 def _design_plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "design") -> Any:
@@ -316,6 +317,10 @@ def _design_plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "desig
         from refgov.flight.plants.nonlinear_3d import NonlinearPlant3D
 
         return NonlinearPlant3D(params, wind=wind)
+    if plant == "rotorpy":
+        from refgov.flight.plants.rotorpy_3d import RotorPyPlant3D
+
+        return RotorPyPlant3D(params, wind=wind)
     from refgov.flight.plants.design_3d import DesignPlant3D
 
     return DesignPlant3D(params, wind=wind)
