@@ -21,6 +21,7 @@ from refgov.quadrotor.config import ScenarioOverrides
 from refgov.quadrotor.design_3d import plant_closed_loop_3d
 from refgov.quadrotor.design_3d_sets import design_envelope_3d
 from refgov.quadrotor.inner_loop_3d import (
+    YAW_ACCEL_MAX,
     InnerLoop3D,
     chain_acceleration,
     chain_state,
@@ -41,13 +42,14 @@ NO_DRAG = dataclasses.replace(P, d_x=0.0, d_y=0.0)
 SMALL = dataclasses.replace(P, beta=0.9, Ts=0.02, tilt_max=math.radians(30.0))
 
 
-def _random_states(n: int, seed: int = 3) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Native states far from hover (yaw, rates, speeds), controller states and references."""
+def _random_states(n: int, seed: int = 3, scale: float = 1.0) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Native states far from hover (yaw, rates, speeds; the rates times ``scale``), controller
+    states and references."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n):
         X = np.concatenate([rng.normal(size=3), 2.0 * rng.normal(size=3), 0.3 * rng.normal(size=3),
-                            rng.normal(size=3)])
+                            scale * rng.normal(size=3)])
         out.append((X, np.array([0.3 * rng.normal(), rng.normal()]), rng.normal(size=3)))
     return out
 
@@ -59,7 +61,8 @@ def _along_flow(f, Y: np.ndarray, Yd: np.ndarray, h: float = 1e-6) -> np.ndarray
 
 @pytest.mark.parametrize("params", [P, AERO, NO_DRAG], ids=["default", "aero-torques", "no-drag"])
 def test_the_chain_law_realises_the_3d_model_exactly(params: QuadrotorParameters) -> None:
-    """Every row of s' = F s + G v, the drag-rotated translation included, along the rigid body."""
+    """Every row of s' = F s + G v, the drag-rotated translation included, along the rigid body
+    (any yaw and rates, aerodynamic torques), and the yaw law."""
     loop = InnerLoop3D(params)
     plant = NonlinearPlant3D(params)
     for X, zeta, v in _random_states(6):
@@ -67,6 +70,21 @@ def test_the_chain_law_realises_the_3d_model_exactly(params: QuadrotorParameters
         Yd = np.concatenate([plant._body.rhs(X, T), loop.zeta_rate(X, zeta, v)])
         ds = _along_flow(lambda Y: chain_state(params, Y[:12], Y[12:]), np.concatenate([X, zeta]), Yd)
         np.testing.assert_allclose(ds, loop.model_rates(chain_state(params, X, zeta), v), rtol=0, atol=1e-6)
+        # the yaw loop holds the Euler yaw, psi'' = -k_psi psi - k_r psi', or r' at its cap
+        psi_ddot = _along_flow(lambda Y: plant._body.rhs(Y, T)[8], X, Yd[:12])
+        if abs(Yd[11]) < YAW_ACCEL_MAX - 1e-9:
+            np.testing.assert_allclose(psi_ddot, -loop.k_psi * X[8] - loop.k_r * Yd[8], rtol=0, atol=1e-6)
+        else:
+            np.testing.assert_allclose(abs(Yd[11]), YAW_ACCEL_MAX, rtol=1e-9, atol=0)
+    if params is P:  # gentle states: the yaw law itself
+        for X, zeta, v in _random_states(4, seed=13, scale=0.1):
+            X[3:9] *= 0.1  # near hover: the chains' q' that the yaw must follow stays small
+            zeta, v = 0.1 * zeta, 0.1 * v
+            T = np.linalg.solve(plant._body._M, loop.wrench(X, zeta, v))
+            Xd = plant._body.rhs(X, T)
+            assert abs(Xd[11]) < YAW_ACCEL_MAX
+            np.testing.assert_allclose(_along_flow(lambda Y: plant._body.rhs(Y, T)[8], X, Xd),
+                                       -loop.k_psi * X[8] - loop.k_r * Xd[8], rtol=0, atol=1e-6)
 
 
 def test_the_chain_coordinates_carry_the_drags_rotation() -> None:

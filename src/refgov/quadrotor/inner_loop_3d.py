@@ -81,7 +81,11 @@ TILT_CEILING: float = math.radians(60.0)
 #: The wall's stiffness and damping, 1/s^2 and 1/s (a double pole at -20 rad/s).
 _WALL_GAINS: tuple[float, float] = (400.0, 40.0)
 #: Yaw-loop gains ``(k_psi, k_r)`` (1/s^2, 1/s): the paper-loop plant's double pole at -4 rad/s.
-YAW_GAINS_3D: tuple[float, float] = (64.0, 16.0)
+YAW_GAINS_3D: tuple[float, float] = (16.0, 8.0)
+#: The largest body yaw acceleration the yaw law asks for, rad/s^2 (J_zz r' = 9e-3 N m, 0.56 N of
+#: rotor imbalance on the default vehicle: holding the Euler yaw through a violent attitude
+#: change would otherwise take the rotors' thrust).
+YAW_ACCEL_MAX: float = 2.0
 #: Positions in the native state ``[x, y, z, v_x, v_y, v_z, phi, theta, psi, p, q, r]``.
 _Z, _VX, _VY, _VZ, _PHI, _THETA, _PSI, _P, _Q, _R = 2, 3, 4, 5, 6, 7, 8, 9, 10, 11
 #: Newton's method of native_from_chain: at most this many steps, to this residual.
@@ -274,6 +278,19 @@ def chain_acceleration(params: QuadrotorParameters, X: np.ndarray, zeta: np.ndar
     return free + jacobian @ omega_dot
 
 
+def _yaw_acceleration(X: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """``psi'' = row . Omega' + free`` and ``psi'`` at native state ``X`` (12,) (ZYX Euler
+    kinematics: ``psi' = (q sin(phi) + r cos(phi)) / cos(theta)``, differentiated once more)."""
+    phi, theta = float(X[_PHI]), float(X[_THETA])
+    pr, q, r = float(X[_P]), float(X[_Q]), float(X[_R])
+    sf, cf, ct, tt = math.sin(phi), math.cos(phi), math.cos(theta), math.tan(theta)
+    psi_dot = (q * sf + r * cf) / ct
+    phi_dot = pr + (q * sf + r * cf) * tt
+    theta_dot = q * cf - r * sf
+    free = (q * cf - r * sf) * phi_dot / ct + psi_dot * tt * theta_dot
+    return np.array([0.0, sf / ct, cf / ct]), free, psi_dot
+
+
 def _tilt_wall(t: np.ndarray, t_dot: np.ndarray, t_ddot: np.ndarray) -> np.ndarray:
     """``t''`` with its outward part capped past :data:`TILT_CEILING`: beyond ``|t| = tan(ceiling)``
     the outward acceleration is at most ``-k (|t| - tan(ceiling)) - d (t' . t/|t|)``."""
@@ -337,13 +354,20 @@ class InnerLoop3D:
         s = np.array([X[0], X[1], X[_VX], chain[0], rate[0], X[_VY], chain[1], rate[1], X[_Z], X[_VZ],
                       w, float(zeta[1])])
         rates = self.model_rates(s, v)
-        r_dot = -self.k_psi * float(X[_PSI]) - self.k_r * float(X[_R])
         G, c0, n_z = _tilt_system(X)
         M = jacobian[:, :2].copy()  # chain'' over (p', q')
         if 1.0 + w < MIN_COLLECTIVE_SHARE:  # no thrust axis to steer: hold the divisor
             M += (MIN_COLLECTIVE_SHARE - (1.0 + w)) * np.array([[1.0], [-1.0]]) * G[:, [1, 0]] / n_z
-        want = np.array([rates[4], rates[7]]) - free - jacobian[:, 2] * r_dot
-        p_dot, q_dot = np.linalg.solve(M, want)
+        want = np.array([rates[4], rates[7]]) - free
+        # The yaw: psi'' = -k_psi psi - k_r psi' (Euler yaw held, so that the body's pitch and roll
+        # are the thrust axis's at zero yaw), solved with the chains; r' within YAW_ACCEL_MAX.
+        row, yaw_free, psi_dot = _yaw_acceleration(X)
+        A = np.vstack([np.column_stack([M, jacobian[:, 2]]), row])
+        b = np.r_[want, -self.k_psi * float(X[_PSI]) - self.k_r * psi_dot - yaw_free]
+        p_dot, q_dot, r_dot = np.linalg.solve(A, b)
+        if abs(r_dot) > YAW_ACCEL_MAX:
+            r_dot = math.copysign(YAW_ACCEL_MAX, r_dot)
+            p_dot, q_dot = np.linalg.solve(M, want - jacobian[:, 2] * r_dot)
         t_ddot = (G @ np.array([q_dot, p_dot]) + c0) / n_z
         walled = _tilt_wall(t, t_dot, t_ddot)
         if walled is not t_ddot:
