@@ -60,16 +60,21 @@ def _along_flow(f, Y: np.ndarray, Yd: np.ndarray, h: float = 1e-6) -> np.ndarray
 
 
 @pytest.mark.parametrize("params", [P, AERO, NO_DRAG], ids=["default", "aero-torques", "no-drag"])
-def test_the_chain_law_realises_the_3d_model_exactly(params: QuadrotorParameters) -> None:
-    """Every row of s' = F s + G v, the drag-rotated translation included, along the rigid body
-    (any yaw and rates, aerodynamic torques), and the yaw law."""
+def test_the_chain_law_realises_the_3d_model_exactly_but_the_drag(params: QuadrotorParameters) -> None:
+    """Along the rigid body (any yaw and rates, aerodynamic torques): every row of s' = F s + G v
+    but the horizontal translation, which differs by translation_residual (0 without drag)."""
     loop = InnerLoop3D(params)
     plant = NonlinearPlant3D(params)
     for X, zeta, v in _random_states(6):
         T = np.linalg.solve(plant._body._M, loop.wrench(X, zeta, v))  # unclipped
         Yd = np.concatenate([plant._body.rhs(X, T), loop.zeta_rate(X, zeta, v)])
-        ds = _along_flow(lambda Y: chain_state(params, Y[:12], Y[12:]), np.concatenate([X, zeta]), Yd)
-        np.testing.assert_allclose(ds, loop.model_rates(chain_state(params, X, zeta), v), rtol=0, atol=1e-6)
+        ds = _along_flow(lambda Y: chain_state(Y[:12], Y[12:]), np.concatenate([X, zeta]), Yd)
+        model = loop.model_rates(chain_state(X, zeta), v)
+        exact = [0, 1, 3, 4, 6, 7, 8, 9, 10, 11]  # positions, chains, altitude, vertical channel
+        np.testing.assert_allclose(ds[exact], model[exact], rtol=0, atol=1e-6)
+        delta = translation_residual(params, X)
+        np.testing.assert_allclose(ds[[2, 5]], model[[2, 5]] + delta, rtol=0, atol=1e-6)
+        assert (np.max(np.abs(delta)) > 1e-3) == (params is not NO_DRAG)
         # the yaw loop holds the Euler yaw, psi'' = -k_psi psi - k_r psi', or r' at its cap
         psi_ddot = _along_flow(lambda Y: plant._body.rhs(Y, T)[8], X, Yd[:12])
         if abs(Yd[11]) < YAW_ACCEL_MAX - 1e-9:
@@ -87,61 +92,73 @@ def test_the_chain_law_realises_the_3d_model_exactly(params: QuadrotorParameters
                                        -loop.k_psi * X[8] - loop.k_r * Xd[8], rtol=0, atol=1e-6)
 
 
-def test_the_chain_coordinates_carry_the_drags_rotation() -> None:
-    for X, zeta, _ in _random_states(3, seed=9):
-        t = np.array([math.tan(X[7]), -math.tan(X[6]) / math.cos(X[7])])  # n_h / n_z at yaw 0
-        X0 = X.copy()
-        X0[8] = 0.0
-        s0 = chain_state(P, X0, zeta)
-        delta = translation_residual(P, X0)
-        assert np.max(np.abs(delta)) > 1e-3  # not 0 here
-        np.testing.assert_allclose(s0[[3, 6]], [(1 + zeta[0]) * t[0] + delta[0] / P.g,
-                                                -((1 + zeta[0]) * t[1] + delta[1] / P.g)], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(chain_state(NO_DRAG, X0, zeta)[[3, 6]], (1 + zeta[0]) * np.array([t[0], -t[1]]),
-                                   rtol=0, atol=1e-12)
-
-
 def test_the_chain_acceleration_is_the_derivative_of_the_chain_rates() -> None:
     loop = InnerLoop3D(AERO)
     plant = NonlinearPlant3D(AERO)
     rng = np.random.default_rng(5)
     for X, zeta, v in _random_states(4, seed=7):
         torques = 0.02 * rng.normal(size=3)  # any torques, not the law's
-        w_ddot = loop.zeta_rate(X, zeta, v)[1]
-        W = np.r_[loop.wrench(X, zeta, v)[0], torques]  # the loop's collective
-        Yd = np.concatenate([plant._body.rhs(X, np.linalg.solve(plant._body._M, W)), [zeta[1], w_ddot]])
-        rates = _along_flow(lambda Y: chain_state(AERO, Y[:12], Y[12:])[[4, 7]], np.concatenate([X, zeta]), Yd)
-        np.testing.assert_allclose(chain_acceleration(AERO, X, zeta, w_ddot, torques), rates, rtol=0, atol=1e-6)
+        W = np.r_[AERO.m * AERO.g, torques]
+        Yd = np.concatenate([plant._body.rhs(X, np.linalg.solve(plant._body._M, W)), [zeta[1], -0.7]])
+        rates = _along_flow(lambda Y: chain_state(Y[:12], Y[12:])[[4, 7]], np.concatenate([X, zeta]), Yd)
+        np.testing.assert_allclose(chain_acceleration(AERO, X, zeta, -0.7, torques), rates, rtol=0, atol=1e-6)
         # with the law's torques it is the model's (u_lon, u_lat)
-        model = loop.model_rates(chain_state(AERO, X, zeta), v)
+        w_ddot = loop.zeta_rate(X, zeta, v)[1]
+        model = loop.model_rates(chain_state(X, zeta), v)
         np.testing.assert_allclose(chain_acceleration(AERO, X, zeta, w_ddot, loop.wrench(X, zeta, v)[1:]),
                                    model[[4, 7]], rtol=0, atol=1e-9)
 
 
 def test_the_chain_state_and_the_attitude_are_one_map() -> None:
     for X, zeta, _ in _random_states(5, seed=11):
-        back, z = native_from_chain(P, chain_state(P, X, zeta), psi=float(X[8]), r=float(X[11]))
-        np.testing.assert_allclose(back, X, rtol=0, atol=1e-10)
+        back, z = native_from_chain(chain_state(X, zeta), psi=float(X[8]), r=float(X[11]))
+        np.testing.assert_allclose(back, X, rtol=0, atol=1e-12)
         np.testing.assert_allclose(z, zeta, rtol=0, atol=1e-15)
     s = np.zeros(12)
     s[10] = -1.0  # 1 + w = 0: no thrust axis
     with pytest.raises(ConfigError, match="1 \\+ w = 0"):
-        native_from_chain(P, s)
+        native_from_chain(s)
 
 
-def test_the_rigid_body_flies_the_3d_model() -> None:
-    """The ungoverned helix stepping onto its circle (pitch to 28 deg, drag, yaw): the engine's
-    states on the rigid body equal the 3-D design plant's to the integrator's tolerance (1e-6;
-    measured 3e-9). The rotor thrusts do not: the body needs other torques than the model's
-    (docs/design-3d.md section 5), and its yaw turns its Euler angles."""
+def test_without_drag_the_rigid_body_flies_the_3d_model() -> None:
+    """Any attitude (the ungoverned helix steps onto its circle at 26 deg): no drag, no
+    mismatch in the state, the engine's states on both plants equal to the integrator's
+    tolerance (1e-6; measured 3e-9). The rotor thrusts are not the model's: the body needs other
+    torques than the paper's (docs/design-3d.md section 5)."""
     tr = helix(1.8, 1.5, 1.0, ramp_duration=0.5)
     s0 = np.r_[tr.flat(0.0).pos, np.zeros(6)]
-    body = simulate(P, tr, s0, 0.6, plant=NonlinearPlant3D(P))
-    model = simulate(P, tr, s0, 0.6, plant=DesignPlant3D(P))
+    body = simulate(NO_DRAG, tr, s0, 0.6, plant=NonlinearPlant3D(NO_DRAG))
+    model = simulate(NO_DRAG, tr, s0, 0.6, plant=DesignPlant3D(NO_DRAG))
     assert np.max(np.abs(body.angles[0])) > math.radians(20.0)
-    assert body.thrusts.min() > 0.0 and body.thrusts.max() < P.T_max  # no clip: nothing left out
+    assert body.thrusts.min() > 0.0 and body.thrusts.max() < NO_DRAG.T_max  # no clip
     np.testing.assert_allclose(body.s, model.s, rtol=0, atol=1e-6)
     assert np.max(np.abs(body.thrusts - model.thrusts)) > 0.1
+
+
+def test_in_still_air_at_small_attitudes_the_design_state_follows_the_linear_model() -> None:
+    """The default vehicle (rotor drag: translation_residual), a gentle climbing circle (pitch
+    3 deg, roll 6 deg): each sample from the plant's own state by the exact hold of
+    plant_closed_loop_3d with the reference flown, within 2.5e-4 (m, m/s, rad, rad/s) per sample
+    (measured 1.5e-4, v_x) and 5e-3 over the 1 s (measured 3.7e-3); the vertical channel, which
+    the drag does not reach, to 1e-8."""
+    tr = helix(0.5, 0.8, 0.5, ramp_duration=0.5)
+    s0 = np.r_[tr.flat(0.0).pos, np.zeros(6)]
+    r = simulate(P, tr, s0, 1.0, plant=NonlinearPlant3D(P))
+    assert 0.005 < np.max(np.abs(r.angles[0])) < math.radians(5.0)  # small, not zero
+    F, G = plant_closed_loop_3d(P)
+    from scipy.linalg import expm
+
+    M = expm(np.block([[F, G], [np.zeros((3, 15))]]) * P.Ts)
+    Phi, Gam = M[:12, :12], M[:12, 12:]
+    one_step = r.s[:-1] @ Phi.T + r.v[:-1] @ Gam.T
+    np.testing.assert_allclose(r.s[1:], one_step, rtol=0, atol=2.5e-4)
+    np.testing.assert_allclose(r.s[1:, 8:], one_step[:, 8:], rtol=0, atol=1e-8)
+    assert np.max(np.abs(r.s[1:, :8] - one_step[:, :8])) > 1e-5  # the drag: not exact
+    s = r.s[0]
+    for k in range(r.samples - 1):
+        s = Phi @ s + Gam @ r.v[k]
+    np.testing.assert_allclose(r.s[-1], s, rtol=0, atol=5e-3)
+    np.testing.assert_allclose(r.s[-1, 8:], s[8:], rtol=0, atol=1e-8)
 
 
 def test_the_plant_reports_the_rigid_bodys_thrusts_and_angles() -> None:

@@ -106,11 +106,11 @@ class NonlinearPlant3D:
         s0 = np.asarray(s0, dtype=float)
         if s0.shape != (N3,):
             raise ConfigError(f"'s0' of the 3-D inner loop must have shape (12,), got {s0.shape}.")
-        X, zeta = native_from_chain(self.params, s0)
+        X, zeta = native_from_chain(s0)
         self._Y = np.concatenate([X, zeta])
         self._t = 0.0
         self._intervals = []
-        return chain_state(self.params, X, zeta)
+        return chain_state(X, zeta)
 
     def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
         """Fly ``Ts`` s with ``v`` (3,) held; return the measured design state (12,)."""
@@ -125,7 +125,7 @@ class NonlinearPlant3D:
         if abs(X[7]) >= math.pi / 2 - 1e-3 or abs(X[6]) >= math.pi / 2 - 1e-3:
             raise RefgovError(f"The nonlinear plant tipped over at t = {self._t:.6g} s (pitch "
                               f"{math.degrees(X[7]):.1f} deg, roll {math.degrees(X[6]):.1f} deg).")
-        return chain_state(self.params, X, self._Y[12:])
+        return chain_state(X, self._Y[12:])
 
     @staticmethod
     def altitude_of(native: np.ndarray) -> np.ndarray:
@@ -150,7 +150,7 @@ class NonlinearPlant3D:
 
         def intersample(frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             Ys, Tc = dense(frac)
-            states = np.array([[chain_state(self.params, Y[:12], Y[12:]) for Y in Yk] for Yk in Ys]).reshape(-1, Ys.shape[1], N3)
+            states = np.array([[chain_state(Y[:12], Y[12:]) for Y in Yk] for Yk in Ys]).reshape(-1, Ys.shape[1], N3)
             return states, Tc
 
         def intersample_excess(frac: np.ndarray) -> float:

@@ -108,13 +108,13 @@ class RotorPyPlant3D(RotorPyPlant):
         s0 = np.asarray(s0, dtype=float)
         if s0.shape != (N3,):
             raise ConfigError(f"'s0' of the 3-D inner loop must have shape (12,), got {s0.shape}.")
-        X, zeta = native_from_chain(self.params, s0)
+        X, zeta = native_from_chain(s0)
         super().reset(np.zeros(8))
         hover = np.sqrt(self.params.hover_thrust / self.k_eta)
         self.state.update(x=X[:3].copy(), v=X[3:6].copy(), q=quaternion_xyzw(X[6], X[7], X[8]),
                           w=X[9:12].copy(), rotor_speeds=np.full(4, hover))
         self.controller.zeta = zeta.copy()
-        return chain_state(self.params, X, zeta)
+        return chain_state(X, zeta)
 
     def design_state(self) -> None:
         """None: the state :meth:`advance` returns is the design's own."""
@@ -123,7 +123,7 @@ class RotorPyPlant3D(RotorPyPlant):
     def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
         """Step RotorPy over ``Ts`` s with ``v`` (3,) held; return the measured design state (12,)."""
         super().advance(v, Ts)
-        return chain_state(self.params, _native12(self.state), self.controller.zeta)
+        return chain_state(_native12(self.state), self.controller.zeta)
 
     def record(self, S: np.ndarray, V: np.ndarray) -> FlightRecord:
         """:meth:`RotorPyPlant.record` (its inner steps in Euler angles) and RotorPy's Euler
