@@ -121,9 +121,9 @@ def test_the_chain_state_and_the_attitude_are_one_map() -> None:
 
 
 def test_without_drag_the_rigid_body_flies_the_3d_model() -> None:
-    """Any attitude (the ungoverned helix steps onto its circle at 26 deg): no drag, no
+    """Any attitude (the ungoverned helix steps onto its circle at 30 deg): no drag, no
     mismatch in the state, the engine's states on both plants equal to the integrator's
-    tolerance (1e-6; measured 3e-9). The rotor thrusts are not the model's: the body needs other
+    tolerance (1e-6; measured 3.5e-9). The rotor thrusts are not the model's: the body needs other
     torques than the paper's (docs/design-3d.md section 5)."""
     tr = helix(1.8, 1.5, 1.0, ramp_duration=0.5)
     s0 = np.r_[tr.flat(0.0).pos, np.zeros(6)]
@@ -139,7 +139,7 @@ def test_in_still_air_at_small_attitudes_the_design_state_follows_the_linear_mod
     """The default vehicle (rotor drag: translation_residual), a gentle climbing circle (pitch
     3 deg, roll 6 deg): each sample from the plant's own state by the exact hold of
     plant_closed_loop_3d with the reference flown, within 2.5e-4 (m, m/s, rad, rad/s) per sample
-    (measured 1.5e-4, v_x) and 5e-3 over the 1 s (measured 3.7e-3); the vertical channel, which
+    (measured 1.5e-4, v_x) and 5e-3 over the 1 s (measured 3.6e-3); the vertical channel, which
     the drag does not reach, to 1e-8."""
     tr = helix(0.5, 0.8, 0.5, ramp_duration=0.5)
     s0 = np.r_[tr.flat(0.0).pos, np.zeros(6)]

@@ -57,7 +57,9 @@ the state is seen and corrected by the governor at the next sample, an error in 
 never is.
 Rotor saturation (the clip to ``[0, T_max]``), ``1 + w`` below :data:`MIN_COLLECTIVE_SHARE`
 (the divisor held there) and a tilt past :data:`TILT_CEILING` (60 deg, a wall the law puts on
-``|t|``) are outside the model too: the governed flights measured reach none of them.
+``|t|``) are outside the model too. Measured, the governed helix and dive reach none of them
+(``1 + w`` at least 0.74 and 0.49, tilt at most 33 deg, no rotor clipped); the level climb
+reaches ``1 + w = 0.19``, where there is no tilt to steer and the held divisor changes nothing.
 """
 
 from __future__ import annotations
@@ -85,7 +87,7 @@ __all__ = [
 
 #: The smallest ``1 + w`` the chain law divides by: below it (a descent accelerating at more than
 #: 0.8 g) the tilt a horizontal acceleration needs grows as ``1 / (1 + w)`` and the law holds the
-#: divisor there (inexact: outside the model; the governed flights measured stay above it).
+#: divisor there (inexact: outside the model; module docstring for what the flights reach).
 MIN_COLLECTIVE_SHARE: float = 0.2
 #: The tilt the loop keeps the body under, rad: a wall on ``|t|`` at ``tan`` of it (what an
 #: autopilot's tilt limit does; PX4's ``MPC_TILTMAX_AIR`` is 45 deg). Past every envelope limit,
