@@ -66,8 +66,8 @@ def test_the_chain_law_realises_the_3d_model_exactly_but_the_drag(params: Quadro
     loop = InnerLoop3D(params)
     plant = NonlinearPlant3D(params)
     for X, zeta, v in _random_states(6):
-        T = np.linalg.solve(plant._body._M, loop.wrench(X, zeta, v))  # unclipped
-        Yd = np.concatenate([plant._body.rhs(X, T), loop.zeta_rate(X, zeta, v)])
+        T = np.linalg.solve(plant.mixer, loop.wrench(X, zeta, v))  # unclipped
+        Yd = np.concatenate([plant.body.rhs(X, T), loop.zeta_rate(X, zeta, v)])
         ds = _along_flow(lambda Y: chain_state(Y[:12], Y[12:]), np.concatenate([X, zeta]), Yd)
         model = loop.model_rates(chain_state(X, zeta), v)
         exact = [0, 1, 3, 4, 6, 7, 8, 9, 10, 11]  # positions, chains, altitude, vertical channel
@@ -76,7 +76,7 @@ def test_the_chain_law_realises_the_3d_model_exactly_but_the_drag(params: Quadro
         np.testing.assert_allclose(ds[[2, 5]], model[[2, 5]] + delta, rtol=0, atol=1e-6)
         assert (np.max(np.abs(delta)) > 1e-3) == (params is not NO_DRAG)
         # the yaw loop holds the Euler yaw, psi'' = -k_psi psi - k_r psi', or r' at its cap
-        psi_ddot = _along_flow(lambda Y: plant._body.rhs(Y, T)[8], X, Yd[:12])
+        psi_ddot = _along_flow(lambda Y: plant.body.rhs(Y, T)[8], X, Yd[:12])
         if abs(Yd[11]) < YAW_ACCEL_MAX - 1e-9:
             np.testing.assert_allclose(psi_ddot, -loop.k_psi * X[8] - loop.k_r * Yd[8], rtol=0, atol=1e-6)
         else:
@@ -85,10 +85,10 @@ def test_the_chain_law_realises_the_3d_model_exactly_but_the_drag(params: Quadro
         for X, zeta, v in _random_states(4, seed=13, scale=0.1):
             X[3:9] *= 0.1  # near hover: the chains' q' that the yaw must follow stays small
             zeta, v = 0.1 * zeta, 0.1 * v
-            T = np.linalg.solve(plant._body._M, loop.wrench(X, zeta, v))
-            Xd = plant._body.rhs(X, T)
+            T = np.linalg.solve(plant.mixer, loop.wrench(X, zeta, v))
+            Xd = plant.body.rhs(X, T)
             assert abs(Xd[11]) < YAW_ACCEL_MAX
-            np.testing.assert_allclose(_along_flow(lambda Y: plant._body.rhs(Y, T)[8], X, Xd),
+            np.testing.assert_allclose(_along_flow(lambda Y: plant.body.rhs(Y, T)[8], X, Xd),
                                        -loop.k_psi * X[8] - loop.k_r * Xd[8], rtol=0, atol=1e-6)
 
 
@@ -99,7 +99,7 @@ def test_the_chain_acceleration_is_the_derivative_of_the_chain_rates() -> None:
     for X, zeta, v in _random_states(4, seed=7):
         torques = 0.02 * rng.normal(size=3)  # any torques, not the law's
         W = np.r_[AERO.m * AERO.g, torques]
-        Yd = np.concatenate([plant._body.rhs(X, np.linalg.solve(plant._body._M, W)), [zeta[1], -0.7]])
+        Yd = np.concatenate([plant.body.rhs(X, np.linalg.solve(plant.mixer, W)), [zeta[1], -0.7]])
         rates = _along_flow(lambda Y: chain_state(Y[:12], Y[12:])[[4, 7]], np.concatenate([X, zeta]), Yd)
         np.testing.assert_allclose(chain_acceleration(AERO, X, zeta, -0.7, torques), rates, rtol=0, atol=1e-6)
         # with the law's torques it is the model's (u_lon, u_lat)
@@ -170,7 +170,7 @@ def test_the_plant_reports_the_rigid_bodys_thrusts_and_angles() -> None:
     np.testing.assert_allclose(np.column_stack(r.angles), X[:, [7, 6]], rtol=0, atol=0)
     assert np.max(np.abs(r.s[:, 3] - X[:, 7])) > 1e-3  # the state's chain coordinate is not the pitch
     wrench = np.array([plant.inner.wrench(Y[:12], Y[12:], v) for Y, v in zip(X, r.v)])
-    np.testing.assert_allclose(r.thrusts, np.linalg.solve(plant._body._M, wrench.T).T, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(r.thrusts, np.linalg.solve(plant.mixer, wrench.T).T, rtol=1e-12, atol=1e-12)
     frac = np.array([0.5])
     Y = np.array([ode(frac * P.Ts).T[0] for _, _, ode in plant._intervals])
     T = np.array([plant.rotor_commands(y, v) for y, v in zip(Y, r.v)])

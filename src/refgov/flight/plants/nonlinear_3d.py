@@ -27,6 +27,7 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from refgov.base.errors import ConfigError, RefgovError
 from refgov.flight.plants.base import FlightRecord
@@ -35,7 +36,7 @@ from refgov.flight.plants.nonlinear import NonlinearPlant
 from refgov.quadrotor.design_3d import N3
 from refgov.quadrotor.inner_loop_3d import InnerLoop3D, chain_state, native_from_chain
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.thrust import envelope_excess
+from refgov.quadrotor.thrust import envelope_excess, mixing_matrix
 
 __all__ = ["NonlinearPlant3D"]
 
@@ -61,6 +62,10 @@ class NonlinearPlant3D:
     layout : StateLayout
         :func:`refgov.flight.plants.design_3d.layout_3d`.
     inner : InnerLoop3D
+    body : NonlinearPlant
+        Whose ``rhs(X, T)`` is the rigid body flown (its own inner loop is not used).
+    mixer : ndarray, shape (4, 4)
+        ``M_eff`` (Eq. 33): the wrench ``[m c, tau]`` of the rotor thrusts.
 
     Raises
     ------
@@ -79,8 +84,10 @@ class NonlinearPlant3D:
         self.wind = None
         self.inner = InnerLoop3D(params)
         self.layout = layout_3d(params)
-        self._body = NonlinearPlant(params, rtol=rtol, atol=atol, method=method)
-        self._Minv = np.linalg.inv(self._body._M)
+        self.body = NonlinearPlant(params)  # its rhs: the rigid body
+        self.rtol, self.atol, self.method = float(rtol), float(atol), str(method)
+        self.mixer = mixing_matrix(params)
+        self._Minv = np.linalg.inv(self.mixer)
         self._Y = np.zeros(14)
         self._t = 0.0
         self._intervals: list[tuple[np.ndarray, np.ndarray, Any]] = []
@@ -93,7 +100,7 @@ class NonlinearPlant3D:
     def rhs(self, Y: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``dY/dt`` (14,): the rigid body under the clipped rotor commands, and ``(w', w'')``."""
         T = np.clip(self.rotor_commands(Y, v), 0.0, self.params.T_max)
-        return np.concatenate([self._body.rhs(Y[:12], T), self.inner.zeta_rate(Y[:12], Y[12:], v)])
+        return np.concatenate([self.body.rhs(Y[:12], T), self.inner.zeta_rate(Y[:12], Y[12:], v)])
 
     # ------------------------------------------------------------------ Plant protocol
     @property
@@ -116,8 +123,11 @@ class NonlinearPlant3D:
         """Fly ``Ts`` s with ``v`` (3,) held; return the measured design state (12,)."""
         v = np.array(v, dtype=float)
         Y0 = self._Y.copy()
-        self._body._t = self._t  # named in an integration failure
-        sol = self._body._integrate(lambda t, Y: self.rhs(Y, v), Y0, Ts)
+        sol = solve_ivp(lambda t, Y: self.rhs(Y, v), (0.0, Ts), Y0, method=self.method, rtol=self.rtol,
+                        atol=self.atol, dense_output=True)
+        if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
+            reason = sol.message if not sol.success else "the state is not finite"
+            raise RefgovError(f"The nonlinear plant's integration failed at t = {self._t:.6g} s ({reason}).")
         self._intervals.append((Y0, v, sol.sol))
         self._Y = np.array(sol.y[:, -1], dtype=float)
         self._t += Ts
