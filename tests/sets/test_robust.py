@@ -464,6 +464,42 @@ def test_sampled_disturbance_contains_every_sampled_disturbance_and_is_tight(cas
     assert np.median(ratios) < 1.03 and np.quantile(ratios, 0.9) < 1.05
 
 
+@pytest.mark.parametrize("case, period", [(0, 0.1), (0, 0.07), (1, 0.2)])
+def test_a_sawtooth_bound_contains_every_disturbance_under_it_and_is_tight(case: int, period: float) -> None:
+    """``|d(s)| <= dbar frac(s / P)``: random and best disturbances under the sawtooth (on a
+    grid of 1999 steps, each value at its step's worst point of the profile) end inside the
+    zonotope, whose support is within a few % of the best's and well inside the constant
+    bound's (whole periods in tau, and a period that does not divide it)."""
+    A, E, dbar, tau = SAMPLED_CASES[case]
+    Z = sampled_disturbance(A, E, dbar, tau, sawtooth=period)
+    flat = sampled_disturbance(A, E, dbar, tau)
+    rng = np.random.default_rng(7 + case)
+    n, m = E.shape
+    steps, trials = 1999, 40
+    h = tau / steps
+    mid = (np.arange(steps) + 0.5) * h
+    # The profile's value at each step's midpoint: a piecewise-constant d under the sawtooth
+    # (up to the step's O(h) slope, far below the tolerances below).
+    phi = np.mod(mid, period) / period
+    u = rng.uniform(-1, 1, size=(trials, steps, m))
+    values = np.where(np.arange(trials)[:, None, None] % 2 == 1, np.sign(u), u) * dbar * phi[None, :, None]
+    ends = exact_responses(A, E, tau, values)
+    directions = rng.standard_normal((60, n))
+    support = Z.support(directions)
+    assert np.all(directions @ ends.T <= support[:, None] + 1e-12)
+    step = scipy.linalg.expm(A * h)
+    kernels = [scipy.linalg.expm(A * (tau - mid[-1])) @ E]
+    for _ in range(steps - 1):
+        kernels.append(step @ kernels[-1])
+    kernels = np.array(kernels[::-1])
+    best_values = np.sign(np.einsum("ci,kil->ckl", directions, kernels)) * dbar * phi[None, :, None]
+    best = np.einsum("ci,ci->c", directions, exact_responses(A, E, tau, best_values))
+    assert np.all(best <= support + 1e-9)
+    ratios = support / best
+    assert np.median(ratios) < 1.03 and np.quantile(ratios, 0.9) < 1.06, ratios
+    assert np.all(support <= 0.7 * flat.support(directions))  # about half of the constant bound's
+
+
 def test_sampled_disturbance_pieces_rule_and_structure() -> None:
     A, E, dbar, tau = SAMPLED_CASES[0]
     Z = sampled_disturbance(A, E, dbar, tau)
@@ -503,6 +539,8 @@ def test_sampled_disturbance_bad_input(args) -> None:  # noqa: ANN001
         sampled_disturbance(*args)
     with pytest.raises(ConfigError):
         sampled_disturbance(np.eye(2), np.ones((2, 1)), 1.0, 0.1, pieces=0)
+    with pytest.raises(ConfigError):
+        sampled_disturbance(np.eye(2), np.ones((2, 1)), 1.0, 0.1, sawtooth=0.0)
 
 
 @pytest.mark.parametrize("seed", range(3))

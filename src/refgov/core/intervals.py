@@ -109,6 +109,8 @@ class Interval:
 
     # -- arithmetic --------------------------------------------------------------------------
     def __add__(self, other: Operand) -> Interval:
+        if _foreign(other):
+            return NotImplemented
         o = as_interval(other)
         return Interval(_down(self.lo + o.lo), _up(self.hi + o.hi))
 
@@ -118,6 +120,8 @@ class Interval:
         return Interval(-self.hi, -self.lo)
 
     def __sub__(self, other: Operand) -> Interval:
+        if _foreign(other):
+            return NotImplemented
         o = as_interval(other)
         return Interval(_down(self.lo - o.hi), _up(self.hi - o.lo))
 
@@ -125,6 +129,8 @@ class Interval:
         return as_interval(other) - self
 
     def __mul__(self, other: Operand) -> Interval:
+        if _foreign(other):
+            return NotImplemented
         o = as_interval(other)
         products = np.stack(np.broadcast_arrays(self.lo * o.lo, self.lo * o.hi,
                                                 self.hi * o.lo, self.hi * o.hi))
@@ -133,6 +139,8 @@ class Interval:
     __rmul__ = __mul__
 
     def __truediv__(self, other: Operand) -> Interval:
+        if _foreign(other):
+            return NotImplemented
         o = as_interval(other)
         if np.any((o.lo <= 0.0) & (o.hi >= 0.0)):
             raise ConfigError("interval division by an interval that contains 0")
@@ -178,6 +186,12 @@ class Interval:
 
 
 Operand = Union[Interval, float, int, np.ndarray]
+
+
+def _foreign(x: object) -> bool:
+    """An operand that is neither an interval nor a number or array (e.g. a
+    :class:`refgov.core.interval_jets.Jet`): the interval defers to its reflected operation."""
+    return not isinstance(x, (Interval, int, float, np.ndarray, np.generic))
 
 
 def as_interval(x: Operand) -> Interval:

@@ -32,6 +32,7 @@ read top to bottom.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, fields
 from typing import Any
@@ -561,6 +562,29 @@ def _reachable(A: NDArray[np.float64], start: NDArray[np.bool_]) -> NDArray[np.b
         reach = grown
 
 
+def _piece_weights(tau: float, N: int, sawtooth: float | None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per piece (in :func:`sampled_disturbance`'s order: piece ``j`` is ``s`` in ``[tau - (j +
+    1) h, tau - j h]``) the mean and the sup of the bound's profile ``phi`` (1 and 1 without a
+    sawtooth); rounded up, so the weights never undercut the exact ones."""
+    if sawtooth is None:
+        return np.ones(N), np.ones(N)
+    P = float(sawtooth)
+    h = tau / N
+
+    def integral(x: float) -> float:  # int_0^x frac(s / P) ds
+        k, r = divmod(x, P)
+        return P * k / 2.0 + r * r / (2.0 * P)
+
+    mean, peak = np.empty(N), np.empty(N)
+    for j in range(N):
+        a, b = tau - (j + 1) * h, tau - j * h
+        mean[j] = (integral(b) - integral(a)) / h
+        # A piece that holds (or ends at) a restart has phi -> 1 just before it.
+        peak[j] = 1.0 if math.floor(b / P) > math.floor(a / P) else (b % P) / P
+    grow = 1.0 + 1e-9  # the float rounding of the integrals above, with a wide margin
+    return np.minimum(mean * grow + 1e-12, 1.0), peak
+
+
 def sampled_disturbance(
     A_c: ArrayLike,
     E_c: ArrayLike,
@@ -568,6 +592,7 @@ def sampled_disturbance(
     tau: float,
     *,
     pieces: int | None = None,
+    sawtooth: float | None = None,
 ) -> Zonotope:
     """Rigorous outer zonotope of what a bounded disturbance does over one sample period.
 
@@ -606,6 +631,13 @@ def sampled_disturbance(
     coordinate reached only through others, such as an angle driven by its rate, moves little.)
     Coordinates outside every ``R_l`` are exactly 0 and their entries are set to 0.
 
+    **A sawtooth bound** (``sawtooth = P``): ``|d_l(s)| <= dbar_l phi(s)`` with ``phi(s) =
+    frac(s / P)``, a disturbance that restarts from 0 every ``P`` s (the error of an inner loop
+    sampled every ``P`` s, exact at its samples, which grows at most linearly in between). Then
+    ``|theta| <= mean of phi over the piece`` (computed exactly from ``phi``'s integral) and the
+    remainder uses ``sup phi`` over the piece (1 if it holds a restart): the same argument,
+    with the piece's own bounds.
+
     **Pieces.** Unless ``pieces`` is given, ``N`` starts at 8 and grows (the box shrinks about
     like ``1/N``) until every coordinate's box half-width is at most ``SAMPLED_REMAINDER_RTOL``
     (1 %) of the main term's half-width there (coordinates whose main term is 0 are not
@@ -625,6 +657,8 @@ def sampled_disturbance(
         Sample period, s (``> 0``).
     pieces : int, optional
         Number of pieces ``N >= 1`` (default: the rule above).
+    sawtooth : float, optional
+        The period ``P`` of a sawtooth bound (above), s; default: the constant bound ``dbar``.
 
     Returns
     -------
@@ -662,6 +696,8 @@ def sampled_disturbance(
     tau = float(tau)
     if pieces is not None and (int(pieces) != pieces or int(pieces) < 1):
         raise ConfigError(f"pieces must be an integer >= 1, got {pieces!r}")
+    if sawtooth is not None and not (np.isfinite(sawtooth) and float(sawtooth) > 0.0):
+        raise ConfigError(f"the sawtooth period must be positive and finite, got {sawtooth!r}")
     active = np.flatnonzero((bound > 0.0) & np.any(E != 0.0, axis=0))
     if active.size == 0:
         return Zonotope.origin(n)
@@ -680,10 +716,11 @@ def sampled_disturbance(
         gens = np.empty((N, n, E.shape[1]))
         box = np.zeros(n)
         local = bound_up(np.exp(np.array(growth_norms) * (h / 2.0)))  # e^(||A_RR|| h/2) per channel
+        mean, peak = _piece_weights(tau, N, sawtooth)
         for j in range(N):
-            gens[j] = X
+            gens[j] = X * mean[j]
             L = np.abs(matmul(A, X)) + (h / 2.0) * second_rows * local * row_norms(X.T)
-            box += matmul(np.where(mask, L, 0.0), bound) * (h * h / 4.0)
+            box += matmul(np.where(mask, L, 0.0), bound) * (h * h / 4.0 * peak[j])
             X = np.where(mask, matmul(step, X), 0.0)
         gens *= (h * bound)[None, None, :]
         return gens.transpose(1, 0, 2).reshape(n, N * E.shape[1]), box
