@@ -22,7 +22,7 @@ from refgov.quadrotor.robust import compute_robust_design
 from refgov.quadrotor.robust_tilt import design_lag, tilt_gains
 from refgov.quadrotor.thrust import torque_bounds
 from refgov.quadrotor.tilt_loop import held_torque_jerk, tilt_acceleration, tilt_design_state
-from refgov.quadrotor.tilt_mismatch import body_accel_bound, torque_accel_bound
+from refgov.quadrotor.tilt_mismatch import body_accel_bound, held_jerk_rate, tilt_bounds, torque_accel_bound
 
 TAU = 0.005
 #: A vehicle with J_xx != J_yy != J_zz, so that the gyroscopic terms are not zero.
@@ -223,16 +223,13 @@ def test_collective_lag_error_bounds_a_flight_of_the_lagged_rigid_body() -> None
     assert bound.yaw_lead > 0.0
 
 
-def test_a_lag_design_is_the_tilt_loops_and_refuses_a_sampled_loop() -> None:
+def test_a_lag_design_is_the_tilt_loops() -> None:
     lagged = QuadrotorParameters(tau_m=TAU)
     tilt = DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="nonlinear", inner_loop="tilt",
                            rate_max_deg_s=75.0, speed_max_mps=3.0)
     assert design_lag(lagged, tilt) == TAU
     assert design_lag(QuadrotorParameters(), tilt) is None
     assert design_lag(lagged, DisturbanceSpec(wind_max=(1.0, 1.0))) is None
-    sampled = dataclasses.replace(tilt, inner_rate_hz=1000.0)
-    with pytest.raises(ConfigError, match="motor lag"):
-        compute_robust_design(lagged, sampled)
 
 
 @pytest.mark.parametrize("lag", [None, TAU])
@@ -323,3 +320,206 @@ def test_rotorpy_leads_its_motors_and_reports_the_lag_states_from_its_rotor_spee
     ideal = RotorPyPlant(QuadrotorParameters(), inner_loop="tilt")
     ideal.reset(np.zeros(8))
     assert ideal.design_state().shape == (8,)  # no tau_m on the vehicle: no lag states, no leads
+
+
+def _rotation_rhs(p: QuadrotorParameters, X: np.ndarray, torques: np.ndarray, r_dot: float) -> np.ndarray:
+    """The attitude part of the rigid body's flow (Euler kinematics, Euler's equation for p, q)."""
+    phi, th, _, pr, q, r = X[6:12]
+    d = np.zeros(12)
+    d[6] = pr + (q * math.sin(phi) + r * math.cos(phi)) * math.tan(th)
+    d[7] = q * math.cos(phi) - r * math.sin(phi)
+    d[8] = (q * math.sin(phi) + r * math.cos(phi)) / math.cos(th)
+    d[9] = (torques[0] - q * r * (p.J_zz - p.J_yy)) / p.J_xx
+    d[10] = (torques[1] - r * pr * (p.J_xx - p.J_zz)) / p.J_yy
+    d[11] = r_dot
+    return d
+
+
+@pytest.mark.parametrize("inertia", [{}, ANISOTROPIC])
+def test_held_jerk_rate_bounds_how_fast_the_held_torque_jerk_moves_along_the_rigid_body(inertia) -> None:  # noqa: ANN001
+    """States inside the region (corners often), torques and yaw acceleration moving: the rate of
+    ``rho`` (central differences along the flow) never exceeds the derived bound where ``t''``,
+    its rate and ``r''`` are within what the bound assumes, and reaches a part of it."""
+    p = QuadrotorParameters(**inertia)
+    fb = tilt_bounds(p, math.radians(75.0), (1.0, 1.0), (3.0, 3.0), tilt_gains())
+    reg = fb.region
+    accel, accel_rate, yaw_jerk = 100.0, 3000.0, 200.0
+    bound = np.array(held_jerk_rate(p, reg, accel, accel_rate, fb.yaw_accel, yaw_jerk))
+    rng = np.random.default_rng(23)
+    worst, checked, eps = np.zeros(2), 0, 1e-6
+    for k in range(3000):
+        pick = (lambda b: math.copysign(b, rng.uniform(-1, 1)) * (1.0 if rng.random() < 0.7 else rng.random())) \
+            if k % 2 == 0 else (lambda b: rng.uniform(-b, b))  # noqa: E731
+        X = np.zeros(12)
+        X[6:12] = [pick(reg.phi), pick(reg.theta), pick(reg.psi), pick(reg.rate), pick(reg.rate), pick(reg.r)]
+        torques = rng.uniform(-1.0, 1.0, 2) * 0.2
+        torque_rate = rng.uniform(-1.0, 1.0, 2) * 6.0
+        r_dot, r_ddot = pick(fb.yaw_accel), pick(yaw_jerk)
+
+        def along(s: float) -> tuple[np.ndarray, np.ndarray, float]:
+            return (X + s * _rotation_rhs(p, X, torques, r_dot), torques + s * torque_rate, r_dot + s * r_ddot)
+
+        if np.max(np.abs(tilt_acceleration(p, X, torques))) > accel:
+            continue
+        plus, minus = along(eps), along(-eps)
+        a_rate = (tilt_acceleration(p, *plus[:2]) - tilt_acceleration(p, *minus[:2])) / (2 * eps)
+        if np.max(np.abs(a_rate)) > accel_rate:
+            continue
+        fd = (held_torque_jerk(p, *plus) - held_torque_jerk(p, *minus)) / (2 * eps)
+        worst = np.maximum(worst, np.abs(fd))
+        checked += 1
+    assert checked > 1000, checked
+    assert np.all(worst <= bound), (worst, bound)
+    assert np.min(worst / bound) > 0.1, (worst, bound)  # measured 0.19-0.23
+
+
+@pytest.mark.parametrize("inertia", [{}, ANISOTROPIC])
+def test_a_sampled_lagged_hold_obeys_the_lag_channels_equation_term_by_term(inertia) -> None:  # noqa: ANN001
+    """One inner period of the lagged rigid body with the tilt law's command held (integrated
+    to 1e-11): at the sample the command is the lead, ``Phi(x_j, tau_c) = u_j - tau_m rho_j``;
+    within it ``a' = (u - a) / tau_m + [u_j - u + Phi(x, tau_c) - Phi(x_j, tau_c)] / tau_m +
+    [rho - rho_j]`` (robust_tilt._sampled_lag_terms), whose brackets the design bounds by ``h (U +
+    D_c) / tau_m + h sup |rho'|``."""
+    from scipy.integrate import solve_ivp
+
+    p = QuadrotorParameters(tau_m=TAU, **inertia)
+    plant = NonlinearPlant(p, inner_loop="tilt", inner_rate_hz=1000.0)
+    rng = np.random.default_rng(5)
+    M = plant._M
+    h = 1e-3
+    for _ in range(6):
+        X = _random_state(rng) * np.r_[np.zeros(3), np.ones(3), np.full(3, 0.8), np.full(3, 0.6)]
+        T_a = p.hover_thrust + rng.uniform(-0.3, 0.3, 4)
+        v = rng.uniform(-2.0, 2.0, 2)
+        T_c = plant._Minv @ plant.commanded_wrench(X, v, T_a)
+        tau_c = (M @ T_c)[1:3]
+        r_dot0 = plant.rhs(X, T_a)[11]
+        rho_j = held_torque_jerk(p, X, (M @ T_a)[1:3], r_dot0)
+        u_j = _law(p, X, v)
+        np.testing.assert_allclose(tilt_acceleration(p, X, tau_c), u_j - TAU * rho_j, rtol=1e-9, atol=1e-9)
+
+        def flow(t: float, Y: np.ndarray) -> np.ndarray:
+            return np.concatenate([plant.rhs(Y[:12], Y[12:]), (T_c - Y[12:]) / TAU])
+
+        sol = solve_ivp(flow, (0.0, h), np.concatenate([X, T_a]), rtol=1e-11, atol=1e-12, dense_output=True)
+
+        def lag_state(s: float) -> np.ndarray:
+            Y = sol.sol(s)
+            return tilt_acceleration(p, Y[:12], (M @ Y[12:])[1:3])
+
+        for s in np.linspace(0.1, 1.0, 4) * h:
+            Y = sol.sol(s)
+            Xs, tau_a = Y[:12], (M @ Y[12:])[1:3]
+            a = lag_state(s)
+            a_dot = (lag_state(s + 1e-7) - lag_state(s - 1e-7)) / 2e-7
+            u = _law(p, Xs, v)
+            rho = held_torque_jerk(p, Xs, tau_a, plant.rhs(Xs, Y[12:])[11])
+            held = tilt_acceleration(p, Xs, tau_c) - tilt_acceleration(p, X, tau_c)
+            predicted = (u - a) / TAU + (u_j - u + held) / TAU + (rho - rho_j)
+            np.testing.assert_allclose(a_dot, predicted, rtol=1e-5, atol=0.5)
+
+
+def test_a_led_rotor_speed_lag_is_a_thrust_lag_plus_a_sawtooth_residual() -> None:
+    """RotorPy's motors (``omega' = (omega_c - omega) / tau``, ``T = k omega^2``) with the speed
+    lead ``omega_c = (omega_j^2 + T* / k) / (2 omega_j)`` held over a period: ``T'`` against the
+    thrust lag ``(T* - T) / tau`` is ``k Delta^2 (1 - e^(-2 s / tau)) / tau`` exactly, within
+    ``[0, s (T* - T_j)^2 / (2 F tau^2)]``; the command's thrust exceeds ``T*`` by at most ``(T* -
+    T_j)^2 / (4 F)``; the speed never falls below ``sqrt(F / k)`` (motor_lag.rotor_speed_terms)."""
+    rng = np.random.default_rng(9)
+    k, tau, F, h = 5.57e-6, TAU, 0.4, 1e-3
+    T_j = rng.uniform(F, 4.5, 500)
+    T_star = rng.uniform(F, 4.5, 500)
+    w_j = np.sqrt(T_j / k)
+    w_c = (w_j * w_j + T_star / k) / (2.0 * w_j)
+    delta = w_c - w_j
+    gap2 = (T_star - T_j) ** 2
+    assert np.all(k * w_c ** 2 - T_star <= gap2 / (4.0 * F) * (1 + 1e-9) + 1e-12)
+    np.testing.assert_allclose(k * w_c ** 2 - T_star, k * delta ** 2, rtol=1e-9, atol=1e-12)
+    for s_ in np.linspace(0.0, h, 6):
+        w = w_c + (w_j - w_c) * math.exp(-s_ / tau)  # the held command's exact response
+        T = k * w * w
+        residual = 2.0 * k * w * (w_c - w) / tau - (T_star - T) / tau
+        np.testing.assert_allclose(residual, k * delta ** 2 * (1.0 - math.exp(-2.0 * s_ / tau)) / tau,
+                                   rtol=1e-7, atol=1e-6)
+        assert np.all(residual >= -1e-6)
+        assert np.all(residual <= s_ * gap2 / (2.0 * F * tau * tau) * (1 + 1e-9) + 1e-6)
+        assert np.all(w >= math.sqrt(F / k) * (1 - 1e-12))
+    # Unled (RotorPy converting T* itself), the residual is one-signed the other way and much larger.
+    unled = -(np.sqrt(T_star) - np.sqrt(T_j)) ** 2 / tau
+    led_peak = k * delta ** 2 * (1.0 - math.exp(-2.0 * h / tau)) / tau
+    assert np.all(unled <= 0.0) and np.median(led_peak / np.maximum(-unled, 1e-300)) < 0.5
+
+
+def test_rotorpys_speed_lead_commands_the_speeds_and_its_motors_follow_them() -> None:
+    pytest.importorskip("rotorpy")
+    from refgov.flight.plants.rotorpy_plant import RotorPyPlant
+
+    p = QuadrotorParameters(tau_m=TAU)
+    plant = RotorPyPlant(p, inner_loop="tilt", speed_lead=True)
+    plant.reset(np.zeros(8))
+    plant.controller.v = np.array([1.0, 0.0])
+    state = {key: np.copy(value) for key, value in plant.state.items()}
+    control = plant.controller.update(0.0, state)
+    W = np.concatenate(([control["cmd_thrust"]], control["cmd_moment"]))
+    w_j = state["rotor_speeds"]
+    T_star = plant.vehicle.TM_to_f @ W
+    np.testing.assert_allclose(control["cmd_motor_speeds"], (w_j ** 2 + T_star / plant.k_eta) / (2 * w_j), rtol=1e-12)
+    np.testing.assert_allclose(plant.commanded_thrusts(control), plant.k_eta * control["cmd_motor_speeds"] ** 2,
+                               rtol=1e-12)
+    after = plant.vehicle.step(state, control, plant.inner_dt)
+    expected = control["cmd_motor_speeds"] + (w_j - control["cmd_motor_speeds"]) * math.exp(-plant.inner_dt / TAU)
+    np.testing.assert_allclose(after["rotor_speeds"], expected, rtol=1e-6)
+    with pytest.raises(ConfigError, match="speed_lead"):
+        RotorPyPlant(QuadrotorParameters(), inner_loop="tilt", speed_lead=True)
+
+
+@pytest.mark.parametrize("inertia", [{}, ANISOTROPIC])
+def test_rotor_speed_terms_bound_what_the_one_signed_residuals_do_to_the_lag_states(inertia) -> None:  # noqa: ANN001
+    """Residuals ``r_i`` in ``[0, thrust_rate_i]`` (vertices and random), at states across the
+    region: the lag states' rate moves by ``Phi(x, tau + (M r)_(1,2)) - Phi(x, tau)`` (``Phi``
+    affine in the torques), the collective's by ``sum r / m`` and the yaw torque's by ``(M
+    r)_3``: within the bound (the collective's and yaw's, times ``tau_m``), and near it."""
+    from refgov.quadrotor.motor_lag import rotor_speed_terms
+    from refgov.quadrotor.thrust import mixing_matrix
+
+    p = QuadrotorParameters(tau_m=TAU, **inertia)
+    fb = tilt_bounds(p, math.radians(60.0), (0.5, 0.5), (3.0, 3.0), tilt_gains())
+    reg = fb.region
+    errors = lag_errors(p, reg, tilt_gains(), TAU, (5.0, 5.0), fb.yaw_accel, 50.0, hold=1e-3)
+    floor = 0.5 * p.hover_thrust
+    terms = rotor_speed_terms(p, reg, TAU, 1e-3, floor, (25.2, 25.2), (1400.0, 1400.0), errors, 2.0,
+                              errors.collective)
+    assert np.all(terms.thrust_rate > 0.0)
+    np.testing.assert_allclose(terms.command_excess, terms.thrust_gap ** 2 / (4 * floor), rtol=1e-12)
+    np.testing.assert_allclose(terms.thrust_rate, 1e-3 * terms.thrust_gap ** 2 / (2 * floor * TAU ** 2), rtol=1e-12)
+    M = mixing_matrix(p)
+    rng = np.random.default_rng(4)
+    worst = np.zeros(3)
+    for k in range(3000):
+        X = np.zeros(12)
+        X[6:12] = [rng.uniform(-reg.phi, reg.phi), rng.uniform(-reg.theta, reg.theta),
+                   rng.uniform(-reg.psi, reg.psi), *rng.uniform(-reg.rate, reg.rate, 2), rng.uniform(-reg.r, reg.r)]
+        torques = rng.uniform(-0.2, 0.2, 2)
+        signs = rng.integers(0, 2, 4) if k % 2 else rng.random(4)
+        W = M @ (terms.thrust_rate * signs)
+        dt2 = tilt_acceleration(p, X, torques + W[1:3]) - tilt_acceleration(p, X, torques)
+        worst = np.maximum(worst, [np.max(np.abs(dt2)), abs(W[0]) / p.m * TAU, abs(W[3]) / p.J_zz * TAU])
+    bound = np.array([terms.lag_channel, terms.collective, terms.yaw_error])
+    assert np.all(worst <= bound * (1 + 1e-9)), (worst, bound)
+    assert np.all(worst >= 0.5 * bound), (worst, bound)
+
+
+def test_the_rotorpy_mismatch_is_the_sampled_lagged_tilt_loop_and_rotorpy_leads_its_speeds() -> None:
+    from refgov.flight.plants import plant_options
+
+    spec = DisturbanceSpec(wind_max=(0.5, 0.5), model_mismatch="rotorpy", rate_max_deg_s=60.0, speed_max_mps=3.0)
+    assert (spec.inner_loop, spec.inner_rate_hz) == ("tilt", 1000.0)  # the wrapper's 1 ms controller
+    assert "model_mismatch = rotorpy" in spec.describe()
+    assert plant_options("rotorpy", spec) == {"inner_loop": "tilt", "inner_dt": 1e-3, "speed_lead": True}
+    assert plant_options("nonlinear", spec) == {"inner_loop": "tilt", "inner_rate_hz": 1000.0}
+    nonlinear = dataclasses.replace(spec, model_mismatch="nonlinear")
+    assert "speed_lead" not in plant_options("rotorpy", nonlinear)
+    with pytest.raises(ConfigError, match="tau_m"):  # RotorPy's motors need the vehicle's time constant
+        compute_robust_design(QuadrotorParameters(), spec)
+    with pytest.raises(ConfigError, match="model_mismatch"):
+        DisturbanceSpec(model_mismatch="rotorpi")

@@ -117,11 +117,12 @@ class ThrustLaw(str, Enum):
 
 
 class MismatchModel(str, Enum):
-    """What a robust design bounds besides the wind: nothing, or the full rigid body's difference
-    from the design model."""
+    """What a robust design bounds besides the wind: nothing, the full rigid body's difference
+    from the design model, or that and RotorPy's vehicle (its rotor-speed lag and 1 kHz loop)."""
 
     none = "none"
     nonlinear = "nonlinear"
+    rotorpy = "rotorpy"
 
 
 class InnerLoopLaw(str, Enum):

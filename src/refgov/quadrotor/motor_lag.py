@@ -51,11 +51,20 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from refgov.base.errors import ConfigError
+from refgov.core.reproducible import solve
 from refgov.quadrotor.mismatch import InnerLoopGains, MismatchRegion, vertical_wind_bound
 from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.thrust import mixing_matrix
+from refgov.quadrotor.tilt_mismatch import held_jerk_rate, held_torque_drift
 
-__all__ = ["LagErrors", "lag_errors"]
+__all__ = ["LagErrors", "RotorSpeedTerms", "SampledLagTerms", "lag_errors", "rotor_speed_terms",
+           "sampled_lag_terms"]
+
+#: Rounds of the sampled lag terms' fixed points.
+ROUNDS = 12
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,16 +77,24 @@ class LagErrors:
         ``sup |c_a - c_c|``, m/s^2 (applied minus commanded collective over the mass).
     yaw_lead : float
         ``sup |tau_m tau_3d'| / J_zz``: the yaw lead's share of the commanded yaw torque, rad/s^2.
+    heading_rate : float
+        ``sup |psi'|``, rad/s.
     """
 
     collective: float
     yaw_lead: float
+    heading_rate: float = 0.0
 
 
 def lag_errors(params: QuadrotorParameters, region: MismatchRegion, gains: InnerLoopGains,
                tau_m: float, horizontal_rates: tuple[float, float], yaw_accel: float,
-               body_accel: float) -> LagErrors:
+               body_accel: float, hold: float = 0.0) -> LagErrors:
     """Bound the collective's lag error and the yaw lead (module docstring).
+
+    With a sampled loop (``hold = h``, its commands held between its samples) the collective's
+    bound is ``(tau_m + h) sup |c_c'|``: the applied collective follows the held ``c_j``, so ``e
+    = c_a - c_c`` has ``e' = -e / tau_m + (c_j - c_c) / tau_m - c_c'`` with ``|c_j - c_c| <= h
+    sup |c_c'|``, and ``e(0) = 0``.
 
     Parameters
     ----------
@@ -94,6 +111,8 @@ def lag_errors(params: QuadrotorParameters, region: MismatchRegion, gains: Inner
         Bound of ``|r'|``, rad/s^2.
     body_accel : float
         Bound of ``|(q', p')|_2``, rad/s^2.
+    hold : float
+        The inner loop's period when it is sampled, s (0: continuous).
 
     Returns
     -------
@@ -116,12 +135,242 @@ def lag_errors(params: QuadrotorParameters, region: MismatchRegion, gains: Inner
     c_max = (p.g + d * s * speed + region.az) / n
     known = (d * ((1.0 + s) * omega * speed + s * accel) + gains.k_z * region.vz
              + gains.k_vz * vz_rate) / n + c_max * s * pq / n
-    gain = tau_m * (gains.k_vz + d * s) / n
+    lagged = tau_m + float(hold)
+    gain = lagged * (gains.k_vz + d * s) / n
     if gain >= 1.0:
         raise ConfigError(f"the motor lag tau_m = {tau_m:g} s is too slow for the altitude loop's bound "
-                          f"(tau_m (k_vz + d sin) / n_z = {gain:.3g} >= 1)")
-    e_c = tau_m * known / (1.0 - gain)
+                          f"((tau_m + h) (k_vz + d sin) / n_z = {gain:.3g} >= 1)")
+    e_c = lagged * known / (1.0 - gain)
     psi_rate = (min(region.coning, region.rate * math.sin(region.phi)) + region.r) / math.cos(region.theta)
     yaw_cmd_rate = (gains.k_psi * psi_rate + gains.k_r * yaw_accel
                     + 2.0 * pq * body_accel * abs(p.J_yy - p.J_xx) / p.J_zz)
-    return LagErrors(collective=float(e_c), yaw_lead=float(tau_m * yaw_cmd_rate))
+    return LagErrors(collective=float(e_c), yaw_lead=float(tau_m * yaw_cmd_rate), heading_rate=float(psi_rate))
+
+
+@dataclasses.dataclass(frozen=True)
+class SampledLagTerms:
+    """What a sampled loop adds to the lagged design (:func:`sampled_lag_terms`).
+
+    Attributes
+    ----------
+    lag_channel : (float, float)
+        Sup of the lag channels' disturbance (lon, lat), rad/s^3: 0 at the loop's samples,
+        at most linear in between (a sawtooth).
+    yaw_error : float
+        Sup of the yaw torque's error over ``J_zz``, rad/s^2.
+    gap : (float, float)
+        Sup of ``|u(z) - a|`` per axis, rad/s^2.
+    drift : (float, float)
+        ``D_c``: the drift of ``t''`` with the commanded torques held, rad/s^3.
+    lag_rate : float
+        Sup of ``|a'|``, rad/s^3.
+    """
+
+    lag_channel: tuple[float, float]
+    yaw_error: float
+    gap: tuple[float, float]
+    drift: tuple[float, float]
+    lag_rate: float
+
+
+def sampled_lag_terms(params: QuadrotorParameters, region: MismatchRegion, law_rates: tuple[float, float],
+                      spread: tuple[float, float], tau_m: float, period: float, accel: float,
+                      lag_rate: float, rho: tuple[float, float], errors: LagErrors,
+                      gains: InnerLoopGains, yaw_accel: float, yaw_error: float) -> SampledLagTerms:
+    """A sampled loop with motor lag: the lag channels' disturbance and the yaw torque's error.
+
+    At its samples ``t_j`` (period ``h``) the law asks for ``Phi(x_j, tau_c) = u(z_j) - tau_m
+    rho(x_j)`` (``Phi`` the ``t''`` that torques give, affine in them) and holds ``tau_c``. With
+    the torques' lag, ``a = Phi(x, tau_a)`` obeys ``a' = rho(x) + (Phi(x, tau_c) - a) / tau_m``
+    (module docstring), so between samples
+
+        a' = (u(z) - a) / tau_m + eps,
+        eps = [u(z_j) - u(z) + Phi(x, tau_c) - Phi(x_j, tau_c)] / tau_m + [rho(x) - rho(x_j)],
+
+    with ``eps = 0`` at ``t_j`` and ``|eps'| <= (U + D_c) / tau_m + sup |rho'|``, so ``|eps| <= (t
+    - t_j)`` times that: ``U`` the torque laws' rate
+    (:func:`refgov.quadrotor.sampled_loop.law_rate_bounds`), ``D_c`` the drift of ``t''`` with
+    the commanded torques held (:func:`refgov.quadrotor.tilt_mismatch.held_torque_drift`),
+    ``rho'`` by :func:`refgov.quadrotor.tilt_mismatch.held_jerk_rate`. The arguments they need:
+    ``e = u - a`` has ``e' = -e / tau_m + u' - eps`` and the design's rows keep ``|e| <= spread``
+    at the governor's samples (the reference, which moves ``u``, is held between them), so ``|u
+    - a| <= max(spread, tau_m (U + eps))`` and ``|a'| <= that / tau_m + eps``; ``|Phi(x_j,
+    tau_c)| <= |a| + |u - a| + tau_m |rho|``, and ``h D_c`` more while the command is held.
+    ``eps`` is assumed and grown until what it implies is within it.
+
+    The yaw torque is led at the samples, ``tau_3c = tau_3d(x_j) + tau_m tau_3d'(x_j)``, so ``e =
+    tau_3a - tau_3d`` obeys ``e' = -e / tau_m + [tau_3d(x_j) - tau_3d(x)] / tau_m + [tau_3d'(x_j)
+    - tau_3d'(x)]``, ``|e| <= (h + 2 tau_m) sup |tau_3d'|``; ``e / J_zz`` enters ``r'``, and
+    ``|r''| <= k_psi sup |psi'| + k_r sup |r'| + 2 sup |e| / (tau_m J_zz)`` (``|e'| <= 2 sup |e| /
+    tau_m`` from the same equation).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    region : MismatchRegion
+        With ``psi``, ``r`` from the yaw loop.
+    law_rates : (float, float)
+        ``U`` per axis, rad/s^3.
+    spread : (float, float)
+        The rows' bound of ``|a - u(z)|`` per axis, rad/s^2.
+    tau_m, period : float
+        Motor time constant and the loop's period ``h``, s.
+    accel : float
+        Bound of each component of ``t''``, rad/s^2.
+    lag_rate : float
+        The tube's bound of ``|a'|``, rad/s^3.
+    rho : (float, float)
+        Bounds of the held-torque jerk, rad/s^3.
+    errors : LagErrors
+        The yaw lead and heading rate (:func:`lag_errors`).
+    gains : InnerLoopGains
+    yaw_accel : float
+        Bound of ``|r'|``, rad/s^2.
+    yaw_error : float
+        The assumed bound of the yaw torque's error over ``J_zz`` (it enters ``r''``), rad/s^2.
+
+    Returns
+    -------
+    SampledLagTerms
+
+    Raises
+    ------
+    ConfigError
+        When the bounds do not settle (the loop's period is too long for the lag).
+    """
+    U, h = law_rates, float(period)
+    eps = (0.0, 0.0)
+    for _ in range(ROUNDS):
+        gap = tuple(max(spread[k], tau_m * (U[k] + eps[k])) for k in range(2))
+        rate = min(lag_rate, max(gap[k] / tau_m + eps[k] for k in range(2)))
+        base = accel + max(gap) + tau_m * max(rho)
+        commanded = 1.1 * base + 1.0
+        for _ in range(ROUNDS):
+            drift = held_torque_drift(params, region, commanded, yaw_accel)
+            if base + h * max(drift) <= commanded:
+                break
+            commanded = 1.1 * (base + h * max(drift))
+        else:
+            raise ConfigError(f"the sampled, lagged tilt loop's commanded t'' found no bound at h = {h:g} s "
+                              "(raise inner_rate_hz)")
+        yaw_jerk = gains.k_psi * errors.heading_rate + gains.k_r * yaw_accel + 2.0 * yaw_error / tau_m
+        rho_rate = held_jerk_rate(params, region, accel, rate, yaw_accel, yaw_jerk)
+        need = tuple(h * (U[k] + drift[k]) / tau_m + h * rho_rate[k] for k in range(2))
+        if need[0] <= eps[0] and need[1] <= eps[1]:
+            break
+        eps = (max(eps[0], 1.05 * need[0]), max(eps[1], 1.05 * need[1]))
+    else:
+        raise ConfigError(f"the sampled, lagged tilt loop's lag-channel bound did not settle at h = {h:g} s "
+                          "(raise inner_rate_hz)")
+    return SampledLagTerms(lag_channel=(float(need[0]), float(need[1])),
+                           yaw_error=float(errors.yaw_lead * (h + 2.0 * tau_m) / tau_m),
+                           gap=(float(gap[0]), float(gap[1])), drift=(float(drift[0]), float(drift[1])),
+                           lag_rate=float(rate))
+
+
+@dataclasses.dataclass(frozen=True)
+class RotorSpeedTerms:
+    """What lagged rotor *speeds*, led by the speed law of :func:`rotor_speed_terms`, add to the
+    thrust lag the design carries.
+
+    Attributes
+    ----------
+    thrust_gap : ndarray, shape (4,)
+        Per rotor, the bound of ``|T* - T|`` at the loop's samples (the thrust-lag command minus
+        the applied thrust), N.
+    command_excess : ndarray, shape (4,)
+        Per rotor, how far the speed command's thrust ``k omega_c^2`` may exceed ``T*``, N.
+    thrust_rate : ndarray, shape (4,)
+        Per rotor, the peak of the residual ``r_i >= 0`` of ``T_i'`` over a hold (it rises from
+        0 at each sample, at most linearly), N/s.
+    lag_channel : float
+        Peak it adds to each lag channel's disturbance (a sawtooth), rad/s^3.
+    collective : float
+        Bound it adds to the collective's lag error, m/s^2.
+    yaw_error : float
+        Bound it adds to the yaw torque's error over ``J_zz``, rad/s^2.
+    """
+
+    thrust_gap: np.ndarray
+    command_excess: np.ndarray
+    thrust_rate: np.ndarray
+    lag_channel: float
+    collective: float
+    yaw_error: float
+
+
+def rotor_speed_terms(params: QuadrotorParameters, region: MismatchRegion, tau_m: float, period: float,
+                      floor: float, gap: tuple[float, float], rho: tuple[float, float],
+                      errors: LagErrors, yaw_error: float, collective_error: float) -> RotorSpeedTerms:
+    """Bound what lagged rotor *speeds* (RotorPy's motors) add to the thrust lag, with a speed lead.
+
+    RotorPy lags each rotor's speed, ``omega' = (omega_c - omega) / tau_m``, with thrust ``T = k
+    omega^2``. At its samples the loop computes the thrust-lag command ``T*`` (the tilt law with
+    its leads, as for lagged thrusts) and commands the speed where the thrust curve's tangent at
+    the measured speed ``omega_j`` reaches it, ``omega_c = (omega_j^2 + T* / k) / (2 omega_j)``,
+    held until the next sample. With ``Delta = omega_c - omega_j = (T* - T_j) / (2 k omega_j)``
+    the held speed moves as ``omega - omega_j = Delta (1 - e^(-s / tau_m))`` (``s`` the time
+    since the sample), so exactly
+
+        T' - (T* - T) / tau_m = k Delta^2 (1 - e^(-2 s / tau_m)) / tau_m  in [0, s (T* - T_j)^2 / (2 F tau_m^2)],
+
+    0 at the sample and at most linear in ``s`` (a sawtooth), when ``T_j >= F``. The command's
+    own thrust is ``k omega_c^2 = T* + k Delta^2 <= T* + (T* - T_j)^2 / (4 F)``: the upper thrust
+    rows keep that margin. The design's lower rows keep ``T* >= F``; then ``omega_c >= sqrt(T* /
+    k)`` (the tangent lies above the concave ``sqrt``) and the speed, between ``omega_j`` and
+    ``omega_c``, stays at least ``sqrt(F / k)``: every thrust is at least ``F``.
+
+    ``|T* - T_j|`` per rotor is ``|M^-1 (W* - W_a)|`` at the sample: the collective's share ``m
+    |c_c - c_a|`` (its lag error); the pitch and roll torques' ``J |G^-1| n_z |Phi(x_j, tau_c) -
+    a_j|``, ``|Phi(x_j, tau_c) - a_j| = |u - tau_m rho - a| <= |u - a| + tau_m |rho|`` and
+    ``|G^-1| n_z <= 1`` (2-norm: ``sqrt 2`` times a per-axis bound); the yaw torque's ``J_zz
+    (yaw_lead + e)`` (the lead plus the lag error).
+
+    The residual moves the applied wrench by ``M r``: the lag states ``t'' = (G (q', p') - f) /
+    n_z`` by at most ``|J^-1 (M r)_(1, 2)|_2 / n_z^2`` (``|G| <= 1 / n_z``), a sawtooth like
+    ``r``; the collective by ``sum r / m`` and the yaw torque by ``(M r)_3``, whose errors (``e' =
+    -e / tau_m + ...``) gain ``tau_m`` times those at their peak. Each row of ``M r`` is bounded
+    using the one sign of ``r`` (its positive and its negative coefficients apart).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    region : MismatchRegion
+        The design's region (its tilt bounds ``n_z``).
+    tau_m, period : float
+        Motor time constant and the inner loop's period ``h``, s.
+    floor : float
+        ``F``, the lowest thrust-lag command the design keeps, N (``> 0``).
+    gap : (float, float)
+        Bounds of ``|u - a|`` per axis at the samples, rad/s^2.
+    rho : (float, float)
+        Bounds of the held-torque jerk, rad/s^3.
+    errors : LagErrors
+        The yaw lead.
+    yaw_error : float
+        Bound of the yaw torque's lag error over ``J_zz``, rad/s^2.
+    collective_error : float
+        Bound of ``|c_c - c_a|``, m/s^2.
+
+    Returns
+    -------
+    RotorSpeedTerms
+    """
+    p = params
+    h = float(period)
+    M = mixing_matrix(p)
+    share = np.abs(np.column_stack([solve(M, np.eye(4)[:, k]) for k in range(4)]))  # |M^-1|, BLAS-free
+    tilt = math.sqrt(2.0) * (max(gap) + tau_m * max(rho))
+    thrust_gap = (share[:, 0] * p.m * collective_error + share[:, 1] * p.J_xx * tilt
+                  + share[:, 2] * p.J_yy * tilt + share[:, 3] * p.J_zz * (errors.yaw_lead + yaw_error))
+    square = thrust_gap * thrust_gap / float(floor)
+    rate = h * square / (2.0 * tau_m * tau_m)
+
+    def one_signed(row: np.ndarray) -> float:
+        return float(max(np.sum(np.where(row > 0.0, row, 0.0) * rate), np.sum(np.where(row < 0.0, -row, 0.0) * rate)))
+
+    nz = math.cos(region.theta) * math.cos(region.phi)
+    lag_channel = math.hypot(one_signed(M[1]) / p.J_xx, one_signed(M[2]) / p.J_yy) / (nz * nz)
+    return RotorSpeedTerms(thrust_gap=thrust_gap, command_excess=square / 4.0, thrust_rate=rate,
+                           lag_channel=float(lag_channel), collective=float(tau_m * one_signed(M[0]) / p.m),
+                           yaw_error=float(tau_m * one_signed(M[3]) / p.J_zz))

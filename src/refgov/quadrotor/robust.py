@@ -141,6 +141,10 @@ class DisturbanceBounds:
         the velocity channel, may jump: a gust). Used only between samples.
     sources : dict
         The share of each cause, for the report (``{"wind": {...}, "mismatch": {...}}``).
+    lag_sawtooth : float or None
+        With a motor lag and a sampled inner loop: the lag channels' bound is a sawtooth of this
+        period (s), 0 at the loop's samples and rising linearly to the entry in ``lon``/``lat``
+        (:func:`refgov.core.sets.sampled_disturbance`'s ``sawtooth``); None: constant.
     """
 
     lon: np.ndarray
@@ -150,6 +154,7 @@ class DisturbanceBounds:
     lon_rate: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     lat_rate: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     sources: dict[str, Any] = dataclasses.field(default_factory=dict)
+    lag_sawtooth: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
@@ -329,17 +334,24 @@ def _reach(params: QuadrotorParameters, bounds: DisturbanceBounds, tau: float,
     """The disturbance's reach over ``tau`` in design-state coordinates (None if zero).
 
     ``bounds.lon``, ``bounds.lat`` have one entry per coordinate of the axis (3, or 4 with a
-    ``lag``: the lag state's channel last)."""
+    ``lag``: the lag state's channel last). With ``bounds.lag_sawtooth`` the lag channel's entry
+    is a sawtooth bound's height (a sampled loop's error, 0 at its samples)."""
     if tau <= 0.0 or not (np.any(bounds.lon > 0.0) or np.any(bounds.lat > 0.0)):
         return None
     n = state_size(lag)
     parts = []
     for (idx, A, _, _), dbar in zip(_axis_generators(params, lag), (bounds.lon, bounds.lat)):
-        if np.any(dbar > 0.0):
-            Z = sampled_disturbance(A, np.eye(len(idx)), dbar, tau)
-            G = np.zeros((n, Z.generators.shape[1]))
-            G[list(idx)] = Z.generators
-            parts.append(G)
+        split = [(dbar, None)]
+        if bounds.lag_sawtooth is not None and lag is not None:
+            steady, saw = dbar.copy(), np.zeros_like(dbar)
+            steady[-1], saw[-1] = 0.0, dbar[-1]
+            split = [(steady, None), (saw, bounds.lag_sawtooth)]
+        for part, period in split:
+            if np.any(part > 0.0):
+                Z = sampled_disturbance(A, np.eye(len(idx)), part, tau, sawtooth=period)
+                G = np.zeros((n, Z.generators.shape[1]))
+                G[list(idx)] = Z.generators
+                parts.append(G)
     return Zonotope(np.zeros(n), np.hstack(parts))
 
 

@@ -48,12 +48,19 @@ thrust), so commands kept in ``[0, T_max]`` keep it there too; rows keep each la
 law (:func:`_lag_rows`). The fixed point then also assumes ``|t''|``, ``|v_h'|`` and the
 collective's lag error, and checks them.
 
+**Motor lag and a sampled loop together**: the leads are computed at the loop's samples and held,
+so the lag states are exact there only. Between samples the lag channels carry a disturbance that
+is 0 at each sample and grows at most linearly (:func:`refgov.quadrotor.motor_lag.sampled_lag_terms`: the law's rate, the
+held command's drift, the lead's own drift), entered as a sawtooth bound
+(:func:`refgov.core.sets.sampled_disturbance`'s ``sawtooth``); the yaw torque's error and the
+collective's (``(tau_m + h) sup |c_c'|``) enter the yaw and altitude loops. The fixed point also
+assumes the yaw torque's error and ``|a'|``.
+
 What the guarantee covers: the rigid body of :class:`refgov.flight.plants.nonlinear.NonlinearPlant`
 with ``inner_loop = "tilt"`` (continuous, or sampled at the design's ``inner_rate_hz`` with its
-commands held; or continuous with the vehicle's first-order motors ``tau_m``), ``A = B = 0``,
+commands held; with or without the vehicle's first-order motors ``tau_m``), ``A = B = 0``,
 started at rest with yaw 0 at its altitude reference (and the motors at the hover thrust), in
-any horizontal wind within ``wind_max``. Not covered: a sampled loop together with motor lag,
-RotorPy's rotor-speed lag and aerodynamics.
+any horizontal wind within ``wind_max``. Not covered: RotorPy's rotor-speed lag.
 """
 
 from __future__ import annotations
@@ -91,7 +98,7 @@ from refgov.quadrotor.thrust import (
 )
 from refgov.quadrotor.sampled_loop import inner_period, law_rate_bounds, sampled_loop_bounds
 from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS
-from refgov.quadrotor.motor_lag import lag_errors
+from refgov.quadrotor.motor_lag import lag_errors, rotor_speed_terms, sampled_lag_terms
 from refgov.quadrotor.tilt_mismatch import TiltBounds, body_accel_bound, held_torque_drift, tilt_bounds
 
 __all__ = ["compute_tilt_design", "design_lag", "tilt_gains", "tilt_region_rows"]
@@ -102,6 +109,11 @@ DISC_SIDES = 16
 ARC_PIECES = 4
 #: Rounds of the speed fixed point.
 SPEED_ROUNDS = 12
+#: With lagged rotor speeds (``model_mismatch = "rotorpy"``): the lowest rotor thrust the sets
+#: keep, as a share of the hover thrust, and the lag rows' share of the torque bound. The speed
+#: lag's residual grows like ``(command gap)^2 / floor``, and the gap with the lag rows' bound.
+SPEED_LAG_FLOOR = 0.4
+SPEED_LAG_SPREAD = 0.02
 
 
 def design_lag(params: QuadrotorParameters, spec: DisturbanceSpec | None) -> float | None:
@@ -122,10 +134,10 @@ def _padded(H: np.ndarray, n: int) -> np.ndarray:
 LAG_SPREAD = 0.1
 
 
-def _lag_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
+def _lag_rows(params: QuadrotorParameters, share: float = LAG_SPREAD) -> tuple[np.ndarray, np.ndarray]:
     """With motor lag, rows that keep each lag state near the law: ``|a_lon - u_lon(z)| <=
-    LAG_SPREAD b_2 / J_yy`` and ``|a_lat - u_lat(z)| <= LAG_SPREAD b_1 / J_xx`` (``b`` the torque
-    rows' bounds, :func:`refgov.quadrotor.thrust.torque_bounds`; ``u`` the laws, Eqs. 19, 29).
+    share b_2 / J_yy`` and ``|a_lat - u_lat(z)| <= share b_1 / J_xx`` (``b`` the torque rows'
+    bounds, :func:`refgov.quadrotor.thrust.torque_bounds`; ``u`` the laws, Eqs. 19, 29).
 
     No other row bounds the lag states (alone, the rate rows let ``|a|`` reach hundreds of
     rad/s^2, and the held-torque drift grows with ``|a|``). Between samples ``a`` follows ``u``
@@ -142,7 +154,7 @@ def _lag_rows(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray]:
         row[:8] = -law[1:9]  # the laws are linear in z (no constant, no products: Eq. 11)
         row[idx] = 1.0
         H[2 * k], H[2 * k + 1] = row, -row
-    spread = LAG_SPREAD * np.array([b2 / params.J_yy] * 2 + [b1 / params.J_xx] * 2)
+    spread = share * np.array([b2 / params.J_yy] * 2 + [b1 / params.J_xx] * 2)
     return H, spread
 
 
@@ -233,7 +245,8 @@ def _rounded(b: TiltBounds) -> TiltBounds:
 
 def _bounds_of(params: QuadrotorParameters, spec: DisturbanceSpec, fb: TiltBounds,
                sampled: tuple[float, float] = (0.0, 0.0),
-               lag: tuple[float, float] | None = None) -> robust.DisturbanceBounds:
+               lag: tuple[float, float] | None = None,
+               sawtooth: float | None = None) -> robust.DisturbanceBounds:
     """The design model's channel bounds: the wind's ``d w`` plus the velocity residuals, and a
     sampled loop's rate-channel term ``delta`` (lon, lat; :mod:`refgov.quadrotor.sampled_loop`).
     With a motor lag, ``lag = (d_lon, d_lat)``: the lag channels' disturbance bounds (0 with the
@@ -257,7 +270,7 @@ def _bounds_of(params: QuadrotorParameters, spec: DisturbanceSpec, fb: TiltBound
                                          "lon": [0.0, 0.0, float(sampled[0])],
                                          "lat": [0.0, 0.0, float(sampled[1])]}
     return robust.DisturbanceBounds(lon, lat, float(np.max(fb.eta_up)), float(np.max(fb.eta_down)),
-                                    sources=sources)
+                                    sources=sources, lag_sawtooth=sawtooth)
 
 
 def _thrust_margin(poly: np.ndarray, deriv: Any, h: float) -> float:
@@ -343,9 +356,13 @@ def compute_tilt_design(
     start = time.perf_counter()
     period = None if spec.inner_rate_hz is None else inner_period(params, spec.inner_rate_hz)
     lag = design_lag(params, spec)
-    if lag is not None and period is not None:
-        raise ConfigError("the tilt design covers motor lag (tau_m) with a continuous inner loop only: "
-                          "leave inner_rate_hz unset, or tau_m")
+    speeds_lag = spec.model_mismatch == "rotorpy"  # RotorPy's motors: lagged rotor speeds
+    if speeds_lag and (lag is None or period is None):
+        raise ConfigError("model_mismatch = \"rotorpy\" needs the vehicle's tau_m (RotorPy's default motors: "
+                          "tau_m = 0.005) and an inner_rate_hz")
+    floor = SPEED_LAG_FLOOR * params.hover_thrust if speeds_lag else 0.0
+    spread_share = SPEED_LAG_SPREAD if speeds_lag else LAG_SPREAD
+    speed_terms = None
     gains = tilt_gains()
     omega, Ts, M = spec.rate_max, params.Ts, spec.intersample_points
     h = Ts / M
@@ -359,7 +376,7 @@ def compute_tilt_design(
     H1, h1 = tilt_region_rows(params, omega, psi_bar, spec.speed_max_mps)
     H1 = _padded(H1, n)
     if lag is not None:
-        H_lag, h_lag = _lag_rows(params)
+        H_lag, h_lag = _lag_rows(params, spread_share)
         H1, h1 = np.vstack([H1, H_lag]), np.concatenate([h1, h_lag])
     say("nominal O_inf,Z1 (the region of the mismatch bounds)")
     nominal = robust_maximal_admissible_set(A_z, H1, h1, E, Zonotope(np.zeros(n), np.zeros((n, 0))))
@@ -379,18 +396,21 @@ def compute_tilt_design(
     # collective's lag error, grown until what they imply is within them.
     lag_assumed = 0.0
     lag_terms = None
+    # Sampled and lagged: the yaw torque's error e_r and |a'| (the lag states' rate), assumed too.
+    yaw_input = 0.0
+    lag_rate = 0.0 if lag is None else float(bound_up(1.1 * max(deriv.rates[i] for i in LAG_INDEX)))
     say("mismatch bounds")
     for _ in range(SPEED_ROUNDS):
-        if period is None:
+        if period is None or lag is not None:
             fb = _rounded(tilt_bounds(params, omega, spec.wind_max, speeds, gains, widen,
-                                      extra_inputs=(0.0, lag_assumed)))
+                                      extra_inputs=(yaw_input, lag_assumed)))
         else:
             fb, sampled = sampled_loop_bounds(params, omega, spec.wind_max, speeds, gains, widen,
                                               period, accel, horizontal)
             fb = _rounded(fb)
         if lag is not None:
             errors = lag_errors(params, fb.region, gains, lag, (horizontal, horizontal), fb.yaw_accel,
-                                body_accel_bound(params, fb.region, accel))
+                                body_accel_bound(params, fb.region, accel), hold=period or 0.0)
             # The law asks for t'' = u - tau_m rho (the lag states' drift compensated, exact:
             # tilt_loop.TiltLaw): no lag-channel residual; the commanded torques differ from
             # the law's by J (q', p')-changes of at most |G^-1| n_z tau_m |rho| <= tau_m |rho|,
@@ -403,18 +423,37 @@ def compute_tilt_design(
                            + share[:, 3] * params.J_zz * errors.yaw_lead)
             fb = dataclasses.replace(fb, eta_up=fb.eta_up + eta, eta_down=fb.eta_down + eta)
             lag_terms = (0.0, 0.0)
-        bounds = _bounds_of(params, spec, fb, delta, lag_terms)
+            if period is not None:
+                _, spread = _lag_rows(params, spread_share)
+                sampled_lag = sampled_lag_terms(
+                    params, fb.region, law_rate_bounds(params, deriv.rates[:8]), (float(spread[0]), float(spread[2])),
+                    lag, period, accel, lag_rate, rho, errors, gains, fb.yaw_accel, yaw_input)
+                lag_terms = tuple(float(bound_up(x)) for x in sampled_lag.lag_channel)
+                need_yaw = sampled_lag.yaw_error
+                if speeds_lag:  # the residual is a sawtooth too: 0 at the samples, then linear
+                    speed_terms = rotor_speed_terms(params, fb.region, lag, period, floor, sampled_lag.gap, rho,
+                                                    errors, yaw_input, lag_assumed)
+                    extra = speed_terms.lag_channel
+                    lag_terms = (float(bound_up(lag_terms[0] + extra)), float(bound_up(lag_terms[1] + extra)))
+                    need_yaw += speed_terms.yaw_error
+        bounds = _bounds_of(params, spec, fb, delta, lag_terms, None if lag is None else period)
         deriv = robust.derivative_bounds(params, spec, bounds, extremes, h, lag=lag)
         implied = (float(deriv.values[0]), float(deriv.values[4]))
         settled = implied[0] <= speeds[0] and implied[1] <= speeds[1]
         if lag is not None:
             need_accel = float(max(deriv.rates[2], deriv.rates[6]))
             need_horizontal = float(max(deriv.rates[0], deriv.rates[4]))
+            collective = errors.collective + (0.0 if speed_terms is None else speed_terms.collective)
             settled = (settled and need_accel <= accel and need_horizontal <= horizontal
-                       and errors.collective <= lag_assumed)
+                       and collective <= lag_assumed)
             accel = float(bound_up(max(accel, 1.02 * need_accel)))
             horizontal = float(bound_up(max(horizontal, 1.02 * need_horizontal)))
-            lag_assumed = float(bound_up(max(lag_assumed, 1.02 * errors.collective)))
+            lag_assumed = float(bound_up(max(lag_assumed, 1.02 * collective)))
+            if period is not None:
+                need_rate = float(max(deriv.rates[i] for i in LAG_INDEX))
+                settled = settled and need_yaw <= yaw_input and need_rate <= lag_rate
+                yaw_input = float(bound_up(max(yaw_input, 1.02 * need_yaw)))
+                lag_rate = float(bound_up(max(lag_rate, 1.02 * need_rate)))
         if sampled is not None:
             U = law_rate_bounds(params, deriv.rates)
             need = (period * (U[0] + sampled.drift[0]), period * (U[1] + sampled.drift[1]))
@@ -441,7 +480,13 @@ def compute_tilt_design(
     if lag_terms is not None:
         say(f"motor lag (tau_m = {lag:g} s): compensated drift up to {extra_torque / lag:.3g} rad/s^3 "
             f"and yaw lead {errors.yaw_lead:.3g} rad/s^2 ({float(np.max(eta)):.3g} N per rotor), collective "
-            f"error {lag_assumed:.3g} m/s^2 (|t''| <= {accel:.4g} rad/s^2)")
+            f"error {lag_assumed:.3g} m/s^2 (|t''| <= {accel:.4g} rad/s^2)"
+            + ("" if period is None else f"; sampled at h = {period:g} s: lag-channel terms {lag_terms[0]:.4g} / "
+               f"{lag_terms[1]:.4g} rad/s^3, yaw torque error {yaw_input:.3g} rad/s^2")
+            + ("" if speed_terms is None else f"; rotor speeds lagged and led: thrust floor {floor:.3g} N, "
+               f"command gap <= {float(np.max(speed_terms.thrust_gap)):.3g} N (speed command's excess "
+               f"{float(np.max(speed_terms.command_excess)):.3g} N), thrust-rate residual <= "
+               f"{float(np.max(speed_terms.thrust_rate)):.3g} N/s ({speed_terms.lag_channel:.4g} rad/s^3 of the lag terms)"))
     W = robust._reach(params, bounds, Ts, lag)
     say("robust O_inf,Z1")
     with robust._in_terms_of(spec, lag):
@@ -474,9 +519,10 @@ def compute_tilt_design(
         for i, poly in rows:
             mu = _thrust_margin(poly, deriv, h) + (abs(poly[3]) * delta[0] + abs(poly[7]) * delta[1]) * h / 2.0
             mu_thrust = max(mu_thrust, mu)
+            excess = 0.0 if speed_terms is None else float(speed_terms.command_excess[i])
             up = quadratic_constraints(poly, exps13, -np.inf, params.T_max, output_map=Mt, extra=F,
-                                       margin=float(fb.eta_up[i]) + mu)
-            down = quadratic_constraints(poly, exps13, 0.0, np.inf, output_map=Mt, extra=F,
+                                       margin=float(fb.eta_up[i]) + mu + excess)
+            down = quadratic_constraints(poly, exps13, floor, np.inf, output_map=Mt, extra=F,
                                          margin=float(fb.eta_down[i]) + mu)
             constraints += [dataclasses.replace(c, name=f"T{i + 1} <= max @ {label}") for c in up]
             constraints += [dataclasses.replace(c, name=f"T{i + 1} >= min @ {label}") for c in down]
@@ -502,7 +548,16 @@ def compute_tilt_design(
                      "tau_m_s": lag, "compensated_drift_rad_s3": extra_torque / lag,
                      "compensation_thrust_N": float(np.max(eta)),
                      "collective_error_mps2": lag_assumed, "yaw_lead_rad_s2": errors.yaw_lead,
-                     "tilt_accel_rad_s2": accel}}),
+                     "tilt_accel_rad_s2": accel,
+                     **({} if period is None else {
+                         "inner_period_s": period, "lag_channel_rad_s3": [float(x) for x in lag_terms],
+                         "yaw_torque_error_rad_s2": yaw_input, "lag_rate_rad_s3": lag_rate}),
+                     **({} if speed_terms is None else {"rotor_speed": {
+                         "thrust_floor_N": floor, "command_gap_N": float(np.max(speed_terms.thrust_gap)),
+                         "command_excess_N": float(np.max(speed_terms.command_excess)),
+                         "thrust_rate_residual_N_s": float(np.max(speed_terms.thrust_rate)),
+                         "lag_channel_rad_s3": speed_terms.lag_channel,
+                         "collective_mps2": speed_terms.collective, "yaw_error_rad_s2": speed_terms.yaw_error}})}}),
                  **({} if sampled is None else {"sampled_inner_loop": {
                      "period_s": sampled.period, "rate_channel_rad_s2": [float(bounds.lon[2]), float(bounds.lat[2])],
                      "held_torque_drift_rad_s3": list(sampled.drift), "tilt_accel_rad_s2": accel,

@@ -39,9 +39,11 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from typing import Any
 
 import numpy as np
 
+from refgov.core.interval_jets import Jet
 from refgov.core.intervals import Interval
 from refgov.quadrotor.mismatch import (
     ANGLE_PIECES, InnerLoopGains, MismatchRegion, _cells, l1_norms, yaw_altitude_bounds,
@@ -49,7 +51,7 @@ from refgov.quadrotor.mismatch import (
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
 
-__all__ = ["TiltBounds", "body_accel_bound", "torque_accel_bound", "held_torque_drift", "tilt_bounds", "yaw_torque_bound"]
+__all__ = ["TiltBounds", "body_accel_bound", "torque_accel_bound", "held_jerk_rate", "held_torque_drift", "tilt_bounds", "yaw_torque_bound"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -208,6 +210,13 @@ class _CellKinematics:
 def _cell_kinematics(region: MismatchRegion, pieces: int) -> _CellKinematics:
     """``R``, ``n_z``, ``t``, ``G^-1`` and ``f`` per attitude cell, ``|p|, |q| <= rate``, ``|r| <= r``."""
     th, ph, ps = _cells(region, pieces)
+    return _kinematics(th, ph, ps, Interval.symmetric(region.rate), Interval.symmetric(region.rate),
+                       Interval.symmetric(region.r))
+
+
+def _kinematics(th: Any, ph: Any, ps: Any, Pp: Any, Pq: Any, Rr: Any) -> _CellKinematics:
+    """:func:`_cell_kinematics` of given Euler angles and body rates: intervals, or jets
+    (:mod:`refgov.core.interval_jets`), which carry the rates of everything along."""
     st, ct, sf, cf, sp, cp = th.sin(), th.cos(), ph.sin(), ph.cos(), ps.sin(), ps.cos()
     R = [[cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
          [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
@@ -218,10 +227,7 @@ def _cell_kinematics(region: MismatchRegion, pieces: int) -> _CellKinematics:
     tx, ty = R[0][2] / nz, R[1][2] / nz
     inverse = _inverse_2x2(b1[0] - tx * b1[2], -(b2[0] - tx * b2[2]),
                            b1[1] - ty * b1[2], -(b2[1] - ty * b2[2]))
-    Pq = Interval.symmetric(region.rate)
-    Pp = Interval.symmetric(region.rate)
-    Rr = Interval.symmetric(region.r)
-    inv_nz = Interval.point(1.0) / nz
+    inv_nz = 1.0 / nz
     nd = [R[k][0] * Pq - R[k][1] * Pp for k in range(3)]
     tdx = (nd[0] - tx * nd[2]) * inv_nz
     tdy = (nd[1] - ty * nd[2]) * inv_nz
@@ -267,15 +273,19 @@ def held_torque_drift(params: QuadrotorParameters, region: MismatchRegion, accel
     (float, float)
         ``sup |t_x'''|``, ``sup |t_y'''|``, rad/s^3.
     """
-    p = params
     c = _cell_kinematics(region, pieces)
+    tx3, ty3 = _held_jerk(params, c, Interval.symmetric(accel), Interval.symmetric(yaw_accel))
+    return float(np.max(tx3.magnitude())), float(np.max(ty3.magnitude()))
+
+
+def _held_jerk(p: QuadrotorParameters, c: _CellKinematics, A2: Any, Rd: Any) -> tuple[Any, Any]:
+    """``(t_x''', t_y''')`` with the torques held (:func:`held_torque_drift`), over intervals or
+    jets: ``A2`` encloses each component of ``t''``, ``Rd`` encloses ``r'``."""
     R, nz, tx, ty = c.R, c.nz, c.tx, c.ty
     P, Q, Rr = c.p, c.q, c.r
-    A2 = Interval.symmetric(accel)
     i11, i12, i21, i22 = c.inverse
     Qd = i11 * (nz * A2 + c.fx) + i12 * (nz * A2 + c.fy)
     Pd = i21 * (nz * A2 + c.fx) + i22 * (nz * A2 + c.fy)
-    Rd = Interval.symmetric(yaw_accel)
     Pdd = (Qd * Rr + Q * Rd) * (-(p.J_zz - p.J_yy) / p.J_xx)
     Qdd = (Rd * P + Rr * Pd) * (-(p.J_xx - p.J_zz) / p.J_yy)
     pq = P.square() + Q.square()
@@ -291,12 +301,59 @@ def held_torque_drift(params: QuadrotorParameters, region: MismatchRegion, accel
     PR = [[R[k][j] - (tx, ty)[k] * R[2][j] for j in range(2)] for k in range(2)]
     nz2 = R[2][0] * body2[0] + R[2][1] * body2[1] + R[2][2] * body2[2]
     nz1 = R[2][0] * Q - R[2][1] * P  # n' = R (q, -p, 0)
-    inv_nz = Interval.point(1.0) / nz
+    inv_nz = 1.0 / nz
     tdx = (PR[0][0] * Q - PR[0][1] * P) * inv_nz
     tdy = (PR[1][0] * Q - PR[1][1] * P) * inv_nz
     tx3 = (PR[0][0] * body3[0] + PR[0][1] * body3[1] - 3.0 * tdx * nz2 - 3.0 * A2 * nz1) * inv_nz
     ty3 = (PR[1][0] * body3[0] + PR[1][1] * body3[1] - 3.0 * tdy * nz2 - 3.0 * A2 * nz1) * inv_nz
-    return float(np.max(tx3.magnitude())), float(np.max(ty3.magnitude()))
+    return tx3, ty3
+
+
+def held_jerk_rate(params: QuadrotorParameters, region: MismatchRegion, accel: float, accel_rate: float,
+                   yaw_accel: float, yaw_jerk: float, pieces: int = ANGLE_PIECES) -> tuple[float, float]:
+    """Bounds of ``|rho_x'|`` and ``|rho_y'|``: how fast the held-torque jerk ``rho`` of
+    :func:`held_torque_drift` moves while the torques themselves move (a sampled loop's lead).
+
+    ``rho`` is a function of the attitude, the body rates, ``t''`` and ``r'``
+    (:func:`refgov.quadrotor.tilt_loop.held_torque_jerk`). Its rate along the rigid body is
+    enclosed by carrying the rates of those arguments through the same expression
+    (:class:`refgov.core.interval_jets.Jet`, the chain rule over intervals): the Euler rates
+    ``theta' = q cos phi - r sin phi``, ``phi' = p + (q sin phi + r cos phi) tan theta``, ``psi'
+    = (q sin phi + r cos phi) / cos theta``; ``(q', p') = G^-1 (n_z t'' + f)`` (the tilt
+    kinematics, exact at every instant); ``|r'| <= yaw_accel``; and the arguments' own rates,
+    ``|t''_x'|, |t''_y'| <= accel_rate``, ``|r''| <= yaw_jerk``.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    region : MismatchRegion
+        With ``psi``, ``r`` from the yaw loop.
+    accel, accel_rate : float
+        Bounds of each component of ``t''`` (rad/s^2) and of its rate (rad/s^3).
+    yaw_accel, yaw_jerk : float
+        Bounds of ``|r'|`` (rad/s^2) and ``|r''|`` (rad/s^3).
+    pieces : int
+        Cells per attitude angle.
+
+    Returns
+    -------
+    (float, float)
+        rad/s^4.
+    """
+    c = _cell_kinematics(region, pieces)
+    th, ph, ps = _cells(region, pieces)
+    P, Q, Rr = c.p, c.q, c.r
+    A2 = Interval.symmetric(accel)
+    i11, i12, i21, i22 = c.inverse
+    Qd = i11 * (c.nz * A2 + c.fx) + i12 * (c.nz * A2 + c.fy)
+    Pd = i21 * (c.nz * A2 + c.fx) + i22 * (c.nz * A2 + c.fy)
+    turn = Q * ph.sin() + Rr * ph.cos()
+    jets = _kinematics(Jet(th, Q * ph.cos() - Rr * ph.sin()), Jet(ph, P + turn * th.tan()),
+                       Jet(ps, turn / th.cos()), Jet(P, Pd), Jet(Q, Qd),
+                       Jet(Rr, Interval.symmetric(yaw_accel)))
+    tx3, ty3 = _held_jerk(params, jets, Jet(A2, Interval.symmetric(accel_rate)),
+                          Jet(Interval.symmetric(yaw_accel), Interval.symmetric(yaw_jerk)))
+    return float(np.max(tx3.rate.magnitude())), float(np.max(ty3.rate.magnitude()))
 
 
 def body_accel_bound(params: QuadrotorParameters, region: MismatchRegion, accel: float,

@@ -52,7 +52,8 @@ def plant_options(name: str | PlantName, robust_spec: Any = None) -> dict[str, A
     -------
     dict
         ``{}`` or ``{"inner_loop": ...}``, with the spec's ``inner_rate_hz`` (the nonlinear
-        plant's) or ``inner_dt`` (RotorPy's) when the design is for a sampled loop.
+        plant's) or ``inner_dt`` (RotorPy's) when the design is for a sampled loop, and RotorPy's
+        ``speed_lead`` for ``model_mismatch = "rotorpy"``.
     """
     name = choose(PlantName, name, "plant").value
     loop = getattr(robust_spec, "inner_loop", "paper")
@@ -61,8 +62,12 @@ def plant_options(name: str | PlantName, robust_spec: Any = None) -> dict[str, A
     rate = getattr(robust_spec, "inner_rate_hz", None)
     if rate is None:
         return {"inner_loop": loop}
-    # A design for the loop sampled at inner_rate_hz: the plant samples it so.
-    return {"inner_loop": loop, **({"inner_rate_hz": rate} if name == "nonlinear" else {"inner_dt": 1.0 / rate})}
+    # A design for the loop sampled at inner_rate_hz: the plant samples it so; a design for
+    # RotorPy's motors (lagged speeds) has RotorPy's controller lead their speeds.
+    if name == "nonlinear":
+        return {"inner_loop": loop, "inner_rate_hz": rate}
+    speeds = name == "rotorpy" and getattr(robust_spec, "model_mismatch", "none") == "rotorpy"
+    return {"inner_loop": loop, "inner_dt": 1.0 / rate, **({"speed_lead": True} if speeds else {})}
 
 
 def make_plant(

@@ -121,13 +121,15 @@ def make_rotorpy_vehicle(
     tau_m: float = DEFAULT_TAU_M,
     rtol: float = 1e-8,
     atol: float = 1e-10,
+    control_abstraction: str = "cmd_ctbm",
 ) -> Any:
-    """The RotorPy vehicle (``cmd_ctbm``, paper drag added, its own aero off), ready to step."""
+    """The RotorPy vehicle (``cmd_ctbm``, or ``cmd_motor_speeds`` for a speed lead; paper drag
+    added, its own aero off), ready to step."""
     cls = _vehicle_class()
     D = np.diag([params.d_x, params.d_y, 0.0])
     return cls(
         rotorpy_quad_params(params, k_eta=k_eta, tau_m=tau_m),
-        control_abstraction="cmd_ctbm",
+        control_abstraction=control_abstraction,
         aero=False,
         enable_ground=False,
         integrator_kwargs={"method": "RK45", "rtol": rtol, "atol": atol},
@@ -150,16 +152,21 @@ class RefgovCtbmController:
     The reference ``v`` it tracks is set by the plant at every governor sample (:attr:`v`).
     """
 
-    def __init__(self, inner: InnerLoop, applied: Any = None) -> None:
+    def __init__(self, inner: InnerLoop, applied: Any = None, speed_command: Any = None) -> None:
         self.inner = inner
         self.v = np.zeros(2)
         self.applied = applied  # state -> the wrench its rotor speeds give (the tilt loop's leads)
+        self.speed_command = speed_command  # (state, wrench) -> rotor speeds (the speed lead)
 
     def update(self, t: float, state: dict[str, np.ndarray], flat: Any = None) -> dict[str, Any]:
-        """``{'cmd_thrust': m c (N), 'cmd_moment': [tau1, tau2, tau3] (N m)}`` at RotorPy ``state``."""
+        """``{'cmd_thrust': m c (N), 'cmd_moment': [tau1, tau2, tau3] (N m)}`` at RotorPy ``state``,
+        and with a speed lead ``'cmd_motor_speeds'`` (rad/s), what the vehicle is then given."""
         del t, flat
         W = self.inner.wrench(_native12(state), self.v, None if self.applied is None else self.applied(state))
-        return {"cmd_thrust": float(W[0]), "cmd_moment": W[1:].copy()}
+        out = {"cmd_thrust": float(W[0]), "cmd_moment": W[1:].copy()}
+        if self.speed_command is not None:
+            out["cmd_motor_speeds"] = self.speed_command(state, W)
+        return out
 
 
 class RotorPyPlant:
@@ -178,6 +185,13 @@ class RotorPyPlant:
         value ``DEFAULT_TAU_M`` (5 ms; its Crazyflie has 72 ms).
     rtol, atol : float
         Tolerances of RotorPy's ``solve_ivp`` call in each step.
+    speed_lead : bool
+        With the tilt loop and the vehicle's ``tau_m``: command the rotor *speeds*
+        (``cmd_motor_speeds``) where the thrust curve's tangent at the measured speed reaches the
+        thrust-lag command ``T*``, ``omega_c = (omega^2 + T* / k) / (2 omega)``, so that RotorPy's
+        speed lag delivers the thrust lag the lagged design carries up to a bounded residual
+        (:func:`refgov.quadrotor.motor_lag.rotor_speed_terms`; ``model_mismatch = "rotorpy"``).
+        Default False: RotorPy converts the commanded thrusts itself (``cmd_ctbm``).
     wind : refgov.flight.wind.Wind or RotorPy wind profile, optional
         Horizontal wind: a :class:`refgov.flight.wind.Wind`, or any of RotorPy's own profiles
         (``NoWind``, ``ConstantWind``, ``SinusoidWind``, ``LadderWind``: an object with
@@ -212,6 +226,7 @@ class RotorPyPlant:
         rtol: float = 1e-8,
         atol: float = 1e-10,
         wind: Any = None,
+        speed_lead: bool = False,
         **inner_options: Any,
     ) -> None:
         if isinstance(inner_dt, bool) or not isinstance(inner_dt, (int, float)) or not inner_dt > 0:
@@ -226,12 +241,19 @@ class RotorPyPlant:
         if tau_m is None:
             tau_m = DEFAULT_TAU_M if params.tau_m is None else params.tau_m
         self.tau_m = float(tau_m)
-        self.vehicle = make_rotorpy_vehicle(params, k_eta=k_eta, tau_m=tau_m, rtol=rtol, atol=atol)
-        self.k_eta = float(k_eta)
         # With the vehicle's tau_m the tilt loop leads the motors from the wrench the rotor speeds
-        # give (RotorPy lags the speeds, not the thrusts: outside what the lagged design covers).
+        # give; with speed_lead it also commands the speeds that make their lag a thrust lag.
         self._leads = self.inner.law == "tilt" and params.tau_m is not None
-        self.controller = RefgovCtbmController(self.inner, self.applied_wrench if self._leads else None)
+        if not isinstance(speed_lead, bool):
+            raise ConfigError(f"'speed_lead' must be true or false, got {speed_lead!r}.")
+        if speed_lead and not self._leads:
+            raise ConfigError("'speed_lead' needs inner_loop = \"tilt\" and the vehicle's tau_m.")
+        self.speed_lead = speed_lead
+        self.vehicle = make_rotorpy_vehicle(params, k_eta=k_eta, tau_m=tau_m, rtol=rtol, atol=atol,
+                                            control_abstraction="cmd_motor_speeds" if speed_lead else "cmd_ctbm")
+        self.k_eta = float(k_eta)
+        self.controller = RefgovCtbmController(self.inner, self.applied_wrench if self._leads else None,
+                                               self.speed_command if speed_lead else None)
         if wind is not None and not (hasattr(wind, "velocity") or hasattr(wind, "update")):
             raise ConfigError(f"'wind' must be a refgov Wind or a RotorPy wind profile, got {wind!r}.")
         self.wind = wind
@@ -242,9 +264,22 @@ class RotorPyPlant:
         self._intervals: list[PlantInterval] = []
 
     def commanded_thrusts(self, control: dict[str, Any]) -> np.ndarray:
-        """Rotor thrusts RotorPy's allocation gives the commanded wrench, before saturation, N."""
+        """Rotor thrusts RotorPy's allocation gives the commanded wrench, before saturation, N;
+        with a speed lead, the thrusts ``k omega_c |omega_c|`` of the commanded speeds."""
+        if "cmd_motor_speeds" in control:
+            w = np.asarray(control["cmd_motor_speeds"], dtype=float)
+            return self.k_eta * w * np.abs(w)
         TM = np.concatenate(([control["cmd_thrust"]], control["cmd_moment"]))
         return self.vehicle.TM_to_f @ TM
+
+    def speed_command(self, state: dict[str, np.ndarray], wrench: np.ndarray) -> np.ndarray:
+        """The speed lead: ``omega_c = (omega^2 + T* / k) / (2 omega)`` per rotor, ``T*`` the
+        rotor thrusts of the commanded ``wrench`` (the thrust-lag command), rad/s."""
+        omega = np.asarray(state["rotor_speeds"], dtype=float)
+        if np.any(omega <= 0.0):
+            raise RefgovError("The rotorpy plant's speed lead needs spinning rotors (a rotor speed reached 0).")
+        T_star = self.vehicle.TM_to_f @ np.asarray(wrench, dtype=float)
+        return (omega * omega + T_star / self.k_eta) / (2.0 * omega)
 
     def native_state(self) -> np.ndarray:
         """Current native state (17,) ``[x, v, q (xyzw), w, rotor speeds]``."""
