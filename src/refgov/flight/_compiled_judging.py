@@ -202,3 +202,44 @@ def max_envelope_excess(states, thrusts, i_theta, i_phi, T_max, theta_max, phi_m
                 e = _max(_max(e, -thrusts[k, j, r]), thrusts[k, j, r] - T_max)
             best = _max(best, e)
     return best
+
+
+@njit(cache=True)
+def design_sample_thrusts(S, U, sources, C, factor_start, factor_var, factor_power, Minv,
+                          wind_out, wind_q, T):
+    """Rotor thrusts of Eq. (34) at the samples of a design flight, into ``T`` (N, 4).
+
+    What :func:`refgov.quadrotor.thrust.rotor_thrusts` gives on ``(S, V, W)`` (to round-off:
+    ``M_eff^{-1}`` is applied as a product here, a solve there), without its (N, K) temporaries.
+    The outputs at sample ``k`` are ``y_o = [s_k, v_k][sources[o]]`` (the design state ``z``
+    first); ``C``, the factor lists, ``Minv``, ``wind_out`` and ``wind_q`` are those of
+    :func:`design_intersample_excess` (``U``: ``[v_k]`` or ``[v_k, w_k]``; only ``v_k`` is read).
+    """
+    N = S.shape[0]
+    n_out = sources.shape[0]
+    K = C.shape[1]
+    y = np.empty(n_out)
+    wrench = np.empty(4)
+    for k in range(N):
+        for o in range(n_out):
+            i = sources[o]
+            y[o] = S[k, i] if i < 8 else U[k, i - 8]
+        for r in range(4):
+            wrench[r] = 0.0
+        for m in range(K):
+            term = 1.0
+            for f in range(factor_start[m], factor_start[m + 1]):
+                power = factor_power[f]
+                z = y[factor_var[f]]
+                term *= z if power == 1 else z ** power
+            for r in range(4):
+                c = C[r, m]
+                if c != 0.0:
+                    wrench[r] += c * term
+        for n in range(wind_out.shape[0]):
+            wrench[0] += wind_q[n, k] * y[wind_out[n]]
+        for r in range(4):
+            total = 0.0
+            for c in range(4):
+                total += Minv[r, c] * wrench[c]
+            T[k, r] = total

@@ -56,7 +56,7 @@ from refgov.quadrotor.control import (
 )
 from refgov.quadrotor.model import MONOMIALS, design_state
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.thrust import mixing_matrix
+from refgov.quadrotor.thrust import mixing_matrix, rotor_thrusts
 from refgov.quadrotor.tilt_loop import tilt_design_state
 from refgov.flight.simulation import SimulationResult, _check_vector
 from refgov.quadrotor.flat_output import Trajectory
@@ -188,6 +188,37 @@ def _design_intersample_excess(plant: DesignPlant, S: np.ndarray, V: np.ndarray,
     return intersample_excess
 
 
+def _design_record(plant: DesignPlant, S: np.ndarray, V: np.ndarray, W: np.ndarray | None
+                   ) -> FlightRecord:
+    """:meth:`DesignPlant.record` of a compiled flight: the same fields, the Eq. (34) thrusts at
+    the samples compiled (:func:`refgov.flight._compiled_judging.design_sample_thrusts`, the
+    same to round-off), ``W`` the wind the loop held (None: still air) and
+    ``intersample_excess`` compiled; ``intersample`` as the plant's own (NumPy, on demand)."""
+    params, Ts = plant.params, plant.params.Ts
+    src = _judging_sources(params)
+    U = V if W is None else np.hstack([V, W])
+    wind_out, wind_q = ((src.wind_out[:0], np.zeros((0, S.shape[0]))) if W is None
+                        else (src.wind_out, np.ascontiguousarray(src.wind_Q @ W.T)))
+    T = np.empty((S.shape[0], 4))
+    judging().design_sample_thrusts(S, U, src.sources, src.C, src.factor_start, src.factor_var,
+                                    src.factor_power, src.Minv, wind_out, wind_q, T)
+    wind: dict[str, Any] = {}
+    if W is not None:  # wind_fields' entries, from the wind the loop held (the plant's record too)
+        wind = {"wind": W, "wind_spec": str(plant.wind.spec.text),
+                "max_wind_mps": float(np.max(np.abs(W), initial=0.0))}
+
+    def intersample(frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # DesignPlant.record's
+        pairs = [plant.transition(f * Ts) for f in np.asarray(frac, dtype=float)]
+        Phi = np.stack([p[0] for p in pairs])  # (n_sub, 8, 8)
+        Gam = np.stack([p[1] for p in pairs])  # (n_sub, 8, inputs)
+        states = np.einsum("jab,kb->kja", Phi, S) + np.einsum("jab,kb->kja", Gam, U)
+        held = None if W is None else W[:, None, :]
+        return states, rotor_thrusts(params, states, V[:, None, :], held)
+
+    return FlightRecord(thrusts=T, intersample=intersample,
+                        intersample_excess=_design_intersample_excess(plant, S, V, W), **wind)
+
+
 def _whole(name: str, value: float) -> int:
     n = round(value)
     if n < 1 or abs(value - n) > 1e-9 * max(1.0, abs(value)):
@@ -205,13 +236,17 @@ def _samples(params: QuadrotorParameters, duration: float) -> int:
 
 
 def _start(policy: Any, params: QuadrotorParameters, trajectory: Trajectory, s0: np.ndarray,
-           N: int) -> tuple[np.ndarray, Any, np.ndarray, np.ndarray, np.ndarray, Any, Any]:
-    """What ``simulate`` computes before its loop: sample times, flat outputs, feedforward,
-    gains and ``v_nom(0)``; the governor's kernel arguments (None without a policy, placeholders
-    when it steps in C) and its C step (the ctypes ``refgov_step`` of a float64 export, or None)."""
+           N: int, flat: Any = None) -> tuple[np.ndarray, Any, np.ndarray, np.ndarray, np.ndarray, Any, Any]:
+    """What ``simulate`` computes before its loop: sample times, flat outputs (``flat``: the
+    caller's ``trajectory.flat(t)``, when it has them), feedforward, gains and ``v_nom(0)``; the
+    governor's kernel arguments (None without a policy, placeholders when it steps in C) and its
+    C step (the ctypes ``refgov_step`` of a float64 export, or None)."""
     Ts = params.Ts
     t = np.arange(N) * Ts
-    flat = trajectory.flat(t)
+    if flat is None:
+        flat = trajectory.flat(t)
+    elif np.shape(flat.pos) != (N, 2):
+        raise ConfigError(f"'flat' must hold the trajectory at the flight's {N} samples.")
     ff = np.ascontiguousarray(reference_feedforward(params, flat) / params.k1)  # (N, 2)
     Gs = np.ascontiguousarray(reference_state_gains(params) / params.k1)  # (2, 8)
     v_nom0 = Gs @ s0 + ff[0]  # Eqs. (22), (30) divided by k1, as simulate computes it
@@ -256,6 +291,7 @@ def fly_design(
     *,
     wind: Any = None,
     scenario: str | None = None,
+    flat: Any = None,
 ) -> SimulationResult:
     """The flight ``simulate(params, trajectory, s0, duration, policy, plant=DesignPlant(params,
     wind=wind))`` gives, with the loop compiled.
@@ -274,12 +310,16 @@ def fly_design(
         Held at its value at each sample's start, as the design plant does.
     scenario : str, optional
         Recorded in the result.
+    flat : FlatOutput, optional
+        ``trajectory.flat(t)`` at the flight's samples ``t = k Ts``, when the caller has it
+        (a campaign flight computes it once); default: computed here.
 
     Returns
     -------
     SimulationResult
         Its record is the design plant's own (:meth:`DesignPlant.record`: Eq. (34) thrusts and
-        the exact states between samples), with ``intersample_excess`` compiled.
+        the exact states between samples), with the thrusts at the samples and
+        ``intersample_excess`` compiled (:func:`_design_record`).
 
     Raises
     ------
@@ -293,7 +333,7 @@ def fly_design(
     N = _samples(params, duration)
     plant = DesignPlant(params, wind=wind)
     Phi, Gamma = plant.transition(params.Ts)
-    t, flat, ff, Gs, v_nom0, args, c_step = _start(policy, params, trajectory, s0, N)
+    t, flat, ff, Gs, v_nom0, args, c_step = _start(policy, params, trajectory, s0, N, flat)
     wall0 = time.perf_counter()  # as simulate: the loop, the reset and the wind included
     W = np.asarray(plant.wind.velocity(t), dtype=float) if wind is not None else np.zeros((N, 2))
     v0, kappa0 = _reset(policy, float(t[0]), s0, v_nom0)
@@ -307,8 +347,7 @@ def fly_design(
     wall = time.perf_counter() - wall0
     if policy is not None:
         policy.inadmissible_steps = int(inadmissible)
-    record = plant.record(S, V)
-    record.intersample_excess = _design_intersample_excess(plant, S, V, record.wind)
+    record = _design_record(plant, S, V, W if wind is not None else None)
     return SimulationResult(
         params=params, trajectory=trajectory, t=t, s=S, v=V, v_nom=Vn, kappa=K,
         ref=np.asarray(flat.pos, dtype=float), record=record,
@@ -341,6 +380,7 @@ def fly_nonlinear(
     step_s: float = RK4_STEP_S,
     intersample_points: int = INTERSAMPLE_POINTS,
     scenario: str | None = None,
+    flat: Any = None,
     **inner: Any,
 ) -> SimulationResult:
     """The flight on ``make_plant("nonlinear", params, inner_rate_hz=..., wind=...)``, compiled,
@@ -348,7 +388,7 @@ def fly_nonlinear(
 
     Parameters
     ----------
-    params, trajectory, s0, duration, policy, wind, scenario
+    params, trajectory, s0, duration, policy, wind, scenario, flat
         As for :func:`fly_design`; the wind acts on ``v - w`` at every stage time.
     inner_rate_hz : float or None
         Rate of the sampled inner loop, Hz (``Ts * rate`` a whole number). None (default): the
@@ -425,7 +465,7 @@ def fly_nonlinear(
     C = np.ascontiguousarray(loop._wrench)  # wrench_polynomial(params).coefficients
     exponents = np.ascontiguousarray(MONOMIALS, dtype=np.int64)
 
-    t, flat, ff, Gs, v_nom0, args, c_step = _start(policy, params, trajectory, s0, N)
+    t, flat, ff, Gs, v_nom0, args, c_step = _start(policy, params, trajectory, s0, N, flat)
     wall0 = time.perf_counter()  # as simulate: the loop, the reset and the wind included
     n_total = N * n_inner * n_rk
     if wind is not None:

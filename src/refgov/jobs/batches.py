@@ -254,7 +254,7 @@ def run_batches(
     batches
         What to fly, in submission order.
     journal
-        An open journal (``append(id, row) -> bool``).
+        An open journal (``append_many([(id, row), ...]) -> recorded ids``).
     task, task_args
         The batch task and its extra arguments.
     dependencies
@@ -311,9 +311,7 @@ def run_batches(
                 failures.extend((i, message) for i in batch.ids)
                 log.warning("%s: %d %s failed: %s", label, len(batch.ids), unit, message)
             else:
-                for item_id, row in zip(batch.ids, rows):
-                    if journal.append(item_id, row):
-                        new_ids.append(item_id)
+                new_ids.extend(journal.append_many(zip(batch.ids, rows)))  # one fsync per task
             fut.release()
             bar.advance(bar_task, len(batch.ids))
             if stop_after is not None and len(new_ids) >= stop_after:

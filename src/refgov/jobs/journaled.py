@@ -2,8 +2,8 @@
 
 A job is a list of *items* (sweep points, campaign flights), each with an ``id``. Each finished
 item is one line ``{"id": ..., "row": {...}}`` of ``journal.jsonl`` (:class:`Journal`), written,
-flushed and fsynced before the job moves on, so a crash (or a killed run) loses at most the item
-being written. On reading, a torn last line (the crash happened mid-write) is ignored, and
+flushed and fsynced (once for a task's items) before the job moves on, so a crash (or a killed
+run) loses at most the items being written. On reading, a torn last line (the crash happened mid-write) is ignored, and
 repeated ids keep their first record: the table rebuilt from the journal holds every finished
 item exactly once. The file is locked (``flock``) while a job writes to it, so two jobs cannot
 share one output folder; the lock goes away with the process that held it.
@@ -182,15 +182,28 @@ class Journal:
 
     def append(self, point_id: str, row: Mapping[str, Any]) -> bool:
         """Record a finished item durably (flush + fsync). Returns False if it was already there."""
+        return bool(self.append_many([(point_id, row)]))
+
+    def append_many(self, records: Iterable[tuple[str, Mapping[str, Any]]]) -> list[str]:
+        """Record the finished items of one task durably, with one flush + fsync for all of them.
+
+        A crash mid-write loses at most these records (a torn last line is skipped on reading),
+        which the next run flies again. Returns the ids recorded (those not already there).
+        """
         if self._file is None:
             raise RuntimeError("journal is not open")
-        if point_id in self.rows:
-            return False
-        clean = {str(k): _plain(v) for k, v in row.items()}
-        self._file.write(json.dumps({"id": point_id, "row": clean}, separators=(",", ":")) + "\n")
-        self._sync()
-        self.rows[point_id] = clean
-        return True
+        new: dict[str, dict[str, Any]] = {}
+        lines: list[str] = []
+        for point_id, row in records:
+            if point_id in self.rows or point_id in new:
+                continue
+            clean = new[point_id] = {str(k): _plain(v) for k, v in row.items()}
+            lines.append(json.dumps({"id": point_id, "row": clean}, separators=(",", ":")) + "\n")
+        if lines:  # an fsync per record cost ~4 ms each here: a campaign's main loop waited on them
+            self._file.write("".join(lines))
+            self._sync()
+            self.rows.update(new)
+        return list(new)
 
     def close(self) -> None:
         """Release the lock and close the file."""

@@ -9,6 +9,7 @@ of the results table, its journal key and the key of the design it shares with o
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 from collections.abc import Mapping
@@ -242,10 +243,11 @@ class Flight:
         rigid-body plants follow a 3-D kind's altitude ungoverned, with the planar design)."""
         return 3 if self.case.spatial and self.plant == "design" else 2
 
-    @property
+    @functools.cached_property
     def design_key(self) -> str | None:
         """What identifies the flight's set design: (vehicle, lifting, disturbance, dimension);
-        None without one."""
+        None without one (computed once per flight: a vehicle's fingerprint is a JSON dump and
+        a hash)."""
         if not self.design.governed:
             return None
         return design_key(self.case.vehicle, self.lifting, self.design.disturbance_mapping(),

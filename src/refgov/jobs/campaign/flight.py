@@ -13,6 +13,7 @@ row holds the flight's ``summary.json`` keys under the same names (what ``refgov
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
@@ -115,6 +116,25 @@ def scenario_name(flight: Flight) -> str:
     return f"flight-{flight.id}"
 
 
+# The flat outputs of the last flight a compiled loop flew on this thread, with its trajectory:
+# the loop and the row's reference acceleration sample the trajectory once between them.
+_LAST_FLAT = threading.local()
+
+
+def _flat_outputs(result: Any) -> Any:
+    """``result.trajectory.flat(result.t)``: the loop's own when :func:`fly` kept them."""
+    trajectory, flat = getattr(_LAST_FLAT, "value", (None, None))
+    if flat is None or trajectory is not result.trajectory:
+        return result.trajectory.flat(result.t)
+    return flat
+
+
+@functools.lru_cache(maxsize=64)
+def _fingerprint(params: Any) -> str:
+    """``params.fingerprint()``, once per vehicle on this worker (a JSON dump and a hash)."""
+    return params.fingerprint()
+
+
 def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     """Fly ``flight`` (with ``design`` when governed) and return its SimulationResult.
 
@@ -150,7 +170,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     if flight.design.governed:
         if design is None and flight.policy in ("rg", "cg", "linear-rg"):
             raise ValueError("a governed flight needs its set design")
-        if design is not None and design.params.fingerprint() != params.fingerprint():
+        if design is not None and _fingerprint(design.params) != _fingerprint(params):
             raise ValueError("the set design belongs to another vehicle")
     trajectory = case.build_trajectory()
     s0 = case.initial_state(trajectory)
@@ -175,6 +195,9 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
         compiled = False  # the compiled rigid body has ideal rotors: the lag flies on solve_ivp
     if case.spatial:  # the compiled loops are planar: the altitude flies through simulate
         compiled = False
+    flat = None
+    if compiled and flight.dimension != 3:  # the loop's and the row's flat outputs, sampled once
+        flat = trajectory.flat(np.arange(fast._samples(params, flight.duration_s)) * params.Ts)
     if flight.dimension == 3:  # the 3-D design's own plant (still air: a wind is an error row)
         from refgov.flight.plants.design_3d import DesignPlant3D
 
@@ -182,10 +205,10 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
                           plant=DesignPlant3D(params, wind=wind))
     elif compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
-                                 scenario=name)
+                                 scenario=name, flat=flat)
     elif compiled and flight.plant == "nonlinear":
         result = fast.fly_nonlinear(params, trajectory, s0, flight.duration_s, policy, wind=wind,
-                                    scenario=name, **options)
+                                    scenario=name, flat=flat, **options)
     else:
         if flight.plant == "nonlinear" and not options:
             options = {"inner_rate_hz": fast.NONLINEAR_INNER_RATE_HZ}
@@ -195,6 +218,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     bad = np.flatnonzero(~np.all(np.isfinite(result.s), axis=1))
     if bad.size:  # judged, a NaN state would compare as no violation at all
         raise RefgovError(f"The flight's state stopped being finite at t = {result.t[bad[0]]:.6g} s.")
+    _LAST_FLAT.value = (result.trajectory, flat)  # for the row's reference acceleration
     return result, policy
 
 
@@ -267,7 +291,7 @@ def flight_row(flight: Flight, design: EnvelopeDesign | None) -> dict[str, Any]:
             max_intersample_excess=m["max_intersample_excess"],
             saturated_samples=m["saturated_samples"],
             max_reference_acceleration_mps2=float(np.max(np.hypot(*np.asarray(
-                result.trajectory.flat(result.t).d2, dtype=float).T))),
+                _flat_outputs(result).d2, dtype=float).T))),
         )
     row["task_seconds"] = time.perf_counter() - t0
     missing = set(TABLE_COLUMNS) - set(row)
