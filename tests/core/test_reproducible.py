@@ -138,8 +138,37 @@ def test_the_compiled_product_gives_numpys_bits_on_every_inner_length(monkeypatc
     import subprocess
     import sys
 
-    code = ("import numpy as np; from refgov.core.reproducible import matmul; a = np.arange(64.0).reshape(8, 8); "
-            "print(repr(float(matmul(a, a)[3, 5])))")
+    code = ("import numpy as np; from refgov.core import reproducible; from refgov.core.reproducible import matmul; "
+            "reproducible._FLOPS[0] = reproducible._COMPILED_AFTER_FLOPS; "  # the kernel, not NumPy's loop
+            "a = np.arange(64.0).reshape(8, 8); print(repr(float(matmul(a, a)[3, 5])), "
+            "bool(reproducible._KERNEL[0].signatures))")
     for _ in range(2):  # the first may compile and cache, the second loads
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert float(out.stdout) == float(np.arange(64.0).reshape(8, 8)[3] @ np.arange(64.0).reshape(8, 8)[:, 5])
+    value, loaded = out.stdout.split()
+    assert float(value) == float(np.arange(64.0).reshape(8, 8)[3] @ np.arange(64.0).reshape(8, 8)[:, 5])
+    assert loaded == "True"  # the kernel ran (loaded from numba's cache)
+
+
+def test_a_small_workload_does_not_load_the_compiled_product(monkeypatch) -> None:  # noqa: ANN001
+    """A command on cached sets (a few hundred small products) stays on NumPy's loop, the same
+    bits, and never pays the kernel's load (or compile); past the threshold the kernel runs."""
+    pytest.importorskip("numba")
+    from refgov.core import reproducible
+
+    class Kernel:  # a dispatcher not yet compiled in this process
+        signatures: list = []
+        calls = 0
+
+        def __call__(self, a, b):  # noqa: ANN001, ANN204
+            Kernel.calls += 1
+            return np.asarray(a) @ np.asarray(b)
+
+    monkeypatch.setattr(reproducible, "_KERNEL", [Kernel()])
+    monkeypatch.setattr(reproducible, "_FLOPS", [0.0])
+    a = np.arange(100.0).reshape(10, 10)
+    for _ in range(300):  # 300 products of 10 x 10: 3e5 multiply-adds
+        matmul(a, a)
+    assert Kernel.calls == 0 and reproducible._FLOPS[0] == 300 * 1000
+    reproducible._FLOPS[0] = reproducible._COMPILED_AFTER_FLOPS
+    matmul(a, a)
+    assert Kernel.calls == 1

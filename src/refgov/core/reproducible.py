@@ -64,18 +64,30 @@ _BOUND_ALLOWANCE = 2.0**-36
 #: it the recursion's allocations make it slower than NumPy) and at least this many entries.
 _COMPILED_MAX_INNER = 128
 _COMPILED_MIN_ENTRIES = 64
+#: Multiply-adds a process does in NumPy before it turns to the compiled product (which costs
+#: ~0.3 s to load from numba's cache and seconds to compile on a fresh one): a command on cached
+#: sets (``refgov simulate``: a few hundred products of ~10 x 10, 3e5) never loads it; a design
+#: from scratch passes this in its first fraction of a second of NumPy products. Same bits.
+_COMPILED_AFTER_FLOPS = 5e7
 _KERNEL: list[Any] = []
+_FLOPS = [0.0]
 
 
-def _compiled_kernel() -> Any:
-    """:func:`refgov.core._reproducible_kernels.pairwise_matmul`, or None without numba."""
+def _compiled_kernel(flops: float = 0.0) -> Any:
+    """:func:`refgov.core._reproducible_kernels.pairwise_matmul` for a product of ``flops``
+    multiply-adds: None without numba, and while this process's products have not yet reached
+    :data:`_COMPILED_AFTER_FLOPS` (unless it is loaded already)."""
     if not _KERNEL:
         try:
             from refgov.core._reproducible_kernels import pairwise_matmul
         except ImportError:
             pairwise_matmul = None
         _KERNEL.append(pairwise_matmul)
-    return _KERNEL[0]
+    kernel = _KERNEL[0]
+    if kernel is None or getattr(kernel, "signatures", True):
+        return kernel
+    _FLOPS[0] += flops
+    return kernel if _FLOPS[0] >= _COMPILED_AFTER_FLOPS else None
 
 
 def _as_float(a: Any) -> NDArray[np.float64]:
@@ -117,7 +129,8 @@ def matmul(a: Any, b: Any) -> NDArray[np.float64]:
     if a2.shape[1] != b2t.shape[1]:
         raise ConfigError(f"matmul: shapes {left.shape} and {right.shape} do not align")
     m, p = a2.shape[0], b2t.shape[0]
-    kernel = _compiled_kernel() if a2.shape[1] <= _COMPILED_MAX_INNER and m * p >= _COMPILED_MIN_ENTRIES else None
+    kernel = (_compiled_kernel(float(m) * a2.shape[1] * p)
+              if a2.shape[1] <= _COMPILED_MAX_INNER and m * p >= _COMPILED_MIN_ENTRIES else None)
     if kernel is not None:  # the same bits, compiled (refgov.core._reproducible_kernels)
         out = kernel(a2, np.ascontiguousarray(b2t.T))
         if left.ndim == 1 and right.ndim == 1:

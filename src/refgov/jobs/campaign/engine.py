@@ -4,8 +4,9 @@
 and, for the rest, uses the sweep's machinery (:func:`refgov.jobs.journaled.run_journaled` on
 :mod:`refgov.jobs.batches`): an embedded LocalCluster by default or the scheduler at
 ``scheduler``; one design task per distinct design (vehicle, lifting, disturbance) that the
-flight tasks depend on; chunks of flights of one plant and one design (:func:`_plan`); every
-finished flight appended to ``journal.jsonl`` as it arrives; a progress bar. Then
+flight tasks depend on; chunks of flights of one plant and one design (:func:`_plan`), the
+workers having loaded the compiled loops first (:func:`_warmed`); every chunk's flights appended
+to ``journal.jsonl`` as it arrives (one fsync a chunk); a progress bar. Then
 it rebuilds ``flights.csv`` from the journal (each flight once, in the spec's order), writes
 ``summary.json`` and the figures, all atomically. ``campaign.json`` records the spec, so that
 ``refgov simulate --campaign DIR --flight ID`` can fly any flight again.
@@ -16,12 +17,14 @@ folder: only the flights missing from the journal are flown.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
 import math
 import os
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -31,7 +34,7 @@ from refgov.base.formatting import format_cell
 from refgov.jobs import batches
 from refgov.jobs.batches import Batch
 from refgov.jobs.campaign.designs import build_design
-from refgov.jobs.campaign.flight import TABLE_COLUMNS, fly_flights
+from refgov.jobs.campaign.flight import TABLE_COLUMNS, fly_flights, warm_worker
 from refgov.jobs.campaign.outputs import is_campaign_row, row_from_journal, summarise, write_flights
 from refgov.jobs.campaign.cases import CAMPAIGN_VERSION, Flight
 from refgov.jobs.campaign.spec import CampaignSpec
@@ -177,8 +180,12 @@ def run_campaign(
     flights = spec.flights()
     out = Path(out_dir)
     cache: Any = True if cache_dir is None else str(cache_dir)
+    compiled = sorted({f.plant for f in flights if f.implementation in ("compiled", "compiled-c")}
+                      & {"design", "nonlinear"})
     run = run_journaled(
-        flights, out, connect=lambda: batches.connect(scheduler, workers, client, what="A campaign"),
+        flights, out,
+        connect=lambda: _warmed(batches.connect(scheduler, workers, client, what="A campaign"),
+                                compiled),
         plan=lambda todo: _plan(todo, chunk_size, cache), row=row_from_journal, task=fly_flights,
         job="campaign", check=is_campaign_row, workers=workers, progress=progress,
         unit="flights", max_in_flight=max_in_flight, retries=retries, stop_after=stop_after,
@@ -206,6 +213,17 @@ def run_campaign(
     finish(out, summary, t_start,
            (lambda: _figures(run.rows)) if figures and run.rows else None)
     return CampaignOutcome(spec, out, run.rows, summary, run.failures, run.new_ids)
+
+
+@contextlib.contextmanager
+def _warmed(connection: Any, plants: list[str]) -> Iterator[tuple[Any, str]]:
+    """``connection`` (:func:`refgov.jobs.batches.connect`), its workers having loaded the
+    compiled loops of ``plants`` (:func:`refgov.jobs.campaign.flight.warm_worker`) before the
+    first flight is submitted: a worker's imports and cache loads are not in its first task."""
+    with connection as (client, address):
+        if plants:
+            client.run(warm_worker, plants)
+        yield client, address
 
 
 def _plan(todo: list[Flight], chunk_size: int | None, cache: Any

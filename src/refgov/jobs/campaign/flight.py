@@ -37,6 +37,7 @@ __all__ = [
     "fly_flights",
     "flight_row",
     "governor_for",
+    "warm_worker",
 ]
 
 #: What identifies the flight and what was drawn (SI units, angles in rad).
@@ -297,6 +298,45 @@ def flight_row(flight: Flight, design: EnvelopeDesign | None) -> dict[str, Any]:
     missing = set(TABLE_COLUMNS) - set(row)
     assert not missing, missing
     return {c: row[c] for c in TABLE_COLUMNS}
+
+
+#: The signature of the governor's compiled step (its tables, scratch, state, references, stats).
+_STEP_SIGNATURE = "(int64[::1], float64[::1], float64[::1], float64[::1], float64[::1], " \
+    "float64[::1], float64[::1], int64[::1])"
+
+
+def warm_worker(plants: Sequence[str]) -> float:
+    """Import the flights' modules and load their compiled loops from numba's cache, on a worker
+    before its first flight (``client.run``: the campaign does it once per worker as it starts,
+    so that a worker's first task does not carry ~1-2 s of imports and cache loads).
+
+    The loops of the design and nonlinear ``plants`` are loaded by one ungoverned two-sample
+    flight each (their typed stand-ins for the governor's arguments give the governed flights'
+    signature), the governor's step by its signature. Only a speed-up: a failure is ignored.
+    Returns the seconds it took.
+    """
+    t0 = time.perf_counter()
+    try:
+        from refgov.base.extras import available
+
+        if not available("numba"):
+            return 0.0
+        from refgov.core.governors._numba_kernels import grouped_step
+        from refgov.flight import compiled as fast
+        from refgov.quadrotor.parameters import QuadrotorParameters
+        from refgov.quadrotor.scenarios import get_scenario
+
+        params = QuadrotorParameters()
+        scenario = get_scenario("paper-a")
+        trajectory, s0 = scenario.trajectory(), scenario.initial_state(params)
+        if "design" in plants:  # the loop, the record's thrusts and the judging
+            metrics.flight_metrics(fast.fly_design(params, trajectory, s0, 2 * params.Ts))
+        if "nonlinear" in plants:
+            metrics.flight_metrics(fast.fly_nonlinear(params, trajectory, s0, 2 * params.Ts))
+        grouped_step.compile(_STEP_SIGNATURE)  # loads the cached machine code (or compiles it)
+    except Exception:  # noqa: BLE001 - a warm-up only: the first flight then loads what it needs
+        pass
+    return time.perf_counter() - t0
 
 
 def fly_flights(flights: Sequence[Flight], design: EnvelopeDesign | None) -> list[dict[str, Any]]:
