@@ -12,7 +12,10 @@ to read), each beside what it is compared with:
 2. the first step (the start-up) and the worst step of paper-b and paper-c flights, with the
    paper's minimisation (default) and with ``initialisation="segment"`` (10 ms sample period);
 3. campaigns of governed 20 s flights on 2 workers, the default implementation: design plant
-   and nonlinear plant, flights per second of flying, and the design plant's rate on 1 worker;
+   and nonlinear plant, flights per second of flying (from the first task submitted to the last
+   row journaled; the workers have loaded their compiled loops before) and of wall time (the
+   cluster's start, the warm-up and the files included), and the same design flights on 1
+   worker (the 1 -> 2 scaling);
 4. the Cortex-M7 step (QEMU's instruction-counting plugin, as ``tests/export`` counts), minimal
    lifting, float32: median and worst instructions per step over a replayed paper-c flight;
 5. the first ``refgov simulate paper-c`` on a fresh numba cache against the same command warm.
@@ -131,7 +134,7 @@ def campaign_rows(scale: float) -> dict[str, float]:
         out[plant] = n / result["flight_seconds"]
         out[f"{plant}_wall"] = n / result["wall_seconds"]
         out[f"{plant}_n"] = n
-    n = max(20, int(300 * scale))  # the same flights' rate on one worker: the 1 -> 2 scaling
+    n = out["design_n"]  # the same flights on one worker, in the same run: the 1 -> 2 scaling
     out["design_one"] = n / _campaign("design", n, "compiled", 1)["flight_seconds"]
     out["design_one_n"] = n
     return out

@@ -40,8 +40,8 @@ def warm() -> float:
     scenario = get_scenario("paper-c")
     trajectory, s0 = scenario.trajectory(), scenario.initial_state(params)
     policy = EnvelopeGovernor(design)  # the governor's step
-    compiled.fly_design(params, trajectory, s0, 0.05, policy)  # the loops and their judging
-    compiled.fly_nonlinear(params, trajectory, s0, 0.05, policy)
+    for fly in (compiled.fly_design, compiled.fly_nonlinear):  # the loops and their judging
+        fly(params, trajectory, s0, 0.05, policy).max_intersample_violation()
     command = CommandGovernor.from_set(design.Z)
     command.step(np.zeros(6), np.zeros(2), np.array([3.0, -3.0]))  # the command governor's search
     # the sorted-slack-cache step, the grouped step's cross-check (the tests call it)
