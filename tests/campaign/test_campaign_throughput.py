@@ -73,8 +73,8 @@ def test_the_compiled_sample_thrusts_are_eq34(default_design, wind: str | None) 
 
 
 def test_the_row_samples_the_trajectory_once_and_keeps_its_numbers(default_design) -> None:  # noqa: ANN001
-    """A compiled flight's row takes the reference acceleration from the loop's own flat
-    outputs: the number the trajectory gives, and no second sampling of it."""
+    """A compiled flight's start check, loop and row share one sampling of the trajectory: the
+    row's reference acceleration is the number the trajectory gives."""
     from refgov.jobs.campaign import CampaignSpec
 
     spec = CampaignSpec.from_mapping({"count": 1, "seed": 5, "duration_s": 2.0, "plants": ["design"],
@@ -93,7 +93,7 @@ def test_the_row_samples_the_trajectory_once_and_keeps_its_numbers(default_desig
     t = np.arange(200) * P.Ts
     expected = float(np.max(np.hypot(*np.asarray(trajectory.flat(t).d2, dtype=float).T)))
     assert row["max_reference_acceleration_mps2"] == expected
-    assert calls.count(200) == 2  # the start check's and the loop's (the row reuses the loop's)
+    assert calls.count(200) == 1  # once for the start check, the loop and the row
 
 
 def test_a_warm_worker_has_the_flights_signatures(default_design) -> None:  # noqa: ANN001

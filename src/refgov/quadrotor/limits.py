@@ -141,6 +141,7 @@ def check_start(
     duration: float,
     *,
     wind_max: float = 0.0,
+    flat: Any = None,
 ) -> None:
     """Refuse a start that makes no physical sense, or a reference that is not finite.
 
@@ -157,6 +158,9 @@ def check_start(
         The flight's length, s.
     wind_max
         Largest wind speed along either axis during the flight, m/s.
+    flat
+        ``trajectory.flat(t)`` at the flight's samples ``t = k Ts``, when the caller has it
+        (a campaign flight samples its trajectory once for this check and its loop).
 
     Raises
     ------
@@ -168,7 +172,8 @@ def check_start(
     # Huge trajectory parameters overflow here; the values are checked for finiteness below,
     # which is the one error the user sees.
     with np.errstate(over="ignore", invalid="ignore"):
-        flat = trajectory.flat(t)
+        if flat is None or np.shape(flat.pos) != (t.size, 2):
+            flat = trajectory.flat(t)
         ff = reference_feedforward(params, flat)
         pos = np.asarray(flat.pos, dtype=float)
         speed = np.hypot(*np.moveaxis(np.asarray(flat.d1, dtype=float), -1, 0))

@@ -176,8 +176,18 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     trajectory = case.build_trajectory()
     s0 = case.initial_state(trajectory)
     wind = scenario_wind(case.wind_spec, case.seed, flight.duration_s, params)
+    compiled = flight.implementation in ("compiled", "compiled-c") and flight.policy == "rg"
+    if flight.plant == "nonlinear" and params.tau_m is not None:
+        compiled = False  # the compiled rigid body has ideal rotors: the lag flies on solve_ivp
+    if case.spatial:  # the compiled loops are planar: the altitude flies through simulate
+        compiled = False
+    flat = None
+    if compiled and flight.dimension != 3:  # the check's, the loop's and the row's flat outputs
+        with np.errstate(over="ignore", invalid="ignore"):  # check_start says what overflowed
+            flat = trajectory.flat(np.arange(fast._samples(params, flight.duration_s)) * params.Ts)
     check_start(params, trajectory, s0, flight.duration_s,
-                wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)))
+                wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)),
+                flat=flat)
     check_vertical(params, trajectory, flight.duration_s)  # a climb the thrust cannot give
     if not flight.design.governed:
         policy = None
@@ -191,14 +201,6 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     name = scenario_name(flight)
     robust_spec = design.robust.spec if design is not None and design.robust is not None else None
     options = plant_options(flight.plant, robust_spec if flight.design.governed else None)
-    compiled = flight.implementation in ("compiled", "compiled-c") and flight.policy == "rg"
-    if flight.plant == "nonlinear" and params.tau_m is not None:
-        compiled = False  # the compiled rigid body has ideal rotors: the lag flies on solve_ivp
-    if case.spatial:  # the compiled loops are planar: the altitude flies through simulate
-        compiled = False
-    flat = None
-    if compiled and flight.dimension != 3:  # the loop's and the row's flat outputs, sampled once
-        flat = trajectory.flat(np.arange(fast._samples(params, flight.duration_s)) * params.Ts)
     if flight.dimension == 3:  # the 3-D design's own plant (still air: a wind is an error row)
         from refgov.flight.plants.design_3d import DesignPlant3D
 
