@@ -127,7 +127,7 @@ def campaign_rows(scale: float) -> dict[str, float]:
     """Rows 5-6: flights per second of the default implementation on 2 workers."""
     from campaign import _campaign
 
-    out = {}
+    out = {"load_before": os.getloadavg()[0]}  # the machine is shared: say how busy it was
     for plant, count in (("design", 1000), ("nonlinear", 300)):
         n = max(20, int(count * scale))
         result = _campaign(plant, n, "compiled", 2)
@@ -137,6 +137,7 @@ def campaign_rows(scale: float) -> dict[str, float]:
     n = out["design_n"]  # the same flights on one worker, in the same run: the 1 -> 2 scaling
     out["design_one"] = n / _campaign("design", n, "compiled", 1)["flight_seconds"]
     out["design_one_n"] = n
+    out["load_after"] = os.getloadavg()[0]
     return out
 
 
@@ -235,7 +236,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"{cold['cold']:.1f} s / {cold['warm']:.1f} s = {cold['cold'] / cold['warm']:.1f}x",
         "<= 2x warm")
     print("(campaign flights/s: per second of flying, as benchmarks/campaign.py; wall: with the "
-          "cluster's start and the files)")
+          "cluster's start, the workers' warm-up and the files; load average "
+          f"{campaigns['load_before']:.1f} before the campaigns, {campaigns['load_after']:.1f} after)")
     return {"step": step, "start": start, "campaigns": campaigns, "m7": m7, "cold": cold}
 
 
