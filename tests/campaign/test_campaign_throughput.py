@@ -111,3 +111,17 @@ def test_a_warm_worker_has_the_flights_signatures(default_design) -> None:  # no
         fly(P, sc.trajectory(), sc.initial_state(P), 0.5, governor,
             wind=scenario_wind(wind, 3, 0.5, P)).max_intersample_violation()
     assert [len(k.signatures) for k in kernels] == loaded
+
+
+def test_a_vehicles_fingerprint_is_computed_once_per_object() -> None:
+    """``vehicle_fingerprint`` is ``params.fingerprint()``, remembered per object (not per equal
+    value: 0.0 and -0.0 compare equal but print differently, so they keep their own digests)."""
+    from refgov.jobs.campaign.cases import vehicle_fingerprint
+
+    a = QuadrotorParameters()
+    b = a.replace(m=a.m * 1.1)
+    assert vehicle_fingerprint(a) == a.fingerprint() != vehicle_fingerprint(b) == b.fingerprint()
+    zero, negative = a.replace(d_x=0.0), a.replace(d_x=-0.0)
+    assert zero == negative and zero.fingerprint() != negative.fingerprint()
+    assert vehicle_fingerprint(zero) == zero.fingerprint()
+    assert vehicle_fingerprint(negative) == negative.fingerprint()

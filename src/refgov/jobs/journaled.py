@@ -51,6 +51,11 @@ SUMMARY_NAME = "summary.json"
 
 
 def _plain(value: Any) -> Any:
+    kind = type(value)
+    if kind is float:  # most of a row: a plain float, a string, an int (fast paths, same answer)
+        return value if math.isfinite(value) else None
+    if kind is str or kind is int or value is None:
+        return value
     if isinstance(value, float) and not math.isfinite(value):
         return None  # JSON has no NaN; read back as NaN by the table builder
     if hasattr(value, "item"):

@@ -21,7 +21,8 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.robust import DisturbanceSpec
 from refgov.jobs.campaign.distributions import _check_keys, _error
 
-__all__ = ["CAMPAIGN_VERSION", "SPATIAL_KINDS", "Case", "DesignChoice", "Flight", "design_key"]
+__all__ = ["CAMPAIGN_VERSION", "SPATIAL_KINDS", "Case", "DesignChoice", "Flight", "design_key",
+           "vehicle_fingerprint"]
 
 #: The trajectory kinds that climb and descend (3-D references; refgov.jobs.campaign.spec).
 SPATIAL_KINDS: tuple[str, ...] = ("helix", "climb", "waypoints_3d")
@@ -30,6 +31,22 @@ SPATIAL_KINDS: tuple[str, ...] = ("helix", "climb", "waypoints_3d")
 CAMPAIGN_VERSION = 1
 #: A robust design's keys (the disturbance table of the robust design).
 _DISTURBANCE_KEYS = tuple(f.name for f in dataclasses.fields(DisturbanceSpec))
+
+
+_FINGERPRINTS: dict[int, tuple[QuadrotorParameters, str]] = {}
+
+
+def vehicle_fingerprint(params: QuadrotorParameters) -> str:
+    """``params.fingerprint()`` (a JSON dump and a hash), once per parameters object: a
+    campaign's flights share their vehicles' objects (kept here, so an id is never reused)."""
+    known = _FINGERPRINTS.get(id(params))
+    if known is not None and known[0] is params:
+        return known[1]
+    if len(_FINGERPRINTS) >= 4096:
+        _FINGERPRINTS.clear()
+    digest = params.fingerprint()
+    _FINGERPRINTS[id(params)] = (params, digest)
+    return digest
 
 
 @dataclasses.dataclass(frozen=True)
@@ -186,7 +203,7 @@ class Case:
     def describe(self) -> dict[str, Any]:
         """Plain values of everything drawn (for ids and rows)."""
         return {
-            "case": self.index, "seed": self.seed, "vehicle": self.vehicle.fingerprint(),
+            "case": self.index, "seed": self.seed, "vehicle": vehicle_fingerprint(self.vehicle),
             "trajectory": self.trajectory_kind,
             "trajectory_values": [[k, repr(float(v))] for k, v in self.trajectory],
             "offset": [repr(float(o)) for o in self.offset],
@@ -258,7 +275,7 @@ def design_key(params: QuadrotorParameters, lifting: str, disturbance: Mapping[s
                dimension: int = 2) -> str:
     """A stable key of the design ``(params, lifting, disturbance, dimension)``: flights sharing
     it share one set (a planar design's key is what it was before the 3-D design existed)."""
-    described: dict[str, Any] = {"vehicle": params.fingerprint(), "lifting": lifting,
+    described: dict[str, Any] = {"vehicle": vehicle_fingerprint(params), "lifting": lifting,
                                  "disturbance": disturbance}
     if dimension != 2:
         described["dimension"] = int(dimension)

@@ -13,7 +13,6 @@ row holds the flight's ``summary.json`` keys under the same names (what ``refgov
 
 from __future__ import annotations
 
-import functools
 import math
 import threading
 import time
@@ -24,7 +23,7 @@ import numpy as np
 
 from refgov.flight import metrics
 from refgov.base.errors import InfeasibleStartError, RefgovError
-from refgov.jobs.campaign.cases import Flight
+from refgov.jobs.campaign.cases import Flight, vehicle_fingerprint
 from refgov.quadrotor.design import EnvelopeDesign
 
 __all__ = [
@@ -130,12 +129,6 @@ def _flat_outputs(result: Any) -> Any:
     return flat
 
 
-@functools.lru_cache(maxsize=64)
-def _fingerprint(params: Any) -> str:
-    """``params.fingerprint()``, once per vehicle on this worker (a JSON dump and a hash)."""
-    return params.fingerprint()
-
-
 def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     """Fly ``flight`` (with ``design`` when governed) and return its SimulationResult.
 
@@ -171,7 +164,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     if flight.design.governed:
         if design is None and flight.policy in ("rg", "cg", "linear-rg"):
             raise ValueError("a governed flight needs its set design")
-        if design is not None and _fingerprint(design.params) != _fingerprint(params):
+        if design is not None and vehicle_fingerprint(design.params) != vehicle_fingerprint(params):
             raise ValueError("the set design belongs to another vehicle")
     trajectory = case.build_trajectory()
     s0 = case.initial_state(trajectory)
