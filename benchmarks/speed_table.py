@@ -12,7 +12,10 @@ to read), each beside what it is compared with:
 2. the first step (the start-up) and the worst step of paper-b and paper-c flights, with the
    paper's minimisation (default) and with ``initialisation="segment"`` (10 ms sample period);
 3. campaigns of governed 20 s flights on 2 workers, the default implementation: design plant
-   and nonlinear plant, flights per second of flying, and the design plant's rate on 1 worker;
+   and nonlinear plant, flights per second of flying (from the first task submitted to the last
+   row journaled; the workers have loaded their compiled loops before) and of wall time (the
+   cluster's start, the warm-up and the files included), and the same design flights on 1
+   worker (the 1 -> 2 scaling);
 4. the Cortex-M7 step (QEMU's instruction-counting plugin, as ``tests/export`` counts), minimal
    lifting, float32: median and worst instructions per step over a replayed paper-c flight;
 5. the first ``refgov simulate paper-c`` on a fresh numba cache against the same command warm.
@@ -124,16 +127,17 @@ def campaign_rows(scale: float) -> dict[str, float]:
     """Rows 5-6: flights per second of the default implementation on 2 workers."""
     from campaign import _campaign
 
-    out = {}
+    out = {"load_before": os.getloadavg()[0]}  # the machine is shared: say how busy it was
     for plant, count in (("design", 1000), ("nonlinear", 300)):
         n = max(20, int(count * scale))
         result = _campaign(plant, n, "compiled", 2)
         out[plant] = n / result["flight_seconds"]
         out[f"{plant}_wall"] = n / result["wall_seconds"]
         out[f"{plant}_n"] = n
-    n = max(20, int(300 * scale))  # the same flights' rate on one worker: the 1 -> 2 scaling
+    n = out["design_n"]  # the same flights on one worker, in the same run: the 1 -> 2 scaling
     out["design_one"] = n / _campaign("design", n, "compiled", 1)["flight_seconds"]
     out["design_one_n"] = n
+    out["load_after"] = os.getloadavg()[0]
     return out
 
 
@@ -232,7 +236,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"{cold['cold']:.1f} s / {cold['warm']:.1f} s = {cold['cold'] / cold['warm']:.1f}x",
         "<= 2x warm")
     print("(campaign flights/s: per second of flying, as benchmarks/campaign.py; wall: with the "
-          "cluster's start and the files)")
+          "cluster's start, the workers' warm-up and the files; load average "
+          f"{campaigns['load_before']:.1f} before the campaigns, {campaigns['load_after']:.1f} after)")
     return {"step": step, "start": start, "campaigns": campaigns, "m7": m7, "cold": cold}
 
 

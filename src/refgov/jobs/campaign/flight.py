@@ -23,7 +23,7 @@ import numpy as np
 
 from refgov.flight import metrics
 from refgov.base.errors import InfeasibleStartError, RefgovError
-from refgov.jobs.campaign.cases import Flight
+from refgov.jobs.campaign.cases import Flight, vehicle_fingerprint
 from refgov.quadrotor.design import EnvelopeDesign
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "fly_flights",
     "flight_row",
     "governor_for",
+    "warm_worker",
 ]
 
 #: What identifies the flight and what was drawn (SI units, angles in rad).
@@ -115,6 +116,19 @@ def scenario_name(flight: Flight) -> str:
     return f"flight-{flight.id}"
 
 
+# The flat outputs of the last flight a compiled loop flew on this thread, with its trajectory:
+# the loop and the row's reference acceleration sample the trajectory once between them.
+_LAST_FLAT = threading.local()
+
+
+def _flat_outputs(result: Any) -> Any:
+    """``result.trajectory.flat(result.t)``: the loop's own when :func:`fly` kept them."""
+    trajectory, flat = getattr(_LAST_FLAT, "value", (None, None))
+    if flat is None or trajectory is not result.trajectory:
+        return result.trajectory.flat(result.t)
+    return flat
+
+
 def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     """Fly ``flight`` (with ``design`` when governed) and return its SimulationResult.
 
@@ -150,13 +164,23 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     if flight.design.governed:
         if design is None and flight.policy in ("rg", "cg", "linear-rg"):
             raise ValueError("a governed flight needs its set design")
-        if design is not None and design.params.fingerprint() != params.fingerprint():
+        if design is not None and vehicle_fingerprint(design.params) != vehicle_fingerprint(params):
             raise ValueError("the set design belongs to another vehicle")
     trajectory = case.build_trajectory()
     s0 = case.initial_state(trajectory)
     wind = scenario_wind(case.wind_spec, case.seed, flight.duration_s, params)
+    compiled = flight.implementation in ("compiled", "compiled-c") and flight.policy == "rg"
+    if flight.plant == "nonlinear" and params.tau_m is not None:
+        compiled = False  # the compiled rigid body has ideal rotors: the lag flies on solve_ivp
+    if case.spatial:  # the compiled loops are planar: the altitude flies through simulate
+        compiled = False
+    flat = None
+    if compiled and flight.dimension != 3:  # the check's, the loop's and the row's flat outputs
+        with np.errstate(over="ignore", invalid="ignore"):  # check_start says what overflowed
+            flat = trajectory.flat(np.arange(fast._samples(params, flight.duration_s)) * params.Ts)
     check_start(params, trajectory, s0, flight.duration_s,
-                wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)))
+                wind_max=0.0 if wind is None else float(wind.max_abs(0.0, flight.duration_s)),
+                flat=flat)
     check_vertical(params, trajectory, flight.duration_s)  # a climb the thrust cannot give
     if not flight.design.governed:
         policy = None
@@ -170,11 +194,6 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     name = scenario_name(flight)
     robust_spec = design.robust.spec if design is not None and design.robust is not None else None
     options = plant_options(flight.plant, robust_spec if flight.design.governed else None)
-    compiled = flight.implementation in ("compiled", "compiled-c") and flight.policy == "rg"
-    if flight.plant == "nonlinear" and params.tau_m is not None:
-        compiled = False  # the compiled rigid body has ideal rotors: the lag flies on solve_ivp
-    if case.spatial:  # the compiled loops are planar: the altitude flies through simulate
-        compiled = False
     if flight.dimension == 3:  # the 3-D design's own plant (still air: a wind is an error row)
         from refgov.flight.plants.design_3d import DesignPlant3D
 
@@ -182,10 +201,10 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
                           plant=DesignPlant3D(params, wind=wind))
     elif compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
-                                 scenario=name)
+                                 scenario=name, flat=flat)
     elif compiled and flight.plant == "nonlinear":
         result = fast.fly_nonlinear(params, trajectory, s0, flight.duration_s, policy, wind=wind,
-                                    scenario=name, **options)
+                                    scenario=name, flat=flat, **options)
     else:
         if flight.plant == "nonlinear" and not options:
             options = {"inner_rate_hz": fast.NONLINEAR_INNER_RATE_HZ}
@@ -195,6 +214,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     bad = np.flatnonzero(~np.all(np.isfinite(result.s), axis=1))
     if bad.size:  # judged, a NaN state would compare as no violation at all
         raise RefgovError(f"The flight's state stopped being finite at t = {result.t[bad[0]]:.6g} s.")
+    _LAST_FLAT.value = (result.trajectory, flat)  # for the row's reference acceleration
     return result, policy
 
 
@@ -267,12 +287,51 @@ def flight_row(flight: Flight, design: EnvelopeDesign | None) -> dict[str, Any]:
             max_intersample_excess=m["max_intersample_excess"],
             saturated_samples=m["saturated_samples"],
             max_reference_acceleration_mps2=float(np.max(np.hypot(*np.asarray(
-                result.trajectory.flat(result.t).d2, dtype=float).T))),
+                _flat_outputs(result).d2, dtype=float).T))),
         )
     row["task_seconds"] = time.perf_counter() - t0
     missing = set(TABLE_COLUMNS) - set(row)
     assert not missing, missing
     return {c: row[c] for c in TABLE_COLUMNS}
+
+
+#: The signature of the governor's compiled step (its tables, scratch, state, references, stats).
+_STEP_SIGNATURE = "(int64[::1], float64[::1], float64[::1], float64[::1], float64[::1], " \
+    "float64[::1], float64[::1], int64[::1])"
+
+
+def warm_worker(plants: Sequence[str]) -> float:
+    """Import the flights' modules and load their compiled loops from numba's cache, on a worker
+    before its first flight (``client.run``: the campaign does it once per worker as it starts,
+    so that a worker's first task does not carry ~1-2 s of imports and cache loads).
+
+    The loops of the design and nonlinear ``plants`` are loaded by one ungoverned two-sample
+    flight each (their typed stand-ins for the governor's arguments give the governed flights'
+    signature), the governor's step by its signature. Only a speed-up: a failure is ignored.
+    Returns the seconds it took.
+    """
+    t0 = time.perf_counter()
+    try:
+        from refgov.base.extras import available
+
+        if not available("numba"):
+            return 0.0
+        from refgov.core.governors._numba_kernels import grouped_step
+        from refgov.flight import compiled as fast
+        from refgov.quadrotor.parameters import QuadrotorParameters
+        from refgov.quadrotor.scenarios import get_scenario
+
+        params = QuadrotorParameters()
+        scenario = get_scenario("paper-a")
+        trajectory, s0 = scenario.trajectory(), scenario.initial_state(params)
+        if "design" in plants:  # the loop, the record's thrusts and the judging
+            metrics.flight_metrics(fast.fly_design(params, trajectory, s0, 2 * params.Ts))
+        if "nonlinear" in plants:
+            metrics.flight_metrics(fast.fly_nonlinear(params, trajectory, s0, 2 * params.Ts))
+        grouped_step.compile(_STEP_SIGNATURE)  # loads the cached machine code (or compiles it)
+    except Exception:  # noqa: BLE001 - a warm-up only: the first flight then loads what it needs
+        pass
+    return time.perf_counter() - t0
 
 
 def fly_flights(flights: Sequence[Flight], design: EnvelopeDesign | None) -> list[dict[str, Any]]:
