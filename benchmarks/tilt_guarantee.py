@@ -77,9 +77,14 @@ def _design():  # noqa: ANN202 - EnvelopeDesign, once per worker (from $REFGOV_C
     return design_envelope(_design_params(), disturbance=SPEC, cache=None)
 
 
+ANGLE_DEG = None
+
+
 def _design_params() -> QuadrotorParameters:
-    """The vehicle the design is for: with ``--lag-design``, the flown one (its ``tau_m``)."""
-    return QuadrotorParameters(tau_m=TAU_M) if LAG_DESIGN else QuadrotorParameters()
+    """The vehicle the design is for: with ``--lag-design``, the flown one (its ``tau_m``); with
+    ``--angle-deg``, its pitch and roll limits."""
+    limits = {} if ANGLE_DEG is None else {"theta_max": math.radians(ANGLE_DEG), "phi_max": math.radians(ANGLE_DEG)}
+    return QuadrotorParameters(tau_m=TAU_M, **limits) if LAG_DESIGN else QuadrotorParameters(**limits)
 
 
 def fly_one(case, index: int, seed: int, duration: float) -> dict:  # noqa: ANN001 - a campaign Case
@@ -146,7 +151,7 @@ def price(workers: int) -> list[dict]:
     design on the design plant (refgov.jobs.robustness's test of "tracked")."""
     from refgov.jobs.robustness import Case, _tracked
 
-    params = QuadrotorParameters()
+    params = _design_params().replace(tau_m=None)  # the same limits, no motors
     robust_vehicle = _design_params()  # with --lag-design: the lagged vehicle and its design
     cases = [Case("tilt robust", "nonlinear", robust_vehicle, SPEC), Case("nominal", "design", params, None)]
     rates = tuple(np.round(np.arange(0.7, 1.56, 0.1), 2))
@@ -174,14 +179,20 @@ def main() -> None:
     ap.add_argument("--plant", choices=("compiled", "rotorpy", "nonlinear"), default="compiled")
     ap.add_argument("--tau-m", type=float, default=None)
     ap.add_argument("--lag-design", action="store_true")
+    ap.add_argument("--angle-deg", type=float, default=None, help="pitch and roll limits (default 25)")
+    ap.add_argument("--rate-deg-s", type=float, default=None, help="the design's rate limit (default 75)")
+    ap.add_argument("--mismatch", choices=("nonlinear", "rotorpy"), default="nonlinear",
+                    help="rotorpy: the design for RotorPy's lagged rotor speeds (with --lag-design)")
     args = ap.parse_args()
     if args.lag_design and (args.tau_m is None or args.plant == "compiled"):
         ap.error("--lag-design needs --tau-m and --plant nonlinear (the rigid body with first-order "
                  "motors, inside the guarantee) or rotorpy (its rotor-speed lag: measured, outside it)")
-    global SPEC, PLANT, TAU_M, LAG_DESIGN  # the workers (forked) inherit them
-    PLANT, TAU_M, LAG_DESIGN = args.plant, args.tau_m, args.lag_design
+    global SPEC, PLANT, TAU_M, LAG_DESIGN, ANGLE_DEG  # the workers (forked) inherit them
+    PLANT, TAU_M, LAG_DESIGN, ANGLE_DEG = args.plant, args.tau_m, args.lag_design, args.angle_deg
     SPEC = DisturbanceSpec(**{**SPEC.to_dict(), "wind_max": [args.wind, args.wind],
-                              **({} if args.inner_rate_hz is None else {"inner_rate_hz": args.inner_rate_hz})})
+                              **({} if args.inner_rate_hz is None else {"inner_rate_hz": args.inner_rate_hz}),
+                              **({} if args.rate_deg_s is None else {"rate_max_deg_s": args.rate_deg_s}),
+                              "model_mismatch": args.mismatch})
     from refgov.quadrotor.design import design_envelope
 
     if args.flights == 0:  # the price alone
