@@ -1,6 +1,7 @@
 """Interruption (refgov.base.interrupts, docs/input-limits.md section 5): SIGINT and SIGTERM give one
 line and status 130 or 143, and leave no partial file and no temporary file behind. The unit
-tests signal this process; the slow tests signal a `refgov` child at random moments of its job."""
+tests signal this process; the slow tests signal a `refgov` child at random moments of its job,
+or, for the journaled jobs that must then resume, at known moments of their journal."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -258,17 +260,35 @@ def _started(proc: subprocess.Popen[str]) -> None:
     time.sleep(0.5)  # no /proc: the interpreter's start-up is over by then
 
 
-def _signal_child(argv: list[str], cwd: Path, signum: int, delay: float,
+def _journaled(path: Path, lines: int) -> Callable[[], bool]:
+    """The moment a job's journal at ``path`` holds ``lines`` finished items (whole lines)."""
+    def ready() -> bool:
+        try:
+            return path.read_bytes().count(b"\n") >= lines
+        except OSError:
+            return False
+    return ready
+
+
+def _signal_child(argv: list[str], cwd: Path, signum: int, delay: float | Callable[[], bool],
                   group: bool = False) -> subprocess.CompletedProcess[str]:
-    """Run ``refgov argv`` and signal it after ``delay`` s; with ``group``, as a terminal does:
-    the child leads its own process group and the signal goes to the whole group (its Dask
+    """Run ``refgov argv`` and signal it after ``delay`` s, or as soon as ``delay()`` is true
+    (polled every 10 ms: a known moment, e.g. :func:`_journaled`); with ``group``, as a terminal
+    does: the child leads its own process group and the signal goes to the whole group (its Dask
     workers and pool processes included)."""
     env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.Popen([sys.executable, "-m", "refgov", *argv], cwd=cwd, env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=group)
     _started(proc)
-    time.sleep(delay)
-    if group:
+    if callable(delay):
+        deadline = time.monotonic() + 120.0
+        while not delay() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+    else:
+        time.sleep(delay)
+    if proc.poll() is not None:  # finished first: nothing to signal (the status says so)
+        pass
+    elif group:
         os.killpg(proc.pid, signum)
     else:
         proc.send_signal(signum)
@@ -312,16 +332,21 @@ def test_a_job_signalled_at_a_random_moment_leaves_nothing(job: str, tmp_path: P
         _no_temporaries(work)
 
 
-def _interrupted_then_resumed(argv: list[str], cwd: Path, signum: int, delay: float, total: int,
-                              unit: str, group: bool = False) -> None:
-    """Signal a journaled job after ``delay`` s; it says how many of ``total`` it kept and leaves
-    only its journal; run again, it completes and resumes exactly those (``unit``: the summary's
-    ``completed_<unit>``, ``remaining_<unit>``, ``resumed_<unit>`` keys)."""
+def _interrupted_then_resumed(argv: list[str], cwd: Path, signum: int,
+                              delay: float | Callable[[], bool], total: int, unit: str,
+                              group: bool = False) -> None:
+    """Signal a journaled job after ``delay`` s (or at the moment ``delay()``); it says how many
+    of ``total`` it kept and leaves only its journal; run again, it completes and resumes exactly
+    those (``unit``: the summary's ``completed_<unit>``, ``remaining_<unit>``, ``resumed_<unit>``
+    keys). Signalled at a moment of its journal, the job must have been stopped in the middle:
+    some items kept, not all."""
     import json
 
     done = _signal_child(argv, cwd, signum, delay, group)
     out = cwd / "out"
     _no_temporaries(cwd)
+    if callable(delay):
+        assert done.returncode == 128 + signum, (done.returncode, done.stderr)
     if done.returncode != 0:
         assert done.returncode == 128 + signum, done.stderr
         lines = done.stderr.splitlines()
@@ -333,6 +358,8 @@ def _interrupted_then_resumed(argv: list[str], cwd: Path, signum: int, delay: fl
             kept = int(lines[0].split("; ")[1].split(" of ")[0])
         files = sorted(p.name for p in out.iterdir()) if out.exists() else []
         assert files == (["journal.jsonl"] if kept else [])  # no table, summary or figures
+        if callable(delay):
+            assert 0 < kept < total, lines[0]
     again = subprocess.run([sys.executable, "-m", "refgov", *argv, "--json"], cwd=cwd,
                            capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
     assert again.returncode == 0, again.stderr
@@ -344,27 +371,28 @@ def _interrupted_then_resumed(argv: list[str], cwd: Path, signum: int, delay: fl
 
 @pytest.mark.slow
 def test_an_interrupted_sweep_keeps_its_points_and_resumes(tmp_path: Path) -> None:
-    grid = tmp_path / "grid.toml"
-    grid.write_text("duration_s = 6.0\nwindow_s = 2.0\n[grid]\nradius = [1.0, 1.8, 2.5]\n"
-                    "rate = [0.5, 0.9, 1.3, 1.7, 2.1, 2.5]\n", encoding="utf-8")
-    argv = ["sweep", "--grid", str(grid), "--out", "out", "--workers", "1"]
-    delay = float(np.random.default_rng(7).uniform(2.0, 8.0))
-    _interrupted_then_resumed(argv, tmp_path, signal.SIGTERM, delay, 18, "points")
+    (tmp_path / "grid.toml").write_text(GRID, encoding="utf-8")
+    argv = ["sweep", "--grid", "grid.toml", "--out", "out", "--workers", "1"]
+    # SIGTERM once 4 of the 18 points are journaled: the other 14 (about 1 s of flying) are
+    # still to come, so the signal lands in the middle of the sweep, whatever the machine's load
+    journal = tmp_path / "out" / "journal.jsonl"
+    _interrupted_then_resumed(argv, tmp_path, signal.SIGTERM, _journaled(journal, 4), 18, "points")
 
 
 @pytest.mark.slow
 def test_an_interrupted_campaign_keeps_its_flights_and_resumes(tmp_path: Path) -> None:
-    campaign = tmp_path / "campaign.toml"
-    # 1,000 flights on one worker: about 10 s of flying (5 and 10 ms per 6 s flight on the two
-    # plants) after the cluster's start (about 2 s), so that the signal lands in the middle of it
-    campaign.write_text("count = 500\nseed = 5\nduration_s = 6.0\nplants = [\"design\", \"nonlinear\"]\n",
-                        encoding="utf-8")
-    argv = ["campaign", str(campaign), "--out", "out", "--workers", "1"]
-    delay = float(np.random.default_rng(11).uniform(5.0, 8.0))
-    _interrupted_then_resumed(argv, tmp_path, signal.SIGINT, delay, 1000, "flights")
+    (tmp_path / "campaign.toml").write_text(SMALL_CAMPAIGN, encoding="utf-8")
+    argv = ["campaign", "campaign.toml", "--out", "out", "--workers", "1"]
+    # SIGINT once 50 of the 200 flights are journaled: 150 (about 3 s) still to fly
+    journal = tmp_path / "out" / "journal.jsonl"
+    _interrupted_then_resumed(argv, tmp_path, signal.SIGINT, _journaled(journal, 50), 200, "flights")
 
 
+#: 1,000 flights (about 13 s on one worker): a signal at a random moment of the first 6 s lands
+#: while they fly.
 CAMPAIGN = "count = 500\nseed = 5\nduration_s = 6.0\nplants = [\"design\", \"nonlinear\"]\n"
+#: 200 flights, for the tests that signal at a moment of the journal and then resume.
+SMALL_CAMPAIGN = "count = 100\nseed = 5\nduration_s = 6.0\nplants = [\"design\", \"nonlinear\"]\n"
 GRID = ("duration_s = 6.0\nwindow_s = 2.0\n[grid]\nradius = [1.0, 1.8, 2.5]\n"
         "rate = [0.5, 0.9, 1.3, 1.7, 2.1, 2.5]\n")
 
@@ -374,23 +402,23 @@ GRID = ("duration_s = 6.0\nwindow_s = 2.0\n[grid]\nradius = [1.0, 1.8, 2.5]\n"
 def test_ctrl_c_to_the_process_group_of_a_journaled_job_prints_one_line(job: str, tmp_path: Path) -> None:
     """A terminal's Ctrl-C reaches the Dask workers too: still one line (\"flights\" for a
     campaign), status 130, the journal only, and a rerun resumes exactly what it kept. Several
-    seeded moments: the cluster's start, its first tasks, the middle of the flying."""
+    moments: a seeded one in the cluster's start, then known ones of the journal: a quarter of
+    the campaign's flights; the sweep's first point (its first tasks) and half of its points."""
     if job == "campaign":
-        (tmp_path / "spec.toml").write_text(CAMPAIGN, encoding="utf-8")
-        argv, total, unit = ["campaign", "spec.toml", "--out", "out", "--workers", "2"], 1000, "flights"
+        spec = SMALL_CAMPAIGN
+        argv, total, unit = ["campaign", "spec.toml", "--out", "out", "--workers", "2"], 200, "flights"
     else:
-        (tmp_path / "spec.toml").write_text(GRID, encoding="utf-8")
+        spec = GRID
         argv, total, unit = ["sweep", "--grid", "spec.toml", "--out", "out", "--workers", "2"], 18, "points"
     rng = np.random.default_rng(24)
-    # The campaign's resumes fly up to 1,000 flights each: two moments there (the cluster's
-    # start and the flying; test_a_signal_to_the_process_group_prints_one_line adds others).
-    moments = [(0.5, 2.0), (4.0, 7.0)] if job == "campaign" else [(0.5, 2.0), (2.0, 4.0), (4.0, 7.0)]
-    for attempt, (low, high) in enumerate(moments):
+    # (test_a_signal_to_the_process_group_prints_one_line adds random moments of a longer campaign)
+    marks = [50] if job == "campaign" else [1, 9]
+    for attempt, moment in enumerate([float(rng.uniform(0.5, 2.0)), *marks]):
         work = tmp_path / f"try{attempt}"
         work.mkdir()
-        (work / "spec.toml").write_text((tmp_path / "spec.toml").read_text(), encoding="utf-8")
-        _interrupted_then_resumed(argv, work, signal.SIGINT, float(rng.uniform(low, high)), total,
-                                  unit, group=True)
+        (work / "spec.toml").write_text(spec, encoding="utf-8")
+        when = moment if isinstance(moment, float) else _journaled(work / "out" / "journal.jsonl", moment)
+        _interrupted_then_resumed(argv, work, signal.SIGINT, when, total, unit, group=True)
 
 
 @pytest.mark.slow
