@@ -5,6 +5,8 @@ this machine: OpenBLAS's default kernel, the kernels ``OPENBLAS_CORETYPE`` selec
 the CPU can run (Haswell needs AVX2, Sandybridge AVX, Prescott only SSE3), one and two BLAS
 threads, and NumPy's own SIMD loops switched down (``NPY_DISABLE_CPU_FEATURES``). Each
 subprocess designs from scratch (a private cache) and exports both liftings in both precisions.
+Environments that load the same BLAS kernel with the same threads and leave NumPy the same SIMD
+features as an earlier one run the same code and are run once (:func:`distinct_environments`).
 The header, the source and the manifest's set digest must be the same bytes everywhere; and so
 that the comparison means something, the environments must give *different* bits for a plain
 BLAS product (else they all ran one kernel and proved nothing).
@@ -51,6 +53,21 @@ except ImportError:
 print(json.dumps({"blas": hashlib.sha256((a @ a).tobytes()).hexdigest(), "kernel": kernel}))
 """
 
+#: What each environment probe prints: the BLAS pools (library, kernel, threads) and the SIMD
+#: features NumPy's loops use -- all that decides which code the export's arithmetic runs.
+_PROBE = r"""
+import json
+import numpy as np
+try:
+    from numpy._core._multiarray_umath import __cpu_features__ as features
+except ImportError:
+    from numpy.core._multiarray_umath import __cpu_features__ as features
+import threadpoolctl
+pools = sorted((i.get("internal_api"), i.get("architecture"), i.get("num_threads"))
+               for i in threadpoolctl.threadpool_info() if i.get("user_api") == "blas")
+print(json.dumps({"blas": pools, "simd": sorted(k for k, v in features.items() if v)}))
+"""
+
 _VARIANTS = [f"{lifting}-{precision}" for lifting in ("full", "minimal")
              for precision in ("float32", "float64")]
 
@@ -80,18 +97,87 @@ def blas_environments() -> dict[str, dict[str, str]]:
             envs["Sandybridge"] = {"OPENBLAS_CORETYPE": "Sandybridge"}
         if "avx2" in flags and "fma" in flags:
             envs["Haswell"] = {"OPENBLAS_CORETYPE": "Haswell"}
-            envs["NumPy baseline SIMD"] = {"NPY_DISABLE_CPU_FEATURES": "AVX2 FMA3"}
+            envs["NumPy baseline SIMD"] = {"NPY_DISABLE_CPU_FEATURES": _numpy_targets(2)}
         if "avx512f" in flags and "avx512dq" in flags:
             envs["SkylakeX"] = {"OPENBLAS_CORETYPE": "SkylakeX"}
-            envs["NumPy without AVX-512"] = {"NPY_DISABLE_CPU_FEATURES": "AVX512F AVX512_SKX"}
+            envs["NumPy without AVX-512"] = {"NPY_DISABLE_CPU_FEATURES": _numpy_targets(3)}
     return envs
+
+
+def _numpy_targets(level: int) -> str:
+    """NumPy's dispatched x86 targets above the x86-64 ``level`` (2: AVX2 and up, 3: AVX-512),
+    the names ``NPY_DISABLE_CPU_FEATURES`` takes: NumPy 2.4 groups them by level (X86_V3,
+    X86_V4, AVX512_ICL, ...) and ignores, with a warning, the older names (AVX2, AVX512F)."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__ as dispatch
+    except ImportError:  # NumPy 1.x
+        from numpy.core._multiarray_umath import __cpu_dispatch__ as dispatch
+    if "X86_V4" in dispatch:
+        above = {2: ("X86_V3",), 3: ()}[level] + ("X86_V4", "AVX512_ICL", "AVX512_SPR")
+    else:
+        above = {2: ("AVX2", "FMA3"), 3: ()}[level] + ("AVX512F", "AVX512_SKX", "AVX512_ICL", "AVX512_SPR")
+    return " ".join(name for name in above if name in dispatch)
+
+
+def _clean_env(variables: dict[str, str]) -> dict[str, str]:
+    env = {key: value for key, value in os.environ.items()
+           if key not in ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS", "NPY_DISABLE_CPU_FEATURES")}
+    env.update(variables)
+    return env
+
+
+def distinct_environments(envs: dict[str, dict[str, str]]) -> tuple[dict[str, dict[str, str]],
+                                                                    dict[str, str]]:
+    """``envs`` less those that run the same code as an earlier one (the same BLAS kernel and
+    threads, the same NumPy SIMD features, by :data:`_PROBE`), and which name each dropped one
+    duplicates: on a 2-core AVX-512 machine "2 threads" and "SkylakeX" are the default."""
+    pytest.importorskip("threadpoolctl")
+
+    def probe(item: tuple[str, dict[str, str]]) -> tuple[str, str]:
+        proc = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
+                              env=_clean_env(item[1]), timeout=120)
+        assert proc.returncode == 0, f"{item[0]}: {proc.stderr[-2000:]}"
+        return item[0], proc.stdout.strip().splitlines()[-1]
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        probes = dict(pool.map(probe, envs.items()))
+    first: dict[str, str] = {}
+    kept, same = {}, {}
+    for name, variables in envs.items():
+        if probes[name] in first:
+            same[name] = first[probes[name]]
+        else:
+            first[probes[name]] = name
+            kept[name] = variables
+    return kept, same
+
+
+@pytest.fixture(scope="module")
+def distinct() -> tuple[dict[str, dict[str, str]], dict[str, str]]:
+    """:func:`distinct_environments` of this machine's :func:`blas_environments` (probed once)."""
+    return distinct_environments(blas_environments())
+
+
+def test_only_environments_that_run_the_same_code_are_merged(distinct) -> None:  # noqa: ANN001
+    """One and two BLAS threads are never merged with each other, nor is the SSE3 kernel with
+    the default on a CPU with AVX, nor NumPy with fewer SIMD targets (its variable names targets
+    it dispatches); every environment is either run or named as a twin of an earlier one that
+    is run."""
+    envs = blas_environments()
+    kept, same = distinct
+    assert set(kept) | set(same) == set(envs) and not set(kept) & set(same) and "default" in kept
+    assert same.get("1 thread", "1 thread") != same.get("2 threads", "2 threads")
+    if "Sandybridge" in envs:
+        assert "Prescott" in kept
+    for name in ("NumPy baseline SIMD", "NumPy without AVX-512"):  # NumPy really switched down
+        assert name not in same, (name, envs[name])
+    for dropped, twin in same.items():
+        assert twin in kept and list(envs).index(twin) < list(envs).index(dropped)
 
 
 def _export_under(name: str, variables: dict[str, str], work: Path,
                   extra: list[str]) -> tuple[str, dict]:
-    env = {key: value for key, value in os.environ.items()
-           if key not in ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS", "NPY_DISABLE_CPU_FEATURES")}
-    env.update(variables)
+    env = _clean_env(variables)
     folder = work / name.replace(" ", "-")
     env["REFGOV_CACHE_DIR"] = str(folder / "cache")  # designed from scratch
     proc = subprocess.run([sys.executable, "-c", _DRIVER, str(folder / "out"), *extra],
@@ -131,8 +217,8 @@ def _assert_identical(envs: dict[str, dict[str, str]], work: Path, reports: dict
 
 
 @pytest.mark.slow
-def test_the_export_is_the_same_bytes_under_every_blas_environment(tmp_path: Path) -> None:
-    envs = blas_environments()
+def test_the_export_is_the_same_bytes_under_every_blas_environment(tmp_path: Path, distinct) -> None:  # noqa: ANN001
+    envs, _ = distinct  # each environment that runs other code, once
     reports = _run_all(envs, tmp_path, [])
     _assert_identical(envs, tmp_path, reports)
 
