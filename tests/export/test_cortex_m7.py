@@ -36,13 +36,28 @@ def plugin(tmp_path_factory: pytest.TempPathFactory, cross_tools, host_cc) -> Pa
     return build_plugin(tmp_path_factory.mktemp("plugin"))
 
 
+@pytest.fixture(scope="module")
+def m7_builds(tmp_path_factory: pytest.TempPathFactory, exports, cross_tools):  # noqa: ANN001, ANN201
+    """``m7_builds(lifting, precision)``: the export cross-compiled once for this module (the
+    replay, the flash and the stack tests read the same ELF; none writes into its folder)."""
+    made: dict[tuple[str, str], object] = {}
+
+    def get(lifting: str, precision: str):  # noqa: ANN202
+        if (lifting, precision) not in made:
+            folder = tmp_path_factory.mktemp(f"m7-{lifting}-{precision}")
+            made[lifting, precision] = build_cortex_m7(exports(lifting, precision), folder)
+        return made[lifting, precision]
+
+    return get
+
+
 @pytest.mark.parametrize("precision", ["float32", "float64"])
 def test_cortex_m7_replay_is_bit_identical_to_the_host_and_counted(
-    precision: str, exports, minimal_paper_c, plugin: Path, tmp_path: Path  # noqa: ANN001
+    precision: str, exports, m7_builds, minimal_paper_c, plugin: Path, tmp_path: Path  # noqa: ANN001
 ) -> None:
     export = exports("minimal", precision)
     inputs = minimal_paper_c
-    build = build_cortex_m7(export, tmp_path / "m7")
+    build = m7_builds("minimal", precision)
     target, counts = run_cortex_m7(build, export, inputs, tmp_path / "m7", plugin=plugin)
     host = run_host_replay(build_host_replay(export, tmp_path / "host"), export, inputs,
                            tmp_path / "host")
@@ -59,9 +74,9 @@ def test_cortex_m7_replay_is_bit_identical_to_the_host_and_counted(
 
 @pytest.mark.parametrize("lifting, flash", [("minimal", MINIMAL_FLASH_BYTES), ("full", FULL_FLASH_BYTES)])
 def test_tables_sit_in_flash_and_the_step_fits_in_ram(lifting: str, flash: int, exports,
-                                                      tmp_path: Path, cross_tools) -> None:  # noqa: ANN001
+                                                      m7_builds) -> None:  # noqa: ANN001
     export = exports(lifting, "float32")
-    build = build_cortex_m7(export, tmp_path)
+    build = m7_builds(lifting, "float32")
     for name, size in export.manifest["tables"].items():
         kind, symbol_size = build.symbols[name]
         assert kind in "rR", f"{name} is in section type {kind}, not .rodata"
@@ -73,7 +88,7 @@ def test_tables_sit_in_flash_and_the_step_fits_in_ram(lifting: str, flash: int, 
 
 
 def test_the_stack_bound_does_not_hang_on_the_row_order(designs, tmp_path: Path,
-                                                        cross_tools) -> None:  # noqa: ANN001
+                                                        m7_builds) -> None:  # noqa: ANN001
     """The headroom is the slack store's (one byte per row), not a lucky grouping: the full set
     with its rows shuffled (another grouping and other frames) still fits the budget."""
     import dataclasses
@@ -84,7 +99,7 @@ def test_the_stack_bound_does_not_hang_on_the_row_order(designs, tmp_path: Path,
     Z = design.Z
     order = np.random.default_rng(3).permutation(Z.rows)
     shuffled = dataclasses.replace(design, Z=dataclasses.replace(Z, H=Z.H[order], h=Z.h[order]))
-    canonical = build_cortex_m7(generate_c(design, "float32"), tmp_path / "canonical")
+    canonical = m7_builds("full", "float32")  # generate_c(design, "float32"), built once
     build = build_cortex_m7(generate_c(shuffled, "float32"), tmp_path / "shuffled")
     assert build.stack_bytes <= STACK_BUDGET_BYTES
     # the slack store is a byte per row and the rest are frames: a change of order moves them
