@@ -246,8 +246,9 @@ def test_a_worker_killed_mid_sweep_loses_no_point(tmp_path: Path) -> None:
     """SIGKILL one worker while flights run: Dask reruns its tasks, every point is recorded once."""
     from dask.distributed import Client, LocalCluster
 
+    # 36 points of 20 s flights: SIGKILL once 3 are journaled, while both workers fly the rest
     spec = SweepSpec(radius=(1.0, 1.8, 2.5), rate=tuple(0.5 + 0.1 * i for i in range(12)),
-                     duration_s=60.0)
+                     duration_s=20.0)
     out = tmp_path / "lost"
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None,
