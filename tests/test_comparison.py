@@ -78,9 +78,10 @@ def test_largest_linear_mass_is_the_boundary_of_existence() -> None:
 def test_section_with_a_small_envelope_map(tmp_path: Path, default_design) -> None:  # noqa: ANN001
     text = comparison_section(P, tmp_path, scenarios=("paper-b",), plants=("design",),
                               designs={"nominal": default_design}, sweep_rates=(1.0, 1.5),
-                              heavier_masses=(1.4,), workers=2)
+                              sweep_radii=(1.8,), heavier_masses=(1.4,), workers=2)
     assert "### Envelope map: the largest tracked rate [rad/s]" in text
     assert "| linear-rg |" in text and "physical 25-deg boundary" in text
     assert "A linear design exists up to m = " in text
     for name in ("rg", "cg", "linear-rg", "erg", "cbf"):
-        assert (tmp_path / "comparison" / f"sweep-{name}" / "sweep.csv").exists()
+        table = (tmp_path / "comparison" / f"sweep-{name}" / "sweep.csv").read_text().splitlines()
+        assert len(table) == 1 + 2, name  # the two rates on the one radius asked for

@@ -528,6 +528,7 @@ def comparison_section(
     cache: CacheSetting = None,
     progress: bool = False,
     collect: dict[str, Any] | None = None,
+    sweep_radii: Sequence[float] = ENVELOPE_RADII,
 ) -> str:
     """The report's comparison section (Markdown), with its figure written below ``out``.
 
@@ -544,10 +545,10 @@ def comparison_section(
     designs
         Label -> set design; the set-based policies fly each (default: the nominal design).
         A robust design is one more entry, e.g. ``{"nominal": d, "robust": r}``.
-    sweep, sweep_rates
-        Run the envelope map for rg, cg, linear-rg, erg and cbf (those in ``policies``; on
-        :data:`ENVELOPE_RADII`; rates default
-        to the sweep's 0.5..2.5 rad/s in steps of 0.1).
+    sweep, sweep_rates, sweep_radii
+        Run the envelope map for rg, cg, linear-rg, erg and cbf (those in ``policies``) on
+        ``sweep_radii`` (default :data:`ENVELOPE_RADII`); rates default to the sweep's
+        0.5..2.5 rad/s in steps of 0.1.
     workers
         Processes for the flights and the sweeps.
     cache
@@ -584,7 +585,7 @@ def comparison_section(
         folder_cache = resolve_cache_dir(cache)
         envelope = envelope_rates(
             params, folder, governors=[g for g in ENVELOPE_GOVERNORS if g in policies],
-            rates=sweep_rates, workers=workers,
+            radii=tuple(sweep_radii), rates=sweep_rates, workers=workers,
             cache_dir=None if folder_cache is None else str(folder_cache), progress=progress)
     heavy_rows: list[dict[str, Any]] = []
     for mass in heavier_masses:
