@@ -45,6 +45,19 @@ def _random_state(rng: np.random.Generator) -> np.ndarray:
     return X
 
 
+def _rotation_rhs(p: QuadrotorParameters, X: np.ndarray, torques: np.ndarray, r_dot: float) -> np.ndarray:
+    """The attitude part of the rigid body's flow (Euler kinematics, Euler's equation for p, q)."""
+    phi, th, _, pr, q, r = X[6:12]
+    d = np.zeros(12)
+    d[6] = pr + (q * math.sin(phi) + r * math.cos(phi)) * math.tan(th)
+    d[7] = q * math.cos(phi) - r * math.sin(phi)
+    d[8] = (q * math.sin(phi) + r * math.cos(phi)) / math.cos(th)
+    d[9] = (torques[0] - q * r * (p.J_zz - p.J_yy)) / p.J_xx
+    d[10] = (torques[1] - r * pr * (p.J_xx - p.J_zz)) / p.J_yy
+    d[11] = r_dot
+    return d
+
+
 def test_lagged_design_model_is_the_exact_zoh_of_its_generator_and_tends_to_the_paper_model() -> None:
     p = QuadrotorParameters()
     A_lon, B_lon, A_lat, B_lat = lagged_closed_loop_matrices(p, TAU)
@@ -84,21 +97,9 @@ def test_tilt_acceleration_of_the_commanded_torques_is_the_law() -> None:
 def test_held_torque_jerk_is_the_derivative_of_the_lag_states_with_the_torques_held() -> None:
     p = QuadrotorParameters(**ANISOTROPIC)
     rng = np.random.default_rng(3)
-
-    def rotation_rhs(X: np.ndarray, torques: np.ndarray, r_dot: float) -> np.ndarray:
-        phi, th, _, pr, q, r = X[6:12]
-        d = np.zeros(12)
-        d[6] = pr + (q * math.sin(phi) + r * math.cos(phi)) * math.tan(th)
-        d[7] = q * math.cos(phi) - r * math.sin(phi)
-        d[8] = (q * math.sin(phi) + r * math.cos(phi)) / math.cos(th)
-        d[9] = (torques[0] - q * r * (p.J_zz - p.J_yy)) / p.J_xx
-        d[10] = (torques[1] - r * pr * (p.J_xx - p.J_zz)) / p.J_yy
-        d[11] = r_dot
-        return d
-
     for _ in range(50):
         X, torques, r_dot = _random_state(rng), rng.normal(size=2) * 0.3, float(rng.normal())
-        d, h = rotation_rhs(X, torques, r_dot), 1e-6
+        d, h = _rotation_rhs(p, X, torques, r_dot), 1e-6
         fd = (tilt_acceleration(p, X + h * d, torques) - tilt_acceleration(p, X - h * d, torques)) / (2 * h)
         np.testing.assert_allclose(held_torque_jerk(p, X, torques, r_dot), fd, rtol=1e-6, atol=1e-5)
 
@@ -320,19 +321,6 @@ def test_rotorpy_leads_its_motors_and_reports_the_lag_states_from_its_rotor_spee
     ideal = RotorPyPlant(QuadrotorParameters(), inner_loop="tilt")
     ideal.reset(np.zeros(8))
     assert ideal.design_state().shape == (8,)  # no tau_m on the vehicle: no lag states, no leads
-
-
-def _rotation_rhs(p: QuadrotorParameters, X: np.ndarray, torques: np.ndarray, r_dot: float) -> np.ndarray:
-    """The attitude part of the rigid body's flow (Euler kinematics, Euler's equation for p, q)."""
-    phi, th, _, pr, q, r = X[6:12]
-    d = np.zeros(12)
-    d[6] = pr + (q * math.sin(phi) + r * math.cos(phi)) * math.tan(th)
-    d[7] = q * math.cos(phi) - r * math.sin(phi)
-    d[8] = (q * math.sin(phi) + r * math.cos(phi)) / math.cos(th)
-    d[9] = (torques[0] - q * r * (p.J_zz - p.J_yy)) / p.J_xx
-    d[10] = (torques[1] - r * pr * (p.J_xx - p.J_zz)) / p.J_yy
-    d[11] = r_dot
-    return d
 
 
 @pytest.mark.parametrize("inertia", [{}, ANISOTROPIC])
