@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from refgov.core.sets import EmptySetError, Polyhedron, remove_redundant_rows
+from refgov.core.sets import EmptySetError, Polyhedron, lp, remove_redundant_rows
 from refgov.core.sets.redundancy import normalise_rows, unique_rows
 
 METHODS = ["daqp", "lp"]
@@ -117,3 +117,31 @@ def test_one_daqp_pass_on_a_maximal_admissible_set_agrees_with_lp() -> None:
     one_pass = remove_redundant_rows(rows.H, rows.h, "daqp")
     confirmed = remove_redundant_rows(rows.H, rows.h, "daqp", confirm=True)
     assert list(one_pass) == list(by_lp) == list(confirmed)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 7])
+def test_badly_scaled_rows_keep_every_facet_that_daqp_would_drop(seed: int) -> None:
+    """Rows whose coefficients on two coordinates are 1e-4 (those coordinates range over +-1e4,
+    as a lagged design's lag states do against its angles): ``daqp.minrep`` alone drops facets
+    there (measured: 1-3 of ~235 per polytope, by up to 0.18 of a normalised bound), which
+    enlarges the set. The kept rows must imply every original row (one LP each). (Seeds where
+    daqp 0.11 drops 1-3 facets; the first assertion says when an upgrade stops doing so.)"""
+    import daqp
+
+    rng = np.random.default_rng(seed)
+    n = 10
+    S = np.diag(np.r_[np.ones(8), 1e-4, 1e-4])
+    H = np.vstack([rng.normal(size=(400, n)) @ S, S, -S])
+    h = rng.uniform(0.5, 1.5, H.shape[0])
+    Hn = H / np.linalg.norm(H, axis=1)[:, None]
+    hn = h / np.linalg.norm(H, axis=1)
+    raw = np.asarray(daqp.minrep(np.ascontiguousarray(Hn[::-1]), np.ascontiguousarray(hn[::-1])))[::-1]
+    raw_kept = np.flatnonzero(raw == 0)
+    lost = [i for i in range(Hn.shape[0])
+            if lp.maximise(Hn[i], Hn[raw_kept], hn[raw_kept], allow_unbounded=True).value > hn[i] + 1e-7]
+    assert lost, "daqp kept every facet here: the test no longer shows the defect it guards against"
+    kept = remove_redundant_rows(H, h, "daqp")
+    assert set(lost) <= set(kept.tolist())
+    for i in range(Hn.shape[0]):
+        assert lp.maximise(Hn[i], Hn[kept], hn[kept], allow_unbounded=True).value <= hn[i] + 1e-7
+    assert kept.size <= raw_kept.size + len(lost) + 2  # the restored facets, not the redundant rows

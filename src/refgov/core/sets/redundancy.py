@@ -158,6 +158,7 @@ def remove_redundant_rows(
         return index
     if method == "daqp":
         kept = _daqp_keep(Hn, hn, _DAQP_MAX_PASSES if confirm else 1)
+        kept = _restore_dropped_facets(Hn, hn, kept)
     else:
         kept = _lp_keep(Hn, hn, tol)
     return index[kept]
@@ -187,6 +188,35 @@ def _daqp_keep(
             break
         kept = survivors[::-1]
     return np.sort(kept)
+
+
+def _restore_dropped_facets(Hn: NDArray[np.float64], hn: NDArray[np.float64],
+                            kept: NDArray[np.intp]) -> NDArray[np.intp]:
+    """``kept`` plus every row ``daqp.minrep`` dropped that the kept rows do not imply.
+
+    daqp's tolerances are its own and not exposed. With coordinates of very different ranges
+    (a lagged design's lag states span +-100 against O(1) for the rest, so their normalised
+    coefficients are ~1e-4) it was measured to drop rows that are not redundant: an O_inf,Z1 of
+    1,552 rows, robustly invariant to 4e-12, came back with 1,324, which four rows exceeded by
+    2.9e-4. Dropping a facet enlarges the set, so each dropped row is checked by an LP over the
+    kept ones (one warm-started model) and kept if its maximum exceeds its bound by more than
+    ``REGION_INVARIANCE_TOL`` (solved again on a fresh model first: a warm solve may overshoot by
+    its tolerance). Rows implied by the kept ones stay implied by any superset of them, so one
+    pass suffices; a restored row that another restored row implies only repeats a facet.
+    """
+    dropped = np.setdiff1d(np.arange(Hn.shape[0]), kept)
+    if dropped.size == 0:
+        return kept
+    if np.all(hn[kept] >= 0.0):  # the origin is inside: the warm dual model of the MOAS loops
+        model = lp.IncrementalMaximiser(Hn.shape[1], Hn[kept], hn[kept])
+        model.bound_by_tested_row(True)
+        values = [model.maximise(Hn[j], hn[j] + 1.0)[0] for j in dropped]  # capped at h_j + 1
+    else:
+        values = [r.value for r in lp.maximise_each(Hn[dropped], Hn[kept], hn[kept], allow_unbounded=True)]
+    over = [j for j, v in zip(dropped, values) if v > hn[j] + constants.REGION_INVARIANCE_TOL]
+    restore = [j for j in over if lp.maximise(Hn[j], Hn[kept], hn[kept], allow_unbounded=True).value
+               > hn[j] + constants.REGION_INVARIANCE_TOL]
+    return np.sort(np.concatenate([kept, np.asarray(restore, dtype=np.intp)])) if restore else kept
 
 
 def _lp_keep(Hn: NDArray[np.float64], hn: NDArray[np.float64], tol: float) -> NDArray[np.intp]:
