@@ -390,6 +390,17 @@ def test_a_sampled_lagged_hold_obeys_the_lag_channels_equation_term_by_term(iner
             return np.concatenate([plant.rhs(Y[:12], Y[12:]), (T_c - Y[12:]) / TAU])
 
         sol = solve_ivp(flow, (0.0, h), np.concatenate([X, T_a]), rtol=1e-11, atol=1e-12, dense_output=True)
+        law = plant.inner._tilt
+
+        def yaw_law(Xq: np.ndarray) -> float:  # tau_3d = J_zz (-k_psi psi - k_r r) + p q (J_yy - J_xx)
+            return p.J_zz * (-law.k_psi * Xq[8] - law.k_r * Xq[11]) + Xq[9] * Xq[10] * (p.J_yy - p.J_xx)
+
+        rate_j = law._yaw_torque_rate(X, M @ T_a)
+        np.testing.assert_allclose((M @ T_c)[3], yaw_law(X) + TAU * rate_j, rtol=1e-9, atol=1e-12)
+
+        def yaw_error(s_: float) -> float:
+            Y_ = sol.sol(s_)
+            return float((M @ Y_[12:])[3] - yaw_law(Y_[:12]))
 
         def lag_state(s: float) -> np.ndarray:
             Y = sol.sol(s)
@@ -405,6 +416,13 @@ def test_a_sampled_lagged_hold_obeys_the_lag_channels_equation_term_by_term(iner
             held = tilt_acceleration(p, Xs, tau_c) - tilt_acceleration(p, X, tau_c)
             predicted = (u - a) / TAU + (u_j - u + held) / TAU + (rho - rho_j)
             np.testing.assert_allclose(a_dot, predicted, rtol=1e-5, atol=0.5)
+            # The yaw torque's error e = tau_3a - tau_3d: e' = -e / tau + [tau_3d(x_j) - tau_3d(x)] / tau
+            # + [tau_3d'(x_j) - tau_3d'(x)] (motor_lag.sampled_lag_terms).
+            e = yaw_error(s)
+            e_dot = (yaw_error(s + 1e-7) - yaw_error(s - 1e-7)) / 2e-7
+            rate = law._yaw_torque_rate(Xs, M @ Y[12:])
+            expected = -e / TAU + (yaw_law(X) - yaw_law(Xs)) / TAU + (rate_j - rate)
+            np.testing.assert_allclose(e_dot, expected, rtol=1e-5, atol=1e-7)
 
 
 def test_a_led_rotor_speed_lag_is_a_thrust_lag_plus_a_sawtooth_residual() -> None:
@@ -523,3 +541,30 @@ def test_the_rotorpy_example_is_the_rotorpy_design_at_15_deg() -> None:
     np.testing.assert_allclose(math.degrees(config.params.theta_max), 15.0, rtol=1e-12)
     spec = config.disturbance
     assert (spec.model_mismatch, spec.inner_loop, spec.inner_rate_hz, spec.rate_max_deg_s) == ("rotorpy", "tilt", 1000.0, 45.0)
+
+
+def test_heading_accel_bound_holds_on_states_across_the_region() -> None:
+    """``psi''`` (central differences along the Euler kinematics, ``q'`` and ``r'`` at random
+    within their bounds, corners often) never exceeds :func:`motor_lag.heading_accel_bound`,
+    and reaches a fair part of it."""
+    from refgov.quadrotor.motor_lag import heading_accel_bound
+
+    p = QuadrotorParameters()
+    reg = tilt_bounds(p, math.radians(75.0), (1.0, 1.0), (3.0, 3.0), tilt_gains()).region
+    body_accel, yaw_accel = 120.0, 8.0
+    bound = heading_accel_bound(reg, body_accel, yaw_accel)
+    rng = np.random.default_rng(12)
+    worst = 0.0
+    for k in range(4000):
+        pick = (lambda b: math.copysign(b, rng.uniform(-1, 1))) if k % 2 else (lambda b: rng.uniform(-b, b))  # noqa: E731
+        phi, th, pr, q, r = pick(reg.phi), pick(reg.theta), pick(reg.rate), pick(reg.rate), pick(reg.r)
+        q_dot, r_dot = pick(body_accel), pick(yaw_accel)
+
+        def psi_rate(t: float) -> float:
+            f = phi + t * (pr + (q * math.sin(phi) + r * math.cos(phi)) * math.tan(th))
+            g = th + t * (q * math.cos(phi) - r * math.sin(phi))
+            return ((q + t * q_dot) * math.sin(f) + (r + t * r_dot) * math.cos(f)) / math.cos(g)
+
+        worst = max(worst, abs(psi_rate(1e-6) - psi_rate(-1e-6)) / 2e-6)
+    assert worst <= bound, (worst, bound)
+    assert worst >= 0.5 * bound, (worst, bound)

@@ -60,8 +60,8 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixing_matrix
 from refgov.quadrotor.tilt_mismatch import held_jerk_rate, held_torque_drift
 
-__all__ = ["LagErrors", "RotorSpeedTerms", "SampledLagTerms", "lag_errors", "rotor_speed_terms",
-           "sampled_lag_terms"]
+__all__ = ["LagErrors", "RotorSpeedTerms", "SampledLagTerms", "heading_accel_bound", "lag_errors",
+           "rotor_speed_terms", "sampled_lag_terms"]
 
 #: Rounds of the sampled lag terms' fixed points.
 ROUNDS = 12
@@ -79,11 +79,17 @@ class LagErrors:
         ``sup |tau_m tau_3d'| / J_zz``: the yaw lead's share of the commanded yaw torque, rad/s^2.
     heading_rate : float
         ``sup |psi'|``, rad/s.
+    gyro_rate : float
+        The gyroscopic part ``sup |((p q)' (J_yy - J_xx))| / J_zz`` of the yaw law's rate, rad/s^3.
+    body_accel : float
+        The bound of ``|(q', p')|_2`` the yaw bounds were computed with, rad/s^2.
     """
 
     collective: float
     yaw_lead: float
     heading_rate: float = 0.0
+    gyro_rate: float = 0.0
+    body_accel: float = 0.0
 
 
 def lag_errors(params: QuadrotorParameters, region: MismatchRegion, gains: InnerLoopGains,
@@ -142,9 +148,38 @@ def lag_errors(params: QuadrotorParameters, region: MismatchRegion, gains: Inner
                           f"((tau_m + h) (k_vz + d sin) / n_z = {gain:.3g} >= 1)")
     e_c = lagged * known / (1.0 - gain)
     psi_rate = (min(region.coning, region.rate * math.sin(region.phi)) + region.r) / math.cos(region.theta)
-    yaw_cmd_rate = (gains.k_psi * psi_rate + gains.k_r * yaw_accel
-                    + 2.0 * pq * body_accel * abs(p.J_yy - p.J_xx) / p.J_zz)
-    return LagErrors(collective=float(e_c), yaw_lead=float(tau_m * yaw_cmd_rate), heading_rate=float(psi_rate))
+    gyro_rate = 2.0 * pq * body_accel * abs(p.J_yy - p.J_xx) / p.J_zz
+    yaw_cmd_rate = gains.k_psi * psi_rate + gains.k_r * yaw_accel + gyro_rate
+    return LagErrors(collective=float(e_c), yaw_lead=float(tau_m * yaw_cmd_rate), heading_rate=float(psi_rate),
+                     gyro_rate=float(gyro_rate), body_accel=float(body_accel))
+
+
+def heading_accel_bound(region: MismatchRegion, body_accel: float, yaw_accel: float) -> float:
+    """A bound of ``|psi''|`` over the region, ``psi' = (q sin phi + r cos phi) / cos theta``.
+
+    ``psi'' = [(q' s_phi + q c_phi phi' + r' c_phi - r s_phi phi') c_theta + (q s_phi + r c_phi)
+    s_theta theta'] / c_theta^2``, term by term with ``|phi'| <= |p| + (|q| s_phi + |r|) t_theta``,
+    ``|theta'| <= |q| + |r| s_phi``, ``|q'| <= body_accel`` and ``|r'| <= yaw_accel``.
+
+    Parameters
+    ----------
+    region : MismatchRegion
+    body_accel : float
+        Bound of ``|(q', p')|_2``, rad/s^2.
+    yaw_accel : float
+        Bound of ``|r'|``, rad/s^2.
+
+    Returns
+    -------
+    float
+        rad/s^2.
+    """
+    sf, ct, st = math.sin(region.phi), math.cos(region.theta), math.sin(region.theta)
+    q, r = region.rate, region.r
+    phi_rate = region.rate + (q * sf + r) * st / ct
+    theta_rate = q + r * sf
+    return float(((body_accel * sf + q * phi_rate + yaw_accel + r * sf * phi_rate)
+                  + (q * sf + r) * st * theta_rate / ct) / ct)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,9 +235,12 @@ def sampled_lag_terms(params: QuadrotorParameters, region: MismatchRegion, law_r
 
     The yaw torque is led at the samples, ``tau_3c = tau_3d(x_j) + tau_m tau_3d'(x_j)``, so ``e =
     tau_3a - tau_3d`` obeys ``e' = -e / tau_m + [tau_3d(x_j) - tau_3d(x)] / tau_m + [tau_3d'(x_j)
-    - tau_3d'(x)]``, ``|e| <= (h + 2 tau_m) sup |tau_3d'|``; ``e / J_zz`` enters ``r'``, and
-    ``|r''| <= k_psi sup |psi'| + k_r sup |r'| + 2 sup |e| / (tau_m J_zz)`` (``|e'| <= 2 sup |e| /
-    tau_m`` from the same equation).
+    - tau_3d'(x)]``. The brackets vanish at the sample and grow by at most ``s`` times ``sup
+    |tau_3d'| / tau_m + sup |tau_3d''|`` for the law's part ``J_zz (-k_psi psi - k_r r)`` (``|psi''|``
+    by :func:`heading_accel_bound`, ``|r''|`` below); the gyroscopic part ``p q (J_yy - J_xx)``
+    keeps ``2 sup`` of its rate. So ``|e| <= h (sup |tau_3d'| + tau_m sup |tau_3d''|) + 2 tau_m sup
+    |gyro'|``; ``e / J_zz`` enters ``r'``, and ``|r''| <= k_psi sup |psi'| + k_r sup |r'| + 2 sup |e|
+    / (tau_m J_zz)`` (``|e'| <= 2 sup |e| / tau_m`` from the same equation).
 
     Parameters
     ----------
@@ -262,8 +300,13 @@ def sampled_lag_terms(params: QuadrotorParameters, region: MismatchRegion, law_r
     else:
         raise ConfigError(f"the sampled, lagged tilt loop's lag-channel bound did not settle at h = {h:g} s "
                           "(raise inner_rate_hz)")
+    # The yaw torque's error: e' = -e / tau_m + driver, the driver 0 at the sample and at most
+    # s (Y / tau_m + Y2) after it for the law's part (Y = sup |tau_3d'|, Y2 = sup |tau_3d''|)
+    # and 2 sup |gyro'| for the gyroscopic part's lead (docstring).
+    law_second = gains.k_psi * heading_accel_bound(region, errors.body_accel, yaw_accel) + gains.k_r * yaw_jerk
+    yaw = h * (errors.yaw_lead / tau_m + tau_m * law_second) + 2.0 * tau_m * errors.gyro_rate
     return SampledLagTerms(lag_channel=(float(need[0]), float(need[1])),
-                           yaw_error=float(errors.yaw_lead * (h + 2.0 * tau_m) / tau_m),
+                           yaw_error=float(yaw),
                            gap=(float(gap[0]), float(gap[1])), drift=(float(drift[0]), float(drift[1])),
                            lag_rate=float(rate))
 
