@@ -191,7 +191,7 @@ Operand = Union[Interval, float, int, np.ndarray]
 def _foreign(x: object) -> bool:
     """An operand that is neither an interval nor a number or array (e.g. a
     :class:`refgov.core.interval_jets.Jet`): the interval defers to its reflected operation."""
-    return not isinstance(x, (Interval, int, float, np.ndarray, np.generic))
+    return not isinstance(x, (Interval, int, float, np.ndarray, np.generic, list, tuple))
 
 
 def as_interval(x: Operand) -> Interval:
