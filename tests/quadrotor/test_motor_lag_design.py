@@ -261,7 +261,7 @@ def test_a_lagged_design_state_round_trips_through_the_cache(tmp_path) -> None: 
     """A design of 10 coordinates (the lag states) is read back from the cache (it was once
     refused as 'inconsistent shapes' and recomputed on every run); the paper's vehicle keeps 8."""
     from refgov.core.monomials import monomial_basis
-    from refgov.io.results import save_npz
+    from refgov.io.cache import write_entry
     from refgov.quadrotor.design import EnvelopeDesign, _admissible, _cache_arrays, _load_cached
     from refgov.quadrotor.loop import paper_loop
 
@@ -276,7 +276,7 @@ def test_a_lagged_design_state_round_trips_through_the_cache(tmp_path) -> None: 
                     np.ones(2 * basis.size), lifted_dynamics(A, basis), basis.exponents, 3, 20, 0.1)
     design = EnvelopeDesign(p, "full", Z1, Z, -np.ones(basis.size), np.ones(basis.size))
     path = tmp_path / "envelope-k.npz"
-    save_npz(path, _cache_arrays(design, "k"))
+    write_entry(path, "k", _cache_arrays(design))
     back = _load_cached(path, "k", p, "full")
     assert back.from_cache and back.Z1.dynamics.shape == (10, 10)
     np.testing.assert_array_equal(back.Z1.H, Z1.H)

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from refgov.base import constants
-from refgov.io.cache import CacheSetting, array_checksum, cache_key, default_cache_dir, resolve_cache_dir
+from refgov.io.cache import CacheSetting, cache_key, default_cache_dir, read_entry, resolve_cache_dir, write_entry
 from refgov.base.errors import CacheError, ConfigError
 from refgov.core.governors import PolynomialReferenceGovernor
 from refgov.core.lifting import lifted_dynamics, minimal_basis
@@ -264,7 +264,7 @@ def _set_arrays(s: AdmissibleSet) -> dict[str, np.ndarray]:
     return {f"{s.name}_{f}": np.asarray(values[f]) for f in _SET_FIELDS}
 
 
-def _cache_arrays(design: EnvelopeDesign, key: str) -> dict[str, np.ndarray]:
+def _cache_arrays(design: EnvelopeDesign) -> dict[str, np.ndarray]:
     arrays: dict[str, np.ndarray] = {}
     for s in (design.Z1, design.Z):
         arrays.update(_set_arrays(s))
@@ -272,8 +272,6 @@ def _cache_arrays(design: EnvelopeDesign, key: str) -> dict[str, np.ndarray]:
     arrays["box_upper"] = design.box_upper
     if design.robust is not None:
         arrays["robust"] = np.array(json.dumps(design.robust.to_dict(), sort_keys=True))
-    arrays["key"] = np.array(key)
-    arrays["checksum"] = np.array(array_checksum(arrays))
     return arrays
 
 
@@ -291,18 +289,9 @@ def _admissible(name: str, loop: ClosedLoop, H: np.ndarray, h: np.ndarray,
 def _load_cached(
     path: Path, key: str, params: QuadrotorParameters, lifting: str, loop: ClosedLoop | None = None
 ) -> EnvelopeDesign:
-    """Read a cache file; raise :class:`CacheError` if it is corrupt or stale."""
-    from refgov.io.inputs import read_npz
-
-    try:
-        arrays = read_npz(path, "cached set file")
-    except ConfigError as exc:  # unreadable or not an .npz of plain arrays: a corrupt entry
-        raise CacheError(str(exc)) from exc
-    checksum = str(arrays.pop("checksum", ""))
-    if str(arrays.get("key", "")) != key:
-        raise CacheError(f"{path} was computed for other inputs")
-    if array_checksum(arrays) != checksum:
-        raise CacheError(f"{path} fails its checksum")
+    """Read a cache file (:func:`refgov.io.cache.read_entry`); raise :class:`CacheError` if it is
+    corrupt or stale."""
+    arrays = read_entry(path, key)
     described = paper_loop(params) if loop is None else loop
     try:
         # The design state: the loop's, or with motor lag (the tilt design of a vehicle with
@@ -469,10 +458,6 @@ def design_envelope(
             design = compute_envelope_design(params, lifting, progress, disturbance)
         else:
             design = compute_envelope_design(params, lifting, progress, disturbance, loop=loop)
-        if path is not None:
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                save_npz(path, _cache_arrays(design, key))
-            except OSError:
-                pass  # an unwritable cache is not an error: the sets are still correct
+        if path is not None:  # an unwritable cache is not an error: the sets are still correct
+            write_entry(path, key, _cache_arrays(design))
     return design

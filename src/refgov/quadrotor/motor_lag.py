@@ -54,10 +54,9 @@ import math
 import numpy as np
 
 from refgov.base.errors import ConfigError
-from refgov.core.reproducible import solve
 from refgov.quadrotor.mismatch import InnerLoopGains, MismatchRegion, vertical_wind_bound
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.thrust import mixing_matrix
+from refgov.quadrotor.thrust import mixer_inverse_magnitudes, mixing_matrix
 from refgov.quadrotor.tilt_mismatch import held_jerk_rate, held_torque_drift
 
 __all__ = ["LagErrors", "RotorSpeedTerms", "SampledLagTerms", "heading_accel_bound", "lag_errors",
@@ -402,7 +401,7 @@ def rotor_speed_terms(params: QuadrotorParameters, region: MismatchRegion, tau_m
     p = params
     h = float(period)
     M = mixing_matrix(p)
-    share = np.abs(np.column_stack([solve(M, np.eye(4)[:, k]) for k in range(4)]))  # |M^-1|, BLAS-free
+    share = mixer_inverse_magnitudes(p)
     tilt = math.sqrt(2.0) * (max(gap) + tau_m * max(rho))
     thrust_gap = (share[:, 0] * p.m * collective_error + share[:, 1] * p.J_xx * tilt
                   + share[:, 2] * p.J_yy * tilt + share[:, 3] * p.J_zz * (errors.yaw_lead + yaw_error))

@@ -77,7 +77,7 @@ from refgov.base.errors import ConfigError
 from refgov.base.options import Lifting, choose
 from refgov.core.lifting import minimal_basis
 from refgov.core.monomials import monomial_basis, monomial_bounds
-from refgov.core.reproducible import bound_up, solve
+from refgov.core.reproducible import bound_up
 from refgov.core.sets import (
     QuadraticConstraint,
     Zonotope,
@@ -93,7 +93,7 @@ from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.mismatch import InnerLoopGains
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import (
-    design_angle_bounds, design_tilt_bound, mixing_matrix, rotor_thrust_polynomials, tilt_polygon_rows, torque_bounds,
+    design_angle_bounds, design_tilt_bound, mixer_inverse_magnitudes, rotor_thrust_polynomials, tilt_polygon_rows, torque_bounds,
     torque_constraint_rows,
 )
 from refgov.quadrotor.sampled_loop import inner_period, law_rate_bounds, sampled_loop_bounds
@@ -378,6 +378,8 @@ def compute_tilt_design(
     if lag is not None:
         H_lag, h_lag = _lag_rows(params, spread_share)
         H1, h1 = np.vstack([H1, H_lag]), np.concatenate([h1, h_lag])
+        spread = (float(h_lag[0]), float(h_lag[2]))  # |a - u(z)| per axis, kept by those rows
+        share = mixer_inverse_magnitudes(params)
     say("nominal O_inf,Z1 (the region of the mismatch bounds)")
     nominal = robust_maximal_admissible_set(A_z, H1, h1, E, Zonotope(np.zeros(n), np.zeros((n, 0))))
     extremes = robust.tube_extremes(params, nominal.polyhedron, lag=lag)
@@ -417,16 +419,14 @@ def compute_tilt_design(
             # and the yaw torque by its lead (motor_lag).
             rho = held_torque_drift(params, fb.region, accel, fb.yaw_accel)
             extra_torque = lag * math.hypot(*rho)
-            # |M^-1| column by column, BLAS-free (then rounded up: the same rows on every machine).
-            share = np.abs(np.column_stack([solve(mixing_matrix(params), np.eye(4)[:, k]) for k in range(4)]))
+            # Rounded up: the same rows on every machine.
             eta = bound_up(extra_torque * (share[:, 1] * params.J_xx + share[:, 2] * params.J_yy)
                            + share[:, 3] * params.J_zz * errors.yaw_lead)
             fb = dataclasses.replace(fb, eta_up=fb.eta_up + eta, eta_down=fb.eta_down + eta)
             lag_terms = (0.0, 0.0)
             if period is not None:
-                _, spread = _lag_rows(params, spread_share)
                 sampled_lag = sampled_lag_terms(
-                    params, fb.region, law_rate_bounds(params, deriv.rates[:8]), (float(spread[0]), float(spread[2])),
+                    params, fb.region, law_rate_bounds(params, deriv.rates[:8]), spread,
                     lag, period, accel, lag_rate, rho, errors, gains, fb.yaw_accel, yaw_input)
                 lag_terms = tuple(float(bound_up(x)) for x in sampled_lag.lag_channel)
                 need_yaw = sampled_lag.yaw_error

@@ -23,6 +23,7 @@ from refgov.core.reproducible import solve
 __all__ = [
     "rotor_positions",
     "mixing_matrix",
+    "mixer_inverse_magnitudes",
     "wrench",
     "rotor_thrusts",
     "rotor_thrust_polynomials",
@@ -80,6 +81,13 @@ def mixing_matrix(params: QuadrotorParameters) -> np.ndarray:
     M[2] = -pos[:, 0]
     M[3] = params.rho * np.array([1.0, -1.0, 1.0, -1.0])
     return M
+
+
+def mixer_inverse_magnitudes(params: QuadrotorParameters) -> np.ndarray:
+    """``|M_eff^-1|`` elementwise, (4, 4): each rotor's share of a change of the collective and of
+    each torque. Solved column by column without BLAS (the same bits on every machine)."""
+    M = mixing_matrix(params)
+    return np.abs(np.column_stack([solve(M, np.eye(4)[:, k]) for k in range(4)]))
 
 
 def wrench(params: QuadrotorParameters, s: np.ndarray, v: np.ndarray) -> np.ndarray:
