@@ -24,6 +24,7 @@ from refgov.core.sets.robust import (
     robust_maximal_admissible_set,
     sampled_disturbance,
 )
+from refgov.core.sets.held import held_disturbance, held_flow
 from refgov.core.sets.robust_lifted import (
     QuadraticConstraint,
     RobustLiftedResult,
@@ -47,6 +48,8 @@ __all__ = [
     "Zonotope",
     "box",
     "constant_reference_admissible_set",
+    "held_disturbance",
+    "held_flow",
     "independent_blocks",
     "maximal_admissible_set",
     "maximise",

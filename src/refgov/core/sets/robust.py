@@ -585,6 +585,79 @@ def _piece_weights(tau: float, N: int, sawtooth: float | None) -> tuple[NDArray[
     return np.minimum(mean * grow + 1e-12, 1.0), peak
 
 
+def _sampled_parts(A_c: ArrayLike, E_c: ArrayLike, dbar: ArrayLike, tau: float, pieces: int | None,
+                   sawtooth: float | None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`sampled_disturbance`'s main generators (n, N m) and remainder box half-widths (n,)."""
+    A = np.array(A_c, dtype=np.float64)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise ConfigError(f"A_c must be a non-empty square matrix, got shape {A.shape}")
+    n = A.shape[0]
+    E = np.array(E_c, dtype=np.float64)
+    if E.ndim == 1:
+        E = E.reshape(-1, 1)
+    if E.ndim != 2 or E.shape[0] != n:
+        raise ConfigError(f"E_c must have {n} rows, got shape {np.shape(E_c)}")
+    m = E.shape[1]
+    bound = np.broadcast_to(np.asarray(dbar, dtype=np.float64), (m,)).copy() if np.ndim(
+        dbar) == 0 else np.asarray(dbar, dtype=np.float64).ravel()
+    if bound.shape != (m,):
+        raise ConfigError(f"dbar must have {m} entries (one per column of E_c), got "
+                          f"{np.size(dbar)}")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(E)) and np.all(np.isfinite(bound))):
+        raise ConfigError("A_c, E_c and dbar must be finite")
+    if np.any(bound < 0.0):
+        raise ConfigError("dbar must be >= 0 (a bound of |d_l|)")
+    if not (np.isfinite(tau) and float(tau) > 0.0):
+        raise ConfigError(f"the sample period tau must be positive and finite, got {tau!r}")
+    tau = float(tau)
+    if pieces is not None and (int(pieces) != pieces or int(pieces) < 1):
+        raise ConfigError(f"pieces must be an integer >= 1, got {pieces!r}")
+    if sawtooth is not None and not (np.isfinite(sawtooth) and float(sawtooth) > 0.0):
+        raise ConfigError(f"the sawtooth period must be positive and finite, got {sawtooth!r}")
+    active = np.flatnonzero((bound > 0.0) & np.any(E != 0.0, axis=0))
+    if active.size == 0:
+        return np.zeros((n, 0)), np.zeros(n)
+    E, bound = E[:, active], bound[active]
+    reach = [_reachable(A, E[:, l] != 0.0) for l in range(E.shape[1])]
+    mask = np.array(reach).T  # (n, m): coordinate i reachable from channel l
+    A2 = matmul(A, A)
+    growth_norms = [_spectral_norm_bound(A[np.ix_(R, R)]) for R in reach]
+    second_rows = np.array([row_norms(A2[:, R]) for R in reach]).T  # (n, m)
+
+    def pieces_of(N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Main generators (n, N m) and the remainder box half-widths (n,) for N pieces."""
+        h = tau / N
+        step = expm(A * h)
+        X = np.where(mask, matmul(expm(A * (h / 2.0)), E), 0.0)  # x_j at u = h/2
+        gens = np.empty((N, n, E.shape[1]))
+        box = np.zeros(n)
+        local = bound_up(np.exp(np.array(growth_norms) * (h / 2.0)))  # e^(||A_RR|| h/2) per channel
+        mean, peak = _piece_weights(tau, N, sawtooth)
+        for j in range(N):
+            gens[j] = X * mean[j]
+            L = np.abs(matmul(A, X)) + (h / 2.0) * second_rows * local * row_norms(X.T)
+            box += matmul(np.where(mask, L, 0.0), bound) * (h * h / 4.0 * peak[j])
+            X = np.where(mask, matmul(step, X), 0.0)
+        gens *= (h * bound)[None, None, :]
+        return gens.transpose(1, 0, 2).reshape(n, N * E.shape[1]), box
+
+    if pieces is not None:
+        N = int(pieces)
+        G, box = pieces_of(N)
+    else:
+        N = 8
+        while True:
+            G, box = pieces_of(N)
+            half = np.add.reduce(np.abs(G), axis=1)
+            counted = half > 0.0
+            ratio = float(np.max(box[counted] / half[counted])) if np.any(counted) else 0.0
+            if ratio <= constants.SAMPLED_REMAINDER_RTOL or N >= constants.SAMPLED_MAX_PIECES:
+                break
+            grown = int(np.ceil(1.05 * N * ratio / constants.SAMPLED_REMAINDER_RTOL))
+            N = min(constants.SAMPLED_MAX_PIECES, max(grown, N + 1))
+    return G, box
+
+
 def sampled_disturbance(
     A_c: ArrayLike,
     E_c: ArrayLike,
@@ -672,73 +745,7 @@ def sampled_disturbance(
         On shapes that do not match, non-finite entries, a negative ``dbar``, ``tau <= 0`` or
         ``pieces < 1``.
     """
-    A = np.array(A_c, dtype=np.float64)
-    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
-        raise ConfigError(f"A_c must be a non-empty square matrix, got shape {A.shape}")
-    n = A.shape[0]
-    E = np.array(E_c, dtype=np.float64)
-    if E.ndim == 1:
-        E = E.reshape(-1, 1)
-    if E.ndim != 2 or E.shape[0] != n:
-        raise ConfigError(f"E_c must have {n} rows, got shape {np.shape(E_c)}")
-    m = E.shape[1]
-    bound = np.broadcast_to(np.asarray(dbar, dtype=np.float64), (m,)).copy() if np.ndim(
-        dbar) == 0 else np.asarray(dbar, dtype=np.float64).ravel()
-    if bound.shape != (m,):
-        raise ConfigError(f"dbar must have {m} entries (one per column of E_c), got "
-                          f"{np.size(dbar)}")
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(E)) and np.all(np.isfinite(bound))):
-        raise ConfigError("A_c, E_c and dbar must be finite")
-    if np.any(bound < 0.0):
-        raise ConfigError("dbar must be >= 0 (a bound of |d_l|)")
-    if not (np.isfinite(tau) and float(tau) > 0.0):
-        raise ConfigError(f"the sample period tau must be positive and finite, got {tau!r}")
-    tau = float(tau)
-    if pieces is not None and (int(pieces) != pieces or int(pieces) < 1):
-        raise ConfigError(f"pieces must be an integer >= 1, got {pieces!r}")
-    if sawtooth is not None and not (np.isfinite(sawtooth) and float(sawtooth) > 0.0):
-        raise ConfigError(f"the sawtooth period must be positive and finite, got {sawtooth!r}")
-    active = np.flatnonzero((bound > 0.0) & np.any(E != 0.0, axis=0))
-    if active.size == 0:
-        return Zonotope.origin(n)
-    E, bound = E[:, active], bound[active]
-    reach = [_reachable(A, E[:, l] != 0.0) for l in range(E.shape[1])]
-    mask = np.array(reach).T  # (n, m): coordinate i reachable from channel l
-    A2 = matmul(A, A)
-    growth_norms = [_spectral_norm_bound(A[np.ix_(R, R)]) for R in reach]
-    second_rows = np.array([row_norms(A2[:, R]) for R in reach]).T  # (n, m)
-
-    def pieces_of(N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Main generators (n, N m) and the remainder box half-widths (n,) for N pieces."""
-        h = tau / N
-        step = expm(A * h)
-        X = np.where(mask, matmul(expm(A * (h / 2.0)), E), 0.0)  # x_j at u = h/2
-        gens = np.empty((N, n, E.shape[1]))
-        box = np.zeros(n)
-        local = bound_up(np.exp(np.array(growth_norms) * (h / 2.0)))  # e^(||A_RR|| h/2) per channel
-        mean, peak = _piece_weights(tau, N, sawtooth)
-        for j in range(N):
-            gens[j] = X * mean[j]
-            L = np.abs(matmul(A, X)) + (h / 2.0) * second_rows * local * row_norms(X.T)
-            box += matmul(np.where(mask, L, 0.0), bound) * (h * h / 4.0 * peak[j])
-            X = np.where(mask, matmul(step, X), 0.0)
-        gens *= (h * bound)[None, None, :]
-        return gens.transpose(1, 0, 2).reshape(n, N * E.shape[1]), box
-
-    if pieces is not None:
-        N = int(pieces)
-        G, box = pieces_of(N)
-    else:
-        N = 8
-        while True:
-            G, box = pieces_of(N)
-            half = np.add.reduce(np.abs(G), axis=1)
-            counted = half > 0.0
-            ratio = float(np.max(box[counted] / half[counted])) if np.any(counted) else 0.0
-            if ratio <= constants.SAMPLED_REMAINDER_RTOL or N >= constants.SAMPLED_MAX_PIECES:
-                break
-            grown = int(np.ceil(1.05 * N * ratio / constants.SAMPLED_REMAINDER_RTOL))
-            N = min(constants.SAMPLED_MAX_PIECES, max(grown, N + 1))
+    G, box = _sampled_parts(A_c, E_c, dbar, tau, pieces, sawtooth)
     keep = box > 0.0
     box_generators = np.diag(box)[:, keep]
-    return Zonotope(np.zeros(n), np.hstack([G, box_generators]))
+    return Zonotope(np.zeros(G.shape[0]), np.hstack([G, box_generators]))
