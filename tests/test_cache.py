@@ -54,6 +54,31 @@ def test_every_design_source_exists() -> None:
         assert (PACKAGE / entry).exists(), entry
 
 
+def test_every_core_and_quadrotor_module_a_design_imports_is_a_design_source() -> None:
+    """A module the design code imports but the key leaves out would let a cached set outlive
+    an edit of it. Checked on the import closure of the design entry points, in a fresh
+    interpreter; the online governors and the packages' ``__init__`` files take no part."""
+    import subprocess
+    import sys
+
+    code = ("import sys, refgov.quadrotor.design, refgov.quadrotor.robust_tilt, "
+            "refgov.quadrotor.design_3d_sets, refgov.quadrotor.linear_design; "
+            "print('\\n'.join(m for m in sys.modules if m.startswith('refgov.')))")
+    names = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout.split()
+    listed = set(cache.DESIGN_SOURCES)
+    missing = []
+    for name in names:
+        rel = name.split(".", 1)[1].replace(".", "/") if "." in name else ""
+        if not rel.startswith(("core/", "quadrotor/")) or rel.startswith("core/governors"):
+            continue
+        path = rel + ".py"
+        if not (PACKAGE / path).exists():  # a package: its __init__ holds no computation
+            continue
+        if path not in listed and not any(path.startswith(entry + "/") for entry in listed):
+            missing.append(path)
+    assert not missing, missing
+
+
 def test_library_calls_write_no_cache_unless_asked(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     home = tmp_path / "home"
     monkeypatch.setenv("HOME", str(home))

@@ -134,10 +134,10 @@ def test_the_cli_refuses_a_bad_inner_rate_and_a_bad_tau_m_in_one_line(tmp_path, 
         assert not out.exists()
 
 
-def test_at_1_khz_the_2_mps_design_does_not_exist_and_says_by_how_much() -> None:
+def test_at_1_khz_a_3_mps_design_does_not_exist_and_says_by_how_much() -> None:
     from refgov.quadrotor.design import design_envelope
 
-    spec = DisturbanceSpec(**{**SPEC.to_dict(), "wind_max": [2.0, 2.0]})
+    spec = DisturbanceSpec(**{**SPEC.to_dict(), "wind_max": [3.0, 3.0]})
     with pytest.raises(DisturbanceTooLargeError) as info:
         design_envelope(PARAMS, disturbance=spec, cache=False)
     assert 0.5 < info.value.largest_scale < 1.0
@@ -177,11 +177,15 @@ def test_governed_sampled_flights_keep_the_envelope_and_the_sampling_bounds(samp
     loop = plant.inner
     K_lon, K_lat = _law_gains(PARAMS)
     h = info["period_s"]
-    worst = {"rate": np.zeros(2), "yaw": 0.0, "vertical": 0.0}
+    worst = {"rate": np.zeros(2), "held": np.zeros(2), "yaw": 0.0, "vertical": 0.0}
+    drift = np.array(info["held_torque_drift_rad_s3"])
     for k in range(0, r.t.size, 3):
         X0, T = r.native_states[k], np.clip(r.thrusts[k], 0.0, PARAMS.T_max)
         w = tuple(float(x) for x in wind.velocity(r.t[k]))  # a step wind holds over a sample
         sol = solve_ivp(lambda t, X: plant.rhs(X, T, w), (0.0, h), X0, rtol=1e-10, atol=1e-12, dense_output=True)
+        g0 = tilt_design_state(X0)
+        z0 = np.array([g0[2], g0[3], g0[4], r.v[k, 0], g0[5], g0[6], g0[7], r.v[k, 1]])
+        u0 = np.array([K_lon @ z0, -(K_lat @ z0)])
         for tau in np.linspace(0.0, h, 5):
             X = sol.sol(tau)
             f = plant.rhs(X, T, w)
@@ -189,11 +193,58 @@ def test_governed_sampled_flights_keep_the_envelope_and_the_sampling_bounds(samp
             z = np.array([g[2], g[3], g[4], r.v[k, 0], g[5], g[6], g[7], r.v[k, 1]])
             u = np.array([K_lon @ z, -(K_lat @ z)])
             worst["rate"] = np.maximum(worst["rate"], np.abs(_tilt_accel(X, f[9:12]) - u))
+            if tau > 0.0:
+                worst["held"] = np.maximum(worst["held"], np.abs(_tilt_accel(X, f[9:12]) - u0) / (drift * tau))
             worst["yaw"] = max(worst["yaw"], abs(f[11] + loop.k_psi * X[8] + loop.k_r * X[11]))
             R = np.array(tilt_coordinates(X)[4])
             Kw = R @ np.diag([PARAMS.d_x, PARAMS.d_y, 0.0]) @ R.T @ np.array([w[0], w[1], 0.0])
             a_z = loop.k_z * (loop.z_ref - X[2]) - loop.k_vz * X[5]
             worst["vertical"] = max(worst["vertical"], abs(f[5] - a_z - Kw[2]))
     assert np.all(worst["rate"] <= np.array(info["rate_channel_rad_s2"]))
+    # Against the law held from the sample (the design model's own): at most D tau.
+    # (paper-c uses about 0.5 % of it: D is the sup over the whole region, reached near its
+    # corners, tests/quadrotor/test_sampled_loop.py's first test.)
+    assert np.all(worst["held"] <= 1.0) and np.max(worst["held"]) > 1e-3
     assert worst["yaw"] <= info["yaw_input_rad_s2"] and worst["vertical"] <= info["vertical_input_mps2"]
     assert np.max(worst["rate"]) > 0.05 * max(info["rate_channel_rad_s2"])  # the flight is no hover
+
+
+def test_the_held_design_model_predicts_the_sampled_rigid_body_within_its_reach(sampled_design) -> None:  # noqa: ANN001
+    """Along a governed 1 kHz flight in vertex wind steps, each sample's design state against the
+    held design model's prediction from the one before: the residual lies in the reach ``W`` the
+    sets were computed with (support in every coordinate direction and 200 random ones), and it
+    uses a real share of it. The continuous loop's model misses the same states by more."""
+    from refgov.flight import compiled as fast
+    from refgov.flight.policies import make_policy
+    from refgov.flight.wind import make_wind
+    from refgov.quadrotor import robust
+    from refgov.quadrotor.closed_loop import design_system
+    from refgov.quadrotor.robust_model import sampled_design_system
+    from refgov.quadrotor.scenarios import get_scenario
+    from refgov.quadrotor.tilt_loop import tilt_design_state
+
+    pytest.importorskip("numba")
+    sc = get_scenario("paper-c")
+    traj, s0 = sc.trajectory(), sc.initial_state(PARAMS)
+    wind = make_wind("steps:1", seed=4, duration=6.0, sample_time=PARAMS.Ts, vertices=True)
+    policy = make_policy("rg", sampled_design, PARAMS, trajectory=traj)
+    r = fast.fly_nonlinear(PARAMS, traj, s0, 6.0, policy, wind=wind, **plant_options("nonlinear", SPEC))
+    h = inner_period(PARAMS, SPEC.inner_rate_hz)
+    A = sampled_design_system(PARAMS, None, h)
+    W = robust._reach(PARAMS, sampled_design.robust.bounds, PARAMS.Ts)
+    assert sampled_design.robust.bounds.held_period == h
+    g = np.array([tilt_design_state(X) for X in r.native_states])
+    z = np.column_stack([g[:, 2], g[:, 3], g[:, 4], r.v[:, 0], g[:, 5], g[:, 6], g[:, 7], r.v[:, 1]])
+    moving = [0, 1, 2, 4, 5, 6]  # the references' rows are the governor's, not the flow's
+    residual = (z[1:] - z[:-1] @ A.T)[:, moving]
+    rng = np.random.default_rng(9)
+    directions = np.vstack([np.eye(8), -np.eye(8), rng.standard_normal((200, 8))])
+    directions[:, [3, 7]] = 0.0
+    directions = directions[np.any(directions != 0.0, axis=1)]
+    support = W.support(directions)
+    use = directions[:, moving] @ residual.T / support[:, None]
+    assert np.all(use <= 1.0), float(np.max(use))
+    assert np.max(use) > 0.1
+    continuous = (z[1:] - z[:-1] @ design_system(PARAMS).T)[:, moving]
+    print("rate residuals, held / continuous model:", np.max(np.abs(residual), axis=0), np.max(np.abs(continuous), axis=0))
+    assert np.all(np.max(np.abs(continuous[:, [2, 5]]), axis=0) > 1.5 * np.max(np.abs(residual[:, [2, 5]]), axis=0))

@@ -386,11 +386,11 @@ def _robust_design(params: QuadrotorParameters, lifting: str,
                    progress: Callable[[str], None] | None,
                    disturbance: DisturbanceSpec) -> EnvelopeDesign:
     from refgov.quadrotor.robust import compute_robust_design
-    from refgov.quadrotor.robust_tilt import design_lag
+    from refgov.quadrotor.robust_tilt import design_dynamics
 
     set_z1, set_z, box_lo, box_hi, info = compute_robust_design(params, disturbance, lifting, progress)
     described = paper_loop(params)
-    A_z = design_system(params, design_lag(params, disturbance))
+    A_z = design_dynamics(params, disturbance) if disturbance.inner_loop == "tilt" else design_system(params)
     Z1 = _from_moas("Z1", described, set_z1, A_z, np.eye(A_z.shape[0], dtype=int))
     Z = _from_moas("Z", described, set_z, set_z.lifted_matrix, set_z.basis.exponents)
     return EnvelopeDesign(params, lifting, Z1, Z, box_lo, box_hi, robust=info)

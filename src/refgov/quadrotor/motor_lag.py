@@ -189,7 +189,11 @@ class SampledLagTerms:
     ----------
     lag_channel : (float, float)
         Sup of the lag channels' disturbance (lon, lat), rad/s^3: 0 at the loop's samples,
-        at most linear in between (a sawtooth).
+        at most linear in between (a sawtooth), against the continuous law ``u(z(t))``.
+    held_channel : (float, float)
+        The same against the law held from the last sample, ``u(z_j)`` (the design model of a
+        sampled loop, :mod:`refgov.core.sets.held`): the law's own motion ``U / tau_m`` left
+        out, rad/s^3.
     yaw_error : float
         Sup of the yaw torque's error over ``J_zz``, rad/s^2.
     gap : (float, float)
@@ -201,6 +205,7 @@ class SampledLagTerms:
     """
 
     lag_channel: tuple[float, float]
+    held_channel: tuple[float, float]
     yaw_error: float
     gap: tuple[float, float]
     drift: tuple[float, float]
@@ -230,7 +235,10 @@ def sampled_lag_terms(params: QuadrotorParameters, region: MismatchRegion, law_r
     at the governor's samples (the reference, which moves ``u``, is held between them), so ``|u
     - a| <= max(spread, tau_m (U + eps))`` and ``|a'| <= that / tau_m + eps``; ``|Phi(x_j,
     tau_c)| <= |a| + |u - a| + tau_m |rho|``, and ``h D_c`` more while the command is held.
-    ``eps`` is assumed and grown until what it implies is within it.
+    ``eps`` is assumed and grown until what it implies is within it. A design model that holds
+    the law itself from the sample (:mod:`refgov.core.sets.held`) has ``a' = (u(z_j) - a) /
+    tau_m + eps_h``, ``eps_h`` the same without the law's bracket: ``|eps_h| <= (t - t_j) (D_c /
+    tau_m + sup |rho'|)`` (``held_channel``).
 
     The yaw torque is led at the samples, ``tau_3c = tau_3d(x_j) + tau_m tau_3d'(x_j)``, so ``e =
     tau_3a - tau_3d`` obeys ``e' = -e / tau_m + [tau_3d(x_j) - tau_3d(x)] / tau_m + [tau_3d'(x_j)
@@ -304,7 +312,10 @@ def sampled_lag_terms(params: QuadrotorParameters, region: MismatchRegion, law_r
     # and 2 sup |gyro'| for the gyroscopic part's lead (docstring).
     law_second = gains.k_psi * heading_accel_bound(region, errors.body_accel, yaw_accel) + gains.k_r * yaw_jerk
     yaw = h * (errors.yaw_lead / tau_m + tau_m * law_second) + 2.0 * tau_m * errors.gyro_rate
+    # Against the held law u(z_j) the bracket u(z_j) - u(z) is the design model's own (exact).
+    held = tuple(h * drift[k] / tau_m + h * rho_rate[k] for k in range(2))
     return SampledLagTerms(lag_channel=(float(need[0]), float(need[1])),
+                           held_channel=(float(held[0]), float(held[1])),
                            yaw_error=float(yaw),
                            gap=(float(gap[0]), float(gap[1])), drift=(float(drift[0]), float(drift[1])),
                            lag_rate=float(rate))

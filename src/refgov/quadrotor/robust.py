@@ -88,11 +88,18 @@ from refgov.base.errors import ConfigError, DisturbanceTooLargeError
 from refgov.core.lifting import minimal_basis
 from refgov.core.monomials import monomial_basis, monomial_bounds
 from refgov.base.options import Lifting, choose
-from refgov.quadrotor.closed_loop import LAG_INDEX, closed_loop_matrices, design_system, lagged_closed_loop_matrices
+from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.disturbance import DisturbanceSpec
-from refgov.quadrotor.model import Z_LAT, Z_LON
+from refgov.quadrotor.robust_model import (
+    DisturbanceBounds,
+    _axis_generators,
+    _design_flow,
+    _reach,
+    intra_sample_map,
+    state_size,
+)
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.core.reproducible import bound_up, expm, matmul, solve
+from refgov.core.reproducible import bound_up, matmul, solve
 from refgov.quadrotor.thrust import (
     design_angle_bounds,
     design_thrust_bounds,
@@ -107,7 +114,6 @@ from refgov.core.sets import (
     region_box_constraints,
     robust_lifted_admissible_set,
     robust_maximal_admissible_set,
-    sampled_disturbance,
 )
 
 __all__ = [
@@ -122,45 +128,6 @@ __all__ = [
 
 #: The monomial ``q phi`` (design-state indices 2 and 5) of the coning row.
 _CONING_EXPONENT = np.array([0, 0, 1, 0, 0, 1, 0, 0])
-
-
-@dataclasses.dataclass(frozen=True)
-class DisturbanceBounds:
-    """The bounds a robust design is computed for.
-
-    Attributes
-    ----------
-    lon, lat : ndarray, shape (3,)
-        ``dbar`` of the channels ``[v_x', theta', q']`` and ``[v_y', phi', p']``: m/s^2, rad/s,
-        rad/s^2.
-    eta_up, eta_down : float
-        Bounds of the output disturbance of every rotor thrust, N: the commanded thrust may
-        exceed Eq. (34)'s by up to ``eta_up`` and fall short by up to ``eta_down``.
-    lon_rate, lat_rate : ndarray, shape (3,)
-        Bounds of the time derivatives of the angle and rate channels (entries 1 and 2; entry 0,
-        the velocity channel, may jump: a gust). Used only between samples.
-    sources : dict
-        The share of each cause, for the report (``{"wind": {...}, "mismatch": {...}}``).
-    lag_sawtooth : float or None
-        With a motor lag and a sampled inner loop: the lag channels' bound is a sawtooth of this
-        period (s), 0 at the loop's samples and rising linearly to the entry in ``lon``/``lat``
-        (:func:`refgov.core.sets.sampled_disturbance`'s ``sawtooth``); None: constant.
-    """
-
-    lon: np.ndarray
-    lat: np.ndarray
-    eta_up: float
-    eta_down: float
-    lon_rate: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
-    lat_rate: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
-    sources: dict[str, Any] = dataclasses.field(default_factory=dict)
-    lag_sawtooth: float | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain values."""
-        return {"lon": self.lon.tolist(), "lat": self.lat.tolist(), "eta_up_N": self.eta_up,
-                "eta_down_N": self.eta_down, "lon_rate": self.lon_rate.tolist(),
-                "lat_rate": self.lat_rate.tolist(), "sources": self.sources}
 
 
 def _collective_share(params: QuadrotorParameters) -> np.ndarray:
@@ -289,87 +256,10 @@ def design_bounds(
     )
 
 
-# ---------------------------------------------------------------------------- the design model
-def _axis_generators(params: QuadrotorParameters, lag: float | None = None,
-                     ) -> list[tuple[tuple[int, ...], np.ndarray, np.ndarray, int]]:
-    """Per axis: design-state indices of ``X``, ``A``, ``B`` (continuous, Eqs. 20, 31), reference index.
-
-    With a motor ``lag`` (``tau_m``, s) the axes are those of
-    :func:`refgov.quadrotor.closed_loop.lagged_closed_loop_matrices`, ``X = [v, theta, q, a]``,
-    their lag states at :data:`refgov.quadrotor.closed_loop.LAG_INDEX`.
-    """
-    if lag is None:
-        A_lon, B_lon, A_lat, B_lat = closed_loop_matrices(params)
-        return [(Z_LON, A_lon, B_lon, 3), (Z_LAT, A_lat, B_lat, 7)]
-    A_lon, B_lon, A_lat, B_lat = lagged_closed_loop_matrices(params, lag)
-    return [(Z_LON + (LAG_INDEX[0],), A_lon, B_lon, 3), (Z_LAT + (LAG_INDEX[1],), A_lat, B_lat, 7)]
-
-
-def state_size(lag: float | None = None) -> int:
-    """The design state's length: 8, or 10 with a motor lag's two lag states."""
-    return 8 if lag is None else 10
-
-
-def intra_sample_map(params: QuadrotorParameters, tau: float, lag: float | None = None) -> np.ndarray:
-    """``M_tau`` (n, n): the design state at ``t_k + tau`` from the one at ``t_k``, ``v`` held.
-
-    Each axis is ``expm([[A, B], [0, 0]] tau)`` on ``[X; v]`` (the reference does not decay
-    inside a sample; the fallback ``v+ = beta v`` acts at the samples). ``lag``: as
-    :func:`_axis_generators`.
-    """
-    n = state_size(lag)
-    M = np.zeros((n, n))
-    for idx, A, B, iv in _axis_generators(params, lag):
-        k = len(idx)
-        block = np.zeros((k + 1, k + 1))
-        block[:k, :k], block[:k, k:] = A, B
-        E = expm(block * float(tau))
-        rows = list(idx) + [iv]
-        M[np.ix_(rows, rows)] = E
-    return M
-
-
-def _reach(params: QuadrotorParameters, bounds: DisturbanceBounds, tau: float,
-           lag: float | None = None) -> Zonotope | None:
-    """The disturbance's reach over ``tau`` in design-state coordinates (None if zero).
-
-    ``bounds.lon``, ``bounds.lat`` have one entry per coordinate of the axis (3, or 4 with a
-    ``lag``: the lag state's channel last). With ``bounds.lag_sawtooth`` the lag channel's entry
-    is a sawtooth bound's height (a sampled loop's error, 0 at its samples)."""
-    if tau <= 0.0 or not (np.any(bounds.lon > 0.0) or np.any(bounds.lat > 0.0)):
-        return None
-    n = state_size(lag)
-    parts = []
-    for (idx, A, _, _), dbar in zip(_axis_generators(params, lag), (bounds.lon, bounds.lat)):
-        split = [(dbar, None)]
-        if bounds.lag_sawtooth is not None and lag is not None:
-            steady, saw = dbar.copy(), np.zeros_like(dbar)
-            steady[-1], saw[-1] = 0.0, dbar[-1]
-            split = [(steady, None), (saw, bounds.lag_sawtooth)]
-        for part, period in split:
-            if np.any(part > 0.0):
-                Z = sampled_disturbance(A, np.eye(len(idx)), part, tau, sawtooth=period)
-                G = np.zeros((n, Z.generators.shape[1]))
-                G[list(idx)] = Z.generators
-                parts.append(G)
-    return Zonotope(np.zeros(n), np.hstack(parts))
-
-
 # ---------------------------------------------------------------------------- derivative bounds
 #: Points of the time grid over one sample period on which the tube's linear bounds are solved
 #: (the spacing enters only the slack between grid points).
 TUBE_GRID_POINTS = 11
-
-
-def _design_flow(params: QuadrotorParameters, lag: float | None = None) -> np.ndarray:
-    """``F`` (n, n): ``z' = F z`` of the design model with ``v`` held (Eqs. 20, 31)."""
-    n = state_size(lag)
-    F = np.zeros((n, n))
-    for idx, A, B, iv in _axis_generators(params, lag):
-        rows = list(idx)
-        F[np.ix_(rows, rows)] = A
-        F[np.ix_(rows, [iv])] = B
-    return F
 
 
 @dataclasses.dataclass(frozen=True)

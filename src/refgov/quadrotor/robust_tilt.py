@@ -30,9 +30,15 @@ imply checked), and the exit argument of :mod:`refgov.quadrotor.robust` applies 
 bounds hold on the region widened by ``REGION_WIDENING`` and every row is kept at every instant
 by the Taylor margins between the constraint instants (:func:`_thrust_margin`).
 
-**A sampled inner loop** (``inner_rate_hz``): the terms of :mod:`refgov.quadrotor.sampled_loop`
-enter as the rate coordinates' disturbance ``delta`` and as inputs of the yaw and altitude loops,
-within the same fixed point (which then also assumes ``|t''|`` and ``|v_h'|`` and checks them).
+**A sampled inner loop** (``inner_rate_hz``): the design model holds the torque laws between the
+loop's samples (:func:`refgov.quadrotor.robust_model.held_split`, exact), so the reach carries only
+what the held law leaves: in the rate channels the drift of ``t''`` under held torques, a sawtooth
+of height ``h D`` (0 at each sample, :mod:`refgov.quadrotor.sampled_loop`), and with a lag the lag
+channels' ``eps_h`` (:func:`refgov.quadrotor.motor_lag.sampled_lag_terms`). The yaw and altitude
+loops take the sampling's terms as inputs, within the fixed point (which then also assumes
+``|t''|`` and ``|v_h'|`` and checks them). The derivative bounds and the fixed point keep the
+continuous model with the law's motion as a disturbance, ``delta = h (U + D)``: the same
+trajectories obey it too, so its bounds hold for them, and the Taylor margins need no more.
 ``delta`` may jump at the inner samples, so a rate coordinate is ``w + int delta``: its rows keep
 ``w``'s Taylor margin (``(F z')_j``'s bound) plus ``delta h / 2``, and so do the thrust rows' rate
 terms.
@@ -50,17 +56,21 @@ collective's lag error, and checks them.
 
 **Motor lag and a sampled loop together**: the leads are computed at the loop's samples and held,
 so the lag states are exact there only. Between samples the lag channels carry a disturbance that
-is 0 at each sample and grows at most linearly (:func:`refgov.quadrotor.motor_lag.sampled_lag_terms`: the law's rate, the
-held command's drift, the lead's own drift), entered as a sawtooth bound
-(:func:`refgov.core.sets.sampled_disturbance`'s ``sawtooth``); the yaw torque's error and the
-collective's (``(tau_m + h) sup |c_c'|``) enter the yaw and altitude loops. The fixed point also
-assumes the yaw torque's error and ``|a'|``.
+is 0 at each sample and grows at most linearly (:func:`refgov.quadrotor.motor_lag.sampled_lag_terms`:
+the held command's drift and the lead's own drift; against the continuous law, the law's rate
+too), a sawtooth bound of the held model's reach; the yaw torque's error and the collective's
+(``(tau_m + h) sup |c_c'|``) enter the yaw and altitude loops. The fixed point also assumes the
+yaw torque's error and ``|a'|``.
 
 What the guarantee covers: the rigid body of :class:`refgov.flight.plants.nonlinear.NonlinearPlant`
 with ``inner_loop = "tilt"`` (continuous, or sampled at the design's ``inner_rate_hz`` with its
 commands held; with or without the vehicle's first-order motors ``tau_m``), ``A = B = 0``,
 started at rest with yaw 0 at its altitude reference (and the motors at the hover thrust), in
-any horizontal wind within ``wind_max``. Not covered: RotorPy's rotor-speed lag.
+any horizontal wind within ``wind_max``; RotorPy's lagged rotor speeds with
+``model_mismatch = "rotorpy"`` (:func:`refgov.quadrotor.motor_lag.rotor_speed_terms`).
+
+This module is long because the tilt design's fixed point couples the speed, sampling and motor-lag
+bounds, each assumed and checked against what the others imply, before the sets are built.
 """
 
 from __future__ import annotations
@@ -87,6 +97,7 @@ from refgov.core.sets import (
     robust_maximal_admissible_set,
 )
 from refgov.quadrotor import robust
+from refgov.quadrotor.robust_model import intra_sample_map, sampled_design_system
 from refgov.quadrotor.closed_loop import LAG_INDEX, design_system
 from refgov.quadrotor.control import wrench_polynomial
 from refgov.quadrotor.disturbance import DisturbanceSpec
@@ -273,6 +284,27 @@ def _bounds_of(params: QuadrotorParameters, spec: DisturbanceSpec, fb: TiltBound
                                     sources=sources, lag_sawtooth=sawtooth)
 
 
+def _held_bounds(bounds: robust.DisturbanceBounds, rate: tuple[float, float],
+                 period: float) -> robust.DisturbanceBounds:
+    """The reach's bounds for the held design model of a loop sampled every ``period`` s: the
+    continuous model's, with the rate channel (or with a lag the lag channel) replaced by what the
+    held law leaves, ``rate`` (lon, lat), a sawtooth's height (:class:`robust.DisturbanceBounds`)."""
+    lon, lat = bounds.lon.copy(), bounds.lat.copy()
+    lon[2:], lat[2:] = 0.0, 0.0
+    lon[-1], lat[-1] = float(rate[0]), float(rate[1])
+    return dataclasses.replace(bounds, lon=lon, lat=lat, lag_sawtooth=None, held_period=float(period))
+
+
+def design_dynamics(params: QuadrotorParameters, spec: DisturbanceSpec) -> np.ndarray:
+    """``A_z`` of a tilt-loop design: the held model when the loop is sampled (``inner_rate_hz``;
+    :func:`refgov.quadrotor.robust_model.sampled_design_system`), else
+    :func:`refgov.quadrotor.closed_loop.design_system`."""
+    lag = design_lag(params, spec)
+    if spec.inner_rate_hz is None:
+        return design_system(params, lag)
+    return sampled_design_system(params, lag, inner_period(params, spec.inner_rate_hz))
+
+
 def _thrust_margin(poly: np.ndarray, deriv: Any, h: float) -> float:
     """The Taylor margin ``kappa h^2 / 8 + L_r h / 2`` of one thrust row between instants.
 
@@ -366,7 +398,9 @@ def compute_tilt_design(
     gains = tilt_gains()
     omega, Ts, M = spec.rate_max, params.Ts, spec.intersample_points
     h = Ts / M
-    A_z = design_system(params, lag)
+    # A sampled loop: the design model holds the laws between the loop's samples (exact), and
+    # the reach carries only what the held law leaves (_held_bounds).
+    A_z = design_dynamics(params, spec)
     n = A_z.shape[0]
     E = np.eye(n)
     widen = 1.0 + robust.REGION_WIDENING
@@ -429,12 +463,14 @@ def compute_tilt_design(
                     params, fb.region, law_rate_bounds(params, deriv.rates[:8]), spread,
                     lag, period, accel, lag_rate, rho, errors, gains, fb.yaw_accel, yaw_input)
                 lag_terms = tuple(float(bound_up(x)) for x in sampled_lag.lag_channel)
+                held_terms = tuple(float(bound_up(x)) for x in sampled_lag.held_channel)
                 need_yaw = sampled_lag.yaw_error
                 if speeds_lag:  # the residual is a sawtooth too: 0 at the samples, then linear
                     speed_terms = rotor_speed_terms(params, fb.region, lag, period, floor, sampled_lag.gap, rho,
                                                     errors, yaw_input, lag_assumed)
                     extra = speed_terms.lag_channel
                     lag_terms = (float(bound_up(lag_terms[0] + extra)), float(bound_up(lag_terms[1] + extra)))
+                    held_terms = (float(bound_up(held_terms[0] + extra)), float(bound_up(held_terms[1] + extra)))
                     need_yaw += speed_terms.yaw_error
         bounds = _bounds_of(params, spec, fb, delta, lag_terms, None if lag is None else period)
         deriv = robust.derivative_bounds(params, spec, bounds, extremes, h, lag=lag)
@@ -482,12 +518,19 @@ def compute_tilt_design(
             f"and yaw lead {errors.yaw_lead:.3g} rad/s^2 ({float(np.max(eta)):.3g} N per rotor), collective "
             f"error {lag_assumed:.3g} m/s^2 (|t''| <= {accel:.4g} rad/s^2)"
             + ("" if period is None else f"; sampled at h = {period:g} s: lag-channel terms {lag_terms[0]:.4g} / "
-               f"{lag_terms[1]:.4g} rad/s^3, yaw torque error {yaw_input:.3g} rad/s^2")
+               f"{lag_terms[1]:.4g} rad/s^3 ({held_terms[0]:.4g} / {held_terms[1]:.4g} against the held law), yaw torque error {yaw_input:.3g} rad/s^2")
             + ("" if speed_terms is None else f"; rotor speeds lagged and led: thrust floor {floor:.3g} N, "
                f"command gap <= {float(np.max(speed_terms.thrust_gap)):.3g} N (speed command's excess "
                f"{float(np.max(speed_terms.command_excess)):.3g} N), thrust-rate residual <= "
                f"{float(np.max(speed_terms.thrust_rate)):.3g} N/s ({speed_terms.lag_channel:.4g} rad/s^3 of the lag terms)"))
-    W = robust._reach(params, bounds, Ts, lag)
+    # The reach of the held model: what the held law leaves in the rate (lag) channels.
+    if period is None:
+        reach_bounds = bounds
+    elif lag is None:
+        reach_bounds = _held_bounds(bounds, tuple(float(bound_up(period * d)) for d in sampled.drift), period)
+    else:
+        reach_bounds = _held_bounds(bounds, held_terms, period)
+    W = robust._reach(params, reach_bounds, Ts, lag)
     say("robust O_inf,Z1")
     with robust._in_terms_of(spec, lag):
         set_z1 = robust_maximal_admissible_set(A_z, H1, h1, E, W)
@@ -513,8 +556,8 @@ def compute_tilt_design(
     constraints: list[QuadraticConstraint] = []
     mu_thrust = 0.0
     for j, tau in enumerate([j * h for j in range(M)] + [Ts]):
-        Mt = None if j == 0 else robust.intra_sample_map(params, tau, lag)
-        F = robust._reach(params, bounds, tau, lag)
+        Mt = None if j == 0 else intra_sample_map(params, tau, lag, period)
+        F = robust._reach(params, reach_bounds, tau, lag)
         label = "Ts-" if j == M else f"{j}/{M}"
         for i, poly in rows:
             mu = _thrust_margin(poly, deriv, h) + (abs(poly[3]) * delta[0] + abs(poly[7]) * delta[1]) * h / 2.0
@@ -540,7 +583,7 @@ def compute_tilt_design(
                                              region_rows=region_box_constraints(region, basis))
     box_lo, box_hi = monomial_bounds(basis, lo, hi)
     info = robust.RobustInfo(
-        spec=spec, bounds=bounds,
+        spec=spec, bounds=reach_bounds,
         margins={"thrust_N": mu_thrust, "angle_rad": float(mu_angle), "rate_rad_s": float(mu_rate),
                  "coning_rad2_s": 0.0, "speeds_mps": [float(deriv.values[0]), float(deriv.values[4])],
                  "psi_bar_rad": float(fb.region.psi), "r_bar_rad_s": float(fb.region.r),
@@ -551,6 +594,7 @@ def compute_tilt_design(
                      "tilt_accel_rad_s2": accel,
                      **({} if period is None else {
                          "inner_period_s": period, "lag_channel_rad_s3": [float(x) for x in lag_terms],
+                         "held_lag_channel_rad_s3": [float(x) for x in held_terms],
                          "yaw_torque_error_rad_s2": yaw_input, "lag_rate_rad_s3": lag_rate}),
                      **({} if speed_terms is None else {"rotor_speed": {
                          "thrust_floor_N": floor, "command_gap_N": float(np.max(speed_terms.thrust_gap)),
@@ -560,6 +604,7 @@ def compute_tilt_design(
                          "collective_mps2": speed_terms.collective, "yaw_error_rad_s2": speed_terms.yaw_error}})}}),
                  **({} if sampled is None else {"sampled_inner_loop": {
                      "period_s": sampled.period, "rate_channel_rad_s2": [float(bounds.lon[2]), float(bounds.lat[2])],
+                     "held_rate_channel_rad_s2": [float(reach_bounds.lon[2]), float(reach_bounds.lat[2])],
                      "held_torque_drift_rad_s3": list(sampled.drift), "tilt_accel_rad_s2": accel,
                      "yaw_input_rad_s2": sampled.yaw_input, "vertical_input_mps2": sampled.vertical_input}}),
                  "seconds": time.perf_counter() - start},
