@@ -69,6 +69,7 @@ DESIGN_SOURCES: tuple[str, ...] = (
     "quadrotor/motor_lag.py",
     "quadrotor/design_3d.py",
     "quadrotor/design_3d_sets.py",
+    "quadrotor/robust_3d.py",
     "quadrotor/linear_design.py",
 )
 

@@ -426,7 +426,8 @@ def collective_spread(params: QuadrotorParameters) -> float:
     return k if tilt is None else min(k, 1.0 / math.cos(tilt))
 
 
-def thrust_band_polynomials(params: QuadrotorParameters, floor: str = "linear") -> Polynomial:
+def thrust_band_polynomials(params: QuadrotorParameters, floor: str = "linear",
+                            band: tuple[Any, Any] | None = None) -> Polynomial:
     """The quadratic parts of rows 5 and 4, each ``q(z) <= 0``: the ceilings
     ``(w_i m)^2 |mu|^2 - (T_hi - s_i(z))^2`` of the four rotors, then, with ``floor="exact"``,
     the floors ``(T_lo - s_i(z))^2 - (w_i m)^2 |mu|^2``.
@@ -435,6 +436,10 @@ def thrust_band_polynomials(params: QuadrotorParameters, floor: str = "linear") 
     ----------
     params : QuadrotorParameters
     floor : {"linear", "exact"}, default "linear"
+    band : (lower, upper), optional
+        Per-rotor bounds ``T_lo``, ``T_hi`` (scalars or shape (4,), N) in place of the design band
+        (:func:`refgov.quadrotor.thrust.design_thrust_bounds`), e.g. one tightened between samples
+        (:mod:`refgov.quadrotor.robust_3d`).
 
     Returns
     -------
@@ -448,7 +453,8 @@ def thrust_band_polynomials(params: QuadrotorParameters, floor: str = "linear") 
     """
     floors = range(4) if _floor(floor) == "exact" else range(0)
     w, S = thrust_split(params)
-    lo, hi = design_thrust_bounds(params)
+    lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (4,))
+              for b in (design_thrust_bounds(params) if band is None else band))
     g = params.g
 
     def gap(i: int, bound: float, sign: float) -> dict[tuple[int, ...], float]:
@@ -473,7 +479,8 @@ def thrust_band_polynomials(params: QuadrotorParameters, floor: str = "linear") 
                         -(S[i, j] * S[i, k]) * (1.0 if j == k else 2.0))
         return terms
 
-    return polynomial_from_terms(N3, [gap(i, hi, 1.0) for i in range(4)] + [gap(i, lo, -1.0) for i in floors])
+    return polynomial_from_terms(N3, [gap(i, float(hi[i]), 1.0) for i in range(4)]
+                                 + [gap(i, float(lo[i]), -1.0) for i in floors])
 
 
 # --------------------------------------------------------------------------------------------

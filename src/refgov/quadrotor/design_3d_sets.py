@@ -10,6 +10,7 @@ or stale file is recomputed, never used).
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -65,6 +66,9 @@ class Design3D:
     floor : str
         The thrust floor's rows, ``"linear"`` or ``"exact"`` (:mod:`refgov.quadrotor.design_3d`,
         row 4).
+    robust : RobustInfo or None
+        For the robust 3-D design (:mod:`refgov.quadrotor.robust_3d`): the wind it holds against,
+        its bounds and margins; None for the nominal design.
     """
 
     params: QuadrotorParameters
@@ -75,6 +79,7 @@ class Design3D:
     box_upper: np.ndarray = field(repr=False)
     from_cache: bool = False
     floor: str = "linear"
+    robust: Any = None
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -92,11 +97,6 @@ class Design3D:
         """Positions of ``v_x, v_y, v_z`` in the governor's ``x``."""
         return (0, 3, 6)
 
-    @property
-    def robust(self) -> None:
-        """None: the 3-D design is nominal (no robust 3-D design exists)."""
-        return None
-
     def reference_governor(
         self, kappa_method: str | KappaMethod = "exact", backend: str | Backend = "auto"
     ) -> PolynomialReferenceGovernor:
@@ -106,8 +106,16 @@ class Design3D:
 
     def summary(self) -> dict[str, Any]:
         """The sets' sizes, times and digests."""
-        return {"Z1": self.Z1.summary(), "Z": self.Z.summary(), "lifting": self.lifting,
-                "dimension": 3, "floor": self.floor, "from_cache": self.from_cache}
+        out = {"Z1": self.Z1.summary(), "Z": self.Z.summary(), "lifting": self.lifting,
+               "dimension": 3, "floor": self.floor, "from_cache": self.from_cache}
+        if self.robust is not None:
+            out["disturbance"] = self.robust.to_dict()
+        return out
+
+    @property
+    def disturbance(self) -> Any:
+        """What the design protects against (a DisturbanceSpec; None: nominal)."""
+        return None if self.robust is None else self.robust.spec
 
 
 def compute_design_3d(
@@ -115,6 +123,7 @@ def compute_design_3d(
     lifting: str | Lifting = "minimal",
     progress: Callable[[str], None] | None = None,
     floor: str = "linear",
+    disturbance: Any = None,
 ) -> Design3D:
     """Both sets of the 3-D design, from scratch (the steps of docs/design.md section 3).
 
@@ -135,6 +144,10 @@ def compute_design_3d(
     floor : {"linear", "exact"}, default "linear"
         The thrust floor's rows (:mod:`refgov.quadrotor.design_3d`, row 4): the linear one
         (faster), or the exact quadratic.
+    disturbance : DisturbanceSpec, optional
+        A horizontal wind box: the robust 3-D sets
+        (:func:`refgov.quadrotor.robust_3d.compute_robust_design_3d`); None or an empty spec:
+        the nominal ones.
 
     Returns
     -------
@@ -144,8 +157,16 @@ def compute_design_3d(
     ------
     ConfigError
         Torques not linear in the state (:func:`refgov.quadrotor.design_3d.thrust_split`), a
-        bad ``lifting`` or ``floor``.
+        bad ``lifting`` or ``floor``, a disturbance other than wind.
+    refgov.base.errors.DisturbanceTooLargeError
+        A wind too large for any robust set.
     """
+    if floor not in FLOORS:
+        raise ConfigError(f"floor must be one of {', '.join(FLOORS)}, got {floor!r}")
+    if disturbance is not None and not disturbance.is_none:
+        from refgov.quadrotor.robust_3d import compute_robust_design_3d
+
+        return compute_robust_design_3d(params, disturbance, lifting, progress, floor)
     lifting = choose(Lifting, lifting, "lifting").value
     say = progress or (lambda _msg: None)
     A = design_system_3d(params)
@@ -187,22 +208,28 @@ def _admissible(name: str, result: Any, dynamics: np.ndarray, exponents: np.ndar
     )
 
 
-def design_3d_cache_key(params: QuadrotorParameters, lifting: str, floor: str = "linear") -> str:
+def design_3d_cache_key(params: QuadrotorParameters, lifting: str, floor: str = "linear",
+                        disturbance: Any = None) -> str:
     """Key of a 3-D design: the parameters, the lifting, the tolerances, refgov's version, the
-    design sources (:func:`refgov.io.cache.cache_key`, whose list holds the two 3-D modules).
+    design sources (:func:`refgov.io.cache.cache_key`, whose list holds the 3-D modules) and,
+    for a robust one, the disturbance's fingerprint.
 
     Parameters
     ----------
     params : QuadrotorParameters
     lifting : str
     floor : str
+    disturbance : DisturbanceSpec, optional
 
     Returns
     -------
     str
     """
-    return cache_key(["design-3d", params.fingerprint(), str(lifting), str(floor), repr(constants.REDUNDANCY_TOL),
-                      repr(constants.LP_FEASIBILITY_TOL), repr(constants.MAX_MOAS_ITERATIONS)])
+    parts = ["design-3d", params.fingerprint(), str(lifting), str(floor), repr(constants.REDUNDANCY_TOL),
+             repr(constants.LP_FEASIBILITY_TOL), repr(constants.MAX_MOAS_ITERATIONS)]
+    if disturbance is not None and not disturbance.is_none:  # the nominal keys stay as they were
+        parts.append(disturbance.fingerprint())
+    return cache_key(parts)
 
 
 _FIELDS = ("H", "h", "A", "exponents", "t_star", "rows_total", "seconds")
@@ -214,6 +241,8 @@ def _arrays(design: Design3D) -> dict[str, np.ndarray]:
         values = {"H": s.H, "h": s.h, "A": s.dynamics, "exponents": s.exponents, "t_star": s.t_star,
                   "rows_total": s.rows_total, "seconds": s.seconds}
         out.update({f"{s.name}_{f}": np.asarray(values[f]) for f in _FIELDS})
+    if design.robust is not None:
+        out["robust"] = np.array(json.dumps(design.robust.to_dict(), sort_keys=True))
     return out
 
 
@@ -229,8 +258,13 @@ def _load(path: Path, key: str, params: QuadrotorParameters, lifting: str, floor
                 reference_index=REFERENCE_INDEX_3D, decay=(params.decay_factor,) * 3, name=name,
                 t_star=int(v["t_star"]), rows_total=int(v["rows_total"]), seconds=float(v["seconds"]),
             )
+        robust = None
+        if "robust" in arrays:
+            from refgov.quadrotor.robust import RobustInfo
+
+            robust = RobustInfo.from_dict(json.loads(str(arrays["robust"])))
         return Design3D(params, lifting, sets["Z1"], sets["Z"], arrays["box_lower"], arrays["box_upper"],
-                        from_cache=True, floor=floor)
+                        from_cache=True, floor=floor, robust=robust)
     except KeyError as exc:
         raise CacheError(f"{path}: missing array {exc}") from exc
     except ValueError as exc:  # an AdmissibleSet whose pieces do not fit together
@@ -244,6 +278,7 @@ def design_envelope_3d(
     cache: CacheSetting = None,
     progress: Callable[[str], None] | None = None,
     floor: str = "linear",
+    disturbance: Any = None,
 ) -> Design3D:
     """Both 3-D sets, from the disk cache when a valid entry exists, else computed (and cached).
 
@@ -259,6 +294,8 @@ def design_envelope_3d(
         Called with a short label as each set starts (when computed).
     floor : {"linear", "exact"}, default "linear"
         As for :func:`compute_design_3d`.
+    disturbance : DisturbanceSpec, optional
+        As for :func:`compute_design_3d` (the robust 3-D sets, cached under their own key).
 
     Returns
     -------
@@ -266,7 +303,7 @@ def design_envelope_3d(
 
     Raises
     ------
-    ConfigError
+    ConfigError, refgov.base.errors.DisturbanceTooLargeError
         As :func:`compute_design_3d`.
 
     Notes
@@ -276,15 +313,19 @@ def design_envelope_3d(
     lifting = choose(Lifting, lifting, "lifting").value
     if floor not in FLOORS:
         raise ConfigError(f"floor must be one of {', '.join(FLOORS)}, got {floor!r}")
-    key = design_3d_cache_key(params, lifting, floor)
+    if disturbance is not None and disturbance.is_none:
+        disturbance = None
+    key = design_3d_cache_key(params, lifting, floor, disturbance)
     folder = resolve_cache_dir(cache)
     path = None if folder is None else folder / f"design-3d-{key}.npz"
     if path is not None and path.exists():
         try:
-            return _load(path, key, params, lifting, floor)
+            cached = _load(path, key, params, lifting, floor)
+            if (cached.robust is None) == (disturbance is None):
+                return cached
         except CacheError:
             pass  # corrupt or stale: recompute and overwrite
-    result = compute_design_3d(params, lifting, progress, floor)
+    result = compute_design_3d(params, lifting, progress, floor, disturbance)
     if path is not None:
         write_entry(path, key, _arrays(result))
     return result

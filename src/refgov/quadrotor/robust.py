@@ -388,16 +388,18 @@ class TubeExtremes:
 
 
 def tube_extremes(params: QuadrotorParameters, polyhedron: Any, points: int = TUBE_GRID_POINTS,
-                  lag: float | None = None) -> TubeExtremes:
-    """Solve the LPs of :class:`TubeExtremes` on ``points`` instants of ``[0, Ts]``."""
+                  lag: float | None = None, flow: np.ndarray | None = None) -> TubeExtremes:
+    """Solve the LPs of :class:`TubeExtremes` on ``points`` instants of ``[0, Ts]``; ``flow``:
+    another design model's ``F`` (``z' = F z``, references held; ``M_tau = e^(F tau)``), e.g.
+    the 3-D one (:mod:`refgov.quadrotor.robust_3d`), instead of the planar one."""
     from refgov.core.sets.lp import maximise_each
 
-    F = _design_flow(params, lag)
-    n = state_size(lag)
+    F = _design_flow(params, lag) if flow is None else np.asarray(flow, dtype=float)
+    n = F.shape[0]
     rows = []
     taus = np.linspace(0.0, params.Ts, points)
     for tau in taus:
-        Mt = intra_sample_map(params, float(tau), lag)
+        Mt = intra_sample_map(params, float(tau), lag) if flow is None else expm(F * float(tau))
         for order in (Mt, matmul(F, Mt), matmul(F, matmul(F, Mt))):
             rows += [order, -order]
     C = np.vstack(rows)
@@ -472,6 +474,29 @@ def _thrust_terms(params: QuadrotorParameters) -> tuple[np.ndarray, np.ndarray, 
     return linear, alpha, beta
 
 
+def state_tube_bounds(F: np.ndarray, W: Zonotope | None, dbar: np.ndarray, drate: np.ndarray,
+                      extremes: TubeExtremes, smooth: list[int],
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``|z|``, ``|z'|`` and (for the ``smooth`` coordinates; 0 elsewhere) ``|z''|`` inside a
+    period for ``z' = F z + d``, ``|d| <= dbar``, ``|d'| <= drate`` on the smooth channels, from
+    a sample state in ``extremes``' polyhedron; ``W`` the disturbance's reach over ``Ts``
+    (None: none). The first three bullets of :func:`derivative_bounds`' argument."""
+    n = F.shape[0]
+    absF = np.abs(F)
+    G = W.generators if W is not None else np.zeros((n, 0))
+    FG = matmul(F, G)
+    supp = [np.abs(G).sum(axis=1), np.abs(FG).sum(axis=1), np.abs(matmul(F, FG)).sum(axis=1)]
+    half = 0.5 * extremes.spacing
+    if float(np.max(np.abs(np.linalg.eigvals(half * absF)))) >= 1.0:
+        raise ConfigError("the tube's time grid is too coarse for the design model's speed")
+    rates = solve(np.eye(n) - half * absF, extremes.rate + supp[1] + dbar)  # >= 0: Neumann
+    values = extremes.value + supp[0] + half * rates
+    curv = (extremes.curvature + supp[2] + matmul(absF, dbar) + drate
+            + half * matmul(np.abs(matmul(F, F)), rates))
+    curv = np.where(np.isin(np.arange(n), smooth), curv, 0.0)
+    return values, rates, curv
+
+
 def derivative_bounds(
     params: QuadrotorParameters, spec: DisturbanceSpec, bounds: DisturbanceBounds,
     extremes: TubeExtremes, step: float, lag: float | None = None,
@@ -510,7 +535,6 @@ def derivative_bounds(
     p = params
     n = state_size(lag)
     F = _design_flow(p, lag)
-    absF = np.abs(F)
     (lon_idx, *_), (lat_idx, *_) = _axis_generators(p, lag)
     dbar = np.zeros(n)
     dbar[list(lon_idx)], dbar[list(lat_idx)] = bounds.lon, bounds.lat
@@ -518,18 +542,8 @@ def derivative_bounds(
     drate[list(lon_idx)[:bounds.lon_rate.size]] = bounds.lon_rate  # the lag channel: none
     drate[list(lat_idx)[:bounds.lat_rate.size]] = bounds.lat_rate
     W = _reach(p, bounds, p.Ts, lag)
-    G = W.generators if W is not None else np.zeros((n, 0))
-    FG = matmul(F, G)
-    supp = [np.abs(G).sum(axis=1), np.abs(FG).sum(axis=1), np.abs(matmul(F, FG)).sum(axis=1)]
-    half = 0.5 * extremes.spacing
-    if float(np.max(np.abs(np.linalg.eigvals(half * absF)))) >= 1.0:
-        raise ConfigError("the tube's time grid is too coarse for the design model's speed")
-    rates = solve(np.eye(n) - half * absF, extremes.rate + supp[1] + dbar)  # >= 0: Neumann
-    values = extremes.value + supp[0] + half * rates
-    curv = (extremes.curvature + supp[2] + matmul(absF, dbar) + drate
-            + half * matmul(np.abs(matmul(F, F)), rates))
     smooth = [1, 2, 5, 6]
-    curv = np.where(np.isin(np.arange(n), smooth), curv, 0.0)
+    values, rates, curv = state_tube_bounds(F, W, dbar, drate, extremes, smooth)
     linear, alpha, beta = _thrust_terms(p)
     linear = np.hstack([linear, np.zeros((4, n - 8))])
     share = np.abs(_collective_share(p))
