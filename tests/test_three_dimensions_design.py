@@ -148,7 +148,6 @@ def test_simulate_selects_the_3d_design_for_a_3d_reference(design, tmp_path: Pat
 
 @pytest.mark.parametrize("flags, needle", [
     (["--governor", "cg"], "governor 'cg' is built on the planar design"),
-    (["--wind", "constant:1,0"], "wind is not modelled on the 3-D design"),
 ])
 def test_what_the_3d_design_does_not_take_is_one_line(flags: list[str], needle: str, tmp_path: Path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:

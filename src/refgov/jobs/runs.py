@@ -246,8 +246,9 @@ def run_scenario(
     if not governed:
         result, ungoverned = ungoverned, None
     else:
-        if design is None and three_d:
-            design = design_sets_3d(params, lifting, cache=cache, progress=progress)
+        if design is None and three_d:  # robust to the [disturbance] wind box when one is given
+            design = design_sets_3d(params, lifting, cache=cache, progress=progress,
+                                    disturbance=disturbance)
         elif design is None and name in SET_GOVERNORS:
             design = design_sets(params, lifting, cache=cache, progress=progress,
                                  disturbance=disturbance)
@@ -281,7 +282,9 @@ def run_scenario(
 
 
 def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> None:
-    """What the 3-D design flies: the paper's governor or none, in still air, nominal.
+    """What the 3-D design flies: the paper's governor or none; nominal, or robust to a
+    horizontal wind box (:mod:`refgov.quadrotor.robust_3d`); in still air or any wind (the 3-D
+    design plant models the horizontal one).
 
     Raises
     ------
@@ -289,12 +292,12 @@ def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> 
         One line naming what the 3-D design does not take.
     """
     why = None
+    spec = disturbance if disturbance is not None else getattr(getattr(design, "robust", None), "spec", None)
     if governor not in ("rg", "none"):
         why = f"governor {governor!r} is built on the planar design (use rg or none)"
-    elif wind is not None:
-        why = "wind is not modelled on the 3-D design (drop --wind)"
-    elif disturbance is not None or getattr(design, "robust", None) is not None:
-        why = "there is no robust 3-D design (drop the config's [disturbance])"
+    elif spec is not None and (spec.model_mismatch != "none" or spec.inner_loop != "paper"):
+        why = ("its robust design covers horizontal wind only (model_mismatch = \"none\" in the "
+               "config's [disturbance])")
     if why is not None:
         raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D "
                           f"design, and {why}.")
@@ -327,17 +330,18 @@ def _design_plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "desig
 
 
 def design_sets_3d(params: QuadrotorParameters, lifting: str | Lifting = "minimal", *,
-                   cache: CacheSetting = None, progress: bool = False) -> Any:
-    """The 3-D design's sets (:func:`refgov.quadrotor.design_3d_sets.design_envelope_3d`), with
-    a spinner on stderr when ``progress``."""
+                   cache: CacheSetting = None, progress: bool = False,
+                   disturbance: DisturbanceSpec | None = None) -> Any:
+    """The 3-D design's sets (:func:`refgov.quadrotor.design_3d_sets.design_envelope_3d`; with a
+    wind ``disturbance`` the robust 3-D ones), with a spinner on stderr when ``progress``."""
     from refgov.quadrotor.design_3d_sets import design_envelope_3d
 
     if not progress:
-        return design_envelope_3d(params, lifting, cache=cache)
+        return design_envelope_3d(params, lifting, cache=cache, disturbance=disturbance)
     from rich.console import Console
 
     with Console(stderr=True).status("designing the 3-D sets") as status:
-        return design_envelope_3d(params, lifting, cache=cache,
+        return design_envelope_3d(params, lifting, cache=cache, disturbance=disturbance,
                                   progress=lambda label: status.update(f"computing {label}"))
 
 
@@ -351,13 +355,15 @@ def design_for(params: QuadrotorParameters, trajectory: Any, lifting: str | Lift
     Raises
     ------
     refgov.base.errors.ConfigError
-        A robust design (``disturbance``) asked of a 3-D trajectory.
+        A robust design (``disturbance``) asked of a 3-D trajectory (the robust 3-D design is
+        flown, not exported).
     """
     if not is_spatial(trajectory):
         return design_sets(params, lifting, cache=cache, progress=progress, disturbance=disturbance)
     if disturbance is not None:
         raise ConfigError("The config's [trajectory] climbs or descends, so it is governed by the "
-                          "3-D design, and there is no robust 3-D design (drop [disturbance]).")
+                          "3-D design, and its robust design is flown (refgov simulate), not exported "
+                          "(drop [disturbance]).")
     return design_sets_3d(params, lifting, cache=cache, progress=progress)
 
 

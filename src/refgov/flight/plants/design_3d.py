@@ -10,8 +10,11 @@ step (Eq. 35). The rotor thrusts and angles it reports are the 3-D model's
 (:func:`~refgov.quadrotor.design_3d.rotor_thrusts_3d`, ``attitude_3d``: the collective ``|mu|``,
 the thrust axis ``atan(mu_x / mu_z)``), judged between samples on the exact dense output.
 
-Still air only: wind on the 3-D design (its drag on the air-relative velocity in the torque
-feedforward) is not modelled, so a wind is refused.
+A horizontal wind enters as in the planar design plant: the drag acts on the air-relative
+velocity, ``v_x' = g theta - d_x (v_x - w_x)`` (Eqs. 4-5), an additive input held over each
+sample at its value at the sample's start. The model has no vertical drag, so only the
+horizontal wind enters, and the thrusts are the model's own (the collective ``m |mu|`` comes from
+the vertical loop, which the wind does not touch).
 """
 
 from __future__ import annotations
@@ -22,8 +25,9 @@ import numpy as np
 
 from refgov.base.errors import ConfigError
 from refgov.flight.plants.design import shared_transition
-from refgov.flight.plants.base import FlightRecord, StateLayout
+from refgov.flight.plants.base import FlightRecord, StateLayout, wind_fields
 from refgov.quadrotor.control import reference_feedforward
+from refgov.quadrotor.model import wind_input_matrix
 from refgov.quadrotor.design_3d import (
     N3,
     S_ALTITUDE,
@@ -82,8 +86,8 @@ class DesignPlant3D:
     Parameters
     ----------
     params : QuadrotorParameters
-    wind : None
-        Refused when given (still air only, see the module docstring).
+    wind : refgov.flight.wind.Wind, optional
+        Horizontal wind, held at its value at each sample's start (default: still air).
 
     Attributes
     ----------
@@ -93,24 +97,21 @@ class DesignPlant3D:
         True: its states are finite (12,) arrays by construction.
     layout : StateLayout
         :func:`layout_3d`.
-
-    Raises
-    ------
-    ConfigError
-        For a wind.
     """
 
     name = "design"
     validated_output = True
 
     def __init__(self, params: QuadrotorParameters, *, wind: Any = None) -> None:
-        if wind is not None:
-            raise ConfigError("The 3-D design plant flies in still air: wind on the 3-D design is "
-                              "not modelled (drop --wind, or fly a planar reference).")
         self.params = params
-        self.wind = None
+        self.wind = wind
         self.layout = layout_3d(params)
-        self._F, self._G = plant_closed_loop_3d(params)
+        self._F, G = plant_closed_loop_3d(params)
+        # Inputs held over a sample: the reference v, and the wind w when there is one.
+        E = np.zeros((N3, 2))
+        E[:8] = wind_input_matrix(params)
+        self._G = G if wind is None else np.hstack([G, E])
+        self._k = 0
         self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._Phi, self._Gamma = self.transition(params.Ts)
         self._s = np.zeros(N3)
@@ -128,12 +129,17 @@ class DesignPlant3D:
         if s0.shape != (N3,):
             raise ConfigError(f"'s0' of the 3-D design plant must have shape (12,), got {s0.shape}.")
         self._s = s0.copy()
+        self._k = 0
         return self._s.copy()
 
     def advance(self, v: np.ndarray, Ts: float) -> np.ndarray:
-        """Exact step over ``Ts`` s with ``v`` (3,) held."""
+        """Exact step over ``Ts`` s with ``v`` (3,) (and the wind at the step's start) held."""
         Phi, Gamma = (self._Phi, self._Gamma) if Ts == self.params.Ts else self.transition(Ts)
-        self._s = Phi @ self._s + Gamma @ v
+        if self.wind is None:
+            self._s = Phi @ self._s + Gamma @ v
+        else:
+            self._s = Phi @ self._s + Gamma @ np.concatenate([v, self.wind.velocity(self._k * self.params.Ts)])
+        self._k += 1
         return self._s
 
     @staticmethod
@@ -149,12 +155,17 @@ class DesignPlant3D:
         params, Ts = self.params, self.params.Ts
         Z = design_state_3d(S, V)
         pitch, roll = attitude_3d(params, Z)
+        wind = wind_fields(self.wind, S.shape[0], Ts)
+        W = wind.get("wind")
+        if W is not None:  # the design plant flies the wind held at the samples
+            wind["max_wind_mps"] = float(np.max(np.abs(W), initial=0.0))
+        U = V if W is None else np.hstack([V, W])
 
         def dense(frac: np.ndarray) -> np.ndarray:
             pairs = [self.transition(f * Ts) for f in np.asarray(frac, dtype=float)]
             Phi = np.stack([p[0] for p in pairs])
             Gam = np.stack([p[1] for p in pairs])
-            return np.einsum("jab,kb->kja", Phi, S) + np.einsum("jab,kb->kja", Gam, V)
+            return np.einsum("jab,kb->kja", Phi, S) + np.einsum("jab,kb->kja", Gam, U)
 
         def intersample(frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             states = dense(frac)
@@ -166,4 +177,4 @@ class DesignPlant3D:
 
         return FlightRecord(thrusts=rotor_thrusts_3d(params, Z), native_states=S,
                             intersample=intersample, intersample_excess=intersample_excess,
-                            angles=np.column_stack([pitch, roll]))
+                            angles=np.column_stack([pitch, roll]), **wind)

@@ -66,8 +66,9 @@ def build_design(
     """
     if dimension == 3:
         if disturbance is not None:
-            raise ConfigError("Campaign key 'designs': there is no robust 3-D design; the 3-D "
-                              "trajectory kinds on the design plant fly \"nominal\" or \"none\".")
+            raise ConfigError("Campaign key 'designs': campaigns fly no robust 3-D design (refgov "
+                              "simulate does); the 3-D trajectory kinds on the design plant fly "
+                              "\"nominal\" or \"none\".")
         from refgov.quadrotor.design_3d_sets import design_envelope_3d
 
         return design_envelope_3d(params, lifting, cache=cache)  # type: ignore[return-value]

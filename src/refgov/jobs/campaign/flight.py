@@ -194,7 +194,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     name = scenario_name(flight)
     robust_spec = design.robust.spec if design is not None and design.robust is not None else None
     options = plant_options(flight.plant, robust_spec if flight.design.governed else None)
-    if flight.dimension == 3:  # the 3-D design's own plant (still air: a wind is an error row)
+    if flight.dimension == 3:  # the 3-D design's own plant (a wind as drag on the air-relative velocity)
         from refgov.flight.plants.design_3d import DesignPlant3D
 
         result = simulate(params, trajectory, s0, flight.duration_s, policy, scenario=name,
