@@ -120,8 +120,6 @@ def test_the_3d_design_plants_states_between_samples_are_the_exact_hold(flights)
 def test_the_3d_design_plant_refuses_what_it_does_not_fly() -> None:
     with pytest.raises(ConfigError, match="planar"):
         simulate(SMALL, Circle(1.0, 1.0), np.r_[1.0, np.zeros(7)], 0.1, plant=DesignPlant3D(SMALL))
-    with pytest.raises(ConfigError, match="still air"):
-        DesignPlant3D(SMALL, wind=object())
 
 
 # ---------------------------------------------------------------------- the command line

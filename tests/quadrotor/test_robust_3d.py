@@ -224,9 +224,11 @@ def test_a_wind_too_large_is_typed_with_the_largest_scale() -> None:
     assert 0.0 < info.value.largest_scale < 1.0
 
 
-def test_a_mismatch_is_refused_for_the_3d_design() -> None:
+def test_a_mismatch_and_the_exact_floor_are_refused_for_the_robust_3d_design() -> None:
     with pytest.raises(ConfigError, match="horizontal wind"):
         compute_design_3d(P, disturbance=DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="nonlinear"))
+    with pytest.raises(ConfigError, match="linear thrust floor"):
+        compute_design_3d(P, disturbance=SPEC, floor="exact")
 
 
 def test_the_cache_keeps_the_robust_design_apart(robust_design, nominal_design, cache_dir: Path) -> None:  # noqa: ANN001

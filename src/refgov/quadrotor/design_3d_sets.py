@@ -4,8 +4,9 @@ The model, its rows and the proof that they keep the envelope are
 :mod:`refgov.quadrotor.design_3d`; this module runs the steps of docs/design.md section 3 on
 them (:func:`compute_design_3d`) and keeps the result in the disk cache like the planar design
 (:func:`design_envelope_3d`: keyed on the parameters, the lifting, the tolerances, refgov's
-version, the design sources and the two 3-D modules' own source; checked when read, so a corrupt
-or stale file is recomputed, never used).
+version, the design sources and the 3-D modules' own source; checked when read, so a corrupt
+or stale file is recomputed, never used). With a wind ``disturbance`` both compute the robust 3-D
+sets of :mod:`refgov.quadrotor.robust_3d` instead, cached under a key with the disturbance.
 """
 
 from __future__ import annotations

@@ -55,11 +55,11 @@ within the bound. Then:
   every instant (their own margins), so ``|mu_h| / N <= sin(tilt)`` and ``1 - mu_z / N <= 1 -
   cos(tilt)`` with ``tan(tilt)`` the cones' largest (:func:`tilt_tangent_3d`), and ``|e'| <=
   sin(tilt) |mu_h'| + (1 - cos(tilt)) |mu_z'|``, a rough part. The smallest of the three
-  margins is ``mu_T,i``. The quadratic rows are
-  written on the band tightened by it, ``[T_lo + mu_T,i, T_hi - mu_T,i]`` (the ceiling's linear
-  part and the exact floor's spread row with it): at each instant they give ``T_i`` inside the
-  tightened band exactly (the proof of :mod:`refgov.quadrotor.design_3d`, rows 4-5, for every
-  point of the reach), and between the instants the Taylor bound keeps it in ``[T_lo, T_hi]``.
+  margins is ``mu_T,i``. The ceiling's quadratic row and its linear part are written on the
+  ceiling tightened by it, ``T_hi - mu_T,i``: at each instant they give ``T_i <= T_hi - mu_T,i``
+  exactly (the proof of :mod:`refgov.quadrotor.design_3d`, row 5, for every point of the reach),
+  and between the instants the Taylor bound keeps ``T_i <= T_hi``. The floor is the linear row
+  (``floor = "linear"``), a linear row like the others: ``T_i >= w_i m mu_z + s_i >= T_lo``.
 
 No region assumption is needed (the wind's bound holds whatever the state does), so the
 guarantee is: from a state in ``O``, for every horizontal wind within the box, the state at the
@@ -285,13 +285,16 @@ def compute_robust_design_3d(
     Raises
     ------
     ConfigError
-        A spec other than wind (:func:`check_spec_3d`), a bad lifting or floor.
+        A spec other than wind (:func:`check_spec_3d`), a bad lifting, a floor other than
+        ``"linear"`` (the exact floor's rows are not tightened here).
     refgov.base.errors.DisturbanceTooLargeError
         No robust set for this wind (the message names the largest wind that would pass).
     """
     from refgov.quadrotor.design_3d_sets import Design3D, _admissible
 
     check_spec_3d(spec)
+    if floor != "linear":
+        raise ConfigError(f"the robust 3-D design takes the linear thrust floor, got floor = {floor!r}")
     lifting = choose(Lifting, lifting, "lifting").value
     say = progress or (lambda _msg: None)
     start = time.perf_counter()
@@ -322,10 +325,8 @@ def compute_robust_design_3d(
                                             band.exponents[band.exponents.sum(axis=1) > 0]]))
     n_angle = h1.size - 8 - 4  # the cones; then per rotor floor, ceiling; then the rates
     margins = np.array([between.row_margin(c) for c in H1])
-    for i in range(4):  # the rows the quadratics lean on hold on the tightened band
+    for i in range(4):  # the ceiling's linear part, which the quadratic leans on: tightened band
         margins[n_angle + 2 * i + 1] = max(margins[n_angle + 2 * i + 1], mu_T[i])
-        if floor == "exact":
-            margins[n_angle + 2 * i] = max(margins[n_angle + 2 * i], mu_T[i])
     thrust_rows = [n_angle + k for k in range(8)]
     constraints: list[QuadraticConstraint] = []
     instants = [j * h_step for j in range(M)] + [Ts]  # the last: the left limit, thrust only
