@@ -291,3 +291,16 @@ def test_simulate_flies_the_robust_3d_design_for_a_disturbance_table(robust_desi
     assert summary["design_disturbance"]["wind_max"] == [1.0, 1.0]
     assert summary["set_rows"] == robust_design.Z.H.shape[0] and summary["violations"] == 0
     assert summary["inadmissible_steps"] == 0
+
+
+def test_simulate_refuses_a_mismatch_on_the_3d_design_in_one_line(tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    config = tmp_path / "c.toml"
+    config.write_text(HELIX_TOML.replace("intersample_points = 1\n",
+                                         "intersample_points = 1\nmodel_mismatch = \"nonlinear\"\n"),
+                      encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["simulate", "custom", "--config", str(config), "--lifting", "minimal", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "horizontal wind on the 3-D design model" in err[0], err
+    assert not out.exists()

@@ -282,25 +282,17 @@ def run_scenario(
 
 
 def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> None:
-    """What the 3-D design flies: the paper's governor or none; nominal, or robust to a
-    horizontal wind box (:mod:`refgov.quadrotor.robust_3d`); in still air or any wind (the 3-D
-    design plant models the horizontal one).
+    """What the 3-D design flies: the paper's governor or none, in any horizontal wind; nominal,
+    or robust to a wind box (:func:`refgov.quadrotor.robust_3d.check_spec_3d` refuses the rest).
 
     Raises
     ------
     refgov.base.errors.ConfigError
         One line naming what the 3-D design does not take.
     """
-    why = None
-    spec = disturbance if disturbance is not None else getattr(getattr(design, "robust", None), "spec", None)
     if governor not in ("rg", "none"):
-        why = f"governor {governor!r} is built on the planar design (use rg or none)"
-    elif spec is not None and (spec.model_mismatch != "none" or spec.inner_loop != "paper"):
-        why = ("its robust design covers horizontal wind only (model_mismatch = \"none\" in the "
-               "config's [disturbance])")
-    if why is not None:
-        raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D "
-                          f"design, and {why}.")
+        raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D design, "
+                          f"and governor {governor!r} is built on the planar design (use rg or none).")
 
 
 def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: Any,
@@ -355,8 +347,7 @@ def design_for(params: QuadrotorParameters, trajectory: Any, lifting: str | Lift
     Raises
     ------
     refgov.base.errors.ConfigError
-        A robust design (``disturbance``) asked of a 3-D trajectory (the robust 3-D design is
-        flown, not exported).
+        A robust design asked of a 3-D trajectory (the robust 3-D design is not exported).
     """
     if not is_spatial(trajectory):
         return design_sets(params, lifting, cache=cache, progress=progress, disturbance=disturbance)
