@@ -168,12 +168,12 @@ def test_the_nominal_set_is_not_robust(nominal_design) -> None:  # noqa: ANN001
     assert left
 
 
-def test_the_envelope_holds_between_samples_on_the_exact_flow(robust_design) -> None:  # noqa: ANN001
-    """From boundary points of O, the exact flow of ``z' = F z + E w`` over one period with the
-    wind at the vertices switching once inside it (40 exact ZOH pieces): the linear rows (cones,
-    rates, linear thrust rows) and every rotor thrust hold at every point, and ``|z|``, ``|z'|``,
-    ``|z''|`` stay within the tube's bounds."""
-    rng = np.random.default_rng(5)
+def _fly_periods(design, bounds, seed: int = 5):  # noqa: ANN001, ANN202
+    """From 60 boundary points of ``design``'s O, the exact flow of ``z' = F z + E w`` over one
+    period, the wind at random vertices switching once inside it (40 exact ZOH pieces): the
+    largest excess of the linear rows and of the rotor band, and (with the tube's ``bounds``)
+    the largest ``|z|`` as a fraction of its bound, checking ``|z'|``, ``|z''|`` against theirs."""
+    rng = np.random.default_rng(seed)
     F = design_flow_3d(P)
     E = np.zeros((12, 2))
     E[0, 0], E[4, 1] = P.d_x, P.d_y
@@ -181,10 +181,9 @@ def test_the_envelope_holds_between_samples_on_the_exact_flow(robust_design) -> 
     h = P.Ts / pieces
     Phi = expm(F * h)
     Gam = zoh_discretise(F, E, h)[1]
-    bounds = derivative_bounds_3d(P, wind_bounds_3d(P, SPEC.wind_max), robust_design.Z1.polyhedron, P.Ts)
     H, hb = linear_rows_3d(P, SPEC.rate_max)
     T_lo, T_hi = design_thrust_bounds(P)
-    _, z = _points(robust_design, rng, 60)
+    _, z = _points(design, rng, 60)
     count = len(z)
     switch = rng.integers(0, pieces, count)
     winds = rng.choice([-1.0, 1.0], (2, count, 2)) * np.array(SPEC.wind_max)
@@ -196,14 +195,27 @@ def test_the_envelope_holds_between_samples_on_the_exact_flow(robust_design) -> 
         w = np.where((k < switch)[:, None], winds[0], winds[1])
         rate = z @ F.T + w @ E.T
         rates.append(rate)
-        used = max(used, float(np.max(np.abs(z) / np.maximum(bounds.values, 1e-300))))
-        assert np.all(np.abs(rate) <= bounds.rates * (1 + 1e-9) + 1e-12)
+        if bounds is not None:
+            used = max(used, float(np.max(np.abs(z) / np.maximum(bounds.values, 1e-300))))
+            assert np.all(np.abs(rate) <= bounds.rates * (1 + 1e-9) + 1e-12)
         z = z @ Phi.T + w @ Gam.T
-    curv = np.abs(np.diff(np.array(rates), axis=0)) / h
-    smooth = list(SMOOTH_3D)
-    assert np.all(curv[..., smooth] <= bounds.curvature[smooth] * (1 + 1e-6) + 1e-9)
+    if bounds is not None:
+        curv = np.abs(np.diff(np.array(rates), axis=0)) / h
+        smooth = list(SMOOTH_3D)
+        assert np.all(curv[..., smooth] <= bounds.curvature[smooth] * (1 + 1e-6) + 1e-9)
+    return worst_row, worst_T, used
+
+
+def test_the_envelope_holds_between_samples_on_the_exact_flow(robust_design, nominal_design) -> None:  # noqa: ANN001
+    """The linear rows (cones, rates, linear thrust rows) and every rotor thrust hold at every
+    point of the exact flow from boundary points of O in vertex winds, and ``|z|``, ``|z'|``,
+    ``|z''|`` stay within the tube's bounds; from the nominal O the same flights leave them."""
+    bounds = derivative_bounds_3d(P, wind_bounds_3d(P, SPEC.wind_max), robust_design.Z1.polyhedron, P.Ts)
+    worst_row, worst_T, used = _fly_periods(robust_design, bounds)
     assert worst_row <= 1e-9 and worst_T <= 1e-9 and used <= 1.0 + 1e-9
     assert used > 0.05  # the tube's bounds are reached in part: not vacuous
+    worst_row, worst_T, _ = _fly_periods(nominal_design, None)
+    assert max(worst_row, worst_T) > 1e-3
 
 
 def test_the_band_polynomials_take_a_tightened_band() -> None:
