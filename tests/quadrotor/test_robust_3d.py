@@ -316,3 +316,16 @@ def test_simulate_refuses_a_mismatch_on_the_3d_design_in_one_line(tmp_path: Path
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "horizontal wind on the 3-D design model" in err[0], err
     assert not out.exists()
+
+
+def test_export_c_writes_the_robust_3d_governor(robust_design, tmp_path: Path) -> None:  # noqa: ANN001
+    config = tmp_path / "c.toml"
+    config.write_text(HELIX_TOML, encoding="utf-8")
+    out = tmp_path / "export"
+    assert main(["export", "c", "--config", str(config), "--lifting", "minimal", "--precision",
+                 "float64", "--out", str(out)]) == 0
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    assert manifest["dimension"] == 3 and manifest["rows"] == robust_design.Z.H.shape[0]
+    assert manifest["set_digest"] == robust_design.Z.digest()
+    design = manifest["design"]
+    assert design["kind"] == "robust" and design["disturbance"]["wind_max"] == [1.0, 1.0]

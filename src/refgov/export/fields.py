@@ -194,11 +194,13 @@ def _set_fields(design_or_set: Any) -> ExportSet:
         d = design_or_set
         exponents = np.asarray(d.Z.exponents)
         lo, hi = _degree1_box(exponents, np.asarray(d.box_lower), np.asarray(d.box_upper))
-        provenance = {**quadrotor_provenance(d.params, None), "dimension": 3, "thrust_floor": d.floor}
+        provenance = {**quadrotor_provenance(d.params, d.disturbance), "dimension": 3, "thrust_floor": d.floor}
+        from refgov.quadrotor.design import design_fingerprint
+
         return ExportSet(
             H=d.Z.H, h=d.Z.h, exponents=exponents, reference_index=tuple(d.Z.reference_index),
             decay=np.asarray(d.Z.decay, dtype=float), lifting=d.lifting,
-            fingerprint=f"3d:{d.params.fingerprint()}", box_lower=lo, box_upper=hi,
+            fingerprint=f"3d:{design_fingerprint(d.params, d.disturbance)}", box_lower=lo, box_upper=hi,
             state_names=d.state_names, sample_time=float(d.params.Ts), provenance=provenance,
         )
     missing = [f for f in ("H", "h", "exponents", "reference_index", "decay", "lifting",

@@ -341,21 +341,17 @@ def design_for(params: QuadrotorParameters, trajectory: Any, lifting: str | Lift
                cache: CacheSetting = None, progress: bool = False,
                disturbance: DisturbanceSpec | None = None) -> Any:
     """The design a config's ``[trajectory]`` is governed by: the 3-D design for a 3-D one
-    (:func:`design_sets_3d`), else the planar sets (:func:`design_sets`); what ``refgov export
-    c`` exports.
+    (:func:`design_sets_3d`, robust to a wind ``disturbance``), else the planar sets
+    (:func:`design_sets`); what ``refgov export c`` exports.
 
     Raises
     ------
     refgov.base.errors.ConfigError
-        A robust design asked of a 3-D trajectory (the robust 3-D design is not exported).
+        A ``disturbance`` the robust 3-D design does not take (a model mismatch).
     """
     if not is_spatial(trajectory):
         return design_sets(params, lifting, cache=cache, progress=progress, disturbance=disturbance)
-    if disturbance is not None:
-        raise ConfigError("The config's [trajectory] climbs or descends, so it is governed by the "
-                          "3-D design, and its robust design is flown (refgov simulate), not exported "
-                          "(drop [disturbance]).")
-    return design_sets_3d(params, lifting, cache=cache, progress=progress)
+    return design_sets_3d(params, lifting, cache=cache, progress=progress, disturbance=disturbance)
 
 
 def scenario_wind(wind: str | Any, seed: int, duration: float, params: QuadrotorParameters) -> Any:
