@@ -81,7 +81,7 @@ from refgov.base.errors import ConfigError
 from refgov.base.options import Lifting, choose
 from refgov.core.lifting import minimal_basis
 from refgov.core.monomials import monomial_basis, monomial_bounds
-from refgov.core.reproducible import expm, matmul
+from refgov.core.reproducible import expm
 from refgov.core.sets import (
     QuadraticConstraint,
     Zonotope,
