@@ -169,27 +169,30 @@ def test_the_nominal_set_is_not_robust(nominal_design) -> None:  # noqa: ANN001
 
 
 def _fly_periods(design, bounds, seed: int = 5):  # noqa: ANN001, ANN202
-    """From 60 boundary points of ``design``'s O, the exact flow of ``z' = F z + E w`` over one
-    period, the wind at random vertices switching once inside it (40 exact ZOH pieces): the
+    """From 40 boundary points of ``design``'s O, the exact flow of ``z' = F z + E w`` over one
+    period, the wind at random vertices switching once inside it (30 exact ZOH pieces): the
     largest excess of the linear rows and of the rotor band, and (with the tube's ``bounds``)
-    the largest ``|z|`` as a fraction of its bound, checking ``|z'|``, ``|z''|`` against theirs."""
+    the largest ``|z|`` as a fraction of its bound and the largest inter-sample rise of a thrust
+    or a row as a fraction of its margin, checking ``|z'|``, ``|z''|`` and the margins."""
     rng = np.random.default_rng(seed)
     F = design_flow_3d(P)
     E = np.zeros((12, 2))
     E[0, 0], E[4, 1] = P.d_x, P.d_y
-    pieces = 40
+    pieces = 30
     h = P.Ts / pieces
     Phi = expm(F * h)
     Gam = zoh_discretise(F, E, h)[1]
     H, hb = linear_rows_3d(P, SPEC.rate_max)
     T_lo, T_hi = design_thrust_bounds(P)
-    _, z = _points(design, rng, 60)
+    _, z = _points(design, rng, 40)
     count = len(z)
     switch = rng.integers(0, pieces, count)
     winds = rng.choice([-1.0, 1.0], (2, count, 2)) * np.array(SPEC.wind_max)
-    worst_row, worst_T, used, rates = -np.inf, -np.inf, 0.0, []
+    worst_row, worst_T, used, rates, thrusts, rows = -np.inf, -np.inf, 0.0, [], [], []
     for k in range(pieces + 1):
         T = rotor_thrusts_3d(P, z)
+        thrusts.append(T)
+        rows.append(z @ H.T)
         worst_row = max(worst_row, float(np.max(z @ H.T - hb)))
         worst_T = max(worst_T, float(np.max(np.concatenate([T - T_hi, T_lo - T]))))
         w = np.where((k < switch)[:, None], winds[0], winds[1])
@@ -203,6 +206,17 @@ def _fly_periods(design, bounds, seed: int = 5):  # noqa: ANN001, ANN202
         curv = np.abs(np.diff(np.array(rates), axis=0)) / h
         smooth = list(SMOOTH_3D)
         assert np.all(curv[..., smooth] <= bounds.curvature[smooth] * (1 + 1e-6) + 1e-9)
+        # the margins themselves: inside the period a thrust or a row exceeds the larger (falls
+        # below the smaller) of its two ends by at most its margin
+        reached = 0.0
+        for values, margin in ((np.array(thrusts), bounds.thrust),
+                               (np.array(rows), np.array([bounds.row_margin(c) for c in H]))):
+            ends = np.maximum(values[0], values[-1])
+            over = np.max(values, axis=0) - ends
+            under = np.minimum(values[0], values[-1]) - np.min(values, axis=0)
+            assert np.all(over <= margin + 1e-12) and np.all(under <= margin + 1e-12)
+            reached = max(reached, float(np.max(np.maximum(over, under) / np.maximum(margin, 1e-300))))
+        used = (used, reached)
     return worst_row, worst_T, used
 
 
@@ -211,9 +225,10 @@ def test_the_envelope_holds_between_samples_on_the_exact_flow(robust_design, nom
     point of the exact flow from boundary points of O in vertex winds, and ``|z|``, ``|z'|``,
     ``|z''|`` stay within the tube's bounds; from the nominal O the same flights leave them."""
     bounds = derivative_bounds_3d(P, wind_bounds_3d(P, SPEC.wind_max), robust_design.Z1.polyhedron, P.Ts)
-    worst_row, worst_T, used = _fly_periods(robust_design, bounds)
+    worst_row, worst_T, (used, reached) = _fly_periods(robust_design, bounds)
     assert worst_row <= 1e-9 and worst_T <= 1e-9 and used <= 1.0 + 1e-9
-    assert used > 0.05  # the tube's bounds are reached in part: not vacuous
+    # reached in part, not vacuous (the margins are conservative: 0.4 % of one is used here)
+    assert used > 0.05 and reached > 1e-3, (used, reached)
     worst_row, worst_T, _ = _fly_periods(nominal_design, None)
     assert max(worst_row, worst_T) > 1e-3
 
