@@ -120,8 +120,6 @@ def test_the_3d_design_plants_states_between_samples_are_the_exact_hold(flights)
 def test_the_3d_design_plant_refuses_what_it_does_not_fly() -> None:
     with pytest.raises(ConfigError, match="planar"):
         simulate(SMALL, Circle(1.0, 1.0), np.r_[1.0, np.zeros(7)], 0.1, plant=DesignPlant3D(SMALL))
-    with pytest.raises(ConfigError, match="still air"):
-        DesignPlant3D(SMALL, wind=object())
 
 
 # ---------------------------------------------------------------------- the command line
@@ -148,7 +146,6 @@ def test_simulate_selects_the_3d_design_for_a_3d_reference(design, tmp_path: Pat
 
 @pytest.mark.parametrize("flags, needle", [
     (["--governor", "cg"], "governor 'cg' is built on the planar design"),
-    (["--wind", "constant:1,0"], "wind is not modelled on the 3-D design"),
 ])
 def test_what_the_3d_design_does_not_take_is_one_line(flags: list[str], needle: str, tmp_path: Path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:

@@ -246,8 +246,9 @@ def run_scenario(
     if not governed:
         result, ungoverned = ungoverned, None
     else:
-        if design is None and three_d:
-            design = design_sets_3d(params, lifting, cache=cache, progress=progress)
+        if design is None and three_d:  # robust to the [disturbance] wind box when one is given
+            design = design_sets_3d(params, lifting, cache=cache, progress=progress,
+                                    disturbance=disturbance)
         elif design is None and name in SET_GOVERNORS:
             design = design_sets(params, lifting, cache=cache, progress=progress,
                                  disturbance=disturbance)
@@ -281,23 +282,17 @@ def run_scenario(
 
 
 def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> None:
-    """What the 3-D design flies: the paper's governor or none, in still air, nominal.
+    """What the 3-D design flies: the paper's governor or none, in any horizontal wind; nominal,
+    or robust to a wind box (:func:`refgov.quadrotor.robust_3d.check_spec_3d` refuses the rest).
 
     Raises
     ------
     refgov.base.errors.ConfigError
         One line naming what the 3-D design does not take.
     """
-    why = None
     if governor not in ("rg", "none"):
-        why = f"governor {governor!r} is built on the planar design (use rg or none)"
-    elif wind is not None:
-        why = "wind is not modelled on the 3-D design (drop --wind)"
-    elif disturbance is not None or getattr(design, "robust", None) is not None:
-        why = "there is no robust 3-D design (drop the config's [disturbance])"
-    if why is not None:
-        raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D "
-                          f"design, and {why}.")
+        raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D design, "
+                          f"and governor {governor!r} is built on the planar design (use rg or none).")
 
 
 def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: Any,
@@ -327,17 +322,18 @@ def _design_plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "desig
 
 
 def design_sets_3d(params: QuadrotorParameters, lifting: str | Lifting = "minimal", *,
-                   cache: CacheSetting = None, progress: bool = False) -> Any:
-    """The 3-D design's sets (:func:`refgov.quadrotor.design_3d_sets.design_envelope_3d`), with
-    a spinner on stderr when ``progress``."""
+                   cache: CacheSetting = None, progress: bool = False,
+                   disturbance: DisturbanceSpec | None = None) -> Any:
+    """The 3-D design's sets (:func:`refgov.quadrotor.design_3d_sets.design_envelope_3d`; with a
+    wind ``disturbance`` the robust 3-D ones), with a spinner on stderr when ``progress``."""
     from refgov.quadrotor.design_3d_sets import design_envelope_3d
 
     if not progress:
-        return design_envelope_3d(params, lifting, cache=cache)
+        return design_envelope_3d(params, lifting, cache=cache, disturbance=disturbance)
     from rich.console import Console
 
     with Console(stderr=True).status("designing the 3-D sets") as status:
-        return design_envelope_3d(params, lifting, cache=cache,
+        return design_envelope_3d(params, lifting, cache=cache, disturbance=disturbance,
                                   progress=lambda label: status.update(f"computing {label}"))
 
 
@@ -345,20 +341,17 @@ def design_for(params: QuadrotorParameters, trajectory: Any, lifting: str | Lift
                cache: CacheSetting = None, progress: bool = False,
                disturbance: DisturbanceSpec | None = None) -> Any:
     """The design a config's ``[trajectory]`` is governed by: the 3-D design for a 3-D one
-    (:func:`design_sets_3d`), else the planar sets (:func:`design_sets`); what ``refgov export
-    c`` exports.
+    (:func:`design_sets_3d`, robust to a wind ``disturbance``), else the planar sets
+    (:func:`design_sets`); what ``refgov export c`` exports.
 
     Raises
     ------
     refgov.base.errors.ConfigError
-        A robust design (``disturbance``) asked of a 3-D trajectory.
+        A ``disturbance`` the robust 3-D design does not take (a model mismatch).
     """
     if not is_spatial(trajectory):
         return design_sets(params, lifting, cache=cache, progress=progress, disturbance=disturbance)
-    if disturbance is not None:
-        raise ConfigError("The config's [trajectory] climbs or descends, so it is governed by the "
-                          "3-D design, and there is no robust 3-D design (drop [disturbance]).")
-    return design_sets_3d(params, lifting, cache=cache, progress=progress)
+    return design_sets_3d(params, lifting, cache=cache, progress=progress, disturbance=disturbance)
 
 
 def scenario_wind(wind: str | Any, seed: int, duration: float, params: QuadrotorParameters) -> Any:
