@@ -99,7 +99,7 @@ from refgov.quadrotor.robust_model import (
     state_size,
 )
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.core.reproducible import bound_up, matmul, solve
+from refgov.core.reproducible import bound_up, expm, matmul, solve
 from refgov.quadrotor.thrust import (
     design_angle_bounds,
     design_thrust_bounds,
