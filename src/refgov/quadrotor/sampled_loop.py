@@ -4,7 +4,7 @@ An autopilot evaluates its inner loop at the instants ``t_j = j h`` (``h = 1 / i
 ``Ts / h`` whole) and holds the rotor commands in between. Against the continuous tilt loop of
 :mod:`refgov.quadrotor.tilt_mismatch` (whose design model has ``t'' = u(z)``, the paper's torque
 laws over the inertia), the sampled loop differs in four places. Each is bounded over the region
-and enters the continuous design model as a disturbance, so the robust sets of
+and enters the design model as a disturbance, so the robust sets of
 :mod:`refgov.quadrotor.robust_tilt` cover the sampled loop:
 
 1. **Rate channels.** The torques are held, so ``t''(t) = Phi(X(t), tau_j)`` with
@@ -15,8 +15,11 @@ and enters the continuous design model as a disturbance, so the robust sets of
    at most ``h (D + U)`` per component, with ``D`` the drift of ``t''`` under held torques
    (:func:`refgov.quadrotor.tilt_mismatch.held_torque_drift`) and ``U = sup |u'|`` along the
    disturbed design model, ``u' = K_v v' + K_t t' + K_r t''`` (the reference is held inside a
-   sample), bounded by ``sum_j |K_j| sup |z_j'|`` (:func:`law_rate_bounds`). It enters the
-   design model as the rate coordinates' disturbance ``delta``.
+   sample), bounded by ``sum_j |K_j| sup |z_j'|`` (:func:`law_rate_bounds`). The design model
+   holds the law itself from each sample (:func:`refgov.quadrotor.robust_model.held_split`,
+   exact), so its reach carries only the drift bracket, a sawtooth of height ``h D``; the
+   continuous model with the rate coordinates' disturbance ``delta = h (D + U)`` bounds the
+   derivatives between the governor's instants (both models hold for the same trajectories).
 2. **Yaw.** ``tau_3`` held: ``r' = -k_psi psi_j - k_r r_j + (p_j q_j - p q)(J_yy - J_xx) / J_zz``,
    the continuous loop's plus ``e_r``, ``|e_r| <= h (k_psi sup|psi'| + k_r sup|r'| + rate
    sup|Omega'_xy| |J_yy - J_xx| / J_zz)``, with ``psi' = r + u_1`` and ``|(pq)'| = |(q, p) .
