@@ -246,5 +246,6 @@ def test_the_held_design_model_predicts_the_sampled_rigid_body_within_its_reach(
     assert np.all(use <= 1.0), float(np.max(use))
     assert np.max(use) > 0.1
     continuous = (z[1:] - z[:-1] @ design_system(PARAMS).T)[:, moving]
-    print("rate residuals, held / continuous model:", np.max(np.abs(residual), axis=0), np.max(np.abs(continuous), axis=0))
+    print("largest use of W:", float(np.max(use)), "; rate residuals, held / continuous model:",
+          np.max(np.abs(residual), axis=0), np.max(np.abs(continuous), axis=0))
     assert np.all(np.max(np.abs(continuous[:, [2, 5]]), axis=0) > 1.5 * np.max(np.abs(residual[:, [2, 5]]), axis=0))
