@@ -21,8 +21,18 @@ from refgov.quadrotor.tilt_mismatch import held_torque_drift, tilt_bounds
 
 PARAMS = QuadrotorParameters()
 OMEGA = math.radians(75.0)
-SPEC = DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="nonlinear", inner_loop="tilt",
+#: The 25 deg / 2 m/s design at 1 kHz, as examples/sampled-loop.toml gives it.
+SPEC = DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
                        rate_max_deg_s=75.0, speed_max_mps=3.0, inner_rate_hz=1000.0)
+
+
+def test_the_sampled_loop_example_is_the_designs_spec() -> None:
+    from pathlib import Path
+
+    from refgov.quadrotor.config import read_config
+
+    config = read_config(Path(__file__).resolve().parents[2] / "examples" / "sampled-loop.toml")
+    assert config.disturbance == SPEC and config.params == PARAMS
 
 
 def _tilt_accel(X: np.ndarray, omega_dot: np.ndarray) -> np.ndarray:
@@ -151,7 +161,7 @@ def sampled_design(cache_dir):  # noqa: ANN001, ANN201
 
 
 def test_governed_sampled_flights_keep_the_envelope_and_the_sampling_bounds(sampled_design) -> None:  # noqa: ANN001
-    """The 1 kHz / 1 m/s design flown by the compiled rigid body with its tilt loop sampled at
+    """The 1 kHz / 2 m/s design flown by the compiled rigid body with its tilt loop sampled at
     1 kHz in vertex wind steps: no violation, no inadmissible step; and re-flying the first inner
     piece of every sample (held commands, solve_ivp) the sampling's errors against the continuous
     loop -- rate channels ``t'' - u(z)``, yaw ``r' + k_psi psi + k_r r``, altitude ``v_z' - a_z -
@@ -167,7 +177,7 @@ def test_governed_sampled_flights_keep_the_envelope_and_the_sampling_bounds(samp
     pytest.importorskip("numba")
     sc = get_scenario("paper-c")
     traj, s0 = sc.trajectory(), sc.initial_state(PARAMS)
-    wind = make_wind("steps:1", seed=2, duration=6.0, sample_time=PARAMS.Ts, vertices=True)
+    wind = make_wind("steps:2", seed=2, duration=6.0, sample_time=PARAMS.Ts, vertices=True)
     policy = make_policy("rg", sampled_design, PARAMS, trajectory=traj)
     r = fast.fly_nonlinear(PARAMS, traj, s0, 6.0, policy, wind=wind, **plant_options("nonlinear", SPEC))
     m = r.summary_metrics()
@@ -226,7 +236,7 @@ def test_the_held_design_model_predicts_the_sampled_rigid_body_within_its_reach(
     pytest.importorskip("numba")
     sc = get_scenario("paper-c")
     traj, s0 = sc.trajectory(), sc.initial_state(PARAMS)
-    wind = make_wind("steps:1", seed=4, duration=6.0, sample_time=PARAMS.Ts, vertices=True)
+    wind = make_wind("steps:2", seed=4, duration=6.0, sample_time=PARAMS.Ts, vertices=True)
     policy = make_policy("rg", sampled_design, PARAMS, trajectory=traj)
     r = fast.fly_nonlinear(PARAMS, traj, s0, 6.0, policy, wind=wind, **plant_options("nonlinear", SPEC))
     h = inner_period(PARAMS, SPEC.inner_rate_hz)
