@@ -531,16 +531,16 @@ def test_the_rotorpy_mismatch_is_the_sampled_lagged_tilt_loop_and_rotorpy_leads_
         DisturbanceSpec(model_mismatch="rotorpi")
 
 
-def test_the_rotorpy_example_is_the_rotorpy_design_at_15_deg() -> None:
+def test_the_rotorpy_example_is_the_rotorpy_design_at_20_deg() -> None:
     from pathlib import Path
 
     from refgov.quadrotor.config import read_config
 
     config = read_config(Path(__file__).resolve().parents[2] / "examples" / "rotorpy-guarantee.toml")
     assert config.params.tau_m == 0.005
-    np.testing.assert_allclose(math.degrees(config.params.theta_max), 15.0, rtol=1e-12)
+    np.testing.assert_allclose(math.degrees(config.params.theta_max), 20.0, rtol=1e-12)
     spec = config.disturbance
-    assert (spec.model_mismatch, spec.inner_loop, spec.inner_rate_hz, spec.rate_max_deg_s) == ("rotorpy", "tilt", 1000.0, 45.0)
+    assert (spec.model_mismatch, spec.inner_loop, spec.inner_rate_hz, spec.rate_max_deg_s) == ("rotorpy", "tilt", 1000.0, 60.0)
 
 
 def test_heading_accel_bound_holds_on_states_across_the_region() -> None:
