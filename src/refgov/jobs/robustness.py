@@ -541,9 +541,10 @@ def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str
     if rotorpy:
         text += [
             "",
-            f"RotorPy ({DEMO_ROTORPY_DURATION_S:g} s of paper-c) is outside the guarantee: its "
-            "5 ms motor lag and its own aerodynamics are not in the bounds. \"steps outside the "
-            "set\" counts the samples where that shows.",
+            f"RotorPy ({DEMO_ROTORPY_DURATION_S:g} s of paper-c) flies these rigid-body designs, "
+            "whose bounds leave out its 5 ms motor lag: \"steps outside the set\" counts the "
+            "samples where that shows. A design with `model_mismatch = \"rotorpy\"` covers its "
+            "lagged rotor speeds and 1 ms controller (20 deg in 1 m/s: docs/robust-design.md).",
         ]
     text += ["", f"({time.perf_counter() - started:.0f} s.)", ""]
     return "\n".join(text)
