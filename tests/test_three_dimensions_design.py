@@ -194,8 +194,9 @@ def test_a_campaign_flies_3d_cases_on_the_3d_design(design, cache_dir: Path) -> 
                      sort_keys=True, separators=(",", ":"))
     assert design_key(SMALL, "full", None) == hashlib.sha256(old.encode()).hexdigest()[:20]
     assert design_key(SMALL, "full", None, 3) != design_key(SMALL, "full", None)
-    with pytest.raises(ConfigError, match="no robust 3-D design"):
-        build_design(SMALL, "minimal", {"wind_max": [1.0, 1.0]}, cache=False, dimension=3)
+    with pytest.raises(ConfigError, match="not the rigid body's mismatch"):  # the robust 3-D design's
+        build_design(SMALL, "minimal", {"wind_max": [1.0, 1.0], "model_mismatch": "nonlinear"},
+                     cache=False, dimension=3)
 
 
 # ---------------------------------------------------------------------- the C export

@@ -40,7 +40,9 @@ __all__ = [
     "design_for",
     "design_sets",
     "design_sets_3d",
+    "flies_3d",
     "get_scenario",
+    "plant_3d",
     "print_design",
     "print_run",
     "run_scenario",
@@ -222,13 +224,12 @@ def run_scenario(
     options = plant_options(plant, robust_spec)  # the config's vehicle, governed or not
     # A 3-D reference on the design plant selects the 3-D design (docs/three-dimensions.md); on
     # the nonlinear plant too, with its 3-D inner loop, where the design covers the flight.
-    three_d = is_spatial(trajectory) and (plant == "design" or rigid_body_3d(
-        plant, params, name, flown_wind, disturbance, design))
+    three_d = flies_3d(is_spatial(trajectory), plant, params, name, flown_wind, disturbance, design)
     if three_d:
         check_design_3d(name, flown_wind, disturbance, design)
         if governed and getattr(design, "Z", None) is not None and design.Z.reference_index != (3, 7, 11):
             design = None  # a planar design given: the 3-D reference needs the 3-D one
-    build = (lambda w: _design_plant_3d(params, w, plant)) if three_d else (
+    build = (lambda w: plant_3d(params, w, plant)) if three_d else (
         lambda w: make_plant(plant, params, wind=w, **options))
     # Checks that the plant can be built (RotorPy there) and can fly the reference, before flying.
     require_altitude(build(None), trajectory)
@@ -281,9 +282,23 @@ def run_scenario(
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
 
 
+def flies_3d(spatial: bool, plant: str, params: QuadrotorParameters, governor: str, wind: Any,
+             disturbance: Any, design: Any = None) -> bool:
+    """Whether a flight flies the 3-D design: a 3-D reference (``spatial``) on the design plant
+    (nominal or robust, in any wind; :func:`check_design_3d` says what it refuses), or on a
+    rigid body where the 3-D design covers it (:func:`rigid_body_3d`). ``refgov simulate`` and
+    the campaigns (:attr:`refgov.jobs.campaign.cases.Flight.dimension`) both ask here.
+
+    ``wind`` is None in still air (anything else is a wind), ``disturbance`` the robust design's
+    spec or table (None: nominal), ``design`` given sets (their ``robust`` counts as one)."""
+    return spatial and (plant == "design" or rigid_body_3d(plant, params, governor, wind,
+                                                          disturbance, design))
+
+
 def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> None:
     """What the 3-D design flies: the paper's governor or none, in any horizontal wind; nominal,
-    or robust to a wind box (:func:`refgov.quadrotor.robust_3d.check_spec_3d` refuses the rest).
+    or robust to a wind box (:func:`refgov.quadrotor.robust_3d.check_spec_3d` refuses the rest,
+    here, before anything flies).
 
     Raises
     ------
@@ -293,6 +308,12 @@ def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> 
     if governor not in ("rg", "none"):
         raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D design, "
                           f"and governor {governor!r} is built on the planar design (use rg or none).")
+    if disturbance is not None and governor != "none":
+        from refgov.quadrotor.robust_3d import check_spec_3d
+
+        spec = disturbance if isinstance(disturbance, DisturbanceSpec) else DisturbanceSpec.from_mapping(disturbance)
+        if not spec.is_none:
+            check_spec_3d(spec)
 
 
 def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: Any,
@@ -307,7 +328,9 @@ def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: 
             and disturbance is None and getattr(design, "robust", None) is None and params.tau_m is None)
 
 
-def _design_plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "design") -> Any:
+def plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "design") -> Any:
+    """The plant a 3-D flight flies on: the 3-D design plant, or the rigid body of ``plant``
+    (``"nonlinear"``, ``"rotorpy"``) under the 3-D design's inner loop."""
     if plant == "nonlinear":
         from refgov.flight.plants.nonlinear_3d import NonlinearPlant3D
 
@@ -319,6 +342,9 @@ def _design_plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "desig
     from refgov.flight.plants.design_3d import DesignPlant3D
 
     return DesignPlant3D(params, wind=wind)
+
+
+_design_plant_3d = plant_3d  # its earlier name
 
 
 def design_sets_3d(params: QuadrotorParameters, lifting: str | Lifting = "minimal", *,

@@ -254,18 +254,53 @@ class Flight:
             canonical = json.dumps(described, sort_keys=True, separators=(",", ":"))
             object.__setattr__(self, "id", hashlib.sha256(canonical.encode()).hexdigest()[:16])
 
-    @property
+    @functools.cached_property
     def dimension(self) -> int:
-        """3 when the flight flies the 3-D design (a 3-D kind on the design plant), else 2 (the
-        rigid-body plants follow a 3-D kind's altitude ungoverned, with the planar design)."""
-        return 3 if self.case.spatial and self.plant == "design" else 2
+        """3 when the flight flies the 3-D design, else 2: what ``refgov simulate`` would fly
+        (:func:`refgov.jobs.runs.flies_3d`, the same function). A 3-D kind flies it on the
+        design plant (nominal, or robust to a wind table), and on the nonlinear and RotorPy
+        plants in still air with the nominal design and rg (or none); elsewhere the planar
+        design governs and the altitude is followed ungoverned."""
+        from refgov.jobs.runs import flies_3d
+
+        governor = self.policy if self.design.governed else "none"
+        wind = None if self.case.wind_spec == "none" else self.case.wind_spec
+        return 3 if flies_3d(self.case.spatial, self.plant, self.case.vehicle, governor, wind,
+                             self.design.disturbance_mapping()) else 2
+
+    @property
+    def design_flown(self) -> str:
+        """Which design governs the flight: ``planar``, ``3-D nominal``, ``3-D robust`` or
+        ``none`` (the ``design_flown`` column)."""
+        if not self.design.governed:
+            return "none"
+        if self.dimension != 3:
+            return "planar"
+        return "3-D nominal" if self.design.disturbance is None else "3-D robust"
+
+    @functools.cached_property
+    def refusal(self) -> str | None:
+        """Why the 3-D design cannot fly this flight (the one line ``refgov simulate`` would
+        print: another policy, a model mismatch; :func:`refgov.jobs.runs.check_design_3d`), or
+        None. Such a flight is an error row, and no design is built for it."""
+        if self.dimension != 3:
+            return None
+        from refgov.base.errors import ConfigError
+        from refgov.jobs.runs import check_design_3d
+
+        governor = self.policy if self.design.governed else "none"
+        try:
+            check_design_3d(governor, self.case.wind_spec, self.design.disturbance_mapping(), None)
+        except ConfigError as exc:
+            return str(exc)
+        return None
 
     @functools.cached_property
     def design_key(self) -> str | None:
         """What identifies the flight's set design: (vehicle, lifting, disturbance, dimension);
-        None without one (computed once per flight: a vehicle's fingerprint is a JSON dump and
-        a hash)."""
-        if not self.design.governed:
+        None without one, or when the flight is refused (:attr:`refusal`; computed once per
+        flight: a vehicle's fingerprint is a JSON dump and a hash)."""
+        if not self.design.governed or self.refusal is not None:
             return None
         return design_key(self.case.vehicle, self.lifting, self.design.disturbance_mapping(),
                           self.dimension)

@@ -5,6 +5,8 @@ robust design -- a ``designs`` entry such as ``{wind_max = [2.0, 2.0], model_mis
 "nonlinear"}``, the keys of a config's ``[disturbance]`` table -- is ``design_envelope(params,
 lifting, disturbance=DisturbanceSpec.from_mapping(table))`` (docs/robust-design.md); the table is
 checked when the campaign file is read (:func:`check_disturbance`), so nothing runs on a bad one.
+A flight that flies the 3-D design (:attr:`refgov.jobs.campaign.cases.Flight.dimension`) gets
+:func:`refgov.quadrotor.design_3d_sets.design_envelope_3d`, nominal or robust to the same table.
 """
 
 from __future__ import annotations
@@ -54,24 +56,25 @@ def build_design(
     cache : bool or path
         As :func:`design_envelope`'s ``cache`` (a campaign is a command-line job: on by default).
     dimension : {2, 3}, default 2
-        3: the 3-D design (:func:`refgov.quadrotor.design_3d_sets.design_envelope_3d`, nominal
-        only), for the 3-D kinds on the design plant.
+        3: the 3-D design (:func:`refgov.quadrotor.design_3d_sets.design_envelope_3d`), nominal
+        or robust to a wind table (the robust 3-D design,
+        :mod:`refgov.quadrotor.robust_3d`), for the flights that fly it
+        (:attr:`refgov.jobs.campaign.cases.Flight.dimension`).
 
     Raises
     ------
     ConfigError
-        For a malformed disturbance table, or one with ``dimension = 3``.
+        For a malformed disturbance table, or one the robust 3-D design does not take (a model
+        mismatch) with ``dimension = 3``.
     refgov.base.errors.DisturbanceTooLargeError
         When no robust set exists for it.
     """
     if dimension == 3:
-        if disturbance is not None:
-            raise ConfigError("Campaign key 'designs': campaigns fly no robust 3-D design (refgov "
-                              "simulate does); the 3-D trajectory kinds on the design plant fly "
-                              "\"nominal\" or \"none\".")
         from refgov.quadrotor.design_3d_sets import design_envelope_3d
 
-        return design_envelope_3d(params, lifting, cache=cache)  # type: ignore[return-value]
+        spec = None if disturbance is None else check_disturbance(disturbance)
+        return design_envelope_3d(params, lifting, cache=cache,  # type: ignore[return-value]
+                                  disturbance=spec)
     if disturbance is None:
         return design_envelope(params, lifting, cache=cache)
     return design_envelope(params, lifting, cache=cache, disturbance=check_disturbance(disturbance))

@@ -287,6 +287,11 @@ def print_summary(outcome: CampaignOutcome, console: Any | None = None) -> None:
                       format_cell(g["worst_thrust_margin_N"], zero_within=VIOLATION_TOL),
                       format_cell(g["worst_angle_margin_deg"], zero_within=math.degrees(VIOLATION_TOL)))
     console.print(table)
+    flown = s.get("by_plant_and_design_flown", {})
+    if any("3-D" in name for name in flown):  # which design governed the 3-D cases
+        console.print("design flown: " + "; ".join(
+            f"{name} {g['flights']} ({g['with_violations']} with violations, {g['errors']} errors)"
+            for name, g in flown.items()), soft_wrap=True)
     if s["worst_flights"] and s["worst_flights"][0]["violations"] > 0:
         w = s["worst_flights"][0]
         console.print(f"worst flight {w['flight_id']} ({w['plant']}, {w['design']}, {w['trajectory']}, "

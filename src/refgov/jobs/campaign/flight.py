@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from refgov.flight import metrics
-from refgov.base.errors import InfeasibleStartError, RefgovError
+from refgov.base.errors import ConfigError, InfeasibleStartError, RefgovError
 from refgov.jobs.campaign.cases import Flight, vehicle_fingerprint
 from refgov.quadrotor.design import EnvelopeDesign
 
@@ -46,7 +46,7 @@ DRAWN_COLUMNS: tuple[str, ...] = (
     "rate_start_rad_s", "rate_end_rad_s", "ramp_duration_s", "scale_m", "phase_rad",
     "waypoint_count", "extent_m", "speed_mps", "offset_x_m", "offset_y_m", "velocity_x_mps",
     "velocity_y_mps", "wind_kind", "wind_strength_mps", "climb_rate_mps", "height_m",
-    "accel_mps2", "design_dimension",
+    "accel_mps2", "design_dimension", "design_flown",
 )
 #: The outcome besides the summary keys: refused start, errors, margins, task time.
 OUTCOME_COLUMNS: tuple[str, ...] = (
@@ -75,7 +75,7 @@ TABLE_COLUMNS: tuple[str, ...] = tuple(dict.fromkeys(DRAWN_COLUMNS + OUTCOME_COL
 #: Columns holding text (every other one is a number, NaN when it does not apply).
 STRING_COLUMNS: frozenset[str] = frozenset({
     "flight_id", "plant", "design", "policy", "implementation", "kappa_method", "initialisation",
-    "trajectory", "wind_kind", "error", "scenario", "governor", "wind", "lifting",
+    "trajectory", "wind_kind", "error", "scenario", "governor", "wind", "lifting", "design_flown",
 })
 
 _TRAJECTORY_COLUMNS = {
@@ -138,7 +138,11 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     with ``make_plant(plant, params, inner_rate_hz=1000)`` on the nonlinear plant (the compiled
     loop's inner rate). A robust design for the tilt inner loop flies on the plant with that loop
     (:func:`refgov.flight.plants.plant_options`), continuous, as its bounds are derived. The
-    policy is returned too, for its counters.
+    policy is returned too, for its counters. A flight of the 3-D design
+    (:attr:`Flight.dimension`) flies through ``simulate`` on
+    :func:`refgov.jobs.runs.plant_3d` (the 3-D design plant, or the rigid body under the 3-D
+    inner loop), as ``refgov simulate`` does; one the 3-D design refuses
+    (:attr:`Flight.refusal`) raises that ConfigError.
 
     Before it flies, the drawn start and reference are checked for physical sense
     (:func:`refgov.quadrotor.limits.check_start`, the check ``refgov simulate`` makes): a case beyond the
@@ -156,11 +160,13 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     from refgov.quadrotor.limits import check_start
     from refgov.quadrotor.vertical import check_vertical
     from refgov.flight.plants import make_plant, plant_options
-    from refgov.jobs.runs import scenario_wind
+    from refgov.jobs.runs import plant_3d, scenario_wind
     from refgov.flight.simulation import simulate
 
     case = flight.case
     params = case.vehicle
+    if flight.refusal is not None:  # what refgov simulate refuses in one line: an error row
+        raise ConfigError(flight.refusal)
     if flight.design.governed:
         if design is None and flight.policy in ("rg", "cg", "linear-rg"):
             raise ValueError("a governed flight needs its set design")
@@ -194,11 +200,10 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     name = scenario_name(flight)
     robust_spec = design.robust.spec if design is not None and design.robust is not None else None
     options = plant_options(flight.plant, robust_spec if flight.design.governed else None)
-    if flight.dimension == 3:  # the 3-D design's own plant (a wind as drag on the air-relative velocity)
-        from refgov.flight.plants.design_3d import DesignPlant3D
-
+    if flight.dimension == 3:  # the 3-D design's plant (wind as drag on the air-relative
+        # velocity), or the rigid body under its inner loop (still air): as refgov simulate
         result = simulate(params, trajectory, s0, flight.duration_s, policy, scenario=name,
-                          plant=DesignPlant3D(params, wind=wind))
+                          plant=plant_3d(params, wind, flight.plant))
     elif compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                  scenario=name, flat=flat)
@@ -246,7 +251,7 @@ def _blank_row(flight: Flight) -> dict[str, Any]:
         velocity_x_mps=case.velocity[0], velocity_y_mps=case.velocity[1],
         wind_kind=case.wind_kind, wind_strength_mps=case.wind_strength, wind=case.wind_spec,
         scenario=f"flight-{flight.id}", duration_s=flight.duration_s, refused=0.0, error="",
-        design_dimension=float(flight.dimension),
+        design_dimension=float(flight.dimension), design_flown=flight.design_flown,
     )
     for column, key in _TRAJECTORY_COLUMNS.items():
         row[column] = case.trajectory_value(key)

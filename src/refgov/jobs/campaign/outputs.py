@@ -147,15 +147,16 @@ def worst_flights(rows: Sequence[dict[str, Any]], count: int = WORST_FLIGHTS) ->
     """The flights with most violating samples, then the largest excess over the envelope."""
     flown = [r for r in rows if r["refused"] != 1.0 and not r["error"]]
     ranked = sorted(flown, key=lambda r: (-r["violations"], -np.nan_to_num(r["max_excess"], nan=-np.inf)))
-    keys = ("flight_id", "plant", "design", "policy", "trajectory", "wind", "violations", "max_thrust_violation_N",
+    keys = ("flight_id", "plant", "design", "design_flown", "policy", "trajectory", "wind", "violations", "max_thrust_violation_N",
             "max_angle_violation_deg", "max_excess", "worst_thrust_margin_N", "worst_angle_margin_deg",
             "max_intersample_violation", "inadmissible_steps")
     return [{k: r[k] for k in keys} for r in ranked[:count]]
 
 
 def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """The outcome part of ``summary.json``: counts by plant, design, wind and both; the worst
-    flights; the refused starts; the failed flights."""
+    """The outcome part of ``summary.json``: counts by plant, design, wind and both, by the
+    design flown (planar, 3-D nominal, 3-D robust, none) and by plant and design flown; the
+    worst flights; the refused starts; the failed flights."""
     refused = [r["flight_id"] for r in rows if r["refused"] == 1.0]
     errors = [r for r in rows if r["error"]]
     return {
@@ -164,6 +165,9 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "by_design": _by(rows, lambda r: r["design"]),
         "by_wind": _by(rows, lambda r: r["wind_kind"]),
         "by_plant_and_design": _by(rows, lambda r: f"{r['plant']} / {r['design']}"),
+        # which design governed (planar, 3-D nominal, 3-D robust, none: Flight.design_flown)
+        "by_design_flown": _by(rows, lambda r: r.get("design_flown") or "planar"),
+        "by_plant_and_design_flown": _by(rows, lambda r: f"{r['plant']} / {r.get('design_flown') or 'planar'}"),
         "by_policy": _by(rows, lambda r: r.get("policy") or "rg"),
         "by_plant_and_policy": _by(rows, lambda r: f"{r['plant']} / {r.get('policy') or 'rg'}"
                                    + ("" if r["design"] in ("nominal", "none") else f" / {r['design']}")),
