@@ -87,6 +87,15 @@ def test_a_3d_campaign_on_the_design_plant_keeps_the_envelope(design_plant) -> N
     assert all("design_flown" in w for w in s["worst_flights"])
     # the two designs are two set designs, each built once
     assert len(s["designs"]) == 2 and all("Z" in d for d in s["designs"])
+    from rich.console import Console
+
+    from refgov.jobs.campaign.engine import print_summary
+
+    console = Console(record=True, width=200)
+    print_summary(outcome, console)
+    text = console.export_text()
+    assert "design flown: design / 3-D nominal 6 (" in text
+    assert "design / 3-D robust 6 (0 with violations, 0 errors)" in text
 
 
 def test_a_3d_campaign_is_reproducible_and_resumes(design_plant, client, cache_dir: Path,  # noqa: ANN001

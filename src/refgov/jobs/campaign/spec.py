@@ -48,8 +48,10 @@ All keys, with their defaults (SI units; angles in rad)::
     waypoints = { points = [3, 6], extent = [1.0, 4.0], speed = [0.5, 2.5] }
                                   # points: how many (an integer range); each uniform in the
                                   # square [-extent, extent]^2; flown at the cruise speed
-                                  # 3-D kinds (not drawn unless named in kinds; on the design
-                                  # plant they fly the 3-D design, docs/three-dimensions.md):
+                                  # 3-D kinds (not drawn unless named in kinds; they fly the
+                                  # 3-D design wherever refgov simulate would: the design plant,
+                                  # nominal or robust; the rigid bodies in still air, nominal;
+                                  # docs/three-dimensions.md):
     helix = { radius = [1.0, 2.5], rate = [0.5, 2.5], climb_rate = [-4.0, 4.0],
               ramp_duration = [1.5, 4.0], phase = [0.0, 6.283185307179586] }
                                   # both rates ramp up over ramp_duration (refgov's helix)
