@@ -33,6 +33,9 @@ from refgov.quadrotor.scenarios import Scenario, get_scenario
 from refgov.flight.simulation import SimulationResult, require_altitude, simulate
 from refgov.quadrotor.flat_output import is_spatial
 from refgov.quadrotor.vertical import check_vertical
+from refgov.jobs.three_d import check_design_3d, flies_3d, plant_3d, rigid_body_3d
+
+_design_plant_3d = plant_3d  # its earlier name
 
 __all__ = [
     "ScenarioRun",
@@ -282,71 +285,6 @@ def run_scenario(
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
 
 
-def flies_3d(spatial: bool, plant: str, params: QuadrotorParameters, governor: str, wind: Any,
-             disturbance: Any, design: Any = None) -> bool:
-    """Whether a flight flies the 3-D design: a 3-D reference (``spatial``) on the design plant
-    (nominal or robust, in any wind; :func:`check_design_3d` says what it refuses), or on a
-    rigid body where the 3-D design covers it (:func:`rigid_body_3d`). ``refgov simulate`` and
-    the campaigns (:attr:`refgov.jobs.campaign.cases.Flight.dimension`) both ask here.
-
-    ``wind`` is None in still air (anything else is a wind), ``disturbance`` the robust design's
-    spec or table (None: nominal), ``design`` given sets (their ``robust`` counts as one)."""
-    return spatial and (plant == "design" or rigid_body_3d(plant, params, governor, wind,
-                                                          disturbance, design))
-
-
-def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> None:
-    """What the 3-D design flies: the paper's governor or none, in any horizontal wind; nominal,
-    or robust to a wind box (:func:`refgov.quadrotor.robust_3d.check_spec_3d` refuses the rest,
-    here, before anything flies).
-
-    Raises
-    ------
-    refgov.base.errors.ConfigError
-        One line naming what the 3-D design does not take.
-    """
-    if governor not in ("rg", "none"):
-        raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D design, "
-                          f"and governor {governor!r} is built on the planar design (use rg or none).")
-    if disturbance is not None and governor != "none":
-        from refgov.quadrotor.robust_3d import check_spec_3d
-
-        spec = disturbance if isinstance(disturbance, DisturbanceSpec) else DisturbanceSpec.from_mapping(disturbance)
-        if not spec.is_none:
-            check_spec_3d(spec)
-
-
-def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: Any,
-                  disturbance: Any, design: Any) -> bool:
-    """Whether a 3-D reference on a rigid-body ``plant`` flies the 3-D design with its inner loop
-    (:class:`refgov.flight.plants.nonlinear_3d.NonlinearPlant3D`,
-    :class:`refgov.flight.plants.rotorpy_3d.RotorPyPlant3D`): on the nonlinear and rotorpy
-    plants, with the paper's governor or none, in still air, nominal, without the vehicle's
-    motor lag (what the 3-D design covers). Otherwise the planar design governs the horizontal
-    part and the altitude is followed ungoverned (docs/three-dimensions.md)."""
-    return (plant in ("nonlinear", "rotorpy") and governor in ("rg", "none") and wind is None
-            and disturbance is None and getattr(design, "robust", None) is None and params.tau_m is None)
-
-
-def plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "design") -> Any:
-    """The plant a 3-D flight flies on: the 3-D design plant, or the rigid body of ``plant``
-    (``"nonlinear"``, ``"rotorpy"``) under the 3-D design's inner loop."""
-    if plant == "nonlinear":
-        from refgov.flight.plants.nonlinear_3d import NonlinearPlant3D
-
-        return NonlinearPlant3D(params, wind=wind)
-    if plant == "rotorpy":
-        from refgov.flight.plants.rotorpy_3d import RotorPyPlant3D
-
-        return RotorPyPlant3D(params, wind=wind)
-    from refgov.flight.plants.design_3d import DesignPlant3D
-
-    return DesignPlant3D(params, wind=wind)
-
-
-_design_plant_3d = plant_3d  # its earlier name
-
-
 def design_sets_3d(params: QuadrotorParameters, lifting: str | Lifting = "minimal", *,
                    cache: CacheSetting = None, progress: bool = False,
                    disturbance: DisturbanceSpec | None = None) -> Any:
@@ -555,7 +493,6 @@ def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None
     console.print(table)
     if out_dir is not None:
         console.print(f"written to {out_dir}/")
-
 
 
 def run_px4_scenario(scenario: Scenario | str, params: QuadrotorParameters, controller: Any, *,

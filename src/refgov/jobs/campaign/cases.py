@@ -257,11 +257,11 @@ class Flight:
     @functools.cached_property
     def dimension(self) -> int:
         """3 when the flight flies the 3-D design, else 2: what ``refgov simulate`` would fly
-        (:func:`refgov.jobs.runs.flies_3d`, the same function). A 3-D kind flies it on the
+        (:func:`refgov.jobs.three_d.flies_3d`, the same function). A 3-D kind flies it on the
         design plant (nominal, or robust to a wind table), and on the nonlinear and RotorPy
         plants in still air with the nominal design and rg (or none); elsewhere the planar
         design governs and the altitude is followed ungoverned."""
-        from refgov.jobs.runs import flies_3d
+        from refgov.jobs.three_d import flies_3d
 
         governor = self.policy if self.design.governed else "none"
         wind = None if self.case.wind_spec == "none" else self.case.wind_spec
@@ -281,12 +281,12 @@ class Flight:
     @functools.cached_property
     def refusal(self) -> str | None:
         """Why the 3-D design cannot fly this flight (the one line ``refgov simulate`` would
-        print: another policy, a model mismatch; :func:`refgov.jobs.runs.check_design_3d`), or
+        print: another policy, a model mismatch; :func:`refgov.jobs.three_d.check_design_3d`), or
         None. Such a flight is an error row, and no design is built for it."""
         if self.dimension != 3:
             return None
         from refgov.base.errors import ConfigError
-        from refgov.jobs.runs import check_design_3d
+        from refgov.jobs.three_d import check_design_3d
 
         governor = self.policy if self.design.governed else "none"
         try:

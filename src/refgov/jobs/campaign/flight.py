@@ -140,7 +140,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     (:func:`refgov.flight.plants.plant_options`), continuous, as its bounds are derived. The
     policy is returned too, for its counters. A flight of the 3-D design
     (:attr:`Flight.dimension`) flies through ``simulate`` on
-    :func:`refgov.jobs.runs.plant_3d` (the 3-D design plant, or the rigid body under the 3-D
+    :func:`refgov.jobs.three_d.plant_3d` (the 3-D design plant, or the rigid body under the 3-D
     inner loop), as ``refgov simulate`` does; one the 3-D design refuses
     (:attr:`Flight.refusal`) raises that ConfigError.
 
@@ -160,7 +160,8 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     from refgov.quadrotor.limits import check_start
     from refgov.quadrotor.vertical import check_vertical
     from refgov.flight.plants import make_plant, plant_options
-    from refgov.jobs.runs import plant_3d, scenario_wind
+    from refgov.jobs.runs import scenario_wind
+    from refgov.jobs.three_d import plant_3d
     from refgov.flight.simulation import simulate
 
     case = flight.case
