@@ -39,6 +39,7 @@ _design_plant_3d = plant_3d  # its earlier name
 
 __all__ = [
     "ScenarioRun",
+    "check_design_3d",
     "design_json",
     "design_for",
     "design_sets",
@@ -48,6 +49,7 @@ __all__ = [
     "plant_3d",
     "print_design",
     "print_run",
+    "rigid_body_3d",
     "run_scenario",
     "summary_json",
     "timeseries_blocks",
