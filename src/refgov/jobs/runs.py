@@ -33,16 +33,23 @@ from refgov.quadrotor.scenarios import Scenario, get_scenario
 from refgov.flight.simulation import SimulationResult, require_altitude, simulate
 from refgov.quadrotor.flat_output import is_spatial
 from refgov.quadrotor.vertical import check_vertical
+from refgov.jobs.three_d import check_design_3d, flies_3d, plant_3d, rigid_body_3d
+
+_design_plant_3d = plant_3d  # its earlier name
 
 __all__ = [
     "ScenarioRun",
+    "check_design_3d",
     "design_json",
     "design_for",
     "design_sets",
     "design_sets_3d",
+    "flies_3d",
     "get_scenario",
+    "plant_3d",
     "print_design",
     "print_run",
+    "rigid_body_3d",
     "run_scenario",
     "summary_json",
     "timeseries_blocks",
@@ -222,13 +229,12 @@ def run_scenario(
     options = plant_options(plant, robust_spec)  # the config's vehicle, governed or not
     # A 3-D reference on the design plant selects the 3-D design (docs/three-dimensions.md); on
     # the nonlinear plant too, with its 3-D inner loop, where the design covers the flight.
-    three_d = is_spatial(trajectory) and (plant == "design" or rigid_body_3d(
-        plant, params, name, flown_wind, disturbance, design))
+    three_d = flies_3d(is_spatial(trajectory), plant, params, name, flown_wind, disturbance, design)
     if three_d:
         check_design_3d(name, flown_wind, disturbance, design)
         if governed and getattr(design, "Z", None) is not None and design.Z.reference_index != (3, 7, 11):
             design = None  # a planar design given: the 3-D reference needs the 3-D one
-    build = (lambda w: _design_plant_3d(params, w, plant)) if three_d else (
+    build = (lambda w: plant_3d(params, w, plant)) if three_d else (
         lambda w: make_plant(plant, params, wind=w, **options))
     # Checks that the plant can be built (RotorPy there) and can fly the reference, before flying.
     require_altitude(build(None), trajectory)
@@ -279,46 +285,6 @@ def run_scenario(
         summary["design_dimension"] = 3 if three_d else 2
         summary["altitude_governed"] = bool(three_d and governed)
     return ScenarioRun(spec, result, ungoverned, design if governed else None, summary)
-
-
-def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> None:
-    """What the 3-D design flies: the paper's governor or none, in any horizontal wind; nominal,
-    or robust to a wind box (:func:`refgov.quadrotor.robust_3d.check_spec_3d` refuses the rest).
-
-    Raises
-    ------
-    refgov.base.errors.ConfigError
-        One line naming what the 3-D design does not take.
-    """
-    if governor not in ("rg", "none"):
-        raise ConfigError(f"This reference climbs or descends, so the design plant flies the 3-D design, "
-                          f"and governor {governor!r} is built on the planar design (use rg or none).")
-
-
-def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: Any,
-                  disturbance: Any, design: Any) -> bool:
-    """Whether a 3-D reference on a rigid-body ``plant`` flies the 3-D design with its inner loop
-    (:class:`refgov.flight.plants.nonlinear_3d.NonlinearPlant3D`,
-    :class:`refgov.flight.plants.rotorpy_3d.RotorPyPlant3D`): on the nonlinear and rotorpy
-    plants, with the paper's governor or none, in still air, nominal, without the vehicle's
-    motor lag (what the 3-D design covers). Otherwise the planar design governs the horizontal
-    part and the altitude is followed ungoverned (docs/three-dimensions.md)."""
-    return (plant in ("nonlinear", "rotorpy") and governor in ("rg", "none") and wind is None
-            and disturbance is None and getattr(design, "robust", None) is None and params.tau_m is None)
-
-
-def _design_plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "design") -> Any:
-    if plant == "nonlinear":
-        from refgov.flight.plants.nonlinear_3d import NonlinearPlant3D
-
-        return NonlinearPlant3D(params, wind=wind)
-    if plant == "rotorpy":
-        from refgov.flight.plants.rotorpy_3d import RotorPyPlant3D
-
-        return RotorPyPlant3D(params, wind=wind)
-    from refgov.flight.plants.design_3d import DesignPlant3D
-
-    return DesignPlant3D(params, wind=wind)
 
 
 def design_sets_3d(params: QuadrotorParameters, lifting: str | Lifting = "minimal", *,
@@ -529,7 +495,6 @@ def print_run(run: ScenarioRun, out_dir: Path | None = None, console: Any | None
     console.print(table)
     if out_dir is not None:
         console.print(f"written to {out_dir}/")
-
 
 
 def run_px4_scenario(scenario: Scenario | str, params: QuadrotorParameters, controller: Any, *,
