@@ -160,6 +160,21 @@ def test_simulate_governed_cli_outputs(tmp_path: Path, capsys: pytest.CaptureFix
         assert (out / "figures" / f"{fig}.png").exists()
 
 
+def test_simulate_no_figures_writes_the_tables_only(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                   default_design) -> None:  # noqa: ANN001
+    """--no-figures: the same timeseries and summary, no figures/ folder (and no figure drawn)."""
+    config = tmp_path / "short.toml"
+    config.write_text("[scenario]\nduration = 2.0\n")
+    out = tmp_path / "b"
+    assert main(["simulate", "paper-b", "--config", str(config), "--out", str(out), "--json",
+                 "--no-figures"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "timeseries.csv"]
+    assert summary["samples"] == 200 and summary["violations"] == 0
+    lines = (out / "timeseries.csv").read_text(encoding="utf-8").splitlines()
+    assert len(lines) == 1 + summary["samples"]
+
+
 def test_design_cli_json_and_npz(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                  default_design) -> None:  # noqa: ANN001
     assert main(["design", "--json", "--out", str(tmp_path)]) == 0

@@ -60,6 +60,8 @@ ConfigOption = Annotated[
 ]
 OutOption = Annotated[Optional[Path], typer.Option("--out", help="Folder for the outputs.")]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+NoFiguresOption = Annotated[bool, typer.Option("--no-figures", help="Write no figures (the tables and "
+                                               "summary only: faster, no matplotlib needed).")]
 LiftingOption = Annotated[
     Lifting, typer.Option("--lifting", help="full: the paper's 44 coordinates; minimal: 28.",
                           case_sensitive=False)
@@ -167,6 +169,7 @@ def simulate(
     out: OutOption = None,
     json_out: JsonOption = False,
     no_cache: Annotated[bool, typer.Option("--no-cache", help="Recompute the sets.")] = False,
+    no_figures: NoFiguresOption = False,
     list_scenarios: Annotated[
         bool, typer.Option("--list", help="Print every scenario with its description and exit.")
     ] = False,
@@ -202,7 +205,7 @@ def simulate(
             from refgov.base.errors import ConfigError
 
             raise ConfigError("--flight needs --campaign DIR (the campaign's output folder).")
-        replay_command(campaign, flight, out, json_out)
+        replay_command(campaign, flight, out, json_out, figures=not no_figures)
         return
     if list_scenarios:
         _print_scenarios()
@@ -267,7 +270,7 @@ def simulate(
         alpha=alpha,
     )
     with staged_outputs(out_dir):  # all files or none
-        runs.write_run(run, out_dir)
+        runs.write_run(run, out_dir, figures=not no_figures)
     if json_out:
         sys.stdout.write(runs.summary_json(run))
     else:
@@ -387,6 +390,7 @@ def sweep(
                                          "rerun with the same folder to resume.")
     ] = Path("results") / "sweep",
     json_out: JsonOption = False,
+    no_figures: NoFiguresOption = False,
     max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
     governor: GovernorOption = None,
 ) -> None:
@@ -408,7 +412,7 @@ def sweep(
     # The table, summary and figures all or none; the journal keeps each point as it finishes.
     with staged_outputs(out), resumable(len(ids), lambda: journaled_points(out, ids)):
         outcome = sweep_mod.run_sweep(spec, params, out, scheduler=scheduler, workers=workers,
-                                      progress=not json_out,
+                                      progress=not json_out, figures=not no_figures,
                                       max_samples=max_samples)
     _report_journaled_run(outcome, json_out, sweep_mod.print_summary, "point")
 
@@ -527,6 +531,7 @@ def campaign(
                                          "rerun with the same folder to resume.")
     ] = Path("results") / "campaign",
     json_out: JsonOption = False,
+    no_figures: NoFiguresOption = False,
     max_samples: MaxSamplesOption = DEFAULT_MAX_SAMPLES,
 ) -> None:
     """A verification campaign: randomised flights on every plant, on Dask."""
@@ -544,7 +549,7 @@ def campaign(
             total, lambda: journaled_points(out, [f.id for f in spec.flights()], is_campaign_row),
             "flights"):
         outcome = campaign_mod.run_campaign(spec, out, scheduler=scheduler, workers=workers,
-                                            progress=not json_out,
+                                            progress=not json_out, figures=not no_figures,
                                             max_samples=max_samples)
     _report_journaled_run(outcome, json_out, campaign_mod.print_summary, "flight")
 

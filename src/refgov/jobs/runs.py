@@ -429,18 +429,19 @@ def timeseries_blocks(result: SimulationResult, rows: int | None = None) -> Iter
 
 
 def write_run(run: ScenarioRun, out_dir: str | Path, figures: bool = True) -> Path:
-    """Write ``timeseries.csv``, ``summary.json`` and ``figures/*.png`` into ``out_dir``.
+    """Write ``timeseries.csv``, ``summary.json`` and ``figures/*.png`` into ``out_dir``
+    (without ``figures``, no ``figures/`` folder and no matplotlib).
 
     Every file is written atomically. Returns ``out_dir``.
     """
-    from refgov.jobs.plotting import scenario_figures
-
     out = Path(out_dir)
     figure_dir = out / "figures"
-    figure_dir.mkdir(parents=True, exist_ok=True)
+    (figure_dir if figures else out).mkdir(parents=True, exist_ok=True)
     write_csv(out / "timeseries.csv", timeseries_columns(run.result), timeseries_blocks(run.result))
     write_json(out / "summary.json", run.summary)
     if figures:
+        from refgov.jobs.plotting import scenario_figures
+
         for stem, fig in scenario_figures(run.result, run.ungoverned).items():
             save_figure(fig, figure_dir / f"{stem}.png")
     return out

@@ -107,8 +107,10 @@ def replay_flight(
     return ScenarioRun(scenario, result, ungoverned, design, summary)
 
 
-def replay_command(campaign: Path, flight_id: str | None, out: Path | None, json_out: bool) -> None:
-    """What ``refgov simulate --campaign DIR --flight ID`` does: fly, write, print."""
+def replay_command(campaign: Path, flight_id: str | None, out: Path | None, json_out: bool,
+                   figures: bool = True) -> None:
+    """What ``refgov simulate --campaign DIR --flight ID`` does: fly, write (with ``figures``),
+    print."""
     import sys
 
     from refgov.jobs import runs
@@ -117,7 +119,7 @@ def replay_command(campaign: Path, flight_id: str | None, out: Path | None, json
         raise ConfigError("--campaign needs --flight ID (a flight_id of the campaign's flights.csv).")
     run = replay_flight(campaign, flight_id)
     out_dir = out if out is not None else Path(campaign) / "flights" / flight_id
-    runs.write_run(run, out_dir)
+    runs.write_run(run, out_dir, figures=figures)
     if json_out:
         sys.stdout.write(runs.summary_json(run))
     else:
