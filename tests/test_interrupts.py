@@ -334,13 +334,18 @@ def test_a_job_signalled_at_a_random_moment_leaves_nothing(job: str, tmp_path: P
 
 def _interrupted_then_resumed(argv: list[str], cwd: Path, signum: int,
                               delay: float | Callable[[], bool], total: int, unit: str,
-                              group: bool = False) -> None:
+                              group: bool = False, rerun: tuple[str, ...] = ()) -> None:
     """Signal a journaled job after ``delay`` s (or at the moment ``delay()``); it says how many
     of ``total`` it kept and leaves only its journal; run again, it completes and resumes exactly
     those (``unit``: the summary's ``completed_<unit>``, ``remaining_<unit>``, ``resumed_<unit>``
     keys). Signalled at a moment of its journal, the job must have been stopped in the middle:
-    some items kept, not all."""
+    some items kept, not all. The rerun (with the extra options ``rerun``) is not signalled: it
+    runs in this process (the same ``main`` as the child's, without an interpreter's start)."""
+    import contextlib
+    import io
     import json
+
+    from refgov.cli import main
 
     done = _signal_child(argv, cwd, signum, delay, group)
     out = cwd / "out"
@@ -360,10 +365,11 @@ def _interrupted_then_resumed(argv: list[str], cwd: Path, signum: int,
         assert files == (["journal.jsonl"] if kept else [])  # no table, summary or figures
         if callable(delay):
             assert 0 < kept < total, lines[0]
-    again = subprocess.run([sys.executable, "-m", "refgov", *argv, "--json"], cwd=cwd,
-                           capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
-    assert again.returncode == 0, again.stderr
-    summary = json.loads(again.stdout)
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.chdir(cwd), contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        status = main([*argv, "--json", *rerun])
+    assert status == 0, stderr.getvalue()
+    summary = json.loads(stdout.getvalue())
     assert summary[f"completed_{unit}"] == total and summary[f"remaining_{unit}"] == 0
     if done.returncode != 0:
         assert summary[f"resumed_{unit}"] == kept
@@ -418,7 +424,10 @@ def test_ctrl_c_to_the_process_group_of_a_journaled_job_prints_one_line(job: str
         work.mkdir()
         (work / "spec.toml").write_text(spec, encoding="utf-8")
         when = moment if isinstance(moment, float) else _journaled(work / "out" / "journal.jsonl", moment)
-        _interrupted_then_resumed(argv, work, signal.SIGINT, when, total, unit, group=True)
+        # (the reruns draw no figures: the single-signal tests above resume with them)
+        _interrupted_then_resumed(argv, work, signal.SIGINT, when, total, unit, group=True,
+                                  rerun=("--no-figures",))
+        assert not (work / "out" / "figures").exists()
 
 
 @pytest.mark.slow
