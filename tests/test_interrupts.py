@@ -389,7 +389,7 @@ def test_an_interrupted_sweep_keeps_its_points_and_resumes(tmp_path: Path) -> No
 def test_an_interrupted_campaign_keeps_its_flights_and_resumes(tmp_path: Path) -> None:
     (tmp_path / "campaign.toml").write_text(SMALL_CAMPAIGN, encoding="utf-8")
     argv = ["campaign", "campaign.toml", "--out", "out", "--workers", "1"]
-    # SIGINT once 50 of the 200 flights are journaled: 150 (about 3 s) still to fly
+    # SIGINT once 50 of the 200 flights are journaled: 150 (about 1.5 s) still to fly
     journal = tmp_path / "out" / "journal.jsonl"
     _interrupted_then_resumed(argv, tmp_path, signal.SIGINT, _journaled(journal, 50), 200, "flights")
 
@@ -397,8 +397,8 @@ def test_an_interrupted_campaign_keeps_its_flights_and_resumes(tmp_path: Path) -
 #: 1,000 flights (about 13 s on one worker): a signal at a random moment of the first 6 s lands
 #: while they fly.
 CAMPAIGN = "count = 500\nseed = 5\nduration_s = 6.0\nplants = [\"design\", \"nonlinear\"]\n"
-#: 200 flights, for the tests that signal at a moment of the journal and then resume.
-SMALL_CAMPAIGN = "count = 100\nseed = 5\nduration_s = 6.0\nplants = [\"design\", \"nonlinear\"]\n"
+#: 200 flights of 3 s, for the tests that signal at a moment of the journal and then resume.
+SMALL_CAMPAIGN = "count = 100\nseed = 5\nduration_s = 3.0\nplants = [\"design\", \"nonlinear\"]\n"
 GRID = ("duration_s = 6.0\nwindow_s = 2.0\n[grid]\nradius = [1.0, 1.8, 2.5]\n"
         "rate = [0.5, 0.9, 1.3, 1.7, 2.1, 2.5]\n")
 
