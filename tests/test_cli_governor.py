@@ -34,10 +34,11 @@ def test_simulate_governor_names_the_policy(governor: str, label: str, tmp_path:
 
 
 def test_no_governor_is_governor_none(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    rc = main(["simulate", "paper-a", "--governor", "none", "--out", str(tmp_path / "a"), "--json"])
+    rc = main(["simulate", "paper-a", "--governor", "none", "--out", str(tmp_path / "a"), "--json",
+               "--no-figures"])
     assert rc == 0 and json.loads(capsys.readouterr().out)["governor"] == "none"
     rc = main(["simulate", "paper-a", "--no-governor", "--governor", "none",
-               "--out", str(tmp_path / "b"), "--json"])
+               "--out", str(tmp_path / "b"), "--json", "--no-figures"])
     assert rc == 0 and json.loads(capsys.readouterr().out)["governor"] == "none"
 
 

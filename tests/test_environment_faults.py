@@ -76,7 +76,7 @@ def test_a_cache_folder_that_cannot_be_written_is_said_once_and_skipped(
     assert json.loads(captured.out)["Z"]["rows"] > 0 and not (blocker / "cache").exists()
     # A flight without the governor needs no sets: nothing to say.
     assert main(["simulate", "paper-a", "--no-governor", "--config", str(_short(tmp_path)),
-                 "--out", str(tmp_path / "free")]) == 0
+                 "--out", str(tmp_path / "free"), "--no-figures"]) == 0
     assert capsys.readouterr().err == ""
 
 
@@ -92,7 +92,7 @@ def test_the_c_backend_builds_elsewhere_when_the_cache_cannot_be_written(
     monkeypatch.setenv("REFGOV_CACHE_DIR", str(blocker / "cache"))
     monkeypatch.setattr(build, "_SCRATCH", [])
     assert main(["simulate", "paper-a", "--lifting", "minimal", "--backend", "c", "--config",
-                 str(_short(tmp_path)), "--out", str(tmp_path / "out"), "--json"]) == 0
+                 str(_short(tmp_path)), "--out", str(tmp_path / "out"), "--json", "--no-figures"]) == 0
     captured = capsys.readouterr()
     _one_line(captured.err, "refgov: warning: the set cache folder ")
     assert json.loads(captured.out)["governor"].endswith("-c")

@@ -61,13 +61,14 @@ def test_a_campaign_and_a_sweep_listen_on_the_loopback_only(job: str, tmp_path: 
         (tmp_path / "c.toml").write_text(
             'count = 60\nseed = 5\nduration_s = 6.0\nplants = ["design", "nonlinear"]\n',
             encoding="utf-8")
-        argv = ["campaign", "c.toml", "--out", "out", "--workers", "2"]
+        argv = ["campaign", "c.toml", "--out", "out", "--workers", "2", "--no-figures"]
     else:
         (tmp_path / "g.toml").write_text(
             "duration_s = 6.0\nwindow_s = 2.0\n[grid]\nradius = [1.0, 1.8, 2.5]\n"
             "rate = [0.5, 0.9, 1.3, 1.7]\n", encoding="utf-8")
-        argv = ["sweep", "--grid", "g.toml", "--out", "out", "--workers", "2"]
+        argv = ["sweep", "--grid", "g.toml", "--out", "out", "--workers", "2", "--no-figures"]
     seen, _ = _sockets_while_running(argv, tmp_path)
+    assert (tmp_path / "out" / "summary.json").is_file() and not (tmp_path / "out" / "figures").exists()
     # the scheduler (its comm and its HTTP server) and each worker (comm, nanny, HTTP) were seen
     assert len({port for _, _, port in seen}) >= 4, seen
     assert len({pid for pid, _, _ in seen}) >= 2, seen  # the main process and a worker's
