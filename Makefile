@@ -55,7 +55,7 @@ demo: $(WARM_STAMP)
 	MPLBACKEND=Agg $(BIN)/refgov demo
 
 test: $(WARM_STAMP) $(CROSS_STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --dist worksteal
 
 bench: $(WARM_STAMP) $(CROSS_STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import shutil
 import subprocess
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -43,6 +46,33 @@ def pytest_report_header(config: pytest.Config) -> list[str]:
     ]
 
 
+#: The modules that take longest (pytest --durations, summed per file), longest first: they run
+#: first, so that each xdist worker ends on short tests (an idle worker steals the other's last
+#: ones, ``--dist worksteal`` in the Makefile, but never a test that has started).
+SLOW_MODULES = (
+    "test_interrupts.py", "test_fuzz.py", "test_environment_faults.py",
+    "export/test_reproducible_export.py", "test_sweep.py", "test_examples.py", "test_comparison.py",
+    "export/test_c_backend.py", "campaign/test_compiled_tilt.py", "campaign/test_campaign_engine.py",
+    "test_three_dimensions_design.py", "test_loopback.py", "test_end_to_end.py",
+)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The slow modules first, each whole and in its own order (its module fixtures are built
+    once per worker); every other module after them, in collection order."""
+    del config
+    tests = Path(__file__).parent
+
+    def rank(item: pytest.Item) -> int:
+        try:
+            name = item.path.relative_to(tests).as_posix()
+        except ValueError:
+            return len(SLOW_MODULES)
+        return SLOW_MODULES.index(name) if name in SLOW_MODULES else len(SLOW_MODULES)
+
+    items.sort(key=rank)  # stable: the order inside each rank is the collection's
+
+
 @pytest.fixture(scope="session")
 def cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A set cache shared by the xdist workers of this run (writes are atomic), never ~/.cache."""
@@ -59,10 +89,44 @@ def _cache_env(cache_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("REFGOV_CACHE_DIR", str(cache_dir))
 
 
+@contextlib.contextmanager
+def _one_worker_at_a_time(lock: Path) -> Iterator[None]:
+    """Hold ``lock`` (a file beside the shared cache) against the other xdist workers: the first
+    to come designs and caches, the others wait and then read the cache instead of designing
+    the same sets at the same time."""
+    with open(lock, "a", encoding="utf-8") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 @pytest.fixture(scope="session")
 def default_design(cache_dir: Path):  # noqa: ANN201 - EnvelopeDesign
-    """Both sets for the default parameters, full lifting (computed once, then from the cache)."""
+    """Both sets for the default parameters, full lifting (computed once per run, then from the
+    cache)."""
     from refgov.quadrotor.design import design_envelope
     from refgov.quadrotor.parameters import QuadrotorParameters
 
-    return design_envelope(QuadrotorParameters(), "full", cache=cache_dir)
+    with _one_worker_at_a_time(cache_dir / "default-design.lock"):
+        return design_envelope(QuadrotorParameters(), "full", cache=cache_dir)
+
+
+#: The robust tilt-loop design of tests/quadrotor/test_tilt_design.py and
+#: tests/campaign/test_compiled_tilt.py (each checks that it is its own SPEC).
+TILT_SPEC = {"wind_max": (2.0, 2.0), "model_mismatch": "nonlinear", "inner_loop": "tilt",
+             "rate_max_deg_s": 75.0, "speed_max_mps": 3.0}
+
+
+@pytest.fixture(scope="session")
+def shared_tilt_design(cache_dir: Path):  # noqa: ANN201 - EnvelopeDesign
+    """The default vehicle's design for the tilt inner loop in 2 m/s of wind (TILT_SPEC), the
+    rigid body's mismatch included: computed once per run (tens of seconds), then from the cache."""
+    from refgov.quadrotor.design import design_envelope
+    from refgov.quadrotor.disturbance import DisturbanceSpec
+    from refgov.quadrotor.parameters import QuadrotorParameters
+
+    with _one_worker_at_a_time(cache_dir / "tilt-design.lock"):
+        return design_envelope(QuadrotorParameters(), disturbance=DisturbanceSpec(**TILT_SPEC),
+                               cache=cache_dir)

@@ -14,7 +14,6 @@ from refgov.flight.plants.nonlinear import InnerLoop  # noqa: E402
 from refgov.flight.policies import make_policy  # noqa: E402
 from refgov.flight.simulation import simulate  # noqa: E402
 from refgov.flight.wind import make_wind  # noqa: E402
-from refgov.quadrotor.design import design_envelope  # noqa: E402
 from refgov.quadrotor.disturbance import DisturbanceSpec  # noqa: E402
 from refgov.quadrotor.model import MONOMIALS, design_state  # noqa: E402
 from refgov.quadrotor.parameters import QuadrotorParameters  # noqa: E402
@@ -60,8 +59,9 @@ def test_the_compiled_tilt_flight_agrees_with_solve_ivp() -> None:
     assert np.max(np.abs(rs.s[:, 3])) > 0.5  # a flight far from hover (paper-b ungoverned)
 
 
-def test_governed_compiled_tilt_flights_keep_the_envelope(cache_dir) -> None:
-    design = design_envelope(P, disturbance=SPEC, cache=cache_dir)
+def test_governed_compiled_tilt_flights_keep_the_envelope(shared_tilt_design) -> None:  # noqa: ANN001
+    design = shared_tilt_design  # the run's one design of SPEC (tests/conftest.py)
+    assert design.robust.spec == SPEC and design.params == P
     sc = get_scenario("paper-c")
     traj, s0 = sc.trajectory(), sc.initial_state(P)
     for seed in range(1):

@@ -213,8 +213,9 @@ def test_sampled_residuals_stay_within_the_derived_bounds(PARAMS) -> None:  # no
 
 # ---------------------------------------------------------------------------- the design
 @pytest.fixture(scope="module")
-def tilt_design(cache_dir):
-    return design_envelope(PARAMS, disturbance=SPEC, cache=cache_dir)
+def tilt_design(shared_tilt_design):  # noqa: ANN001, ANN201 - the run's one design of SPEC
+    assert shared_tilt_design.robust.spec == SPEC and shared_tilt_design.params == PARAMS
+    return shared_tilt_design
 
 
 def test_a_robust_design_exists_at_25_deg_in_2_mps_of_wind(tilt_design) -> None:
