@@ -163,9 +163,11 @@ def test_cli_campaign_then_simulate_the_worst_flight(tmp_path: Path, cache_dir: 
     file = tmp_path / "c.toml"
     file.write_text('count = 2\nseed = 7\nduration_s = 2.0\nplants = ["design", "nonlinear"]\n')
     out = tmp_path / "out"
-    assert main(["campaign", str(file), "--out", str(out), "--workers", "1", "--json"]) == 0
+    assert main(["campaign", str(file), "--out", str(out), "--workers", "1", "--json",
+                 "--no-figures"]) == 0  # (the module's first test checks a campaign's figures)
     summary = json.loads(capsys.readouterr().out)
     assert summary["completed_flights"] == 4 and summary["workers"] == 1
+    assert not (out / "figures").exists()
     flight = summary["worst_flights"][0]["flight_id"]
     replay = tmp_path / "replay"
     assert main(["simulate", "--campaign", str(out), "--flight", flight, "--out", str(replay),
