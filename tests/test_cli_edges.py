@@ -33,7 +33,7 @@ def test_a_flag_takes_no_value(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_choices_are_case_insensitive(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["simulate", "paper-a", "--no-governor", "--plant", "Design", "--kappa",
-                 "EXACT", "--out", str(tmp_path / "o"), "--json"]) == 0
+                 "EXACT", "--out", str(tmp_path / "o"), "--json", "--no-figures"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["plant"] == "design"
 
@@ -87,13 +87,14 @@ def test_did_you_mean_in_a_campaign_file(tmp_path: Path, capsys: pytest.CaptureF
 ])
 def test_a_note_when_an_option_is_ignored(args: list[str], note: str, tmp_path: Path,
                                           capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["simulate", "paper-a", *args, "--out", str(tmp_path / "o"), "--json"]) == 0
+    assert main(["simulate", "paper-a", *args, "--out", str(tmp_path / "o"), "--json",
+                 "--no-figures"]) == 0
     assert _err_lines(capsys) == [note]
 
 
 def test_a_used_option_gets_no_note(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["simulate", "paper-a", "--kappa", "bisection", "--lifting", "minimal",
-                 "--out", str(tmp_path / "o"), "--json"]) == 0
+                 "--out", str(tmp_path / "o"), "--json", "--no-figures"]) == 0
     assert capsys.readouterr().err == ""
 
 

@@ -183,5 +183,5 @@ def test_a_strong_but_possible_wind_flies(tmp_path: Path, capsys: pytest.Capture
     config = tmp_path / "c.toml"
     config.write_text("[scenario]\nduration = 0.5\n", encoding="utf-8")
     assert main(["simulate", "paper-a", "--no-governor", "--wind", f"constant:{WIND_CEILING_MPS:g},0",
-                 "--config", str(config), "--out", str(tmp_path / "out"), "--json"]) == 0
+                 "--config", str(config), "--out", str(tmp_path / "out"), "--json", "--no-figures"]) == 0
     assert capsys.readouterr().err == ""

@@ -292,7 +292,7 @@ def test_simulate_backend_c_flies_with_the_compiled_export(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], host_cc  # noqa: ANN001
 ) -> None:
     assert main(["simulate", "paper-a", "--backend", "c", "--lifting", "minimal", "--json",
-                 "--out", str(tmp_path / "c")]) == 0
+                 "--no-figures", "--out", str(tmp_path / "c")]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["governor"] == "rg-exact-c" and summary["violations"] == 0
 

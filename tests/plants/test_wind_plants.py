@@ -81,7 +81,7 @@ def test_rotorpy_takes_our_wind_and_its_own() -> None:
 def test_cli_flies_a_wind_and_refuses_a_bad_spec(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:  # noqa: ANN001
     out = tmp_path / "run"
     assert main(["simulate", "paper-a", "--no-governor", "--wind", "steps:1", "--seed", "3",
-                 "--out", str(out), "--json"]) == 0
+                 "--out", str(out), "--json", "--no-figures"]) == 0
     import json
 
     summary = json.loads(capsys.readouterr().out)
