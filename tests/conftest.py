@@ -48,12 +48,14 @@ def pytest_report_header(config: pytest.Config) -> list[str]:
 
 #: The modules that take longest (pytest --durations, summed per file), longest first: they run
 #: first, so that each xdist worker ends on short tests (an idle worker steals the other's last
-#: ones, ``--dist worksteal`` in the Makefile, but never a test that has started).
+#: ones, ``--dist worksteal`` in the Makefile, but never a test that has started). The two users
+#: of shared_tilt_design are neighbours, so that one worker usually runs both.
 SLOW_MODULES = (
     "test_interrupts.py", "test_fuzz.py", "test_environment_faults.py",
     "export/test_reproducible_export.py", "test_sweep.py", "test_examples.py", "test_comparison.py",
-    "export/test_c_backend.py", "campaign/test_compiled_tilt.py", "campaign/test_campaign_engine.py",
-    "test_three_dimensions_design.py", "test_loopback.py", "test_end_to_end.py",
+    "export/test_c_backend.py", "campaign/test_compiled_tilt.py", "quadrotor/test_tilt_design.py",
+    "campaign/test_campaign_engine.py", "test_three_dimensions_design.py", "test_loopback.py",
+    "test_end_to_end.py",
 )
 
 
