@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from refgov.base.errors import ConfigError
 from refgov.core.reproducible import expm, matmul
-from refgov.core.sets.robust import _sampled_parts
+from refgov.core.sets.robust import _input_matrix, _sampled_parts
 from refgov.core.sets.zonotope import Zonotope
 
 __all__ = ["held_disturbance", "held_flow"]
@@ -176,11 +176,7 @@ def held_disturbance(A_c: ArrayLike, A_h: ArrayLike, E_c: ArrayLike, dbar: Array
     """
     Ac, Ah, period, tau = _checked(A_c, A_h, period, tau)
     n = Ac.shape[0]
-    E = np.array(E_c, dtype=np.float64)
-    if E.ndim == 1:
-        E = E.reshape(-1, 1)
-    if E.ndim != 2 or E.shape[0] != n:
-        raise ConfigError(f"E_c must have {n} rows, got shape {np.shape(E_c)}")
+    E = _input_matrix(E_c, n)
     if isinstance(pieces, bool) or int(pieces) != pieces or int(pieces) < 1:
         raise ConfigError(f"pieces must be an integer >= 1, got {pieces!r}")
     m, r = _holds(period, tau)

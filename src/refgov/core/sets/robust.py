@@ -585,6 +585,16 @@ def _piece_weights(tau: float, N: int, sawtooth: float | None) -> tuple[NDArray[
     return np.minimum(mean * grow + 1e-12, 1.0), peak
 
 
+def _input_matrix(E_c: ArrayLike, n: int) -> NDArray[np.float64]:
+    """A disturbance input matrix with ``n`` rows (a vector is one column); ConfigError if not."""
+    E = np.array(E_c, dtype=np.float64)
+    if E.ndim == 1:
+        E = E.reshape(-1, 1)
+    if E.ndim != 2 or E.shape[0] != n:
+        raise ConfigError(f"E_c must have {n} rows, got shape {np.shape(E_c)}")
+    return E
+
+
 def _sampled_parts(A_c: ArrayLike, E_c: ArrayLike, dbar: ArrayLike, tau: float, pieces: int | None,
                    sawtooth: float | None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:func:`sampled_disturbance`'s main generators (n, N m) and remainder box half-widths (n,)."""
@@ -592,11 +602,7 @@ def _sampled_parts(A_c: ArrayLike, E_c: ArrayLike, dbar: ArrayLike, tau: float, 
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
         raise ConfigError(f"A_c must be a non-empty square matrix, got shape {A.shape}")
     n = A.shape[0]
-    E = np.array(E_c, dtype=np.float64)
-    if E.ndim == 1:
-        E = E.reshape(-1, 1)
-    if E.ndim != 2 or E.shape[0] != n:
-        raise ConfigError(f"E_c must have {n} rows, got shape {np.shape(E_c)}")
+    E = _input_matrix(E_c, n)
     m = E.shape[1]
     bound = np.broadcast_to(np.asarray(dbar, dtype=np.float64), (m,)).copy() if np.ndim(
         dbar) == 0 else np.asarray(dbar, dtype=np.float64).ravel()
