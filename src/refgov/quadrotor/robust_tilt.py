@@ -292,7 +292,9 @@ def _held_bounds(bounds: robust.DisturbanceBounds, rate: tuple[float, float],
     lon, lat = bounds.lon.copy(), bounds.lat.copy()
     lon[2:], lat[2:] = 0.0, 0.0
     lon[-1], lat[-1] = float(rate[0]), float(rate[1])
-    return dataclasses.replace(bounds, lon=lon, lat=lat, lag_sawtooth=None, held_period=float(period))
+    sources = {**bounds.sources, "held_law": {"period_s": float(period), "lon": lon.tolist(), "lat": lat.tolist()}}
+    return dataclasses.replace(bounds, lon=lon, lat=lat, lag_sawtooth=None, held_period=float(period),
+                               sources=sources)
 
 
 def design_dynamics(params: QuadrotorParameters, spec: DisturbanceSpec) -> np.ndarray:
