@@ -22,10 +22,19 @@ from refgov.io.results import staged_outputs, write_json, write_text_atomic
 
 
 # ------------------------------------------------------------------ in this process
+def _signal_this_thread(signum: int) -> None:
+    """Send ``signum`` to this (the main) thread: ``os.kill`` to the process may be taken by
+    another thread (pytest-xdist's), whose C handler then runs whenever that thread is
+    scheduled, on a loaded machine after the critical section under test has ended."""
+    import threading
+
+    signal.pthread_kill(threading.get_ident(), signum)
+
+
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_becomes_interrupted_with_the_shell_s_status(signum: int, status: int) -> None:
     with pytest.raises(Interrupted) as info, handle_interrupts():
-        os.kill(os.getpid(), signum)
+        _signal_this_thread(signum)
         time.sleep(1.0)  # the handler runs at the next bytecode
     assert info.value.exit_status == status and info.value.message() == "interrupted; nothing written"
 
@@ -48,7 +57,7 @@ def test_a_signal_that_lands_in_a_weakref_callback_is_not_lost(signum: int) -> N
 
     def callback(ref: object) -> None:
         del ref
-        os.kill(os.getpid(), signum)
+        _signal_this_thread(signum)
         time.sleep(0.2)  # the handler raises Interrupted here, inside the callback
 
     caught = []
@@ -68,7 +77,7 @@ def test_a_critical_section_holds_the_signal_to_its_end() -> None:
     done = []
     with pytest.raises(Interrupted), handle_interrupts():
         with deferred():
-            os.kill(os.getpid(), signal.SIGTERM)
+            _signal_this_thread(signal.SIGTERM)
             time.sleep(0.05)
             done.append("the section ran to its end")
         done.append("never")
@@ -79,7 +88,7 @@ def test_outside_the_handled_block_the_held_signal_goes_to_the_caller_s_handler(
     done = []
     with pytest.raises(KeyboardInterrupt):  # Python's own SIGINT handler, after the section
         with deferred():
-            os.kill(os.getpid(), signal.SIGINT)
+            _signal_this_thread(signal.SIGINT)
             time.sleep(0.05)
             done.append("whole")
     assert done == ["whole"]
