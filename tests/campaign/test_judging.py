@@ -144,6 +144,30 @@ def test_fused_excess_on_any_states_vehicle_and_grid(params: QuadrotorParameters
         assert still != pytest.approx(reference, rel=1e-9, abs=1e-9)
 
 
+@pytest.mark.parametrize("params", [P, TILTED], ids=["default", "tilt"])
+@pytest.mark.parametrize("wind", [None, "dryden:0.8"])
+@pytest.mark.parametrize(("scenario", "duration"), [("paper-c", 0.01), ("paper-c", 1.28), ("square", 2.55)])
+def test_the_design_loop_judges_as_it_flies(default_design, params: QuadrotorParameters,  # noqa: ANN001
+                                            wind: str | None, scenario: str, duration: float) -> None:
+    """The loop judges each block of intervals as it flies it: the same number, bit for bit, as
+    one pass over the finished flight; other fractions still judge the flight afterwards. One
+    sample, whole blocks (128 intervals), and a short last block holding the worst interval
+    (the ungoverned square with a tilt limit: its interval 254 of 255)."""
+    governor = EnvelopeGovernor(default_design) if params is P else None
+    sc = get_scenario(scenario)
+    result = fast.fly_design(params, sc.trajectory(), sc.initial_state(params), duration, governor,
+                             wind=scenario_wind(wind, 3, duration, params))
+    frac = metrics.intersample_fractions(POINTS)
+    plant = DesignPlant(params, wind=scenario_wind(wind, 3, duration, params))
+    one_pass = fast._design_intersample_excess(plant, result.s, result.v, result.record.wind)(frac)
+    in_loop = result.record.intersample_excess(frac)
+    assert math.isfinite(in_loop) and in_loop == one_pass  # the same bits
+    other = metrics.intersample_fractions(3)
+    states, thrusts = result.record.intersample(other)
+    _assert_same_excess(result.record.intersample_excess(other),
+                        float(np.max(envelope_excess(params, thrusts, states[..., 3], states[..., 6]))))
+
+
 def test_a_nan_state_makes_the_fused_maximum_nan_as_numpy() -> None:
     rng = np.random.default_rng(8)
     S, V = rng.normal(0.0, 0.2, (200, 8)), rng.normal(0.0, 0.5, (200, 2))

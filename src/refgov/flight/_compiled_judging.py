@@ -90,89 +90,121 @@ def design_intersample_excess(L, S, U, C, factor_start, factor_var, factor_power
         The maximum over ``k`` and ``j`` of the envelope excess (negative inside).
     """
     N = S.shape[0]
-    n_u = U.shape[1]
-    n_out, n_sub = L.shape[1], L.shape[2]
-    K = C.shape[1]
-    B = BLOCK
-    P = n_sub * B  # points of a block, at p = j * B + (k - k0)
     ST = np.ascontiguousarray(S.T)
     UT = np.ascontiguousarray(U.T)
-    # a monomial that is one coordinate z_i is read from Z[i] (-1: its own row of terms)
+    single = single_coordinates(factor_start, factor_var, factor_power)
+    scratch = block_scratch(L.shape[1], L.shape[2], C.shape[1])
+    best = -np.inf
+    for k0 in range(0, N, BLOCK):
+        nb = min(BLOCK, N - k0)
+        best = _max(best, judge_block(L, ST, UT, k0, nb, wind_q, k0, C, single, factor_start,
+                                      factor_var, factor_power, Minv, wind_out, o_theta, o_phi,
+                                      T_max, theta_max, phi_max, tilt_max, scratch))
+    return best
+
+
+@njit(cache=True)
+def single_coordinates(factor_start, factor_var, factor_power):
+    """For each monomial, the coordinate it is when it is one coordinate ``z_i`` to the first
+    power (read from ``Z[i]`` in :func:`judge_block`), else -1 (its own row of terms)."""
+    K = factor_start.shape[0] - 1
     single = np.full(K, -1, dtype=np.int64)
     for m in range(K):
         f = factor_start[m]
         if factor_start[m + 1] - f == 1 and factor_power[f] == 1:
             single[m] = factor_var[f]
-    Z = np.zeros((n_out, P))
-    terms = np.empty((K, P))
-    wrench = np.empty((4, P))
-    T = np.empty((4, P))
-    E = np.empty(P)
-    best = -np.inf
-    for k0 in range(0, N, B):
-        nb = min(B, N - k0)  # a short last block computes stale points too, never reads them
-        for o in range(n_out):
-            for j in range(n_sub):
-                y = Z[o, j * B: j * B + nb]
-                y[:] = 0.0
-                for b in range(8):
-                    c = L[b, o, j]
-                    x = ST[b, k0: k0 + nb]
-                    for i in range(nb):
-                        y[i] += c * x[i]
-                for b in range(n_u):
-                    c = L[8 + b, o, j]
-                    x = UT[b, k0: k0 + nb]
-                    for i in range(nb):
-                        y[i] += c * x[i]
-        for m in range(K):
-            if single[m] >= 0:
-                continue
-            t = terms[m]
-            t[:] = 1.0
-            for f in range(factor_start[m], factor_start[m + 1]):
-                z = Z[factor_var[f]]
-                power = factor_power[f]
-                if power == 1:
-                    for p in range(P):
-                        t[p] *= z[p]
-                else:
-                    for p in range(P):
-                        t[p] *= z[p] ** power
-        for r in range(4):
-            w = wrench[r]
-            w[:] = 0.0
-            for m in range(K):
-                c = C[r, m]
-                if c != 0.0:
-                    t = Z[single[m]] if single[m] >= 0 else terms[m]
-                    for p in range(P):
-                        w[p] += c * t[p]
-        w = wrench[0]
-        for n in range(wind_out.shape[0]):
-            y = Z[wind_out[n]]
-            for j in range(n_sub):
+    return single
+
+
+@njit(cache=True)
+def block_scratch(n_out, n_sub, K):
+    """The scratch arrays of :func:`judge_block` for ``BLOCK`` intervals: ``(Z, terms, wrench,
+    T, E)``."""
+    P = n_sub * BLOCK
+    return np.zeros((n_out, P)), np.empty((K, P)), np.empty((4, P)), np.empty((4, P)), np.empty(P)
+
+
+@njit(cache=True)
+def judge_block(L, ST, UT, col0, nb, wind_q, k0, C, single, factor_start, factor_var,
+                factor_power, Minv, wind_out, o_theta, o_phi, T_max, theta_max, phi_max,
+                tilt_max, scratch):
+    """Largest envelope excess over ``nb <= BLOCK`` hold intervals (:func:`design_intersample_excess`'s
+    block): intervals ``k0 .. k0 + nb - 1``, their states and inputs in columns ``col0 ..`` of
+    ``ST`` (8, .) and ``UT`` (n_u, .), their wind coefficients ``wind_q[:, k0 ..]``.
+
+    Every point is computed on its own, in the same order of operations whatever the block, so
+    the maximum has the same bits however the intervals are grouped (the compiled design loop
+    judges each block as it completes it).
+    """
+    n_u = UT.shape[0]
+    n_out, n_sub = L.shape[1], L.shape[2]
+    K = C.shape[1]
+    B = BLOCK
+    P = n_sub * B  # points of a block, at p = j * B + (k - k0)
+    Z, terms, wrench, T, E = scratch  # a short block computes stale points too, never reads them
+    for o in range(n_out):
+        for j in range(n_sub):
+            y = Z[o, j * B: j * B + nb]
+            y[:] = 0.0
+            for b in range(8):
+                c = L[b, o, j]
+                x = ST[b, col0: col0 + nb]
                 for i in range(nb):
-                    w[j * B + i] += wind_q[n, k0 + i] * y[j * B + i]
-        for r in range(4):
-            t = T[r]
-            t[:] = 0.0
-            for c in range(4):
-                a = Minv[r, c]
-                if a != 0.0:
-                    w = wrench[c]
-                    for p in range(P):
-                        t[p] += a * w[p]
-        theta, phi = Z[o_theta], Z[o_phi]
-        for p in range(P):
-            E[p] = _angle_excess(theta[p], phi[p], theta_max, phi_max, tilt_max)
-        for r in range(4):
-            t = T[r]
-            for p in range(P):
-                E[p] = _max(_max(E[p], -t[p]), t[p] - T_max)
+                    y[i] += c * x[i]
+            for b in range(n_u):
+                c = L[8 + b, o, j]
+                x = UT[b, col0: col0 + nb]
+                for i in range(nb):
+                    y[i] += c * x[i]
+    for m in range(K):
+        if single[m] >= 0:
+            continue
+        t = terms[m]
+        t[:] = 1.0
+        for f in range(factor_start[m], factor_start[m + 1]):
+            z = Z[factor_var[f]]
+            power = factor_power[f]
+            if power == 1:
+                for p in range(P):
+                    t[p] *= z[p]
+            else:
+                for p in range(P):
+                    t[p] *= z[p] ** power
+    for r in range(4):
+        w = wrench[r]
+        w[:] = 0.0
+        for m in range(K):
+            c = C[r, m]
+            if c != 0.0:
+                t = Z[single[m]] if single[m] >= 0 else terms[m]
+                for p in range(P):
+                    w[p] += c * t[p]
+    w = wrench[0]
+    for n in range(wind_out.shape[0]):
+        y = Z[wind_out[n]]
         for j in range(n_sub):
             for i in range(nb):
-                best = _max(best, E[j * B + i])
+                w[j * B + i] += wind_q[n, k0 + i] * y[j * B + i]
+    for r in range(4):
+        t = T[r]
+        t[:] = 0.0
+        for c in range(4):
+            a = Minv[r, c]
+            if a != 0.0:
+                w = wrench[c]
+                for p in range(P):
+                    t[p] += a * w[p]
+    theta, phi = Z[o_theta], Z[o_phi]
+    for p in range(P):
+        E[p] = _angle_excess(theta[p], phi[p], theta_max, phi_max, tilt_max)
+    for r in range(4):
+        t = T[r]
+        for p in range(P):
+            E[p] = _max(_max(E[p], -t[p]), t[p] - T_max)
+    best = -np.inf
+    for j in range(n_sub):
+        for i in range(nb):
+            best = _max(best, E[j * B + i])
     return best
 
 

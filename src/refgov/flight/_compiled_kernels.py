@@ -30,6 +30,8 @@ from numba import njit
 
 from refgov.core.governors import _numba_kernels
 from refgov.core.governors._numba_kernels import grouped_step
+from refgov.flight import _compiled_judging
+from refgov.flight._compiled_judging import BLOCK, _max, block_scratch, judge_block
 
 #: Status codes returned by the loops.
 STATUS_OK = 0
@@ -95,15 +97,22 @@ def _reference_at(k, governed, c_step, arrays, cache, settings, stats, Gs, ff, s
 
 @njit(cache=True)
 def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cache, settings, stats,
-                S, V, Vn, K):
-    """Fly the design plant ``s+ = Phi s + Gamma [v, w_k]`` for ``N = S.shape[0]`` samples.
+                S, V, Vn, K, judging, wind_q, o_angles, envelope):
+    """Fly the design plant ``s+ = Phi s + Gamma [v, w_k]`` for ``N = S.shape[0]`` samples, and
+    judge it between samples as it goes.
 
     ``v0`` is the reference applied at sample 0 (the policy's reset, done by the caller) and
     ``Vn[0]`` its nominal reference (also the caller's); ``K[0]`` is set by the caller. With
     ``governed`` the governor's compiled step (``c_step``, else the numba kernel on ``arrays``,
     ``cache``, ``settings``) gives ``v_k`` for ``k >= 1``, else ``v_k = v_nom``.
     ``wind`` (N, 2) is the wind held over each sample (ignored when ``Gamma`` has 2 columns).
-    Returns ``(s_end, inadmissible steps)``.
+
+    Every :data:`BLOCK` intervals, the states and inputs just flown are judged by
+    :func:`refgov.flight._compiled_judging.judge_block` (the arithmetic of
+    ``design_intersample_excess``, so the same number): ``judging = (L, C, single,
+    factor_start, factor_var, factor_power, Minv, wind_out)``, ``wind_q`` its wind coefficients,
+    ``o_angles = (o_theta, o_phi)``, ``envelope = (T_max, theta_max, phi_max, tilt_max)``.
+    Returns ``(s_end, inadmissible steps, largest envelope excess between samples)``.
     """
     N = S.shape[0]
     n_inputs = Gamma.shape[1]
@@ -117,6 +126,12 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cach
     free = np.empty(8)
     forced = np.empty(8)
     inadmissible = 0
+    L, C, single, factor_start, factor_var, factor_power, Minv, wind_out = judging
+    scratch = block_scratch(L.shape[1], L.shape[2], C.shape[1])
+    ST = np.empty((8, BLOCK))  # the block's states and inputs, one row per coordinate
+    UT = np.empty((n_inputs, BLOCK))
+    excess = -np.inf
+    k0 = 0
     for k in range(N):
         for i in range(8):
             S[k, i] = s[i]
@@ -127,12 +142,22 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cach
         if n_inputs == 4:
             u[2] = wind[k, 0]
             u[3] = wind[k, 1]
+        for i in range(8):
+            ST[i, k - k0] = s[i]
+        for i in range(n_inputs):
+            UT[i, k - k0] = u[i]
+        if k - k0 == BLOCK - 1 or k == N - 1:
+            excess = _max(excess, judge_block(
+                L, ST, UT, 0, k - k0 + 1, wind_q, k0, C, single, factor_start, factor_var,
+                factor_power, Minv, wind_out, o_angles[0], o_angles[1], envelope[0], envelope[1],
+                envelope[2], envelope[3], scratch))
+            k0 = k + 1
         # DesignPlant.advance: Phi @ s + Gamma @ u, with the same BLAS products (into buffers)
         np.dot(Phi, s, free)
         np.dot(Gamma, u, forced)
         for i in range(8):
             s[i] = free[i] + forced[i]
-    return s, inadmissible
+    return s, inadmissible, excess
 
 
 # ------------------------------------------------------------------------------ rigid body
@@ -380,7 +405,8 @@ def _bind_caches_to_the_governor_kernel() -> None:
     from numba.core.caching import NullCache
 
     digest = hashlib.sha256(
-        Path(_numba_kernels.__file__).read_bytes() + Path(__file__).read_bytes()
+        Path(_numba_kernels.__file__).read_bytes() + Path(_compiled_judging.__file__).read_bytes()
+        + Path(__file__).read_bytes()
     ).hexdigest()
     for dispatcher in (_governed_reference, design_loop, nonlinear_loop):
         cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)

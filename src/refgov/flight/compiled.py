@@ -24,10 +24,11 @@ In both the policy's start-up (the paper's initialisation, SLSQP: :meth:`Envelop
 runs in Python, exactly as in ``simulate``; every later step runs compiled. Both return a
 :class:`~refgov.flight.simulation.SimulationResult`, judged by :mod:`refgov.flight.metrics` like any other
 flight, except that the largest envelope excess between samples comes compiled too (the record's
-``intersample_excess``, :mod:`refgov.flight._compiled_judging`: one pass without the dense arrays, the
-same number as NumPy on ``intersample`` to round-off). Per-step times are not measured inside
-the compiled loop (``step_seconds`` is NaN, so ``rg_step_us_median`` is None); ``wall_seconds``
-is the whole loop, start-up included.
+``intersample_excess``, :mod:`refgov.flight._compiled_judging`: without the dense arrays, the
+same number as NumPy on ``intersample`` to round-off; the design loop judges each block of
+intervals as it flies it). Per-step times are not measured inside the compiled loop
+(``step_seconds`` is NaN, so ``rg_step_us_median`` is None); ``wall_seconds`` is the whole loop,
+start-up (and, on the design plant, the judging between samples) included.
 """
 
 from __future__ import annotations
@@ -73,12 +74,22 @@ RK4_STEP_S: float = 0.5e-3
 NONLINEAR_INNER_RATE_HZ: float = 1000.0
 
 
+_LOADED: dict[str, Any] = {}
+
+
 def kernels() -> Any:
-    """The compiled kernels module (imports numba; a ConfigError naming ``refgov[fast]`` without it)."""
+    """The compiled kernels module (imports numba; a ConfigError naming ``refgov[fast]`` without it).
+
+    The first call in a process says when numba is about to compile the loops; later calls
+    return the module (a campaign worker asks once per flight)."""
+    loaded = _LOADED.get("kernels")
+    if loaded is not None:
+        return loaded
     require("numba", "fast", "A compiled flight loop")
     from refgov.flight import _compiled_kernels as _kernels
 
     announce_compiling("the flight loops", _kernels.design_loop, _kernels.nonlinear_loop)
+    _LOADED["kernels"] = _kernels
     return _kernels
 
 
@@ -151,6 +162,32 @@ def _judging_sources(params: QuadrotorParameters) -> _JudgingSources:
     return found
 
 
+def _fraction_maps(plant: DesignPlant, src: _JudgingSources, frac: np.ndarray, n_u: int) -> np.ndarray:
+    """``L`` of :func:`refgov.flight._compiled_judging.judge_block`: ``[s, v]`` at each fraction
+    of ``Ts`` as a linear map of ``[s_k, u_k]`` (the plant's exact transitions), at the judged
+    outputs, (8 + n_u, n_out, n_sub)."""
+    Ts = plant.params.Ts
+    pairs = [plant.transition(f * Ts) for f in np.asarray(frac, dtype=float)]
+    full = np.zeros((len(pairs), 10, 8 + n_u))
+    for j, (Phi, Gamma) in enumerate(pairs):
+        full[j, :8, :8], full[j, :8, 8:] = Phi, Gamma
+    full[:, 8, 8], full[:, 9, 9] = 1.0, 1.0
+    return np.ascontiguousarray(full[:, src.sources, :].transpose(2, 1, 0))
+
+
+def _envelope(params: QuadrotorParameters) -> tuple[float, float, float, float]:
+    """``(T_max, theta_max, phi_max, tilt_max)``, ``tilt_max = inf`` without a tilt limit."""
+    return (float(params.T_max), float(params.theta_max), float(params.phi_max),
+            math.inf if params.tilt_max is None else float(params.tilt_max))
+
+
+def _wind_coefficients(src: _JudgingSources, W: np.ndarray | None, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(wind_out, wind_q)`` of the judging kernels: none in still air (``W`` None)."""
+    if W is None:
+        return src.wind_out[:0], np.zeros((0, N))
+    return src.wind_out, np.ascontiguousarray(src.wind_Q @ W.T)
+
+
 def _design_intersample_excess(plant: DesignPlant, S: np.ndarray, V: np.ndarray,
                                W: np.ndarray | None) -> Callable[[np.ndarray], float]:
     """``intersample_excess(frac)`` of a design flight: the maximum of ``envelope_excess`` over
@@ -161,51 +198,86 @@ def _design_intersample_excess(plant: DesignPlant, S: np.ndarray, V: np.ndarray,
     transitions (:meth:`DesignPlant.transition`), ``u_k = [v_k, w_k]`` with ``W`` (N, 2) the wind
     held per sample (None: still air); the rest is :func:`_judging_sources`.
     """
-    params, Ts = plant.params, plant.params.Ts
-    S = np.ascontiguousarray(S, dtype=float)
-    U = np.ascontiguousarray(V if W is None else np.hstack([V, W]), dtype=float)
+    params = plant.params
 
     def intersample_excess(frac: np.ndarray) -> float:
         src = _judging_sources(params)
-        pairs = [plant.transition(f * Ts) for f in np.asarray(frac, dtype=float)]
-        # [s, v] at each fraction as a linear map of [s_k, u_k]: (n_sub, 10, 8 + n_u)
-        full = np.zeros((len(pairs), 10, 8 + U.shape[1]))
-        for j, (Phi, Gamma) in enumerate(pairs):
-            full[j, :8, :8], full[j, :8, 8:] = Phi, Gamma
-        full[:, 8, 8], full[:, 9, 9] = 1.0, 1.0
-        L = np.ascontiguousarray(full[:, src.sources, :].transpose(2, 1, 0))  # (8 + n_u, n_out, n_sub)
-        if W is None:  # still air: no wind term
-            wind_out, wind_q = src.wind_out[:0], np.zeros((0, S.shape[0]))
-        else:
-            wind_out, wind_q = src.wind_out, np.ascontiguousarray(src.wind_Q @ W.T)
+        S_ = np.ascontiguousarray(S, dtype=float)
+        U = np.ascontiguousarray(V if W is None else np.hstack([V, W]), dtype=float)
+        L = _fraction_maps(plant, src, frac, U.shape[1])
+        wind_out, wind_q = _wind_coefficients(src, W, S_.shape[0])
         return float(judging().design_intersample_excess(
-            L, S, U, src.C, src.factor_start, src.factor_var, src.factor_power, src.Minv,
-            wind_out, wind_q, src.o_theta, src.o_phi,
-            float(params.T_max), float(params.theta_max), float(params.phi_max),
-            math.inf if params.tilt_max is None else float(params.tilt_max),
+            L, S_, U, src.C, src.factor_start, src.factor_var, src.factor_power, src.Minv,
+            wind_out, wind_q, src.o_theta, src.o_phi, *_envelope(params),
         ))
 
     return intersample_excess
 
 
-def _design_record(plant: DesignPlant, S: np.ndarray, V: np.ndarray, W: np.ndarray | None
-                   ) -> FlightRecord:
+class _DesignTables(NamedTuple):
+    """What every compiled design flight of one vehicle (in still air, or in a wind) hands the
+    loop besides its own arrays."""
+
+    plant: DesignPlant  # for its transitions only: they depend on whether there is wind, not which
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    judging: tuple[np.ndarray, ...]  # design_loop's judging tables, at INTERSAMPLE_POINTS points
+    o_angles: tuple[int, int]
+    envelope: tuple[float, float, float, float]
+
+
+# By (id(params), windy): the parameters object itself is kept with its tables and compared by
+# identity, as equal parameters may still differ in the sign of a zero.
+_DESIGN_TABLES: dict[tuple[int, bool], tuple[QuadrotorParameters, _DesignTables]] = {}
+
+
+def _design_tables(params: QuadrotorParameters, wind: Any) -> _DesignTables:
+    """The :class:`_DesignTables` of ``params`` in still air (``wind`` None) or in a wind, built
+    by the first flight that needs them (a DesignPlant and its transitions cost ~0.2 ms)."""
+    key = (id(params), wind is not None)
+    hit = _DESIGN_TABLES.get(key)
+    if hit is not None and hit[0] is params:
+        return hit[1]
+    plant = DesignPlant(params, wind=wind)
+    Phi, Gamma = plant.transition(params.Ts)
+    src = _judging_sources(params)
+    frac = intersample_fractions(INTERSAMPLE_POINTS)
+    L = _fraction_maps(plant, src, frac, Gamma.shape[1])
+    tables = _DesignTables(
+        plant=plant, Phi=np.ascontiguousarray(Phi), Gamma=np.ascontiguousarray(Gamma),
+        judging=(L, src.C, judging().single_coordinates(src.factor_start, src.factor_var, src.factor_power),
+                 src.factor_start, src.factor_var, src.factor_power, src.Minv,
+                 src.wind_out if wind is not None else src.wind_out[:0]),
+        o_angles=(src.o_theta, src.o_phi), envelope=_envelope(params),
+    )
+    if len(_DESIGN_TABLES) >= 16:
+        _DESIGN_TABLES.clear()
+    _DESIGN_TABLES[key] = (params, tables)
+    return tables
+
+
+def _design_record(plant: DesignPlant, S: np.ndarray, V: np.ndarray, W: np.ndarray | None,
+                   wind: Any = None, wind_q: np.ndarray | None = None,
+                   excess: float | None = None) -> FlightRecord:
     """:meth:`DesignPlant.record` of a compiled flight: the same fields, the Eq. (34) thrusts at
     the samples compiled (:func:`refgov.flight._compiled_judging.design_sample_thrusts`, the
-    same to round-off), ``W`` the wind the loop held (None: still air) and
-    ``intersample_excess`` compiled; ``intersample`` as the plant's own (NumPy, on demand)."""
+    same to round-off), ``W`` the wind the loop held (None: still air; ``wind`` the Wind it came
+    from, default the plant's) and ``intersample_excess`` compiled: ``excess`` (the loop's own,
+    judged as it flew) at :data:`INTERSAMPLE_POINTS` points, a pass over the flight at other
+    fractions; ``intersample`` as the plant's own (NumPy, on demand)."""
     params, Ts = plant.params, plant.params.Ts
     src = _judging_sources(params)
     U = V if W is None else np.hstack([V, W])
-    wind_out, wind_q = ((src.wind_out[:0], np.zeros((0, S.shape[0]))) if W is None
-                        else (src.wind_out, np.ascontiguousarray(src.wind_Q @ W.T)))
+    wind_out = src.wind_out if W is not None else src.wind_out[:0]
+    if wind_q is None:
+        wind_out, wind_q = _wind_coefficients(src, W, S.shape[0])
     T = np.empty((S.shape[0], 4))
     judging().design_sample_thrusts(S, U, src.sources, src.C, src.factor_start, src.factor_var,
                                     src.factor_power, src.Minv, wind_out, wind_q, T)
-    wind: dict[str, Any] = {}
+    fields: dict[str, Any] = {}
     if W is not None:  # wind_fields' entries, from the wind the loop held (the plant's record too)
-        wind = {"wind": W, "wind_spec": str(plant.wind.spec.text),
-                "max_wind_mps": float(np.max(np.abs(W), initial=0.0))}
+        fields = {"wind": W, "wind_spec": str((plant.wind if wind is None else wind).spec.text),
+                  "max_wind_mps": float(np.max(np.abs(W), initial=0.0))}
 
     def intersample(frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # DesignPlant.record's
         pairs = [plant.transition(f * Ts) for f in np.asarray(frac, dtype=float)]
@@ -215,8 +287,19 @@ def _design_record(plant: DesignPlant, S: np.ndarray, V: np.ndarray, W: np.ndarr
         held = None if W is None else W[:, None, :]
         return states, rotor_thrusts(params, states, V[:, None, :], held)
 
+    judged = _design_intersample_excess(plant, S, V, W)
+    if excess is not None:
+        default = intersample_fractions(INTERSAMPLE_POINTS)
+
+        def intersample_excess(frac: np.ndarray) -> float:
+            asked = np.asarray(frac, dtype=float)
+            if asked.shape == default.shape and np.array_equal(asked, default):
+                return excess
+            return judged(asked)
+    else:
+        intersample_excess = judged
     return FlightRecord(thrusts=T, intersample=intersample,
-                        intersample_excess=_design_intersample_excess(plant, S, V, W), **wind)
+                        intersample_excess=intersample_excess, **fields)
 
 
 def _whole(name: str, value: float) -> int:
@@ -331,23 +414,25 @@ def fly_design(
     k = kernels()
     s0 = _check_vector("s0", s0, 8)
     N = _samples(params, duration)
-    plant = DesignPlant(params, wind=wind)
-    Phi, Gamma = plant.transition(params.Ts)
+    tables = _design_tables(params, wind)
     t, flat, ff, Gs, v_nom0, args, c_step = _start(policy, params, trajectory, s0, N, flat)
     wall0 = time.perf_counter()  # as simulate: the loop, the reset and the wind included
-    W = np.asarray(plant.wind.velocity(t), dtype=float) if wind is not None else np.zeros((N, 2))
+    W = np.asarray(wind.velocity(t), dtype=float) if wind is not None else np.zeros((N, 2))
     v0, kappa0 = _reset(policy, float(t[0]), s0, v_nom0)
     arrays, cache, settings, stats = args if args is not None else _placeholders()
     S, V, Vn, K = np.empty((N, 8)), np.empty((N, 2)), np.empty((N, 2)), np.empty(N)
     Vn[0], K[0] = v_nom0, kappa0
-    s_end, inadmissible = k.design_loop(
-        np.ascontiguousarray(Phi), np.ascontiguousarray(Gamma), np.ascontiguousarray(W), Gs, ff,
+    _, wind_q = _wind_coefficients(_judging_sources(params), W if wind is not None else None, N)
+    s_end, inadmissible, excess = k.design_loop(
+        tables.Phi, tables.Gamma, np.ascontiguousarray(W), Gs, ff,
         s0, v0, policy is not None, c_step, arrays, cache, settings, stats, S, V, Vn, K,
+        tables.judging, wind_q, tables.o_angles, tables.envelope,
     )
     wall = time.perf_counter() - wall0
     if policy is not None:
         policy.inadmissible_steps = int(inadmissible)
-    record = _design_record(plant, S, V, W if wind is not None else None)
+    record = _design_record(tables.plant, S, V, W if wind is not None else None, wind=wind,
+                            wind_q=wind_q, excess=float(excess))
     return SimulationResult(
         params=params, trajectory=trajectory, t=t, s=S, v=V, v_nom=Vn, kappa=K,
         ref=np.asarray(flat.pos, dtype=float), record=record,

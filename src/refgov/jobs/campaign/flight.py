@@ -330,8 +330,11 @@ def warm_worker(plants: Sequence[str]) -> float:
         params = QuadrotorParameters()
         scenario = get_scenario("paper-a")
         trajectory, s0 = scenario.trajectory(), scenario.initial_state(params)
-        if "design" in plants:  # the loop, the record's thrusts and the judging
-            metrics.flight_metrics(fast.fly_design(params, trajectory, s0, 2 * params.Ts))
+        if "design" in plants:  # the loop (judging as it flies), the record's thrusts, and the
+            # judging pass other fractions take
+            result = fast.fly_design(params, trajectory, s0, 2 * params.Ts)
+            metrics.flight_metrics(result)
+            result.record.intersample_excess(metrics.intersample_fractions(1))
         if "nonlinear" in plants:
             metrics.flight_metrics(fast.fly_nonlinear(params, trajectory, s0, 2 * params.Ts))
         grouped_step.compile(_STEP_SIGNATURE)  # loads the cached machine code (or compiles it)
