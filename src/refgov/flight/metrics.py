@@ -211,6 +211,37 @@ def stop_metrics(result: SimulationResult) -> dict[str, float | None]:
     }
 
 
+def _envelope_maxima(params: Any, T: np.ndarray, theta: np.ndarray, phi: np.ndarray) -> dict[str, Any]:
+    """The maxima over a flight's samples that :func:`flight_metrics` reports, each reduced once.
+
+    The same numbers, bit for bit, as reducing :func:`envelope_excess` and its parts sample by
+    sample: a correctly rounded ``x - c`` or ``c - x`` is monotone in ``x``, so ``max(T - T_max) =
+    max(T) - T_max``, ``min(T_max - T) = T_max - max(T)``, ``max(-T) = -min(T)``, and a maximum of
+    maxima is the maximum. The per-sample excess is formed only to count the violating samples
+    when some part of it exceeds :data:`VIOLATION_TOL` (or is NaN, where ``np.max`` is NaN too).
+    """
+    t_min, t_max = float(np.min(T)), float(np.max(T))
+    abs_theta, abs_phi = float(np.max(np.abs(theta))), float(np.max(np.abs(phi)))
+    tilt = tilt_angle(theta, phi)
+    max_tilt = float(np.max(tilt))
+    out: dict[str, Any] = {
+        "T_min": t_min, "T_max": t_max, "abs_theta": abs_theta, "abs_phi": abs_phi, "tilt": max_tilt,
+        "neg_T": -t_min, "T_over": t_max - params.T_max, "T_margin": params.T_max - t_max,
+        "theta_over": abs_theta - params.theta_max, "phi_over": abs_phi - params.phi_max,
+        "tilt_over": -np.inf if params.tilt_max is None else max_tilt - params.tilt_max,
+    }
+    parts = [out["neg_T"], out["T_over"], out["theta_over"], out["phi_over"]]
+    if params.tilt_max is not None:
+        parts.append(out["tilt_over"])
+    excess = float(np.max(parts))  # NaN when any part is (as np.max over the samples)
+    out["excess"] = excess
+    out["violations"] = 0
+    if not excess <= VIOLATION_TOL:  # some sample may violate: count them as envelope_excess does
+        per_sample = envelope_excess(params, T, theta, phi)
+        out["violations"] = int(np.count_nonzero(np.maximum(per_sample, 0.0) > VIOLATION_TOL))
+    return out
+
+
 def flight_metrics(
     result: SimulationResult,
     *,
@@ -258,14 +289,12 @@ def flight_metrics(
         Points per sample interval at which the envelope is checked between samples.
     """
     p = result.params
-    T = result.thrusts
+    T = np.asarray(result.thrusts, dtype=float)
     theta, phi = result.angles  # the thrust axis's (the state's theta, phi on the planar plants)
-    excess = envelope_excess(p, T, theta, phi)
-    violation = np.maximum(excess, 0.0)
-    thrust_excess = float(max(0.0, np.max(-T), np.max(T - p.T_max)))
-    tilt = tilt_angle(theta, phi)
-    angle_excess = float(max(0.0, np.max(np.abs(theta) - p.theta_max), np.max(np.abs(phi) - p.phi_max),
-                             -np.inf if p.tilt_max is None else np.max(tilt - p.tilt_max)))
+    theta, phi = np.asarray(theta, dtype=float), np.asarray(phi, dtype=float)
+    env = _envelope_maxima(p, T, theta, phi)
+    thrust_excess = float(max(0.0, env["neg_T"], env["T_over"]))
+    angle_excess = float(max(0.0, env["theta_over"], env["phi_over"], env["tilt_over"]))
     saturated = 0
     if result.applied_thrusts is not None:
         outside = (T < -VIOLATION_TOL) | (T > p.T_max + VIOLATION_TOL)
@@ -281,14 +310,14 @@ def flight_metrics(
         "duration_s": float(result.duration),
         "samples": result.samples,
         "governor_active_fraction": float(np.mean(result.kappa < 1.0 - ACTIVE_KAPPA_TOL)),
-        "min_rotor_thrust_N": float(np.min(T)),
-        "max_rotor_thrust_N": float(np.max(T)),
-        "max_abs_pitch_rad": float(np.max(np.abs(theta))),
-        "max_abs_roll_rad": float(np.max(np.abs(phi))),
-        "max_angle_rad": float(max(np.max(np.abs(theta)), np.max(np.abs(phi)))),
-        "max_tilt_rad": float(np.max(tilt)),
-        "violations": int(np.count_nonzero(violation > VIOLATION_TOL)),
-        "max_excess": float(np.max(excess)),
+        "min_rotor_thrust_N": env["T_min"],
+        "max_rotor_thrust_N": env["T_max"],
+        "max_abs_pitch_rad": env["abs_theta"],
+        "max_abs_roll_rad": env["abs_phi"],
+        "max_angle_rad": float(max(env["abs_theta"], env["abs_phi"])),
+        "max_tilt_rad": env["tilt"],
+        "violations": env["violations"],
+        "max_excess": env["excess"],
         "max_thrust_violation_N": thrust_excess,
         "max_angle_violation_rad": angle_excess,
         "max_intersample_violation": None if inter is None else max(inter, 0.0),
@@ -299,9 +328,8 @@ def flight_metrics(
         "rg_step_us_median": float(np.median(steps) * 1e6) if steps.size else None,
         "rg_step_us_p99": float(np.percentile(steps, 99.0) * 1e6) if steps.size else None,
         "rg_step_us_max": float(np.max(steps) * 1e6) if steps.size else None,
-        "worst_thrust_margin_N": float(min(np.min(T), np.min(p.T_max - T))),
-        "worst_angle_margin_rad": float(min(p.theta_max - np.max(np.abs(theta)),
-                                            p.phi_max - np.max(np.abs(phi)))),
+        "worst_thrust_margin_N": float(min(env["T_min"], env["T_margin"])),
+        "worst_angle_margin_rad": float(min(p.theta_max - env["abs_theta"], p.phi_max - env["abs_phi"])),
         "intervention_rate": float(np.mean(change > INTERVENTION_TOL_MPS)) if change.size else None,
         "mean_reference_change_mps": float(np.mean(change)) if change.size else None,
     }

@@ -279,9 +279,8 @@ def flight_row(flight: Flight, design: EnvelopeDesign | None) -> dict[str, Any]:
         summary = flight_summary(result, policy, design if flight.design.governed else None, m)
         row.update(summary)
         p = result.params
-        T = result.thrusts
         row.update(
-            worst_thrust_margin_N=float(min(np.min(T), np.min(p.T_max - T))),
+            worst_thrust_margin_N=m["worst_thrust_margin_N"],
             worst_angle_margin_deg=math.degrees(min(
                 p.theta_max - m["max_abs_pitch_rad"], p.phi_max - m["max_abs_roll_rad"],
                 math.inf if p.tilt_max is None else p.tilt_max - m["max_tilt_rad"])),

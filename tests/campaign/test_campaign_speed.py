@@ -1,0 +1,72 @@
+"""The campaign's faster paths give the numbers of the plain ones, bit for bit.
+
+- ``flight_metrics`` reduces each of a flight's sample arrays once (``metrics._envelope_maxima``)
+  instead of forming the per-sample envelope excess: against the per-sample reductions written
+  out here (what ``flight_metrics`` computed before), on any thrusts and angles, inside and
+  outside the envelope, with and without a tilt limit, with a NaN.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from refgov.base.constants import VIOLATION_TOL
+from refgov.flight import metrics
+from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.thrust import envelope_excess, tilt_angle
+
+P = QuadrotorParameters()
+TILTED = P.replace(tilt_max_deg=22.0)
+
+
+def _per_sample(params: QuadrotorParameters, T: np.ndarray, theta: np.ndarray, phi: np.ndarray) -> dict:
+    """The reductions over the per-sample excess and its parts."""
+    excess = envelope_excess(params, T, theta, phi)
+    tilt = tilt_angle(theta, phi)
+    return {
+        "T_min": float(np.min(T)), "T_max": float(np.max(T)),
+        "abs_theta": float(np.max(np.abs(theta))), "abs_phi": float(np.max(np.abs(phi))),
+        "tilt": float(np.max(tilt)), "neg_T": float(np.max(-T)),
+        "T_over": float(np.max(T - params.T_max)), "T_margin": float(np.min(params.T_max - T)),
+        "theta_over": float(np.max(np.abs(theta) - params.theta_max)),
+        "phi_over": float(np.max(np.abs(phi) - params.phi_max)),
+        "tilt_over": -math.inf if params.tilt_max is None else float(np.max(tilt - params.tilt_max)),
+        "excess": float(np.max(excess)),
+        "violations": int(np.count_nonzero(np.maximum(excess, 0.0) > VIOLATION_TOL)),
+    }
+
+
+def _same(a: float, b: float) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or (a == b and math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+@pytest.mark.parametrize("params", [P, TILTED], ids=["box", "tilt"])
+@pytest.mark.parametrize("case", ["inside", "thrust", "angle", "nan"])
+@pytest.mark.parametrize("seed", range(4))
+def test_flight_maxima_are_the_per_sample_reductions(params: QuadrotorParameters, case: str, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = 200 + 37 * seed
+    T = rng.uniform(0.1, 0.9, (n, 4)) * params.T_max
+    theta = rng.uniform(-0.6, 0.6, n) * params.theta_max
+    phi = rng.uniform(-0.6, 0.6, n) * params.phi_max
+    if case == "thrust":  # a few samples beyond each bound, one just inside the tolerance
+        T[rng.integers(0, n, 3), 1] = params.T_max * 1.05
+        T[rng.integers(0, n, 2), 3] = -0.2
+        T[5, 0] = params.T_max + 0.5 * VIOLATION_TOL
+    elif case == "angle":
+        theta[rng.integers(0, n, 4)] = -1.02 * params.theta_max
+        phi[7] = 0.9 * params.phi_max
+        theta[7] = 0.9 * params.theta_max  # inside the box, outside a 22 deg tilt
+    elif case == "nan":
+        (T if seed % 2 else theta)[(n // 2, 2) if seed % 2 else n // 2] = np.nan
+    got = metrics._envelope_maxima(params, T, theta, phi)
+    want = _per_sample(params, T, theta, phi)
+    for key, value in want.items():
+        assert _same(float(got[key]), float(value)), (key, got[key], value)
+    if case in ("thrust", "angle"):
+        assert want["violations"] > 0  # the count path is taken
+    if case == "inside":
+        assert want["violations"] == 0 and want["excess"] < 0.0
