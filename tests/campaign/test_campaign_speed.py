@@ -70,3 +70,28 @@ def test_flight_maxima_are_the_per_sample_reductions(params: QuadrotorParameters
         assert want["violations"] > 0  # the count path is taken
     if case == "inside":
         assert want["violations"] == 0 and want["excess"] < 0.0
+
+
+def test_the_last_chunks_shrink_so_the_workers_finish_together() -> None:
+    """Default sizes: full chunks while there is work for every worker, then at most
+    ceil(remaining / (2 workers)) flights a chunk down to one; every flight once, in order. A
+    given chunk size is kept exactly, and so is the old plan without a worker count."""
+    from refgov.jobs.campaign import CampaignSpec
+    from refgov.jobs.campaign.engine import CHUNK_SIZES, _chunks
+
+    flights = CampaignSpec.from_mapping({"count": 150, "seed": 1, "duration_s": 1.0,
+                                         "plants": ["design", "nonlinear"]}).flights()
+    chunks = _chunks(flights, None, 2)
+    assert sorted(f.id for c in chunks for f in c) == sorted(f.id for f in flights)
+    for plant in ("design", "nonlinear"):
+        own = [c for c in chunks if c[0].plant == plant]
+        assert all(f.plant == plant for c in own for f in c)
+        assert [f.id for c in own for f in c] == [f.id for f in flights if f.plant == plant]
+        sizes, left = [len(c) for c in own], sum(len(c) for c in own)
+        for n in sizes:
+            assert n == min(CHUNK_SIZES[plant], max(1, math.ceil(left / 4)))
+            left -= n
+        assert sizes[0] == CHUNK_SIZES[plant] and sizes[-1] == 1 and sizes == sorted(sizes, reverse=True)
+    assert {len(c) for c in _chunks(flights, 5, 2)} == {5}
+    fixed = [c for c in _chunks(flights, None) if c[0].plant == "design"]
+    assert {len(c) for c in fixed[:-1]} == {CHUNK_SIZES["design"]}

@@ -73,15 +73,29 @@ class CampaignOutcome(JournaledOutcome):
     spec: CampaignSpec
 
 
-def _chunks(flights: list[Flight], chunk_size: int | None) -> list[list[Flight]]:
-    """Chunks of one plant and one design, interleaved so that every group makes progress."""
+def _chunks(flights: list[Flight], chunk_size: int | None, workers: int | None = None) -> list[list[Flight]]:
+    """Chunks of one plant and one design, interleaved so that every group makes progress.
+
+    With the default sizes (``chunk_size`` None) and ``workers`` given, a group's last chunks
+    shrink: each holds at most ``ceil(remaining / (2 workers))`` of its flights still to plan, so
+    the tasks at the end are short and the workers finish together (one worker is not left
+    flying a whole chunk while the other waits). A given ``chunk_size`` is kept exactly.
+    """
     groups: dict[tuple[str | None, str], list[Flight]] = {}
     for f in flights:
         groups.setdefault((f.design_key, f.plant), []).append(f)
     per_group = []
     for (_, plant), fs in groups.items():
         size = chunk_size or CHUNK_SIZES.get(plant, 1)
-        per_group.append([fs[i:i + size] for i in range(0, len(fs), size)])
+        if chunk_size is not None or workers is None:
+            per_group.append([fs[i:i + size] for i in range(0, len(fs), size)])
+            continue
+        chunks, i = [], 0
+        while i < len(fs):
+            n = min(size, max(1, math.ceil((len(fs) - i) / (2 * workers))))
+            chunks.append(fs[i:i + n])
+            i += n
+        per_group.append(chunks)
     out = []
     for i in range(max((len(g) for g in per_group), default=0)):
         out.extend(g[i] for g in per_group if i < len(g))
@@ -142,7 +156,8 @@ def run_campaign(
     progress
         Show a rich progress bar on stderr.
     chunk_size
-        Flights per task (default :data:`CHUNK_SIZES` by plant).
+        Flights per task (default :data:`CHUNK_SIZES` by plant, the last tasks of each plant
+        and design smaller, so that the ``workers`` finish together).
     max_in_flight
         Tasks submitted at a time (default 4 per worker, at least 8).
     retries
@@ -186,7 +201,7 @@ def run_campaign(
         flights, out,
         connect=lambda: _warmed(batches.connect(scheduler, workers, client, what="A campaign"),
                                 compiled),
-        plan=lambda todo: _plan(todo, chunk_size, cache), row=row_from_journal, task=fly_flights,
+        plan=lambda todo: _plan(todo, chunk_size, cache, workers), row=row_from_journal, task=fly_flights,
         job="campaign", check=is_campaign_row, workers=workers, progress=progress,
         unit="flights", max_in_flight=max_in_flight, retries=retries, stop_after=stop_after,
         logger=log,
@@ -226,10 +241,11 @@ def _warmed(connection: Any, plants: list[str]) -> Iterator[tuple[Any, str]]:
         yield client, address
 
 
-def _plan(todo: list[Flight], chunk_size: int | None, cache: Any
+def _plan(todo: list[Flight], chunk_size: int | None, cache: Any, workers: int | None = None
           ) -> tuple[list[Batch], dict[str, tuple[Any, tuple[Any, ...]]]]:
-    """The flight batches (:func:`_chunks`) and one design task per design they fly."""
-    chunks = _chunks(todo, chunk_size)
+    """The flight batches (:func:`_chunks`, shrinking at the end for ``workers``) and one design
+    task per design they fly."""
+    chunks = _chunks(todo, chunk_size, workers)
     designs: dict[str, tuple[Any, tuple[Any, ...]]] = {}
     for chunk in chunks:
         f = chunk[0]
