@@ -95,3 +95,65 @@ def test_the_last_chunks_shrink_so_the_workers_finish_together() -> None:
     assert {len(c) for c in _chunks(flights, 5, 2)} == {5}
     fixed = [c for c in _chunks(flights, None) if c[0].plant == "design"]
     assert {len(c) for c in fixed[:-1]} == {CHUNK_SIZES["design"]}
+
+
+def test_the_rk4_loop_reuses_only_an_equal_derivative() -> None:
+    """The compiled rigid-body loop takes a step's k1 from the previous step's end derivative
+    (computed for the dense output) only where it is the same function of the same arguments
+    (the same piece's thrust, the same wind point): the loop's states are, bit for bit, those
+    of RK4 written out here with every k1 evaluated, in a wind, over three samples."""
+    pytest.importorskip("numba")
+    from refgov.flight import compiled as fast
+    from refgov.flight.plants.nonlinear import InnerLoop, engine_to_native, native_to_engine
+    from refgov.jobs.runs import scenario_wind
+    from refgov.quadrotor.control import reference_feedforward, reference_state_gains
+    from refgov.quadrotor.model import MONOMIALS
+    from refgov.quadrotor.scenarios import get_scenario
+    from refgov.quadrotor.thrust import mixing_matrix
+
+    k = fast.kernels()
+    p, Ts, N = P, P.Ts, 3
+    sc = get_scenario("paper-c")
+    trajectory, s0 = sc.trajectory(), sc.initial_state(P)
+    wind = scenario_wind("dryden:0.8", 3, N * Ts, p)
+    flown = fast.fly_nonlinear(p, trajectory, s0, N * Ts, None, wind=wind)
+
+    loop = InnerLoop(p)
+    n_inner, n_rk = int(round(Ts * fast.NONLINEAR_INNER_RATE_HZ)), 2
+    h = Ts / (n_inner * n_rk)
+    settings = np.array([1.0 if loop.thrust_law == "eq10" else 0.0, 1.0 if loop.rate_feedback == "euler" else 0.0,
+                         loop.z_ref, loop.k_z, loop.k_vz, loop.k_psi, loop.k_r])
+    body = np.array([p.m, p.g, p.d_x, p.d_y, p.J_xx, p.J_yy, p.J_zz])
+    M = mixing_matrix(p)
+    Minv = np.linalg.inv(M)
+    C, exponents = np.ascontiguousarray(loop._wrench), np.ascontiguousarray(MONOMIALS, dtype=np.int64)
+    A, B = np.ascontiguousarray(p.A), np.ascontiguousarray(p.B)
+    W = np.ascontiguousarray(wind.velocity(np.arange(2 * N * n_inner * n_rk + 1) * (0.5 * h)), dtype=float)
+    ff = np.ascontiguousarray(reference_feedforward(p, trajectory.flat(np.arange(N) * Ts)) / p.k1)
+    Gs = np.ascontiguousarray(reference_state_gains(p) / p.k1)
+    X = engine_to_native(s0, loop.z_ref)
+    v = Gs @ flown.s[0] + ff[0]
+    R, z = np.empty((3, 3)), np.empty(8)
+
+    def f(X: np.ndarray, Wa: np.ndarray, n: int) -> np.ndarray:
+        out = np.empty(12)
+        k.rigid_body_rhs(X, Wa, W[n, 0], W[n, 1], body, A, B, R, out)
+        return out
+
+    for kk in range(N):
+        np.testing.assert_array_equal(flown.record.native_states[kk], X)
+        if kk > 0:
+            k._nominal(Gs, ff[kk], flown.s[kk], v)
+        for piece in range(n_inner):
+            Wc, Tc, Wa = np.empty(4), np.empty(4), np.empty(4)
+            k.inner_wrench(X, v, C, exponents, settings, body, R, z, Wc)
+            k._matvec4(Minv, Wc, Tc)
+            k._matvec4(M, np.minimum(np.maximum(Tc, 0.0), p.T_max), Wa)
+            for step in range(n_rk):
+                n = (kk * n_inner + piece) * n_rk + step
+                k1 = f(X, Wa, 2 * n)
+                k2 = f(X + 0.5 * h * k1, Wa, 2 * n + 1)
+                k3 = f(X + 0.5 * h * k2, Wa, 2 * n + 1)
+                k4 = f(X + h * k3, Wa, 2 * n + 2)
+                X = X + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    np.testing.assert_array_equal(flown.s_end, native_to_engine(X))

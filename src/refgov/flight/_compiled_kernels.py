@@ -291,7 +291,9 @@ def nonlinear_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, st
     (n_inner n_rk)``. ``wind`` holds the wind at every half step (index ``2 n`` at the start of
     global step ``n``), when ``with_wind``. Dense output: at the ``j``-th point of every interval
     the state is the cubic Hermite interpolant on RK step ``dense_step[j]`` (of the interval) at
-    fraction ``dense_theta[j]``, with the thrust commanded on piece ``dense_piece[j]``.
+    fraction ``dense_theta[j]``, with the thrust commanded on piece ``dense_piece[j]``. The end
+    derivative computed for a dense point is the next step's ``k1`` when that step is in the
+    same piece (the same state, thrust and wind point: the same bits, one evaluation fewer).
 
     ``v0``, ``Vn[0]`` and ``K[0]`` come from the caller (the policy's reset). Returns
     ``(X_end, inadmissible steps, samples flown, status)``.
@@ -342,12 +344,18 @@ def nonlinear_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, st
                     T_cmd[k, i] = Tc[i]
                     T_app[k, i] = Ta[i]
             _matvec4(M, Ta, Wa)  # Eq. (32): the applied wrench
+            have_k1 = False  # k1 = f(X) known already: the last step's f_end, same X, Wa, wind
             for step in range(n_rk):
                 n = (k * n_inner + piece) * n_rk + step  # global RK step
                 local = piece * n_rk + step              # RK step within the interval
                 if with_wind:
                     wx, wy = wind[2 * n, 0], wind[2 * n, 1]
-                rigid_body_rhs(X, Wa, wx, wy, body, A, B, R, k1)
+                if have_k1:
+                    for i in range(12):
+                        k1[i] = f_end[i]
+                    have_k1 = False
+                else:
+                    rigid_body_rhs(X, Wa, wx, wy, body, A, B, R, k1)
                 for i in range(12):
                     Y[i] = X[i] + 0.5 * h * k1[i]
                 if with_wind:
@@ -366,6 +374,7 @@ def nonlinear_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, st
                 # dense points on this step: cubic Hermite between (X, k1) and (Y, f(Y))
                 if j_dense < n_sub and dense_step[j_dense] == local:
                     rigid_body_rhs(Y, Wa, wx, wy, body, A, B, R, f_end)
+                    have_k1 = True  # (wind[2 n + 2] is the next step's wind[2 (n + 1)])
                     while j_dense < n_sub and dense_step[j_dense] == local:
                         th = dense_theta[j_dense]
                         h00 = (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th)
