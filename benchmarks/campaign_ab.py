@@ -11,7 +11,7 @@ random cases, 20 s governed flights, ``implementation = "compiled"``):
 Flights/s is the campaign summary's (flights over the time from the first task submitted to
 the last row journaled). The load average (``os.getloadavg``) is printed beside each row.
 
-    python benchmarks/campaign_ab.py --old /path/to/old/tree [--rounds 2] [--quick]
+    python benchmarks/campaign_ab.py --old /path/to/old/tree [--rounds 2] [--quick] [--only design]
 
 ``--old`` is a checkout of the code to compare against (e.g. ``git worktree add /tmp/old
 main``); the new tree is this one.
@@ -66,12 +66,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--old", type=Path, required=True, help="the source tree to compare against")
     parser.add_argument("--rounds", type=int, default=2, help="times each case runs on each tree")
     parser.add_argument("--quick", action="store_true", help="a tenth of the flights")
+    parser.add_argument("--only", choices=["design", "nonlinear"], help="only that plant's cases")
     args = parser.parse_args(argv)
+    cases = [c for c in CASES if args.only is None or c[1] == args.only]
     trees = {"old": args.old.resolve(), "new": NEW}
     scale = 0.1 if args.quick else 1.0
     results: dict[tuple[str, str], list[float]] = {}
     for r in range(args.rounds):
-        for label, plant, count, workers in CASES:
+        for label, plant, count, workers in cases:
             n = max(20, int(count * scale))
             for name in (("old", "new") if r % 2 == 0 else ("new", "old")):
                 got = _run(trees[name], plant, n, workers)
@@ -79,10 +81,10 @@ def main(argv: list[str] | None = None) -> None:
                 print(f"round {r + 1}  {label:22s} {n:5d} flights  {name}: "
                       f"{got['flights_per_second']:6.1f} flights/s  (load {got['load']:.1f})", flush=True)
     print("\ncase                     old flights/s   new flights/s   new/old (median of rounds)")
-    for label, *_ in CASES:
+    for label, *_ in cases:
         old, new = statistics.median(results[(label, "old")]), statistics.median(results[(label, "new")])
         print(f"{label:22s}   {old:13.1f}   {new:13.1f}   {new / old:6.2f}x")
-    for name in ("old", "new"):
+    for name in ("old", "new") if args.only != "nonlinear" else ():
         two = statistics.median(results[("design, 2 workers", name)])
         one = statistics.median(results[("design, 1 worker", name)])
         print(f"1 -> 2 worker scaling ({name}): {two / one:.2f}x")

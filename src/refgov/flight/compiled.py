@@ -29,6 +29,9 @@ same number as NumPy on ``intersample`` to round-off; the design loop judges eac
 intervals as it flies it). Per-step times are not measured inside the compiled loop
 (``step_seconds`` is NaN, so ``rg_step_us_median`` is None); ``wall_seconds`` is the whole loop,
 start-up (and, on the design plant, the judging between samples) included.
+
+This module is long because it prepares, from the library's own objects, every array the two
+compiled loops read (the design flight's judging tables among them), beside their input checks.
 """
 
 from __future__ import annotations
