@@ -30,6 +30,8 @@ from numba import njit
 
 from refgov.core.governors import _numba_kernels
 from refgov.core.governors._numba_kernels import grouped_step
+from refgov.flight import _compiled_judging
+from refgov.flight._compiled_judging import BLOCK, _max, block_scratch, judge_block
 
 #: Status codes returned by the loops.
 STATUS_OK = 0
@@ -95,15 +97,22 @@ def _reference_at(k, governed, c_step, arrays, cache, settings, stats, Gs, ff, s
 
 @njit(cache=True)
 def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cache, settings, stats,
-                S, V, Vn, K):
-    """Fly the design plant ``s+ = Phi s + Gamma [v, w_k]`` for ``N = S.shape[0]`` samples.
+                S, V, Vn, K, judging, wind_q, o_angles, envelope):
+    """Fly the design plant ``s+ = Phi s + Gamma [v, w_k]`` for ``N = S.shape[0]`` samples, and
+    judge it between samples as it goes.
 
     ``v0`` is the reference applied at sample 0 (the policy's reset, done by the caller) and
     ``Vn[0]`` its nominal reference (also the caller's); ``K[0]`` is set by the caller. With
     ``governed`` the governor's compiled step (``c_step``, else the numba kernel on ``arrays``,
     ``cache``, ``settings``) gives ``v_k`` for ``k >= 1``, else ``v_k = v_nom``.
     ``wind`` (N, 2) is the wind held over each sample (ignored when ``Gamma`` has 2 columns).
-    Returns ``(s_end, inadmissible steps)``.
+
+    Every :data:`BLOCK` intervals, the states and inputs just flown are judged by
+    :func:`refgov.flight._compiled_judging.judge_block` (the arithmetic of
+    ``design_intersample_excess``, so the same number): ``judging = (L, C, single,
+    factor_start, factor_var, factor_power, Minv, wind_out)``, ``wind_q`` its wind coefficients,
+    ``o_angles = (o_theta, o_phi)``, ``envelope = (T_max, theta_max, phi_max, tilt_max)``.
+    Returns ``(s_end, inadmissible steps, largest envelope excess between samples)``.
     """
     N = S.shape[0]
     n_inputs = Gamma.shape[1]
@@ -117,6 +126,12 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cach
     free = np.empty(8)
     forced = np.empty(8)
     inadmissible = 0
+    L, C, single, factor_start, factor_var, factor_power, Minv, wind_out = judging
+    scratch = block_scratch(L.shape[1], L.shape[2], C.shape[1])
+    ST = np.empty((8, BLOCK))  # the block's states and inputs, one row per coordinate
+    UT = np.empty((n_inputs, BLOCK))
+    excess = -np.inf
+    k0 = 0
     for k in range(N):
         for i in range(8):
             S[k, i] = s[i]
@@ -127,12 +142,22 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cach
         if n_inputs == 4:
             u[2] = wind[k, 0]
             u[3] = wind[k, 1]
+        for i in range(8):
+            ST[i, k - k0] = s[i]
+        for i in range(n_inputs):
+            UT[i, k - k0] = u[i]
+        if k - k0 == BLOCK - 1 or k == N - 1:
+            excess = _max(excess, judge_block(
+                L, ST, UT, 0, k - k0 + 1, wind_q, k0, C, single, factor_start, factor_var,
+                factor_power, Minv, wind_out, o_angles[0], o_angles[1], envelope[0], envelope[1],
+                envelope[2], envelope[3], scratch))
+            k0 = k + 1
         # DesignPlant.advance: Phi @ s + Gamma @ u, with the same BLAS products (into buffers)
         np.dot(Phi, s, free)
         np.dot(Gamma, u, forced)
         for i in range(8):
             s[i] = free[i] + forced[i]
-    return s, inadmissible
+    return s, inadmissible, excess
 
 
 # ------------------------------------------------------------------------------ rigid body
@@ -266,7 +291,9 @@ def nonlinear_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, st
     (n_inner n_rk)``. ``wind`` holds the wind at every half step (index ``2 n`` at the start of
     global step ``n``), when ``with_wind``. Dense output: at the ``j``-th point of every interval
     the state is the cubic Hermite interpolant on RK step ``dense_step[j]`` (of the interval) at
-    fraction ``dense_theta[j]``, with the thrust commanded on piece ``dense_piece[j]``.
+    fraction ``dense_theta[j]``, with the thrust commanded on piece ``dense_piece[j]``. The end
+    derivative computed for a dense point is the next step's ``k1`` when that step is in the
+    same piece (the same state, thrust and wind point: the same bits, one evaluation fewer).
 
     ``v0``, ``Vn[0]`` and ``K[0]`` come from the caller (the policy's reset). Returns
     ``(X_end, inadmissible steps, samples flown, status)``.
@@ -317,12 +344,18 @@ def nonlinear_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, st
                     T_cmd[k, i] = Tc[i]
                     T_app[k, i] = Ta[i]
             _matvec4(M, Ta, Wa)  # Eq. (32): the applied wrench
+            have_k1 = False  # k1 = f(X) known already: the last step's f_end, same X, Wa, wind
             for step in range(n_rk):
                 n = (k * n_inner + piece) * n_rk + step  # global RK step
                 local = piece * n_rk + step              # RK step within the interval
                 if with_wind:
                     wx, wy = wind[2 * n, 0], wind[2 * n, 1]
-                rigid_body_rhs(X, Wa, wx, wy, body, A, B, R, k1)
+                if have_k1:
+                    for i in range(12):
+                        k1[i] = f_end[i]
+                    have_k1 = False
+                else:
+                    rigid_body_rhs(X, Wa, wx, wy, body, A, B, R, k1)
                 for i in range(12):
                     Y[i] = X[i] + 0.5 * h * k1[i]
                 if with_wind:
@@ -341,6 +374,7 @@ def nonlinear_loop(Gs, ff, X0, v0, governed, c_step, arrays, cache, settings, st
                 # dense points on this step: cubic Hermite between (X, k1) and (Y, f(Y))
                 if j_dense < n_sub and dense_step[j_dense] == local:
                     rigid_body_rhs(Y, Wa, wx, wy, body, A, B, R, f_end)
+                    have_k1 = True  # (wind[2 n + 2] is the next step's wind[2 (n + 1)])
                     while j_dense < n_sub and dense_step[j_dense] == local:
                         th = dense_theta[j_dense]
                         h00 = (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th)
@@ -380,7 +414,8 @@ def _bind_caches_to_the_governor_kernel() -> None:
     from numba.core.caching import NullCache
 
     digest = hashlib.sha256(
-        Path(_numba_kernels.__file__).read_bytes() + Path(__file__).read_bytes()
+        Path(_numba_kernels.__file__).read_bytes() + Path(_compiled_judging.__file__).read_bytes()
+        + Path(__file__).read_bytes()
     ).hexdigest()
     for dispatcher in (_governed_reference, design_loop, nonlinear_loop):
         cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)

@@ -279,9 +279,8 @@ def flight_row(flight: Flight, design: EnvelopeDesign | None) -> dict[str, Any]:
         summary = flight_summary(result, policy, design if flight.design.governed else None, m)
         row.update(summary)
         p = result.params
-        T = result.thrusts
         row.update(
-            worst_thrust_margin_N=float(min(np.min(T), np.min(p.T_max - T))),
+            worst_thrust_margin_N=m["worst_thrust_margin_N"],
             worst_angle_margin_deg=math.degrees(min(
                 p.theta_max - m["max_abs_pitch_rad"], p.phi_max - m["max_abs_roll_rad"],
                 math.inf if p.tilt_max is None else p.tilt_max - m["max_tilt_rad"])),
@@ -330,8 +329,11 @@ def warm_worker(plants: Sequence[str]) -> float:
         params = QuadrotorParameters()
         scenario = get_scenario("paper-a")
         trajectory, s0 = scenario.trajectory(), scenario.initial_state(params)
-        if "design" in plants:  # the loop, the record's thrusts and the judging
-            metrics.flight_metrics(fast.fly_design(params, trajectory, s0, 2 * params.Ts))
+        if "design" in plants:  # the loop (judging as it flies), the record's thrusts, and the
+            # judging pass other fractions take
+            result = fast.fly_design(params, trajectory, s0, 2 * params.Ts)
+            metrics.flight_metrics(result)
+            result.record.intersample_excess(metrics.intersample_fractions(1))
         if "nonlinear" in plants:
             metrics.flight_metrics(fast.fly_nonlinear(params, trajectory, s0, 2 * params.Ts))
         grouped_step.compile(_STEP_SIGNATURE)  # loads the cached machine code (or compiles it)
