@@ -160,6 +160,23 @@ def sampled_design(cache_dir):  # noqa: ANN001, ANN201
     return design_envelope(PARAMS, disturbance=SPEC, cache=cache_dir)
 
 
+def _governed_flight(design, seed: int):  # noqa: ANN001, ANN202
+    """Governed paper-c, 6 s, on the compiled rigid body with the tilt loop sampled at 1 kHz, in
+    2 m/s wind steps between the vertices: the flight, its wind and its policy."""
+    from refgov.flight import compiled as fast
+    from refgov.flight.policies import make_policy
+    from refgov.flight.wind import make_wind
+    from refgov.quadrotor.scenarios import get_scenario
+
+    pytest.importorskip("numba")
+    sc = get_scenario("paper-c")
+    traj, s0 = sc.trajectory(), sc.initial_state(PARAMS)
+    wind = make_wind("steps:2", seed=seed, duration=6.0, sample_time=PARAMS.Ts, vertices=True)
+    policy = make_policy("rg", design, PARAMS, trajectory=traj)
+    flight = fast.fly_nonlinear(PARAMS, traj, s0, 6.0, policy, wind=wind, **plant_options("nonlinear", SPEC))
+    return flight, wind, policy
+
+
 def test_governed_sampled_flights_keep_the_envelope_and_the_sampling_bounds(sampled_design) -> None:  # noqa: ANN001
     """The 1 kHz / 2 m/s design flown by the compiled rigid body with its tilt loop sampled at
     1 kHz in vertex wind steps: no violation, no inadmissible step; and re-flying the first inner
@@ -168,18 +185,9 @@ def test_governed_sampled_flights_keep_the_envelope_and_the_sampling_bounds(samp
     (K w)_z`` -- stay within the design's ``delta``, ``e_r`` and ``e_z``."""
     from scipy.integrate import solve_ivp
 
-    from refgov.flight import compiled as fast
-    from refgov.flight.policies import make_policy
-    from refgov.flight.wind import make_wind
-    from refgov.quadrotor.scenarios import get_scenario
     from refgov.quadrotor.tilt_loop import tilt_design_state
 
-    pytest.importorskip("numba")
-    sc = get_scenario("paper-c")
-    traj, s0 = sc.trajectory(), sc.initial_state(PARAMS)
-    wind = make_wind("steps:2", seed=2, duration=6.0, sample_time=PARAMS.Ts, vertices=True)
-    policy = make_policy("rg", sampled_design, PARAMS, trajectory=traj)
-    r = fast.fly_nonlinear(PARAMS, traj, s0, 6.0, policy, wind=wind, **plant_options("nonlinear", SPEC))
+    r, wind, policy = _governed_flight(sampled_design, seed=2)
     m = r.summary_metrics()
     assert m["violations"] == 0 and m["max_intersample_violation"] == 0.0 and policy.inadmissible_steps == 0
     info = sampled_design.robust.margins["sampled_inner_loop"]
@@ -224,21 +232,12 @@ def test_the_held_design_model_predicts_the_sampled_rigid_body_within_its_reach(
     held design model's prediction from the one before: the residual lies in the reach ``W`` the
     sets were computed with (support in every coordinate direction and 200 random ones), and it
     uses a real share of it. The continuous loop's model misses the same states by more."""
-    from refgov.flight import compiled as fast
-    from refgov.flight.policies import make_policy
-    from refgov.flight.wind import make_wind
     from refgov.quadrotor import robust
     from refgov.quadrotor.closed_loop import design_system
     from refgov.quadrotor.robust_model import sampled_design_system
-    from refgov.quadrotor.scenarios import get_scenario
     from refgov.quadrotor.tilt_loop import tilt_design_state
 
-    pytest.importorskip("numba")
-    sc = get_scenario("paper-c")
-    traj, s0 = sc.trajectory(), sc.initial_state(PARAMS)
-    wind = make_wind("steps:2", seed=4, duration=6.0, sample_time=PARAMS.Ts, vertices=True)
-    policy = make_policy("rg", sampled_design, PARAMS, trajectory=traj)
-    r = fast.fly_nonlinear(PARAMS, traj, s0, 6.0, policy, wind=wind, **plant_options("nonlinear", SPEC))
+    r, _, _ = _governed_flight(sampled_design, seed=4)
     h = inner_period(PARAMS, SPEC.inner_rate_hz)
     A = sampled_design_system(PARAMS, None, h)
     W = robust._reach(PARAMS, sampled_design.robust.bounds, PARAMS.Ts)
