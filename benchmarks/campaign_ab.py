@@ -11,10 +11,10 @@ random cases, 20 s governed flights, ``implementation = "compiled"``):
 Flights/s is the campaign summary's (flights over the time from the first task submitted to
 the last row journaled). The load average (``os.getloadavg``) is printed beside each row.
 
-    python benchmarks/campaign_ab.py --old /path/to/old/tree [--rounds 2] [--quick] [--only design]
+    python benchmarks/campaign_ab.py --old OLD_TREE [--rounds 2] [--quick] [--only design]
 
-``--old`` is a checkout of the code to compare against (e.g. ``git worktree add /tmp/old
-main``); the new tree is this one.
+``--old`` is a checkout of the code to compare against (e.g. ``git worktree add OLD_TREE
+main``, any folder outside this one); the new tree is this one.
 """
 
 from __future__ import annotations

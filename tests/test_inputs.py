@@ -217,7 +217,8 @@ def test_the_boundary_is_the_only_reader(tmp_path: Path) -> None:
         text = path.read_text(encoding="utf-8")
         # a module may hash its own source (the compiled kernels' cache keys)
         for own in ("Path(__file__).read_bytes()", "Path(_numba_kernels.__file__).read_bytes()",
-                    "Path(_compiled_kernels.__file__).read_bytes()"):
+                    "Path(_compiled_kernels.__file__).read_bytes()",
+                    "Path(_compiled_judging.__file__).read_bytes()"):
             text = text.replace(own, "")
         for needle in ("np.load(", "tomllib.load", ".read_bytes()", "open(p, encoding"):
             if needle in text:

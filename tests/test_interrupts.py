@@ -23,9 +23,8 @@ from refgov.io.results import staged_outputs, write_json, write_text_atomic
 
 # ------------------------------------------------------------------ in this process
 def _signal_this_thread(signum: int) -> None:
-    """Send ``signum`` to this (the main) thread: ``os.kill`` to the process may be taken by
-    another thread (pytest-xdist's), whose C handler then runs whenever that thread is
-    scheduled, on a loaded machine after the critical section under test has ended."""
+    """Send ``signum`` to this (the main) thread, where the handlers run: ``os.kill`` to the
+    process may be taken by another thread (pytest-xdist has one)."""
     import threading
 
     signal.pthread_kill(threading.get_ident(), signum)
@@ -85,14 +84,20 @@ def test_a_critical_section_holds_the_signal_to_its_end() -> None:
 
 
 def test_outside_the_handled_block_the_held_signal_goes_to_the_caller_s_handler() -> None:
-    done = []
-    with pytest.raises(KeyboardInterrupt):  # Python's own SIGINT handler, after the section
-        with deferred():
-            _signal_this_thread(signal.SIGINT)
-            time.sleep(0.05)
-            done.append("whole")
-    assert done == ["whole"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # The caller's handler is Python's own, set here: a process started in the background by a
+    # shell without job control inherits SIGINT ignored, and Python then leaves it so.
+    original = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        done = []
+        with pytest.raises(KeyboardInterrupt):  # Python's own SIGINT handler, after the section
+            with deferred():
+                _signal_this_thread(signal.SIGINT)
+                time.sleep(0.05)
+                done.append("whole")
+        assert done == ["whole"]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, original)
 
 
 def test_after_publishing_an_interruption_says_the_outputs_are_complete(tmp_path: Path) -> None:
