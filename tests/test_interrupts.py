@@ -470,3 +470,24 @@ def test_a_signal_to_the_process_group_prints_one_line(job: str, signum: int, st
         assert len(done.stderr.splitlines()) == 1, done.stderr
         assert done.stderr.startswith("refgov: interrupted; "), done.stderr
     _no_temporaries(tmp_path)
+
+
+def test_a_pool_broken_by_the_signal_is_the_interruption() -> None:
+    """A signal to the group ends a process pool's workers too; the parent may see the broken
+    pool before its own handler raises. Once a signal has arrived, that error is the
+    interruption; without one, or for other errors, it is not."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    with handle_interrupts():
+        assert interrupts.interruption_behind(BrokenProcessPool("a worker died")) is None
+    seen = []
+    with pytest.raises(Interrupted), handle_interrupts():
+        with deferred():  # the handler has run (the signal is held), nothing raised yet
+            _signal_this_thread(signal.SIGTERM)
+            time.sleep(0.05)
+            seen.append(interrupts.interruption_behind(BrokenProcessPool("a worker died")))
+            seen.append(interrupts.interruption_behind(ValueError("a bug")))
+    # (asserted here: the held signal's Interrupted replaces what the section raises)
+    assert seen[0] is not None and seen[0].signum == signal.SIGTERM and seen[0].exit_status == 143
+    assert seen[1] is None
+    assert interrupts.interruption_behind(BrokenProcessPool("later")) is None  # outside the block

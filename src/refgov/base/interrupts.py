@@ -115,11 +115,21 @@ def interruption_behind(exc: BaseException | None) -> Interrupted | None:
     reports it as one (its line and 128 + signum). The chain is followed the way a traceback
     shows it: ``__cause__``, else ``__context__`` unless it was suppressed (``raise ... from
     None``). None when no interruption is in it.
+
+    Under :func:`handle_interrupts` two more errors are the interruption: any error while a
+    signal Python swallowed (in a weakref callback or a finaliser) still waits for its
+    re-delivery, and a broken process pool once a signal has arrived: a signal to the process
+    group ends the pool's workers (SIGTERM is theirs to die of), and the parent may see the
+    broken pool before its own handler has raised.
     """
+    from concurrent.futures import BrokenExecutor
+
     seen: set[int] = set()
+    broken = False
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, Interrupted):
             return exc
+        broken = broken or isinstance(exc, BrokenExecutor)
         seen.add(id(exc))
         if exc.__cause__ is not None:
             exc = exc.__cause__
@@ -127,6 +137,13 @@ def interruption_behind(exc: BaseException | None) -> Interrupted | None:
             exc = exc.__context__
         else:
             exc = None
+    if seen and _installed:
+        with _redelivery_lock:
+            waiting = list(_redelivery)
+        if waiting:
+            return Interrupted(waiting[-1])
+        if broken and _received:
+            return Interrupted(_received[0])
     return None
 
 
@@ -136,6 +153,7 @@ _defer_depth = 0            # nesting of deferred()
 _pending: list[int] = []    # signals held by deferred()
 _saved: dict[int, Any] = {}  # handlers deferred() replaced outside handle_interrupts()
 _published: list[str] = []  # folders whose outputs were published during handle_interrupts()
+_received: list[int] = []   # signals that reached the handler during handle_interrupts()
 
 
 def note_published(folders: Any) -> None:
@@ -151,6 +169,7 @@ def _in_main_thread() -> bool:
 
 def _raise_interrupted(signum: int, frame: Any) -> None:
     del frame
+    _received.append(signum)
     if _defer_depth > 0:
         _pending.append(signum)
         return
@@ -226,6 +245,7 @@ def handle_interrupts() -> Iterator[None]:
         return
     previous = {s: signal.getsignal(s) for s in INTERRUPT_SIGNALS}
     _published.clear()
+    _received.clear()
     for s in INTERRUPT_SIGNALS:
         signal.signal(s, _raise_interrupted)
     previous_hook = sys.unraisablehook
