@@ -77,22 +77,16 @@ RK4_STEP_S: float = 0.5e-3
 NONLINEAR_INNER_RATE_HZ: float = 1000.0
 
 
-_LOADED: dict[str, Any] = {}
-
-
+@functools.cache
 def kernels() -> Any:
     """The compiled kernels module (imports numba; a ConfigError naming ``refgov[fast]`` without it).
 
     The first call in a process says when numba is about to compile the loops; later calls
     return the module (a campaign worker asks once per flight)."""
-    loaded = _LOADED.get("kernels")
-    if loaded is not None:
-        return loaded
-    require("numba", "fast", "A compiled flight loop")
+    require("numba", "fast", "A compiled flight loop")  # raises (and is not cached) without numba
     from refgov.flight import _compiled_kernels as _kernels
 
     announce_compiling("the flight loops", _kernels.design_loop, _kernels.nonlinear_loop)
-    _LOADED["kernels"] = _kernels
     return _kernels
 
 
