@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from refgov.base.errors import SolverError
+from refgov.core.sets import lp
 from refgov.core.sets.lp import IncrementalMaximiser, maximise, maximise_each
 
 RTOL, ATOL = 1e-9, 1e-9
@@ -143,3 +144,32 @@ def test_maximise_each_retries_a_warm_solve_that_ends_without_a_status(monkeypat
     assert calls["n"] == len(C) + 1
     with pytest.raises(SolverError):
         maximise_each(np.array([[1.0, 0.0]]), np.array([[-1.0, 0.0]]), np.array([0.0]))
+
+
+def test_warm_start_order_is_the_nearest_neighbour_chain():
+    """Each objective follows the remaining one closest in angle to the one before (ties to the
+    lower index), from row 0: checked against the chain built by brute force."""
+    rng = np.random.default_rng(7)
+    C = rng.normal(size=(40, 5))
+    C[17] = 3.0 * C[4]  # same direction, other length: cosine 1 with row 4
+    order = lp.warm_start_order(C)
+    assert sorted(order.tolist()) == list(range(40)) and order[0] == 0
+    U = C / np.linalg.norm(C, axis=1)[:, None]
+    left = list(range(1, 40))
+    expected = [0]
+    while left:
+        cosines = [float(U[expected[-1]] @ U[j]) for j in left]
+        expected.append(left.pop(int(np.argmax(cosines))))
+    assert order.tolist() == expected
+    assert abs(order.tolist().index(17) - order.tolist().index(4)) == 1
+
+
+def test_maximise_each_answers_in_the_order_asked():
+    """Solved along the warm-start chain, the answers still come back in the objectives' order."""
+    rng = np.random.default_rng(11)
+    H = rng.normal(size=(60, 4))
+    h = np.ones(60)
+    C = rng.normal(size=(25, 4))
+    each = lp.maximise_each(C, H, h)
+    one_by_one = [lp.maximise(c, H, h).value for c in C]
+    np.testing.assert_allclose([r.value for r in each], one_by_one, rtol=1e-9, atol=1e-12)

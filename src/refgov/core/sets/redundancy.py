@@ -210,7 +210,9 @@ def _restore_dropped_facets(Hn: NDArray[np.float64], hn: NDArray[np.float64],
     if np.all(hn[kept] >= 0.0):  # the origin is inside: the warm dual model of the MOAS loops
         model = lp.IncrementalMaximiser(Hn.shape[1], Hn[kept], hn[kept])
         model.bound_by_tested_row(True)
-        values = [model.maximise(Hn[j], hn[j] + 1.0)[0] for j in dropped]  # capped at h_j + 1
+        chain = dropped[lp.warm_start_order(Hn[dropped])]  # each LP warm from a similar one
+        by_row = {j: model.maximise(Hn[j], hn[j] + 1.0)[0] for j in chain}  # capped at h_j + 1
+        values = [by_row[j] for j in dropped]
     else:
         values = [r.value for r in lp.maximise_each(Hn[dropped], Hn[kept], hn[kept], allow_unbounded=True)]
     over = [j for j, v in zip(dropped, values) if v > hn[j] + constants.REGION_INVARIANCE_TOL]
