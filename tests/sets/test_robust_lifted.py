@@ -438,15 +438,16 @@ def test_the_region_check_solves_an_overshooting_row_again_on_a_fresh_model(monk
     from refgov.core.sets import robust_lifted as rl
 
     A, E, W, region, basis, cons = lifted_case(0)
-    real_each, real_one = rl.lp.maximise_each, rl.lp.maximise
+    real_rows, real_one = rl._row_maxima, rl.lp.maximise
     row = rl.matmul(region.H, A)[0]
     slack = region.h[0] - real_one(row, region.H, region.h).value - float(
         np.asarray(W.linear_map(E).support(region.H))[0])
     over = slack + 1e-6  # enough to put row 0 over the tolerance
 
-    def overshooting_each(*args, **kwargs):
-        out = real_each(*args, **kwargs)
-        return [dataclasses.replace(out[0], value=out[0].value + over)] + out[1:]
+    def overshooting_rows(*args, **kwargs):
+        out = real_rows(*args, **kwargs).copy()
+        out[0] += over
+        return out
 
     calls = []
 
@@ -454,7 +455,7 @@ def test_the_region_check_solves_an_overshooting_row_again_on_a_fresh_model(monk
         calls.append(1)
         return real_one(*args, **kwargs)
 
-    monkeypatch.setattr(rl.lp, "maximise_each", overshooting_each)
+    monkeypatch.setattr(rl, "_row_maxima", overshooting_rows)
     monkeypatch.setattr(rl.lp, "maximise", counted)
     rl._check_region(region, A, E, W)  # no ConfigError: the fresh solve is believed
     # On a region symmetric about the origin row 0's LP answers for its mirror too: both rows.
@@ -476,3 +477,25 @@ def test_central_partners_pair_exact_mirrors_only() -> None:
     H2 = H.copy()
     H2[1, 0] = np.nextafter(-1.0, 0.0)  # one ulp off a mirror (after the row normalisation too)
     assert Polyhedron(H2, np.array([1.0, 1.0, 2.0, 2.0])).central_partners() is None
+
+
+@pytest.mark.parametrize("shift", [0.0, 1e-3])
+def test_the_region_check_maxima_are_the_lps_maxima(shift) -> None:
+    """The check's row maxima (dual form, capped, when the region holds the origin; the primal
+    model otherwise) are each row's LP maximum over the region, and a row capped below its
+    maximum comes back at the cap."""
+    from refgov.core.sets import robust_lifted as rl
+
+    A, E, W, region, basis, cons = lifted_case(0)
+    if shift:  # the region moved off the origin (some h < 0): the primal path
+        far = rl.lp.maximise(np.eye(region.dim)[0], region.H, region.h).x
+        region = Polyhedron(region.H, region.h + shift + rl.matmul(region.H, 2.0 * far))
+        assert np.any(region.h < 0)
+    C = rl.matmul(region.H, A)
+    exact = np.array([rl.lp.maximise(c, region.H, region.h).value for c in C])
+    caps = region.h + 1.0
+    np.testing.assert_allclose(rl._row_maxima(C, caps, region), np.minimum(exact, caps),
+                               rtol=1e-9, atol=1e-9)
+    if not shift:
+        low = exact - 0.25
+        np.testing.assert_allclose(rl._row_maxima(C, low, region), low, rtol=1e-9, atol=1e-9)
