@@ -34,6 +34,9 @@ def script() -> NoReturn:
 
 
 def _run(argv: list[str] | None) -> int:
+    from refgov.base.threads import single_blas_thread_by_default
+
+    single_blas_thread_by_default()  # before NumPy loads (refgov.base.threads says why)
     from refgov.base.extras import EXTRAS, available
 
     missing = [m for m in EXTRAS["cli"] if not available(m)]

@@ -36,6 +36,7 @@ from refgov.core.lifting import lifted_dynamics, minimal_basis
 from refgov.core.monomials import MonomialBasis, box_constraint_rows, monomial_basis
 from refgov.core.polynomials import polynomial_constraint_rows
 from refgov.base.options import Backend, KappaMethod, Lifting, choose
+from refgov.base.threads import one_blas_thread
 from refgov.quadrotor.closed_loop import design_system
 from refgov.quadrotor.loop import ClosedLoop, paper_loop
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -454,10 +455,11 @@ def design_envelope(
         except CacheError:
             design = None  # corrupt or stale: recompute below and overwrite
     if design is None:
-        if loop is None:
-            design = compute_envelope_design(params, lifting, progress, disturbance)
-        else:
-            design = compute_envelope_design(params, lifting, progress, disturbance, loop=loop)
+        with one_blas_thread():  # small matrices: a second BLAS thread only waits (base.threads)
+            if loop is None:
+                design = compute_envelope_design(params, lifting, progress, disturbance)
+            else:
+                design = compute_envelope_design(params, lifting, progress, disturbance, loop=loop)
         if path is not None:  # an unwritable cache is not an error: the sets are still correct
             write_entry(path, key, _cache_arrays(design))
     return design
