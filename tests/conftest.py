@@ -12,6 +12,12 @@ from pathlib import Path
 
 import pytest
 
+from refgov.base.threads import single_blas_thread_by_default
+
+# As the command line runs (before NumPy loads): one BLAS thread per process, so two test
+# workers on two cores do not wait on four BLAS threads (refgov.base.threads).
+single_blas_thread_by_default()
+
 
 def _first_line(command: list[str]) -> str:
     """The first line of a tool's ``--version``, or why there is none."""
