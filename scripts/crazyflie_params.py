@@ -12,6 +12,9 @@ against. Nothing is typed by hand: the three choices (the thrust margin, the ang
 gains slowed for crazyflow's rotor lag) and the scaling of the scenarios are
 :mod:`refgov.flight.crazyflie`'s, said there.
 
+``crazyflie-guarantee.toml``: the vehicle for ``model_mismatch = "crazyflow"`` (its ``tau_m`` and
+the lagged loop's gains, :func:`refgov.flight.crazyflie.guarantee_vehicle`) and :data:`GUARANTEE`.
+
 ``crazyflie-campaign.toml``: 200 random cases on the design, nonlinear and crazyflow plants with
 the robust design :data:`ROBUST`, the campaign's default distributions scaled in the same way.
 
@@ -33,8 +36,8 @@ import numpy as np
 from crazyflow import Drone, Dynamics
 from crazyflow.dynamics import load_params
 
-from refgov.flight.crazyflie import (ANGLE_LIMIT_DEG, GAIN_SCALE, ROBUST, crazyflie_vehicle,
-                                     scaled_scenarios, size_and_rate_scales)
+from refgov.flight.crazyflie import (ANGLE_LIMIT_DEG, GAIN_SCALE, GUARANTEE, ROBUST, crazyflie_vehicle,
+                                     guarantee_vehicle, scaled_scenarios, size_and_rate_scales)
 from refgov.flight.plants.crazyflow_plant import DRONE
 from refgov.quadrotor.parameters import QuadrotorParameters
 
@@ -103,6 +106,15 @@ def main(out_dir: Path) -> list[Path]:
         path = out_dir / f"crazyflie-{name}.toml"
         path.write_text(head + note + _toml(fields) + _table("scenario", scenario) + _table("trajectory", traj))
         paths.append(path)
+    path = out_dir / "crazyflie-guarantee.toml"
+    g = guarantee_vehicle(cf)
+    path.write_text(
+        head.replace(f"gains: the paper's poles times {GAIN_SCALE} (crazyflow's rotor lag)", "gains: below")
+        + f"# model_mismatch = \"crazyflow\": its rotors as a thrust lag tau_m = {g['tau_m']:.4f} s (the middle of its\n"
+        "# rates over the design's thrusts), the lagged loop's poles placed at -(d + 1/tau_m) / 4 (refgov.flight.crazyflie).\n"
+        "# refgov design --config examples/crazyflie-guarantee.toml   (docs/crazyflow.md: where it stops)\n"
+        + _toml(g) + _table("disturbance", GUARANTEE))
+    paths.append(path)
     path = out_dir / "crazyflie-campaign.toml"
     path.write_text(head + "# refgov campaign examples/crazyflie-campaign.toml --out results/crazyflie-campaign\n"
                     + campaign(fields))

@@ -261,3 +261,54 @@ def test_the_demo_section_says_in_one_line_when_crazyflow_is_missing(monkeypatch
     text = crazyflow_section(tmp_path, cache=False)
     assert text.splitlines()[-1] == "crazyflow is not installed (pip install 'refgov[crazyflow]'): not flown."
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_rotor_law_replica_is_crazyflows(plant, crazyflie) -> None:  # noqa: ANN001
+    """refgov's copy of crazyflow's rotor law and parameters (model_mismatch = "crazyflow") against
+    the installed crazyflow's own dynamics, spinning up and down over its thrust range; and the
+    guarantee's example written from them."""
+    from refgov.flight.crazyflie import guarantee_vehicle
+    from refgov.quadrotor import crazyflow_rotors as cr
+    from refgov.quadrotor.config import read_config
+
+    assert cr.CrazyflowRotors.from_crazyflow(plant.crazyflow_params) == cr.CF2X_L250
+    m = cr.CF2X_L250
+    rng = np.random.default_rng(31)
+    w = rng.uniform(m.speed(m.thrust_min), m.speed(m.thrust_max), (2, 6, 4))
+    own = plant.rotor_rate(w[0], w[1])
+    np.testing.assert_allclose(own, cr.rotor_rate(m, w[0], w[1]), rtol=1e-12, atol=1e-9)
+    assert np.any(w[0] > w[1]) and np.any(w[0] < w[1])
+    assert read_config(EXAMPLES / "crazyflie-guarantee.toml").params == QuadrotorParameters.from_mapping(
+        guarantee_vehicle(plant.crazyflow_params))
+    assert cr.crazyflow_vehicle_mismatch(crazyflie) == []
+
+
+def test_with_tau_m_the_tilt_loop_leads_crazyflows_rotors(crazyflie) -> None:  # noqa: ANN001
+    """With the vehicle's tau_m (examples/crazyflie-guarantee.toml) our loop on crazyflow takes the
+    wrench of crazyflow's rotor speeds (its leads) and the governor sees the lag states too."""
+    from scipy.spatial.transform import Rotation
+
+    from refgov.quadrotor.config import read_config
+    from refgov.quadrotor.tilt_loop import tilt_acceleration, tilt_design_state
+
+    params = read_config(EXAMPLES / "crazyflie-guarantee.toml").params
+    p = make_plant("crazyflow", params, inner_loop="tilt")
+    p.reset(np.zeros(8))
+    for _ in range(2):
+        p.advance(np.array([0.3, -0.2]), params.Ts)
+    n = p.last_interval.native_state
+    psi, theta, phi = Rotation.from_quat(n[6:10]).as_euler("ZYX")
+    X = np.concatenate((n[0:6], [phi, theta, psi], n[10:13]))
+    M = mixing_matrix(params)
+    applied = M @ p.last_interval.applied  # the thrusts of crazyflow's rotor speeds there
+    inner = InnerLoop(params, z_ref=1.0, inner_loop="tilt")
+    np.testing.assert_allclose(p.last_interval.thrusts, np.linalg.inv(M) @ inner.wrench(X, [0.3, -0.2], applied),
+                               rtol=1e-9, atol=1e-12)
+    at_hover = np.linalg.inv(M) @ inner.wrench(X, [0.3, -0.2], M @ np.full(4, params.hover_thrust))
+    assert np.max(np.abs(p.last_interval.thrusts - at_hover)) > 1e3 * np.max(np.abs(p.last_interval.thrusts)) * 1e-12
+    z = p.design_state()
+    k0, k1, k2 = p.crazyflow_params["rpm2thrust"].reshape(-1)
+    T = (k0 + k1 * p._rpm + k2 * p._rpm**2)[np.argsort(CF_ORDER)]
+    np.testing.assert_array_equal(z[:8], tilt_design_state(p._X12))
+    np.testing.assert_allclose(z[8:], tilt_acceleration(params, p._X12, (M @ T)[1:3]), rtol=1e-12, atol=1e-12)
+    assert z.shape == (10,) and np.any(z[8:] != 0.0)

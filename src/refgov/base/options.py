@@ -118,11 +118,13 @@ class ThrustLaw(str, Enum):
 
 class MismatchModel(str, Enum):
     """What a robust design bounds besides the wind: nothing, the full rigid body's difference
-    from the design model, or that and RotorPy's vehicle (its rotor-speed lag and 1 kHz loop)."""
+    from the design model, or that and RotorPy's vehicle (its rotor-speed lag and 1 kHz loop), or
+    crazyflow's Crazyflie (its asymmetric rotor law and 500 Hz loop)."""
 
     none = "none"
     nonlinear = "nonlinear"
     rotorpy = "rotorpy"
+    crazyflow = "crazyflow"
 
 
 class InnerLoopLaw(str, Enum):

@@ -33,8 +33,8 @@ import numpy as np
 from refgov.flight.plants.crazyflow_plant import DRONE, crazyflie_fields
 from refgov.quadrotor.parameters import QuadrotorParameters
 
-__all__ = ["ANGLE_LIMIT_DEG", "GAIN_SCALE", "ROBUST", "crazyflie_vehicle", "crazyflie_parameters",
-           "rotor_time_constants", "scaled_scenarios", "size_and_rate_scales"]
+__all__ = ["ANGLE_LIMIT_DEG", "GAIN_SCALE", "GUARANTEE", "ROBUST", "crazyflie_vehicle", "crazyflie_parameters",
+           "guarantee_vehicle", "lagged_gains", "rotor_time_constants", "scaled_scenarios", "size_and_rate_scales"]
 
 #: Pitch and roll limits of the Crazyflie, deg.
 ANGLE_LIMIT_DEG: float = 20.0
@@ -52,6 +52,63 @@ PAPER_SCENARIOS: tuple[tuple[str, str, float, float, tuple[float, float]], ...] 
 #: The robust design measured on the Crazyflie: the tilt loop's, wind and speed rows scaled down.
 ROBUST: dict[str, Any] = {"wind_max": [0.5, 0.5], "model_mismatch": "nonlinear", "inner_loop": "tilt",
                           "rate_max_deg_s": 75.0, "speed_max_mps": 2.0}
+
+
+#: The guarantee's design (``examples/crazyflie-guarantee.toml``): crazyflow's rotors as a thrust
+#: lag, the tilt loop at 500 Hz (``model_mismatch = "crazyflow"``), a small envelope.
+GUARANTEE: dict[str, Any] = {"wind_max": [0.0, 0.0], "model_mismatch": "crazyflow", "rate_max_deg_s": 45.0,
+                             "speed_max_mps": 2.0}
+
+
+def lagged_gains(tau: float, drag: float) -> dict[str, float]:
+    """``k1``, ``k2``, ``k3`` that put the lagged velocity loop's four poles at ``-(d + 1/tau) / 4``.
+
+    With a first-order lag ``a' = (u - a) / tau`` on the torque law
+    (:func:`refgov.quadrotor.closed_loop.lagged_closed_loop_matrices`) each axis' characteristic
+    polynomial is ``s^4 + (d + 1/tau) s^3 + (k3 s^2 + k2 s + k1) / tau`` (the law cancels the drag
+    ``d`` in the lag-free loop, Eq. 18): the gains set the three lower coefficients, and the poles'
+    sum is ``-(d + 1/tau)`` whatever they are. Four equal real poles ``-sigma``, ``sigma = (d +
+    1/tau) / 4``, give the largest decay rate of the slowest pole that the sum allows, without
+    overshoot: ``k3 = 6 tau sigma^2``, ``k2 = 4 tau sigma^3``, ``k1 = tau sigma^4``.
+
+    Parameters
+    ----------
+    tau : float
+        The thrust lag, s.
+    drag : float
+        ``d`` (``d_x = d_y``), 1/s.
+
+    Returns
+    -------
+    dict
+        ``{"k1": ..., "k2": ..., "k3": ...}``.
+    """
+    sigma = (drag + 1.0 / tau) / 4.0
+    return {"k1": tau * sigma**4, "k2": 4.0 * tau * sigma**3, "k3": 6.0 * tau * sigma**2}
+
+
+def guarantee_vehicle(cf: Mapping[str, Any]) -> dict[str, Any]:
+    """The Crazyflie for ``model_mismatch = "crazyflow"``: :func:`crazyflie_vehicle` with ``tau_m``
+    the thrust lag that minimises crazyflow's rotor residual over the design's thrusts
+    (:func:`refgov.quadrotor.crazyflow_rotors.nominal_tau`) and the gains of :func:`lagged_gains`.
+
+    Parameters
+    ----------
+    cf : Mapping
+        crazyflow's parameters (as :func:`crazyflie_vehicle`).
+
+    Returns
+    -------
+    dict
+    """
+    from refgov.quadrotor import crazyflow_rotors
+
+    fields = crazyflie_vehicle(cf)
+    model = crazyflow_rotors.CrazyflowRotors.from_crazyflow(cf)
+    tau = crazyflow_rotors.nominal_tau(model, crazyflow_rotors.THRUST_FLOOR * model.hover_thrust, model.thrust_max)
+    fields.update(lagged_gains(tau, fields["d_x"]))
+    fields["tau_m"] = tau
+    return fields
 
 
 def crazyflie_vehicle(cf: Mapping[str, Any]) -> dict[str, Any]:

@@ -31,6 +31,8 @@ _DEFAULT_RATE_MAX_DEG_S = 220.0
 _DEFAULT_INTERSAMPLE_POINTS = 2
 #: ``model_mismatch = "rotorpy"``'s default inner rate: the RotorPy wrapper's controller step, 1 ms.
 ROTORPY_INNER_RATE_HZ = 1000.0
+#: ``model_mismatch = "crazyflow"``'s default inner rate: crazyflow's step, 500 Hz (our loop runs at it).
+CRAZYFLOW_INNER_RATE_HZ = 500.0
 
 
 def _finite(name: str, value: Any) -> float:
@@ -58,7 +60,7 @@ class DisturbanceSpec:
         ``|w_x| <= wbar_x`` and ``|w_y| <= wbar_y`` (any time course: steady, gusts, steps).
         Default: the bound of ``wind`` if given, else ``(0, 0)``. After construction it is
         always the pair the design uses.
-    model_mismatch : {"none", "nonlinear", "rotorpy"}
+    model_mismatch : {"none", "nonlinear", "rotorpy", "crazyflow"}
         ``"nonlinear"`` also bounds what the design model leaves out of the full rigid body
         (:mod:`refgov.quadrotor.mismatch`), so the envelope holds on the nonlinear plant.
         ``"rotorpy"``: that, for RotorPy's vehicle as refgov's wrapper builds it: the tilt loop
@@ -66,6 +68,10 @@ class DisturbanceSpec:
         wrapper's 1 ms controller) with the vehicle's ``tau_m`` as lagged rotor *speeds*
         (:func:`refgov.quadrotor.motor_lag.rotor_speed_terms`). Its own aerodynamics are off in
         the wrapper, which adds the paper's drag: the rigid body is the paper's.
+        ``"crazyflow"``: the rigid body and crazyflow's ``cf2x_L250`` (its asymmetric rotor law
+        against the vehicle's ``tau_m`` as a thrust lag, its yaw-torque curve, gyroscopic terms
+        and body ``z`` drag: :mod:`refgov.quadrotor.crazyflow_rotors`), the tilt loop sampled at
+        ``inner_rate_hz`` (default 500, crazyflow's step, at which our loop runs on it).
     rate_max_deg_s : float
         Body-rate limit ``|p|, |q| <= rate_max`` the robust sets also keep, deg/s (default 220,
         an autopilot's usual limit). It bounds how fast the angles can move between samples
@@ -154,11 +160,12 @@ class DisturbanceSpec:
                 raise ConfigError(f"'disturbance.coning_max' must be positive, got {coning!r}.")
             object.__setattr__(self, "coning_max", coning)
         loop = choose(InnerLoopLaw, self.inner_loop, "disturbance.inner_loop").value
-        if self.model_mismatch == "rotorpy":
-            if loop == "paper":  # the default: RotorPy's guarantee is the tilt loop's
+        if self.model_mismatch in ("rotorpy", "crazyflow"):
+            if loop == "paper":  # the default: their guarantees are the tilt loop's
                 loop = "tilt"
-            if self.inner_rate_hz is None:  # the wrapper's controller runs every 1 ms
-                object.__setattr__(self, "inner_rate_hz", ROTORPY_INNER_RATE_HZ)
+            if self.inner_rate_hz is None:  # RotorPy's wrapper's controller every 1 ms, crazyflow's step 2 ms
+                object.__setattr__(self, "inner_rate_hz", ROTORPY_INNER_RATE_HZ if self.model_mismatch == "rotorpy"
+                                   else CRAZYFLOW_INNER_RATE_HZ)
         object.__setattr__(self, "inner_loop", loop)
         if loop != "paper" and self.model_mismatch == "none":
             raise ConfigError(

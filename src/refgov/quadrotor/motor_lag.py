@@ -59,7 +59,7 @@ from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.thrust import mixer_inverse_magnitudes, mixing_matrix
 from refgov.quadrotor.tilt_mismatch import held_jerk_rate, held_torque_drift
 
-__all__ = ["LagErrors", "RotorSpeedTerms", "SampledLagTerms", "heading_accel_bound", "lag_errors",
+__all__ = ["LagErrors", "RotorSpeedTerms", "SampledLagTerms", "command_gap", "heading_accel_bound", "lag_errors",
            "rotor_speed_terms", "sampled_lag_terms"]
 
 #: Rounds of the sampled lag terms' fixed points.
@@ -321,6 +321,38 @@ def sampled_lag_terms(params: QuadrotorParameters, region: MismatchRegion, law_r
                            lag_rate=float(rate))
 
 
+def command_gap(params: QuadrotorParameters, tau_m: float, gap: tuple[float, float], rho: tuple[float, float],
+                errors: LagErrors, yaw_error: float, collective_error: float) -> np.ndarray:
+    """Per rotor, the bound of ``|T* - T_j|`` at the loop's samples: the thrust-lag command minus
+    the applied thrust (:func:`rotor_speed_terms`' docstring), N.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    tau_m : float
+        Motor time constant, s.
+    gap : (float, float)
+        Bounds of ``|u - a|`` per axis at the samples, rad/s^2.
+    rho : (float, float)
+        Bounds of the held-torque jerk, rad/s^3.
+    errors : LagErrors
+        The yaw lead.
+    yaw_error : float
+        Bound of the yaw torque's lag error over ``J_zz``, rad/s^2.
+    collective_error : float
+        Bound of ``|c_c - c_a|``, m/s^2.
+
+    Returns
+    -------
+    ndarray, shape (4,)
+    """
+    p = params
+    share = mixer_inverse_magnitudes(p)
+    tilt = math.sqrt(2.0) * (max(gap) + tau_m * max(rho))
+    return (share[:, 0] * p.m * collective_error + share[:, 1] * p.J_xx * tilt
+            + share[:, 2] * p.J_yy * tilt + share[:, 3] * p.J_zz * (errors.yaw_lead + yaw_error))
+
+
 @dataclasses.dataclass(frozen=True)
 class RotorSpeedTerms:
     """What lagged rotor *speeds*, led by the speed law of :func:`rotor_speed_terms`, add to the
@@ -412,10 +444,7 @@ def rotor_speed_terms(params: QuadrotorParameters, region: MismatchRegion, tau_m
     p = params
     h = float(period)
     M = mixing_matrix(p)
-    share = mixer_inverse_magnitudes(p)
-    tilt = math.sqrt(2.0) * (max(gap) + tau_m * max(rho))
-    thrust_gap = (share[:, 0] * p.m * collective_error + share[:, 1] * p.J_xx * tilt
-                  + share[:, 2] * p.J_yy * tilt + share[:, 3] * p.J_zz * (errors.yaw_lead + yaw_error))
+    thrust_gap = command_gap(p, tau_m, gap, rho, errors, yaw_error, collective_error)
     square = thrust_gap * thrust_gap / float(floor)
     rate = h * square / (2.0 * tau_m * tau_m)
 

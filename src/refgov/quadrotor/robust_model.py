@@ -52,6 +52,11 @@ class DisturbanceBounds:
         :mod:`refgov.core.sets.held`). Then the rate channel's entry (and with a lag the lag
         channel's) is a sawtooth's height, 0 at the loop's samples: what the held law leaves.
         None: the continuous design model.
+    steady : (ndarray, ndarray) or None
+        Per axis (lon, lat), the constant part of each entry of ``lon``/``lat`` that is otherwise
+        a sawtooth's height (``lag_sawtooth``, ``held_period``): the entry is then the sum, a
+        constant bound plus a sawtooth (crazyflow's rotor residual, :mod:`refgov.quadrotor.crazyflow_rotors`,
+        is not 0 at the loop's samples). None: no constant part.
     """
 
     lon: np.ndarray
@@ -63,6 +68,7 @@ class DisturbanceBounds:
     sources: dict[str, Any] = dataclasses.field(default_factory=dict)
     lag_sawtooth: float | None = None
     held_period: float | None = None
+    steady: tuple[np.ndarray, np.ndarray] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
@@ -156,15 +162,16 @@ def _reach(params: QuadrotorParameters, bounds: DisturbanceBounds, tau: float,
     n = state_size(lag)
     parts = []
     held = bounds.held_period
-    for (idx, A, _, _), dbar in zip(_axis_generators(params, lag), (bounds.lon, bounds.lat)):
+    for axis, ((idx, A, _, _), dbar) in enumerate(zip(_axis_generators(params, lag), (bounds.lon, bounds.lat))):
         split = [(dbar, None)]
+        const = np.zeros_like(dbar) if bounds.steady is None else np.asarray(bounds.steady[axis], dtype=float)
         if held is not None:
             steady, saw = dbar.copy(), np.zeros_like(dbar)
-            steady[2:], saw[2:] = 0.0, dbar[2:]
+            steady[2:], saw[2:] = const[2:], np.maximum(dbar[2:] - const[2:], 0.0)
             split = [(steady, None), (saw, held)]
         elif bounds.lag_sawtooth is not None and lag is not None:
             steady, saw = dbar.copy(), np.zeros_like(dbar)
-            steady[-1], saw[-1] = 0.0, dbar[-1]
+            steady[-1], saw[-1] = const[-1], max(dbar[-1] - const[-1], 0.0)
             split = [(steady, None), (saw, bounds.lag_sawtooth)]
         for part, period in split:
             if not np.any(part > 0.0):

@@ -110,6 +110,7 @@ from refgov.quadrotor.thrust import (
 from refgov.quadrotor.sampled_loop import inner_period, law_rate_bounds, sampled_loop_bounds
 from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS
 from refgov.quadrotor.motor_lag import lag_errors, rotor_speed_terms, sampled_lag_terms
+from refgov.quadrotor import crazyflow_rotors
 from refgov.quadrotor.tilt_mismatch import TiltBounds, body_accel_bound, held_torque_drift, tilt_bounds
 
 __all__ = ["compute_tilt_design", "design_lag", "tilt_gains", "tilt_region_rows"]
@@ -292,9 +293,23 @@ def _held_bounds(bounds: robust.DisturbanceBounds, rate: tuple[float, float],
     lon, lat = bounds.lon.copy(), bounds.lat.copy()
     lon[2:], lat[2:] = 0.0, 0.0
     lon[-1], lat[-1] = float(rate[0]), float(rate[1])
+    if bounds.steady is not None:  # constant parts between the velocity and the last channel stay
+        lon[2:-1] += bounds.steady[0][2:-1]
+        lat[2:-1] += bounds.steady[1][2:-1]
     sources = {**bounds.sources, "held_law": {"period_s": float(period), "lon": lon.tolist(), "lat": lat.tolist()}}
     return dataclasses.replace(bounds, lon=lon, lat=lat, lag_sawtooth=None, held_period=float(period),
                                sources=sources)
+
+
+def _with_steady(bounds: robust.DisturbanceBounds, rate: float, lag: float) -> robust.DisturbanceBounds:
+    """``bounds`` with constant parts ``rate`` on the rate channels and ``lag`` (already in the
+    entries) on the lag channels: crazyflow's gyroscopic torques and rotor residual."""
+    lon, lat = bounds.lon.copy(), bounds.lat.copy()
+    lon[2] += rate
+    lat[2] += rate
+    steady = np.array([0.0, 0.0, rate, lag])
+    sources = {**bounds.sources, "crazyflow_rotors": {"rate_channel": rate, "lag_channel": lag}}
+    return dataclasses.replace(bounds, lon=lon, lat=lat, steady=(steady, steady.copy()), sources=sources)
 
 
 def design_dynamics(params: QuadrotorParameters, spec: DisturbanceSpec) -> np.ndarray:
@@ -397,6 +412,20 @@ def compute_tilt_design(
     floor = SPEED_LAG_FLOOR * params.hover_thrust if speeds_lag else 0.0
     spread_share = SPEED_LAG_SPREAD if speeds_lag else LAG_SPREAD
     speed_terms = None
+    # crazyflow's Crazyflie: its rotor law against the thrust lag, a constant residual (crazyflow_rotors).
+    rotors = spec.model_mismatch == "crazyflow"
+    cf_terms = None
+    first_round = ""  # the lag's first estimates, for the message when they do not settle
+    if rotors:
+        if lag is None or period is None:
+            raise ConfigError("model_mismatch = \"crazyflow\" needs the vehicle's tau_m (examples/crazyflie-guarantee.toml) "
+                              "and an inner_rate_hz")
+        bad = crazyflow_rotors.crazyflow_vehicle_mismatch(params)
+        if bad:
+            raise ConfigError(f"model_mismatch = \"crazyflow\" is for crazyflow's cf2x_L250, and this vehicle is not it: "
+                              f"{'; '.join(bad[:2])}{'' if len(bad) <= 2 else f' and {len(bad) - 2} more'}")
+        floor = crazyflow_rotors.THRUST_FLOOR * params.hover_thrust
+        spread_share = crazyflow_rotors.LAG_SPREAD
     gains = tilt_gains()
     omega, Ts, M = spec.rate_max, params.Ts, spec.intersample_points
     h = Ts / M
@@ -440,8 +469,15 @@ def compute_tilt_design(
     say("mismatch bounds")
     for _ in range(SPEED_ROUNDS):
         if period is None or lag is not None:
-            fb = _rounded(tilt_bounds(params, omega, spec.wind_max, speeds, gains, widen,
-                                      extra_inputs=(yaw_input, lag_assumed)))
+            try:
+                fb = _rounded(tilt_bounds(params, omega, spec.wind_max, speeds, gains, widen,
+                                          extra_inputs=(yaw_input, lag_assumed)))
+            except ConfigError as exc:  # the yaw bound past 90 deg: the lag's errors grew without end
+                if lag is None:
+                    raise
+                raise ConfigError(f"the motor lag's bounds do not settle (tau_m = {lag:g} s): with the collective's "
+                                  f"error assumed {lag_assumed:.3g} m/s^2 and the yaw torque's {yaw_input:.3g} rad/s^2 "
+                                  f"the yaw loop's bound fails ({exc}){first_round}") from None
         else:
             fb, sampled = sampled_loop_bounds(params, omega, spec.wind_max, speeds, gains, widen,
                                               period, accel, horizontal)
@@ -474,7 +510,22 @@ def compute_tilt_design(
                     lag_terms = (float(bound_up(lag_terms[0] + extra)), float(bound_up(lag_terms[1] + extra)))
                     held_terms = (float(bound_up(held_terms[0] + extra)), float(bound_up(held_terms[1] + extra)))
                     need_yaw += speed_terms.yaw_error
+                if rotors:  # a constant residual on the lag channels (not 0 at the samples)
+                    cf_terms = crazyflow_rotors.design_terms(params, fb.region, lag, floor, sampled_lag.gap, rho,
+                                                             errors, yaw_input, lag_assumed)
+                    extra = cf_terms.lag_channel
+                    lag_terms = (float(bound_up(lag_terms[0] + extra)), float(bound_up(lag_terms[1] + extra)))
+                    held_terms = (float(bound_up(held_terms[0] + extra)), float(bound_up(held_terms[1] + extra)))
+                    need_yaw += cf_terms.yaw_error
+            if not first_round:
+                first_round = (f"; first estimates: the collective's lag error {errors.collective:.3g} m/s^2, the yaw "
+                               f"lead {errors.yaw_lead:.3g} rad/s^2" + ("" if cf_terms is None else
+                               f", crazyflow's rotors {cf_terms.collective:.3g} m/s^2 on the collective, "
+                               f"{cf_terms.yaw_error:.3g} rad/s^2 on the yaw torque, {cf_terms.lag_channel:.4g} "
+                               f"rad/s^3 on the lag channels"))
         bounds = _bounds_of(params, spec, fb, delta, lag_terms, None if lag is None else period)
+        if cf_terms is not None:
+            bounds = _with_steady(bounds, float(bound_up(cf_terms.rate_channel)), float(bound_up(cf_terms.lag_channel)))
         deriv = robust.derivative_bounds(params, spec, bounds, extremes, h, lag=lag)
         implied = (float(deriv.values[0]), float(deriv.values[4]))
         settled = implied[0] <= speeds[0] and implied[1] <= speeds[1]
@@ -482,6 +533,7 @@ def compute_tilt_design(
             need_accel = float(max(deriv.rates[2], deriv.rates[6]))
             need_horizontal = float(max(deriv.rates[0], deriv.rates[4]))
             collective = errors.collective + (0.0 if speed_terms is None else speed_terms.collective)
+            collective += 0.0 if cf_terms is None else cf_terms.collective
             settled = (settled and need_accel <= accel and need_horizontal <= horizontal
                        and collective <= lag_assumed)
             accel = float(bound_up(max(accel, 1.02 * need_accel)))
@@ -510,7 +562,7 @@ def compute_tilt_design(
         speeds = (max(implied[0], speeds[0]), max(implied[1], speeds[1]))
     else:
         raise ConfigError("the tilt design found no consistent speed bound (still growing after "
-                          f"{SPEED_ROUNDS} rounds: {implied!r} m/s); set speed_max_mps or lower the wind")
+                          f"{SPEED_ROUNDS} rounds: {implied!r} m/s); set speed_max_mps or lower the wind{first_round}")
     if sampled is not None:
         say(f"sampled inner loop (h = {period:g} s): rate-channel term {delta[0]:.3g} / {delta[1]:.3g} "
             f"rad/s^2 (held-torque drift {sampled.drift[0]:.4g} / {sampled.drift[1]:.4g} rad/s^3, "
@@ -524,7 +576,11 @@ def compute_tilt_design(
             + ("" if speed_terms is None else f"; rotor speeds lagged and led: thrust floor {floor:.3g} N, "
                f"command gap <= {float(np.max(speed_terms.thrust_gap)):.3g} N (speed command's excess "
                f"{float(np.max(speed_terms.command_excess)):.3g} N), thrust-rate residual <= "
-               f"{float(np.max(speed_terms.thrust_rate)):.3g} N/s ({speed_terms.lag_channel:.4g} rad/s^3 of the lag terms)"))
+               f"{float(np.max(speed_terms.thrust_rate)):.3g} N/s ({speed_terms.lag_channel:.4g} rad/s^3 of the lag terms)")
+            + ("" if cf_terms is None else f"; crazyflow's rotors: residual {float(np.min(cf_terms.residual[0])):.3g} to "
+               f"{float(np.max(cf_terms.residual[1])):.3g} N/s ({cf_terms.lag_channel:.4g} rad/s^3 of the lag terms), "
+               f"collective {cf_terms.collective:.3g} m/s^2, yaw {cf_terms.yaw_error:.3g} rad/s^2, gyroscopic "
+               f"{cf_terms.rate_channel:.3g} rad/s^2"))
     # The reach of the held model: what the held law leaves in the rate (lag) channels.
     if period is None:
         reach_bounds = bounds
@@ -603,7 +659,12 @@ def compute_tilt_design(
                          "command_excess_N": float(np.max(speed_terms.command_excess)),
                          "thrust_rate_residual_N_s": float(np.max(speed_terms.thrust_rate)),
                          "lag_channel_rad_s3": speed_terms.lag_channel,
-                         "collective_mps2": speed_terms.collective, "yaw_error_rad_s2": speed_terms.yaw_error}})}}),
+                         "collective_mps2": speed_terms.collective, "yaw_error_rad_s2": speed_terms.yaw_error}}),
+                     **({} if cf_terms is None else {"crazyflow_rotors": {
+                         "thrust_floor_N": floor, "residual_N_s": [float(np.min(cf_terms.residual[0])),
+                                                                   float(np.max(cf_terms.residual[1]))],
+                         "lag_channel_rad_s3": cf_terms.lag_channel, "collective_mps2": cf_terms.collective,
+                         "yaw_error_rad_s2": cf_terms.yaw_error, "rate_channel_rad_s2": cf_terms.rate_channel}})}}),
                  **({} if sampled is None else {"sampled_inner_loop": {
                      "period_s": sampled.period, "rate_channel_rad_s2": [float(bounds.lon[2]), float(bounds.lat[2])],
                      "held_rate_channel_rad_s2": [float(reach_bounds.lon[2]), float(reach_bounds.lat[2])],

@@ -11,7 +11,7 @@ Protocol: pickled messages on stdin/stdout (the real stdout is kept for it; stra
 stderr). On start the worker sends ``("ready", info)``; then it answers each request
 ``(verb, *args)`` with ``("ok", result)`` or ``("error", text)``: ``configure`` (params,
 inner options), ``reset`` (s0, z_ref), ``advance`` (v, n_inner, winds (n_inner, 3)), ``wrench`` (thrusts: crazyflow's own
-force and torques, for the tests), ``fly_own`` (crazyflow's own controller on a reference),
+force and torques, for the tests), ``rotor_rate`` (its rotor law, for the tests), ``fly_own`` (crazyflow's own controller on a reference),
 ``stop``.
 """
 
@@ -117,7 +117,9 @@ class _Runner:
         from refgov.quadrotor.thrust import mixing_matrix
 
         self.inner = InnerLoop(params, **options)
-        self.Minv = np.linalg.inv(mixing_matrix(params))
+        self.M = mixing_matrix(params)
+        self.Minv = np.linalg.inv(self.M)
+        self.tau_m = params.tau_m  # with it the tilt loop takes the applied wrench (its leads)
         self.D = np.diag([params.d_x, params.d_y, 0.0])
         self.A = np.asarray(params.A, dtype=float)
         self.mass = float(params.m)
@@ -163,7 +165,8 @@ class _Runner:
             X = quat_to_native12(pos, vel, quat, w)
             natives.append(nat)
             X12s.append(X)
-            T = self.Minv @ self.inner.wrench(X, v)  # Eq. (32) inverted: our rotors' thrusts
+            applied = None if getattr(self, "tau_m", None) is None else self.M @ self.thrust(nat[13:17])[inv]
+            T = self.Minv @ self.inner.wrench(X, v, applied)  # Eq. (32) inverted: our rotors' thrusts
             T_cmd.append(T)
             wind = winds[j]
             force = torque = np.zeros(3)
@@ -195,6 +198,17 @@ class _Runner:
         F = self.mass * (np.asarray(vel_dot) - p["gravity_vec"])
         return np.concatenate(([F[2]], p["J"] @ np.asarray(w_dot)))
 
+
+    def rotor_rate(self, cmd: np.ndarray, rotor_vel: np.ndarray) -> np.ndarray:
+        """crazyflow's own ``rotor_vel_dot`` (RPM/s) of its ``first_principles`` dynamics at
+        commands ``cmd`` and speeds ``rotor_vel`` (RPM, (n, 4) each; level, at rest)."""
+        from crazyflow.dynamics.first_principles.dynamics import dynamics
+
+        p = {k: v for k, v in self.p.items() if k not in ("thrust_min", "thrust_max")}
+        z3 = np.zeros(3)
+        out = [np.asarray(dynamics(z3, np.array([0.0, 0.0, 0.0, 1.0]), z3, z3, c, w, **p)[4], dtype=float)
+               for c, w in zip(np.asarray(cmd, dtype=float), np.asarray(rotor_vel, dtype=float))]
+        return np.array(out)
 
     def fly_own(self, cmds: np.ndarray, n_inner: int, s0: np.ndarray, z_ref: float,
                 hover: float) -> dict[str, np.ndarray]:
@@ -268,7 +282,7 @@ def main(argv: list[str]) -> int:
         verb, args = msg[0], msg[1:]
         if verb == "stop":
             return 0
-        if verb not in ("configure", "reset", "advance", "native", "wrench", "fly_own"):
+        if verb not in ("configure", "reset", "advance", "native", "wrench", "rotor_rate", "fly_own"):
             reply: Any = ("error", f"unknown request {verb!r}")
         else:
             try:

@@ -54,7 +54,8 @@ from refgov.flight.plants._crazyflow_worker import CF_ORDER, quat_to_native12
 from refgov.flight.plants.base import FlightRecord, PlantInterval, record_from_intervals
 from refgov.flight.plants.nonlinear import native_to_engine
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.tilt_loop import tilt_design_state
+from refgov.quadrotor.thrust import mixing_matrix
+from refgov.quadrotor.tilt_loop import tilt_acceleration, tilt_design_state
 
 __all__ = ["CrazyflowPlant", "crazyflie_fields", "vehicle_mismatch", "fly_crazyflow_controller", "DRONE", "CF_ORDER"]
 
@@ -290,6 +291,7 @@ class CrazyflowPlant:
             raise ConfigError('The \'crazyflow\' plant flies the Crazyflie, an "x" vehicle; set layout = "x".')
         self._options = options
         self._X12 = np.zeros(12)
+        self._rpm = np.zeros(4)
         self.time = 0.0
         self.last_interval: PlantInterval | None = None
         self._intervals: list[PlantInterval] = []
@@ -302,6 +304,7 @@ class CrazyflowPlant:
         self._worker.call("configure", self.params, self._options)
         native = self._worker.call("reset", s0, self.z_ref, self.params.hover_thrust)
         self._X12 = quat_to_native12(native[0:3], native[3:6], native[6:10], native[10:13])
+        self._rpm = np.asarray(native[13:17], dtype=float)
         self.time = 0.0
         self.last_interval = None
         self._intervals = []
@@ -313,8 +316,21 @@ class CrazyflowPlant:
         return np.asarray(self._worker.call("wrench", np.asarray(thrusts, dtype=float)), dtype=float)
 
     def design_state(self) -> np.ndarray | None:
-        """With ``inner_loop = "tilt"`` the tilt coordinates the governor sees; None otherwise."""
-        return tilt_design_state(self._X12) if self.inner_law == "tilt" else None
+        """With ``inner_loop = "tilt"`` the tilt coordinates the governor sees (and with the
+        vehicle's ``tau_m`` the lag states the torques of crazyflow's rotor speeds give, 10); None
+        otherwise."""
+        if self.inner_law != "tilt":
+            return None
+        z = tilt_design_state(self._X12)
+        if self.params.tau_m is None:
+            return z
+        k0, k1, k2 = np.asarray(self.crazyflow_params["rpm2thrust"], dtype=float).reshape(-1)
+        T = (k0 + k1 * self._rpm + k2 * self._rpm * self._rpm)[np.argsort(CF_ORDER)]  # our rotor order
+        return np.concatenate([z, tilt_acceleration(self.params, self._X12, (mixing_matrix(self.params) @ T)[1:3])])
+
+    def rotor_rate(self, cmd: np.ndarray, rotor_vel: np.ndarray) -> np.ndarray:
+        """crazyflow's own rotor law ``w'`` (RPM/s) at commands and speeds (RPM, (n, 4)), for the tests."""
+        return np.asarray(self._worker.call("rotor_rate", np.asarray(cmd, float), np.asarray(rotor_vel, float)))
 
     def _winds(self) -> np.ndarray:
         """World wind (n_inner, 3) at each of crazyflow's steps of the coming interval, m/s."""
@@ -340,6 +356,7 @@ class CrazyflowPlant:
                                            native_state=out["native"][0], substeps=sub)
         self._intervals.append(self.last_interval)
         self._X12 = X12
+        self._rpm = np.asarray(out["end"][13:17], dtype=float)
         self.time += Ts
         return native_to_engine(X12)
 
