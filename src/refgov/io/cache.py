@@ -71,6 +71,7 @@ DESIGN_SOURCES: tuple[str, ...] = (
     "quadrotor/robust_tilt.py",
     "quadrotor/sampled_loop.py",
     "quadrotor/motor_lag.py",
+    "quadrotor/crazyflow_rotors.py",
     "quadrotor/design_3d.py",
     "quadrotor/design_3d_sets.py",
     "quadrotor/robust_3d.py",
