@@ -67,7 +67,9 @@ with ``inner_loop = "tilt"`` (continuous, or sampled at the design's ``inner_rat
 commands held; with or without the vehicle's first-order motors ``tau_m``), ``A = B = 0``,
 started at rest with yaw 0 at its altitude reference (and the motors at the hover thrust), in
 any horizontal wind within ``wind_max``; RotorPy's lagged rotor speeds with
-``model_mismatch = "rotorpy"`` (:func:`refgov.quadrotor.motor_lag.rotor_speed_terms`).
+``model_mismatch = "rotorpy"`` (:func:`refgov.quadrotor.motor_lag.rotor_speed_terms`); crazyflow's
+Crazyflie with ``model_mismatch = "crazyflow"`` (:mod:`refgov.quadrotor.crazyflow_rotors`: its
+rotor law's residual against ``tau_m``, a constant on the lag channels; no design of it exists yet).
 
 This module is long because the tilt design's fixed point couples the speed, sampling and motor-lag
 bounds, each assumed and checked against what the others imply, before the sets are built.
