@@ -27,7 +27,7 @@ spinning down), ``T_c - T = s (c - w)`` with the secant ``s = k1 + k2 (c + w)``,
     r  = T' - (T_c - T) / tau = (lam - 1 / tau) (T_c - T) - lam k2 (c - w)^2.
 
 - **the asymmetry**: ``lam`` is affine in ``c + w``, so over speeds in ``[w_lo, w_hi]`` (the
-  thrusts the design keeps, ``[F, T_max - thrust_margin]``) it lies between its values at ``c + w =
+  thrusts the design keeps, ``[F, T_max]``) it lies between its values at ``c + w =
   2 w_lo`` and ``2 w_hi`` on each branch, exactly (:func:`lag_rates`). Spinning up ``T_c - T > 0``,
   down ``< 0``: with ``|T_c - T| <= G`` the term lies in ``[min(0, (lam_up_lo - 1/tau) G), max(0,
   (lam_up_hi - 1/tau) G)]`` up and ``[min(0, -(lam_dn_hi - 1/tau) G), max(0, (1/tau - lam_dn_lo)
