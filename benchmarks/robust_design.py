@@ -16,6 +16,7 @@ import math
 import time
 from unittest import mock
 
+from refgov.base.threads import one_blas_thread
 from refgov.quadrotor import robust as robust_mod
 from refgov.quadrotor.design import compute_envelope_design
 from refgov.quadrotor.parameters import QuadrotorParameters
@@ -39,12 +40,16 @@ def main() -> None:
         ("tilt loop, wind [2, 2] + mismatch, 25 deg", base,
          DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
                          rate_max_deg_s=75.0, speed_max_mps=3.0)),
+        ("the same, the loop sampled at 1 kHz", base,
+         DisturbanceSpec(wind_max=(2.0, 2.0), model_mismatch="nonlinear", inner_loop="tilt",
+                         rate_max_deg_s=75.0, speed_max_mps=3.0, inner_rate_hz=1000.0)),
     ]
     print(f"{'design':42s} {'seconds':>8s} {'Z1 rows':>8s} {'Z rows':>7s} {'nominal s':>10s} "
           f"{'nominal Z rows':>15s} {'ratio':>6s}")
     for name, params, spec in cases:
-        (z1, z, _, _, info), secs = timed(lambda: compute_robust_design(params, spec))
-        nominal, nsecs = timed(lambda: compute_envelope_design(params, "full"))
+        with one_blas_thread():  # as refgov.quadrotor.design.design_envelope computes them
+            (z1, z, _, _, info), secs = timed(lambda: compute_robust_design(params, spec))
+            nominal, nsecs = timed(lambda: compute_envelope_design(params, "full"))
         print(f"{name:42s} {secs:8.2f} {z1.polyhedron.n_rows:8d} {z.polyhedron.n_rows:7d} "
               f"{nsecs:10.2f} {nominal.Z.rows:15d} {secs / nsecs:5.1f}x")
     # The tube's baseline: box rows as tightened constraints.
