@@ -30,10 +30,15 @@ tau - A R^T v - B Omega``, ``n = R e3``, ``K = R D R^T``) follow that model.
   angular accelerations (invertible for ``|theta|, |phi| < 90 deg``), the same as
   :mod:`refgov.quadrotor.tilt_loop`'s. Then ``tau = J Omega' + Omega x J Omega + A R^T v + B
   Omega``.
-- The yaw holds the Euler yaw, ``psi'' = -k_psi psi - k_r psi'`` (``psi' = (q sin(phi) + r
-  cos(phi)) / cos(theta)`` differentiated once more gives ``r'``), so that the body's pitch and
-  roll are the thrust axis's at zero yaw, the angles the design's rows bound; ``r'`` is held
-  within :data:`YAW_ACCEL_MAX` (the yaw torque is the rotors' thrust too).
+- The yaw (``yaw = "hold"``, the default) holds the Euler yaw, ``psi'' = -k_psi psi - k_r psi'``
+  (``psi' = (q sin(phi) + r cos(phi)) / cos(theta)`` differentiated once more gives ``r'``), so
+  that the body's pitch and roll are the thrust axis's at zero yaw, the angles the design's rows
+  bound; ``r'`` is held within :data:`YAW_ACCEL_MAX` (the yaw torque is the rotors' thrust too).
+  With ``yaw = "rate"`` it is the tilt loop's linear law on the body rate, ``r' = -k_psi psi -
+  k_r r`` (:data:`refgov.quadrotor.tilt_loop.TILT_YAW_GAINS`, no clip): the yaw the Euler
+  kinematics let through is then bounded by the loop's L1 gains
+  (:func:`refgov.quadrotor.mismatch.yaw_altitude_bounds`), which the rigid-body robust design
+  needs (:mod:`refgov.quadrotor.mismatch_3d`; the clip of ``"hold"`` has no such bound).
 
 So ``theta, q, phi, p, z, v_z, w, w'`` obey the model's rows exactly (to the integrator), the
 first-order division by ``1 + w`` of docs/design-3d.md section 6 made exact. **What is not
@@ -71,7 +76,7 @@ import numpy as np
 from refgov.base.errors import ConfigError
 from refgov.quadrotor.design_3d import N3, plant_closed_loop_3d, vertical_loop_gains
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.tilt_loop import rotation_zyx, tilt_coordinates
+from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS, rotation_zyx, tilt_coordinates
 
 __all__ = [
     "InnerLoop3D",
@@ -79,6 +84,7 @@ __all__ = [
     "TILT_CEILING",
     "YAW_ACCEL_MAX",
     "YAW_GAINS_3D",
+    "YAW_LAWS",
     "chain_acceleration",
     "chain_state",
     "native_from_chain",
@@ -102,6 +108,8 @@ YAW_GAINS_3D: tuple[float, float] = (16.0, 8.0)
 #: rotor imbalance on the default vehicle: holding the Euler yaw through a violent attitude
 #: change would otherwise take the rotors' thrust).
 YAW_ACCEL_MAX: float = 2.0
+#: The yaw laws (module docstring): hold the Euler yaw (clipped), or the tilt loop's rate law.
+YAW_LAWS: tuple[str, ...] = ("hold", "rate")
 #: Positions in the native state ``[x, y, z, v_x, v_y, v_z, phi, theta, psi, p, q, r]``.
 _Z, _VX, _VY, _VZ, _PHI, _THETA, _PSI, _P, _Q, _R = 2, 3, 4, 5, 6, 7, 8, 9, 10, 11
 
@@ -234,23 +242,31 @@ class InnerLoop3D:
     Parameters
     ----------
     params : QuadrotorParameters
-    k_psi, k_r : float
-        Yaw-loop gains on the Euler yaw, 1/s^2 and 1/s (default :data:`YAW_GAINS_3D`).
+    k_psi, k_r : float, optional
+        Yaw-loop gains, 1/s^2 and 1/s (default :data:`YAW_GAINS_3D` for ``"hold"``,
+        :data:`refgov.quadrotor.tilt_loop.TILT_YAW_GAINS` for ``"rate"``).
+    yaw : {"hold", "rate"}
+        The yaw law (module docstring).
 
     Raises
     ------
     ConfigError
         For a vehicle with a motor lag (``tau_m``): the 3-D design has no lag states, and a
-        lagged torque breaks the exact chain.
+        lagged torque breaks the exact chain; an unknown ``yaw``.
     """
 
-    def __init__(self, params: QuadrotorParameters, k_psi: float = YAW_GAINS_3D[0],
-                 k_r: float = YAW_GAINS_3D[1]) -> None:
+    def __init__(self, params: QuadrotorParameters, k_psi: float | None = None,
+                 k_r: float | None = None, yaw: str = "hold") -> None:
         if params.tau_m is not None:
             raise ConfigError("The 3-D inner loop has no motor-lag states: fly the 3-D design on a "
                               "vehicle without tau_m (the lagged design is planar).")
+        if yaw not in YAW_LAWS:
+            raise ConfigError(f"the 3-D inner loop's yaw law must be one of {', '.join(YAW_LAWS)}, got {yaw!r}")
         self.params = params
-        self.k_psi, self.k_r = float(k_psi), float(k_r)
+        self.yaw = yaw
+        gains = YAW_GAINS_3D if yaw == "hold" else TILT_YAW_GAINS
+        self.k_psi = float(gains[0] if k_psi is None else k_psi)
+        self.k_r = float(gains[1] if k_r is None else k_r)
         self._F, self._G = plant_closed_loop_3d(params)
         self._J = np.array([params.J_xx, params.J_yy, params.J_zz])
         self._vertical = vertical_loop_gains(params)
@@ -279,10 +295,12 @@ class InnerLoop3D:
                            -(u_lat + w_ddot * t[1] + 2.0 * wd * t_dot[1]) / one])
         t_ddot = _tilt_wall(t, t_dot, t_ddot)
         q_dot, p_dot = np.linalg.solve(G, n_z * t_ddot - c0)
-        # psi'' = row . Omega' + free; row[0] = 0, so r' follows from q'
-        row, free, psi_dot = _yaw_acceleration(X)
-        want = -self.k_psi * float(X[_PSI]) - self.k_r * psi_dot - free - row[1] * q_dot
-        r_dot = min(max(want / row[2], -YAW_ACCEL_MAX), YAW_ACCEL_MAX)
+        if self.yaw == "rate":  # the tilt loop's law on the body rate (no clip)
+            r_dot = -self.k_psi * float(X[_PSI]) - self.k_r * float(X[_R])
+        else:  # psi'' = row . Omega' + free; row[0] = 0, so r' follows from q'
+            row, free, psi_dot = _yaw_acceleration(X)
+            want = -self.k_psi * float(X[_PSI]) - self.k_r * psi_dot - free - row[1] * q_dot
+            r_dot = min(max(want / row[2], -YAW_ACCEL_MAX), YAW_ACCEL_MAX)
         R = rotation_zyx(float(X[_PHI]), float(X[_THETA]), float(X[_PSI]))
         tau = self._J * np.array([p_dot, q_dot, r_dot]) + _gyroscopic(p, X) + _body_drag_torque(p, X, R)
         v_w = np.asarray(X[[_VX, _VY, _VZ]], dtype=float)

@@ -89,6 +89,7 @@ from refgov.core.sets import (
     region_box_constraints,
     robust_lifted_admissible_set,
     robust_maximal_admissible_set,
+    sampled_disturbance,
 )
 from refgov.quadrotor import robust
 from refgov.quadrotor.design_3d import (
@@ -127,18 +128,25 @@ ROUGH_3D: tuple[int, ...] = (0, 4)
 _W = 9
 
 
-def check_spec_3d(spec: DisturbanceSpec) -> None:
-    """What the robust 3-D design covers: horizontal wind on the 3-D design model.
+def check_spec_3d(spec: DisturbanceSpec, params: QuadrotorParameters | None = None) -> None:
+    """What the robust 3-D designs cover: horizontal wind on the 3-D design model, or with
+    ``model_mismatch = "nonlinear"`` on the rigid body under the 3-D inner loop
+    (:func:`refgov.quadrotor.robust_rigid_3d.check_rigid_spec_3d`, for ``params`` when given).
 
     Raises
     ------
     ConfigError
-        A model mismatch, another inner loop or a sampled one (the planar rigid-body designs).
+        RotorPy's mismatch, a sampled inner loop, or what the rigid-body design refuses.
     """
+    if spec.model_mismatch == "nonlinear":
+        from refgov.quadrotor.robust_rigid_3d import check_rigid_spec_3d
+
+        check_rigid_spec_3d(params if params is not None else QuadrotorParameters(), spec)
+        return
     if spec.model_mismatch != "none" or spec.inner_loop != "paper" or spec.inner_rate_hz is not None:
         raise ConfigError("The robust 3-D design covers horizontal wind on the 3-D design model "
-                          "(model_mismatch = \"none\"), not the rigid body's mismatch "
-                          f"({spec.describe()}).")
+                          "(model_mismatch = \"none\") and the rigid body under the 3-D inner loop "
+                          f"(model_mismatch = \"nonlinear\"), not {spec.describe()}.")
 
 
 def wind_bounds_3d(params: QuadrotorParameters, wind_max: tuple[float, float]) -> robust.DisturbanceBounds:
@@ -168,15 +176,25 @@ def intra_sample_map_3d(params: QuadrotorParameters, tau: float) -> np.ndarray:
     return expm(design_flow_3d(params) * float(tau))
 
 
-def reach_3d(params: QuadrotorParameters, bounds: robust.DisturbanceBounds, tau: float) -> Zonotope:
-    """The wind's reach over ``tau`` in 3-D design coordinates: the planar reach, 0 on the
-    vertical channel (``{0}`` for ``tau = 0`` or no wind)."""
+def reach_3d(params: QuadrotorParameters, bounds: robust.DisturbanceBounds, tau: float,
+             vertical: float = 0.0) -> Zonotope:
+    """The wind's reach over ``tau`` in 3-D design coordinates: the planar reach, and on the
+    vertical channel the reach of ``|d_z| <= vertical`` on ``v_z'`` through the vertical loop
+    (0 by default: the design model has no vertical disturbance; the rigid body's,
+    :mod:`refgov.quadrotor.mismatch_3d`, does). ``{0}`` for ``tau = 0`` or none."""
     planar = robust._reach(params, bounds, tau)
-    if planar is None:
+    blocks = [] if planar is None else [np.vstack([planar.generators,
+                                                   np.zeros((N3 - 8, planar.generators.shape[1]))])]
+    if vertical > 0.0 and tau > 0.0:
+        idx = list(Z_VERT)
+        A_v = design_flow_3d(params)[np.ix_(idx, idx)]
+        Zv = sampled_disturbance(A_v, np.eye(3), np.array([float(vertical), 0.0, 0.0]), float(tau))
+        G = np.zeros((N3, Zv.generators.shape[1]))
+        G[idx] = Zv.generators
+        blocks.append(G)
+    if not blocks:
         return Zonotope(np.zeros(N3), np.zeros((N3, 0)))
-    G = np.zeros((N3, planar.generators.shape[1]))
-    G[:8] = planar.generators
-    return Zonotope(np.zeros(N3), G)
+    return Zonotope(np.zeros(N3), np.hstack(blocks))
 
 
 def linear_rows_3d(params: QuadrotorParameters, rate_max: float, floor: str = "linear",
@@ -255,15 +273,21 @@ def tilt_tangent_3d(params: QuadrotorParameters) -> float:
 
 
 def derivative_bounds_3d(params: QuadrotorParameters, bounds: robust.DisturbanceBounds,
-                         region: Any, step: float) -> Intersample3D:
+                         region: Any, step: float, vertical: float = 0.0,
+                         extremes: Any = None) -> Intersample3D:
     """:class:`Intersample3D` from the flow of ``region`` (a polyhedron holding ``O`` at the
-    samples, e.g. ``R``) over one period plus the wind's reach over ``Ts``."""
+    samples, e.g. ``R``) over one period plus the reach over ``Ts``; ``vertical``: a bound on
+    ``v_z'``'s disturbance (:func:`reach_3d`), which may jump, so ``v_z`` then gets no curvature
+    (no row has a ``v_z`` term); ``extremes``: the flow's LPs if already solved."""
     F = design_flow_3d(params)
-    extremes = robust.tube_extremes(params, region, flow=F)
+    if extremes is None:
+        extremes = robust.tube_extremes(params, region, flow=F)
     dbar = np.zeros(N3)
     dbar[[0, 1, 2]], dbar[[4, 5, 6]] = bounds.lon, bounds.lat
-    values, rates, curv = robust.state_tube_bounds(F, reach_3d(params, bounds, params.Ts), dbar,
-                                                   np.zeros(N3), extremes, list(SMOOTH_3D))
+    dbar[Z_VERT[0]] = float(vertical)
+    smooth = [j for j in SMOOTH_3D if not (vertical > 0.0 and j == Z_VERT[0])]
+    values, rates, curv = robust.state_tube_bounds(F, reach_3d(params, bounds, params.Ts, vertical), dbar,
+                                                   np.zeros(N3), extremes, smooth)
     return Intersample3D(params, values, rates, curv, step)
 
 
@@ -290,21 +314,50 @@ def compute_robust_design_3d(
     refgov.base.errors.DisturbanceTooLargeError
         No robust set for this wind (the message names the largest wind that would pass).
     """
-    from refgov.quadrotor.design_3d_sets import Design3D, _admissible
+    if spec.model_mismatch == "nonlinear":
+        from refgov.quadrotor.robust_rigid_3d import compute_rigid_design_3d
 
+        return compute_rigid_design_3d(params, spec, lifting, progress, floor)
     check_spec_3d(spec)
     if floor != "linear":
         raise ConfigError(f"the robust 3-D design takes the linear thrust floor, got floor = {floor!r}")
     lifting = choose(Lifting, lifting, "lifting").value
     say = progress or (lambda _msg: None)
     start = time.perf_counter()
+    bounds = wind_bounds_3d(params, spec.wind_max)
+    H1, h1 = linear_rows_3d(params, spec.rate_max, floor)
+    n_angle = h1.size - 8 - 4  # the cones; then per rotor floor, ceiling; then the rates
+    return robust_sets_3d(params, spec, lifting, say, floor, H1, h1, n_angle, bounds, start=start)
+
+
+def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: str, say: Callable[[str], None],
+                   floor: str, H1: np.ndarray, h1: np.ndarray, first_thrust: int,
+                   bounds: robust.DisturbanceBounds, vertical: float = 0.0, eta: np.ndarray | None = None,
+                   margins_info: dict[str, Any] | None = None, start: float | None = None) -> Any:
+    """The robust 3-D sets of rows ``H1 z <= h1`` (``R``'s; the 8 linear thrust rows, floor and
+    ceiling per rotor, at ``first_thrust``) under ``bounds`` (and ``vertical`` on ``v_z'``,
+    :func:`reach_3d`), each rotor's thrust band tightened by ``eta`` (N, shape (4,): an output
+    disturbance of the thrusts, :mod:`refgov.quadrotor.mismatch_3d`) on top of the margins
+    between the instants (module docstring). The steps of :func:`compute_robust_design_3d`.
+
+    Returns
+    -------
+    refgov.quadrotor.design_3d_sets.Design3D
+
+    Raises
+    ------
+    refgov.base.errors.DisturbanceTooLargeError
+        No robust set.
+    """
+    from refgov.quadrotor.design_3d_sets import Design3D, _admissible
+
+    start = time.perf_counter() if start is None else start
     Ts, M = params.Ts, spec.intersample_points
     h_step = Ts / M
     A = design_system_3d(params)
     E = np.eye(N3)
-    bounds = wind_bounds_3d(params, spec.wind_max)
-    H1, h1 = linear_rows_3d(params, spec.rate_max, floor)
-    W = reach_3d(params, bounds, Ts)
+    eta = np.zeros(4) if eta is None else np.asarray(eta, dtype=float)
+    W = reach_3d(params, bounds, Ts, vertical)
 
     say("robust O_inf,Z1 (3-D)")
     with robust._in_terms_of(spec):
@@ -314,25 +367,28 @@ def compute_robust_design_3d(
     lo, hi = region.coordinate_bounds()
 
     say("margins between samples (3-D)")
-    between = derivative_bounds_3d(params, bounds, region, h_step)
+    between = derivative_bounds_3d(params, bounds, region, h_step, vertical)
     mu_T = between.thrust
     T_lo, T_hi = design_thrust_bounds(params)
-    band = thrust_band_polynomials(params, floor, band=(T_lo + mu_T, T_hi - mu_T))
+    band = thrust_band_polynomials(params, floor, band=(T_lo + mu_T + eta, T_hi - mu_T - eta))
     if lifting == "full":
         basis = monomial_basis(N3, 2)
     else:
         basis = minimal_basis(A, np.vstack([np.eye(N3, dtype=int),
                                             band.exponents[band.exponents.sum(axis=1) > 0]]))
-    n_angle = h1.size - 8 - 4  # the cones; then per rotor floor, ceiling; then the rates
+    n_angle = first_thrust
     margins = np.array([between.row_margin(c) for c in H1])
     for i in range(4):  # the ceiling's linear part, which the quadratic leans on: tightened band
         margins[n_angle + 2 * i + 1] = max(margins[n_angle + 2 * i + 1], mu_T[i])
+        if eta[i] > 0.0:  # the thrusts' output disturbance, on both linear rows
+            margins[n_angle + 2 * i] += eta[i]
+            margins[n_angle + 2 * i + 1] += eta[i]
     thrust_rows = [n_angle + k for k in range(8)]
     constraints: list[QuadraticConstraint] = []
     instants = [j * h_step for j in range(M)] + [Ts]  # the last: the left limit, thrust only
     for j, tau in enumerate(instants):
         Mt = None if j == 0 else intra_sample_map_3d(params, tau)
-        F = None if j == 0 else reach_3d(params, bounds, tau)
+        F = None if j == 0 else reach_3d(params, bounds, tau, vertical)
         label = "Ts-" if j == M else f"{j}/{M}"
         for k, con in enumerate(quadratic_constraints(band.coefficients, band.exponents, -np.inf, 0.0,
                                                       output_map=Mt, extra=F)):
@@ -355,6 +411,7 @@ def compute_robust_design_3d(
                  "rate_rad_s": float(np.max(margins[-4:])),
                  "linear_thrust_N": float(np.max(margins[n_angle:n_angle + 8])),
                  "speeds_mps": [float(between.values[0]), float(between.values[4])],
+                 **(margins_info or {}),
                  "seconds": time.perf_counter() - start},
         worst_margin_Z1=float(set_z1.worst_margin), worst_margin_Z=float(set_z.worst_margin))
     Z1 = _admissible("Z1", set_z1, A, np.eye(N3, dtype=int), params, seconds_z1)
