@@ -234,7 +234,7 @@ def run_scenario(
         check_design_3d(name, flown_wind, disturbance, design)
         if governed and getattr(design, "Z", None) is not None and design.Z.reference_index != (3, 7, 11):
             design = None  # a planar design given: the 3-D reference needs the 3-D one
-    build = (lambda w: plant_3d(params, w, plant)) if three_d else (
+    build = (lambda w: plant_3d(params, w, plant, disturbance, design)) if three_d else (
         lambda w: make_plant(plant, params, wind=w, **options))
     # Checks that the plant can be built (RotorPy there) and can fly the reference, before flying.
     require_altitude(build(None), trajectory)

@@ -12,7 +12,7 @@ from refgov.base.errors import ConfigError
 from refgov.quadrotor.parameters import QuadrotorParameters
 from refgov.quadrotor.robust import DisturbanceSpec
 
-__all__ = ["check_design_3d", "flies_3d", "plant_3d", "rigid_body_3d"]
+__all__ = ["check_design_3d", "flies_3d", "plant_3d", "rigid_body_3d", "rigid_spec_3d"]
 
 
 def flies_3d(spatial: bool, plant: str, params: QuadrotorParameters, governor: str, wind: Any,
@@ -41,8 +41,19 @@ def check_design_3d(governor: str, wind: Any, disturbance: Any, design: Any) -> 
     if disturbance is not None and governor != "none":
         from refgov.quadrotor.robust_3d import check_spec_3d
 
-        spec = disturbance if isinstance(disturbance, DisturbanceSpec) else DisturbanceSpec.from_mapping(disturbance)
-        check_spec_3d(spec)  # the nominal spec (no wind, no mismatch) passes too
+        check_spec_3d(_as_spec(disturbance))  # the nominal spec (no wind, no mismatch) passes too
+
+
+def _as_spec(disturbance: Any) -> DisturbanceSpec:
+    return disturbance if isinstance(disturbance, DisturbanceSpec) else DisturbanceSpec.from_mapping(disturbance)
+
+
+def rigid_spec_3d(disturbance: Any, design: Any = None) -> DisturbanceSpec | None:
+    """The spec of the rigid-body robust 3-D design (``model_mismatch = "nonlinear"``) a flight
+    asks for, by its design or its ``[disturbance]`` table; None for any other."""
+    robust = getattr(design, "robust", None)
+    spec = robust.spec if robust is not None else (None if disturbance is None else _as_spec(disturbance))
+    return spec if spec is not None and spec.model_mismatch == "nonlinear" else None
 
 
 def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: Any,
@@ -51,18 +62,27 @@ def rigid_body_3d(plant: str, params: QuadrotorParameters, governor: str, wind: 
     (:class:`refgov.flight.plants.nonlinear_3d.NonlinearPlant3D`,
     :class:`refgov.flight.plants.rotorpy_3d.RotorPyPlant3D`): on the nonlinear and rotorpy
     plants, with the paper's governor or none, in still air, nominal, without the vehicle's
-    motor lag (what the 3-D design covers). Otherwise the planar design governs the horizontal
+    motor lag (what the 3-D design covers); or on the nonlinear plant in any horizontal wind with
+    the rigid-body robust 3-D design (``model_mismatch = "nonlinear"``,
+    :mod:`refgov.quadrotor.robust_rigid_3d`). Otherwise the planar design governs the horizontal
     part and the altitude is followed ungoverned (docs/three-dimensions.md)."""
+    if plant == "nonlinear" and governor in ("rg", "none") and params.tau_m is None \
+            and rigid_spec_3d(disturbance, design) is not None:
+        return True
     return (plant in ("nonlinear", "rotorpy") and governor in ("rg", "none") and wind is None
             and disturbance is None and getattr(design, "robust", None) is None and params.tau_m is None)
 
 
-def plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "design") -> Any:
-    """The 3-D design plant, or the rigid body of ``plant`` under the 3-D inner loop."""
+def plant_3d(params: QuadrotorParameters, wind: Any, plant: str = "design", disturbance: Any = None,
+             design: Any = None) -> Any:
+    """The 3-D design plant, or the rigid body of ``plant`` under the 3-D inner loop (with the
+    yaw law of the rigid-body robust design when the flight's spec is ``model_mismatch =
+    "nonlinear"``, :func:`rigid_spec_3d`)."""
     if plant == "nonlinear":
         from refgov.flight.plants.nonlinear_3d import NonlinearPlant3D
 
-        return NonlinearPlant3D(params, wind=wind)
+        rigid = rigid_spec_3d(disturbance, design) is not None
+        return NonlinearPlant3D(params, wind=wind, yaw="rate" if rigid else "hold")
     if plant == "rotorpy":
         from refgov.flight.plants.rotorpy_3d import RotorPyPlant3D
 

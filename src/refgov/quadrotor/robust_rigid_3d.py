@@ -79,11 +79,14 @@ class Envelope3D:
         ``|w'|``, 1/s.
     speed_max : float or None
         ``|v_x|, |v_y|``, m/s (None: no rows).
+
+    The defaults are the largest of the measured table (docs/design-3d.md section 8) for which a
+    design exists with ``rate_max_deg_s = 45``.
     """
 
-    w_max: float = 0.3
-    w_rate_max: float = 3.0
-    speed_max: float | None = None
+    w_max: float = 0.1
+    w_rate_max: float = 0.5
+    speed_max: float | None = 2.0
 
     def __post_init__(self) -> None:
         for name in ("w_max", "w_rate_max", "speed_max"):
@@ -271,7 +274,7 @@ def compute_rigid_design_3d(params: QuadrotorParameters, spec: DisturbanceSpec, 
     if floor != "linear":
         raise ConfigError(f"the robust 3-D design takes the linear thrust floor, got floor = {floor!r}")
     lifting = choose(Lifting, lifting, "lifting").value
-    env = envelope or Envelope3D(speed_max=spec.speed_max_mps)
+    env = envelope or (Envelope3D() if spec.speed_max_mps is None else Envelope3D(speed_max=spec.speed_max_mps))
     say = progress or (lambda _msg: None)
     start = time.perf_counter()
     terms = rigid_terms_3d(params, spec, env, say)

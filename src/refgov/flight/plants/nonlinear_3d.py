@@ -14,8 +14,10 @@ What the plant reports to the judge is the rigid body's: the commanded rotor thr
 (:attr:`FlightRecord.angles`), at the samples and between them (``intersample_excess`` on the
 integrator's dense output). The chain coordinates are never read as angles.
 
-Still air, the inner loop continuous, no motor lag (refused in one line): the 3-D design covers
-none of them.
+The inner loop continuous, no motor lag (refused in one line). Still air with the default yaw law
+(``yaw = "hold"``); with ``yaw = "rate"`` (the rigid-body robust design's loop,
+:mod:`refgov.quadrotor.robust_rigid_3d`) a horizontal wind as well: the body's drag acts on the
+air-relative velocity, and the loop, which does not know the wind, flies on what it measures.
 
 Native state (14,): the rigid body's ``[x, y, z, v_x, v_y, v_z, phi, theta, psi, p, q, r]``,
 then ``w, w'``.
@@ -30,7 +32,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from refgov.base.errors import ConfigError, RefgovError
-from refgov.flight.plants.base import FlightRecord
+from refgov.flight.plants.base import FlightRecord, wind_fields
 from refgov.flight.plants.design_3d import layout_3d
 from refgov.flight.plants.nonlinear import NonlinearPlant
 from refgov.quadrotor.design_3d import N3
@@ -52,8 +54,10 @@ class NonlinearPlant3D:
         Tolerances of :func:`scipy.integrate.solve_ivp` (dense output).
     method : str
         Its integrator.
-    wind : None
-        Refused when given (the 3-D design is for still air).
+    wind : refgov.flight.wind.Wind, optional
+        Horizontal wind (only with ``yaw = "rate"``; refused otherwise).
+    yaw : {"hold", "rate"}
+        The inner loop's yaw law (:class:`~refgov.quadrotor.inner_loop_3d.InnerLoop3D`).
 
     Attributes
     ----------
@@ -76,13 +80,13 @@ class NonlinearPlant3D:
     name = "nonlinear"
 
     def __init__(self, params: QuadrotorParameters, *, rtol: float = 1e-8, atol: float = 1e-10,
-                 method: str = "RK45", wind: Any = None) -> None:
-        if wind is not None:
-            raise ConfigError("The 3-D design's inner loop flies in still air: wind on the 3-D "
-                              "design is not modelled (drop --wind, or fly a planar reference).")
+                 method: str = "RK45", wind: Any = None, yaw: str = "hold") -> None:
+        if wind is not None and yaw != "rate":
+            raise ConfigError("The 3-D design's inner loop flies in still air: wind on the rigid body "
+                              "needs the robust 3-D design ([disturbance] model_mismatch = \"nonlinear\").")
         self.params = params
-        self.wind = None
-        self.inner = InnerLoop3D(params)
+        self.wind = wind
+        self.inner = InnerLoop3D(params, yaw=yaw)
         self.layout = layout_3d(params)
         self.body = NonlinearPlant(params)  # its rhs: the rigid body
         self.rtol, self.atol, self.method = float(rtol), float(atol), str(method)
@@ -97,10 +101,17 @@ class NonlinearPlant3D:
         """Commanded rotor thrusts ``M_eff^-1 W`` (Eq. 32) at native state ``Y`` (14,), before the clip, N."""
         return self._Minv @ self.inner.wrench(Y[:12], Y[12:], v)
 
-    def rhs(self, Y: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """``dY/dt`` (14,): the rigid body under the clipped rotor commands, and ``(w', w'')``."""
+    def rhs(self, Y: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """``dY/dt`` (14,) at time ``t`` (s, the wind's): the rigid body under the clipped rotor
+        commands, and ``(w', w'')``."""
         T = np.clip(self.rotor_commands(Y, v), 0.0, self.params.T_max)
-        return np.concatenate([self.body.rhs(Y[:12], T), self.inner.zeta_rate(Y[:12], Y[12:], v)])
+        return np.concatenate([self.body.rhs(Y[:12], T, self._wind_at(t)), self.inner.zeta_rate(Y[:12], Y[12:], v)])
+
+    def _wind_at(self, t: float) -> tuple[float, float]:
+        if self.wind is None:
+            return (0.0, 0.0)
+        w = self.wind.velocity(t)
+        return (float(w[0]), float(w[1]))
 
     # ------------------------------------------------------------------ Plant protocol
     @property
@@ -123,7 +134,8 @@ class NonlinearPlant3D:
         """Fly ``Ts`` s with ``v`` (3,) held; return the measured design state (12,)."""
         v = np.array(v, dtype=float)
         Y0 = self._Y.copy()
-        sol = solve_ivp(lambda t, Y: self.rhs(Y, v), (0.0, Ts), Y0, method=self.method, rtol=self.rtol,
+        start = self._t
+        sol = solve_ivp(lambda t, Y: self.rhs(Y, v, start + t), (0.0, Ts), Y0, method=self.method, rtol=self.rtol,
                         atol=self.atol, dense_output=True)
         if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
             reason = sol.message if not sol.success else "the state is not finite"
@@ -169,4 +181,4 @@ class NonlinearPlant3D:
 
         return FlightRecord(thrusts=T, applied=np.clip(T, 0.0, params.T_max), native_states=native,
                             intersample=intersample, intersample_excess=intersample_excess,
-                            angles=native[:, [7, 6]].copy())
+                            angles=native[:, [7, 6]].copy(), **wind_fields(self.wind, len(self._intervals), params.Ts))

@@ -204,7 +204,7 @@ def fly(flight: Flight, design: EnvelopeDesign | None) -> Any:
     if flight.dimension == 3:  # the 3-D design's plant (wind as drag on the air-relative
         # velocity), or the rigid body under its inner loop (still air): as refgov simulate
         result = simulate(params, trajectory, s0, flight.duration_s, policy, scenario=name,
-                          plant=plant_3d(params, wind, flight.plant))
+                          plant=plant_3d(params, wind, flight.plant, flight.design.disturbance_mapping(), design))
     elif compiled and flight.plant == "design":
         result = fast.fly_design(params, trajectory, s0, flight.duration_s, policy, wind=wind,
                                  scenario=name, flat=flat)
