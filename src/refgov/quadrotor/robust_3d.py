@@ -69,15 +69,16 @@ envelope (rotor band, pitch, roll, tilt, chain rates) holds at every instant in 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
 
-from refgov.base.errors import ConfigError
+from refgov.base.errors import ConfigError, DisturbanceTooLargeError
 from refgov.base.options import Lifting, choose
 from refgov.core.lifting import minimal_basis
 from refgov.core.monomials import monomial_basis, monomial_bounds
@@ -330,15 +331,28 @@ def compute_robust_design_3d(
     return robust_sets_3d(params, spec, lifting, say, floor, H1, h1, n_angle, bounds, start=start)
 
 
+@contextlib.contextmanager
+def _explained(spec: DisturbanceSpec, hint: str) -> Iterator[None]:
+    """Re-raise a :class:`DisturbanceTooLargeError` with ``hint``."""
+    try:
+        yield
+    except DisturbanceTooLargeError as exc:
+        raise DisturbanceTooLargeError(f"no robust design exists for {spec.describe()}: {exc}; {hint}",
+                                       exc.largest_scale) from None
+
+
 def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: str, say: Callable[[str], None],
                    floor: str, H1: np.ndarray, h1: np.ndarray, first_thrust: int,
                    bounds: robust.DisturbanceBounds, vertical: float = 0.0, eta: np.ndarray | None = None,
-                   margins_info: dict[str, Any] | None = None, start: float | None = None) -> Any:
+                   margins_info: dict[str, Any] | None = None, start: float | None = None,
+                   hint: str | None = None) -> Any:
     """The robust 3-D sets of rows ``H1 z <= h1`` (``R``'s; the 8 linear thrust rows, floor and
     ceiling per rotor, at ``first_thrust``) under ``bounds`` (and ``vertical`` on ``v_z'``,
     :func:`reach_3d`), each rotor's thrust band tightened by ``eta`` (N, shape (4,): an output
     disturbance of the thrusts, :mod:`refgov.quadrotor.mismatch_3d`) on top of the margins
     between the instants (module docstring). The steps of :func:`compute_robust_design_3d`.
+    ``hint``: what a :class:`~refgov.base.errors.DisturbanceTooLargeError` tells the user to
+    change (default: the planar design's, :func:`refgov.quadrotor.robust._in_terms_of`).
 
     Returns
     -------
@@ -359,8 +373,11 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
     eta = np.zeros(4) if eta is None else np.asarray(eta, dtype=float)
     W = reach_3d(params, bounds, Ts, vertical)
 
+    def explained() -> Any:
+        return robust._in_terms_of(spec) if hint is None else _explained(spec, hint)
+
     say("robust O_inf,Z1 (3-D)")
-    with robust._in_terms_of(spec):
+    with explained():
         set_z1 = robust_maximal_admissible_set(A, H1, h1, E, W)
     seconds_z1 = time.perf_counter() - start
     region = set_z1.polyhedron
@@ -401,7 +418,7 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
 
     say("robust O_inf,Z (3-D)")
     start_z = time.perf_counter()
-    with robust._in_terms_of(spec):
+    with explained():
         set_z = robust_lifted_admissible_set(A, basis, constraints, E, W, region,
                                              region_rows=region_box_constraints(region, basis))
     box_lo, box_hi = monomial_bounds(basis, lo, hi)

@@ -287,4 +287,14 @@ def compute_rigid_design_3d(params: QuadrotorParameters, spec: DisturbanceSpec, 
         "region": dataclasses.asdict(terms["region"]), "rounds": terms["rounds"]}}
     return robust_sets_3d(params, spec, lifting, say, floor, terms["H1"], terms["h1"], terms["first_thrust"],
                           terms["bounds"], vertical=terms["vertical"], eta=terms["eta"], margins_info=info,
-                          start=start)
+                          start=start, hint=_hint(terms))
+
+
+def _hint(terms: dict[str, Any]) -> str:
+    """What to change when no set exists: the largest term of the thrust bound, by name."""
+    mb = terms["mismatch"]
+    i = int(np.argmax(terms["eta"]))
+    return (f"the rigid body's thrust residual is up to {terms['eta'][i]:.3g} N per rotor (torques "
+            f"{mb.torque[i]:.3g} N, with the yaw loop's {mb.yaw_accel:.3g} rad/s^2; collective drag "
+            f"{mb.collective:.3g} N), growing with rate_max_deg_s, the wind and the vertical rows: lower "
+            "them (measured: rate_max_deg_s = 45 in still air passes, docs/design-3d.md)")
