@@ -17,7 +17,8 @@ from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.inner_loop_3d import InnerLoop3D, chain_acceleration, chain_state
 from refgov.quadrotor.mismatch_3d import Region3D, heading_rows_3d, mismatch_bounds_3d, rigid_residuals_3d
 from refgov.quadrotor.parameters import QuadrotorParameters
-from refgov.quadrotor.robust_rigid_3d import Envelope3D, check_rigid_spec_3d, rigid_terms_3d
+from refgov.quadrotor.design_3d import design_state_3d, rotor_thrusts_3d, thrust_split, virtual_acceleration
+from refgov.quadrotor.robust_rigid_3d import Envelope3D, check_rigid_spec_3d, rigid_terms_3d, vertex_splits
 from refgov.quadrotor.tilt_loop import rotation_zyx, tilt_coordinates
 
 P = QuadrotorParameters()
@@ -42,7 +43,7 @@ def _sample(rng: np.random.Generator, count: int, psi: float, r: float, rate: fl
         v = rng.uniform(-1.5, 1.5, 3)
         w = rng.uniform(-wind, wind, 2)
         vel, thrust, model = rigid_residuals_3d(P, inner, X, zeta, v, w)
-        out.append((X, zeta, vel, thrust, model, chain_state(X, zeta)))
+        out.append((X, zeta, vel, thrust, model, chain_state(X, zeta), v))
     return out
 
 
@@ -83,6 +84,23 @@ def test_sampled_residuals_inside_the_bounds(sampled) -> None:  # noqa: ANN001
     # Not vacuous: the residuals are of the bounds' order (within a factor 30).
     assert np.all(np.abs(vel).max(axis=0)[:2] >= b.velocity[:2] / 30.0)
     assert np.all(np.abs(thrust).max(axis=0) >= b.eta / 30.0)
+
+
+def test_vertex_rows_hold_the_thrusts(sampled) -> None:  # noqa: ANN001
+    """The thrust rows at the vertices of the torque gains (alpha, beta), tightened by eta_rest,
+    hold every sampled thrust: max over the vertices of the split's thrust, plus eta_rest, is at
+    least the body's, and the min minus eta_rest at most (robust_rigid_3d.vertex_splits)."""
+    samples, _, b = sampled
+    splits = vertex_splits(P, b)
+    w = thrust_split(P)[0]
+    for _, _, _, thrust, _, s, v in samples[:200]:
+        z = design_state_3d(s, v)
+        body = thrust + rotor_thrusts_3d(P, z)  # the rotor commands
+        collective = P.m * np.linalg.norm(virtual_acceleration(P, z))
+        at = np.array([collective * w + S @ z for S in splits])  # (4 vertices, 4 rotors)
+        assert np.all(body <= at.max(axis=0) + b.eta_rest + ATOL)
+        assert np.all(body >= at.min(axis=0) - b.eta_rest - ATOL)
+    assert np.all(b.eta_rest < b.eta)  # the gains carry part of it
 
 
 def test_dropped_terms_fail(sampled) -> None:  # noqa: ANN001

@@ -427,7 +427,8 @@ def collective_spread(params: QuadrotorParameters) -> float:
 
 
 def thrust_band_polynomials(params: QuadrotorParameters, floor: str = "linear",
-                            band: tuple[Any, Any] | None = None) -> Polynomial:
+                            band: tuple[Any, Any] | None = None,
+                            split: tuple[np.ndarray, np.ndarray] | None = None) -> Polynomial:
     """The quadratic parts of rows 5 and 4, each ``q(z) <= 0``: the ceilings
     ``(w_i m)^2 |mu|^2 - (T_hi - s_i(z))^2`` of the four rotors, then, with ``floor="exact"``,
     the floors ``(T_lo - s_i(z))^2 - (w_i m)^2 |mu|^2``.
@@ -440,6 +441,9 @@ def thrust_band_polynomials(params: QuadrotorParameters, floor: str = "linear",
         Per-rotor bounds ``T_lo``, ``T_hi`` (scalars or shape (4,), N) in place of the design band
         (:func:`refgov.quadrotor.thrust.design_thrust_bounds`), e.g. one tightened between samples
         (:mod:`refgov.quadrotor.robust_3d`).
+    split : (w, S), optional
+        The thrusts' split ``T_i = w_i m |mu| + S_i . z`` in place of :func:`thrust_split`'s
+        (another torque share, :mod:`refgov.quadrotor.robust_rigid_3d`).
 
     Returns
     -------
@@ -452,7 +456,7 @@ def thrust_band_polynomials(params: QuadrotorParameters, floor: str = "linear",
         An unknown ``floor``, or torques not linear in ``z`` (:func:`thrust_split`).
     """
     floors = range(4) if _floor(floor) == "exact" else range(0)
-    w, S = thrust_split(params)
+    w, S = thrust_split(params) if split is None else split
     lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (4,))
               for b in (design_thrust_bounds(params) if band is None else band))
     g = params.g

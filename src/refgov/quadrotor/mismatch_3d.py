@@ -36,7 +36,12 @@ w) / n_z``, :func:`refgov.quadrotor.design_3d.thrust_split`), ``M^-1`` the mixer
   yaw loop's L1 gain from its kinematic input ``u_1`` if smaller.
 
 Per rotor the sum is enclosed as one interval per cell (the collective's and the torques'
-shares keep their signs within a cell), ``eta_i`` its magnitude.
+shares keep their signs within a cell), ``eta_i`` its magnitude. Its part linear in ``(u_lon,
+u_lat)`` is ``alpha_i u_lon + beta_i u_lat``, with ``alpha_i``, ``beta_i`` in intervals over the
+cells: the sets write the thrust rows at the four vertices of that box (a row is affine in
+``(alpha, beta)``, so the vertices' rows imply it for every point of the box, the method of
+:mod:`refgov.quadrotor.tilt_mismatch`), and tighten them by the rest, ``eta_rest_i``. The model's
+torques are themselves ``J u``, so the vertices scale the rows' torque share, which the sets see.
 
 **The region** (:class:`Region3D`; what the sets keep at every instant, the exit argument of
 :mod:`refgov.quadrotor.robust`): Euler ``|theta|, |phi| <= angle`` for every yaw within
@@ -145,6 +150,13 @@ class Bounds3D:
     torque : ndarray, shape (4,)
         Per rotor, the pitch and roll torques' and the yaw torque's share of ``eta`` alone, N
         (the collective's share is ``eta - torque`` at most).
+    alpha, beta : ndarray, shape (4, 2)
+        Per rotor, the interval of the thrust residual's coefficient of ``u_lon`` and of
+        ``u_lat`` (N s^2/rad): ``J_yy (i11 a - 1)``, ``J_xx i21 a`` and their ``u_lat``
+        counterparts through ``M^-1`` (module docstring), over all cells.
+    eta_rest : ndarray, shape (4,)
+        Per rotor, ``sup |T_i - T_i,model - alpha_i u_lon - beta_i u_lat|``, N: the residual
+        beyond those gains (the rows of the vertices ``(alpha, beta)`` carry the rest).
     """
 
     region: MismatchRegion
@@ -153,6 +165,9 @@ class Bounds3D:
     yaw_accel: float
     eta: np.ndarray
     torque: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    eta_rest: np.ndarray
 
 
 def mismatch_bounds_3d(params: QuadrotorParameters, region: Region3D, pieces: int = PIECES_3D,
@@ -226,10 +241,14 @@ def mismatch_bounds_3d(params: QuadrotorParameters, region: Region3D, pieces: in
     rest_y = k.fy - a * (wdd * ty + 2.0 * (wd * tdy))
     u_lon, u_lat = S(float(region.u[0]) * widen), S(float(region.u[1]) * widen)
     i11, i12, i21, i22 = k.inverse
-    dq = (i11 * a - 1.0) * u_lon - (i12 * a) * u_lat + i11 * rest_x + i12 * rest_y
-    dp = (i21 * a) * u_lon - (i22 * a + 1.0) * u_lat + i21 * rest_x + i22 * rest_y
-    dtau1 = p.J_xx * dp + (k.q * k.r) * (p.J_zz - p.J_yy)
-    dtau2 = p.J_yy * dq + (k.r * k.p) * (p.J_xx - p.J_zz)
+    dq_u, dq_v = i11 * a - 1.0, -(i12 * a)  # q' - u_lon's coefficients of u_lon, u_lat
+    dp_u, dp_v = i21 * a, -(i22 * a + 1.0)
+    dq_rest, dp_rest = i11 * rest_x + i12 * rest_y, i21 * rest_x + i22 * rest_y
+    dq = dq_u * u_lon + dq_v * u_lat + dq_rest
+    dp = dp_u * u_lon + dp_v * u_lat + dp_rest
+    gyro1, gyro2 = (k.q * k.r) * (p.J_zz - p.J_yy), (k.r * k.p) * (p.J_xx - p.J_zz)
+    dtau1 = p.J_xx * dp + gyro1
+    dtau2 = p.J_yy * dq + gyro2
     # |r'| two ways, the smaller taken: from the yaw and rate bounds, and by the loop's L1 gain
     # from the kinematic input u_1 (psi' = r + u_1, as refgov.quadrotor.tilt_mismatch.tilt_bounds).
     kappa = max(1.0 / math.cos(angle) - 1.0, 1.0 - math.cos(angle))
@@ -237,15 +256,23 @@ def mismatch_bounds_3d(params: QuadrotorParameters, region: Region3D, pieces: in
     yaw_accel = min(gains.k_psi * cells.psi + gains.k_r * cells.r, _yaw_accel_gain(gains) * u1)
     tau3 = yaw_torque_bound(p, yaw_accel, omega)
     Minv = np.linalg.inv(mixing_matrix(p))
-    eta = np.zeros(4)
-    torque = np.zeros(4)
+    eta, torque, rest = np.zeros(4), np.zeros(4), np.zeros(4)
+    alpha, beta = np.zeros((4, 2)), np.zeros((4, 2))
     for i in range(4):
         pitch_roll = Minv[i, 1] * dtau1 + Minv[i, 2] * dtau2
         share = abs(Minv[i, 3]) * tau3
         eta[i] = float(np.max((Minv[i, 0] * collective + pitch_roll).magnitude())) + share
         torque[i] = float(np.max(pitch_roll.magnitude())) + share
+        a_i = Minv[i, 1] * p.J_xx * dp_u + Minv[i, 2] * p.J_yy * dq_u
+        b_i = Minv[i, 1] * p.J_xx * dp_v + Minv[i, 2] * p.J_yy * dq_v
+        alpha[i] = a_i.hull()
+        beta[i] = b_i.hull()
+        beyond = (Minv[i, 0] * collective + Minv[i, 1] * (p.J_xx * dp_rest + gyro1)
+                  + Minv[i, 2] * (p.J_yy * dq_rest + gyro2))
+        rest[i] = float(np.max(beyond.magnitude())) + share
     velocity = np.array([float(np.max(x.magnitude())) for x in (vel_x, vel_y, vel_z)])
-    return Bounds3D(cells, velocity, float(np.max(collective.magnitude())), float(yaw_accel), eta, torque)
+    return Bounds3D(cells, velocity, float(np.max(collective.magnitude())), float(yaw_accel), eta, torque,
+                    alpha, beta, rest)
 
 
 def heading_rows_3d(radius: float, psi_bar: float) -> tuple[np.ndarray, np.ndarray]:

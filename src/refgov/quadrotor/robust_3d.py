@@ -225,13 +225,20 @@ class Intersample3D:
     def __init__(self, params: QuadrotorParameters, values: np.ndarray, rates: np.ndarray,
                  curvature: np.ndarray, step: float) -> None:
         self.values, self.rates, self.curvature, self.step = values, rates, curvature, float(step)
+        self._params = params
+        self.thrust = self.thrust_margins(thrust_split(params)[1])
+
+    def thrust_margins(self, S: np.ndarray) -> np.ndarray:
+        """``mu_T,i`` of the thrusts ``T_i = w_i m |mu| + S_i . z`` (4,), N: the design's
+        :func:`~refgov.quadrotor.design_3d.thrust_split`, or another torque share ``S`` (4, 12)."""
+        params, values, rates, curvature = self._params, self.values, self.rates, self.curvature
         g, h = params.g, self.step
         ang = [1, 5, _W]
         mu_rate = g * math.sqrt(float(np.sum(rates[ang] ** 2)))  # |mu'|
         mu_curv = g * math.sqrt(float(np.sum(curvature[ang] ** 2)))  # |mu''|
         mu_h_rate = g * math.sqrt(float(rates[1] ** 2 + rates[5] ** 2))  # |mu_h'|
         tilt = math.atan(tilt_tangent_3d(params))
-        w, S = thrust_split(params)
+        w = thrust_split(params)[0]
         thrust = []
         for i in range(4):
             vertical = S[i].copy()
@@ -247,7 +254,7 @@ class Intersample3D:
                 options.append(self.row_margin(S[i]) + collective * (
                     mu_curv + mu_rate ** 2 / (g * floor)) * h * h / 8.0)
             thrust.append(min(options))
-        self.thrust = np.array(thrust)
+        return np.array(thrust)
 
     def _smooth(self, c: np.ndarray) -> float:
         s = list(SMOOTH_3D)
@@ -331,6 +338,21 @@ def compute_robust_design_3d(
     return robust_sets_3d(params, spec, lifting, say, floor, H1, h1, n_angle, bounds, start=start)
 
 
+def _stacked(polys: list[Any]) -> Any:
+    """The outputs of several polynomials over ``z`` as one (their exponents merged)."""
+    from refgov.core.polynomials import Polynomial
+
+    exps = np.unique(np.vstack([p.exponents for p in polys]), axis=0)
+    index = {tuple(e): k for k, e in enumerate(exps)}
+    rows = []
+    for p in polys:
+        C = np.zeros((p.coefficients.shape[0], exps.shape[0]))
+        for k, e in enumerate(p.exponents):
+            C[:, index[tuple(e)]] += p.coefficients[:, k]
+        rows.append(C)
+    return Polynomial(np.vstack(rows), exps)
+
+
 @contextlib.contextmanager
 def _explained(spec: DisturbanceSpec, hint: str) -> Iterator[None]:
     """Re-raise a :class:`DisturbanceTooLargeError` with ``hint``."""
@@ -345,7 +367,7 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
                    floor: str, H1: np.ndarray, h1: np.ndarray, first_thrust: int,
                    bounds: robust.DisturbanceBounds, vertical: float = 0.0, eta: np.ndarray | None = None,
                    margins_info: dict[str, Any] | None = None, start: float | None = None,
-                   hint: str | None = None) -> Any:
+                   hint: str | None = None, splits: list[np.ndarray] | None = None) -> Any:
     """The robust 3-D sets of rows ``H1 z <= h1`` (``R``'s; the 8 linear thrust rows, floor and
     ceiling per rotor, at ``first_thrust``) under ``bounds`` (and ``vertical`` on ``v_z'``,
     :func:`reach_3d`), each rotor's thrust band tightened by ``eta`` (N, shape (4,): an output
@@ -353,6 +375,10 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
     between the instants (module docstring). The steps of :func:`compute_robust_design_3d`.
     ``hint``: what a :class:`~refgov.base.errors.DisturbanceTooLargeError` tells the user to
     change (default: the planar design's, :func:`refgov.quadrotor.robust._in_terms_of`).
+    ``splits``: torque shares ``S`` (each (4, 12)) whose thrusts ``w_i m |mu| + S_i . z`` must
+    all keep the band tightened by ``eta`` (the vertices of an interval of torque gains,
+    :mod:`refgov.quadrotor.robust_rigid_3d`); then the design's own thrust rows keep only their
+    margins between the instants, and each split adds its quadratic and linear thrust rows.
 
     Returns
     -------
@@ -372,6 +398,7 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
     E = np.eye(N3)
     eta = np.zeros(4) if eta is None else np.asarray(eta, dtype=float)
     W = reach_3d(params, bounds, Ts, vertical)
+    extra_rows: list[tuple[np.ndarray, float, float]] = []  # (row, bound, margin): the splits' linear rows
 
     def explained() -> Any:
         return robust._in_terms_of(spec) if hint is None else _explained(spec, hint)
@@ -387,7 +414,23 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
     between = derivative_bounds_3d(params, bounds, region, h_step, vertical)
     mu_T = between.thrust
     T_lo, T_hi = design_thrust_bounds(params)
-    band = thrust_band_polynomials(params, floor, band=(T_lo + mu_T + eta, T_hi - mu_T - eta))
+    w_share = thrust_split(params)[0]
+    mg = params.m * params.g
+    vertex_eta = splits is not None
+    bands = []  # (polynomial, linear rows, their margins) per split
+    for S in ([thrust_split(params)[1]] if splits is None else splits):
+        mu_S = between.thrust_margins(S)
+        bands.append(thrust_band_polynomials(params, floor, band=(T_lo + mu_S + eta, T_hi - mu_S - eta),
+                                             split=(w_share, S)))
+        if vertex_eta:
+            for i in range(4):  # the floor's and the ceiling's linear parts, as linear_constraint_rows_3d
+                collective = np.zeros(N3)
+                collective[_W] = w_share[i] * mg
+                extra_rows.append((-(S[i] + collective), w_share[i] * mg - T_lo,
+                                   between.row_margin(S[i] + collective) + eta[i]))
+                extra_rows.append((S[i] + collective, T_hi - w_share[i] * mg,
+                                   max(between.row_margin(S[i] + collective), mu_S[i]) + eta[i]))
+    band = bands[0] if len(bands) == 1 else _stacked(bands)
     if lifting == "full":
         basis = monomial_basis(N3, 2)
     else:
@@ -397,7 +440,7 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
     margins = np.array([between.row_margin(c) for c in H1])
     for i in range(4):  # the ceiling's linear part, which the quadratic leans on: tightened band
         margins[n_angle + 2 * i + 1] = max(margins[n_angle + 2 * i + 1], mu_T[i])
-        if eta[i] > 0.0:  # the thrusts' output disturbance, on both linear rows
+        if eta[i] > 0.0 and not vertex_eta:  # the thrusts' output disturbance, on both linear rows
             margins[n_angle + 2 * i] += eta[i]
             margins[n_angle + 2 * i + 1] += eta[i]
     thrust_rows = [n_angle + k for k in range(8)]
@@ -415,6 +458,9 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
             constraints.append(QuadraticConstraint(-h1[r], H1[r].copy(), np.zeros((N3, N3)), output_map=Mt,
                                                    extra=F, margin=float(margins[r]),
                                                    name=f"linear row {r} @ {label}"))
+        for k, (row, b, mu) in enumerate(extra_rows):
+            constraints.append(QuadraticConstraint(-b, row.copy(), np.zeros((N3, N3)), output_map=Mt,
+                                                   extra=F, margin=float(mu), name=f"split thrust row {k} @ {label}"))
 
     say("robust O_inf,Z (3-D)")
     start_z = time.perf_counter()

@@ -20,6 +20,11 @@ on every rotor thrust (``eta_i``, tightening its band). The rigid body flies
   (1 + w)``, the chain's ``2 w' t'``), and the 3-D sets alone let ``w'`` reach about 124 1/s;
 - optionally ``|v_x|, |v_y| <= speed_max`` (the drag residual grows with the speed).
 
+**The thrust rows of** ``O``: the design's own (with their margins between the instants), and
+per rotor the linear and quadratic rows of ``T_i = w_i m |mu| + S_i . z + alpha_i u_lon + beta_i
+u_lat`` at the four vertices of the ``(alpha, beta)`` box (:func:`vertex_splits`), tightened by
+the margins and ``eta_rest`` (:mod:`refgov.quadrotor.mismatch_3d`).
+
 **The fixed point.** The residual bounds need the speeds, ``|u|`` and ``|w''|`` at every instant,
 which come from the tube of the *nominal* ``R`` (it holds every robust ``R``) under the disturbance,
 which holds the residuals. Assume velocity residuals, take the tube's bounds
@@ -48,7 +53,8 @@ from refgov.base.options import Lifting, choose
 from refgov.core.reproducible import bound_up
 from refgov.core.sets import Zonotope, robust_maximal_admissible_set
 from refgov.quadrotor import robust
-from refgov.quadrotor.design_3d import N3, Z_VERT, design_system_3d, linear_constraint_rows_3d
+from refgov.quadrotor.control import wrench_polynomial
+from refgov.quadrotor.design_3d import N3, Z_VERT, design_system_3d, linear_constraint_rows_3d, thrust_split
 from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.mismatch_3d import Region3D, heading_rows_3d, mismatch_bounds_3d, yaw_gains_3d
 from refgov.quadrotor.mismatch import MismatchRegion, yaw_altitude_bounds
@@ -59,7 +65,7 @@ from refgov.quadrotor.robust_3d import (
 from refgov.quadrotor.thrust import design_angle_bounds, design_tilt_bound
 
 __all__ = ["Envelope3D", "check_rigid_spec_3d", "compute_rigid_design_3d", "rigid_rows_3d",
-           "rigid_terms_3d"]
+           "rigid_terms_3d", "vertex_splits"]
 
 #: Rounds of the fixed point.
 ROUNDS = 16
@@ -238,14 +244,43 @@ def rigid_terms_3d(params: QuadrotorParameters, spec: DisturbanceSpec, env: Enve
                             "eta_N": _up(mb.eta).tolist(), "torque_N": mb.torque.tolist(),
                             "collective_N": mb.collective, "psi_bar_rad": psi_bar}}
     eta = _up(mb.eta)
+    sources["mismatch"]["eta_rest_N"] = _up(mb.eta_rest).tolist()
+    sources["mismatch"]["alpha"] = mb.alpha.tolist()
+    sources["mismatch"]["beta"] = mb.beta.tolist()
     bounds = dataclasses.replace(bounds, eta_up=float(np.max(eta)), eta_down=float(np.max(eta)), sources=sources)
     return {"H1": H1, "h1": h1, "first_thrust": first, "psi_bar": psi_bar, "bounds": bounds,
-            "vertical": float(assumed[2]), "eta": eta, "mismatch": mb, "region": region, "rounds": rounds}
+            "vertical": float(assumed[2]), "eta": eta, "eta_rest": _up(mb.eta_rest),
+            "splits": vertex_splits(params, mb), "mismatch": mb, "region": region, "rounds": rounds}
+
+
+def vertex_splits(params: QuadrotorParameters, mb: Any) -> list[np.ndarray]:
+    """The thrusts' torque shares at the four vertices of the ``(alpha, beta)`` box
+    (:class:`refgov.quadrotor.mismatch_3d.Bounds3D`): ``S_i + alpha_i u_lon(z) + beta_i
+    u_lat(z)``, with ``u_lon = tau_2 / J_yy`` and ``u_lat = tau_1 / J_xx`` the model's torque
+    laws over ``z`` (Eqs. 19, 29). Each (4, 12); the rows of all four imply the row at every
+    point of the box (it is affine in ``(alpha, beta)``).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    mb : Bounds3D
+
+    Returns
+    -------
+    list of ndarray
+    """
+    C = wrench_polynomial(params).coefficients
+    u_lon = np.zeros(N3)
+    u_lat = np.zeros(N3)
+    u_lon[:8], u_lat[:8] = C[2, 1:9] / params.J_yy, C[1, 1:9] / params.J_xx
+    S = thrust_split(params)[1]
+    return [S + np.outer(mb.alpha[:, a], u_lon) + np.outer(mb.beta[:, b], u_lat)
+            for a in (0, 1) for b in (0, 1)]
 
 
 def compute_rigid_design_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: str | Lifting = "minimal",
                             progress: Callable[[str], None] | None = None, floor: str = "linear",
-                            envelope: Envelope3D | None = None) -> Any:
+                            envelope: Envelope3D | None = None, vertices: bool = True) -> Any:
     """The robust 3-D sets for the rigid body under the 3-D inner loop (module docstring).
 
     Parameters
@@ -258,6 +293,10 @@ def compute_rigid_design_3d(params: QuadrotorParameters, spec: DisturbanceSpec, 
     floor : {"linear"}
     envelope : Envelope3D, optional
         The vertical (and speed) rows; default :class:`Envelope3D` (with ``spec.speed_max_mps``).
+    vertices : bool, default True
+        Write the thrust rows at the vertices of the torque gains ``(alpha, beta)``, tightened
+        by ``eta_rest`` (:mod:`refgov.quadrotor.mismatch_3d`); False: the design's own thrust
+        rows tightened by the whole ``eta`` (simpler, more conservative).
 
     Returns
     -------
@@ -282,12 +321,14 @@ def compute_rigid_design_3d(params: QuadrotorParameters, spec: DisturbanceSpec, 
     info = {"rigid_body": {
         "yaw_law": "rate", "psi_bar_rad": terms["psi_bar"], "r_bar_rad_s": float(mb.region.r),
         "body_rate_rad_s": float(mb.region.rate), "velocity_residual_mps2": terms["bounds"].sources["mismatch"]["velocity_mps2"],
-        "eta_N": terms["eta"].tolist(), "torque_share_N": mb.torque.tolist(), "collective_N": mb.collective,
+        "eta_N": terms["eta"].tolist(), "eta_rest_N": terms["eta_rest"].tolist(), "vertices": bool(vertices),
+        "torque_share_N": mb.torque.tolist(), "collective_N": mb.collective,
         "w_max": env.w_max, "w_rate_max": env.w_rate_max, "speed_max_mps": env.speed_max,
         "region": dataclasses.asdict(terms["region"]), "rounds": terms["rounds"]}}
     return robust_sets_3d(params, spec, lifting, say, floor, terms["H1"], terms["h1"], terms["first_thrust"],
-                          terms["bounds"], vertical=terms["vertical"], eta=terms["eta"], margins_info=info,
-                          start=start, hint=_hint(terms))
+                          terms["bounds"], vertical=terms["vertical"],
+                          eta=terms["eta_rest"] if vertices else terms["eta"], margins_info=info,
+                          start=start, hint=_hint(terms), splits=terms["splits"] if vertices else None)
 
 
 def _hint(terms: dict[str, Any]) -> str:
