@@ -74,6 +74,9 @@ DESIGN_SOURCES: tuple[str, ...] = (
     "quadrotor/design_3d.py",
     "quadrotor/design_3d_sets.py",
     "quadrotor/robust_3d.py",
+    "quadrotor/mismatch_3d.py",
+    "quadrotor/robust_rigid_3d.py",
+    "quadrotor/inner_loop_3d.py",
     "quadrotor/linear_design.py",
 )
 
