@@ -50,8 +50,10 @@ exact** is the horizontal translation: ``v_x' = g theta - d_x v_x + delta_x`` wi
 part times the tilt (second order in the tilt times the speed; 0 without drag). The collective
 differs from the model's ``m |mu|`` by ``m (K v)_z / n_z`` (the vertical drag the model leaves
 out), and the torques are those that turn the thrust axis (about ``J u / (1 + w)`` to first
-order), not the model's ``J u`` (docs/design-3d.md section 5). None is bounded here: flown, they
-are what the violations on the rigid body measure.
+order), not the model's ``J u`` (docs/design-3d.md section 5). They are bounded, for the
+``yaw = "rate"`` law, by :mod:`refgov.quadrotor.mismatch_3d`, and the rigid-body robust design
+(:mod:`refgov.quadrotor.robust_rigid_3d`) takes them as its disturbance; with the nominal design
+they are what the violations on the rigid body measure.
 
 **Why the drag stays in the translation.** Chain coordinates that carry it (``theta = (1 + w)
 t_x + delta_x / g``) make every row exact, the translation too, but move the mismatch into the
