@@ -252,8 +252,13 @@ def test_a_wind_too_large_is_typed_with_the_largest_scale() -> None:
 
 
 def test_a_mismatch_and_the_exact_floor_are_refused_for_the_robust_3d_design() -> None:
+    # RotorPy's mismatch is not covered; the rigid body's ("nonlinear") is the rigid-body 3-D
+    # design (tests/quadrotor/test_mismatch_3d.py), which refuses a sampled inner loop.
     with pytest.raises(ConfigError, match="horizontal wind"):
-        compute_design_3d(P, disturbance=DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="nonlinear"))
+        compute_design_3d(P, disturbance=DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="rotorpy"))
+    with pytest.raises(ConfigError, match="continuous 3-D inner loop"):
+        compute_design_3d(P, disturbance=DisturbanceSpec(model_mismatch="nonlinear", inner_loop="tilt",
+                                                         inner_rate_hz=1000.0))
     with pytest.raises(ConfigError, match="linear thrust floor"):
         compute_design_3d(P, disturbance=SPEC, floor="exact")
 
@@ -324,7 +329,7 @@ def test_simulate_refuses_a_mismatch_on_the_3d_design_in_one_line(tmp_path: Path
                                                                    capsys: pytest.CaptureFixture[str]) -> None:
     config = tmp_path / "c.toml"
     config.write_text(HELIX_TOML.replace("intersample_points = 1\n",
-                                         "intersample_points = 1\nmodel_mismatch = \"nonlinear\"\n"),
+                                         "intersample_points = 1\nmodel_mismatch = \"rotorpy\"\n"),
                       encoding="utf-8")
     out = tmp_path / "out"
     assert main(["simulate", "custom", "--config", str(config), "--lifting", "minimal", "--out", str(out)]) == 2
