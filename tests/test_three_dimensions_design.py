@@ -194,8 +194,10 @@ def test_a_campaign_flies_3d_cases_on_the_3d_design(design, cache_dir: Path) -> 
                      sort_keys=True, separators=(",", ":"))
     assert design_key(SMALL, "full", None) == hashlib.sha256(old.encode()).hexdigest()[:20]
     assert design_key(SMALL, "full", None, 3) != design_key(SMALL, "full", None)
-    with pytest.raises(ConfigError, match="not the rigid body's mismatch"):  # the robust 3-D design's
-        build_design(SMALL, "minimal", {"wind_max": [1.0, 1.0], "model_mismatch": "nonlinear"},
+    # the robust 3-D designs' refusal: RotorPy's mismatch (the rigid body's is the rigid-body
+    # 3-D design, tests/quadrotor/test_mismatch_3d.py)
+    with pytest.raises(ConfigError, match="horizontal wind on the 3-D design model"):
+        build_design(SMALL, "minimal", {"wind_max": [1.0, 1.0], "model_mismatch": "rotorpy"},
                      cache=False, dimension=3)
 
 

@@ -148,10 +148,14 @@ def test_what_the_3d_design_does_not_cover_flies_planar_or_is_an_error_row() -> 
     # a robust table: the design plant's robust 3-D design; the rigid body's planar robust one
     robust = flights(designs=[ROBUST])
     assert {(f.plant, f.design_flown) for f in robust} == {("design", "3-D robust"), ("nonlinear", "planar")}
-    # the rigid body's mismatch: the 3-D design takes none, so the design plant's flights are
-    # error rows (no design built for them), the rigid body's fly the planar robust design
+    # the rigid body's mismatch: the rigid-body robust 3-D design, one design for both plants
     mismatch = flights(designs=[{**ROBUST, "model_mismatch": "nonlinear"}])
-    for f in mismatch:
+    assert all(f.dimension == 3 and f.refusal is None for f in mismatch)
+    assert len({f.design_key for f in mismatch}) == 1 and {f.design_flown for f in mismatch} == {"3-D robust"}
+    # RotorPy's mismatch: the 3-D designs take none, so the design plant's flights are error
+    # rows (no design built for them), the rigid body's fly the planar robust design
+    rotorpy = flights(designs=[{**ROBUST, "model_mismatch": "rotorpy"}])
+    for f in rotorpy:
         if f.plant == "design":
             assert f.dimension == 3 and f.design_key is None and "model_mismatch" in f.refusal
             row = flight_row(f, None)
