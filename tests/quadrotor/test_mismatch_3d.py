@@ -180,6 +180,9 @@ def test_rigid_terms_fixed_point_is_consistent() -> None:
     np.testing.assert_array_less(mb.eta - 1e-15, terms["eta"])
     H, h = terms["H1"], terms["h1"]
     assert np.all(H @ np.zeros(12) <= h)  # hover is inside the region
+    disc = H[terms["rate_rows"]]  # the rate disc: unit rows over (q, p) alone
+    np.testing.assert_allclose(np.hypot(disc[:, 2], disc[:, 6]), 1.0, rtol=1e-12, atol=0.0)
+    assert not np.any(np.delete(disc, [2, 6], axis=1))
 
 
 @pytest.mark.parametrize("change, match", [

@@ -367,7 +367,8 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
                    floor: str, H1: np.ndarray, h1: np.ndarray, first_thrust: int,
                    bounds: robust.DisturbanceBounds, vertical: float = 0.0, eta: np.ndarray | None = None,
                    margins_info: dict[str, Any] | None = None, start: float | None = None,
-                   hint: str | None = None, splits: list[np.ndarray] | None = None) -> Any:
+                   hint: str | None = None, splits: list[np.ndarray] | None = None,
+                   rate_rows: list[int] | None = None) -> Any:
     """The robust 3-D sets of rows ``H1 z <= h1`` (``R``'s; the 8 linear thrust rows, floor and
     ceiling per rotor, at ``first_thrust``) under ``bounds`` (and ``vertical`` on ``v_z'``,
     :func:`reach_3d`), each rotor's thrust band tightened by ``eta`` (N, shape (4,): an output
@@ -379,6 +380,7 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
     all keep the band tightened by ``eta`` (the vertices of an interval of torque gains,
     :mod:`refgov.quadrotor.robust_rigid_3d`); then the design's own thrust rows keep only their
     margins between the instants, and each split adds its quadratic and linear thrust rows.
+    ``rate_rows``: the rows reported as the rate rows' margin (default: the last four).
 
     Returns
     -------
@@ -471,7 +473,7 @@ def robust_sets_3d(params: QuadrotorParameters, spec: DisturbanceSpec, lifting: 
     info = robust.RobustInfo(
         spec=spec, bounds=bounds,
         margins={"thrust_N": float(np.max(mu_T)), "angle_rad": float(np.max(margins[:n_angle])),
-                 "rate_rad_s": float(np.max(margins[-4:])),
+                 "rate_rad_s": float(np.max(margins[-4:] if rate_rows is None else margins[rate_rows])),
                  "linear_thrust_N": float(np.max(margins[n_angle:n_angle + 8])),
                  "speeds_mps": [float(between.values[0]), float(between.values[4])],
                  **(margins_info or {}),

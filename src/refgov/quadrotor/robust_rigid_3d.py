@@ -249,6 +249,7 @@ def rigid_terms_3d(params: QuadrotorParameters, spec: DisturbanceSpec, env: Enve
     sources["mismatch"]["beta"] = mb.beta.tolist()
     bounds = dataclasses.replace(bounds, eta_up=float(np.max(eta)), eta_down=float(np.max(eta)), sources=sources)
     return {"H1": H1, "h1": h1, "first_thrust": first, "psi_bar": psi_bar, "bounds": bounds,
+            "rate_rows": list(range(first + 8, first + 8 + DISC_SIDES)),
             "vertical": float(assumed[2]), "eta": eta, "eta_rest": _up(mb.eta_rest),
             "splits": vertex_splits(params, mb), "mismatch": mb, "region": region, "rounds": rounds}
 
@@ -328,7 +329,8 @@ def compute_rigid_design_3d(params: QuadrotorParameters, spec: DisturbanceSpec, 
     return robust_sets_3d(params, spec, lifting, say, floor, terms["H1"], terms["h1"], terms["first_thrust"],
                           terms["bounds"], vertical=terms["vertical"],
                           eta=terms["eta_rest"] if vertices else terms["eta"], margins_info=info,
-                          start=start, hint=_hint(terms), splits=terms["splits"] if vertices else None)
+                          start=start, hint=_hint(terms), splits=terms["splits"] if vertices else None,
+                          rate_rows=terms["rate_rows"])
 
 
 def _hint(terms: dict[str, Any]) -> str:
