@@ -207,3 +207,15 @@ def test_command_line_refuses_in_one_line(tmp_path, capsys) -> None:  # noqa: AN
     assert code == 2
     assert len(err.splitlines()) == 1 and "continuous 3-D inner loop" in err
     assert not out.exists()
+
+
+def test_the_rigid_body_flies_the_rigid_design_when_the_table_asks() -> None:
+    from refgov.jobs.three_d import flies_3d, plant_3d
+
+    table = {"model_mismatch": "nonlinear", "rate_max_deg_s": 45}
+    assert flies_3d(True, "nonlinear", P, "rg", None, table)
+    assert flies_3d(True, "nonlinear", P, "rg", "steps:1", table)  # in wind too
+    assert not flies_3d(True, "nonlinear", P, "rg", "steps:1", None)  # the nominal one: still air only
+    assert not flies_3d(False, "nonlinear", P, "rg", None, table)  # a planar reference: planar design
+    assert plant_3d(P, None, "nonlinear", table).inner.yaw == "rate"
+    assert plant_3d(P, None, "nonlinear", None).inner.yaw == "hold"
