@@ -340,5 +340,5 @@ def _hint(terms: dict[str, Any]) -> str:
     return (f"the rigid body's thrust residual is up to {terms['eta'][i]:.3g} N per rotor (torques "
             f"{mb.torque[i]:.3g} N, with the yaw loop's {mb.yaw_accel:.3g} rad/s^2; collective drag "
             f"{mb.collective:.3g} N), growing with rate_max_deg_s, the wind and the vertical rows: lower "
-            "them (measured at 25 deg with the default rows: rate_max_deg_s = 75 passes in still air, "
-            "60 in 1 m/s, 45 not in 2 m/s; docs/design-3d.md section 8)")
+            "them (measured at 25 deg with the default rows: rate_max_deg_s = 90 passes in still air "
+            "and 60 in 1 m/s, 105 and 2 m/s do not; docs/design-3d.md section 8)")
