@@ -23,6 +23,7 @@ import numpy as np
 from refgov.base import constants
 from refgov.base.errors import CacheError, ConfigError
 from refgov.base.options import Backend, KappaMethod, Lifting, choose
+from refgov.base.threads import one_blas_thread
 from refgov.core.governors import PolynomialReferenceGovernor
 from refgov.core.lifting import lifted_dynamics, minimal_basis
 from refgov.core.monomials import MonomialBasis, box_constraint_rows, monomial_basis
@@ -326,7 +327,8 @@ def design_envelope_3d(
                 return cached
         except CacheError:
             pass  # corrupt or stale: recompute and overwrite
-    result = compute_design_3d(params, lifting, progress, floor, disturbance)
+    with one_blas_thread():  # small matrices: a second BLAS thread only waits (base.threads)
+        result = compute_design_3d(params, lifting, progress, floor, disturbance)
     if path is not None:
         write_entry(path, key, _arrays(result))
     return result
