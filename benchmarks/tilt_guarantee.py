@@ -2,7 +2,10 @@
 
 Run: ``python benchmarks/tilt_guarantee.py [--flights 2000] [--duration 20] [--seed 23]
 [--workers 2] [--price] [--wind 2] [--inner-rate-hz HZ] [--plant compiled|rotorpy|nonlinear]
-[--tau-m S [--lag-design]]``.
+[--tau-m S [--lag-design]] [--angle-deg D] [--rate-deg-s R] [--gain-scale A]``.
+
+``--gain-scale A`` designs for, and flies, the velocity loop of Eq. (18) with its poles times
+``A`` (``k3 A``, ``k2 A^2``, ``k1 A^3``; ``examples/sampled-loop-gentle.toml`` is ``A = 0.7``).
 
 ``--inner-rate-hz`` designs for, and flies, the tilt loop sampled at that rate (commands held
 between its samples); ``--wind`` the bound ``wind_max = [W, W]`` (default 2), which the winds
@@ -78,13 +81,16 @@ def _design():  # noqa: ANN202 - EnvelopeDesign, once per worker (from $REFGOV_C
 
 
 ANGLE_DEG = None
+GAIN_SCALE = 1.0
 
 
 def _design_params() -> QuadrotorParameters:
     """The vehicle the design is for: with ``--lag-design``, the flown one (its ``tau_m``); with
     ``--angle-deg``, its pitch and roll limits."""
     limits = {} if ANGLE_DEG is None else {"theta_max": math.radians(ANGLE_DEG), "phi_max": math.radians(ANGLE_DEG)}
-    return QuadrotorParameters(tau_m=TAU_M, **limits) if LAG_DESIGN else QuadrotorParameters(**limits)
+    a = GAIN_SCALE  # the velocity loop's poles (Eq. 18) times a: k3 a, k2 a^2, k1 a^3
+    gains = {} if a == 1.0 else {"k1": 467.0 * a**3, "k2": 196.0 * a**2, "k3": 24.0 * a}
+    return QuadrotorParameters(tau_m=TAU_M, **limits, **gains) if LAG_DESIGN else QuadrotorParameters(**limits, **gains)
 
 
 def fly_one(case, index: int, seed: int, duration: float) -> dict:  # noqa: ANN001 - a campaign Case
@@ -181,14 +187,19 @@ def main() -> None:
     ap.add_argument("--lag-design", action="store_true")
     ap.add_argument("--angle-deg", type=float, default=None, help="pitch and roll limits (default 25)")
     ap.add_argument("--rate-deg-s", type=float, default=None, help="the design's rate limit (default 75)")
+    ap.add_argument("--gain-scale", type=float, default=1.0,
+                    help="the velocity loop's poles times this (k3 a, k2 a^2, k1 a^3; default 1: the paper's)")
     ap.add_argument("--mismatch", choices=("nonlinear", "rotorpy"), default="nonlinear",
                     help="rotorpy: the design for RotorPy's lagged rotor speeds (with --lag-design)")
     args = ap.parse_args()
     if args.lag_design and (args.tau_m is None or args.plant == "compiled"):
         ap.error("--lag-design needs --tau-m and --plant nonlinear (the rigid body with first-order "
                  "motors, inside the guarantee) or rotorpy (its rotor-speed lag: measured, outside it)")
-    global SPEC, PLANT, TAU_M, LAG_DESIGN, ANGLE_DEG  # the workers (forked) inherit them
+    if not args.gain_scale > 0.0:
+        ap.error("--gain-scale must be positive")
+    global SPEC, PLANT, TAU_M, LAG_DESIGN, ANGLE_DEG, GAIN_SCALE  # the workers (forked) inherit them
     PLANT, TAU_M, LAG_DESIGN, ANGLE_DEG = args.plant, args.tau_m, args.lag_design, args.angle_deg
+    GAIN_SCALE = args.gain_scale
     SPEC = DisturbanceSpec(**{**SPEC.to_dict(), "wind_max": [args.wind, args.wind],
                               **({} if args.inner_rate_hz is None else {"inner_rate_hz": args.inner_rate_hz}),
                               **({} if args.rate_deg_s is None else {"rate_max_deg_s": args.rate_deg_s}),

@@ -35,6 +35,23 @@ def test_the_sampled_loop_example_is_the_designs_spec() -> None:
     assert config.disturbance == SPEC and config.params == PARAMS
 
 
+def test_the_gentle_example_is_the_same_design_with_the_velocity_poles_at_0_7() -> None:
+    """examples/sampled-loop-gentle.toml: the same disturbance table and vehicle, and the roots
+    of Eq. (18)'s ``s^3 + k3 s^2 + k2 s + k1`` at 0.7 times the paper's."""
+    import dataclasses
+    from pathlib import Path
+
+    from refgov.quadrotor.config import read_config
+
+    config = read_config(Path(__file__).resolve().parents[2] / "examples" / "sampled-loop-gentle.toml")
+    p = config.params
+    assert config.disturbance == SPEC
+    assert dataclasses.replace(p, k1=PARAMS.k1, k2=PARAMS.k2, k3=PARAMS.k3) == PARAMS
+    roots = np.sort_complex(np.roots([1.0, p.k3, p.k2, p.k1]))
+    paper = np.sort_complex(np.roots([1.0, PARAMS.k3, PARAMS.k2, PARAMS.k1]))
+    np.testing.assert_allclose(roots, 0.7 * paper, rtol=1e-6, atol=1e-9)
+
+
 def _tilt_accel(X: np.ndarray, omega_dot: np.ndarray) -> np.ndarray:
     """``t''`` (2,) at native state ``X`` with body angular acceleration ``omega_dot`` (3,)."""
     t, t_dot, n, n_dot, R = tilt_coordinates(X)
