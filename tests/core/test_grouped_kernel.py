@@ -142,3 +142,23 @@ def test_more_patterns_than_groups_merge_and_keep_the_bits(method: str) -> None:
         binding += 0.0 < kappa < 1.0
         v_prev = v if admissible else v_prev
     assert binding >= 100
+
+
+def test_the_exact_only_variant_is_the_full_step_on_exact_tables(default_design) -> None:  # noqa: ANN001
+    """An exact governor runs grouped_step_exact (compiled without the bisection), a bisecting
+    one grouped_step; on exact tables the two give the same bits, memory included, and the
+    exact-only variant refuses bisection tables instead of answering for them."""
+    exact = default_design.reference_governor("exact", "numba")
+    bisecting = default_design.reference_governor("bisection", "numba")
+    assert exact._kernel is kernels.grouped_step_exact
+    assert bisecting._kernel is kernels.grouped_step
+    ints, reals, work = exact._grouped
+    twin = work.copy()
+    stats = np.zeros(2, dtype=np.int64)
+    for case in _cases(exact, 200, seed=17):  # consecutive: both remember the same last step
+        v_exact, v_full = np.empty(2), np.empty(2)
+        answer = kernels.grouped_step_exact(ints, reals, work, *case, v_exact, stats)
+        assert kernels.grouped_step(ints, reals, twin, *case, v_full, stats) == answer
+        assert np.array_equal(v_exact, v_full) and np.array_equal(work, twin)
+    with pytest.raises(ValueError, match="bisection"):
+        kernels.grouped_step_exact(*bisecting._grouped, *case, np.empty(2), stats)

@@ -39,7 +39,8 @@ def warm() -> float:
     design = design_envelope(params)
     scenario = get_scenario("paper-c")
     trajectory, s0 = scenario.trajectory(), scenario.initial_state(params)
-    policy = EnvelopeGovernor(design)  # the governor's step
+    policy = EnvelopeGovernor(design)  # the governor's step (its exact-only variant)
+    EnvelopeGovernor(design, kappa_method="bisection")  # the full step (--kappa bisection)
     for fly in (compiled.fly_design, compiled.fly_nonlinear):  # the loops and their judging
         fly(params, trajectory, s0, 0.05, policy).max_intersample_violation()
     command = CommandGovernor.from_set(design.Z)

@@ -338,7 +338,9 @@ class PolynomialReferenceGovernor:
         self._grouped = _quadratic.grouped_tables(
             self.H, self.h, *self._kernel_arrays[4:10], self.decay,
             (bisection, tol, iterations, margin, membership, roundoff, shrink))
-        self._kernel = _numba_kernels.grouped_step
+        # the exact-only variant unless this governor bisects: it compiles without the bisection
+        self._kernel = (_numba_kernels.grouped_step if bisection
+                        else _numba_kernels.grouped_step_exact)
         self._unit_decay_reals: np.ndarray | None = None  # the start-up's tables (decay 1)
         # Compile the kernel (or load it from numba's on-disk cache) now, at construction, not
         # inside the first control step; the warm-up's cache entry is then forgotten.
