@@ -131,7 +131,11 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cach
     ST = np.empty((8, BLOCK))  # the block's states and inputs, one row per coordinate
     UT = np.empty((n_inputs, BLOCK))
     excess = -np.inf
-    k0 = 0
+    # int64, never the literal 0: numba compiles a callee once per argument type it meets,
+    # literals and the types seen while it infers the loop's included; judge_block then has
+    # one specialisation, the one design_intersample_excess calls too
+    first_column = np.int64(0)
+    k0 = np.int64(0)
     for k in range(N):
         for i in range(8):
             S[k, i] = s[i]
@@ -148,7 +152,7 @@ def design_loop(Phi, Gamma, wind, Gs, ff, s0, v0, governed, c_step, arrays, cach
             UT[i, k - k0] = u[i]
         if k - k0 == BLOCK - 1 or k == N - 1:
             excess = _max(excess, judge_block(
-                L, ST, UT, 0, k - k0 + 1, wind_q, k0, C, single, factor_start, factor_var,
+                L, ST, UT, first_column, k - k0 + 1, wind_q, k0, C, single, factor_start, factor_var,
                 factor_power, Minv, wind_out, o_angles[0], o_angles[1], envelope[0], envelope[1],
                 envelope[2], envelope[3], scratch))
             k0 = k + 1

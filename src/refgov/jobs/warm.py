@@ -2,9 +2,11 @@
 
 ``python -m refgov.jobs.warm`` builds the default design (from the design cache when it is
 there), and runs each compiled piece a command needs once, on a short flight: the governor's
-step, the compiled design and nonlinear loops (campaigns) and their judging, the command
-governor's search, and the sorted-cache step the tests compare the governor's step with. A later command then loads the machine code instead of compiling it (the
-first ``refgov simulate paper-c`` on a fresh cache compiles for several seconds). Without numba
+step (its exact-only variant and the full one), the compiled design, nonlinear and tilt-loop
+flights (campaigns) and their judging, the command governor's search, the sorted-cache step the
+tests compare the governor's step with, and the BLAS-free product of a design from scratch. A
+later command then loads the machine code instead of compiling it (the first ``refgov simulate
+paper-c`` on a fresh cache compiles for several seconds). Without numba
 (no ``refgov[fast]``) there is nothing to compile and it says so.
 """
 
@@ -29,7 +31,9 @@ def warm() -> float:
     """
     start = time.perf_counter()
     from refgov.core.governors.command import CommandGovernor
+    from refgov.core import reproducible
     from refgov.flight import compiled
+    from refgov.flight.metrics import intersample_fractions
     from refgov.quadrotor.design import design_envelope
     from refgov.quadrotor.governor import EnvelopeGovernor
     from refgov.quadrotor.parameters import QuadrotorParameters
@@ -43,6 +47,10 @@ def warm() -> float:
     EnvelopeGovernor(design, kappa_method="bisection")  # the full step (--kappa bisection)
     for fly in (compiled.fly_design, compiled.fly_nonlinear):  # the loops and their judging
         fly(params, trajectory, s0, 0.05, policy).max_intersample_violation()
+    # the design flight's judging at other fractions, and the tilt inner loop's flight
+    compiled.fly_design(params, trajectory, s0, 0.05).record.intersample_excess(
+        intersample_fractions(1))
+    compiled.fly_nonlinear(params, trajectory, s0, 0.05, policy, inner_loop="tilt")
     command = CommandGovernor.from_set(design.Z)
     command.step(np.zeros(6), np.zeros(2), np.array([3.0, -3.0]))  # the command governor's search
     # the sorted-slack-cache step, the grouped step's cross-check (the tests call it)
@@ -51,6 +59,10 @@ def warm() -> float:
     arrays, cache, settings, stats = policy.governor.kernel_arguments()
     governor_step(*arrays[:11], np.zeros(6), np.zeros(2), np.zeros(2), *cache, *settings,
                   np.empty(2), stats)
+    # the BLAS-free product a design computed from scratch switches to (refgov.core.reproducible)
+    kernel = reproducible._compiled_kernel(reproducible._COMPILED_AFTER_FLOPS)
+    if kernel is not None:
+        kernel(np.ones((2, 2)), np.ones((2, 2)))
     return time.perf_counter() - start
 
 

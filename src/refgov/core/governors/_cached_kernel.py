@@ -204,7 +204,7 @@ def governor_step(
     coefficient_b = np.empty(m)
     coefficient_c = np.empty(m)
     level = np.empty(m)
-    evaluated = 0
+    evaluated = np.int64(0)  # not the literal 0: one specialisation of _cache_row
     # admissibility at k = 0: every row the cache cannot rule out there
     while evaluated < m and sorted_slack[evaluated] <= base:
         i = order[evaluated]
@@ -260,7 +260,7 @@ def governor_step(
         while True:
             bound = base + k * (reach1 + k * reach2)
             passes = True
-            p = 0
+            p = np.int64(0)
             while p < m and sorted_slack[p] <= bound:
                 if p == evaluated:
                     _cache_row(indptr, indices, data, h, order[p], p, lifted0, linear,

@@ -196,7 +196,7 @@ def dual_bound(a, b, C, offset, margin):
         if value > worst_value:
             worst, worst_value = i, value
     rows[0] = worst
-    w = 1
+    w = np.int64(1)  # not the literal 1: one specialisation of _maximise_dual, _dual_point
     best = 0.0
     feasible = False
     tightened = a + margin
