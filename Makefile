@@ -20,9 +20,11 @@ $(STAMP): $(BIN)/python pyproject.toml
 	touch $(STAMP)
 
 # numba's on-disk cache, filled once after the install (and again when a kernel's source
-# changes): the first demo, test or command then loads machine code instead of compiling it.
+# or the warm-up itself changes): the first demo, test or command then loads machine code
+# instead of compiling it.
 WARM_STAMP := $(VENV)/.numba-warm
-KERNEL_SOURCES := $(wildcard src/refgov/core/governors/_*kernel*.py src/refgov/flight/_compiled_*.py)
+KERNEL_SOURCES := $(wildcard src/refgov/core/_*kernels.py src/refgov/core/governors/_*kernel*.py \
+                  src/refgov/flight/_compiled_*.py) src/refgov/jobs/warm.py
 
 $(WARM_STAMP): $(STAMP) $(KERNEL_SOURCES)
 	MPLBACKEND=Agg $(BIN)/python -m refgov.jobs.warm

@@ -33,7 +33,6 @@ for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import shutil  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -162,17 +161,12 @@ def m7_rows(design_minimal: Any) -> dict[str, int] | None:
         shutil.rmtree(work, ignore_errors=True)
 
 
-def cold_start_rows() -> dict[str, float]:
-    """Row 8: ``refgov simulate paper-c`` on a fresh numba cache, then the same command warm."""
-    out = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), MPLBACKEND="Agg")
-        for key in ("cold", "warm"):
-            start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "refgov", "simulate", "paper-c", "--out",
-                            str(Path(tmp) / key)], env=env, check=True, capture_output=True)
-            out[key] = time.perf_counter() - start
-    return out
+def cold_start_rows() -> dict[str, dict[str, float]]:
+    """Row 8: ``refgov simulate paper-c`` (and ``--plant nonlinear``) on a fresh numba cache, then
+    the same command warm (benchmarks/cold_start.py: the faster of two warm runs)."""
+    from cold_start import measure
+
+    return {label: {"cold": r["fresh"], "warm": r["warm"]} for label, r in measure().items()}
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -232,9 +226,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     else:
         row("Cortex-M7, minimal float32, instructions per step, median / worst",
             f"{m7['median']:,} / {m7['worst']:,}", "<= 30,000 / 40,000")
-    row("first `refgov simulate paper-c`, fresh numba cache / warm",
-        f"{cold['cold']:.1f} s / {cold['warm']:.1f} s = {cold['cold'] / cold['warm']:.1f}x",
-        "<= 2x warm")
+    for label, times in cold.items():
+        row(f"first `refgov {label}`, fresh numba cache / warm",
+            f"{times['cold']:.1f} s / {times['warm']:.1f} s = {times['cold'] / times['warm']:.1f}x",
+            "<= 2x warm")
     print("(campaign flights/s: per second of flying, as benchmarks/campaign.py; wall: with the "
           "cluster's start, the workers' warm-up and the files; load average "
           f"{campaigns['load_before']:.1f} before the campaigns, {campaigns['load_after']:.1f} after)")

@@ -87,3 +87,22 @@ def test_the_warm_up_without_numba_says_there_is_nothing_to_compile(monkeypatch,
     monkeypatch.setattr(warm, "available", lambda module: False)
     assert warm.main() == 0
     assert capsys.readouterr().out == "refgov: numba is not installed (refgov[fast]): nothing to compile\n"
+
+
+def test_every_compiled_source_reruns_the_make_warm_up() -> None:
+    """Each file with a numba kernel is a prerequisite of the Makefile's warm-up stamp (with the
+    warm-up itself), so that editing one refills numba's cache at the next make demo/test."""
+    import glob
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    makefile = (root / "Makefile").read_text()
+    block = re.search(r"^KERNEL_SOURCES := (.*?)(?<!\\)\n", makefile, re.M | re.S)
+    assert block is not None
+    words = block.group(1).replace("\\\n", " ").replace("$(wildcard", " ").replace(")", " ").split()
+    listed = {Path(p).as_posix() for w in words for p in glob.glob(str(root / w))}
+    kernels = {p.as_posix() for p in (root / "src" / "refgov").rglob("*.py")
+               if re.search(r"^\s*@njit", p.read_text(), re.M)}
+    assert kernels and kernels <= listed
+    assert (root / "src" / "refgov" / "jobs" / "warm.py").as_posix() in listed

@@ -3,7 +3,8 @@
 ``python -m refgov.jobs.warm`` builds the default design (from the design cache when it is
 there), and runs each compiled piece a command needs once, on a short flight: the governor's
 step (its exact-only variant and the full one), the compiled design, nonlinear and tilt-loop
-flights (campaigns) and their judging, the command governor's search, the sorted-cache step the
+flights (campaigns) and their judging, the design and nonlinear loops stepping the C export
+(when a C compiler is there), the command governor's search, the sorted-cache step the
 tests compare the governor's step with, and the BLAS-free product of a design from scratch. A
 later command then loads the machine code instead of compiling it (the first ``refgov simulate
 paper-c`` on a fresh cache compiles for several seconds). Without numba
@@ -31,7 +32,10 @@ def warm() -> float:
     """
     start = time.perf_counter()
     from refgov.core.governors.command import CommandGovernor
+    from refgov.base.errors import ConfigError
     from refgov.core import reproducible
+    from refgov.export.build import host_compiler
+    from refgov.flight.policies import envelope_governor
     from refgov.flight import compiled
     from refgov.flight.metrics import intersample_fractions
     from refgov.quadrotor.design import design_envelope
@@ -51,6 +55,16 @@ def warm() -> float:
     compiled.fly_design(params, trajectory, s0, 0.05).record.intersample_excess(
         intersample_fractions(1))
     compiled.fly_nonlinear(params, trajectory, s0, 0.05, policy, inner_loop="tilt")
+    # the same loops stepping the float64 C export (a ctypes pointer is another argument type:
+    # the campaigns' "compiled-c", the demo's default where a C compiler exists)
+    try:
+        host_compiler()
+    except ConfigError:
+        pass
+    else:
+        c_policy = envelope_governor(design, backend="c")
+        for fly in (compiled.fly_design, compiled.fly_nonlinear):
+            fly(params, trajectory, s0, 0.05, c_policy)
     command = CommandGovernor.from_set(design.Z)
     command.step(np.zeros(6), np.zeros(2), np.array([3.0, -3.0]))  # the command governor's search
     # the sorted-slack-cache step, the grouped step's cross-check (the tests call it)
