@@ -310,7 +310,7 @@ def _grouped_step(name: str, with_bisection: bool):
                                 kappa = max(root, 0.0)
                                 reach = REACH_FACTOR * kappa * (r1 + kappa * r2)
                                 binding, binding_group = p, g
-                        elif moving:
+                        elif with_bisection and moving:  # the bisection's rows
                             count = _activate(p, count, active, coefficient_a, coefficient_b,
                                               coefficient_c, margin)
                     p += 1
@@ -516,7 +516,10 @@ def _grouped_step(name: str, with_bisection: bool):
         return kappa, True
 
     step.__name__ = step.__qualname__ = name  # its own entry in numba's on-disk cache
-    return njit(cache=True)(step)
+    # No reference counting (_nrt=False): the step allocates nothing and every array it views
+    # is its caller's, alive for the whole call, so the ~40 views need no incref/decref
+    # (measured: ~6 % less to compile, 0.6 us less per call, the same bits)
+    return njit(cache=True, _nrt=False)(step)
 
 
 grouped_step = _grouped_step("grouped_step", True)
