@@ -1,5 +1,9 @@
 """Compiled governor step (optional, ``refgov[fast]``): :func:`grouped_step`, and the shared helpers.
 
+:func:`grouped_step_exact` is the same step compiled without the bisection (exact governors use
+it: less to compile on a first run); the compiled flight loops and bisecting governors call
+:func:`grouped_step`.
+
 Imported only when the numba backend is selected. The algorithm is the one documented in
 :mod:`refgov.core.governors._quadratic` (same rows, same levels, same root formulas, the same
 final check of the real lifted point), on the C export's static grouped layout: no cache to
@@ -110,10 +114,11 @@ def _norm(vector, width):
 
 def _grouped_step(name: str, with_bisection: bool):
     """The grouped step, compiled as ``name``: with the paper's bisection, or (``with_bisection``
-    False) the exact root search only. The bisection is a fifth of the step's code and numba
-    compiles every branch of a function; the exact-only variant (what every ``exact`` governor
-    calls) leaves it out, as a constant branch numba prunes before typing. The two compile into
-    separate cache entries and give the same bits on exact tables (tests/core/test_grouped_kernel.py).
+    False) the exact root search only. Numba compiles every branch of a function, and the
+    bisection is about a sixth of the step's compile time (measured); the exact-only variant
+    (what every ``exact`` governor calls) leaves it out, as a constant branch numba prunes before
+    typing. The two compile into separate cache entries and give the same bits on exact tables
+    (tests/core/test_grouped_kernel.py).
     """
 
     def step(ints, reals, work, x, v_prev, v_nom, v_out, stats):
