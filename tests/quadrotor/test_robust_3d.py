@@ -266,7 +266,12 @@ def test_a_mismatch_and_the_exact_floor_are_refused_for_the_robust_3d_design() -
 def test_the_cache_keeps_the_robust_design_apart(robust_design, nominal_design, cache_dir: Path) -> None:  # noqa: ANN001
     again = design_envelope_3d(P, cache=cache_dir, disturbance=SPEC)
     assert again.from_cache and again.Z.digest() == robust_design.Z.digest()
-    assert again.robust.spec == SPEC and again.robust.margins == robust_design.robust.margins
+    # The margins but their timing: another test worker may have computed the same entry.
+    def untimed(margins: dict) -> dict:
+        return {k: v for k, v in margins.items() if k != "seconds"}
+
+    assert again.robust.spec == SPEC
+    assert untimed(again.robust.margins) == untimed(robust_design.robust.margins)
     assert again.summary()["disturbance"]["spec"]["wind_max"] == [1.0, 1.0]
     assert design_3d_cache_key(P, "minimal") == design_3d_cache_key(P, "minimal", "linear", None)
     assert design_3d_cache_key(P, "minimal", "linear", SPEC) != design_3d_cache_key(P, "minimal")

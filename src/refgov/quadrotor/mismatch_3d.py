@@ -73,6 +73,7 @@ from refgov.quadrotor.design_3d import N3, design_state_3d, rotor_thrusts_3d
 from refgov.quadrotor.inner_loop_3d import MIN_COLLECTIVE_SHARE, TILT_CEILING, InnerLoop3D, chain_state
 from refgov.quadrotor.mismatch import InnerLoopGains, MismatchRegion, _cells, yaw_altitude_bounds
 from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.robust_tilt import polygon_angles
 from refgov.quadrotor.thrust import mixing_matrix
 from refgov.quadrotor.tilt_loop import TILT_YAW_GAINS
 from refgov.quadrotor.tilt_mismatch import _kinematics, _yaw_accel_gain, yaw_torque_bound
@@ -82,10 +83,6 @@ __all__ = ["Bounds3D", "Region3D", "heading_rows_3d", "mismatch_bounds_3d", "rig
 
 #: Cells per attitude angle (Euler pitch and roll; the yaw gets a third of them, at least 2).
 PIECES_3D = 12
-#: Sides of the heading polygon when it is a disc (``psi_bar >= 45 deg``), and headings per
-#: quarter of its arc otherwise (as :mod:`refgov.quadrotor.robust_tilt`).
-DISC_SIDES = 16
-ARC_PIECES = 4
 _THETA, _PHI, _W = 1, 5, 9
 
 
@@ -294,13 +291,7 @@ def heading_rows_3d(radius: float, psi_bar: float) -> tuple[np.ndarray, np.ndarr
     H : ndarray, shape (r, 12)
     h : ndarray, shape (r,)
     """
-    if psi_bar >= math.pi / 4:
-        angles = np.arange(DISC_SIDES // 2) * 2.0 * math.pi / DISC_SIDES
-        delta = 2.0 * math.pi / DISC_SIDES
-    else:
-        base = np.linspace(-psi_bar, psi_bar, ARC_PIECES + 1)
-        delta = 2.0 * psi_bar / ARC_PIECES
-        angles = np.concatenate([base + k * math.pi / 2.0 for k in range(2)])
+    angles, delta = polygon_angles(psi_bar)  # the planar tilt design's polygon
     b = radius * math.cos(delta / 2.0)
     half = np.zeros((angles.size, N3))
     half[:, _THETA] = np.cos(angles)

@@ -59,17 +59,17 @@ from refgov.quadrotor.disturbance import DisturbanceSpec
 from refgov.quadrotor.mismatch_3d import Region3D, heading_rows_3d, mismatch_bounds_3d, yaw_gains_3d
 from refgov.quadrotor.mismatch import MismatchRegion, yaw_altitude_bounds
 from refgov.quadrotor.parameters import QuadrotorParameters
+from refgov.quadrotor.robust_tilt import DISC_SIDES  # the rate disc's sides, as the planar design's
 from refgov.quadrotor.robust_3d import (
     SMOOTH_3D, design_flow_3d, reach_3d, robust_sets_3d, tilt_tangent_3d, wind_bounds_3d,
 )
-from refgov.quadrotor.thrust import design_angle_bounds, design_tilt_bound
+from refgov.quadrotor.thrust import design_angle_bounds
 
 __all__ = ["Envelope3D", "check_rigid_spec_3d", "compute_rigid_design_3d", "rigid_rows_3d",
            "rigid_terms_3d", "vertex_splits"]
 
 #: Rounds of the fixed point.
 ROUNDS = 16
-DISC_SIDES = 16
 _Q, _P, _VX, _VY, _W, _WD = 2, 6, 0, 4, 9, 10
 
 

@@ -177,15 +177,19 @@ def tilt_gains() -> InnerLoopGains:
     return InnerLoopGains(k_psi=TILT_YAW_GAINS[0], k_r=TILT_YAW_GAINS[1])
 
 
+def polygon_angles(psi_bar: float) -> tuple[np.ndarray, float]:
+    """The tilt polygon's half set of normal angles and their spacing ``delta`` (the other half
+    is their negatives): a ``DISC_SIDES``-gon when the yaw bound reaches 45 deg, else
+    ``ARC_PIECES`` pieces of ``[-psi_bar, psi_bar]`` about each axis (module docstring)."""
+    if psi_bar >= math.pi / 4:
+        return np.arange(DISC_SIDES // 2) * 2.0 * math.pi / DISC_SIDES, 2.0 * math.pi / DISC_SIDES
+    base = np.linspace(-psi_bar, psi_bar, ARC_PIECES + 1)
+    return np.concatenate([base + k * math.pi / 2.0 for k in range(2)]), 2.0 * psi_bar / ARC_PIECES
+
+
 def _polygon_rows(radius: float, psi_bar: float) -> tuple[np.ndarray, np.ndarray]:
     """The tilt polygon over ``z`` (module docstring); ``(t_x, t_y) = (z_1, -z_5)``."""
-    if psi_bar >= math.pi / 4:
-        angles = np.arange(DISC_SIDES // 2) * 2.0 * math.pi / DISC_SIDES
-        delta = 2.0 * math.pi / DISC_SIDES
-    else:
-        base = np.linspace(-psi_bar, psi_bar, ARC_PIECES + 1)
-        delta = 2.0 * psi_bar / ARC_PIECES
-        angles = np.concatenate([base + k * math.pi / 2.0 for k in range(2)])
+    angles, delta = polygon_angles(psi_bar)
     half = np.zeros((angles.size, 8))
     half[:, 1] = np.cos(angles)
     half[:, 5] = -np.sin(angles)
