@@ -164,6 +164,14 @@ def test_warm_start_order_is_the_nearest_neighbour_chain():
     assert abs(order.tolist().index(17) - order.tolist().index(4)) == 1
 
 
+def test_warm_start_order_row_by_row_is_the_table_order(monkeypatch):
+    """Past the table's size the cosines are formed one row at a time: the same chain."""
+    C = np.random.default_rng(3).normal(size=(120, 6))
+    whole = lp.warm_start_order(C)
+    monkeypatch.setattr(lp, "_WARM_ORDER_MATRIX_ROWS", 10)
+    assert lp.warm_start_order(C).tolist() == whole.tolist()
+
+
 def test_maximise_each_answers_in_the_order_asked():
     """Solved along the warm-start chain, the answers still come back in the objectives' order."""
     rng = np.random.default_rng(11)

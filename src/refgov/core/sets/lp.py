@@ -266,7 +266,9 @@ def warm_start_order(C: ArrayLike) -> NDArray[np.intp]:
         return np.arange(k, dtype=np.intp)
     norms = row_norms(C)
     U = C / np.where(norms > 0.0, norms, 1.0)[:, None]
-    cosine = matmul(U, U.T)
+    # All cosines at once up to _WARM_ORDER_MATRIX_ROWS objectives (32 MB), else one row of
+    # them at a time (memory O(k n)).
+    table = matmul(U, U.T) if k <= _WARM_ORDER_MATRIX_ROWS else None
     order = np.empty(k, dtype=np.intp)
     free = np.ones(k, dtype=bool)
     last = 0
@@ -275,8 +277,13 @@ def warm_start_order(C: ArrayLike) -> NDArray[np.intp]:
         free[last] = False
         if position + 1 < k:
             candidates = np.flatnonzero(free)
-            last = int(candidates[np.argmax(cosine[last, candidates])])  # first of equal maxima
+            cosine = table[last, candidates] if table is not None else matmul(U[candidates], U[last])
+            last = int(candidates[np.argmax(cosine)])  # the first of equal maxima
     return order
+
+
+#: :func:`warm_start_order` keeps the whole cosine table up to this many objectives.
+_WARM_ORDER_MATRIX_ROWS = 2048
 
 
 class IncrementalMaximiser:
