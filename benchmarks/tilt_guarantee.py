@@ -89,7 +89,8 @@ def _design_params() -> QuadrotorParameters:
     ``--angle-deg``, its pitch and roll limits."""
     limits = {} if ANGLE_DEG is None else {"theta_max": math.radians(ANGLE_DEG), "phi_max": math.radians(ANGLE_DEG)}
     a = GAIN_SCALE  # the velocity loop's poles (Eq. 18) times a: k3 a, k2 a^2, k1 a^3
-    gains = {} if a == 1.0 else {"k1": 467.0 * a**3, "k2": 196.0 * a**2, "k3": 24.0 * a}
+    paper = QuadrotorParameters()
+    gains = {} if a == 1.0 else {"k1": paper.k1 * a**3, "k2": paper.k2 * a**2, "k3": paper.k3 * a}
     return QuadrotorParameters(tau_m=TAU_M, **limits, **gains) if LAG_DESIGN else QuadrotorParameters(**limits, **gains)
 
 

@@ -11,12 +11,10 @@ Run: ``PYTHONPATH=src python research/issue-23/price_binding.py examples/sampled
 import numpy as np
 from refgov.quadrotor import robust_tilt as rt
 from refgov.quadrotor.config import read_config
-from refgov.quadrotor.robust import compute_robust_design
 from refgov.quadrotor.design import design_envelope
 from refgov.flight import compiled as fast
 from refgov.flight.policies import make_policy
 from refgov.quadrotor.trajectories import Circle
-from refgov.base.threads import one_blas_thread
 import sys
 c = read_config(sys.argv[1]); rate = float(sys.argv[2])
 p, spec = c.params, c.disturbance
@@ -25,18 +23,15 @@ real = rt.robust_maximal_admissible_set
 def capture(A, H, h, E, W, **kw):
     out = real(A, H, h, E, W, **kw); cap.append((H, h, out)); return out
 rt.robust_maximal_admissible_set = capture
-with one_blas_thread():
-    z1, z, *_ = compute_robust_design(p, spec)
-H1, h1, res = cap[-1]
-
-
-n_poly = H1.shape[0] - 16 - rt._true_tilt_rows(p)[0].shape[0] - rt.torque_constraint_rows(p)[0].shape[0] - 4
-names = (["tilt polygon"] * n_poly + ["rate disc"] * 16 + ["true tilt"] * rt._true_tilt_rows(p)[0].shape[0]
-         + ["torque"] * rt.torque_constraint_rows(p)[0].shape[0] + ["speed"] * 4)
+d = design_envelope(p, disturbance=spec, cache=False)  # computed here: the capture sees O_inf,Z1's rows
+H1, _, res = cap[-1]
+n_tilt, n_torque = rt._true_tilt_rows(p)[0].shape[0], rt.torque_constraint_rows(p)[0].shape[0]
+n_poly = H1.shape[0] - rt.DISC_SIDES - n_tilt - n_torque - 4
+names = (["tilt polygon"] * n_poly + ["rate disc"] * rt.DISC_SIDES + ["true tilt"] * n_tilt
+         + ["torque"] * n_torque + ["speed"] * 4)
 assert len(names) == H1.shape[0], (len(names), H1.shape)
 prov = res.provenance
 P = res.polyhedron
-d = design_envelope(p, disturbance=spec, cache=None)
 traj = Circle(1.8, rate); s0 = np.zeros(8); s0[0] = 1.8
 r = fast.fly_nonlinear(p, traj, s0, 30.0, make_policy("rg", d, p, trajectory=traj), inner_loop="tilt", inner_rate_hz=1000.0)
 from refgov.quadrotor.model import design_state
