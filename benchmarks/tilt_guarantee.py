@@ -2,10 +2,12 @@
 
 Run: ``python benchmarks/tilt_guarantee.py [--flights 2000] [--duration 20] [--seed 23]
 [--workers 2] [--price] [--wind 2] [--inner-rate-hz HZ] [--plant compiled|rotorpy|nonlinear]
-[--tau-m S [--lag-design]] [--angle-deg D] [--rate-deg-s R] [--gain-scale A]``.
+[--tau-m S [--lag-design]] [--angle-deg D] [--rate-deg-s R] [--gain-scale A | --velocity-gains
+K1,K2,K3] [--speed-max-mps V]``.
 
 ``--gain-scale A`` designs for, and flies, the velocity loop of Eq. (18) with its poles times
-``A`` (``k3 A``, ``k2 A^2``, ``k1 A^3``; ``examples/sampled-loop-gentle.toml`` is ``A = 0.7``).
+``A`` (``k3 A``, ``k2 A^2``, ``k1 A^3``; ``examples/sampled-loop-gentle.toml`` is ``A = 0.7``);
+``--velocity-gains`` sets ``k1, k2, k3`` themselves. ``--speed-max-mps`` the speed rows (default 3).
 
 ``--inner-rate-hz`` designs for, and flies, the tilt loop sampled at that rate (commands held
 between its samples); ``--wind`` the bound ``wind_max = [W, W]`` (default 2), which the winds
@@ -82,6 +84,7 @@ def _design():  # noqa: ANN202 - EnvelopeDesign, once per worker (from $REFGOV_C
 
 ANGLE_DEG = None
 GAIN_SCALE = 1.0
+VELOCITY_GAINS: tuple[float, float, float] | None = None
 
 
 def _design_params() -> QuadrotorParameters:
@@ -91,6 +94,8 @@ def _design_params() -> QuadrotorParameters:
     a = GAIN_SCALE  # the velocity loop's poles (Eq. 18) times a: k3 a, k2 a^2, k1 a^3
     paper = QuadrotorParameters()
     gains = {} if a == 1.0 else {"k1": paper.k1 * a**3, "k2": paper.k2 * a**2, "k3": paper.k3 * a}
+    if VELOCITY_GAINS is not None:
+        gains = dict(zip(("k1", "k2", "k3"), VELOCITY_GAINS))
     return QuadrotorParameters(tau_m=TAU_M, **limits, **gains) if LAG_DESIGN else QuadrotorParameters(**limits, **gains)
 
 
@@ -190,6 +195,9 @@ def main() -> None:
     ap.add_argument("--rate-deg-s", type=float, default=None, help="the design's rate limit (default 75)")
     ap.add_argument("--gain-scale", type=float, default=1.0,
                     help="the velocity loop's poles times this (k3 a, k2 a^2, k1 a^3; default 1: the paper's)")
+    ap.add_argument("--velocity-gains", default=None, metavar="K1,K2,K3",
+                    help="the velocity loop's gains of Eq. (18) themselves (instead of --gain-scale)")
+    ap.add_argument("--speed-max-mps", type=float, default=None, help="the speed rows (default 3)")
     ap.add_argument("--mismatch", choices=("nonlinear", "rotorpy"), default="nonlinear",
                     help="rotorpy: the design for RotorPy's lagged rotor speeds (with --lag-design)")
     args = ap.parse_args()
@@ -198,12 +206,22 @@ def main() -> None:
                  "motors, inside the guarantee) or rotorpy (its rotor-speed lag: measured, outside it)")
     if not args.gain_scale > 0.0:
         ap.error("--gain-scale must be positive")
-    global SPEC, PLANT, TAU_M, LAG_DESIGN, ANGLE_DEG, GAIN_SCALE  # the workers (forked) inherit them
+    global SPEC, PLANT, TAU_M, LAG_DESIGN, ANGLE_DEG, GAIN_SCALE, VELOCITY_GAINS  # the workers (forked) inherit them
     PLANT, TAU_M, LAG_DESIGN, ANGLE_DEG = args.plant, args.tau_m, args.lag_design, args.angle_deg
     GAIN_SCALE = args.gain_scale
+    if args.velocity_gains is not None:
+        if args.gain_scale != 1.0:
+            ap.error("--velocity-gains and --gain-scale exclude each other")
+        try:
+            VELOCITY_GAINS = tuple(float(k) for k in args.velocity_gains.split(","))
+        except ValueError:
+            VELOCITY_GAINS = ()
+        if len(VELOCITY_GAINS) != 3 or not all(math.isfinite(k) and k > 0.0 for k in VELOCITY_GAINS):
+            ap.error("--velocity-gains takes three positive numbers, K1,K2,K3")
     SPEC = DisturbanceSpec(**{**SPEC.to_dict(), "wind_max": [args.wind, args.wind],
                               **({} if args.inner_rate_hz is None else {"inner_rate_hz": args.inner_rate_hz}),
                               **({} if args.rate_deg_s is None else {"rate_max_deg_s": args.rate_deg_s}),
+                              **({} if args.speed_max_mps is None else {"speed_max_mps": args.speed_max_mps}),
                               "model_mismatch": args.mismatch})
     from refgov.quadrotor.design import design_envelope
 
