@@ -134,7 +134,7 @@ def tilt_bounds(params: QuadrotorParameters, omega: float, wind: tuple[float, fl
     if extra_inputs[1] > 0.0:  # a sampled collective: v_z' - (K w)_z = a_z + e_z (sampled_loop)
         region = dataclasses.replace(region, az=region.az + float(extra_inputs[1]))
     cells = _cell_kinematics(region, pieces)
-    R, b1, b2, nz, tx, ty = cells.R, cells.b1, cells.b2, cells.nz, cells.tx, cells.ty
+    b1, b2, nz, tx, ty = cells.b1, cells.b2, cells.nz, cells.tx, cells.ty
 
     def K(a: int, b: int) -> Interval:
         return p.d_x * (b1[a] * b1[b]) + p.d_y * (b2[a] * b2[b])
