@@ -33,7 +33,7 @@ def _first_line(command: list[str]) -> str:
 
 def _blas_kernels() -> str:
     """The BLAS libraries numpy loaded, with their kernel (OpenBLAS's core type) and threads."""
-    import numpy  # noqa: F401 - loads the BLAS threadpoolctl inspects
+    __import__("numpy")  # loads the BLAS threadpoolctl inspects
     from threadpoolctl import threadpool_info
 
     pools = [f"{p.get('internal_api')} {p.get('version')} {p.get('architecture', '?')} kernel, "

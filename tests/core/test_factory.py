@@ -132,7 +132,7 @@ def test_the_factory_set_is_the_hand_built_set(example: dict) -> None:
 
 
 def test_a_pair_and_every_form_of_bounds_give_the_same_set(example: dict) -> None:
-    x, v, u = example["x"], example["v"], example["u"]
+    x, u = example["x"], example["u"]
     reference = example["gov"].admissible_set
     constraints = [u ** 2 <= 1, x[0] * x[1] <= 1]
     for bounds in ({"x0": BOUND, x[1]: (-BOUND, BOUND), 2: BOUND}, [BOUND, (-BOUND, BOUND), BOUND]):
@@ -143,7 +143,7 @@ def test_a_pair_and_every_form_of_bounds_give_the_same_set(example: dict) -> Non
 
 
 def test_a_bound_on_some_variables_only_bounds_their_monomials(example: dict) -> None:
-    x, v, u = example["x"], example["v"], example["u"]
+    x, u = example["x"], example["u"]
     only_v = admissible_set(
         example["sys"], [u ** 2 <= 1, x[0] * x[1] <= 1], decay=DECAY, bounds={"v0": 5.0})
     # steady states x = (v, 0): u = 0 and x0 * x1 = 0, so only the box on v0 limits them
@@ -162,7 +162,7 @@ def test_reprs_are_readable(example: dict) -> None:
 
 
 def test_expressions_from_numpy_scalars_arrays_and_division(example: dict) -> None:
-    x, v = example["x"], example["v"]
+    x = example["x"]
     assert repr(np.float64(2.0) * x[0] / 4) == "0.5*x0"
     assert repr(np.array([[1.0, 2.0]]) @ x) == "ExpressionArray([x0 + 2*x1], dtype=object)"
     constraint = np.float64(1.0) >= x[1]

@@ -183,7 +183,7 @@ def test_derivative_bounds_hold_along_disturbed_trajectories(wind_design) -> Non
     for z0 in Z[rng.choice(len(Z), 60, replace=False)]:
         switch = rng.integers(0, n_sub, 8)
         sign = rng.choice([-1.0, 1.0], (2, 8))
-        z, prev_rate, rates = z0.copy(), None, []
+        z, rates = z0.copy(), []
         for k in range(n_sub):
             dist = dbar * np.where(k < switch, sign[0], sign[1])
             dist[[1, 2, 5, 6]] = 0.0  # the wind enters the velocity channels only

@@ -112,12 +112,11 @@ def record_from_intervals(
         if intervals and all(iv.applied is not None for iv in intervals)
         else None
     )
-    intersample = None
-    if intervals and all(iv.dense is not None for iv in intervals):
+    def dense_states(frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pairs = [iv.dense(np.asarray(frac) * Ts) for iv in intervals]  # type: ignore[misc]
+        return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
 
-        def intersample(frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            pairs = [iv.dense(np.asarray(frac) * Ts) for iv in intervals]  # type: ignore[misc]
-            return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+    intersample = dense_states if intervals and all(iv.dense is not None for iv in intervals) else None
 
     subs = [iv.substeps for iv in intervals if iv.substeps is not None]
     substeps = (
