@@ -543,6 +543,25 @@ def test_the_rotorpy_example_is_the_rotorpy_design_at_20_deg() -> None:
     assert (spec.model_mismatch, spec.inner_loop, spec.inner_rate_hz, spec.rate_max_deg_s) == ("rotorpy", "tilt", 1000.0, 60.0)
 
 
+def test_the_rotorpy_25_deg_example_is_the_20_deg_design_at_25_deg_with_a_gentler_loop() -> None:
+    """examples/rotorpy-guarantee-25.toml: RotorPy's vehicle at the paper's 25 deg in 1 m/s, the
+    roots of Eq. (18)'s ``s^3 + k3 s^2 + k2 s + k1`` at 0.892 times the paper's, 45 deg/s and
+    speed rows at 1.5 m/s; nothing else differs from the paper's vehicle with 5 ms motors."""
+    from pathlib import Path
+
+    from refgov.quadrotor.config import read_config
+
+    config = read_config(Path(__file__).resolve().parents[2] / "examples" / "rotorpy-guarantee-25.toml")
+    p, paper = config.params, QuadrotorParameters(tau_m=0.005)
+    assert dataclasses.replace(p, k1=paper.k1, k2=paper.k2, k3=paper.k3) == paper
+    roots = np.sort_complex(np.roots([1.0, p.k3, p.k2, p.k1]))
+    np.testing.assert_allclose(roots, 0.892 * np.sort_complex(np.roots([1.0, paper.k3, paper.k2, paper.k1])),
+                               rtol=1e-4, atol=0.0)
+    assert config.disturbance == DisturbanceSpec(wind_max=(1.0, 1.0), model_mismatch="rotorpy",
+                                                 rate_max_deg_s=45.0, speed_max_mps=1.5)
+    assert (config.disturbance.inner_loop, config.disturbance.inner_rate_hz) == ("tilt", 1000.0)
+
+
 def test_heading_accel_bound_holds_on_states_across_the_region() -> None:
     """``psi''`` (central differences along the Euler kinematics, ``q'`` and ``r'`` at random
     within their bounds, corners often) never exceeds :func:`motor_lag.heading_accel_bound`,
