@@ -187,6 +187,11 @@ def stages() -> dict[str, list[dict]]:
     # Slower speed rows and rate limits shrink O's lower thrust row's needs most.
     out["speed2"] = [dict(p=pp, wn=ww, zeta=z0, rate=r, speed=v) for (pp, ww, _z) in (scaled(0.892), scaled(0.95))
                      for v in (1.0, 1.5, 2.0) for r in (40.0, 45.0, 50.0)]
+    # Around the designs found (45 deg/s at 1.5 m/s): the larger envelopes next to them.
+    out["refine"] = [dict(p=pp, wn=ww, zeta=z0, rate=r, speed=v) for (r, v) in ((45.0, 2.0), (50.0, 1.5))
+                     for pp in (3.2, 3.62) for ww in (9.2, 9.57, 9.9)]
+    # 45 deg/s at 2 m/s: O's lower row comes closest at p 3.62, wn 9.9, the rate disc at 0.95 (3.86, 10.19).
+    out["refine2"] = [dict(p=pp, wn=ww, zeta=z0, rate=45.0, speed=2.0) for pp in (3.62, 3.75) for ww in (10.05, 10.2)]
     return out
 
 
