@@ -1,7 +1,13 @@
 """RotorPy's 25 deg / 1 m/s design (``model_mismatch = "rotorpy"``): a search over the design's knobs.
 
-Run: ``PYTHONPATH=src python research/issue-23/rotorpy_search.py STAGE`` with STAGE one of the
-sweeps in ``STAGES`` (or ``one`` with ``--p --wn --zeta --rate [--speed --floor --spread --lifting]``).
+Run: ``PYTHONPATH=src python research/issue-23/rotorpy_search.py STAGE [--shard i/n]`` with STAGE
+one of the sweeps of :func:`stages` (coarse, damping, floor, speed, slow, trade, speed2, refine,
+refine2), or ``one`` with ``--a A`` / ``--p P --wn WN --zeta Z`` / ``--gains K1,K2,K3`` and
+``--rate --speed --floor --spread --lifting --yaw``.
+
+Found: with speed rows at 3 m/s the rate disc binds first and, wherever it passes, O_inf,Z's lower
+thrust row lacks 0.2-0.6 N; at 45 deg/s with speed rows at 1.5 m/s and the poles at 0.892 of the
+paper's the design exists (``examples/rotorpy-guarantee-25.toml``).
 
 Each configuration designs ``design_envelope(params, disturbance=DisturbanceSpec(wind_max=(1, 1),
 model_mismatch="rotorpy", rate_max_deg_s=R, speed_max_mps=V), lifting=..., cache=None)`` for the
