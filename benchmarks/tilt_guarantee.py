@@ -6,8 +6,10 @@ Run: ``python benchmarks/tilt_guarantee.py [--flights 2000] [--duration 20] [--s
 K1,K2,K3] [--speed-max-mps V]``.
 
 ``--gain-scale A`` designs for, and flies, the velocity loop of Eq. (18) with its poles times
-``A`` (``k3 A``, ``k2 A^2``, ``k1 A^3``; ``examples/sampled-loop-gentle.toml`` is ``A = 0.7``);
-``--velocity-gains`` sets ``k1, k2, k3`` themselves. ``--speed-max-mps`` the speed rows (default 3).
+``A`` (``k3 A``, ``k2 A^2``, ``k1 A^3``); ``--velocity-gains`` sets ``k1, k2, k3`` themselves
+(``examples/sampled-loop-gentle.toml`` is ``--velocity-gains 307.2,202.24,36.4 --speed-max-mps
+3.5``). ``--speed-max-mps`` the speed rows (default 3). The price's rates are 0.1 rad/s apart,
+0.05 from 1.2.
 
 ``--inner-rate-hz`` designs for, and flies, the tilt loop sampled at that rate (commands held
 between its samples); ``--wind`` the bound ``wind_max = [W, W]`` (default 2), which the winds
@@ -166,7 +168,8 @@ def price(workers: int) -> list[dict]:
     params = _design_params().replace(tau_m=None)  # the same limits, no motors
     robust_vehicle = _design_params()  # with --lag-design: the lagged vehicle and its design
     cases = [Case("tilt robust", "nonlinear", robust_vehicle, SPEC), Case("nominal", "design", params, None)]
-    rates = tuple(np.round(np.arange(0.7, 1.56, 0.1), 2))
+    # 0.1 rad/s apart, 0.05 from 1.2 (the 10 % goal against the nominal 1.5 is 1.35)
+    rates = tuple(np.round(np.concatenate([np.arange(0.7, 1.15, 0.1), np.arange(1.2, 1.51, 0.05)]), 2))
     out = []
     for case in cases:
         design = case.design(None)

@@ -34,6 +34,7 @@ LOG = HERE / "logs" / "pole_price.txt"
 sys.path.insert(0, str(HERE))
 
 RATES = (1.3, 1.35, 1.4)
+RATES_UP = (1.35, 1.4, 1.45, 1.5)
 PAPER = (4.0, math.sqrt(467.0 / 4.0), 10.0 / math.sqrt(467.0 / 4.0))  # (p, wn, zeta) of the paper's roots
 
 
@@ -68,6 +69,10 @@ GRIDS = {
     "real": _real((2.8, 3.2, 3.6, 4.2), (22.0, 30.0), rate=(75.0,), speed=(3.0,), kp=(2.0,))
     + _grid(p=(3.6,), wn=(9.0,), zeta=(1.6,), rate=(85.0,), speed=(3.0,), kp=(2.0,))
     + _grid(p=(3.6,), wn=(9.0,), zeta=(1.6,), rate=(75.0,), speed=(3.5,), kp=(2.0,)),
+    # the speed rows bind for the real roots (3.5 m/s: 1.4 tracked): their bound, and neighbours
+    "speed": _grid(p=(3.6,), wn=(9.0,), zeta=(1.6,), rate=(75.0,), speed=(3.2, 3.35, 3.5, 3.7), kp=(2.0,),
+                   rates=(RATES_UP,))
+    + _real((3.2, 3.6), (22.0, 30.0), rate=(75.0,), speed=(3.5,), kp=(2.0,), rates=(RATES_UP,))[1:],
 }
 
 
