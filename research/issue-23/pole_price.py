@@ -73,6 +73,13 @@ GRIDS = {
     "speed": _grid(p=(3.6,), wn=(9.0,), zeta=(1.6,), rate=(75.0,), speed=(3.2, 3.35, 3.5, 3.7), kp=(2.0,),
                    rates=(RATES_UP,))
     + _real((3.2, 3.6), (22.0, 30.0), rate=(75.0,), speed=(3.5,), kp=(2.0,), rates=(RATES_UP,))[1:],
+    # around the best (-3.2, -3.2, -30 at 3.5 m/s): its speed rows, and its roots moved
+    "near": _real((3.2,), (30.0,), rate=(75.0,), speed=(3.3, 3.7), kp=(2.0,), rates=(RATES_UP,))
+    + _real((3.0,), (30.0,), rate=(75.0,), speed=(3.5,), kp=(2.0,), rates=(RATES_UP,))
+    + _real((3.2,), (26.0, 34.0), rate=(75.0,), speed=(3.5,), kp=(2.0,), rates=(RATES_UP,)),
+    # -3, -3, -30 at 3.5 m/s tracks 1.5: its speed rows, and its slow roots moved
+    "near3": _real((3.0,), (30.0,), rate=(75.0,), speed=(3.3, 3.7), kp=(2.0,), rates=(RATES_UP,))
+    + _real((2.8,), (30.0,), rate=(75.0,), speed=(3.5,), kp=(2.0,), rates=(RATES_UP,)),
 }
 
 
