@@ -35,9 +35,9 @@ def test_the_sampled_loop_example_is_the_designs_spec() -> None:
     assert config.disturbance == SPEC and config.params == PARAMS
 
 
-def test_the_gentle_example_is_the_same_design_with_the_velocity_poles_at_0_7() -> None:
-    """examples/sampled-loop-gentle.toml: the same disturbance table and vehicle, and the roots
-    of Eq. (18)'s ``s^3 + k3 s^2 + k2 s + k1`` at 0.7 times the paper's."""
+def test_the_gentle_example_is_the_same_design_with_the_velocity_roots_moved() -> None:
+    """examples/sampled-loop-gentle.toml: the same disturbance table (speed rows at 3.5 m/s) and
+    vehicle, and the roots of Eq. (18)'s ``s^3 + k3 s^2 + k2 s + k1`` at -3.2 (double) and -30."""
     import dataclasses
     from pathlib import Path
 
@@ -45,11 +45,11 @@ def test_the_gentle_example_is_the_same_design_with_the_velocity_poles_at_0_7() 
 
     config = read_config(Path(__file__).resolve().parents[2] / "examples" / "sampled-loop-gentle.toml")
     p = config.params
-    assert config.disturbance == SPEC
+    assert config.disturbance == dataclasses.replace(SPEC, speed_max_mps=3.5)
     assert dataclasses.replace(p, k1=PARAMS.k1, k2=PARAMS.k2, k3=PARAMS.k3) == PARAMS
     roots = np.sort_complex(np.roots([1.0, p.k3, p.k2, p.k1]))
-    paper = np.sort_complex(np.roots([1.0, PARAMS.k3, PARAMS.k2, PARAMS.k1]))
-    np.testing.assert_allclose(roots, 0.7 * paper, rtol=1e-6, atol=1e-9)
+    # a double root: np.roots splits it by about sqrt(eps) relative, hence atol
+    np.testing.assert_allclose(roots, [-30.0, -3.2, -3.2], rtol=0, atol=1e-6)
 
 
 def _tilt_accel(X: np.ndarray, omega_dot: np.ndarray) -> np.ndarray:
