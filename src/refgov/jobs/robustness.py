@@ -544,7 +544,8 @@ def demo_section(params: QuadrotorParameters, out: Path, *, plants: Sequence[str
             f"RotorPy ({DEMO_ROTORPY_DURATION_S:g} s of paper-c) flies these rigid-body designs, "
             "whose bounds leave out its 5 ms motor lag: \"steps outside the set\" counts the "
             "samples where that shows. A design with `model_mismatch = \"rotorpy\"` covers its "
-            "lagged rotor speeds and 1 ms controller (20 deg in 1 m/s: docs/robust-design.md).",
+            "lagged rotor speeds and 1 ms controller (20 deg in 1 m/s; the paper's 25 deg in 1 m/s "
+            "with a 45 deg/s rate limit and speed rows at 1.5 m/s: docs/robust-design.md).",
         ]
     text += ["", f"({time.perf_counter() - started:.0f} s.)", ""]
     return "\n".join(text)
