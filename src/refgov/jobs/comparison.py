@@ -603,7 +603,8 @@ def comparison_section(
     lines = [
         "## The alternatives side by side",
         "",
-        "Each scenario flown under every policy: `rg` (the paper's governor on O_inf,Z), `cg` "
+        f"Each scenario ({', '.join(scenarios)}) flown under every policy: `rg` (the paper's "
+        "governor on O_inf,Z), `cg` "
         "(the admissible reference closest to the nominal one on the same O_inf,Z, "
         "`refgov.core.governors.command`), `linear-rg` (the classic governor on an 8-dim MOAS whose "
         "thrust rows bound theta v_x and phi v_y by intervals over O_inf,Z1's box, "

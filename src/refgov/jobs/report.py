@@ -27,6 +27,9 @@ DEMO_ROTORPY_SCENARIOS = ("paper-c",)
 #: Random cases of the demo's campaign (each flown on the design and the nonlinear plant);
 #: ``refgov campaign`` flies as many as its file asks for.
 DEMO_CAMPAIGN_CASES = 1000
+#: The alternatives the demo flies every policy on: a feasible circle, the infeasible one and a
+#: lemniscate (``refgov compare`` flies all of COMPARISON_SCENARIOS; the two more cost the demo 18 s).
+DEMO_COMPARISON_SCENARIOS = ("paper-b", "paper-c", "lemniscate")
 
 
 def robust_section(params: QuadrotorParameters, out: Path, *, plants: tuple[str, ...], workers: int,
@@ -335,8 +338,8 @@ def run_demo(
             ("wind and model mismatch", lambda: robust_section(params, out, plants=plants,
                                                                workers=workers, cache=cache)),
             ("alternatives side by side", lambda: comparison_section(
-                params, out, designs={"nominal": design}, sweep=False, heavier_masses=(),
-                workers=workers, cache=cache)),
+                params, out, scenarios=DEMO_COMPARISON_SCENARIOS, designs={"nominal": design},
+                sweep=False, heavier_masses=(), workers=workers, cache=cache)),
             ("the Crazyflie on crazyflow", lambda: crazyflow_section(out, cache=cache)),
             ("verification campaign", lambda: demo_campaign(
                 params, out / "campaign", count=DEMO_CAMPAIGN_CASES, workers=workers,
