@@ -9,7 +9,10 @@ it compiled in turn; CPU seconds, less sensitive to the machine's load than wall
 the wall ones). The design's own cache is filled first, so only numba's cache is cold.
 
 Prints one table per command: wall seconds fresh, warm (the faster of two) and their ratio
-(goal: fresh <= 2x warm), then every function that compiled on the fresh run.
+(goal: fresh <= 2x warm), then every function that compiled in the fresh run's process, and how
+long after it the background child had cached the governor's step (a fresh run steps in NumPy
+while a child compiles it, ``refgov.core.governors._background_compile``); the warm runs wait
+for that.
 """
 
 from __future__ import annotations
@@ -71,14 +74,33 @@ def _run(argv: list[str], cache: Path, out: Path, env: dict[str, str]) -> tuple[
     return time.perf_counter() - start, json.loads(record.read_text())
 
 
+def _wait_for_step(cache: Path, timeout: float = 600.0) -> float | None:
+    """Seconds until the governor's step is in ``cache`` (numba writes a function's index after
+    its machine code): a fresh run leaves a child compiling it. 0.0 if it was there already."""
+    def cached() -> bool:
+        return any(cache.glob("**/_numba_kernels.grouped_step_exact-*.nbi"))
+
+    if cached():
+        return 0.0
+    start = time.perf_counter()
+    while not cached():
+        if time.perf_counter() - start > timeout:
+            raise RuntimeError(f"the governor's step was not cached {timeout:.0f} s after a fresh run")
+        time.sleep(0.1)
+    return time.perf_counter() - start
+
+
 def measure(commands: dict[str, list[str]] | None = None) -> dict[str, dict[str, Any]]:
     """Fresh and warm wall seconds of each command, and what compiled on the fresh run.
 
     Returns
     -------
     dict
-        Per command: ``fresh``, ``warm`` (the faster of two warm runs), ``warm_runs``, and
-        ``compiled`` (name -> [count, exclusive wall s, exclusive cpu s]).
+        Per command: ``fresh``, ``warm`` (the faster of two warm runs), ``warm_runs``,
+        ``compiled`` (name -> [count, exclusive wall s, exclusive cpu s]) and ``background``
+        (seconds after the fresh run until its background child had cached the governor's step;
+        0.0 when it was cached already: by the run itself, or by a child that finished first).
+        The warm runs start once the step is cached.
     """
     commands = COMMANDS if commands is None else commands
     env = dict(os.environ, MPLBACKEND="Agg")
@@ -91,6 +113,7 @@ def measure(commands: dict[str, list[str]] | None = None) -> dict[str, dict[str,
         for i, (label, argv) in enumerate(commands.items()):
             cache = root / f"numba-{i}"
             fresh, events = _run(argv, cache, root / f"fresh-{i}", env)
+            background = _wait_for_step(cache)
             warm = [_run(argv, cache, root / f"warm-{i}-{k}", env)[0] for k in range(2)]
             table: dict[str, list[float]] = collections.defaultdict(lambda: [0, 0.0, 0.0])
             for name, wall, cpu in events:
@@ -99,7 +122,7 @@ def measure(commands: dict[str, list[str]] | None = None) -> dict[str, dict[str,
                 entry[1] += wall
                 entry[2] += cpu
             results[label] = {"fresh": fresh, "warm": min(warm), "warm_runs": warm,
-                              "compiled": dict(table)}
+                              "compiled": dict(table), "background": background}
     return results
 
 
@@ -119,6 +142,10 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, Any]]:
         for name, (count, wall, cpu) in sorted(r["compiled"].items(), key=lambda kv: -kv[1][2]):
             if cpu >= 0.05:
                 print(f"  {name + (f' (x{count})' if count > 1 else ''):58s} {wall:7.2f} {cpu:7.2f}")
+        if not any(name.endswith("grouped_step_exact") for name in r["compiled"]):
+            when = (f"{r['background']:.1f} s after the fresh run ended" if r["background"]
+                    else "before the fresh run ended")
+            print(f"  the governor's step, compiled in a background child: cached {when}")
         total = sum(v[2] for v in r["compiled"].values())
         print(f"  {'all of them':58s} {sum(v[1] for v in r['compiled'].values()):7.2f} {total:7.2f}")
     return results

@@ -18,7 +18,7 @@ from types import ModuleType
 
 from refgov.base.errors import ConfigError
 
-__all__ = ["EXTRAS", "announce_compiling", "available", "require"]
+__all__ = ["EXTRAS", "announce_compiling", "available", "numba_cache_is_cold", "require", "say_once"]
 
 #: The module that stands for each extra.
 EXTRAS: dict[str, tuple[str, ...]] = {
@@ -51,22 +51,20 @@ def require(module: str, extra: str, what: str) -> ModuleType:
 _ANNOUNCED: set[str] = set()
 
 
-def announce_compiling(what: str, *dispatchers: object) -> bool:
-    """Say in one line (stderr, once per process and ``what``) that numba is about to compile.
+def numba_cache_is_cold(*dispatchers: object) -> bool:
+    """Whether calling one of ``dispatchers`` would compile it (a first run).
 
     Parameters
     ----------
-    what : str
-        What is compiled, for the line (``"the governor's step"``).
     *dispatchers : numba.core.dispatcher.Dispatcher
-        The ``@njit(cache=True)`` functions about to be called.
+        ``@njit(cache=True)`` functions.
 
     Returns
     -------
     bool
         True when one of them has neither a compiled version in this process nor an index in
-        numba's on-disk cache (a first run; ``make demo`` and ``make test`` warm the cache during
-        set-up). A cache made stale by an edited source compiles without the line.
+        numba's on-disk cache (``make demo`` and ``make test`` warm the cache during set-up). A
+        cache made stale by an edited source counts as warm: it compiles without a warning.
     """
     for dispatcher in dispatchers:
         if getattr(dispatcher, "signatures", None):
@@ -74,10 +72,35 @@ def announce_compiling(what: str, *dispatchers: object) -> bool:
         cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
         index = getattr(cache_file, "_index_path", None)
         if index is None or not os.path.exists(index):
-            if what not in _ANNOUNCED:
-                _ANNOUNCED.add(what)
-                sys.stderr.write(f"refgov: compiling {what} with numba (first run only, then "
-                                 "cached; a few seconds)\n")
-                sys.stderr.flush()
             return True
     return False
+
+
+def say_once(what: str, line: str) -> None:
+    """Write ``line`` to stderr, once per process and ``what``."""
+    if what not in _ANNOUNCED:
+        _ANNOUNCED.add(what)
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+
+def announce_compiling(what: str, *dispatchers: object) -> bool:
+    """Say in one line (stderr, once per process and ``what``) that numba is about to compile.
+
+    Parameters
+    ----------
+    what : str
+        What is compiled, for the line (``"the flight loops"``).
+    *dispatchers : numba.core.dispatcher.Dispatcher
+        The ``@njit(cache=True)`` functions about to be called.
+
+    Returns
+    -------
+    bool
+        :func:`numba_cache_is_cold` of them (the line is written when True).
+    """
+    cold = numba_cache_is_cold(*dispatchers)
+    if cold:
+        say_once(what, f"refgov: compiling {what} with numba (first run only, then cached; a few "
+                       "seconds)")
+    return cold

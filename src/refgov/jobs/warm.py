@@ -6,8 +6,10 @@ step (its exact-only variant and the full one), the compiled design, nonlinear a
 flights (campaigns) and their judging, the design and nonlinear loops stepping the C export
 (when a C compiler is there), the command governor's search, the sorted-cache step the
 tests compare the governor's step with, and the BLAS-free product of a design from scratch. A
-later command then loads the machine code instead of compiling it (the first ``refgov simulate
-paper-c`` on a fresh cache compiles for several seconds). Without numba
+later command then loads the machine code instead of compiling it (on a fresh cache, the first
+``refgov simulate paper-c`` steps in NumPy while a child compiles the governor's step,
+:mod:`refgov.core.governors._background_compile`; compiled flights compile their loops for
+several seconds). Without numba
 (no ``refgov[fast]``) there is nothing to compile and it says so.
 """
 

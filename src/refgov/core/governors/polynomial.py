@@ -345,9 +345,28 @@ class PolynomialReferenceGovernor:
         # Compile the kernel (or load it from numba's on-disk cache) now, at construction, not
         # inside the first control step; the warm-up's cache entry is then forgotten.
         r = self.reference_index.size
-        announce_compiling("the governor's step", self._kernel)
+        if bisection or not self._step_while_compiling():
+            announce_compiling("the governor's step", self._kernel)
         self.step_trusted(np.zeros(self.state_index.size), np.zeros(r), np.zeros(r))
         self.reset_cache()
+
+    def _step_while_compiling(self) -> bool:
+        """On a fresh numba cache, step in NumPy (the same bits) while a child compiles the
+        exact step (:mod:`refgov.core.governors._background_compile`); False when it is cached."""
+        from refgov.base.extras import numba_cache_is_cold, say_once
+        from refgov.core.governors import _background_compile
+        from refgov.core.governors._grouped_numpy import GroupedStepNumpy
+
+        if not numba_cache_is_cold(self._kernel):
+            return False
+        child = _background_compile.compile_in_background()
+        if child is None:  # this is the compiling child
+            return False
+        self._kernel = _background_compile.StepWhileCompiling(
+            self, GroupedStepNumpy(*self._grouped[:2]), child)
+        say_once("the governor's step", "refgov: numba compiles the governor's step in the "
+                 "background (first run only); until then it steps in NumPy, with the same answers")
+        return True
 
     def kernel_arguments(self) -> tuple[tuple[Any, ...], tuple[Any, ...], tuple[Any, ...], np.ndarray] | None:
         """The compiled step's own arguments, for callers that run it inside a compiled loop.
