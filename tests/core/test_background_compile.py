@@ -70,7 +70,7 @@ def test_a_fresh_cache_steps_in_numpy_then_in_the_compiled_step(tmp_path) -> Non
     assert result["binding"] > 5
     lines = [line for line in proc.stderr.splitlines() if line.startswith("refgov:")]
     assert lines == ["refgov: numba compiles the governor's step in the background (first run "
-                     "only); until then it steps in NumPy, with the same answers"]
+                     "only); until then it steps in NumPy: the same answers, slower steps"]
     assert list((tmp_path / "numba").glob("**/_numba_kernels.grouped_step_exact-*.nbi"))
 
 

@@ -365,7 +365,8 @@ class PolynomialReferenceGovernor:
         self._kernel = _background_compile.StepWhileCompiling(
             self, GroupedStepNumpy(*self._grouped[:2]), child)
         say_once("the governor's step", "refgov: numba compiles the governor's step in the "
-                 "background (first run only); until then it steps in NumPy, with the same answers")
+                 "background (first run only); until then it steps in NumPy: the same answers, "
+                 "slower steps")
         return True
 
     def kernel_arguments(self) -> tuple[tuple[Any, ...], tuple[Any, ...], tuple[Any, ...], np.ndarray] | None:
