@@ -59,7 +59,7 @@ def test_a_fresh_cache_steps_in_numpy_then_in_the_compiled_step(tmp_path) -> Non
     said once), the cache then holds the step, and the governor that steps next switches to the
     compiled step with the same answers, bit for bit."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    env.pop(background.CHILD_VARIABLE, None)
+    env.pop(background.FOREGROUND_VARIABLE, None)
     proc = subprocess.run([sys.executable, "-c", _FRESH], capture_output=True, text=True,
                           env=env, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -110,5 +110,5 @@ def test_a_pickled_governor_takes_the_compiled_step() -> None:
 
 def test_the_child_starts_no_child_of_its_own(monkeypatch) -> None:  # noqa: ANN001
     monkeypatch.setattr(background, "_CHILD", None)
-    monkeypatch.setenv(background.CHILD_VARIABLE, "1")
+    monkeypatch.setenv(background.FOREGROUND_VARIABLE, "1")
     assert background.compile_in_background() is None and background._CHILD is None

@@ -15,6 +15,7 @@ several seconds). Without numba
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -87,6 +88,10 @@ def main() -> int:
     if not available("numba"):
         print("refgov: numba is not installed (refgov[fast]): nothing to compile")
         return 0
+    from refgov.core.governors._background_compile import FOREGROUND_VARIABLE
+
+    # the governor's step compiles here, not in a background child the set-up would not wait for
+    os.environ[FOREGROUND_VARIABLE] = "1"
     seconds = warm()
     print(f"refgov: numba kernels compiled and cached ({seconds:.1f} s)")
     return 0

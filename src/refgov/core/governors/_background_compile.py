@@ -22,9 +22,10 @@ from typing import Any
 
 #: The process's one compiling child, once started (or None).
 _CHILD: subprocess.Popen | None = None
-#: Set in the child's environment: its governor (and any process it starts) compiles in the
-#: foreground, so a child never starts another.
-CHILD_VARIABLE = "REFGOV_COMPILING_CHILD"
+#: Set (to anything) where the governor's step must compile in the foreground: in the child (so a
+#: child never starts another) and in the set-up's warm-up (:mod:`refgov.jobs.warm`), which is there
+#: to fill the cache before it ends.
+FOREGROUND_VARIABLE = "REFGOV_COMPILE_IN_FOREGROUND"
 
 
 def _compiled_step() -> Any:
@@ -35,15 +36,16 @@ def _compiled_step() -> Any:
 
 
 def compile_in_background() -> subprocess.Popen | None:
-    """Start (once per process) the child that compiles the exact step; None in the child."""
+    """Start (once per process) the child that compiles the exact step; None where the step
+    compiles in the foreground (:data:`FOREGROUND_VARIABLE`)."""
     global _CHILD
-    if os.environ.get(CHILD_VARIABLE):
+    if os.environ.get(FOREGROUND_VARIABLE):
         return None
     if _CHILD is None:
         _CHILD = subprocess.Popen(
             [sys.executable, "-m", "refgov.core.governors._background_compile"],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            env=dict(os.environ, **{CHILD_VARIABLE: "1"}))
+            env=dict(os.environ, **{FOREGROUND_VARIABLE: "1"}))
     return _CHILD
 
 
@@ -93,7 +95,7 @@ class StepWhileCompiling:
 def main() -> int:
     """The child: build a small exact governor with the numba backend, which compiles (or loads)
     the step into numba's cache at construction, as a governor of any set would."""
-    os.environ[CHILD_VARIABLE] = "1"  # also when run by hand
+    os.environ[FOREGROUND_VARIABLE] = "1"  # also when run by hand
     try:
         os.nice(10)
     except OSError:
