@@ -3,16 +3,19 @@
 :class:`GroupedStepNumpy` is called like
 :func:`refgov.core.governors._numba_kernels.grouped_step_exact` (the same packed tables, the same
 ``(kappa, admissible)`` and ``v_out``) and returns the same bits, so a governor can step with it
-while numba compiles the kernel in the background (:func:`refgov.base.extras.compile_in_background`)
-and a first run's answers are those of every later run.
+while numba compiles the kernel in the background
+(:func:`refgov.core.governors._background_compile.compile_in_background`) and a first run's
+answers are those of every later run.
 
 Why the bits agree. The compiled step evaluates only the rows its bounds cannot rule out; this one
 evaluates every row, with the same floating-point operations in the same order:
 
-- a row's ``w Z_P`` is summed over its group's columns in column order starting from ``0.0``
-  (:func:`numpy.cumsum` down a row's column is that sequential sum; a leading weight 0 on a
-  lifted ``0.0`` gives the kernel's ``0.0 +`` first term; rows are blocked by their group to
-  group's width add nothing: rows are blocked by their group's width);
+- a row's ``w Z_P`` is summed over its group's columns in column order starting from ``0.0``:
+  SciPy's CSR product does that sum (its nonzeros are stored in that order; a start-up probe,
+  :func:`_matvec_is_sequential`, checks that it rounds each product, with no fused multiply-add);
+  where it does not, or the lifted point is not finite, :func:`numpy.cumsum` down each row's
+  column is the same sequential sum (rows are blocked by their group's width, after a leading
+  weight 0 on an appended lifted ``0.0``: the kernel's ``0.0 +`` first term);
 - ``max``/``min`` follow Python's (and numba's) rule, ``max(a, b) = b if b > a else a``, so even
   the sign of a zero agrees;
 - kappa is a minimum over rows of the same root formula (:func:`first_crossing_rows`), and the
@@ -22,9 +25,9 @@ evaluates every row, with the same floating-point operations in the same order:
 
 The test replays recorded steps of governed flights through both and compares the bits
 (``tests/core/test_grouped_numpy.py``). Only ``stats[0]`` differs: this step counts every row.
-A step costs a few gathers and cumulative sums over ``rows x (widest group + 1)`` entries
-(about 0.3 ms on the quadrotor's sets against the compiled step's 10 us): a first run's price
-for not waiting for the compiler.
+A step costs three sparse products over all rows and one more per candidate kappa (0.33 ms on
+paper-c's 1,479 rows against the compiled step's 11 us): a first run's price for not waiting for
+the compiler.
 """
 
 from __future__ import annotations

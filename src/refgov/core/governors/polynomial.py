@@ -360,7 +360,7 @@ class PolynomialReferenceGovernor:
         if not numba_cache_is_cold(self._kernel):
             return False
         child = _background_compile.compile_in_background()
-        if child is None:  # this is the compiling child
+        if child is None:  # compile here: this is the compiling child, or the set-up's warm-up
             return False
         self._kernel = _background_compile.StepWhileCompiling(
             self, GroupedStepNumpy(*self._grouped[:2]), child)
