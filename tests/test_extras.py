@@ -89,6 +89,25 @@ def test_the_warm_up_without_numba_says_there_is_nothing_to_compile(monkeypatch,
     assert capsys.readouterr().out == "refgov: numba is not installed (refgov[fast]): nothing to compile\n"
 
 
+def test_the_warm_up_compiles_the_governor_s_step_in_the_foreground(monkeypatch, capsys) -> None:  # noqa: ANN001
+    """make's warm-up is there to fill numba's cache before it ends: no governor it builds may
+    hand its step to a background child (which make would not wait for)."""
+    import os
+
+    from refgov.core.governors import _background_compile
+    from refgov.jobs import warm
+
+    seen = []
+    monkeypatch.delenv(_background_compile.FOREGROUND_VARIABLE, raising=False)
+    monkeypatch.setattr(warm, "available", lambda module: True)
+    monkeypatch.setattr(warm, "warm", lambda: seen.append(
+        (os.environ.get(_background_compile.FOREGROUND_VARIABLE),
+         _background_compile.compile_in_background())) or 0.0)
+    assert warm.main() == 0
+    assert seen == [("1", None)]
+    assert capsys.readouterr().out.startswith("refgov: numba kernels compiled and cached")
+
+
 def test_every_compiled_source_reruns_the_make_warm_up() -> None:
     """Each file with a numba kernel is a prerequisite of the Makefile's warm-up stamp (with the
     warm-up itself), so that editing one refills numba's cache at the next make demo/test."""
