@@ -102,6 +102,15 @@ def test_a_failed_child_keeps_the_numpy_step() -> None:
     assert (kappa, admissible) == compiled and v.tobytes() == v_compiled.tobytes()
 
 
+def test_a_child_that_could_not_cache_the_step_keeps_the_numpy_step(monkeypatch) -> None:  # noqa: ANN001
+    """A child that exits 0 without a cache entry (a cache folder it could not write): switching
+    would compile in this process, in the middle of a flight; the NumPy step stays."""
+    governor, wrapper, z0 = _wrapped([sys.executable, "-c", "pass"])
+    monkeypatch.setattr(background, "numba_cache_is_cold", lambda *dispatchers: True)
+    governor.step_trusted(z0[governor.state_index], z0[governor.reference_index], np.ones(2))
+    assert governor._kernel is wrapper and not wrapper.compiling
+
+
 def test_a_pickled_governor_takes_the_compiled_step() -> None:
     """Another process (a campaign's worker) loads or compiles the kernel itself."""
     governor, wrapper, _ = _wrapped([sys.executable, "-c", "pass"])

@@ -6,9 +6,10 @@ set-up), compiling the step takes several seconds, longer than the rest of a sho
 exact governor built then steps with :class:`StepWhileCompiling`: the NumPy step of
 :mod:`refgov.core.governors._grouped_numpy` (the same bits), while one child process per parent
 (``python -m refgov.core.governors._background_compile``) compiles the step into the on-disk cache.
-Once the child has exited with success, the governor's next step loads the compiled step from the
-cache and keeps it. A child that fails leaves the NumPy step in place (the same answers, slower);
-the next run tries again. The child runs at a lower priority and outlives a parent that ends first,
+Once the child has exited with success and the step is in the cache, the governor's next step
+loads the compiled step from the cache and keeps it. A child that fails, or could not write the
+cache, leaves the NumPy step in place (the same answers, slower) rather than compiling in the
+middle of a run; the next run tries again. The child runs at a lower priority and outlives a parent that ends first,
 so the cache is filled for the next run; Ctrl-C in a terminal stops both (one process group).
 """
 
@@ -19,6 +20,8 @@ import subprocess
 import sys
 import weakref
 from typing import Any
+
+from refgov.base.extras import numba_cache_is_cold
 
 #: The process's one compiling child, once started (or None).
 _CHILD: subprocess.Popen | None = None
@@ -53,8 +56,9 @@ class StepWhileCompiling:
     """A governor's exact step while its compiled kernel is being compiled (module docstring).
 
     Called like ``grouped_step_exact``. Each call first asks whether the child has exited (a
-    ``waitpid`` without waiting); after a success the governor's ``_kernel`` becomes the compiled
-    step itself, so later steps pay nothing for this wrapper.
+    ``waitpid`` without waiting); after a success that left the step in numba's cache, the
+    governor's ``_kernel`` becomes the compiled step itself, so later steps pay nothing for this
+    wrapper.
 
     Parameters
     ----------
@@ -75,8 +79,10 @@ class StepWhileCompiling:
         child = self._child
         if child is not None and child.poll() is not None:
             self._child = None
-            if child.returncode == 0:
-                compiled = _compiled_step()
+            compiled = _compiled_step() if child.returncode == 0 else None
+            # switch only to machine code the child really cached (a cache it could not write
+            # would have this process compile in the middle of a flight)
+            if compiled is not None and not numba_cache_is_cold(compiled):
                 governor = self._governor()
                 if governor is not None and governor._kernel is self:
                     governor._kernel = compiled
