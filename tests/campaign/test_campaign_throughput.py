@@ -113,6 +113,49 @@ def test_a_warm_worker_has_the_flights_signatures(default_design) -> None:  # no
     assert [len(k.signatures) for k in kernels] == loaded
 
 
+class _FakeClient:
+    """What ``_warmed`` asks of a Dask client: its workers, and ``run`` (recorded, not run)."""
+
+    def __init__(self, cold: bool) -> None:
+        self.cold, self.calls = cold, []
+
+    def scheduler_info(self) -> dict:
+        return {"workers": {"tcp://b": {}, "tcp://a": {}}}
+
+    def run(self, function, *args, workers=None):  # noqa: ANN001, ANN201
+        self.calls.append(("run", function.__name__, workers))
+        return {address: self.cold for address in (workers or ["tcp://a", "tcp://b"])}
+
+
+@pytest.mark.parametrize("cold", [True, False])
+def test_on_a_fresh_cache_one_worker_compiles_the_loops_before_the_others_load_them(cold: bool) -> None:
+    """Cold (as the first worker finds it): that worker warms up first (it compiles, and says so
+    in one line), then the rest (they load); warm: all at once."""
+    import contextlib
+
+    from refgov.jobs.campaign import engine
+
+    client = _FakeClient(cold)
+    with engine._warmed(contextlib.nullcontext((client, "local")), ["design"]) as (got, _):
+        assert got is client
+    if cold:
+        assert client.calls == [("run", "loops_are_cold", ["tcp://a"]),
+                                ("run", "warm_worker", ["tcp://a"]), ("run", "warm_worker", ["tcp://b"])]
+    else:
+        assert client.calls == [("run", "loops_are_cold", ["tcp://a"]), ("run", "warm_worker", None)]
+
+
+def test_the_loops_are_cold_exactly_when_numba_has_no_cache_entry(monkeypatch) -> None:  # noqa: ANN001
+    from refgov.base import extras
+
+    asked = []
+    monkeypatch.setattr(extras, "numba_cache_is_cold", lambda *d: asked.append(d) or True)
+    assert fast.loops_are_cold()
+    assert asked == [(_kernels.design_loop, _kernels.nonlinear_loop)]
+    monkeypatch.setattr(extras, "available", lambda module: False)
+    assert not fast.loops_are_cold()
+
+
 def test_a_vehicles_fingerprint_is_computed_once_per_object() -> None:
     """``vehicle_fingerprint`` is ``params.fingerprint()``, remembered per object (not per equal
     value: 0.0 and -0.0 compare equal but print differently, so they keep their own digests)."""

@@ -90,6 +90,18 @@ def kernels() -> Any:
     return _kernels
 
 
+def loops_are_cold() -> bool:
+    """Whether :func:`kernels` would compile the loops here (numba's cache has neither; False
+    without numba): a campaign then lets one worker compile them before the others load them."""
+    from refgov.base.extras import available, numba_cache_is_cold
+
+    if not available("numba"):
+        return False
+    from refgov.flight import _compiled_kernels as _kernels
+
+    return numba_cache_is_cold(_kernels.design_loop, _kernels.nonlinear_loop)
+
+
 def tilt_kernels() -> Any:
     """The compiled tilt-loop flight (imports numba; a ConfigError naming ``refgov[fast]`` without it)."""
     require("numba", "fast", "A compiled flight loop")

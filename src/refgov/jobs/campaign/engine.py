@@ -31,6 +31,7 @@ from typing import Any, ClassVar
 from refgov.quadrotor.wind_spec import short_wind
 from refgov.base.constants import VIOLATION_TOL
 from refgov.base.formatting import format_cell
+from refgov.flight.compiled import loops_are_cold
 from refgov.jobs import batches
 from refgov.jobs.batches import Batch
 from refgov.jobs.campaign.designs import build_design
@@ -234,10 +235,20 @@ def run_campaign(
 def _warmed(connection: Any, plants: list[str]) -> Iterator[tuple[Any, str]]:
     """``connection`` (:func:`refgov.jobs.batches.connect`), its workers having loaded the
     compiled loops of ``plants`` (:func:`refgov.jobs.campaign.flight.warm_worker`) before the
-    first flight is submitted: a worker's imports and cache loads are not in its first task."""
+    first flight is submitted: a worker's imports and cache loads are not in its first task.
+
+    On a fresh numba cache (as the first worker finds it) that worker compiles the loops into the
+    cache first, saying so in one line, and the others then load them, instead of every worker
+    compiling the same code at once (the same CPU time again on each) and each saying so."""
     with connection as (client, address):
         if plants:
-            client.run(warm_worker, plants)
+            workers = sorted(client.scheduler_info().get("workers", {}))
+            first, rest = workers[:1], workers[1:]
+            if rest and any(client.run(loops_are_cold, workers=first).values()):
+                client.run(warm_worker, plants, workers=first)
+                client.run(warm_worker, plants, workers=rest)
+            else:
+                client.run(warm_worker, plants)
         yield client, address
 
 
