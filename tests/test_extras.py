@@ -98,7 +98,8 @@ def test_the_warm_up_compiles_the_governor_s_step_in_the_foreground(monkeypatch,
     from refgov.jobs import warm
 
     seen = []
-    monkeypatch.delenv(_background_compile.FOREGROUND_VARIABLE, raising=False)
+    # unset ("" counts as unset) and restored afterwards: main() sets it for its process
+    monkeypatch.setenv(_background_compile.FOREGROUND_VARIABLE, "")
     monkeypatch.setattr(warm, "available", lambda module: True)
     monkeypatch.setattr(warm, "warm", lambda: seen.append(
         (os.environ.get(_background_compile.FOREGROUND_VARIABLE),
