@@ -88,6 +88,7 @@ def test_a_successful_child_switches_the_governor_to_the_compiled_step() -> None
     assert wrapper.compiling  # not yet asked
     governor.step_trusted(z0[governor.state_index], z0[governor.reference_index], np.ones(2))
     assert governor._kernel is kernels.grouped_step_exact and not wrapper.compiling
+    assert governor.steps_in_numpy == 0  # the call that switched stepped compiled
 
 
 def test_a_failed_child_keeps_the_numpy_step() -> None:
@@ -96,6 +97,8 @@ def test_a_failed_child_keeps_the_numpy_step() -> None:
     case = (z0[governor.state_index], z0[governor.reference_index], np.ones(2))
     v, kappa, admissible = governor.step_trusted(*case)
     assert governor._kernel is wrapper and not wrapper.compiling
+    governor.step_trusted(*case)
+    assert governor.steps_in_numpy == 2
     v_compiled = np.empty(2)
     compiled = kernels.grouped_step_exact(*governor._grouped, *case, v_compiled,
                                           np.zeros(2, np.int64))
@@ -121,3 +124,48 @@ def test_the_child_starts_no_child_of_its_own(monkeypatch) -> None:  # noqa: ANN
     monkeypatch.setattr(background, "_CHILD", None)
     monkeypatch.setenv(background.FOREGROUND_VARIABLE, "1")
     assert background.compile_in_background() is None and background._CHILD is None
+
+
+class _StillCompiling:
+    """A child that never finishes (for a flight stepped in NumPy throughout)."""
+
+    returncode = None
+
+    def poll(self) -> None:
+        return None
+
+
+def test_a_flight_stepped_in_numpy_says_so_and_flies_the_same(default_design, monkeypatch) -> None:  # noqa: ANN001
+    """``run_scenario``'s summary counts the flight's NumPy steps (``rg_steps_in_numpy``, one per
+    call of the NumPy step after the governor was built), and the flight is the compiled one's bit
+    for bit; a warm run has no such key."""
+    from refgov.base import extras
+    from refgov.core.governors import _grouped_numpy
+    from refgov.jobs.runs import run_scenario
+    from refgov.quadrotor.parameters import QuadrotorParameters
+
+    params = QuadrotorParameters()
+    warm = run_scenario("paper-c", params, design=default_design, with_ungoverned=False)
+    assert "rg_steps_in_numpy" not in warm.summary
+
+    calls = []
+    numpy_call = _grouped_numpy.GroupedStepNumpy.__call__
+    monkeypatch.setattr(_grouped_numpy.GroupedStepNumpy, "__call__",
+                        lambda self, *args: calls.append(1) or numpy_call(self, *args))
+    monkeypatch.setattr(extras, "numba_cache_is_cold", lambda *dispatchers: True)
+    monkeypatch.setattr(background, "compile_in_background", lambda: _StillCompiling())
+    built = []
+    real_init = background.StepWhileCompiling.__init__
+
+    def init(self, *args) -> None:  # noqa: ANN001
+        real_init(self, *args)
+        built.append(self)
+
+    monkeypatch.setattr(background.StepWhileCompiling, "__init__", init)
+    cold = run_scenario("paper-c", params, design=default_design, with_ungoverned=False)
+    assert len(built) == 1
+    flight_calls = len(calls) - 1  # the governor's construction steps once, before the flight
+    assert flight_calls >= cold.result.samples - 1
+    assert cold.summary["rg_steps_in_numpy"] == flight_calls
+    assert cold.result.v.tobytes() == warm.result.v.tobytes()
+    assert cold.result.kappa.tobytes() == warm.result.kappa.tobytes()

@@ -261,7 +261,9 @@ def run_scenario(
         policy = make_policy(name, design, params, trajectory=trajectory,
                              kappa_method=kappa_method, backend=backend, cache=cache, eta=eta,
                              alpha=alpha)
+        in_numpy = _steps_in_numpy(policy)
         result = fly(policy)
+        in_numpy = _steps_in_numpy(policy) - in_numpy
     summary = result.summary_metrics()
     if plant != "design":  # which attitude loop the rigid body flew (plant_options)
         summary["inner_loop"] = "3d" if three_d else options.get("inner_loop", "paper")
@@ -274,6 +276,8 @@ def run_scenario(
         summary["set_rows"] = int(policy.governor.H.shape[0])
         summary["design"] = "nominal" if design.robust is None else "robust"
         summary["design_disturbance"] = None if design.robust is None else design.robust.spec.to_dict()
+        if in_numpy:  # a first run on a fresh numba cache: these steps' times are NumPy's
+            summary["rg_steps_in_numpy"] = in_numpy
     elif name == "erg":
         summary["backtracked_steps"] = policy.backtracked_steps
         summary["held_steps"] = policy.held_steps
@@ -404,6 +408,12 @@ def write_run(run: ScenarioRun, out_dir: str | Path, figures: bool = True) -> Pa
         for stem, fig in scenario_figures(run.result, run.ungoverned).items():
             save_figure(fig, figure_dir / f"{stem}.png")
     return out
+
+
+def _steps_in_numpy(policy: Any) -> int:
+    """How many updates ``policy``'s governor has had NumPy compute while numba compiled its
+    step (``PolynomialReferenceGovernor.steps_in_numpy``; 0 for other policies)."""
+    return int(getattr(getattr(policy, "governor", None), "steps_in_numpy", 0))
 
 
 def summary_json(run: ScenarioRun) -> str:

@@ -58,7 +58,7 @@ class StepWhileCompiling:
     Called like ``grouped_step_exact``. Each call first asks whether the child has exited (a
     ``waitpid`` without waiting); after a success that left the step in numba's cache, the
     governor's ``_kernel`` becomes the compiled step itself, so later steps pay nothing for this
-    wrapper.
+    wrapper. Each call NumPy answers adds one to the governor's ``steps_in_numpy``.
 
     Parameters
     ----------
@@ -87,6 +87,9 @@ class StepWhileCompiling:
                 if governor is not None and governor._kernel is self:
                     governor._kernel = compiled
                 return compiled(*args)
+        governor = self._governor()
+        if governor is not None:
+            governor.steps_in_numpy += 1
         return self._numpy_step(*args)
 
     @property

@@ -147,6 +147,10 @@ class PolynomialReferenceGovernor:
     #: paper's closest admissible reference (multi-start SLSQP, a few ms), or ``"segment"``, the
     #: update law's exact kappa from an admissible anchor (:meth:`_start_on_segment`, < 1 ms).
     start_method: str = "minimise"
+    #: How many of this governor's updates NumPy computed while numba compiled its step (a first
+    #: run on a fresh numba cache, :mod:`refgov.core.governors._background_compile`): their step
+    #: times are NumPy's. 0 when the step was cached already.
+    steps_in_numpy: int = 0
 
     def __init__(
         self,
