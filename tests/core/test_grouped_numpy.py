@@ -130,8 +130,9 @@ def test_the_dense_path_is_the_same_bits(default_design, monkeypatch) -> None:  
     ints, reals, work = governor._grouped
     sparse, dense = GroupedStepNumpy(ints, reals), GroupedStepNumpy(ints, reals)
     dense._sparse_sums_in_order = False
+    rng = np.random.default_rng(0)
     for case in _random_cases(governor, 80, seed=4):
-        lifted = np.random.default_rng(0).normal(size=governor.basis.size)
+        lifted = rng.normal(size=governor.basis.size)
         assert dense._row_values(lifted).tobytes() == sparse._row_values(lifted).tobytes()
         compiled, _ = _both(governor, case)
         v = np.empty(2)

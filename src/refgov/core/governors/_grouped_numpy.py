@@ -106,40 +106,43 @@ class GroupedStepNumpy:
         self._columns2, o = ints[o:o + n2], o + n2
         self._state_index, o = ints[o:o + nx], o + nx
         self._reference_index = ints[o:o + r]
-        self._margin, self._tol, self._roundoff, self._shrink = (float(v) for v in reals[1:5])
+        # reals[1] is the margin by which the compiled step skips rows: this one skips none
+        self._tol, self._roundoff, self._shrink = (float(v) for v in reals[2:5])
         o = GROUPED_REAL_HEADER + r
         self._h = reals[o:o + m].copy()
         w = reals[o + m:]
+        # each group's first row, its rows' weights (rows x the group's columns) and its columns
+        groups = []
+        for g in range(G):
+            width, count = int(colptr[g + 1] - colptr[g]), int(start[g + 1] - start[g])
+            groups.append((int(start[g]), w[woff[g]:woff[g] + count * width].reshape(count, width),
+                           cols[colptr[g]:colptr[g + 1]]))
         # rows by their group's width: per width, the rows' weights and lifted coordinates as
         # columns (one column per row), after a leading weight 0 on the appended lifted 0.0
         # (index ``size``)
-        by_width: dict[int, list[int]] = {}
-        for g in range(G):
-            by_width.setdefault(int(colptr[g + 1] - colptr[g]), []).append(g)
+        by_width: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
+        for group in groups:
+            by_width.setdefault(group[1].shape[1], []).append(group)
         self._blocks = []
-        for width, groups in sorted(by_width.items()):
-            rows = np.concatenate([np.arange(start[g], start[g + 1]) for g in groups])
+        for width, same_width in sorted(by_width.items()):
+            rows = np.concatenate([first + np.arange(block.shape[0]) for first, block, _ in same_width])
             weights = np.zeros((width + 1, rows.size))
             columns = np.full((width + 1, rows.size), size, dtype=np.int64)
             at = 0
-            for g in groups:
-                count = int(start[g + 1] - start[g])
-                block = w[woff[g]:woff[g] + count * width].reshape(count, width)
+            for _, block, group_columns in same_width:
+                count = block.shape[0]
                 weights[1:, at:at + count] = block.T
-                columns[1:, at:at + count] = cols[colptr[g]:colptr[g + 1], None]
+                columns[1:, at:at + count] = group_columns[:, None]
                 at += count
             self._blocks.append((rows, weights, columns))
         # the same rows as one CSR matrix, each row's nonzeros in its group's column order
         # (a zero weight adds +-0.0 to a finite sum that is never -0.0: nothing)
         dense_rows = np.zeros((m, size))
         order = np.zeros((m, size), dtype=np.int64)
-        for g in range(G):
-            width = int(colptr[g + 1] - colptr[g])
-            count = int(start[g + 1] - start[g])
-            block = w[woff[g]:woff[g] + count * width].reshape(count, width)
-            group_columns = cols[colptr[g]:colptr[g + 1]]
-            dense_rows[start[g]:start[g + 1], group_columns] = block
-            order[start[g]:start[g + 1], group_columns] = np.arange(width)
+        for first, block, group_columns in groups:
+            count, width = block.shape
+            dense_rows[first:first + count, group_columns] = block
+            order[first:first + count, group_columns] = np.arange(width)
         keep = dense_rows != 0.0
         indptr = np.concatenate([[0], np.cumsum(keep.sum(axis=1))])
         row_of, column_of = np.nonzero(keep)
